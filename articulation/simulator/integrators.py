@@ -1,0 +1,210 @@
+"""Fixed-step integration of the bus model with the damping controller in the loop.
+
+Reference: classical RK4 at dt = 0.2 ms (the paper's; spec section 12.1), time computed as
+``k * dt`` from an integer step counter. The controller runs every ``ctrl_every`` steps (10 ms)
+and its output is held (zero-order hold).
+
+Inputs are compiled piecewise profiles (see :mod:`articulation.simulator.inputs`): steer angle,
+speed set point, external joint moment, emergency flags and valve faults.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from articulation.simulator.control import C_CAUSES, C_LEVEL, C_TURNING, controller_update
+from articulation.simulator.dynamics import (
+    N_OUTPUTS, N_STATES, O_EMERG, O_LEVEL, O_TURNING, S_GAMMA, S_U, rhs,
+)
+from articulation.simulator.parameters import P_AMAX, P_PRELIEF, P_PSET0
+
+# valve-fault row layout: [valve (0 left, 1 right), kind, onset_s, severity, rate_per_s,
+# max_severity, end_s]; kinds:
+VF_STUCK_OPEN, VF_STUCK_CLOSED, VF_SLUGGISH, VF_DRIFT = range(4)
+N_VALVE_STATE = 8
+V_PACT, V_PCMD, V_TAU, V_AFL = 0, 2, 4, 6  # each followed by its right-valve entry
+
+# return codes of the kernels
+OK, NONFINITE = 0, 1
+
+
+@njit(cache=True)
+def profile_eval(seg, t):
+    """Value and rate of a piecewise profile at t (s).
+
+    ``seg`` rows ``[t0, t1, kind, a, b]`` sorted by t0 and contiguous; kind 0: linear from a at
+    t0 to b at t1; kind 1: one sine period a*sin(2 pi (t - t0)/(t1 - t0)). Before the first row
+    the first row's start value holds, after the last row its end value.
+    """
+    n = seg.shape[0]
+    lo = 0
+    hi = n - 1
+    while lo < hi:  # last row with t0 <= t
+        mid = (lo + hi + 1) // 2
+        if seg[mid, 0] <= t:
+            lo = mid
+        else:
+            hi = mid - 1
+    t0 = seg[lo, 0]
+    t1 = seg[lo, 1]
+    kind = seg[lo, 2]
+    a = seg[lo, 3]
+    b = seg[lo, 4]
+    if kind == 0.0:
+        if t <= t0:
+            return a, 0.0
+        if t >= t1:
+            return b, 0.0
+        rate = (b - a) / (t1 - t0)
+        return a + rate * (t - t0), rate
+    if t <= t0 or t >= t1:
+        return 0.0, 0.0
+    w = 2.0 * math.pi / (t1 - t0)
+    return a * math.sin(w * (t - t0)), a * w * math.cos(w * (t - t0))
+
+
+@njit(cache=True)
+def external_bits(ext, t):
+    """OR of the emergency bits of the rows ``[t0, t1, bits]`` active at t (s)."""
+    bits = 0
+    for i in range(ext.shape[0]):
+        if ext[i, 0] <= t < ext[i, 1]:
+            bits |= int(ext[i, 2])
+    return bits
+
+
+@njit(cache=True)
+def valve_update(vst, level, t, P, vfaults):
+    """Set point, lag and stuck-open floor of both valves for the level in effect, with faults."""
+    pset = P[P_PSET0 + level]
+    for valve in range(2):
+        offset = 0.0
+        tau = 0.0
+        afl = 0.0
+        closed = False
+        for i in range(vfaults.shape[0]):
+            if int(vfaults[i, 0]) != valve or t < vfaults[i, 2] or t >= vfaults[i, 6]:
+                continue
+            sev = vfaults[i, 3] + vfaults[i, 4] * (t - vfaults[i, 2])
+            if sev > vfaults[i, 5]:
+                sev = vfaults[i, 5]
+            if sev == 0.0:
+                continue
+            kind = int(vfaults[i, 1])
+            if kind == VF_STUCK_OPEN:
+                afl = max(afl, min(sev, 1.0) * P[P_AMAX])
+            elif kind == VF_STUCK_CLOSED:
+                closed = True
+            elif kind == VF_SLUGGISH:
+                tau = max(tau, sev)
+            else:
+                offset += sev
+        vst[V_PCMD + valve] = P[P_PRELIEF] if closed else max(pset + offset, 0.0)
+        vst[V_TAU + valve] = tau
+        vst[V_AFL + valve] = afl
+
+
+@njit(cache=True)
+def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults,
+                  k0, n_steps, dt, ctrl_every, out_every, record_last, xs, outs):
+    """Advance ``x`` (in place) by ``n_steps`` RK4 steps from step index ``k0``.
+
+    Rows of ``xs`` (n_rows, 13) and ``outs`` (n_rows, N_OUTPUTS) are written for every step
+    index k with k % out_every == 0 (and the end point when ``record_last``). ``vst[0] < 0``
+    on entry means "valves not yet initialised". Returns (rows written, status code).
+    """
+    k1 = np.empty(N_STATES)
+    k2 = np.empty(N_STATES)
+    k3 = np.empty(N_STATES)
+    k4 = np.empty(N_STATES)
+    xt = np.empty(N_STATES)
+    out = np.zeros(N_OUTPUTS)
+    row = 0
+    level = int(ctrl[C_LEVEL])
+    h2 = 0.5 * dt
+    for i in range(n_steps):
+        k = k0 + i
+        t = k * dt
+        phi, _ = profile_eval(steer, t)
+        vref, vdot = profile_eval(speed, t)
+        mx, _ = profile_eval(mext, t)
+        if k % ctrl_every == 0:
+            if not (math.isfinite(x[S_GAMMA]) and math.isfinite(x[S_U])):
+                return row, NONFINITE
+            rhs(x, P, phi, vref, vdot, mx, vst[V_PCMD], vst[V_PCMD + 1], vst[V_AFL],
+                vst[V_AFL + 1], k1, out, True)
+            level = controller_update(ctrl, t, x, out, P, strategy, external_bits(ext, t))
+            first = vst[0] < 0.0
+            valve_update(vst, level, t, P, vfaults)
+            if first:
+                vst[V_PACT] = vst[V_PCMD]
+                vst[V_PACT + 1] = vst[V_PCMD + 1]
+        for valve in range(2):  # first-order set-point lag (sluggish valve), exact per step
+            tau = vst[V_TAU + valve]
+            if tau > 0.0:
+                vst[V_PACT + valve] = vst[V_PCMD + valve] + (
+                    vst[V_PACT + valve] - vst[V_PCMD + valve]) * math.exp(-dt / tau)
+            else:
+                vst[V_PACT + valve] = vst[V_PCMD + valve]
+        psl = vst[V_PACT]
+        psp = vst[V_PACT + 1]
+        afl = vst[V_AFL]
+        afp = vst[V_AFL + 1]
+        rec = k % out_every == 0
+        rhs(x, P, phi, vref, vdot, mx, psl, psp, afl, afp, k1, out, rec)
+        if rec:
+            out[O_LEVEL] = level
+            out[O_EMERG] = ctrl[C_CAUSES]
+            out[O_TURNING] = ctrl[C_TURNING]
+            xs[row, :] = x
+            outs[row, :] = out
+            row += 1
+        phi_h, _ = profile_eval(steer, t + h2)
+        vref_h, vdot_h = profile_eval(speed, t + h2)
+        mx_h, _ = profile_eval(mext, t + h2)
+        for j in range(N_STATES):
+            xt[j] = x[j] + h2 * k1[j]
+        rhs(xt, P, phi_h, vref_h, vdot_h, mx_h, psl, psp, afl, afp, k2, out, False)
+        for j in range(N_STATES):
+            xt[j] = x[j] + h2 * k2[j]
+        rhs(xt, P, phi_h, vref_h, vdot_h, mx_h, psl, psp, afl, afp, k3, out, False)
+        phi_e, _ = profile_eval(steer, t + dt)
+        vref_e, vdot_e = profile_eval(speed, t + dt)
+        mx_e, _ = profile_eval(mext, t + dt)
+        for j in range(N_STATES):
+            xt[j] = x[j] + dt * k3[j]
+        rhs(xt, P, phi_e, vref_e, vdot_e, mx_e, psl, psp, afl, afp, k4, out, False)
+        for j in range(N_STATES):
+            x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    if record_last:
+        t = (k0 + n_steps) * dt
+        phi, _ = profile_eval(steer, t)
+        vref, vdot = profile_eval(speed, t)
+        mx, _ = profile_eval(mext, t)
+        rhs(x, P, phi, vref, vdot, mx, vst[V_PACT], vst[V_PACT + 1], vst[V_AFL], vst[V_AFL + 1],
+            k1, out, True)
+        out[O_LEVEL] = level
+        out[O_EMERG] = ctrl[C_CAUSES]
+        out[O_TURNING] = ctrl[C_TURNING]
+        xs[row, :] = x
+        outs[row, :] = out
+        row += 1
+    if not math.isfinite(x[S_GAMMA]):
+        return row, NONFINITE
+    return row, OK
+
+
+def rk4_step(f, t, x, dt):
+    """One classical RK4 step of ``dx/dt = f(t, x)`` (pure; returns a new array).
+
+    Used by the tests for the order-of-convergence check on an analytic case; the vehicle loop
+    inlines the same scheme in :func:`integrate_rk4`.
+    """
+    k1 = f(t, x)
+    k2 = f(t + dt / 2, x + dt / 2 * k1)
+    k3 = f(t + dt / 2, x + dt / 2 * k2)
+    k4 = f(t + dt, x + dt * k3)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
