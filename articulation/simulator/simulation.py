@@ -116,8 +116,8 @@ class Simulator:
         self._ext = emergency_table(kept)
 
     def run_until(self, t_end_s: float) -> None:
-        """Advance to ``t_end_s`` (a multiple of dt_s), recording outputs on the output grid."""
-        n = _steps(t_end_s, self.dt_s, "t_end_s") - self.k
+        """Advance to the first step time at or after ``t_end_s`` (s), recording outputs."""
+        n = math.ceil(t_end_s / self.dt_s - 1e-6) - self.k
         if n < 0:
             raise ParameterError(f"t_end_s {t_end_s} is before the current time {self.t_s}")
         if n == 0:
