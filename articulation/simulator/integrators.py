@@ -17,9 +17,13 @@ from numba import njit
 
 from articulation.simulator.control import C_CAUSES, C_LEVEL, C_TURNING, controller_update
 from articulation.simulator.dynamics import (
-    N_OUTPUTS, N_STATES, O_EMERG, O_LEVEL, O_TURNING, S_GAMMA, S_U, rhs,
+    N_OUTPUTS, N_STATES, O_EMERG, O_LEVEL, O_TURNING, S_GAMMA, S_PL1, S_PP1, S_U, orifice_area,
+    rhs,
 )
-from articulation.simulator.parameters import P_AMAX, P_PRELIEF, P_PSET0
+from articulation.simulator.parameters import (
+    P_AMAX, P_AMIN, P_AP1, P_AP2, P_BETA0, P_CD, P_GA, P_GB, P_KBM, P_PREG, P_PRELIEF, P_PSET0, P_RHO,
+    P_S0, P_V0, P_VMINF,
+)
 
 # valve-fault row layout: [valve (0 left, 1 right), kind, onset_s, severity, rate_per_s,
 # max_severity, end_s]; kinds:
@@ -29,6 +33,9 @@ V_PACT, V_PCMD, V_TAU, V_AFL = 0, 2, 4, 6  # each followed by its right-valve en
 
 # return codes of the kernels
 OK, NONFINITE = 0, 1
+# integration methods
+METHOD_RK4, METHOD_SPLIT = 0, 1
+_CLOSED = 1e30  # a set point no pressure reaches: valve closed (leakage only)
 
 
 @njit(cache=True)
@@ -108,9 +115,75 @@ def valve_update(vst, level, t, P, vfaults):
 
 
 @njit(cache=True)
+def valve_flow_substep(x, P, tau, pset_L, pset_P, afl_L, afl_P):
+    """Relief flow through both valves over ``tau`` (s) by backward Euler, in place on ``x``.
+
+    The stiff part of (P23)-(P27) in the split integrator: with the piston frozen, the valve
+    flow moves a volume dV from chamber 2 to chamber 1, so dp = p2 - p1 relaxes by
+    kappa * dV with kappa = K_bm (1/V1 + 1/V2). dV = tau * Q(dp_new) is solved for dp_new with a
+    safeguarded Newton iteration (Q is odd and increasing, so the root lies between 0 and dp).
+    Unconditionally stable: the regulating valve's eigenvalue (~1e4 1/s, spec 12.2) no longer
+    limits the step.
+    """
+    cq = P[P_CD] * math.sqrt(2.0 / P[P_RHO])
+    kbm = P[P_KBM]
+    v0 = P[P_V0]
+    vmin = P[P_VMINF] * v0
+    ga = P[P_GA]
+    gb = P[P_GB]
+    for d in range(2):
+        i1 = S_PL1 if d == 0 else S_PP1
+        pset = pset_L if d == 0 else pset_P
+        afl = afl_L if d == 0 else afl_P
+        dp = x[i1 + 1] - x[i1]
+        a = abs(dp)
+        if a <= pset and afl <= P[P_AMIN]:
+            continue  # closed valve: leakage is integrated explicitly by the RK4 part
+        # chamber volumes at the current stroke ([E7.1], beta_L/P = beta0 -/+ gamma)
+        beta = P[P_BETA0] - x[S_GAMMA] if d == 0 else P[P_BETA0] + x[S_GAMMA]
+        cb = math.cos(beta)
+        s_len = math.sqrt(ga * ga + gb * gb - 2.0 * ga * gb * cb)
+        xs = P[P_S0] - s_len
+        v1 = max(v0 + P[P_AP1] * xs, vmin)
+        v2 = max(v0 - P[P_AP2] * xs, vmin)
+        kappa = kbm * (1.0 / v1 + 1.0 / v2)
+        lo = 0.0
+        hi = a
+        y = a
+        for _ in range(40):
+            ao = orifice_area(y, pset, P[P_PREG], P[P_AMIN], P[P_AMAX], afl)
+            q = ao * cq * math.sqrt(y)
+            g = y + tau * kappa * q - a
+            if abs(g) < 1e-3:  # Pa
+                break
+            if g > 0.0:
+                hi = y
+            else:
+                lo = y
+            # derivative of Q: area slope (regulating range) and the sqrt law
+            dq = ao * cq * 0.5 / math.sqrt(max(y, 1e-6))
+            if pset < y <= pset + P[P_PREG] and ao > afl:
+                dq += (P[P_AMAX] - P[P_AMIN]) / P[P_PREG] * cq * math.sqrt(y)
+            y_new = y - g / (1.0 + tau * kappa * dq)
+            if not (lo < y_new < hi):
+                y_new = 0.5 * (lo + hi)
+            y = y_new
+        dvol = (a - y) / kappa  # volume moved from the high to the low chamber, m^3
+        if dp < 0.0:
+            dvol = -dvol
+        x[i1] += kbm / v1 * dvol
+        x[i1 + 1] -= kbm / v2 * dvol
+
+
+@njit(cache=True)
 def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults,
-                  k0, n_steps, dt, ctrl_every, out_every, record_last, xs, outs):
-    """Advance ``x`` (in place) by ``n_steps`` RK4 steps from step index ``k0``.
+                  k0, n_steps, dt, ctrl_every, out_every, record_last, xs, outs, method=0):
+    """Advance ``x`` (in place) by ``n_steps`` steps from step index ``k0``.
+
+    ``method`` 0: classical RK4 on the whole model (the reference). ``method`` 1: Strang
+    splitting for campaigns: half a step of relief-valve flow (:func:`valve_flow_substep`,
+    implicit), a full RK4 step of everything else with the valves closed, half a step of flow.
+    It removes the valve's stiffness from the step-size limit, so 1 ms steps are stable.
 
     Rows of ``xs`` (n_rows, 13) and ``outs`` (n_rows, N_OUTPUTS) are written for every step
     index k with k % out_every == 0 (and the end point when ``record_last``). ``vst[0] < 0``
@@ -154,7 +227,17 @@ def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults,
         afl = vst[V_AFL]
         afp = vst[V_AFL + 1]
         rec = k % out_every == 0
-        rhs(x, P, phi, vref, vdot, mx, psl, psp, afl, afp, k1, out, rec)
+        if method == 1:
+            if rec:  # outputs with the real valve law, at the step's start
+                rhs(x, P, phi, vref, vdot, mx, psl, psp, afl, afp, k1, out, True)
+            valve_flow_substep(x, P, h2, psl, psp, afl, afp)
+            psl = _CLOSED
+            psp = _CLOSED
+            afl = 0.0
+            afp = 0.0
+            rhs(x, P, phi, vref, vdot, mx, psl, psp, afl, afp, k1, out, False)
+        else:
+            rhs(x, P, phi, vref, vdot, mx, psl, psp, afl, afp, k1, out, rec)
         if rec:
             out[O_LEVEL] = level
             out[O_EMERG] = ctrl[C_CAUSES]
@@ -179,6 +262,9 @@ def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults,
         rhs(xt, P, phi_e, vref_e, vdot_e, mx_e, psl, psp, afl, afp, k4, out, False)
         for j in range(N_STATES):
             x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        if method == 1:
+            valve_flow_substep(x, P, h2, vst[V_PACT], vst[V_PACT + 1], vst[V_AFL],
+                               vst[V_AFL + 1])
     if record_last:
         t = (k0 + n_steps) * dt
         phi, _ = profile_eval(steer, t)

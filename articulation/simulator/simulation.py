@@ -56,14 +56,21 @@ class Simulator:
         Integration step, s (default 0.2 ms, the paper's).
     output_dt_s : float
         Output interval, s; a multiple of ``dt_s`` (default 1 ms).
+    integrator : {"rk4", "split"}
+        ``rk4``: the reference (use dt_s = 0.2 ms). ``split``: the campaign path, implicit
+        valve flow split from an RK4 step of the rest (use dt_s = 1 ms); its error against the
+        reference is measured in ``docs/simulator.md``.
     """
 
     def __init__(self, model: BusModel, steer: Profile, speed: Profile, strategy: str = "alg",
                  faults: Iterable = (), emergencies: Iterable[EmergencyInput] = (),
                  joint_moment: Profile | None = None, dt_s: float = REFERENCE_DT_S,
-                 output_dt_s: float = 1e-3, meta: dict | None = None):
+                 output_dt_s: float = 1e-3, integrator: str = "rk4", meta: dict | None = None):
         if strategy not in STRATEGIES:
             raise ParameterError(f"strategy must be one of {list(STRATEGIES)}, was {strategy!r}")
+        if integrator not in ("rk4", "split"):
+            raise ParameterError(f"integrator must be 'rk4' or 'split', was {integrator!r}")
+        self._method = 0 if integrator == "rk4" else 1
         if not dt_s > 0:
             raise ParameterError(f"dt_s must be positive, was {dt_s}")
         self.model = model
@@ -91,7 +98,7 @@ class Simulator:
             "model": {"vehicle": dataclasses.asdict(model.vehicle),
                       "options": dataclasses.asdict(model.options)},
             "strategy": strategy, "dt_s": self.dt_s, "output_dt_s": output_dt_s,
-            "integrator": "rk4",
+            "integrator": integrator,
             "faults": [_fault_dict(f) for f in self.faults],
         } | (meta or {})
 
@@ -129,7 +136,7 @@ class Simulator:
         rows, status = integrate_rk4(
             self.x, self._ctrl, self._vst, self._P, self._strategy_code, self._steer,
             self._speed, self._mext, self._ext, self._vfaults, self.k, n, self.dt_s,
-            self.ctrl_every, self.out_every, False, xs, outs)
+            self.ctrl_every, self.out_every, False, xs, outs, self._method)
         t = (first + self.out_every * np.arange(rows)) * self.dt_s
         self._chunks.append((t, xs[:rows], outs[:rows]))
         self.k += n
@@ -145,7 +152,7 @@ class Simulator:
         x = self.x.copy()
         _k(x, self._ctrl.copy(), self._vst.copy(), self._P, self._strategy_code, self._steer,
            self._speed, self._mext, self._ext, self._vfaults, self.k, 0, self.dt_s,
-           self.ctrl_every, self.out_every, True, xs, outs)
+           self.ctrl_every, self.out_every, True, xs, outs, self._method)
         parts = [c for c in self._chunks if c[0].size]
         t = np.concatenate([c[0] for c in parts] + [np.array([self.t_s])])
         states = np.concatenate([c[1] for c in parts] + [xs])
