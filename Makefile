@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/articulation demo
+	$(BIN)/articulation reproduce --out out/reproduction
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -21,10 +21,10 @@ import math
 from numba import njit
 
 from articulation.simulator.parameters import (
-    P_A1, P_AMAX, P_AMIN, P_AP1, P_AP2, P_B2, P_BETA0, P_C1, P_C2, P_CD, P_CRR, P_CSTOP, P_D3,
-    P_EPS, P_FZ1, P_FZ2, P_FZ3, P_GA, P_GB, P_GSTOP, P_IS, P_J1, P_J2, P_K1, P_K2, P_K3, P_KBM,
-    P_KI, P_KP, P_KSTOP, P_L3, P_M, P_M1, P_M2, P_MU, P_PREG, P_RHO, P_S0, P_S1, P_S2, P_S2D,
-    P_SUMFZ, P_V0, P_VMINF, P_VTHR,
+    P_A1, P_AMAX, P_AMIN, P_AP1, P_AP2, P_B2, P_C1, P_C2, P_CB0, P_CQ, P_CRR, P_CSTOP, P_EPS,
+    P_FZ1, P_FZ2, P_FZ3, P_GAB, P_GR2, P_GSTOP, P_IS, P_J1, P_J2, P_K1, P_K2, P_K3, P_KBM, P_KI,
+    P_KP, P_KSTOP, P_L3, P_M, P_M1, P_M2, P_MU, P_PREG, P_S0, P_S1, P_S2, P_S2D, P_SB0, P_SUMFZ,
+    P_V0, P_VMINF, P_VTHR,
 )
 
 N_STATES = 13
@@ -207,16 +207,14 @@ def rhs(x, P, phi, vref, vref_dot, m_ext, pset_L, pset_P, afl_L, afl_P, dx, out,
     y3 = fy3
 
     # damper geometry [E7.1]-[E7.3], ISO axes: beta_L = beta0 - gamma, beta_P = beta0 + gamma
-    ga = P[P_GA]
-    gb = P[P_GB]
-    cb0 = math.cos(P[P_BETA0])
-    sb0 = math.sin(P[P_BETA0])
+    cb0 = P[P_CB0]
+    sb0 = P[P_SB0]
     cbl = cb0 * cg + sb0 * sg
     sbl = sb0 * cg - cb0 * sg
     cbp = cb0 * cg - sb0 * sg
     sbp = sb0 * cg + cb0 * sg
-    ab = ga * gb
-    r2 = ga * ga + gb * gb
+    ab = P[P_GAB]
+    r2 = P[P_GR2]
     s_l = math.sqrt(r2 - 2.0 * ab * cbl)
     s_p = math.sqrt(r2 - 2.0 * ab * cbp)
     ds_l = -ab * sbl / s_l
@@ -234,7 +232,7 @@ def rhs(x, P, phi, vref, vref_dot, m_ext, pset_L, pset_P, afl_L, afl_P, dx, out,
     ap1 = P[P_AP1]
     ap2 = P[P_AP2]
     vmin = P[P_VMINF] * v0
-    cq = P[P_CD] * math.sqrt(2.0 / P[P_RHO])
+    cq = P[P_CQ]
     preg = P[P_PREG]
     amin = P[P_AMIN]
     amax = P[P_AMAX]
