@@ -177,6 +177,10 @@ def from_profile(steer: Profile, speed: Profile, duration_s: float) -> Manoeuvre
 def by_name(name: str, model: BusModel, speed_mps: float, duration_s: float | None = None
             ) -> Manoeuvre:
     """The manoeuvre ``name`` in :data:`KINDS` at ``speed_mps`` (m/s)."""
+    if not (math.isfinite(speed_mps) and speed_mps > 0):
+        raise ParameterError(f"speed must be positive, was {speed_mps} m/s")
+    if duration_s is not None and not duration_s > 0:
+        raise ParameterError(f"duration_s must be positive, was {duration_s}")
     if name == "turn-15m":
         return turn(model, speed_mps, 15.0)
     if name == "turn-30m":

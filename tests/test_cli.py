@@ -1,0 +1,46 @@
+"""The `articulation` command: every subcommand has --help; simulate keeps its JSON contract."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from articulation.cli import build_parser, main
+
+SUBCOMMANDS = sorted(build_parser()._subparsers._group_actions[0].choices)
+
+
+@pytest.mark.parametrize("sub", SUBCOMMANDS)
+def test_every_subcommand_has_help(sub, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([sub, "--help"])
+    assert exc.value.code == 0
+    assert "usage: articulation " + sub in capsys.readouterr().out
+
+
+def test_simulate_json_contract(tmp_path):
+    out = tmp_path / "run.npz"
+    proc = subprocess.run(
+        [sys.executable, "-m", "articulation.cli", "simulate", "--manoeuvre", "lane-change",
+         "--speed-kmh", "80", "--load", "empty", "--damping", "alg", "--out", str(out), "--json"],
+        capture_output=True, text=True, check=True, timeout=300)
+    report = json.loads(proc.stdout)
+    for key in ("accomplished", "mean_abs_slip_angle_deg", "peak_articulation_angle_deg",
+                "max_damper_pressure_bar", "oscillation", "peak_amplitudes_deg",
+                "damping_level_shares"):
+        assert key in report
+    assert report["accomplished"] is True
+    assert report["oscillation"] in ("decays", "grows", "sustained")
+    assert report["damping_level_shares"]["D2"] == pytest.approx(1.0)  # Alg = D2 at 80 km/h
+    assert out.exists()
+
+
+def test_simulate_table_output_and_bad_input(capsys):
+    assert main(["simulate", "--manoeuvre", "straight", "--speed-kmh", "30",
+                 "--duration-s", "2"]) == 0
+    text = capsys.readouterr().out
+    assert "mean_abs_slip_angle_deg" in text and "accomplished" in text
+    assert main(["simulate", "--manoeuvre", "straight", "--speed-kmh", "-5",
+                 "--duration-s", "2"]) == 2
+    assert "speed" in capsys.readouterr().err
