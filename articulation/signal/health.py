@@ -656,7 +656,11 @@ def assess_failure_mode(
     s = limits.direction.sign
     with np.errstate(invalid="ignore"):
         met = (s * (x[:, None] - th[None, :]) >= 0.0) & ok[:, None]
-    state = np.where(ok, HealthState.OK + met.sum(axis=1), HealthState.UNKNOWN).astype(np.int8)
+    # Most severe level reached (a level may be undefined, so count from the top, not the sum).
+    state = np.full(n, HealthState.OK, dtype=np.int8)
+    for col, zone in ((0, HealthState.WARNING), (1, HealthState.ACTION), (2, HealthState.STOP)):
+        state[met[:, col]] = zone
+    state[~ok] = HealthState.UNKNOWN
     if baseline is None:
         es = np.full(n, np.nan)
     else:

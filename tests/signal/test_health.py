@@ -242,6 +242,16 @@ def test_assessment_states_per_sample():
     assert np.isnan(a.thresholds[7:]).all()
 
 
+def test_zone_with_undefined_lower_levels():
+    b = Baseline(1.0, 0.1, 50, 0.0)
+    lim = FailureModeLimits(Direction.RISING, stop=LevelLimit(absolute=3.0),
+                            action=LevelLimit(absolute=2.0))  # no warning level
+    a = assess_failure_mode("m", np.arange(4.0), np.array([1.0, 2.0, 2.5, 3.0]),
+                            np.ones(4, bool), b, lim)
+    assert a.state_labels() == ["ok", "action", "action", "stop"]
+    assert not a.threshold_met[:, 0].any()
+
+
 def test_no_baseline_means_unknown():
     a = assess_failure_mode("m", np.arange(3.0), np.ones(3), np.ones(3, bool), None, PLAY_LIMITS)
     assert (a.state == HealthState.UNKNOWN).all() and np.isnan(a.event_state).all()

@@ -191,7 +191,8 @@ def test_covariance_stays_symmetric_positive_definite(seed, q_rel):
     y = linear_wear(rng, noise) + (rng.random(USAGE_S.size) < 0.02) * 50 * noise
     q = q_rel * RATE_MPS**2 / EOL_S
     est, _ = track_trend(USAGE_S, y, rng.random(USAGE_S.size) > 0.1, params(noise, q))
-    c = est.covariance[1:]
+    c = est.covariance[est.n_updates > 0]  # undefined (NaN) before the first valid sample
+    assert np.isnan(est.covariance[est.n_updates == 0]).all()
     np.testing.assert_array_equal(c[:, 0, 1], c[:, 1, 0])
     assert np.all(c[:, 0, 0] > 0.0) and np.all(c[:, 1, 1] > 0.0)
     assert np.all(c[:, 0, 0] * c[:, 1, 1] - c[:, 0, 1] ** 2 > 0.0)
