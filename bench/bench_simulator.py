@@ -61,7 +61,7 @@ def _plain_python_run(model, man, duration_s):
     with plain_python() as loop:
         t0 = time.perf_counter()
         loop(x, ctrl, vst, P, -1, man.steer.array(), man.speed.array(), constant(0.0).array(),
-             np.zeros((0, 3)), np.zeros((0, 7)), 0, n, 2e-4, 50, 5, False, xs, outs, 0)
+             np.zeros((0, 3)), np.zeros((0, 7)), np.zeros((0, 2)), np.zeros(4), 0, n, 2e-4, 50, 5, False, xs, outs, 0)
         return time.perf_counter() - t0, x
 
 

@@ -21,15 +21,16 @@ from articulation.simulator.dynamics import (
     rhs,
 )
 from articulation.simulator.parameters import (
-    P_AMAX, P_AMIN, P_AP1, P_AP2, P_BETA0, P_CD, P_GA, P_GB, P_KBM, P_PREG, P_PRELIEF, P_PSET0, P_RHO,
+    P_A1, P_CTRL_DT, P_AMAX, P_AMIN, P_AP1, P_AP2, P_BETA0, P_CD, P_GA, P_GB, P_KBM, P_PREG, P_PRELIEF, P_PSET0, P_RHO,
     P_S0, P_V0, P_VMINF,
 )
 
 # valve-fault row layout: [valve (0 left, 1 right), kind, onset_s, severity, rate_per_s,
 # max_severity, end_s]; kinds:
 VF_STUCK_OPEN, VF_STUCK_CLOSED, VF_SLUGGISH, VF_DRIFT = range(4)
-N_VALVE_STATE = 8
+N_VALVE_STATE = 10  # valve slots, then the driver's steer correction and path index
 V_PACT, V_PCMD, V_TAU, V_AFL = 0, 2, 4, 6  # each followed by its right-valve entry
+V_STEER_CORR, V_PATH_IDX = 8, 9
 
 # return codes of the kernels
 OK, NONFINITE = 0, 1
@@ -115,6 +116,49 @@ def valve_update(vst, level, t, P, vfaults):
 
 
 @njit(cache=True)
+def driver_correction(x, P, path, gains, vst):
+    """Closed-loop path-following correction to the open-loop steer, rad (not in the paper).
+
+    A Stanley-type law at the front axle: the course error of the front axle (its velocity
+    direction against the tangent of the reference path at the nearest point) plus
+    atan(k_e * e / u) for the signed lateral error e (m) of the axle centre, with gains
+    ``gains = [enabled, k_course (-), k_lateral (1/s), tau_s]``, passed through a first-order
+    lag of ``tau_s`` (the driver's neuromuscular response). Added to the open-loop
+    (feed-forward) steer every controller period and held in between.
+    """
+    if gains[0] == 0.0 or path.shape[0] < 2:
+        return 0.0
+    psi = x[2]
+    a1 = P[P_A1]
+    px = x[0] + a1 * math.cos(psi)
+    py = x[1] + a1 * math.sin(psi)
+    n = path.shape[0]
+    i = int(vst[V_PATH_IDX])
+    best = 1e300
+    best_i = i
+    for j in range(i, min(n - 1, i + 400)):  # the nearest segment start, searching forward
+        d = (path[j, 0] - px) ** 2 + (path[j, 1] - py) ** 2
+        if d < best:
+            best = d
+            best_i = j
+    vst[V_PATH_IDX] = best_i
+    j = min(best_i, n - 2)
+    tx = path[j + 1, 0] - path[j, 0]
+    ty = path[j + 1, 1] - path[j, 1]
+    tl = math.sqrt(tx * tx + ty * ty)
+    tx /= tl
+    ty /= tl
+    e = tx * (py - path[j, 1]) - ty * (px - path[j, 0])  # > 0: axle left of the path
+    course = psi + math.atan2(x[5] + a1 * x[6], x[4])
+    err = math.atan2(ty, tx) - course
+    err = math.atan2(math.sin(err), math.cos(err))
+    u = max(x[4], 1.0)
+    target = gains[1] * err - math.atan(gains[2] * e / u)
+    prev = vst[V_STEER_CORR]
+    return target + (prev - target) * math.exp(-P[P_CTRL_DT] / gains[3])
+
+
+@njit(cache=True)
 def valve_flow_substep(x, P, tau, pset_L, pset_P, afl_L, afl_P):
     """Relief flow through both valves over ``tau`` (s) by backward Euler, in place on ``x``.
 
@@ -176,7 +220,7 @@ def valve_flow_substep(x, P, tau, pset_L, pset_P, afl_L, afl_P):
 
 
 @njit(cache=True)
-def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults,
+def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults, path, gains,
                   k0, n_steps, dt, ctrl_every, out_every, record_last, xs, outs, method=0):
     """Advance ``x`` (in place) by ``n_steps`` steps from step index ``k0``.
 
@@ -184,6 +228,8 @@ def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults,
     splitting for campaigns: half a step of relief-valve flow (:func:`valve_flow_substep`,
     implicit), a full RK4 step of everything else with the valves closed, half a step of flow.
     It removes the valve's stiffness from the step-size limit, so 1 ms steps are stable.
+    ``path`` (n, 2) and ``gains`` (3,): the optional closed-loop driver
+    (:func:`driver_correction`); its correction is added to the open-loop steer.
 
     Rows of ``xs`` (n_rows, 13) and ``outs`` (n_rows, N_OUTPUTS) are written for every step
     index k with k % out_every == 0 (and the end point when ``record_last``). ``vst[0] < 0``
@@ -201,12 +247,16 @@ def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults,
     for i in range(n_steps):
         k = k0 + i
         t = k * dt
-        phi, _ = profile_eval(steer, t)
-        vref, vdot = profile_eval(speed, t)
-        mx, _ = profile_eval(mext, t)
         if k % ctrl_every == 0:
             if not (math.isfinite(x[S_GAMMA]) and math.isfinite(x[S_U])):
                 return row, NONFINITE
+            vst[V_STEER_CORR] = driver_correction(x, P, path, gains, vst)
+        corr = vst[V_STEER_CORR]
+        phi, _ = profile_eval(steer, t)
+        phi += corr
+        vref, vdot = profile_eval(speed, t)
+        mx, _ = profile_eval(mext, t)
+        if k % ctrl_every == 0:
             rhs(x, P, phi, vref, vdot, mx, vst[V_PCMD], vst[V_PCMD + 1], vst[V_AFL],
                 vst[V_AFL + 1], k1, out, True)
             level = controller_update(ctrl, t, x, out, P, strategy, external_bits(ext, t))
@@ -246,6 +296,7 @@ def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults,
             outs[row, :] = out
             row += 1
         phi_h, _ = profile_eval(steer, t + h2)
+        phi_h += corr
         vref_h, vdot_h = profile_eval(speed, t + h2)
         mx_h, _ = profile_eval(mext, t + h2)
         for j in range(N_STATES):
@@ -255,6 +306,7 @@ def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults,
             xt[j] = x[j] + h2 * k2[j]
         rhs(xt, P, phi_h, vref_h, vdot_h, mx_h, psl, psp, afl, afp, k3, out, False)
         phi_e, _ = profile_eval(steer, t + dt)
+        phi_e += corr
         vref_e, vdot_e = profile_eval(speed, t + dt)
         mx_e, _ = profile_eval(mext, t + dt)
         for j in range(N_STATES):
@@ -268,6 +320,7 @@ def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults,
     if record_last:
         t = (k0 + n_steps) * dt
         phi, _ = profile_eval(steer, t)
+        phi += vst[V_STEER_CORR]
         vref, vdot = profile_eval(speed, t)
         mx, _ = profile_eval(mext, t)
         rhs(x, P, phi, vref, vdot, mx, vst[V_PACT], vst[V_PACT + 1], vst[V_AFL], vst[V_AFL + 1],

@@ -198,3 +198,41 @@ def mirrored(m: Manoeuvre) -> Manoeuvre:
     from dataclasses import replace
 
     return replace(m, steer=Profile(rows), steer_amplitude_rad=-m.steer_amplitude_rad)
+
+
+def reference_path(man: Manoeuvre, model: BusModel, spacing_m: float = 0.25) -> np.ndarray:
+    """The required path of the front-axle centre, shape (n, 2), inertial X, Y in m.
+
+    For the closed-loop driver (not in the paper). Turn: the path whose curvature follows the
+    trapezoid in arc length (clothoid, arc of the required radius, clothoid: 90 degrees in all,
+    as the hold time of spec 10.1 is sized), then straight. Lane change: the kinematic path
+    y = W (s/L - sin(2 pi s/L)/(2 pi)) over L = V T (spec 10.2), then straight at W.
+    Straight and profile manoeuvres: the X axis.
+    """
+    v = man.speed_mps
+    x_start = model.vehicle.a1 + v * man.t_start_s  # axle 1 when the steer input starts
+    lead = np.arange(-50.0, x_start, spacing_m)
+    far = v * man.duration_s + 100.0
+    if man.kind == "turn":
+        # curvature follows the trapezoid in arc length: clothoid, arc of radius R, clothoid
+        v_axle = man.info["steady_state"]["omega_radps"] * man.radius_m  # front-axle speed
+        ramp = v_axle * man.info["ramp_s"]
+        hold = v_axle * man.info["hold_s"]
+        s = np.arange(0.0, 2 * ramp + hold + far, spacing_m / 5)
+        kappa = np.interp(s, [0.0, ramp, ramp + hold, 2 * ramp + hold],
+                          [0.0, 1.0, 1.0, 0.0], right=0.0) / man.radius_m
+        heading = np.concatenate(([0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * np.diff(s))))
+        x = x_start + np.concatenate(([0.0], np.cumsum(np.cos(heading[:-1]) * np.diff(s))))
+        y = np.concatenate(([0.0], np.cumsum(np.sin(heading[:-1]) * np.diff(s))))
+        return np.vstack((np.column_stack((lead, np.zeros_like(lead))),
+                          np.column_stack((x, y))[::5]))
+    if man.kind == "lane-change":
+        length = v * (man.t_end_steer_s - man.t_start_s)
+        s = np.arange(0.0, length, spacing_m)
+        y = man.lane_width_m * (s / length - np.sin(2 * math.pi * s / length) / (2 * math.pi))
+        post = np.arange(x_start + length, x_start + far, spacing_m)
+        return np.vstack((np.column_stack((lead, np.zeros_like(lead))),
+                          np.column_stack((x_start + s, y)),
+                          np.column_stack((post, np.full_like(post, man.lane_width_m)))))
+    xs = np.arange(-50.0, x_start + far, spacing_m)
+    return np.column_stack((xs, np.zeros_like(xs)))

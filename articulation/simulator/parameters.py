@@ -221,7 +221,7 @@ class JointGeometry:
  P_TL_SW, P_TL_G, P_BAND0, P_BAND1, P_BAND2, P_BAND_HYST, P_MIN_HOLD,
  P_LT0, P_LT1, P_LT2, P_LT3, P_LS0, P_LS1, P_LS2, P_LS3,
  P_PSET0, P_PSET1, P_PSET2, P_PSET3,
- P_CB0, P_SB0, P_GAB, P_GR2, P_CQ, N_PARAMS) = range(80)
+ P_CB0, P_SB0, P_GAB, P_GR2, P_CQ, P_CTRL_DT, N_PARAMS) = range(81)
 
 
 def kernel_vector(model: BusModel) -> np.ndarray:
@@ -257,6 +257,7 @@ def kernel_vector(model: BusModel) -> np.ndarray:
     p[[P_CB0, P_SB0, P_GAB, P_GR2, P_CQ]] = [
         math.cos(g.beta0_rad), math.sin(g.beta0_rad), g.a_m * g.b_m, g.a_m**2 + g.b_m**2,
         v.C_d * math.sqrt(2.0 / v.rho)]
+    p[P_CTRL_DT] = o.controller_period_s
     return p
 
 

@@ -56,6 +56,11 @@ class Simulator:
         Integration step, s (default 0.2 ms, the paper's).
     output_dt_s : float
         Output interval, s; a multiple of ``dt_s`` (default 1 ms).
+    driver_path_m : ndarray, shape (n, 2), optional
+        Reference path of the front-axle centre (inertial X, Y in m) for the closed-loop driver
+        (not in the paper); without it the steer is open loop. ``driver_gains``: (course gain,
+        -; lateral gain, 1/s; response lag, s) of
+        :func:`articulation.simulator.integrators.driver_correction`.
     integrator : {"rk4", "split"}
         ``rk4``: the reference (use dt_s = 0.2 ms). ``split``: the campaign path, implicit
         valve flow split from an RK4 step of the rest (use dt_s = 1 ms); its error against the
@@ -65,7 +70,10 @@ class Simulator:
     def __init__(self, model: BusModel, steer: Profile, speed: Profile, strategy: str = "alg",
                  faults: Iterable = (), emergencies: Iterable[EmergencyInput] = (),
                  joint_moment: Profile | None = None, dt_s: float = REFERENCE_DT_S,
-                 output_dt_s: float = 1e-3, integrator: str = "rk4", meta: dict | None = None):
+                 output_dt_s: float = 1e-3, integrator: str = "rk4",
+                 driver_path_m: np.ndarray | None = None,
+                 driver_gains: tuple[float, float, float] = (0.5, 0.3, 0.2),
+                 meta: dict | None = None):
         if strategy not in STRATEGIES:
             raise ParameterError(f"strategy must be one of {list(STRATEGIES)}, was {strategy!r}")
         if integrator not in ("rk4", "split"):
@@ -87,6 +95,19 @@ class Simulator:
         self._ext = emergency_table(self._emergencies)
         self._vfaults = valve_fault_table(self.faults)
         self._strategy_code = STRATEGIES[strategy]
+        if driver_path_m is None:
+            self._path = np.zeros((0, 2))
+            self._gains = np.zeros(4)
+        else:
+            path = np.ascontiguousarray(driver_path_m, dtype=float)
+            if path.ndim != 2 or path.shape[1] != 2 or path.shape[0] < 2 or \
+                    not np.all(np.isfinite(path)):
+                raise ParameterError(f"driver_path_m must be a finite (n >= 2, 2) array, "
+                                     f"was shape {path.shape}")
+            self._path = path
+            if driver_gains[2] <= 0:
+                raise ParameterError(f"driver lag must be positive, was {driver_gains[2]} s")
+            self._gains = np.array([1.0, *driver_gains])
         self.x = np.zeros(N_STATES)
         self.x[S_U] = speed(0.0)
         self._ctrl = initial_controller_state(self._strategy_code)
@@ -98,7 +119,7 @@ class Simulator:
             "model": {"vehicle": dataclasses.asdict(model.vehicle),
                       "options": dataclasses.asdict(model.options)},
             "strategy": strategy, "dt_s": self.dt_s, "output_dt_s": output_dt_s,
-            "integrator": integrator,
+            "integrator": integrator, "closed_loop_driver": driver_path_m is not None,
             "faults": [_fault_dict(f) for f in self.faults],
         } | (meta or {})
 
@@ -135,7 +156,8 @@ class Simulator:
         outs = np.empty((n_rows, N_OUTPUTS))
         rows, status = integrate_rk4(
             self.x, self._ctrl, self._vst, self._P, self._strategy_code, self._steer,
-            self._speed, self._mext, self._ext, self._vfaults, self.k, n, self.dt_s,
+            self._speed, self._mext, self._ext, self._vfaults, self._path, self._gains,
+            self.k, n, self.dt_s,
             self.ctrl_every, self.out_every, False, xs, outs, self._method)
         t = (first + self.out_every * np.arange(rows)) * self.dt_s
         self._chunks.append((t, xs[:rows], outs[:rows]))
@@ -151,7 +173,8 @@ class Simulator:
         outs = np.empty((1, N_OUTPUTS))
         x = self.x.copy()
         _k(x, self._ctrl.copy(), self._vst.copy(), self._P, self._strategy_code, self._steer,
-           self._speed, self._mext, self._ext, self._vfaults, self.k, 0, self.dt_s,
+           self._speed, self._mext, self._ext, self._vfaults, self._path, self._gains,
+           self.k, 0, self.dt_s,
            self.ctrl_every, self.out_every, True, xs, outs, self._method)
         parts = [c for c in self._chunks if c[0].size]
         t = np.concatenate([c[0] for c in parts] + [np.array([self.t_s])])

@@ -299,3 +299,19 @@ def test_stuck_open_valve_removes_damping():
     assert ev.oscillation == "grows"
     steer = r.window(2.0, 6.0)
     assert np.max(np.abs(r["dp_L"][steer])) < 2e5  # < 2 bar although the joint moves
+
+
+def test_closed_loop_driver_tracks_the_lane_better_than_open_loop():
+    from scipy.spatial import cKDTree
+
+    man = mv.lane_change(EMPTY_MODEL, kmh_to_mps(60))
+    path = mv.reference_path(man, EMPTY_MODEL)
+    tree = cKDTree(path)
+    errors = {}
+    for name, drv in (("open", None), ("driver", path)):
+        r = simulate(EMPTY_MODEL, man.steer, man.speed, 9.0, "D1", driver_path_m=drv,
+                     output_dt_s=1e-2)
+        errors[name] = tree.query(r.positions()["axle1"])[0].max()
+    assert errors["driver"] < 0.5 * errors["open"], errors
+    with pytest.raises(ValueError, match="driver_path_m"):
+        Simulator(EMPTY_MODEL, man.steer, man.speed, driver_path_m=np.zeros((1, 3)))
