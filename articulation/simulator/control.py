@@ -17,11 +17,33 @@ import numpy as np
 from numba import njit
 
 from articulation.simulator.dynamics import (
-    O_A1X, O_ALPHA1, O_ALPHA2, O_ALPHA3, O_DSW, S_GAMMA, S_U,
+    O_A1X,
+    O_ALPHA1,
+    O_ALPHA2,
+    O_ALPHA3,
+    O_DSW,
+    S_GAMMA,
+    S_U,
 )
 from articulation.simulator.parameters import (
-    P_BAND0, P_BAND1, P_BAND2, P_BAND_HYST, P_DECEL, P_EM_LATCH, P_GAL_HI, P_GAL_LO, P_GAL_VHI,
-    P_GAL_VLO, P_LS0, P_LT0, P_MIN_HOLD, P_SLIP_LIM, P_TE_G, P_TE_SW, P_TL_G, P_TL_SW,
+    P_BAND0,
+    P_BAND1,
+    P_BAND2,
+    P_BAND_HYST,
+    P_DECEL,
+    P_EM_LATCH,
+    P_GAL_HI,
+    P_GAL_LO,
+    P_GAL_VHI,
+    P_GAL_VLO,
+    P_LS0,
+    P_LT0,
+    P_MIN_HOLD,
+    P_SLIP_LIM,
+    P_TE_G,
+    P_TE_SW,
+    P_TL_G,
+    P_TL_SW,
 )
 
 #: Strategy codes: fixed levels 0..3 (D0, D1, D2, Dmax) or the algorithm.

@@ -15,7 +15,10 @@ import numpy as np
 
 from articulation.errors import ParameterError
 from articulation.simulator.integrators import (
-    VF_DRIFT, VF_SLUGGISH, VF_STUCK_CLOSED, VF_STUCK_OPEN,
+    VF_DRIFT,
+    VF_SLUGGISH,
+    VF_STUCK_CLOSED,
+    VF_STUCK_OPEN,
 )
 
 _LINEAR, _SINE = 0.0, 1.0

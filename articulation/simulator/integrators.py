@@ -17,12 +17,37 @@ from numba import njit
 
 from articulation.simulator.control import C_CAUSES, C_LEVEL, C_TURNING, controller_update
 from articulation.simulator.dynamics import (
-    N_OUTPUTS, N_STATES, O_EMERG, O_LEVEL, O_TURNING, S_GAMMA, S_PL1, S_PP1, S_U, orifice_area,
+    N_OUTPUTS,
+    N_STATES,
+    O_EMERG,
+    O_LEVEL,
+    O_TURNING,
+    S_GAMMA,
+    S_PL1,
+    S_PP1,
+    S_U,
+    orifice_area,
     rhs,
 )
 from articulation.simulator.parameters import (
-    P_A1, P_CTRL_DT, P_AMAX, P_AMIN, P_AP1, P_AP2, P_BETA0, P_CD, P_GA, P_GB, P_KBM, P_PREG, P_PRELIEF, P_PSET0, P_RHO,
-    P_S0, P_V0, P_VMINF,
+    P_A1,
+    P_AMAX,
+    P_AMIN,
+    P_AP1,
+    P_AP2,
+    P_BETA0,
+    P_CD,
+    P_CTRL_DT,
+    P_GA,
+    P_GB,
+    P_KBM,
+    P_PREG,
+    P_PRELIEF,
+    P_PSET0,
+    P_RHO,
+    P_S0,
+    P_V0,
+    P_VMINF,
 )
 
 # valve-fault row layout: [valve (0 left, 1 right), kind, onset_s, severity, rate_per_s,

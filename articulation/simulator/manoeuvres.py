@@ -20,7 +20,15 @@ from scipy.optimize import root
 
 from articulation.errors import ParameterError, SimulationError
 from articulation.simulator.dynamics import (
-    N_OUTPUTS, N_STATES, S_GAMMA, S_U, S_V, S_W1, S_W2, S_Z, rhs,
+    N_OUTPUTS,
+    N_STATES,
+    S_GAMMA,
+    S_U,
+    S_V,
+    S_W1,
+    S_W2,
+    S_Z,
+    rhs,
 )
 from articulation.simulator.inputs import Profile, constant, sine_period, trapezoid
 from articulation.simulator.parameters import BusModel, kernel_vector

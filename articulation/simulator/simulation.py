@@ -17,7 +17,11 @@ from articulation.errors import ParameterError, SimulationError
 from articulation.simulator.control import STRATEGIES, initial_controller_state
 from articulation.simulator.dynamics import N_OUTPUTS, N_STATES, S_U
 from articulation.simulator.inputs import (
-    EmergencyInput, Profile, constant, emergency_table, valve_fault_table,
+    EmergencyInput,
+    Profile,
+    constant,
+    emergency_table,
+    valve_fault_table,
 )
 from articulation.simulator.integrators import N_VALVE_STATE, NONFINITE, integrate_rk4
 from articulation.simulator.parameters import BusModel, kernel_vector

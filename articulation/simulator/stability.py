@@ -13,7 +13,18 @@ from scipy.optimize import brentq
 
 from articulation.errors import SimulationError
 from articulation.simulator.dynamics import (
-    N_OUTPUTS, N_STATES, S_GAMMA, S_PL1, S_PL2, S_PP1, S_PP2, S_U, S_V, S_W1, S_W2, rhs,
+    N_OUTPUTS,
+    N_STATES,
+    S_GAMMA,
+    S_PL1,
+    S_PL2,
+    S_PP1,
+    S_PP2,
+    S_U,
+    S_V,
+    S_W1,
+    S_W2,
+    rhs,
 )
 from articulation.simulator.parameters import BusModel, kernel_vector
 

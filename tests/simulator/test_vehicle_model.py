@@ -7,13 +7,29 @@ import pytest
 
 from articulation.simulator import manoeuvres as mv
 from articulation.simulator.dynamics import (
-    N_OUTPUTS, N_STATES, O_MD, S_GAMMA, S_PL1, S_PL2, S_PP1, S_PP2, S_U, S_W1, S_Z,
-    damper_geometry, rhs,
+    N_OUTPUTS,
+    N_STATES,
+    O_MD,
+    S_GAMMA,
+    S_PL1,
+    S_PL2,
+    S_PP1,
+    S_PP2,
+    S_U,
+    S_W1,
+    S_Z,
+    damper_geometry,
+    rhs,
 )
 from articulation.simulator.inputs import constant, sine_period
 from articulation.simulator.integrators import rk4_step
 from articulation.simulator.parameters import (
-    EMPTY, LEVEL_SET_POINT_PA, LOADED, BusModel, JointGeometry, kernel_vector,
+    EMPTY,
+    LEVEL_SET_POINT_PA,
+    LOADED,
+    BusModel,
+    JointGeometry,
+    kernel_vector,
     static_load_check,
 )
 from articulation.simulator.simulation import Simulator, simulate
