@@ -40,12 +40,22 @@ class CaseKey:
 
 
 def run_case(key: CaseKey, paper_literal_tyres: bool = False) -> dict:
-    """Simulate and evaluate one case; a JSON-ready dict."""
+    """Simulate and evaluate one case, open loop and with the closed-loop driver; a dict."""
     model = BusModel.for_load(key.load, paper_literal_tyres=paper_literal_tyres)
     man = mv.by_name(key.manoeuvre, model, kmh_to_mps(key.speed_kmh))
     res = simulate(model, man.steer, man.speed, man.duration_s, key.strategy,
                    output_dt_s=2e-3)
     ev = evaluate(res, man, model.options.gamma_stop_rad).as_dict()
+    road = mv.reference_path(man, model)
+    closed = simulate(model, man.steer, man.speed, man.duration_s, key.strategy,
+                      output_dt_s=2e-3, driver_path_m=road)
+    cev = evaluate(closed, man, model.options.gamma_stop_rad, reference_path_m=road)
+    ev["closed_loop"] = {
+        "accomplished": cev.accomplished, "stable": cev.stable,
+        "max_path_deviation_m": cev.max_path_deviation_m,
+        "mean_abs_slip_angle_deg": cev.mean_abs_slip_angle_deg,
+        "peak_articulation_angle_deg": cev.peak_articulation_angle_deg,
+        "oscillation": cev.oscillation}
     return {"load": key.load, "manoeuvre": key.manoeuvre, "speed_kmh": key.speed_kmh,
             "strategy": key.strategy, "in_paper": key.strategy in TABLE2[
                 (key.manoeuvre, int(key.speed_kmh))],
@@ -102,6 +112,9 @@ def findings(rows: list[dict]) -> dict:
         out[f"{load}: cases not accomplished"] = [
             f"{r['manoeuvre']} {r['speed_kmh']:g} km/h {r['strategy']}"
             for r in in_paper if not r["accomplished"]]
+        out[f"{load}: cases not accomplished with the closed-loop driver"] = [
+            f"{r['manoeuvre']} {r['speed_kmh']:g} km/h {r['strategy']}"
+            for r in in_paper if not r["closed_loop"]["accomplished"]]
         ranks = []
         for (m, v), strategies in TABLE2.items():
             masa = {s: get(load, m, float(v), s)["mean_abs_slip_angle_deg"] for s in strategies}
@@ -122,8 +135,9 @@ def markdown_table(rows: list[dict], found: dict) -> str:
     for load in LOADS:
         lines += [f"## {load}", "",
                   "| manoeuvre | km/h | strategy | in paper | accomplished | path | MASA deg | "
-                  "peak gamma deg | max p bar | oscillation | peaks deg | levels |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "peak gamma deg | max p bar | oscillation | peaks deg | levels | "
+                  "closed loop: accomplished | deviation m | MASA deg |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
             if r["load"] != load:
                 continue
@@ -136,7 +150,11 @@ def markdown_table(rows: list[dict], found: dict) -> str:
                 f"{'yes' if r['in_paper'] else 'no'} | {'yes' if r['accomplished'] else 'NO'} | "
                 f"{path} | {r['mean_abs_slip_angle_deg']:.3f} | "
                 f"{r['peak_articulation_angle_deg']:.2f} | {r['max_damper_pressure_bar']:.1f} | "
-                f"{r['oscillation']} | {peaks} | {levels} |")
+                f"{r['oscillation']} | {peaks} | {levels} | "
+                f"{'yes' if r['closed_loop']['accomplished'] else 'NO'}"
+                f"{'' if r['closed_loop']['stable'] else ' (unstable)'} | "
+                f"{r['closed_loop']['max_path_deviation_m']:.2f} | "
+                f"{r['closed_loop']['mean_abs_slip_angle_deg']:.3f} |")
         lines.append("")
     lines += ["## Findings", ""]
     for k, v in found.items():

@@ -43,6 +43,7 @@ class Evaluation:
     path: dict = field(default_factory=dict)
     max_speed_error_pct: float = 0.0
     emergency_share: float = 0.0
+    max_path_deviation_m: float | None = None  # against the reference path, when given
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -100,8 +101,29 @@ def classify_oscillation(peaks_rad: np.ndarray, hit_stop: bool) -> tuple[str, fl
     return "sustained", ratio
 
 
-def evaluate(result: SimulationResult, man: Manoeuvre, gamma_stop_rad: float) -> Evaluation:
-    """The section-13 evaluation of ``result`` for manoeuvre ``man``."""
+MAX_PATH_DEVIATION_M = 0.5  # lane margin of a 2.55 m bus in a 3.5 m lane
+
+
+def path_deviation(result: SimulationResult, path_m: np.ndarray, mask: np.ndarray) -> float:
+    """Largest distance of the front-axle centre from the polyline ``path_m`` (n, 2) over the
+    samples of ``mask``, m. The polyline is resampled at 1 cm, so the figure is the distance to
+    the path within 5 mm."""
+    from scipy.spatial import cKDTree
+
+    seg = np.linalg.norm(np.diff(path_m, axis=0), axis=1)
+    s = np.concatenate(([0.0], np.cumsum(seg)))
+    fine = np.arange(0.0, s[-1], 0.01)
+    dense = np.column_stack((np.interp(fine, s, path_m[:, 0]), np.interp(fine, s, path_m[:, 1])))
+    return float(cKDTree(dense).query(result.positions()["axle1"][mask])[0].max())
+
+
+def evaluate(result: SimulationResult, man: Manoeuvre, gamma_stop_rad: float,
+             reference_path_m: np.ndarray | None = None) -> Evaluation:
+    """The section-13 evaluation of ``result`` for manoeuvre ``man``.
+
+    With ``reference_path_m`` (the closed-loop driver's road, shape (n, 2), m) the path
+    criterion is instead: the front-axle centre stays within 0.5 m of it over W_eval.
+    """
     t = result.t_s
     w_end = man.t_end_steer_s + 2.0 if man.kind in ("turn", "lane-change") else t[-1]
     w = result.window(man.t_start_s, w_end)
@@ -140,6 +162,11 @@ def evaluate(result: SimulationResult, man: Manoeuvre, gamma_stop_rad: float) ->
         path_ok = abs(offset - man.lane_width_m) <= 0.5
     else:
         path_ok = True
+    deviation = None
+    if reference_path_m is not None:
+        deviation = path_deviation(result, reference_path_m, w)
+        path["max_path_deviation_m"] = deviation
+        path_ok = deviation <= MAX_PATH_DEVIATION_M
     w1_end = abs(float(result["omega1"][-1]))
     returned = w1_end < 1e-12 or float(result["u"][-1]) / w1_end >= 500.0
     levels = result["damping_level"][w]
@@ -154,4 +181,5 @@ def evaluate(result: SimulationResult, man: Manoeuvre, gamma_stop_rad: float) ->
         peak_amplitudes_deg=[float(p) * DEG_PER_RAD for p in peaks[:12]],
         amplitude_ratio=ratio, damping_level_shares=shares, path=path,
         max_speed_error_pct=speed_err,
-        emergency_share=float(np.mean(result["emergency"][w] > 0)))
+        emergency_share=float(np.mean(result["emergency"][w] > 0)),
+        max_path_deviation_m=deviation)

@@ -31,6 +31,7 @@ from articulation.simulator.dynamics import (
 )
 from articulation.simulator.parameters import (
     P_A1,
+    P_B2,
     P_AMAX,
     P_AMIN,
     P_AP1,
@@ -144,12 +145,14 @@ def valve_update(vst, level, t, P, vfaults):
 def driver_correction(x, P, path, gains, vst):
     """Closed-loop path-following correction to the open-loop steer, rad (not in the paper).
 
-    A Stanley-type law at the front axle: the course error of the front axle (its velocity
-    direction against the tangent of the reference path at the nearest point) plus
-    atan(k_e * e / u) for the signed lateral error e (m) of the axle centre, with gains
-    ``gains = [enabled, k_course (-), k_lateral (1/s), tau_s]``, passed through a first-order
-    lag of ``tau_s`` (the driver's neuromuscular response). Added to the open-loop
-    (feed-forward) steer every controller period and held in between.
+    A preview (pure-pursuit) driver at the front axle: the target is the path point a preview
+    distance L_d = max(4 m, T_p * u) ahead; the steer that would reach it along an arc is
+    atan(2 L sin(alpha) / L_d), alpha being the angle between the axle's course and the line to
+    the target (L = wheelbase). The same law evaluated for a vehicle exactly on the path (from
+    the nearest path point along the path tangent) is subtracted, so the correction is zero on
+    the path and the open-loop steer stays the feed-forward. ``gains = [enabled, k (-),
+    T_p (s), tau_s (s)]``; the correction passes a first-order lag of ``tau_s`` (the driver's
+    neuromuscular response), is limited to +-0.5 rad, and is held between controller updates.
     """
     if gains[0] == 0.0 or path.shape[0] < 2:
         return 0.0
@@ -161,24 +164,26 @@ def driver_correction(x, P, path, gains, vst):
     i = int(vst[V_PATH_IDX])
     best = 1e300
     best_i = i
-    for j in range(i, min(n - 1, i + 400)):  # the nearest segment start, searching forward
+    for j in range(i, min(n - 1, i + 400)):  # the nearest path point, searching forward
         d = (path[j, 0] - px) ** 2 + (path[j, 1] - py) ** 2
         if d < best:
             best = d
             best_i = j
     vst[V_PATH_IDX] = best_i
-    j = min(best_i, n - 2)
-    tx = path[j + 1, 0] - path[j, 0]
-    ty = path[j + 1, 1] - path[j, 1]
-    tl = math.sqrt(tx * tx + ty * ty)
-    tx /= tl
-    ty /= tl
-    e = tx * (py - path[j, 1]) - ty * (px - path[j, 0])  # > 0: axle left of the path
-    course = psi + math.atan2(x[5] + a1 * x[6], x[4])
-    err = math.atan2(ty, tx) - course
-    err = math.atan2(math.sin(err), math.cos(err))
     u = max(x[4], 1.0)
-    target = gains[1] * err - math.atan(gains[2] * e / u)
+    ld = max(4.0, gains[2] * u)
+    k = best_i
+    while k < n - 1 and (path[k, 0] - px) ** 2 + (path[k, 1] - py) ** 2 < ld * ld:
+        k += 1
+    j = min(best_i, n - 2)
+    tangent = math.atan2(path[j + 1, 1] - path[j, 1], path[j + 1, 0] - path[j, 0])
+    course = psi + math.atan2(x[5] + a1 * x[6], x[4])
+    alpha = math.atan2(path[k, 1] - py, path[k, 0] - px) - course
+    alpha0 = math.atan2(path[k, 1] - path[j, 1], path[k, 0] - path[j, 0]) - tangent
+    wheelbase = P[P_A1] + P[P_B2]
+    target = gains[1] * (math.atan(2.0 * wheelbase * math.sin(alpha) / ld)
+                         - math.atan(2.0 * wheelbase * math.sin(alpha0) / ld))
+    target = max(-0.5, min(0.5, target))
     prev = vst[V_STEER_CORR]
     return target + (prev - target) * math.exp(-P[P_CTRL_DT] / gains[3])
 

@@ -211,9 +211,8 @@ def mirrored(m: Manoeuvre) -> Manoeuvre:
 def reference_path(man: Manoeuvre, model: BusModel, spacing_m: float = 0.25) -> np.ndarray:
     """The required path of the front-axle centre, shape (n, 2), inertial X, Y in m.
 
-    For the closed-loop driver (not in the paper). Turn: the path whose curvature follows the
-    trapezoid in arc length (clothoid, arc of the required radius, clothoid: 90 degrees in all,
-    as the hold time of spec 10.1 is sized), then straight. Lane change: the kinematic path
+    For the closed-loop driver (not in the paper). Turn: the road geometry, straight,
+    clothoid, arc of the required radius, clothoid, straight (90 degrees in all). Lane change: the kinematic path
     y = W (s/L - sin(2 pi s/L)/(2 pi)) over L = V T (spec 10.2), then straight at W.
     Straight and profile manoeuvres: the X axis.
     """
@@ -222,16 +221,20 @@ def reference_path(man: Manoeuvre, model: BusModel, spacing_m: float = 0.25) -> 
     lead = np.arange(-50.0, x_start, spacing_m)
     far = v * man.duration_s + 100.0
     if man.kind == "turn":
-        # curvature follows the trapezoid in arc length: clothoid, arc of radius R, clothoid
-        v_axle = man.info["steady_state"]["omega_radps"] * man.radius_m  # front-axle speed
-        ramp = v_axle * man.info["ramp_s"]
-        hold = v_axle * man.info["hold_s"]
-        s = np.arange(0.0, 2 * ramp + hold + far, spacing_m / 5)
-        kappa = np.interp(s, [0.0, ramp, ramp + hold, 2 * ramp + hold],
-                          [0.0, 1.0, 1.0, 0.0], right=0.0) / man.radius_m
-        heading = np.concatenate(([0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * np.diff(s))))
-        x = x_start + np.concatenate(([0.0], np.cumsum(np.cos(heading[:-1]) * np.diff(s))))
-        y = np.concatenate(([0.0], np.cumsum(np.sin(heading[:-1]) * np.diff(s))))
+        # the road: straight, a clothoid transition as long as the steer ramp (at the front
+        # axle's speed), an arc of the required radius, a clothoid, straight; 90 degrees in all
+        # (road design practice; the arc is shortened by the transitions).
+        r = man.radius_m
+        v_axle = man.info["steady_state"]["omega_radps"] * r
+        ramp = min(v_axle * man.info["ramp_s"], r * math.pi / 2)
+        arc = r * math.pi / 2 - ramp
+        fine = spacing_m / 5
+        s = np.arange(0.0, 2 * ramp + arc + far, fine)
+        kappa = np.interp(s, [0.0, ramp, ramp + arc, 2 * ramp + arc], [0.0, 1.0, 1.0, 0.0],
+                          right=0.0) / r
+        heading = np.concatenate(([0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * fine)))
+        x = x_start + np.concatenate(([0.0], np.cumsum(np.cos(heading[:-1]) * fine)))
+        y = np.concatenate(([0.0], np.cumsum(np.sin(heading[:-1]) * fine)))
         return np.vstack((np.column_stack((lead, np.zeros_like(lead))),
                           np.column_stack((x, y))[::5]))
     if man.kind == "lane-change":

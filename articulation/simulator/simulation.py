@@ -62,8 +62,8 @@ class Simulator:
         Output interval, s; a multiple of ``dt_s`` (default 1 ms).
     driver_path_m : ndarray, shape (n, 2), optional
         Reference path of the front-axle centre (inertial X, Y in m) for the closed-loop driver
-        (not in the paper); without it the steer is open loop. ``driver_gains``: (course gain,
-        -; lateral gain, 1/s; response lag, s) of
+        (not in the paper); without it the steer is open loop. ``driver_gains``: (gain, -;
+        preview time, s; response lag, s) of
         :func:`articulation.simulator.integrators.driver_correction`.
     integrator : {"rk4", "split"}
         ``rk4``: the reference (use dt_s = 0.2 ms). ``split``: the campaign path, implicit
@@ -76,7 +76,7 @@ class Simulator:
                  joint_moment: Profile | None = None, dt_s: float = REFERENCE_DT_S,
                  output_dt_s: float = 1e-3, integrator: str = "rk4",
                  driver_path_m: np.ndarray | None = None,
-                 driver_gains: tuple[float, float, float] = (0.5, 0.3, 0.2),
+                 driver_gains: tuple[float, float, float] = (1.0, 0.7, 0.15),
                  meta: dict | None = None):
         if strategy not in STRATEGIES:
             raise ParameterError(f"strategy must be one of {list(STRATEGIES)}, was {strategy!r}")
@@ -170,7 +170,8 @@ class Simulator:
             raise SimulationError(f"the state became non-finite near t = {self.t_s:.3f} s")
 
     def result(self) -> SimulationResult:
-        """Everything recorded so far plus the current state as the last row."""
+        """Everything recorded so far on the output grid, plus the current state as the last row
+        when it lies on the grid (so the time axis stays uniform)."""
         from articulation.simulator.integrators import integrate_rk4 as _k
 
         xs = np.empty((1, N_STATES))
@@ -181,11 +182,11 @@ class Simulator:
            self.k, 0, self.dt_s,
            self.ctrl_every, self.out_every, True, xs, outs, self._method)
         parts = [c for c in self._chunks if c[0].size]
-        t = np.concatenate([c[0] for c in parts] + [np.array([self.t_s])])
-        states = np.concatenate([c[1] for c in parts] + [xs])
-        outputs = np.concatenate([c[2] for c in parts] + [outs])
-        if t.size >= 2 and math.isclose(t[-1], t[-2]):
-            t, states, outputs = t[:-1], states[:-1], outputs[:-1]
+        if self.k % self.out_every == 0 or not parts:  # the end point, when on the grid
+            parts.append((np.array([self.t_s]), xs, outs))
+        t = np.concatenate([c[0] for c in parts])
+        states = np.concatenate([c[1] for c in parts])
+        outputs = np.concatenate([c[2] for c in parts])
         return SimulationResult(t_s=t, states=states, outputs=outputs, meta=dict(self.meta))
 
 
