@@ -245,6 +245,16 @@ def angle_error(out, truth):
     return out.angle_rad - truth.at(out.t_s)[:, 0]
 
 
+def rows(out, mask):
+    """The output rows selected by a boolean mask (fault events kept as they are)."""
+    return FusionOutput(
+        **{
+            f: getattr(out, f)[mask] if not f.startswith("event_") else getattr(out, f)
+            for f in out.__dataclass_fields__
+        }
+    )
+
+
 def assert_outputs_equal(a, b, *, atol=0.0):
     """Field-by-field equality; floats to ``atol`` absolute (relative for large values)."""
     for f in a.__dataclass_fields__:
@@ -455,14 +465,13 @@ def test_single_outlier_never_enters_and_is_counted():
     i = np.searchsorted(streams.angle_t_s, 20.0)
     z[i] += 10.0 * DEG
     out, fus = run(streams.replace_angle(streams.angle_t_s, z))
-    clean, _ = run(streams)
+    clean, clean_fus = run(streams)
     assert out.event_t_s.size == 0  # one sample is not a fault
-    assert fus.counters["primary_rejected"] == 1 + run(streams)[1].counters["primary_rejected"]
-    # The rejected sample left no trace: identical to the clean run until the next sample.
-    k = np.searchsorted(out.t_s, streams.angle_t_s[i])
-    assert out.angle_rad[k] == pytest.approx(
-        clean.angle_rad[k - 1] + clean.rate_radps[k - 1] * 0.01, abs=0.05 * DEG
-    )
+    assert fus.counters["primary_rejected"] == clean_fus.counters["primary_rejected"] + 1
+    # Identical to the clean run before the outlier; afterwards only the one missing update
+    # of a healthy sample differs (a few millidegrees), never the 10 deg.
+    before = out.t_s < streams.angle_t_s[i]
+    assert_outputs_equal(rows(out, before), rows(clean, before))
     assert np.max(np.abs(out.angle_rad - clean.angle_rad)) < 0.01 * DEG
 
 
@@ -628,7 +637,6 @@ FAULT_CASES = [
 
 @pytest.mark.parametrize(("fault", "kwargs", "expected", "target_s"), FAULT_CASES)
 def test_fault_detected_classified_within_target(fault, kwargs, expected, target_s):
-    delays = []
     for seed in range(3):
         truth, streams, rng = scenario(200 + seed, 100.0)
         t0 = 60.0 + 3.7 * seed  # different phases of the drive
@@ -637,7 +645,6 @@ def test_fault_detected_classified_within_target(fault, kwargs, expected, target
         delay, cls = first_detection(out, t0)
         assert cls is expected, (seed, cls)
         assert 0.0 <= delay <= target_s, (seed, delay)
-        delays.append(delay)
         failed = out.t_s > t0 + delay
         assert np.all(out.sources[failed & (out.t_s < t0 + 8.0)] & Source.PRIMARY == 0)
 
