@@ -282,9 +282,11 @@ class Channel:
 class ChannelPair:
     """The two channels across one member along one axis (side A, side B).
 
-    The relative displacement of the member is built from ``channel_a - channel_b`` (paper
-    section 4, after eq 29). Note that the bearing's two sides sit on different bodies, so their
-    axes are parallel only at gamma = 0; rotate side A by R(gamma) (vehicle-model spec 2.1) first.
+    The member's relative motion is side B relative to side A: ``channel_b - channel_a`` (paper
+    section 4 after eq 29; the sign convention of ``articulation.simulator.joint_mechanics``).
+    The bearing's two sides sit on different bodies, so their axes are parallel only at
+    gamma = 0; rotate side A (front frame) by R(gamma) into the rear frame first (vehicle-model
+    spec 2.1).
     """
 
     member: str

@@ -443,11 +443,12 @@ def apply_sensor_faults(
 ) -> SensorStream:
     """Apply the sensor faults aimed at one channel to its readings (pure).
 
-    A fault applies if its target is the channel's id or its sensor component's id; other faults
-    (other targets, mechanical and valve kinds) are ignored. Faults act at the sensor's output,
-    after quantisation, in the order self-test failure, gain, offset, drift, noise burst, stuck,
-    dropout (faults of one kind in list order). Each acts where its :meth:`Fault.severity_at` is
-    non-zero:
+    A fault applies if its target is the channel's id or its sensor component's id (so a fault on
+    a package, e.g. ``acc_mount_left_eye``, acts on all its channels, its temperature channel
+    included); other faults (other targets, mechanical and valve kinds) are ignored. Faults act
+    at the sensor's output, after quantisation, in the order self-test failure, gain, offset,
+    drift, noise burst, stuck, dropout (faults of one kind in list order). Each acts where its
+    :meth:`Fault.severity_at` is non-zero:
 
     * ``sensor_gain``: ``y (1 + s)``;
     * ``sensor_offset``: ``y + s``;

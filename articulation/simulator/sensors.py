@@ -9,10 +9,13 @@ in the note).
 
 How a stream is made (one channel, whole arrays at the channel's own rate)::
 
+    sensors = draw_vehicle_sensors(layout, vehicle_seed)          # constants, once per vehicle
     t_s   = channel_times(0.0, duration_s, channel.rate_hz)
     truth = sample_at_channel_times(truth_sim, t0_sim_s, fs_sim_hz, t_s,
                                     latency_s=params.latency_s, skew_s=instance.skew_s)
-    y     = measure_accelerometer(truth, t_s, params, instance, rng, temperature_degc=T)
+    y     = measure_accelerometer(truth, t_s, params, instance, rng,
+                                  temperature_degc=TemperatureTrace(t_1hz_s, package_degc))
+    y, valid = faults.apply_sensor_faults(y[:, j], t_s, channel, fault_list, rng)
 
 Randomness: the *constants* of a sensor (bias, gain error, misalignment, clock skew, ...) are
 drawn once per sensor instance by :func:`draw_sensor_instance` from a generator of their own
@@ -20,9 +23,12 @@ drawn once per sensor instance by :func:`draw_sensor_instance` from a generator 
 sensors across runs); the per-run *noise* comes from the ``rng`` passed to ``measure_*``. No
 function touches NumPy's global generator.
 
-Performance: noise is drawn in bulk, every stage works on whole arrays, and the only compiled
-loop (:func:`_linear_sensor_chain`, numba) exists because the sensor's output low-pass is a
-recursion; the memoryless stages are fused into the same pass to touch memory once.
+Performance: noise is drawn in bulk or inside the compiled kernels (numba's
+``Generator.standard_normal`` consumes the generator exactly as NumPy does, about 3x faster), and
+the three compiled loops exist because each contains a recursion that is inherently sequential:
+the accelerometer/gyro output low-pass (:func:`_linear_sensor_chain`), the pressure transmitter's
+lag (:func:`_pressure_chain`) and the alignment switch's hysteresis (:func:`_alignment_switch`).
+The memoryless stages around a recursion are fused into its loop so memory is touched once.
 """
 
 from __future__ import annotations
@@ -49,6 +55,7 @@ __all__ = [
     "AngleSensorParams",
     "GyroInstance",
     "GyroParams",
+    "ImuInstance",
     "PackageTemperatureInstance",
     "PackageTemperatureParams",
     "PressureTransmitterInstance",
@@ -60,11 +67,13 @@ __all__ = [
     "SteeringAngleInstance",
     "SteeringAngleParams",
     "ValveSetpointParams",
+    "VehicleSensors",
     "channel_times",
     "default_sensor_params",
     "draw_accelerometer_instance",
     "draw_accelerometer_pair",
     "draw_sensor_instance",
+    "draw_vehicle_sensors",
     "equivalent_noise_bandwidth_hz",
     "instance_rng",
     "lowpass_coefficient",
@@ -470,26 +479,37 @@ def white_noise_sigma(noise_density: float, bandwidth_hz: float | None, fs_hz: f
 # =============================================================================================
 
 
-@numba.njit(cache=True, inline="always")
-def _knot_value(knots_t, knots_dt, ti, j):
-    # Linear interpolation along increasing knots, walking the index j forward (the sample times
-    # increase), held at the ends; 0 without knots.
+def _temperature_segments(temperature, t: np.ndarray, reference_degc: float):
+    """Piecewise-linear T - T_ref as segments for the compiled kernels.
+
+    Returns ``(start, base_t, base_v, slope)``: segment j covers ``[start[j], start[j+1])`` and
+    has the value ``base_v[j] + (t - base_t[j]) * slope[j]``; the first and last segments hold
+    the end values, ``start`` is bounded by -inf and +inf. No temperature gives one zero segment.
+    """
+    knots_t, knots_dt = _temperature_knots(temperature, t, reference_degc)
+    if knots_t.shape[0] == 0:
+        knots_t, knots_dt = np.zeros(1), np.zeros(1)
     m = knots_t.shape[0]
-    if m == 0:
-        return 0.0, j
-    if m == 1 or ti <= knots_t[0]:
-        return knots_dt[0], j
-    if ti >= knots_t[m - 1]:
-        return knots_dt[m - 1], j
-    while knots_t[j + 1] <= ti:
+    start = np.concatenate(([-np.inf], knots_t, [np.inf]))
+    base_t = np.concatenate((knots_t[:1], knots_t))
+    base_v = np.concatenate((knots_dt[:1], knots_dt))
+    slope = np.zeros(m + 1)
+    slope[1:m] = np.diff(knots_dt) / np.diff(knots_t)
+    return start, base_t, base_v, slope
+
+
+@numba.njit(cache=True, inline="always")
+def _segment_value(start, base_t, base_v, slope, ti, j):
+    # Walk j forward (sample times increase) to the segment holding ti, then evaluate it:
+    # one comparison and one multiply-add per sample in the usual case.
+    while ti >= start[j + 1]:
         j += 1
-    w = (ti - knots_t[j]) / (knots_t[j + 1] - knots_t[j])
-    return knots_dt[j] + w * (knots_dt[j + 1] - knots_dt[j]), j
+    return base_v[j] + (ti - base_t[j]) * slope[j], j
 
 
 @numba.njit(cache=True)
 def _linear_sensor_chain(
-    x, t, mat, offset, offset_tc, gain_tc, knots_t, knots_dt, extra, sigma, rng, a, lsb, lo, hi, out
+    x, t, mat, offset, offset_tc, gain_tc, seg, extra, sigma, rng, a, lsb, lo, hi, out
 ):
     # The one-pole low-pass is a recursion (inherently sequential); the memoryless stages around
     # it, the white noise and the walk along the temperature knots are fused into the same loop
@@ -500,9 +520,10 @@ def _linear_sensor_chain(
     state = np.zeros(k)
     inv_lsb = 1.0 / lsb if lsb > 0.0 else 0.0
     b = 1.0 - a
+    start, base_t, base_v, slope = seg
     j = 0
     for i in range(n):
-        dtk, j = _knot_value(knots_t, knots_dt, t[i], j)
+        dtk, j = _segment_value(start, base_t, base_v, slope, t[i], j)
         for r in range(k):
             v = 0.0
             for c in range(k):
@@ -542,7 +563,7 @@ def _run_chain(
     """Run :func:`_linear_sensor_chain`; ``extra`` is an (n, k) additive array or None."""
     n, k = x.shape
     out = np.empty((n, k))
-    knots_t, knots_dt = _temperature_knots(temperature, t, reference_degc)
+    seg = _temperature_segments(temperature, t, reference_degc)
     extra_arr = np.empty((0, k)) if extra is None else np.ascontiguousarray(extra, dtype=np.float64)
     _linear_sensor_chain(
         np.ascontiguousarray(x),
@@ -551,8 +572,7 @@ def _run_chain(
         np.asarray(offset, dtype=np.float64),
         np.asarray(offset_tc, dtype=np.float64),
         np.asarray(gain_tc, dtype=np.float64),
-        np.ascontiguousarray(knots_t),
-        np.ascontiguousarray(knots_dt),
+        seg,
         extra_arr,
         float(sigma),
         rng,
@@ -1019,8 +1039,9 @@ class GyroParams:
     range_radps : float
         Full scale +/-range, rad/s (125 deg/s [V]).
     noise_density_radps_rthz : float
-        Angle random walk as amplitude spectral density N, rad/s/sqrt(Hz) (0.014 deg/s/sqrt(Hz),
-        BMG160 [V]).
+        Rate noise as one-sided amplitude spectral density N, rad/s/sqrt(Hz) (0.014 deg/s/sqrt(Hz),
+        BMG160 [V]). Per-sample sigma is ``N sqrt(fs/2)``; the Allan deviation of the white part
+        is ``N / sqrt(2 tau)`` (a datasheet "ARW = N x 60 deg/sqrt(h)" reads N as two-sided).
     bandwidth_hz : float or None
         Output filter corner, Hz; None: brick-wall at Nyquist.
     adc_bits : int
@@ -1376,30 +1397,44 @@ def measure_alignment(
     """
     t = _time_vector(t_s)
     n = t.shape[0]
-    g = np.abs(_truth_vector(truth_rad, n, "truth_rad") - instance.position_offset_rad)
+    gamma = _truth_vector(truth_rad, n, "truth_rad")
     if n < 2:
         return np.empty(0)
     half = params.window_rad / 2.0
-    # state code: 1 inside, 0 armed, -1 undecided (hysteresis band: keep previous state)
-    code = np.where(g < half, 1, np.where(g > half + params.hysteresis_rad, 0, -1)).astype(np.int8)
-    decided = np.where(code >= 0, np.arange(n), 0)
-    np.maximum.accumulate(decided, out=decided)
-    state = code[decided]
-    state[(code[decided] < 0)] = 1  # never decided yet (start in the band): treat as not armed
-    entries = np.flatnonzero((state[1:] == 1) & (state[:-1] == 0)) + 1
-    if entries.size == 0:
-        return np.empty(0)
-    g0, g1 = g[entries - 1], g[entries]
-    frac = (g0 - half) / (g0 - g1)  # g0 >= half > g1 by construction
-    t_entry = t[entries - 1] + frac * (t[entries] - t[entries - 1])
-    # Minimum interval against the last emitted event: sequential, but over events (rare).
-    keep = []
-    last = -math.inf
-    for te in t_entry.tolist():
-        if te - last >= params.min_interval_s:
-            keep.append(te)
-            last = te
-    return np.asarray(keep) + params.latency_s
+    events = np.empty(n // 2 + 1)
+    count = _alignment_switch(
+        gamma,
+        t,
+        instance.position_offset_rad,
+        half,
+        half + params.hysteresis_rad,
+        params.min_interval_s,
+        events,
+    )
+    return events[:count] + params.latency_s
+
+
+@numba.njit(cache=True)
+def _alignment_switch(gamma, t, centre, half, rearm, min_interval, events):
+    # The switch is a state machine (hysteresis, minimum interval): inherently sequential.
+    # state: -1 not yet armed (start inside or in the band), 0 armed, 1 inside.
+    state = -1
+    last = -np.inf
+    count = 0
+    g_prev = 0.0
+    for i in range(gamma.shape[0]):
+        g = abs(gamma[i] - centre)
+        new = 1 if g < half else (0 if g > rearm else state)
+        if new == 1 and state == 0:
+            # entry between samples i-1 and i: g_prev >= half > g, interpolate the crossing
+            te = t[i - 1] + (g_prev - half) / (g_prev - g) * (t[i] - t[i - 1])
+            if te - last >= min_interval:
+                events[count] = te
+                count += 1
+                last = te
+        state = new
+        g_prev = g
+    return count
 
 
 # =============================================================================================
@@ -1554,7 +1589,7 @@ def measure_pressure(
         return np.empty(0)
     fs = _rate_hz(t, fs_hz)
     a = math.exp(-1.0 / (fs * params.time_constant_s)) if params.response_10_90_s > 0.0 else 0.0
-    knots_t, knots_dt = _temperature_knots(temperature_degc, t, params.reference_temperature_degc)
+    seg = _temperature_segments(temperature_degc, t, params.reference_temperature_degc)
     out = np.empty(n)
     _pressure_chain(
         p_model,
@@ -1567,8 +1602,7 @@ def measure_pressure(
         4.0 * params.nonlinearity_fs * instance.nonlinearity_sign,
         instance.tc_zero_fs_per_k,
         instance.tc_span_per_k,
-        np.ascontiguousarray(knots_t),
-        np.ascontiguousarray(knots_dt),
+        seg,
         params.noise_sigma_fs * params.range_pa,
         rng,
         params.ratio_low,
@@ -1591,8 +1625,7 @@ def _pressure_chain(
     bow,
     tcz,
     tcs,
-    knots_t,
-    knots_dt,
+    seg,
     sigma,
     rng,
     ratio_low,
@@ -1606,9 +1639,10 @@ def _pressure_chain(
     j = 0
     to_code = span_ratio * codes / fsc
     low_code = ratio_low * codes
+    start, base_t, base_v, slope = seg
     for i in range(p_model.shape[0]):
         p = a * p + b * (p_model[i] + precharge)
-        dtk, j = _knot_value(knots_t, knots_dt, t[i], j)
+        dtk, j = _segment_value(start, base_t, base_v, slope, t[i], j)
         u = p / fsc
         y = (
             p * (1.0 + span + tcs * dtk)
@@ -1972,3 +2006,105 @@ def draw_sensor_instance(params, rng: np.random.Generator, n_axes: int = 1):
     if isinstance(params, ValveSetpointParams):
         return None
     raise ParameterError(f"no sensor instance model for params of type {type(params).__name__}")
+
+
+# =============================================================================================
+# All sensor instances of a vehicle
+# =============================================================================================
+
+
+@dataclass(frozen=True, slots=True)
+class ImuInstance:
+    """Constants of one IMU: its yaw-rate gyro and its (x, y) accelerometer."""
+
+    gyro: GyroInstance
+    accel: AccelerometerInstance
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleSensors:
+    """The drawn constants of every sensor of a layout on one vehicle.
+
+    Attributes
+    ----------
+    by_sensor : dict
+        Sensor component id -> instance (``AccelerometerInstance``, ``ImuInstance``,
+        ``AngleSensorInstance``, ...), for every sensor component of the layout.
+    package_temperature : dict
+        MEMS package id -> ``PackageTemperatureInstance`` (true-temperature constants).
+    vehicle_seed : int
+        The seed they were drawn from.
+    """
+
+    by_sensor: dict
+    package_temperature: dict
+    vehicle_seed: int
+
+
+_SENSOR_KIND_MODEL = {
+    "angle_encoder": "angle_primary",
+    "alignment_switch": "alignment_detector",
+    "pressure_transmitter": "damper_pressure",
+    "steering_angle_sensor": "steering_wheel_angle",
+    "speed_sensor": "vehicle_speed",
+}
+
+
+def draw_vehicle_sensors(layout, vehicle_seed: int, params=None) -> VehicleSensors:
+    """Draw the constants of every sensor of ``layout`` for the vehicle ``vehicle_seed``.
+
+    Each accelerometer *pair* is drawn together (:func:`draw_accelerometer_pair`, so the pair
+    calibration of the bearing holds) from ``instance_rng(vehicle_seed, member_id)``; every other
+    sensor from ``instance_rng(vehicle_seed, sensor_id)``; package temperatures from
+    ``instance_rng(vehicle_seed, "temp." + package_id)``. The result depends only on the seed and
+    the ids, not on the order of the catalogue.
+
+    Parameters
+    ----------
+    layout : articulation.layout.Layout
+    vehicle_seed : int
+        Non-negative seed identifying the vehicle.
+    params : mapping, optional
+        Noise-model key -> params, overriding :func:`default_sensor_params` per key.
+
+    Returns
+    -------
+    VehicleSensors
+    """
+    overrides = dict(params or {})
+
+    def model(key):
+        return overrides[key] if key in overrides else default_sensor_params(key)
+
+    by_sensor: dict = {}
+    for pair_member in sorted({p.member for p in layout.pairs()}):
+        pairs = [p for p in layout.pairs() if p.member == pair_member]
+        first = pairs[0]
+        n_axes = len(layout.component(pair_member).axes)
+        a, b = draw_accelerometer_pair(
+            model(first.channel_a.noise_model), instance_rng(vehicle_seed, pair_member), n_axes
+        )
+        by_sensor[first.channel_a.sensor] = a
+        by_sensor[first.channel_b.sensor] = b
+    temperature_params = model("package_temperature")
+    package_temperature = {}
+    for comp in layout.components:
+        if comp.kind != "sensor":
+            continue
+        if comp.sensor_kind == "imu":
+            rng = instance_rng(vehicle_seed, comp.id)
+            by_sensor[comp.id] = ImuInstance(
+                draw_sensor_instance(model("imu_gyro"), rng),
+                draw_sensor_instance(model("imu_accel"), rng, n_axes=2),
+            )
+        elif comp.sensor_kind in _SENSOR_KIND_MODEL:
+            by_sensor[comp.id] = draw_sensor_instance(
+                model(_SENSOR_KIND_MODEL[comp.sensor_kind]), instance_rng(vehicle_seed, comp.id)
+            )
+        elif comp.id not in by_sensor:
+            raise ParameterError(f"sensor {comp.id!r} ({comp.sensor_kind}) has no instance model")
+        if comp.sensor_kind in ("accelerometer", "imu"):
+            package_temperature[comp.id] = draw_sensor_instance(
+                temperature_params, instance_rng(vehicle_seed, "temp." + comp.id)
+            )
+    return VehicleSensors(by_sensor, package_temperature, int(vehicle_seed))

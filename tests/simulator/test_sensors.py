@@ -636,3 +636,27 @@ def test_bad_input_raises_named_errors():
         S.SelfTest(((2.0, 1.0),), 1.0)
     with pytest.raises(ParameterError, match="vehicle_seed"):
         S.instance_rng(-1, "x")
+
+
+def test_vehicle_sensors_depend_only_on_seed_and_ids():
+    from articulation.layout import Layout, default_layout
+
+    layout = default_layout()
+    v1 = S.draw_vehicle_sensors(layout, 42)
+    v2 = S.draw_vehicle_sensors(layout, 42)
+    shuffled = Layout(layout.components[::-1], layout.channels[::-1], layout.geometry)
+    v3 = S.draw_vehicle_sensors(shuffled, 42)
+    v4 = S.draw_vehicle_sensors(layout, 43)
+    assert v1.by_sensor == v2.by_sensor == v3.by_sensor
+    assert v1.package_temperature == v3.package_temperature
+    assert v1.by_sensor["acc_bearing_front"] != v4.by_sensor["acc_bearing_front"]
+    sensors = {c.id for c in layout.components if c.kind == "sensor"}
+    assert set(v1.by_sensor) == sensors
+    assert isinstance(v1.by_sensor["imu_rear"], S.ImuInstance)
+    assert v1.by_sensor["acc_metalastik_left_joint"].n_axes == 2
+    assert v1.by_sensor["acc_mount_right_eye"].n_axes == 1
+    # the bearing pair is pair-calibrated: gain ratio within 5 sigma of the 0.5 % mismatch
+    ratio = np.array(v1.by_sensor["acc_bearing_rear"].gain) / np.array(
+        v1.by_sensor["acc_bearing_front"].gain
+    )
+    assert np.all(np.abs(ratio - 1.0) < 5 * 0.005)
