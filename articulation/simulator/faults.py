@@ -50,6 +50,7 @@ import numpy as np
 from articulation.errors import DimensionError, ParameterError
 from articulation.layout import Channel, Layout, default_layout
 from articulation.simulator.sensors import SelfTest, self_test_mask
+from articulation.units import g_to_mps2
 
 __all__ = [
     "METALASTIK_CRACK_ONSET_LOSS",
@@ -564,8 +565,8 @@ _BASE_UNITS: dict[str, tuple[float, _Dim]] = {
     "h": (3600.0, _TIME),
     "degC": (1.0, _dim(K=1)),
     "K": (1.0, _dim(K=1)),
-    "g": (9.80665, _dim(L=1, T=-2)),
-    "mg": (9.80665e-3, _dim(L=1, T=-2)),
+    "g": (g_to_mps2(1.0), _dim(L=1, T=-2)),
+    "mg": (g_to_mps2(1e-3), _dim(L=1, T=-2)),
 }
 _TIME_UNITS = {"s": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0}
 _NUMBER = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
