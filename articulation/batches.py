@@ -26,8 +26,8 @@ from articulation.layout import Layout, default_layout
 
 VEHICLE_ID_PATTERN = r"^[A-Za-z0-9_-]{1,32}$"
 _VEHICLE_ID = re.compile(VEHICLE_ID_PATTERN)
-MAX_BATCH_DURATION_S = 60.0
-MAX_BATCH_SAMPLES = 4_000_000
+MAX_BATCH_DURATION_S = 600.0
+MAX_BATCH_SAMPLES = 25_000_000  # 10 min of a full layout; the service sets its own body limit
 _EPS = 1e-9
 
 

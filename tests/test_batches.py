@@ -86,7 +86,7 @@ def test_json_and_arrow_roundtrip():
     (lambda d: d["channels"]["angle.primary"].update(valid=[True]), "valid"),
     (lambda d: d["channels"]["angle.primary"].update(values="abc"), "numbers"),
     (lambda d: d.pop("seq"), "'seq' is missing"),
-    (lambda d: d.update(t_end_s=100.0), "at most"),
+    (lambda d: d.update(t_end_s=1000.0), "at most"),
 ])
 def test_every_bad_input_class_is_named(mutate, message):
     d = make_batch(0.5, 2.5).to_dict()

@@ -1,0 +1,519 @@
+"""The per-vehicle monitor: streams in, fused angle, indicators, health and alarms out.
+
+:class:`VehicleMonitor` ties the estimators together (ISO 13374 blocks, architecture doc):
+
+* data manipulation: redundant-angle fusion (:mod:`~articulation.signal.fusion`), the
+  accelerometer-pair displacement estimate x = a/omega^2 (paper eq 29,
+  :mod:`~articulation.signal.displacement`) for every monitored member, valve diagnostics
+  (:mod:`~articulation.signal.valves`, when present);
+* state detection and health assessment: indicators gated by the operating window, baselines
+  taught in, limits, event states (:mod:`~articulation.signal.health`);
+* prognostics: trend and remaining useful life (:mod:`~articulation.signal.prognostics`);
+* advisory generation: the alarm engine (:mod:`~articulation.signal.alarms`).
+
+It consumes validated :class:`~articulation.batches.Batch` objects in sequence order.
+**Chunk-invariant**: every part is, and conditions reach the alarm engine in the order
+(time, alarm id) once every source has completed that time (a watermark), so the journal does
+not depend on where batches were cut. **Checkpointable**: :meth:`state_dict` /
+:meth:`from_state_dict`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from articulation.batches import Batch
+from articulation.errors import DataError
+from articulation.layout import Layout, default_layout
+from articulation.signal import alarms as al
+from articulation.signal import health as hl
+from articulation.signal.angle_faults import PrimaryFault, PrimaryStatus, Source
+from articulation.signal.displacement import DisplacementEstimator, DisplacementParams
+from articulation.signal.fusion import AngleFusion, AngleFusionParams
+from articulation.signal.prognostics import (
+    TrendParams,
+    TrendTracker,
+    remaining_useful_life,
+)
+
+#: Members whose displacement is estimated, with the layout axes combined into one indicator.
+MEMBERS = ("bearing", "metalastik_left", "metalastik_right", "mount_left", "mount_right",
+           "bumper_left", "bumper_right")
+CONDITION_PERIOD_S = 0.5  # sensor-status conditions on a fixed grid (plus every change)
+HISTORY_LEN = 4096  # indicator samples kept in memory per indicator for quick queries
+_S_PER_H = 3600.0
+
+
+def _default_limits() -> dict[str, hl.FailureModeLimits]:
+    """Wear limits of the displacement indicators, relative to the taught-in baseline with an
+    absolute cap (anchors note, design point 4): warning 1.5x, action 2x, stop 3x baseline;
+    caps from the research note's wear limits (bearing play 1.0 mm, mount lost motion 2 mm,
+    metalastik deflection 3 mm, bumper 5 mm). The relative factors are starting values to be
+    tuned by the fault campaigns."""
+    caps_m = {"bearing": 1.0e-3, "metalastik": 3.0e-3, "mount": 2.0e-3, "bumper": 5.0e-3}
+    out = {}
+    for m in MEMBERS:
+        cap = caps_m[m.split("_")[0]]
+        out[m] = hl.FailureModeLimits(
+            direction=hl.Direction.RISING,
+            stop=hl.LevelLimit(factor=3.0, absolute=cap),
+            action=hl.LevelLimit(factor=2.0),
+            warning=hl.LevelLimit(factor=1.5),
+            cap=cap)
+    return out
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """Settings of the monitor; every field has a documented default."""
+
+    fusion: AngleFusionParams = field(default_factory=AngleFusionParams)
+    displacement: DisplacementParams = field(default_factory=DisplacementParams)
+    #: Operating window of the wear indicators: speed band (m/s) and minimum window SNR.
+    window: hl.OperatingWindow = field(default_factory=lambda: hl.OperatingWindow(
+        speed_min_mps=3.0, speed_max_mps=25.0, excitation_min=50.0))
+    #: Teach-in: 600 valid windows (10 min of driving at one per second) or 2 h.
+    baseline: hl.BaselinePolicy = field(default_factory=lambda: hl.BaselinePolicy(
+        n_samples=600, duration_s=7200.0, min_samples=120))
+    limits: dict = field(default_factory=_default_limits)
+    #: Alarm delays on the wear alarms (s of condition time) and their deadband.
+    wear_on_delay_s: float = 30.0
+    wear_off_delay_s: float = 60.0
+    wear_deadband_fraction: float = 0.05
+    #: Trend: slope random-walk density relative to the baseline scale, per s of usage.
+    trend_slope_density: float = 1e-14
+
+
+def _wear_indicator(member: str) -> str:
+    return f"{member}.displacement_m"
+
+
+def _failure_mode(member: str) -> str:
+    return f"{member}.wear"
+
+
+class VehicleMonitor:
+    """Monitoring of one vehicle (see the module docstring).
+
+    Parameters
+    ----------
+    vehicle_id : str
+        The vehicle this monitor belongs to (batches of other vehicles are refused).
+    layout : Layout, optional
+        The channel catalogue (default :func:`articulation.layout.default_layout`).
+    config : MonitorConfig, optional
+    """
+
+    def __init__(self, vehicle_id: str, layout: Layout | None = None,
+                 config: MonitorConfig | None = None):
+        self.vehicle_id = vehicle_id
+        self.layout = layout or default_layout()
+        self.config = config or MonitorConfig()
+        self._pairs = {fs: [p for p in self.layout.pairs() if p.member in MEMBERS
+                            and p.channel_a.rate_hz == fs] for fs in
+                       sorted({p.channel_a.rate_hz for p in self.layout.pairs()})}
+        self._disp = {fs: DisplacementEstimator(
+            [self.layout.component(p.member).frequency_hz(p.axis) for p in pairs], fs,
+            self.config.displacement) for fs, pairs in self._pairs.items() if pairs}
+        self._fusion = AngleFusion(self.config.fusion)
+        specs = [hl.IndicatorSpec(_wear_indicator(m), m, "m") for m in MEMBERS]
+        modes = [hl.FailureMode(_failure_mode(m), m, _wear_indicator(m), self.config.limits[m])
+                 for m in MEMBERS]
+        self._health = hl.HealthMonitor(specs, modes, self.config.baseline)
+        self._alarms = al.AlarmEngine(self._alarm_policies())
+        self._trends: dict[str, TrendTracker] = {}
+        self._last_trend: dict[str, dict] = {}
+        self._pending: list[al.Condition] = []
+        self._history: dict[str, list] = {s.name: [] for s in specs}
+        self._last_angle_rad = 0.0  # hold value for rotating the bearing's front side
+        self._last_speed_mps = math.nan
+        self._last_status = (int(PrimaryStatus.OK), int(PrimaryFault.NONE))
+        self._next_condition_t = 0.0
+        self._fused_last: dict = {}
+        self._seq = -1
+        self._t_end_s = -math.inf
+        self._samples = 0
+        self._invalid_until = dict.fromkeys(self._disp, -math.inf)
+
+    # -- configuration ------------------------------------------------------------------------
+
+    def _alarm_policies(self) -> dict[str, al.AlarmPolicy]:
+        c = self.config
+        pol = {}
+        for m in MEMBERS:
+            for level in hl.LEVELS:
+                pol[f"{_failure_mode(m)}.{level}"] = al.AlarmPolicy(
+                    direction=hl.Direction.RISING, deadband_fraction=c.wear_deadband_fraction,
+                    on_delay_s=c.wear_on_delay_s, off_delay_s=c.wear_off_delay_s,
+                    latching=level in ("action", "stop"))
+        pol["angle_primary.fault"] = al.AlarmPolicy(direction=hl.Direction.RISING)
+        return pol
+
+    @staticmethod
+    def _priority(level: str) -> al.Priority:
+        return {"warning": al.Priority.LOW, "action": al.Priority.HIGH,
+                "stop": al.Priority.CRITICAL}[level]
+
+    # -- processing ---------------------------------------------------------------------------
+
+    def process(self, batch: Batch) -> MonitorUpdate:
+        """Consume one validated batch (next in sequence; gaps are allowed)."""
+        if batch.vehicle_id != self.vehicle_id:
+            raise DataError(f"batch of vehicle {batch.vehicle_id!r} sent to the monitor of "
+                            f"{self.vehicle_id!r}")
+        if batch.seq <= self._seq:
+            raise DataError(f"batch seq {batch.seq} is not after the last processed "
+                            f"({self._seq})")
+        if batch.t_start_s < self._t_end_s - 1e-9:
+            raise DataError(f"batch starts at {batch.t_start_s} s, before the end of the last "
+                            f"one ({self._t_end_s} s): times run backwards")
+        series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        fused = self._run_fusion(batch, series)
+        indicators = self._run_displacement(batch, series)
+        _, ya, va = self._block(batch, "angle.primary")
+        if va.any():
+            self._last_angle_rad = float(ya[va][-1])
+        self._record_raw_series(batch, series)
+        new_journal = self._run_alarms(batch.t_end_s)
+        self._seq = batch.seq
+        self._t_end_s = batch.t_end_s
+        self._samples += batch.n_samples
+        return MonitorUpdate(self.vehicle_id, batch.seq, batch.t_end_s, batch.n_samples,
+                             indicators, new_journal, series, fused)
+
+    def _block(self, batch: Batch, cid: str):
+        """(times, values, valid) of a channel in the batch; empty arrays when absent."""
+        b = batch.blocks.get(cid)
+        if b is None:
+            z = np.zeros(0)
+            return z, z, np.zeros(0, bool)
+        ch = self.layout.channel(cid)
+        valid = b.valid if b.valid is not None else np.ones(b.values.size, bool)
+        return b.times_s(ch.rate_hz), b.values, valid
+
+    def _run_fusion(self, batch: Batch, series: dict) -> dict:
+        ta, ya, va = self._block(batch, "angle.primary")
+        g1 = self._block(batch, "imu.front.gyro_z")
+        g2 = self._block(batch, "imu.rear.gyro_z")
+        n = min(g1[1].size, g2[1].size)
+        ok = g1[2][:n] & g2[2][:n]
+        tal, _, val = self._block(batch, "angle.alignment")
+        out = self._fusion.process({
+            "angle_t_s": ta, "angle_rad": np.where(va, ya, np.nan),
+            "gyro_t_s": g1[0][:n][ok], "omega1_radps": g1[1][:n][ok],
+            "omega2_radps": g2[1][:n][ok], "alignment_t_s": tal[val],
+            "t_end_s": batch.t_end_s - 1e-9})
+        if len(out):
+            series["angle/fused"] = (out.t_s, out.angle_rad)
+            series["angle/fused_sigma"] = (out.t_s, out.angle_sigma_rad)
+            series["angle/rate"] = (out.t_s, out.rate_radps)
+            self._fused_last = {
+                "t_s": float(out.t_s[-1]), "angle_rad": float(out.angle_rad[-1]),
+                "sigma_rad": float(out.angle_sigma_rad[-1]),
+                "rate_radps": float(out.rate_radps[-1]),
+                "trusted_sources": [s.name.lower() for s in Source
+                                    if int(out.sources[-1]) & int(s)],
+                "primary_status": PrimaryStatus(int(out.status[-1])).name.lower(),
+                "primary_fault": PrimaryFault(int(out.fault[-1])).name.lower()}
+            self._status_conditions(out)
+        if ta.size:
+            series["angle/primary"] = (ta[va], ya[va])
+        return self._fused_last
+
+    def _status_conditions(self, out) -> None:
+        """Primary-sensor fault alarm: a condition at every status change and on a fixed grid."""
+        status = out.status.astype(int)
+        fault = out.fault.astype(int)
+        prev = self._last_status
+        for i in range(out.t_s.size):
+            cur = (int(status[i]), int(fault[i]))
+            t = float(out.t_s[i])
+            if cur != prev or t >= self._next_condition_t - 1e-9:
+                active = cur[0] == PrimaryStatus.FAILED
+                self._pending.append(al.Condition(
+                    "angle_primary.fault", t, active, float(cur[1]), al.Priority.HIGH))
+                while self._next_condition_t <= t + 1e-9:
+                    self._next_condition_t += CONDITION_PERIOD_S
+            prev = cur
+        self._last_status = prev
+
+    def _angle_at(self, batch: Batch, t_s: np.ndarray) -> np.ndarray:
+        """Primary angle (rad) held from the latest valid sample at or before each time; the
+        bearing's front-side sensor is rotated with it into the rear frame."""
+        ta, ya, va = self._block(batch, "angle.primary")
+        ta = np.concatenate(([-math.inf], ta[va]))
+        ya = np.concatenate(([self._last_angle_rad], ya[va]))
+        return ya[np.searchsorted(ta, t_s, side="right") - 1]
+
+    def _pair_arrays(self, batch: Batch, fs: float):
+        pairs = self._pairs[fs]
+        k0 = k1 = None
+        cols_a, cols_b, bad = [], [], False
+        gamma = None
+        for p in pairs:
+            ba, bb = batch.blocks.get(p.channel_a.id), batch.blocks.get(p.channel_b.id)
+            if ba is None or bb is None:
+                return None
+            k0, k1 = ba.k0, ba.k0 + ba.values.size
+            a, b = ba.values, bb.values
+            if p.member == "bearing":  # side A on the front body: rotate into the rear frame
+                other = next(q for q in pairs if q.member == "bearing" and q.axis != p.axis)
+                o = batch.blocks.get(other.channel_a.id)
+                if o is None:
+                    return None
+                if gamma is None:
+                    gamma = self._angle_at(batch, (k0 + np.arange(a.size)) / fs)
+                c, s = np.cos(gamma), np.sin(gamma)
+                a = c * a - s * o.values if p.axis == "x" else s * o.values + c * a
+            for blk in (ba, bb):
+                if blk.valid is not None and not blk.valid.all():
+                    bad = True
+            cols_a.append(a)
+            cols_b.append(b)
+        return np.column_stack(cols_a), np.column_stack(cols_b), k0, k1, bad
+
+    def _run_displacement(self, batch: Batch, series: dict) -> list[dict]:
+        indicators = []
+        speed = self._block(batch, "vehicle.speed")
+        for fs, est in self._disp.items():
+            arrays = self._pair_arrays(batch, fs)
+            if arrays is None:
+                continue  # a pair channel missing for this batch: nothing to analyse
+            a, b, _k0, k1, bad = arrays
+            if bad:
+                self._invalid_until[fs] = k1 / fs + est.params.window_s
+            win = est.process(a, b)
+            if not win.n_windows:
+                continue
+            v_at = self._speed_at(win.t_s, speed)
+            tainted = win.t_s <= self._invalid_until[fs] + 1e-9
+            per_member: dict[str, list[int]] = {}
+            for j, p in enumerate(self._pairs[fs]):
+                per_member.setdefault(p.member, []).append(j)
+            for member, cols in per_member.items():
+                amp = np.sqrt(np.sum(win.amplitude_m[:, cols] ** 2, axis=1))
+                snr = np.min(win.snr[:, cols], axis=1)
+                ok = np.all(win.valid[:, cols], axis=1) & ~tainted
+                ok &= self.config.window.mask(v_at, snr)
+                name = _wear_indicator(member)
+                indicators.append({"name": name, "unit": "m", "t_s": win.t_s, "values": amp,
+                                   "valid": ok})
+                series[f"displacement/{member}"] = (win.t_s, amp)
+                self._assess(member, win.t_s, amp, ok)
+        return indicators
+
+    def _speed_at(self, t_s: np.ndarray, speed) -> np.ndarray:
+        """Speed (m/s) held from the latest valid sample at or before each time."""
+        ts, vs, ok = speed
+        ts, vs = ts[ok], vs[ok]
+        out = np.full(t_s.size, self._last_speed_mps)
+        if ts.size:
+            idx = np.searchsorted(ts, t_s, side="right") - 1
+            out = np.where(idx >= 0, vs[np.clip(idx, 0, None)], self._last_speed_mps)
+            self._last_speed_mps = float(vs[-1])
+        return out
+
+    def _assess(self, member: str, t_s, values, valid) -> None:
+        name = _wear_indicator(member)
+        fm = _failure_mode(member)
+        assessed = self._health.update(name, t_s, values, valid)[fm]
+        for level in hl.LEVELS:
+            self._pending += al.conditions_from_assessment(
+                assessed, level, f"{fm}.{level}", self._priority(level))
+        hist = self._history[name]
+        hist.extend(zip(t_s.tolist(), values.tolist(), valid.tolist(), strict=True))
+        del hist[:-HISTORY_LEN]
+        base = self._health.baseline(name)
+        if base is None:
+            return
+        if fm not in self._trends:
+            self._trends[fm] = TrendTracker(self._trend_params(base))
+        tr = self._trends[fm].update(t_s, values, valid & (assessed.state != hl.HealthState.UNKNOWN))
+        if tr.level.size:
+            self._last_trend[fm] = {k: np.asarray(getattr(tr, k))[-1:].copy()
+                                    for k in ("usage_s", "level", "slope", "covariance",
+                                              "n_updates", "span_s")}
+
+    def _trend_params(self, base) -> TrendParams:
+        std = max(base.scale, 1e-7)
+        return TrendParams(measurement_std=std,
+                           slope_noise_density=self.config.trend_slope_density * std**2,
+                           initial_slope_std=std)
+
+    def _record_raw_series(self, batch: Batch, series: dict) -> None:
+        for side in ("left", "right"):
+            t1, p1, ok1 = self._block(batch, f"pressure.{side}.chamber1")
+            t2, p2, ok2 = self._block(batch, f"pressure.{side}.chamber2")
+            n = min(p1.size, p2.size)
+            if n:
+                series[f"pressure/{side}/dp"] = (t1[:n], p2[:n] - p1[:n])
+            ts, sp, _ = self._block(batch, f"valve.{side}.setpoint")
+            if sp.size:
+                series[f"pressure/{side}/setpoint"] = (ts, sp)
+
+    def _watermark(self, t_end_s: float) -> float:
+        """Time up to which every condition source has reported: no condition still to come
+        can be earlier. Fusion rows come in grid order, so later ones follow its last row; the
+        displacement estimators emit every window whose samples have all arrived, except those
+        held back in a partial decimation block, so later windows end after
+        t_end - decimation / fs."""
+        marks = [self._fused_last.get("t_s", -math.inf)]
+        for fs, est in self._disp.items():
+            marks.append(t_end_s - est.decimation / fs)
+        return min(marks)
+
+    def _run_alarms(self, t_end_s: float) -> list:
+        mark = self._watermark(t_end_s)
+        ready = [c for c in self._pending if c.t_s <= mark]
+        if not ready:
+            return []
+        self._pending = [c for c in self._pending if c.t_s > mark]
+        ready.sort(key=lambda c: (c.t_s, c.alarm_id))
+        before = len(self._alarms.journal)
+        self._alarms.process(ready)
+        return list(self._alarms.journal.entries[before:])
+
+    # -- queries -----------------------------------------------------------------------------
+
+    @property
+    def alarms(self) -> al.AlarmEngine:
+        """The vehicle's alarm engine (acknowledge, shelve, reset, journal, KPIs)."""
+        return self._alarms
+
+    @property
+    def emergency(self) -> bool:
+        """Joint-malfunction emergency state for the damping control (valve diagnostics)."""
+        return False
+
+    def fused_angle(self) -> dict:
+        """Latest fused articulation angle with its 1-sigma and trusted sources."""
+        if not self._fused_last:
+            return {"t_s": None, "angle_rad": None, "sigma_rad": None, "rate_radps": None,
+                    "trusted_sources": [], "primary_status": "unknown", "primary_fault": None}
+        return dict(self._fused_last)
+
+    def indicator_history(self, name: str, t0_s: float, t1_s: float) -> dict:
+        """Recent samples (in memory, at most HISTORY_LEN) of indicator ``name`` in [t0, t1]."""
+        if name not in self._history:
+            raise DataError(f"unknown indicator {name!r}; known: {sorted(self._history)}")
+        rows = [r for r in self._history[name] if t0_s <= r[0] <= t1_s]
+        return {"name": name, "unit": "m", "t_s": [r[0] for r in rows],
+                "values": [r[1] for r in rows], "valid": [r[2] for r in rows]}
+
+    def health(self) -> dict:
+        """JSON-ready health of every component (NaN and infinities become None)."""
+        comps = {}
+        for m in MEMBERS:
+            fm = _failure_mode(m)
+            st = self._health.latest(fm)
+            th = self._health.thresholds(fm)
+            rul = None
+            if fm in self._last_trend and np.isfinite(th[2]):
+                from articulation.signal.prognostics import TrendEstimate
+                est = TrendEstimate(**self._last_trend[fm])
+                r = remaining_useful_life(est, th[2], hl.Direction.RISING)
+                if bool(r.reported[-1]):
+                    rul = {"p5": _num(r.p05_s[-1] / _S_PER_H), "p50": _num(r.p50_s[-1] / _S_PER_H),
+                           "p95": _num(r.p95_s[-1] / _S_PER_H)}
+            trend = self._last_trend.get(fm)
+            label = st.state.label
+            comps[m] = {
+                "kind": self.layout.component(m).kind, "state": label,
+                "event_state": _num(st.event_state),
+                "failure_modes": {fm: {"state": label, "event_state": _num(st.event_state),
+                                       "threshold_met": dict(st.threshold_met)}},
+                "indicators": [{
+                    "name": _wear_indicator(m), "unit": "m", "value": _num(st.value),
+                    "t_s": _num(st.t_s), "valid": st.state != hl.HealthState.UNKNOWN,
+                    "limits": {"warning": _num(th[0]), "action": _num(th[1]),
+                               "stop": _num(th[2]), "cap": _num(self.config.limits[m].cap)},
+                    "trend_per_h": _num(float(trend["slope"][-1]) * _S_PER_H) if trend else None,
+                    "rul_h": rul}]}
+        fused = self.fused_angle()
+        comps["angle_primary"] = {
+            "kind": "sensor",
+            "state": {"ok": "ok", "suspect": "warning", "recovering": "warning",
+                      "failed": "action"}.get(fused["primary_status"], "unknown"),
+            "event_state": None, "failure_modes": {}, "indicators": [],
+            "fault": fused.get("primary_fault")}
+        return {"vehicle_id": self.vehicle_id, "t_s": _num(self._t_end_s),
+                "components": comps, "emergency": self.emergency}
+
+    # -- checkpoint ---------------------------------------------------------------------------
+
+    def state_dict(self) -> dict:
+        """The whole state as plain data (serialise with :func:`articulation.checkpoint.dumps`)."""
+        return {
+            "vehicle_id": self.vehicle_id, "seq": self._seq, "t_end_s": self._t_end_s,
+            "samples": self._samples,
+            "config": None,  # the configuration is code; a checkpoint restores with defaults
+            "fusion": self._fusion.state_dict(),
+            "displacement": {repr(fs): est.state_dict() for fs, est in self._disp.items()},
+            "health": self._health.state_dict(),
+            "alarms": self._alarms.state_dict(),
+            "trends": {k: v.state_dict() for k, v in self._trends.items()},
+            "trend_params": {k: dataclasses.asdict(v.params) if hasattr(v, "params") else None
+                             for k, v in self._trends.items()},
+            "last_trend": self._last_trend,
+            "pending": [dataclasses.asdict(c) for c in self._pending],
+            "history": {k: [list(r) for r in v] for k, v in self._history.items()},
+            "last_angle_rad": self._last_angle_rad, "last_speed_mps": self._last_speed_mps,
+            "last_status": list(self._last_status),
+            "next_condition_t": self._next_condition_t, "fused_last": self._fused_last,
+            "invalid_until": {repr(k): v for k, v in self._invalid_until.items()},
+        }
+
+    @classmethod
+    def from_state_dict(cls, state: dict, layout: Layout | None = None,
+                        config: MonitorConfig | None = None) -> VehicleMonitor:
+        """Restore a monitor saved by :meth:`state_dict`."""
+        m = cls(state["vehicle_id"], layout, config)
+        m._seq = int(state["seq"])
+        m._t_end_s = float(state["t_end_s"])
+        m._samples = int(state["samples"])
+        m._fusion.load_state_dict(state["fusion"])
+        for fs, est in m._disp.items():
+            est.load_state_dict(state["displacement"][repr(fs)])
+        m._health.load_state_dict(state["health"])
+        m._alarms.load_state_dict(state["alarms"])
+        for k, d in state["trends"].items():
+            base = m._health.baseline(_wear_indicator(k.rsplit(".", 1)[0]))
+            m._trends[k] = TrendTracker.from_state_dict(d, m._trend_params(base))
+        m._last_trend = {k: {f: np.asarray(a) for f, a in v.items()}
+                         for k, v in state["last_trend"].items()}
+        m._pending = [al.Condition(**{**c, "priority": al.Priority(c["priority"])})
+                      for c in state["pending"]]
+        m._history = {k: [tuple(r) for r in v] for k, v in state["history"].items()}
+        m._last_angle_rad = float(state["last_angle_rad"])
+        m._last_speed_mps = float(state["last_speed_mps"])
+        m._last_status = tuple(int(x) for x in state["last_status"])
+        m._next_condition_t = float(state["next_condition_t"])
+        m._fused_last = dict(state["fused_last"])
+        m._invalid_until = {float(k): float(v) for k, v in state["invalid_until"].items()}
+        return m
+
+
+def _num(x):
+    """A float for JSON: None when not finite."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+@dataclass
+class MonitorUpdate:
+    """What one batch produced."""
+
+    vehicle_id: str
+    seq: int
+    t_end_s: float
+    samples: int
+    indicators: list[dict]
+    journal: list
+    series: dict[str, tuple[np.ndarray, np.ndarray]]
+    fused: dict

@@ -1,0 +1,88 @@
+"""The per-vehicle monitor: chunk invariance, checkpoints, quiet when healthy, alarms on wear."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from articulation import checkpoint
+from articulation.errors import DataError, StateError
+from articulation.signal import health as hl
+from articulation.signal.monitor import MonitorConfig, VehicleMonitor
+from tests.signal.synthetic_streams import synthetic_batches
+
+CFG = MonitorConfig(baseline=hl.BaselinePolicy(n_samples=20, duration_s=1e9, min_samples=10),
+                    wear_on_delay_s=2.0, wear_off_delay_s=2.0)
+
+
+def _journal(m):
+    return json.dumps([e.to_record() for e in m.alarms.journal], default=str)
+
+
+def _run(batches, restore_at=None):
+    m = VehicleMonitor("bus-1", config=CFG)
+    for i, b in enumerate(batches):
+        m.process(b)
+        if restore_at is not None and i == restore_at:
+            m = VehicleMonitor.from_state_dict(checkpoint.loads(checkpoint.dumps(
+                m.state_dict())), config=CFG)
+    return m
+
+
+@pytest.fixture(scope="module")
+def whole():
+    return _run(synthetic_batches(60.0, [], grow_after=20.0))
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.floats(0.05, 59.95), min_size=1, max_size=12, unique=True),
+       st.integers(0, 11))
+def test_chunk_invariance_and_checkpoint(whole, cuts, restore):
+    cuts = sorted(cuts)
+    m = _run(synthetic_batches(60.0, cuts, grow_after=20.0), restore_at=min(restore, len(cuts)))
+    assert _journal(m) == _journal(whole)
+    assert m.health() == whole.health()
+    assert m.fused_angle() == whole.fused_angle()
+
+
+def test_wear_growth_raises_latched_alarms_and_reset_needs_a_record(whole):
+    h = whole.health()
+    assert h["components"]["bearing"]["state"] in ("action", "stop")
+    st_ = whole.alarms.status("bearing.wear.action")
+    assert st_.condition_active and st_.lifecycle != "NORMAL"
+    assert "bearing.wear.action" in whole.alarms.annunciated()
+    with pytest.raises(StateError, match="bearing.wear.action"):  # still active: refused
+        whole.alarms.reset("bearing.wear.action", "tech", "replaced bearing", "WO-1",
+                           t_s=whole.alarms.now_s)
+
+
+def test_quiet_when_nothing_changes():
+    m = _run(synthetic_batches(60.0, [10.0, 20.0, 45.0]))
+    annunciating = [e for e in m.alarms.journal if e.to_state in ("ACTIVE_UNACKED",)]
+    assert annunciating == []
+    comps = m.health()["components"]
+    assert all(comps[c]["state"] == "ok" for c in ("bearing", "metalastik_left", "mount_right"))
+    ind = comps["bearing"]["indicators"][0]
+    assert ind["value"] == pytest.approx(np.hypot(20e-6, 20e-6), rel=0.05)  # both axes
+
+
+def test_primary_sensor_jump_raises_the_sensor_alarm():
+    m = _run(synthetic_batches(30.0, [10.0, 20.0], primary_offset_after=15.0))
+    assert m.fused_angle()["primary_status"] in ("failed", "recovering")
+    assert any(e.alarm_id == "angle_primary.fault" and e.to_state == "ACTIVE_UNACKED"
+               for e in m.alarms.journal)
+    assert abs(np.degrees(m.fused_angle()["angle_rad"] - np.radians(5) * np.sin(0.2 * 29.99))) \
+        < 0.5
+
+
+def test_refuses_wrong_vehicle_and_replayed_sequence():
+    batches = synthetic_batches(4.0, [2.0])
+    m = VehicleMonitor("bus-2", config=CFG)
+    with pytest.raises(DataError, match="bus-1"):
+        m.process(batches[0])
+    m = VehicleMonitor("bus-1", config=CFG)
+    m.process(batches[0])
+    with pytest.raises(DataError, match="seq"):
+        m.process(batches[0])
