@@ -73,7 +73,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="articulation",
-        description="Diagnostics and condition monitoring for the articulation of articulated buses.")
+        description="Diagnostics and condition monitoring for the articulation of "
+                    "articulated buses.")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     s = sub.add_parser("simulate", help="simulate one manoeuvre and print its evaluation",

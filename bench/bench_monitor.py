@@ -49,7 +49,7 @@ def naive_per_sample(duration_s: float = 3.0) -> dict:
 
     layout = default_layout()
     batch = synthetic_batches(duration_s, [])[0]
-    pairs = [p for p in layout.pairs()]
+    pairs = list(layout.pairs())
     t0 = time.process_time()
     for p in pairs:
         a = batch.blocks[p.channel_a.id].values

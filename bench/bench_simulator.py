@@ -61,7 +61,8 @@ def _plain_python_run(model, man, duration_s):
     with plain_python() as loop:
         t0 = time.perf_counter()
         loop(x, ctrl, vst, P, -1, man.steer.array(), man.speed.array(), constant(0.0).array(),
-             np.zeros((0, 3)), np.zeros((0, 7)), np.zeros((0, 2)), np.zeros(4), 0, n, 2e-4, 50, 5, False, xs, outs, 0)
+             np.zeros((0, 3)), np.zeros((0, 7)), np.zeros((0, 2)), np.zeros(4), 0, n, 2e-4, 50, 5,
+             False, xs, outs, 0)
         return time.perf_counter() - t0, x
 
 
@@ -130,7 +131,8 @@ def main() -> None:
           f"in {ref_batch['wall_s']:.2f} s -> {ref_batch['x_realtime_per_core']:.0f}x real time")
     print(f"  split 1 ms  : {split['runs']} runs, {split['simulated_s']:.0f} s simulated "
           f"in {split['wall_s']:.2f} s -> {split['x_realtime_per_core']:.0f}x real time "
-          f"(ratio to RK4 batch {split['x_realtime_per_core'] / ref_batch['x_realtime_per_core']:.1f}x, "
+          f"(ratio to RK4 batch "
+          f"{split['x_realtime_per_core'] / ref_batch['x_realtime_per_core']:.1f}x, "
           f"to plain Python {split['x_realtime_per_core'] / ref['python_x_realtime']:.0f}x)")
 
 

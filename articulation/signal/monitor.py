@@ -332,7 +332,8 @@ class VehicleMonitor:
             return
         if fm not in self._trends:
             self._trends[fm] = TrendTracker(self._trend_params(base))
-        tr = self._trends[fm].update(t_s, values, valid & (assessed.state != hl.HealthState.UNKNOWN))
+        assessed_ok = valid & (assessed.state != hl.HealthState.UNKNOWN)
+        tr = self._trends[fm].update(t_s, values, assessed_ok)
         if tr.level.size:
             self._last_trend[fm] = {k: np.asarray(getattr(tr, k))[-1:].copy()
                                     for k in ("usage_s", "level", "slope", "covariance",

@@ -159,7 +159,9 @@ def dugoff_lateral(vx, vy, fz, k_axle, mu, eps):
 
 @njit(cache=True, inline="always")
 def orifice_area(dp_abs, p_set, p_reg, a_min, a_max, a_floor):
-    """Valve opening of (P27)-(P28) on |dp| (spec 7.2), m^2; ``a_floor`` models a stuck-open spool."""
+    """Valve opening of (P27)-(P28) on |dp| (spec 7.2), m^2.
+
+    ``a_floor`` (m^2) models a stuck-open spool: the opening never falls below it."""
     if dp_abs <= p_set:
         a = a_min
     elif dp_abs <= p_set + p_reg:

@@ -33,7 +33,7 @@ class Profile:
     def __post_init__(self) -> None:
         if not self.rows:
             raise ParameterError("a profile needs at least one segment")
-        for i, (t0, t1, kind, a, b) in enumerate(self.rows):
+        for i, (t0, t1, _kind, a, b) in enumerate(self.rows):
             if not (math.isfinite(t0) and math.isfinite(a) and math.isfinite(b)):
                 raise ParameterError(f"profile segment {i} has a non-finite value: {self.rows[i]}")
             if not t1 > t0:

@@ -31,11 +31,11 @@ from articulation.simulator.dynamics import (
 )
 from articulation.simulator.parameters import (
     P_A1,
-    P_B2,
     P_AMAX,
     P_AMIN,
     P_AP1,
     P_AP2,
+    P_B2,
     P_BETA0,
     P_CD,
     P_CTRL_DT,

@@ -111,7 +111,8 @@ def steady_turn(model: BusModel, speed_mps: float, radius_m: float) -> dict:
             v, w, gamma, phi, fd = sol.x
             return {"v_mps": v, "omega_radps": w, "gamma_rad": gamma, "phi_rad": phi,
                     "drive_force_n": fd * 1e4}
-    raise SimulationError(f"no free-joint steady turn found at {speed_mps:.2f} m/s, R = {radius_m} m")
+    raise SimulationError(
+        f"no free-joint steady turn found at {speed_mps:.2f} m/s, R = {radius_m} m")
 
 
 def turn(model: BusModel, speed_mps: float, radius_m: float, ramp_s: float = RAMP_S) -> Manoeuvre:
@@ -212,7 +213,8 @@ def reference_path(man: Manoeuvre, model: BusModel, spacing_m: float = 0.25) -> 
     """The required path of the front-axle centre, shape (n, 2), inertial X, Y in m.
 
     For the closed-loop driver (not in the paper). Turn: the road geometry, straight,
-    clothoid, arc of the required radius, clothoid, straight (90 degrees in all). Lane change: the kinematic path
+    clothoid, arc of the required radius, clothoid, straight (90 degrees in all). Lane change:
+    the kinematic path
     y = W (s/L - sin(2 pi s/L)/(2 pi)) over L = V T (spec 10.2), then straight at W.
     Straight and profile manoeuvres: the X axis.
     """

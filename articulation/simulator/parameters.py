@@ -166,7 +166,8 @@ class BusModel:
         steps = o.controller_period_s / 0.0002
         if abs(steps - round(steps)) > 1e-9:
             raise ParameterError(
-                f"options.controller_period_s must be a multiple of 0.2 ms, was {o.controller_period_s}")
+                f"options.controller_period_s must be a multiple of 0.2 ms, was "
+                f"{o.controller_period_s}")
 
     @classmethod
     def for_load(cls, load: str, *, paper_literal_tyres: bool = False) -> BusModel:

@@ -199,7 +199,7 @@ def _fault_dict(f) -> dict:
 
 def simulate(model: BusModel, steer: Profile, speed: Profile, duration_s: float,
              strategy: str = "alg", **kwargs) -> SimulationResult:
-    """Run one bus from t = 0 to ``duration_s`` (s) and return its result (see :class:`Simulator`)."""
+    """Run one bus from t = 0 to ``duration_s`` (s); returns its result (see :class:`Simulator`)."""
     sim = Simulator(model, steer, speed, strategy, **kwargs)
     sim.run_until(duration_s)
     return sim.result()

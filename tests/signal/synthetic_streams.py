@@ -51,7 +51,7 @@ def synthetic_batches(duration_s, cuts, seed=0, vehicle="bus-1", amp_m=20e-6, gr
         full[ch.id] = (k0, v)
     align = np.array([k * np.pi / 0.2 for k in range(1, 100) if k * np.pi / 0.2 < duration_s])
     out = []
-    for i, (a, b) in enumerate(zip(edges, edges[1:])):
+    for i, (a, b) in enumerate(zip(edges, edges[1:], strict=False)):
         blocks = {}
         for cid, (k0, v) in full.items():
             ch = L.channel(cid)
