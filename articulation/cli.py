@@ -12,27 +12,103 @@ from articulation.errors import ArticulationError
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from articulation.errors import ParameterError
     from articulation.simulator import manoeuvres as mv
     from articulation.simulator.evaluation import evaluate
+    from articulation.simulator.faults import format_fault, parse_fault
     from articulation.simulator.parameters import BusModel
     from articulation.simulator.simulation import simulate
     from articulation.units import kmh_to_mps
 
+    faults = [parse_fault(spec) for spec in args.fault]
+    if args.seed < 0:
+        raise ParameterError(f"--seed must be >= 0, was {args.seed}")
+    # one seed: the route (if drawn) and the run's randomness get independent children
+    route_seed, stream_seed = np.random.SeedSequence(args.seed).spawn(2)
     model = BusModel.for_load(args.load, paper_literal_tyres=args.paper_literal_tyres)
+    if args.route is not None:
+        return _simulate_route(args, model, faults, route_seed, stream_seed)
+    if args.speed_kmh is None:
+        raise ParameterError("--speed-kmh is required with --manoeuvre")
     man = mv.by_name(args.manoeuvre, model, kmh_to_mps(args.speed_kmh), args.duration_s)
     duration = args.duration_s if args.duration_s else man.duration_s
-    res = simulate(model, man.steer, man.speed, duration, args.damping,
+    res = simulate(model, man.steer, man.speed, duration, args.damping, faults=faults,
                    meta={"manoeuvre": man.name, "speed_kmh": args.speed_kmh, "load": args.load})
     ev = evaluate(res, man, model.options.gamma_stop_rad)
     report = {"manoeuvre": man.name, "speed_kmh": args.speed_kmh, "load": args.load,
               "damping": args.damping, "duration_s": duration} | ev.as_dict()
     if args.out:
         report["out"] = str(res.save(args.out))
+    if faults:
+        report["faults"] = [format_fault(f) for f in faults]
+    if args.streams_out:
+        report |= _write_streams(args, res, faults, stream_seed)
+    _emit(args, report)
+    return 0
+
+
+def _simulate_route(args, model, faults, route_seed, stream_seed) -> int:
+    """``simulate --route city``: a random mixed city route, its summary and streams."""
+    import numpy as np
+
+    from articulation.errors import ParameterError
+    from articulation.simulator.control import LEVEL_NAMES
+    from articulation.simulator.faults import format_fault
+    from articulation.simulator.routes import city_route
+    from articulation.simulator.simulation import simulate
+    from articulation.units import DEG_PER_RAD, PA_PER_BAR
+
+    if not args.duration_s:
+        raise ParameterError("--route city needs --duration-s")
+    route = city_route(args.duration_s, np.random.default_rng(route_seed),
+                       tuple(args.speed_band_kmh), model)
+    res = simulate(model, route.steer, route.speed, route.duration_s, args.damping,
+                   faults=faults, meta={"route": "city", "seed": args.seed, "load": args.load,
+                                        "legs": [s.as_dict() for s in route.spans]})
+    pressures = np.column_stack([res[n] for n in ("p_L1", "p_L2", "p_P1", "p_P2")])
+    levels = res["damping_level"]
+    x, y = res["X1"], res["Y1"]
+    report = {
+        "route": "city", "seed": args.seed, "load": args.load, "damping": args.damping,
+        "duration_s": route.duration_s, "speed_band_kmh": list(args.speed_band_kmh),
+        "legs": len(route.spans), "leg_shares": route.shares(),
+        "distance_m": float(np.sum(np.hypot(np.diff(x), np.diff(y)))),
+        "peak_articulation_angle_deg": float(np.max(np.abs(res["gamma"]))) * DEG_PER_RAD,
+        "max_damper_pressure_bar": float(pressures.max()) / PA_PER_BAR,
+        "damping_level_shares": {LEVEL_NAMES[i]: float(np.mean(levels == i)) for i in range(4)},
+        "emergency_share": float(np.mean(res["emergency"] > 0)),
+    }
+    if args.out:
+        report["out"] = str(res.save(args.out))
+    if faults:
+        report["faults"] = [format_fault(f) for f in faults]
+    if args.streams_out:
+        report |= _write_streams(args, res, faults, stream_seed)
+    _emit(args, report)
+    return 0
+
+
+def _write_streams(args, res, faults, stream_seed) -> dict:
+    """Generate the streams and truth of ``res`` and save them as Parquet."""
+    import numpy as np
+
+    from articulation.simulator.streams import StreamOptions, generate_streams, save_parquet
+
+    streams = generate_streams(res, np.random.default_rng(stream_seed), faults=faults,
+                               options=StreamOptions(road_class=args.road_class,
+                                                     vehicle_seed=args.seed))
+    path = save_parquet(streams, args.streams_out)
+    return {"streams_out": str(path), "road_class": args.road_class, "seed": args.seed,
+            "stream_samples": streams.n_samples, "channels": len(streams.channels)}
+
+
+def _emit(args, report: dict) -> None:
     if args.json:
         print(json.dumps(_finite(report), allow_nan=False, default=str))
     else:
         _print_table(report)
-    return 0
 
 
 def _finite(o):
@@ -70,6 +146,23 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from articulation.service.app import create_app
+    from articulation.service.config import load_settings
+
+    settings = load_settings(config_file=args.config, host=args.host, port=args.port,
+                             data_dir=args.data_dir)
+    # The store path is printed so an operator knows where tokens must be created.
+    print(f"articulation serve: http://{settings.host}:{settings.port}  store "
+          f"{settings.db_path}", file=sys.stderr, flush=True)
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
+                log_level=settings.log_level, lifespan="on",
+                ws_max_size=settings.max_body_bytes + 1024)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="articulation",
@@ -79,14 +172,29 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="simulate one manoeuvre and print its evaluation",
                        description="Simulate one manoeuvre of the paper (RK4, 0.2 ms) and print "
-                                   "the section-13 evaluation.")
-    s.add_argument("--manoeuvre", required=True,
-                   choices=["turn-15m", "turn-30m", "lane-change", "straight"])
-    s.add_argument("--speed-kmh", type=float, required=True, help="initial speed, km/h")
+                                   "the section-13 evaluation, or a random city route; "
+                                   "optionally with faults, writing the sensor streams and the "
+                                   "ground truth as Parquet.")
+    what = s.add_mutually_exclusive_group(required=True)
+    what.add_argument("--manoeuvre", choices=["turn-15m", "turn-30m", "lane-change", "straight"])
+    what.add_argument("--route", choices=["city"],
+                      help="a random mixed city route (needs --duration-s; drawn from --seed)")
+    s.add_argument("--speed-kmh", type=float, help="initial speed, km/h (with --manoeuvre)")
+    s.add_argument("--speed-band-kmh", type=float, nargs=2, default=(20.0, 60.0),
+                   metavar=("LOW", "HIGH"), help="cruising speeds of --route, km/h")
     s.add_argument("--load", choices=["empty", "loaded"], default="empty")
     s.add_argument("--damping", choices=["alg", "D0", "D1", "D2", "Dmax"], default="alg")
     s.add_argument("--duration-s", type=float, default=None,
                    help="run length, s (default: the manoeuvre's own)")
+    s.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help="a fault, e.g. bearing_play=0.8mm@30s or "
+                        "valve_stuck_open:valve_left@20s (repeatable; see docs/sensor-layer.md)")
+    s.add_argument("--seed", type=int, default=0,
+                   help="seed of the route, the sensor constants and the run's noise")
+    s.add_argument("--road-class", choices=list("ABCDEFGH"), default="C",
+                   help="ISO 8608 road class of the road excitation (streams)")
+    s.add_argument("--streams-out", metavar="PATH",
+                   help="write the sensor streams and the ground truth (Parquet directory)")
     s.add_argument("--out", help="save the full result (.npz)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--paper-literal-tyres", action="store_true",
@@ -101,6 +209,16 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--paper-literal-tyres", action="store_true",
                    help="use the literal Table 1 stiffness per axle, n = (1, 1, 1)")
     r.set_defaults(func=_cmd_reproduce)
+
+    v = sub.add_parser("serve", help="run the HTTP service (ingest, health queries, alarms)",
+                       description="Run the service under uvicorn with its embedded SQLite "
+                                   "store. Settings: defaults < --config TOML < ARTICULATION_* "
+                                   "environment < these flags.")
+    v.add_argument("--host", default=None, help="interface to bind (default 127.0.0.1)")
+    v.add_argument("--port", type=int, default=None, help="TCP port (default 8000)")
+    v.add_argument("--data-dir", default=None, help="store directory (default ./articulation-data)")
+    v.add_argument("--config", default=None, help="TOML file with a [service] table")
+    v.set_defaults(func=_cmd_serve)
     return p
 
 

@@ -1,1 +1,20 @@
-"""service subpackage."""
+"""The service: FastAPI ingest, health queries, alarms and persistence over the library.
+
+Layout (style anchors, section (b)): :mod:`.app` (factory and lifespan), :mod:`.config`
+(settings), :mod:`.deps` (dependencies), :mod:`.schemas` (API models), :mod:`.store` (SQLite),
+:mod:`.auth` (tokens and roles), :mod:`.fleet` (monitors per vehicle, ingest, commands),
+:mod:`.codec` (request bodies to batches), :mod:`.bridge` (hand-off to the Rerun live view),
+:mod:`.problems` (error classes), ``routes/`` (one module per resource). Only :mod:`.app`,
+:mod:`.deps`, :mod:`.schemas` and ``routes/`` import FastAPI or pydantic. See ``docs/service.md``.
+"""
+
+from articulation.service.config import Settings, load_settings
+
+__all__ = ["Settings", "create_app", "load_settings"]
+
+
+def create_app(*args, **kwargs):
+    """:func:`articulation.service.app.create_app` (imported on first use: FastAPI is heavy)."""
+    from articulation.service.app import create_app as _create_app
+
+    return _create_app(*args, **kwargs)

@@ -1,0 +1,351 @@
+"""The vehicles a service instance monitors: one monitor per vehicle, ingest and alarm commands.
+
+This is the stateful core under the routes, free of FastAPI so it can be driven directly (tests,
+benchmarks, a replay tool). Per vehicle it keeps the live ``VehicleMonitor``, the bytes of its
+last committed checkpoint and a lock that serialises that vehicle's batches and commands;
+different vehicles proceed in parallel.
+
+Ingest of one validated batch (issue 5, "Ingest"):
+
+1. a sequence number already accepted is acknowledged again and not processed (same interval
+   and sample count; anything else under a used number is a conflict);
+2. a number below the last accepted one that was never accepted is refused (it lies in a
+   recorded gap, and the monitor cannot go back in time); a batch starting before the end of
+   the last accepted one is refused as times running backwards;
+3. a number above ``last + 1`` is accepted and the skipped numbers are recorded as a gap (the
+   first batch of a vehicle sets the origin, so no gap is recorded before it);
+4. the monitor processes the batch; its checkpoint, health, fused angle, new journal entries
+   and indicator samples are committed in one transaction (:meth:`Store.commit_batch`);
+5. if anything fails between 4's start and the commit, the monitor is restored from the last
+   committed checkpoint, so a rejected batch leaves the vehicle's state untouched;
+6. after the commit the update goes to the Rerun bridge, off the request path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from articulation.batches import Batch
+from articulation.checkpoint import dumps, loads
+from articulation.errors import DataError
+from articulation.layout import Layout
+from articulation.service.bridge import NullBridge, RerunBridge
+from articulation.service.problems import ConflictError, NotFoundError, UnavailableError
+from articulation.service.store import BatchCommit, Store, json_ready
+
+__all__ = ["ALARM_COMMANDS", "Fleet", "IngestOutcome", "VehicleSlot", "default_monitor_class"]
+
+_EPS_S = 1e-9
+#: Operator commands on alarms and the engine method each maps to.
+ALARM_COMMANDS = ("acknowledge", "shelve", "unshelve", "reset")
+
+
+def default_monitor_class():
+    """The library's ``VehicleMonitor`` (imported late: the service package must import
+    without it, and tests may inject another class with the same interface)."""
+    from articulation.signal.monitor import VehicleMonitor
+
+    return VehicleMonitor
+
+
+@dataclass(frozen=True, slots=True)
+class IngestOutcome:
+    """Result of :meth:`Fleet.ingest`.
+
+    ``status`` is ``"accepted"`` or ``"duplicate"``; ``gap`` the gap recorded before this
+    batch, if any: ``(first_seq, last_seq, after_t_end_s, before_t_start_s)`` (skipped numbers,
+    inclusive, and the vehicle-clock interval they would have covered); times in s.
+    """
+
+    vehicle_id: str
+    seq: int
+    status: str
+    samples: int
+    samples_processed: int
+    t_start_s: float
+    t_end_s: float
+    last_seq: int
+    gap: tuple[int, int, float, float] | None = None
+    journal_entries: int = 0
+
+
+@dataclass(slots=True)
+class VehicleSlot:
+    """Live state of one vehicle (guarded by ``lock``)."""
+
+    vehicle_id: str
+    monitor: Any
+    checkpoint: bytes
+    last_seq: int | None
+    t_end_s: float | None
+    last_snapshot_t_s: float | None
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+class Fleet:
+    """Monitors, store and bridge of one service instance.
+
+    Parameters
+    ----------
+    store : Store
+    layout : Layout
+        The channel catalogue batches are validated against and monitors are built for.
+    monitor_class : class, optional
+        ``VehicleMonitor`` or a class with the same interface (constructor
+        ``(vehicle_id, layout)``, ``process``, ``state_dict``, ``from_state_dict``,
+        ``health``, ``fused_angle``, ``alarms``); default :func:`default_monitor_class`.
+    bridge : RerunBridge, optional
+        Receives every committed ``MonitorUpdate``; default :class:`NullBridge`.
+    health_snapshot_interval_s : float
+        Vehicle-clock spacing of stored health snapshots, s.
+    """
+
+    def __init__(self, store: Store, layout: Layout, monitor_class=None,
+                 bridge: RerunBridge | None = None, health_snapshot_interval_s: float = 60.0,
+                 clock: Callable[[], float] = time.time) -> None:
+        self.store = store
+        self.layout = layout
+        self.monitor_class = monitor_class or default_monitor_class()
+        self.bridge = bridge or NullBridge()
+        self.snapshot_interval_s = float(health_snapshot_interval_s)
+        self._slots: dict[str, VehicleSlot] = {}
+        self._slots_lock = threading.Lock()
+        self._clock = clock
+        self.started_monotonic = time.monotonic()
+
+    # -- vehicles ---------------------------------------------------------------------------
+
+    def register(self, vehicle_id: str) -> bool:
+        """Register a vehicle with a fresh monitor; False if it was registered already."""
+        if self.store.vehicle(vehicle_id) is not None:
+            return False
+        mon = self.monitor_class(vehicle_id, self.layout)
+        return self.store.add_vehicle(vehicle_id, dumps(mon.state_dict()),
+                                      json_ready(mon.health()), json_ready(mon.fused_angle()))
+
+    def slot(self, vehicle_id: str) -> VehicleSlot:
+        """The live slot of a vehicle, restoring its monitor from the store on first use.
+
+        Raises
+        ------
+        NotFoundError
+            If the vehicle is not registered.
+        UnavailableError
+            If its checkpoint cannot be restored.
+        """
+        s = self._slots.get(vehicle_id)
+        if s is not None:
+            return s
+        with self._slots_lock:
+            s = self._slots.get(vehicle_id)
+            if s is not None:
+                return s
+            rec = self.store.vehicle(vehicle_id)
+            if rec is None:
+                raise NotFoundError(f"unknown vehicle {vehicle_id!r}: register it first")
+            ckpt = self.store.checkpoint(vehicle_id)
+            s = VehicleSlot(vehicle_id, self._restore(vehicle_id, ckpt), ckpt, rec.last_seq,
+                            rec.last_t_end_s, rec.last_snapshot_t_s)
+            self._slots[vehicle_id] = s
+            return s
+
+    def _restore(self, vehicle_id: str, checkpoint: bytes):
+        try:
+            return self.monitor_class.from_state_dict(loads(checkpoint), self.layout)
+        except Exception as exc:
+            raise UnavailableError(f"vehicle {vehicle_id!r}: its monitor checkpoint cannot be "
+                                   f"restored ({type(exc).__name__}: {exc})") from exc
+
+    # -- ingest -----------------------------------------------------------------------------
+
+    def ingest(self, vehicle_id: str, batch: Batch) -> IngestOutcome:
+        """Process and persist one validated batch (steps in the module docstring).
+
+        Raises
+        ------
+        NotFoundError
+            Unknown vehicle.
+        DataError
+            Body and path name different vehicles, times run backwards, or the monitor refuses
+            the batch; nothing is stored and the monitor is as before.
+        ConflictError
+            A used sequence number with different content, or one inside a recorded gap.
+        """
+        if batch.vehicle_id != vehicle_id:
+            raise DataError(f"batch vehicle_id {batch.vehicle_id!r} differs from the vehicle "
+                            f"{vehicle_id!r} in the path")
+        slot = self.slot(vehicle_id)
+        with slot.lock:
+            prev = self.store.accepted_batch(vehicle_id, batch.seq)
+            if prev is not None:
+                same = (prev.samples == batch.n_samples
+                        and math.isclose(prev.t_start_s, batch.t_start_s, abs_tol=_EPS_S)
+                        and math.isclose(prev.t_end_s, batch.t_end_s, abs_tol=_EPS_S))
+                if not same:
+                    raise ConflictError(
+                        f"seq {batch.seq} was already accepted with interval [{prev.t_start_s}, "
+                        f"{prev.t_end_s}) s and {prev.samples} samples; this batch differs")
+                return IngestOutcome(vehicle_id, batch.seq, "duplicate", prev.samples,
+                                     prev.samples_processed, prev.t_start_s, prev.t_end_s,
+                                     slot.last_seq)
+            if slot.last_seq is not None and batch.seq < slot.last_seq:
+                raise ConflictError(f"seq {batch.seq} precedes the last accepted seq "
+                                    f"{slot.last_seq} and was never accepted: it lies in a "
+                                    f"recorded gap and can no longer be processed")
+            if slot.t_end_s is not None and batch.t_start_s < slot.t_end_s - _EPS_S:
+                raise DataError(f"times run backwards: t_start_s {batch.t_start_s} is before "
+                                f"the end of the last accepted batch ({slot.t_end_s} s)")
+            gap = None
+            if slot.last_seq is not None and batch.seq > slot.last_seq + 1:
+                gap = (slot.last_seq + 1, batch.seq - 1)
+            snapshot = (slot.last_snapshot_t_s is None
+                        or batch.t_end_s - slot.last_snapshot_t_s >= self.snapshot_interval_s)
+            try:
+                update = slot.monitor.process(batch)
+                journal = [_record(e) for e in update.journal]
+                ckpt = dumps(slot.monitor.state_dict())
+                self.store.commit_batch(BatchCommit(
+                    vehicle_id, batch.seq, batch.t_start_s, batch.t_end_s, batch.n_samples,
+                    int(update.samples), ckpt, json_ready(slot.monitor.health()),
+                    json_ready(slot.monitor.fused_angle()), journal, update.indicators, gap,
+                    snapshot, self._clock()))
+            except BaseException:
+                slot.monitor = self._restore(vehicle_id, slot.checkpoint)
+                raise
+            prev_end_s = slot.t_end_s
+            slot.checkpoint = ckpt
+            slot.last_seq = batch.seq
+            slot.t_end_s = batch.t_end_s
+            if snapshot:
+                slot.last_snapshot_t_s = batch.t_end_s
+        self.bridge.submit(update)
+        gap_out = None if gap is None else (*gap, prev_end_s, batch.t_start_s)
+        return IngestOutcome(vehicle_id, batch.seq, "accepted", batch.n_samples,
+                             int(update.samples), batch.t_start_s, batch.t_end_s, batch.seq,
+                             gap_out, len(journal))
+
+    # -- alarms -----------------------------------------------------------------------------
+
+    def alarm_statuses(self, vehicle_id: str) -> list[dict]:
+        """Every known alarm of a vehicle with its status, priority and whether it is shown."""
+        slot = self.slot(vehicle_id)
+        with slot.lock:
+            eng = slot.monitor.alarms
+            out = []
+            for aid in eng.alarm_ids:
+                st = eng.state(aid)
+                d = json_ready({
+                    "alarm_id": aid, "lifecycle": str(st.lifecycle),
+                    "condition_active": st.condition_active, "latched": st.latched,
+                    "annunciated": st.annunciated, "priority": int(st.priority),
+                    "value": st.value, "active_since_s": st.active_since_s,
+                    "shelved": st.shelved,
+                    "shelved_until_s": st.shelved_until_s if st.shelved else None,
+                    "shelve_reason": st.shelve_reason, "suppressed": st.suppressed,
+                    "out_of_service": st.out_of_service})
+                out.append(d)
+            return out
+
+    def alarm_kpis(self, vehicle_id: str, t0_s: float | None, t1_s: float | None) -> dict:
+        """Alarm KPIs over ``[t0_s, t1_s)`` (s; default the vehicle's whole accepted span)."""
+        slot = self.slot(vehicle_id)
+        rec = self.store.vehicle(vehicle_id)
+        t0 = rec.first_t_start_s if t0_s is None else t0_s
+        t1 = rec.last_t_end_s if t1_s is None else t1_s
+        if t0 is None or t1 is None:
+            raise ConflictError(f"vehicle {vehicle_id!r} has no accepted data yet: give t0_s "
+                                f"and t1_s")
+        with slot.lock:
+            k = slot.monitor.alarms.kpis(t0, t1)
+        d = {f.name: getattr(k, f.name) for f in dataclasses.fields(k)}
+        d["top"] = [{"alarm_id": a, "count": n} for a, n in d["top"]]
+        return json_ready(d)
+
+    def alarm_command(self, vehicle_id: str, alarm_id: str, command: str, who: str,
+                      **kwargs) -> list[dict]:
+        """Apply an operator command to an alarm and persist its journal entries atomically.
+
+        Parameters
+        ----------
+        vehicle_id, alarm_id : str
+        command : str
+            One of :data:`ALARM_COMMANDS`.
+        who : str
+            The authenticated maintainer (journaled).
+        **kwargs
+            ``comment`` (acknowledge); ``until_s`` or ``duration_s`` and ``reason`` (shelve,
+            s on the vehicle clock / s from now); ``reason`` (unshelve); ``action`` and
+            ``work_order_id`` (reset).
+
+        Returns
+        -------
+        list of dict
+            The journal records appended.
+
+        Raises
+        ------
+        NotFoundError
+            Unknown vehicle or alarm.
+        ConflictError / StateError
+            The alarm's state does not allow the command (nothing changes).
+
+        Notes
+        -----
+        Commands are stamped with the vehicle clock's *now*: the later of the alarm engine's
+        clock and the end of the last accepted batch, so a command never precedes data the
+        engine has seen and the next batch never precedes the command.
+        """
+        if command not in ALARM_COMMANDS:
+            raise NotFoundError(f"unknown alarm command {command!r}; known: {ALARM_COMMANDS}")
+        slot = self.slot(vehicle_id)
+        with slot.lock:
+            eng = slot.monitor.alarms
+            if alarm_id not in eng.alarm_ids:
+                raise NotFoundError(f"vehicle {vehicle_id!r} has no alarm {alarm_id!r}")
+            t = max(eng.now_s, slot.t_end_s if slot.t_end_s is not None else -math.inf)
+            if not math.isfinite(t):
+                raise ConflictError(f"vehicle {vehicle_id!r} has no accepted data yet")
+            try:
+                if command == "acknowledge":
+                    entries = eng.acknowledge(alarm_id, who, kwargs.get("comment", ""), t_s=t)
+                elif command == "shelve":
+                    until = kwargs.get("until_s")
+                    if until is None:
+                        until = t + float(kwargs["duration_s"])
+                    entries = eng.shelve(alarm_id, until, kwargs["reason"], who, t_s=t)
+                elif command == "unshelve":
+                    entries = eng.unshelve(alarm_id, who, kwargs.get("reason", ""), t_s=t)
+                else:
+                    entries = eng.reset(alarm_id, who, kwargs["action"], kwargs["work_order_id"],
+                                        t_s=t)
+                records = [_record(e) for e in entries]
+                ckpt = dumps(slot.monitor.state_dict())
+                self.store.commit_command(vehicle_id, records, ckpt,
+                                          json_ready(slot.monitor.health()))
+            except BaseException:
+                slot.monitor = self._restore(vehicle_id, slot.checkpoint)
+                raise
+            slot.checkpoint = ckpt
+        return json_ready(records)
+
+    # -- housekeeping -----------------------------------------------------------------------
+
+    def loaded(self) -> list[str]:
+        """Vehicles whose monitors are in memory."""
+        return sorted(self._slots)
+
+
+def _record(entry) -> dict:
+    """Plain-data form of an alarm-journal entry (``Transition.to_record`` or ``to_dict``)."""
+    to_record = getattr(entry, "to_record", None) or getattr(entry, "to_dict", None)
+    if to_record is not None:
+        return to_record()
+    if isinstance(entry, dict):
+        return entry
+    raise DataError(f"cannot persist a journal entry of type {type(entry).__name__}")

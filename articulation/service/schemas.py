@@ -1,0 +1,470 @@
+"""Request and response models of the HTTP API (pydantic 2), unit-suffixed field names.
+
+Inputs are strict (``strict=True``: no ``false`` or ``"1.5"`` taken as numbers, notes 2.2) and
+closed (``extra="forbid"``); floats are finite. Outputs mirror the monitor's JSON-ready dicts
+and allow extra keys, so a field the monitor adds later passes through instead of failing.
+Time is the vehicle clock in s unless a name says ``unix_s`` (wall clock, s since the epoch).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, model_validator
+
+from articulation.batches import MAX_BATCH_SAMPLES, VEHICLE_ID_PATTERN
+
+__all__ = [
+    "ARROW_MEDIA_TYPE",
+    "AcknowledgeIn",
+    "AlarmListOut",
+    "AlarmStatusOut",
+    "AngleOut",
+    "BatchIn",
+    "BatchesOut",
+    "BlockIn",
+    "CommandOut",
+    "ErrorBody",
+    "FleetOut",
+    "FleetSummaryOut",
+    "HealthOut",
+    "HealthSnapshotsOut",
+    "IndicatorHistoryOut",
+    "IndicatorListOut",
+    "IngestAck",
+    "JournalOut",
+    "KpisOut",
+    "ReadyOut",
+    "ResetIn",
+    "ServiceStatsOut",
+    "ShelveIn",
+    "StatusOut",
+    "UnshelveIn",
+    "VehicleOut",
+]
+
+#: IANA media type of the Arrow IPC stream format (the binary batch encoding).
+ARROW_MEDIA_TYPE = "application/vnd.apache.arrow.stream"
+#: Largest sequence number: exact in a JavaScript number and in SQLite's INTEGER.
+MAX_SEQ = 2**53
+HealthStateName = Literal["ok", "warning", "action", "stop", "unknown"]
+_Text = Annotated[str, Field(max_length=1000)]
+_IN = ConfigDict(extra="forbid", strict=True)
+_OUT = ConfigDict(extra="allow")
+
+
+class ErrorItem(BaseModel):
+    """One validation problem: where (``loc``), what (``msg``) and its pydantic type."""
+
+    loc: list[str | int]
+    msg: str
+    type: str
+
+
+class ErrorBody(BaseModel):
+    """Every error response: a stable ``error`` code and a ``detail`` naming what was wrong."""
+
+    error: str = Field(description="stable code: unauthorized, forbidden, not_found, conflict, "
+                                   "too_large, unsupported_media_type, invalid_input, "
+                                   "validation_error, bad_request, unavailable, internal_error")
+    detail: str
+    errors: list[ErrorItem] | None = None
+
+
+# -- ingest -------------------------------------------------------------------------------------
+
+
+class BlockIn(BaseModel):
+    """One channel's samples: ``values`` in the channel's unit (layout catalogue), or event
+    timestamps in s; ``valid`` marks dropouts (optional, all valid if absent)."""
+
+    model_config = _IN
+    values: Annotated[list[FiniteFloat], Field(max_length=MAX_BATCH_SAMPLES)]
+    valid: Annotated[list[bool], Field(max_length=MAX_BATCH_SAMPLES)] | None = None
+
+
+class BatchIn(BaseModel):
+    """The JSON form of an ingest batch (``articulation.batches``, architecture "Data contract").
+
+    The batch covers ``[t_start_s, t_end_s)`` on the vehicle clock; a regular channel's block
+    holds exactly its grid samples ``k / rate_hz`` inside that interval.
+    """
+
+    model_config = _IN
+    vehicle_id: Annotated[str, Field(pattern=VEHICLE_ID_PATTERN)]
+    seq: Annotated[int, Field(ge=0, le=MAX_SEQ)]
+    t_start_s: FiniteFloat
+    t_end_s: FiniteFloat
+    channels: Annotated[dict[str, BlockIn], Field(max_length=1000)]
+
+
+class GapOut(BaseModel):
+    """Skipped sequence numbers ``first_seq..last_seq`` (inclusive)."""
+
+    first_seq: int
+    last_seq: int
+    after_t_end_s: float | None = None
+    before_t_start_s: float | None = None
+
+
+class IngestAck(BaseModel):
+    """Acknowledgement of a batch: ``accepted`` (processed now) or ``duplicate`` (accepted
+    before, not processed again)."""
+
+    vehicle_id: str
+    seq: int
+    status: Literal["accepted", "duplicate"]
+    samples: int
+    samples_processed: int
+    t_start_s: float
+    t_end_s: float
+    last_seq: int | None
+    gap: GapOut | None = None
+    journal_entries: int = 0
+
+
+class BatchOut(BaseModel):
+    """An accepted batch as stored."""
+
+    seq: int
+    t_start_s: float
+    t_end_s: float
+    samples: int
+    samples_processed: int
+    received_unix_s: float
+
+
+class BatchesOut(BaseModel):
+    """Accepted batches from a sequence number on, and every recorded gap."""
+
+    vehicle_id: str
+    last_seq: int | None
+    batches: list[BatchOut]
+    gaps: list[GapOut]
+
+
+# -- vehicles -----------------------------------------------------------------------------------
+
+
+class VehicleOut(BaseModel):
+    """A registered vehicle with its ingest counters and overall state."""
+
+    vehicle_id: str
+    registered_unix_s: float
+    last_seq: int | None
+    first_t_start_s: float | None
+    last_t_end_s: float | None
+    n_batches: int
+    n_samples: int
+    n_samples_processed: int
+    n_gaps: int
+    n_missing_batches: int
+    journal_entries: int
+    state: HealthStateName = Field(description="worst component state")
+    emergency: bool
+
+
+class FleetOut(BaseModel):
+    """Every registered vehicle."""
+
+    count: int
+    vehicles: list[VehicleOut]
+
+
+class FleetSummaryOut(BaseModel):
+    """Fleet totals: vehicles by worst state, emergencies, ingest counters."""
+
+    vehicles: int
+    by_state: dict[str, int]
+    emergency: list[str]
+    batches: int
+    samples_accepted: int
+    samples_processed: int
+    gaps: int
+    journal_entries: int
+
+
+# -- health -------------------------------------------------------------------------------------
+
+
+class LimitsOut(BaseModel):
+    """An indicator's limits, indicator unit (None where not set or not yet learnt)."""
+
+    model_config = _OUT
+    warning: float | None = None
+    action: float | None = None
+    stop: float | None = None
+    cap: float | None = None
+
+
+class RulOut(BaseModel):
+    """Remaining-useful-life quantiles, h."""
+
+    model_config = _OUT
+    p5: float | None = None
+    p50: float | None = None
+    p95: float | None = None
+
+
+class IndicatorOut(BaseModel):
+    """Latest value of one health indicator in ``unit``, with limits, trend and RUL."""
+
+    model_config = _OUT
+    name: str
+    unit: str
+    value: float | None = None
+    t_s: float | None = None
+    valid: bool = False
+    limits: LimitsOut = Field(default_factory=LimitsOut)
+    trend_per_h: float | None = Field(None, description="indicator unit per hour")
+    rul_h: RulOut | None = None
+
+
+class ThresholdMetOut(BaseModel):
+    """Which levels a failure mode has reached."""
+
+    model_config = _OUT
+    warning: bool = False
+    action: bool = False
+    stop: bool = False
+
+
+class FailureModeOut(BaseModel):
+    """One failure mode: event state in [0, 1] (1 healthy) and its zone."""
+
+    model_config = _OUT
+    event_state: float | None = None
+    state: HealthStateName = "unknown"
+    threshold_met: ThresholdMetOut = Field(default_factory=ThresholdMetOut)
+
+
+class ComponentHealthOut(BaseModel):
+    """Health of one component (a joint member, a valve or a sensor)."""
+
+    model_config = _OUT
+    kind: str
+    state: HealthStateName
+    event_state: float | None = None
+    failure_modes: dict[str, FailureModeOut] = Field(default_factory=dict)
+    indicators: list[IndicatorOut] = Field(default_factory=list)
+
+
+class HealthOut(BaseModel):
+    """Health of a vehicle's articulation (ISO 13374 health assessment) after the latest
+    accepted batch or command."""
+
+    model_config = _OUT
+    vehicle_id: str
+    t_s: float | None = None
+    components: dict[str, ComponentHealthOut] = Field(default_factory=dict)
+    emergency: bool = False
+
+
+class HealthSnapshot(BaseModel):
+    """One stored health snapshot, taken after batch ``batch_seq`` ending at ``t_s``."""
+
+    t_s: float | None
+    batch_seq: int | None
+    health: HealthOut
+
+
+class HealthSnapshotsOut(BaseModel):
+    """Stored health snapshots in a time range."""
+
+    vehicle_id: str
+    snapshots: list[HealthSnapshot]
+
+
+class AngleOut(BaseModel):
+    """The fused articulation angle now: estimate, 1-sigma, rate and trusted sources."""
+
+    model_config = _OUT
+    t_s: float | None = None
+    angle_rad: float | None = None
+    sigma_rad: float | None = None
+    rate_radps: float | None = None
+    trusted_sources: list[str] = Field(default_factory=list)
+    primary_status: str = "unknown"
+
+
+class IndicatorInfo(BaseModel):
+    """An indicator with stored history."""
+
+    name: str
+    unit: str
+    n_samples: int
+
+
+class IndicatorListOut(BaseModel):
+    """Indicators of a vehicle with stored history."""
+
+    vehicle_id: str
+    indicators: list[IndicatorInfo]
+
+
+class IndicatorHistoryOut(BaseModel):
+    """Stored samples of one indicator in ``[t0_s, t1_s)``; ``truncated`` if more exist."""
+
+    vehicle_id: str
+    name: str
+    unit: str
+    t0_s: float
+    t1_s: float
+    t_s: list[float]
+    values: list[float | None]
+    valid: list[bool]
+    truncated: bool
+
+
+# -- alarms -------------------------------------------------------------------------------------
+
+
+class AlarmStatusOut(BaseModel):
+    """One alarm's state (ISA-18.2 lifecycle plus shelving, suppression, service)."""
+
+    alarm_id: str
+    lifecycle: Literal["NORMAL", "ACTIVE_UNACKED", "ACTIVE_ACKED", "RETURNED_UNACKED"]
+    condition_active: bool
+    latched: bool
+    annunciated: bool
+    priority: int
+    value: float | None
+    active_since_s: float | None
+    shelved: bool
+    shelved_until_s: float | None
+    shelve_reason: str
+    suppressed: bool
+    out_of_service: bool
+
+
+class AlarmListOut(BaseModel):
+    """Alarms of a vehicle, filtered by ``which``."""
+
+    vehicle_id: str
+    which: Literal["active", "annunciated", "all"]
+    count: int
+    alarms: list[AlarmStatusOut]
+
+
+class JournalEntryOut(BaseModel):
+    """One alarm-journal entry (append-only record of an alarm transition)."""
+
+    model_config = _OUT
+    seq: int
+    t_s: float
+    alarm_id: str
+    aspect: str
+    from_state: str
+    to_state: str
+    cause: str
+    who: str
+    why: str
+    value: float | None = None
+    priority: int
+    until_s: float | None = None
+    work_order_id: str = ""
+
+
+class JournalOut(BaseModel):
+    """Journal entries from ``since_seq`` on; ask again from ``next_seq`` for more."""
+
+    vehicle_id: str
+    count: int
+    next_seq: int
+    entries: list[JournalEntryOut]
+
+
+class CommandOut(BaseModel):
+    """Journal entries an operator command appended."""
+
+    vehicle_id: str
+    alarm_id: str
+    command: str
+    entries: list[JournalEntryOut]
+
+
+class AcknowledgeIn(BaseModel):
+    """Acknowledge an alarm; the maintainer is the token's name."""
+
+    model_config = _IN
+    comment: _Text = ""
+
+
+class ShelveIn(BaseModel):
+    """Shelve an alarm until ``until_s`` (vehicle clock, s) or for ``duration_s`` (s)."""
+
+    model_config = _IN
+    reason: Annotated[str, Field(min_length=1, max_length=1000, pattern=r"\S")]
+    until_s: FiniteFloat | None = None
+    duration_s: Annotated[float, Field(gt=0, le=366 * 86400.0, allow_inf_nan=False)] | None = None
+
+    @model_validator(mode="after")
+    def _one_of(self) -> ShelveIn:
+        if (self.until_s is None) == (self.duration_s is None):
+            raise ValueError("give exactly one of until_s and duration_s")
+        return self
+
+
+class UnshelveIn(BaseModel):
+    """Release a shelved alarm before its expiry."""
+
+    model_config = _IN
+    reason: _Text = ""
+
+
+class ResetIn(BaseModel):
+    """Reset a latched alarm with its maintenance record."""
+
+    model_config = _IN
+    action: Annotated[str, Field(min_length=1, max_length=1000, pattern=r"\S")]
+    work_order_id: Annotated[str, Field(min_length=1, max_length=64, pattern=r"\S")]
+
+
+class KpisOut(BaseModel):
+    """Alarm-system KPIs over ``[t_start_s, t_end_s)`` (EEMUA 191 / ISA-18.2)."""
+
+    model_config = _OUT
+    t_start_s: float
+    t_end_s: float
+    n_annunciated: int
+    n_activations: int
+    rate_per_10min: float
+    rate_per_hour: float
+    peak_per_10min: int
+    n_flood_intervals: int
+    flood_fraction: float
+    chattering: list[str]
+    stale: list[str]
+    top: list[dict]
+    top_share: float | None
+    n_shelved: int
+    priority_counts: dict[str, int]
+    mean_time_to_ack_s: float | None
+
+
+# -- service ------------------------------------------------------------------------------------
+
+
+class StatusOut(BaseModel):
+    """Liveness."""
+
+    status: Literal["ok"]
+
+
+class ReadyOut(BaseModel):
+    """Readiness: the store answers."""
+
+    status: Literal["ready", "not_ready"]
+    store: bool
+    vehicles: int
+
+
+class ServiceStatsOut(BaseModel):
+    """Counters since start (requests) and totals from the store (data)."""
+
+    uptime_s: float
+    totals: dict[str, int]
+    requests: dict[str, int]
+    rejections: dict[str, int]
+    bridge: dict[str, int]
+    loaded_vehicles: int
