@@ -1219,10 +1219,15 @@ class AngleSensorParams:
     resolution_rad : float
         LSB, rad (14-bit over a turn: 360/16384 deg [V]).
     offset_sigma_rad : float
-        Mounting / zeroing offset, 1 sigma, rad (0.3 deg [E]).
+        Residual zeroing offset after commissioning, 1 sigma, rad (0.05 deg [E]: the sensor is
+        zeroed against the alignment detector when fitted; an uncalibrated mounting offset is
+        about 0.3 deg [E] and is a fault, ``sensor_offset``, not a default).
     nonlinearity_amplitude_rad : float
-        Amplitude of the second-harmonic error ``A sin(2 gamma + phase)``, rad (0.5 deg; DS
-        +/-0.8..1.0 [V]). The phase is an instance constant.
+        Residual amplitude of the second-harmonic error ``A sin(2 gamma + phase)`` after the
+        end-of-line calibration table, rad (0.1 deg [E]; raw DS +/-0.8..1.0 deg [V]). The
+        phase is an instance constant. Without calibration the raw error alone exceeds the
+        fused angle's 0.2 deg RMS accuracy target, which no fusion with a gyro difference can
+        remove (the gyros do not observe an angle-dependent offset).
     thermal_drift_rad_per_k : float
         Offset drift with temperature, rad/K (0.005 deg/K [V-derived]), deterministic.
     latency_s : float
@@ -1234,8 +1239,8 @@ class AngleSensorParams:
     range_rad: float = 60.0 * RAD_PER_DEG
     noise_sigma_rad: float = 0.05 * RAD_PER_DEG
     resolution_rad: float = 2.0 * math.pi / 16384.0
-    offset_sigma_rad: float = 0.3 * RAD_PER_DEG
-    nonlinearity_amplitude_rad: float = 0.5 * RAD_PER_DEG
+    offset_sigma_rad: float = 0.05 * RAD_PER_DEG
+    nonlinearity_amplitude_rad: float = 0.1 * RAD_PER_DEG
     thermal_drift_rad_per_k: float = 0.005 * RAD_PER_DEG
     latency_s: float = 2.0e-3
     reference_temperature_degc: float = REFERENCE_TEMPERATURE_DEGC
