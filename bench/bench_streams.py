@@ -1,0 +1,84 @@
+"""Cost of the sensor streams and ground truth against the simulation that feeds them.
+
+A 10-minute mixed city route (``routes.city_route``, seed 7: straight running, bends,
+intersection turns, lane changes and bus stops at 20-60 km/h) is simulated at reference
+fidelity (RK4, 0.2 ms) and with the campaign integrator (split, 1 ms); then
+``streams.generate_streams`` produces every channel of the default layout (52 channels,
+about 22.6 M samples) and the truth on an ISO 8608 class D ("poor", rough) road. All in the
+same process, repeated and interleaved; the best of the repetitions is reported, because the
+machine is shared (a slower repetition is another job's, not ours). Wall time and CPU time
+(``process_time``, all threads of this process) are both printed; the stages come from the
+``timings`` argument of ``generate_streams`` (best per stage over the repetitions).
+
+Run: ``.venv/bin/python bench/bench_streams.py [repetitions]``. Prints figures; asserts nothing.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from articulation.simulator.parameters import BusModel
+from articulation.simulator.routes import city_route
+from articulation.simulator.simulation import simulate
+from articulation.simulator.streams import StreamOptions, generate_streams
+
+DURATION_S = 600.0
+ROAD_CLASS = "D"
+
+
+def _timed(fn):
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return out, time.perf_counter() - t0, time.process_time() - c0
+
+
+def main(repetitions: int = 5) -> None:
+    model = BusModel.for_load("empty")
+    route, wall, _ = _timed(lambda: city_route(DURATION_S, np.random.default_rng(7)))
+    print(f"route: {len(route.spans)} legs over {route.duration_s:.0f} s, composed in "
+          f"{wall:.2f} s; time shares "
+          + ", ".join(f"{k} {v:.0%}" for k, v in sorted(route.shares().items())))
+    options = StreamOptions(road_class=ROAD_CLASS)
+
+    def run(integrator, dt):
+        return simulate(model, route.steer, route.speed, route.duration_s, "alg",
+                        integrator=integrator, dt_s=dt)
+
+    results = {"rk4": run("rk4", 2e-4), "split": run("split", 1e-3)}  # warm-up (compile/load)
+    generate_streams(results["rk4"], np.random.default_rng(1), options=options)
+    best: dict[str, list[float]] = {k: [np.inf, np.inf] for k in ("rk4", "split", "streams")}
+    stages: dict[str, float] = {}
+    n_samples = 0
+    for rep in range(repetitions):
+        for name, dt in (("rk4", 2e-4), ("split", 1e-3)):
+            results[name], wall, cpu = _timed(lambda n=name, d=dt: run(n, d))
+            best[name] = [min(best[name][0], wall), min(best[name][1], cpu)]
+        timings: dict[str, float] = {}
+        streams, wall, cpu = _timed(lambda t=timings, r=rep: generate_streams(
+            results["rk4"], np.random.default_rng(r), options=options, timings=t))
+        best["streams"] = [min(best["streams"][0], wall), min(best["streams"][1], cpu)]
+        for k, v in timings.items():
+            stages[k] = min(stages.get(k, np.inf), v)
+        n_samples = streams.n_samples
+        del streams
+    sim_s = route.duration_s
+    print(f"best of {repetitions} (wall / CPU):")
+    for name, label in (("rk4", "simulation, RK4 0.2 ms"), ("split", "simulation, split 1 ms"),
+                        ("streams", "streams + truth")):
+        wall, cpu = best[name]
+        print(f"  {label:<24} {wall:6.3f} s / {cpu:6.3f} s  ({1e3 * wall / sim_s:.2f} ms per "
+              f"simulated s)")
+    print(f"  samples: {n_samples / 1e6:.1f} M ({n_samples / sim_s:.0f} per s), "
+          f"{1e9 * best['streams'][0] / n_samples:.1f} ns per sample")
+    for ref in ("rk4", "split"):
+        print(f"  streams / simulation ({ref}): wall {best['streams'][0] / best[ref][0]:.0%}, "
+              f"CPU {best['streams'][1] / best[ref][1]:.0%}")
+    print("  stages (best per stage, wall s): " + ", ".join(
+        f"{k} {v:.3f}" for k, v in sorted(stages.items(), key=lambda kv: -kv[1])))
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 5)

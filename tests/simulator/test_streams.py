@@ -1,0 +1,573 @@
+"""End-to-end checks of the generated sensor streams and their ground truth (issue #3).
+
+Every test runs the chain vehicle -> road + joint mechanics -> sensors -> sensor faults on a
+real simulated manoeuvre (split integrator, 1 ms, to stay fast) and checks a law, an analytic
+value or an independent re-derivation on the streams themselves. Statistical tolerances are
+stated where they are used; seeds are fixed, so a pass is reproducible.
+"""
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+import pytest
+import scipy.signal
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from articulation.batches import (
+    MAX_BATCH_DURATION_S,
+    batch_from_arrow,
+    batch_to_arrow,
+    concatenate,
+)
+from articulation.errors import DataError, ParameterError
+from articulation.layout import default_layout
+from articulation.simulator import manoeuvres as mv
+from articulation.simulator import sensors as sn
+from articulation.simulator.evaluation import articulation_peaks, classify_oscillation
+from articulation.simulator.faults import Fault, parse_fault
+from articulation.simulator.joint_mechanics import default_joint_parameters
+from articulation.simulator.parameters import LEVEL_SET_POINT_PA, P_AMAX, BusModel, kernel_vector
+from articulation.simulator.results import SimulationResult
+from articulation.simulator.simulation import simulate
+from articulation.simulator.streams import (
+    StreamOptions,
+    band_amplitude_m,
+    generate_streams,
+    load_parquet,
+    save_parquet,
+    simulate_streams,
+)
+from articulation.units import bar_to_pa, kmh_to_mps
+
+MODEL = BusModel.for_load("empty")
+LAYOUT = default_layout()
+FS_HZ = 1000.0
+
+
+@functools.cache
+def lane_change(speed_kmh: float) -> mv.Manoeuvre:
+    return mv.lane_change(MODEL, kmh_to_mps(speed_kmh))
+
+
+@functools.cache
+def run(speed_kmh: float = 50.0, faults: tuple = ()) -> SimulationResult:
+    """The lane change at ``speed_kmh`` (split integrator, outputs at 1 kHz)."""
+    man = lane_change(speed_kmh)
+    return simulate(MODEL, man.steer, man.speed, man.duration_s, "alg", faults=faults,
+                    integrator="split", dt_s=1e-3)
+
+
+@functools.cache
+def straight_run(duration_s: float = 10.0) -> SimulationResult:
+    man = mv.straight(kmh_to_mps(40.0), duration_s)
+    return simulate(MODEL, man.steer, man.speed, duration_s, "alg", integrator="split",
+                    dt_s=1e-3)
+
+
+def ideal_sensor_params() -> dict:
+    """Every accelerometer model with all its errors switched off (no noise, bias, gain error,
+    cross-axis, misalignment, skew, latency, filter; a 32-bit converter)."""
+    out = {}
+    for key in ("accel_bearing", "accel_metalastik", "accel_mount", "accel_bumper"):
+        p = sn.default_sensor_params(key)
+        out[key] = dataclasses.replace(
+            p, noise_density_mps2_rthz=0.0, bandwidth_hz=None, adc_bits=32,
+            offset_sigma_mps2=0.0, offset_tempco_sigma_mps2_per_k=0.0,
+            sensitivity_error_sigma=0.0, sensitivity_tempco_sigma_per_k=0.0,
+            cross_axis_sigma=0.0, misalignment_sigma_rad=0.0, pair_gain_mismatch_sigma=None,
+            time_skew_sigma_s=0.0, latency_s=0.0)
+    return out
+
+
+def all_arrays(streams):
+    """Every array of a stream set, named (for identity checks)."""
+    out = {}
+    for cid, s in streams.channels.items():
+        out[cid] = s.values
+        out[cid + ":valid"] = np.ones(s.values.size, bool) if s.valid is None else s.valid
+    for name, v in streams.truth.series.items():
+        if not name.startswith("fault"):  # fault columns exist only when faults are given
+            out["truth." + name] = v
+    for name, v in streams.truth.band.items():
+        out["truth." + name] = v
+    return out
+
+
+def rotate_front_to_rear(ax, ay, gamma):
+    """R(γ)·a: a vector of the front frame F1 in the rear frame F2 (vehicle-model spec 2.1)."""
+    c, s = np.cos(gamma), np.sin(gamma)
+    return c * ax - s * ay, s * ax + c * ay
+
+
+# ------------------------------------------------------------------------------------------
+# structure
+# ------------------------------------------------------------------------------------------
+
+def test_every_channel_is_streamed_on_its_own_grid():
+    ss = generate_streams(run(), np.random.default_rng(1))
+    assert list(ss.channels) == [c.id for c in LAYOUT.channels]
+    t_end = ss.t_end_s
+    assert t_end == pytest.approx(run().t_s[-1])
+    for ch in LAYOUT.channels:
+        s = ss[ch.id]
+        assert np.all(np.isfinite(s.values)), ch.id
+        if ch.is_event:
+            assert s.rate_hz is None and np.all(np.diff(s.values) > 0)
+            assert np.all((s.values >= 0) & (s.values < t_end))
+            continue
+        n = math.ceil(t_end * ch.rate_hz - 1e-9)
+        assert s.values.shape == (n,), ch.id
+        np.testing.assert_allclose(s.t_s, np.arange(n) / ch.rate_hz)
+    # units on the wire: absolute pressure including the 120 bar precharge (spec 14.4)
+    at_rest = ss["pressure.left.chamber1"].values[:100]
+    assert np.all(np.abs(at_rest - bar_to_pa(120.0)) < 0.01 * bar_to_pa(250.0))
+    assert 22.6e6 / 600.0 * t_end == pytest.approx(ss.n_samples, rel=0.01)  # 37.7 k/s
+
+
+def test_the_valve_set_point_stream_is_the_commanded_level():
+    ss = generate_streams(run(), np.random.default_rng(1))
+    tr = ss.truth
+    for side in ("left", "right"):
+        s = ss[f"valve.{side}.setpoint"]
+        rows = np.rint(s.t_s * FS_HZ).astype(int)  # the controller's update instants
+        np.testing.assert_array_equal(s.values, tr[f"valve.{side}.setpoint_cmd_pa"][rows])
+        level = tr["damping_level"][rows].astype(int)
+        np.testing.assert_array_equal(s.values, np.asarray(LEVEL_SET_POINT_PA)[level])
+
+
+# ------------------------------------------------------------------------------------------
+# zero-severity faults, seeds
+# ------------------------------------------------------------------------------------------
+
+ZERO_FAULTS = (
+    Fault("bearing_play", "bearing", 3.0, 0.0),
+    Fault("metalastik_wear", "metalastik_left", 0.0, 0.0),
+    Fault("mount_wear", "mount_right", 1.0, 0.0),
+    Fault("bumper_wear", "bumper_left", 0.0, 0.0),
+    Fault("valve_stuck_open", "valve_left", 2.0, 0.0),
+    Fault("valve_setpoint_drift", "valve_right", 0.0, 0.0),
+    Fault("sensor_offset", "angle.primary", 4.0, 0.0),
+    Fault("sensor_noise_burst", "acc.bearing.front.x", 1.0, 0.0),
+    Fault("sensor_dropout", "pressure.left.chamber1", 2.0, 0.0),
+    Fault("sensor_stuck", "angle.alignment", 0.0, 0.0),
+    Fault("sensor_gain", "imu_front", 0.0, 0.0),
+)
+
+
+def test_zero_severity_faults_give_streams_identical_to_no_fault():
+    man = lane_change(50.0)
+    _, healthy = simulate_streams(MODEL, man.steer, man.speed, man.duration_s,
+                                  np.random.default_rng(11), integrator="split")
+    _, zero = simulate_streams(MODEL, man.steer, man.speed, man.duration_s,
+                               np.random.default_rng(11), faults=ZERO_FAULTS,
+                               integrator="split")
+    a, b = all_arrays(healthy), all_arrays(zero)
+    assert a.keys() == b.keys()
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    for i, f in enumerate(ZERO_FAULTS):  # the truth still records them, at zero
+        assert not np.any(zero.truth[f"fault{i}.{f.kind.value}.{f.target}"])
+    # the same list with one severity made non-zero is not identical (the check can fail)
+    live = ZERO_FAULTS[:6] + (Fault("sensor_offset", "angle.primary", 4.0, 0.01),)
+    _, hurt = simulate_streams(MODEL, man.steer, man.speed, man.duration_s,
+                               np.random.default_rng(11), faults=live, integrator="split")
+    assert not np.array_equal(hurt["angle.primary"].values, healthy["angle.primary"].values)
+
+
+def test_same_seed_same_streams_other_seeds_differ():
+    r = run()
+    a = all_arrays(generate_streams(r, np.random.default_rng(5)))
+    b = all_arrays(generate_streams(r, np.random.default_rng(5)))
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    c = generate_streams(r, np.random.default_rng(6))
+    noiseless = {"valve.left.setpoint", "valve.right.setpoint", "angle.alignment"}
+    for cid, s in c.channels.items():
+        same = np.array_equal(s.values, a[cid])
+        assert same == (cid in noiseless), cid
+    # the vehicle run is the same, so is the articulation truth; the road is redrawn
+    np.testing.assert_array_equal(c.truth["gamma_rad"], a["truth.gamma_rad"])
+    assert not np.array_equal(c.truth["x.bearing.x_m"], a["truth.x.bearing.x_m"])
+    # another vehicle (sensor constants) on the same run noise: other biases and gains
+    d = generate_streams(r, np.random.default_rng(5), options=StreamOptions(vehicle_seed=1))
+    delta = d["angle.primary"].values - a["angle.primary"]
+    p = sn.default_sensor_params("angle_primary")
+    i0, i1 = (sn.draw_vehicle_sensors(LAYOUT, seed).by_sensor["angle_primary"] for seed in (0, 1))
+    g = np.interp(d["angle.primary"].t_s - p.latency_s, r.t_s, r["gamma"])
+    want = (i1.offset_rad - i0.offset_rad) + p.nonlinearity_amplitude_rad * (
+        np.sin(2 * g + i1.nonlinearity_phase_rad) - np.sin(2 * g + i0.nonlinearity_phase_rad))
+    assert abs(i1.offset_rad - i0.offset_rad) > 0
+    # same noise draws, other constants: the difference is the constants' (to one LSB each)
+    np.testing.assert_allclose(delta, want, rtol=0, atol=1.01 * p.resolution_rad)
+
+
+def test_a_sensor_fault_changes_its_channel_only():
+    r = run()
+    offset = 0.5 * math.pi / 180
+    f = parse_fault("sensor_offset:angle.primary=0.5deg@5s")
+    healthy = generate_streams(r, np.random.default_rng(2))
+    faulty = generate_streams(r, np.random.default_rng(2), faults=[f])
+    s_h, s_f = healthy["angle.primary"], faulty["angle.primary"]
+    after = s_h.t_s >= 5.0
+    np.testing.assert_array_equal(s_f.values[~after], s_h.values[~after])
+    np.testing.assert_allclose(s_f.values[after] - s_h.values[after], offset, atol=1e-12)
+    for cid in healthy.channels:
+        if cid != "angle.primary":
+            np.testing.assert_array_equal(faulty[cid].values, healthy[cid].values,
+                                          err_msg=cid)
+
+
+# ------------------------------------------------------------------------------------------
+# accelerometer pairs: sensor_B - sensor_A is the member's relative acceleration
+# ------------------------------------------------------------------------------------------
+
+PAIRS_ON_ONE_POINT = [("metalastik_left", "joint", "rear"), ("metalastik_right", "joint", "rear"),
+                      ("mount_left", "bracket", "eye"), ("mount_right", "bracket", "eye")]
+
+
+def test_ideal_pairs_read_the_second_derivative_of_the_true_displacement():
+    # No-play members with ideal sensors on a class-C road: B - A (the bearing's side A rotated
+    # by R(γ)) must equal d²x/dt² of the independently stored truth x. The central second
+    # difference at 1 kHz differs from x'' by about (ωh)²/12 <= 1 % for the <= 60 Hz content
+    # here, so the tolerance is 2 % of the RMS.
+    params = dict(default_joint_parameters())
+    params["bearing"] = dataclasses.replace(params["bearing"], clearance_new_m=0.0)
+    opts = StreamOptions(road_class="C", sensor_params=ideal_sensor_params(),
+                         joint_parameters=params)
+    ss = generate_streams(run(), np.random.default_rng(3), options=opts)
+    tr = ss.truth
+
+    n = ss["acc.bearing.rear.x"].values.size  # the truth grid also holds t_end itself
+
+    def second_difference(x):
+        x = x[:n]
+        return (x[2:] - 2 * x[1:-1] + x[:-2]) * FS_HZ**2
+
+    checked = 0
+    errors = {}
+    for member, a, b in PAIRS_ON_ONE_POINT:
+        for axis in LAYOUT.component(member).axes:
+            diff = (ss[f"acc.{member}.{b}.{axis}"].values
+                    - ss[f"acc.{member}.{a}.{axis}"].values)[1:-1]
+            want = second_difference(tr.displacement_m(member, axis))
+            err = np.sqrt(np.mean((diff - want) ** 2)) / np.sqrt(np.mean(want**2))
+            assert err < 0.02, (member, axis, err)
+            checked += 1
+    ax_f, ay_f = (ss[f"acc.bearing.front.{k}"].values for k in "xy")
+    gx, gy = rotate_front_to_rear(ax_f, ay_f, tr["gamma_rad"][: ax_f.size])
+    for axis, front in (("x", gx), ("y", gy)):
+        diff = (ss[f"acc.bearing.rear.{axis}"].values - front)[1:-1]
+        want = second_difference(tr.displacement_m("bearing", axis))
+        err = np.sqrt(np.mean((diff - want) ** 2)) / np.sqrt(np.mean(want**2))
+        assert err < 0.02, ("bearing", axis, err)
+        errors[axis] = err
+        checked += 1
+    assert checked == 8
+    # without the rotation the bearing identity is much worse (the check can fail), although
+    # γ stays near 1° in this lane change
+    raw = (ss["acc.bearing.rear.x"].values - ax_f)[1:-1]
+    want = second_difference(tr.displacement_m("bearing", "x"))
+    raw_err = np.sqrt(np.mean((raw - want) ** 2)) / np.sqrt(np.mean(want**2))
+    assert raw_err > 10 * errors["x"], (raw_err, errors)
+
+
+def test_a_pair_across_a_member_at_rest_differs_only_by_its_sensor_errors():
+    # Straight running at constant speed on a smooth road: the member does not move, so
+    # B - A is the two packages' bias difference (offset + tempco x package temperature) plus
+    # white noise of sigma sqrt(2)·N·sqrt(ENBW). Mean: within 5 standard errors of the
+    # low-passed noise plus one LSB; sigma: within 10 % (about 20 standard errors).
+    r = straight_run()
+    ss = generate_streams(r, np.random.default_rng(4), options=StreamOptions(road_class=None))
+    vehicle = sn.draw_vehicle_sensors(LAYOUT, 0)
+    temp_p = sn.default_sensor_params("package_temperature")
+    for member, side_a, side_b in PAIRS_ON_ONE_POINT:
+        axes = LAYOUT.component(member).axes
+        p = sn.default_sensor_params(LAYOUT.channel(f"acc.{member}.{side_a}.x").noise_model)
+        sigma = sn.white_noise_sigma(p.noise_density_mps2_rthz, p.bandwidth_hz, FS_HZ)
+        for j, axis in enumerate(axes):
+            ca = ss[f"acc.{member}.{side_a}.{axis}"]
+            cb = ss[f"acc.{member}.{side_b}.{axis}"]
+            diff = cb.values - ca.values
+            bias = []
+            for side in (side_a, side_b):
+                pkg = f"acc_{member}_{side}"
+                inst = vehicle.by_sensor[pkg]
+                temp = sn.package_temperature_degc(ca.t_s, temp_p,
+                                                   vehicle.package_temperature[pkg])
+                bias.append(inst.offset_mps2[j] + inst.offset_tempco_mps2_per_k[j]
+                            * (temp - p.reference_temperature_degc))
+            want = np.mean(bias[1] - bias[0])
+            n_eff = diff.size * sn.equivalent_noise_bandwidth_hz(p.bandwidth_hz, FS_HZ) / (
+                FS_HZ / 2)
+            stderr = math.sqrt(2) * sigma / math.sqrt(n_eff)
+            assert abs(np.mean(diff) - want) < 5 * stderr + p.lsb_mps2, (member, axis)
+            assert np.std(diff) == pytest.approx(math.sqrt(2) * sigma, rel=0.10), (member, axis)
+    # and with ideal sensors the pair agrees exactly (to the 32-bit LSB)
+    ideal = generate_streams(r, np.random.default_rng(4),
+                             options=StreamOptions(road_class=None,
+                                                   sensor_params=ideal_sensor_params()))
+    for member, side_a, side_b in PAIRS_ON_ONE_POINT:
+        d = (ideal[f"acc.{member}.{side_b}.x"].values - ideal[f"acc.{member}.{side_a}.x"].values)
+        assert np.max(np.abs(d)) < 1e-6
+
+
+# ------------------------------------------------------------------------------------------
+# faults end to end
+# ------------------------------------------------------------------------------------------
+
+def test_relative_displacement_rises_monotonically_with_bearing_play():
+    # The lane change sweeps the bearing across its gap: the true peak-to-peak displacement
+    # grows by the added play (quasi-static, docs/joint-mechanics.md section 5) within 10 %,
+    # and the accelerometer pair sees more relative motion (rattle) on the streams.
+    plays_m = (0.0, 0.25e-3, 0.5e-3, 1.0e-3, 2.0e-3)
+    p2p, pair_rms = [], []
+    for play in plays_m:
+        ss = generate_streams(run(), np.random.default_rng(1),
+                              faults=[Fault("bearing_play", "bearing", 0.0, play)])
+        tr = ss.truth
+        p2p.append([np.ptp(tr.displacement_m("bearing", a)) for a in "xy"])
+        gx, gy = rotate_front_to_rear(ss["acc.bearing.front.x"].values,
+                                      ss["acc.bearing.front.y"].values,
+                                      tr["gamma_rad"][: ss["acc.bearing.front.x"].values.size])
+        dy = ss["acc.bearing.rear.y"].values - gy
+        pair_rms.append(float(np.std(dy)))
+    p2p = np.array(p2p)
+    assert np.all(np.diff(p2p, axis=0) > 0)
+    growth = p2p[:, 1] - p2p[0, 1]
+    np.testing.assert_allclose(growth[1:], np.array(plays_m[1:]), rtol=0.10)
+    assert np.all(np.diff(pair_rms) > 0), pair_rms
+
+
+def test_the_mechanical_fault_is_in_the_truth_from_its_onset():
+    f = parse_fault("bearing_play=0.8mm@5s")
+    ss = generate_streams(run(), np.random.default_rng(1), faults=[f])
+    tr = ss.truth
+    sev = tr["fault0.bearing_play.bearing"]
+    np.testing.assert_array_equal(sev, np.where(tr.t_s >= 5.0, 0.8e-3, 0.0))
+    assert ss.meta["faults"] == ["bearing_play:bearing=0.0008m@5.0s"]
+    healthy = generate_streams(run(), np.random.default_rng(1))
+    before = tr.t_s < 5.0
+    np.testing.assert_array_equal(tr["x.bearing.y_m"][before],
+                                  healthy.truth["x.bearing.y_m"][before])
+    assert np.ptp(tr["x.bearing.y_m"][~before]) > np.ptp(healthy.truth["x.bearing.y_m"][~before])
+
+
+def test_stuck_open_valves_no_pressure_difference_and_a_growing_oscillation():
+    # 80 km/h lane change (paper Table 2 case where the algorithm uses D2): with both valves
+    # stuck open the measured chamber pressure difference stays near zero while the joint
+    # moves, and the articulation oscillation seen by the angle sensor grows into the stop.
+    man = lane_change(80.0)
+    stuck = (Fault("valve_stuck_open", "valve_left"), Fault("valve_stuck_open", "valve_right"))
+    out = {}
+    for name, faults in (("healthy", ()), ("stuck", stuck)):
+        _, ss = simulate_streams(MODEL, man.steer, man.speed, man.duration_s,
+                                 np.random.default_rng(9), faults=faults, integrator="split")
+        out[name] = ss
+    steer = {}
+    for name, ss in out.items():
+        t = ss["pressure.left.chamber1"].t_s
+        w = (t >= man.t_start_s) & (t <= man.t_end_steer_s)
+        dp = [ss[f"pressure.{s}.chamber2"].values - ss[f"pressure.{s}.chamber1"].values
+              for s in ("left", "right")]
+        steer[name] = max(float(np.max(np.abs(d[w]))) for d in dp)
+    # sensor allowance: two transmitters' total error band, 1 % FS each = 2 x 2.5 bar
+    assert steer["stuck"] < 5e5
+    assert steer["healthy"] > 10 * steer["stuck"]
+    # the truth shows the jammed spool: the opening never falls below the full area
+    a_max = kernel_vector(MODEL)[P_AMAX]
+    for side in ("left", "right"):
+        assert np.min(out["stuck"].truth[f"valve.{side}.orifice_area_m2"]) >= a_max * (1 - 1e-9)
+        assert np.min(out["healthy"].truth[f"valve.{side}.orifice_area_m2"]) < 0.5 * a_max
+    gamma_stop = MODEL.options.gamma_stop_rad
+    sos = scipy.signal.butter(4, 2.0, fs=100.0, output="sos")  # the angle channel's 100 Hz
+    verdict = {}
+    for name, ss in out.items():
+        ang = ss["angle.primary"]
+        smooth = scipy.signal.sosfiltfilt(sos, ang.values)  # 2 Hz: noise far below 0.1°
+        peaks = articulation_peaks(ang.t_s, smooth, man.t_end_steer_s)
+        verdict[name] = classify_oscillation(peaks, np.max(np.abs(smooth)) >= gamma_stop)[0]
+        if name == "stuck":
+            assert peaks.size >= 3 and np.max(peaks) > 1.5 * peaks[0]
+    assert verdict == {"healthy": "decays", "stuck": "grows"}
+    assert np.max(np.abs(out["healthy"]["angle.primary"].values)) < math.radians(2.0)
+
+
+def test_the_primary_angle_sensor_reads_the_true_angle_within_its_stated_accuracy():
+    ss = generate_streams(run(), np.random.default_rng(8))
+    p = sn.default_sensor_params("angle_primary")
+    inst = sn.draw_vehicle_sensors(LAYOUT, 0).by_sensor["angle_primary"]
+    s = ss["angle.primary"]
+    tr = ss.truth
+    truth = np.interp(s.t_s - p.latency_s, tr.t_s, tr["gamma_rad"])  # the stamp comes late
+    err = s.values - truth
+    bound = p.accuracy_bound_rad(inst.offset_rad)
+    assert np.max(np.abs(err)) <= bound
+    # the error is the stated one, not zero: offset plus the second harmonic and noise
+    assert np.mean(err) == pytest.approx(inst.offset_rad + p.nonlinearity_amplitude_rad * np.mean(
+        np.sin(2 * truth + inst.nonlinearity_phase_rad)), abs=3 * p.noise_sigma_rad)
+
+
+# ------------------------------------------------------------------------------------------
+# band amplitude
+# ------------------------------------------------------------------------------------------
+
+@settings(max_examples=30, deadline=None)
+@given(amp=st.floats(1e-6, 1e-3), ratio=st.floats(0.8, 1.25), phase=st.floats(0, 2 * math.pi),
+       f0=st.sampled_from([12.0, 15.0, 18.0, 20.0, 25.0]))
+def test_band_amplitude_of_a_sinusoid_is_its_amplitude(amp, ratio, phase, f0):
+    t = np.arange(20_000) / FS_HZ
+    x = amp * np.cos(2 * np.pi * f0 * ratio * t + phase) + 3e-3  # a static offset is ignored
+    tc, a = band_amplitude_m(x, FS_HZ, f0, 1.0)
+    np.testing.assert_allclose(tc, np.arange(20) + 0.5)
+    np.testing.assert_allclose(a, amp, rtol=0.01)
+
+
+def test_band_amplitude_rejects_out_of_band_and_adds_powers():
+    t = np.arange(10_000) / FS_HZ
+    _, out = band_amplitude_m(1e-4 * np.sin(2 * np.pi * 5.0 * t), FS_HZ, 15.0)
+    assert np.max(out) < 0.01 * 1e-4
+    two = 3e-5 * np.sin(2 * np.pi * 13.0 * t) + 4e-5 * np.sin(2 * np.pi * 17.0 * t)
+    _, both = band_amplitude_m(np.column_stack((two, 2 * two)), FS_HZ, 15.0)
+    np.testing.assert_allclose(both[:, 0], 5e-5, rtol=0.01)  # sqrt(3² + 4²)
+    np.testing.assert_allclose(both[:, 1], 2 * both[:, 0], rtol=1e-12)
+    with pytest.raises(ParameterError, match="whole number"):
+        band_amplitude_m(two, FS_HZ, 15.0, window_s=0.0015)
+    with pytest.raises(ParameterError, match="Nyquist"):
+        band_amplitude_m(two, FS_HZ, 400.0)
+
+
+def test_truth_band_amplitude_tracks_the_true_displacement():
+    ss = generate_streams(run(), np.random.default_rng(1))
+    tr = ss.truth
+    for member in ("bearing", "mount_left", "metalastik_right"):
+        for axis in LAYOUT.component(member).axes:
+            f = LAYOUT.component(member).frequency_hz(axis)
+            _, want = band_amplitude_m(tr.displacement_m(member, axis), FS_HZ, f)
+            np.testing.assert_array_equal(tr.band_amplitude_m(member, axis), want)
+            assert np.all(want > 0)
+    assert tr.band_t_s.size == int(ss.t_end_s)
+
+
+# ------------------------------------------------------------------------------------------
+# Parquet and batches
+# ------------------------------------------------------------------------------------------
+
+FAULTS_WITH_LOSSES = (
+    parse_fault("sensor_dropout:acc.mount_left.eye.x@5s,for=1s"),
+    parse_fault("sensor_stuck:angle.alignment@0s"),
+    parse_fault("sensor_drift:imu.front.gyro_z=0.01deg/s/s@2s"),
+    parse_fault("bearing_play=0.5mm@3s"),
+)
+
+
+@functools.cache
+def lossy_streams():
+    return generate_streams(run(), np.random.default_rng(21), faults=FAULTS_WITH_LOSSES)
+
+
+def test_parquet_round_trip_is_exact(tmp_path):
+    ss = lossy_streams()
+    path = save_parquet(ss, tmp_path / "run")
+    assert sorted(p.name for p in path.iterdir()) == sorted(
+        ["meta.json", "events.parquet", "truth.parquet", "truth_band.parquet"]
+        + [f"streams_{r:g}hz.parquet" for r in (4000, 1000, 200, 100, 50, 1)])
+    back = load_parquet(path)
+    assert back.t_end_s == ss.t_end_s
+    assert back.faults == ss.faults
+    assert list(back.channels) == list(ss.channels)
+    a, b = all_arrays(ss), all_arrays(back)
+    assert a.keys() == b.keys()
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    for cid, s in ss.channels.items():
+        assert (back[cid].rate_hz, back[cid].k0) == (s.rate_hz, s.k0)
+        assert (back[cid].valid is None) == (s.valid is None), cid
+    np.testing.assert_array_equal(back.truth.t_s, ss.truth.t_s)
+    np.testing.assert_array_equal(back.truth["fault3.bearing_play.bearing"],
+                                  ss.truth["fault3.bearing_play.bearing"])
+    assert back.meta["road_class"] == "C" and back.meta["vehicle_seed"] == 0
+    with pytest.raises(DataError, match="meta.json"):
+        load_parquet(tmp_path / "nothing-here")
+
+
+def test_batches_tile_the_streams_and_carry_the_losses():
+    ss = lossy_streams()
+    batches = ss.cut_batches("bus-7", 2.5, seq0=40)
+    assert [b.seq for b in batches] == list(range(40, 40 + len(batches)))
+    assert len(batches) == math.ceil(ss.t_end_s / 2.5)
+    assert batches[0].t_start_s == 0.0 and batches[-1].t_end_s == ss.t_end_s
+    for a, b in zip(batches, batches[1:], strict=False):
+        assert a.t_end_s == b.t_start_s
+    # dropout 5..6 s of one channel: the batch [5, 7.5) says exactly which 1000 are missing
+    drop = batches[2].blocks["acc.mount_left.eye.x"]
+    assert drop.valid is not None and np.count_nonzero(~drop.valid) == 1000
+    assert all(b.blocks["acc.mount_left.eye.x"].valid is None for i, b in enumerate(batches)
+               if i != 2)
+    # the stuck alignment switch sends no events at all
+    assert all(b.blocks["angle.alignment"].values.size == 0 for b in batches)
+    joined = concatenate(batches)
+    for cid, s in ss.channels.items():
+        if s.rate_hz is None:
+            keep = s.values if s.valid is None else s.values[s.valid]
+            np.testing.assert_array_equal(joined.blocks[cid].values, keep)
+        else:
+            np.testing.assert_array_equal(joined.blocks[cid].values, s.values, err_msg=cid)
+    back = batch_from_arrow(batch_to_arrow(batches[2]))
+    for cid, blk in batches[2].blocks.items():
+        np.testing.assert_array_equal(back.blocks[cid].values, blk.values)
+        assert back.blocks[cid].k0 == blk.k0
+    with pytest.raises(ParameterError, match="batch_s"):
+        ss.cut_batches("bus-7", MAX_BATCH_DURATION_S + 1.0)
+    with pytest.raises(ParameterError, match="seq0"):
+        ss.cut_batches("bus-7", 1.0, seq0=-1)
+
+
+@settings(max_examples=15, deadline=None)
+@given(batch_s=st.floats(0.37, 9.0))
+def test_any_batch_length_tiles_every_channel_exactly(batch_s):
+    ss = lossy_streams()
+    batches = ss.cut_batches("bus-7", batch_s)
+    for cid in ("acc.bumper_left.front.x", "temp.imu_rear", "vehicle.speed"):
+        s = ss[cid]
+        values = np.concatenate([b.blocks[cid].values for b in batches])
+        np.testing.assert_array_equal(values, s.values)
+        k0 = [b.blocks[cid].k0 for b in batches]
+        sizes = [b.blocks[cid].values.size for b in batches]
+        assert k0 == list(np.cumsum([0] + sizes[:-1]))
+
+
+# ------------------------------------------------------------------------------------------
+# bad input
+# ------------------------------------------------------------------------------------------
+
+def test_bad_input_is_named():
+    r = run()
+    with pytest.raises(ParameterError, match="Generator"):
+        generate_streams(r, 5)
+    with pytest.raises(ParameterError, match="Fault"):
+        generate_streams(r, np.random.default_rng(1), faults=["bearing_play=1mm"])
+    with pytest.raises(ParameterError, match="road_class"):
+        StreamOptions(road_class="Z")
+    with pytest.raises(ParameterError, match="truth_decimation"):
+        StreamOptions(truth_decimation=0)
+    bad = SimulationResult(r.t_s.copy(), r.states.copy(), r.outputs.copy(), r.meta)
+    bad.states[100, 3] = np.nan
+    with pytest.raises(DataError, match="non-finite"):
+        generate_streams(bad, np.random.default_rng(1))
+    skewed = SimulationResult(r.t_s + 0.5, r.states, r.outputs, r.meta)
+    with pytest.raises(DataError, match="t = 0"):
+        generate_streams(skewed, np.random.default_rng(1))
+
+
+def test_truth_decimation_keeps_every_nth_sample():
+    full = generate_streams(run(), np.random.default_rng(1))
+    tenth = generate_streams(run(), np.random.default_rng(1),
+                             options=StreamOptions(truth_decimation=10))
+    np.testing.assert_array_equal(tenth.truth.t_s, full.truth.t_s[::10])
+    for name, v in tenth.truth.series.items():
+        np.testing.assert_array_equal(v, full.truth[name][::10], err_msg=name)
+    np.testing.assert_array_equal(tenth["acc.bearing.rear.y"].values,
+                                  full["acc.bearing.rear.y"].values)  # streams untouched
