@@ -32,6 +32,7 @@ from articulation.layout import Layout, default_layout
 from articulation.signal import alarms as al
 from articulation.signal import health as hl
 from articulation.signal.angle_faults import PrimaryFault, PrimaryStatus, Source
+from articulation.signal.band_displacement import BandDisplacement
 from articulation.signal.displacement import DisplacementEstimator, DisplacementParams
 from articulation.signal.fusion import AngleFusion, AngleFusionParams
 from articulation.signal.prognostics import (
@@ -43,6 +44,7 @@ from articulation.signal.prognostics import (
 #: Members whose displacement is estimated, with the layout axes combined into one indicator.
 MEMBERS = ("bearing", "metalastik_left", "metalastik_right", "mount_left", "mount_right",
            "bumper_left", "bumper_right")
+BAND_NOISE_FLOOR_M = 1e-7  # band displacement of the sensor noise alone, about 0.1 um
 CONDITION_PERIOD_S = 0.5  # sensor-status conditions on a fixed grid (plus every change)
 HISTORY_LEN = 4096  # indicator samples kept in memory per indicator for quick queries
 _S_PER_H = 3600.0
@@ -73,9 +75,12 @@ class MonitorConfig:
 
     fusion: AngleFusionParams = field(default_factory=AngleFusionParams)
     displacement: DisplacementParams = field(default_factory=DisplacementParams)
-    #: Operating window of the wear indicators: speed band (m/s) and minimum window SNR.
+    #: Operating window of the wear indicators: speed band (m/s) and minimum excitation, the
+    #: band displacement in multiples of the sensor-noise floor (BAND_NOISE_FLOOR_M).
     window: hl.OperatingWindow = field(default_factory=lambda: hl.OperatingWindow(
-        speed_min_mps=3.0, speed_max_mps=25.0, excitation_min=50.0))
+        speed_min_mps=3.0, speed_max_mps=25.0, excitation_min=10.0))
+    #: Window of the band displacement, s (the simulator's truth uses the same).
+    band_window_s: float = 1.0
     #: Teach-in: 600 valid windows (10 min of driving at one per second) or 2 h.
     baseline: hl.BaselinePolicy = field(default_factory=lambda: hl.BaselinePolicy(
         n_samples=600, duration_s=7200.0, min_samples=120))
@@ -119,6 +124,9 @@ class VehicleMonitor:
         self._disp = {fs: DisplacementEstimator(
             [self.layout.component(p.member).frequency_hz(p.axis) for p in pairs], fs,
             self.config.displacement) for fs, pairs in self._pairs.items() if pairs}
+        self._band = {fs: BandDisplacement(
+            [self.layout.component(p.member).frequency_hz(p.axis) for p in pairs], fs,
+            self.config.band_window_s) for fs, pairs in self._pairs.items() if pairs}
         self._fusion = AngleFusion(self.config.fusion)
         specs = [hl.IndicatorSpec(_wear_indicator(m), m, "m") for m in MEMBERS]
         modes = [hl.FailureMode(_failure_mode(m), m, _wear_indicator(m), self.config.limits[m])
@@ -277,44 +285,65 @@ class VehicleMonitor:
         return np.column_stack(cols_a), np.column_stack(cols_b), k0, k1, bad
 
     def _run_displacement(self, batch: Batch, series: dict) -> list[dict]:
+        """Per member: the band displacement (eq 29 bin by bin, :mod:`band_displacement`) is
+        the wear indicator; the tone estimate at the tracked frequency (eq 29 at one frequency,
+        :mod:`displacement`) and that frequency are reported beside it when their window is
+        valid (a stiffness loss shows as a frequency drop)."""
         indicators = []
         speed = self._block(batch, "vehicle.speed")
         for fs, est in self._disp.items():
             arrays = self._pair_arrays(batch, fs)
             if arrays is None:
                 continue  # a pair channel missing for this batch: nothing to analyse
-            a, b, _k0, k1, bad = arrays
+            a, b, k0, k1, bad = arrays
             if bad:
-                self._invalid_until[fs] = k1 / fs + est.params.window_s
-            win = est.process(a, b)
-            if not win.n_windows:
-                continue
-            v_at = self._speed_at(win.t_s, speed)
-            tainted = win.t_s <= self._invalid_until[fs] + 1e-9
+                self._invalid_until[fs] = k1 / fs + max(est.params.window_s,
+                                                        self._band[fs].window_s)
+            pairs = self._pairs[fs]
             per_member: dict[str, list[int]] = {}
-            for j, p in enumerate(self._pairs[fs]):
+            for j, p in enumerate(pairs):
                 per_member.setdefault(p.member, []).append(j)
-            for member, cols in per_member.items():
-                amp = np.sqrt(np.sum(win.amplitude_m[:, cols] ** 2, axis=1))
-                snr = np.min(win.snr[:, cols], axis=1)
-                ok = np.all(win.valid[:, cols], axis=1) & ~tainted
-                ok &= self.config.window.mask(v_at, snr)
-                name = _wear_indicator(member)
-                indicators.append({"name": name, "unit": "m", "t_s": win.t_s, "values": amp,
-                                   "valid": ok})
-                series[f"displacement/{member}"] = (win.t_s, amp)
-                self._assess(member, win.t_s, amp, ok)
+            t_band, amp_band = self._band[fs].process(k0, b - a)
+            if t_band.size:
+                v_at = self._speed_at(t_band, speed, advance=False)
+                clean = t_band > self._invalid_until[fs] + 1e-9
+                for member, cols in per_member.items():
+                    amp = np.sqrt(np.sum(amp_band[:, cols] ** 2, axis=1))
+                    excitation = amp / BAND_NOISE_FLOOR_M
+                    ok = clean & self.config.window.mask(v_at, excitation)
+                    name = _wear_indicator(member)
+                    indicators.append({"name": name, "unit": "m", "t_s": t_band,
+                                       "values": amp, "valid": ok})
+                    series[f"displacement/{member}"] = (t_band, amp)
+                    self._assess(member, t_band, amp, ok)
+            win = est.process(a, b)
+            if win.n_windows:
+                for member, cols in per_member.items():
+                    ok = np.all(win.valid[:, cols], axis=1)
+                    if not ok.any():
+                        continue
+                    tone = np.sqrt(np.sum(win.amplitude_m[:, cols] ** 2, axis=1))
+                    indicators.append({"name": f"{member}.tone_displacement_m", "unit": "m",
+                                       "t_s": win.t_s, "values": tone, "valid": ok})
+                    for j in cols:
+                        indicators.append({
+                            "name": f"{member}.{pairs[j].axis}.frequency_hz", "unit": "Hz",
+                            "t_s": win.t_s, "values": win.frequency_hz[:, j],
+                            "valid": win.valid[:, j]})
+            self._speed_at(np.zeros(0), speed)  # remember the last speed sample
         return indicators
 
-    def _speed_at(self, t_s: np.ndarray, speed) -> np.ndarray:
-        """Speed (m/s) held from the latest valid sample at or before each time."""
+    def _speed_at(self, t_s: np.ndarray, speed, advance: bool = True) -> np.ndarray:
+        """Speed (m/s) held from the latest valid sample at or before each time; with
+        ``advance`` the batch's last sample becomes the held value for later batches."""
         ts, vs, ok = speed
         ts, vs = ts[ok], vs[ok]
         out = np.full(t_s.size, self._last_speed_mps)
         if ts.size:
             idx = np.searchsorted(ts, t_s, side="right") - 1
             out = np.where(idx >= 0, vs[np.clip(idx, 0, None)], self._last_speed_mps)
-            self._last_speed_mps = float(vs[-1])
+            if advance:
+                self._last_speed_mps = float(vs[-1])
         return out
 
     def _assess(self, member: str, t_s, values, valid) -> None:
@@ -359,13 +388,9 @@ class VehicleMonitor:
     def _watermark(self, t_end_s: float) -> float:
         """Time up to which every condition source has reported: no condition still to come
         can be earlier. Fusion rows come in grid order, so later ones follow its last row; the
-        displacement estimators emit every window whose samples have all arrived, except those
-        held back in a partial decimation block, so later windows end after
-        t_end - decimation / fs."""
-        marks = [self._fused_last.get("t_s", -math.inf)]
-        for fs, est in self._disp.items():
-            marks.append(t_end_s - est.decimation / fs)
-        return min(marks)
+        band-displacement windows lie on the clock grid and each is emitted as soon as its
+        last sample has arrived, so later ones end after t_end."""
+        return min(self._fused_last.get("t_s", -math.inf), t_end_s)
 
     def _run_alarms(self, t_end_s: float) -> list:
         mark = self._watermark(t_end_s)
@@ -454,6 +479,7 @@ class VehicleMonitor:
             "config": None,  # the configuration is code; a checkpoint restores with defaults
             "fusion": self._fusion.state_dict(),
             "displacement": {repr(fs): est.state_dict() for fs, est in self._disp.items()},
+            "band": {repr(fs): est.state_dict() for fs, est in self._band.items()},
             "health": self._health.state_dict(),
             "alarms": self._alarms.state_dict(),
             "trends": {k: v.state_dict() for k, v in self._trends.items()},
@@ -479,6 +505,8 @@ class VehicleMonitor:
         m._fusion.load_state_dict(state["fusion"])
         for fs, est in m._disp.items():
             est.load_state_dict(state["displacement"][repr(fs)])
+        for fs, est in m._band.items():
+            est.load_state_dict(state["band"][repr(fs)])
         m._health.load_state_dict(state["health"])
         m._alarms.load_state_dict(state["alarms"])
         for k, d in state["trends"].items():
