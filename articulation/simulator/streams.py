@@ -57,6 +57,7 @@ from articulation.simulator.faults import Fault, apply_sensor_faults, format_fau
 from articulation.simulator.joint_mechanics import (
     MEMBER_IDS,
     MemberParameters,
+    default_bumper_geometry,
     member_loads_from_result,
     member_parameters_from_layout,
     simulate_joint,
@@ -89,9 +90,8 @@ FORMAT_VERSION = 1
 BAND_EDGE_RATIO = math.sqrt(2.0)
 
 _NS_PER_S = 1_000_000_000
-# which member kinds' faults act on the mechanics, and the bound of each summed severity
-_MECHANICAL_KINDS = {"bearing_play": "bearing", "metalastik_wear": "metalastik",
-                     "mount_wear": "mount", "bumper_wear": "bumper"}
+# the fault kinds that act on the joint members' mechanics
+_MECHANICAL_KINDS = frozenset({"bearing_play", "metalastik_wear", "mount_wear", "bumper_wear"})
 
 
 # ------------------------------------------------------------------------------------------
@@ -516,8 +516,10 @@ def _geometry_from_meta(result: SimulationResult) -> JointGeometry:
 
 def _member_severities(faults: Iterable[Fault], t_s: np.ndarray,
                        params: Mapping[str, MemberParameters]) -> dict[str, np.ndarray]:
-    """Summed severity per member from the mechanical faults (None-free: zero-only members are
-    left out, so a zero-severity fault leaves the mechanics bit-identical)."""
+    """Summed severity per member from its mechanical faults, on the run's grid.
+
+    Members whose faults are zero everywhere are left out, so that a zero-severity fault leaves
+    the mechanics bit-identical to no fault."""
     out: dict[str, np.ndarray] = {}
     for f in faults:
         kind = f.kind.value
@@ -531,8 +533,9 @@ def _member_severities(faults: Iterable[Fault], t_s: np.ndarray,
         p = params[member]
         if p.wear_mode == "stiffness_loss":
             np.clip(sev, 0.0, 1.0, out=sev)
-        elif member.startswith("bumper"):
-            np.clip(sev, 0.0, 0.05 - 1e-6, out=sev)  # below the 60 mm block [E]
+        elif p.wear_mode == "lost_thickness":  # summed faults cannot wear through the block
+            limit = default_bumper_geometry(member).block_thickness_m
+            np.clip(sev, 0.0, limit * (1.0 - 1e-6), out=sev)
     return out
 
 
@@ -573,6 +576,7 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
             raise ParameterError(f"faults must be Fault objects, got {f!r}")
     clock = _Clock(timings)
     run = _Run(result)
+    clock.lap("gather_run")
     layout = default_layout(_geometry_from_meta(result)) if layout is None else layout
     params = (member_parameters_from_layout(layout) if options.joint_parameters is None
               else dict(options.joint_parameters))
@@ -617,8 +621,7 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
 
     readings: dict[str, np.ndarray] = {}
     _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_temp, t_end,
-                    channel_rng, options.self_test, readings)
-    clock.lap("accelerometers")
+                    channel_rng, options.self_test, readings, clock)
     _imus(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, readings)
     clock.lap("imus")
     events = _other_channels(run, layout, vehicle, model, true_temp, t_temp, t_end,
@@ -635,7 +638,7 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
         mine = [f for f in sensor_faults if f.target in (ch.id, ch.sensor)]
         if mine:
             if t is None:
-                t = np.arange(values.shape[0]) / ch.rate_hz
+                t = run.channel_times(ch.rate_hz)
             values, mask = apply_sensor_faults(values, t, ch, mine, fault_rng[ch.id],
                                                self_test=options.self_test)
             valid = None if mask.all() else mask
@@ -688,7 +691,7 @@ def _sample(run: _Run, truth: np.ndarray, t: np.ndarray, latency_s: float = 0.0,
 
 
 def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_temp, t_end,
-                    channel_rng, self_test, readings) -> None:
+                    channel_rng, self_test, readings, clock) -> None:
     """Every MEMS accelerometer package on a member: truth, sampling, error model."""
     for member in layout.components:
         if member.id not in response:
@@ -713,13 +716,16 @@ def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_te
             params = model(chans[0].noise_model)
             inst = vehicle.by_sensor[pkg]
             t = run.channel_times(chans[0].rate_hz)
+            clock.lap("accelerometer_truth")
             sampled = _sample(run, truth, t, params.latency_s, inst.skew_s)
+            clock.lap("accelerometer_sampling")
             y = sn.measure_accelerometer(
                 sampled, t, params, inst, channel_rng[chans[0].id],
                 temperature_degc=_temperature(pkg, true_temp, t_temp), self_test=self_test,
                 fs_hz=chans[0].rate_hz)
             for j, c in enumerate(chans):
                 readings[c.id] = y[:, j]  # a column view: no copy
+            clock.lap("accelerometer_model")
 
 
 def _add_member_axes(truth: np.ndarray, f2: np.ndarray, axes: list[int]) -> np.ndarray:

@@ -571,3 +571,41 @@ def test_truth_decimation_keeps_every_nth_sample():
         np.testing.assert_array_equal(v, full.truth[name][::10], err_msg=name)
     np.testing.assert_array_equal(tenth["acc.bearing.rear.y"].values,
                                   full["acc.bearing.rear.y"].values)  # streams untouched
+
+
+# ------------------------------------------------------------------------------------------
+# the command line
+# ------------------------------------------------------------------------------------------
+
+def test_cli_simulate_writes_streams_and_truth_with_the_faults(tmp_path, capsys):
+    import json
+
+    from articulation.cli import main
+
+    out = tmp_path / "streams"
+    assert main(["simulate", "--route", "city", "--duration-s", "12", "--seed", "3",
+                 "--road-class", "B", "--fault", "bearing_play=0.8mm@5s",
+                 "--fault", "valve_stuck_open:valve_left@2s", "--streams-out", str(out),
+                 "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["route"] == "city" and report["duration_s"] == pytest.approx(12.0)
+    assert report["faults"] == ["bearing_play:bearing=0.0008m@5.0s",
+                                "valve_stuck_open:valve_left=1.0@2.0s"]
+    ss = load_parquet(out)
+    assert ss.meta["road_class"] == "B" and ss.meta["vehicle_seed"] == 3
+    tr = ss.truth
+    np.testing.assert_array_equal(tr["fault0.bearing_play.bearing"] > 0, tr.t_s >= 5.0)
+    # the stuck valve acted on the vehicle run: its opening is full from 2 s on
+    a_max = kernel_vector(MODEL)[P_AMAX]
+    late = tr.t_s >= 2.02
+    assert np.all(tr["valve.left.orifice_area_m2"][late] >= a_max * (1 - 1e-9))
+    assert report["stream_samples"] == ss.n_samples
+    # the manoeuvre form keeps working with the new options, and bad specs are named
+    assert main(["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--duration-s",
+                 "2", "--fault", "sensor_offset:angle.primary=1deg@1s", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["faults"][0].startswith("sensor_offset")
+    assert main(["simulate", "--route", "city", "--duration-s", "5",
+                 "--fault", "bearing_play=0.8@30s"]) == 2
+    assert "needs a length" in capsys.readouterr().err
+    assert main(["simulate", "--route", "city"]) == 2
+    assert "--duration-s" in capsys.readouterr().err
