@@ -81,6 +81,9 @@ class MonitorConfig:
         speed_min_mps=3.0, speed_max_mps=25.0, excitation_min=10.0))
     #: Window of the band displacement, s (the simulator's truth uses the same).
     band_window_s: float = 1.0
+    #: Wear indicator: median of the last this many valid windows, valid from the minimum on.
+    smoothing_windows: int = 30
+    smoothing_min: int = 10
     #: Teach-in: 600 valid windows (10 min of driving at one per second) or 2 h.
     baseline: hl.BaselinePolicy = field(default_factory=lambda: hl.BaselinePolicy(
         n_samples=600, duration_s=7200.0, min_samples=120))
@@ -137,6 +140,7 @@ class VehicleMonitor:
         self._last_trend: dict[str, dict] = {}
         self._pending: list[al.Condition] = []
         self._history: dict[str, list] = {s.name: [] for s in specs}
+        self._smooth: dict[str, list[float]] = {m: [] for m in MEMBERS}
         self._last_angle_rad = 0.0  # hold value for rotating the bearing's front side
         self._last_speed_mps = math.nan
         self._last_status = (int(PrimaryStatus.OK), int(PrimaryFault.NONE))
@@ -158,7 +162,10 @@ class VehicleMonitor:
                     direction=hl.Direction.RISING, deadband_fraction=c.wear_deadband_fraction,
                     on_delay_s=c.wear_on_delay_s, off_delay_s=c.wear_off_delay_s,
                     latching=level in ("action", "stop"))
-        pol["angle_primary.fault"] = al.AlarmPolicy(direction=hl.Direction.RISING)
+        # the fusion's status already has its own confirmation logic; the delays only keep a
+        # primary that flips between FAILED and RECOVERING from chattering the alarm
+        pol["angle_primary.fault"] = al.AlarmPolicy(direction=hl.Direction.RISING,
+                                                    on_delay_s=0.2, off_delay_s=10.0)
         return pol
 
     @staticmethod
@@ -311,11 +318,14 @@ class VehicleMonitor:
                     amp = np.sqrt(np.sum(amp_band[:, cols] ** 2, axis=1))
                     excitation = amp / BAND_NOISE_FLOOR_M
                     ok = clean & self.config.window.mask(v_at, excitation)
+                    smooth, smooth_ok = self._rolling_median(member, amp, ok)
                     name = _wear_indicator(member)
                     indicators.append({"name": name, "unit": "m", "t_s": t_band,
-                                       "values": amp, "valid": ok})
+                                       "values": smooth, "valid": smooth_ok})
+                    indicators.append({"name": f"{member}.window_displacement_m", "unit": "m",
+                                       "t_s": t_band, "values": amp, "valid": ok})
                     series[f"displacement/{member}"] = (t_band, amp)
-                    self._assess(member, t_band, amp, ok)
+                    self._assess(member, t_band, smooth, smooth_ok)
             win = est.process(a, b)
             if win.n_windows:
                 for member, cols in per_member.items():
@@ -332,6 +342,26 @@ class VehicleMonitor:
                             "valid": win.valid[:, j]})
             self._speed_at(np.zeros(0), speed)  # remember the last speed sample
         return indicators
+
+    def _rolling_median(self, member: str, amp: np.ndarray, ok: np.ndarray):
+        """Median of the last ``config.smoothing_windows`` valid windows after each window.
+
+        The band displacement of a healthy member varies with speed and road (0.3 to 1.4 times
+        its median between 3 and 17 m/s on the simulated city routes) and has heavy tails in
+        manoeuvres (99th percentile 2.4 to 3 times the median); the median of the last half
+        minute of valid windows is the wear indicator, so that a limit means a sustained
+        change, not a pothole. Valid once ``config.smoothing_min`` windows are in."""
+        buf = self._smooth[member]
+        out = np.full(amp.size, np.nan)
+        valid = np.zeros(amp.size, bool)
+        n_max, n_min = self.config.smoothing_windows, self.config.smoothing_min
+        for i in np.flatnonzero(ok):
+            buf.append(float(amp[i]))
+            del buf[:-n_max]
+            if len(buf) >= n_min:
+                out[i] = float(np.median(buf))
+                valid[i] = True
+        return out, valid
 
     def _speed_at(self, t_s: np.ndarray, speed, advance: bool = True) -> np.ndarray:
         """Speed (m/s) held from the latest valid sample at or before each time; with
@@ -488,6 +518,7 @@ class VehicleMonitor:
             "last_trend": self._last_trend,
             "pending": [dataclasses.asdict(c) for c in self._pending],
             "history": {k: [list(r) for r in v] for k, v in self._history.items()},
+            "smooth": {k: list(v) for k, v in self._smooth.items()},
             "last_angle_rad": self._last_angle_rad, "last_speed_mps": self._last_speed_mps,
             "last_status": list(self._last_status),
             "next_condition_t": self._next_condition_t, "fused_last": self._fused_last,
@@ -517,6 +548,7 @@ class VehicleMonitor:
         m._pending = [al.Condition(**{**c, "priority": al.Priority(c["priority"])})
                       for c in state["pending"]]
         m._history = {k: [tuple(r) for r in v] for k, v in state["history"].items()}
+        m._smooth = {k: [float(x) for x in v] for k, v in state["smooth"].items()}
         m._last_angle_rad = float(state["last_angle_rad"])
         m._last_speed_mps = float(state["last_speed_mps"])
         m._last_status = tuple(int(x) for x in state["last_status"])

@@ -33,15 +33,15 @@ def _run(batches, restore_at=None):
 
 @pytest.fixture(scope="module")
 def whole():
-    return _run(synthetic_batches(60.0, [], grow_after=20.0))
+    return _run(synthetic_batches(90.0, [], grow_after=20.0))
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.floats(0.05, 59.95), min_size=1, max_size=12, unique=True),
+@given(st.lists(st.floats(0.05, 89.95), min_size=1, max_size=12, unique=True),
        st.integers(0, 11))
 def test_chunk_invariance_and_checkpoint(whole, cuts, restore):
     cuts = sorted(cuts)
-    m = _run(synthetic_batches(60.0, cuts, grow_after=20.0), restore_at=min(restore, len(cuts)))
+    m = _run(synthetic_batches(90.0, cuts, grow_after=20.0), restore_at=min(restore, len(cuts)))
     assert _journal(m) == _journal(whole)
     assert m.health() == whole.health()
     assert m.fused_angle() == whole.fused_angle()
