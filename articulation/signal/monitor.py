@@ -40,6 +40,14 @@ from articulation.signal.prognostics import (
     TrendTracker,
     remaining_useful_life,
 )
+from articulation.signal.valves import (
+    SIDES,
+    ValveDiagnosticsParams,
+    ValveMonitor,
+    ValveState,
+    valve_alarm_policies,
+    valve_conditions,
+)
 
 #: Members whose displacement is estimated, with the layout axes combined into one indicator.
 MEMBERS = ("bearing", "metalastik_left", "metalastik_right", "mount_left", "mount_right",
@@ -74,6 +82,7 @@ class MonitorConfig:
     """Settings of the monitor; every field has a documented default."""
 
     fusion: AngleFusionParams = field(default_factory=AngleFusionParams)
+    valves: ValveDiagnosticsParams = field(default_factory=ValveDiagnosticsParams)
     displacement: DisplacementParams = field(default_factory=DisplacementParams)
     #: Operating window of the wear indicators: speed band (m/s) and minimum excitation, the
     #: band displacement in multiples of the sensor-noise floor (BAND_NOISE_FLOOR_M).
@@ -131,6 +140,8 @@ class VehicleMonitor:
             [self.layout.component(p.member).frequency_hz(p.axis) for p in pairs], fs,
             self.config.band_window_s) for fs, pairs in self._pairs.items() if pairs}
         self._fusion = AngleFusion(self.config.fusion)
+        self._valves = ValveMonitor(self.config.valves)
+        self._valve_last: dict[str, dict] = {}
         specs = [hl.IndicatorSpec(_wear_indicator(m), m, "m") for m in MEMBERS]
         modes = [hl.FailureMode(_failure_mode(m), m, _wear_indicator(m), self.config.limits[m])
                  for m in MEMBERS]
@@ -164,6 +175,7 @@ class VehicleMonitor:
                     latching=level in ("action", "stop"))
         # the fusion's status already has its own confirmation logic; the delays only keep a
         # primary that flips between FAILED and RECOVERING from chattering the alarm
+        pol.update(valve_alarm_policies())
         pol["angle_primary.fault"] = al.AlarmPolicy(direction=hl.Direction.RISING,
                                                     on_delay_s=0.2, off_delay_s=10.0)
         return pol
@@ -189,6 +201,7 @@ class VehicleMonitor:
         series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         fused = self._run_fusion(batch, series)
         indicators = self._run_displacement(batch, series)
+        indicators += self._run_valves(batch, series)
         _, ya, va = self._block(batch, "angle.primary")
         if va.any():
             self._last_angle_rad = float(ya[va][-1])
@@ -343,6 +356,30 @@ class VehicleMonitor:
             self._speed_at(np.zeros(0), speed)  # remember the last speed sample
         return indicators
 
+    def _run_valves(self, batch: Batch, series: dict) -> list[dict]:
+        """Valve diagnostics (:mod:`valves`): states, indicators, conditions, emergency."""
+        diag = self._valves.process_batch(batch)
+        if not len(diag):
+            return []
+        self._pending += valve_conditions(diag, self.config.valves)
+        out = []
+        for v, side in enumerate(SIDES):
+            series[f"valve/{side}/state"] = (diag.t_s, diag.state[:, v].astype(float))
+            for name, unit, values in (("gain", "-", diag.gain[:, v]),
+                                       ("offset_pa", "Pa", diag.offset_pa[:, v]),
+                                       ("time_constant_s", "s", diag.time_constant_s[:, v])):
+                ok = np.isfinite(values)
+                if ok.any():
+                    out.append({"name": f"valve_{side}.{name}", "unit": unit, "t_s": diag.t_s,
+                                "values": values, "valid": ok})
+            self._valve_last[side] = {
+                "t_s": float(diag.t_s[-1]), "state": ValveState(int(diag.state[-1, v])),
+                "gain": _num(diag.gain[-1, v]), "offset_pa": _num(diag.offset_pa[-1, v]),
+                "time_constant_s": _num(diag.time_constant_s[-1, v]),
+                "setpoint_pa": _num(diag.setpoint_pa[-1, v]),
+                "verified": bool(diag.verified[-1, v])}
+        return out
+
     def _rolling_median(self, member: str, amp: np.ndarray, ok: np.ndarray):
         """Median of the last ``config.smoothing_windows`` valid windows after each window.
 
@@ -420,7 +457,8 @@ class VehicleMonitor:
         can be earlier. Fusion rows come in grid order, so later ones follow its last row; the
         band-displacement windows lie on the clock grid and each is emitted as soon as its
         last sample has arrived, so later ones end after t_end."""
-        return min(self._fused_last.get("t_s", -math.inf), t_end_s)
+        return min(self._fused_last.get("t_s", -math.inf), t_end_s,
+                   self._valves.processed_until_s)
 
     def _run_alarms(self, t_end_s: float) -> list:
         mark = self._watermark(t_end_s)
@@ -442,8 +480,9 @@ class VehicleMonitor:
 
     @property
     def emergency(self) -> bool:
-        """Joint-malfunction emergency state for the damping control (valve diagnostics)."""
-        return False
+        """Joint-malfunction emergency state for the damping control: a confirmed
+        safety-critical valve fault (paper section 2.4; the simulator's ``joint_fault``)."""
+        return self._valves.emergency
 
     def fused_angle(self) -> dict:
         """Latest fused articulation angle with its 1-sigma and trusted sources."""
@@ -489,6 +528,26 @@ class VehicleMonitor:
                                "stop": _num(th[2]), "cap": _num(self.config.limits[m].cap)},
                     "trend_per_h": _num(float(trend["slope"][-1]) * _S_PER_H) if trend else None,
                     "rul_h": rul}]}
+        state_label = {ValveState.UNKNOWN: "unknown", ValveState.OK: "ok",
+                       ValveState.NOT_OBSERVABLE: "unknown", ValveState.STUCK_OPEN: "stop",
+                       ValveState.STUCK_CLOSED: "action", ValveState.SLUGGISH: "warning",
+                       ValveState.DRIFT: "warning"}
+        for side in SIDES:
+            last = self._valve_last.get(side)
+            st_ = last["state"] if last else ValveState.UNKNOWN
+            comps[f"valve_{side}"] = {
+                "kind": "valve", "state": state_label[st_], "event_state": None,
+                "failure_modes": {f"valve_{side}.{k}": {
+                    "state": "stop" if st_ == ValveState.STUCK_OPEN and k == "stuck_open" else
+                    (state_label[st_] if st_.name.lower() == k else "ok" if last else "unknown"),
+                    "event_state": None, "threshold_met": {}}
+                    for k in ("stuck_open", "stuck_closed", "sluggish", "drift")},
+                "diagnosis": st_.name.lower(),
+                "indicators": [] if not last else [
+                    {"name": f"valve_{side}.{n}", "unit": u, "value": last[n], "t_s": last["t_s"],
+                     "valid": last[n] is not None, "limits": {}, "trend_per_h": None,
+                     "rul_h": None}
+                    for n, u in (("gain", "-"), ("offset_pa", "Pa"), ("time_constant_s", "s"))]}
         fused = self.fused_angle()
         comps["angle_primary"] = {
             "kind": "sensor",
@@ -508,6 +567,9 @@ class VehicleMonitor:
             "samples": self._samples,
             "config": None,  # the configuration is code; a checkpoint restores with defaults
             "fusion": self._fusion.state_dict(),
+            "valves": self._valves.state_dict(),
+            "valve_last": {k: {**v, "state": int(v["state"])} for k, v in
+                           self._valve_last.items()},
             "displacement": {repr(fs): est.state_dict() for fs, est in self._disp.items()},
             "band": {repr(fs): est.state_dict() for fs, est in self._band.items()},
             "health": self._health.state_dict(),
@@ -534,6 +596,9 @@ class VehicleMonitor:
         m._t_end_s = float(state["t_end_s"])
         m._samples = int(state["samples"])
         m._fusion.load_state_dict(state["fusion"])
+        m._valves.load_state_dict(state["valves"])
+        m._valve_last = {k: {**v, "state": ValveState(int(v["state"]))}
+                         for k, v in state["valve_last"].items()}
         for fs, est in m._disp.items():
             est.load_state_dict(state["displacement"][repr(fs)])
         for fs, est in m._band.items():

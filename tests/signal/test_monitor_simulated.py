@@ -1,0 +1,88 @@
+"""The monitor on the project's simulated streams, scored against the simulator's truth."""
+
+import numpy as np
+import pytest
+
+from articulation.simulator import manoeuvres as mv
+from articulation.simulator import routes, streams
+from articulation.simulator.faults import parse_fault
+from articulation.simulator.parameters import BusModel
+from articulation.signal.monitor import VehicleMonitor
+
+MODEL = BusModel.for_load("empty")
+
+
+def _run(route_s=240.0, seed=2, faults=(), manoeuvre=None, batch_s=1.0):
+    rng = np.random.default_rng(seed)
+    if manoeuvre is None:
+        r = routes.city_route(route_s, np.random.default_rng(100 + seed))
+        steer, speed, dur = r.steer, r.speed, route_s
+    else:
+        steer, speed, dur = manoeuvre.steer, manoeuvre.speed, manoeuvre.duration_s
+    _, st = streams.simulate_streams(MODEL, steer, speed, dur, rng, faults=faults,
+                                     integrator="split")
+    mon = VehicleMonitor("bus-1")
+    updates = [mon.process(b) for b in st.cut_batches("bus-1", batch_s)]
+    return st, mon, updates
+
+
+@pytest.fixture(scope="module")
+def city():
+    return _run()
+
+
+def test_displacement_estimate_of_every_member_matches_the_truth(city):
+    st, mon, updates = city
+    tr = st.truth
+    fs_truth = 1.0 / (tr.t_s[1] - tr.t_s[0])
+    checked = 0
+    for member in ("bearing", "metalastik_left", "metalastik_right", "mount_left",
+                   "mount_right", "bumper_left", "bumper_right"):
+        name = f"{member}.window_displacement_m"
+        rows = [i for u in updates for i in u.indicators if i["name"] == name]
+        t = np.concatenate([i["t_s"] for i in rows])
+        est = np.concatenate([i["values"] for i in rows])
+        ok = np.concatenate([i["valid"] for i in rows])
+        axes = [a for a in ("x", "y") if f"x.{member}.{a}_m" in tr.series]
+        truth_t, _ = streams.band_amplitude_m(tr.displacement_m(member, axes[0]), fs_truth,
+                                              mon.layout.component(member).frequency_hz(axes[0]))
+        truth = np.sqrt(sum(streams.band_amplitude_m(
+            tr.displacement_m(member, a), fs_truth,
+            mon.layout.component(member).frequency_hz(a))[1] ** 2 for a in axes))
+        truth_at = np.interp(t - 0.5, truth_t, truth)  # window centre
+        err = np.abs(est - truth_at)[ok]
+        assert ok.mean() > 0.5, (member, ok.mean())
+        bound = np.maximum(0.10 * truth_at[ok], 20e-6)
+        assert np.percentile(err / bound, 95) < 1.0, member
+        assert np.median(np.abs(est / truth_at - 1)[ok]) < 0.05, member  # honest: within 5 %
+        checked += 1
+    assert checked == 7
+
+
+def test_healthy_city_route_raises_no_wear_or_valve_alarm(city):
+    _, mon, _ = city
+    raised = {e.alarm_id for e in mon.alarms.journal if e.to_state == "ACTIVE_UNACKED"}
+    assert not {a for a in raised if ".wear." in a or a.startswith("valve_")}, raised
+    assert not mon.emergency
+
+
+@pytest.mark.parametrize("manoeuvre", ["turn-30m@45", "lane-change@80"])
+def test_stuck_open_valve_is_flagged_fast_and_raises_the_emergency(manoeuvre):
+    name, kmh = manoeuvre.split("@")
+    man = mv.by_name(name, MODEL, float(kmh) / 3.6)
+    fault = parse_fault("valve_stuck_open:valve_left=1@0s")
+    st, mon, updates = _run(faults=[fault], manoeuvre=man, batch_s=0.5)
+    alarms = [e for e in mon.alarms.journal
+              if e.alarm_id == "valve_left.stuck_open" and e.to_state == "ACTIVE_UNACKED"]
+    assert alarms, [e.alarm_id for e in mon.alarms.journal]
+    fast = np.flatnonzero(np.abs(np.degrees(st.truth["gamma_rate_rad_s"])) > 2.0)
+    # flagged within 0.5 s of the first motion faster than 2 deg/s; in the 80 km/h lane change
+    # the other valve still damps and the joint never moves that fast (0.55 deg/s), yet the
+    # valve is caught during the manoeuvre
+    if name == "turn-30m":
+        assert fast.size
+    if fast.size:
+        assert alarms[0].t_s - st.truth.t_s[fast[0]] < 0.5
+    assert alarms[0].t_s < man.t_end_steer_s  # during the lane change itself
+    assert mon.health()["components"]["valve_left"]["diagnosis"] == "stuck_open"
+    assert mon.health()["emergency"] is True
