@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from articulation.signal.monitor import VehicleMonitor
 from articulation.simulator import manoeuvres as mv
 from articulation.simulator import routes, streams
 from articulation.simulator.faults import parse_fault
 from articulation.simulator.parameters import BusModel
-from articulation.signal.monitor import VehicleMonitor
 
 MODEL = BusModel.for_load("empty")
 
