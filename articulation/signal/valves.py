@@ -120,8 +120,12 @@ _UNKNOWN, _OK, _NOT_OBS, _OPEN, _CLOSED, _SLUGGISH, _DRIFT = range(7)
 class ValveDiagnosticsParams:
     """Parameters of the valve diagnostics. SI units throughout.
 
-    Hydraulics and geometry (paper Table 1; vehicle-model spec 3.3, 7.1, 7.2)
-    -------------------------------------------------------------------------
+    The hydraulic and geometric defaults are paper Table 1 (vehicle-model spec 3.3, 7.1, 7.2);
+    the signal package does not import the simulator, so they are repeated here (a test checks
+    them against :mod:`articulation.simulator.parameters`).
+
+    Parameters
+    ----------
     piston_area_m2 : float
         Piston area A1 = A2, m^2 (0.00341).
     chamber_volume_m3 : float
@@ -141,8 +145,6 @@ class ValveDiagnosticsParams:
     front_mount_spacing_m, rear_mount_spacing_m, rear_mount_offset_m : float
         S1 (0.781 m), S2 (1.857 m), S2D (0.648 m).
 
-    Streams
-    -------
     pressure_rate_hz, setpoint_rate_hz, gyro_rate_hz, angle_rate_hz, external_rate_hz : int
         Grid rates of the chamber pressures (1000), valve set points (100), IMU gyros (200),
         primary angle (100) and the external rate (100), Hz; whole numbers.
@@ -162,8 +164,6 @@ class ValveDiagnosticsParams:
     condition_period_s : float
         Period of the alarm conditions, s (multiple of ``output_period_s``).
 
-    Motion and build-up
-    -------------------
     rate_threshold_radps : float
         Joint motion threshold, rad/s (2 deg/s), applied to the stroke rate through the arm
         at gamma = 0.
@@ -173,8 +173,6 @@ class ValveDiagnosticsParams:
         Factor on the stroke the locked oil needs to reach the set point (1.5; covers a set point
         higher than commanded by up to half the command).
 
-    Gyro-difference bias (``rate_source = "gyro"``)
-    ------------------------------------------------
     bias_block_s : float
         Block length of the zero-rate test, s (0.1).
     bias_prior_sigma_radps : float
@@ -195,8 +193,6 @@ class ValveDiagnosticsParams:
     bias_sigma_factor : float
         The motion threshold is raised by this many bias sigmas, - (3).
 
-    Stuck open
-    ----------
     min_setpoint_open_pa : float
         Smallest command at which stuck open is observable, Pa (30 bar, between D0 and D1).
     open_fraction : float
@@ -217,8 +213,6 @@ class ValveDiagnosticsParams:
     clear_s : float
         Counter-evidence needed to clear a confirmed stuck-open or stuck-closed fault, s (1.0).
 
-    Stuck closed
-    ------------
     closed_margin_pa : float
         |dp| above the healthy plateau by this is evidence, Pa (40 bar).
     settle_s : float
@@ -227,8 +221,6 @@ class ValveDiagnosticsParams:
     closed_confirm_s : float
         Evidence needed to confirm, s (0.1).
 
-    Drift
-    -----
     drift_k_pa, drift_h_pa_s : float
         CUSUM reference (6 bar) and decision interval (1.5 bar*s) on the plateau residual.
     drift_memory_s : float
@@ -237,8 +229,6 @@ class ValveDiagnosticsParams:
         Offsets are estimated only where the predicted flow override is below
         max(2 bar, 0.1 x command), where the static valve model is most trustworthy.
 
-    Sluggish
-    --------
     step_min_pa : float
         Smallest set-point step that starts a lag fit, Pa (10 bar).
     fit_window_s : float
@@ -250,8 +240,6 @@ class ValveDiagnosticsParams:
     tau_min_samples : int
         Samples needed for a fit (40).
 
-    Other
-    -----
     verify_s : float
         Regulation (or loaded holding) at a command >= D1 needed to call a valve ok, s (0.1).
     emergency_on_stuck_closed : bool
@@ -396,6 +384,8 @@ class ValveDiagnosticsParams:
         v[_P_BLOCK] = round(self.bias_block_s * self.pressure_rate_hz)
         v[_P_SIG0] = self.bias_prior_sigma_radps
         v[_P_SIG_BLK] = self.bias_block_sigma_radps
+        v[_P_P_LO] = self.pressure_valid_min_pa
+        v[_P_P_HI] = self.pressure_valid_max_pa
         v[_P_GATE] = self.bias_gate_radps
         v[_P_MEM] = self.bias_memory_blocks
         v[_P_QUIET] = self.quiet_band_pa
@@ -437,7 +427,7 @@ class ValveDiagnosticsParams:
  _P_SYM_ANGLE, _P_SYM_MIN, _P_SYM_RATIO, _P_OPEN_CONF, _P_CLEAR, _P_CLOSED_MARGIN, _P_SETTLE,
  _P_CLOSED_CONF, _P_DRIFT_K, _P_DRIFT_H, _P_DRIFT_MEM, _P_OVR_ABS, _P_OVR_FRAC, _P_STEP_MIN,
  _P_FIT_WIN, _P_F_LO, _P_F_HI, _P_TAU_TH, _P_TAU_N, _P_VERIFY, _P_EMERG_CLOSED, _P_EVERY,
- _P_SLOW_TAU, _P_SIG_BLK, _N_PARAMS) = range(52)
+ _P_SLOW_TAU, _P_SIG_BLK, _P_P_LO, _P_P_HI, _N_PARAMS) = range(54)
 
 
 # =============================================================================================
@@ -446,10 +436,15 @@ class ValveDiagnosticsParams:
 
 
 @njit(cache=True)
-def arm_at(gamma, a, b, beta):
-    """a b sin(beta) / S with S^2 = a^2 + b^2 - 2ab cos(beta): |dS/dgamma| at angle beta, m."""
-    s = math.sqrt(a * a + b * b - 2.0 * a * b * math.cos(beta - gamma))
-    return a * b * math.sin(beta - gamma) / s
+def arm_at(gamma, a, b, beta0):
+    """Left damper's -dS_L/dgamma at articulation gamma (rad), m (spec [E7.1]-[E7.2]).
+
+    ``a b sin(beta) / S`` with ``beta = beta0 - gamma`` and ``S^2 = a^2 + b^2 - 2ab cos(beta)``;
+    the right damper's dS_P/dgamma is ``arm_at(-gamma, ...)`` (mirror symmetry).
+    """
+    beta = beta0 - gamma
+    s = math.sqrt(a * a + b * b - 2.0 * a * b * math.cos(beta))
+    return a * b * math.sin(beta) / s
 
 
 def _geometry(params: ValveDiagnosticsParams) -> tuple[float, float, float]:
@@ -556,6 +551,16 @@ def _plateau(p_set, flow, cd, rho, a_min, a_max, p_reg):
 
 
 @njit(cache=True)
+def _override(dp, flow, cd, rho, a_min, a_max, p_reg):
+    """Override dp - p_set of a valve regulating at |dp| with flow |Q| (eqs P25, P27), Pa."""
+    if dp <= 0.0 or flow <= 0.0:
+        return 0.0
+    area = flow / (cd * math.sqrt(2.0 * dp / rho))
+    u = (area - a_min) * p_reg / (a_max - a_min)
+    return min(max(u, 0.0), p_reg)
+
+
+@njit(cache=True)
 def _plateau_array(p_set, flow, cd, rho, a_min, a_max, p_reg, out):
     for i in range(p_set.shape[0]):
         out[i] = _plateau(p_set[i], flow[i], cd, rho, a_min, a_max, p_reg)
@@ -620,7 +625,7 @@ N_STATE = _G_END + 2 * _V_N
 _OG_EMERG, _OG_RATE, _OG_BIAS, _OG_BIAS_N, _N_OUT_G = range(5)
 
 
-def initial_state() -> np.ndarray:
+def _initial_state() -> np.ndarray:
     """The kernel state of a fresh monitor, shape (N_STATE,)."""
     s = np.zeros(N_STATE)
     for v in range(2):
@@ -726,7 +731,7 @@ def _block_symmetry(st, P, block, use_angle):
 
 
 @njit(cache=True)
-def _run(st, P, n0, p1L, p2L, p1P, p2P, okL, okP,
+def _run(st, P, n0, p1L, p2L, p1P, p2P, ok1L, ok2L, ok1P, ok2P,
          cmdL, cmdL_ok, cmdL_k0, fcmd, cmdP, cmdP_ok, cmdP_k0,
          rate, rate_ok, rate_k0, frate, ang, ang_ok, ang_k0, fang, use_angle,
          out_t, out_v, out_g):
@@ -745,6 +750,8 @@ def _run(st, P, n0, p1L, p2L, p1P, p2P, okL, okP,
     arm0 = P[_P_ARM0]
     area = P[_P_AREA]
     kx = P[_P_KX]
+    lo = P[_P_P_LO]
+    hi = P[_P_P_HI]
     rows = 0
     dps = np.empty(2)
     oks = np.empty(2)
@@ -774,8 +781,9 @@ def _run(st, P, n0, p1L, p2L, p1P, p2P, okL, okP,
         angle_known = (not use_angle) or st[_G_ANG_OK] > 0.0
         dps[0] = p2L[i] - p1L[i]
         dps[1] = p2P[i] - p1P[i]
-        oks[0] = 1.0 if okL[i] else 0.0
-        oks[1] = 1.0 if okP[i] else 0.0
+        # both chambers valid and unsaturated (no cavitation in the model, spec 14.4)
+        oks[0] = 1.0 if (ok1L[i] and ok2L[i] and lo < p1L[i] < hi and lo < p2L[i] < hi) else 0.0
+        oks[1] = 1.0 if (ok1P[i] and ok2P[i] and lo < p1P[i] < hi and lo < p2P[i] < hi) else 0.0
         cmds[0] = st[_G_CMD_L]
         cmds[1] = st[_G_CMD_P]
         cmd_oks[0] = st[_G_CMD_L_OK]
@@ -905,7 +913,13 @@ def _run(st, P, n0, p1L, p2L, p1P, p2P, okL, okP,
                         if ts > P[_P_FIT_WIN]:
                             st[o + _V_STEP] = 0.0
                         elif ts > 0.0:
-                            f = (dpe - phat) / (st[o + _V_P_OLD] - st[o + _V_P_NEW])
+                            # the set point in effect behind the measured plateau: dp minus the
+                            # override the measured dp and flow imply (eqs P25, P27 solved for
+                            # p_set), so that the lag is not biased by the override's dependence
+                            # on the pressure level
+                            p_eff = dpe - _override(dpe, area * abs(x), P[_P_CD], P[_P_RHO],
+                                                    P[_P_AMIN], P[_P_AMAX], P[_P_PREG])
+                            f = (p_eff - st[o + _V_P_NEW]) / (st[o + _V_P_OLD] - st[o + _V_P_NEW])
                             if P[_P_F_LO] <= f <= P[_P_F_HI]:
                                 st[o + _V_STL] += ts * math.log(f)
                                 st[o + _V_STT] += ts * ts
@@ -1177,6 +1191,13 @@ class _Pending:
         self.valid = self.valid[cut:]
         self.k0 += cut
 
+    def own(self) -> None:
+        """Copy buffered samples that are views of someone else's memory."""
+        if self.values.size and not self.values.flags.owndata:
+            self.values = self.values.copy()
+        if self.valid.size and not self.valid.flags.owndata:
+            self.valid = self.valid.copy()
+
     def to_dict(self) -> dict:
         return {"k0": int(self.k0), "values": self.values.copy(), "valid": self.valid.copy()}
 
@@ -1213,7 +1234,7 @@ class ValveMonitor:
         self._reset()
 
     def _reset(self) -> None:
-        self._state = initial_state()
+        self._state = _initial_state()
         self._next_n = -1  # next pressure grid index to process
         self._pending = {name: _Pending() for name in self._required()}
         self._gyro_diff = _Pending()
@@ -1342,7 +1363,7 @@ class ValveMonitor:
         rows = _run(
             st, self._P, start,
             pres[0].values[sl], pres[1].values[sl], pres[2].values[sl], pres[3].values[sl],
-            self._usable(pres[0], pres[1], count), self._usable(pres[2], pres[3], count),
+            pres[0].valid[sl], pres[1].valid[sl], pres[2].valid[sl], pres[3].valid[sl],
             cmd_l.values, cmd_l.valid, cmd_l.k0, p.setpoint_rate_hz,
             cmd_p.values, cmd_p.valid, cmd_p.k0,
             rate.values, rate.valid, rate.k0, aux[2][1],
@@ -1355,14 +1376,9 @@ class ValveMonitor:
         for (stream, _), slot in zip(aux, (_G_CMD_L, _G_CMD_P, _G_RATE, _G_ANG), strict=False):
             stream.drop_before(int(st[slot + 2]))
         self._next_n = end
+        for x in (*pres, *(stream for stream, _ in aux)):
+            x.own()  # leftovers must not alias the caller's arrays
         return ValveDiagnostics.from_kernel(out_t[:rows], out_v[:rows], out_g[:rows])
-
-    def _usable(self, c1: _Pending, c2: _Pending, count: int) -> np.ndarray:
-        """Both chamber samples valid and inside the transmitter's unsaturated range."""
-        lo, hi = self.params.pressure_valid_min_pa, self.params.pressure_valid_max_pa
-        p1, p2 = c1.values[:count], c2.values[:count]
-        return (c1.valid[:count] & c2.valid[:count] & (p1 > lo) & (p1 < hi) & (p2 > lo)
-                & (p2 < hi))
 
     # -- queries ------------------------------------------------------------------------------
 

@@ -351,11 +351,17 @@ def test_drift_classified_and_estimated(drift_bar):
 def test_sluggish_classified_and_time_constant_fitted(name):
     res = _run(name, 25, "alg", faults=(("valve_sluggish", "valve_left", 0.3),))
     assert len(np.unique(res["damping_level"])) > 1  # the algorithm steps D1 -> D0
-    out = _diagnose(res, 8)
-    assert out.state[-1, 0] == ValveState.SLUGGISH
-    assert out.time_constant_s[-1, 0] == pytest.approx(0.3, abs=0.03)
-    assert out.time_constant_s[-1, 1] < 0.05  # the healthy valve follows its steps
-    assert not np.isin(out.state[:, 1], FAULT_STATES).any()
+    taus = []
+    for seed in range(6):  # six vehicles: the transmitters' offsets differ
+        out = _diagnose(res, seed)
+        assert out.state[-1, 0] == ValveState.SLUGGISH
+        assert out.time_constant_s[-1, 1] < 0.05  # the healthy valve follows its steps
+        assert not np.isin(out.state[:, 1], FAULT_STATES).any()
+        taus.append(out.time_constant_s[-1, 0])
+    # offsets of about +-2 bar on a 55 bar step scatter the fit by about +-10 %; on average the
+    # estimate is unbiased to within a few per cent
+    assert np.all(np.abs(np.array(taus) - 0.3) < 0.05)
+    assert np.mean(taus) == pytest.approx(0.3, abs=0.02)
 
 
 def test_gyro_bias_is_learnt_from_the_locked_joint():
@@ -374,6 +380,28 @@ def test_gyro_bias_is_learnt_from_the_locked_joint():
     assert abs(out.rate_bias_radps[-1] - b_true) < 0.03 * DEG
     assert np.nanmax(np.abs(out.rate_radps[out.t_s > 1.0])) < 0.3 * DEG
     assert not np.isin(out.state, FAULT_STATES).any()
+
+
+def test_external_rate_source():
+    # A fused rate (here the truth plus white noise at 100 Hz) instead of the gyro pair.
+    res = _run("turn-30m", 45, "alg", faults=(("valve_stuck_open", "valve_right", 1.0),))
+    blocks = {c: b for c, b in _streams(res, seed=9).items() if not c.startswith("imu.")}
+    t = np.arange(int(res.t_s[-1] * 100)) / 100
+    rate = np.interp(t, res.t_s, res["gamma_rate"]) + np.random.default_rng(9).normal(
+        0, 0.05 * DEG, t.size)
+    blocks[vd.EXTERNAL_RATE_KEY] = Block(rate, None, 0)
+    params = ValveDiagnosticsParams(rate_source="external", use_angle=False)
+    out = ValveMonitor(params).process(blocks)
+    assert _first(out.state[:, 1] == ValveState.STUCK_OPEN, out.t_s) <= _first_motion_s(res) + 0.5
+    assert out.state[-1, 0] == ValveState.OK
+    assert np.all(out.rate_bias_radps == 0.0)  # no bias learning on a fused rate
+
+
+def test_state_codes_match_the_kernel():
+    assert [int(s) for s in ValveState] == list(range(7))
+    assert (vd._OPEN, vd._CLOSED, vd._SLUGGISH, vd._DRIFT) == tuple(FAULT_STATES)
+    assert (vd._UNKNOWN, vd._OK, vd._NOT_OBS) == (ValveState.UNKNOWN, ValveState.OK,
+                                                  ValveState.NOT_OBSERVABLE)
 
 
 def test_swapped_chamber_channels_are_not_a_valve_fault():
