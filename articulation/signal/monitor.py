@@ -150,6 +150,7 @@ class VehicleMonitor:
         self._trends: dict[str, TrendTracker] = {}
         self._last_trend: dict[str, dict] = {}
         self._pending: list[al.Condition] = []
+        self._last_key: dict[str, tuple[bool, bool]] = {}
         self._history: dict[str, list] = {s.name: [] for s in specs}
         self._smooth: dict[str, list[float]] = {m: [] for m in MEMBERS}
         self._last_angle_rad = 0.0  # hold value for rotating the bearing's front side
@@ -468,7 +469,20 @@ class VehicleMonitor:
         self._pending = [c for c in self._pending if c.t_s > mark]
         ready.sort(key=lambda c: (c.t_s, c.alarm_id))
         before = len(self._alarms.journal)
-        self._alarms.process(ready)
+        for c in ready:
+            # A quiet alarm (no active condition, no delay running) whose condition repeats
+            # what it last said changes nothing but the remembered value: skip it. Alarms with
+            # a timer or an active condition get every input, so delays and deadbands act
+            # exactly as without the filter. ~100 conditions/s otherwise cost more than all
+            # the estimators together.
+            key = (c.active, c.valid)
+            st = self._alarms.state(c.alarm_id) if c.alarm_id in self._last_key else None
+            if (st is not None and self._last_key[c.alarm_id] == key
+                    and not st.condition_active and math.isnan(st.raise_pending_since_s)
+                    and math.isnan(st.clear_pending_since_s)):
+                continue
+            self._last_key[c.alarm_id] = key
+            self._alarms.process([c])
         return list(self._alarms.journal.entries[before:])
 
     # -- queries -----------------------------------------------------------------------------
@@ -579,6 +593,7 @@ class VehicleMonitor:
                              for k, v in self._trends.items()},
             "last_trend": self._last_trend,
             "pending": [dataclasses.asdict(c) for c in self._pending],
+            "last_key": {k: list(v) for k, v in self._last_key.items()},
             "history": {k: [list(r) for r in v] for k, v in self._history.items()},
             "smooth": {k: list(v) for k, v in self._smooth.items()},
             "last_angle_rad": self._last_angle_rad, "last_speed_mps": self._last_speed_mps,
@@ -612,6 +627,7 @@ class VehicleMonitor:
                          for k, v in state["last_trend"].items()}
         m._pending = [al.Condition(**{**c, "priority": al.Priority(c["priority"])})
                       for c in state["pending"]]
+        m._last_key = {k: (bool(v[0]), bool(v[1])) for k, v in state["last_key"].items()}
         m._history = {k: [tuple(r) for r in v] for k, v in state["history"].items()}
         m._smooth = {k: [float(x) for x in v] for k, v in state["smooth"].items()}
         m._last_angle_rad = float(state["last_angle_rad"])
