@@ -1,0 +1,674 @@
+"""One campaign case, run end to end, and its outcome as a JSON-ready record (issue 6).
+
+A monitor case drives the bus in trips (:class:`~articulation.campaigns.spec.DriveSpec`): per
+trip a route (a random city route, :func:`articulation.simulator.routes.city_route`, or one of the
+paper's manoeuvres of section 2.5 repeated), the vehicle run with the split integrator at 1 ms
+and the full sensor streams with their ground truth
+(:func:`articulation.simulator.streams.simulate_streams`), cut into ingest batches
+(``StreamSet.cut_batches``) and fed to :class:`articulation.signal.monitor.VehicleMonitor` --
+the code the service runs. Trips are placed one after another on the vehicle clock with a parked
+gap between them; the monitor starts from the checkpoint of the vehicle's commissioning drive
+(:func:`run_commissioning`), so its baselines are taught in before the case begins.
+
+What the outcome records, all against the simulator's truth (scored by
+:mod:`articulation.campaigns.scoring`):
+
+* every annunciated alarm activation (case time, alarm, priority) and the alarm KPIs of the run
+  (:meth:`articulation.signal.alarms.AlarmEngine.kpis`);
+* per member, the sustained indicator margin (running median of valid windows over the
+  monitor's warning threshold) before and after the fault onset, for the ROC sweep;
+* the displacement indicator against the true band amplitude of the member's relative
+  displacement (paper eq 29 estimate vs truth), over the monitor's valid windows;
+* the fused articulation angle against the true angle (paper eq 6 redundancy);
+* health snapshots (state, thresholds, remaining useful life) every minute, the true end of life
+  of a growing wear fault (its :class:`~articulation.simulator.joint_mechanics.WearLimits` stop
+  limit), an odometer, and short traces for the report.
+
+Randomness: every generator comes from :class:`numpy.random.SeedSequence` of the case's seed:
+``SeedSequence(seed).generate_state`` gives the vehicle's sensor constants, and trip ``j`` of
+drive ``r`` uses ``SeedSequence(seed, spawn_key=(phase, r, j))`` (phase 0: commissioning, 1: the
+case), spawned into a route generator and a stream generator. So the fault runs of a seed and its
+nominal replicate 0 drive the same routes with the same noise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from articulation import checkpoint
+from articulation.batches import Batch, Block
+from articulation.errors import ParameterError
+from articulation.layout import default_layout
+from articulation.simulator.faults import Fault, FaultKind
+from articulation.simulator.joint_mechanics import (
+    MEMBER_IDS,
+    default_member_parameters,
+    wear_quantity,
+)
+from articulation.units import kmh_to_mps
+
+__all__ = [
+    "MARGIN_WINDOWS",
+    "SNAPSHOT_S",
+    "alarm_class",
+    "fault_class",
+    "run_case",
+    "run_commissioning",
+    "shift_batch",
+    "sustained_margin",
+    "trip_faults",
+]
+
+#: Interval of the health snapshots (state, thresholds, RUL), s of vehicle time.
+SNAPSHOT_S = 60.0
+#: Window counts of the running median in the stored sustained margins (ScoringOptions.roc_window
+#: picks one of them).
+MARGIN_WINDOWS = (1, 3, 5, 9)
+#: Grid of the report traces, s.
+TRACE_S = 10.0
+#: Truth band window, s: equal to the monitor's analysis window, so every other monitor window
+#: covers exactly one truth window.
+TRUTH_WINDOW_S = 2.0
+#: Half-width of the fused-angle trace around the fault onset, s.
+ONSET_TRACE_S = 30.0
+_VEHICLE = "campaign-bus"
+#: Fault kinds acting on the joint's members (mechanics), in :data:`MEMBER_IDS` terms.
+MEMBER_FAULT_KINDS = ("bearing_play", "metalastik_wear", "mount_wear", "bumper_wear")
+#: Isolation classes of the confusion matrix (condition-monitoring note, design point 10).
+CLASSES = ("none", "bearing", "metalastik", "mount", "bumper", "valve", "sensor")
+
+
+def fault_class(kind: str) -> str:
+    """Isolation class of a fault kind (``"none"`` for a nominal run)."""
+    if kind == "none":
+        return "none"
+    k = FaultKind(kind)
+    if k.is_sensor:
+        return "sensor"
+    if k.is_valve:
+        return "valve"
+    return {"bearing_play": "bearing", "metalastik_wear": "metalastik", "mount_wear": "mount",
+            "bumper_wear": "bumper"}[k.value]
+
+
+def alarm_class(alarm_id: str) -> str:
+    """Isolation class the monitor's alarm points at: the member of a wear alarm
+    (``bearing.wear.warning`` -> bearing), ``valve`` for valve alarms, ``sensor`` for sensor
+    alarms (``angle_primary.fault``) and anything else."""
+    head = alarm_id.split(".")[0]
+    member = head.split("_")[0]
+    if member in ("bearing", "metalastik", "mount", "bumper"):
+        return member
+    if head.startswith("valve"):
+        return "valve"
+    return "sensor"
+
+
+def wear_level(alarm_id: str) -> str | None:
+    """Level (warning, action, stop) of a wear alarm id; None for other alarms."""
+    parts = alarm_id.split(".")
+    return parts[2] if len(parts) == 3 and parts[1] == "wear" else None
+
+
+# ------------------------------------------------------------------------------------------
+# Pure helpers
+# ------------------------------------------------------------------------------------------
+
+def trip_faults(fault: Fault | None, tau_s: float, trip_s: float) -> list[Fault]:
+    """A case-time fault as seen by the trip that starts at case time ``tau_s``.
+
+    Trips are separate vehicle runs starting at t = 0, so a fault already active at ``tau_s`` is
+    restarted at onset 0 with its severity at ``tau_s`` (growth, cap and remaining duration
+    unchanged); a drift's accumulated offset is carried as an extra ``sensor_offset``. For
+    ``sensor_stuck`` the held value is the trip's first reading (a documented approximation).
+
+    Parameters
+    ----------
+    fault : Fault or None
+        Onset and duration in case time, s.
+    tau_s : float
+        Case time of the trip start, s.
+    trip_s : float
+        Trip length, s.
+
+    Returns
+    -------
+    list of Fault
+        In trip time; empty when the fault is not active during the trip.
+    """
+    if fault is None:
+        return []
+    end = math.inf if fault.duration_s is None else fault.onset_s + fault.duration_s
+    if end <= tau_s or fault.onset_s >= tau_s + trip_s:
+        return []
+    if fault.onset_s >= tau_s:
+        return [dataclasses.replace(fault, onset_s=fault.onset_s - tau_s)]
+    left = None if fault.duration_s is None else end - tau_s
+    sev = float(fault.severity_at(tau_s))
+    out = [Fault(fault.kind, fault.target, 0.0, sev, fault.wear_rate_per_s, left,
+                 fault.max_severity)]
+    if fault.kind is FaultKind.SENSOR_DRIFT:
+        out.append(Fault(FaultKind.SENSOR_OFFSET, fault.target, 0.0,
+                         float(fault.integrated_severity(tau_s)), duration_s=left))
+    return out
+
+
+def shift_batch(batch: Batch, offset_s: float, seq: int, layout) -> Batch:
+    """The same batch ``offset_s`` (s, whole seconds) later on the vehicle clock, renumbered.
+
+    Every channel grid (rates of whole Hz) moves by a whole number of samples, so the shifted
+    batch tiles the later interval exactly as the original tiled its own.
+    """
+    if not float(offset_s).is_integer():
+        raise ParameterError(f"offset_s must be a whole number of seconds, was {offset_s}")
+    blocks = {}
+    for cid, b in batch.blocks.items():
+        rate = layout.channel(cid).rate_hz
+        if rate is None:
+            blocks[cid] = Block(b.values + offset_s, b.valid, -1)
+        else:
+            blocks[cid] = Block(b.values, b.valid, b.k0 + int(round(offset_s * rate)))
+    return Batch(batch.vehicle_id, seq, batch.t_start_s + offset_s, batch.t_end_s + offset_s,
+                 blocks)
+
+
+def sustained_margin(values: np.ndarray, threshold: float, window: int) -> float:
+    """Largest running median of ``window`` consecutive values, divided by ``threshold``.
+
+    Parameters
+    ----------
+    values : numpy.ndarray, shape (n,)
+        Valid indicator samples in time order, indicator unit.
+    threshold : float
+        The monitor's warning threshold, indicator unit (> 0).
+    window : int
+        Samples per running median (>= 1).
+
+    Returns
+    -------
+    float
+        ``-inf`` when there are fewer than ``window`` samples or no finite threshold.
+    """
+    x = np.asarray(values, dtype=float)
+    if not (math.isfinite(threshold) and threshold > 0) or x.size < window:
+        return -math.inf
+    if window == 1:
+        return float(np.max(x) / threshold)
+    runs = np.lib.stride_tricks.sliding_window_view(x, window)
+    return float(np.max(np.median(runs, axis=1)) / threshold)
+
+
+def _bin_median(t: np.ndarray, v: np.ndarray, edges: np.ndarray) -> list:
+    """Median of ``v`` per bin of ``t`` (NaN -> None for JSON)."""
+    idx = np.searchsorted(edges, t, side="right") - 1
+    out = []
+    for i in range(edges.size - 1):
+        sel = v[idx == i]
+        out.append(float(np.median(sel)) if sel.size else None)
+    return out
+
+
+def _num(x):
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _seed_streams(seed: int, phase: int, replicate: int, trip: int):
+    ss = np.random.SeedSequence(seed, spawn_key=(phase, replicate, trip))
+    a, b = ss.spawn(2)
+    return np.random.default_rng(a), np.random.default_rng(b)
+
+
+def vehicle_seed(seed: int) -> int:
+    """Seed of the vehicle's sensor constants, from the case seed (SeedSequence state)."""
+    return int(np.random.SeedSequence(seed).generate_state(1, dtype=np.uint32)[0])
+
+
+# ------------------------------------------------------------------------------------------
+# Trips
+# ------------------------------------------------------------------------------------------
+
+def _route(drive, model, speed_kmh, trip_s: float, rng: np.random.Generator):
+    """Steer and speed profiles of one trip."""
+    from articulation.simulator import routes
+
+    if drive.scenario == "city":
+        r = routes.city_route(trip_s, rng, drive.speed_band_kmh, model)
+        return r.steer, r.speed
+    v = kmh_to_mps(speed_kmh)
+    legs, t = [], 0.0
+    while trip_s - t > 30.0:
+        hold = float(rng.uniform(8.0, 15.0))
+        side = "left" if rng.random() < 0.5 else "right"
+        legs.append(routes.Straight(v, duration_s=hold))
+        if drive.scenario == "lane-change":
+            legs.append(routes.LaneChange(side))
+        elif drive.scenario.startswith("turn"):
+            legs.append(routes.Turn(15.0 if drive.scenario == "turn-15m" else 30.0, side))
+        r = routes.compose_route(legs, model, v)
+        t = r.duration_s
+    legs.append(routes.Straight(v, duration_s=trip_s - t))
+    r = routes.compose_route(legs, model, v)
+    return r.steer, r.speed
+
+
+class _Drive:
+    """Trips of one vehicle fed to its monitor, and what they leave behind."""
+
+    def __init__(self, case, monitor, t0_monitor_s: float, seq0: int, phase: int,
+                 replicate: int):
+        from articulation.simulator.parameters import BusModel
+
+        self.case = case
+        self.monitor = monitor
+        self.model = BusModel.for_load(case.load)
+        self.layout = monitor.layout
+        self.t0 = t0_monitor_s
+        self.seq = seq0
+        self.phase = phase
+        self.replicate = replicate
+        self.trip_offsets: list[tuple[float, float]] = []  # (case time, monitor time) per trip
+        self.journal: list = []
+        self.snapshots: list[dict] = []
+        self.next_snapshot = t0_monitor_s + SNAPSHOT_S
+        self.distance_m = [0.0]
+        self.distance_t = [0.0]
+        self.on_update = None  # optional hook per monitor update (recordings)
+
+    def monitor_time(self, j: int) -> float:
+        d = self.case.drive
+        return self.t0 + j * (d.trip_s + d.gap_s)
+
+    def to_case_time(self, t_monitor_s: float) -> float:
+        """Case (driving) time of a monitor time, s; parked gaps removed."""
+        best = self.trip_offsets[0]
+        for tau, off in self.trip_offsets:
+            if off <= t_monitor_s + 1e-9:
+                best = (tau, off)
+        tau, off = best
+        return tau + min(max(t_monitor_s - off, 0.0), self.case.drive.trip_s)
+
+    def trip(self, j: int, faults: list[Fault], on_trip=None) -> None:
+        from articulation.simulator.streams import StreamOptions, simulate_streams
+
+        d = self.case.drive
+        route_rng, stream_rng = _seed_streams(self.case.seed, self.phase, self.replicate, j)
+        steer, speed = _route(d, self.model, self.case.speed_kmh, d.trip_s, route_rng)
+        options = StreamOptions(road_class=d.road_class, vehicle_seed=vehicle_seed(self.case.seed),
+                                truth_decimation=10, band_window_s=TRUTH_WINDOW_S)
+        _, streams = simulate_streams(self.model, steer, speed, d.trip_s, stream_rng,
+                                      faults=faults, strategy=d.strategy, integrator="split",
+                                      options=options)
+        offset = self.monitor_time(j)
+        tau = j * d.trip_s
+        self.trip_offsets.append((tau, offset))
+        updates = []
+        for b in streams.cut_batches(_VEHICLE, d.batch_s):
+            u = self.monitor.process(shift_batch(b, offset, self.seq, self.layout))
+            self.seq += 1
+            self.journal.extend(u.journal)
+            if self.on_update is not None:
+                self.on_update(u)
+            if on_trip is not None:
+                updates.append(u)
+            while u.t_end_s >= self.next_snapshot - 1e-9:
+                self._snapshot(self.to_case_time(u.t_end_s))
+                self.next_snapshot += SNAPSHOT_S
+        truth = streams.truth
+        dt = float(truth.t_s[1] - truth.t_s[0])
+        dist = np.cumsum(truth.series["speed_mps"]) * dt
+        step = max(1, int(round(TRACE_S / dt)))
+        self.distance_t += list(tau + truth.t_s[step - 1::step] + dt)
+        self.distance_m += list(self.distance_m[-1] + dist[step - 1::step])
+        if on_trip is not None:
+            on_trip(j, tau, offset, streams, updates)
+
+    def _snapshot(self, t_case_s: float) -> None:
+        h = self.monitor.health()
+        snap = {"t_s": t_case_s, "members": {}}
+        for m in MEMBER_IDS:
+            c = h["components"][m]
+            ind = c["indicators"][0]
+            snap["members"][m] = {"state": c["state"], "value": ind["value"],
+                                  "limits": ind["limits"], "rul_h": ind["rul_h"]}
+        snap["angle_primary"] = h["components"]["angle_primary"]["state"]
+        self.snapshots.append(snap)
+
+
+def _annunciated(journal, to_case_time) -> list[dict]:
+    """Annunciated activations (entry into ACTIVE_UNACKED by the condition, the alarm not
+    shelved, suppressed or out of service) in journal order."""
+    hidden: dict[str, dict] = {}
+    out = []
+    for e in journal:
+        f = hidden.setdefault(e.alarm_id, {"supp": False, "oos": False, "until": -math.inf})
+        aspect = str(e.aspect)
+        if aspect == "suppression":
+            f["supp"] = e.to_state == "SUPPRESSED_BY_DESIGN"
+        elif aspect == "service":
+            f["oos"] = e.to_state == "OUT_OF_SERVICE"
+        elif aspect == "shelving":
+            f["until"] = e.until_s if e.to_state == "SHELVED" else -math.inf
+        elif aspect == "lifecycle" and str(e.cause) == "condition" and \
+                e.to_state == "ACTIVE_UNACKED":
+            if not (f["supp"] or f["oos"] or f["until"] > e.t_s):
+                out.append({"t_s": to_case_time(e.t_s), "t_monitor_s": e.t_s,
+                            "alarm_id": e.alarm_id, "priority": int(e.priority),
+                            "class": alarm_class(e.alarm_id), "level": wear_level(e.alarm_id)})
+    return out
+
+
+def _kpis(monitor, t0: float, t1: float) -> dict:
+    k = monitor.alarms.kpis(t0, t1)
+    return {"n_annunciated": k.n_annunciated, "n_activations": k.n_activations,
+            "rate_per_hour": k.rate_per_hour, "peak_per_10min": k.peak_per_10min,
+            "n_flood_intervals": k.n_flood_intervals, "flood_fraction": k.flood_fraction,
+            "chattering": list(k.chattering), "stale": list(k.stale),
+            "n_intervals": max(1, math.ceil((t1 - t0) / 600.0))}
+
+
+def _learnt(monitor) -> dict[str, bool]:
+    h = monitor.health()["components"]
+    return {m: h[m]["indicators"][0]["limits"]["warning"] is not None for m in MEMBER_IDS}
+
+
+# ------------------------------------------------------------------------------------------
+# Commissioning
+# ------------------------------------------------------------------------------------------
+
+def run_commissioning(comm) -> dict:
+    """Teach-in drive of one vehicle (:class:`~articulation.campaigns.spec.CommissioningCase`).
+
+    Trips are driven until every member's baseline is learnt (checked after each trip) or
+    ``commissioning.max_duration_s`` is reached.
+
+    Returns
+    -------
+    dict
+        ``checkpoint`` (bytes, :func:`articulation.checkpoint.dumps` of the monitor state),
+        ``t_end_monitor_s`` (s), ``seq`` (next batch number), ``duration_s`` (driving time, s),
+        ``distance_km``, ``learnt`` (member -> bool), ``learnt_at_s`` (member -> case time of the
+        first trip end with a baseline, s, or None), ``alarms`` (annunciated activations during
+        teach-in) and ``kpis``.
+    """
+    from articulation.campaigns.spec import monitor_config
+    from articulation.signal.monitor import VehicleMonitor
+
+    cfg = monitor_config(comm.monitor)
+    mon = VehicleMonitor(_VEHICLE, default_layout(), cfg)
+    drive = _Drive(comm, mon, 0.0, 0, phase=0, replicate=0)
+    n_max = max(1, int(comm.commissioning.max_duration_s // comm.drive.trip_s))
+    learnt_at: dict[str, float | None] = dict.fromkeys(MEMBER_IDS)
+    for j in range(n_max):
+        drive.trip(j, [])
+        for m, ok in _learnt(mon).items():
+            if ok and learnt_at[m] is None:
+                learnt_at[m] = (j + 1) * comm.drive.trip_s
+        if all(v is not None for v in learnt_at.values()):
+            break
+    n_trips = len(drive.trip_offsets)
+    t_end = drive.monitor_time(n_trips - 1) + comm.drive.trip_s
+    return {"checkpoint": checkpoint.dumps(mon.state_dict()),
+            "t_end_monitor_s": t_end, "seq": drive.seq,
+            "duration_s": n_trips * comm.drive.trip_s,
+            "distance_km": drive.distance_m[-1] / 1000.0,
+            "learnt": {m: v is not None for m, v in learnt_at.items()},
+            "learnt_at_s": learnt_at,
+            "alarms": _annunciated(mon.alarms.journal.entries, drive.to_case_time),
+            "kpis": _kpis(mon, 0.0, t_end)}
+
+
+# ------------------------------------------------------------------------------------------
+# A monitor case
+# ------------------------------------------------------------------------------------------
+
+def _eol_s(fault: Fault | None) -> float | None:
+    """Case time at which a growing member fault reaches its stop wear limit, s (analytic)."""
+    if fault is None or not fault.kind.is_mechanical or fault.wear_rate_per_s <= 0:
+        return None
+    params = default_member_parameters(fault.target)
+    stop = params.wear_limits.stop
+    q0 = float(wear_quantity(params, fault.severity))
+    if q0 >= stop:
+        return fault.onset_s
+    # wear quantity is affine in the severity for every member kind below the crack onset and
+    # beyond it; solve on a fine grid of the severity path to stay exact for both pieces
+    t = fault.onset_s + np.linspace(0.0, (fault.cap - fault.severity) / fault.wear_rate_per_s,
+                                    20001)
+    q = wear_quantity(params, fault.severity_at(t))
+    hit = np.flatnonzero(q >= stop)
+    return float(t[hit[0]]) if hit.size else None
+
+
+class _CaseCollector:
+    """Per-trip reduction of a case's streams, truth and monitor updates (kept small)."""
+
+    def __init__(self, case, fault: Fault | None, members: tuple[str, ...]):
+        self.case = case
+        self.fault = fault
+        self.onset = fault.onset_s if fault is not None else math.inf
+        self.members = members
+        self.valid = {m: ([], []) for m in MEMBER_IDS}  # (case t, value) of valid windows
+        self.n_windows = dict.fromkeys(MEMBER_IDS, 0)
+        self.disp_err = {m: [] for m in MEMBER_IDS}  # relative errors on aligned windows
+        self.angle_err: list[np.ndarray] = []
+        self.angle_cover: list[np.ndarray] = []
+        self.trace_truth = {m: ([], []) for m in members}
+        self.onset_trace: dict = {}
+
+    def __call__(self, j, tau, offset, streams, updates) -> None:
+        truth = streams.truth
+        band_t = truth.band_t_s
+        for m in MEMBER_IDS:
+            axes = [a for a in ("x", "y") if f"xband.{m}.{a}_m" in truth.band]
+            true_amp = np.sqrt(sum(truth.band[f"xband.{m}.{a}_m"] ** 2 for a in axes))
+            t_all, v_all, ok_all = [], [], []
+            for u in updates:
+                for ind in u.indicators:
+                    if ind["name"] == f"{m}.displacement_m":
+                        t_all.append(ind["t_s"])
+                        v_all.append(ind["values"])
+                        ok_all.append(ind["valid"])
+            if not t_all:
+                continue
+            t_loc = np.concatenate(t_all) - offset
+            v = np.concatenate(v_all)
+            ok = np.concatenate(ok_all)
+            self.n_windows[m] += int(ok.size)
+            self.valid[m][0].extend((tau + t_loc[ok]).tolist())
+            self.valid[m][1].extend(v[ok].tolist())
+            # monitor window [t - T, t) equals truth window k when t - T = k * T
+            k = (t_loc - TRUTH_WINDOW_S) / TRUTH_WINDOW_S
+            aligned = ok & (np.abs(k - np.rint(k)) < 1e-6) & (k >= 0)
+            ki = np.rint(k[aligned]).astype(int)
+            inside = ki < band_t.size
+            ki, va = ki[inside], v[aligned][inside]
+            ta = true_amp[ki]
+            good = ta > 0
+            self.disp_err[m].extend(((va[good] - ta[good]) / ta[good]).tolist())
+            if m in self.trace_truth:
+                self.trace_truth[m][0].extend((tau + band_t).tolist())
+                self.trace_truth[m][1].extend(true_amp.tolist())
+        fused_t, fused, sigma = [], [], []
+        for u in updates:
+            s = u.series.get("angle/fused")
+            if s is not None:
+                fused_t.append(s[0])
+                fused.append(s[1])
+                sigma.append(u.series["angle/fused_sigma"][1])
+        if fused_t:
+            ft = np.concatenate(fused_t) - offset
+            fa = np.concatenate(fused)
+            fs = np.concatenate(sigma)
+            g = np.interp(ft, truth.t_s, truth.series["gamma_rad"])
+            err = fa - g
+            self.angle_err.append(err)
+            self.angle_cover.append(np.abs(err) <= 2.0 * fs)
+            if tau <= self.onset < tau + self.case.drive.trip_s:
+                lo, hi = self.onset - tau - ONSET_TRACE_S, self.onset - tau + ONSET_TRACE_S
+                sel = (ft >= lo) & (ft < hi)
+                sel &= (np.arange(ft.size) % 10) == 0  # 10 Hz of the 100 Hz fusion grid
+                prim = streams["angle.primary"]
+                pt = prim.t_s
+                pv = np.where(prim.valid if prim.valid is not None else True, prim.values,
+                              np.nan)
+                self.onset_trace = {
+                    "t_s": (tau + ft[sel]).tolist(), "fused_rad": fa[sel].tolist(),
+                    "truth_rad": g[sel].tolist(),
+                    "primary_rad": [_num(x) for x in np.interp(ft[sel], pt, pv)]}
+
+    def summary(self, drive: _Drive) -> dict:
+        res: dict = {}
+        onset = self.onset
+        snaps = drive.snapshots
+        last = snaps[-1]["members"] if snaps else {}
+        margins, disp = {}, {}
+        for m in MEMBER_IDS:
+            t = np.asarray(self.valid[m][0])
+            v = np.asarray(self.valid[m][1])
+            warn = (last.get(m, {}).get("limits") or {}).get("warning")
+            warn = math.nan if warn is None else warn
+            pre, post = v[t < onset], v[t >= onset]
+            margins[m] = {
+                "n_windows": self.n_windows[m],
+                "n_valid_pre": int(pre.size), "n_valid_post": int(post.size),
+                "warning_threshold_m": _num(warn),
+                "pre": {str(w): _num(sustained_margin(pre, warn, w)) for w in MARGIN_WINDOWS},
+                "post": {str(w): _num(sustained_margin(post, warn, w)) for w in MARGIN_WINDOWS}}
+            e = np.asarray(self.disp_err[m])
+            disp[m] = {"n": int(e.size),
+                       "median_rel": _num(np.median(e)) if e.size else None,
+                       "median_abs_rel": _num(np.median(np.abs(e))) if e.size else None,
+                       "p95_abs_rel": _num(np.percentile(np.abs(e), 95)) if e.size else None}
+        res["margins"] = margins
+        res["displacement_error"] = disp
+        if self.angle_err:
+            e = np.concatenate(self.angle_err)
+            cover = np.concatenate(self.angle_cover)
+            res["angle_error"] = {"n": int(e.size), "rms_rad": _num(np.sqrt(np.mean(e * e))),
+                                  "p95_abs_rad": _num(np.percentile(np.abs(e), 95)),
+                                  "max_abs_rad": _num(np.max(np.abs(e))),
+                                  "coverage_2sigma": _num(np.mean(cover))}
+        else:
+            res["angle_error"] = {"n": 0}
+        edges = np.arange(0.0, self.case.duration_s + TRACE_S / 2, TRACE_S)
+        traces = {}
+        for m in self.members:
+            t = np.asarray(self.valid[m][0])
+            v = np.asarray(self.valid[m][1])
+            tt = np.asarray(self.trace_truth[m][0])
+            tv = np.asarray(self.trace_truth[m][1])
+            traces[m] = {"t_s": (edges[:-1] + TRACE_S / 2).tolist(),
+                         "indicator_m": _bin_median(t, v, edges),
+                         "truth_m": _bin_median(tt, tv, edges),
+                         "valid_t_s": t.tolist()[:2000], "valid_m": v.tolist()[:2000]}
+        if self.fault is not None:
+            t_mid = edges[:-1] + TRACE_S / 2
+            for m in self.members:
+                traces[m]["severity"] = self.fault.severity_at(t_mid).tolist() \
+                    if self.fault.target == m else None
+        res["traces"] = traces
+        res["onset_trace"] = self.onset_trace
+        return res
+
+
+def record_case(case, commissioning: dict, path) -> None:
+    """Run a monitor case again and save every monitor update as a Rerun recording (``.rrd``),
+    logged with :func:`articulation.dashboards.live.log_update` and the live blueprint."""
+    import os
+    from pathlib import Path
+
+    import rerun as rr
+
+    from articulation.campaigns.spec import case_key, monitor_config
+    from articulation.dashboards import entities as ent
+    from articulation.dashboards import live
+    from articulation.dashboards.blueprints import live_blueprint
+    from articulation.signal.monitor import VehicleMonitor
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    layout = default_layout()
+    mon = VehicleMonitor.from_state_dict(checkpoint.loads(commissioning["checkpoint"]), layout,
+                                         monitor_config(case.monitor))
+    bp = live_blueprint(_VEHICLE)
+    rec = rr.RecordingStream(ent.application_id(_VEHICLE), recording_id=case_key(case))
+    rec.set_sinks(rr.FileSink(str(tmp)), default_blueprint=bp)
+    rec.send_blueprint(bp)
+    live.log_static(rec, _VEHICLE, layout)
+    drive = _Drive(case, mon, commissioning["t_end_monitor_s"] + case.drive.gap_s,
+                   int(commissioning["seq"]), phase=1, replicate=case.replicate)
+    drive.on_update = lambda u: live.log_update(rec, u, mon.health(), layout)
+    fault = case.fault_object()
+    for j in range(int(round(case.duration_s / case.drive.trip_s))):
+        drive.trip(j, trip_faults(fault, j * case.drive.trip_s, case.drive.trip_s))
+    rec.flush()
+    rec.disconnect()
+    os.replace(tmp, path)
+
+
+def run_case(case, commissioning: dict | None) -> dict:
+    """Run one case; its JSON-ready result (without timing).
+
+    Parameters
+    ----------
+    case : MonitorCase or PaperCase
+    commissioning : dict or None
+        The result of :func:`run_commissioning` of the case's vehicle (monitor cases).
+
+    Returns
+    -------
+    dict
+        See the module docstring; a paper case returns the row of
+        :func:`articulation.campaigns.paper.run_case`.
+    """
+    if case.kind == "paper":
+        from articulation.campaigns import paper
+
+        row = paper.run_case(paper.CaseKey(case.load, case.manoeuvre, case.speed_kmh,
+                                           case.strategy), case.paper_literal_tyres)
+        return paper._finite(row)
+    from articulation.campaigns.spec import monitor_config
+    from articulation.signal.monitor import VehicleMonitor
+
+    if commissioning is None:
+        raise ParameterError("a monitor case needs its commissioning result")
+    cfg = monitor_config(case.monitor)
+    mon = VehicleMonitor.from_state_dict(checkpoint.loads(commissioning["checkpoint"]),
+                                         default_layout(), cfg)
+    fault = case.fault_object()
+    t0 = commissioning["t_end_monitor_s"] + case.drive.gap_s
+    drive = _Drive(case, mon, t0, int(commissioning["seq"]), phase=1, replicate=case.replicate)
+    members = (fault.target,) if fault is not None and fault.kind.is_mechanical \
+        else ("bearing",)
+    collect = _CaseCollector(case, fault, members)
+    n_trips = int(round(case.duration_s / case.drive.trip_s))
+    for j in range(n_trips):
+        drive.trip(j, trip_faults(fault, j * case.drive.trip_s, case.drive.trip_s), collect)
+    t_end = drive.monitor_time(n_trips - 1) + case.drive.trip_s
+    out = {"operating_s": case.duration_s,
+           "distance_km": drive.distance_m[-1] / 1000.0,
+           "onset_s": fault.onset_s if fault is not None else None,
+           "true_class": fault_class(case.fault_kind),
+           "eol_s": _eol_s(fault),
+           "learnt": commissioning["learnt"],
+           "alarms": [a for a in _annunciated(mon.alarms.journal.entries, drive.to_case_time)
+                      if a["t_monitor_s"] >= t0 - 1e-9],
+           "kpis": _kpis(mon, t0, t_end),
+           "snapshots": drive.snapshots,
+           "odometer": {"t_s": drive.distance_t, "km": [d / 1000.0 for d in drive.distance_m]}}
+    out.update(collect.summary(drive))
+    return out
+
+
+def timed(fn, *args) -> tuple[dict, dict]:
+    """``fn(*args)`` with its wall and CPU time, s (kept out of the scored result)."""
+    w, c = time.perf_counter(), time.process_time()
+    res = fn(*args)
+    return res, {"wall_s": time.perf_counter() - w, "cpu_s": time.process_time() - c}

@@ -1,0 +1,560 @@
+"""Running a campaign: per-case storage, resume, local process pool or Dask, outputs (issue 6).
+
+:func:`run_campaign` expands a spec into cases (:func:`articulation.campaigns.spec.
+expand_cases`), skips those whose result is already stored, runs the rest -- commissioning
+drives first, each vehicle's cases as soon as its commissioning is done -- and writes the
+outputs:
+
+``DIR/spec.toml``
+    The spec as given (``campaign report DIR`` re-renders from it).
+``DIR/cases/<key>.json``
+    One record per case, keyed by :func:`~articulation.campaigns.spec.case_key`: the case,
+    ``status`` (``ok``/``error``), the result of :func:`articulation.campaigns.outcome.run_case`,
+    and its timing. Written atomically (temporary file, then rename), so a campaign killed at any
+    moment leaves only whole records; a rerun skips every ``ok`` record and redoes errors.
+``DIR/commissioning/<key>.json`` and ``.ckpt``
+    The teach-in drive of each vehicle and its monitor checkpoint.
+``DIR/summary.json``, ``DIR/cases.csv``, ``DIR/report.html``
+    Scores (:mod:`articulation.campaigns.scoring`) and the report
+    (:mod:`articulation.dashboards.report`); none holds a wall-clock time, so a resumed campaign
+    writes the same files as an uninterrupted one.
+``DIR/manifest.json``
+    Spec, seeds, case keys, package and dependency versions, git commit, and the run's timings.
+``DIR/recordings/<key>.rrd``
+    Rerun recordings of the cases selected by ``[report] recordings``.
+
+Executors: in-process (``workers=1``), a local process pool (``workers > 1``; forkserver start
+with the campaign modules preloaded), or an existing Dask distributed cluster
+(``scheduler="tcp://host:port"``), through one submit / wait interface. Results come back to the
+driver, which alone writes files, so workers need no shared file system.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import math
+import multiprocessing
+import os
+import time
+import traceback
+from pathlib import Path
+
+from articulation.campaigns import outcome as oc
+from articulation.campaigns.spec import (
+    CampaignSpec,
+    case_from_dict,
+    case_key,
+    commissioning_of,
+    dump_toml,
+    expand_cases,
+    load_spec,
+)
+from articulation.errors import ConfigError, DataError
+
+__all__ = ["CampaignStore", "render_outputs", "run_campaign"]
+
+SPEC_FILE = "spec.toml"
+
+
+# ------------------------------------------------------------------------------------------
+# Storage
+# ------------------------------------------------------------------------------------------
+
+class CampaignStore:
+    """The on-disk results of one campaign directory (see the module docstring)."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        self.cases = self.root / "cases"
+        self.comm = self.root / "commissioning"
+        for d in (self.cases, self.comm):
+            d.mkdir(parents=True, exist_ok=True)
+
+    @staticmethod
+    def _write(path: Path, data: bytes) -> None:
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+
+    def case_record(self, key: str) -> dict | None:
+        """The stored record of a case, or None (missing or unreadable)."""
+        p = self.cases / f"{key}.json"
+        try:
+            return json.loads(p.read_text())
+        except (OSError, ValueError):
+            return None
+
+    def save_case(self, key: str, record: dict) -> None:
+        self._write(self.cases / f"{key}.json",
+                    json.dumps(record, allow_nan=False, sort_keys=True).encode())
+
+    def commissioning(self, key: str) -> dict | None:
+        """A stored commissioning result with its checkpoint bytes, or None."""
+        try:
+            meta = json.loads((self.comm / f"{key}.json").read_text())
+            meta["checkpoint"] = (self.comm / f"{key}.ckpt").read_bytes()
+        except (OSError, ValueError):
+            return None
+        return meta
+
+    def save_commissioning(self, key: str, result: dict) -> None:
+        self._write(self.comm / f"{key}.ckpt", result["checkpoint"])
+        meta = {k: v for k, v in result.items() if k != "checkpoint"}
+        self._write(self.comm / f"{key}.json",
+                    json.dumps(meta, allow_nan=False, sort_keys=True).encode())
+
+
+# ------------------------------------------------------------------------------------------
+# Tasks (module level: picklable for process pools and Dask)
+# ------------------------------------------------------------------------------------------
+
+def _finite(o):
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_finite(v) for v in o]
+    return o
+
+
+def task_commissioning(comm_dict: dict) -> dict:
+    """Run one commissioning drive (worker side)."""
+    res, timing = oc.timed(oc.run_commissioning, case_from_dict(comm_dict))
+    return _finite({k: v for k, v in res.items() if k != "checkpoint"}) | {
+        "checkpoint": res["checkpoint"], "timing": timing}
+
+
+def task_case(case_dict: dict, commissioning: dict | None) -> dict:
+    """Run one case (worker side); errors come back as a record, never as an exception."""
+    case = case_from_dict(case_dict)
+    try:
+        res, timing = oc.timed(oc.run_case, case, commissioning)
+        return {"status": "ok", "result": _finite(res), "timing": timing, "error": None}
+    except Exception as exc:  # noqa: BLE001 - a case's failure is data for the report
+        return {"status": "error", "result": None, "timing": None,
+                "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}"}
+
+
+# ------------------------------------------------------------------------------------------
+# Executors
+# ------------------------------------------------------------------------------------------
+
+class _Inline:
+    """Runs tasks in this process, one per :meth:`wait`, in submission order (so each result is
+    stored before the next task starts, as with a real pool)."""
+
+    def __init__(self):
+        self._order: list = []
+
+    def submit(self, fn, *args):
+        f = cf.Future()
+        f.task = (fn, args)
+        self._order.append(f)
+        return f
+
+    def wait(self, futures):
+        f = next(x for x in self._order if x in futures)
+        self._order.remove(f)
+        fn, args = f.task
+        try:
+            f.set_result(fn(*args))
+        except BaseException as exc:  # noqa: BLE001 - handed back through the future
+            f.set_exception(exc)
+        return {f}, set(futures) - {f}
+
+    def close(self):
+        self._order.clear()
+
+
+class _LocalPool:
+    """A local process pool (forkserver: workers fork from a clean server that has the
+    campaign modules imported, so no parent threads or state leak into them)."""
+
+    def __init__(self, workers: int):
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["articulation.campaigns.runner"])
+        self.pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+
+    def submit(self, fn, *args):
+        return self.pool.submit(fn, *args)
+
+    @staticmethod
+    def wait(futures):
+        done, pending = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+        return done, pending
+
+    def close(self):
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _Dask:
+    """An existing Dask distributed cluster (``distributed.Client(address)``)."""
+
+    def __init__(self, address: str):
+        import distributed
+
+        self._dist = distributed
+        try:
+            self.client = distributed.Client(address, timeout="20s")
+        except OSError as exc:
+            raise ConfigError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
+
+    def submit(self, fn, *args):
+        return self.client.submit(fn, *args, pure=False)
+
+    def wait(self, futures):
+        res = self._dist.wait(list(futures), return_when="FIRST_COMPLETED")
+        return set(res.done), set(res.not_done)
+
+    def close(self):
+        self.client.close()
+
+
+# ------------------------------------------------------------------------------------------
+# Progress
+# ------------------------------------------------------------------------------------------
+
+class Progress:
+    """Plain-text progress on a stream: cases done, rate, simulated hours and time left.
+
+    On a terminal the line is rewritten in place; otherwise a line is printed at most every
+    ``every_s`` seconds (and at the end).
+    """
+
+    def __init__(self, total: int, already: int, stream, every_s: float = 10.0,
+                 name: str = "campaign"):
+        self.total, self.done, self.start_done = total, already, already
+        self.stream = stream
+        self.every_s = every_s
+        self.name = name
+        self.t0 = time.monotonic()
+        self.last = -math.inf
+        self.sim_h = 0.0
+        self.errors = 0
+        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
+
+    def line(self) -> str:
+        el = time.monotonic() - self.t0
+        new = self.done - self.start_done
+        rate = new / el if el > 0 else 0.0
+        left = (self.total - self.done) / rate if rate > 0 else math.inf
+        eta = "--" if not math.isfinite(left) else _hms(left)
+        pct = 100 * self.done / max(1, self.total)
+        return (f"[{self.name}] {self.done}/{self.total} cases ({pct:.0f} %), "
+                f"{rate * 60:.2f} cases/min, {self.sim_h / max(el, 1e-9) * 3600:.0f} sim h/h, "
+                f"elapsed {_hms(el)}, left {eta}" + (f", {self.errors} errors" if self.errors
+                                                     else ""))
+
+    def update(self, n: int = 1, sim_h: float = 0.0, error: bool = False,
+               force: bool = False) -> None:
+        self.done += n
+        self.sim_h += sim_h
+        self.errors += int(error)
+        if self.stream is None:
+            return
+        now = time.monotonic()
+        if self.tty:
+            self.stream.write("\r" + self.line() + ("\n" if force else ""))
+            self.stream.flush()
+        elif force or now - self.last >= self.every_s or self.done == self.total:
+            self.stream.write(self.line() + "\n")
+            self.stream.flush()
+            self.last = now
+
+
+def _hms(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m{s % 60:02d}s" if s >= 3600 else \
+        f"{s // 60}m{s % 60:02d}s"
+
+
+# ------------------------------------------------------------------------------------------
+# The campaign
+# ------------------------------------------------------------------------------------------
+
+def _save_spec(spec_path: Path | None, spec: CampaignSpec, store: CampaignStore) -> None:
+    target = store.root / SPEC_FILE
+    text = spec_path.read_text() if spec_path is not None else None
+    if target.exists():
+        old = load_spec(target)
+        if old.to_dict() != spec.to_dict():
+            raise ConfigError(f"{store.root} holds campaign {old.name!r} with another spec; use "
+                              f"a new --out directory")
+        return
+    target.write_text(text if text is not None else dump_toml(spec.to_dict()))
+
+
+def run_campaign(spec_or_path, out_dir: str | Path, *, workers: int = 2,
+                 scheduler: str | None = None, progress_stream=None,
+                 max_cases: int | None = None, render: bool = True) -> dict:
+    """Run (or resume) a campaign and write its outputs.
+
+    Parameters
+    ----------
+    spec_or_path : CampaignSpec, str or Path
+        A spec, a TOML file, or the name of a shipped spec.
+    out_dir : str or Path
+        Campaign directory (created; reused to resume).
+    workers : int
+        Local worker processes (1: in this process). Ignored with ``scheduler``.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler to run the cases on.
+    progress_stream : file-like, optional
+        Where the progress line goes (e.g. ``sys.stderr``); None: silent.
+    max_cases : int, optional
+        Stop after this many new cases (a deliberate interruption, for tests and for splitting a
+        campaign over sessions); the outputs are not rendered then.
+    render : bool
+        Write summary, CSV, report and manifest at the end.
+
+    Returns
+    -------
+    dict
+        ``{"summary": ... or None, "ran": keys run now, "skipped": keys found done,
+        "errors": keys that failed, "timing": {...}}``.
+    """
+    if isinstance(spec_or_path, CampaignSpec):
+        spec, path = spec_or_path, None
+    else:
+        p = Path(spec_or_path)
+        spec = load_spec(spec_or_path)
+        from articulation.campaigns.spec import shipped_spec_path
+
+        path = p if p.exists() else shipped_spec_path(str(spec_or_path))
+    store = CampaignStore(out_dir)
+    _save_spec(path, spec, store)
+    cases = expand_cases(spec)
+    keys = [case_key(c) for c in cases]
+    done = {k for k in keys if (store.case_record(k) or {}).get("status") == "ok"}
+    todo = [(k, c) for k, c in zip(keys, cases, strict=True) if k not in done]
+    if max_cases is not None:
+        todo = todo[:max_cases]
+    prog = Progress(len(keys), len(done), progress_stream, name=spec.name)
+    t0w, t0c = time.perf_counter(), time.process_time()
+    ran, errors, cpu = [], [], 0.0
+    if todo:
+        ex = _Dask(scheduler) if scheduler else (_Inline() if workers <= 1 else
+                                                 _LocalPool(workers))
+        try:
+            ran, errors, cpu = _execute(ex, store, todo, prog)
+        finally:
+            ex.close()
+    if prog.stream is not None:
+        prog.update(0, force=True)
+    timing = {"wall_s": time.perf_counter() - t0w, "driver_cpu_s": time.process_time() - t0c,
+              "case_cpu_s": cpu, "workers": None if scheduler else workers,
+              "scheduler": scheduler}
+    summary = None
+    complete = all((store.case_record(k) or {}).get("status") in ("ok", "error") for k in keys)
+    if render and complete:
+        summary = render_outputs(store.root, timing=timing)
+    return {"summary": summary, "ran": ran, "skipped": sorted(done), "errors": errors,
+            "timing": timing}
+
+
+def _execute(ex, store: CampaignStore, todo, prog: Progress):
+    by_comm: dict[str, list] = {}
+    comm_of: dict[str, object] = {}
+    for k, c in todo:
+        if c.kind == "monitor":
+            comm = commissioning_of(c)
+            ck = case_key(comm)
+            comm_of[ck] = comm
+            by_comm.setdefault(ck, []).append((k, c))
+        else:
+            by_comm.setdefault("", []).append((k, c))
+    pending: dict = {}
+    ready: dict[str, dict | None] = {"": None}
+    for ck, comm in comm_of.items():
+        got = store.commissioning(ck)
+        if got is not None:
+            ready[ck] = got
+        else:
+            pending[ex.submit(task_commissioning, comm.to_dict())] = ("comm", ck)
+    for ck, res in ready.items():
+        for k, c in by_comm.get(ck, []):
+            pending[ex.submit(task_case, c.to_dict(), res)] = ("case", k, c)
+    ran, errors, cpu = [], [], 0.0
+    while pending:
+        done, _ = ex.wait(set(pending))
+        for f in done:
+            what = pending.pop(f)
+            if what[0] == "comm":
+                ck = what[1]
+                res = f.result()
+                cpu += res["timing"]["cpu_s"]
+                store.save_commissioning(ck, {k: v for k, v in res.items() if k != "timing"})
+                res = store.commissioning(ck)
+                for k, c in by_comm[ck]:
+                    pending[ex.submit(task_case, c.to_dict(), res)] = ("case", k, c)
+                continue
+            _, k, c = what
+            rec = f.result()
+            rec = {"key": k, "case": c.to_dict()} | rec
+            store.save_case(k, rec)
+            if rec["status"] == "ok":
+                ran.append(k)
+                cpu += rec["timing"]["cpu_s"]
+            else:
+                errors.append(k)
+            hours = (rec["result"] or {}).get("operating_s", 0.0) / 3600.0 \
+                if rec["status"] == "ok" and c.kind == "monitor" else 0.0
+            prog.update(1, hours, rec["status"] != "ok")
+    return ran, errors, cpu
+
+
+# ------------------------------------------------------------------------------------------
+# Outputs
+# ------------------------------------------------------------------------------------------
+
+def load_records(root: str | Path) -> tuple[CampaignSpec, list[dict]]:
+    """The spec and every case record of a campaign directory, in spec order (missing cases
+    raise DataError)."""
+    store = CampaignStore(root)
+    spec_file = store.root / SPEC_FILE
+    if not spec_file.exists():
+        raise DataError(f"{store.root} is not a campaign directory (no {SPEC_FILE})")
+    spec = load_spec(spec_file)
+    records, missing = [], []
+    for c in expand_cases(spec):
+        k = case_key(c)
+        r = store.case_record(k)
+        if r is None:
+            missing.append(k)
+        else:
+            records.append(r)
+    if missing:
+        raise DataError(f"{store.root}: {len(missing)} of {len(records) + len(missing)} cases "
+                        f"have no result yet (first {missing[0]}); run the campaign to finish")
+    return spec, records
+
+
+def render_outputs(root: str | Path, timing: dict | None = None) -> dict:
+    """Score the stored records and write summary.json, cases.csv, report.html, manifest.json.
+
+    Returns
+    -------
+    dict
+        The summary.
+    """
+    import csv
+    import io
+
+    from articulation.campaigns import scoring
+    from articulation.campaigns.cli_support import manifest
+    from articulation.dashboards.report import render_report
+
+    spec, records = load_records(root)
+    root = Path(root)
+    if spec.kind == "paper":
+        summary = scoring.score_paper_campaign(spec, records)
+    else:
+        summary = scoring.score_monitor_campaign(spec, records)
+    summary = _finite(summary)
+    (root / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False,
+                                                  sort_keys=False) + "\n")
+    rows = scoring.case_rows(spec, records)
+    fields: list[str] = []
+    for r in rows:
+        fields += [k for k in r if k not in fields]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    (root / "cases.csv").write_text(buf.getvalue())
+    man = manifest(spec, records, timing)
+    prev = root / "manifest.json"
+    if timing is None and prev.exists():
+        try:  # keep the timings of the run when only re-rendering
+            man["run"] = json.loads(prev.read_text()).get("run")
+        except ValueError:
+            pass
+    (root / "manifest.json").write_text(json.dumps(_finite(man), indent=1, allow_nan=False)
+                                        + "\n")
+    paper_rows = [r["result"] for r in records if r["status"] == "ok"] \
+        if spec.kind == "paper" else None
+    render_report(root / "report.html", title=spec.name, description=spec.description,
+                  summary=summary, manifest=man, examples=select_examples(spec, records),
+                  paper_rows=paper_rows)
+    _recordings(spec, records, root)
+    return summary
+
+
+def select_examples(spec: CampaignSpec, records: list[dict]) -> list[dict]:
+    """Cases for the report's trace plots: up to ``[report] example_traces`` member faults (one
+    per kind first, detected ones first) and one fault on the primary angle sensor."""
+    if spec.kind != "monitor":
+        return []
+    from articulation.campaigns.scoring import first_detection
+
+    n = int(spec.report.get("example_traces", 3))
+    levels = spec.scoring.detect_levels
+    ok = [r for r in records if r["status"] == "ok" and r["result"]["onset_s"] is not None]
+
+    def detected(r):
+        return first_detection(r["result"]["alarms"], r["result"]["onset_s"], levels) is not None
+
+    member = [r for r in ok if r["case"]["fault_kind"] in oc.MEMBER_FAULT_KINDS]
+    member.sort(key=lambda r: not detected(r))  # stable: spec order within each group
+    chosen, kinds = [], set()
+    for r in member:
+        if r["case"]["fault_kind"] not in kinds:
+            chosen.append(r)
+            kinds.add(r["case"]["fault_kind"])
+    chosen = (chosen + [r for r in member if r not in chosen])[:n]
+    out = []
+    for r in chosen:
+        c, res = r["case"], r["result"]
+        m = c["target"]
+        limits = res["snapshots"][-1]["members"][m]["limits"] if res["snapshots"] else {}
+        unit, scale = ("%", 100.0) if c["fault_kind"] == "metalastik_wear" else ("mm", 1e3)
+        out.append({"kind": "member", "member": m, "trace": res["traces"][m], "limits": limits,
+                    "onset_s": res["onset_s"], "alarms": [a for a in res["alarms"]
+                                                          if a["t_s"] >= res["onset_s"]],
+                    "severity_unit": unit, "severity_scale": scale,
+                    "title": f"{c['fault_kind']} {c['severity_label']} on {m}, seed {c['seed']}, "
+                             f"{c['load']} ({'detected' if detected(r) else 'not detected'}); "
+                             f"case {r['key']}"})
+    angle = [r for r in ok if r["case"]["target"] == "angle.primary"
+             and r["result"].get("onset_trace")]
+    angle.sort(key=lambda r: not detected(r))
+    if angle:
+        r = angle[0]
+        c = r["case"]
+        out.append({"kind": "angle", "onset_trace": r["result"]["onset_trace"],
+                    "onset_s": r["result"]["onset_s"], "alarms": r["result"]["alarms"],
+                    "title": f"{c['fault_kind']} {c['severity_label']} on angle.primary, seed "
+                             f"{c['seed']} ({'detected' if detected(r) else 'not detected'}); "
+                             f"case {r['key']}"})
+    return out
+
+
+def _recordings(spec: CampaignSpec, records: list[dict], root: Path) -> None:
+    """``.rrd`` recordings of the cases chosen by ``[report] recordings`` (re-run here)."""
+    n = int(spec.report.get("recordings", 0))
+    if n <= 0 or spec.kind != "monitor":
+        return
+    from articulation.campaigns.scoring import first_detection
+
+    store = CampaignStore(root)
+    chosen = []
+    for r in records:
+        if r["status"] != "ok" or r["result"]["onset_s"] is None:
+            continue
+        if first_detection(r["result"]["alarms"], r["result"]["onset_s"],
+                           spec.scoring.detect_levels):
+            chosen.append(r)
+    chosen = (chosen + [r for r in records if r not in chosen and r["status"] == "ok"])[:n]
+    out = root / "recordings"
+    out.mkdir(exist_ok=True)
+    for r in chosen:
+        path = out / f"{r['key']}.rrd"
+        if path.exists():
+            continue
+        case = case_from_dict(r["case"])
+        comm = store.commissioning(case_key(commissioning_of(case)))
+        if comm is not None:
+            oc.record_case(case, comm, path)
