@@ -1,0 +1,443 @@
+"""The live bridge: columns re-derived independently, a saved recording read back, and the
+bridge never blocking or raising into the caller."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import threading
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import rerun as rr
+
+from articulation.dashboards import entities as ent
+from articulation.dashboards import live
+from articulation.dashboards import top_view as tv
+from articulation.errors import ConfigError
+from articulation.layout import default_layout
+from articulation.signal.monitor import MonitorUpdate
+from tests.dashboards.conftest import free_port, read_chunks
+
+VID = "bus-1"
+
+
+def concat(updates, name):
+    """All samples of one monitor series over a run, SI units."""
+    parts = [u.series[name] for u in updates if name in u.series]
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+
+def scalar_rows(path, entity):
+    """(t_ns, value) of every temporal Scalars row of an entity, sorted by time."""
+    temporal, static = read_chunks(path, entity)
+    assert not any("Scalars:scalars" in rb.schema.names for rb in static), \
+        "static Scalars would hide the temporal rows (notes 1.3)"
+    t = np.concatenate([rb.column(ent.TIMELINE).cast(pa.int64()).to_numpy() for rb in temporal])
+    v = np.concatenate([np.asarray(rb.column("Scalars:scalars").to_pylist(), float).ravel()
+                        for rb in temporal])
+    order = np.argsort(t, kind="stable")
+    return t[order], v[order]
+
+
+@pytest.fixture(scope="module")
+def saved(run30, tmp_path_factory):
+    """The 30 s run logged through RerunLive into an .rrd directory."""
+    updates, healths = run30
+    out = tmp_path_factory.mktemp("rrd")
+    bridge = live.RerunLive(live.RrdDirectory(out), maxsize=len(updates) + 1)
+    accepted = [bridge.submit(u, h) for u, h in zip(updates, healths, strict=True)]
+    bridge.close()
+    return out / f"{VID}.rrd", bridge, accepted
+
+
+# -- the pure part ------------------------------------------------------------------------------
+
+def test_seconds_to_ns_is_exact_on_the_sample_grid():
+    k = np.arange(0, 10**6, 997)
+    np.testing.assert_array_equal(live.seconds_to_ns(k / 1000.0), k * 1_000_000)
+    assert live.seconds_to_ns([0.01])[0] == 10_000_000  # not ...9999872 (notes 1.2)
+
+
+def test_update_columns_match_an_independent_conversion(run30):
+    updates, healths = run30
+    u, h = updates[-1], healths[-1]
+    cols = live.update_columns(u, h)
+    t, g = u.series["angle/fused"]
+    _, sig = u.series["angle/fused_sigma"]
+    tn, v = cols[ent.angle_path(VID, "fused")]
+    np.testing.assert_array_equal(tn, np.round(t * 1e9).astype(np.int64))
+    np.testing.assert_allclose(v, np.degrees(g), rtol=1e-15)
+    np.testing.assert_allclose(cols[ent.angle_path(VID, "fused_upper")][1], np.degrees(g + sig))
+    np.testing.assert_allclose(cols[ent.angle_path(VID, "fused_lower")][1], np.degrees(g - sig))
+    # band symmetric about the estimate, width 2 sigma
+    up = cols[ent.angle_path(VID, "fused_upper")][1]
+    lo = cols[ent.angle_path(VID, "fused_lower")][1]
+    np.testing.assert_allclose((up + lo) / 2, np.degrees(g), rtol=1e-12)
+    np.testing.assert_allclose(up - lo, 2 * np.degrees(sig), rtol=1e-9)
+    _, dp = u.series["pressure/left/dp"]
+    np.testing.assert_allclose(cols[ent.damper_path(VID, "left", "dp")][1], dp / 1e5)
+    _, x = u.series["displacement/bearing"]
+    np.testing.assert_allclose(cols[ent.displacement_path(VID, "bearing", "estimate")][1], x * 1e3)
+    ind = next(i for i in u.indicators if i["name"] == "bearing.displacement_m")
+    ti, vi = cols[ent.displacement_path(VID, "bearing", "indicator")]
+    keep = np.asarray(ind["valid"], bool) & np.isfinite(ind["values"])
+    assert keep.any()
+    np.testing.assert_array_equal(ti, np.round(np.asarray(ind["t_s"])[keep] * 1e9))
+    np.testing.assert_allclose(vi, np.asarray(ind["values"])[keep] * 1e3)
+    # limits and states at the health time, one row each
+    t_h = [round(h["t_s"] * 1e9)]
+    lim = h["components"]["bearing"]["indicators"][0]["limits"]
+    tl, vl = cols[ent.displacement_path(VID, "bearing", "limits")]
+    assert tl.tolist() == t_h and vl.shape == (1, 3)
+    np.testing.assert_allclose(vl[0], [lim[k] * 1e3 for k in ("warning", "action", "stop")],
+                               rtol=1e-15)
+    ts, levels = cols[ent.health_states_path(VID)]
+    order = live.state_components()
+    assert ts.tolist() == t_h and levels.shape == (1, len(order))
+    for comp, level in zip(order, levels[0], strict=True):
+        if comp in h["components"]:
+            assert level == tv.state_level(h["components"][comp]["state"])
+        else:
+            assert math.isnan(level)
+
+
+def test_limits_before_the_baseline_are_not_logged(run30):
+    updates, healths = run30
+    first = live.update_columns(updates[0], healths[0])
+    assert healths[0]["components"]["bearing"]["indicators"][0]["limits"]["warning"] is None
+    assert ent.displacement_path(VID, "bearing", "limits") not in first
+    assert ent.health_states_path(VID) in first
+
+
+def test_update_columns_drop_non_finite_samples_and_unknown_series():
+    t = np.array([0.0, 0.01, 0.02, 0.03])
+    u = MonitorUpdate(VID, 0, 0.04, 4, [], [], {
+        "angle/primary": (t, np.array([0.1, np.nan, 0.2, np.inf])),
+        "something/else": (t, np.ones(4))}, {})
+    cols = live.update_columns(u)
+    assert list(cols) == [ent.angle_path(VID, "primary")]
+    tn, v = cols[ent.angle_path(VID, "primary")]
+    np.testing.assert_array_equal(tn, [0, 20_000_000])
+    np.testing.assert_allclose(v, np.degrees([0.1, 0.2]))
+
+
+def test_journal_rows_levels_follow_priority_and_aspect(run30):
+    updates, _ = run30
+    entries = [e for u in updates for e in u.journal]
+    t_ns, texts, levels = live.journal_rows(entries)
+    assert len(texts) == len(entries) == t_ns.size
+    for e, text, level in zip(entries, texts, levels, strict=True):
+        assert e.alarm_id in text and f"[{e.seq}]" in text
+        if str(e.aspect) == "lifecycle" and e.to_state == "ACTIVE_UNACKED":
+            assert level == {1: "WARN", 2: "WARN", 3: "ERROR", 4: "CRITICAL"}[int(e.priority)]
+        elif str(e.aspect) in ("lifecycle", "condition"):
+            assert level == "INFO"
+        else:
+            assert level == "DEBUG"
+    assert {"DEBUG", "ERROR"} <= set(levels)  # suppression; the primary-sensor fault (HIGH)
+    # dicts (the to_record form) give the same rows
+    assert live.journal_rows([e.to_record() for e in entries])[1] == texts
+
+
+@pytest.mark.parametrize("aspect, to_state, priority, level", [
+    ("lifecycle", "ACTIVE_UNACKED", 1, "WARN"),
+    ("lifecycle", "ACTIVE_UNACKED", 2, "WARN"),
+    ("lifecycle", "ACTIVE_UNACKED", 3, "ERROR"),
+    ("lifecycle", "ACTIVE_UNACKED", 4, "CRITICAL"),
+    ("lifecycle", "ACTIVE_ACKED", 4, "INFO"),
+    ("lifecycle", "NORMAL", 4, "INFO"),
+    ("condition", "INACTIVE", 3, "INFO"),
+    ("shelving", "SHELVED", 4, "DEBUG"),
+    ("suppression", "SUPPRESSED_BY_DESIGN", 1, "DEBUG"),
+])
+def test_journal_level_table(aspect, to_state, priority, level):
+    rec = {"t_s": 1.5, "alarm_id": "valve_left.stuck", "aspect": aspect, "from_state": "X",
+           "to_state": to_state, "cause": "ack", "who": "anna", "why": "checked",
+           "value": 2.5e-3, "priority": priority, "seq": 7}
+    t_ns, texts, levels = live.journal_rows([rec, {**rec, "t_s": math.nan}])
+    assert t_ns.tolist() == [1_500_000_000] and levels == [level]
+    assert texts == [f"[7] valve_left.stuck: {aspect} X -> {to_state} (ack) - checked by anna; "
+                     "value 0.0025"]
+
+
+def test_health_markdown_has_one_row_per_component(run30):
+    _, healths = run30
+    h = healths[-1]
+    md = live.health_markdown(h, {"angle_rad": 0.05, "sigma_rad": 0.001,
+                                  "trusted_sources": ["gyro"], "primary_status": "failed"})
+    rows = [line for line in md.splitlines() if line.startswith("| ") and "component" not in line]
+    assert len(rows) == len(h["components"])
+    for comp, c in h["components"].items():
+        assert any(r.startswith(f"| {comp} | {c['state']} |") for r in rows)
+    assert "+2.86" in md  # 0.05 rad
+
+
+def test_top_view_frame_colours_follow_health(run30):
+    _, healths = run30
+    h = healths[-1]
+    frame = live.top_view_frame(0.1, h, default_layout())
+    m = frame["members"]
+    for mid, colour, state in zip(m["ids"], m["colours"], m["states"], strict=True):
+        assert state == h["components"][mid]["state"]
+        assert tuple(colour) == tv.state_colour(state)
+    # dampers take their valve's state ('unknown' while the monitor reports no valve)
+    for side, colour in zip(ent.DAMPER_SIDES, frame["dampers"]["colours"], strict=True):
+        state = (h["components"].get(f"valve_{side}") or {}).get("state", "unknown")
+        assert tuple(colour) == tv.state_colour(state)
+    valves = {**h, "components": {**h["components"], "valve_left": {"state": "stop"}}}
+    coloured = live.top_view_frame(0.1, valves, default_layout())["dampers"]["colours"]
+    assert tuple(coloured[0]) == tv.STATE_COLOURS["stop"]
+    np.testing.assert_allclose(frame["front_unit"]["strips"][0],
+                               tv.to_screen(tv.front_unit_strips_m(0.1)[0]))
+    assert "+5.7 deg" in frame["front_unit"]["label"]
+
+
+# -- a saved recording, read back ---------------------------------------------------------------
+
+def test_saved_recording_holds_every_update(saved, run30):
+    path, bridge, accepted = saved
+    updates, _ = run30
+    assert all(accepted)
+    c = bridge.counters()
+    assert c == {"submitted": len(updates), "logged": len(updates), "dropped": 0, "errors": 0,
+                 "samples": c["samples"], "queued": 0}
+    assert bridge.last_error is None
+    rerun_cli = live.rerun_binary()
+    assert subprocess.run([rerun_cli, "rrd", "verify", path], capture_output=True,
+                          timeout=60).returncode == 0
+
+
+def test_saved_recording_has_the_expected_entities(saved):
+    from rerun.chunk import RrdReader
+
+    path, _, _ = saved
+    reader = RrdReader(path)
+    (store,) = reader.recordings()
+    assert (store.application_id, store.recording_id) == (ent.application_id(VID), VID)
+    assert reader.blueprints(), "the blueprint travels with the recording"
+    entities = {ch.entity_path for ch in reader.store().stream()}
+    expected = {ent.angle_path(VID, s) for s in ("primary", "fused", "fused_upper",
+                                                 "fused_lower")}
+    expected |= {ent.angle_rate_path(VID), ent.alarms_path(VID), ent.health_summary_path(VID)}
+    expected |= {ent.damper_path(VID, s, q) for s in ent.DAMPER_SIDES
+                 for q in ent.DAMPER_QUANTITIES}
+    expected |= {ent.displacement_path(VID, m, q) for m in tv.member_points_m(default_layout())[0]
+                 for q in ent.DISPLACEMENT_QUANTITIES}
+    expected |= {ent.top_view_path(VID, p) for p in ent.TOP_VIEW_PARTS}
+    expected.add(ent.health_states_path(VID))
+    assert expected <= entities, sorted(expected - entities)
+
+
+def test_saved_values_and_times_equal_the_monitor_output(saved, run30):
+    path, _, _ = saved
+    updates, _ = run30
+    for name, entity, scale in [("angle/fused", ent.angle_path(VID, "fused"), 180 / math.pi),
+                                ("angle/primary", ent.angle_path(VID, "primary"), 180 / math.pi),
+                                ("pressure/right/dp", ent.damper_path(VID, "right", "dp"), 1e-5),
+                                ("displacement/mount_left",
+                                 ent.displacement_path(VID, "mount_left", "estimate"), 1e3)]:
+        t_s, v = concat(updates, name)
+        t_ns, got = scalar_rows(path, entity)
+        np.testing.assert_array_equal(t_ns, np.round(t_s * 1e9).astype(np.int64))
+        np.testing.assert_allclose(got, v * scale, rtol=1e-14, atol=0)
+
+
+def test_saved_alarm_log_equals_the_journal(saved, run30):
+    path, _, _ = saved
+    updates, _ = run30
+    entries = [e for u in updates for e in u.journal]
+    temporal, _ = read_chunks(path, ent.alarms_path(VID))
+    texts = [t[0] for rb in temporal for t in rb.column("TextLog:text").to_pylist()]
+    times = np.concatenate([rb.column(ent.TIMELINE).cast(pa.int64()).to_numpy()
+                            for rb in temporal])
+    assert len(texts) == len(entries)
+    order = [int(t[1:t.index("]")]) for t in texts]
+    assert sorted(order) == [e.seq for e in entries]
+    by_seq = {e.seq: e for e in entries}
+    for seq, t in zip(order, times, strict=True):
+        assert t == round(by_seq[seq].t_s * 1e9)
+
+
+def test_saved_top_view_follows_the_angle_and_health(saved, run30):
+    path, _, _ = saved
+    updates, healths = run30
+    temporal, static = read_chunks(path, ent.top_view_path(VID, "front_unit"))
+    assert not static
+    rows = [(t, s) for rb in temporal for t, s in zip(
+        rb.column(ent.TIMELINE).cast(pa.int64()).to_numpy(),
+        rb.column("LineStrips2D:strips").to_pylist(), strict=True)]
+    t_last, strips_last = max(rows, key=lambda r: r[0])
+    fused = updates[-1].fused
+    assert t_last == round(fused["t_s"] * 1e9)
+    outline = np.asarray(strips_last[0], float)
+    np.testing.assert_allclose(outline,
+                               tv.to_screen(tv.front_unit_strips_m(fused["angle_rad"])[0]),
+                               rtol=1e-6, atol=1e-6)  # strips are stored as float32
+    # the rear unit is static: logged once, never as a temporal row
+    temporal, static = read_chunks(path, ent.top_view_path(VID, "rear_unit"))
+    assert len(static) == 1 and not temporal
+    # member colours of the last row are the states of the last health
+    temporal, _ = read_chunks(path, ent.top_view_path(VID, "members"))
+    last = max(((t, c) for rb in temporal for t, c in zip(
+        rb.column(ent.TIMELINE).cast(pa.int64()).to_numpy(),
+        rb.column("Points2D:colors").to_pylist(), strict=True)), key=lambda r: r[0])[1]
+    ids, _ = tv.member_points_m(default_layout())
+    want = [tv.state_colour(healths[-1]["components"][m]["state"]) for m in ids]
+    got = [((c >> 24) & 255, (c >> 16) & 255, (c >> 8) & 255) for c in last]
+    assert got == want
+
+
+def test_series_styles_are_static_and_named(saved):
+    path, _, _ = saved
+    temporal, static = read_chunks(path, ent.angle_path(VID, "fused"))
+    assert len(static) == 1
+    assert static[0].column("SeriesLines:names").to_pylist() == [["fused"]]
+    assert temporal
+
+
+def test_memory_recording_round_trip(run30, tmp_path):
+    """The notes' in-memory route: log into rr.memory_recording, drain, read back."""
+    from rerun.chunk import RrdReader
+
+    updates, healths = run30
+    rec = rr.RecordingStream(ent.application_id(VID), recording_id=VID)
+    mem = rec.memory_recording()
+    live.log_static(rec, VID)
+    n = sum(live.log_update(rec, u, h) for u, h in zip(updates[:5], healths[:5], strict=True))
+    rec.flush()
+    f = tmp_path / "mem.rrd"
+    f.write_bytes(mem.drain_as_bytes())
+    rec.disconnect()
+    t_s, _ = concat(updates[:5], "angle/fused")
+    t_ns, _ = scalar_rows(f, ent.angle_path(VID, "fused"))
+    assert t_ns.size == t_s.size and n > t_s.size
+    assert ent.damper_path(VID, "left", "setpoint") in {
+        ch.entity_path for ch in RrdReader(f).store().stream()}
+
+
+# -- never blocking, never raising --------------------------------------------------------------
+
+def test_a_stuck_viewer_makes_submit_drop_not_wait(run30, tmp_path, monkeypatch):
+    updates, healths = run30
+    entered, release = threading.Event(), threading.Event()
+    real = live.log_update
+
+    def stuck(*args, **kwargs):  # stands in for a viewer that stops reading
+        entered.set()
+        release.wait(30)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(live, "log_update", stuck)
+    bridge = live.RerunLive(live.RrdDirectory(tmp_path), maxsize=3)
+    try:
+        assert bridge.submit(updates[0], healths[0])
+        assert entered.wait(30), "the worker never picked up the first update"
+        results = [bridge.submit(u, h) for u, h in zip(updates[1:10], healths[1:10],
+                                                       strict=True)]
+        # the worker holds one update, the queue three more; the other six are dropped
+        assert results == [True] * 3 + [False] * 6
+        c = bridge.counters()
+        assert (c["submitted"], c["dropped"], c["queued"]) == (10, 6, 3)
+    finally:
+        release.set()
+        bridge.close()
+    c = bridge.counters()
+    assert (c["logged"], c["dropped"], c["errors"], c["queued"]) == (4, 6, 0, 0)
+
+
+def test_an_absent_viewer_is_counted_not_raised(run30, tmp_path):
+    """gRPC to a port where nobody listens, teed with a file: submit returns at once, the file
+    still gets everything, the failed flush is counted and close() does not raise."""
+    updates, healths = run30
+    bridge = live.RerunLive([live.GrpcViewer(f"rerun+http://127.0.0.1:{free_port()}/proxy"),
+                             live.RrdDirectory(tmp_path)], maxsize=16, flush_timeout_s=0.5)
+    assert all(bridge.submit(u, h) for u, h in zip(updates[:5], healths[:5], strict=True))
+    bridge.close(timeout_s=30.0)
+    c = bridge.counters()
+    assert c["logged"] == 5 and c["dropped"] == 0
+    assert c["errors"] >= 1 and "RuntimeError" in (bridge.last_error or "")
+    t_s, _ = concat(updates[:5], "angle/fused")
+    assert scalar_rows(tmp_path / f"{VID}.rrd", ent.angle_path(VID, "fused"))[0].size == t_s.size
+
+
+def test_bad_updates_are_counted_and_later_ones_still_logged(run30, tmp_path):
+    updates, healths = run30
+    bridge = live.RerunLive(live.RrdDirectory(tmp_path))
+    assert bridge.submit(object(), None)  # not an update: fails in the worker, not here
+    assert bridge.submit(updates[0], {"components": {"bearing": {"indicators": 5}}})
+    assert bridge.submit(updates[1], healths[1])
+    bridge.close()
+    c = bridge.counters()
+    assert (c["logged"], c["errors"]) == (1, 2)
+    assert bridge.last_error
+    assert not bridge.submit(updates[2], healths[2])  # closed: dropped, not raised
+    assert bridge.counters()["dropped"] == 1
+
+
+def test_stats_use_the_service_bridge_names():
+    from articulation.service.bridge import bridge_stats
+
+    bridge = live.RerunLive(live.GrpcViewer(f"rerun+http://127.0.0.1:{free_port()}/proxy"))
+    bridge.close()
+    assert set(bridge.stats()) == set(bridge_stats())
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"sink": "file.rrd"}, "unknown Rerun sink"),
+    ({"sink": ()}, "at least one sink"),
+    ({"sink": live.GrpcViewer(), "maxsize": 0}, "maxsize"),
+    ({"sink": live.GrpcViewer(), "window_s": -1.0}, "window_s"),
+    ({"sink": [live.ServeWebViewer(9001, 9002), live.ServeWebViewer(9003, 9004)]},
+     "at most one"),
+])
+def test_bad_configuration_is_refused(kwargs, match):
+    with pytest.raises((ConfigError, ValueError), match=match):
+        live.RerunLive(**kwargs)
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: live.GrpcViewer("http://127.0.0.1:9876"), "rerun\\+http"),
+    (lambda: live.ServeWebViewer(0, 9090), "grpc_port"),
+    (lambda: live.ServeWebViewer(9090, 9090), "must differ"),
+])
+def test_bad_sinks_are_refused(make, match):
+    with pytest.raises(ConfigError, match=match):
+        make()
+
+
+def listening_addresses(port: int) -> set[str]:
+    """IPv4/IPv6 addresses with a listening TCP socket on ``port`` (Linux /proc/net)."""
+    found = set()
+    for table, v6 in (("/proc/net/tcp", False), ("/proc/net/tcp6", True)):
+        try:
+            with open(table) as f:
+                lines = f.read().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            local, state = line.split()[1], line.split()[3]
+            addr, hex_port = local.split(":")
+            if state != "0A" or int(hex_port, 16) != port:
+                continue
+            if v6:
+                found.add("::1" if addr == "0" * 24 + "01000000" else addr)
+            else:
+                found.add(".".join(str(b) for b in reversed(bytes.fromhex(addr))))
+    return found
+
+
+def test_served_viewer_binds_loopback_and_stops_with_close():
+    spec = live.ServeWebViewer(free_port(), free_port())
+    bridge = live.RerunLive(spec)
+    try:
+        assert bridge.wait_ready(20.0)
+        assert bridge.viewer_url == spec.viewer_url
+        assert "url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A" in bridge.viewer_url
+        for port in (spec.grpc_port, spec.web_port):
+            assert listening_addresses(port) == {"127.0.0.1"}
+        server = bridge._server
+    finally:
+        bridge.close()
+    assert server.poll() is not None, "close() must stop the viewer it started"
