@@ -15,6 +15,7 @@ Run: ``.venv/bin/python bench/bench_streams.py [repetitions]``. Prints figures; 
 
 from __future__ import annotations
 
+import resource
 import sys
 import time
 
@@ -78,6 +79,15 @@ def main(repetitions: int = 5) -> None:
               f"CPU {best['streams'][1] / best[ref][1]:.0%}")
     print("  stages (best per stage, wall s): " + ", ".join(
         f"{k} {v:.3f}" for k, v in sorted(stages.items(), key=lambda kv: -kv[1])))
+    # floors for scale: one Gaussian draw and one float64 copy per sample
+    rng = np.random.default_rng(0)
+    draw = min(_timed(lambda: rng.standard_normal(n_samples))[1] for _ in range(3))
+    buf = np.ones(n_samples)
+    copy = min(_timed(lambda: buf.copy())[1] for _ in range(3))
+    print(f"  floors: {n_samples / 1e6:.1f} M numpy standard normals {draw:.3f} s, "
+          f"a float64 copy of them {copy:.3f} s")
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"  peak resident memory of the process: {peak_mb:.0f} MB")
 
 
 if __name__ == "__main__":

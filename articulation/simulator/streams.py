@@ -373,9 +373,10 @@ def band_amplitude_m(x_m: np.ndarray, fs_hz: float, frequency_hz: float,
     amp = np.empty((m, k))
     for j in range(k):
         col = x[: m * n_win] if x.ndim == 1 else x[: m * n_win, j]
-        # the DFT bins of the band only, as one matrix product over all windows (the band has
-        # about a dozen bins of the window's hundreds)
-        proj = np.ascontiguousarray(col).reshape(m, n_win) @ basis
+        # the DFT bins of the band only (about a dozen of the window's hundreds), as one
+        # product over all windows; einsum, not BLAS, so no thread pool spins up in campaign
+        # worker processes
+        proj = np.einsum("ij,jk->ik", np.ascontiguousarray(col).reshape(m, n_win), basis)
         amp[:, j] = np.sqrt(np.einsum("ij,ij->i", proj, proj) * norm)
     t = (np.arange(m) + 0.5) * window_s
     return t, amp[:, 0] if x.ndim == 1 else amp
@@ -478,6 +479,10 @@ class _Run:
         out.flags.writeable = False
         self._points[key] = out
         return out
+
+    def release_points(self) -> None:
+        """Forget the cached point accelerations (memory: two columns per point)."""
+        self._points.clear()
 
     def channel_times(self, rate_hz: float) -> np.ndarray:
         """Grid times k / rate_hz in [0, t_end) of a channel, s (cached per rate, read-only)."""
@@ -622,7 +627,9 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
     readings: dict[str, np.ndarray] = {}
     _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_temp, t_end,
                     channel_rng, options.self_test, readings, clock)
+    del base
     _imus(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, readings)
+    run.release_points()  # the rigid-body accelerations are not needed any more
     clock.lap("imus")
     events = _other_channels(run, layout, vehicle, model, true_temp, t_temp, t_end,
                              channel_rng, readings)
