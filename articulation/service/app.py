@@ -21,6 +21,7 @@ from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 from articulation.errors import ArticulationError
 from articulation.layout import Layout, default_layout
@@ -98,6 +99,16 @@ class BodyLimit:
         await self.app(scope, limited, send)
 
 
+def _allowed_methods(request) -> list[str]:
+    """Every method some route of the app serves on the request's path."""
+    methods: set[str] = set()
+    for route in request.app.routes:
+        match, _ = route.matches({**request.scope, "method": "GET", "type": "http"})
+        if match != Match.NONE:
+            methods |= set(getattr(route, "methods", None) or ())
+    return sorted(methods)
+
+
 def _install_error_handlers(app: FastAPI) -> None:
     def counters(request) -> ServiceCounters | None:
         return getattr(request.app.state, "counters", None)
@@ -111,6 +122,14 @@ def _install_error_handlers(app: FastAPI) -> None:
             log.error("internal error on %s: %s", request.url.path, exc, exc_info=exc)
         headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
         return error_response(status, code, str(exc), headers=headers)
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request, exc: Exception):
+        # Still JSON, still the one error body; the traceback goes to the log, not the client.
+        if c := counters(request):
+            c.reject("internal_error")
+        log.error("unhandled error on %s", request.url.path, exc_info=exc)
+        return error_response(500, "internal_error", f"internal error ({type(exc).__name__})")
 
     @app.exception_handler(RequestValidationError)
     async def _request_validation(request, exc: RequestValidationError):
@@ -133,8 +152,12 @@ def _install_error_handlers(app: FastAPI) -> None:
         code = codes.get(exc.status_code, "http_error")
         if c := counters(request):
             c.reject(code)
-        return error_response(exc.status_code, code, str(exc.detail),
-                              headers=getattr(exc, "headers", None))
+        headers = dict(getattr(exc, "headers", None) or {})
+        if exc.status_code == 405:
+            # Starlette names only the first route matching the path; a path served by several
+            # routes (GET and PUT on a vehicle) must list them all (RFC 9110, Allow).
+            headers["Allow"] = ", ".join(_allowed_methods(request))
+        return error_response(exc.status_code, code, str(exc.detail), headers=headers or None)
 
 
 def _openapi_with_batch_schema(app: FastAPI):
@@ -195,6 +218,7 @@ def create_app(
                           settings.health_snapshot_interval_s)
             for vid in settings.vehicles:
                 fleet.register(vid)
+            fleet.warm_up()
             app.state.settings = settings
             app.state.store = store
             app.state.fleet = fleet

@@ -1,11 +1,13 @@
 """The seam between ingest and the live Rerun view: hand monitor updates off the request path.
 
-Ingest calls :meth:`RerunBridge.submit` once per committed batch, after the commit. A bridge
-must never block, raise or slow ingest (issue 5, "Rerun live view": a viewer that is slow or
-absent never fails or slows ingest). :class:`QueuedBridge` meets that with a bounded queue and
-one worker thread that feeds a *sink* (any callable taking a ``MonitorUpdate``; the Rerun sink
-lives in ``articulation.dashboards``): when the queue is full the newest update is dropped and
-counted, and a sink exception is counted, never propagated. :class:`NullBridge` does nothing.
+Ingest calls :meth:`RerunBridge.submit` once per committed batch, after the commit, with the
+``MonitorUpdate`` and the health document committed with it. A bridge must never block, raise
+or slow ingest (issue 5, "Rerun live view": a viewer that is slow or absent never fails or
+slows ingest). :class:`QueuedBridge` meets that with a bounded queue and one worker thread that
+feeds a *sink* (any callable ``sink(update, health)``): when the queue is full the newest
+update is dropped and counted, and a sink exception is counted, never propagated.
+:class:`NullBridge` does nothing. The Rerun bridge proper is
+``articulation.dashboards.live.RerunLive``, which offers the same three methods.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, Protocol, runtime_checkable
 
 __all__ = ["bridge_stats", "NullBridge", "QueuedBridge", "RerunBridge"]
@@ -31,8 +33,9 @@ def bridge_stats(submitted: int = 0, delivered: int = 0, dropped: int = 0,
 class RerunBridge(Protocol):
     """What the service needs from a live-view bridge."""
 
-    def submit(self, update: Any) -> None:
-        """Take one ``MonitorUpdate``; return at once, never raise."""
+    def submit(self, update: Any, health: Mapping | None = None) -> bool:
+        """Take one ``MonitorUpdate`` (and its health dict); return at once, never raise.
+        True if the update was queued, False if it was dropped."""
 
     def stats(self) -> dict[str, int]:
         """Counters (see :func:`bridge_stats`)."""
@@ -47,8 +50,9 @@ class NullBridge:
     def __init__(self) -> None:
         self._n = 0
 
-    def submit(self, update: Any) -> None:
+    def submit(self, update: Any, health: Mapping | None = None) -> bool:
         self._n += 1
+        return True
 
     def stats(self) -> dict[str, int]:
         return bridge_stats(submitted=self._n, delivered=self._n)
@@ -66,12 +70,12 @@ class QueuedBridge:
     Parameters
     ----------
     sink : callable
-        Called with each ``MonitorUpdate`` on the worker thread, in submission order.
+        ``sink(update, health)``, called on the worker thread in submission order.
     maxsize : int
         Queue capacity, updates (>= 1). When full, :meth:`submit` drops the update.
     """
 
-    def __init__(self, sink: Callable[[Any], None], maxsize: int = 64) -> None:
+    def __init__(self, sink: Callable[[Any, Mapping | None], None], maxsize: int = 64) -> None:
         if maxsize < 1:
             raise ValueError(f"maxsize must be >= 1, was {maxsize}")
         self._sink = sink
@@ -87,16 +91,18 @@ class QueuedBridge:
         with self._lock:
             self._counts[key] += 1
 
-    def submit(self, update: Any) -> None:
+    def submit(self, update: Any, health: Mapping | None = None) -> bool:
         """Queue an update without blocking; dropped (and counted) if full or closed."""
         self._count("submitted")
         if self._closed:
             self._count("dropped")
-            return
+            return False
         try:
-            self._q.put_nowait(update)
+            self._q.put_nowait((update, health))
         except queue.Full:
             self._count("dropped")
+            return False
+        return True
 
     def _run(self) -> None:
         while True:
@@ -104,7 +110,7 @@ class QueuedBridge:
             if item is _STOP:
                 return
             try:
-                self._sink(item)
+                self._sink(*item)
                 self._count("delivered")
             except Exception as exc:  # noqa: BLE001 - a live view must never break ingest
                 self.last_error = f"{type(exc).__name__}: {exc}"

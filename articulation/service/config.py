@@ -133,7 +133,8 @@ def _from_text(name: str, text: str):
         if kind == "tuple[str, ...]":
             return tuple(s.strip() for s in text.split(",") if s.strip())
     except ValueError:
-        raise ConfigError(f"{ENV_PREFIX}{name.upper()} must be a {kind}, was {text!r}") from None
+        raise ConfigError(f"{ENV_PREFIX}{name.upper()} must be of type {kind}, was "
+                          f"{text!r}") from None
     return text
 
 

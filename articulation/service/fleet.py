@@ -24,6 +24,7 @@ Ingest of one validated batch (issue 5, "Ingest"):
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import threading
 import time
@@ -31,7 +32,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from articulation.batches import Batch
+import numpy as np
+
+from articulation.batches import Batch, Block, grid_range
 from articulation.checkpoint import dumps, loads
 from articulation.errors import DataError
 from articulation.layout import Layout
@@ -41,7 +44,10 @@ from articulation.service.store import BatchCommit, Store, json_ready
 
 __all__ = ["ALARM_COMMANDS", "Fleet", "IngestOutcome", "VehicleSlot", "default_monitor_class"]
 
+log = logging.getLogger("articulation.service")
 _EPS_S = 1e-9
+#: Longest KPI window, s (366 days of vehicle clock).
+MAX_KPI_WINDOW_S = 366 * 86400.0
 #: Operator commands on alarms and the engine method each maps to.
 ALARM_COMMANDS = ("acknowledge", "shelve", "unshelve", "reset")
 
@@ -210,11 +216,11 @@ class Fleet:
                 update = slot.monitor.process(batch)
                 journal = [_record(e) for e in update.journal]
                 ckpt = dumps(slot.monitor.state_dict())
+                health = json_ready(slot.monitor.health())
                 self.store.commit_batch(BatchCommit(
                     vehicle_id, batch.seq, batch.t_start_s, batch.t_end_s, batch.n_samples,
-                    int(update.samples), ckpt, json_ready(slot.monitor.health()),
-                    json_ready(slot.monitor.fused_angle()), journal, update.indicators, gap,
-                    snapshot, self._clock()))
+                    int(update.samples), ckpt, health, json_ready(slot.monitor.fused_angle()),
+                    journal, update.indicators, gap, snapshot, self._clock()))
             except BaseException:
                 slot.monitor = self._restore(vehicle_id, slot.checkpoint)
                 raise
@@ -224,7 +230,10 @@ class Fleet:
             slot.t_end_s = batch.t_end_s
             if snapshot:
                 slot.last_snapshot_t_s = batch.t_end_s
-        self.bridge.submit(update)
+        try:
+            self.bridge.submit(update, health)
+        except Exception:  # noqa: BLE001 - a live view must never fail an accepted batch
+            log.exception("bridge.submit failed for %s seq %s", vehicle_id, batch.seq)
         gap_out = None if gap is None else (*gap, prev_end_s, batch.t_start_s)
         return IngestOutcome(vehicle_id, batch.seq, "accepted", batch.n_samples,
                              int(update.samples), batch.t_start_s, batch.t_end_s, batch.seq,
@@ -253,14 +262,23 @@ class Fleet:
             return out
 
     def alarm_kpis(self, vehicle_id: str, t0_s: float | None, t1_s: float | None) -> dict:
-        """Alarm KPIs over ``[t0_s, t1_s)`` (s; default the vehicle's whole accepted span)."""
+        """Alarm KPIs over ``[t0_s, t1_s)`` (s; default the vehicle's accepted span, at most the
+        last :data:`MAX_KPI_WINDOW_S`)."""
         slot = self.slot(vehicle_id)
         rec = self.store.vehicle(vehicle_id)
-        t0 = rec.first_t_start_s if t0_s is None else t0_s
         t1 = rec.last_t_end_s if t1_s is None else t1_s
+        t0 = t0_s
+        if t0 is None and t1 is not None and rec.first_t_start_s is not None:
+            t0 = max(rec.first_t_start_s, t1 - MAX_KPI_WINDOW_S)
         if t0 is None or t1 is None:
             raise ConflictError(f"vehicle {vehicle_id!r} has no accepted data yet: give t0_s "
                                 f"and t1_s")
+        if not t1 > t0:
+            raise DataError(f"t1_s ({t1}) must be after t0_s ({t0})")
+        if t1 - t0 > MAX_KPI_WINDOW_S:
+            # The KPIs bin the window in 10-min intervals: bound the work a query can ask for.
+            raise DataError(f"a KPI window may span at most {MAX_KPI_WINDOW_S:g} s (366 days), "
+                            f"spans {t1 - t0:g} s")
         with slot.lock:
             k = slot.monitor.alarms.kpis(t0, t1)
         d = {f.name: getattr(k, f.name) for f in dataclasses.fields(k)}
@@ -335,6 +353,26 @@ class Fleet:
         return json_ready(records)
 
     # -- housekeeping -----------------------------------------------------------------------
+
+    def warm_up(self) -> None:
+        """Restore every registered vehicle's monitor and run one all-zero batch through a
+        throwaway monitor, so the first real batches do not pay for restoring checkpoints and
+        loading compiled kernels (measured: about 0.4 s for the first batch of a process)."""
+        for rec in self.store.vehicles():
+            self.slot(rec.vehicle_id)
+        blocks = {}
+        for ch in self.layout.channels:
+            if ch.is_event:
+                blocks[ch.id] = Block(np.zeros(0))
+            else:
+                k0, k1 = grid_range(0.0, 1.0, ch.rate_hz)
+                blocks[ch.id] = Block(np.zeros(k1 - k0), None, k0)
+        try:
+            self.monitor_class("warm-up", self.layout).process(
+                Batch("warm-up", 0, 0.0, 1.0, blocks))
+        except Exception:  # noqa: BLE001 - warming is an optimisation, never a reason to fail
+            log.warning("monitor warm-up batch failed", exc_info=True)
+
 
     def loaded(self) -> list[str]:
         """Vehicles whose monitors are in memory."""

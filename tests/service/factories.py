@@ -40,12 +40,13 @@ def _angle_rate(t):
 
 def make_batch(vehicle_id: str, seq: int, *, duration_s: float = 1.0, t0_s: float = 0.0,
                seed: int = 0, layout: Layout | None = None, amplitude_factor=None,
-               channels: list[str] | None = None) -> Batch:
+               channels: list[str] | None = None, dropout: tuple[str, ...] = ()) -> Batch:
     """Batch ``seq`` of a synthetic stream (see the module docstring).
 
     ``amplitude_factor`` (callable of t_s, vectorised) scales the members' relative
     displacement amplitude, to drive the wear indicators; ``channels`` restricts the batch to
-    some channel ids.
+    some channel ids; the channels in ``dropout`` are sent with every sample marked invalid
+    (a sensor dropout).
     """
     layout = layout or default_layout()
     rng = np.random.default_rng([seed, seq])
@@ -94,7 +95,8 @@ def make_batch(vehicle_id: str, seq: int, *, duration_s: float = 1.0, t0_s: floa
             v = 25.0 + 0.01 * rng.standard_normal(n)
         else:
             v = np.zeros(n)
-        blocks[ch.id] = Block(np.asarray(v, dtype=float))
+        valid = np.zeros(n, bool) if ch.id in dropout else None
+        blocks[ch.id] = Block(np.asarray(v, dtype=float), valid)
     return validate(Batch(vehicle_id, seq, t_start, t_end, blocks), layout)
 
 

@@ -18,7 +18,7 @@ from articulation.service.auth import create_token
 from articulation.service.schemas import ARROW_MEDIA_TYPE
 from articulation.service.store import json_ready
 from articulation.signal.monitor import VehicleMonitor
-from tests.service.conftest import Tokens, fingerprint, make_settings
+from tests.service.conftest import Tokens, fingerprint, make_settings, needs_gaps
 from tests.service.factories import make_batch
 
 JSON = {"content-type": "application/json"}
@@ -47,8 +47,8 @@ def test_json_and_arrow_give_the_same_monitor_results(service):
     and both equal a VehicleMonitor driven directly (an independent path, no service)."""
     client, app, tok = service
     direct = VehicleMonitor("bus-1")
-    for seq in (0, 1, 2, 4, 5):  # with a gap: it makes the primary-sensor alarm fire
-        b = make_batch("bus-1", seq)
+    for seq in range(5):  # the primary sensor drops out in seq 2: its alarm fires
+        b = make_batch("bus-1", seq, dropout=("angle.primary",) if seq == 2 else ())
         assert post_json(client, tok, b).json()["status"] == "accepted"
         r = post_arrow(client, tok, with_vehicle(b, "bus-2"), "bus-2", "ingest_bus2")
         assert r.status_code == 200, r.json()
@@ -63,8 +63,10 @@ def test_json_and_arrow_give_the_same_monitor_results(service):
     assert {**h2, "vehicle_id": "bus-1"} == h1
     assert store.latest_angle("bus-1") == json_ready(direct.fused_angle())
     rec = store.vehicle("bus-1")
+    assert any(e["alarm_id"] == "angle_primary.fault" and e["to_state"] == "ACTIVE_UNACKED"
+               for e in j1)
     assert rec.n_samples == rec.n_samples_processed == sum(
-        make_batch("bus-1", s).n_samples for s in (0, 1, 2, 4, 5))
+        make_batch("bus-1", s).n_samples for s in range(5))
 
 
 def test_resent_seq_is_acknowledged_and_not_processed_twice(service):
@@ -87,6 +89,7 @@ def test_resent_seq_is_acknowledged_and_not_processed_twice(service):
     assert fingerprint(app, "bus-1") == before
 
 
+@needs_gaps
 def test_gap_is_accepted_and_recorded(service):
     client, app, tok = service
     for seq in (0, 1):
@@ -345,8 +348,11 @@ def test_websocket_stream_acks_each_batch_and_survives_a_bad_one(service):
                                   headers=dict(tok.h("ingest"))) as ws:
         ws.send_bytes(batch_to_arrow(make_batch("bus-1", 0)))
         assert ws.receive_json()["status"] == "accepted"
+        n0 = len(app.state.store.journal("bus-1", 0, 10**6))
         ws.send_text(json.dumps(make_batch("bus-1", 1).to_dict()))
-        assert ws.receive_json() == ws_ack(1)
+        ack = ws.receive_json()
+        assert ack.pop("journal_entries") == len(app.state.store.journal("bus-1", 0, 10**6)) - n0
+        assert ack == ws_ack(1)
         before = fingerprint(app, "bus-1")
         ws.send_bytes(batch_to_arrow(_short()))
         err = ws.receive_json()
@@ -366,7 +372,7 @@ def ws_ack(seq):
     b = make_batch("bus-1", seq)
     return {"vehicle_id": "bus-1", "seq": seq, "status": "accepted", "samples": b.n_samples,
             "samples_processed": b.n_samples, "t_start_s": b.t_start_s, "t_end_s": b.t_end_s,
-            "last_seq": seq, "gap": None, "journal_entries": 0}
+            "last_seq": seq, "gap": None}
 
 
 @pytest.mark.parametrize("who", ["none", "wrong", "read", "other_vehicle"])

@@ -23,22 +23,23 @@ ARROW = {"content-type": ARROW_MEDIA_TYPE}
 def test_ingest_queries_and_ack_flow_over_http(live_server):
     base, app, tok = live_server
     with httpx.Client(base_url=base, timeout=30) as c:
-        for seq in (0, 1, 2, 4, 5):  # the gap makes the primary-sensor alarm fire
-            r = c.post("/v1/vehicles/bus-1/batches", content=batch_to_arrow(
-                make_batch("bus-1", seq)), headers={**tok.h("ingest"), **ARROW})
+        for seq in range(5):  # the primary sensor drops out in seq 2: its alarm fires
+            b = make_batch("bus-1", seq, dropout=("angle.primary",) if seq == 2 else ())
+            r = c.post("/v1/vehicles/bus-1/batches", content=batch_to_arrow(b),
+                       headers={**tok.h("ingest"), **ARROW})
             assert r.status_code == 200, r.text
-        assert r.json()["last_seq"] == 5
+        assert r.json()["last_seq"] == 4
         r = c.post("/v1/vehicles/bus-1/batches", content=json.dumps(
-            make_batch("bus-1", 5).to_dict()), headers={**tok.h("ingest"),
+            make_batch("bus-1", 4).to_dict()), headers={**tok.h("ingest"),
                                                         "content-type": "application/json"})
         assert r.json()["status"] == "duplicate"
         v = c.get("/v1/vehicles/bus-1", headers=tok.h("read")).json()
-        assert (v["n_batches"], v["n_gaps"], v["n_missing_batches"]) == (5, 1, 1)
+        assert (v["n_batches"], v["n_gaps"], v["last_seq"]) == (5, 0, 4)
         h = c.get("/v1/vehicles/bus-1/health", headers=tok.h("read")).json()
-        assert h == app.state.store.latest_health("bus-1") and h["t_s"] == 6.0
+        assert h == app.state.store.latest_health("bus-1") and h["t_s"] == 5.0
         alarms = c.get("/v1/vehicles/bus-1/alarms", headers=tok.h("read")).json()["alarms"]
         fault = next(a for a in alarms if a["alarm_id"] == "angle_primary.fault")
-        assert fault["lifecycle"] in ("ACTIVE_UNACKED", "RETURNED_UNACKED")
+        assert fault["lifecycle"] in ("ACTIVE_UNACKED", "RETURNED_UNACKED"), fault
         r = c.post("/v1/vehicles/bus-1/alarms/angle_primary.fault/acknowledge",
                    json={"comment": "checked the encoder connector"}, headers=tok.h("maintain"))
         assert r.status_code == 200, r.text

@@ -10,17 +10,27 @@ import math
 
 import numpy as np
 import pytest
+from fastapi.testclient import TestClient
 
 from articulation.batches import batch_to_arrow
 from articulation.checkpoint import loads
+from articulation.service import create_app
 from articulation.service.schemas import ARROW_MEDIA_TYPE
 from articulation.service.store import json_ready
 from articulation.signal.monitor import VehicleMonitor
-from tests.service.conftest import fingerprint, quick_config
+from tests.service.conftest import (
+    Tokens,
+    fingerprint,
+    make_settings,
+    quick_config,
+    quick_monitor_class,
+)
 from tests.service.factories import make_batch
 
-WEAR_PROFILE_T = [0.0, 30.0, 40.0, 60.0, 65.0]
+WEAR_PROFILE_T = [0.0, 30.0, 35.0, 55.0, 60.0]
 WEAR_PROFILE_F = [1.0, 1.0, 3.5, 3.5, 1.0]
+N_WEAR = 9  # 10-s batches: 90 s, so the latched alarms' conditions have cleared
+T_END_S = 10.0 * N_WEAR
 
 
 def wear(t):
@@ -28,7 +38,7 @@ def wear(t):
     return np.interp(t, WEAR_PROFILE_T, WEAR_PROFILE_F)
 
 
-def wear_batches(n=7):
+def wear_batches(n=N_WEAR):
     return [make_batch("bus-1", s, duration_s=10.0, amplitude_factor=wear) for s in range(n)]
 
 
@@ -39,10 +49,7 @@ def ingest(client, tok, batches, vehicle="bus-1", role="ingest"):
         assert r.status_code == 200, r.text
 
 
-@pytest.fixture
-def worn(quick_service):
-    """70 s of the wear profile ingested for bus-1, and the directly driven twin monitor."""
-    client, app, tok = quick_service
+def _worn(client, app, tok):
     batches = wear_batches()
     ingest(client, tok, batches)
     twin = VehicleMonitor("bus-1", config=quick_config())
@@ -51,8 +58,23 @@ def worn(quick_service):
     return client, app, tok, twin
 
 
-def test_health_angle_and_fleet_views_match_the_monitor(worn):
-    client, app, tok, twin = worn
+@pytest.fixture
+def worn(quick_service):
+    """90 s of the wear profile ingested for bus-1, and the directly driven twin monitor."""
+    return _worn(*quick_service)
+
+
+@pytest.fixture(scope="module")
+def worn_ro(tmp_path_factory):
+    """Like ``worn``, shared by the tests that only read (none may change it)."""
+    app = create_app(make_settings(tmp_path_factory.mktemp("worn")),
+                     monitor_class=quick_monitor_class())
+    with TestClient(app) as client:
+        yield _worn(client, app, Tokens.create(app.state.store))
+
+
+def test_health_angle_and_fleet_views_match_the_monitor(worn_ro):
+    client, app, tok, twin = worn_ro
     h = client.get("/v1/vehicles/bus-1/health", headers=tok.h("read"))
     assert h.status_code == 200
     assert h.json() == json_ready(twin.health())
@@ -107,8 +129,8 @@ def test_indicator_history_is_the_monitor_output_in_the_half_open_range(quick_se
     assert r.status_code == 404 and "no.such" in r.json()["detail"]
 
 
-def test_journal_pages_reassemble_the_whole_journal(worn):
-    client, app, tok, twin = worn
+def test_journal_pages_reassemble_the_whole_journal(worn_ro):
+    client, app, tok, twin = worn_ro
     expected = json_ready(twin.alarms.journal.to_records())
     assert len(expected) > 20
     got, since = [], 0
@@ -125,95 +147,115 @@ def test_journal_pages_reassemble_the_whole_journal(worn):
     assert one == [e for e in expected if e["alarm_id"] == "bearing.wear.stop"]
 
 
-def test_alarm_statuses_and_kpis_match_the_engine(worn):
-    client, app, tok, twin = worn
+def test_alarm_statuses_and_kpis_match_the_engine(worn_ro):
+    client, app, tok, twin = worn_ro
     r = client.get("/v1/vehicles/bus-1/alarms", headers=tok.h("read")).json()
     active = {a for a, s in twin.alarms.statuses().items() if s.lifecycle != "NORMAL"}
     assert {a["alarm_id"] for a in r["alarms"]} == active and r["count"] == len(active)
-    stop = next(a for a in r["alarms"] if a["alarm_id"] == "bearing.wear.stop")
-    assert stop["latched"] is True and stop["condition_active"] is False
+    latched = {a for a, st in twin.alarms.statuses().items()
+               if st.lifecycle in ("ACTIVE_UNACKED", "ACTIVE_ACKED") and not st.condition_active}
+    assert latched, "the wear profile should leave latched alarms"
+    assert {a["alarm_id"] for a in r["alarms"] if a["latched"]} == latched
     allr = client.get("/v1/vehicles/bus-1/alarms", params={"which": "all"},
                       headers=tok.h("read")).json()
     assert allr["count"] == len(twin.alarms.alarm_ids)
     k = client.get("/v1/vehicles/bus-1/alarms/kpis", headers=tok.h("read")).json()
-    ref = twin.alarms.kpis(0.0, 70.0)
-    assert (k["t_start_s"], k["t_end_s"]) == (0.0, 70.0)
+    ref = twin.alarms.kpis(0.0, T_END_S)
+    assert (k["t_start_s"], k["t_end_s"]) == (0.0, T_END_S)
     assert k["n_annunciated"] == ref.n_annunciated and k["n_activations"] == ref.n_activations
     assert k["rate_per_hour"] == pytest.approx(ref.rate_per_hour)
     assert k["top"] == [{"alarm_id": a, "count": n} for a, n in ref.top]
-    k2 = client.get("/v1/vehicles/bus-1/alarms/kpis", params={"t0_s": 50.0, "t1_s": 70.0},
+    k2 = client.get("/v1/vehicles/bus-1/alarms/kpis", params={"t0_s": 50.0, "t1_s": 80.0},
                     headers=tok.h("read")).json()
-    assert k2["n_activations"] == twin.alarms.kpis(50.0, 70.0).n_activations
+    assert k2["n_activations"] == twin.alarms.kpis(50.0, 80.0).n_activations
 
 
 def post(client, tok, path, body, role="maintain"):
     return client.post(f"/v1/vehicles/bus-1/alarms/{path}", json=body, headers=tok.h(role))
 
 
+def pick(twin, want, exclude=()):
+    """An alarm id of the twin engine in the wanted situation (the monitor's numbers decide
+    which alarms fire; the flow must not depend on them)."""
+    for aid, st in twin.alarms.statuses().items():
+        if aid in exclude:
+            continue
+        latching = twin.alarms._policy(aid).latching
+        if want == "unacked" and st.lifecycle == "ACTIVE_UNACKED":
+            return aid
+        if want == "latched" and latching and st.lifecycle in (
+                "ACTIVE_UNACKED", "ACTIVE_ACKED") and not st.condition_active:
+            return aid
+        if want == "not_latching" and not latching and aid != "angle_primary.fault":
+            return aid
+    raise AssertionError(f"no alarm is {want}")
+
+
 def test_acknowledge_shelve_unshelve_reset_flow(worn):
     client, app, tok, twin = worn
-    t_now = 70.0  # end of the last accepted batch: the command time on the vehicle clock
+    t_now = T_END_S  # end of the last accepted batch: the command time on the vehicle clock
+    latched, plain = pick(twin, "latched"), pick(twin, "not_latching")
+    unacked = pick(twin, "unacked", exclude=(latched,))
     # acknowledge: ACTIVE_UNACKED -> ACTIVE_ACKED, journaled with the maintainer's token name
-    r = post(client, tok, "bearing.wear.warning/acknowledge", {"comment": "seen on the tablet"})
+    r = post(client, tok, f"{unacked}/acknowledge", {"comment": "seen on the tablet"})
     assert r.status_code == 200, r.text
     (e,) = r.json()["entries"]
     assert (e["from_state"], e["to_state"], e["cause"]) == ("ACTIVE_UNACKED", "ACTIVE_ACKED",
                                                              "ack")
     assert (e["who"], e["why"], e["t_s"]) == ("alice", "seen on the tablet", t_now)
-    r = post(client, tok, "bearing.wear.warning/acknowledge", {})
+    r = post(client, tok, f"{unacked}/acknowledge", {})
     assert r.status_code == 409 and "nothing to ack" in r.json()["detail"]
     # shelve for 30 s: until_s = now + 30 s; shelving twice is refused
-    r = post(client, tok, "mount_left.wear.warning/shelve",
+    r = post(client, tok, f"{plain}/shelve",
              {"duration_s": 30.0, "reason": "sensor bracket being refitted"})
     (e,) = r.json()["entries"]
     assert (e["aspect"], e["to_state"], e["until_s"]) == ("shelving", "SHELVED", t_now + 30.0)
-    assert post(client, tok, "mount_left.wear.warning/shelve",
-                {"until_s": 200.0, "reason": "again"}).status_code == 409
+    assert post(client, tok, f"{plain}/shelve",
+                {"until_s": t_now + 100.0, "reason": "again"}).status_code == 409
     status = {a["alarm_id"]: a for a in client.get(
         "/v1/vehicles/bus-1/alarms", params={"which": "all"}, headers=tok.h("read")).json()
         ["alarms"]}
-    assert status["mount_left.wear.warning"]["shelved"] is True
-    assert status["mount_left.wear.warning"]["annunciated"] is False
-    assert status["mount_left.wear.warning"]["shelved_until_s"] == t_now + 30.0
-    r = post(client, tok, "mount_left.wear.warning/unshelve", {"reason": "done"})
+    assert status[plain]["shelved"] is True and status[plain]["annunciated"] is False
+    assert status[plain]["shelved_until_s"] == t_now + 30.0
+    r = post(client, tok, f"{plain}/unshelve", {"reason": "done"})
     assert r.json()["entries"][0]["to_state"] == "UNSHELVED"
-    assert post(client, tok, "mount_left.wear.warning/unshelve", {}).status_code == 409
+    assert post(client, tok, f"{plain}/unshelve", {}).status_code == 409
     # reset a latched alarm with its maintenance record
-    r = post(client, tok, "bearing.wear.stop/reset",
+    r = post(client, tok, f"{latched}/reset",
              {"action": "slewing ring replaced", "work_order_id": "WO-1234"})
     assert r.status_code == 200, r.text
     (e,) = r.json()["entries"]
     assert (e["to_state"], e["cause"], e["why"], e["work_order_id"]) == (
         "NORMAL", "reset", "slewing ring replaced", "WO-1234")
-    # refused resets: not latching; and an active condition
-    assert post(client, tok, "bearing.wear.warning/reset",
-                {"action": "x", "work_order_id": "WO-1"}).status_code == 409
+    # a reset of an alarm that does not latch is refused
+    r = post(client, tok, f"{plain}/reset", {"action": "x", "work_order_id": "WO-1"})
+    assert r.status_code == 409 and "not latching" in r.json()["detail"]
     # the journal in the store holds every command, in order, after the monitor's entries
     j = app.state.store.journal("bus-1", 0, 10**6)
-    tail = [(x["alarm_id"], x["cause"]) for x in j if x["who"] == "alice"]
-    assert tail == [("bearing.wear.warning", "ack"), ("mount_left.wear.warning", "shelve"),
-                    ("mount_left.wear.warning", "unshelve"), ("bearing.wear.stop", "reset")]
+    mine = [(x["alarm_id"], x["cause"]) for x in j if x["who"] == "alice"]
+    assert mine == [(unacked, "ack"), (plain, "shelve"), (plain, "unshelve"), (latched, "reset")]
     assert [x["seq"] for x in j] == list(range(len(j)))
-    # the command state is in the checkpoint: a fresh monitor restored from it agrees
+    # the command state is in the checkpoint: a monitor restored from it agrees
     restored = app.state.fleet.monitor_class.from_state_dict(
         loads(app.state.store.checkpoint("bus-1")))
-    assert restored.alarms.status("bearing.wear.stop").lifecycle == "NORMAL"
-    assert restored.alarms.status("bearing.wear.warning").lifecycle == "ACTIVE_ACKED"
+    assert restored.alarms.status(latched).lifecycle == "NORMAL"
+    assert restored.alarms.status(unacked).lifecycle == "ACTIVE_ACKED"
 
 
 def test_refused_commands_change_nothing(worn):
     client, app, tok, twin = worn
+    plain, latched = pick(twin, "not_latching"), pick(twin, "latched")
     before = fingerprint(app, "bus-1")
     cases = [
-        ("bearing.wear.warning/reset", {"action": "x", "work_order_id": "W"}, 409, "maintain"),
+        (f"{plain}/reset", {"action": "x", "work_order_id": "W"}, 409, "maintain"),
         ("no.such.alarm/acknowledge", {}, 404, "maintain"),
-        ("bearing.wear.warning/acknowledge", {}, 403, "read"),
-        ("bearing.wear.warning/acknowledge", {}, 403, "ingest"),
-        ("bearing.wear.warning/shelve", {"reason": "r"}, 422, "maintain"),  # no until/duration
-        ("bearing.wear.warning/shelve", {"reason": "r", "until_s": 1.0}, 422, "maintain"),
-        ("bearing.wear.warning/shelve", {"reason": " ", "duration_s": 5}, 422, "maintain"),
-        ("bearing.wear.stop/reset", {"action": "", "work_order_id": "W"}, 422, "maintain"),
-        ("bearing.wear.warning/acknowledge", {"comment": 5}, 422, "maintain"),
+        (f"{plain}/acknowledge", {}, 403, "read"),
+        (f"{plain}/acknowledge", {}, 403, "ingest"),
+        (f"{plain}/shelve", {"reason": "r"}, 422, "maintain"),  # neither until nor duration
+        (f"{plain}/shelve", {"reason": "r", "until_s": 1.0}, 422, "maintain"),  # in the past
+        (f"{plain}/shelve", {"reason": " ", "duration_s": 5}, 422, "maintain"),
+        (f"{latched}/reset", {"action": "", "work_order_id": "W"}, 422, "maintain"),
+        (f"{plain}/acknowledge", {"comment": 5}, 422, "maintain"),
     ]
     for path, body, status, role in cases:
         r = post(client, tok, path, body, role)

@@ -39,7 +39,7 @@ from articulation.service.schemas import (
 
 router = APIRouter(prefix="/v1/vehicles/{vehicle_id}/alarms", tags=["alarms"])
 _ERR = error_responses(*AUTH_ERRORS, 404)
-_CMD_ERR = error_responses(*AUTH_ERRORS, 404, 409)
+_CMD_ERR = error_responses(*AUTH_ERRORS, 400, 404, 409)
 _T = Annotated[float | None, Query(ge=-1e12, le=1e12, description="vehicle clock, s")]
 
 

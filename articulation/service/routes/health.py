@@ -34,15 +34,17 @@ IndicatorName = Annotated[str, Path(pattern=r"^[A-Za-z0-9_.:/-]{1,128}$",
 _T = Annotated[float | None, Query(ge=-1e12, le=1e12, description="vehicle clock, s")]
 
 
+# exclude_unset: the document goes out as the monitor wrote it; no defaults are invented.
 @router.get("/health", summary="Health of every component, with indicators, limits, trend, "
-                               "RUL and sensor health", responses=_ERR)
+                               "RUL and sensor health", responses=_ERR,
+            response_model_exclude_unset=True)
 def get_health(vehicle_id: VehicleIdPath, _: ReaderPrincipal, store: StoreDep) -> HealthOut:
     known_vehicle(store, vehicle_id)
     return HealthOut.model_validate(store.latest_health(vehicle_id))
 
 
 @router.get("/health/history", summary="Stored health snapshots in [t0_s, t1_s)",
-            responses=_ERR)
+            responses=_ERR, response_model_exclude_unset=True)
 def get_health_history(vehicle_id: VehicleIdPath, _: ReaderPrincipal, store: StoreDep,
                        t0_s: _T = None, t1_s: _T = None,
                        limit: Annotated[int, Query(ge=1, le=10_000)] = 100) -> HealthSnapshotsOut:
@@ -55,7 +57,8 @@ def get_health_history(vehicle_id: VehicleIdPath, _: ReaderPrincipal, store: Sto
 
 
 @router.get("/angle", summary="Fused articulation angle now, with its standard deviation and "
-                              "trusted sources", responses=_ERR)
+                              "trusted sources", responses=_ERR,
+            response_model_exclude_unset=True)
 def get_angle(vehicle_id: VehicleIdPath, _: ReaderPrincipal, store: StoreDep) -> AngleOut:
     known_vehicle(store, vehicle_id)
     return AngleOut.model_validate(store.latest_angle(vehicle_id))

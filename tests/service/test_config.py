@@ -1,0 +1,65 @@
+"""Settings precedence (defaults < TOML < environment < explicit) and refusal of bad values."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from articulation.errors import ConfigError
+from articulation.service.config import Settings, load_settings
+
+
+def write(tmp_path, text) -> Path:
+    p = tmp_path / "articulation.toml"
+    p.write_text(text)
+    return p
+
+
+def test_defaults_bind_to_loopback():
+    s = load_settings(env={})
+    assert s == Settings()
+    assert s.host == "127.0.0.1" and s.port == 8000
+    assert s.db_path == Path("articulation-data") / "articulation.sqlite3"
+
+
+def test_precedence_file_then_env_then_explicit(tmp_path):
+    cfg = write(tmp_path, '[service]\nport = 9001\nhost = "127.0.0.2"\ndata_dir = "store"\n'
+                          'vehicles = ["a", "b"]\nhealth_snapshot_interval_s = 30\n')
+    s = load_settings(cfg, env={})
+    assert (s.port, s.host, s.vehicles, s.health_snapshot_interval_s) == (9001, "127.0.0.2",
+                                                                         ("a", "b"), 30)
+    assert s.data_dir == (tmp_path / "store").resolve()  # relative to the file
+    env = {"ARTICULATION_PORT": "9002", "ARTICULATION_VEHICLES": "c, d",
+           "ARTICULATION_HOST": ""}  # empty means unset
+    s = load_settings(cfg, env=env)
+    assert (s.port, s.host, s.vehicles) == (9002, "127.0.0.2", ("c", "d"))
+    s = load_settings(cfg, env=env, port=9003, host=None)
+    assert (s.port, s.host) == (9003, "127.0.0.2")
+    s = load_settings(env={"ARTICULATION_CONFIG": str(cfg)})
+    assert s.port == 9001
+
+
+@pytest.mark.parametrize("text,fragment", [
+    ("[service]\nprot = 1\n", "unknown [service] keys ['prot']"),
+    ("[service]\nport = 70000\n", "port must be an integer in [0, 65535], was 70000"),
+    ("[service]\nport = true\n", "port must be an integer"),
+    ('[service]\nsqlite_synchronous = "sometimes"\n', "sqlite_synchronous must be one of"),
+    ("[service]\nhealth_snapshot_interval_s = -1\n", "health_snapshot_interval_s"),
+    ('[service]\nvehicles = ["ok", "not ok"]\n', "'not ok'"),
+    ('[service]\nvehicles = "a"\n', "vehicles must be a list"),
+    ("[service\n", "not valid TOML"),
+])
+def test_bad_config_files_are_refused_naming_the_key(tmp_path, text, fragment):
+    with pytest.raises(ConfigError) as exc:
+        load_settings(write(tmp_path, text), env={})
+    assert fragment in str(exc.value)
+
+
+def test_bad_environment_and_overrides_are_refused(tmp_path):
+    with pytest.raises(ConfigError, match="ARTICULATION_PORT must be of type int, was 'eighty'"):
+        load_settings(env={"ARTICULATION_PORT": "eighty"})
+    with pytest.raises(ConfigError, match="unknown settings"):
+        load_settings(env={}, colour="red")
+    with pytest.raises(ConfigError, match="cannot read config file"):
+        load_settings(tmp_path / "missing.toml", env={})

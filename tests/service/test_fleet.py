@@ -1,0 +1,86 @@
+"""Property: for any order of sequence numbers a client may send (retries, skips, late ones),
+the fleet accepts, acknowledges again or refuses each exactly as a simple model says, records
+exactly the skipped numbers as gaps, and ends in the state of a monitor fed only the accepted
+batches in order."""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from articulation.checkpoint import dumps, loads
+from articulation.errors import DataError
+from articulation.layout import default_layout
+from articulation.service.fleet import Fleet
+from articulation.service.problems import ConflictError
+from articulation.service.store import Store, json_ready
+from articulation.signal.monitor import VehicleMonitor
+from tests.service.factories import make_batch
+
+DURATION_S = 0.25
+
+
+def batch(seq):
+    return make_batch("v", seq, duration_s=DURATION_S)
+
+
+@settings(max_examples=10, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.integers(0, 7), min_size=1, max_size=7))
+def test_sequence_numbers_follow_the_model(seqs):
+    with tempfile.TemporaryDirectory() as d:
+        store = Store(Path(d) / "f.sqlite3", synchronous="OFF")
+        try:
+            fleet = Fleet(store, default_layout())
+            fleet.register("v")
+            twin = VehicleMonitor("v")
+            accepted: list[int] = []
+            gaps: list[tuple[int, int]] = []
+            for s in seqs:
+                if s in accepted:
+                    assert fleet.ingest("v", batch(s)).status == "duplicate"
+                    continue
+                if accepted and s < accepted[-1]:
+                    try:
+                        fleet.ingest("v", batch(s))
+                        raise AssertionError("a late seq was accepted")
+                    except ConflictError:
+                        continue
+                # The twin decides whether the monitor takes the batch; the fleet must agree,
+                # and on refusal keep the state it had (the twin restarts from its checkpoint).
+                saved = dumps(twin.state_dict())
+                try:
+                    twin.process(batch(s))
+                    twin_ok = True
+                except DataError:
+                    twin = VehicleMonitor.from_state_dict(loads(saved))
+                    twin_ok = False
+                try:
+                    out = fleet.ingest("v", batch(s))
+                except DataError:
+                    assert not twin_ok
+                    continue
+                assert twin_ok and out.status == "accepted"
+                if accepted and s > accepted[-1] + 1:
+                    gaps.append((accepted[-1] + 1, s - 1))
+                    assert out.gap[:2] == gaps[-1]
+                else:
+                    assert out.gap is None
+                accepted.append(s)
+            assert [b.seq for b in store.batches("v")] == accepted
+            assert [(g.first_seq, g.last_seq) for g in store.gaps("v")] == gaps
+            rec = store.vehicle("v")
+            assert rec.n_samples == rec.n_samples_processed == sum(
+                batch(s).n_samples for s in accepted)
+            assert rec.n_missing_batches == sum(b - a + 1 for a, b in gaps)
+            assert store.journal("v", 0, 10**6) == json_ready(twin.alarms.journal.to_records())
+            assert store.latest_health("v") == json_ready(twin.health())
+            assert store.checkpoint("v") == dumps(twin.state_dict())
+            if accepted:
+                assert math.isclose(rec.last_t_end_s, (accepted[-1] + 1) * DURATION_S)
+        finally:
+            store.close()

@@ -1,0 +1,102 @@
+"""The SQLite store: WAL mode, one transaction per batch, an append-only journal, tokens."""
+
+from __future__ import annotations
+
+import math
+import sqlite3
+
+import numpy as np
+import pytest
+
+from articulation.errors import DataError
+from articulation.service.store import BatchCommit, Store
+
+
+@pytest.fixture
+def store(tmp_path):
+    s = Store(tmp_path / "s.sqlite3", synchronous="NORMAL")
+    s.add_vehicle("v1", b"ckpt-0", {"t_s": None}, {"t_s": None})
+    yield s
+    s.close()
+
+
+def commit(seq, **kw):
+    base = {"vehicle_id": "v1", "seq": seq, "t_start_s": float(seq), "t_end_s": seq + 1.0,
+            "samples": 10, "samples_processed": 10, "checkpoint": f"ckpt-{seq + 1}".encode(),
+            "health": {"t_s": seq + 1.0}, "angle": {"t_s": seq + 0.99}}
+    base.update(kw)
+    return BatchCommit(**base)
+
+
+def rec(seq, t_s=0.5, alarm="a.warning"):
+    return {"seq": seq, "t_s": t_s, "alarm_id": alarm, "value": math.nan, "until_s": math.nan}
+
+
+def test_wal_mode_and_persistence_across_reopen(tmp_path, store):
+    store.commit_batch(commit(0, journal=[rec(0)]))
+    con = sqlite3.connect(store.path)
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    con.close()
+    store.close()
+    again = Store(store.path)
+    try:
+        assert again.vehicle("v1").last_seq == 0 and again.checkpoint("v1") == b"ckpt-1"
+        assert again.journal("v1") == [{"seq": 0, "t_s": 0.5, "alarm_id": "a.warning",
+                                        "value": None, "until_s": None}]
+    finally:
+        again.close()
+
+
+def test_a_failing_commit_writes_nothing(store):
+    store.commit_batch(commit(0))
+    before = (store.vehicle("v1"), store.checkpoint("v1"), store.batches("v1"), store.gaps("v1"),
+              store.indicator_names("v1"), store.totals())
+    bad_indicator = {"name": "x.displacement_m", "unit": "m", "t_s": np.array([1.0, 2.0]),
+                     "values": np.array([1.0]), "valid": np.array([True, True])}
+    # Fails after the batch row, the gap row and the journal rows were written: all roll back.
+    with pytest.raises(DataError, match="differ in length"):
+        store.commit_batch(commit(5, gap=(1, 4), journal=[rec(0)],
+                                  indicators=[bad_indicator]))
+    with pytest.raises(DataError, match="does not continue the stored journal"):
+        store.commit_batch(commit(1, journal=[rec(3)]))
+    with pytest.raises(DataError, match="not after the last accepted seq"):
+        store.commit_batch(commit(0))
+    after = (store.vehicle("v1"), store.checkpoint("v1"), store.batches("v1"), store.gaps("v1"),
+             store.indicator_names("v1"), store.totals())
+    assert after == before
+
+
+def test_the_journal_is_append_only(store):
+    store.commit_batch(commit(0, journal=[rec(0), rec(1)]))
+    con = sqlite3.connect(store.path)
+    try:
+        for sql in ("UPDATE journal SET t_s = 9", "DELETE FROM journal"):
+            with pytest.raises(sqlite3.DatabaseError, match="append-only"):
+                con.execute(sql)
+    finally:
+        con.close()
+    assert [r["seq"] for r in store.journal("v1")] == [0, 1]
+
+
+def test_indicators_keep_nan_as_missing_and_filter_half_open(store):
+    ind = {"name": "m.displacement_m", "unit": "m", "t_s": np.array([1.0, 2.0, 3.0]),
+           "values": np.array([1e-5, np.nan, 3e-5]), "valid": np.array([True, False, True])}
+    store.commit_batch(commit(0, indicators=[ind]))
+    s = store.indicator_history("v1", "m.displacement_m", 1.0, 3.0, 100)
+    assert s.unit == "m" and s.t_s.tolist() == [1.0, 2.0] and not s.truncated
+    assert s.values[0] == 1e-5 and math.isnan(s.values[1])
+    assert s.valid.tolist() == [True, False]
+    assert store.indicator_names("v1") == [("m.displacement_m", "m", 3)]
+    assert store.indicator_history("v1", "nope", 0, 9, 10) is None
+
+
+def test_gaps_counters_and_snapshots(store):
+    store.commit_batch(commit(0, snapshot=True))
+    store.commit_batch(commit(3, gap=(1, 2), samples=7, samples_processed=7))
+    v = store.vehicle("v1")
+    assert (v.last_seq, v.n_batches, v.n_samples, v.n_gaps, v.n_missing_batches) == (3, 2, 17, 1, 2)
+    (g,) = store.gaps("v1")
+    assert (g.first_seq, g.last_seq, g.after_t_end_s, g.before_t_start_s) == (1, 2, 1.0, 3.0)
+    assert [t for t, _, _ in store.health_snapshots("v1", -math.inf, math.inf, 10)] == [1.0]
+    assert store.latest_health("v1") == {"t_s": 4.0}
+    assert store.totals()["samples_accepted"] == store.totals()["samples_processed"] == 17
