@@ -467,15 +467,15 @@ class _Run:
         if "w2_" + u not in c:
             c["w2_" + u] = w * w
         w2 = c["w2_" + u]
+        # a_x = a_cx − ω̇·y − ω²·x ; a_y = a_cy + ω̇·x − ω²·y: one pass per term, and a term
+        # whose lever is zero (points on the centre line) is skipped
+        along, across = (x_m, y_m) if axis == 0 else (y_m, x_m)
+        out = (c[f"a{u}x"] if axis == 0 else c[f"a{u}y"]).copy()
         tmp = np.empty(self.n)
-        if axis == 0:
-            out = np.multiply(wd, -y_m)
-            out += c[f"a{u}x"]
-            out -= np.multiply(w2, x_m, out=tmp)
-        else:
-            out = np.multiply(wd, x_m)
-            out += c[f"a{u}y"]
-            out -= np.multiply(w2, y_m, out=tmp)
+        if along != 0.0:
+            out -= np.multiply(w2, along, out=tmp)
+        if across != 0.0:
+            out += np.multiply(wd, -across if axis == 0 else across, out=tmp)
         out.flags.writeable = False
         self._points[key] = out
         return out
@@ -758,10 +758,11 @@ def _package_truth(run: _Run, comp, base_f2: np.ndarray, axes: list[int]) -> np.
     tmp = np.empty(run.n)
     for j, a in enumerate(axes):
         col = out[:, j]
-        np.copyto(col, run.point_acceleration(comp.body, *comp.point_m, a))
+        point = run.point_acceleration(comp.body, *comp.point_m, a)
         if comp.body == "rear":
-            col += base_f2[:, a]
+            np.add(point, base_f2[:, a], out=col)
             continue
+        np.copyto(col, point)
         # front-body package: the member's base acceleration rotated into F1
         ex = base_f2[:, 0]
         ey = base_f2[:, 1] if base_f2.shape[1] == 2 else None

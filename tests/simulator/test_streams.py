@@ -609,3 +609,36 @@ def test_cli_simulate_writes_streams_and_truth_with_the_faults(tmp_path, capsys)
     assert "needs a length" in capsys.readouterr().err
     assert main(["simulate", "--route", "city"]) == 2
     assert "--duration-s" in capsys.readouterr().err
+
+
+def test_rigid_body_readings_match_the_result_s_point_accelerations():
+    # Road off, ideal sensors: a side-A package and an IMU read exactly the rigid-body
+    # acceleration of their point, recomputed here with SimulationResult.point_acceleration
+    # (an independent implementation of [E14.1]); off-centre points check the ω̇·y lever.
+    ideal = ideal_sensor_params()
+    ideal["imu_accel"] = dataclasses.replace(
+        sn.default_sensor_params("imu_accel"), noise_density_mps2_rthz=0.0, adc_bits=32,
+        offset_sigma_mps2=0.0, offset_tempco_sigma_mps2_per_k=0.0, sensitivity_error_sigma=0.0,
+        cross_axis_sigma=0.0, misalignment_sigma_rad=0.0, time_skew_sigma_s=0.0, latency_s=0.0)
+    r = run()
+    ss = generate_streams(r, np.random.default_rng(1),
+                          options=StreamOptions(road_class=None, sensor_params=ideal))
+    n = ss["acc.mount_left.bracket.x"].values.size
+    checked = 0
+    for pkg, channels in (("acc_mount_left_bracket", ["acc.mount_left.bracket.x"]),
+                          ("acc_bumper_right_front", ["acc.bumper_right.front.x"]),
+                          ("acc_metalastik_left_joint", ["acc.metalastik_left.joint.x",
+                                                         "acc.metalastik_left.joint.y"]),
+                          ("imu_front", ["imu.front.acc_x", "imu.front.acc_y"])):
+        comp = LAYOUT.component(pkg)
+        want = r.point_acceleration(comp.body, *comp.point_m)
+        assert comp.point_m[1] != 0.0 or pkg.startswith("imu")
+        for j, cid in enumerate(channels):
+            s = ss[cid]
+            rows = np.rint(s.t_s * FS_HZ).astype(int)
+            got = s.values
+            if cid.startswith("acc.bumper"):  # 4 kHz: every 4th sample is on a truth row
+                got, rows = got[::4], rows[::4]
+            np.testing.assert_allclose(got, want[rows, j], rtol=0, atol=1e-6, err_msg=cid)
+            checked += 1
+    assert n == 16_000 and checked == 6
