@@ -150,6 +150,7 @@ class VehicleMonitor:
         self._trends: dict[str, TrendTracker] = {}
         self._last_trend: dict[str, dict] = {}
         self._pending: list[al.Condition] = []
+        self._gaps: list[tuple[float, float]] = []
         self._last_key: dict[str, tuple[bool, bool]] = {}
         self._history: dict[str, list] = {s.name: [] for s in specs}
         self._smooth: dict[str, list[float]] = {m: [] for m in MEMBERS}
@@ -199,6 +200,10 @@ class VehicleMonitor:
         if batch.t_start_s < self._t_end_s - 1e-9:
             raise DataError(f"batch starts at {batch.t_start_s} s, before the end of the last "
                             f"one ({self._t_end_s} s): times run backwards")
+        gap = None
+        if math.isfinite(self._t_end_s) and batch.t_start_s > self._t_end_s + 1e-9:
+            gap = (self._t_end_s, batch.t_start_s)
+            self._restart_streams()
         series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         fused = self._run_fusion(batch, series)
         indicators = self._run_displacement(batch, series)
@@ -211,8 +216,29 @@ class VehicleMonitor:
         self._seq = batch.seq
         self._t_end_s = batch.t_end_s
         self._samples += batch.n_samples
+        if gap is not None:
+            self._gaps.append(gap)
+            del self._gaps[:-100]
         return MonitorUpdate(self.vehicle_id, batch.seq, batch.t_end_s, batch.n_samples,
-                             indicators, new_journal, series, fused)
+                             indicators, new_journal, series, fused, gap)
+
+    def _restart_streams(self) -> None:
+        """A gap in the data (lost batches, a parked bus): the sample-level estimators start
+        afresh at the next batch; baselines, health, trends and alarms carry on. Conditions
+        already reported are delivered first (every source has reported up to the last
+        batch's end, and the restarted ones report only later times)."""
+        self._pending.sort(key=lambda c: (c.t_s, c.alarm_id))
+        ready, self._pending = self._pending, []
+        self._deliver(ready)
+        self._fusion = AngleFusion(self.config.fusion)
+        self._valves = ValveMonitor(self.config.valves)
+        self._disp = {fs: DisplacementEstimator(
+            [self.layout.component(p.member).frequency_hz(p.axis) for p in self._pairs[fs]],
+            fs, self.config.displacement) for fs in self._disp}
+        self._band = {fs: BandDisplacement(est.f_nominal_hz, fs, self.config.band_window_s)
+                      for fs, est in self._band.items()}
+        self._fused_last = {}
+        self._last_status = (int(PrimaryStatus.OK), int(PrimaryFault.NONE))
 
     def _block(self, batch: Batch, cid: str):
         """(times, values, valid) of a channel in the batch; empty arrays when absent."""
@@ -468,6 +494,10 @@ class VehicleMonitor:
             return []
         self._pending = [c for c in self._pending if c.t_s > mark]
         ready.sort(key=lambda c: (c.t_s, c.alarm_id))
+        return self._deliver(ready)
+
+    def _deliver(self, ready: list) -> list:
+        """Feed conditions (in time order) to the alarm engine; returns the new journal."""
         before = len(self._alarms.journal)
         for c in ready:
             # A quiet alarm (no active condition, no delay running) whose condition repeats
@@ -594,6 +624,7 @@ class VehicleMonitor:
             "last_trend": self._last_trend,
             "pending": [dataclasses.asdict(c) for c in self._pending],
             "last_key": {k: list(v) for k, v in self._last_key.items()},
+            "gaps": [list(g) for g in self._gaps],
             "history": {k: [list(r) for r in v] for k, v in self._history.items()},
             "smooth": {k: list(v) for k, v in self._smooth.items()},
             "last_angle_rad": self._last_angle_rad, "last_speed_mps": self._last_speed_mps,
@@ -628,6 +659,7 @@ class VehicleMonitor:
         m._pending = [al.Condition(**{**c, "priority": al.Priority(c["priority"])})
                       for c in state["pending"]]
         m._last_key = {k: (bool(v[0]), bool(v[1])) for k, v in state["last_key"].items()}
+        m._gaps = [(float(a), float(b)) for a, b in state["gaps"]]
         m._history = {k: [tuple(r) for r in v] for k, v in state["history"].items()}
         m._smooth = {k: [float(x) for x in v] for k, v in state["smooth"].items()}
         m._last_angle_rad = float(state["last_angle_rad"])
@@ -659,3 +691,4 @@ class MonitorUpdate:
     journal: list
     series: dict[str, tuple[np.ndarray, np.ndarray]]
     fused: dict
+    gap: tuple[float, float] | None = None  # (from, to) of missing data before this batch, s

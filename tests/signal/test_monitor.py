@@ -86,3 +86,20 @@ def test_refuses_wrong_vehicle_and_replayed_sequence():
     m.process(batches[0])
     with pytest.raises(DataError, match="seq"):
         m.process(batches[0])
+
+
+def test_a_gap_in_the_stream_restarts_the_estimators_and_keeps_the_health():
+    batches = synthetic_batches(70.0, [10.0, 20.0, 30.0, 40.0, 45.0, 50.0, 60.0])
+    m = VehicleMonitor("bus-1", config=CFG)
+    for b in batches[:4]:
+        m.process(b)
+    base = m._health.baseline("bearing.displacement_m")
+    assert base is not None
+    upd = [m.process(b) for b in batches[6:]]  # batches 4 and 5 (40-50 s) lost
+    assert upd[0].gap == (40.0, 50.0)
+    assert all(u.gap is None for u in upd[1:])
+    assert m._health.baseline("bearing.displacement_m") == base
+    assert m.fused_angle()["t_s"] == pytest.approx(69.99)
+    assert m.health()["components"]["bearing"]["state"] == "ok"
+    times = [e.t_s for e in m.alarms.journal]
+    assert times == sorted(times)
