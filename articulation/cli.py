@@ -163,6 +163,113 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    """Replay batches (saved, or of a simulated run) through a monitor into the Rerun live view."""
+    import os
+    import time
+
+    os.environ.setdefault("CI", "1")  # Rerun's analytics stay off (research notes 1.9)
+    from articulation.dashboards import live as dl
+    from articulation.dashboards.blueprints import save_blueprint
+    from articulation.errors import ConfigError
+    from articulation.signal import health as hl
+    from articulation.signal.monitor import MonitorConfig, VehicleMonitor
+
+    if args.blueprint:
+        print(f"blueprint: {save_blueprint(args.blueprint, args.vehicle_id)}")
+    sinks = []
+    if args.save:
+        sinks.append(dl.RrdDirectory(args.save))
+    if args.connect:
+        sinks.append(dl.GrpcViewer(args.connect))
+    if args.serve:
+        sinks.append(dl.ServeWebViewer(args.grpc_port, args.web_port))
+    if not sinks:
+        if args.blueprint:
+            return 0
+        raise ConfigError("nothing to show: give --save DIR, --connect URL or --serve")
+    config = MonitorConfig()
+    if args.teach_in_windows is not None:
+        n = args.teach_in_windows
+        if n < 2:
+            raise ConfigError(f"--teach-in-windows must be >= 2, was {n}")
+        config = MonitorConfig(baseline=hl.BaselinePolicy(n_samples=n, duration_s=math.inf,
+                                                          min_samples=min(20, n)))
+    batches = _view_batches(args)
+    speed = args.speed if args.speed is not None else (1.0 if args.serve or args.connect else 0.0)
+    if speed < 0:
+        raise ConfigError(f"--speed must be >= 0, was {speed}")
+    live = dl.RerunLive(sinks, maxsize=len(batches) + 1, window_s=args.window_s)
+    try:
+        if live.viewer_url:
+            live.wait_ready(10.0)
+            print(f"web viewer: {live.viewer_url}", flush=True)
+        monitors: dict[str, VehicleMonitor] = {}
+        t_wall0 = time.monotonic()
+        t_bus0 = batches[0].t_start_s if batches else 0.0
+        for b in batches:
+            if speed > 0:  # pace the replay: bus time runs `speed` times faster than wall time
+                time.sleep(max(0.0, (b.t_end_s - t_bus0) / speed - (time.monotonic() - t_wall0)))
+            mon = monitors.setdefault(b.vehicle_id, VehicleMonitor(b.vehicle_id, config=config))
+            update = mon.process(b)
+            live.submit(update, mon.health())
+        if args.serve and args.hold:
+            print("serving; Ctrl-C to stop", flush=True)
+            try:
+                while True:
+                    time.sleep(1.0)
+            except KeyboardInterrupt:
+                pass
+    finally:
+        live.close()
+    c = live.counters()
+    print(f"batches {len(batches)}  logged {c['logged']}  dropped {c['dropped']}  errors "
+          f"{c['errors']}  samples {c['samples']}" + (f"  ({live.last_error})" if c["errors"]
+                                                       else ""))
+    if args.save:
+        print(f"recordings: {args.save}/<vehicle id>.rrd")
+    return 0 if c["errors"] == 0 else 1
+
+
+def _view_batches(args: argparse.Namespace) -> list:
+    """The batches of ``articulation view``: saved files, a Parquet stream set, or a simulation."""
+    import json as _json
+
+    import numpy as np
+
+    from articulation.batches import batch_from_arrow, batch_from_dict
+    from articulation.errors import ConfigError
+
+    if args.batches:
+        out = []
+        for name in args.batches:
+            path = Path(name)
+            if not path.is_file():
+                raise ConfigError(f"--batches: no such file {name!r}")
+            if path.suffix == ".json":
+                doc = _json.loads(path.read_text())
+                out += [batch_from_dict(d) for d in (doc if isinstance(doc, list) else [doc])]
+            else:  # Arrow IPC stream (batches.batch_to_arrow)
+                out.append(batch_from_arrow(path.read_bytes()))
+        return sorted(out, key=lambda b: (b.vehicle_id, b.seq))
+    if args.parquet:
+        from articulation.simulator.streams import load_parquet
+
+        return load_parquet(args.parquet).cut_batches(args.vehicle_id, args.batch_s)
+    from articulation.simulator.faults import parse_fault
+    from articulation.simulator.parameters import BusModel
+    from articulation.simulator.routes import city_route
+    from articulation.simulator.streams import simulate_streams
+
+    model = BusModel.for_load(args.load)
+    rng = np.random.default_rng(args.seed)
+    route = city_route(args.simulate, rng, model=model)
+    _, streams = simulate_streams(model, route.steer, route.speed, route.duration_s, rng,
+                                  faults=[parse_fault(f) for f in args.fault],
+                                  integrator="split")
+    return streams.cut_batches(args.vehicle_id, args.batch_s)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="articulation",
@@ -219,6 +326,47 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--data-dir", default=None, help="store directory (default ./articulation-data)")
     v.add_argument("--config", default=None, help="TOML file with a [service] table")
     v.set_defaults(func=_cmd_serve)
+
+    w = sub.add_parser("view", help="replay batches or a simulated run into the Rerun live view",
+                       description="Run batches through a vehicle monitor and log every update "
+                                   "to Rerun: save .rrd recordings, stream to a viewer, or serve "
+                                   "a web viewer on 127.0.0.1. Batches come from saved files "
+                                   "(JSON or Arrow IPC), a Parquet stream set, or a simulated "
+                                   "city route.")
+    src = w.add_mutually_exclusive_group(required=True)
+    src.add_argument("--batches", nargs="+", metavar="FILE",
+                     help="saved batches: .json (one batch or a list) or Arrow IPC files")
+    src.add_argument("--parquet", metavar="DIR",
+                     help="a stream set written by 'simulate --streams-out'")
+    src.add_argument("--simulate", type=float, metavar="DURATION_S",
+                     help="simulate a random city route of this many seconds")
+    w.add_argument("--vehicle-id", default="bus-1",
+                   help="vehicle id of --parquet/--simulate batches and of --blueprint")
+    w.add_argument("--batch-s", type=float, default=1.0,
+                   help="batch length for --parquet/--simulate, s")
+    w.add_argument("--seed", type=int, default=0, help="seed of the simulated route and noise")
+    w.add_argument("--load", choices=["empty", "loaded"], default="empty")
+    w.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help="a fault of the simulated run, e.g. bearing_play=0.2mm@30s (repeatable)")
+    w.add_argument("--teach-in-windows", type=int, default=None, metavar="N",
+                   help="learn the health baselines from N indicator windows (default: the "
+                        "monitor's 600, i.e. about 10 min of driving)")
+    w.add_argument("--save", metavar="DIR", help="write <DIR>/<vehicle id>.rrd")
+    w.add_argument("--connect", metavar="URL",
+                   help="stream to a viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    w.add_argument("--serve", action="store_true",
+                   help="serve a web viewer on 127.0.0.1 (see --grpc-port, --web-port)")
+    w.add_argument("--grpc-port", type=int, default=9876, help="gRPC proxy port of --serve")
+    w.add_argument("--web-port", type=int, default=9090, help="web viewer port of --serve")
+    w.add_argument("--hold", action="store_true",
+                   help="with --serve: keep serving after the replay until Ctrl-C")
+    w.add_argument("--speed", type=float, default=None,
+                   help="replay speed, bus seconds per wall second (0 = as fast as possible; "
+                        "default 1 with --serve/--connect, else 0)")
+    w.add_argument("--window-s", type=float, default=60.0,
+                   help="rolling window of the angle and pressure plots, s")
+    w.add_argument("--blueprint", metavar="FILE.rbl", help="also save the blueprint (.rbl)")
+    w.set_defaults(func=_cmd_view)
 
     c = sub.add_parser("campaign", help="run or re-render a fault campaign",
                        description="Fault campaigns (issue 6): many simulated cases through the "

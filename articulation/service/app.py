@@ -31,7 +31,7 @@ from articulation.service.deps import ServiceCounters
 from articulation.service.fleet import Fleet
 from articulation.service.problems import PayloadTooLargeError, http_status_of
 from articulation.service.schemas import BatchIn
-from articulation.service.store import Store
+from articulation.service.store import DataDirLock, Store
 
 __all__ = ["create_app", "error_response"]
 
@@ -212,7 +212,12 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        store = Store(settings.db_path, synchronous=settings.sqlite_synchronous)
+        dir_lock = DataDirLock(settings.data_dir)
+        try:
+            store = Store(settings.db_path, synchronous=settings.sqlite_synchronous)
+        except BaseException:
+            dir_lock.release()
+            raise
         try:
             fleet = Fleet(store, layout, monitor_class, bridge,
                           settings.health_snapshot_interval_s)
@@ -228,6 +233,7 @@ def create_app(
         finally:
             bridge.close()
             store.close()
+            dir_lock.release()
 
     app = FastAPI(
         title="articulation service",

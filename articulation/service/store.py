@@ -32,6 +32,7 @@ from articulation.errors import DataError, StateError
 
 __all__ = [
     "SCHEMA_VERSION",
+    "DataDirLock",
     "BatchCommit",
     "BatchRecord",
     "GapRecord",
@@ -125,6 +126,34 @@ CREATE TABLE IF NOT EXISTS tokens (
     revoked             INTEGER NOT NULL DEFAULT 0
 );
 """
+
+
+class DataDirLock:
+    """Exclusive advisory lock on a data directory, held by the one service process using it.
+
+    Monitors live in the process's memory, so two service processes on one store would each
+    advance their own copy of a vehicle's monitor: refuse the second one at start. The kernel
+    drops the lock when the process dies (SIGKILL included), so a crash never leaves it stale.
+    The admin command line (tokens, vehicles) does not take it.
+    """
+
+    def __init__(self, data_dir: str | Path) -> None:
+        import fcntl
+
+        self.path = Path(data_dir) / "service.lock"
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._f = open(self.path, "a+")  # noqa: SIM115 - held open for the process's life
+        try:
+            fcntl.flock(self._f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._f.close()
+            raise StateError(f"data directory {str(self.path.parent)!r} is in use by another "
+                             f"service process (one process per store)") from None
+
+    def release(self) -> None:
+        """Drop the lock (idempotent)."""
+        if not self._f.closed:
+            self._f.close()
 
 
 def json_ready(obj):

@@ -58,10 +58,21 @@ def _worn(client, app, tok):
     return client, app, tok, twin
 
 
+class _ServiceEngine:
+    """The service's own alarm engine, for :func:`pick` (no twin needed where only the
+    current statuses matter)."""
+
+    def __init__(self, app):
+        self.alarms = app.state.fleet.slot("bus-1").monitor.alarms
+
+
 @pytest.fixture
 def worn(quick_service):
-    """90 s of the wear profile ingested for bus-1, and the directly driven twin monitor."""
-    return _worn(*quick_service)
+    """90 s of the wear profile ingested for bus-1; the fourth item exposes the live alarm
+    engine (read only)."""
+    client, app, tok = quick_service
+    ingest(client, tok, wear_batches())
+    return client, app, tok, _ServiceEngine(app)
 
 
 @pytest.fixture(scope="module")
@@ -266,12 +277,15 @@ def test_refused_commands_change_nothing(worn):
 
 def test_health_history_holds_periodic_snapshots(quick_service):
     client, app, tok = quick_service
-    ingest(client, tok, [make_batch("bus-1", s, duration_s=20.0) for s in range(7)])
+    ingest(client, tok, [make_batch("bus-1", s, duration_s=20.0) for s in range(5)])
     snaps = client.get("/v1/vehicles/bus-1/health/history", headers=tok.h("read")).json()
-    # interval 60 s: after the batches ending at 20, 80 and 140 s
-    assert [s["t_s"] for s in snaps["snapshots"]] == [20.0, 80.0, 140.0]
-    assert snaps["snapshots"][-1]["health"]["t_s"] == 140.0
-    r = client.get("/v1/vehicles/bus-1/health/history", params={"t0_s": 50, "t1_s": 140},
+    # interval 60 s: after the batches ending at 20 and 80 s (not 40, 60 or 100)
+    assert [s["t_s"] for s in snaps["snapshots"]] == [20.0, 80.0]
+    assert snaps["snapshots"][-1]["health"]["t_s"] == 80.0
+    r = client.get("/v1/vehicles/bus-1/health/history", params={"t0_s": 50, "t1_s": 80},
+                   headers=tok.h("read")).json()
+    assert r["snapshots"] == []  # half-open: 80 is outside [50, 80)
+    r = client.get("/v1/vehicles/bus-1/health/history", params={"t0_s": 50, "t1_s": 81},
                    headers=tok.h("read")).json()
     assert [s["batch_seq"] for s in r["snapshots"]] == [3]
 

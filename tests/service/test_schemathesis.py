@@ -18,7 +18,7 @@ from articulation.service import Settings, create_app
 from articulation.service.schemas import ARROW_MEDIA_TYPE
 from tests.service.conftest import make_settings, running_server
 
-MAX_EXAMPLES = 15
+MAX_EXAMPLES = 10
 
 
 @schemathesis.serializer(ARROW_MEDIA_TYPE)

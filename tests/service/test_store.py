@@ -100,3 +100,28 @@ def test_gaps_counters_and_snapshots(store):
     assert [t for t, _, _ in store.health_snapshots("v1", -math.inf, math.inf, 10)] == [1.0]
     assert store.latest_health("v1") == {"t_s": 4.0}
     assert store.totals()["samples_accepted"] == store.totals()["samples_processed"] == 17
+
+
+def test_one_service_process_per_data_dir(tmp_path):
+    from articulation.errors import StateError
+    from articulation.service.store import DataDirLock
+
+    first = DataDirLock(tmp_path)
+    with pytest.raises(StateError, match="in use by another service process"):
+        DataDirLock(tmp_path)
+    first.release()
+    DataDirLock(tmp_path).release()  # free again once released
+
+
+def test_a_second_app_on_the_same_store_refuses_to_start(settings):
+    from fastapi.testclient import TestClient
+
+    from articulation.errors import StateError
+    from articulation.service import create_app
+
+    with TestClient(create_app(settings)):
+        with pytest.raises(StateError, match="in use"):
+            with TestClient(create_app(settings)):
+                pass
+    with TestClient(create_app(settings)) as c:  # and starts again once the first stopped
+        assert c.get("/readyz").json()["status"] == "ready"
