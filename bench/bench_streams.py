@@ -8,7 +8,7 @@ about 22.6 M samples) and the truth on an ISO 8608 class D ("poor", rough) road.
 same process, repeated and interleaved; the best of the repetitions is reported, because the
 machine is shared (a slower repetition is another job's, not ours). Wall time and CPU time
 (``process_time``, all threads of this process) are both printed; the stages come from the
-``timings`` argument of ``generate_streams`` (best per stage over the repetitions).
+``timings`` argument of ``generate_streams`` (CPU time, best per stage over the repetitions).
 
 Run: ``.venv/bin/python bench/bench_streams.py [repetitions]``. Prints figures; asserts nothing.
 """
@@ -77,7 +77,7 @@ def main(repetitions: int = 5) -> None:
     for ref in ("rk4", "split"):
         print(f"  streams / simulation ({ref}): wall {best['streams'][0] / best[ref][0]:.0%}, "
               f"CPU {best['streams'][1] / best[ref][1]:.0%}")
-    print("  stages (best per stage, wall s): " + ", ".join(
+    print("  stages (best per stage, CPU s): " + ", ".join(
         f"{k} {v:.3f}" for k, v in sorted(stages.items(), key=lambda kv: -kv[1])))
     # floors for scale: one Gaussian draw and one float64 copy per sample
     rng = np.random.default_rng(0)

@@ -34,7 +34,7 @@ noise, in-run gyro bias, noise-burst faults) comes from the ``rng`` passed in, s
 never changes another channel's noise. The global NumPy generator is never used.
 
 The Parquet layout, the batch cutting and the measured cost are in ``docs/sensor-layer.md``
-(sections 7-9).
+(sections 7-11; the measured cost also in ``BENCHMARKS.md``).
 """
 
 from __future__ import annotations
@@ -566,7 +566,8 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
     options : StreamOptions, optional
         Road class, seeds and the rest; default ``StreamOptions()`` (road class C).
     timings : dict, optional
-        If given, filled with the wall time of each stage, s (for the benchmark).
+        If given, filled with the CPU time of each stage, s (``time.process_time``: on a shared
+        machine it is steadier than wall time; for the benchmark).
 
     Returns
     -------
@@ -673,16 +674,16 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
 
 
 class _Clock:
-    """Stage timer writing into an optional dict."""
+    """Stage timer (CPU time of this process) writing into an optional dict."""
 
     def __init__(self, sink: dict | None) -> None:
         self.sink = sink
-        self.t = time.perf_counter()
+        self.t = time.process_time()
 
     def lap(self, stage: str) -> None:
         if self.sink is None:
             return
-        now = time.perf_counter()
+        now = time.process_time()
         self.sink[stage] = self.sink.get(stage, 0.0) + now - self.t
         self.t = now
 
@@ -923,7 +924,7 @@ def simulate_streams(model, steer, speed, duration_s: float, rng: np.random.Gene
     integrator : {"rk4", "split"}
         RK4 at 0.2 ms (reference) or the split integrator at 1 ms (campaigns).
     options, layout, timings
-        As in :func:`generate_streams`; ``timings`` also gets ``"simulation"``.
+        As in :func:`generate_streams`; ``timings`` also gets ``"simulation"`` (CPU s).
     meta : dict, optional
         Extra run description stored in the result's meta.
     **simulator_kwargs
@@ -938,13 +939,13 @@ def simulate_streams(model, steer, speed, duration_s: float, rng: np.random.Gene
 
     faults = tuple(faults)
     dt = REFERENCE_DT_S if integrator == "rk4" else 1e-3
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     sim = Simulator(model, steer, speed, strategy, faults=faults, dt_s=dt, output_dt_s=1e-3,
                     integrator=integrator, meta=meta, **simulator_kwargs)
     sim.run_until(duration_s)
     result = sim.result()
     if timings is not None:
-        timings["simulation"] = time.perf_counter() - t0
+        timings["simulation"] = time.process_time() - t0
     streams = generate_streams(result, rng, faults=faults, layout=layout, options=options,
                                timings=timings)
     return result, streams
