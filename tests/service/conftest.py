@@ -26,31 +26,6 @@ from articulation.service.auth import create_token  # noqa: E402
 from articulation.service.store import Store  # noqa: E402
 
 VEHICLES = ("bus-1", "bus-2")
-
-
-def _monitor_takes_gaps() -> bool:
-    """Whether the library's monitor accepts a gap in sequence numbers, as its contract says
-    (``VehicleMonitor.process``: "gaps are allowed"). Probed, so the gap tests run for real
-    as soon as it does, and fail loudly (strict xfail) if they pass while marked."""
-    from articulation.errors import DataError
-    from articulation.signal.monitor import VehicleMonitor
-    from tests.service.factories import make_batch
-
-    m = VehicleMonitor("probe")
-    try:
-        for seq in (0, 1, 3):
-            m.process(make_batch("probe", seq, duration_s=0.5))
-    except DataError:
-        return False
-    return True
-
-
-MONITOR_TAKES_GAPS = _monitor_takes_gaps()
-#: Marks a test whose stream has a gap in sequence numbers.
-needs_gaps = pytest.mark.xfail(
-    not MONITOR_TAKES_GAPS, strict=True, raises=AssertionError,
-    reason="the monitor refuses a batch after a gap (ValveMonitor.process_batch: 'a gap or an "
-           "overlap in the stream'), although VehicleMonitor.process documents gaps as allowed")
 REPO = Path(__file__).resolve().parents[2]
 
 

@@ -18,7 +18,7 @@ from articulation.service.auth import create_token
 from articulation.service.schemas import ARROW_MEDIA_TYPE
 from articulation.service.store import json_ready
 from articulation.signal.monitor import VehicleMonitor
-from tests.service.conftest import Tokens, fingerprint, make_settings, needs_gaps
+from tests.service.conftest import Tokens, fingerprint, make_settings
 from tests.service.factories import make_batch
 
 JSON = {"content-type": "application/json"}
@@ -89,7 +89,6 @@ def test_resent_seq_is_acknowledged_and_not_processed_twice(service):
     assert fingerprint(app, "bus-1") == before
 
 
-@needs_gaps
 def test_gap_is_accepted_and_recorded(service):
     client, app, tok = service
     for seq in (0, 1):
