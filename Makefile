@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/articulation reproduce --out out/reproduction
+	$(BIN)/articulation demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -135,6 +135,16 @@ def _print_table(report: dict) -> None:
         print(f"{k:<{width}}  {v}")
 
 
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from articulation.service.demo import run_demo
+
+    summary = run_demo(n_buses=args.buses, duration_s=args.duration_s, speed=args.speed,
+                       batch_s=args.batch_s, data_dir=args.data_dir, port=args.port,
+                       rerun=not args.no_rerun, web_port=args.web_port)
+    errors = sum(len(v["errors"]) for v in summary["vehicles"].values())
+    return 1 if errors else 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from articulation.campaigns.paper import reproduce
 
@@ -316,6 +326,23 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--paper-literal-tyres", action="store_true",
                    help="use the literal Table 1 stiffness per axle, n = (1, 1, 1)")
     r.set_defaults(func=_cmd_reproduce)
+
+    d = sub.add_parser("demo", help="the service, simulated buses streaming to it, a Rerun view",
+                       description="Start the service with an embedded store, drive simulated "
+                                   "buses on city routes (a valve sticks open on bus-1, then its "
+                                   "bearing play grows), stream their batches, serve the Rerun "
+                                   "web viewer, print tokens and a health query. Ctrl-C stops.")
+    d.add_argument("--buses", type=int, default=2, help="number of simulated buses")
+    d.add_argument("--duration-s", type=float, default=600.0,
+                   help="vehicle time to drive, s (default 600)")
+    d.add_argument("--speed", type=float, default=1.0,
+                   help="streaming speed, multiples of real time (default 1)")
+    d.add_argument("--batch-s", type=float, default=1.0, help="batch length, s")
+    d.add_argument("--data-dir", default=None, help="store directory (default: a temporary one)")
+    d.add_argument("--port", type=int, default=0, help="service port on 127.0.0.1 (0: free)")
+    d.add_argument("--web-port", type=int, default=0, help="Rerun web viewer port (0: free)")
+    d.add_argument("--no-rerun", action="store_true", help="do not serve the Rerun view")
+    d.set_defaults(func=_cmd_demo)
 
     v = sub.add_parser("serve", help="run the HTTP service (ingest, health queries, alarms)",
                        description="Run the service under uvicorn with its embedded SQLite "
