@@ -357,9 +357,14 @@ class Fleet:
     def warm_up(self) -> None:
         """Restore every registered vehicle's monitor and run one all-zero batch through a
         throwaway monitor, so the first real batches do not pay for restoring checkpoints and
-        loading compiled kernels (measured: about 0.4 s for the first batch of a process)."""
+        loading compiled kernels (measured: about 0.4 s for the first batch of a process).
+        A vehicle whose checkpoint cannot be restored is logged and left out (it answers 503)."""
         for rec in self.store.vehicles():
-            self.slot(rec.vehicle_id)
+            try:
+                self.slot(rec.vehicle_id)
+            except UnavailableError:
+                # One unrestorable vehicle must not keep the fleet down: it answers 503.
+                log.error("vehicle %s: monitor not restorable", rec.vehicle_id, exc_info=True)
         blocks = {}
         for ch in self.layout.channels:
             if ch.is_event:
