@@ -54,7 +54,7 @@ MEMBERS = ("bearing", "metalastik_left", "metalastik_right", "mount_left", "moun
            "bumper_left", "bumper_right")
 BAND_NOISE_FLOOR_M = 1e-7  # band displacement of the sensor noise alone, about 0.1 um
 CONDITION_PERIOD_S = 0.5  # sensor-status conditions on a fixed grid (plus every change)
-HISTORY_LEN = 4096  # indicator samples kept in memory per indicator for quick queries
+HISTORY_LEN = 1024  # indicator samples kept in memory per indicator for quick queries
 _S_PER_H = 3600.0
 
 
@@ -625,7 +625,8 @@ class VehicleMonitor:
             "pending": [dataclasses.asdict(c) for c in self._pending],
             "last_key": {k: list(v) for k, v in self._last_key.items()},
             "gaps": [list(g) for g in self._gaps],
-            "history": {k: [list(r) for r in v] for k, v in self._history.items()},
+            "history": {k: np.array(v, dtype=float).reshape(-1, 3)
+                        for k, v in self._history.items()},
             "smooth": {k: list(v) for k, v in self._smooth.items()},
             "last_angle_rad": self._last_angle_rad, "last_speed_mps": self._last_speed_mps,
             "last_status": list(self._last_status),
@@ -660,7 +661,8 @@ class VehicleMonitor:
                       for c in state["pending"]]
         m._last_key = {k: (bool(v[0]), bool(v[1])) for k, v in state["last_key"].items()}
         m._gaps = [(float(a), float(b)) for a, b in state["gaps"]]
-        m._history = {k: [tuple(r) for r in v] for k, v in state["history"].items()}
+        m._history = {k: [(float(t), float(x), bool(ok)) for t, x, ok in np.asarray(v)]
+                      for k, v in state["history"].items()}
         m._smooth = {k: [float(x) for x in v] for k, v in state["smooth"].items()}
         m._last_angle_rad = float(state["last_angle_rad"])
         m._last_speed_mps = float(state["last_speed_mps"])
