@@ -167,7 +167,33 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     # The store path is printed so an operator knows where tokens must be created.
     print(f"articulation serve: http://{settings.host}:{settings.port}  store "
           f"{settings.db_path}", file=sys.stderr, flush=True)
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
+    bridge = None
+    sinks = []
+    if args.rerun_save or args.rerun_connect or args.rerun_serve:
+        import os
+
+        os.environ.setdefault("CI", "1")  # Rerun's analytics off (research notes 1.9)
+        from articulation.dashboards.live import (
+            GrpcViewer,
+            RerunLive,
+            RrdDirectory,
+            ServeWebViewer,
+        )
+
+        if args.rerun_save:
+            sinks.append(RrdDirectory(args.rerun_save))
+        if args.rerun_connect:
+            sinks.append(GrpcViewer(args.rerun_connect))
+        if args.rerun_serve:
+            grpc_port, web_port = (int(p) for p in args.rerun_serve.split(","))
+            sinks.append(ServeWebViewer(grpc_port=grpc_port, web_port=web_port))
+        bridge = RerunLive(sinks if len(sinks) > 1 else sinks[0],
+                           maxsize=settings.bridge_queue_size)
+        if bridge.viewer_url:
+            bridge.wait_ready(15.0)
+            print(f"articulation serve: Rerun viewer {bridge.viewer_url}", file=sys.stderr,
+                  flush=True)
+    uvicorn.run(create_app(settings, bridge=bridge), host=settings.host, port=settings.port,
                 log_level=settings.log_level, lifespan="on",
                 ws_max_size=settings.max_body_bytes + 1024)
     return 0
@@ -352,6 +378,13 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--port", type=int, default=None, help="TCP port (default 8000)")
     v.add_argument("--data-dir", default=None, help="store directory (default ./articulation-data)")
     v.add_argument("--config", default=None, help="TOML file with a [service] table")
+    v.add_argument("--rerun-save", metavar="DIR", default=None,
+                   help="live view: save one .rrd recording per vehicle into DIR")
+    v.add_argument("--rerun-connect", metavar="URL", default=None,
+                   help="live view: stream to a Rerun viewer's gRPC address "
+                        "(e.g. rerun+http://127.0.0.1:9876/proxy)")
+    v.add_argument("--rerun-serve", metavar="GRPC,WEB", default=None,
+                   help="live view: serve a web viewer on 127.0.0.1 at these two ports")
     v.set_defaults(func=_cmd_serve)
 
     w = sub.add_parser("view", help="replay batches or a simulated run into the Rerun live view",
