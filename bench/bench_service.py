@@ -125,8 +125,9 @@ def breakdown(batch_s: float, n: int = 20) -> dict:
 
 
 def throughput(encoding: str, batch_s: float, vehicles: int, seconds: float,
-               synchronous: str) -> dict:
-    """End to end through one ``articulation serve`` worker, back to back, ``seconds`` long."""
+               synchronous: str, bridge: bool = False) -> dict:
+    """End to end through one ``articulation serve`` worker, back to back, ``seconds`` long;
+    with ``bridge`` the server also logs every update to the Rerun live view (.rrd files)."""
     with tempfile.TemporaryDirectory() as d:
         vids = [f"bench-{i:02d}" for i in range(vehicles)]
         store = Store(Path(d) / "data" / "articulation.sqlite3", synchronous=synchronous)
@@ -136,7 +137,10 @@ def throughput(encoding: str, batch_s: float, vehicles: int, seconds: float,
         store.close()
         server = ServerProcess(Path(d) / "data", vehicles=vids,
                                extra_env={"ARTICULATION_SQLITE_SYNCHRONOUS": synchronous,
-                                          "ARTICULATION_MAX_BODY_BYTES": str(64 * 2**20)})
+                                          "ARTICULATION_MAX_BODY_BYTES": str(64 * 2**20),
+                                          "CI": "1"},
+                               extra_args=("--rerun-save", str(Path(d) / "rrd")) if bridge
+                               else ())
         server.start()
         rel = Relabeller(make_batch("t", 0, duration_s=batch_s), encoding)
         counts = {"samples": 0, "batches": 0, "errors": 0}
@@ -170,7 +174,7 @@ def throughput(encoding: str, batch_s: float, vehicles: int, seconds: float,
         finally:
             server.stop()
     sps = counts["samples"] / wall
-    return {"encoding": encoding, "batch_s": batch_s, "vehicles": vehicles,
+    return {"encoding": encoding, "batch_s": batch_s, "vehicles": vehicles, "bridge": bridge,
             "synchronous": synchronous, "wall_s": round(wall, 2), "batches": counts["batches"],
             "errors": counts["errors"], "samples_per_s": round(sps),
             "bus_equivalents": round(sps / BUS, 1),
@@ -213,6 +217,8 @@ def main(argv=None) -> int:
     p.add_argument("--load", action="store_true", help="also run the 20-vehicle load test")
     p.add_argument("--load-seconds", type=int, default=60)
     p.add_argument("--skip-throughput", action="store_true")
+    p.add_argument("--bridge", action="store_true",
+                   help="also run Arrow throughput with the Rerun bridge (.rrd sink)")
     p.add_argument("--out", help="write all results as JSON here")
     args = p.parse_args(argv)
     os.environ.setdefault("CI", "1")
@@ -235,6 +241,15 @@ def main(argv=None) -> int:
                 results["throughput"].append(r)
                 print(f"| {enc} | {b:g} s | {r['vehicles']} | {r['samples_per_s']:,} | "
                       f"{r['bus_equivalents']} | {r['batches']} | "
+                      f"{'none' if r['nothing_lost'] and not r['errors'] else 'SOME'} |",
+                      flush=True)
+        if args.bridge:
+            for b in args.batch_s:
+                r = throughput("arrow", b, args.vehicles, args.seconds, args.synchronous,
+                               bridge=True)
+                results["throughput"].append(r)
+                print(f"| arrow + Rerun bridge | {b:g} s | {r['vehicles']} | "
+                      f"{r['samples_per_s']:,} | {r['bus_equivalents']} | {r['batches']} | "
                       f"{'none' if r['nothing_lost'] and not r['errors'] else 'SOME'} |",
                       flush=True)
     if args.load:

@@ -108,8 +108,10 @@ def live_server(settings):
 class ServerProcess:
     """``python -m articulation.cli serve`` in its own process group, on a free port."""
 
-    def __init__(self, data_dir: Path, vehicles=VEHICLES, extra_env: dict | None = None):
+    def __init__(self, data_dir: Path, vehicles=VEHICLES, extra_env: dict | None = None,
+                 extra_args: tuple[str, ...] = ()):
         self.data_dir = Path(data_dir)
+        self.extra_args = tuple(extra_args)
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.env = {**os.environ, "ARTICULATION_VEHICLES": ",".join(vehicles),
@@ -123,7 +125,7 @@ class ServerProcess:
         self._log = open(self.log_path, "ab")  # noqa: SIM115 - closed in stop()/kill()
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "articulation.cli", "serve", "--host", "127.0.0.1",
-             "--port", str(self.port), "--data-dir", str(self.data_dir)],
+             "--port", str(self.port), "--data-dir", str(self.data_dir), *self.extra_args],
             cwd=REPO, env=self.env, stdout=self._log, stderr=self._log,
             start_new_session=True)
         deadline = time.monotonic() + timeout_s
