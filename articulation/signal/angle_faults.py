@@ -24,7 +24,8 @@ JUMP       ``reject_count`` of the last ``reject_window`` samples fail the NIS g
 NOISE      the same rejection burst with mixed signs / large spread, or the capped NIS sum
            over ``nis_window`` consecutive samples exceeds its chi-square quantile
 DRIFT      two-sided CUSUM of the normalised innovation exceeds ``cusum_threshold``, or at
-           an alignment event the primary reading disagrees with zero (section 3.3)
+           an alignment event the primary reading disagrees with the switch's trip angle
+           (+-w/2 on the side the joint comes from, section 3.3)
 ========== ============================================================================
 
 Recovery (section 3.5, "Recovery"): while FAILED the primary is still compared with the fused
@@ -126,7 +127,7 @@ class PrimaryFaultParams:
         Chi-square (``nis_window`` dof) quantile the capped NIS sum must exceed, dimensionless.
         Each sample's NIS is capped at the gate so that one outlier cannot trip it.
     alignment_check_sigmas : float
-        At an alignment event the primary must read zero within this many sigmas of
+        At an alignment event the primary must read the trip angle within this many sigmas of
         sqrt(sigma_p^2 + sigma_a^2), plus ``alignment_tolerance_rad`` (section 3.3).
     alignment_tolerance_rad : float
         Mounting / zeroing tolerance added to that check, rad (default 0.3 deg, section 1.8).
@@ -145,8 +146,14 @@ class PrimaryFaultParams:
         declared, rad.
     recovery_increment_sigmas : float
         During a recovery dwell the primary's change since the dwell start must match the
-        bias-corrected integral of omega1 - omega2 within this many standard deviations,
-        dimensionless.
+        bias- and scale-corrected integral of omega1 - omega2 within this many standard
+        deviations, dimensionless.
+    alignment_relock_count : int
+        While the primary is not trusted, this many consecutive alignment events that fail the
+        gate (but lie within ``alignment_max_offset_rad`` of the estimate) re-anchor the angle:
+        the last one is applied after the angle variance is raised to its squared innovation.
+        The fallback estimate then cannot stay locked out of its only absolute reference
+        (section 3.4 gate, section 3.5 fallback), events.
     """
 
     dropout_timeout_s: float = 0.05
@@ -169,6 +176,7 @@ class PrimaryFaultParams:
     recovery_probability: float = 0.999
     reanchor_sigma_rad: float = float(deg_to_rad(0.2))
     recovery_increment_sigmas: float = 5.0
+    alignment_relock_count: int = 2
 
     def __post_init__(self):
         positive = {
@@ -209,6 +217,9 @@ class PrimaryFaultParams:
             )
         if not (isinstance(self.nis_window, int) and self.nis_window >= 1):
             raise ParameterError(f"nis_window must be an int >= 1, was {self.nis_window!r}")
+        relock = self.alignment_relock_count
+        if not (isinstance(relock, int) and relock >= 1):
+            raise ParameterError(f"alignment_relock_count must be an int >= 1, was {relock!r}")
 
     @property
     def gate_nis(self) -> float:

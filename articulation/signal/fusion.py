@@ -1,49 +1,76 @@
-"""Fusion of the redundant articulation-angle measurements with a three-state Kalman filter.
+"""Fusion of the redundant articulation-angle measurements with an eight-state Kalman filter.
 
 The paper (section 4) proposes a redundant articulation-angle path next to the primary angle
 sensor: one yaw-rate sensor per vehicle unit, whose difference is the articulation rate
 (gamma_dot = omega1 - omega2, eq 6 / vehicle-model spec P6), and an alignment detector that
 reports when the units are straight. This module fuses them (research note
-``sensors-and-estimation.md`` section 3):
+``sensors-and-estimation.md`` section 3, extended with the error terms its sections 1.2, 1.4
+and 3.1 list as "optional states, if the data demand them"; the project's simulated streams
+do, see ``docs/estimators-fusion.md``):
 
-* state x = [gamma, gamma_dot, b]: articulation angle (rad), its rate (rad/s) and the bias of
-  omega1 - omega2 (rad/s);
-* process model (section 3.1): gamma_dot is integrated white angular acceleration of
-  two-sided PSD ``accel_psd_rad2_s3``, b a random walk of PSD ``bias_psd_rad2_s3``::
+* state x = [gamma, gamma_dot, gamma_ddot, b, b_dot, k1, k2, c]: articulation angle (rad), its
+  rate (rad/s) and acceleration (rad/s^2); the bias of omega1 - omega2 (rad/s) and its drift
+  rate (rad/s^2, the temperature-driven part of the bias, note section 1.7); the scale-factor
+  errors of the front and rear gyro (dimensionless, section 1.2); the slowly varying error of the
+  primary sensor (rad: residual zeroing offset plus harmonic non-linearity, section 1.4);
+* process model: gamma is integrated white *jerk* of two-sided PSD ``jerk_psd_rad2_s5`` (the
+  articulation acceleration of a bus is smooth: its spectrum falls off like 1/f^2 above 0.3 Hz,
+  which white jerk reproduces and white acceleration does not); b is a random walk (the gyros'
+  in-run Gauss-Markov bias) plus an integrated random walk through b_dot (temperature); k1, k2
+  are near-constant random walks; c is a first-order Gauss-Markov process *in joint travel*
+  (correlation length ``primary_offset_length_rad`` of |d gamma|, stationary sigma
+  ``primary_offset_sigma_rad``), because the harmonic error of an encoder is a function of the
+  angle, not of time::
 
-      F = [[1, dt, 0], [0, 1, 0], [0, 0, 1]]
-      Q = [[q_a dt^3/3, q_a dt^2/2, 0], [q_a dt^2/2, q_a dt, 0], [0, 0, q_b dt]]
+      F = blockdiag([[1, dt, dt^2/2], [0, 1, dt], [0, 0, 1]], [[1, dt], [0, 1]], 1, 1, phi)
+      Q = blockdiag(q_j Qc3(dt), q_b dt e1 e1^T + q_bd Qc2(dt), q_k dt, q_k dt,
+                    sigma_c^2 (1 - phi^2)),   phi = exp(-|gamma_dot_hat| dt / L)
 
+  with Qc2, Qc3 the continuous white-noise blocks (filterpy ``Q_continuous_white_noise``);
 * scalar measurements, processed one at a time in time order with their own H and R:
 
-  ============== ============================= ========================= ==================
-  measurement    model                         H                         R
-  ============== ============================= ========================= ==================
-  primary angle  z = gamma(t - tau_p) + v      [1, -tau_p, 0]            sigma_p^2
-  gyro diff.     z = omega1 - omega2           [0, 1, 1]                 sigma_g^2
-  alignment      0 = gamma(t - tau_a) + v      [1, -tau_a, 0]            sigma_a^2
-  ============== ============================= ========================= ==================
+  ============== ============================================== =================== =========
+  measurement    model                                          H (non-zero terms)  R
+  ============== ============================================== =================== =========
+  primary angle  z = gamma(t - tau_p) + c + v                   1, -tau_p,          sigma_p^2
+                                                                tau_p^2/2; c: 1
+  gyro diff.     z = omega1_m - omega2_m = gamma_dot + b        gamma_dot: 1, b: 1, sigma_g^2
+                 + k1 omega1 - k2 omega2 + v                    k1: w1f, k2: -w2f
+  alignment      z = gamma(t - tau_a) = -sign(gamma_dot) w/2    1, -tau_a, tau_a^2/2 sigma_a^2
+  ============== ============================================== =================== =========
 
-  The latencies enter H as the first-order term of gamma(t - tau) = gamma(t) - tau gamma_dot(t),
-  exact for the constant-rate model; tau = 0 gives the note's H = [1, 0, 0].
-  The gyro difference is a *measurement*, not a control input: it keeps gamma_dot a state with
+  The latencies enter H through the Taylor series gamma(t - tau) = gamma - tau gamma_dot +
+  tau^2/2 gamma_ddot, exact for the constant-acceleration segment between samples. The scale
+  regressors w1f, w2f are the two yaw rates low-pass filtered over *earlier* samples only (time
+  constant ``yaw_rate_filter_s``): using the current raw reading would put its noise in both z
+  and H and bias k towards +1 while the bus drives straight (errors in variables). The
+  alignment detector is edge-triggered (sensor layer, ``sensors.measure_alignment``): it fires
+  when |gamma| enters the +-w/2 window from outside, so the angle at the event is the window
+  edge on the side the joint comes from. When the filter cannot tell the side (rate and angle
+  both within 3 sigma of zero) the event is used as z = 0 with R = sigma_a^2 + (w/2)^2, the
+  variance of the two-point ambiguity.
+* The gyro difference is a *measurement*, not a control input: it keeps gamma_dot a state with
   its own dynamics, lets the filter ride through gyro gaps, gives the gyro channel an NIS of its
   own for gating, and is the form whose observability the note analyses (section 3.2).
 * NIS gating (section 3.4): each sample's innovation y and variance S are computed first and
   the sample is used only if y^2/S is below the chi-square (1 dof) quantile; rejections are
-  counted per channel.
+  counted per channel. The gate cannot lock a source out for good: ``gyro_relock_count``
+  consecutive gated-out gyro samples are a model mismatch (an acceleration step), not outliers,
+  and the last is applied with the kinematic variances re-opened; while the primary is not
+  trusted, ``alignment_relock_count`` consecutive gated-out alignment events re-anchor the angle
+  (the dead-reckoned estimate has diverged; a spurious event is rare, two in a row rarer).
 * primary-sensor fault detection, classification, fallback and recovery (section 3.5), with the
   rules listed in :mod:`articulation.signal.angle_faults`.
 
 Two implementations of the same equations exist. The *compiled* one (numba, one pass over a
 merged, time-ordered event batch) is what the monitor uses. The *filterpy* one drives
-``filterpy.kalman.KalmanFilter`` 2.0.0 (column-vector z, explicit H and R per call, no
+``filterpy.kalman.KalmanFilter`` 2.0.0 (column-vector z, explicit F, Q, H and R per call, no
 ``log_likelihood``: section 3.8) and calls the same compiled detector functions; it is the
 reference the tests compare the compiled path against.
 
 All inputs and outputs are SI: rad, rad/s, s on the vehicle clock. Output rows are produced on
 a fixed grid t_k = k * ``output_period_s`` (k integer), so the output keeps coming while the
-primary sensor is silent; each row is the filter's prior at t_k after every measurement with a
+primary sensor is silent; each row is the filter's state at t_k after every measurement with a
 timestamp <= t_k.
 """
 
@@ -71,97 +98,151 @@ _SRC_PRIMARY, _SRC_GYRO, _SRC_ALIGNMENT = 1, 2, 4
 # channel first, the output tick last, so a tick at t_k sees every sample stamped <= t_k.
 EV_GYRO, EV_ALIGNMENT, EV_PRIMARY, EV_OUTPUT = 0, 1, 2, 3
 
-# Parameter vector layout (AngleFusionParams.as_vector).
-_P_Q_ACC = 0
-_P_Q_B = 1
-_P_R_PRIMARY = 2
-_P_TAU_PRIMARY = 3
-_P_R_GYRO = 4
-_P_R_ALIGN = 5
-_P_TAU_ALIGN = 6
-_P_GATE = 7
-_P_ALIGN_MIN_INTERVAL = 8
-_P_GYRO_TIMEOUT = 9
-_P_GYRO_MAX_GAP = 10
-_P_DROPOUT_TIMEOUT = 11
-_P_REJECT_COUNT = 12
-_P_JUMP_RATIO = 13
-_P_CUSUM_K = 14
-_P_CUSUM_H = 15
-_P_STUCK_TOL = 16
-_P_STUCK_MIN_S = 17
-_P_STUCK_MOTION = 18
-_P_NISWIN_N = 19
-_P_NISWIN_THRESHOLD = 20
-_P_ALIGN_CHECK_K = 21
-_P_ALIGN_TOL = 22
-_P_ALIGN_MAX_OFFSET = 23
-_P_ALIGN_PAIR_S = 24
-_P_RECOVERY_DWELL = 25
-_P_RECOVERY_Z = 26
-_P_REANCHOR_VAR = 27
-_P_RECOVERY_INCREMENT_K = 28
-_P_SIZE = 29
+# State vector layout.
+N_X = 8
+X_ANGLE, X_RATE, X_ACCEL, X_BIAS, X_BIAS_RATE, X_SCALE_FRONT, X_SCALE_REAR, X_OFFSET = range(N_X)
+STATE_NAMES = (
+    "angle_rad",
+    "rate_radps",
+    "accel_radps2",
+    "bias_radps",
+    "bias_rate_radps2",
+    "scale_error_front",
+    "scale_error_rear",
+    "primary_offset_rad",
+)
 
-# Float state layout.
-_S_X = 0  # x[0:3]
-_S_P = 3  # P, row-major, [3:12]
-_S_T_FILTER = 12  # time of the filter's current prior / posterior
-_S_T_LAST_VALID = 13  # last finite primary sample (stream start until there is one)
-_S_Z_LAST = 14  # last finite primary reading
-_S_T_Z_LAST = 15  # its time
-_S_CUSUM_POS = 16
-_S_CUSUM_NEG = 17
-_S_RUN_ANCHOR = 18  # first reading of the current constant run
-_S_RUN_T0 = 19  # its time
-_S_GYRO_INT = 20  # running integral of omega1 - omega2, rad
-_S_RUN_GYRO_INT0 = 21  # that integral at the start of the run
-_S_RUN_BIAS0 = 22  # bias estimate at the start of the run
-_S_T_PREV_GYRO = 23
-_S_NISWIN_SUM = 24
-_S_DWELL_T0 = 25  # start of the current consistent stretch during recovery
-_S_T_ALIGN_ACCEPTED = 26
-_S_T_ALIGN_EVENT = 27  # last alignment event considered (minimum-interval rule)
-_S_T_FAULT = 28
-_S_T_GYRO_ACCEPTED = 29
-_S_LAST_NIS = 30  # NIS of the last primary sample since the previous output tick
-_S_ALIGN_RESIDUAL = 31  # primary reading minus zero at the last alignment check, rad
-_S_REC_SUM = 32  # capped NIS summed over the current recovery dwell
-_S_Z_PREV_GYRO = 33  # previous omega1 - omega2 sample (trapezoidal integral)
-_S_GYRO_INT_VAR = 34  # running noise variance of _S_GYRO_INT, rad^2
-_S_T_GYRO_INT = 35  # time up to which _S_GYRO_INT integrates
-# Recovery increment test: reading, gyro integral, its variance, bias, bias variance and the
-# integral's end time at the start of the dwell.
-_S_REC_Z0 = 36
-_S_REC_G0 = 37
-_S_REC_GVAR0 = 38
-_S_REC_B0 = 39
-_S_REC_PBB0 = 40
-_S_REC_TG0 = 41
-_S_REC_T0_LAG = 42  # (integral end time - sample time) at the start of the dwell
-_SF_SIZE = 43
+# Parameter vector layout (AngleFusionParams.as_vector).
+(
+    _P_Q_JERK,
+    _P_Q_B,
+    _P_Q_BDOT,
+    _P_Q_SCALE,
+    _P_OFFSET_VAR,
+    _P_OFFSET_LENGTH,
+    _P_R_PRIMARY,
+    _P_TAU_PRIMARY,
+    _P_R_GYRO,
+    _P_YAW_TAU,
+    _P_R_ALIGN,
+    _P_TAU_ALIGN,
+    _P_ALIGN_HALF,
+    _P_GATE,
+    _P_ALIGN_MIN_INTERVAL,
+    _P_GYRO_TIMEOUT,
+    _P_GYRO_MAX_GAP,
+    _P_DROPOUT_TIMEOUT,
+    _P_REJECT_COUNT,
+    _P_JUMP_RATIO,
+    _P_CUSUM_K,
+    _P_CUSUM_H,
+    _P_STUCK_TOL,
+    _P_STUCK_MIN_S,
+    _P_STUCK_MOTION,
+    _P_NISWIN_N,
+    _P_NISWIN_THRESHOLD,
+    _P_ALIGN_CHECK_K,
+    _P_ALIGN_TOL,
+    _P_ALIGN_MAX_OFFSET,
+    _P_ALIGN_PAIR_S,
+    _P_RECOVERY_DWELL,
+    _P_RECOVERY_Z,
+    _P_REANCHOR_VAR,
+    _P_RECOVERY_INCREMENT_K,
+    _P_ALIGN_RELOCK,
+    _P_GYRO_RELOCK,
+    _P_SIZE,
+) = range(38)
+
+# Float state layout: x, P (row-major), then the detector's scalars.
+_S_X = 0
+_S_P = N_X
+(
+    _S_T_FILTER,  # time of the filter's current prior / posterior
+    _S_T_LAST_VALID,  # last finite primary sample (stream start until there is one)
+    _S_Z_LAST,  # last finite primary reading
+    _S_T_Z_LAST,  # its time
+    _S_CUSUM_POS,
+    _S_CUSUM_NEG,
+    _S_RUN_ANCHOR,  # first reading of the current constant run
+    _S_RUN_T0,  # its time
+    _S_GYRO_INT,  # running integral of the scale-corrected omega1 - omega2, rad
+    _S_RUN_GYRO_INT0,  # that integral at the start of the run
+    _S_RUN_BIAS0,  # bias estimate at the start of the run
+    _S_T_PREV_GYRO,
+    _S_NISWIN_SUM,
+    _S_DWELL_T0,  # start of the current consistent stretch during recovery
+    _S_T_ALIGN_ACCEPTED,
+    _S_T_ALIGN_EVENT,  # last alignment event considered (minimum-interval rule)
+    _S_T_FAULT,
+    _S_T_GYRO_ACCEPTED,
+    _S_LAST_NIS,  # NIS of the last primary sample since the previous output tick
+    _S_ALIGN_RESIDUAL,  # primary reading minus the trip angle at the last alignment check, rad
+    _S_REC_SUM,  # capped NIS summed over the current recovery dwell
+    _S_Z_PREV_GYRO,  # previous corrected gyro difference (trapezoidal integral)
+    _S_GYRO_INT_VAR,  # running noise variance of _S_GYRO_INT, rad^2
+    _S_T_GYRO_INT,  # time up to which _S_GYRO_INT integrates
+    _S_W1_FILT,  # low-passed front yaw rate (scale regressor), rad/s
+    _S_W2_FILT,  # low-passed rear yaw rate, rad/s
+    _S_W1_INT,  # running integrals of the two regressors, rad (recovery: scale variance)
+    _S_W2_INT,
+    # Recovery increment test: reading, gyro integral, its variance, bias, bias variance, the
+    # integral's end time, (integral end time - sample time) and the regressor integrals at the
+    # start of the dwell.
+    _S_REC_Z0,
+    _S_REC_G0,
+    _S_REC_GVAR0,
+    _S_REC_B0,
+    _S_REC_PBB0,
+    _S_REC_TG0,
+    _S_REC_T0_LAG,
+    _S_REC_W10,
+    _S_REC_W20,
+    _S_T_GYRO_MISS0,  # time of the first gyro sample of the current run of gate rejections
+    _SF_END,
+) = range(_S_P + N_X * N_X, _S_P + N_X * N_X + 39)
+_SF_SIZE = _SF_END
+
+
+def _pidx(i: int, j: int) -> int:
+    return _S_P + N_X * i + j
+
+
+# Covariance entries the detector reads.
+_PI_AA = _pidx(X_ANGLE, X_ANGLE)
+_PI_RR = _pidx(X_RATE, X_RATE)
+_PI_BB = _pidx(X_BIAS, X_BIAS)
+_PI_K11 = _pidx(X_SCALE_FRONT, X_SCALE_FRONT)
+_PI_K22 = _pidx(X_SCALE_REAR, X_SCALE_REAR)
+_PI_K12 = _pidx(X_SCALE_FRONT, X_SCALE_REAR)
 
 # Integer state layout.
-_I_STATUS = 0
-_I_FAULT = 1
-_I_RING_POS = 2
-_I_RING_FILLED = 3
-_I_NISWIN_N = 4
-_I_ALIGN_OK = 5  # an alignment check passed during the current recovery dwell
-_I_RUN_COUNT = 6  # samples in the current constant run
-_I_ALIGN_IN_INTERVAL = 7
-_I_N_PRIMARY = 8
-_I_N_PRIMARY_INVALID = 9
-_I_N_PRIMARY_REJECTED = 10
-_I_N_GYRO = 11
-_I_N_GYRO_INVALID = 12
-_I_N_GYRO_REJECTED = 13
-_I_N_ALIGN = 14
-_I_N_ALIGN_REJECTED = 15
-_I_N_ALIGN_IGNORED = 16
-_I_N_FAULTS = 17
-_I_REC_N = 18  # samples in the current recovery dwell
-_SI_SIZE = 19
+(
+    _I_STATUS,
+    _I_FAULT,
+    _I_RING_POS,
+    _I_RING_FILLED,
+    _I_NISWIN_N,
+    _I_ALIGN_OK,  # an alignment check passed during the current recovery dwell
+    _I_RUN_COUNT,  # samples in the current constant run
+    _I_ALIGN_IN_INTERVAL,
+    _I_N_PRIMARY,
+    _I_N_PRIMARY_INVALID,
+    _I_N_PRIMARY_REJECTED,
+    _I_N_GYRO,
+    _I_N_GYRO_INVALID,
+    _I_N_GYRO_REJECTED,
+    _I_N_ALIGN,
+    _I_N_ALIGN_REJECTED,
+    _I_N_ALIGN_IGNORED,
+    _I_N_FAULTS,
+    _I_REC_N,  # samples in the current recovery dwell
+    _I_ALIGN_MISSES,  # consecutive gated-out alignment events while the primary is not trusted
+    _I_N_ALIGN_RELOCKS,
+    _I_GYRO_MISSES,  # consecutive gated-out gyro samples
+    _I_N_GYRO_RELOCKS,
+    _SI_SIZE,
+) = range(24)
 
 _COUNTER_NAMES = {
     "primary_samples": _I_N_PRIMARY,
@@ -170,9 +251,11 @@ _COUNTER_NAMES = {
     "gyro_samples": _I_N_GYRO,
     "gyro_invalid": _I_N_GYRO_INVALID,
     "gyro_rejected": _I_N_GYRO_REJECTED,
+    "gyro_relocks": _I_N_GYRO_RELOCKS,
     "alignment_events": _I_N_ALIGN,
     "alignment_rejected": _I_N_ALIGN_REJECTED,
     "alignment_ignored": _I_N_ALIGN_IGNORED,
+    "alignment_relocks": _I_N_ALIGN_RELOCKS,
     "faults_detected": _I_N_FAULTS,
 }
 
@@ -188,8 +271,9 @@ _OUT_FLOAT_COLUMNS = (
     "nis",
     "time_since_alignment_s",
 )
-_OUT_COV = len(_OUT_FLOAT_COLUMNS)  # P, row-major, in the 9 columns after the named ones
-_N_OUT_FLOAT = _OUT_COV + 9
+_OUT_STATE = len(_OUT_FLOAT_COLUMNS)  # x in the N_X columns after the named ones
+_OUT_COV = _OUT_STATE + N_X  # then P, row-major
+_N_OUT_FLOAT = _OUT_COV + N_X * N_X
 _OUT_INT_COLUMNS = ("sources", "status", "fault")
 
 
@@ -197,13 +281,27 @@ def _deg(value_deg: float) -> float:
     return float(deg_to_rad(value_deg))
 
 
-# Datasheet-derived defaults (research note sections 1.2, 1.4, 1.8 and 3.1).
+# Datasheet-derived defaults (research note sections 1.2, 1.4, 1.7, 1.8 and 3.1; sensor layer
+# docs/sensor-layer.md for the post-commissioning primary errors and the alignment switch).
 _PRIMARY_SIGMA_RAD = _deg(math.hypot(0.05, 0.022 / math.sqrt(12.0)))  # noise (+) quantisation
+# Residual offset 0.05 deg and second harmonic 0.1 deg after commissioning: stationary sigma
+# sqrt(0.05^2 + 0.1^2 / 2).
+_PRIMARY_OFFSET_SIGMA_RAD = _deg(math.hypot(0.05, 0.1 / math.sqrt(2.0)))
 # Two gyros of 0.014 deg/s/sqrt(Hz), 200 Hz ODR (B = 100 Hz): sqrt(2) * N * sqrt(B).
 _GYRO_DIFF_SIGMA_RADPS = _deg(math.sqrt(2.0) * 0.014 * math.sqrt(100.0))
-_ALIGNMENT_SIGMA_RAD = _deg(0.7 / math.sqrt(12.0))  # +-0.35 deg window, uniform
-_ACCEL_PSD_RAD2_S3 = _deg(2.0) ** 2  # (2 deg/s^2)^2 s, NEES-tuned (docs/estimators-fusion.md)
-_BIAS_PSD_RAD2_S3 = _deg(2.5e-4) ** 2  # 0.015 deg/s/K x 1 K/min (section 1.7)
+# Jerk PSD. The articulation-acceleration spectrum of the simulated city routes (one-sided
+# S_a(f) ~ 20 (deg/s^2)^2/Hz at 0.3 Hz, falling as f^-2 to 1.5 Hz) fits white jerk of two-sided
+# PSD (6 deg/s^3)^2 s on average; manoeuvres are bursts well above that average, and (20
+# deg/s^3)^2 s keeps the rate consistent in them (NEES table in docs/estimators-fusion.md).
+# Steps of the acceleration (impacts) are handled by the gyro relock (gyro_relock_count).
+_JERK_PSD_RAD2_S5 = _deg(20.0) ** 2
+# In-run Gauss-Markov bias of each gyro (3 deg/h, 100 s): PSD 2 sigma^2 / tau, times 2 for the
+# difference -> (1.7e-4 deg/s/sqrt(s))^2.
+_BIAS_PSD_RAD2_S3 = _deg(1.7e-4) ** 2
+# Temperature part (tempco 0.015 deg/s/K per gyro, warm-up 15 K with tau 1200 s): the drift rate
+# starts at ~2.7e-4 deg/s^2 (1 sigma) and changes over ~1000 s: (1e-5 deg/s^2/sqrt(s))^2.
+_BIAS_RATE_PSD_RAD2_S5 = _deg(1.0e-5) ** 2
+_INITIAL_BIAS_RATE_SIGMA = _deg(5.0e-4)  # ~2 sigma of the warm-up drift rate of b
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,28 +311,55 @@ class AngleFusionParams:
     Parameters
     ----------
     primary_sigma_rad : float
-        Standard deviation of the primary angle sensor, rad. Default: 0.05 deg noise combined
-        with 0.022 deg quantisation (q / sqrt(12)), research note sections 1.4, 1.8, 3.1.
+        Standard deviation of the primary angle sensor's white error, rad. Default: 0.05 deg noise
+        combined with 0.022 deg quantisation (q / sqrt(12)), research note sections 1.4, 1.8, 3.1.
     primary_latency_s : float
         Age of a primary reading at its timestamp, s (default 2 ms, section 1.8).
+    primary_offset_sigma_rad : float
+        Stationary standard deviation of the primary's slowly varying error c (residual zeroing
+        offset and second-harmonic non-linearity), rad. Default sqrt(0.05^2 + 0.1^2/2) deg =
+        0.087 deg (post-commissioning residuals, ``docs/sensor-layer.md``; raw encoders are
+        several times worse, research note section 1.4).
+    primary_offset_length_rad : float
+        Joint travel over which c decorrelates (c is a Gauss-Markov process in travel), rad.
+        Default 2 rad: a harmonic A sin(2 gamma + phase) changes by at most 2 A per rad, and
+        with L = 2 rad the process spreads by sqrt(2 sigma_c^2 dgamma / L) = 0.035 deg over
+        10 deg of travel, the same as that bound.
     gyro_diff_sigma_radps : float
         Standard deviation of one omega1 - omega2 sample, rad/s. Default
         sqrt(2) * 0.014 deg/s/sqrt(Hz) * sqrt(100 Hz) = 0.198 deg/s (sections 1.2, 1.7, 3.1).
+    yaw_rate_filter_s : float
+        Time constant of the low-pass that turns each unit's yaw rate into the regressor of its
+        scale-factor error, s (uses earlier samples only).
+    alignment_half_window_rad : float
+        Half width w/2 of the alignment detector's window, rad (0.35 deg, section 1.8): the angle
+        at an event is +-w/2 (edge-triggered switch).
     alignment_sigma_rad : float
-        Standard deviation of the angle at an alignment event, rad; a +-0.35 deg window taken as
-        uniform gives 0.2 deg (section 3.3).
+        Repeatability of the detector's trip angle, rad (0.05 deg [E]).
     alignment_latency_s : float
         Age of an alignment event at its timestamp, s (default 5 ms, section 1.8).
-    accel_psd_rad2_s3 : float
-        PSD q_a of the white angular acceleration driving gamma_dot, rad^2/s^3. Default
-        (2 deg/s^2)^2 s, chosen with NEES on simulated truth (section 3.6 and
+    jerk_psd_rad2_s5 : float
+        Two-sided PSD q_j of the white jerk driving gamma_ddot, rad^2/s^5. Default
+        (20 deg/s^3)^2 s: the average simulated articulation-acceleration spectrum fits
+        (6 deg/s^3)^2 s, manoeuvres need more; chosen with NEES (section 3.6,
         ``docs/estimators-fusion.md``).
     bias_psd_rad2_s3 : float
-        PSD q_b of the random walk of the gyro-difference bias, rad^2/s^3. Default
-        (2.5e-4 deg/s/sqrt(s))^2 from the gyro tempco and 1 K/min (section 1.7).
-    initial_angle_sigma_rad, initial_rate_sigma_radps, initial_bias_sigma_radps : float
-        Prior standard deviations of gamma (rad), gamma_dot (rad/s) and b (rad/s); the prior
-        mean is zero.
+        PSD q_b of the random-walk part of the gyro-difference bias, rad^2/s^3. Default
+        (1.7e-4 deg/s/sqrt(s))^2 from the in-run Gauss-Markov bias (3 deg/h, 100 s) of two gyros.
+    bias_rate_psd_rad2_s5 : float
+        PSD of the random walk of the bias drift rate b_dot, rad^2/s^5 (temperature-driven
+        drift: tempco 0.015 deg/s/K and the warm-up of section 1.7). Default
+        (1e-5 deg/s^2/sqrt(s))^2.
+    scale_psd_per_s : float
+        PSD of the random walk of each gyro's scale-factor error, 1/s (default (1e-5)^2 / s).
+    initial_angle_sigma_rad, initial_rate_sigma_radps, initial_accel_sigma_radps2 : float
+        Prior standard deviations of gamma (rad), gamma_dot (rad/s), gamma_ddot (rad/s^2).
+    initial_bias_sigma_radps, initial_bias_rate_sigma_radps2 : float
+        Prior standard deviations of b (rad/s) and b_dot (rad/s^2).
+    initial_scale_sigma : float
+        Prior standard deviation of each gyro's scale-factor error, dimensionless (1 %,
+        section 1.8). The prior mean of every state is zero; the prior of c is its stationary
+        sigma.
     output_period_s : float
         Spacing of the output grid t_k = k * output_period_s, s (default 0.01 s = 100 Hz).
     gyro_timeout_s : float
@@ -248,26 +373,53 @@ class AngleFusionParams:
         When a batch carries no ``t_end_s``, events are processed only up to
         max(min(last gyro t, last angle t), max(last gyro t, last angle t) - max_stream_skew_s),
         so the continuous streams may lag one another by up to this much between batches, s.
+    gyro_relock_count : int
+        This many consecutive gyro samples outside the gate are taken as a model mismatch (a
+        step of the articulation acceleration the jerk model did not expect), not as outliers:
+        the last one is applied after the rate, acceleration and angle variances are raised to
+        cover its innovation, so the gate cannot lock out the rate sensor, samples.
     faults : PrimaryFaultParams
         Thresholds of the primary-sensor fault detector.
     """
 
     primary_sigma_rad: float = _PRIMARY_SIGMA_RAD
     primary_latency_s: float = 0.002
+    primary_offset_sigma_rad: float = _PRIMARY_OFFSET_SIGMA_RAD
+    primary_offset_length_rad: float = 2.0
     gyro_diff_sigma_radps: float = _GYRO_DIFF_SIGMA_RADPS
-    alignment_sigma_rad: float = _ALIGNMENT_SIGMA_RAD
+    yaw_rate_filter_s: float = 0.05
+    alignment_half_window_rad: float = _deg(0.35)
+    alignment_sigma_rad: float = _deg(0.05)
     alignment_latency_s: float = 0.005
-    accel_psd_rad2_s3: float = _ACCEL_PSD_RAD2_S3
+    jerk_psd_rad2_s5: float = _JERK_PSD_RAD2_S5
     bias_psd_rad2_s3: float = _BIAS_PSD_RAD2_S3
+    bias_rate_psd_rad2_s5: float = _BIAS_RATE_PSD_RAD2_S5
+    scale_psd_per_s: float = 1.0e-10
     initial_angle_sigma_rad: float = _deg(30.0)
     initial_rate_sigma_radps: float = _deg(10.0)
+    initial_accel_sigma_radps2: float = _deg(10.0)
     initial_bias_sigma_radps: float = _deg(1.0)
+    initial_bias_rate_sigma_radps2: float = _INITIAL_BIAS_RATE_SIGMA
+    initial_scale_sigma: float = 0.01
     output_period_s: float = 0.01
     gyro_timeout_s: float = 0.05
     gyro_max_gap_s: float = 0.05
     alignment_min_interval_s: float = 1.0
     max_stream_skew_s: float = 0.1
+    gyro_relock_count: int = 3
     faults: PrimaryFaultParams = field(default_factory=PrimaryFaultParams)
+
+    _MAY_BE_ZERO = (
+        "primary_latency_s",
+        "alignment_latency_s",
+        "alignment_half_window_rad",
+        "primary_offset_sigma_rad",
+        "bias_psd_rad2_s3",
+        "bias_rate_psd_rad2_s5",
+        "scale_psd_per_s",
+        "initial_bias_rate_sigma_radps2",
+        "initial_scale_sigma",
+    )
 
     def __post_init__(self):
         for f in fields(self):
@@ -276,34 +428,60 @@ class AngleFusionParams:
             value = getattr(self, f.name)
             if not (isinstance(value, int | float) and math.isfinite(value)):
                 raise ParameterError(f"{f.name} must be a finite number, was {value!r}")
-            strictly_positive = not f.name.endswith("latency_s") and f.name != "bias_psd_rad2_s3"
-            if strictly_positive and value <= 0.0:
-                raise ParameterError(f"{f.name} must be > 0, was {value!r}")
-            if value < 0.0:
-                raise ParameterError(f"{f.name} must be >= 0, was {value!r}")
+            if value < 0.0 or (value == 0.0 and f.name not in self._MAY_BE_ZERO):
+                bound = ">= 0" if f.name in self._MAY_BE_ZERO else "> 0"
+                raise ParameterError(f"{f.name} must be {bound}, was {value!r}")
+        if not (isinstance(self.gyro_relock_count, int) and self.gyro_relock_count >= 1):
+            raise ParameterError(
+                f"gyro_relock_count must be an int >= 1, was {self.gyro_relock_count!r}"
+            )
         if not isinstance(self.faults, PrimaryFaultParams):
             raise ParameterError(
                 f"faults must be a PrimaryFaultParams, was {type(self.faults).__name__}"
             )
+
+    def initial_covariance(self) -> np.ndarray:
+        """Prior covariance of the state, shape (8, 8), SI units of :data:`STATE_NAMES`.
+
+        Diagonal; the prior of c is its stationary variance.
+        """
+        return np.diag(
+            [
+                self.initial_angle_sigma_rad**2,
+                self.initial_rate_sigma_radps**2,
+                self.initial_accel_sigma_radps2**2,
+                self.initial_bias_sigma_radps**2,
+                self.initial_bias_rate_sigma_radps2**2,
+                self.initial_scale_sigma**2,
+                self.initial_scale_sigma**2,
+                self.primary_offset_sigma_rad**2,
+            ]
+        )
 
     def as_vector(self) -> np.ndarray:
         """Pack the parameters for the compiled code.
 
         Returns
         -------
-        numpy.ndarray, shape (29,)
+        numpy.ndarray, shape (37,)
             Variances (rad^2, rad^2/s^2), PSDs, latencies and thresholds in the layout of the
             ``_P_*`` indices of this module; SI units throughout.
         """
         f = self.faults
         p = np.empty(_P_SIZE)
-        p[_P_Q_ACC] = self.accel_psd_rad2_s3
+        p[_P_Q_JERK] = self.jerk_psd_rad2_s5
         p[_P_Q_B] = self.bias_psd_rad2_s3
+        p[_P_Q_BDOT] = self.bias_rate_psd_rad2_s5
+        p[_P_Q_SCALE] = self.scale_psd_per_s
+        p[_P_OFFSET_VAR] = self.primary_offset_sigma_rad**2
+        p[_P_OFFSET_LENGTH] = self.primary_offset_length_rad
         p[_P_R_PRIMARY] = self.primary_sigma_rad**2
         p[_P_TAU_PRIMARY] = self.primary_latency_s
         p[_P_R_GYRO] = self.gyro_diff_sigma_radps**2
+        p[_P_YAW_TAU] = self.yaw_rate_filter_s
         p[_P_R_ALIGN] = self.alignment_sigma_rad**2
         p[_P_TAU_ALIGN] = self.alignment_latency_s
+        p[_P_ALIGN_HALF] = self.alignment_half_window_rad
         p[_P_GATE] = f.gate_nis
         p[_P_ALIGN_MIN_INTERVAL] = self.alignment_min_interval_s
         p[_P_GYRO_TIMEOUT] = self.gyro_timeout_s
@@ -326,71 +504,109 @@ class AngleFusionParams:
         p[_P_RECOVERY_Z] = f.recovery_z
         p[_P_REANCHOR_VAR] = f.reanchor_sigma_rad**2
         p[_P_RECOVERY_INCREMENT_K] = f.recovery_increment_sigmas
+        p[_P_ALIGN_RELOCK] = f.alignment_relock_count
+        p[_P_GYRO_RELOCK] = self.gyro_relock_count
         return p
 
 
 # ---------------------------------------------------------------------------------------------
-# Kalman-filter primitives (compiled path). P is a (3, 3) view into the float state.
+# Kalman-filter primitives (compiled path). P is an (N_X, N_X) view into the float state.
 
 
 @njit(cache=True)
-def _kf_predict(x, P, dt_s, q_acc, q_b):
-    """x <- F x, P <- F P F^T + Q for the model of section 3.1 (in place)."""
-    x[0] = x[0] + dt_s * x[1]
-    p00, p01, p02 = P[0, 0], P[0, 1], P[0, 2]
-    p10, p11, p12 = P[1, 0], P[1, 1], P[1, 2]
-    p20, p21 = P[2, 0], P[2, 1]
-    dt2 = dt_s * dt_s
-    P[0, 0] = p00 + dt_s * (p01 + p10) + dt2 * p11 + q_acc * dt2 * dt_s / 3.0
-    P[0, 1] = p01 + dt_s * p11 + q_acc * dt2 / 2.0
-    P[0, 2] = p02 + dt_s * p12
-    P[1, 0] = p10 + dt_s * p11 + q_acc * dt2 / 2.0
-    P[1, 1] = p11 + q_acc * dt_s
-    P[2, 0] = p20 + dt_s * p21
-    P[2, 2] = P[2, 2] + q_b * dt_s
+def _kf_predict(x, P, dt_s, p):
+    """x <- F x, P <- F P F^T + Q for the process model of the module docstring (in place).
+
+    F is applied as row and column operations (it differs from the identity in five entries).
+    """
+    # c is a Gauss-Markov process in joint travel: its correlation over this step follows the
+    # travel |gamma_dot| dt predicted by the current estimate.
+    phi = np.exp(-(abs(x[X_RATE]) * dt_s) / p[_P_OFFSET_LENGTH])
+    half_dt2 = 0.5 * dt_s * dt_s
+    x[X_ANGLE] = x[X_ANGLE] + dt_s * x[X_RATE] + half_dt2 * x[X_ACCEL]
+    x[X_RATE] = x[X_RATE] + dt_s * x[X_ACCEL]
+    x[X_BIAS] = x[X_BIAS] + dt_s * x[X_BIAS_RATE]
+    x[X_OFFSET] = phi * x[X_OFFSET]
+    for j in range(N_X):
+        P[X_ANGLE, j] += dt_s * P[X_RATE, j] + half_dt2 * P[X_ACCEL, j]
+        P[X_RATE, j] += dt_s * P[X_ACCEL, j]
+        P[X_BIAS, j] += dt_s * P[X_BIAS_RATE, j]
+        P[X_OFFSET, j] *= phi
+    for i in range(N_X):
+        P[i, X_ANGLE] += dt_s * P[i, X_RATE] + half_dt2 * P[i, X_ACCEL]
+        P[i, X_RATE] += dt_s * P[i, X_ACCEL]
+        P[i, X_BIAS] += dt_s * P[i, X_BIAS_RATE]
+        P[i, X_OFFSET] *= phi
+    q = p[_P_Q_JERK]
+    d2 = dt_s * dt_s
+    d3 = d2 * dt_s
+    q01 = q * (d2 * d2 / 8.0)
+    q02 = q * (d3 / 6.0)
+    q12 = q * (d2 / 2.0)
+    P[X_ANGLE, X_ANGLE] += q * (d3 * d2 / 20.0)
+    P[X_ANGLE, X_RATE] += q01
+    P[X_RATE, X_ANGLE] += q01
+    P[X_ANGLE, X_ACCEL] += q02
+    P[X_ACCEL, X_ANGLE] += q02
+    P[X_RATE, X_RATE] += q * (d3 / 3.0)
+    P[X_RATE, X_ACCEL] += q12
+    P[X_ACCEL, X_RATE] += q12
+    P[X_ACCEL, X_ACCEL] += q * dt_s
+    qd = p[_P_Q_BDOT]
+    qd01 = qd * (d2 / 2.0)
+    P[X_BIAS, X_BIAS] += qd * (d3 / 3.0) + p[_P_Q_B] * dt_s
+    P[X_BIAS, X_BIAS_RATE] += qd01
+    P[X_BIAS_RATE, X_BIAS] += qd01
+    P[X_BIAS_RATE, X_BIAS_RATE] += qd * dt_s
+    P[X_SCALE_FRONT, X_SCALE_FRONT] += p[_P_Q_SCALE] * dt_s
+    P[X_SCALE_REAR, X_SCALE_REAR] += p[_P_Q_SCALE] * dt_s
+    P[X_OFFSET, X_OFFSET] += p[_P_OFFSET_VAR] * (1.0 - phi * phi)
+    # The row and column passes round the two triangles differently: keep P exactly symmetric.
+    for i in range(N_X):
+        for j in range(i + 1, N_X):
+            m = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = m
+            P[j, i] = m
 
 
 @njit(cache=True)
-def _kf_innovation(x, P, h0, h1, h2, r, z):
-    """Innovation y = z - H x and its variance S = H P H^T + r for H = [h0, h1, h2]."""
-    y = z - (h0 * x[0] + h1 * x[1] + h2 * x[2])
+def _kf_innovation(x, P, h, r, z):
+    """Innovation y = z - h x and its variance S = h P h^T + r for one scalar measurement."""
+    y = z
     s = r
-    for i in range(3):
-        hi = h0 if i == 0 else (h1 if i == 1 else h2)
-        s += hi * (h0 * P[i, 0] + h1 * P[i, 1] + h2 * P[i, 2])
+    for i in range(N_X):
+        if h[i] != 0.0:
+            y -= h[i] * x[i]
+            acc = 0.0
+            for j in range(N_X):
+                acc += P[i, j] * h[j]
+            s += h[i] * acc
     return y, s
 
 
 @njit(cache=True)
-def _kf_update(x, P, h0, h1, h2, r, z):
-    """Scalar Kalman update with the Joseph form, as filterpy 2.0.0 ``update`` (in place).
+def _kf_update(x, P, h, r, z):
+    """Scalar Kalman update in the Joseph form, as filterpy 2.0.0 ``update`` (in place).
 
-    Written out with loops: numba's ``np.dot`` warns on non-contiguous views.
+    (I - k h) P (I - k h)^T + r k k^T is expanded to P - k ph^T - ph k^T + s k k^T with
+    ph = P h^T and s = h P h^T + r; it is the same matrix for any gain, keeps a symmetric P
+    exactly symmetric (each term is written symmetrically in i, j) and costs O(n^2), not O(n^3).
     """
-    h = (h0, h1, h2)
-    ph = np.empty(3)
-    for i in range(3):
-        ph[i] = P[i, 0] * h0 + P[i, 1] * h1 + P[i, 2] * h2
-    s = h0 * ph[0] + h1 * ph[1] + h2 * ph[2] + r
-    y = z - (h0 * x[0] + h1 * x[1] + h2 * x[2])
+    ph = np.zeros(N_X)
+    for i in range(N_X):
+        for j in range(N_X):
+            ph[i] += P[i, j] * h[j]
+    s = r
+    y = z
+    for i in range(N_X):
+        s += h[i] * ph[i]
+        y -= h[i] * x[i]
     k = ph / s
-    for i in range(3):
+    for i in range(N_X):
         x[i] += k[i] * y
-    a = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            a[i, j] = (1.0 if i == j else 0.0) - k[i] * h[j]
-    ap = np.zeros((3, 3))
-    for i in range(3):
-        for j in range(3):
-            for m in range(3):
-                ap[i, j] += a[i, m] * P[m, j]
-    for i in range(3):
-        for j in range(3):
-            acc = r * k[i] * k[j]
-            for m in range(3):
-                acc += ap[i, m] * a[j, m]
-            P[i, j] = acc
+    for i in range(N_X):
+        for j in range(N_X):
+            P[i, j] = P[i, j] - (k[i] * ph[j] + ph[i] * k[j]) + s * (k[i] * k[j])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -427,6 +643,7 @@ def _declare_fault(t_s, fault, p, sf, si, ring_rej, log_f, log_i, cursor):
     si[_I_STATUS] = _FAILED
     si[_I_FAULT] = fault
     si[_I_ALIGN_OK] = 0
+    si[_I_ALIGN_MISSES] = 0
     si[_I_N_FAULTS] += 1
     sf[_S_T_FAULT] = t_s
     sf[_S_DWELL_T0] = np.nan
@@ -438,7 +655,7 @@ def _declare_fault(t_s, fault, p, sf, si, ring_rej, log_f, log_i, cursor):
         # estimate instead of being gated out. Not after a JUMP (its samples fail the gate at
         # once), a NOISE burst (the few samples that pass are small, zero-mean errors) or a
         # DROPOUT (no samples).
-        sf[_S_P] = max(sf[_S_P], p[_P_REANCHOR_VAR])
+        sf[_PI_AA] = max(sf[_PI_AA], p[_P_REANCHOR_VAR])
 
 
 @njit(cache=True)
@@ -446,6 +663,7 @@ def _recover(t_s, sf, si, ring_rej, log_f, log_i, cursor):
     _log_event(t_s, _LOG_RECOVERED, si[_I_FAULT], log_f, log_i, cursor)
     si[_I_STATUS] = _OK
     si[_I_FAULT] = _F_NONE
+    si[_I_ALIGN_MISSES] = 0
     sf[_S_DWELL_T0] = np.nan
     _reset_tests(sf, si, ring_rej)
 
@@ -469,8 +687,42 @@ def _begin_event(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
 
 
 @njit(cache=True)
+def _gyro_regressors(t_s, w1, w2, p, sf):
+    """Scale-factor regressors of one gyro sample: the low-passed yaw rates *before* it.
+
+    Returns (w1f, w2f), rad/s, and advances the low-pass and its running integrals with the
+    sample (gaps longer than ``gyro_max_gap_s`` restart the low-pass at the sample).
+    """
+    t_prev = sf[_S_T_PREV_GYRO]
+    f1 = sf[_S_W1_FILT]
+    f2 = sf[_S_W2_FILT]
+    if np.isnan(f1) or np.isnan(t_prev) or t_s - t_prev > p[_P_GYRO_MAX_GAP]:
+        f1 = w1
+        f2 = w2
+        sf[_S_W1_FILT] = w1
+        sf[_S_W2_FILT] = w2
+        return f1, f2
+    dt_s = t_s - t_prev
+    sf[_S_W1_INT] += f1 * dt_s
+    sf[_S_W2_INT] += f2 * dt_s
+    a = 1.0 - np.exp(-dt_s / p[_P_YAW_TAU])
+    sf[_S_W1_FILT] = f1 + a * (w1 - f1)
+    sf[_S_W2_FILT] = f2 + a * (w2 - f2)
+    return f1, f2
+
+
+@njit(cache=True)
 def _on_gyro(t_s, z, y, s, p, sf, si):
-    """Gate one omega1 - omega2 sample and feed the stuck test's integral; True = use it."""
+    """Gate one gyro-difference sample and feed the stuck test's integral.
+
+    ``z`` is the difference corrected for the estimated scale errors (rad/s); the integral
+    therefore tracks the joint's motion plus the bias, which the users subtract.
+
+    Returns 0 (rejected), 1 (gated in) or 2 (the ``gyro_relock_count``-th rejection in a row:
+    use it after raising the variances of the rate to y^2, of the acceleration to (y / T)^2
+    and of the angle to (y T / 2)^2, T the duration of the rejected run, over which the
+    mismatch built up).
+    """
     si[_I_N_GYRO] += 1
     t_prev = sf[_S_T_PREV_GYRO]
     if not np.isnan(t_prev) and t_s - t_prev <= p[_P_GYRO_MAX_GAP]:
@@ -478,21 +730,69 @@ def _on_gyro(t_s, z, y, s, p, sf, si):
         sf[_S_GYRO_INT] += 0.5 * (z + sf[_S_Z_PREV_GYRO]) * dt_s
         sf[_S_GYRO_INT_VAR] += p[_P_R_GYRO] * dt_s * dt_s
         sf[_S_T_GYRO_INT] = t_s
+    dt_prev = t_s - t_prev if not np.isnan(t_prev) else 0.0
     sf[_S_T_PREV_GYRO] = t_s
     sf[_S_Z_PREV_GYRO] = z
     if y * y / s <= p[_P_GATE]:
         sf[_S_T_GYRO_ACCEPTED] = t_s
-        return True
-    si[_I_N_GYRO_REJECTED] += 1
-    return False
+        si[_I_GYRO_MISSES] = 0
+        return 1
+    if si[_I_GYRO_MISSES] == 0:
+        sf[_S_T_GYRO_MISS0] = t_s - dt_prev
+    si[_I_GYRO_MISSES] += 1
+    if si[_I_GYRO_MISSES] < p[_P_GYRO_RELOCK]:
+        si[_I_N_GYRO_REJECTED] += 1
+        return 0
+    run_s = max(t_s - sf[_S_T_GYRO_MISS0], 1e-3)
+    sf[_PI_RR] = max(sf[_PI_RR], y * y)
+    i_acc = _S_P + N_X * X_ACCEL + X_ACCEL
+    sf[i_acc] = max(sf[i_acc], (y / run_s) ** 2)
+    sf[_PI_AA] = max(sf[_PI_AA], (0.5 * y * run_s) ** 2)
+    si[_I_GYRO_MISSES] = 0
+    si[_I_N_GYRO_RELOCKS] += 1
+    sf[_S_T_GYRO_ACCEPTED] = t_s
+    return 2
 
 
 @njit(cache=True)
-def _on_alignment(t_s, y, s, p, sf, si, ring_rej, log_f, log_i, cursor):
-    """Alignment event: arbitration against the primary (section 3.3) and gating.
+def _alignment_measurement(p, sf):
+    """Value (rad) and variance (rad^2) of the angle at an alignment event (edge-triggered).
 
-    Returns 0 (ignore), 1 (update if gated in) or 2 (update without gate, because this event
-    has just convicted the primary, whose error the fused estimate may have absorbed).
+    The switch fires when |gamma| enters the +-w/2 window from outside, so the angle is the
+    window edge on the side the joint comes from: opposite to the rate's sign, or on the side
+    of the estimated angle. If neither is known to 3 sigma the event is the two-point
+    ambiguity +-w/2: mean 0, variance (w/2)^2 (added to the trip-angle repeatability).
+    """
+    half = p[_P_ALIGN_HALF]
+    r = p[_P_R_ALIGN]
+    if half == 0.0:
+        return 0.0, r
+    rate = sf[_S_X + X_RATE]
+    if abs(rate) > 3.0 * np.sqrt(sf[_PI_RR]):
+        return -half if rate > 0.0 else half, r
+    tau = p[_P_TAU_ALIGN]
+    h0, h1, h2 = 1.0, -tau, 0.5 * tau * tau
+    angle = h0 * sf[_S_X + X_ANGLE] + h1 * sf[_S_X + X_RATE] + h2 * sf[_S_X + X_ACCEL]
+    var = 0.0
+    for i in range(3):
+        hi = h0 if i == 0 else (h1 if i == 1 else h2)
+        for j in range(3):
+            hj = h0 if j == 0 else (h1 if j == 1 else h2)
+            var += hi * hj * sf[_S_P + N_X * i + j]
+    if abs(angle) > 3.0 * np.sqrt(var):
+        return half if angle > 0.0 else -half, r
+    return 0.0, r + half * half
+
+
+@njit(cache=True)
+def _on_alignment(t_s, z_a, r_a, y, s, p, sf, si, ring_rej, log_f, log_i, cursor):
+    """Alignment event: arbitration against the primary (section 3.3), gating and relock.
+
+    Returns 0 (ignore), 1 (update, gated in) or 2 (update without gate: the event has just
+    convicted the primary, whose error the fused estimate may have absorbed, or it is the
+    ``alignment_relock_count``-th consecutive gated-out event while the primary is not
+    trusted, i.e. the dead-reckoned estimate has diverged; the angle variance is raised to
+    the squared innovation first).
     """
     t_last = sf[_S_T_ALIGN_EVENT]
     if not np.isnan(t_last) and t_s - t_last < p[_P_ALIGN_MIN_INTERVAL]:
@@ -505,11 +805,11 @@ def _on_alignment(t_s, y, s, p, sf, si, ring_rej, log_f, log_i, cursor):
     forced = False
     t_z = sf[_S_T_Z_LAST]
     if not np.isnan(t_z) and t_s - t_z <= p[_P_ALIGN_PAIR_S]:
-        # Primary reading carried to the instant the detector saw gamma = 0.
+        # Primary reading carried to the instant the detector tripped, minus the trip angle.
         lag = (t_s - p[_P_TAU_ALIGN]) - (t_z - p[_P_TAU_PRIMARY])
-        residual = sf[_S_Z_LAST] + sf[_S_X + 1] * lag
+        residual = sf[_S_Z_LAST] + sf[_S_X + X_RATE] * lag - z_a
         sf[_S_ALIGN_RESIDUAL] = residual
-        limit = p[_P_ALIGN_CHECK_K] * np.sqrt(p[_P_R_PRIMARY] + p[_P_R_ALIGN]) + p[_P_ALIGN_TOL]
+        limit = p[_P_ALIGN_CHECK_K] * np.sqrt(p[_P_R_PRIMARY] + r_a) + p[_P_ALIGN_TOL]
         if trusted:
             if abs(residual) > p[_P_ALIGN_MAX_OFFSET]:
                 si[_I_N_ALIGN_REJECTED] += 1  # far too large for an offset: a spurious event
@@ -517,14 +817,26 @@ def _on_alignment(t_s, y, s, p, sf, si, ring_rej, log_f, log_i, cursor):
             if abs(residual) > limit:
                 _declare_fault(t_s, _F_DRIFT, p, sf, si, ring_rej, log_f, log_i, cursor)
                 # The fused angle followed the primary, so it is off by about the residual.
-                sf[_S_P] = max(sf[_S_P], residual * residual)
+                sf[_PI_AA] = max(sf[_PI_AA], residual * residual)
                 forced = True
         elif abs(residual) <= limit:
             si[_I_ALIGN_OK] = 1
+    if trusted and not forced:
+        si[_I_ALIGN_MISSES] = 0
     if forced:
         mode = 2
     elif y * y / s <= p[_P_GATE]:
+        si[_I_ALIGN_MISSES] = 0
         mode = 1
+    elif not trusted and abs(y) <= p[_P_ALIGN_MAX_OFFSET]:
+        si[_I_ALIGN_MISSES] += 1
+        if si[_I_ALIGN_MISSES] < p[_P_ALIGN_RELOCK]:
+            si[_I_N_ALIGN_REJECTED] += 1
+            return 0
+        si[_I_ALIGN_MISSES] = 0
+        si[_I_N_ALIGN_RELOCKS] += 1
+        sf[_PI_AA] = max(sf[_PI_AA], y * y)
+        mode = 2
     else:
         si[_I_N_ALIGN_REJECTED] += 1
         return 0
@@ -571,7 +883,7 @@ def _on_primary(t_s, z, y, s, p, sf, si, ring_y, ring_rej, log_f, log_i, cursor)
         sf[_S_RUN_ANCHOR] = z
         sf[_S_RUN_T0] = t_s
         sf[_S_RUN_GYRO_INT0] = sf[_S_GYRO_INT]
-        sf[_S_RUN_BIAS0] = sf[_S_X + 2]
+        sf[_S_RUN_BIAS0] = sf[_S_X + X_BIAS]
         si[_I_RUN_COUNT] = 1
     else:
         si[_I_RUN_COUNT] += 1
@@ -663,19 +975,23 @@ def _start_dwell(t_s, z, sf, si):
     sf[_S_REC_Z0] = z
     sf[_S_REC_G0] = sf[_S_GYRO_INT]
     sf[_S_REC_GVAR0] = sf[_S_GYRO_INT_VAR]
-    sf[_S_REC_B0] = sf[_S_X + 2]
-    sf[_S_REC_PBB0] = sf[_S_P + 8]
+    sf[_S_REC_B0] = sf[_S_X + X_BIAS]
+    sf[_S_REC_PBB0] = sf[_PI_BB]
     sf[_S_REC_TG0] = sf[_S_T_GYRO_INT]
     sf[_S_REC_T0_LAG] = sf[_S_T_GYRO_INT] - t_s
+    sf[_S_REC_W10] = sf[_S_W1_INT]
+    sf[_S_REC_W20] = sf[_S_W2_INT]
 
 
 @njit(cache=True)
 def _increment_consistent(t_s, z, p, sf):
-    """Primary increment over the dwell against the bias-corrected gyro-difference integral.
+    """Primary increment over the dwell against the corrected gyro-difference integral.
 
     Unlike the NIS against the fused estimate, this does not lose sensitivity while the fused
     angle is uncertain in fallback: a primary still drifting at 0.1 deg/s is 0.5 deg off after
-    5 s, against a few hundredths of a degree of gyro-integration noise.
+    5 s, against a few hundredths of a degree of gyro-integration noise. The bound adds the
+    uncertainty of the bias (times the span), of the scale errors (times the integrated yaw
+    rates) and the change of the primary's own slowly varying error over the travel.
     """
     t_g = sf[_S_T_GYRO_INT]
     if np.isnan(t_g) or np.isnan(sf[_S_REC_TG0]):
@@ -683,12 +999,19 @@ def _increment_consistent(t_s, z, p, sf):
     span = t_g - sf[_S_REC_TG0]
     gyro_increment = (sf[_S_GYRO_INT] - sf[_S_REC_G0]) - sf[_S_REC_B0] * span
     # The integral and the readings end at slightly different instants: bridge with the rate.
-    bridge = sf[_S_X + 1] * ((t_g - t_s) - sf[_S_REC_T0_LAG])
-    mismatch = (z - sf[_S_REC_Z0]) - gyro_increment + bridge
+    bridge = sf[_S_X + X_RATE] * ((t_g - t_s) - sf[_S_REC_T0_LAG])
+    dz = z - sf[_S_REC_Z0]
+    mismatch = dz - gyro_increment + bridge
+    i1 = sf[_S_W1_INT] - sf[_S_REC_W10]
+    i2 = sf[_S_W2_INT] - sf[_S_REC_W20]
     var = (
         2.0 * p[_P_R_PRIMARY]
         + (sf[_S_GYRO_INT_VAR] - sf[_S_REC_GVAR0])
         + sf[_S_REC_PBB0] * span * span
+        + sf[_PI_K11] * i1 * i1
+        + sf[_PI_K22] * i2 * i2
+        - 2.0 * sf[_PI_K12] * i1 * i2
+        + 2.0 * p[_P_OFFSET_VAR] * (1.0 - np.exp(-abs(dz) / p[_P_OFFSET_LENGTH]))
     )
     return abs(mismatch) <= p[_P_RECOVERY_INCREMENT_K] * np.sqrt(var)
 
@@ -731,15 +1054,17 @@ def _emit(t_s, p, sf, si, out_f, out_i, cursor):
     """Write one output row at the grid time t_s from the filter's current state."""
     n = cursor[0]
     out_f[n, 0] = t_s
-    out_f[n, 1] = sf[_S_X]
-    out_f[n, 2] = np.sqrt(sf[_S_P])
-    out_f[n, 3] = sf[_S_X + 1]
-    out_f[n, 4] = np.sqrt(sf[_S_P + 4])
-    out_f[n, 5] = sf[_S_X + 2]
-    out_f[n, 6] = np.sqrt(sf[_S_P + 8])
+    out_f[n, 1] = sf[_S_X + X_ANGLE]
+    out_f[n, 2] = np.sqrt(sf[_PI_AA])
+    out_f[n, 3] = sf[_S_X + X_RATE]
+    out_f[n, 4] = np.sqrt(sf[_PI_RR])
+    out_f[n, 5] = sf[_S_X + X_BIAS]
+    out_f[n, 6] = np.sqrt(sf[_PI_BB])
     out_f[n, 7] = sf[_S_LAST_NIS]
     out_f[n, 8] = t_s - sf[_S_T_ALIGN_ACCEPTED]  # NaN until the first alignment event
-    for j in range(9):
+    for j in range(N_X):
+        out_f[n, _OUT_STATE + j] = sf[_S_X + j]
+    for j in range(N_X * N_X):
         out_f[n, _OUT_COV + j] = sf[_S_P + j]
     status = si[_I_STATUS]
     sources = 0
@@ -760,7 +1085,7 @@ def _emit(t_s, p, sf, si, out_f, out_i, cursor):
 
 @njit(cache=True)
 def _run_events_compiled(
-    ev_t, ev_kind, ev_z, p, sf, si, ring_y, ring_rej, out_f, out_i, log_f, log_i, cursor
+    ev_t, ev_kind, ev_z, ev_z2, p, sf, si, ring_y, ring_rej, out_f, out_i, log_f, log_i, cursor
 ):
     """Process a merged, time-ordered batch of events (the compiled fast path).
 
@@ -770,75 +1095,119 @@ def _run_events_compiled(
         Event times, s, non-decreasing.
     ev_kind : ndarray of int64, shape (n,)
         ``EV_GYRO``, ``EV_ALIGNMENT``, ``EV_PRIMARY`` or ``EV_OUTPUT``.
-    ev_z : ndarray, shape (n,)
-        omega1 - omega2 (rad/s) for gyro events, the reading (rad) for primary events,
+    ev_z, ev_z2 : ndarray, shape (n,)
+        Gyro events: omega1 and omega2 (rad/s); primary events: the reading (rad) and 0;
         ignored otherwise.
     p, sf, si, ring_y, ring_rej : ndarray
         Parameters and state (modified in place).
     out_f, out_i, log_f, log_i, cursor : ndarray
         Output rows, fault-event log and their fill counters (modified in place).
     """
-    x = sf[_S_X : _S_X + 3]
-    P = sf[_S_P : _S_P + 9].reshape((3, 3))
-    q_acc = p[_P_Q_ACC]
-    q_b = p[_P_Q_B]
-    r_p, tau_p = p[_P_R_PRIMARY], p[_P_TAU_PRIMARY]
-    r_g = p[_P_R_GYRO]
-    r_a, tau_a = p[_P_R_ALIGN], p[_P_TAU_ALIGN]
+    x = sf[_S_X : _S_X + N_X]
+    P = sf[_S_P : _S_P + N_X * N_X].reshape((N_X, N_X))
+    tau_p, tau_a = p[_P_TAU_PRIMARY], p[_P_TAU_ALIGN]
+    r_p, r_g = p[_P_R_PRIMARY], p[_P_R_GYRO]
+    h_p = np.zeros(N_X)
+    h_p[X_ANGLE] = 1.0
+    h_p[X_RATE] = -tau_p
+    h_p[X_ACCEL] = 0.5 * tau_p * tau_p
+    h_p[X_OFFSET] = 1.0
+    h_g = np.zeros(N_X)
+    h_g[X_RATE] = 1.0
+    h_g[X_BIAS] = 1.0
+    h_a = np.zeros(N_X)
+    h_a[X_ANGLE] = 1.0
+    h_a[X_RATE] = -tau_a
+    h_a[X_ACCEL] = 0.5 * tau_a * tau_a
     for i in range(ev_t.size):
         t_s = ev_t[i]
         kind = ev_kind[i]
         z = ev_z[i]
-        _kf_predict(x, P, _event_dt(t_s, sf), q_acc, q_b)
+        _kf_predict(x, P, _event_dt(t_s, sf), p)
         _begin_event(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
         if kind == EV_GYRO:
-            if np.isfinite(z):
-                y, s = _kf_innovation(x, P, 0.0, 1.0, 1.0, r_g, z)
-                if _on_gyro(t_s, z, y, s, p, sf, si):
-                    _kf_update(x, P, 0.0, 1.0, 1.0, r_g, z)
+            z2 = ev_z2[i]
+            if np.isfinite(z) and np.isfinite(z2):
+                w1f, w2f = _gyro_regressors(t_s, z, z2, p, sf)
+                h_g[X_SCALE_FRONT] = w1f
+                h_g[X_SCALE_REAR] = -w2f
+                d = z - z2
+                y, s = _kf_innovation(x, P, h_g, r_g, d)
+                corrected = d - x[X_SCALE_FRONT] * w1f + x[X_SCALE_REAR] * w2f
+                if _on_gyro(t_s, corrected, y, s, p, sf, si) > 0:
+                    _kf_update(x, P, h_g, r_g, d)
             else:
                 si[_I_N_GYRO_INVALID] += 1
         elif kind == EV_PRIMARY:
             if np.isfinite(z):
-                y, s = _kf_innovation(x, P, 1.0, -tau_p, 0.0, r_p, z)
+                y, s = _kf_innovation(x, P, h_p, r_p, z)
                 if _on_primary(t_s, z, y, s, p, sf, si, ring_y, ring_rej, log_f, log_i, cursor):
-                    _kf_update(x, P, 1.0, -tau_p, 0.0, r_p, z)
+                    _kf_update(x, P, h_p, r_p, z)
             else:
                 si[_I_N_PRIMARY_INVALID] += 1
         elif kind == EV_ALIGNMENT:
-            y, s = _kf_innovation(x, P, 1.0, -tau_a, 0.0, r_a, 0.0)
-            if _on_alignment(t_s, y, s, p, sf, si, ring_rej, log_f, log_i, cursor) > 0:
-                _kf_update(x, P, 1.0, -tau_a, 0.0, r_a, 0.0)
+            z_a, r_a = _alignment_measurement(p, sf)
+            y, s = _kf_innovation(x, P, h_a, r_a, z_a)
+            mode = _on_alignment(t_s, z_a, r_a, y, s, p, sf, si, ring_rej, log_f, log_i, cursor)
+            if mode > 0:
+                _kf_update(x, P, h_a, r_a, z_a)
         else:
             _emit(t_s, p, sf, si, out_f, out_i, cursor)
 
 
+def _transition(dt_s: float, phi: float) -> np.ndarray:
+    """F of the process model (module docstring), shape (N_X, N_X)."""
+    f_mat = np.eye(N_X)
+    f_mat[X_ANGLE, X_RATE] = dt_s
+    f_mat[X_ANGLE, X_ACCEL] = 0.5 * dt_s * dt_s
+    f_mat[X_RATE, X_ACCEL] = dt_s
+    f_mat[X_BIAS, X_BIAS_RATE] = dt_s
+    f_mat[X_OFFSET, X_OFFSET] = phi
+    return f_mat
+
+
+def _process_noise(dt_s: float, phi: float, p: np.ndarray) -> np.ndarray:
+    """Q of the process model from filterpy's continuous white-noise blocks, shape (N_X, N_X)."""
+    q_mat = np.zeros((N_X, N_X))
+    kin = slice(X_ANGLE, X_ACCEL + 1)
+    bias = slice(X_BIAS, X_BIAS_RATE + 1)
+    q_mat[kin, kin] = Q_continuous_white_noise(3, dt_s, p[_P_Q_JERK])
+    q_mat[bias, bias] = Q_continuous_white_noise(2, dt_s, p[_P_Q_BDOT])
+    q_mat[X_BIAS, X_BIAS] += p[_P_Q_B] * dt_s
+    q_mat[X_SCALE_FRONT, X_SCALE_FRONT] = p[_P_Q_SCALE] * dt_s
+    q_mat[X_SCALE_REAR, X_SCALE_REAR] = p[_P_Q_SCALE] * dt_s
+    q_mat[X_OFFSET, X_OFFSET] = p[_P_OFFSET_VAR] * (1.0 - phi * phi)
+    return q_mat
+
+
 def _run_events_filterpy(
-    ev_t, ev_kind, ev_z, p, sf, si, ring_y, ring_rej, out_f, out_i, log_f, log_i, cursor
+    ev_t, ev_kind, ev_z, ev_z2, p, sf, si, ring_y, ring_rej, out_f, out_i, log_f, log_i, cursor
 ):
     """The same pass as :func:`_run_events_compiled` with filterpy 2.0.0 doing the filtering.
 
-    This is the reference implementation (about 40 us per event): predict with explicit F and
-    Q (``Q_continuous_white_noise``), innovation and S computed before the update for the gate
-    (filterpy has none, section 3.4), ``update`` with a (1, 1) column-vector z and explicit H, R
-    (section 3.8). ``log_likelihood`` / ``mahalanobis`` are never touched.
+    This is the reference implementation: predict with an explicit F and Q (filterpy's
+    ``Q_continuous_white_noise`` blocks), innovation and S computed before the update for the
+    gate (filterpy has none, section 3.4), ``update`` with a (1, 1) column-vector z and explicit
+    (1, N_X) H and scalar R (section 3.8). ``log_likelihood`` / ``mahalanobis`` are never
+    touched.
     """
-    kf = KalmanFilter(dim_x=3, dim_z=1)
-    kf.x = sf[_S_X : _S_X + 3].reshape(3, 1).copy()
-    kf.P = sf[_S_P : _S_P + 9].reshape(3, 3).copy()
-    q_acc, q_b = p[_P_Q_ACC], p[_P_Q_B]
-    h_primary = np.array([[1.0, -p[_P_TAU_PRIMARY], 0.0]])
-    h_gyro = np.array([[0.0, 1.0, 1.0]])
-    h_align = np.array([[1.0, -p[_P_TAU_ALIGN], 0.0]])
-    r_p, r_g, r_a = p[_P_R_PRIMARY], p[_P_R_GYRO], p[_P_R_ALIGN]
+    kf = KalmanFilter(dim_x=N_X, dim_z=1)
+    kf.x = sf[_S_X : _S_X + N_X].reshape(N_X, 1).copy()
+    kf.P = sf[_S_P : _S_P + N_X * N_X].reshape(N_X, N_X).copy()
+    tau_p, tau_a = p[_P_TAU_PRIMARY], p[_P_TAU_ALIGN]
+    h_primary = np.zeros((1, N_X))
+    h_primary[0, [X_ANGLE, X_RATE, X_ACCEL, X_OFFSET]] = [1.0, -tau_p, 0.5 * tau_p * tau_p, 1.0]
+    h_align = np.zeros((1, N_X))
+    h_align[0, [X_ANGLE, X_RATE, X_ACCEL]] = [1.0, -tau_a, 0.5 * tau_a * tau_a]
+    r_p, r_g = p[_P_R_PRIMARY], p[_P_R_GYRO]
 
     def sync():
-        sf[_S_X : _S_X + 3] = kf.x[:, 0]
-        sf[_S_P : _S_P + 9] = kf.P.ravel()
+        sf[_S_X : _S_X + N_X] = kf.x[:, 0]
+        sf[_S_P : _S_P + N_X * N_X] = kf.P.ravel()
 
     def pull():
-        # A fault declaration may re-open P's angle variance (``_declare_fault``).
-        kf.P = sf[_S_P : _S_P + 9].reshape(3, 3).copy()
+        # A fault declaration or a relock may re-open variances in P.
+        kf.P = sf[_S_P : _S_P + N_X * N_X].reshape(N_X, N_X).copy()
 
     def innovation(h, r, z):
         y = z - (h @ kf.x).item()
@@ -850,19 +1219,28 @@ def _run_events_filterpy(
         kind = int(ev_kind[i])
         z = float(ev_z[i])
         dt_s = float(_event_dt(t_s, sf))
-        f_mat = np.array([[1.0, dt_s, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-        q_mat = np.zeros((3, 3))
-        q_mat[:2, :2] = Q_continuous_white_noise(2, dt_s, q_acc)
-        q_mat[2, 2] = q_b * dt_s
-        kf.predict(F=f_mat, Q=q_mat)
+        # c's correlation over the step follows the travel predicted by the current estimate.
+        phi = math.exp(-(abs(float(kf.x[X_RATE, 0])) * dt_s) / p[_P_OFFSET_LENGTH])
+        kf.predict(F=_transition(dt_s, phi), Q=_process_noise(dt_s, phi, p))
         sync()
         _begin_event(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
         pull()
         if kind == EV_GYRO:
-            if math.isfinite(z):
-                y, s = innovation(h_gyro, r_g, z)
-                if _on_gyro(t_s, z, y, s, p, sf, si):
-                    kf.update(np.array([[z]]), R=r_g, H=h_gyro)
+            z2 = float(ev_z2[i])
+            if math.isfinite(z) and math.isfinite(z2):
+                w1f, w2f = _gyro_regressors(t_s, z, z2, p, sf)
+                h_gyro = np.zeros((1, N_X))
+                h_gyro[0, [X_RATE, X_BIAS, X_SCALE_FRONT, X_SCALE_REAR]] = [1.0, 1.0, w1f, -w2f]
+                d = z - z2
+                y, s = innovation(h_gyro, r_g, d)
+                corrected = (
+                    d - float(kf.x[X_SCALE_FRONT, 0]) * w1f + float(kf.x[X_SCALE_REAR, 0]) * w2f
+                )
+                mode = _on_gyro(t_s, corrected, y, s, p, sf, si)
+                if mode == 2:
+                    pull()
+                if mode > 0:
+                    kf.update(np.array([[d]]), R=r_g, H=h_gyro)
                     sync()
             else:
                 si[_I_N_GYRO_INVALID] += 1
@@ -877,11 +1255,12 @@ def _run_events_filterpy(
             else:
                 si[_I_N_PRIMARY_INVALID] += 1
         elif kind == EV_ALIGNMENT:
-            y, s = innovation(h_align, r_a, 0.0)
-            mode = _on_alignment(t_s, y, s, p, sf, si, ring_rej, log_f, log_i, cursor)
+            z_a, r_a = _alignment_measurement(p, sf)
+            y, s = innovation(h_align, r_a, z_a)
+            mode = _on_alignment(t_s, z_a, r_a, y, s, p, sf, si, ring_rej, log_f, log_i, cursor)
             pull()
             if mode > 0:
-                kf.update(np.array([[0.0]]), R=r_a, H=h_align)
+                kf.update(np.array([[z_a]]), R=r_a, H=h_align)
                 sync()
         else:
             _emit(t_s, p, sf, si, out_f, out_i, cursor)
@@ -892,6 +1271,8 @@ _BACKENDS = {"compiled": _run_events_compiled, "filterpy": _run_events_filterpy}
 
 # ---------------------------------------------------------------------------------------------
 # Streaming wrapper.
+
+_STATE_VERSION = 2  # 2: eight-state filter (version 1 had three states)
 
 
 @dataclass(frozen=True, slots=True)
@@ -907,7 +1288,7 @@ class FusionOutput:
     rate_radps, rate_sigma_radps : ndarray, shape (n,)
         Articulation rate and its standard deviation, rad/s.
     bias_radps, bias_sigma_radps : ndarray, shape (n,)
-        Bias of omega1 - omega2 and its standard deviation, rad/s.
+        Bias of omega1 - omega2 (at zero yaw rate) and its standard deviation, rad/s.
     nis : ndarray, shape (n,)
         NIS of the last primary sample in the interval (t_{k-1}, t_k] (NaN if none),
         dimensionless; computed for rejected samples and while FAILED as well.
@@ -919,9 +1300,11 @@ class FusionOutput:
         :class:`~articulation.signal.angle_faults.PrimaryStatus`.
     fault : ndarray of int, shape (n,)
         :class:`~articulation.signal.angle_faults.PrimaryFault` while FAILED / RECOVERING.
-    covariance : ndarray, shape (n, 3, 3)
-        State covariance P of [gamma, gamma_dot, b] (rad^2, rad^2/s, rad^2/s^2 blocks), e.g.
-        for NEES or for bounds on combinations of the states.
+    state : ndarray, shape (n, 8)
+        The whole state x in the order of :data:`STATE_NAMES` (SI units of those names).
+    covariance : ndarray, shape (n, 8, 8)
+        State covariance P in the same order (products of those units), e.g. for NEES or for
+        bounds on combinations of the states.
     event_t_s : ndarray, shape (m,)
         Times at which a fault was detected or a recovery decided, s.
     event_kind : ndarray of int, shape (m,)
@@ -942,6 +1325,7 @@ class FusionOutput:
     sources: np.ndarray
     status: np.ndarray
     fault: np.ndarray
+    state: np.ndarray
     covariance: np.ndarray
     event_t_s: np.ndarray
     event_kind: np.ndarray
@@ -981,7 +1365,8 @@ def _make_output(out_f, out_i, log_f, log_i) -> FusionOutput:
     columns.update({name: out_i[:, j].copy() for j, name in enumerate(_OUT_INT_COLUMNS)})
     return FusionOutput(
         **columns,
-        covariance=out_f[:, _OUT_COV:].reshape(-1, 3, 3).copy(),
+        state=out_f[:, _OUT_STATE:_OUT_COV].copy(),
+        covariance=out_f[:, _OUT_COV:].reshape(-1, N_X, N_X).copy(),
         event_t_s=log_f.copy(),
         event_kind=log_i[:, 0].copy(),
         event_fault=log_i[:, 1].copy(),
@@ -1007,7 +1392,7 @@ def _check_times(t_s: np.ndarray, key: str) -> None:
         raise DataError(f"batch[{key!r}] must be non-decreasing")
 
 
-def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Validate one input batch and flatten it into (time, kind, value) events.
 
     Parameters
@@ -1025,15 +1410,16 @@ def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         Event times, s, channel by channel (not merged).
     kind : ndarray of int64, shape (n,)
         Event kinds (``EV_*``).
-    z : ndarray, shape (n,)
-        The reading (rad), omega1 - omega2 (rad/s, eq 6) or 0 for alignment events.
+    z, z2 : ndarray, shape (n,)
+        Primary: the reading (rad) and 0; gyro: omega1 and omega2 (rad/s; their difference is
+        the articulation rate, eq 6); alignment: 0 and 0.
     """
     if not isinstance(batch, dict):
         raise DataError(f"batch must be a dict of arrays, was {type(batch).__name__}")
     unknown = set(batch) - _BATCH_KEYS - {"t_end_s"}
     if unknown:
         raise DataError(f"batch has unknown keys {sorted(unknown)}; known: {sorted(_BATCH_KEYS)}")
-    parts_t, parts_kind, parts_z = [], [], []
+    parts_t, parts_kind, parts_z, parts_z2 = [], [], [], []
     if "angle_t_s" in batch or "angle_rad" in batch:
         if not ("angle_t_s" in batch and "angle_rad" in batch):
             raise DataError("batch needs both 'angle_t_s' and 'angle_rad'")
@@ -1046,6 +1432,7 @@ def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         parts_t.append(t_a)
         parts_kind.append(np.full(t_a.size, EV_PRIMARY, dtype=np.int64))
         parts_z.append(z_a)
+        parts_z2.append(np.zeros(t_a.size))
     gyro_keys = ("gyro_t_s", "omega1_radps", "omega2_radps")
     if any(k in batch for k in gyro_keys):
         missing = [k for k in gyro_keys if k not in batch]
@@ -1061,16 +1448,23 @@ def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         _check_times(t_g, "gyro_t_s")
         parts_t.append(t_g)
         parts_kind.append(np.full(t_g.size, EV_GYRO, dtype=np.int64))
-        parts_z.append(w1 - w2)  # articulation rate (paper eq 6), plus the bias difference
+        parts_z.append(w1)
+        parts_z2.append(w2)
     if "alignment_t_s" in batch:
         t_e = _as_1d(batch, "alignment_t_s")
         _check_times(t_e, "alignment_t_s")
         parts_t.append(t_e)
         parts_kind.append(np.full(t_e.size, EV_ALIGNMENT, dtype=np.int64))
         parts_z.append(np.zeros(t_e.size))
+        parts_z2.append(np.zeros(t_e.size))
     if not parts_t:
-        return np.empty(0), np.empty(0, dtype=np.int64), np.empty(0)
-    return np.concatenate(parts_t), np.concatenate(parts_kind), np.concatenate(parts_z)
+        return np.empty(0), np.empty(0, dtype=np.int64), np.empty(0), np.empty(0)
+    return (
+        np.concatenate(parts_t),
+        np.concatenate(parts_kind),
+        np.concatenate(parts_z),
+        np.concatenate(parts_z2),
+    )
 
 
 class AngleFusion:
@@ -1090,7 +1484,7 @@ class AngleFusion:
     params : AngleFusionParams, optional
         Noise model and detector settings (defaults: research note section 1.8 / 3).
     backend : {"compiled", "filterpy"}
-        ``"compiled"`` (numba, the monitor's path) or ``"filterpy"`` (reference, ~40 us/event).
+        ``"compiled"`` (numba, the monitor's path) or ``"filterpy"`` (reference, slow).
     """
 
     def __init__(self, params: AngleFusionParams | None = None, *, backend: str = "compiled"):
@@ -1108,15 +1502,11 @@ class AngleFusion:
     def _reset(self) -> None:
         prm = self.params
         self._sf = np.full(_SF_SIZE, np.nan)
-        self._sf[_S_X : _S_X + 3] = 0.0
-        self._sf[_S_P : _S_P + 9] = np.diag(
-            [
-                prm.initial_angle_sigma_rad**2,
-                prm.initial_rate_sigma_radps**2,
-                prm.initial_bias_sigma_radps**2,
-            ]
-        ).ravel()
+        self._sf[_S_X : _S_X + N_X] = 0.0
+        self._sf[_S_P : _S_P + N_X * N_X] = prm.initial_covariance().ravel()
         self._sf[_S_GYRO_INT] = 0.0
+        self._sf[_S_W1_INT] = 0.0
+        self._sf[_S_W2_INT] = 0.0
         self._sf[_S_GYRO_INT_VAR] = 0.0
         self._sf[_S_CUSUM_POS] = 0.0
         self._sf[_S_CUSUM_NEG] = 0.0
@@ -1128,6 +1518,7 @@ class AngleFusion:
         self._pending_t = np.empty(0)
         self._pending_kind = np.empty(0, dtype=np.int64)
         self._pending_z = np.empty(0)
+        self._pending_z2 = np.empty(0)
         self._last_gyro_t = math.nan
         self._last_angle_t = math.nan
         self._explicit_end_s = -math.inf
@@ -1151,7 +1542,7 @@ class AngleFusion:
         FusionOutput
             Rows for the grid times that became processable with this batch (possibly none).
         """
-        t_new, kind_new, z_new = batch_events(batch)
+        t_new, kind_new, z_new, z2_new = batch_events(batch)
         if "t_end_s" in batch:
             t_end = float(batch["t_end_s"])
             if not math.isfinite(t_end):
@@ -1160,7 +1551,8 @@ class AngleFusion:
         late = (t_new < self._done_below_s) | (t_new <= self._done_through_s)
         if np.any(late):
             self._late += int(np.count_nonzero(late))
-            t_new, kind_new, z_new = t_new[~late], kind_new[~late], z_new[~late]
+            keep = ~late
+            t_new, kind_new, z_new, z2_new = t_new[keep], kind_new[keep], z_new[keep], z2_new[keep]
         for kind, attr in ((EV_GYRO, "_last_gyro_t"), (EV_PRIMARY, "_last_angle_t")):
             sel = t_new[kind_new == kind]
             if sel.size:
@@ -1170,6 +1562,7 @@ class AngleFusion:
             np.concatenate([self._pending_t, t_new]),
             np.concatenate([self._pending_kind, kind_new]),
             np.concatenate([self._pending_z, z_new]),
+            np.concatenate([self._pending_z2, z2_new]),
             self._implicit_horizon(),
             self._explicit_end_s,
         )
@@ -1224,7 +1617,7 @@ class AngleFusion:
             Restorable with :meth:`load_state_dict` or :meth:`from_state_dict`.
         """
         return {
-            "version": 1,
+            "version": _STATE_VERSION,
             "params_vector": self._p.copy(),
             "filter_state": self._sf.copy(),
             "int_state": self._si.copy(),
@@ -1233,6 +1626,7 @@ class AngleFusion:
             "pending_t_s": self._pending_t.copy(),
             "pending_kind": self._pending_kind.copy(),
             "pending_value": self._pending_z.copy(),
+            "pending_value2": self._pending_z2.copy(),
             "last_gyro_t_s": float(self._last_gyro_t),
             "last_angle_t_s": float(self._last_angle_t),
             "explicit_end_s": float(self._explicit_end_s),
@@ -1251,7 +1645,7 @@ class AngleFusion:
             As returned by :meth:`state_dict`.
         """
         try:
-            if state["version"] != 1:
+            if state["version"] != _STATE_VERSION:
                 raise ConfigError(f"unsupported state version {state['version']!r}")
             params_vector = np.asarray(state["params_vector"], dtype=float)
             if params_vector.shape != self._p.shape or not np.array_equal(params_vector, self._p):
@@ -1272,8 +1666,9 @@ class AngleFusion:
                 np.array(state["pending_t_s"], dtype=float),
                 np.array(state["pending_kind"], dtype=np.int64),
                 np.array(state["pending_value"], dtype=float),
+                np.array(state["pending_value2"], dtype=float),
             ]
-            same_shape = pending[0].shape == pending[1].shape == pending[2].shape
+            same_shape = all(a.shape == pending[0].shape for a in pending)
             if not (pending[0].ndim == 1 and same_shape):
                 raise DimensionError("state's pending arrays must be 1-D of one length")
             scalars = {
@@ -1293,7 +1688,7 @@ class AngleFusion:
         self._si = loaded["int_state"]
         self._ring_y = loaded["ring_innovation"]
         self._ring_rej = loaded["ring_rejected"]
-        self._pending_t, self._pending_kind, self._pending_z = pending
+        self._pending_t, self._pending_kind, self._pending_z, self._pending_z2 = pending
         self._last_gyro_t = scalars["last_gyro_t_s"]
         self._last_angle_t = scalars["last_angle_t_s"]
         self._explicit_end_s = scalars["explicit_end_s"]
@@ -1331,14 +1726,12 @@ class AngleFusion:
             return (a if math.isnan(g) else g) - skew
         return max(min(g, a), max(g, a) - skew)
 
-    def _advance(self, t_all, kind_all, z_all, below_s, through_s) -> FusionOutput:
+    def _advance(self, t_all, kind_all, z_all, z2_all, below_s, through_s) -> FusionOutput:
         ready = (t_all < below_s) | (t_all <= through_s)
-        t_ev, kind_ev, z_ev = t_all[ready], kind_all[ready], z_all[ready]
-        self._pending_t, self._pending_kind, self._pending_z = (
-            t_all[~ready],
-            kind_all[~ready],
-            z_all[~ready],
-        )
+        t_ev, kind_ev, z_ev, z2_ev = t_all[ready], kind_all[ready], z_all[ready], z2_all[ready]
+        wait = ~ready
+        self._pending_t, self._pending_kind = t_all[wait], kind_all[wait]
+        self._pending_z, self._pending_z2 = z_all[wait], z2_all[wait]
         period = self.params.output_period_s
         if self._next_tick < 0 and t_ev.size:
             self._next_tick = math.ceil(float(t_ev.min()) / period)
@@ -1359,8 +1752,9 @@ class AngleFusion:
         t_ev = np.concatenate([t_ev, ticks])
         kind_ev = np.concatenate([kind_ev, np.full(ticks.size, EV_OUTPUT, dtype=np.int64)])
         z_ev = np.concatenate([z_ev, np.zeros(ticks.size)])
+        z2_ev = np.concatenate([z2_ev, np.zeros(ticks.size)])
         order = np.lexsort((np.arange(t_ev.size), kind_ev, t_ev))
-        t_ev, kind_ev, z_ev = t_ev[order], kind_ev[order], z_ev[order]
+        t_ev, kind_ev, z_ev, z2_ev = t_ev[order], kind_ev[order], z_ev[order], z2_ev[order]
 
         out_f = np.empty((ticks.size, _N_OUT_FLOAT))
         out_i = np.empty((ticks.size, len(_OUT_INT_COLUMNS)), dtype=np.int64)
@@ -1372,6 +1766,7 @@ class AngleFusion:
             np.ascontiguousarray(t_ev),
             np.ascontiguousarray(kind_ev),
             np.ascontiguousarray(z_ev),
+            np.ascontiguousarray(z2_ev),
             self._p,
             self._sf,
             self._si,

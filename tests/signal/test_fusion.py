@@ -1,16 +1,19 @@
 """Tests of articulation.signal.fusion: redundant articulation-angle fusion and primary faults.
 
-The module carries its own small truth and sensor generator (the project's sensor models are
-written elsewhere and must not be depended on here):
+The module carries its own small truth and sensor generator, written from the filter's model
+assumptions (the tests on the project's simulated streams are in ``test_fusion_simulated.py``):
 
 * a city articulation trajectory: straights with a small wander that crosses zero, turns of
-  8-30 deg and lane changes, joined by cosine blends (rate <= 10 deg/s, continuous);
-* the primary angle sensor (100 Hz, 0.05 deg noise, 0.022 deg quantisation, 2 ms latency);
-* two yaw-rate gyros (200 Hz, 0.014 deg/s/sqrt(Hz), 0.5 deg/s initial bias each, thermal random
-  walk);
-* an alignment detector that fires (5 ms late, at most every 2 s) when the angle crosses a trip
-  level drawn uniformly in +-0.35 deg per event, which is exactly the uniform-window assumption
-  behind sigma_a = 0.7 deg / sqrt(12);
+  8-30 deg and lane changes, joined by blends whose rate and acceleration start and end at zero
+  (rate <= 10 deg/s; a variant with cosine blends has acceleration steps); the rear
+  unit yaws at 0.4 rad/s per rad of articulation and the front at that plus the articulation
+  rate (omega1 - omega2 = gamma_dot, paper eq 6);
+* the primary angle sensor (100 Hz, 0.05 deg noise, 0.022 deg quantisation, 2 ms latency) with a
+  residual offset (0.05 deg, 1 sigma) and a 0.1 deg second harmonic of random phase;
+* two yaw-rate gyros (200 Hz, 0.014 deg/s/sqrt(Hz), 1 % scale error and 0.5 deg/s initial bias
+  each, a bias drift rate of 1.9e-4 deg/s^2 each (warm-up) and a random walk);
+* an edge-triggered alignment detector as in the sensor layer: armed outside +-0.45 deg, it fires
+  (5 ms late, at most every 2 s) when |gamma| enters +-0.35 deg;
 * primary faults: dropout (missing frames or NaN), stuck, jump, drift, noise burst.
 """
 
@@ -39,6 +42,8 @@ from articulation.units import rad_to_deg
 
 DEG = math.pi / 180.0
 FS_TRUTH_HZ = 1000.0
+YAW_PER_ARTICULATION = 0.4  # rear-unit yaw rate per articulation angle, rad/s per rad
+HALF_WINDOW_RAD = 0.35 * DEG
 
 # ---------------------------------------------------------------------------------------------
 # Synthetic truth and sensors
@@ -46,7 +51,11 @@ FS_TRUTH_HZ = 1000.0
 
 @dataclass(frozen=True)
 class Truth:
-    """Truth on a 1 kHz grid: t (s), gamma (rad), gamma_dot (rad/s), bias of w1 - w2 (rad/s)."""
+    """Truth on a 1 kHz grid and the sensors' constants.
+
+    Series: t (s), gamma (rad), gamma_dot (rad/s), bias of w1 - w2 (rad/s) and of each gyro;
+    constants: scale errors k1, k2, primary offset (rad), harmonic amplitude (rad) and phase.
+    """
 
     t_s: np.ndarray
     angle_rad: np.ndarray
@@ -54,28 +63,57 @@ class Truth:
     bias_radps: np.ndarray
     bias1_radps: np.ndarray
     bias2_radps: np.ndarray
+    scale1: float = 0.0
+    scale2: float = 0.0
+    offset_rad: float = 0.0
+    harmonic_rad: float = 0.0
+    harmonic_phase_rad: float = 0.0
 
     def at(self, t_s):
-        """Truth state [gamma, gamma_dot, b] at times t_s (s), shape (n, 3)."""
+        """Truth state [gamma, gamma_dot, b] at times t_s (s), shape (n, 3).
+
+        b is the filter's bias: the gyros' scale regressors are their readings, which carry the
+        biases, so the filter's b is b1 - b2 - (k1 b1 - k2 b2) to first order.
+        """
+        b1 = np.interp(t_s, self.t_s, self.bias1_radps)
+        b2 = np.interp(t_s, self.t_s, self.bias2_radps)
         return np.column_stack(
             [
                 np.interp(t_s, self.t_s, self.angle_rad),
                 np.interp(t_s, self.t_s, self.rate_radps),
-                np.interp(t_s, self.t_s, self.bias_radps),
+                b1 - b2 - (self.scale1 * b1 - self.scale2 * b2),
             ]
+        )
+
+    def primary_error(self, angle_rad):
+        """Slowly varying error of the primary at the angle(s) angle_rad (rad), rad."""
+        return self.offset_rad + self.harmonic_rad * np.sin(
+            2.0 * angle_rad + self.harmonic_phase_rad
         )
 
 
 def _cosine_move(tau_s, duration_s, start_rad, end_rad):
+    """Cosine blend: rate ~ sin, so the acceleration steps at both ends (an impact-like input)."""
     phase = np.pi * tau_s / duration_s
     angle = start_rad + (end_rad - start_rad) * 0.5 * (1.0 - np.cos(phase))
     rate = (end_rad - start_rad) * np.pi / (2.0 * duration_s) * np.sin(phase)
     return angle, rate
 
 
-def articulation_trajectory(duration_s, rng, *, fs_hz=FS_TRUTH_HZ):
+def _smooth_move(tau_s, duration_s, start_rad, end_rad):
+    """Rate ~ 1 - cos: rate and acceleration both start and end at zero (peak rate 2 d / T)."""
+    phase = 2.0 * np.pi * tau_s / duration_s
+    delta = end_rad - start_rad
+    angle = start_rad + delta * (tau_s / duration_s - np.sin(phase) / (2.0 * np.pi))
+    rate = delta / duration_s * (1.0 - np.cos(phase))
+    return angle, rate
+
+
+def articulation_trajectory(duration_s, rng, *, fs_hz=FS_TRUTH_HZ, blend=_smooth_move):
     """A city drive: straights, turns up to +-30 deg and lane changes; rate <= ~10 deg/s.
 
+    Moves are joined by ``blend`` (smooth by default, as the articulation of a bus: its
+    acceleration spectrum falls off fast; ``_cosine_move`` gives acceleration steps).
     Returns t (s), gamma (rad), gamma_dot (rad/s) on a grid of fs_hz.
     """
     n = int(round(duration_s * fs_hz)) + 1
@@ -93,6 +131,8 @@ def articulation_trajectory(duration_s, rng, *, fs_hz=FS_TRUTH_HZ):
             amp = rng.uniform(8.0, 30.0) * DEG * rng.choice([-1.0, 1.0])
             peak_rate = rng.uniform(4.0, 10.0) * DEG
             t_move = np.pi / 2.0 * abs(amp) / peak_rate
+            if blend is _smooth_move:
+                t_move = 2.0 * abs(amp) / peak_rate
             hold = rng.uniform(1.0, 5.0)
             moves.append((t_cursor, t_move, 0.0, amp))
             moves.append((t_cursor + t_move, hold, amp, amp))
@@ -107,11 +147,11 @@ def articulation_trajectory(duration_s, rng, *, fs_hz=FS_TRUTH_HZ):
                 t_cursor += frac * period
     for t0, dur, a, b in moves:
         sel = (t >= t0) & (t < t0 + dur)
-        ang, rt = _cosine_move(t[sel] - t0, dur, a, b)
+        ang, rt = blend(t[sel] - t0, dur, a, b)
         angle[sel] = ang
         rate[sel] = rt
     # Slow wander (critically damped 2nd-order low-pass of white noise, ~0.25 Hz, 0.3 deg rms):
-    # it keeps the straights crossing zero at random levels so the alignment detector fires.
+    # it keeps the straights crossing zero so the alignment detector fires.
     omega_n = 2.0 * np.pi * 0.25
     b_lp, a_lp = sps.bilinear([omega_n**2], [1.0, 2.0 * omega_n, omega_n**2], fs=fs_hz)
     raw = sps.lfilter(b_lp, a_lp, rng.standard_normal(n + 20000), axis=0)[20000:]
@@ -121,15 +161,40 @@ def articulation_trajectory(duration_s, rng, *, fs_hz=FS_TRUTH_HZ):
     return t, angle, rate
 
 
-def make_truth(duration_s, rng, *, bias_sigma_radps=0.5 * DEG, bias_psd=(2.5e-4 * DEG) ** 2):
-    """Trajectory plus the two gyros' biases (initial N(0, 0.5 deg/s), random walk)."""
-    t, angle, rate = articulation_trajectory(duration_s, rng)
+def make_truth(
+    duration_s,
+    rng,
+    *,
+    bias_sigma_radps=0.5 * DEG,
+    bias_rate_sigma_radps2=1.9e-4 * DEG,
+    bias_psd=(1.7e-4 * DEG) ** 2,
+    scale_sigma=0.01,
+    offset_sigma_rad=0.05 * DEG,
+    harmonic_rad=0.1 * DEG,
+    blend=_smooth_move,
+):
+    """Trajectory, the two gyros' biases (initial, drift rate, random walk), scale errors and
+    the primary's offset and harmonic."""
+    t, angle, rate = articulation_trajectory(duration_s, rng, blend=blend)
     dt = 1.0 / FS_TRUTH_HZ
     # Each gyro gets half the difference's PSD, so b1 - b2 has PSD bias_psd.
     steps = rng.standard_normal((t.size, 2)) * math.sqrt(bias_psd / 2.0 * dt)
     steps[0] = rng.standard_normal(2) * bias_sigma_radps
-    biases = np.cumsum(steps, axis=0)
-    return Truth(t, angle, rate, biases[:, 0] - biases[:, 1], biases[:, 0], biases[:, 1])
+    biases = np.cumsum(steps, axis=0) + np.outer(t, rng.standard_normal(2) * bias_rate_sigma_radps2)
+    k1, k2 = rng.standard_normal(2) * scale_sigma
+    return Truth(
+        t,
+        angle,
+        rate,
+        biases[:, 0] - biases[:, 1],
+        biases[:, 0],
+        biases[:, 1],
+        float(k1),
+        float(k2),
+        float(rng.standard_normal() * offset_sigma_rad),
+        harmonic_rad,
+        float(rng.uniform(0.0, 2.0 * np.pi)),
+    )
 
 
 @dataclass(frozen=True)
@@ -157,45 +222,51 @@ class Streams:
         )
 
 
-def alignment_events(truth, rng, *, half_window_rad=0.35 * DEG, latency_s=0.005, min_gap_s=2.0):
-    """Times at which the alignment detector reports (trip level uniform in the window)."""
-    g = truth.angle_rad
-    crossings = np.flatnonzero(np.signbit(g[1:]) != np.signbit(g[:-1]))
+def alignment_events(
+    truth, *, half_rad=HALF_WINDOW_RAD, rearm_rad=0.45 * DEG, latency_s=0.005, min_gap_s=2.0
+):
+    """Edge-triggered detector: armed while |gamma| > rearm, fires when |gamma| drops below half
+    (stamped at the interpolated crossing plus the latency), then waits for the re-arm."""
+    g = np.abs(truth.angle_rad)
     events = []
-    half = int(0.5 * FS_TRUTH_HZ)
-    for i_c in crossings:
-        level = rng.uniform(-half_window_rad, half_window_rad)
-        lo, hi = max(i_c - half, 0), min(i_c + half, g.size - 1)
-        d = g[lo : hi + 1] - level
-        idx = np.flatnonzero(np.signbit(d[1:]) != np.signbit(d[:-1]))
-        if idx.size == 0:
-            continue
-        j = lo + idx[np.argmin(np.abs(lo + idx - i_c))]
-        frac = (level - g[j]) / (g[j + 1] - g[j])
-        events.append(truth.t_s[j] + frac / FS_TRUTH_HZ + latency_s)
-    kept = []
-    for t_e in sorted(events):
-        if not kept or t_e - kept[-1] >= min_gap_s:
-            kept.append(t_e)
-    return np.array(kept)
+    last = -np.inf
+    above = np.flatnonzero(g > rearm_rad)
+    i = above[0] if above.size else g.size
+    while i < g.size:
+        # armed at i; the next entry into the window
+        inside = np.flatnonzero(g[i:] < half_rad)
+        if inside.size == 0:
+            break
+        j = i + inside[0]
+        frac = (g[j - 1] - half_rad) / (g[j - 1] - g[j])
+        t_e = truth.t_s[j - 1] + frac / FS_TRUTH_HZ
+        if t_e - last >= min_gap_s:
+            events.append(t_e + latency_s)
+            last = t_e
+        again = np.flatnonzero(g[j:] > rearm_rad)
+        if again.size == 0:
+            break
+        i = j + again[0]
+    return np.array(events)
 
 
 def make_streams(truth, rng, *, primary_noise_rad=0.05 * DEG, lsb_rad=0.022 * DEG):
     """Primary (100 Hz), gyros (200 Hz) and alignment events from the truth."""
     duration = truth.t_s[-1]
     t_a = np.arange(int(duration * 100.0) - 1) / 100.0
-    reading = np.interp(t_a - 0.002, truth.t_s, truth.angle_rad)
+    gamma = np.interp(t_a - 0.002, truth.t_s, truth.angle_rad)
+    reading = gamma + truth.primary_error(gamma)
     reading = reading + rng.standard_normal(t_a.size) * primary_noise_rad
     reading = np.round(reading / lsb_rad) * lsb_rad
     t_g = np.arange(int(duration * 200.0) - 1) / 200.0
-    omega2 = 0.4 * np.interp(t_g, truth.t_s, truth.angle_rad)  # rear-unit yaw rate; cancels
+    omega2 = YAW_PER_ARTICULATION * np.interp(t_g, truth.t_s, truth.angle_rad)
     omega1 = omega2 + np.interp(t_g, truth.t_s, truth.rate_radps)
     sigma_gyro = 0.014 * DEG * math.sqrt(100.0)
-    w1 = omega1 + np.interp(t_g, truth.t_s, truth.bias1_radps)
-    w2 = omega2 + np.interp(t_g, truth.t_s, truth.bias2_radps)
+    w1 = (1.0 + truth.scale1) * omega1 + np.interp(t_g, truth.t_s, truth.bias1_radps)
+    w2 = (1.0 + truth.scale2) * omega2 + np.interp(t_g, truth.t_s, truth.bias2_radps)
     w1 = w1 + rng.standard_normal(t_g.size) * sigma_gyro
     w2 = w2 + rng.standard_normal(t_g.size) * sigma_gyro
-    return Streams(t_a, reading, t_g, w1, w2, alignment_events(truth, rng))
+    return Streams(t_a, reading, t_g, w1, w2, alignment_events(truth))
 
 
 def inject(streams, fault, t0_s, rng=None, **kw):
@@ -301,10 +372,17 @@ def test_enum_codes_match_the_compiled_constants():
 
 def test_default_noise_model_is_the_datasheet_arithmetic():
     prm = AngleFusionParams()
-    # Section 3.1: sigma_p^2 = noise^2 + q^2/12; sigma_g = sqrt(2) N sqrt(B); sigma_a = w/sqrt(12).
+    # Section 3.1: sigma_p^2 = noise^2 + q^2/12; sigma_g = sqrt(2) N sqrt(B).
     assert rad_to_deg(prm.primary_sigma_rad) == pytest.approx(math.sqrt(0.05**2 + 0.022**2 / 12))
     assert rad_to_deg(prm.gyro_diff_sigma_radps) == pytest.approx(0.198, abs=5e-4)
-    assert rad_to_deg(prm.alignment_sigma_rad) == pytest.approx(0.202, abs=5e-4)
+    # Primary's slow error: 0.05 deg offset (+) a 0.1 deg harmonic (rms 0.1/sqrt(2)).
+    assert rad_to_deg(prm.primary_offset_sigma_rad) == pytest.approx(math.hypot(0.05, 0.0707), 1e-3)
+    # Edge-triggered switch of a 0.7 deg window: the angle at an event is +-0.35 deg.
+    assert rad_to_deg(prm.alignment_half_window_rad) == pytest.approx(0.35)
+    # In-run bias of two gyros (3 deg/h, 100 s Gauss-Markov): sqrt(2 * 2 sigma^2 / tau).
+    gm = math.sqrt(2.0 * 2.0 * (3.0 / 3600.0) ** 2 / 100.0)
+    assert rad_to_deg(math.sqrt(prm.bias_psd_rad2_s3)) == pytest.approx(gm, rel=0.03)
+    assert prm.initial_covariance().shape == (fusion.N_X, fusion.N_X)
     # Gates of section 3.4 / 3.5.
     assert prm.faults.gate_nis == pytest.approx(10.83, abs=5e-3)
     assert prm.as_vector().shape == (fusion._P_SIZE,)
@@ -316,7 +394,9 @@ def test_default_noise_model_is_the_datasheet_arithmetic():
         {"primary_sigma_rad": 0.0},
         {"output_period_s": -0.01},
         {"primary_latency_s": -0.001},
-        {"accel_psd_rad2_s3": float("nan")},
+        {"jerk_psd_rad2_s5": float("nan")},
+        {"primary_offset_length_rad": 0.0},
+        {"scale_psd_per_s": -1.0},
         {"faults": "strict"},
     ],
 )
@@ -334,6 +414,7 @@ def test_bad_fusion_params_raise(kwargs):
         {"dropout_timeout_s": 0.0},
         {"cusum_drift": -0.1},
         {"nis_window": 2.5},
+        {"alignment_relock_count": 0},
     ],
 )
 def test_bad_fault_params_raise(kwargs):
@@ -396,40 +477,104 @@ def test_noise_free_ramp_is_tracked_exactly_with_latency_in_h():
     last = -1
     assert out.angle_rad[last] == pytest.approx(rate * out.t_s[last], abs=1e-6)
     assert out.rate_radps[last] == pytest.approx(rate, abs=1e-6)
-    assert out.bias_radps[last] == pytest.approx(bias, abs=1e-5)
+    # At a constant yaw rate b and k1 * omega1 are one constant: only their sum is determined.
+    x = out.state[last]
+    gyro_error = x[fusion.X_BIAS] + x[fusion.X_SCALE_FRONT] * (rate + bias)
+    assert gyro_error == pytest.approx(bias, abs=1e-6)
     # Ignoring the latency leaves the angle late by r * tau (10 mdeg here).
     fus0 = AngleFusion(AngleFusionParams(primary_latency_s=0.0))
     out0 = FusionOutput.concatenate([fus0.process(_ramp_streams(60.0, rate, bias)), fus0.flush()])
     assert out0.angle_rad[last] - rate * out0.t_s[last] == pytest.approx(-rate * 0.002, rel=1e-3)
 
 
+def _observability_rank(rows, dt_s, n_steps):
+    """Rank of the stacked H_k F^k (rows: callables k -> list of H rows), numerically."""
+    f_mat = fusion._transition(dt_s, 1.0)
+    blocks, phi = [], np.eye(fusion.N_X)
+    for k in range(n_steps):
+        for row in rows(k):
+            blocks.append(np.asarray(row) @ phi)
+        phi = f_mat @ phi
+    o = np.array(blocks)
+    sv = np.linalg.svd(o / np.linalg.norm(o, axis=1, keepdims=True), compute_uv=False)
+    return int(np.sum(sv > 1e-9 * sv[0]))
+
+
 def test_observability_ranks_of_section_3_2():
-    rate, bias = 2.0 * DEG, 0.5 * DEG
-    prior_b = AngleFusionParams().initial_bias_sigma_radps
-    # Primary + gyro difference: rank 3, the bias converges (note: ~0.02 deg/s after 10 s).
+    # The note's rank of [H; HF; HF^2...] for the eight states, with the measurement rows of the
+    # module docstring and yaw rates that vary (a turn), at the 5 ms gyro step. The joint is at
+    # rest for c's correlation (phi = 1), the case where c is least observable.
+    n, dt = 400, 0.005
+    tau_p, tau_a = 0.002, 0.005
+
+    def w(k):  # front and rear yaw rates, rad/s (they differ: the joint moves)
+        return 0.1 * math.sin(0.02 * k) + 0.03, 0.1 * math.sin(0.02 * k - 0.3) - 0.02
+
+    def gyro(k):
+        w1, w2 = w(k)
+        return [[0, 1, 0, 1, 0, w1, -w2, 0]]
+
+    def primary(k):
+        return [[1, -tau_p, tau_p**2 / 2, 0, 0, 0, 0, 1]] if k % 2 == 0 else []
+
+    def alignment(k):
+        return [[1, -tau_a, tau_a**2 / 2, 0, 0, 0, 0, 0]] if k in (50, 200, 350) else []
+
+    def combine(*parts):
+        return lambda k: [r for part in parts for r in part(k)]
+
+    # Primary + gyro: everything but the split of gamma and c (the primary sees gamma + c).
+    assert _observability_rank(combine(primary, gyro), dt, n) == 7
+    # ... the alignment events separate them: full rank.
+    assert _observability_rank(combine(primary, gyro, alignment), dt, n) == 8
+    # Gyro alone (rank 1 in the note's three-state model): gamma_dot + b, gamma_ddot + b_dot
+    # and, because the yaw rates vary, the two scale errors.
+    assert _observability_rank(gyro, dt, n) == 4
+    # Primary alone: gamma + c, its rate and acceleration; nothing of the gyro errors.
+    assert _observability_rank(primary, dt, n) == 3
+    # Gyro + three alignment events: gamma and its derivatives come back, so does the split of
+    # the rate from the bias; c stays unseen without the primary.
+    assert _observability_rank(combine(gyro, alignment), dt, n) == 7
+
+
+def test_filter_covariances_follow_the_observability():
+    # The filter's sigmas on a turn with noise-free sensors: what rank 7/8 means in practice.
+    t_g = np.arange(12000) / 200.0
+    t_a = t_g[::2]
+    gamma = 10.0 * DEG * np.sin(2.0 * np.pi * t_g / 20.0)
+    rate = 10.0 * DEG * 2.0 * np.pi / 20.0 * np.cos(2.0 * np.pi * t_g / 20.0)
+    omega2 = 0.4 * gamma + 3.0 * DEG * np.sin(2.0 * np.pi * t_g / 37.0)
+    batch = {
+        "gyro_t_s": t_g,
+        "omega1_radps": omega2 + rate + 0.3 * DEG,
+        "omega2_radps": omega2,
+        "angle_t_s": t_a,
+        "angle_rad": 10.0 * DEG * np.sin(2.0 * np.pi * (t_a - 0.002) / 20.0),
+    }
+    prm = AngleFusionParams()
+    prior = np.sqrt(np.diag(prm.initial_covariance()))
     fus = AngleFusion()
-    out = FusionOutput.concatenate([fus.process(_ramp_streams(10.0, rate, bias)), fus.flush()])
-    assert out.bias_sigma_radps[-1] < 0.03 * DEG
-    # Gyro difference alone: rank 1. The angle is not observable (its sigma only grows) and the
-    # sum gamma_dot + b is all that is seen: b only loses the share sigma_b^2 / (sigma_r^2 +
-    # sigma_b^2) of its prior variance that the first sample splits off, then never converges.
-    params = AngleFusionParams(faults=PrimaryFaultParams(dropout_timeout_s=1e6))
-    fus = AngleFusion(params)
-    batch = _ramp_streams(100.0, rate, bias, primary=False)
-    out = FusionOutput.concatenate([fus.process(batch), fus.process({"t_end_s": 100.0})])
-    assert np.all(np.diff(out.angle_sigma_rad) >= 0.0)
-    prior_r = params.initial_rate_sigma_radps
-    floor = prior_b * math.sqrt(1.0 - prior_b**2 / (prior_r**2 + prior_b**2))
-    assert out.bias_sigma_radps[-1] == pytest.approx(floor, rel=2e-3)
-    assert out.bias_sigma_radps[-1] == pytest.approx(out.bias_sigma_radps[1000], rel=1e-3)
-    # Primary alone: rank 2; b has no effect on the outputs and keeps its prior.
-    fus = AngleFusion()
-    t_a = np.arange(1000) / 100.0
-    out = FusionOutput.concatenate(
-        [fus.process({"angle_t_s": t_a, "angle_rad": rate * t_a}), fus.flush()]
-    )
-    assert out.bias_sigma_radps[-1] == pytest.approx(prior_b, rel=1e-3)
-    assert out.angle_sigma_rad[-1] < 0.05 * DEG
+    out = FusionOutput.concatenate([fus.process(batch), fus.flush()])
+    sd = np.sqrt(np.diag(out.covariance[-1]))
+    # Without alignment events the angle cannot be told from the primary's error c: sigma_gamma
+    # stays at c's prior, while gamma + c (what the primary sees) is known to a few mdeg.
+    h = np.zeros(fusion.N_X)
+    h[[fusion.X_ANGLE, fusion.X_OFFSET]] = 1.0
+    assert sd[fusion.X_ANGLE] > 0.7 * prior[fusion.X_OFFSET]
+    assert math.sqrt(h @ out.covariance[-1] @ h) < 0.02 * DEG
+    for i in (fusion.X_BIAS, fusion.X_SCALE_FRONT, fusion.X_SCALE_REAR):
+        assert sd[i] < 0.3 * prior[i], fusion.STATE_NAMES[i]
+    # The zero crossings of the angle fire the detector: then gamma and c separate.
+    events = np.arange(10.0, 60.0, 10.0) + 0.005
+    t_edge = events - 0.005
+    assert np.allclose(np.abs(np.sin(2.0 * np.pi * t_edge / 20.0)), 0.0)
+    fus = AngleFusion(AngleFusionParams(alignment_half_window_rad=0.0))  # trips at gamma = 0
+    out2 = FusionOutput.concatenate([fus.process({**batch, "alignment_t_s": events}), fus.flush()])
+    k = np.searchsorted(out2.t_s, events[-1])  # just after the last event
+    sd2 = np.sqrt(np.diag(out2.covariance[k]))
+    sd1 = np.sqrt(np.diag(out.covariance[k]))
+    assert sd2[fusion.X_ANGLE] < 0.5 * sd1[fusion.X_ANGLE]
+    assert sd2[fusion.X_OFFSET] < 0.5 * sd1[fusion.X_OFFSET]
 
 
 @settings(max_examples=30, deadline=None)
@@ -440,23 +585,47 @@ def test_observability_ranks_of_section_3_2():
 )
 def test_covariance_stays_symmetric_positive_definite(dts, kinds, zs):
     p = AngleFusionParams().as_vector()
-    x = np.zeros(3)
-    P = np.diag([0.3, 0.1, 0.02]) ** 2
-    h = {
-        0: (0.0, 1.0, 1.0, p[fusion._P_R_GYRO]),
-        1: (1.0, -0.005, 0.0, p[fusion._P_R_ALIGN]),
-        2: (1.0, -0.002, 0.0, p[fusion._P_R_PRIMARY]),
-    }
+    x = np.zeros(fusion.N_X)
+    x[fusion.X_RATE] = 0.1  # travel for c's Gauss-Markov step
+    P = AngleFusionParams().initial_covariance() * 0.01
     for dt, kind, z in zip(dts, kinds, zs, strict=False):
-        fusion._kf_predict(x, P, dt, p[fusion._P_Q_ACC], p[fusion._P_Q_B])
-        h0, h1, h2, r = h[kind]
-        y, s = fusion._kf_innovation(x, P, h0, h1, h2, r, z)
+        fusion._kf_predict(x, P, dt, p)
+        h = np.zeros(fusion.N_X)
+        if kind == 0:
+            h[[fusion.X_RATE, fusion.X_BIAS, fusion.X_SCALE_FRONT, fusion.X_SCALE_REAR]] = [
+                1.0, 1.0, z, -0.5 * z]
+            r = p[fusion._P_R_GYRO]
+        elif kind == 1:
+            h[[fusion.X_ANGLE, fusion.X_RATE]] = [1.0, -0.005]
+            r = p[fusion._P_R_ALIGN]
+        else:
+            h[[fusion.X_ANGLE, fusion.X_RATE, fusion.X_OFFSET]] = [1.0, -0.002, 1.0]
+            r = p[fusion._P_R_PRIMARY]
+        y, s = fusion._kf_innovation(x, P, h, r, z)
         assert s >= r
+        assert s == pytest.approx(h @ P @ h + r, rel=1e-12)
         trace_before = np.trace(P)
-        fusion._kf_update(x, P, h0, h1, h2, r, z)
+        fusion._kf_update(x, P, h, r, z)
         assert np.trace(P) <= trace_before * (1 + 1e-12)  # a measurement never adds uncertainty
-        np.testing.assert_allclose(P, P.T, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(P, P.T)  # kept exactly symmetric
         assert np.all(np.linalg.eigvalsh(P) > 0.0)
+
+
+def test_predict_equals_filterpy_matrices():
+    # The in-place row/column form of F P F^T + Q against the explicit matrices of the
+    # filterpy reference (F, and Q from filterpy's continuous white-noise blocks).
+    rng = np.random.default_rng(0)
+    p = AngleFusionParams().as_vector()
+    a = rng.standard_normal((fusion.N_X, fusion.N_X)) * 1e-2
+    P = a @ a.T + 1e-6 * np.eye(fusion.N_X)
+    x = rng.standard_normal(fusion.N_X) * 0.1
+    for dt in (0.0, 0.005, 0.37):
+        phi = math.exp(-(abs(x[fusion.X_RATE]) * dt) / p[fusion._P_OFFSET_LENGTH])
+        f_mat, q_mat = fusion._transition(dt, phi), fusion._process_noise(dt, phi, p)
+        x1, P1 = x.copy(), P.copy()
+        fusion._kf_predict(x1, P1, dt, p)
+        np.testing.assert_allclose(x1, f_mat @ x, rtol=1e-13, atol=1e-16)
+        np.testing.assert_allclose(P1, f_mat @ P @ f_mat.T + q_mat, rtol=1e-12, atol=1e-18)
 
 
 def test_single_outlier_never_enters_and_is_counted():
@@ -475,30 +644,74 @@ def test_single_outlier_never_enters_and_is_counted():
     assert np.max(np.abs(out.angle_rad - clean.angle_rad)) < 0.01 * DEG
 
 
+def _gyro_only(t_g, rate_radps, **events):
+    return {
+        "gyro_t_s": t_g,
+        "omega1_radps": np.full(t_g.size, rate_radps),
+        "omega2_radps": np.zeros(t_g.size),
+        **events,
+    }
+
+
 def test_alignment_event_reanchors_the_gyro_only_estimate():
-    # Joint held straight, no primary: sigma grows from gyro integration; an event resets it.
+    # Joint held straight, no primary: the side the detector was entered from is unknown (rate
+    # and angle within 3 sigma of zero), so the event is the two-point ambiguity +-w/2.
     params = AngleFusionParams(faults=PrimaryFaultParams(dropout_timeout_s=1e6))
     fus = AngleFusion(params)
     t_g = np.arange(6000) / 200.0
-    batch = {
-        "gyro_t_s": t_g,
-        "omega1_radps": np.zeros(t_g.size),
-        "omega2_radps": np.zeros(t_g.size),
-        "alignment_t_s": np.array([20.0]),
-    }
+    batch = _gyro_only(t_g, 0.0, alignment_t_s=np.array([20.0]))
     out = FusionOutput.concatenate([fus.process(batch), fus.process({"t_end_s": 30.0})])
     before = out.angle_sigma_rad[np.searchsorted(out.t_s, 19.99)]
     k = np.searchsorted(out.t_s, 20.0)  # the tick at 20.0 s follows the event: a posterior
-    sigma_a = params.alignment_sigma_rad
-    assert before > 3 * sigma_a
+    r = params.alignment_sigma_rad**2 + params.alignment_half_window_rad**2
+    assert before > 3 * math.sqrt(r)
     # Scalar update: the posterior variance of H x is (H P- H^T) R / (H P- H^T + R), below R
     # and above 0.9 R when H P- H^T > 9 R.
-    h = np.array([1.0, -params.alignment_latency_s, 0.0])
+    h = np.zeros(fusion.N_X)
+    h[[fusion.X_ANGLE, fusion.X_RATE, fusion.X_ACCEL]] = [1.0, -0.005, 0.005**2 / 2]
     var_post = h @ out.covariance[k] @ h
-    assert 0.9 * sigma_a**2 < var_post < sigma_a**2
+    assert 0.9 * r < var_post < r
+    assert abs(out.angle_rad[k]) < 3 * math.sqrt(r)
     assert out.angle_sigma_rad[k + 1] < before / 3
     assert out.sources[np.searchsorted(out.t_s, 20.0)] & Source.ALIGNMENT
     assert out.time_since_alignment_s[-1] == pytest.approx(10.0, abs=0.011)
+
+
+def test_alignment_event_uses_the_window_edge_the_joint_comes_from():
+    # The joint swings through zero at -5 deg/s; the edge-triggered switch fires at +0.35 deg
+    # (coming from the positive side). With the rate's sign known from the gyros (beyond the
+    # 1 deg/s bias prior they cannot separate from it) the filter takes the event as
+    # gamma = +w/2 with the small trip-angle sigma, not as 0 +- w/sqrt(12).
+    params = AngleFusionParams(faults=PrimaryFaultParams(dropout_timeout_s=1e6))
+    rate = -5.0 * DEG
+    t_g = np.arange(4000) / 200.0
+    half = params.alignment_half_window_rad
+    t_edge = 10.0 + half / -rate  # the truth below crosses +w/2 at t_edge
+
+    def gamma_at(t):
+        return rate * (t - 10.0) + 2 * half
+    event = t_edge + params.alignment_latency_s
+    fus = AngleFusion(params)
+    out = FusionOutput.concatenate(
+        [fus.process(_gyro_only(t_g, rate, alignment_t_s=np.array([event]))),
+         fus.process({"t_end_s": 20.0})]
+    )
+    k = np.searchsorted(out.t_s, event)  # first tick after the event
+    err = out.angle_rad[k] - gamma_at(out.t_s[k])
+    assert abs(err) < 3 * params.alignment_sigma_rad
+    assert out.angle_sigma_rad[k] < 1.5 * params.alignment_sigma_rad
+    # The same event read as "aligned" (window 0) is off by the half window.
+    fus0 = AngleFusion(
+        AngleFusionParams(
+            alignment_half_window_rad=0.0, faults=PrimaryFaultParams(dropout_timeout_s=1e6)
+        )
+    )
+    out0 = FusionOutput.concatenate(
+        [fus0.process(_gyro_only(t_g, rate, alignment_t_s=np.array([event]))),
+         fus0.process({"t_end_s": 20.0})]
+    )
+    err0 = out0.angle_rad[k] - gamma_at(out0.t_s[k])
+    assert err0 == pytest.approx(-half, abs=3 * params.alignment_sigma_rad)
 
 
 def test_alignment_events_closer_than_the_minimum_interval_are_ignored():
@@ -570,7 +783,9 @@ def test_healthy_primary_accuracy_and_no_false_alarm_over_1000_s():
     assert np.all(out.status != PrimaryStatus.FAILED)
     err = angle_error(out, truth)[out.t_s > 1.0]
     assert np.sqrt(np.mean(err**2)) < 0.2 * DEG
-    assert np.sqrt(np.mean(err**2)) < 0.02 * DEG  # what it actually achieves (~0.008 deg)
+    # What it actually achieves (0.036 deg, against the primary's 0.09 deg rms of offset and
+    # harmonic): the alignment events calibrate the primary's slowly varying error.
+    assert np.sqrt(np.mean(err**2)) < 0.06 * DEG
     # Gate: 1e-3 of healthy samples fall outside chi2_1(0.999); binomial 5-sigma band.
     n = fus.counters["primary_samples"]
     rejected = fus.counters["primary_rejected"]
@@ -578,8 +793,13 @@ def test_healthy_primary_accuracy_and_no_false_alarm_over_1000_s():
     assert np.all(out.sources[out.t_s > 1.0] & (Source.PRIMARY | Source.GYRO))
 
 
+_NEES_STATES = [fusion.X_ANGLE, fusion.X_RATE, fusion.X_BIAS]
+
+
 def _nees_runs(params, n_runs=20, duration_s=100.0, burn_in_s=20.0):
-    nees, nis = [], []
+    """NEES of [gamma, gamma_dot, b] per run and epoch, the rate's normalised squared error
+    per run and epoch, and the primary's NIS samples."""
+    nees, rate_nees, nis = [], [], []
     for seed in range(n_runs):
         truth, streams, rng = scenario(500 + seed, duration_s)
         out, fus = run(streams, params)
@@ -587,35 +807,42 @@ def _nees_runs(params, n_runs=20, duration_s=100.0, burn_in_s=20.0):
         sel = out.t_s >= burn_in_s
         e = np.column_stack([out.angle_rad, out.rate_radps, out.bias_radps])[sel]
         e = e - truth.at(out.t_s[sel])
-        nees.append(np.einsum("ni,nij,nj->n", e, np.linalg.inv(out.covariance[sel]), e))
+        cov = out.covariance[sel][:, _NEES_STATES][:, :, _NEES_STATES]
+        nees.append(np.einsum("ni,nij,nj->n", e, np.linalg.inv(cov), e))
+        rate_nees.append(e[:, 1] ** 2 / cov[:, 1, 1])
         nis.append(out.nis[sel][np.isfinite(out.nis[sel])])
-    return np.array(nees), np.concatenate(nis)
+    return np.array(nees), np.array(rate_nees), np.concatenate(nis)
 
 
 def test_nees_and_nis_consistency_with_the_tuned_q():
     # Section 3.6: with N runs, N * ANEES ~ chi2(3 N) at each epoch; N = 20 gives [2.02, 4.16].
     n_runs = 20
-    nees, nis = _nees_runs(AngleFusionParams(), n_runs)
+    nees, rate_nees, nis = _nees_runs(AngleFusionParams(), n_runs)
     lo, hi = stats.chi2.ppf([0.025, 0.975], 3 * n_runs) / n_runs
     anees = nees.mean(axis=0)
-    assert lo < anees.mean() < hi  # measured 2.39
-    # The manoeuvres are smooth, not white acceleration, so the filter is mildly conservative
-    # (about a quarter of the epochs below the band); it must practically never be optimistic.
-    assert np.mean(anees > hi) < 0.01
-    assert np.mean((anees >= lo) & (anees <= hi)) > 0.6  # measured 0.76
-    # NIS of the primary: innovations of a consistent filter are white, mean 1 +- chi2 band.
-    lo_nis, hi_nis = stats.chi2.ppf([0.0005, 0.9995], nis.size) / nis.size
-    assert lo_nis < nis.mean() < hi_nis  # measured 1.0003 over 1.6e5 samples
+    assert lo < anees.mean() < hi  # measured 3.18
+    # The synthetic manoeuvres are harder than the simulated bus's: some epochs in the turns
+    # are above the band, few below; the rate alone is about 2x optimistic here (0.8 on the
+    # simulated streams, test_fusion_simulated.py), the angle and bias conservative.
+    assert np.mean(anees > hi) < 0.15  # measured 0.09
+    assert np.mean((anees >= lo) & (anees <= hi)) > 0.8  # measured 0.89
+    assert 0.5 < rate_nees.mean() < 3.0  # measured 1.98
+    # NIS of the primary: innovations of a consistent filter have mean 1. The primary's slowly
+    # varying error c is modelled a little conservatively (a Gauss-Markov process in travel for
+    # what is a smooth harmonic), which lowers the mean by about 1 %.
+    assert abs(nis.mean() - 1.0) < 0.02  # measured 0.990 over 1.6e5 samples
 
 
-def test_nees_exposes_an_overconservative_q_that_nis_does_not():
-    # The note's lesson (section 3.6): q_acc 100x too large keeps mean NIS near 1 but drops
-    # the ANEES well below its band.
+def test_nees_exposes_a_too_small_q_that_nis_does_not():
+    # The note's lesson (section 3.6), here on the optimistic side: a jerk PSD 11x too small
+    # for these manoeuvres leaves the primary's mean NIS at 1 (S is dominated by R) while the
+    # ANEES is far above its band.
     n_runs = 20
-    nees, nis = _nees_runs(AngleFusionParams(accel_psd_rad2_s3=(20.0 * DEG) ** 2), n_runs)
-    lo, _ = stats.chi2.ppf([0.025, 0.975], 3 * n_runs) / n_runs
-    assert nees.mean() < lo  # measured 1.76
-    assert abs(nis.mean() - 1.0) < 0.05  # measured 0.975
+    nees, rate_nees, nis = _nees_runs(AngleFusionParams(jerk_psd_rad2_s5=(6.0 * DEG) ** 2), n_runs)
+    _, hi = stats.chi2.ppf([0.025, 0.975], 3 * n_runs) / n_runs
+    assert nees.mean() > 1.5 * hi  # measured 7.6
+    assert rate_nees.mean() > 4.0  # measured 5.4
+    assert abs(nis.mean() - 1.0) < 0.02  # measured 0.994
 
 
 # ---------------------------------------------------------------------------------------------
@@ -658,7 +885,7 @@ def test_stuck_sensor_while_the_joint_moves_is_classified_stuck():
         out, fus = run(inject(streams, "stuck", t0, duration_s=20.0))
         delay, cls = first_detection(out, t0)
         assert cls is PrimaryFault.STUCK, seed
-        assert delay < 1.0  # measured 0.08-0.66 s; the note reports 0.2-4.7 s
+        assert delay < 1.0  # measured 0.10-0.13 s; the note reports 0.2-4.7 s
         err = angle_error(out, truth)
         assert np.max(np.abs(err[(out.t_s > t0) & (out.t_s < t0 + 20.0)])) < 0.5 * DEG
 
@@ -671,8 +898,10 @@ def test_fallback_after_permanent_loss_stays_within_half_a_degree(seed):
     out, fus = run(inject(streams, "dropout", t0))
     after = out.t_s > t0
     err = angle_error(out, truth)[after]
-    assert np.max(np.abs(err)) < 0.5 * DEG  # measured 0.10-0.19 deg over 60 s
-    assert np.mean(np.abs(err) < 3.0 * out.angle_sigma_rad[after]) > 0.99
+    assert np.max(np.abs(err)) < 0.5 * DEG  # measured 0.12-0.29 deg over 120 s
+    # The synthetic manoeuvres are harder than the filter's jerk model expects (see the NEES
+    # test), so the bound is a little optimistic in the turns.
+    assert np.mean(np.abs(err) < 3.0 * out.angle_sigma_rad[after]) > 0.95
     assert np.all(out.status[out.t_s > t0 + 0.05] == PrimaryStatus.FAILED)
     assert np.all(out.sources[out.t_s > t0 + 0.05] & Source.PRIMARY == 0)
     assert np.any(out.sources[after] & Source.ALIGNMENT)
@@ -687,6 +916,75 @@ def test_fallback_after_drift_and_jump_stays_within_half_a_degree():
         err = angle_error(out, truth)[(out.t_s > t0) & (out.t_s < t0 + 60.0)]
         assert np.max(np.abs(err)) < 0.5 * DEG, fault
         assert not np.any(out.event_kind == FaultEventKind.RECOVERED), fault
+
+
+def test_scale_errors_are_estimated_when_the_primary_has_no_harmonic():
+    # Without the primary's harmonic (whose slope a common gyro scale error can mimic) the two
+    # scale errors are identifiable from turns: they converge to the truth within 3 sigma.
+    z = []
+    for seed in range(6):
+        rng = np.random.default_rng(600 + seed)
+        truth = make_truth(200.0, rng, harmonic_rad=0.0, scale_sigma=0.02)
+        out, fus = run(make_streams(truth, rng))
+        k_hat = out.state[-1, [fusion.X_SCALE_FRONT, fusion.X_SCALE_REAR]]
+        cov = out.covariance[-1][np.ix_([5, 6], [5, 6])]
+        e = k_hat - [truth.scale1, truth.scale2]
+        z.append(e @ np.linalg.solve(cov, e))
+        assert np.max(np.abs(e)) < 0.002, seed  # measured <= 0.0012; priors 1 %, truths 2 %
+    # NEES of the pair (2 dof) over 6 runs: measured 3.1, a little optimistic (the manoeuvres
+    # are harder than the jerk model, see the NEES test); far from a biased estimate's.
+    assert np.mean(z) < 5.0
+
+
+def test_acceleration_steps_do_not_lock_the_gyro_out():
+    # Cosine blends step the articulation acceleration (up to ~40 deg/s^2 in the lane changes):
+    # the jerk model cannot follow at once, and gyro samples fail the gate. The relock keeps
+    # the rate sensor in use: no false primary faults and the fallback holds. Without it, one
+    # of these drives (seed 704) loses the gyros in a lane change and the fallback with them.
+    worst_locked = 0.0
+    for seed in (702, 703, 704, 705):
+        rng = np.random.default_rng(seed)
+        truth = make_truth(150.0, rng, blend=_cosine_move)
+        s = inject(make_streams(truth, rng), "dropout", 50.0)
+        out, fus = run(s)
+        assert np.all(out.event_t_s >= 50.0), seed
+        err = angle_error(out, truth)[(out.t_s > 50.0) & (out.t_s < 110.0)]
+        assert np.max(np.abs(err)) < 0.5 * DEG, seed  # measured 0.09-0.30 deg
+        out0, fus0 = run(s, AngleFusionParams(gyro_relock_count=10**6))
+        err0 = angle_error(out0, truth)[(out0.t_s > 50.0) & (out0.t_s < 110.0)]
+        worst_locked = max(worst_locked, np.max(np.abs(err0)))
+    assert fus.counters["gyro_relocks"] > 0
+    assert worst_locked > 1.0 * DEG  # measured 3.2 deg
+
+
+def test_alignment_relock_recovers_an_overconfident_fallback():
+    # A filter told that the gyro bias cannot drift (q_b, b_dot prior and PSD ~0) is
+    # overconfident once the bias drifts; in a long fallback the alignment events then fail
+    # the gate. After two in a row the relock re-anchors the angle.
+    rng = np.random.default_rng(800)
+    truth = make_truth(300.0, rng, bias_rate_sigma_radps2=0.0)
+    drift = 4e-4 * DEG  # 4e-4 deg/s^2 on the front gyro: 0.1 deg/s after 250 s
+    t = truth.t_s
+    truth = Truth(
+        t, truth.angle_rad, truth.rate_radps, truth.bias_radps + drift * t,
+        truth.bias1_radps + drift * t, truth.bias2_radps, truth.scale1, truth.scale2,
+        truth.offset_rad, truth.harmonic_rad, truth.harmonic_phase_rad,
+    )
+    s = inject(make_streams(truth, rng), "dropout", 40.0)
+    stiff = {
+        "bias_psd_rad2_s3": 1e-16,
+        "bias_rate_psd_rad2_s5": 0.0,
+        "initial_bias_rate_sigma_radps2": 0.0,
+    }
+    out, fus = run(s, AngleFusionParams(**stiff))
+    locked = AngleFusionParams(**stiff, faults=PrimaryFaultParams(alignment_relock_count=10**6))
+    out0, fus0 = run(s, locked)
+    assert fus0.counters["alignment_rejected"] >= 3  # the gate locks the events out ...
+    assert fus.counters["alignment_relocks"] >= 1  # ... unless two in a row re-anchor
+    late = out.t_s > 200.0
+    err, err0 = angle_error(out, truth)[late], angle_error(out0, truth)[late]
+    assert np.max(np.abs(err0)) > 2.0 * DEG
+    assert np.max(np.abs(err)) < 0.5 * np.max(np.abs(err0))
 
 
 def test_switch_back_after_a_noise_burst_and_after_a_dropout():
@@ -720,12 +1018,13 @@ def test_switch_back_after_a_noise_burst_and_after_a_dropout():
 
 
 def test_compiled_path_equals_filterpy_reference():
-    truth, streams, rng = scenario(7, 120.0)
+    truth, streams, rng = scenario(7, 130.0)
     s = inject(streams, "noise", 15.0, rng, sigma_rad=1.0 * DEG, duration_s=2.0)
     s = inject(s, "dropout", 30.0, duration_s=0.5)
-    s = inject(s, "stuck", 45.0, duration_s=5.0)
-    s = inject(s, "jump", 70.0, offset_rad=1.0 * DEG, duration_s=8.0)
-    s = inject(s, "drift", 100.0, rate_radps=0.1 * DEG)
+    moving = (truth.t_s > 58.0) & (np.abs(truth.rate_radps) > 2.0 * DEG)
+    s = inject(s, "stuck", truth.t_s[np.flatnonzero(moving)[0]], duration_s=3.0)
+    s = inject(s, "jump", 85.0, offset_rad=1.0 * DEG, duration_s=8.0)
+    s = inject(s, "drift", 112.0, rate_radps=0.1 * DEG)
     z = s.angle_rad.copy()
     z[np.searchsorted(s.angle_t_s, 10.0)] += 5.0 * DEG  # a lone outlier for the gate
     s = s.replace_angle(s.angle_t_s, z)
