@@ -8,7 +8,9 @@ the run's timings (the only part that changes between identical runs).
 
 from __future__ import annotations
 
+import json
 import platform
+import signal
 import subprocess
 import sys
 from importlib import metadata
@@ -35,12 +37,13 @@ def versions() -> dict[str, str | None]:
 def git_commit(path: str | Path | None = None) -> dict | None:
     """``{"commit": sha, "dirty": bool}`` of the git tree holding ``path`` (default: this
     package's source), or None outside a git checkout or without git."""
-    where = Path(path) if path is not None else Path(__file__).resolve().parent
+    # the package directory: its files are the code that computed the results
+    where = Path(path) if path is not None else Path(__file__).resolve().parents[1]
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True,
                              text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "articulation"],
-                               cwd=where, capture_output=True, text=True, timeout=10,
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--",
+                                "."], cwd=where, capture_output=True, text=True, timeout=10,
                                check=True).stdout.strip() != ""
     except (OSError, subprocess.SubprocessError):
         return None
@@ -56,6 +59,8 @@ def manifest(spec, records: list[dict], timing: dict | None) -> dict:
             "versions": versions(), "python": sys.version.split()[0],
             "platform": platform.platform(), "git": git_commit(),
             "run": timing,
+            "code_of_records": sorted({json.dumps(r.get("code"), sort_keys=True)
+                                       for r in records}),
             "case_cpu_s_stored": sum((r.get("timing") or {}).get("cpu_s", 0.0)
                                      for r in records)}
 
@@ -67,6 +72,8 @@ def cmd_run(args) -> int:
 
     if args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, was {args.workers}")
+    # a terminated campaign unwinds (stopping its workers); every stored case stays valid
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     out = run_campaign(args.spec, args.out, workers=args.workers, scheduler=args.scheduler,
                        progress_stream=sys.stderr, max_cases=args.max_cases)
     print(f"campaign: {len(out['ran'])} cases run, {len(out['skipped'])} already done, "

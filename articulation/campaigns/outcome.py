@@ -606,10 +606,12 @@ def record_case(case, commissioning: dict, path) -> None:
                    int(commissioning["seq"]), phase=1, replicate=case.replicate)
     drive.on_update = lambda u: live.log_update(rec, u, mon.health(), layout)
     fault = case.fault_object()
-    for j in range(int(round(case.duration_s / case.drive.trip_s))):
-        drive.trip(j, trip_faults(fault, j * case.drive.trip_s, case.drive.trip_s))
-    rec.flush()
-    rec.disconnect()
+    try:
+        for j in range(int(round(case.duration_s / case.drive.trip_s))):
+            drive.trip(j, trip_faults(fault, j * case.drive.trip_s, case.drive.trip_s))
+        rec.flush()
+    finally:
+        rec.disconnect()
     os.replace(tmp, path)
 
 

@@ -164,7 +164,7 @@ class _Inline:
             f.set_exception(exc)
         return {f}, set(futures) - {f}
 
-    def close(self):
+    def close(self, abort: bool = False):
         self._order.clear()
 
 
@@ -174,7 +174,13 @@ class _LocalPool:
 
     def __init__(self, workers: int):
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["articulation.campaigns.runner"])
+        # everything a case imports, loaded once in the server: every worker forks the same code
+        # even if the source tree changes while the campaign runs
+        ctx.set_forkserver_preload(["articulation.campaigns.runner",
+                                    "articulation.signal.monitor",
+                                    "articulation.simulator.streams",
+                                    "articulation.simulator.routes",
+                                    "articulation.campaigns.spec"])
         self.pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
 
     def submit(self, fn, *args):
@@ -185,8 +191,16 @@ class _LocalPool:
         done, pending = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
         return done, pending
 
-    def close(self):
-        self.pool.shutdown(wait=True, cancel_futures=True)
+    def close(self, abort: bool = False):
+        if not abort:
+            self.pool.shutdown(wait=True)
+            return
+        procs = list(getattr(self.pool, "_processes", {}).values())
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:  # a running case would otherwise finish (minutes) before they exit
+            p.terminate()
+        for p in procs:
+            p.join(10)
 
 
 class _Dask:
@@ -208,7 +222,7 @@ class _Dask:
         res = self._dist.wait(list(futures), return_when="FIRST_COMPLETED")
         return set(res.done), set(res.not_done)
 
-    def close(self):
+    def close(self, abort: bool = False):
         self.client.close()
 
 
@@ -332,15 +346,20 @@ def run_campaign(spec_or_path, out_dir: str | Path, *, workers: int = 2,
     if max_cases is not None:
         todo = todo[:max_cases]
     prog = Progress(len(keys), len(done), progress_stream, name=spec.name)
+    from articulation.campaigns.cli_support import git_commit
+
+    code = git_commit()  # stored with every record: a resumed campaign shows mixed code
     t0w, t0c = time.perf_counter(), time.process_time()
     ran, errors, cpu = [], [], 0.0
     if todo:
         ex = _Dask(scheduler) if scheduler else (_Inline() if workers <= 1 else
                                                  _LocalPool(workers))
         try:
-            ran, errors, cpu = _execute(ex, store, todo, prog)
-        finally:
-            ex.close()
+            ran, errors, cpu = _execute(ex, store, todo, prog, code)
+        except BaseException:
+            ex.close(abort=True)  # interrupted: stop the workers now, stored records stay
+            raise
+        ex.close()
     if prog.stream is not None:
         prog.update(0, force=True)
     timing = {"wall_s": time.perf_counter() - t0w, "driver_cpu_s": time.process_time() - t0c,
@@ -354,7 +373,7 @@ def run_campaign(spec_or_path, out_dir: str | Path, *, workers: int = 2,
             "timing": timing}
 
 
-def _execute(ex, store: CampaignStore, todo, prog: Progress):
+def _execute(ex, store: CampaignStore, todo, prog: Progress, code: dict | None):
     by_comm: dict[str, list] = {}
     comm_of: dict[str, object] = {}
     for k, c in todo:
@@ -385,14 +404,14 @@ def _execute(ex, store: CampaignStore, todo, prog: Progress):
                 ck = what[1]
                 res = f.result()
                 cpu += res["timing"]["cpu_s"]
-                store.save_commissioning(ck, {k: v for k, v in res.items() if k != "timing"})
+                store.save_commissioning(ck, res)  # its timing stays beside it, unscored
                 res = store.commissioning(ck)
                 for k, c in by_comm[ck]:
                     pending[ex.submit(task_case, c.to_dict(), res)] = ("case", k, c)
                 continue
             _, k, c = what
             rec = f.result()
-            rec = {"key": k, "case": c.to_dict()} | rec
+            rec = {"key": k, "case": c.to_dict(), "code": code} | rec
             store.save_case(k, rec)
             if rec["status"] == "ok":
                 ran.append(k)
@@ -488,17 +507,22 @@ def select_examples(spec: CampaignSpec, records: list[dict]) -> list[dict]:
     per kind first, detected ones first) and one fault on the primary angle sensor."""
     if spec.kind != "monitor":
         return []
-    from articulation.campaigns.scoring import first_detection
 
     n = int(spec.report.get("example_traces", 3))
     levels = spec.scoring.detect_levels
     ok = [r for r in records if r["status"] == "ok" and r["result"]["onset_s"] is not None]
 
     def detected(r):
-        return first_detection(r["result"]["alarms"], r["result"]["onset_s"], levels) is not None
+        """An alarm of the fault's own class after the onset."""
+        res = r["result"]
+        return any(a["class"] == res["true_class"] and a["t_s"] >= res["onset_s"]
+                   and (a["level"] is None or a["level"] in levels) for a in res["alarms"])
 
-    member = [r for r in ok if r["case"]["fault_kind"] in oc.MEMBER_FAULT_KINDS]
-    member.sort(key=lambda r: not detected(r))  # stable: spec order within each group
+    member = [(i, r) for i, r in enumerate(ok)
+              if r["case"]["fault_kind"] in oc.MEMBER_FAULT_KINDS]
+    # detected ones first, then the most severe (latest in the spec) first
+    member.sort(key=lambda ir: (not detected(ir[1]), -ir[0]))
+    member = [r for _, r in member]
     chosen, kinds = [], set()
     for r in member:
         if r["case"]["fault_kind"] not in kinds:
@@ -511,13 +535,15 @@ def select_examples(spec: CampaignSpec, records: list[dict]) -> list[dict]:
         m = c["target"]
         limits = res["snapshots"][-1]["members"][m]["limits"] if res["snapshots"] else {}
         unit, scale = ("%", 100.0) if c["fault_kind"] == "metalastik_wear" else ("mm", 1e3)
+        after = [a for a in res["alarms"] if a["t_s"] >= res["onset_s"]]
         out.append({"kind": "member", "member": m, "trace": res["traces"][m], "limits": limits,
-                    "onset_s": res["onset_s"], "alarms": [a for a in res["alarms"]
-                                                          if a["t_s"] >= res["onset_s"]],
+                    "onset_s": res["onset_s"],
+                    "alarms": [a for a in after if a["class"] == res["true_class"]],
+                    "other_alarms": [a for a in after if a["class"] != res["true_class"]],
                     "severity_unit": unit, "severity_scale": scale,
                     "title": f"{c['fault_kind']} {c['severity_label']} on {m}, seed {c['seed']}, "
-                             f"{c['load']} ({'detected' if detected(r) else 'not detected'}); "
-                             f"case {r['key']}"})
+                             f"{c['load']} ({'detected' if detected(r) else 'not detected'} by "
+                             f"a {res['true_class']} alarm); case {r['key']}"})
     angle = [r for r in ok if r["case"]["target"] == "angle.primary"
              and r["result"].get("onset_trace")]
     angle.sort(key=lambda r: not detected(r))
@@ -556,5 +582,15 @@ def _recordings(spec: CampaignSpec, records: list[dict], root: Path) -> None:
             continue
         case = case_from_dict(r["case"])
         comm = store.commissioning(case_key(commissioning_of(case)))
-        if comm is not None:
-            oc.record_case(case, comm, path)
+        if comm is None:
+            continue
+        try:
+            try:
+                oc.record_case(case, comm, path)
+            except (DataError, ConfigError):
+                # a checkpoint of older code that this code cannot load: teach the vehicle in
+                # again (the recording is a re-run with the code of the rendering anyway)
+                oc.record_case(case, oc.run_commissioning(commissioning_of(case)), path)
+        except Exception as exc:  # noqa: BLE001 - a failed recording must not lose the report
+            (out / f"{r['key']}.error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
+            (out / f".{path.name}.tmp").unlink(missing_ok=True)

@@ -345,7 +345,7 @@ def score_monitor_campaign(spec, records: list[dict]) -> dict:
             "row": row, "fault_kind": c.fault_kind, "class": fault_class(c.fault_kind),
             "severity_label": c.severity_label, "true_level": true_level(c), "targets": [],
             "n": 0, "detected": 0, "correct_class": 0, "ttd_s": [], "ttd_km": [],
-            "detected_as_class": 0, "ttd_class_s": []})
+            "detected_as_class": 0, "ttd_class_s": [], "ttd_class_km": []})
         if c.target not in g["targets"]:
             g["targets"].append(c.target)
         g["n"] += 1
@@ -363,6 +363,7 @@ def score_monitor_campaign(spec, records: list[dict]) -> dict:
         if dc is not None:
             g["detected_as_class"] += 1
             g["ttd_class_s"].append(dc["t_s"] - o["onset_s"])
+            g["ttd_class_km"].append(_odometer_km(o, dc["t_s"]) - _odometer_km(o, o["onset_s"]))
     for _, o in nominal:
         d = first_detection(o["alarms"], 0.0, levels)
         true_lbl.append("none")
@@ -371,14 +372,19 @@ def score_monitor_campaign(spec, records: list[dict]) -> dict:
     for g in groups.values():
         lo, hi = wilson_interval(g["detected"], g["n"], opt.confidence)
         clo, chi = wilson_interval(g["detected_as_class"], g["n"], opt.confidence)
-        det.append({k: v for k, v in g.items() if k not in ("ttd_s", "ttd_km", "ttd_class_s")}
-                   | {"class_rate": g["detected_as_class"] / g["n"], "class_ci": [clo, chi],
-                      "ttd_class_median_s": _pct(g["ttd_class_s"], 50)} | {
+        det.append({k: v for k, v in g.items() if k not in ("ttd_km", "ttd_class_km")} | {
+            # any counted alarm after onset (false alarms of other classes count too)
             "rate": g["detected"] / g["n"], "ci": [lo, hi],
             "isolation_rate": g["correct_class"] / g["detected"] if g["detected"] else None,
             "ttd_median_s": _pct(g["ttd_s"], 50), "ttd_p95_s": _pct(g["ttd_s"], 95),
             "ttd_median_km": _pct(g["ttd_km"], 50), "ttd_p95_km": _pct(g["ttd_km"], 95),
-            "ttd_s": g["ttd_s"]})
+            # an alarm of the fault's own class after onset: the detection that matters when
+            # other alarms fire falsely
+            "class_rate": g["detected_as_class"] / g["n"], "class_ci": [clo, chi],
+            "ttd_class_median_s": _pct(g["ttd_class_s"], 50),
+            "ttd_class_p95_s": _pct(g["ttd_class_s"], 95),
+            "ttd_class_median_km": _pct(g["ttd_class_km"], 50),
+            "ttd_class_p95_km": _pct(g["ttd_class_km"], 95)})
     summary["detection"] = det
     cm = confusion_matrix(true_lbl, pred_lbl)
     summary["confusion"] = {"classes": list(CLASSES), "matrix": cm.tolist(),

@@ -106,9 +106,8 @@ class DriveSpec:
         with its own route) so that a long case never holds more than one trip in memory.
     gap_s : float
         Parked time between trips on the vehicle clock, s (integer, so every channel grid stays
-        whole when the trips are placed one after another). Default 0: trips abut, because the
-        monitor's condition ordering does not yet survive a gap in the stream (a batch after a
-        gap raised "conditions must be finite and time-ordered" when this was written).
+        whole when the trips are placed one after another). Default 0: trips abut (the monitor
+        refused gaps when the campaigns were built; it restarts its estimators on a gap now).
     batch_s : float
         Length of the ingest batches fed to the monitor, s.
     """

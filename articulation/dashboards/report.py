@@ -37,7 +37,7 @@ _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;margin:2em auto;max-width:1150px;
 color:#222;line-height:1.4}
 h1{font-size:1.6em}h2{font-size:1.25em;margin-top:2em;border-bottom:1px solid #ccc}
-table{border-collapse:collapse;margin:0.6em 0;font-size:0.88em}
+table{border-collapse:collapse;margin:0.6em 0;font-size:0.8em}
 td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}th{background:#f2f2f2}
 td.l,th.l{text-align:left}.note{color:#555;font-size:0.9em}
 img{max-width:100%;height:auto;display:block;margin:0.6em 0}
@@ -96,47 +96,49 @@ def detection_heatmap(det: list[dict]):
     fig, ax = plt.subplots(figsize=(min(5 + 2.1 * n_col, 15), 0.55 * len(kinds) + 1.8))
     for i, k in enumerate(kinds):
         for j, g in enumerate(per_kind[k]):
-            grid[i, j] = g["rate"]
+            grid[i, j] = g["class_rate"]
     im = ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
     for i, k in enumerate(kinds):
         for j, g in enumerate(per_kind[k]):
-            lo, hi = g["ci"]
-            ax.text(j, i, f"{g['severity_label']}\n{100 * g['rate']:.0f}% "
+            lo, hi = g["class_ci"]
+            ax.text(j, i, f"{g['severity_label']}\n{100 * g['class_rate']:.0f}% "
                           f"[{100 * lo:.0f}-{100 * hi:.0f}] n={g['n']}",
                     ha="center", va="center", fontsize=6.5)
     ax.set_yticks(range(len(kinds)))
     ax.set_yticklabels(kinds, fontsize=8)
     ax.set_xticks(range(grid.shape[1]))
     ax.set_xticklabels([f"severity {j + 1}" for j in range(grid.shape[1])], fontsize=8)
-    ax.set_title("Detection rate (any counted alarm after onset) per fault type and severity",
-                 fontsize=10)
+    ax.set_title("Detection rate: an alarm of the fault's own class after onset (95 % Wilson "
+                 "interval, n cases)", fontsize=10)
     fig.colorbar(im, ax=ax, fraction=0.03, label="detection rate")
     fig.tight_layout()
     return fig
 
 
 def ttd_figure(det: list[dict]):
-    """Time-to-detect distributions of every group with detections (s; km on the label)."""
-    groups = [g for g in det if g["ttd_s"]]
+    """Time-to-detect distributions (alarm of the fault's own class) of every group with
+    detections, in s; the median distance in km on the label."""
+    groups = [g for g in det if g["ttd_class_s"]]
     fig, ax = plt.subplots(figsize=(11, 0.32 * max(len(groups), 3) + 1.5))
     if not groups:
         ax.text(0.5, 0.5, "no detections", ha="center", va="center", transform=ax.transAxes)
         ax.set_axis_off()
         return fig
     for i, g in enumerate(groups):
-        t = np.asarray(g["ttd_s"], dtype=float)
+        t = np.asarray(g["ttd_class_s"], dtype=float)
         # deterministic spread of the points around the row (no random jitter)
         y = i + 0.25 * (np.arange(t.size) % 5 - 2) / 2
         ax.plot(t, y, "o", ms=3.5, alpha=0.7, color="#1f77b4")
-        ax.plot([g["ttd_median_s"]] * 2, [i - 0.35, i + 0.35], color="k", lw=2)
-        if g["ttd_p95_s"] is not None:
-            ax.plot([g["ttd_p95_s"]] * 2, [i - 0.3, i + 0.3], color="#d62728", lw=1.5)
+        ax.plot([g["ttd_class_median_s"]] * 2, [i - 0.35, i + 0.35], color="k", lw=2)
+        if g["ttd_class_p95_s"] is not None:
+            ax.plot([g["ttd_class_p95_s"]] * 2, [i - 0.3, i + 0.3], color="#d62728", lw=1.5)
     ax.set_yticks(range(len(groups)))
     ax.set_yticklabels([f"{g['row']} {g['severity_label']} "
-                        f"(median {_fmt(g['ttd_median_km'], '.2f')} km)" for g in groups],
+                        f"(median {_fmt(g['ttd_class_median_km'], '.2f')} km)" for g in groups],
                        fontsize=7)
     ax.set_xscale("symlog", linthresh=10)
-    ax.set_xlabel("time to detect after onset [s] (black: median, red: p95)")
+    ax.set_xlabel("time to detect after onset [s] (alarm of the fault's class; black: median, "
+                  "red: p95)")
     ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
     return fig
@@ -156,7 +158,11 @@ def roc_figure(roc: dict):
     ax.set_xlim(-0.02, 1.02)
     ax.set_ylim(-0.02, 1.02)
     ax.set_title("ROC: threshold sweep on the sustained indicator margin")
-    ax.legend(fontsize=7, loc="lower right")
+    if ax.get_legend_handles_labels()[1]:
+        ax.legend(fontsize=7, loc="lower right")
+    else:
+        ax.text(0.5, 0.5, "no member fault reached the warning limit\nor no nominal runs",
+                ha="center", va="center", transform=ax.transAxes)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig
@@ -203,9 +209,11 @@ def example_figure(ex: dict):
             ax.axhline(v * 1e6, color=colour, ls="--", lw=1, label=f"{name} threshold")
     if ex.get("onset_s") is not None:
         ax.axvline(ex["onset_s"], color="grey", ls=":", label="fault onset")
+    for i, a in enumerate(ex.get("other_alarms", [])[:40]):
+        ax.axvline(a["t_s"], color="#bbbbbb", lw=0.6, label="other alarms" if i == 0 else None)
     for i, a in enumerate(ex.get("alarms", [])[:12]):
-        ax.axvline(a["t_s"], color="#d62728", lw=0.8, alpha=0.8,
-                   label="alarms" if i == 0 else None)
+        ax.axvline(a["t_s"], color="#d62728", lw=1.0, alpha=0.9,
+                   label=f"{a['alarm_id']}" if i == 0 else None)
     ax.set_xlabel("case time [s]")
     ax.set_ylabel(f"{ex['member']} displacement [µm]")
     if tr.get("severity") is not None:
@@ -261,13 +269,14 @@ def _monitor_sections(summary: dict, examples: list[dict]) -> list[str]:
     out = []
     fa = summary["false_alarms"]
     det = summary["detection"]
-    n_det = sum(g["detected"] for g in det)
+    n_det = sum(g["detected_as_class"] for g in det)
     n_fault = sum(g["n"] for g in det)
     ci = fa["ci"] or [None, None]
     out.append(
         f'<div class="kpi"><b>{summary["n_cases"]}</b>cases ({summary["n_errors"]} failed)</div>'
         f'<div class="kpi"><b>{_fmt(summary["simulated_hours"], ".1f")} h</b>simulated driving'
-        f'</div><div class="kpi"><b>{n_det}/{n_fault}</b>fault runs detected</div>'
+        f'</div><div class="kpi"><b>{n_det}/{n_fault}</b>fault runs detected by an alarm of '
+        f'their own class</div>'
         f'<div class="kpi"><b>{_fmt(fa["per_1000h"], ".3g")}</b>false alarms / 1000 h '
         f'(95 % CI {_fmt(ci[0], ".3g")}–{_fmt(ci[1], ".3g")};'
         f' {_fmt(fa["nominal_hours"], ".2f")} nominal hours)</div>'
@@ -276,17 +285,21 @@ def _monitor_sections(summary: dict, examples: list[dict]) -> list[str]:
     out.append(_img(figure_base64(detection_heatmap(det)), "detection heatmap"))
     rows = [[html.escape(g["row"]), html.escape(g["severity_label"]),
              _fmt(g["true_level"]), html.escape(", ".join(g["targets"])), str(g["n"]),
-             f"{g['detected']} ({100 * g['rate']:.0f} %)",
-             f"{100 * g['ci'][0]:.0f}–{100 * g['ci'][1]:.0f} %",
-             _fmt(g["isolation_rate"], ".0%"),
              f"{g['detected_as_class']} ({100 * g['class_rate']:.0f} %)",
-             _fmt(g["ttd_median_s"], ".0f"),
-             _fmt(g["ttd_p95_s"], ".0f"), _fmt(g["ttd_median_km"], ".2f"),
-             _fmt(g["ttd_p95_km"], ".2f")] for g in det]
-    out.append(_table(["fault", "severity", "true level", "targets", "n", "detected",
-                       "Wilson CI", "first alarm of the true class",
-                       "any alarm of the true class", "ttd median s", "ttd p95 s", "ttd median km",
-                       "ttd p95 km"], rows, left=4))
+             f"{100 * g['class_ci'][0]:.0f}–{100 * g['class_ci'][1]:.0f} %",
+             _fmt(g["ttd_class_median_s"], ".0f"), _fmt(g["ttd_class_p95_s"], ".0f"),
+             _fmt(g["ttd_class_median_km"], ".2f"), _fmt(g["ttd_class_p95_km"], ".2f"),
+             f"{g['detected']} ({100 * g['rate']:.0f} %)", _fmt(g["ttd_median_s"], ".0f"),
+             _fmt(g["isolation_rate"], ".0%")] for g in det]
+    out.append(_table(["fault", "severity", "true level", "targets", "n",
+                       "detected (own class)", "Wilson 95 %", "ttd median s", "ttd p95 s",
+                       "ttd median km", "ttd p95 km", "any alarm after onset",
+                       "its ttd median s", "first alarm of the own class"], rows, left=4))
+    out.append('<p class="note">Detected (own class): an alarm of the fault\'s isolation class '
+               '(bearing, metalastik, mount, bumper, valve, sensor) annunciated after the onset. '
+               '"Any alarm after onset" also counts alarms of other classes, false ones '
+               'included; the last column is the share of those whose first alarm had the '
+               'right class (the confusion matrix below).</p>')
     out.append("<h2>Time to detect</h2>")
     out.append(_img(figure_base64(ttd_figure(det)), "time to detect distributions"))
     out.append("<h2>False alarms (nominal runs)</h2>")

@@ -141,7 +141,7 @@ def test_kill_and_resume(reference, tmp_path):
     done = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in cases.glob("*.json")}
     assert 2 <= len(done) < 6, "the kill should land midway"
     assert not (tmp_path / "summary.json").exists()
-    out = run_campaign("smoke", tmp_path, workers=2)
+    out = run_campaign("smoke", tmp_path, workers=1)
     assert len(out["skipped"]) == len(done) and len(out["ran"]) == 6 - len(done)
     assert not set(out["ran"]) & {n[:-5] for n in done}
     for name, (mtime, data) in done.items():  # untouched
@@ -159,10 +159,11 @@ def test_cli_runs_nothing_when_done_and_rerenders(reference):
     assert r.returncode == 0, r.stderr
     assert "0 cases run, 6 already done" in r.stdout
     assert "6/6 cases" in r.stderr  # the progress line
-    r = subprocess.run([sys.executable, "-m", "articulation.cli", "campaign", "report", str(d)],
-                       capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr
+    from articulation.cli import main
+
+    assert main(["campaign", "report", str(d)]) == 0
     assert _outputs(d) == before
+    assert main(["campaign", "report", str(d / "cases")]) == 2  # not a campaign directory
 
 
 def test_another_spec_in_the_same_directory_is_refused(reference, tmp_path):
@@ -192,3 +193,28 @@ def test_paper_campaign_scores_the_slip_angle(tmp_path):
             r["result"]["mean_abs_slip_angle_deg"])
     html = (tmp_path / "out" / "report.html").read_text()
     assert "Fig. 7" in html and html.count("data:image/png;base64,") >= 1
+
+
+def test_recording_of_a_case_reads_back(reference, tmp_path):
+    """A selected case re-run into a Rerun recording: the fused angle is on the case's
+    vehicle clock (after the commissioning drive) and spans the case."""
+    from rerun.chunk import RrdReader
+
+    from articulation.campaigns import outcome as oc
+    from articulation.campaigns.spec import commissioning_of
+    from articulation.dashboards import entities as ent
+
+    d, _ = reference
+    case = expand_cases(load_spec("smoke"))[0]
+    comm = CampaignStore(d).commissioning(case_key(commissioning_of(case)))
+    path = tmp_path / "case.rrd"
+    oc.record_case(case, comm, path)
+    times = []
+    entity = ent.angle_path("campaign-bus", "fused")
+    for ch in RrdReader(path).store().stream():
+        if ch.entity_path == entity and not ch.is_static:
+            col = ch.to_record_batch().column(ent.TIMELINE)
+            times += col.cast("int64").to_pylist()
+    assert times, "no fused-angle rows in the recording"
+    t0 = comm["t_end_monitor_s"] + case.drive.gap_s
+    assert min(times) >= t0 * 1e9 - 1 and max(times) <= (t0 + case.duration_s) * 1e9
