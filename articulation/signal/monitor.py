@@ -65,14 +65,20 @@ def _default_limits() -> dict[str, hl.FailureModeLimits]:
     metalastik deflection 3 mm, bumper 5 mm). The relative factors are starting values to be
     tuned by the fault campaigns."""
     caps_m = {"bearing": 1.0e-3, "metalastik": 3.0e-3, "mount": 2.0e-3, "bumper": 5.0e-3}
+    # The bumpers' band displacement is small (about 6 um) and follows speed most (0.3 to 1.4
+    # times its median between 3 and 17 m/s): wider factors keep an hour of healthy city
+    # driving free of warnings. Bumper wear itself barely shows in it (docs/monitor.md).
+    factors = {"bumper": (2.5, 3.5, 5.0)}
     out = {}
     for m in MEMBERS:
-        cap = caps_m[m.split("_")[0]]
+        kind = m.split("_")[0]
+        cap = caps_m[kind]
+        warning, action, stop = factors.get(kind, (1.5, 2.0, 3.0))
         out[m] = hl.FailureModeLimits(
             direction=hl.Direction.RISING,
-            stop=hl.LevelLimit(factor=3.0, absolute=cap),
-            action=hl.LevelLimit(factor=2.0),
-            warning=hl.LevelLimit(factor=1.5),
+            stop=hl.LevelLimit(factor=stop, absolute=cap),
+            action=hl.LevelLimit(factor=action),
+            warning=hl.LevelLimit(factor=warning),
             cap=cap)
     return out
 

@@ -86,3 +86,25 @@ def test_stuck_open_valve_is_flagged_fast_and_raises_the_emergency(manoeuvre):
     assert alarms[0].t_s < man.t_end_steer_s  # during the lane change itself
     assert mon.health()["components"]["valve_left"]["diagnosis"] == "stuck_open"
     assert mon.health()["emergency"] is True
+
+
+@pytest.mark.slow
+def test_an_hour_of_fault_free_city_driving_raises_no_alarm_and_no_chattering():
+    """One continuous simulated hour (split integrator, road class C, every sensor error):
+    baselines are taught in during the first minutes, then nothing may annunciate."""
+    rng = np.random.default_rng(7)
+    route = routes.city_route(3600.0, np.random.default_rng(8))
+    _, st = streams.simulate_streams(MODEL, route.steer, route.speed, 3600.0, rng,
+                                     integrator="split")
+    mon = VehicleMonitor("bus-1")
+    for b in st.cut_batches("bus-1", 10.0):
+        mon.process(b)
+    del st
+    activations = [e for e in mon.alarms.journal if e.to_state == "ACTIVE_UNACKED"]
+    assert activations == []
+    kpis = mon.alarms.kpis(0.0, 3600.0)
+    assert tuple(kpis.chattering) == ()
+    comps = mon.health()["components"]
+    assert all(c["state"] == "ok" for c in comps.values()), {k: c["state"]
+                                                              for k, c in comps.items()}
+    assert mon._health.baseline("bearing.displacement_m") is not None  # it did assess
