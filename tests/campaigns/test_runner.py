@@ -142,6 +142,8 @@ def test_kill_and_resume(reference, tmp_path):
     assert 2 <= len(done) < 6, "the kill should land midway"
     assert not (tmp_path / "summary.json").exists()
     out = run_campaign("smoke", tmp_path, workers=1)
+    errors = [CampaignStore(tmp_path).case_record(k)["error"] for k in out["errors"]]
+    assert not errors, errors
     assert len(out["skipped"]) == len(done) and len(out["ran"]) == 6 - len(done)
     assert not set(out["ran"]) & {n[:-5] for n in done}
     for name, (mtime, data) in done.items():  # untouched
