@@ -585,7 +585,8 @@ def member_loads(pin_force_n, damper_force_n, gamma_rad, gamma_rate_rad_s, *,
                  parameters: Mapping[str, MemberParameters] | None = None,
                  metalastik_share: float = 0.5,
                  bumper_geometry: Mapping[str, BumperGeometry] | None = None,
-                 geometry: LayoutGeometry | None = None) -> dict[str, np.ndarray]:
+                 geometry: LayoutGeometry | None = None,
+                 cos_gamma=None, sin_gamma=None) -> dict[str, np.ndarray]:
     """Force on side B of every member along its layout axes (rear-unit frame F2), N.
 
     * **bearing**: the pin force (spec 8.4) rotated into F2: the rear ring is pushed by the rear
@@ -597,6 +598,9 @@ def member_loads(pin_force_n, damper_force_n, gamma_rad, gamma_rate_rad_s, *,
     * **mounts**: :func:`mount_load_x` of ``force_L`` / ``force_P``.
     * **bumpers**: the contact force of :func:`bumper_contact_force` (with the member's lost
       thickness from ``severity``) pushes the block rearward, i.e. along −x of F2.
+
+    The numbers are those of :func:`rotate_front_to_rear`, :func:`mount_load_x` and
+    :func:`bumper_contact_force` (the same expressions, evaluated in one compiled pass).
 
     Parameters
     ----------
@@ -618,35 +622,26 @@ def member_loads(pin_force_n, damper_force_n, gamma_rad, gamma_rate_rad_s, *,
         ``bumper_left`` / ``bumper_right`` → :class:`BumperGeometry`.
     geometry : articulation.layout.JointGeometry, optional
         Damper mount geometry for :func:`mount_load_x`.
+    cos_gamma, sin_gamma : array_like, shape (n_samples,), optional
+        ``numpy.cos(gamma_rad)`` and ``numpy.sin(gamma_rad)`` if the caller has them already
+        (dimensionless); computed here otherwise.
 
     Returns
     -------
     dict of str to numpy.ndarray
-        Member id → load, shape (n_samples, n_axes), N.
+        Member id → load, shape (n_samples, n_axes), N; Fortran-ordered (each axis contiguous).
     """
-    if not 0 < metalastik_share <= 1:
-        raise ParameterError(f"metalastik_share must be in (0, 1], was {metalastik_share}")
-    params = default_joint_parameters() if parameters is None else parameters
-    g = _series("gamma_rad", gamma_rad)
-    n = g.size
-    gd = _series("gamma_rate_rad_s", gamma_rate_rad_s, n)
-    damper = _series("damper_force_n", damper_force_n, n, 2)
-    pin_rear = rotate_front_to_rear(pin_force_n, g)
-    severity = {} if severity is None else severity
-    loads = {
-        "bearing": pin_rear,
-        "metalastik_left": metalastik_share * pin_rear,
-        "metalastik_right": metalastik_share * pin_rear,
-        "mount_left": mount_load_x(damper[:, 0], g, 1, geometry)[:, None],
-        "mount_right": mount_load_x(damper[:, 1], g, -1, geometry)[:, None],
-    }
-    for member in ("bumper_left", "bumper_right"):
-        geo = (default_bumper_geometry(member) if bumper_geometry is None
-               else bumper_geometry[member])
-        s = _severity_series(severity.get(member), n, member, "lost_thickness")
-        force = bumper_contact_force(g, gd, geo, lost_thickness_m(params[member], s))
-        loads[member] = -force[:, None]
-    return loads
+    pin = np.asarray(pin_force_n, dtype=float)
+    damper = np.asarray(damper_force_n, dtype=float)
+    if pin.ndim != 2 or pin.shape[1] != 2:
+        raise DimensionError(f"pin_force_n must have shape (n_samples, 2), was {pin.shape}")
+    if damper.ndim != 2 or damper.shape[1] != 2:
+        raise DimensionError(f"damper_force_n must have shape (n_samples, 2), was "
+                             f"{damper.shape}")
+    return _member_loads_from_columns(pin[:, 0], pin[:, 1], damper[:, 0], damper[:, 1],
+                                      gamma_rad, gamma_rate_rad_s, severity, parameters,
+                                      metalastik_share, bumper_geometry, geometry, cos_gamma,
+                                      sin_gamma)
 
 
 def member_loads_from_result(result, **kwargs) -> dict[str, np.ndarray]:
@@ -655,9 +650,115 @@ def member_loads_from_result(result, **kwargs) -> dict[str, np.ndarray]:
     Reads ``pin_force_x``, ``pin_force_y``, ``force_L``, ``force_P``, ``gamma`` and
     ``gamma_rate`` (vehicle-model spec section 14.3); keyword arguments pass through.
     """
-    pin = np.column_stack((result["pin_force_x"], result["pin_force_y"]))
-    damper = np.column_stack((result["force_L"], result["force_P"]))
-    return member_loads(pin, damper, result["gamma"], result["gamma_rate"], **kwargs)
+    return _member_loads_from_columns(
+        result["pin_force_x"], result["pin_force_y"], result["force_L"], result["force_P"],
+        result["gamma"], result["gamma_rate"], kwargs.pop("severity", None),
+        kwargs.pop("parameters", None), kwargs.pop("metalastik_share", 0.5),
+        kwargs.pop("bumper_geometry", None), kwargs.pop("geometry", None),
+        kwargs.pop("cos_gamma", None), kwargs.pop("sin_gamma", None), **kwargs)
+
+
+_LOAD_INPUTS = ("pin_force_n (x)", "pin_force_n (y)", "damper_force_n (left)",
+                "damper_force_n (right)", "gamma_rad", "gamma_rate_rad_s")
+
+
+def _member_loads_from_columns(pin_x, pin_y, force_l, force_p, gamma_rad, gamma_rate_rad_s,
+                               severity, parameters, metalastik_share, bumper_geometry,
+                               geometry, cos_gamma, sin_gamma, **unknown):
+    if unknown:
+        raise ParameterError(f"unknown member_loads arguments {sorted(unknown)}")
+    if not 0 < metalastik_share <= 1:
+        raise ParameterError(f"metalastik_share must be in (0, 1], was {metalastik_share}")
+    params = default_joint_parameters() if parameters is None else parameters
+    cols = [np.asarray(c, dtype=float) for c in (pin_x, pin_y, force_l, force_p, gamma_rad,
+                                                 gamma_rate_rad_s)]
+    n = cols[4].shape[0] if cols[4].ndim == 1 else -1
+    for name, c in zip(_LOAD_INPUTS, cols, strict=True):
+        if c.ndim != 1 or c.shape[0] != n:
+            raise DimensionError(f"{name} must have shape (n_samples,) with n_samples={n}, "
+                                 f"was {c.shape}")
+    g = cols[4]
+    cos_g = np.cos(g) if cos_gamma is None else np.asarray(cos_gamma, dtype=float)
+    sin_g = np.sin(g) if sin_gamma is None else np.asarray(sin_gamma, dtype=float)
+    if cos_g.shape != (n,) or sin_g.shape != (n,):
+        raise DimensionError(f"cos_gamma and sin_gamma must have shape ({n},)")
+    severity = {} if severity is None else severity
+    geo = LayoutGeometry() if geometry is None else geometry
+    bumpers = []
+    for member in ("bumper_left", "bumper_right"):
+        bg = (default_bumper_geometry(member) if bumper_geometry is None
+              else bumper_geometry[member])
+        if severity.get(member) is None:
+            h = np.zeros(n)
+        else:
+            h = lost_thickness_m(params[member], _severity_series(
+                severity[member], n, member, "lost_thickness"))
+        if not (np.all(h >= 0) and np.all(h < bg.block_thickness_m)):
+            raise ParameterError(f"lost_thickness_m must lie in [0, block thickness "
+                                 f"{bg.block_thickness_m} m)")
+        bumpers.append((bg, np.ascontiguousarray(h)))
+    out = np.empty((n, 10), order="F")  # one block: each member's axes are a view
+    sums = np.zeros(6)
+    (bl, hl), (br, hr) = bumpers
+    _loads_kernel(*(np.ascontiguousarray(c) for c in cols), np.ascontiguousarray(cos_g),
+                  np.ascontiguousarray(sin_g), float(metalastik_share), geo.s1_m, geo.s2_m,
+                  geo.s2d_m, np.array([bl.side, br.side], dtype=np.float64),
+                  np.array([b.lever_arm_m for b, _ in bumpers]),
+                  np.array([b.block_thickness_m for b, _ in bumpers]),
+                  np.array([b.gamma_stop_rad for b, _ in bumpers]),
+                  np.array([b.k_stop_nm_per_rad for b, _ in bumpers]),
+                  np.array([b.c_stop_nms_per_rad for b, _ in bumpers]), hl, hr, out, sums)
+    for name, total in zip(_LOAD_INPUTS, sums, strict=True):
+        if not math.isfinite(total):
+            raise ParameterError(f"{name} must be finite")
+    return {"bearing": out[:, 0:2], "metalastik_left": out[:, 2:4],
+            "metalastik_right": out[:, 4:6], "mount_left": out[:, 6:7],
+            "mount_right": out[:, 7:8], "bumper_left": out[:, 8:9], "bumper_right": out[:, 9:10]}
+
+
+@njit(cache=True)
+def _loads_kernel(pin_x, pin_y, f_l, f_p, g, gd, cos_g, sin_g, share, s1, s2, s2d, side,
+                  lever, t0, gamma_stop, k_stop, c_stop, h_left, h_right, out, sums):
+    # the expressions of rotate_front_to_rear, mount_load_x and bumper_contact_force, term by
+    # term in numpy's order, so the loads are the same numbers; input sums check finiteness
+    bx = -s2d
+    c_side = np.empty(2)
+    k_t0 = np.empty(2)
+    for b in range(2):
+        c_side[b] = c_stop[b] * side[b]
+        k_t0[b] = k_stop[b] * t0[b]
+    by = np.empty(2)
+    by[0] = 1 * s2 / 2
+    by[1] = -1 * s2 / 2
+    for i in range(g.shape[0]):
+        c, s = cos_g[i], sin_g[i]
+        px, py = pin_x[i], pin_y[i]
+        rx = c * px - s * py
+        ry = s * px + c * py
+        out[i, 0] = rx
+        out[i, 1] = ry
+        out[i, 2] = share * rx
+        out[i, 3] = share * ry
+        out[i, 4] = share * rx
+        out[i, 5] = share * ry
+        for m in range(2):
+            sd = 1.0 if m == 0 else -1.0
+            f = f_l[i] if m == 0 else f_p[i]
+            ax = -s * sd * s1 / 2
+            ay = c * sd * s1 / 2
+            out[i, 6 + m] = f * (bx - ax) / math.hypot(bx - ax, by[m] - ay)
+        for b in range(2):
+            h = h_left[i] if b == 0 else h_right[i]
+            penetration = side[b] * g[i] - (gamma_stop[b] + h / lever[b])
+            moment = k_t0[b] / (t0[b] - h) * penetration + c_side[b] * gd[i]
+            force = max(moment, 0.0) if penetration > 0 else 0.0
+            out[i, 8 + b] = -(force / lever[b])
+        sums[0] += px
+        sums[1] += py
+        sums[2] += f_l[i]
+        sums[3] += f_p[i]
+        sums[4] += g[i]
+        sums[5] += gd[i]
 
 
 # ------------------------------------------------------------------------------------------
@@ -867,6 +968,147 @@ def _integrate_2d(force, half_gap, kscale, kx0, ky0, cx, cy, gap_frac, inv_m, n_
         out_eng[j] = was
 
 
+@njit(cache=True)
+def _integrate_linear(loads, load_col, bases, base_col, mass, k, c, inv_m, n_sub, dt, first, x0,
+                      v0, f_prev, out_x, out_v, out_a):
+    """RK4 of several linear axes (zero gap, constant stiffness) side by side.
+
+    Axis ``ax`` reads its load (N) from column ``load_col[ax]`` of ``loads`` and its road base
+    acceleration (m/s²) from column ``base_col[ax]`` of ``bases`` (−1: none); the total force
+    ``load − m·a_base`` is formed as it is used. Per axis these are the statements of
+    :func:`_integrate_1d` with ``half = 0`` (``k·(x − 0) = k·x``; the two-axis spring of
+    :func:`_accel_2d` is ``k_x·x, k_y·y`` then), so every number is the same. The contact state
+    is always closed and no step can close a gap, so neither is tracked. Returns False if a
+    state became non-finite (then it stays so to the end).
+    """
+    n_ax = k.shape[0]
+    n = out_x.shape[0]
+    h = dt / n_sub
+    x = x0.copy()
+    v = v0.copy()
+    fa = f_prev.copy()
+    df = np.empty(n_ax)
+    a1 = np.empty(n_ax)
+    for ax in range(n_ax):
+        a1[ax] = (fa[ax] - c[ax] * v[ax] - k[ax] * x[ax]) * inv_m[ax]
+    if n_sub == 1:
+        _linear_single_steps(loads, load_col, bases, base_col, mass, k, c, inv_m, h, first,
+                             x, v, fa, a1, out_x, out_v, out_a)
+    else:
+        for j in range(first, n):
+            for ax in range(n_ax):
+                f = loads[j, load_col[ax]]
+                if base_col[ax] >= 0:
+                    f = f - bases[j, base_col[ax]] * mass[ax]
+                df[ax] = f - fa[ax]
+            for i in range(n_sub):
+                for ax in range(n_ax):
+                    xa = x[ax]
+                    va = v[ax]
+                    ka = k[ax]
+                    ca = c[ax]
+                    ma = inv_m[ax]
+                    if i > 0:
+                        a1[ax] = (fa[ax] + df[ax] * (i / n_sub) - ca * va - ka * xa) * ma
+                    fm = fa[ax] + df[ax] * ((i + 0.5) / n_sub)
+                    x2 = xa + 0.5 * h * va
+                    v2 = va + 0.5 * h * a1[ax]
+                    a2 = (fm - ca * v2 - ka * x2) * ma
+                    x3 = xa + 0.5 * h * v2
+                    v3 = va + 0.5 * h * a2
+                    a3 = (fm - ca * v3 - ka * x3) * ma
+                    x4 = xa + h * v3
+                    v4 = va + h * a3
+                    a4 = (fa[ax] + df[ax] * ((i + 1.0) / n_sub) - ca * v4 - ka * x4) * ma
+                    x[ax] = xa + h / 6.0 * (va + 2.0 * v2 + 2.0 * v3 + v4)
+                    v[ax] = va + h / 6.0 * (a1[ax] + 2.0 * a2 + 2.0 * a3 + a4)
+            for ax in range(n_ax):
+                f = loads[j, load_col[ax]]
+                if base_col[ax] >= 0:
+                    f = f - bases[j, base_col[ax]] * mass[ax]
+                fa[ax] = f
+                a1[ax] = (f - c[ax] * v[ax] - k[ax] * x[ax]) * inv_m[ax]
+                out_x[j, ax] = x[ax]
+                out_v[j, ax] = v[ax]
+                out_a[j, ax] = a1[ax]
+    ok = True
+    for ax in range(n_ax):
+        ok = ok and math.isfinite(x[ax]) and math.isfinite(v[ax])
+    return ok
+
+
+@njit(cache=True)
+def _linear_single_steps(loads, load_col, bases, base_col, mass, k, c, inv_m, h, first, x, v,
+                         fa, a1, out_x, out_v, out_a):
+    # _integrate_linear for one sub-step per sample (the usual case): the same statements with
+    # i = 0 folded in, no branch inside the axis loop, so the axes' steps overlap
+    n_ax = k.shape[0]
+    fb = np.empty(n_ax)
+    hh = 0.5 * h
+    h6 = h / 6.0
+    for j in range(first, out_x.shape[0]):
+        for ax in range(n_ax):
+            f = loads[j, load_col[ax]]
+            if base_col[ax] >= 0:
+                f = f - bases[j, base_col[ax]] * mass[ax]
+            fb[ax] = f
+        for ax in range(n_ax):
+            xa = x[ax]
+            va = v[ax]
+            ka = k[ax]
+            ca = c[ax]
+            ma = inv_m[ax]
+            f0 = fa[ax]
+            df = fb[ax] - f0
+            fm = f0 + df * 0.5
+            x2 = xa + hh * va
+            v2 = va + hh * a1[ax]
+            a2 = (fm - ca * v2 - ka * x2) * ma
+            x3 = xa + hh * v2
+            v3 = va + hh * a2
+            a3 = (fm - ca * v3 - ka * x3) * ma
+            x4 = xa + h * v3
+            v4 = va + h * a3
+            a4 = (f0 + df * 1.0 - ca * v4 - ka * x4) * ma
+            xn = xa + h6 * (va + 2.0 * v2 + 2.0 * v3 + v4)
+            vn = va + h6 * (a1[ax] + 2.0 * a2 + 2.0 * a3 + a4)
+            x[ax] = xn
+            v[ax] = vn
+            fa[ax] = fb[ax]
+            a1[ax] = (fb[ax] - ca * vn - ka * xn) * ma
+        for ax in range(n_ax):
+            out_x[j, ax] = x[ax]
+            out_v[j, ax] = v[ax]
+            out_a[j, ax] = a1[ax]
+
+
+def _column_block(columns: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """A 2-D array holding ``columns`` (each shape (n,)) and the column index of each.
+
+    Columns that are already contiguous columns of one Fortran-ordered block (as
+    :func:`member_loads` and :func:`~articulation.simulator.road.road_base_accelerations`
+    return them) are used in place; others are copied into a fresh block."""
+    owner = columns[0].base
+    if isinstance(owner, np.ndarray) and owner.ndim == 2 and owner.flags.f_contiguous \
+            and owner.dtype == np.float64 and owner.shape[0] == columns[0].shape[0]:
+        start = owner.ctypes.data
+        size = owner.shape[0] * owner.itemsize
+        idx = []
+        for col in columns:
+            offset = col.ctypes.data - start
+            if not (col.base is owner and col.strides == (owner.itemsize,)
+                    and col.shape == (owner.shape[0],) and offset % size == 0
+                    and 0 <= offset // size < owner.shape[1]):
+                break
+            idx.append(offset // size)
+        else:
+            return owner, np.asarray(idx, dtype=np.int64)
+    block = np.empty((columns[0].shape[0], len(columns)), order="F")
+    for i, col in enumerate(columns):
+        block[:, i] = col
+    return block, np.arange(len(columns), dtype=np.int64)
+
+
 # ------------------------------------------------------------------------------------------
 # Pure simulation functions and the thin stateful wrapper
 # ------------------------------------------------------------------------------------------
@@ -987,6 +1229,230 @@ def initial_state(params: MemberParameters, force_n, clearance: float | None = N
     return MemberState(x, np.zeros(params.n_axes), f.copy(), cl, float(scale), rho >= 0.5 * cl)
 
 
+@dataclass(slots=True)
+class _Prepared:
+    """One member's block on its way through a kernel (validated inputs, start, outputs)."""
+
+    params: MemberParameters
+    load: np.ndarray  # (n, n_axes), N
+    base: np.ndarray  # (n, n_axes), m/s² (a broadcast zero without road input)
+    has_base: bool
+    cl: np.ndarray
+    ks: np.ndarray
+    start: MemberState
+    first: int
+    n_sub: int
+    total: np.ndarray | None = None  # (n, n_axes) load − m·a_base, N
+    x: np.ndarray | None = None
+    v: np.ndarray | None = None
+    a: np.ndarray | None = None
+    eng: np.ndarray | None = None
+    imp: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        return self.load.shape[0]
+
+    @property
+    def linear(self) -> bool:
+        """True when every step of the block sees a gap of zero width and one stiffness: then
+        the dead-zone spring is the linear spring k·x and the RK4 step needs no branch."""
+        ks0 = self.start.stiffness_scale
+        return (self.start.clearance_m == 0.0 and _all_equal(self.cl, 0.0)
+                and _all_equal(self.ks, ks0))
+
+    def fill_total(self) -> None:
+        """``total = load − m·a_base`` as an (n, n_axes) array (the load itself without base)."""
+        if not self.has_base:
+            self.total = self.load
+            return
+        out = np.empty(self.load.shape, order="F")
+        for j in range(self.params.n_axes):
+            col = out[:, j]  # the same numbers as load − m·base, without a temporary
+            np.multiply(self.base[:, j], self.params.effective_mass_kg, out=col)
+            np.subtract(self.load[:, j], col, out=col)
+        self.total = out
+
+    def total_at(self, i: int) -> np.ndarray:
+        """The total force at sample i, N, shape (n_axes,) (without forming the series)."""
+        if self.total is not None:
+            return np.array(self.total[i], dtype=float)
+        if not self.has_base:
+            return np.array(self.load[i], dtype=float)
+        return self.load[i] - self.params.effective_mass_kg * self.base[i]
+
+
+def _all_equal(a: np.ndarray, value: float) -> bool:
+    if a.shape[0] == 0 or not (a[0] == value and a[-1] == value):
+        return False
+    if a.strides == (0,):  # a broadcast constant: its one element says it all
+        return True
+    return bool(np.all(a == value))
+
+
+def _prepare_member(params: MemberParameters, load_n, fs_hz: float, severity,
+                    base_acceleration_mps2, state: MemberState | None, initial_displacement_m,
+                    initial_velocity_mps) -> _Prepared:
+    """Validation, wear maps and start state of :func:`simulate_member` (no force yet)."""
+    if not (math.isfinite(fs_hz) and fs_hz > 0):
+        raise ParameterError(f"fs_hz must be positive, was {fs_hz}")
+    n_axes = params.n_axes
+    load = _series(f"load_n of {params.member}", load_n, None, n_axes)
+    n = load.shape[0]
+    if n == 0:
+        raise DimensionError(f"load_n of {params.member} has no samples")
+    # constant series are read-only broadcast views in the response: a 10-minute run keeps only
+    # x, v, a and the flags in memory (fresh pages dominate the wrapper's cost otherwise)
+    if base_acceleration_mps2 is None:
+        base = np.broadcast_to(0.0, (n, n_axes))
+    else:
+        base = _series(f"base_acceleration_mps2 of {params.member}", base_acceleration_mps2,
+                       n, n_axes)
+    if np.ndim(0.0 if severity is None else severity) == 0:  # constant wear: no per-sample maps
+        sev0 = _severity_series(severity, 1, params.member, params.wear_mode)
+        cl = np.broadcast_to(clearance_m(params, sev0)[0], (n,))
+        ks = np.broadcast_to(stiffness_scale(params, sev0)[0], (n,))
+    else:
+        sev = _severity_series(severity, n, params.member, params.wear_mode)
+        cl = clearance_m(params, sev)
+        ks = stiffness_scale(params, sev)
+    if state is None:
+        # the total force at sample 0, as the full series will hold it
+        f0 = load[0] if base_acceleration_mps2 is None else (
+            load[0] - params.effective_mass_kg * base[0])
+        if initial_displacement_m is None and initial_velocity_mps is None:
+            start = initial_state(params, f0, cl[0], ks[0])
+        else:
+            x0 = np.zeros(n_axes) if initial_displacement_m is None else np.asarray(
+                initial_displacement_m, dtype=float).reshape(n_axes)
+            v0 = np.zeros(n_axes) if initial_velocity_mps is None else np.asarray(
+                initial_velocity_mps, dtype=float).reshape(n_axes)
+            rho = float(np.hypot(*x0)) if n_axes == 2 else abs(float(x0[0]))
+            start = MemberState(x0, v0, np.array(f0, dtype=float), float(cl[0]), float(ks[0]),
+                                rho >= 0.5 * cl[0])
+        first = 1  # sample 0 is the start state itself
+    else:
+        if state.displacement_m.shape != (n_axes,):
+            raise DimensionError(f"state of {params.member} has {state.displacement_m.shape} "
+                                 f"axes, member has {n_axes}")
+        start = state
+        first = 0
+    return _Prepared(params, load, base, base_acceleration_mps2 is not None, cl, ks, start,
+                     first, substeps(params, fs_hz))
+
+
+def _first_sample(prep: _Prepared) -> bool:
+    """Sample 0 of a static or given start: the start state and its force-balance acceleration.
+
+    Writes row 0 of x, v, a and returns the contact state there (nothing for a block that
+    continues a state: its row 0 is the first step)."""
+    p, start = prep.params, prep.start
+    k0 = p.stiffness_n_per_m * p.contact_stiffness_factor
+    c = p.damping_n_s_per_m
+    inv_m = 1.0 / p.effective_mass_kg
+    x0, v0, f0 = start.displacement_m, start.velocity_mps, prep.total_at(0)
+    half0, ks0 = 0.5 * prep.cl[0], prep.ks[0]
+    prep.x[0], prep.v[0] = x0, v0
+    if p.n_axes == 1:
+        prep.a[0, 0], eng = _accel_1d(x0[0], v0[0], f0[0], k0[0] * ks0, c[0], half0,
+                                      p.gap_damping_fraction, inv_m)
+    else:
+        prep.a[0, 0], prep.a[0, 1], eng = _accel_2d(
+            x0[0], x0[1], v0[0], v0[1], f0[0], f0[1], k0[0] * ks0, k0[1] * ks0, c[0], c[1],
+            half0, p.gap_damping_fraction, inv_m)
+    return bool(eng)
+
+
+def _integrate_prepared(prep: _Prepared, dt: float) -> None:
+    """The member's own RK4 kernel (dead-zone spring, contact state, impacts)."""
+    p, start = prep.params, prep.start
+    n = prep.n
+    prep.fill_total()
+    prep.x, prep.v, prep.a = (np.empty((n, p.n_axes), order="F") for _ in range(3))
+    k0 = p.stiffness_n_per_m * p.contact_stiffness_factor
+    c = p.damping_n_s_per_m
+    inv_m = 1.0 / p.effective_mass_kg
+    # constant wear stays a stride-0 view: no series is formed for it
+    half = (np.broadcast_to(0.5 * prep.cl[0], (n,)) if prep.cl.strides == (0,)
+            else 0.5 * prep.cl)
+    ks_c = prep.ks
+    prep.eng = np.empty(n, dtype=bool)
+    prep.imp = np.zeros(n, dtype=bool)
+    if prep.first == 1:
+        prep.eng[0] = _first_sample(prep)
+    x0, v0 = start.displacement_m, start.velocity_mps
+    try:
+        if p.n_axes == 1:
+            _integrate_1d(np.ascontiguousarray(prep.total[:, 0]), half, ks_c, k0[0], c[0],
+                          p.gap_damping_fraction, inv_m, prep.n_sub, dt, prep.first, x0[0],
+                          v0[0], start.force_n[0], 0.5 * start.clearance_m,
+                          start.stiffness_scale, prep.x[:, 0], prep.v[:, 0], prep.a[:, 0],
+                          prep.eng, prep.imp)
+        else:
+            _integrate_2d(prep.total, half, ks_c, k0[0], k0[1], c[0],
+                          c[1], p.gap_damping_fraction, inv_m, prep.n_sub, dt, prep.first,
+                          x0[0], x0[1], v0[0], v0[1], start.force_n[0], start.force_n[1],
+                          0.5 * start.clearance_m, start.stiffness_scale, prep.x, prep.v,
+                          prep.a, prep.eng, prep.imp)
+    except ValueError as exc:
+        raise SimulationError(f"{p.member}: integration diverged ({exc})") from None
+
+
+def _integrate_linear_group(group: list[_Prepared], dt: float) -> None:
+    """RK4 of every linear member of a block in one kernel, their axes side by side.
+
+    The members' steps are independent, so running them in one loop lets the processor overlap
+    them (one member's step is a chain of dependent multiply-adds). The arithmetic is the
+    members' own kernels' with the gap at zero, so the result is theirs bit for bit. The
+    responses live in shared (n, n_axes_total) Fortran arrays; each member gets views of its
+    columns."""
+    n, first, n_sub = group[0].n, group[0].first, group[0].n_sub
+    axes = [(prep, j) for prep in group for j in range(prep.params.n_axes)]
+    out_x, out_v, out_a = (np.empty((n, len(axes)), order="F") for _ in range(3))
+    i = 0
+    for prep in group:
+        m = prep.params.n_axes
+        prep.x, prep.v, prep.a = out_x[:, i:i + m], out_v[:, i:i + m], out_a[:, i:i + m]
+        i += m
+    loads, load_col = _column_block([prep.load[:, j] for prep, j in axes])
+    with_base = [(prep, j) for prep, j in axes if prep.has_base]
+    if with_base:
+        bases, cols = _column_block([prep.base[:, j] for prep, j in with_base])
+        it = iter(cols)
+        base_col = np.array([next(it) if prep.has_base else -1 for prep, _ in axes])
+    else:
+        bases, base_col = np.zeros((1, 1), order="F"), np.full(len(axes), -1)
+    params = [prep.params for prep, _ in axes]
+    finite = _integrate_linear(
+        loads, load_col, bases, base_col.astype(np.int64),
+        np.array([p.effective_mass_kg for p in params]),
+        np.array([(p.stiffness_n_per_m * p.contact_stiffness_factor)[j]
+                  * prep.start.stiffness_scale for p, (prep, j) in zip(params, axes, strict=True)]),
+        np.array([p.damping_n_s_per_m[j] for p, (_, j) in zip(params, axes, strict=True)]),
+        np.array([1.0 / p.effective_mass_kg for p in params]), n_sub, dt, first,
+        np.array([prep.start.displacement_m[j] for prep, j in axes]),
+        np.array([prep.start.velocity_mps[j] for prep, j in axes]),
+        np.array([prep.start.force_n[j] for prep, j in axes]), out_x, out_v, out_a)
+    if not finite:
+        names = ", ".join(prep.params.member for prep in group)
+        raise SimulationError(f"{names}: integration diverged (non-finite member state)")
+    for prep in group:
+        # no gap to open or close: always in contact, never an impact
+        prep.eng = np.ones(n, dtype=bool)
+        if first == 1:
+            prep.eng[0] = _first_sample(prep)
+        prep.imp = np.zeros(n, dtype=bool)
+
+
+def _finish_member(prep: _Prepared) -> tuple[MemberResponse, MemberState]:
+    p = prep.params
+    end = MemberState(prep.x[-1].copy(), prep.v[-1].copy(), prep.total_at(prep.n - 1),
+                      float(prep.cl[-1]), float(prep.ks[-1]), bool(prep.eng[-1]))
+    response = MemberResponse(p.member, p.axes, prep.x, prep.v, prep.a, prep.base, prep.eng,
+                              prep.imp, prep.cl, prep.ks)
+    return response, end
+
+
 def simulate_member(params: MemberParameters, load_n, fs_hz: float, *, severity=None,
                     base_acceleration_mps2=None, state: MemberState | None = None,
                     initial_displacement_m=None, initial_velocity_mps=None
@@ -1014,88 +1480,12 @@ def simulate_member(params: MemberParameters, load_n, fs_hz: float, *, severity=
     Returns
     -------
     (MemberResponse, MemberState)
+        The response arrays are Fortran-ordered (each axis contiguous).
     """
-    if not (math.isfinite(fs_hz) and fs_hz > 0):
-        raise ParameterError(f"fs_hz must be positive, was {fs_hz}")
-    n_axes = params.n_axes
-    load = _series(f"load_n of {params.member}", load_n, None, n_axes)
-    n = load.shape[0]
-    if n == 0:
-        raise DimensionError(f"load_n of {params.member} has no samples")
-    # constant series are read-only broadcast views in the response: a 10-minute run keeps only
-    # x, v, a and the flags in memory (fresh pages dominate the wrapper's cost otherwise)
-    if base_acceleration_mps2 is None:
-        base = np.broadcast_to(0.0, (n, n_axes))
-    else:
-        base = _series(f"base_acceleration_mps2 of {params.member}", base_acceleration_mps2,
-                       n, n_axes)
-    if np.ndim(0.0 if severity is None else severity) == 0:  # constant wear: no per-sample maps
-        sev0 = _severity_series(severity, 1, params.member, params.wear_mode)
-        cl = np.broadcast_to(clearance_m(params, sev0)[0], (n,))
-        ks = np.broadcast_to(stiffness_scale(params, sev0)[0], (n,))
-    else:
-        sev = _severity_series(severity, n, params.member, params.wear_mode)
-        cl = clearance_m(params, sev)
-        ks = stiffness_scale(params, sev)
-    total = load if base_acceleration_mps2 is None else (
-        load - params.effective_mass_kg * base)
-    k0 = params.stiffness_n_per_m * params.contact_stiffness_factor
-    c = params.damping_n_s_per_m
-    inv_m = 1.0 / params.effective_mass_kg
-    n_sub = substeps(params, fs_hz)
-    dt = 1.0 / fs_hz
-    if state is None:
-        if initial_displacement_m is None and initial_velocity_mps is None:
-            start = initial_state(params, total[0], cl[0], ks[0])
-        else:
-            x0 = np.zeros(n_axes) if initial_displacement_m is None else np.asarray(
-                initial_displacement_m, dtype=float).reshape(n_axes)
-            v0 = np.zeros(n_axes) if initial_velocity_mps is None else np.asarray(
-                initial_velocity_mps, dtype=float).reshape(n_axes)
-            rho = float(np.hypot(*x0)) if n_axes == 2 else abs(float(x0[0]))
-            start = MemberState(x0, v0, total[0].copy(), float(cl[0]), float(ks[0]),
-                                rho >= 0.5 * cl[0])
-        first = 1  # sample 0 is the start state itself
-    else:
-        if state.displacement_m.shape != (n_axes,):
-            raise DimensionError(f"state of {params.member} has {state.displacement_m.shape} "
-                                 f"axes, member has {n_axes}")
-        start = state
-        first = 0
-    half = 0.5 * cl  # (a fresh contiguous array: the kernels take C-contiguous inputs)
-    ks_c = np.ascontiguousarray(ks)
-    x = np.empty((n, n_axes))
-    v = np.empty((n, n_axes))
-    a = np.empty((n, n_axes))
-    eng = np.empty(n, dtype=bool)
-    imp = np.zeros(n, dtype=bool)
-    x0, v0 = start.displacement_m, start.velocity_mps
-    if first == 1:  # sample 0 is the start state: its acceleration from the force balance
-        x[0], v[0] = x0, v0
-        if n_axes == 1:
-            a[0, 0], eng[0] = _accel_1d(x0[0], v0[0], total[0, 0], k0[0] * ks[0], c[0],
-                                        half[0], params.gap_damping_fraction, inv_m)
-        else:
-            a[0, 0], a[0, 1], eng[0] = _accel_2d(
-                x0[0], x0[1], v0[0], v0[1], total[0, 0], total[0, 1], k0[0] * ks[0],
-                k0[1] * ks[0], c[0], c[1], half[0], params.gap_damping_fraction, inv_m)
-    try:
-        if n_axes == 1:
-            _integrate_1d(np.ascontiguousarray(total[:, 0]), half, ks_c, k0[0], c[0],
-                          params.gap_damping_fraction, inv_m, n_sub, dt, first, x0[0], v0[0],
-                          start.force_n[0], 0.5 * start.clearance_m, start.stiffness_scale,
-                          x[:, 0], v[:, 0], a[:, 0], eng, imp)
-        else:
-            _integrate_2d(np.ascontiguousarray(total), half, ks_c, k0[0], k0[1], c[0], c[1],
-                          params.gap_damping_fraction, inv_m, n_sub, dt, first, x0[0], x0[1],
-                          v0[0], v0[1], start.force_n[0], start.force_n[1],
-                          0.5 * start.clearance_m, start.stiffness_scale, x, v, a, eng, imp)
-    except ValueError as exc:
-        raise SimulationError(f"{params.member}: integration diverged ({exc})") from None
-    end = MemberState(x[-1].copy(), v[-1].copy(), total[-1].copy(), float(cl[-1]),
-                      float(ks[-1]), bool(eng[-1]))
-    response = MemberResponse(params.member, params.axes, x, v, a, base, eng, imp, cl, ks)
-    return response, end
+    prep = _prepare_member(params, load_n, fs_hz, severity, base_acceleration_mps2, state,
+                           initial_displacement_m, initial_velocity_mps)
+    _integrate_prepared(prep, 1.0 / fs_hz)
+    return _finish_member(prep)
 
 
 def simulate_joint(loads: Mapping[str, np.ndarray], fs_hz: float, *,
@@ -1177,13 +1567,25 @@ class JointMechanics:
         if unknown:
             raise ParameterError(f"unknown member ids {sorted(unknown)}; known: "
                                  f"{sorted(self.parameters)}")
+        dt = 1.0 / self.fs_hz
+        prepared = {m: _prepare_member(self.parameters[m], load, self.fs_hz, severity.get(m),
+                                       base_acceleration.get(m), self._states.get(m), None,
+                                       None)
+                    for m, load in loads.items()}
+        # members whose block is linear throughout share one kernel (same arithmetic, bit for
+        # bit; grouped by block layout and sub-steps); the others run their own
+        groups: dict[tuple[int, int, int], list[_Prepared]] = {}
+        for prep in prepared.values():
+            if prep.linear:
+                key = (prep.n, prep.first, prep.n_sub)
+                groups.setdefault(key, []).append(prep)
+            else:
+                _integrate_prepared(prep, dt)
+        for group in groups.values():
+            _integrate_linear_group(group, dt)
         out = {}
-        for member, load in loads.items():
-            response, self._states[member] = simulate_member(
-                self.parameters[member], load, self.fs_hz, severity=severity.get(member),
-                base_acceleration_mps2=base_acceleration.get(member),
-                state=self._states.get(member))
-            out[member] = response
+        for member, prep in prepared.items():
+            out[member], self._states[member] = _finish_member(prep)
         return out
 
 

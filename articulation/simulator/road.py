@@ -44,6 +44,7 @@ import numpy as np
 import scipy.fft
 import scipy.integrate
 import scipy.signal
+from numba import njit
 
 from articulation.errors import DimensionError, ParameterError
 
@@ -244,12 +245,78 @@ def quarter_car_body_acceleration(road_elevation_m, fs_hz: float,
     if z.ndim not in (1, 2) or z.shape[0] < 2:
         raise DimensionError(f"road_elevation_m must be (n_samples[, k]), had shape {z.shape}")
     num, den = params._polynomials()
-    zeros, poles, gain = scipy.signal.tf2zpk(num, den)
-    sos = scipy.signal.zpk2sos(*scipy.signal.bilinear_zpk(zeros, poles, gain, fs_hz))
+    sos = _quarter_car_sos(params, fs_hz)
     zi = scipy.signal.sosfilt_zi(sos)
     zi = zi[:, :, None] * z[0] if z.ndim == 2 else zi * z[0]
     out, _ = scipy.signal.sosfilt(sos, z, axis=0, zi=zi)
     return out
+
+
+def _quarter_car_sos(params: QuarterCarParameters, fs_hz: float) -> np.ndarray:
+    """Second-order sections of the bilinear quarter-car (body acceleration / elevation)."""
+    num, den = params._polynomials()
+    zeros, poles, gain = scipy.signal.tf2zpk(num, den)
+    return scipy.signal.zpk2sos(*scipy.signal.bilinear_zpk(zeros, poles, gain, fs_hz))
+
+
+@njit(cache=True)
+def _uniform_interp(x, grid, h, j):
+    """``numpy.interp(x, grid, h)`` on a uniform ``grid`` without the binary search.
+
+    ``j`` is a guess of the interval (the previous one: positions move slowly); it is walked
+    to the interval numpy's search finds, ``grid[j] <= x < grid[j + 1]``, and the value is
+    formed with numpy's own expression, so the result is the same bit for bit. Returns the
+    value and the interval."""
+    n = grid.shape[0]
+    if x < grid[0]:
+        return h[0], 0
+    if x >= grid[n - 1]:
+        return h[n - 1], n - 2
+    while grid[j + 1] <= x:
+        j += 1
+    while grid[j] > x:
+        j -= 1
+    if grid[j] == x:
+        return h[j], j
+    slope = (h[j + 1] - h[j]) / (grid[j + 1] - grid[j])
+    return slope * (x - grid[j]) + h[j], j
+
+
+@njit(cache=True)
+def _tracks_body_acceleration(distance, offsets, weights, grid, tracks, sos, zi_unit, out):
+    """Body acceleration of each track's axles, combined with the axle weights, in one pass.
+
+    For track r and axle a the elevation under the tyre is the track read at
+    ``distance + offsets[a]`` (:func:`_uniform_interp`); it goes through the quarter-car's
+    second-order sections (the statements of ``scipy.signal.sosfilt``, transposed direct
+    form II, started in the steady state of the first elevation: ``zi_unit · z[0]``), and the
+    axles are summed with their weights into ``out[:, r]``.
+    """
+    n = distance.shape[0]
+    n_axles = offsets.shape[0]
+    n_sec = sos.shape[0]
+    for r in range(tracks.shape[0]):
+        h = tracks[r]
+        for a in range(n_axles):
+            zi = np.empty((n_sec, 2))
+            j = 0
+            z0, j = _uniform_interp(distance[0] + offsets[a], grid, h, j)
+            for s in range(n_sec):
+                zi[s, 0] = zi_unit[s, 0] * z0
+                zi[s, 1] = zi_unit[s, 1] * z0
+            w = weights[a]
+            for i in range(n):
+                z, j = _uniform_interp(distance[i] + offsets[a], grid, h, j)
+                x_cur = z
+                for s in range(n_sec):
+                    x_new = sos[s, 0] * x_cur + zi[s, 0]
+                    zi[s, 0] = sos[s, 1] * x_cur - sos[s, 4] * x_new + zi[s, 1]
+                    zi[s, 1] = sos[s, 2] * x_cur - sos[s, 5] * x_new
+                    x_cur = x_new
+                if a == 0:
+                    out[i, r] = x_cur * w
+                else:
+                    out[i, r] += x_cur * w
 
 
 @dataclass(frozen=True, slots=True)
@@ -352,12 +419,16 @@ def joint_road_vibration(t_s, speed_mps, road_class: str, rng: np.random.Generat
     # an FFT-friendly length: the profile synthesis is the costliest step of a long route
     n_grid = scipy.fft.next_fast_len(max(8, int(np.ceil((hi - lo) / step)) + 1), real=True)
     grid = lo + step * np.arange(n_grid)
-    tracks = [road_profile(grid, road_class, rng, band_cpm=params.band_cpm) for _ in range(2)]
-    # elevation (n_samples, n_axles) per track; one filter call for all axles of a track.
-    positions = distance[:, None] + offsets[None, :]
-    body = [quarter_car_body_acceleration(np.interp(positions, grid, h), 1.0 / dt,
-                                          params.quarter_car) @ weights for h in tracks]
-    left, right = body
+    tracks = np.stack([road_profile(grid, road_class, rng, band_cpm=params.band_cpm)
+                       for _ in range(2)])
+    # Each axle reads its track by linear interpolation on the uniform profile grid and drives
+    # the quarter-car of quarter_car_body_acceleration (bilinear sections, static start); the
+    # compiled pass gives the numbers of numpy.interp + sosfilt without their intermediates.
+    sos = _quarter_car_sos(params.quarter_car, 1.0 / dt)
+    body = np.empty((t.size, 2), order="F")
+    _tracks_body_acceleration(distance, offsets, weights, grid, tracks, sos,
+                              np.ascontiguousarray(scipy.signal.sosfilt_zi(sos)), body)
+    left, right = body[:, 0], body[:, 1]
     return JointRoadVibration(t_s=t, heave_mps2=0.5 * (left + right),
                               roll_mps2=0.5 * (left - right))
 
@@ -383,7 +454,7 @@ MEMBER_ROAD_COUPLING: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
 
 
 def member_base_acceleration(vibration: JointRoadVibration, member: str,
-                             coupling=None) -> np.ndarray:
+                             coupling=None, out: np.ndarray | None = None) -> np.ndarray:
     """Road-induced base acceleration of a member's side A along each of its axes.
 
     ``a_base[:, j] = heave_gain[j]·heave + roll_gain[j]·roll``.
@@ -396,11 +467,14 @@ def member_base_acceleration(vibration: JointRoadVibration, member: str,
         Member id (a key of ``coupling``).
     coupling : mapping, optional
         Member id → (heave gains, roll gains); default :data:`MEMBER_ROAD_COUPLING`.
+    out : numpy.ndarray, shape (n_samples, n_axes), optional
+        Where to write the result (e.g. columns of a shared block); a fresh array otherwise.
 
     Returns
     -------
     numpy.ndarray, shape (n_samples, n_axes)
-        Base acceleration along the member axes, m/s².
+        Base acceleration along the member axes, m/s²; Fortran-ordered when fresh (each axis
+        contiguous).
     """
     table = MEMBER_ROAD_COUPLING if coupling is None else coupling
     try:
@@ -411,8 +485,18 @@ def member_base_acceleration(vibration: JointRoadVibration, member: str,
     roll_gain = np.asarray(roll_gain, dtype=float)
     if heave_gain.shape != roll_gain.shape or heave_gain.ndim != 1:
         raise DimensionError(f"coupling for {member!r} needs equal-length heave and roll gains")
-    return (vibration.heave_mps2[:, None] * heave_gain[None, :]
-            + vibration.roll_mps2[:, None] * roll_gain[None, :])
+    heave, roll = vibration.heave_mps2, vibration.roll_mps2
+    shape = (heave.shape[0], heave_gain.size)
+    if out is None:
+        out = np.empty(shape, order="F")
+    elif out.shape != shape:
+        raise DimensionError(f"out must have shape {shape}, had {out.shape}")
+    # axis by axis (heave·g_h + roll·g_r, the broadcast expression's numbers), one temporary
+    tmp = np.empty(heave.shape[0])
+    for j in range(heave_gain.size):
+        np.multiply(heave, heave_gain[j], out=out[:, j])
+        out[:, j] += np.multiply(roll, roll_gain[j], out=tmp)
+    return out
 
 
 def road_base_accelerations(t_s, speed_mps, road_class: str, rng: np.random.Generator,
@@ -443,4 +527,15 @@ def road_base_accelerations(t_s, speed_mps, road_class: str, rng: np.random.Gene
     table = MEMBER_ROAD_COUPLING if coupling is None else coupling
     vibration = joint_road_vibration(t_s, speed_mps, road_class, rng, params)
     chosen = list(table) if members is None else list(members)
-    return {m: member_base_acceleration(vibration, m, table) for m in chosen}
+    unknown = [m for m in chosen if m not in table]
+    if unknown:
+        raise ParameterError(f"member must be one of {sorted(table)}, was {unknown[0]!r}")
+    # one Fortran block for all members (each axis a contiguous column; the joint mechanics
+    # reads the block in place)
+    widths = [len(table[m][0]) for m in chosen]
+    block = np.empty((vibration.heave_mps2.shape[0], sum(widths)), order="F")
+    out, i = {}, 0
+    for m, w in zip(chosen, widths, strict=True):
+        out[m] = member_base_acceleration(vibration, m, table, out=block[:, i:i + w])
+        i += w
+    return out

@@ -78,6 +78,7 @@ __all__ = [
     "instance_rng",
     "lowpass_coefficient",
     "measure_accelerometer",
+    "measure_accelerometer_from_series",
     "measure_alignment",
     "measure_angle",
     "measure_gyro",
@@ -360,32 +361,64 @@ def _interpolate_at(y: np.ndarray, pos: np.ndarray) -> np.ndarray:
     return lo + f * (y[i + 1] - lo)
 
 
-def _sample_uniform(y, t, shift, truth_t0_s, truth_fs_hz, out) -> bool:
-    """Fast path of :func:`sample_at_channel_times`; False (nothing written) if it does not apply.
+def _uniform_phases(t, shift, truth_t0_s, truth_fs_hz, m):
+    """The periodic sampling pattern of uniform stamps on a uniform truth, or None.
 
-    Applies when the stamps are uniform and the rate ratio is p/q with q <= 64. Interior samples
-    (both neighbours inside the truth record, with a 1e-6-sample margin) are taken as strided
-    slices; the few at the ends through :func:`_interpolate_at`.
+    Applies when the stamps are uniform and the rate ratio is p/q with q <= 64. Returns
+    ``(p0, step, p, q, k_lo, k_hi)``: output k sits at truth position ``p0 + k·step`` (step =
+    p/q); the outputs ``k_lo <= k < k_hi`` have both neighbours inside the record (1e-6-sample
+    margin), so their interpolation weights repeat with period q.
     """
     n = t.shape[0]
-    m = y.shape[0]
+    if n < 3 or m < 2:
+        return None
     dt = (float(t[-1]) - float(t[0])) / (n - 1)
     if not dt > 0.0:
-        return False
+        return None
     p0 = (float(t[0]) + shift - truth_t0_s) * truth_fs_hz
     step = dt * truth_fs_hz
     ratio = Fraction(step).limit_denominator(64)
     q, p = ratio.denominator, ratio.numerator
     # The rational step must reproduce every position to 1e-6 of a truth sample.
     if p <= 0 or abs(step - p / q) * n > 1e-6:
-        return False
+        return None
     # Uniformity of the actual stamps, checked on a sparse subset plus the ends (cheap).
     probe = np.unique(np.linspace(0, n - 1, num=min(n, 257)).astype(np.intp))
     if np.max(np.abs((t[probe] - t[0]) * truth_fs_hz - probe * (p / q))) > 1e-6:
-        return False
+        return None
     step = p / q
     k_lo = min(n, max(0, math.ceil((1e-6 - p0) / step)))
     k_hi = min(n, max(k_lo, math.ceil((m - 1.0 - 1e-6 - p0) / step)))
+    return p0, step, p, q, k_lo, k_hi
+
+
+def _phase_table(p0: float, p: int, q: int, k_lo: int, k_hi: int):
+    """(first truth index, weight of the upper neighbour) of each of the q phases after k_lo.
+
+    Output ``k_lo + r·q + j`` interpolates between truth samples ``base[j] + r·p`` and the
+    next one with weight ``frac[j]`` (the same numbers :func:`_fill_phases` uses).
+    """
+    n_phases = max(0, min(q, k_hi - k_lo))
+    base = np.empty(n_phases, dtype=np.int64)
+    frac = np.empty(n_phases)
+    for j in range(n_phases):
+        pj = p0 + j * p / q
+        base[j] = math.floor(pj)
+        frac[j] = pj - base[j]
+    return base, frac
+
+
+def _sample_uniform(y, t, shift, truth_t0_s, truth_fs_hz, out) -> bool:
+    """Fast path of :func:`sample_at_channel_times`; False (nothing written) if it does not apply.
+
+    Interior samples (:func:`_uniform_phases`) are taken as strided slices; the few at the ends
+    through :func:`_interpolate_at`.
+    """
+    pattern = _uniform_phases(t, shift, truth_t0_s, truth_fs_hz, y.shape[0])
+    if pattern is None:
+        return False
+    p0, step, p, q, k_lo, k_hi = pattern
+    n = t.shape[0]
     if k_hi > k_lo:
         _fill_phases(y, p0 + k_lo * step, p, q, k_lo, k_hi, out)
     if k_lo > 0 or k_hi < n:
@@ -1023,6 +1056,330 @@ def measure_accelerometer(
         -params.range_mps2,
         params.range_mps2,
     )
+
+
+#: Most truth series one call of :func:`measure_accelerometer_from_series` combines (the
+#: compiled kernel takes a fixed-size tuple, so that one compiled version serves every package).
+MAX_SERIES_TERMS = 8
+
+
+def measure_accelerometer_from_series(
+    series,
+    weights: np.ndarray,
+    truth_t0_s: float,
+    truth_fs_hz: float,
+    t_s: np.ndarray,
+    params: AccelerometerParams,
+    instance: AccelerometerInstance,
+    rng: np.random.Generator,
+    *,
+    temperature_degc: TemperatureLike = None,
+    self_test: SelfTest | None = None,
+    fs_hz: float | None = None,
+) -> np.ndarray:
+    """Sampling and :func:`measure_accelerometer` in one compiled pass, from truth-rate series.
+
+    The true specific force along sensing axis r is a weighted sum of uniformly sampled truth
+    series, ``a_r[i] = sum_s weights[r, s] * series[s][i]`` (e.g. a body point's rigid-body
+    terms of vehicle-model spec [E14.1], a member's road base acceleration and its relative
+    acceleration). It is sampled at each stamp ``t - params.latency_s + instance.skew_s`` by
+    linear interpolation, exactly as :func:`sample_at_channel_times` does, and goes through
+    the error chain of :func:`measure_accelerometer`. The result equals::
+
+        truth = sum_s weights[:, s] * series[s][:, None]          # (m, k), summed in order s
+        x = sample_at_channel_times(truth, truth_t0_s, truth_fs_hz, t_s,
+                                    latency_s=params.latency_s, skew_s=instance.skew_s)
+        measure_accelerometer(x, t_s, params, instance, rng, ...)
+
+    bit for bit and with the same draws from ``rng``, but neither the (m, k) truth nor the
+    sampled (n, k) array is ever stored: the weighted sums are formed at the truth samples the
+    stamps need, inside the loop of the output filter.
+
+    Parameters
+    ----------
+    series : sequence of ndarray, each shape (m,)
+        Truth series at ``truth_fs_hz`` (m/s^2, or any unit the weights turn into m/s^2), at
+        most :data:`MAX_SERIES_TERMS`, all of one length m >= 2.
+    weights : ndarray, shape (k, len(series))
+        Weight of each series on each sensing axis, dimensionless; zero weights are skipped.
+    truth_t0_s : float
+        Time of sample 0 of the series, s.
+    truth_fs_hz : float
+        Rate of the series, Hz.
+    t_s : ndarray, shape (n,)
+        Channel timestamps (uniform), s.
+    params, instance, rng, temperature_degc, self_test, fs_hz
+        As in :func:`measure_accelerometer`; ``instance.n_axes`` must be k.
+
+    Returns
+    -------
+    ndarray, shape (n, k)
+        Readings, m/s^2.
+    """
+    t = _time_vector(t_s)
+    n = t.shape[0]
+    k = instance.n_axes
+    cols = tuple(np.ascontiguousarray(c, dtype=np.float64) for c in series)
+    w = np.asarray(weights, dtype=np.float64)
+    if not 1 <= len(cols) <= MAX_SERIES_TERMS:
+        raise DimensionError(
+            f"series must hold 1 to {MAX_SERIES_TERMS} arrays, held {len(cols)}")
+    m = cols[0].shape[0]
+    if any(c.shape != (m,) for c in cols) or m < 2:
+        raise DimensionError(
+            f"series must be 1-D arrays of one length >= 2, had shapes {[c.shape for c in cols]}")
+    if w.shape != (k, len(cols)):
+        raise DimensionError(
+            f"weights must have shape ({k}, {len(cols)}) (axes of the instance, series), "
+            f"had {w.shape}")
+    _check(bool(np.all(np.isfinite(w))), "weights must be finite")
+    _check(
+        math.isfinite(truth_fs_hz) and truth_fs_hz > 0.0,
+        f"truth_fs_hz must be positive, was {truth_fs_hz}",
+    )
+    if n == 0:
+        return np.empty((0, k))
+    fs = _rate_hz(t, fs_hz)
+    # the terms of each axis, in order, without the zero weights
+    n_terms = np.count_nonzero(w, axis=1).astype(np.int64)
+    term_idx = np.zeros((k, len(cols)), dtype=np.int64)
+    term_w = np.zeros((k, len(cols)))
+    for r in range(k):
+        nz = np.flatnonzero(w[r])
+        term_idx[r, : nz.size] = nz
+        term_w[r, : nz.size] = w[r, nz]
+    padded = cols + (cols[0],) * (MAX_SERIES_TERMS - len(cols))
+    shift = instance.skew_s - params.latency_s
+    pattern = _uniform_phases(t, shift, truth_t0_s, truth_fs_hz, m)
+    if pattern is None:  # irregular stamps: every position from its own stamp
+        positions = (t + shift - truth_t0_s) * truth_fs_hz
+        p0, step, p, q, k_lo, k_hi = 0.0, 0.0, 1, 1, 0, 0
+    else:
+        p0, step, p, q, k_lo, k_hi = pattern
+        positions = np.empty(0)
+    base, frac = _phase_table(p0 + k_lo * step, p, q, k_lo, k_hi)
+    extra = _self_test_extra(t, k, self_test)
+    extra = np.empty((0, k)) if extra is None else extra
+    seg = _temperature_segments(temperature_degc, t, params.reference_temperature_degc)
+    chain = (
+        np.ascontiguousarray(instance.matrix, dtype=np.float64),
+        np.asarray(instance.offset_mps2, dtype=np.float64),
+        np.asarray(instance.offset_tempco_mps2_per_k, dtype=np.float64),
+        np.asarray(instance.gain_tempco_per_k, dtype=np.float64),
+    )
+    noise = (
+        params.noise_density_mps2_rthz * math.sqrt(fs / 2.0),
+        rng,
+        lowpass_coefficient(params.bandwidth_hz, fs),
+        params.lsb_mps2,
+        -params.range_mps2,
+        params.range_mps2,
+    )
+    out = np.empty((n, k))
+    if pattern is not None and k <= 2:
+        # uniform stamps (so increasing): the temperature segments as sample ranges
+        bounds = np.searchsorted(t, seg[0][1:-1], side="left")
+        bounds = np.concatenate(([0], bounds, [n])).astype(np.int64)
+        finite = _uniform_sampled_chain(
+            padded, term_idx, term_w, n_terms, base, frac, p, q, k_lo, k_hi, p0, step, t,
+            *chain, bounds, seg[1], seg[2], seg[3], extra, *noise, out)
+    else:
+        finite = _sampled_sensor_chain(
+            padded, term_idx, term_w, n_terms, base, frac, p, q, k_lo, k_hi, p0, step,
+            positions, t, *chain, seg, extra, *noise, out)
+    if not finite:
+        raise DataError("the truth series contain non-finite values at the sampled instants")
+    return out
+
+
+@numba.njit(cache=True, inline="always")
+def _truth_node(series, term_idx, term_w, n_terms, b, node):
+    # the weighted sum of every axis at truth sample b, summed in series order
+    for r in range(node.shape[0]):
+        v = 0.0
+        for s in range(n_terms[r]):
+            v += term_w[r, s] * series[term_idx[r, s]][b]
+        node[r] = v
+
+
+@numba.njit(cache=True)
+def _uniform_sampled_chain(
+    series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
+    t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v, seg_slope, extra,
+    sigma, rng, a, lsb, lo, hi, out
+):
+    # _sampled_sensor_chain for uniform stamps and one or two axes: the same statements in the
+    # same order (so the same numbers and draws), with the state in scalars and the
+    # temperature walked segment by segment instead of sample by sample.
+    n, k = out.shape
+    two = k == 2
+    m = series[0].shape[0]
+    has_extra = extra.shape[0] == n
+    inv_lsb = 1.0 / lsb if lsb > 0.0 else 0.0
+    b_filter = 1.0 - a
+    m00 = mat[0, 0]
+    m01 = mat[0, 1] if two else 0.0
+    m10 = mat[1, 0] if two else 0.0
+    m11 = mat[1, 1] if two else 0.0
+    g0 = gain_tc[0]
+    g1 = gain_tc[1] if two else 0.0
+    o0 = offset[0]
+    o1 = offset[1] if two else 0.0
+    c0 = offset_tc[0]
+    c1 = offset_tc[1] if two else 0.0
+    nt0 = n_terms[0]
+    nt1 = n_terms[1] if two else 0
+    y0 = 0.0
+    y1 = 0.0
+    lo0 = 0.0
+    lo1 = 0.0
+    hi0 = 0.0
+    hi1 = 0.0
+    held = -2
+    phase = 0
+    block = 0
+    check = 0.0
+    for sg in range(seg_bounds.shape[0] - 1):
+        bt = seg_base_t[sg]
+        bv = seg_base_v[sg]
+        sl = seg_slope[sg]
+        for i in range(seg_bounds[sg], seg_bounds[sg + 1]):
+            if k_lo <= i < k_hi:
+                b = phase_base[phase] + block
+                f = phase_frac[phase]
+                phase += 1
+                if phase == q:
+                    phase = 0
+                    block += p
+            else:
+                pos = min(max(p0 + i * step, 0.0), m - 1.0)
+                b = min(int(pos), m - 2)
+                f = pos - b
+            if b != held:
+                # the weighted sums at the two neighbouring truth samples, in series order
+                if b == held + 1:
+                    lo0 = hi0
+                    lo1 = hi1
+                else:
+                    v = 0.0
+                    for s in range(nt0):
+                        v += term_w[0, s] * series[term_idx[0, s]][b]
+                    lo0 = v
+                    v = 0.0
+                    for s in range(nt1):
+                        v += term_w[1, s] * series[term_idx[1, s]][b]
+                    lo1 = v
+                v = 0.0
+                for s in range(nt0):
+                    v += term_w[0, s] * series[term_idx[0, s]][b + 1]
+                hi0 = v
+                v = 0.0
+                for s in range(nt1):
+                    v += term_w[1, s] * series[term_idx[1, s]][b + 1]
+                hi1 = v
+                held = b
+            x0 = lo0 if f == 0.0 else (hi0 - lo0) * f + lo0
+            x1 = lo1 if f == 0.0 else (hi1 - lo1) * f + lo1
+            check += x0
+            dtk = bv + (t[i] - bt) * sl
+            v = 0.0
+            v += m00 * x0
+            if two:
+                check += x1
+                v += m01 * x1
+            v = v * (1.0 + g0 * dtk) + o0 + c0 * dtk
+            v += sigma * rng.standard_normal()
+            if has_extra:
+                v += extra[i, 0]
+            y0 = v if i == 0 else a * y0 + b_filter * v
+            y = y0
+            if lsb > 0.0:
+                y = np.rint(y * inv_lsb) * lsb
+            out[i, 0] = min(max(y, lo), hi)
+            if two:
+                v = 0.0
+                v += m10 * x0
+                v += m11 * x1
+                v = v * (1.0 + g1 * dtk) + o1 + c1 * dtk
+                v += sigma * rng.standard_normal()
+                if has_extra:
+                    v += extra[i, 1]
+                y1 = v if i == 0 else a * y1 + b_filter * v
+                y = y1
+                if lsb > 0.0:
+                    y = np.rint(y * inv_lsb) * lsb
+                out[i, 1] = min(max(y, lo), hi)
+    return math.isfinite(check)
+
+
+@numba.njit(cache=True)
+def _sampled_sensor_chain(
+    series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
+    positions, t, mat, offset, offset_tc, gain_tc, seg, extra, sigma, rng, a, lsb, lo, hi, out
+):
+    # _linear_sensor_chain with the sampler in front of it: the truth at the two neighbouring
+    # truth samples is formed when the sampling position reaches them (each truth sample once
+    # when the channel is at least as fast as the truth) and interpolated with the weights of
+    # sample_at_channel_times (periodic phases inside, clamped ends outside). The noise is drawn
+    # in the same order as in _linear_sensor_chain. Returns False if an input was not finite.
+    n, k = out.shape
+    m = series[0].shape[0]
+    has_extra = extra.shape[0] == n
+    has_positions = positions.shape[0] == n
+    state = np.zeros(k)
+    x = np.zeros(k)
+    node_lo = np.zeros(k)
+    node_hi = np.zeros(k)
+    held = -2  # node_lo holds the truth at sample `held`, node_hi at `held + 1`
+    inv_lsb = 1.0 / lsb if lsb > 0.0 else 0.0
+    b_filter = 1.0 - a
+    start, base_t, base_v, slope = seg
+    j = 0
+    phase = 0
+    block = 0
+    check = 0.0
+    for i in range(n):
+        if k_lo <= i < k_hi:
+            b = phase_base[phase] + block
+            f = phase_frac[phase]
+            phase += 1
+            if phase == q:
+                phase = 0
+                block += p
+        else:
+            pos = positions[i] if has_positions else p0 + i * step
+            pos = min(max(pos, 0.0), m - 1.0)
+            b = min(int(pos), m - 2)
+            f = pos - b
+        if b != held:
+            if b == held + 1:
+                for r in range(k):
+                    node_lo[r] = node_hi[r]
+            else:
+                _truth_node(series, term_idx, term_w, n_terms, b, node_lo)
+            _truth_node(series, term_idx, term_w, n_terms, b + 1, node_hi)
+            held = b
+        for c in range(k):
+            x[c] = node_lo[c] if f == 0.0 else (node_hi[c] - node_lo[c]) * f + node_lo[c]
+            check += x[c]
+        dtk, j = _segment_value(start, base_t, base_v, slope, t[i], j)
+        for r in range(k):
+            v = 0.0
+            for c in range(k):
+                v += mat[r, c] * x[c]
+            v = v * (1.0 + gain_tc[r] * dtk) + offset[r] + offset_tc[r] * dtk
+            v += sigma * rng.standard_normal()
+            if has_extra:
+                v += extra[i, r]
+            if i == 0:
+                state[r] = v
+            else:
+                state[r] = a * state[r] + b_filter * v
+            y = state[r]
+            if lsb > 0.0:
+                y = np.rint(y * inv_lsb) * lsb
+            out[i, r] = min(max(y, lo), hi)
+    return math.isfinite(check)
 
 
 # =============================================================================================

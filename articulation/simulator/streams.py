@@ -47,6 +47,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from articulation.batches import MAX_BATCH_DURATION_S, Batch, Block, grid_range, validate
 from articulation.errors import DataError, DimensionError, ParameterError
@@ -370,16 +371,33 @@ def band_amplitude_m(x_m: np.ndarray, fs_hz: float, frequency_hz: float,
     m = x.shape[0] // n_win
     k = 1 if x.ndim == 1 else x.shape[1]
     basis, norm = _band_basis(n_win, fs_hz, frequency_hz)
+    rows = np.ascontiguousarray(basis.T)  # one contiguous row per basis vector
     amp = np.empty((m, k))
+    power = np.empty(m)
     for j in range(k):
         col = x[: m * n_win] if x.ndim == 1 else x[: m * n_win, j]
-        # the DFT bins of the band only (about a dozen of the window's hundreds), as one
-        # product over all windows; einsum, not BLAS, so no thread pool spins up in campaign
-        # worker processes
-        proj = np.einsum("ij,jk->ik", np.ascontiguousarray(col).reshape(m, n_win), basis)
-        amp[:, j] = np.sqrt(np.einsum("ij,ij->i", proj, proj) * norm)
+        # the DFT bins of the band only (about a dozen of the window's hundreds), compiled and
+        # single-threaded (no BLAS thread pool in campaign worker processes)
+        _band_power(np.ascontiguousarray(col), rows, m, n_win, power)
+        amp[:, j] = np.sqrt(power * norm)
     t = (np.arange(m) + 0.5) * window_s
     return t, amp[:, 0] if x.ndim == 1 else amp
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def _band_power(x, rows, m, n_win, out):
+    # Σ over the band's cosine and sine rows of (window · row)², per window. The dot products
+    # may be reassociated (vectorised): the result moves in the last bits only.
+    for i in range(m):
+        off = i * n_win
+        total = 0.0
+        for c in range(rows.shape[0]):
+            row = rows[c]
+            acc = 0.0
+            for j in range(n_win):
+                acc += x[off + j] * row[j]
+            total += acc * acc
+        out[i] = total
 
 
 def _band_basis(n_win: int, fs_hz: float, frequency_hz: float) -> tuple[np.ndarray, float]:
@@ -429,18 +447,15 @@ class _Run:
         self.n = n
         self.fs_hz = 1.0 / dt
         self.t_s = np.arange(n) * dt
-        s = _gather_columns(result.states, [_STATE[c] for c in _STATE_COLS], n)
-        o = _gather_columns(result.outputs, [_OUTPUT[c] for c in _OUTPUT_COLS], n)
-        # a sum is non-finite iff a term is: one cheap pass instead of a boolean array
-        if not (math.isfinite(float(np.add.reduce(s, axis=None)))
-                and math.isfinite(float(np.add.reduce(o, axis=None)))):
+        s, s_finite = _gather_columns(result.states, [_STATE[c] for c in _STATE_COLS], n)
+        o, o_finite = _gather_columns(result.outputs, [_OUTPUT[c] for c in _OUTPUT_COLS], n)
+        if not (s_finite and o_finite):
             raise DataError("the simulation result contains non-finite values")
         self.col = dict(zip(_STATE_COLS, s, strict=True)) | dict(zip(_OUTPUT_COLS, o,
                                                                      strict=True))
         self.cos_g = np.cos(self.col["gamma"])
         self.sin_g = np.sin(self.col["gamma"])
         self.result = result
-        self._points: dict[tuple[str, float, float], np.ndarray] = {}
         self._times: dict[float, np.ndarray] = {}
         # the valve command of the damping level in effect (section 2.4), same for both valves
         level = np.clip(np.rint(self.col["damping_level"]), 0, len(LEVEL_SET_POINT_PA) - 1)
@@ -450,39 +465,33 @@ class _Run:
     def __getitem__(self, name: str) -> np.ndarray:
         return self.col[name]
 
-    def point_acceleration(self, body: str, x_m: float, y_m: float, axis: int) -> np.ndarray:
-        """One body-axis component of the rigid-body acceleration of a body point ([E14.1]).
+    def yaw_rate_squared(self, body: str) -> np.ndarray:
+        """ω² of a unit (``"front"``: ω1, ``"rear"``: ω2), rad²/s², shape (n,); cached."""
+        key = "w2_" + ("1" if body == "front" else "2")
+        if key not in self.col:
+            w = self.col["omega1" if body == "front" else "omega2"]
+            self.col[key] = w * w
+        return self.col[key]
 
-        ``a_x = a_cx − ω̇·y − ω²·x`` (axis 0), ``a_y = a_cy + ω̇·x − ω²·y`` (axis 1), with the
-        unit's centre-of-gravity acceleration, yaw rate and yaw acceleration; m/s^2, shape (n,).
-        Cached per point and axis (the two packages of a metalastik or a mount share one point);
-        the returned array is read-only.
+    def rigid_body_terms(self, body: str, x_m: float, y_m: float, axes: list[int]):
+        """Series and weights of the rigid-body acceleration of a body point ([E14.1]).
+
+        ``a_x = a_cx − ω²·x − ω̇·y`` (axis 0), ``a_y = a_cy − ω²·y + ω̇·x`` (axis 1) in the
+        unit's body frame, with the unit's centre-of-gravity acceleration, yaw rate and yaw
+        acceleration, for each of ``axes``. Returns ``(series, weights)`` as
+        :func:`sensors.measure_accelerometer_from_series` takes them (weights (len(axes),
+        4) over [a_cx, a_cy, ω², ω̇]); a lever of zero gives a zero weight (skipped).
         """
-        key = (body, float(x_m), float(y_m), axis)
-        if key in self._points:
-            return self._points[key]
-        c = self.col
         u = "1" if body == "front" else "2"
-        w, wd = c["omega" + u], c[f"omega{u}_dot"]
-        if "w2_" + u not in c:
-            c["w2_" + u] = w * w
-        w2 = c["w2_" + u]
-        # a_x = a_cx − ω̇·y − ω²·x ; a_y = a_cy + ω̇·x − ω²·y: one pass per term, and a term
-        # whose lever is zero (points on the centre line) is skipped
-        along, across = (x_m, y_m) if axis == 0 else (y_m, x_m)
-        out = (c[f"a{u}x"] if axis == 0 else c[f"a{u}y"]).copy()
-        tmp = np.empty(self.n)
-        if along != 0.0:
-            out -= np.multiply(w2, along, out=tmp)
-        if across != 0.0:
-            out += np.multiply(wd, -across if axis == 0 else across, out=tmp)
-        out.flags.writeable = False
-        self._points[key] = out
-        return out
-
-    def release_points(self) -> None:
-        """Forget the cached point accelerations (memory: two columns per point)."""
-        self._points.clear()
+        series = [self.col[f"a{u}x"], self.col[f"a{u}y"], self.yaw_rate_squared(body),
+                  self.col[f"omega{u}_dot"]]
+        weights = np.zeros((len(axes), 4))
+        for r, a in enumerate(axes):
+            weights[r, a] = 1.0
+            along, across = (x_m, y_m) if a == 0 else (y_m, x_m)
+            weights[r, 2] = -along
+            weights[r, 3] = -across if a == 0 else across
+        return series, weights
 
     def channel_times(self, rate_hz: float) -> np.ndarray:
         """Grid times k / rate_hz in [0, t_end) of a channel, s (cached per rate, read-only)."""
@@ -493,22 +502,31 @@ class _Run:
         return self._times[rate_hz]
 
 
-#: Rows per block of :func:`_gather_columns` (a block of the result stays in cache).
-_GATHER_BLOCK = 4096
-
-
-def _gather_columns(matrix: np.ndarray, columns: list[int], n: int) -> np.ndarray:
-    """``matrix[:n, columns].T`` as a C-contiguous (len(columns), n) array, block by block.
+def _gather_columns(matrix: np.ndarray, columns: list[int], n: int) -> tuple[np.ndarray, bool]:
+    """``matrix[:n, columns].T`` as a C-contiguous (len(columns), n) array, and whether every
+    gathered value is finite.
 
     A result row holds every series, so reading one strided column walks the whole result;
-    gathering all wanted columns of a block of rows at once reads it once.
-    """
+    the compiled gather reads each row once and writes all wanted columns from it."""
     out = np.empty((len(columns), n))
-    idx = np.asarray(columns, dtype=np.intp)
-    for s0 in range(0, n, _GATHER_BLOCK):
-        s1 = min(n, s0 + _GATHER_BLOCK)
-        out[:, s0:s1] = matrix[s0:s1, idx].T
-    return out
+    m = np.asarray(matrix, dtype=np.float64)
+    if m.strides[1] != m.itemsize:
+        m = np.ascontiguousarray(m)
+    finite = _gather_rows(m, np.asarray(columns, dtype=np.intp), n, out)
+    return out, finite
+
+
+@njit(cache=True)
+def _gather_rows(matrix, columns, n, out):
+    # a sum is non-finite iff a term is: the check rides along with the copy
+    total = 0.0
+    k = columns.shape[0]
+    for i in range(n):
+        for j in range(k):
+            v = matrix[i, columns[j]]
+            out[j, i] = v
+            total += v
+    return math.isfinite(total)
 
 
 def _geometry_from_meta(result: SimulationResult) -> JointGeometry:
@@ -602,7 +620,7 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
                                      geometry=layout.geometry)
     clock.lap("member_loads")
     if options.road_class is None:
-        base = {m: np.zeros((run.n, params[m].n_axes)) for m in MEMBER_IDS}
+        base = None  # a smooth road: no base vibration at all
     else:
         base = road_base_accelerations(run.t_s, np.maximum(run["u"], 0.0), options.road_class,
                                        road_rng, members=MEMBER_IDS, params=options.road_params)
@@ -630,7 +648,6 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
                     channel_rng, options.self_test, readings, clock)
     del base
     _imus(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, readings)
-    run.release_points()  # the rigid-body accelerations are not needed any more
     clock.lap("imus")
     events = _other_channels(run, layout, vehicle, model, true_temp, t_temp, t_end,
                              channel_rng, readings)
@@ -700,35 +717,27 @@ def _sample(run: _Run, truth: np.ndarray, t: np.ndarray, latency_s: float = 0.0,
 
 def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_temp, t_end,
                     channel_rng, self_test, readings, clock) -> None:
-    """Every MEMS accelerometer package on a member: truth, sampling, error model."""
+    """Every MEMS accelerometer package on a member: its truth terms, then sampling and the
+    error model in one compiled pass (:func:`sensors.measure_accelerometer_from_series`)."""
     for member in layout.components:
         if member.id not in response:
             continue
         rel = response[member.id].acceleration_mps2
-        side_a = None
+        member_base = None if base is None else base[member.id]
         for side in member.sides:
             chans = [c for c in layout.channels
                      if c.member == member.id and c.side == side and c.kind == "acceleration"]
             pkg = chans[0].sensor
             comp = layout.component(pkg)
             axes = [member.axes.index(c.axis) for c in chans]
-            if side == member.sides[0]:
-                truth = _package_truth(run, comp, base[member.id], axes)
-                side_a = (comp.body, comp.point_m, axes, truth)
-            elif side_a is not None and side_a[:3] == (comp.body, comp.point_m, axes):
-                # both packages on one body at one point (metalastiks, mounts): B = A + ẍ
-                truth = _add_member_axes(side_a[3].copy(order="K"), rel, axes)
-            else:
-                truth = _add_member_axes(_package_truth(run, comp, base[member.id], axes), rel,
-                                         axes)
+            series, weights = _package_terms(run, comp, member_base,
+                                             None if side == member.sides[0] else rel, axes)
             params = model(chans[0].noise_model)
             inst = vehicle.by_sensor[pkg]
             t = run.channel_times(chans[0].rate_hz)
             clock.lap("accelerometer_truth")
-            sampled = _sample(run, truth, t, params.latency_s, inst.skew_s)
-            clock.lap("accelerometer_sampling")
-            y = sn.measure_accelerometer(
-                sampled, t, params, inst, channel_rng[chans[0].id],
+            y = sn.measure_accelerometer_from_series(
+                series, weights, 0.0, run.fs_hz, t, params, inst, channel_rng[chans[0].id],
                 temperature_degc=_temperature(pkg, true_temp, t_temp), self_test=self_test,
                 fs_hz=chans[0].rate_hz)
             for j, c in enumerate(chans):
@@ -736,46 +745,45 @@ def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_te
             clock.lap("accelerometer_model")
 
 
-def _add_member_axes(truth: np.ndarray, f2: np.ndarray, axes: list[int]) -> np.ndarray:
-    """``truth`` (n,) or F-ordered (n, k) plus the member-axis columns ``f2[:, axes]``."""
-    if truth.ndim == 1:
-        truth += f2[:, axes[0]]
-        return truth
-    for j, a in enumerate(axes):
-        truth[:, j] += f2[:, a]
-    return truth
+def _package_terms(run: _Run, comp, base_f2: np.ndarray | None, rel_f2: np.ndarray | None,
+                   axes: list[int]):
+    """True specific force of a package along its sensing axes, as weighted truth series.
 
-
-def _package_truth(run: _Run, comp, base_f2: np.ndarray, axes: list[int]) -> np.ndarray:
-    """True specific force of a package without the member's ẍ, along its sensing axes, m/s^2.
-
-    The rigid-body acceleration of the package's point in its body frame ([E14.1]) plus the
-    member's base acceleration, which is along the member axes of F2 and enters a front-body
-    package rotated by R(γ)ᵀ (spec 2.1): F2 (e_x, e_y) reads (c·e_x + s·e_y, c·e_y − s·e_x) in
-    F1. Side B adds the member's ẍ (:func:`_add_member_axes`). Shape (n,) for one axis, else
-    (n, k) in Fortran order, so every column is one contiguous pass here and in the sampler.
+    The rigid-body acceleration of the package's point in its body frame ([E14.1]), plus the
+    member's road base acceleration, plus (side B: ``rel_f2`` given) the member's ẍ. The
+    member terms are along the member axes of F2; a front-body package reads the base rotated
+    by R(γ)ᵀ (spec 2.1): F2 (e_x, e_y) reads (c·e_x + s·e_y, c·e_y − s·e_x) in F1. The terms
+    are in the order the sum is formed: rigid body, base, ẍ. Returns ``(series, weights)``
+    for :func:`sensors.measure_accelerometer_from_series` (at most 8 series).
     """
-    out = np.empty((run.n, len(axes)), order="F")
-    tmp = np.empty(run.n)
-    for j, a in enumerate(axes):
-        col = out[:, j]
-        point = run.point_acceleration(comp.body, *comp.point_m, a)
+    series, w = run.rigid_body_terms(comp.body, *comp.point_m, axes)
+    blocks = [w]
+    k = len(axes)
+    if base_f2 is not None:
         if comp.body == "rear":
-            np.add(point, base_f2[:, a], out=col)
-            continue
-        np.copyto(col, point)
-        # front-body package: the member's base acceleration rotated into F1
-        ex = base_f2[:, 0]
-        ey = base_f2[:, 1] if base_f2.shape[1] == 2 else None
-        if a == 0:
-            col += np.multiply(run.cos_g, ex, out=tmp)
-            if ey is not None:
-                col += np.multiply(run.sin_g, ey, out=tmp)
+            used = sorted(set(axes))
+            series += [base_f2[:, a] for a in used]
+            blocks.append(np.array([[1.0 if a == b else 0.0 for b in used] for a in axes]))
         else:
-            col -= np.multiply(run.sin_g, ex, out=tmp)
-            if ey is not None:
-                col += np.multiply(run.cos_g, ey, out=tmp)
-    return out[:, 0] if len(axes) == 1 else out
+            ex = base_f2[:, 0]
+            ey = base_f2[:, 1] if base_f2.shape[1] == 2 else None
+            # per sensing axis: x reads c·e_x (+ s·e_y), y reads −s·e_x (+ c·e_y)
+            products = {}
+            for a in axes:
+                products[(a, "ex")] = (run.cos_g if a == 0 else run.sin_g, ex,
+                                       1.0 if a == 0 else -1.0)
+                if ey is not None:
+                    products[(a, "ey")] = (run.sin_g if a == 0 else run.cos_g, ey, 1.0)
+            weights = np.zeros((k, len(products)))
+            for i, ((a, _), (trig, e, sign)) in enumerate(products.items()):
+                series.append(np.multiply(trig, e))
+                weights[axes.index(a), i] = sign
+            blocks.append(weights)
+    if rel_f2 is not None:
+        used = sorted(set(axes))
+        series += [rel_f2[:, a] for a in used]
+        blocks.append(np.array([[1.0 if a == b else 0.0 for b in used] for a in axes]))
+    return series, np.hstack(blocks)
 
 
 def _imus(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, readings) -> None:
@@ -795,10 +803,10 @@ def _imus(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, re
                                             temperature_degc=temp, fs_hz=gyro.rate_hz)
         cx, cy = layout.channel(f"imu.{body}.acc_x"), layout.channel(f"imu.{body}.acc_y")
         t = run.channel_times(cx.rate_hz)
-        point = np.column_stack([run.point_acceleration(body, *comp.point_m, a) for a in (0, 1)])
-        a = _sample(run, point, t, acc_p.latency_s, inst.accel.skew_s)
-        y = sn.measure_accelerometer(a, t, acc_p, inst.accel, channel_rng[cx.id],
-                                     temperature_degc=temp, fs_hz=cx.rate_hz)
+        series, weights = run.rigid_body_terms(body, *comp.point_m, [0, 1])
+        y = sn.measure_accelerometer_from_series(series, weights, 0.0, run.fs_hz, t, acc_p,
+                                                 inst.accel, channel_rng[cx.id],
+                                                 temperature_degc=temp, fs_hz=cx.rate_hz)
         readings[cx.id] = y[:, 0]
         readings[cy.id] = y[:, 1]
 
