@@ -40,6 +40,7 @@ from articulation.signal.prognostics import (
     TrendTracker,
     remaining_useful_life,
 )
+from articulation.signal.sensor_health import NO_STUCK_TEST, ChannelCheck, SensorHealthParams
 from articulation.signal.valves import (
     SIDES,
     ValveDiagnosticsParams,
@@ -89,6 +90,7 @@ class MonitorConfig:
 
     fusion: AngleFusionParams = field(default_factory=AngleFusionParams)
     valves: ValveDiagnosticsParams = field(default_factory=ValveDiagnosticsParams)
+    sensors: SensorHealthParams = field(default_factory=SensorHealthParams)
     displacement: DisplacementParams = field(default_factory=DisplacementParams)
     #: Operating window of the wear indicators: speed band (m/s) and minimum excitation, the
     #: band displacement in multiples of the sensor-noise floor (BAND_NOISE_FLOOR_M).
@@ -147,6 +149,16 @@ class VehicleMonitor:
             self.config.band_window_s) for fs, pairs in self._pairs.items() if pairs}
         self._fusion = AngleFusion(self.config.fusion)
         self._valves = ValveMonitor(self.config.valves)
+        # every sensor but the primary angle sensor (the fusion diagnoses it in depth)
+        self._checks = {c.id: ChannelCheck(c.rate_hz, c.kind not in NO_STUCK_TEST,
+                                           self.config.sensors)
+                        for c in self.layout.channels
+                        if c.sensor and c.sensor != "angle_primary" and not c.is_event}
+        self._sensor_of = {cid: self.layout.channel(cid).sensor for cid in self._checks}
+        self._channels_of: dict[str, list[str]] = {}
+        for cid, sensor in self._sensor_of.items():
+            self._channels_of.setdefault(sensor, []).append(cid)
+        self._sensor_fault: dict[str, str] = {}  # sensor component -> cause, while faulty
         self._valve_last: dict[str, dict] = {}
         specs = [hl.IndicatorSpec(_wear_indicator(m), m, "m") for m in MEMBERS]
         modes = [hl.FailureMode(_failure_mode(m), m, _wear_indicator(m), self.config.limits[m])
@@ -184,6 +196,11 @@ class VehicleMonitor:
         # the fusion's status already has its own confirmation logic; the delays only keep a
         # primary that flips between FAILED and RECOVERING from chattering the alarm
         pol.update(valve_alarm_policies())
+        for sensor in sorted({c.sensor for c in self.layout.channels
+                              if c.sensor and c.sensor != "angle_primary" and not c.is_event}):
+            # conditions come only at flag changes (sample-exact), so no delay timer could
+            # run out between them; the run lengths are the confirmation
+            pol[f"{sensor}.signal_fault"] = al.AlarmPolicy(direction=hl.Direction.RISING)
         pol["angle_primary.fault"] = al.AlarmPolicy(direction=hl.Direction.RISING,
                                                     on_delay_s=0.2, off_delay_s=10.0)
         return pol
@@ -214,6 +231,7 @@ class VehicleMonitor:
         fused = self._run_fusion(batch, series)
         indicators = self._run_displacement(batch, series)
         indicators += self._run_valves(batch, series)
+        self._run_sensor_checks(batch)
         _, ya, va = self._block(batch, "angle.primary")
         if va.any():
             self._last_angle_rad = float(ya[va][-1])
@@ -238,6 +256,9 @@ class VehicleMonitor:
         self._deliver(ready)
         self._fusion = AngleFusion(self.config.fusion)
         self._valves = ValveMonitor(self.config.valves)
+        for chk in self._checks.values():  # a gap is not a dropout of the sensors
+            chk.invalid_run = chk.equal_run = 0
+            chk.last_value = np.nan
         self._disp = {fs: DisplacementEstimator(
             [self.layout.component(p.member).frequency_hz(p.axis) for p in self._pairs[fs]],
             fs, self.config.displacement) for fs in self._disp}
@@ -412,6 +433,42 @@ class VehicleMonitor:
                 "setpoint_pa": _num(diag.setpoint_pa[-1, v]),
                 "verified": bool(diag.verified[-1, v])}
         return out
+
+    def _run_sensor_checks(self, batch: Batch) -> None:
+        """Dropout and stuck output of every sensor channel (:mod:`sensor_health`); a channel
+        absent from the batch counts as missing over the batch. A sensor is faulty while any
+        of its channels is; the changes become conditions at the samples that caused them."""
+        from articulation.batches import grid_range
+
+        flags = {c: chk.faulty for c, chk in self._checks.items()}
+        events = []
+        for cid, check in self._checks.items():
+            ch = self.layout.channel(cid)
+            b = batch.blocks.get(cid)
+            if b is None:
+                k0, k1 = grid_range(batch.t_start_s, batch.t_end_s, ch.rate_hz)
+                t = np.arange(k0, k1) / ch.rate_hz
+                values, valid = np.zeros(t.size), np.zeros(t.size, bool)
+            else:
+                t = b.times_s(ch.rate_hz)
+                values = b.values
+                valid = b.valid if b.valid is not None else np.ones(values.size, bool)
+            events += [(ti, cid, faulty, cause) for ti, faulty, cause in
+                       check.feed(t, values, valid)]
+        events.sort()
+        for t, cid, faulty, cause in events:
+            flags[cid] = faulty
+            sensor = self._sensor_of[cid]
+            active = any(flags[c] for c in self._channels_of[sensor])
+            was = sensor in self._sensor_fault
+            if active == was:
+                continue
+            if active:
+                self._sensor_fault[sensor] = cause
+            else:
+                del self._sensor_fault[sensor]
+            self._pending.append(al.Condition(f"{sensor}.signal_fault", float(t), active,
+                                              1.0 if active else 0.0, al.Priority.MEDIUM))
 
     def _rolling_median(self, member: str, amp: np.ndarray, ok: np.ndarray):
         """Median of the last ``config.smoothing_windows`` valid windows after each window.
@@ -598,6 +655,11 @@ class VehicleMonitor:
                      "valid": last[n] is not None, "limits": {}, "trend_per_h": None,
                      "rul_h": None}
                     for n, u in (("gain", "-"), ("offset_pa", "Pa"), ("time_constant_s", "s"))]}
+        for sensor in sorted(set(self._sensor_of.values())):
+            cause = self._sensor_fault.get(sensor)
+            comps[sensor] = {"kind": "sensor", "state": "action" if cause else "ok",
+                             "event_state": None, "failure_modes": {}, "indicators": [],
+                             "fault": cause}
         fused = self.fused_angle()
         comps["angle_primary"] = {
             "kind": "sensor",
@@ -618,6 +680,8 @@ class VehicleMonitor:
             "config": None,  # the configuration is code; a checkpoint restores with defaults
             "fusion": self._fusion.state_dict(),
             "valves": self._valves.state_dict(),
+            "checks": {c: chk.state_dict() for c, chk in self._checks.items()},
+            "sensor_fault": dict(self._sensor_fault),
             "valve_last": {k: {**v, "state": int(v["state"])} for k, v in
                            self._valve_last.items()},
             "displacement": {repr(fs): est.state_dict() for fs, est in self._disp.items()},
@@ -650,6 +714,9 @@ class VehicleMonitor:
         m._samples = int(state["samples"])
         m._fusion.load_state_dict(state["fusion"])
         m._valves.load_state_dict(state["valves"])
+        for c, d in state["checks"].items():
+            m._checks[c].load_state_dict(d)
+        m._sensor_fault = dict(state["sensor_fault"])
         m._valve_last = {k: {**v, "state": ValveState(int(v["state"]))}
                          for k, v in state["valve_last"].items()}
         for fs, est in m._disp.items():

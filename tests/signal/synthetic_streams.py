@@ -46,8 +46,8 @@ def synthetic_batches(duration_s, cuts, seed=0, vehicle="bus-1", amp_m=20e-6, gr
             v = np.full(t.size, 120e5) + rng.normal(0, 1e4, t.size)
         elif ch.kind == "setpoint":
             v = np.full(t.size, 60e5)
-        else:
-            v = np.zeros(t.size)
+        else:  # steering, temperatures, IMU accelerations: sensor noise only
+            v = rng.normal(0, 1e-3, t.size)
         full[ch.id] = (k0, v)
     align = np.array([k * np.pi / 0.2 for k in range(1, 100) if k * np.pi / 0.2 < duration_s])
     out = []

@@ -103,3 +103,37 @@ def test_a_gap_in_the_stream_restarts_the_estimators_and_keeps_the_health():
     assert m.health()["components"]["bearing"]["state"] == "ok"
     times = [e.t_s for e in m.alarms.journal]
     assert times == sorted(times)
+
+
+def test_sensor_dropout_and_stuck_output_are_diagnosed_per_sensor():
+    from articulation.batches import Batch, Block, validate
+    from articulation.layout import default_layout as m_layout
+
+    batches = synthetic_batches(12.0, [4.0, 8.0])
+    b = batches[1]  # 4-8 s: the rear IMU drops out for 1 s, an accelerometer freezes
+    blocks = dict(b.blocks)
+    g = blocks["imu.rear.gyro_z"]
+    valid = np.ones(g.values.size, bool)
+    valid[200:400] = False
+    blocks["imu.rear.gyro_z"] = Block(g.values, valid, g.k0)
+    p = blocks["acc.mount_left.eye.x"]
+    frozen = p.values.copy()
+    frozen[500:] = frozen[500]
+    blocks["acc.mount_left.eye.x"] = Block(frozen, None, p.k0)
+    batches[1] = validate(Batch(b.vehicle_id, b.seq, b.t_start_s, b.t_end_s, blocks),
+                          m_layout())
+    m = VehicleMonitor("bus-1", config=CFG)
+    for x in batches:
+        m.process(x)
+    raised = {e.alarm_id: e.t_s for e in m.alarms.journal if e.to_state == "ACTIVE_UNACKED"}
+    # 50 ms of missing samples (the 10th at 200 Hz) after the first one at 5.0 s
+    assert raised["imu_rear.signal_fault"] == pytest.approx(5.045)
+    # 2 s of identical samples after it froze at 4.5 s
+    assert raised["acc_mount_left_eye.signal_fault"] == pytest.approx(6.499)
+    assert set(raised) == {"imu_rear.signal_fault", "acc_mount_left_eye.signal_fault"}
+    comps = m.health()["components"]
+    # both recovered in the last batch (the accelerometer moves again from 8 s on)
+    assert comps["acc_mount_left_eye"]["state"] == comps["imu_rear"]["state"] == "ok"
+    returned = {e.alarm_id for e in m.alarms.journal if e.to_state == "RETURNED_UNACKED"}
+    assert {"imu_rear.signal_fault", "acc_mount_left_eye.signal_fault"} <= returned
+    assert comps["acc_bearing_front"]["state"] == "ok"
