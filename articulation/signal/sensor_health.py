@@ -64,6 +64,12 @@ class ChannelCheck:
         """Consume samples; returns [(t_s, faulty, cause)] at every change of the flag."""
         if values.size == 0:
             return []
+        if not self.faulty and self.invalid_run == 0 and self.equal_run == 0 and valid.all() \
+                and (not self.n_stuck or (values[0] != self.last_value
+                                          and not np.any(values[1:] == values[:-1]))):
+            # the common case, a healthy stream: no run can start, nothing changes
+            self.last_value = float(values[-1])
+            return []
         inv = run_lengths(~valid, self.invalid_run)
         dropout = inv >= self.n_dropout
         stuck = np.zeros(values.size, bool)
