@@ -20,6 +20,7 @@ from tests.signal.synthetic_streams import synthetic_batches  # noqa: E402
 #: A monitor that learns its baselines within a few seconds, so that limits, states and alarms
 #: all appear in a 30 s run (the default teach-in is 10 min of driving).
 QUICK = MonitorConfig(baseline=hl.BaselinePolicy(n_samples=5, duration_s=10.0, min_samples=3),
+                      smoothing_windows=5, smoothing_min=3,
                       wear_on_delay_s=1.0, wear_off_delay_s=2.0)
 
 
