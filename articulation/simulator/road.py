@@ -135,7 +135,14 @@ def road_profile(distance_m, road_class: str, rng: np.random.Generator, *,
     n_lo, n_hi = band_cpm
     if not 0 < n_lo < n_hi:
         raise ParameterError(f"band_cpm must satisfy 0 < low < high, was {band_cpm}")
-    n_points = x.size
+    return _profile_on_grid(x.size, step, gd0, rng, band_cpm)
+
+
+def _profile_on_grid(n_points: int, step: float, gd0: float, rng: np.random.Generator,
+                     band_cpm: tuple[float, float]) -> np.ndarray:
+    """The synthesis of :func:`road_profile` on a grid of ``n_points`` spaced ``step`` m
+    (validated by the caller); the profile depends on the grid only through these two."""
+    n_lo, n_hi = band_cpm
     n_k = np.fft.rfftfreq(n_points, d=step)
     dn = 1.0 / (n_points * step)
     inside = (n_k >= n_lo) & (n_k <= n_hi) & (n_k > 0)
@@ -283,14 +290,39 @@ def _uniform_interp(x, grid, h, j):
 
 
 @njit(cache=True)
-def _tracks_body_acceleration(distance, offsets, weights, grid, tracks, sos, zi_unit, out):
+def _two_sections(distance, offset, w, grid, h, sos, zi_unit, out, r, first):
+    # one axle of _tracks_body_acceleration for a filter of two sections (the same statements)
+    z0, j = _uniform_interp(distance[0] + offset, grid, h, 0)
+    a00, a01 = zi_unit[0, 0] * z0, zi_unit[0, 1] * z0
+    a10, a11 = zi_unit[1, 0] * z0, zi_unit[1, 1] * z0
+    b00, b01, b02, b04, b05 = sos[0, 0], sos[0, 1], sos[0, 2], sos[0, 4], sos[0, 5]
+    b10, b11, b12, b14, b15 = sos[1, 0], sos[1, 1], sos[1, 2], sos[1, 4], sos[1, 5]
+    for i in range(distance.shape[0]):
+        z, j = _uniform_interp(distance[i] + offset, grid, h, j)
+        x_new = b00 * z + a00
+        a00 = b01 * z - b04 * x_new + a01
+        a01 = b02 * z - b05 * x_new
+        x_cur = x_new
+        x_new = b10 * x_cur + a10
+        a10 = b11 * x_cur - b14 * x_new + a11
+        a11 = b12 * x_cur - b15 * x_new
+        if first:
+            out[i, r] = x_new * w
+        else:
+            out[i, r] += x_new * w
+
+
+@njit(cache=True)
+def _tracks_body_acceleration(distance, offsets, weights, grid, tracks, sos, zi_unit, out,
+                              heave, roll):
     """Body acceleration of each track's axles, combined with the axle weights, in one pass.
 
     For track r and axle a the elevation under the tyre is the track read at
     ``distance + offsets[a]`` (:func:`_uniform_interp`); it goes through the quarter-car's
     second-order sections (the statements of ``scipy.signal.sosfilt``, transposed direct
     form II, started in the steady state of the first elevation: ``zi_unit · z[0]``), and the
-    axles are summed with their weights into ``out[:, r]``.
+    axles are summed with their weights into ``out[:, r]``. Heave and roll are the half sum and
+    the half difference of tracks 0 (left) and 1 (right).
     """
     n = distance.shape[0]
     n_axles = offsets.shape[0]
@@ -298,9 +330,12 @@ def _tracks_body_acceleration(distance, offsets, weights, grid, tracks, sos, zi_
     for r in range(tracks.shape[0]):
         h = tracks[r]
         for a in range(n_axles):
+            if n_sec == 2:  # the quarter-car's two sections, the state in registers
+                _two_sections(distance, offsets[a], weights[a], grid, h, sos, zi_unit, out,
+                              r, a == 0)
+                continue
             zi = np.empty((n_sec, 2))
-            j = 0
-            z0, j = _uniform_interp(distance[0] + offsets[a], grid, h, j)
+            z0, j = _uniform_interp(distance[0] + offsets[a], grid, h, 0)
             for s in range(n_sec):
                 zi[s, 0] = zi_unit[s, 0] * z0
                 zi[s, 1] = zi_unit[s, 1] * z0
@@ -317,6 +352,9 @@ def _tracks_body_acceleration(distance, offsets, weights, grid, tracks, sos, zi_
                     out[i, r] = x_cur * w
                 else:
                     out[i, r] += x_cur * w
+    for i in range(n):
+        heave[i] = 0.5 * (out[i, 0] + out[i, 1])
+        roll[i] = 0.5 * (out[i, 0] - out[i, 1])
 
 
 @dataclass(frozen=True, slots=True)
@@ -404,33 +442,67 @@ def joint_road_vibration(t_s, speed_mps, road_class: str, rng: np.random.Generat
     if t.ndim != 1 or t.size < 2:
         raise DimensionError(f"t_s must be 1-D with >= 2 samples, had shape {t.shape}")
     dt = (t[-1] - t[0]) / (t.size - 1)
-    if not (np.all(np.isfinite(t)) and dt > 0
-            and np.max(np.abs(np.diff(t) - dt)) <= 1e-6 * dt):
+    if not (dt > 0 and _uniform(t, dt, 1e-6 * dt)):
         raise ParameterError("t_s must be finite, increasing and uniformly spaced")
-    v = np.broadcast_to(np.asarray(speed_mps, dtype=float), t.shape)
-    if not (np.all(np.isfinite(v)) and np.all(v >= 0)):
+    v = np.ascontiguousarray(np.broadcast_to(np.asarray(speed_mps, dtype=float), t.shape))
+    if not _finite_nonnegative(v):
         raise ParameterError("speed_mps must be finite and >= 0 (no reversing on the road model)")
-    distance = scipy.integrate.cumulative_trapezoid(v, t, initial=0.0)
+    # distance travelled: the trapezoidal rule of scipy.integrate.cumulative_trapezoid
+    distance = _cumulative_trapezoid(v, t)
     offsets = np.asarray(params.axle_positions_m, dtype=float)
     weights = np.asarray(params.axle_weights, dtype=float)
+    gd0 = _check_road_class(road_class)
     step = params.profile_spacing_m
     lo = distance[0] + offsets.min() - 2 * step
     hi = distance[-1] + offsets.max() + 2 * step
     # an FFT-friendly length: the profile synthesis is the costliest step of a long route
     n_grid = scipy.fft.next_fast_len(max(8, int(np.ceil((hi - lo) / step)) + 1), real=True)
     grid = lo + step * np.arange(n_grid)
-    tracks = np.stack([road_profile(grid, road_class, rng, band_cpm=params.band_cpm)
+    spacing = (grid[-1] - grid[0]) / (n_grid - 1)  # the spacing road_profile reads off the grid
+    if not 0 < params.band_cpm[0] < params.band_cpm[1]:
+        raise ParameterError(f"band_cpm must satisfy 0 < low < high, was {params.band_cpm}")
+    tracks = np.stack([_profile_on_grid(n_grid, spacing, gd0, rng, params.band_cpm)
                        for _ in range(2)])
     # Each axle reads its track by linear interpolation on the uniform profile grid and drives
     # the quarter-car of quarter_car_body_acceleration (bilinear sections, static start); the
-    # compiled pass gives the numbers of numpy.interp + sosfilt without their intermediates.
+    # compiled pass gives the numbers of numpy.interp + sosfilt without their intermediates,
+    # and the heave and roll of the two tracks.
     sos = _quarter_car_sos(params.quarter_car, 1.0 / dt)
     body = np.empty((t.size, 2), order="F")
+    heave, roll = np.empty(t.size), np.empty(t.size)
     _tracks_body_acceleration(distance, offsets, weights, grid, tracks, sos,
-                              np.ascontiguousarray(scipy.signal.sosfilt_zi(sos)), body)
-    left, right = body[:, 0], body[:, 1]
-    return JointRoadVibration(t_s=t, heave_mps2=0.5 * (left + right),
-                              roll_mps2=0.5 * (left - right))
+                              np.ascontiguousarray(scipy.signal.sosfilt_zi(sos)), body,
+                              heave, roll)
+    return JointRoadVibration(t_s=t, heave_mps2=heave, roll_mps2=roll)
+
+
+@njit(cache=True)
+def _uniform(t, dt, tol):
+    # every step within tol of dt (so finite and increasing)
+    for i in range(t.shape[0] - 1):
+        if not abs((t[i + 1] - t[i]) - dt) <= tol:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _finite_nonnegative(v):
+    for i in range(v.shape[0]):
+        if not (v[i] >= 0.0 and v[i] < np.inf):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _cumulative_trapezoid(y, x):
+    # cumulative_trapezoid(y, x, initial=0): cumsum of d·(y[i+1] + y[i])/2 with d = x[i+1] − x[i]
+    out = np.empty(y.shape[0])
+    out[0] = 0.0
+    total = 0.0
+    for i in range(y.shape[0] - 1):
+        total += (x[i + 1] - x[i]) * (y[i + 1] + y[i]) / 2.0
+        out[i + 1] = total
+    return out
 
 
 #: Dimensionless coupling of heave and roll body acceleration into each member axis [E].
@@ -491,12 +563,17 @@ def member_base_acceleration(vibration: JointRoadVibration, member: str,
         out = np.empty(shape, order="F")
     elif out.shape != shape:
         raise DimensionError(f"out must have shape {shape}, had {out.shape}")
-    # axis by axis (heave·g_h + roll·g_r, the broadcast expression's numbers), one temporary
-    tmp = np.empty(heave.shape[0])
-    for j in range(heave_gain.size):
-        np.multiply(heave, heave_gain[j], out=out[:, j])
-        out[:, j] += np.multiply(roll, roll_gain[j], out=tmp)
+    _couple(heave, roll, heave_gain, roll_gain, out)
     return out
+
+
+@njit(cache=True)
+def _couple(heave, roll, heave_gain, roll_gain, out):
+    # heave·g_h + roll·g_r per axis (the numbers of the broadcast expression), one pass
+    for j in range(heave_gain.shape[0]):
+        gh, gr = heave_gain[j], roll_gain[j]
+        for i in range(heave.shape[0]):
+            out[i, j] = heave[i] * gh + roll[i] * gr
 
 
 def road_base_accelerations(t_s, speed_mps, road_class: str, rng: np.random.Generator,

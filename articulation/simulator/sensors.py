@@ -1180,7 +1180,8 @@ def measure_accelerometer_from_series(
         # uniform stamps (so increasing): the temperature segments as sample ranges
         bounds = np.searchsorted(t, seg[0][1:-1], side="left")
         bounds = np.concatenate(([0], bounds, [n])).astype(np.int64)
-        finite = _uniform_sampled_chain(
+        kernel = _uniform_sampled_chain_2 if k == 2 else _uniform_sampled_chain_1
+        finite = kernel(
             padded, term_idx, term_w, n_terms, base, frac, p, q, k_lo, k_hi, p0, step, t,
             *chain, bounds, seg[1], seg[2], seg[3], extra, *noise, out)
     else:
@@ -1206,13 +1207,14 @@ def _truth_node(series, term_idx, term_w, n_terms, b, node):
 def _uniform_sampled_chain(
     series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
     t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v, seg_slope, extra,
-    sigma, rng, a, lsb, lo, hi, out
+    sigma, rng, a, lsb, lo, hi, out, two
 ):
     # _sampled_sensor_chain for uniform stamps and one or two axes: the same statements in the
     # same order (so the same numbers and draws), with the state in scalars and the
-    # temperature walked segment by segment instead of sample by sample.
-    n, k = out.shape
-    two = k == 2
+    # temperature walked segment by segment instead of sample by sample. `two` (two axes) is a
+    # compile-time constant: one compiled loop per case, without the other's branches.
+    numba.literally(two)
+    n = out.shape[0]
     m = series[0].shape[0]
     has_extra = extra.shape[0] == n
     inv_lsb = 1.0 / lsb if lsb > 0.0 else 0.0
@@ -1310,6 +1312,30 @@ def _uniform_sampled_chain(
                     y = np.rint(y * inv_lsb) * lsb
                 out[i, 1] = min(max(y, lo), hi)
     return math.isfinite(check)
+
+
+@numba.njit(cache=True)
+def _uniform_sampled_chain_1(
+    series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
+    t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v, seg_slope, extra,
+    sigma, rng, a, lsb, lo, hi, out
+):
+    return _uniform_sampled_chain(
+        series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0,
+        step, t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v,
+        seg_slope, extra, sigma, rng, a, lsb, lo, hi, out, False)
+
+
+@numba.njit(cache=True)
+def _uniform_sampled_chain_2(
+    series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
+    t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v, seg_slope, extra,
+    sigma, rng, a, lsb, lo, hi, out
+):
+    return _uniform_sampled_chain(
+        series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0,
+        step, t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v,
+        seg_slope, extra, sigma, rng, a, lsb, lo, hi, out, True)
 
 
 @numba.njit(cache=True)

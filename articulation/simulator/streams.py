@@ -617,7 +617,8 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
 
     severity = _member_severities(faults, run.t_s, params)
     loads = member_loads_from_result(run, severity=severity, parameters=params,
-                                     geometry=layout.geometry)
+                                     geometry=layout.geometry, cos_gamma=run.cos_g,
+                                     sin_gamma=run.sin_g)
     clock.lap("member_loads")
     if options.road_class is None:
         base = None  # a smooth road: no base vibration at all
