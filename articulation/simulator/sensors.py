@@ -1076,32 +1076,36 @@ def measure_accelerometer_from_series(
     temperature_degc: TemperatureLike = None,
     self_test: SelfTest | None = None,
     fs_hz: float | None = None,
+    products=(),
 ) -> np.ndarray:
     """Sampling and :func:`measure_accelerometer` in one compiled pass, from truth-rate series.
 
     The true specific force along sensing axis r is a weighted sum of uniformly sampled truth
-    series, ``a_r[i] = sum_s weights[r, s] * series[s][i]`` (e.g. a body point's rigid-body
+    series, ``a_r[i] = sum_s weights[r, s] * term_s[i]`` (e.g. a body point's rigid-body
     terms of vehicle-model spec [E14.1], a member's road base acceleration and its relative
-    acceleration). It is sampled at each stamp ``t - params.latency_s + instance.skew_s`` by
-    linear interpolation, exactly as :func:`sample_at_channel_times` does, and goes through
-    the error chain of :func:`measure_accelerometer`. The result equals::
+    acceleration). The terms are the series, then the products ``series[a] * series[b]`` of
+    ``products`` (e.g. cos γ times a base acceleration, for a package on the other body). It
+    is sampled at each stamp ``t - params.latency_s + instance.skew_s`` by linear
+    interpolation, exactly as :func:`sample_at_channel_times` does, and goes through the error
+    chain of :func:`measure_accelerometer`. The result equals::
 
-        truth = sum_s weights[:, s] * series[s][:, None]          # (m, k), summed in order s
+        terms = list(series) + [series[a] * series[b] for a, b in products]
+        truth = sum_s weights[:, s] * terms[s][:, None]           # (m, k), summed in order s
         x = sample_at_channel_times(truth, truth_t0_s, truth_fs_hz, t_s,
                                     latency_s=params.latency_s, skew_s=instance.skew_s)
         measure_accelerometer(x, t_s, params, instance, rng, ...)
 
-    bit for bit and with the same draws from ``rng``, but neither the (m, k) truth nor the
-    sampled (n, k) array is ever stored: the weighted sums are formed at the truth samples the
-    stamps need, inside the loop of the output filter.
+    bit for bit and with the same draws from ``rng``, but neither the terms, the (m, k) truth
+    nor the sampled (n, k) array is ever stored: the weighted sums are formed at the truth
+    samples the stamps need, inside the loop of the output filter.
 
     Parameters
     ----------
     series : sequence of ndarray, each shape (m,)
         Truth series at ``truth_fs_hz`` (m/s^2, or any unit the weights turn into m/s^2), at
         most :data:`MAX_SERIES_TERMS`, all of one length m >= 2.
-    weights : ndarray, shape (k, len(series))
-        Weight of each series on each sensing axis, dimensionless; zero weights are skipped.
+    weights : ndarray, shape (k, len(series) + len(products))
+        Weight of each term on each sensing axis, dimensionless; zero weights are skipped.
     truth_t0_s : float
         Time of sample 0 of the series, s.
     truth_fs_hz : float
@@ -1110,6 +1114,8 @@ def measure_accelerometer_from_series(
         Channel timestamps (uniform), s.
     params, instance, rng, temperature_degc, self_test, fs_hz
         As in :func:`measure_accelerometer`; ``instance.n_axes`` must be k.
+    products : sequence of (int, int), optional
+        Index pairs into ``series``: each adds the term ``series[a] * series[b]``.
 
     Returns
     -------
@@ -1128,10 +1134,14 @@ def measure_accelerometer_from_series(
     if any(c.shape != (m,) for c in cols) or m < 2:
         raise DimensionError(
             f"series must be 1-D arrays of one length >= 2, had shapes {[c.shape for c in cols]}")
-    if w.shape != (k, len(cols)):
+    pairs = np.asarray(products, dtype=np.int64).reshape(-1, 2)
+    if np.any((pairs < 0) | (pairs >= len(cols))):
+        raise ParameterError(f"products must index the {len(cols)} series, were {products}")
+    n_all = len(cols) + pairs.shape[0]
+    if w.shape != (k, n_all):
         raise DimensionError(
-            f"weights must have shape ({k}, {len(cols)}) (axes of the instance, series), "
-            f"had {w.shape}")
+            f"weights must have shape ({k}, {n_all}) (axes of the instance, series and "
+            f"products), had {w.shape}")
     _check(bool(np.all(np.isfinite(w))), "weights must be finite")
     _check(
         math.isfinite(truth_fs_hz) and truth_fs_hz > 0.0,
@@ -1140,13 +1150,17 @@ def measure_accelerometer_from_series(
     if n == 0:
         return np.empty((0, k))
     fs = _rate_hz(t, fs_hz)
-    # the terms of each axis, in order, without the zero weights
+    # the terms of each axis, in order, without the zero weights: (series, second factor or
+    # -1, weight)
+    first_factor = np.concatenate((np.arange(len(cols)), pairs[:, 0]))
+    second_factor = np.concatenate((np.full(len(cols), -1), pairs[:, 1]))
     n_terms = np.count_nonzero(w, axis=1).astype(np.int64)
-    term_idx = np.zeros((k, len(cols)), dtype=np.int64)
-    term_w = np.zeros((k, len(cols)))
+    term_idx = np.zeros((k, 2, n_all), dtype=np.int64)
+    term_w = np.zeros((k, n_all))
     for r in range(k):
         nz = np.flatnonzero(w[r])
-        term_idx[r, : nz.size] = nz
+        term_idx[r, 0, : nz.size] = first_factor[nz]
+        term_idx[r, 1, : nz.size] = second_factor[nz]
         term_w[r, : nz.size] = w[r, nz]
     padded = cols + (cols[0],) * (MAX_SERIES_TERMS - len(cols))
     shift = instance.skew_s - params.latency_s
@@ -1195,11 +1209,14 @@ def measure_accelerometer_from_series(
 
 @numba.njit(cache=True, inline="always")
 def _truth_node(series, term_idx, term_w, n_terms, b, node):
-    # the weighted sum of every axis at truth sample b, summed in series order
+    # the weighted sum of every axis at truth sample b, summed in term order
     for r in range(node.shape[0]):
         v = 0.0
         for s in range(n_terms[r]):
-            v += term_w[r, s] * series[term_idx[r, s]][b]
+            term = series[term_idx[r, 0, s]][b]  # a series, or the product of two
+            if term_idx[r, 1, s] >= 0:
+                term = term * series[term_idx[r, 1, s]][b]
+            v += term_w[r, s] * term
         node[r] = v
 
 
@@ -1265,19 +1282,31 @@ def _uniform_sampled_chain(
                 else:
                     v = 0.0
                     for s in range(nt0):
-                        v += term_w[0, s] * series[term_idx[0, s]][b]
+                        term = series[term_idx[0, 0, s]][b]
+                        if term_idx[0, 1, s] >= 0:
+                            term = term * series[term_idx[0, 1, s]][b]
+                        v += term_w[0, s] * term
                     lo0 = v
                     v = 0.0
                     for s in range(nt1):
-                        v += term_w[1, s] * series[term_idx[1, s]][b]
+                        term = series[term_idx[1, 0, s]][b]
+                        if term_idx[1, 1, s] >= 0:
+                            term = term * series[term_idx[1, 1, s]][b]
+                        v += term_w[1, s] * term
                     lo1 = v
                 v = 0.0
                 for s in range(nt0):
-                    v += term_w[0, s] * series[term_idx[0, s]][b + 1]
+                    term = series[term_idx[0, 0, s]][b + 1]
+                    if term_idx[0, 1, s] >= 0:
+                        term = term * series[term_idx[0, 1, s]][b + 1]
+                    v += term_w[0, s] * term
                 hi0 = v
                 v = 0.0
                 for s in range(nt1):
-                    v += term_w[1, s] * series[term_idx[1, s]][b + 1]
+                    term = series[term_idx[1, 0, s]][b + 1]
+                    if term_idx[1, 1, s] >= 0:
+                        term = term * series[term_idx[1, 1, s]][b + 1]
+                    v += term_w[1, s] * term
                 hi1 = v
                 held = b
             x0 = lo0 if f == 0.0 else (hi0 - lo0) * f + lo0

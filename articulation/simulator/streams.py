@@ -712,6 +712,9 @@ def _temperature(pkg: str, true_temp, t_temp) -> sn.TemperatureTrace | None:
 
 def _sample(run: _Run, truth: np.ndarray, t: np.ndarray, latency_s: float = 0.0,
             skew_s: float = 0.0) -> np.ndarray:
+    if latency_s == 0.0 and skew_s == 0.0 and t is run.channel_times(run.fs_hz):
+        # the channel's stamps are the run's own grid: its samples are the truth itself
+        return truth[: t.shape[0]]
     return sn.sample_at_channel_times(truth, 0.0, run.fs_hz, t, latency_s=latency_s,
                                       skew_s=skew_s)
 
@@ -731,8 +734,8 @@ def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_te
             pkg = chans[0].sensor
             comp = layout.component(pkg)
             axes = [member.axes.index(c.axis) for c in chans]
-            series, weights = _package_terms(run, comp, member_base,
-                                             None if side == member.sides[0] else rel, axes)
+            series, weights, products = _package_terms(
+                run, comp, member_base, None if side == member.sides[0] else rel, axes)
             params = model(chans[0].noise_model)
             inst = vehicle.by_sensor[pkg]
             t = run.channel_times(chans[0].rate_hz)
@@ -740,7 +743,7 @@ def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_te
             y = sn.measure_accelerometer_from_series(
                 series, weights, 0.0, run.fs_hz, t, params, inst, channel_rng[chans[0].id],
                 temperature_degc=_temperature(pkg, true_temp, t_temp), self_test=self_test,
-                fs_hz=chans[0].rate_hz)
+                fs_hz=chans[0].rate_hz, products=products)
             for j, c in enumerate(chans):
                 readings[c.id] = y[:, j]  # a column view: no copy
             clock.lap("accelerometer_model")
@@ -754,11 +757,14 @@ def _package_terms(run: _Run, comp, base_f2: np.ndarray | None, rel_f2: np.ndarr
     member's road base acceleration, plus (side B: ``rel_f2`` given) the member's ẍ. The
     member terms are along the member axes of F2; a front-body package reads the base rotated
     by R(γ)ᵀ (spec 2.1): F2 (e_x, e_y) reads (c·e_x + s·e_y, c·e_y − s·e_x) in F1. The terms
-    are in the order the sum is formed: rigid body, base, ẍ. Returns ``(series, weights)``
-    for :func:`sensors.measure_accelerometer_from_series` (at most 8 series).
+    are in the order the sum is formed: rigid body, base (rear body), ẍ, then the rotated
+    base's products (front body). Returns ``(series, weights, products)`` for
+    :func:`sensors.measure_accelerometer_from_series` (at most 8 series).
     """
     series, w = run.rigid_body_terms(comp.body, *comp.point_m, axes)
     blocks = [w]
+    products: list[tuple[int, int]] = []
+    product_weights: list[list[float]] = []
     k = len(axes)
     if base_f2 is not None:
         if comp.body == "rear":
@@ -766,25 +772,31 @@ def _package_terms(run: _Run, comp, base_f2: np.ndarray | None, rel_f2: np.ndarr
             series += [base_f2[:, a] for a in used]
             blocks.append(np.array([[1.0 if a == b else 0.0 for b in used] for a in axes]))
         else:
-            ex = base_f2[:, 0]
-            ey = base_f2[:, 1] if base_f2.shape[1] == 2 else None
-            # per sensing axis: x reads c·e_x (+ s·e_y), y reads −s·e_x (+ c·e_y)
-            products = {}
-            for a in axes:
-                products[(a, "ex")] = (run.cos_g if a == 0 else run.sin_g, ex,
-                                       1.0 if a == 0 else -1.0)
-                if ey is not None:
-                    products[(a, "ey")] = (run.sin_g if a == 0 else run.cos_g, ey, 1.0)
-            weights = np.zeros((k, len(products)))
-            for i, ((a, _), (trig, e, sign)) in enumerate(products.items()):
-                series.append(np.multiply(trig, e))
-                weights[axes.index(a), i] = sign
-            blocks.append(weights)
+            # per sensing axis: x reads c·e_x (+ s·e_y), y reads −s·e_x (+ c·e_y); the
+            # products are formed inside the sensor kernel (cos γ or sin γ first)
+            trig = {"cos": len(series), "sin": len(series) + 1}
+            series += [run.cos_g, run.sin_g]
+            comps = {"ex": len(series)}
+            series.append(base_f2[:, 0])
+            if base_f2.shape[1] == 2:
+                comps["ey"] = len(series)
+                series.append(base_f2[:, 1])
+            blocks.append(np.zeros((k, 2 + len(comps))))  # factors only, no terms of their own
+            for r, a in enumerate(axes):
+                pairs = [("cos" if a == 0 else "sin", "ex", 1.0 if a == 0 else -1.0)]
+                if "ey" in comps:
+                    pairs.append(("sin" if a == 0 else "cos", "ey", 1.0))
+                for fn, e, sign in pairs:
+                    products.append((trig[fn], comps[e]))
+                    product_weights.append([sign if q == r else 0.0 for q in range(k)])
     if rel_f2 is not None:
         used = sorted(set(axes))
         series += [rel_f2[:, a] for a in used]
         blocks.append(np.array([[1.0 if a == b else 0.0 for b in used] for a in axes]))
-    return series, np.hstack(blocks)
+    weights = np.hstack(blocks)
+    if products:
+        weights = np.hstack((weights, np.array(product_weights).T))
+    return series, weights, products
 
 
 def _imus(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, readings) -> None:

@@ -467,3 +467,121 @@ def test_member_loads_frames_and_geometry():
               "force_P": damper[:, 1], "gamma": gamma, "gamma_rate": np.zeros(n)}
     via_result = jm.member_loads_from_result(result)
     assert all(np.array_equal(via_result[m], loads[m]) for m in loads)
+
+
+# ---------------------------------------------------------------------------------------
+# the shared kernels give each member's own numbers
+# ---------------------------------------------------------------------------------------
+
+def _own_kernel(params, loads, base, severity=None, cuts=None):
+    """Each member through simulate_member alone (its own RK4 kernel), optionally in chunks."""
+    out = {}
+    for m, p in params.items():
+        sev = None if severity is None else severity.get(m)
+        if cuts is None:
+            out[m] = [jm.simulate_member(p, loads[m], FS_HZ, severity=sev,
+                                         base_acceleration_mps2=base[m])]
+            continue
+        state, parts = None, []
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+            s = sev if np.ndim(0.0 if sev is None else sev) == 0 else sev[a:b]
+            r, state = jm.simulate_member(p, loads[m][a:b], FS_HZ, severity=s,
+                                          base_acceleration_mps2=base[m][a:b], state=state)
+            parts.append((r, state))
+        out[m] = parts
+    return out
+
+
+@pytest.mark.parametrize("stiff", [1.0, 4.0])
+def test_members_run_side_by_side_give_their_own_kernels_numbers(stiff, monkeypatch):
+    # simulate_joint runs the members without play in one kernel (their axes side by side, two
+    # gap-free members and the bearing); it must reproduce each member's own kernel bit for
+    # bit, in one block and in chunks, with one (stiff = 1) or two RK4 sub-steps (stiff = 4).
+    n = 2500
+    pin, damper, gamma, gamma_rate = _vehicle_like_inputs(n)
+    params = {m: dataclasses.replace(p, contact_stiffness_factor=stiff)
+              for m, p in PARAMS.items()}
+    params["metalastik_left"] = dataclasses.replace(params["metalastik_left"],
+                                                    clearance_new_m=0.0)
+    assert jm.substeps(params["bumper_left"], FS_HZ) == (1 if stiff == 1.0 else 2)
+    loads = jm.member_loads(pin, damper, gamma, gamma_rate, parameters=params)
+    rng = np.random.default_rng(3)
+    base = {m: 0.3 * rng.standard_normal((n, p.n_axes)) for m, p in params.items()}
+    worn = {"metalastik_right": np.linspace(0.0, 0.5, n), "mount_left": 0.4e-3}
+    cuts = [0, 1, 900, 901, n]
+    grouped = []
+    shared_kernel = jm._integrate_linear_group
+    monkeypatch.setattr(jm, "_integrate_linear_group", lambda group, dt: (
+        grouped.append({p.params.member for p in group}), shared_kernel(group, dt)))
+    for severity, chunks in ((None, None), (worn, cuts)):
+        own = _own_kernel(params, loads, base, severity, chunks)
+        sim = jm.JointMechanics(FS_HZ, params)
+        if chunks is None:
+            shared = [jm.simulate_joint(loads, FS_HZ, parameters=params, severity=severity,
+                                        base_acceleration=base)]
+            grouped.append(None)  # end of the one-block step
+        else:
+            shared = []
+            for a, b in zip(chunks[:-1], chunks[1:], strict=True):
+                sev = {m: (v if np.ndim(v) == 0 else v[a:b]) for m, v in worn.items()}
+                shared.append(sim.step({m: v[a:b] for m, v in loads.items()}, sev,
+                                       {m: v[a:b] for m, v in base.items()}))
+                grouped.append(None)
+        for m in params:
+            for i, (resp, _) in enumerate(own[m]):
+                got = shared[i][m]
+                for name in ("displacement_m", "velocity_mps", "acceleration_mps2",
+                             "in_contact", "impact"):
+                    np.testing.assert_array_equal(getattr(got, name), getattr(resp, name),
+                                                  err_msg=f"{m} {name} block {i}")
+            if chunks is not None:
+                np.testing.assert_array_equal(sim.states[m].displacement_m,
+                                              own[m][-1][1].displacement_m)
+                np.testing.assert_array_equal(sim.states[m].force_n, own[m][-1][1].force_n)
+    # the comparison covered the shared kernel: gap-free members (the bumpers, mounts and a
+    # metalastik) went through it, members with play or changing wear did not
+    gap_free = {"metalastik_left", "metalastik_right", "bumper_left", "bumper_right",
+                "mount_left", "mount_right"}
+    steps, current = [], set()
+    for g in grouped:  # the members that shared a kernel, per step call
+        if g is None:
+            steps.append(current)
+            current = set()
+        else:
+            current |= g
+    assert steps[0] == gap_free
+    # chunks: the constant-wear mount never, the metalastik while its stiffness changes not
+    # (its first chunk is one sample long, so of one stiffness, and it may share that one)
+    assert all("mount_left" not in g for g in steps[1:])
+    assert steps[2] == gap_free - {"metalastik_right", "mount_left"}
+
+
+def test_member_loads_are_the_documented_expressions_bit_for_bit():
+    # member_loads evaluates rotate_front_to_rear, mount_load_x and bumper_contact_force in one
+    # pass; the numbers must be theirs (worn bumper included), with or without a given cos/sin
+    n = 4000
+    pin, damper, gamma, gamma_rate = _vehicle_like_inputs(n)
+    lost = {"bumper_left": np.linspace(0.0, 0.02, n), "bumper_right": 0.005}
+    loads = jm.member_loads(pin, damper, gamma, gamma_rate, severity=lost)
+    pin_rear = jm.rotate_front_to_rear(pin, gamma)
+    np.testing.assert_array_equal(loads["bearing"], pin_rear)
+    np.testing.assert_array_equal(loads["metalastik_left"], 0.5 * pin_rear)
+    np.testing.assert_array_equal(loads["mount_left"][:, 0],
+                                  jm.mount_load_x(damper[:, 0], gamma, 1))
+    np.testing.assert_array_equal(loads["mount_right"][:, 0],
+                                  jm.mount_load_x(damper[:, 1], gamma, -1))
+    for member in ("bumper_left", "bumper_right"):
+        want = -jm.bumper_contact_force(gamma, gamma_rate, jm.default_bumper_geometry(member),
+                                        np.broadcast_to(lost[member], (n,)))
+        np.testing.assert_array_equal(loads[member][:, 0], want, err_msg=member)
+        assert np.any(want != 0)  # the excursion to 51° reaches the (worn) blocks
+    given = jm.member_loads(pin, damper, gamma, gamma_rate, severity=lost,
+                            cos_gamma=np.cos(gamma), sin_gamma=np.sin(gamma))
+    assert all(np.array_equal(given[m], loads[m]) for m in loads)
+    assert all(v.flags.f_contiguous for v in loads.values())  # each axis a contiguous column
+    bad = gamma_rate.copy()
+    bad[7] = np.inf
+    with pytest.raises(ParameterError, match="gamma_rate_rad_s"):
+        jm.member_loads(pin, damper, gamma, bad)
+    with pytest.raises(DimensionError, match="damper_force_n"):
+        jm.member_loads(pin, damper[:, :1], gamma, gamma_rate)

@@ -188,3 +188,61 @@ def test_time_varying_speed_follows_the_distance():
     moving = np.std(vib.heave_mps2[(t > 2) & (t < 10)])
     stopped = np.std(vib.heave_mps2[t > 16])  # ≥ 6 s after stopping: body mode decays
     assert moving > 0.1 and stopped < 1e-2 * moving
+
+
+def _composed_vibration(t, speed, road_class, rng, params):
+    """joint_road_vibration re-derived from the documented steps and the public pieces:
+    trapezoidal distance, an FFT-friendly grid, two road_profile tracks (left first),
+    numpy.interp at every axle, quarter_car_body_acceleration, the axle weights."""
+    import scipy.fft
+    import scipy.integrate
+
+    distance = scipy.integrate.cumulative_trapezoid(speed, t, initial=0.0)
+    offsets = np.asarray(params.axle_positions_m)
+    step = params.profile_spacing_m
+    lo = distance[0] + offsets.min() - 2 * step
+    hi = distance[-1] + offsets.max() + 2 * step
+    n_grid = scipy.fft.next_fast_len(max(8, int(np.ceil((hi - lo) / step)) + 1), real=True)
+    grid = lo + step * np.arange(n_grid)
+    body = []
+    for h in [road.road_profile(grid, road_class, rng, band_cpm=params.band_cpm)
+              for _ in range(2)]:
+        z = np.interp(distance[:, None] + offsets[None, :], grid, h)
+        acc = road.quarter_car_body_acceleration(z, 1.0 / (t[1] - t[0]), params.quarter_car)
+        body.append(sum(acc[:, a] * w for a, w in enumerate(params.axle_weights)))
+    return 0.5 * (body[0] + body[1]), 0.5 * (body[0] - body[1])
+
+
+@pytest.mark.parametrize("axles", [None, ((1.591, -4.914, -6.0), (0.5, 0.3, 0.2))])
+def test_compiled_road_pass_equals_interp_and_the_quarter_car(axles):
+    # the one compiled pass (grid lookup without a search, the quarter-car's sections, heave
+    # and roll) against numpy.interp + scipy's sosfilt: bit for bit with two axles of weight
+    # ½ (any order of the weighted sum is exact then), to rounding with three uneven axles
+    fs = 1000.0
+    t = np.arange(20_000) / fs
+    speed = 8.0 + 6.0 * np.sin(2 * np.pi * t / 7.0) ** 2  # speeding up and slowing down
+    params = road.RoadTransferParameters() if axles is None else road.RoadTransferParameters(
+        axle_positions_m=axles[0], axle_weights=axles[1])
+    vib = road.joint_road_vibration(t, speed, "C", np.random.default_rng(5), params)
+    heave, roll = _composed_vibration(t, speed, "C", np.random.default_rng(5), params)
+    if axles is None:
+        np.testing.assert_array_equal(vib.heave_mps2, heave)
+        np.testing.assert_array_equal(vib.roll_mps2, roll)
+    else:
+        scale = np.max(np.abs(heave))
+        np.testing.assert_allclose(vib.heave_mps2, heave, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(vib.roll_mps2, roll, rtol=0, atol=1e-12 * scale)
+    assert np.std(vib.heave_mps2) > 0.01  # a real road signal was compared
+    # the members' base accelerations: heave·g_h + roll·g_r, each axis a contiguous column
+    base = road.road_base_accelerations(t, speed, "C", np.random.default_rng(5), params=params)
+    for member, a in base.items():
+        g_heave, g_roll = road.MEMBER_ROAD_COUPLING[member]
+        for j in range(a.shape[1]):
+            np.testing.assert_array_equal(
+                a[:, j], vib.heave_mps2 * g_heave[j] + vib.roll_mps2 * g_roll[j])
+            assert a[:, j].flags.c_contiguous
+    with pytest.raises(ParameterError, match="uniformly spaced"):
+        road.joint_road_vibration(np.r_[t[:10], t[11:20]], 5.0, "C", np.random.default_rng())
+    with pytest.raises(ParameterError, match="band_cpm"):
+        road.joint_road_vibration(t[:100], 5.0, "C", np.random.default_rng(),
+                                  road.RoadTransferParameters(band_cpm=(1.0, 0.5)))

@@ -439,6 +439,26 @@ def test_band_amplitude_rejects_out_of_band_and_adds_powers():
         band_amplitude_m(two, FS_HZ, 400.0)
 
 
+def test_band_amplitude_equals_the_windowed_fft_band_power():
+    # independent re-derivation: per window, numpy's rfft of the Hann-weighted samples, the
+    # bins inside [f/√2, f√2], Parseval with the window's power; amplitude = √2 × band RMS.
+    # The compiled sum may be reassociated, so agreement is to rounding (1e-10 relative).
+    rng = np.random.default_rng(12)
+    x = np.cumsum(rng.standard_normal((7_300, 2)), axis=0) * 1e-6  # 7 whole windows + rest
+    f0, n_win = 18.0, 1000
+    _, got = band_amplitude_m(x, FS_HZ, f0, 1.0)
+    w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n_win) / n_win)
+    freqs = np.fft.rfftfreq(n_win, 1.0 / FS_HZ)
+    band = (freqs >= f0 / math.sqrt(2)) & (freqs <= f0 * math.sqrt(2))
+    windows = x[: 7 * n_win].reshape(7, n_win, 2)
+    spectrum = np.fft.rfft(windows * w[None, :, None], axis=1)
+    power = np.sum(np.abs(spectrum[:, band, :]) ** 2, axis=1)
+    # one-sided Parseval: band RMS² = 2·Σ|X_k|² / (n·Σw²); amplitude² = 2·RMS²
+    want = np.sqrt(2.0 * (2.0 * power / (n_win * np.sum(w * w))))
+    np.testing.assert_allclose(got, want, rtol=1e-10)
+    assert got.shape == (7, 2) and np.all(got > 0)
+
+
 def test_truth_band_amplitude_tracks_the_true_displacement():
     ss = generate_streams(run(), np.random.default_rng(1))
     tr = ss.truth
