@@ -9,6 +9,9 @@ same process, repeated and interleaved; the best of the repetitions is reported,
 machine is shared (a slower repetition is another job's, not ours). Wall time and CPU time
 (``process_time``, all threads of this process) are both printed; the stages come from the
 ``timings`` argument of ``generate_streams`` (CPU time, best per stage over the repetitions).
+Because the load of the machine changes between repetitions, the ratio of streams to RK4 is
+also printed per repetition (each streams run against the RK4 run just before it): its range
+shows how much of a ratio is the machine's.
 
 Run: ``.venv/bin/python bench/bench_streams.py [repetitions]``. Prints figures; asserts nothing.
 """
@@ -52,15 +55,19 @@ def main(repetitions: int = 5) -> None:
     generate_streams(results["rk4"], np.random.default_rng(1), options=options)
     best: dict[str, list[float]] = {k: [np.inf, np.inf] for k in ("rk4", "split", "streams")}
     stages: dict[str, float] = {}
+    per_rep: list[float] = []  # CPU ratio streams / RK4 of each repetition
     n_samples = 0
     for rep in range(repetitions):
+        cpu_rk4 = np.inf
         for name, dt in (("rk4", 2e-4), ("split", 1e-3)):
             results[name], wall, cpu = _timed(lambda n=name, d=dt: run(n, d))
             best[name] = [min(best[name][0], wall), min(best[name][1], cpu)]
+            cpu_rk4 = cpu if name == "rk4" else cpu_rk4
         timings: dict[str, float] = {}
         streams, wall, cpu = _timed(lambda t=timings, r=rep: generate_streams(
             results["rk4"], np.random.default_rng(r), options=options, timings=t))
         best["streams"] = [min(best["streams"][0], wall), min(best["streams"][1], cpu)]
+        per_rep.append(cpu / cpu_rk4)
         for k, v in timings.items():
             stages[k] = min(stages.get(k, np.inf), v)
         n_samples = streams.n_samples
@@ -77,6 +84,8 @@ def main(repetitions: int = 5) -> None:
     for ref in ("rk4", "split"):
         print(f"  streams / simulation ({ref}): wall {best['streams'][0] / best[ref][0]:.0%}, "
               f"CPU {best['streams'][1] / best[ref][1]:.0%}")
+    print("  streams / RK4 per repetition (CPU): " + ", ".join(f"{r:.0%}" for r in per_rep)
+          + f"  (median {float(np.median(per_rep)):.0%})")
     print("  stages (best per stage, CPU s): " + ", ".join(
         f"{k} {v:.3f}" for k, v in sorted(stages.items(), key=lambda kv: -kv[1])))
     # floors for scale: one Gaussian draw and one float64 copy per sample

@@ -44,6 +44,9 @@ so that ``ω_max·h ≤ 0.3`` (RK4 is stable to ω·h ≈ 2.8; at 0.3 its per-st
 ≈ (ωh)⁶/144 ≈ 5e-6). With the default frequencies (≤ 25 Hz) and 1 kHz, ``n_sub = 1``. Loads are
 interpolated linearly inside a step; clearance and stiffness are held at the step's start value.
 The loop is compiled with numba (``@njit(cache=True)``) because the recursion is sequential.
+Members whose block is linear (no clearance, constant stiffness) run in one shared kernel with
+their axes side by side (:func:`_integrate_linear`), which the processor overlaps; it executes
+each member's own statements, so the results are those of :func:`simulate_member` bit for bit.
 
 Magnitudes and their sources are collected in ``docs/joint-mechanics.md``; [E] marks an
 engineering estimate, "note" refers to the project's research note on sensors and estimation
@@ -454,7 +457,9 @@ def _series(name: str, value, n_samples: int | None = None, n_cols: int | None =
         shape = "(n_samples,)" if n_cols is None else f"(n_samples, {n_cols})"
         raise DimensionError(f"{name} must have shape {shape} with n_samples="
                              f"{n_samples if n_samples is not None else 'any'}, was {a.shape}")
-    if not np.all(np.isfinite(a)):
+    # the sum of finite values is finite unless it overflows: one reduction, no boolean
+    # temporary; the exact test only when the sum says "maybe"
+    if not math.isfinite(float(np.add.reduce(a, axis=None))) and not np.all(np.isfinite(a)):
         raise ParameterError(f"{name} must be finite")
     return a
 

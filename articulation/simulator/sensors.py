@@ -25,10 +25,14 @@ function touches NumPy's global generator.
 
 Performance: noise is drawn in bulk or inside the compiled kernels (numba's
 ``Generator.standard_normal`` consumes the generator exactly as NumPy does, about 3x faster), and
-the three compiled loops exist because each contains a recursion that is inherently sequential:
+the compiled loops exist because each contains a recursion that is inherently sequential:
 the accelerometer/gyro output low-pass (:func:`_linear_sensor_chain`), the pressure transmitter's
 lag (:func:`_pressure_chain`) and the alignment switch's hysteresis (:func:`_alignment_switch`).
 The memoryless stages around a recursion are fused into its loop so memory is touched once.
+:func:`measure_accelerometer_from_series` goes one step further for the stream generator: the
+truth (a weighted sum of truth-rate series) and the sampler are fused into the accelerometer
+loop, so neither the truth nor the sampled array exists (same numbers and draws as the
+two-step path; ``docs/sensor-layer.md`` section 11).
 """
 
 from __future__ import annotations
