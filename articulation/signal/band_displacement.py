@@ -18,6 +18,7 @@ gives the same windows (chunk invariance); :class:`BandDisplacement` carries the
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -66,11 +67,26 @@ def band_amplitude_from_acceleration(rel_acc_mps2: np.ndarray, fs_hz: float,
         raise DimensionError(f"f_nominal_hz needs {a.shape[2]} entries, had {fn.size}")
     if np.any(fn * BAND_EDGE_RATIO >= fs_hz / 2):
         raise ParameterError(f"the band of {fn} Hz reaches Nyquist at {fs_hz} Hz")
-    weights, norm = band_plan(n_win, fs_hz, fn)
-    hann = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n_win) / n_win)
-    spec = np.fft.rfft(a * hann[None, :, None], axis=1)  # (m, bins, axes)
-    power = (spec.real**2 + spec.imag**2) * weights.T[None]
+    weights_t, lo, norm, hann = _cached_plan(n_win, float(fs_hz), tuple(fn.tolist()))
+    spec = np.fft.rfft(a * hann[None, :, None], axis=1)[:, lo:lo + weights_t.shape[0]]
+    power = (spec.real**2 + spec.imag**2) * weights_t[None]
     return np.sqrt(np.sum(power, axis=1) * norm)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_plan(n_win: int, fs_hz: float, f_nominal_hz: tuple) -> tuple:
+    """:func:`band_plan` restricted to the bins inside some axis's band, transposed to
+    (bins, axes), with the first such bin, the Parseval factor and the Hann taper; cached
+    because a monitor asks for the same plan every window."""
+    weights, norm = band_plan(n_win, fs_hz, np.asarray(f_nominal_hz))
+    used = np.flatnonzero(np.any(weights > 0.0, axis=0))
+    lo, hi = (int(used[0]), int(used[-1]) + 1) if used.size else (0, 0)
+    hann = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n_win) / n_win)
+    for arr in (weights, hann):
+        arr.flags.writeable = False
+    wt = np.ascontiguousarray(weights[:, lo:hi].T)
+    wt.flags.writeable = False
+    return wt, lo, norm, hann
 
 
 class BandDisplacement:

@@ -21,7 +21,9 @@ not depend on where batches were cut. **Checkpointable**: :meth:`state_dict` /
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import statistics
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -91,7 +93,11 @@ class MonitorConfig:
     fusion: AngleFusionParams = field(default_factory=AngleFusionParams)
     valves: ValveDiagnosticsParams = field(default_factory=ValveDiagnosticsParams)
     sensors: SensorHealthParams = field(default_factory=SensorHealthParams)
-    displacement: DisplacementParams = field(default_factory=DisplacementParams)
+    #: Tone estimate (eq 29 at the tracked frequency, a secondary indicator beside the band
+    #: displacement): 2 s windows without overlap, which halves its cost against the
+    #: estimator's default half overlap; a wear trend needs no finer time resolution.
+    displacement: DisplacementParams = field(
+        default_factory=lambda: DisplacementParams(overlap=0.0))
     #: Operating window of the wear indicators: speed band (m/s) and minimum excitation, the
     #: band displacement in multiples of the sensor-noise floor (BAND_NOISE_FLOOR_M).
     window: hl.OperatingWindow = field(default_factory=lambda: hl.OperatingWindow(
@@ -447,14 +453,16 @@ class VehicleMonitor:
             b = batch.blocks.get(cid)
             if b is None:
                 k0, k1 = grid_range(batch.t_start_s, batch.t_end_s, ch.rate_hz)
-                t = np.arange(k0, k1) / ch.rate_hz
-                values, valid = np.zeros(t.size), np.zeros(t.size, bool)
+                values, valid = np.zeros(k1 - k0), np.zeros(k1 - k0, bool)
             else:
-                t = b.times_s(ch.rate_hz)
-                values = b.values
+                k0, values = b.k0, b.values
                 valid = b.valid if b.valid is not None else np.ones(values.size, bool)
+            if ch.rate_hz is None:  # event channel: the values are the timestamps
+                time_of = values.__getitem__
+            else:
+                time_of = functools.partial(_grid_time, k0, ch.rate_hz)
             events += [(ti, cid, faulty, cause) for ti, faulty, cause in
-                       check.feed(t, values, valid)]
+                       check.feed(values, valid, time_of)]
         events.sort()
         for t, cid, faulty, cause in events:
             flags[cid] = faulty
@@ -486,7 +494,7 @@ class VehicleMonitor:
             buf.append(float(amp[i]))
             del buf[:-n_max]
             if len(buf) >= n_min:
-                out[i] = float(np.median(buf))
+                out[i] = statistics.median(buf)  # as np.median, without its per-call cost
                 valid[i] = True
         return out, valid
 
@@ -744,6 +752,11 @@ class VehicleMonitor:
         m._fused_last = dict(state["fused_last"])
         m._invalid_until = {float(k): float(v) for k, v in state["invalid_until"].items()}
         return m
+
+
+def _grid_time(k0: int, rate_hz: float, index: np.ndarray) -> np.ndarray:
+    """Times, s, of samples ``index`` of a block starting at grid index ``k0``."""
+    return (k0 + index) / rate_hz
 
 
 def _num(x):

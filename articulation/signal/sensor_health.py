@@ -60,8 +60,12 @@ class ChannelCheck:
         self.last_value = np.nan
         self.faulty = False
 
-    def feed(self, t_s: np.ndarray, values: np.ndarray, valid: np.ndarray) -> list:
-        """Consume samples; returns [(t_s, faulty, cause)] at every change of the flag."""
+    def feed(self, values: np.ndarray, valid: np.ndarray, time_of) -> list:
+        """Consume samples; returns [(t_s, faulty, cause)] at every change of the flag.
+
+        ``values`` and ``valid`` have shape (n,); ``time_of`` maps an int array of sample
+        indices to their times, s (called only when a flag changes: the healthy case builds
+        no time vector)."""
         if values.size == 0:
             return []
         if not self.faulty and self.invalid_run == 0 and self.equal_run == 0 and valid.all() \
@@ -83,9 +87,10 @@ class ChannelCheck:
         changes = []
         before = self.faulty
         flips = np.flatnonzero(faulty != np.concatenate(([before], faulty[:-1])))
-        for i in flips.tolist():
+        times = time_of(flips) if flips.size else flips
+        for i, t in zip(flips.tolist(), np.asarray(times, dtype=float).tolist(), strict=True):
             cause = "dropout" if dropout[i] else "stuck" if stuck[i] else "recovered"
-            changes.append((float(t_s[i]), bool(faulty[i]), cause))
+            changes.append((t, bool(faulty[i]), cause))
         self.faulty = bool(faulty[-1])
         self.invalid_run = int(inv[-1])
         last_valid = np.flatnonzero(valid)
