@@ -17,7 +17,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from articulation.errors import ParameterError
     from articulation.simulator import manoeuvres as mv
     from articulation.simulator.evaluation import evaluate
-    from articulation.simulator.faults import format_fault, parse_fault
+    from articulation.simulator.faults import parse_fault
     from articulation.simulator.parameters import BusModel
     from articulation.simulator.simulation import simulate
     from articulation.units import kmh_to_mps
@@ -39,14 +39,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     ev = evaluate(res, man, model.options.gamma_stop_rad)
     report = {"manoeuvre": man.name, "speed_kmh": args.speed_kmh, "load": args.load,
               "damping": args.damping, "duration_s": duration} | ev.as_dict()
-    if args.out:
-        report["out"] = str(res.save(args.out))
-    if faults:
-        report["faults"] = [format_fault(f) for f in faults]
-    if args.streams_out:
-        report |= _write_streams(args, res, faults, stream_seed)
-    _emit(args, report)
-    return 0
+    return _finish(args, res, faults, stream_seed, report)
 
 
 def _simulate_route(args, model, faults, route_seed, stream_seed) -> int:
@@ -55,7 +48,6 @@ def _simulate_route(args, model, faults, route_seed, stream_seed) -> int:
 
     from articulation.errors import ParameterError
     from articulation.simulator.control import LEVEL_NAMES
-    from articulation.simulator.faults import format_fault
     from articulation.simulator.routes import city_route
     from articulation.simulator.simulation import simulate
     from articulation.units import DEG_PER_RAD, PA_PER_BAR
@@ -80,6 +72,13 @@ def _simulate_route(args, model, faults, route_seed, stream_seed) -> int:
         "damping_level_shares": {LEVEL_NAMES[i]: float(np.mean(levels == i)) for i in range(4)},
         "emergency_share": float(np.mean(res["emergency"] > 0)),
     }
+    return _finish(args, res, faults, stream_seed, report)
+
+
+def _finish(args, res, faults, stream_seed, report: dict) -> int:
+    """Common tail of ``simulate``: save the run and its streams if asked, print the report."""
+    from articulation.simulator.faults import format_fault
+
     if args.out:
         report["out"] = str(res.save(args.out))
     if faults:
@@ -106,20 +105,11 @@ def _write_streams(args, res, faults, stream_seed) -> dict:
 
 def _emit(args, report: dict) -> None:
     if args.json:
-        print(json.dumps(_finite(report), allow_nan=False, default=str))
+        from articulation.jsondata import json_ready
+
+        print(json.dumps(json_ready(report), allow_nan=False, default=str))
     else:
         _print_table(report)
-
-
-def _finite(o):
-    """JSON has no infinities: non-finite floats become null."""
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {k: _finite(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_finite(v) for v in o]
-    return o
 
 
 def _print_table(report: dict) -> None:

@@ -42,6 +42,7 @@ import numpy as np
 from articulation import checkpoint
 from articulation.batches import Batch, Block
 from articulation.errors import ParameterError
+from articulation.jsondata import json_ready
 from articulation.layout import default_layout
 from articulation.simulator.faults import Fault, FaultKind
 from articulation.simulator.joint_mechanics import (
@@ -635,7 +636,7 @@ def run_case(case, commissioning: dict | None) -> dict:
 
         row = paper.run_case(paper.CaseKey(case.load, case.manoeuvre, case.speed_kmh,
                                            case.strategy), case.paper_literal_tyres)
-        return paper._finite(row)
+        return json_ready(row)
     from articulation.campaigns.spec import monitor_config
     from articulation.signal.monitor import VehicleMonitor
 

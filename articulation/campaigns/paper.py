@@ -7,11 +7,11 @@ D2, Dmax), evaluated by :func:`articulation.simulator.evaluation.evaluate`.
 from __future__ import annotations
 
 import json
-import math
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from articulation.jsondata import json_ready
 from articulation.simulator import manoeuvres as mv
 from articulation.simulator.evaluation import evaluate
 from articulation.simulator.parameters import BusModel
@@ -62,17 +62,6 @@ def run_case(key: CaseKey, paper_literal_tyres: bool = False) -> dict:
             "steer_amplitude_deg": man.steer_amplitude_rad * 57.29577951308232} | ev
 
 
-def _finite(o):
-    """JSON has no infinities: non-finite floats become null."""
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {k: _finite(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_finite(v) for v in o]
-    return o
-
-
 def all_cases() -> list[CaseKey]:
     return [CaseKey(load, m, float(v), s) for load in LOADS for (m, v) in TABLE2
             for s in STRATEGIES]
@@ -93,7 +82,7 @@ def reproduce(out_dir: str | Path, workers: int = 2, paper_literal_tyres: bool =
     else:
         rows = [run_case(k, paper_literal_tyres) for k in keys]
     summary = {"cases": rows, "findings": findings(rows)}
-    (out / "table2.json").write_text(json.dumps(_finite(summary), indent=1, allow_nan=False))
+    (out / "table2.json").write_text(json.dumps(json_ready(summary), indent=1, allow_nan=False))
     (out / "table2.md").write_text(markdown_table(rows, summary["findings"]))
     fig7_bars(rows, out / "fig7_mean_abs_slip")
     return summary

@@ -51,6 +51,7 @@ from articulation.campaigns.spec import (
     load_spec,
 )
 from articulation.errors import ConfigError, DataError
+from articulation.jsondata import json_ready
 
 __all__ = ["CampaignStore", "render_outputs", "run_campaign"]
 
@@ -109,20 +110,10 @@ class CampaignStore:
 # Tasks (module level: picklable for process pools and Dask)
 # ------------------------------------------------------------------------------------------
 
-def _finite(o):
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {k: _finite(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_finite(v) for v in o]
-    return o
-
-
 def task_commissioning(comm_dict: dict) -> dict:
     """Run one commissioning drive (worker side)."""
     res, timing = oc.timed(oc.run_commissioning, case_from_dict(comm_dict))
-    return _finite({k: v for k, v in res.items() if k != "checkpoint"}) | {
+    return json_ready({k: v for k, v in res.items() if k != "checkpoint"}) | {
         "checkpoint": res["checkpoint"], "timing": timing}
 
 
@@ -131,7 +122,7 @@ def task_case(case_dict: dict, commissioning: dict | None) -> dict:
     case = case_from_dict(case_dict)
     try:
         res, timing = oc.timed(oc.run_case, case, commissioning)
-        return {"status": "ok", "result": _finite(res), "timing": timing, "error": None}
+        return {"status": "ok", "result": json_ready(res), "timing": timing, "error": None}
     except Exception as exc:  # noqa: BLE001 - a case's failure is data for the report
         return {"status": "error", "result": None, "timing": None,
                 "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}"}
@@ -471,7 +462,7 @@ def render_outputs(root: str | Path, timing: dict | None = None) -> dict:
         summary = scoring.score_paper_campaign(spec, records)
     else:
         summary = scoring.score_monitor_campaign(spec, records)
-    summary = _finite(summary)
+    summary = json_ready(summary)
     (root / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False,
                                                   sort_keys=False) + "\n")
     rows = scoring.case_rows(spec, records)
@@ -491,7 +482,7 @@ def render_outputs(root: str | Path, timing: dict | None = None) -> dict:
             man["run"] = json.loads(prev.read_text()).get("run")
         except ValueError:
             pass
-    (root / "manifest.json").write_text(json.dumps(_finite(man), indent=1, allow_nan=False)
+    (root / "manifest.json").write_text(json.dumps(json_ready(man), indent=1, allow_nan=False)
                                         + "\n")
     paper_rows = [r["result"] for r in records if r["status"] == "ok"] \
         if spec.kind == "paper" else None

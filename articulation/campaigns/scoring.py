@@ -27,6 +27,7 @@ from scipy import stats
 
 from articulation.campaigns.outcome import CLASSES, fault_class
 from articulation.errors import ParameterError
+from articulation.jsondata import json_ready
 
 __all__ = [
     "alpha_lambda",
@@ -581,4 +582,4 @@ def score_paper_campaign(spec, records: list[dict]) -> dict:
         found = None
     return {"campaign": spec.name, "kind": spec.kind, "n_cases": len(records),
             "n_errors": len(records) - len(rows), "masa_per_strategy": masa,
-            "findings": paper._finite(found) if found is not None else None}
+            "findings": json_ready(found) if found is not None else None}

@@ -48,6 +48,7 @@ from articulation.dashboards import top_view as tv
 from articulation.errors import ConfigError
 from articulation.layout import Layout, default_layout
 from articulation.units import DEG_PER_RAD
+from articulation.workers import stop_worker
 
 __all__ = [
     "GrpcViewer",
@@ -829,14 +830,7 @@ class RerunLive:
         if self._closed:
             return
         self._closed = True
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                self._q.put(_STOP, timeout=0.05)
-                break
-            except queue.Full:
-                continue
-        self._thread.join(max(0.0, deadline - time.monotonic()))
+        stop_worker(self._q, self._thread, _STOP, timeout_s)
         if self._server is not None:
             self._stop_server(self._server)
             self._server = None

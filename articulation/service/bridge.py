@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import queue
 import threading
-import time
 from collections.abc import Callable, Mapping
 from typing import Any, Protocol, runtime_checkable
+
+from articulation.workers import stop_worker
 
 __all__ = ["bridge_stats", "NullBridge", "QueuedBridge", "RerunBridge"]
 
@@ -125,11 +126,4 @@ class QueuedBridge:
         if self._closed:
             return
         self._closed = True
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                self._q.put(_STOP, timeout=0.05)
-                break
-            except queue.Full:
-                continue
-        self._thread.join(max(0.0, deadline - time.monotonic()))
+        stop_worker(self._q, self._thread, _STOP, timeout_s)

@@ -18,7 +18,6 @@ connection per thread; WAL lets readers run while a batch commits. No FastAPI im
 from __future__ import annotations
 
 import json
-import math
 import sqlite3
 import threading
 import time
@@ -29,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from articulation.errors import DataError, StateError
+from articulation.jsondata import json_ready
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -154,24 +154,6 @@ class DataDirLock:
         """Drop the lock (idempotent)."""
         if not self._f.closed:
             self._f.close()
-
-
-def json_ready(obj):
-    """Plain JSON data: numpy scalars and arrays to Python, non-finite floats to None."""
-    if isinstance(obj, dict):
-        return {str(k): json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_ready(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return json_ready(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    return obj
 
 
 def _dumps(obj) -> str:
