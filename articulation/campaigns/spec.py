@@ -106,8 +106,12 @@ class DriveSpec:
         with its own route) so that a long case never holds more than one trip in memory.
     gap_s : float
         Parked time between trips on the vehicle clock, s (integer, so every channel grid stays
-        whole when the trips are placed one after another). Default 0: trips abut (the monitor
-        refused gaps when the campaigns were built; it restarts its estimators on a gap now).
+        whole when the trips are placed one after another). Default 3600: every trip's streams
+        start cold (package temperatures at ambient, gyro biases at their cold values, fresh
+        drift states), which is what a bus parked for an hour delivers; the monitor sees the
+        gap and restarts its sample-level estimators. With 0 the trips abut and the sensor
+        errors jump at every trip boundary, which no real bus does (the fusion then reads the
+        gyro-bias step as a primary-sensor fault).
     batch_s : float
         Length of the ingest batches fed to the monitor, s.
     """
@@ -117,7 +121,7 @@ class DriveSpec:
     strategy: str = "alg"
     road_class: str | None = "C"
     trip_s: float = 600.0
-    gap_s: float = 0.0
+    gap_s: float = 3600.0
     batch_s: float = 10.0
 
     def __post_init__(self) -> None:
