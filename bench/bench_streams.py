@@ -11,13 +11,17 @@ machine is shared (a slower repetition is another job's, not ours). Wall time an
 ``timings`` argument of ``generate_streams`` (CPU time, best per stage over the repetitions).
 Because the load of the machine changes between repetitions, the ratio of streams to RK4 is
 also printed per repetition (each streams run against the RK4 run just before it): its range
-shows how much of a ratio is the machine's.
+shows how much of a ratio is the machine's. Each repetition's CPU time is also split into user
+and system time (``os.times``), with the ratio on user time alone: the system part is mostly
+the kernel providing fresh (huge) pages for the run's arrays and varies with the machine's
+memory state, not with our code.
 
 Run: ``.venv/bin/python bench/bench_streams.py [repetitions]``. Prints figures; asserts nothing.
 """
 
 from __future__ import annotations
 
+import os
 import resource
 import sys
 import time
@@ -33,9 +37,15 @@ DURATION_S = 600.0
 ROAD_CLASS = "D"
 
 
-def _timed(fn):
-    t0, c0 = time.perf_counter(), time.process_time()
+def _timed(fn, split: list | None = None):
+    """Run ``fn``; returns (result, wall s, CPU s). With ``split`` given, appends the CPU time's
+    (user s, system s): the system part is the kernel's page work (fresh zeroed pages,
+    transparent-huge-page compaction), which varies with the machine's memory state."""
+    t0, c0, o0 = time.perf_counter(), time.process_time(), os.times()
     out = fn()
+    o1 = os.times()
+    if split is not None:
+        split.append((o1.user - o0.user, o1.system - o0.system))
     return out, time.perf_counter() - t0, time.process_time() - c0
 
 
@@ -56,16 +66,18 @@ def main(repetitions: int = 5) -> None:
     best: dict[str, list[float]] = {k: [np.inf, np.inf] for k in ("rk4", "split", "streams")}
     stages: dict[str, float] = {}
     per_rep: list[float] = []  # CPU ratio streams / RK4 of each repetition
+    split: dict[str, list] = {"rk4": [], "streams": []}  # (user, system) s per repetition
     n_samples = 0
     for rep in range(repetitions):
         cpu_rk4 = np.inf
         for name, dt in (("rk4", 2e-4), ("split", 1e-3)):
-            results[name], wall, cpu = _timed(lambda n=name, d=dt: run(n, d))
+            results[name], wall, cpu = _timed(lambda n=name, d=dt: run(n, d), split.get(name))
             best[name] = [min(best[name][0], wall), min(best[name][1], cpu)]
             cpu_rk4 = cpu if name == "rk4" else cpu_rk4
         timings: dict[str, float] = {}
         streams, wall, cpu = _timed(lambda t=timings, r=rep: generate_streams(
-            results["rk4"], np.random.default_rng(r), options=options, timings=t))
+            results["rk4"], np.random.default_rng(r), options=options, timings=t),
+            split["streams"])
         best["streams"] = [min(best["streams"][0], wall), min(best["streams"][1], cpu)]
         per_rep.append(cpu / cpu_rk4)
         for k, v in timings.items():
@@ -86,6 +98,13 @@ def main(repetitions: int = 5) -> None:
               f"CPU {best['streams'][1] / best[ref][1]:.0%}")
     print("  streams / RK4 per repetition (CPU): " + ", ".join(f"{r:.0%}" for r in per_rep)
           + f"  (median {float(np.median(per_rep)):.0%})")
+    for name in ("rk4", "streams"):
+        print(f"  {name} user / system s per repetition: " + ", ".join(
+            f"{u:.2f}/{k:.2f}" for u, k in split[name]))
+    users = [u_s / u_r for (u_s, _), (u_r, _) in zip(split["streams"], split["rk4"],
+                                                      strict=True)]
+    print("  streams / RK4 per repetition (user time only): " + ", ".join(
+        f"{r:.0%}" for r in users) + f"  (median {float(np.median(users)):.0%})")
     print("  stages (best per stage, CPU s): " + ", ".join(
         f"{k} {v:.3f}" for k, v in sorted(stages.items(), key=lambda kv: -kv[1])))
     # floors for scale: one Gaussian draw and one float64 copy per sample
