@@ -37,6 +37,7 @@ from articulation.signal.angle_faults import PrimaryFault, PrimaryStatus, Source
 from articulation.signal.band_displacement import BandDisplacement
 from articulation.signal.displacement import DisplacementEstimator, DisplacementParams
 from articulation.signal.fusion import AngleFusion, AngleFusionParams
+from articulation.signal.impacts import ImpactIndicator, ImpactParams
 from articulation.signal.prognostics import (
     TrendParams,
     TrendTracker,
@@ -55,10 +56,25 @@ from articulation.signal.valves import (
 #: Members whose displacement is estimated, with the layout axes combined into one indicator.
 MEMBERS = ("bearing", "metalastik_left", "metalastik_right", "mount_left", "mount_right",
            "bumper_left", "bumper_right")
+#: Members with the impact indicator (lost motion knocks at load reversals,
+#: :mod:`~articulation.signal.impacts`), with the damper whose pressure difference is their load.
+IMPACT_MEMBERS = {"mount_left": "left", "mount_right": "right"}
 BAND_NOISE_FLOOR_M = 1e-7  # band displacement of the sensor noise alone, about 0.1 um
 CONDITION_PERIOD_S = 0.5  # sensor-status conditions on a fixed grid (plus every change)
 HISTORY_LEN = 1024  # indicator samples kept in memory per indicator for quick queries
 _S_PER_H = 3600.0
+
+
+def _default_impact_limits() -> dict[str, hl.FailureModeLimits]:
+    """Limits of the impact indicator (median jerk kurtosis of load-reversal windows,
+    :mod:`~articulation.signal.impacts`): warning 2x, action 4x, stop 6x the taught-in baseline
+    (about 3, the Gaussian value), capped at 18. Measured on simulated city routes
+    (docs/monitor.md): new 3.0-3.2, lost motion 0.5 mm 11-14, 1 mm 15-18, 2 mm 16-21; the
+    indicator sees lost motion clearly from 0.5 mm on but grades its size only weakly."""
+    return {m: hl.FailureModeLimits(
+        direction=hl.Direction.RISING, stop=hl.LevelLimit(factor=6.0),
+        action=hl.LevelLimit(factor=4.0), warning=hl.LevelLimit(factor=2.0), cap=18.0)
+        for m in IMPACT_MEMBERS}
 
 
 def _default_limits() -> dict[str, hl.FailureModeLimits]:
@@ -117,6 +133,18 @@ class MonitorConfig:
     wear_deadband_fraction: float = 0.05
     #: Trend: slope random-walk density relative to the baseline scale, per s of usage.
     trend_slope_density: float = 1e-14
+    #: Impact indicator of the damper mounts (:mod:`~articulation.signal.impacts`): 1 s windows
+    #: on the vehicle-clock grid, load reversal of the damper pressure difference through
+    #: +-2 bar.
+    impacts: ImpactParams = field(default_factory=ImpactParams)
+    #: Impact indicator: median of the last this many load-reversal windows (valid from the
+    #: minimum on); reversals are rare (25-60 in 10 min of city driving).
+    impact_smoothing_windows: int = 15
+    impact_smoothing_min: int = 5
+    #: Teach-in of the impact indicator: 20 updates (one per load-reversal window) or 1 h.
+    impact_baseline: hl.BaselinePolicy = field(default_factory=lambda: hl.BaselinePolicy(
+        n_samples=20, duration_s=3600.0, min_samples=10))
+    impact_limits: dict = field(default_factory=_default_impact_limits)
 
 
 def _wear_indicator(member: str) -> str:
@@ -125,6 +153,14 @@ def _wear_indicator(member: str) -> str:
 
 def _failure_mode(member: str) -> str:
     return f"{member}.wear"
+
+
+def _impact_indicator(member: str) -> str:
+    return f"{member}.impact_kurtosis"
+
+
+def _impact_failure_mode(member: str) -> str:
+    return f"{member}.lost_motion"
 
 
 class VehicleMonitor:
@@ -153,6 +189,10 @@ class VehicleMonitor:
         self._band = {fs: BandDisplacement(
             [self.layout.component(p.member).frequency_hz(p.axis) for p in pairs], fs,
             self.config.band_window_s) for fs, pairs in self._pairs.items() if pairs}
+        self._impact_members = {fs: [p.member for p in pairs if p.member in IMPACT_MEMBERS]
+                                for fs, pairs in self._pairs.items()}
+        self._impact_members = {fs: ms for fs, ms in self._impact_members.items() if ms}
+        self._impacts = self._new_impact_estimators()
         self._fusion = AngleFusion(self.config.fusion)
         self._valves = ValveMonitor(self.config.valves)
         # every sensor but the primary angle sensor (the fusion diagnoses it in depth)
@@ -166,10 +206,18 @@ class VehicleMonitor:
             self._channels_of.setdefault(sensor, []).append(cid)
         self._sensor_fault: dict[str, str] = {}  # sensor component -> cause, while faulty
         self._valve_last: dict[str, dict] = {}
+        impact_members = [m for ms in self._impact_members.values() for m in ms]
         specs = [hl.IndicatorSpec(_wear_indicator(m), m, "m") for m in MEMBERS]
+        specs += [hl.IndicatorSpec(_impact_indicator(m), m, "1") for m in impact_members]
         modes = [hl.FailureMode(_failure_mode(m), m, _wear_indicator(m), self.config.limits[m])
                  for m in MEMBERS]
-        self._health = hl.HealthMonitor(specs, modes, self.config.baseline)
+        modes += [hl.FailureMode(_impact_failure_mode(m), m, _impact_indicator(m),
+                                 self.config.impact_limits[m]) for m in impact_members]
+        #: failure mode -> the indicator it watches (trends restore with its baseline)
+        self._indicator_of = {f.name: f.indicator for f in modes}
+        self._health = hl.HealthMonitor(
+            specs, modes, self.config.baseline,
+            {_impact_indicator(m): self.config.impact_baseline for m in impact_members})
         self._alarms = al.AlarmEngine(self._alarm_policies())
         self._trends: dict[str, TrendTracker] = {}
         self._last_trend: dict[str, dict] = {}
@@ -178,6 +226,7 @@ class VehicleMonitor:
         self._last_key: dict[str, tuple[bool, bool]] = {}
         self._history: dict[str, list] = {s.name: [] for s in specs}
         self._smooth: dict[str, list[float]] = {m: [] for m in MEMBERS}
+        self._smooth.update({_impact_indicator(m): [] for m in impact_members})
         self._last_angle_rad = 0.0  # hold value for rotating the bearing's front side
         self._last_speed_mps = math.nan
         self._last_status = (int(PrimaryStatus.OK), int(PrimaryFault.NONE))
@@ -190,12 +239,18 @@ class VehicleMonitor:
 
     # -- configuration ------------------------------------------------------------------------
 
+    def _new_impact_estimators(self) -> dict[float, ImpactIndicator]:
+        return {fs: ImpactIndicator(len(ms), fs, self.config.impacts)
+                for fs, ms in self._impact_members.items()}
+
     def _alarm_policies(self) -> dict[str, al.AlarmPolicy]:
         c = self.config
         pol = {}
-        for m in MEMBERS:
+        fms = [_failure_mode(m) for m in MEMBERS]
+        fms += [_impact_failure_mode(m) for ms in self._impact_members.values() for m in ms]
+        for fm in fms:
             for level in hl.LEVELS:
-                pol[f"{_failure_mode(m)}.{level}"] = al.AlarmPolicy(
+                pol[f"{fm}.{level}"] = al.AlarmPolicy(
                     direction=hl.Direction.RISING, deadband_fraction=c.wear_deadband_fraction,
                     on_delay_s=c.wear_on_delay_s, off_delay_s=c.wear_off_delay_s,
                     latching=level in ("action", "stop"))
@@ -270,6 +325,7 @@ class VehicleMonitor:
             fs, self.config.displacement) for fs in self._disp}
         self._band = {fs: BandDisplacement(est.f_nominal_hz, fs, self.config.band_window_s)
                       for fs, est in self._band.items()}
+        self._impacts = self._new_impact_estimators()
         self._fused_last = {}
         self._last_status = (int(PrimaryStatus.OK), int(PrimaryFault.NONE))
 
@@ -399,6 +455,8 @@ class VehicleMonitor:
                                        "t_s": t_band, "values": amp, "valid": ok})
                     series[f"displacement/{member}"] = (t_band, amp)
                     self._assess(member, t_band, smooth, smooth_ok)
+            if fs in self._impacts:
+                indicators += self._run_impacts(batch, fs, k0, b - a, speed)
             win = est.process(a, b)
             if win.n_windows:
                 for member, cols in per_member.items():
@@ -414,6 +472,64 @@ class VehicleMonitor:
                             "t_s": win.t_s, "values": win.frequency_hz[:, j],
                             "valid": win.valid[:, j]})
             self._speed_at(np.zeros(0), speed)  # remember the last speed sample
+        return indicators
+
+    def _run_impacts(self, batch: Batch, fs: float, k0: int, rel_acc: np.ndarray,
+                     speed) -> list[dict]:
+        """Impact indicator of the damper mounts (:mod:`impacts`): per window the jerk
+        kurtosis and impact count of a_B - a_A, valid in load-reversal windows (the damper's
+        pressure difference through +-reversal_pa) inside the operating window's speed band
+        with no sample missing; the health indicator is the median of the last
+        ``impact_smoothing_windows`` valid windows, fed to the health only when it changes
+        (between reversals there is nothing new to say about lost motion)."""
+        members = self._impact_members[fs]
+        cols = [next(j for j, p in enumerate(self._pairs[fs]) if p.member == m) for m in members]
+        n = rel_acc.shape[0]
+        acc = rel_acc[:, cols]
+        load = np.zeros((n, len(members)))
+        ok = np.ones((n, len(members)), bool)
+        for j, m in enumerate(members):
+            pair = self._pairs[fs][cols[j]]
+            for blk in (batch.blocks[pair.channel_a.id], batch.blocks[pair.channel_b.id]):
+                if blk.valid is not None:
+                    ok[:, j] &= blk.valid
+            side = IMPACT_MEMBERS[m]
+            p1 = batch.blocks.get(f"pressure.{side}.chamber1")
+            p2 = batch.blocks.get(f"pressure.{side}.chamber2")
+            same_grid = (p1 is not None and p2 is not None
+                         and self.layout.channel(f"pressure.{side}.chamber1").rate_hz == fs
+                         and p1.k0 == p2.k0 == k0 and p1.values.size == p2.values.size == n)
+            if not same_grid:
+                ok[:, j] = False  # no load on this clock: no window can be judged
+                continue
+            load[:, j] = p2.values - p1.values
+            for blk in (p1, p2):
+                if blk.valid is not None:
+                    ok[:, j] &= blk.valid
+        out = self._impacts[fs].process(k0, acc, load, ok)
+        t = out["t_s"]
+        if not t.size:
+            return []
+        v_at = self._speed_at(t, speed, advance=False)
+        in_speed = self.config.window.mask(v_at, np.full(t.size, np.inf))
+        indicators = []
+        for j, m in enumerate(members):
+            valid = out["complete"][:, j] & out["reversal"][:, j] & in_speed
+            kurt = out["kurtosis"][:, j]
+            valid &= np.isfinite(kurt)
+            name = _impact_indicator(m)
+            smooth, smooth_ok = self._rolling_median(
+                name, kurt, valid, self.config.impact_smoothing_windows,
+                self.config.impact_smoothing_min)
+            indicators.append({"name": name, "unit": "1", "t_s": t, "values": smooth,
+                               "valid": smooth_ok})
+            indicators.append({"name": f"{m}.window_impact_kurtosis", "unit": "1", "t_s": t,
+                               "values": kurt, "valid": valid})
+            indicators.append({"name": f"{m}.window_impacts", "unit": "1", "t_s": t,
+                               "values": out["impacts"][:, j].astype(float), "valid": valid})
+            if smooth_ok.any():
+                self._assess(m, t[smooth_ok], smooth[smooth_ok], smooth_ok[smooth_ok],
+                             name, _impact_failure_mode(m))
         return indicators
 
     def _run_valves(self, batch: Batch, series: dict) -> list[dict]:
@@ -478,8 +594,10 @@ class VehicleMonitor:
             self._pending.append(al.Condition(f"{sensor}.signal_fault", float(t), active,
                                               1.0 if active else 0.0, al.Priority.MEDIUM))
 
-    def _rolling_median(self, member: str, amp: np.ndarray, ok: np.ndarray):
-        """Median of the last ``config.smoothing_windows`` valid windows after each window.
+    def _rolling_median(self, member: str, amp: np.ndarray, ok: np.ndarray,
+                        n_max: int | None = None, n_min: int | None = None):
+        """Median of the last ``n_max`` (default ``config.smoothing_windows``) valid windows
+        after each window, valid once ``n_min`` (default ``config.smoothing_min``) are in.
 
         The band displacement of a healthy member varies with speed and road (0.3 to 1.4 times
         its median between 3 and 17 m/s on the simulated city routes) and has heavy tails in
@@ -489,7 +607,8 @@ class VehicleMonitor:
         buf = self._smooth[member]
         out = np.full(amp.size, np.nan)
         valid = np.zeros(amp.size, bool)
-        n_max, n_min = self.config.smoothing_windows, self.config.smoothing_min
+        n_max = self.config.smoothing_windows if n_max is None else n_max
+        n_min = self.config.smoothing_min if n_min is None else n_min
         for i in np.flatnonzero(ok):
             buf.append(float(amp[i]))
             del buf[:-n_max]
@@ -511,9 +630,12 @@ class VehicleMonitor:
                 self._last_speed_mps = float(vs[-1])
         return out
 
-    def _assess(self, member: str, t_s, values, valid) -> None:
-        name = _wear_indicator(member)
-        fm = _failure_mode(member)
+    def _assess(self, member: str, t_s, values, valid, name: str | None = None,
+                fm: str | None = None) -> None:
+        """Health, alarm conditions, history and trend of one indicator (default the
+        member's displacement indicator and wear failure mode)."""
+        name = _wear_indicator(member) if name is None else name
+        fm = _failure_mode(member) if fm is None else fm
         assessed = self._health.update(name, t_s, values, valid)[fm]
         for level in hl.LEVELS:
             self._pending += al.conditions_from_assessment(
@@ -611,38 +733,36 @@ class VehicleMonitor:
         if name not in self._history:
             raise DataError(f"unknown indicator {name!r}; known: {sorted(self._history)}")
         rows = [r for r in self._history[name] if t0_s <= r[0] <= t1_s]
-        return {"name": name, "unit": "m", "t_s": [r[0] for r in rows],
+        unit = self._health.indicators[name].unit
+        return {"name": name, "unit": unit, "t_s": [r[0] for r in rows],
                 "values": [r[1] for r in rows], "valid": [r[2] for r in rows]}
 
     def health(self) -> dict:
         """JSON-ready health of every component (NaN and infinities become None)."""
         comps = {}
+        impact_members = {m for ms in self._impact_members.values() for m in ms}
         for m in MEMBERS:
-            fm = _failure_mode(m)
-            st = self._health.latest(fm)
-            th = self._health.thresholds(fm)
-            rul = None
-            if fm in self._last_trend and np.isfinite(th[2]):
-                from articulation.signal.prognostics import TrendEstimate
-                est = TrendEstimate(**self._last_trend[fm])
-                r = remaining_useful_life(est, th[2], hl.Direction.RISING)
-                if bool(r.reported[-1]):
-                    rul = {"p5": _num(r.p05_s[-1] / _S_PER_H), "p50": _num(r.p50_s[-1] / _S_PER_H),
-                           "p95": _num(r.p95_s[-1] / _S_PER_H)}
-            trend = self._last_trend.get(fm)
-            label = st.state.label
+            entries = [(_failure_mode(m), _wear_indicator(m), "m", self.config.limits[m])]
+            if m in impact_members:
+                entries.append((_impact_failure_mode(m), _impact_indicator(m), "1",
+                                self.config.impact_limits[m]))
+            fmodes, inds, states = {}, [], []
+            for fm, name, unit, limits in entries:
+                st, ind = self._failure_mode_health(fm, name, unit, limits)
+                fmodes[fm] = {"state": st.state.label, "event_state": _num(st.event_state),
+                              "threshold_met": dict(st.threshold_met)}
+                inds.append(ind)
+                states.append(st)
+            # the worst assessed failure mode; one not assessed yet (no baseline, no valid
+            # window) does not hide the others
+            known = [st for st in states if st.state != hl.HealthState.UNKNOWN]
+            worst = max(known, key=lambda st: int(st.state)) if known else states[0]
             comps[m] = {
-                "kind": self.layout.component(m).kind, "state": label,
-                "event_state": _num(st.event_state),
-                "failure_modes": {fm: {"state": label, "event_state": _num(st.event_state),
-                                       "threshold_met": dict(st.threshold_met)}},
-                "indicators": [{
-                    "name": _wear_indicator(m), "unit": "m", "value": _num(st.value),
-                    "t_s": _num(st.t_s), "valid": st.state != hl.HealthState.UNKNOWN,
-                    "limits": {"warning": _num(th[0]), "action": _num(th[1]),
-                               "stop": _num(th[2]), "cap": _num(self.config.limits[m].cap)},
-                    "trend_per_h": _num(float(trend["slope"][-1]) * _S_PER_H) if trend else None,
-                    "rul_h": rul}]}
+                "kind": self.layout.component(m).kind, "state": worst.state.label,
+                "event_state": _num(min((st.event_state for st in known
+                                         if math.isfinite(st.event_state)),
+                                        default=states[0].event_state)),
+                "failure_modes": fmodes, "indicators": inds}
         state_label = {ValveState.UNKNOWN: "unknown", ValveState.OK: "ok",
                        ValveState.NOT_OBSERVABLE: "unknown", ValveState.STUCK_OPEN: "stop",
                        ValveState.STUCK_CLOSED: "action", ValveState.SLUGGISH: "warning",
@@ -678,6 +798,28 @@ class VehicleMonitor:
         return {"vehicle_id": self.vehicle_id, "t_s": _num(self._t_end_s),
                 "components": comps, "emergency": self.emergency}
 
+    def _failure_mode_health(self, fm: str, name: str, unit: str, limits):
+        """(latest status, JSON-ready indicator entry with limits, trend and RUL) of one
+        failure mode."""
+        st = self._health.latest(fm)
+        th = self._health.thresholds(fm)
+        rul = None
+        if fm in self._last_trend and np.isfinite(th[2]):
+            from articulation.signal.prognostics import TrendEstimate
+            est = TrendEstimate(**self._last_trend[fm])
+            r = remaining_useful_life(est, th[2], hl.Direction.RISING)
+            if bool(r.reported[-1]):
+                rul = {"p5": _num(r.p05_s[-1] / _S_PER_H), "p50": _num(r.p50_s[-1] / _S_PER_H),
+                       "p95": _num(r.p95_s[-1] / _S_PER_H)}
+        trend = self._last_trend.get(fm)
+        ind = {"name": name, "unit": unit, "value": _num(st.value), "t_s": _num(st.t_s),
+               "valid": st.state != hl.HealthState.UNKNOWN,
+               "limits": {"warning": _num(th[0]), "action": _num(th[1]), "stop": _num(th[2]),
+                          "cap": _num(limits.cap)},
+               "trend_per_h": _num(float(trend["slope"][-1]) * _S_PER_H) if trend else None,
+               "rul_h": rul}
+        return st, ind
+
     # -- checkpoint ---------------------------------------------------------------------------
 
     def state_dict(self) -> dict:
@@ -694,6 +836,7 @@ class VehicleMonitor:
                            self._valve_last.items()},
             "displacement": {repr(fs): est.state_dict() for fs, est in self._disp.items()},
             "band": {repr(fs): est.state_dict() for fs, est in self._band.items()},
+            "impacts": {repr(fs): est.state_dict() for fs, est in self._impacts.items()},
             "health": self._health.state_dict(),
             "alarms": self._alarms.state_dict(),
             "trends": {k: v.state_dict() for k, v in self._trends.items()},
@@ -731,10 +874,12 @@ class VehicleMonitor:
             est.load_state_dict(state["displacement"][repr(fs)])
         for fs, est in m._band.items():
             est.load_state_dict(state["band"][repr(fs)])
+        for fs, est in m._impacts.items():
+            est.load_state_dict(state["impacts"][repr(fs)])
         m._health.load_state_dict(state["health"])
         m._alarms.load_state_dict(state["alarms"])
         for k, d in state["trends"].items():
-            base = m._health.baseline(_wear_indicator(k.rsplit(".", 1)[0]))
+            base = m._health.baseline(m._indicator_of[k])
             m._trends[k] = TrendTracker.from_state_dict(d, m._trend_params(base))
         m._last_trend = {k: {f: np.asarray(a) for f, a in v.items()}
                          for k, v in state["last_trend"].items()}

@@ -137,3 +137,85 @@ def test_sensor_dropout_and_stuck_output_are_diagnosed_per_sensor():
     returned = {e.alarm_id for e in m.alarms.journal if e.to_state == "RETURNED_UNACKED"}
     assert {"imu_rear.signal_fault", "acc_mount_left_eye.signal_fault"} <= returned
     assert comps["acc_bearing_front"]["state"] == "ok"
+
+
+# -- impact indicator of the damper mounts ---------------------------------------------------
+
+IMPACT_CFG = MonitorConfig(
+    baseline=hl.BaselinePolicy(n_samples=20, duration_s=1e9, min_samples=10),
+    impact_baseline=hl.BaselinePolicy(n_samples=10, duration_s=1e9, min_samples=5),
+    impact_smoothing_min=3, wear_on_delay_s=2.0, wear_off_delay_s=2.0)
+
+
+def _knocking(batches, knock_after_s):
+    """The left damper's pressure difference reverses through +-10 bar every second; after
+    ``knock_after_s`` the left mount's eye knocks 6 times a second (1 m/s^2 steps)."""
+    from articulation.batches import Batch, Block, validate
+    from articulation.layout import default_layout as m_layout
+
+    out = []
+    for b in batches:
+        blocks = dict(b.blocks)
+        p = blocks["pressure.left.chamber2"]
+        t = (p.k0 + np.arange(p.values.size)) / 1000.0
+        blocks["pressure.left.chamber2"] = Block(
+            blocks["pressure.left.chamber1"].values + 10e5 * np.sin(2 * np.pi * t), None, p.k0)
+        e = blocks["acc.mount_left.eye.x"]
+        t = (e.k0 + np.arange(e.values.size)) / 1000.0
+        knock = np.where(t >= knock_after_s, 0.5 * np.sign(np.sin(2 * np.pi * 3.0 * t)), 0.0)
+        blocks["acc.mount_left.eye.x"] = Block(e.values + knock, None, e.k0)
+        out.append(validate(Batch(b.vehicle_id, b.seq, b.t_start_s, b.t_end_s, blocks),
+                            m_layout()))
+    return out
+
+
+def _run_impacts(cuts, restore_at=None):
+    m = VehicleMonitor("bus-1", config=IMPACT_CFG)
+    for i, b in enumerate(_knocking(synthetic_batches(60.0, cuts), 30.0)):
+        m.process(b)
+        if restore_at is not None and i == restore_at:
+            m = VehicleMonitor.from_state_dict(checkpoint.loads(checkpoint.dumps(
+                m.state_dict())), config=IMPACT_CFG)
+    return m
+
+
+@pytest.fixture(scope="module")
+def knocking():
+    return _run_impacts([])
+
+
+def test_mount_knocks_raise_the_lost_motion_alarms_not_the_other_mount(knocking):
+    comps = knocking.health()["components"]
+    left, right = comps["mount_left"], comps["mount_right"]
+    assert left["failure_modes"]["mount_left.lost_motion"]["state"] == "stop"
+    assert left["state"] == "stop"
+    ind = left["indicators"][1]
+    assert ind["name"] == "mount_left.impact_kurtosis" and ind["unit"] == "1"
+    assert ind["value"] > ind["limits"]["stop"]
+    assert left["indicators"][0]["name"] == "mount_left.displacement_m"  # first, as before
+    # the right damper's pressures never reverse: its impact indicator is never valid
+    assert right["failure_modes"]["mount_right.lost_motion"]["state"] == "unknown"
+    assert right["state"] == "ok"
+    raised = {e.alarm_id: e.t_s for e in knocking.alarms.journal
+              if e.to_state == "ACTIVE_UNACKED"}
+    assert {"mount_left.lost_motion.warning", "mount_left.lost_motion.action",
+            "mount_left.lost_motion.stop"} <= set(raised)
+    # the median of the last 15 windows passes the stop level once 8 of them knock, and the
+    # on-delay of 2 s follows
+    assert 30.0 + 8 < raised["mount_left.lost_motion.stop"] <= 30.0 + 8 + 3
+    assert not any(a.startswith("mount_right") for a in raised)
+    hist = knocking.indicator_history("mount_left.impact_kurtosis", 0.0, 60.0)
+    assert hist["unit"] == "1" and hist["t_s"]
+    with pytest.raises(StateError, match="mount_left.lost_motion.action"):  # latched, active
+        knocking.alarms.reset("mount_left.lost_motion.action", "tech", "new eye", "WO-2",
+                              t_s=knocking.alarms.now_s)
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.floats(0.05, 59.95), min_size=1, max_size=8, unique=True),
+       st.integers(0, 8))
+def test_impact_indicator_is_chunk_invariant_and_checkpointable(knocking, cuts, restore):
+    cuts = sorted(cuts)
+    m = _run_impacts(cuts, restore_at=min(restore, len(cuts)))
+    assert _journal(m) == _journal(knocking)
+    assert m.health() == knocking.health()

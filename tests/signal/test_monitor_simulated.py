@@ -12,7 +12,7 @@ from articulation.simulator.parameters import BusModel
 MODEL = BusModel.for_load("empty")
 
 
-def _run(route_s=240.0, seed=2, faults=(), manoeuvre=None, batch_s=1.0):
+def _run(route_s=240.0, seed=2, faults=(), manoeuvre=None, batch_s=1.0, config=None):
     rng = np.random.default_rng(seed)
     if manoeuvre is None:
         r = routes.city_route(route_s, np.random.default_rng(100 + seed))
@@ -21,7 +21,7 @@ def _run(route_s=240.0, seed=2, faults=(), manoeuvre=None, batch_s=1.0):
         steer, speed, dur = manoeuvre.steer, manoeuvre.speed, manoeuvre.duration_s
     _, st = streams.simulate_streams(MODEL, steer, speed, dur, rng, faults=faults,
                                      integrator="split")
-    mon = VehicleMonitor("bus-1")
+    mon = VehicleMonitor("bus-1", config=config)
     updates = [mon.process(b) for b in st.cut_batches("bus-1", batch_s)]
     return st, mon, updates
 
@@ -108,3 +108,54 @@ def test_an_hour_of_fault_free_city_driving_raises_no_alarm_and_no_chattering():
     assert all(c["state"] == "ok" for c in comps.values()), {k: c["state"]
                                                               for k, c in comps.items()}
     assert mon._health.baseline("bearing.displacement_m") is not None  # it did assess
+
+
+def _valid_windows(updates, name):
+    rows = [i for u in updates for i in u.indicators if i["name"] == name]
+    v = np.concatenate([i["values"] for i in rows])
+    ok = np.concatenate([i["valid"] for i in rows])
+    return v[ok]
+
+
+def test_worn_mount_reads_above_the_healthy_spread():
+    """Jerk kurtosis of the load-reversal windows (median over a 300 s route): healthy mounts
+    of two routes against the left mount with 1 mm of lost motion on the first route."""
+    healthy = [_run(route_s=300.0, seed=3)[2], _run(route_s=300.0, seed=4)[2]]
+    _, _, worn = _run(route_s=300.0, seed=3,
+                      faults=[parse_fault("mount_wear:mount_left=1mm@0s")])
+    spread = []
+    for updates in healthy:
+        for m in ("mount_left", "mount_right"):
+            k = _valid_windows(updates, f"{m}.window_impact_kurtosis")
+            assert k.size >= 8, (m, k.size)  # load reversals happen in city driving
+            spread.append(np.median(k))
+    # Gaussian jerk: 3 whatever the speed and road (measured 2.9-3.2)
+    assert max(abs(np.array(spread) - 3.0)) < 0.4, spread
+    k_worn = np.median(_valid_windows(worn, "mount_left.window_impact_kurtosis"))
+    assert k_worn > 3.0 * max(spread), (k_worn, spread)  # measured 17.6 against <= 3.2
+    k_other = np.median(_valid_windows(worn, "mount_right.window_impact_kurtosis"))
+    assert k_other < 1.3 * max(spread)  # the other mount is not blamed
+    n = _valid_windows(worn, "mount_left.window_impacts")
+    n0 = _valid_windows(healthy[0], "mount_left.window_impacts")
+    assert n.mean() > 5 * max(n0.mean(), 0.1), (n.mean(), n0.mean())
+
+
+@pytest.mark.slow
+def test_lost_motion_at_the_action_limit_is_flagged_after_a_healthy_teach_in():
+    """20 min of city driving, 1 mm of lost motion in the left mount from 10 min on (the
+    action limit of the layout): the baseline is taught in on the healthy part, the action
+    alarm follows within the worn 10 minutes, nothing is raised before the onset."""
+    onset = 600.0
+    st, mon, _ = _run(route_s=1200.0, seed=3,
+                      faults=[parse_fault(f"mount_wear:mount_left=1mm@{onset:g}s")])
+    base = mon._health.baseline("mount_left.impact_kurtosis")
+    assert base is not None and base.t_learnt_s < onset
+    raised = {}
+    for e in mon.alarms.journal:
+        if e.to_state == "ACTIVE_UNACKED":
+            raised.setdefault(e.alarm_id, e.t_s)
+    assert all(t >= onset for t in raised.values()), raised
+    assert onset < raised["mount_left.lost_motion.action"] < onset + 600.0
+    assert not any(a.startswith("mount_right") for a in raised), raised
+    lm = mon.health()["components"]["mount_left"]["failure_modes"]["mount_left.lost_motion"]
+    assert lm["state"] in ("action", "stop")
