@@ -804,6 +804,26 @@ def _build_layout(geometry: JointGeometry) -> Layout:
                 sensor=None,
             )
         )
+    # The alignment switch's level, reported every 2 s while it is ON (joint still aligned):
+    # without it a long straight inside the re-arm band gives the fusion no absolute reference.
+    # Appended last so that the per-channel random streams of the simulator (spawned in
+    # channel order) stay those of the layout without it.
+    channels.append(
+        Channel(
+            "angle.alignment_on",
+            "event",
+            "s",
+            None,
+            None,
+            None,
+            None,
+            "rear",
+            g.pivot_m("rear"),
+            "alignment_detector",
+            is_event=True,
+            sensor="alignment_detector",
+        )
+    )
     return Layout(tuple(members) + tuple(sensors), tuple(channels), g)
 
 

@@ -39,6 +39,11 @@ do, see ``docs/estimators-fusion.md``):
   alignment      z = gamma(t - tau_a) = -sign(gamma_dot) w/2    1, -tau_a, tau_a^2/2 sigma_a^2
   ============== ============================================== =================== =========
 
+  The switch's *level reports* (channel ``angle.alignment_on``: "still ON", every 2 s while
+  the joint stays inside the release angle) are a bound |gamma(t - tau_a)| < a, not a
+  Gaussian measurement; they enter as a density truncation (``_alignment_on_terms``) whose
+  variance is floored, because the reports of a joint that sits still are not independent.
+
   The latencies enter H through the Taylor series gamma(t - tau) = gamma - tau gamma_dot +
   tau^2/2 gamma_ddot, exact for the constant-acceleration segment between samples. The scale
   regressors w1f, w2f are the two yaw rates low-pass filtered over *earlier* samples only (time
@@ -96,7 +101,7 @@ _SRC_PRIMARY, _SRC_GYRO, _SRC_ALIGNMENT = 1, 2, 4
 
 # Event kinds. At equal timestamps events run in this order: measurements of the fast rate
 # channel first, the output tick last, so a tick at t_k sees every sample stamped <= t_k.
-EV_GYRO, EV_ALIGNMENT, EV_PRIMARY, EV_OUTPUT = 0, 1, 2, 3
+EV_GYRO, EV_ALIGNMENT, EV_ALIGNMENT_ON, EV_PRIMARY, EV_OUTPUT = 0, 1, 2, 3, 4
 
 # State vector layout.
 N_X = 8
@@ -151,8 +156,11 @@ STATE_NAMES = (
     _P_RECOVERY_INCREMENT_K,
     _P_ALIGN_RELOCK,
     _P_GYRO_RELOCK,
+    _P_ALIGN_ON_BOUND,
+    _P_ALIGN_ON_MIN_MASS,
+    _P_ALIGN_ON_FLOOR,
     _P_SIZE,
-) = range(38)
+) = range(41)
 
 # Float state layout: x, P (row-major), then the detector's scalars.
 _S_X = 0
@@ -241,8 +249,11 @@ _PI_K12 = _pidx(X_SCALE_FRONT, X_SCALE_REAR)
     _I_N_ALIGN_RELOCKS,
     _I_GYRO_MISSES,  # consecutive gated-out gyro samples
     _I_N_GYRO_RELOCKS,
+    _I_N_ALIGN_ON,
+    _I_N_ALIGN_ON_APPLIED,
+    _I_N_ALIGN_ON_REJECTED,
     _SI_SIZE,
-) = range(24)
+) = range(27)
 
 _COUNTER_NAMES = {
     "primary_samples": _I_N_PRIMARY,
@@ -256,6 +267,9 @@ _COUNTER_NAMES = {
     "alignment_rejected": _I_N_ALIGN_REJECTED,
     "alignment_ignored": _I_N_ALIGN_IGNORED,
     "alignment_relocks": _I_N_ALIGN_RELOCKS,
+    "alignment_on_reports": _I_N_ALIGN_ON,
+    "alignment_on_applied": _I_N_ALIGN_ON_APPLIED,
+    "alignment_on_rejected": _I_N_ALIGN_ON_REJECTED,
     "faults_detected": _I_N_FAULTS,
 }
 
@@ -337,7 +351,24 @@ class AngleFusionParams:
     alignment_sigma_rad : float
         Repeatability of the detector's trip angle, rad (0.05 deg [E]).
     alignment_latency_s : float
-        Age of an alignment event at its timestamp, s (default 5 ms, section 1.8).
+        Age of an alignment event, and of the switch level behind a level report, at its
+        timestamp, s (default 5 ms, section 1.8).
+    alignment_on_bound_rad : float
+        Bound a of |gamma| while the switch reports ON (channel ``angle.alignment_on``), rad.
+        The output stays ON from the entry at w/2 until |gamma| exceeds w/2 + hysteresis
+        (0.45 deg); default 0.45 deg + 1 sigma of the trip repeatability = 0.5 deg. 0 disables
+        the level reports.
+    alignment_on_min_mass : float
+        A level report is rejected (counted, not applied) when the filter puts less than this
+        probability inside +-a, dimensionless (default 1e-3, the two-sided tail of the 0.999
+        chi-square gate).
+    alignment_on_sigma_floor_rad : float
+        Level reports never bring the angle's standard deviation below this, rad (default
+        0.15 deg, about a / (2 sqrt(3)): the standard deviation of a uniform over half the
+        window). The reports of a joint that sits still are one piece of information repeated;
+        without the floor the Gaussian re-approximation after each truncation shrinks the
+        variance report by report (measured on the simulated streams: errors at 3 sigma).
+        While the variance is below the floor the reports are not used.
     jerk_psd_rad2_s5 : float
         Two-sided PSD q_j of the white jerk driving gamma_ddot, rad^2/s^5. Default
         (20 deg/s^3)^2 s: the average simulated articulation-acceleration spectrum fits
@@ -391,6 +422,9 @@ class AngleFusionParams:
     alignment_half_window_rad: float = _deg(0.35)
     alignment_sigma_rad: float = _deg(0.05)
     alignment_latency_s: float = 0.005
+    alignment_on_bound_rad: float = _deg(0.5)
+    alignment_on_min_mass: float = 1.0e-3
+    alignment_on_sigma_floor_rad: float = _deg(0.15)
     jerk_psd_rad2_s5: float = _JERK_PSD_RAD2_S5
     bias_psd_rad2_s3: float = _BIAS_PSD_RAD2_S3
     bias_rate_psd_rad2_s5: float = _BIAS_RATE_PSD_RAD2_S5
@@ -413,6 +447,8 @@ class AngleFusionParams:
         "primary_latency_s",
         "alignment_latency_s",
         "alignment_half_window_rad",
+        "alignment_on_bound_rad",
+        "alignment_on_sigma_floor_rad",
         "primary_offset_sigma_rad",
         "bias_psd_rad2_s3",
         "bias_rate_psd_rad2_s5",
@@ -431,6 +467,10 @@ class AngleFusionParams:
             if value < 0.0 or (value == 0.0 and f.name not in self._MAY_BE_ZERO):
                 bound = ">= 0" if f.name in self._MAY_BE_ZERO else "> 0"
                 raise ParameterError(f"{f.name} must be {bound}, was {value!r}")
+        if not self.alignment_on_min_mass < 1.0:
+            raise ParameterError(
+                f"alignment_on_min_mass must be < 1, was {self.alignment_on_min_mass!r}"
+            )
         if not (isinstance(self.gyro_relock_count, int) and self.gyro_relock_count >= 1):
             raise ParameterError(
                 f"gyro_relock_count must be an int >= 1, was {self.gyro_relock_count!r}"
@@ -463,7 +503,7 @@ class AngleFusionParams:
 
         Returns
         -------
-        numpy.ndarray, shape (37,)
+        numpy.ndarray, shape (39,)
             Variances (rad^2, rad^2/s^2), PSDs, latencies and thresholds in the layout of the
             ``_P_*`` indices of this module; SI units throughout.
         """
@@ -506,6 +546,9 @@ class AngleFusionParams:
         p[_P_RECOVERY_INCREMENT_K] = f.recovery_increment_sigmas
         p[_P_ALIGN_RELOCK] = f.alignment_relock_count
         p[_P_GYRO_RELOCK] = self.gyro_relock_count
+        p[_P_ALIGN_ON_BOUND] = self.alignment_on_bound_rad
+        p[_P_ALIGN_ON_MIN_MASS] = self.alignment_on_min_mass
+        p[_P_ALIGN_ON_FLOOR] = self.alignment_on_sigma_floor_rad**2
         return p
 
 
@@ -846,6 +889,80 @@ def _on_alignment(t_s, z_a, r_a, y, s, p, sf, si, ring_rej, log_f, log_i, cursor
 
 
 @njit(cache=True)
+def _alignment_on_terms(p, sf, si):
+    """Level report "switch ON": the bound |gamma(t - tau_a)| < a as an equivalent measurement.
+
+    The report says only that the angle lies inside +-a (a = ``alignment_on_bound_rad``); its
+    likelihood is the indicator of that interval, not a Gaussian. The update is the density
+    truncation of Simon & Simon (2010, "Constrained Kalman filtering via density function
+    truncation"): the prior of m = h x, N(m, s^2), is truncated to [-a, a], and the state is
+    updated with the pseudo-measurement (z_eq, r_eq) that moves h x to the truncated mean and
+    h P h^T to the truncated variance (a scalar Kalman update, so both backends share it):
+
+        alpha = (-a - m) / s,  beta = (a - m) / s,  Z = Phi(beta) - Phi(alpha)
+        mean_t = m + s (phi(alpha) - phi(beta)) / Z
+        var_t  = s^2 [1 + (alpha phi(alpha) - beta phi(beta)) / Z
+                      - ((phi(alpha) - phi(beta)) / Z)^2]
+        r_eq = var_t s^2 / (s^2 - var_t),  z_eq = m + (mean_t - m) (s^2 + r_eq) / s^2
+
+    Unlike a Gaussian pseudo-measurement z = 0, R = a^2 / 3, a report repeated while the joint
+    sits still adds (almost) nothing once the estimate lies well inside the window: the
+    reports of a still joint are one piece of information, not many independent ones.
+
+    Re-approximating the truncated density by a Gaussian after each report would still
+    shrink the variance report by report (the tails cut off are re-grown, then cut again), so
+    var_t is held at or above ``alignment_on_sigma_floor_rad``^2, and a prior already below
+    that floor is left alone.
+
+    Returns (mode, z_eq, r_eq): mode 0 = rejected (Z below ``alignment_on_min_mass``: the
+    report contradicts the estimate), 1 = apply, 2 = no effect (prior variance at or below the
+    floor, prior inside the window to within a relative variance change of 1e-9, or the
+    reports disabled).
+    """
+    si[_I_N_ALIGN_ON] += 1
+    bound = p[_P_ALIGN_ON_BOUND]
+    if bound == 0.0:
+        return 2, 0.0, 0.0
+    tau = p[_P_TAU_ALIGN]
+    h0, h1, h2 = 1.0, -tau, 0.5 * tau * tau
+    m = h0 * sf[_S_X + X_ANGLE] + h1 * sf[_S_X + X_RATE] + h2 * sf[_S_X + X_ACCEL]
+    s2 = 0.0
+    for i in range(3):
+        hi = h0 if i == 0 else (h1 if i == 1 else h2)
+        for j in range(3):
+            hj = h0 if j == 0 else (h1 if j == 1 else h2)
+            s2 += hi * hj * sf[_S_P + N_X * i + j]
+    sd = np.sqrt(s2)
+    # The window is symmetric: work with |m| (accurate tails of Phi via erfc), flip back.
+    sign = 1.0 if m >= 0.0 else -1.0
+    ma = abs(m)
+    alpha = (-bound - ma) / sd
+    beta = (bound - ma) / sd
+    r2 = np.sqrt(2.0)
+    mass = 0.5 * (math.erfc(-beta / r2) - math.erfc(-alpha / r2))
+    if mass < p[_P_ALIGN_ON_MIN_MASS]:
+        si[_I_N_ALIGN_ON_REJECTED] += 1
+        return 0, 0.0, 0.0
+    inv_sqrt_2pi = 1.0 / np.sqrt(2.0 * np.pi)
+    pa = inv_sqrt_2pi * np.exp(-0.5 * alpha * alpha)
+    pb = inv_sqrt_2pi * np.exp(-0.5 * beta * beta)
+    ratio = (pa - pb) / mass
+    var_t = s2 * (1.0 + (alpha * pa - beta * pb) / mass - ratio * ratio)
+    floor = p[_P_ALIGN_ON_FLOOR]
+    if s2 <= floor:
+        return 2, 0.0, 0.0
+    var_t = max(var_t, floor)
+    if not (var_t < s2 * (1.0 - 1e-9)) or var_t <= 0.0:
+        return 2, 0.0, 0.0
+    r_eq = var_t * s2 / (s2 - var_t)
+    shift = sign * sd * ratio
+    z_eq = m + shift * (s2 + r_eq) / s2
+    si[_I_N_ALIGN_ON_APPLIED] += 1
+    si[_I_ALIGN_IN_INTERVAL] = 1
+    return 1, z_eq, r_eq
+
+
+@njit(cache=True)
 def _classify_burst(ring_y, ring_rej, filled, jump_ratio):
     """Class of a confirmed rejection burst of a changing reading: JUMP or NOISE."""
     n = 0
@@ -1151,6 +1268,10 @@ def _run_events_compiled(
             mode = _on_alignment(t_s, z_a, r_a, y, s, p, sf, si, ring_rej, log_f, log_i, cursor)
             if mode > 0:
                 _kf_update(x, P, h_a, r_a, z_a)
+        elif kind == EV_ALIGNMENT_ON:
+            mode, z_on, r_on = _alignment_on_terms(p, sf, si)
+            if mode == 1:
+                _kf_update(x, P, h_a, r_on, z_on)
         else:
             _emit(t_s, p, sf, si, out_f, out_i, cursor)
 
@@ -1262,6 +1383,11 @@ def _run_events_filterpy(
             if mode > 0:
                 kf.update(np.array([[z_a]]), R=r_a, H=h_align)
                 sync()
+        elif kind == EV_ALIGNMENT_ON:
+            mode, z_on, r_on = _alignment_on_terms(p, sf, si)
+            if mode == 1:
+                kf.update(np.array([[z_on]]), R=r_on, H=h_align)
+                sync()
         else:
             _emit(t_s, p, sf, si, out_f, out_i, cursor)
 
@@ -1272,7 +1398,7 @@ _BACKENDS = {"compiled": _run_events_compiled, "filterpy": _run_events_filterpy}
 # ---------------------------------------------------------------------------------------------
 # Streaming wrapper.
 
-_STATE_VERSION = 2  # 2: eight-state filter (version 1 had three states)
+_STATE_VERSION = 3  # 3: level reports (event kinds renumbered); 2: eight states; 1: three
 
 
 @dataclass(frozen=True, slots=True)
@@ -1374,7 +1500,15 @@ def _make_output(out_f, out_i, log_f, log_i) -> FusionOutput:
 
 
 _BATCH_KEYS = frozenset(
-    {"angle_t_s", "angle_rad", "gyro_t_s", "omega1_radps", "omega2_radps", "alignment_t_s"}
+    {
+        "angle_t_s",
+        "angle_rad",
+        "gyro_t_s",
+        "omega1_radps",
+        "omega2_radps",
+        "alignment_t_s",
+        "alignment_on_t_s",
+    }
 )
 
 
@@ -1401,7 +1535,9 @@ def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
         Any of: ``angle_t_s`` (n_a,) s and ``angle_rad`` (n_a,) rad, the primary sensor (NaN =
         invalid frame); ``gyro_t_s`` (n_g,) s with ``omega1_radps`` and ``omega2_radps``
         (n_g,) rad/s, the two units' yaw rates; ``alignment_t_s`` (n_e,) s, alignment-event
-        times; ``t_end_s`` (scalar, s), optional promise that every channel is complete up to
+        times; ``alignment_on_t_s`` (n_on,) s, optional, times of the switch's level reports
+        "ON" (channel ``angle.alignment_on``; without them a long straight inside the re-arm
+        band gives no absolute reference); ``t_end_s`` (scalar, s), optional promise that every channel is complete up to
         and including this time. Each channel's timestamps must be finite and non-decreasing.
 
     Returns
@@ -1412,7 +1548,7 @@ def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
         Event kinds (``EV_*``).
     z, z2 : ndarray, shape (n,)
         Primary: the reading (rad) and 0; gyro: omega1 and omega2 (rad/s; their difference is
-        the articulation rate, eq 6); alignment: 0 and 0.
+        the articulation rate, eq 6); alignment events and level reports: 0 and 0.
     """
     if not isinstance(batch, dict):
         raise DataError(f"batch must be a dict of arrays, was {type(batch).__name__}")
@@ -1457,6 +1593,13 @@ def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
         parts_kind.append(np.full(t_e.size, EV_ALIGNMENT, dtype=np.int64))
         parts_z.append(np.zeros(t_e.size))
         parts_z2.append(np.zeros(t_e.size))
+    if "alignment_on_t_s" in batch:
+        t_on = _as_1d(batch, "alignment_on_t_s")
+        _check_times(t_on, "alignment_on_t_s")
+        parts_t.append(t_on)
+        parts_kind.append(np.full(t_on.size, EV_ALIGNMENT_ON, dtype=np.int64))
+        parts_z.append(np.zeros(t_on.size))
+        parts_z2.append(np.zeros(t_on.size))
     if not parts_t:
         return np.empty(0), np.empty(0, dtype=np.int64), np.empty(0), np.empty(0)
     return (

@@ -84,6 +84,7 @@ __all__ = [
     "measure_accelerometer",
     "measure_accelerometer_from_series",
     "measure_alignment",
+    "measure_alignment_with_level",
     "measure_angle",
     "measure_gyro",
     "measure_pressure",
@@ -1766,6 +1767,11 @@ class AlignmentDetectorParams:
         Delay of the event timestamp after the true entry, s (5 ms [E]).
     position_offset_sigma_rad : float
         Offset of the switch's centre from gamma = 0, 1 sigma, rad (0: ideal) [E].
+    level_report_period_s : float
+        Period of the ECU's level reports, s (2 s [E]; 0: none). The switch output is a level
+        (ON from the entry into the window until |gamma| exceeds window/2 + hysteresis); the ECU
+        samples it on the grid k * period and reports every sample at which it is ON (channel
+        ``angle.alignment_on``), so a joint that stays aligned keeps telling so.
     """
 
     window_rad: float = 0.7 * RAD_PER_DEG
@@ -1773,10 +1779,12 @@ class AlignmentDetectorParams:
     min_interval_s: float = 2.0
     latency_s: float = 5.0e-3
     position_offset_sigma_rad: float = 0.0
+    level_report_period_s: float = 2.0
 
     def __post_init__(self) -> None:
         _positive(self, "window_rad")
-        _nonneg(self, "hysteresis_rad", "min_interval_s", "latency_s", "position_offset_sigma_rad")
+        _nonneg(self, "hysteresis_rad", "min_interval_s", "latency_s", "position_offset_sigma_rad",
+                "level_report_period_s")
 
 
 @dataclass(frozen=True, slots=True)
@@ -1816,34 +1824,87 @@ def measure_alignment(
     ndarray, shape (n_events,)
         Event timestamps on the vehicle clock, s (the payload of channel ``angle.alignment``).
     """
+    return measure_alignment_with_level(truth_rad, t_s, params, instance)[0]
+
+
+def measure_alignment_with_level(
+    truth_rad: np.ndarray,
+    t_s: np.ndarray,
+    params: AlignmentDetectorParams,
+    instance: AlignmentDetectorInstance = AlignmentDetectorInstance(),
+) -> tuple[np.ndarray, np.ndarray]:
+    """Entry events and level reports of the alignment detector (one pass of the switch).
+
+    The entry events are those of :func:`measure_alignment`. The level reports are the times
+    k * ``level_report_period_s`` (k integer, vehicle clock) at which the switch output, as it
+    was ``latency_s`` earlier, is ON: from an entry into |gamma - c| < window/2 (emitted or
+    suppressed by the minimum interval) until |gamma - c| exceeds window/2 + hysteresis; a record
+    that starts inside the window starts ON, one that starts in the hysteresis band starts OFF.
+
+    Parameters
+    ----------
+    truth_rad : ndarray, shape (n,)
+        True articulation angle, rad, sampled finely.
+    t_s : ndarray, shape (n,)
+        Times of ``truth_rad``, s, increasing.
+    params : AlignmentDetectorParams
+    instance : AlignmentDetectorInstance, optional
+
+    Returns
+    -------
+    events_t_s : ndarray, shape (n_events,)
+        Entry-event timestamps, s (channel ``angle.alignment``).
+    on_t_s : ndarray, shape (n_reports,)
+        Level-report timestamps, s (channel ``angle.alignment_on``; empty if the period is 0).
+    """
     t = _time_vector(t_s)
     n = t.shape[0]
     gamma = _truth_vector(truth_rad, n, "truth_rad")
     if n < 2:
-        return np.empty(0)
+        return np.empty(0), np.empty(0)
     half = params.window_rad / 2.0
+    period = params.level_report_period_s
     events = np.empty(n // 2 + 1)
-    count = _alignment_switch(
+    n_reports = int((t[-1] - t[0]) / period) + 2 if period > 0.0 else 0
+    reports = np.empty(n_reports)
+    count, n_on = _alignment_switch(
         gamma,
         t,
         instance.position_offset_rad,
         half,
         half + params.hysteresis_rad,
         params.min_interval_s,
+        period,
+        params.latency_s,
         events,
+        reports,
     )
-    return events[:count] + params.latency_s
+    return events[:count] + params.latency_s, reports[:n_on]
 
 
 @numba.njit(cache=True)
-def _alignment_switch(gamma, t, centre, half, rearm, min_interval, events):
+def _alignment_switch(gamma, t, centre, half, rearm, min_interval, period, latency, events,
+                      reports):
     # The switch is a state machine (hysteresis, minimum interval): inherently sequential.
-    # state: -1 not yet armed (start inside or in the band), 0 armed, 1 inside.
+    # state: -1 not yet armed (start in the hysteresis band), 0 armed (OFF), 1 inside (ON).
+    # Level reports: the grid instant k * period samples the output as it was at
+    # k * period - latency; for sample instants in [t[i-1], t[i]) that is the state after
+    # sample i - 1.
     state = -1
     last = -np.inf
     count = 0
+    n_on = 0
     g_prev = 0.0
+    k_next = 0
+    if period > 0.0:
+        k_next = int(np.ceil((t[0] + latency) / period))
     for i in range(gamma.shape[0]):
+        if period > 0.0 and i > 0:
+            while k_next * period - latency < t[i]:
+                if state == 1:
+                    reports[n_on] = k_next * period
+                    n_on += 1
+                k_next += 1
         g = abs(gamma[i] - centre)
         new = 1 if g < half else (0 if g > rearm else state)
         if new == 1 and state == 0:
@@ -1855,7 +1916,7 @@ def _alignment_switch(gamma, t, centre, half, rearm, min_interval, events):
                 last = te
         state = new
         g_prev = g
-    return count
+    return count, n_on
 
 
 # =============================================================================================

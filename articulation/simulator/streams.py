@@ -658,7 +658,7 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
     fault_rng = {cid: channel_rng[cid].spawn(1)[0] for cid in channel_ids}
     sensor_faults = [f for f in faults if f.kind.is_sensor]
     for ch in layout.channels:
-        values = events if ch.is_event else readings.pop(ch.id)
+        values = events[ch.id] if ch.is_event else readings.pop(ch.id)
         t = values if ch.is_event else None
         valid = None
         mine = [f for f in sensor_faults if f.target in (ch.id, ch.sensor)]
@@ -831,8 +831,10 @@ def _other_channels(run, layout, vehicle, model, true_temp, t_temp, t_end, chann
                     readings) -> np.ndarray:
     """Angle, alignment events, pressures, steering, speed, temperatures, set points.
 
-    Returns the alignment event timestamps (s)."""
-    events = np.empty(0)
+    Returns the event timestamps (s) of each event channel: the alignment switch's entry events
+    (``angle.alignment``) and its level reports (``angle.alignment_on``), from one pass of the
+    switch over the truth."""
+    events: dict[str, np.ndarray] = {}
     command = run.setpoint_command_pa
     for ch in layout.channels:
         if ch.kind in ("acceleration", "angular_rate"):
@@ -841,8 +843,10 @@ def _other_channels(run, layout, vehicle, model, true_temp, t_temp, t_end, chann
         p = model(ch.noise_model)
         inst = vehicle.by_sensor.get(ch.sensor) if ch.sensor is not None else None
         if ch.is_event:
-            events = sn.measure_alignment(run["gamma"], run.t_s, p, inst)
-            events = events[events < t_end]
+            if ch.id not in events:
+                edges, on = sn.measure_alignment_with_level(run["gamma"], run.t_s, p, inst)
+                events["angle.alignment"] = edges[edges < t_end]
+                events["angle.alignment_on"] = on[on < t_end]
             continue
         t = run.channel_times(ch.rate_hz)
         if ch.kind == "angle" and ch.id == "angle.primary":

@@ -18,7 +18,7 @@ assumptions (the tests on the project's simulated streams are in ``test_fusion_s
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -38,6 +38,7 @@ from articulation.signal.angle_faults import (
     fault_events_as_records,
 )
 from articulation.signal.fusion import AngleFusion, AngleFusionParams, FusionOutput
+from articulation.simulator.sensors import AlignmentDetectorParams, measure_alignment_with_level
 from articulation.units import rad_to_deg
 
 DEG = math.pi / 180.0
@@ -205,6 +206,7 @@ class Streams:
     omega1_radps: np.ndarray
     omega2_radps: np.ndarray
     alignment_t_s: np.ndarray
+    alignment_on_t_s: np.ndarray  # level reports of the switch (sensor layer, every 2 s)
 
     def batch(self):
         return {
@@ -214,12 +216,11 @@ class Streams:
             "omega1_radps": self.omega1_radps,
             "omega2_radps": self.omega2_radps,
             "alignment_t_s": self.alignment_t_s,
+            "alignment_on_t_s": self.alignment_on_t_s,
         }
 
     def replace_angle(self, t_s, angle_rad):
-        return Streams(
-            t_s, angle_rad, self.gyro_t_s, self.omega1_radps, self.omega2_radps, self.alignment_t_s
-        )
+        return replace(self, angle_t_s=t_s, angle_rad=angle_rad)
 
 
 def alignment_events(
@@ -266,7 +267,8 @@ def make_streams(truth, rng, *, primary_noise_rad=0.05 * DEG, lsb_rad=0.022 * DE
     w2 = (1.0 + truth.scale2) * omega2 + np.interp(t_g, truth.t_s, truth.bias2_radps)
     w1 = w1 + rng.standard_normal(t_g.size) * sigma_gyro
     w2 = w2 + rng.standard_normal(t_g.size) * sigma_gyro
-    return Streams(t_a, reading, t_g, w1, w2, alignment_events(truth))
+    _, on = measure_alignment_with_level(truth.angle_rad, truth.t_s, AlignmentDetectorParams())
+    return Streams(t_a, reading, t_g, w1, w2, alignment_events(truth), on[on < duration])
 
 
 def inject(streams, fault, t0_s, rng=None, **kw):
@@ -714,6 +716,86 @@ def test_alignment_event_uses_the_window_edge_the_joint_comes_from():
     assert err0 == pytest.approx(-half, abs=3 * params.alignment_sigma_rad)
 
 
+def _level_report_posterior(m_rad, sd_rad, params):
+    """(mode, posterior mean, posterior sd, counters) of one level report on a prior whose
+    angle is N(m, sd^2), with the rate and acceleration known exactly and a coupled bias."""
+    fus = AngleFusion(params)
+    sf, si = fus._sf, fus._si
+    cov = np.diag([sd_rad**2, 0.0, 0.0, (0.01 * DEG) ** 2, 1e-12, 1e-4, 1e-4, 1e-6])
+    cov[fusion.X_ANGLE, fusion.X_BIAS] = cov[fusion.X_BIAS, fusion.X_ANGLE] = (
+        0.5 * sd_rad * 0.01 * DEG
+    )
+    sf[fusion._S_X : fusion._S_X + fusion.N_X] = 0.0
+    sf[fusion._S_X + fusion.X_ANGLE] = m_rad
+    sf[fusion._S_P : fusion._S_P + fusion.N_X**2] = cov.ravel()
+    mode, z_eq, r_eq = fusion._alignment_on_terms(fus._p, sf, si)
+    if mode != 1:
+        return mode, m_rad, sd_rad, cov, None
+    x = sf[fusion._S_X : fusion._S_X + fusion.N_X].copy()
+    P = cov.copy()
+    h = np.zeros(fusion.N_X)
+    tau = params.alignment_latency_s
+    h[[fusion.X_ANGLE, fusion.X_RATE, fusion.X_ACCEL]] = [1.0, -tau, 0.5 * tau * tau]
+    fusion._kf_update(x, P, h, r_eq, z_eq)
+    return mode, x[fusion.X_ANGLE], math.sqrt(P[0, 0]), cov, (x, P)
+
+
+@settings(max_examples=40, deadline=None)
+@given(m_deg=st.floats(-0.8, 0.8), sd_deg=st.floats(0.05, 1.0), bound_deg=st.floats(0.2, 0.6))
+def test_level_report_is_the_truncated_normal_update(m_deg, sd_deg, bound_deg):
+    # Independent derivation: scipy's truncated normal on [-a, a]. Without the floor the
+    # posterior angle has exactly its mean and variance (density truncation); the update of
+    # the other states is the Gaussian regression on the angle (the coupled bias moves by
+    # P_ab / P_aa times the angle's shift).
+    params = AngleFusionParams(
+        alignment_on_bound_rad=bound_deg * DEG, alignment_on_sigma_floor_rad=0.0,
+        alignment_latency_s=0.0,
+    )
+    m, sd, a = m_deg * DEG, sd_deg * DEG, bound_deg * DEG
+    ref = stats.truncnorm((-a - m) / sd, (a - m) / sd, loc=m, scale=sd)
+    mode, mean, sd_post, cov, xp = _level_report_posterior(m, sd, params)
+    mass = stats.norm.cdf((a - m) / sd) - stats.norm.cdf((-a - m) / sd)
+    if mass < params.alignment_on_min_mass:
+        assert mode == 0
+        return
+    if mode == 2:  # no effect: the truncation changes the variance by < 1e-9 relative
+        assert ref.var() >= sd**2 * (1 - 1e-8)
+        return
+    assert mean == pytest.approx(ref.mean(), abs=1e-9 * DEG + 1e-7 * abs(ref.mean()))
+    assert sd_post**2 == pytest.approx(ref.var(), rel=1e-6)
+    x, P = xp
+    gain = cov[fusion.X_BIAS, fusion.X_ANGLE] / cov[0, 0]
+    assert x[fusion.X_BIAS] == pytest.approx(gain * (mean - m), rel=1e-6, abs=1e-15)
+    np.testing.assert_allclose(P, P.T, rtol=0, atol=0)
+
+
+def test_level_report_variance_floor_and_gate():
+    params = AngleFusionParams()  # a = 0.5 deg, floor 0.15 deg, min mass 1e-3
+    floor = params.alignment_on_sigma_floor_rad
+    # A wide prior near the edge is pulled inside and narrowed, but not below the floor.
+    mode, mean, sd, _, _ = _level_report_posterior(-0.45 * DEG, 0.4 * DEG, params)
+    assert mode == 1 and -0.2 * DEG < mean < 0.0 and sd == pytest.approx(max(floor, sd))
+    mode, mean, sd, _, _ = _level_report_posterior(-0.6 * DEG, 0.2 * DEG, params)
+    assert mode == 1 and sd == pytest.approx(floor, rel=1e-9)  # truncation would go below
+    # A prior already narrower than the floor is left alone, wherever it is.
+    assert _level_report_posterior(0.45 * DEG, 0.14 * DEG, params)[0] == 2
+    # A report the estimate cannot explain (mass inside +-a below 1e-3) is rejected.
+    mode = _level_report_posterior(2.0 * DEG, 0.3 * DEG, params)[0]
+    assert mode == 0
+    # Repeating the report on the posterior of a still joint cannot shrink sigma below the
+    # floor (the Gaussian re-approximation alone would, report after report).
+    fus = AngleFusion(params)
+    t_g = np.arange(0, 40_000) / 200.0
+    batch = _gyro_only(t_g, 0.0, alignment_on_t_s=np.arange(1, 100) * 2.0)
+    out = fus.process({**batch, "t_end_s": float(t_g[-1])})
+    assert fus.counters["alignment_on_applied"] > 0
+    assert np.all(out.angle_sigma_rad[out.t_s > 10.0] >= floor * (1 - 1e-9))
+    assert np.max(np.abs(out.angle_rad[out.t_s > 10.0])) < params.alignment_on_bound_rad
+    without = AngleFusion(params).process({**batch, "alignment_on_t_s": np.empty(0),
+                                           "t_end_s": float(t_g[-1])})
+    assert without.angle_sigma_rad[-1] > 10.0 * out.angle_sigma_rad[-1]
+
+
 def test_alignment_events_closer_than_the_minimum_interval_are_ignored():
     params = AngleFusionParams(faults=PrimaryFaultParams(dropout_timeout_s=1e6))
     t_g = np.arange(2000) / 200.0
@@ -736,14 +818,7 @@ def test_spurious_alignment_event_is_rejected_without_blaming_the_primary():
     truth, streams, rng = scenario(4, 40.0)
     t_turn = streams.angle_t_s[np.argmax(np.abs(streams.angle_rad))]
     assert abs(np.interp(t_turn, truth.t_s, truth.angle_rad)) > 5 * DEG
-    bad = Streams(
-        streams.angle_t_s,
-        streams.angle_rad,
-        streams.gyro_t_s,
-        streams.omega1_radps,
-        streams.omega2_radps,
-        np.sort(np.append(streams.alignment_t_s, t_turn)),
-    )
+    bad = replace(streams, alignment_t_s=np.sort(np.append(streams.alignment_t_s, t_turn)))
     out, fus = run(bad)
     assert out.event_t_s.size == 0
     assert fus.counters["alignment_rejected"] == 1
@@ -1039,6 +1114,22 @@ def test_compiled_path_equals_filterpy_reference():
     assert_outputs_equal(ref, fast, atol=1e-9)
 
 
+def test_compiled_path_equals_filterpy_reference_with_level_reports():
+    # Gyro difference without a primary, level reports every 2 s, and a rate step at 59 s:
+    # the truncation updates take the same path in both backends.
+    t_g = np.arange(0, 12_000) / 200.0
+    batch = _gyro_only(t_g, 0.002, alignment_on_t_s=np.r_[np.arange(1, 30) * 2.0, 59.5])
+    batch["omega1_radps"] = batch["omega1_radps"] + np.where(t_g > 59.0, 1.0, 0.0)
+    outs, counters = [], []
+    for backend in ("filterpy", "compiled"):
+        fus = AngleFusion(backend=backend)
+        outs.append(fus.process({**batch, "t_end_s": float(t_g[-1])}))
+        counters.append(fus.counters)
+    assert counters[0]["alignment_on_applied"] > 10
+    assert counters[0] == counters[1]
+    assert_outputs_equal(outs[0], outs[1], atol=1e-9)
+
+
 # ---------------------------------------------------------------------------------------------
 # Streaming contract
 
@@ -1073,6 +1164,7 @@ def _cut_batches(s, cuts_s, jitters_s):
         sa = (s.angle_t_s >= a0) & (s.angle_t_s < a1)
         sg = (s.gyro_t_s >= g0) & (s.gyro_t_s < g1)
         se = (s.alignment_t_s >= e0) & (s.alignment_t_s < e1)
+        so = (s.alignment_on_t_s >= e0) & (s.alignment_on_t_s < e1)
         batches.append(
             {
                 "angle_t_s": s.angle_t_s[sa],
@@ -1081,6 +1173,7 @@ def _cut_batches(s, cuts_s, jitters_s):
                 "omega1_radps": s.omega1_radps[sg],
                 "omega2_radps": s.omega2_radps[sg],
                 "alignment_t_s": s.alignment_t_s[se],
+                "alignment_on_t_s": s.alignment_on_t_s[so],
             }
         )
     return batches

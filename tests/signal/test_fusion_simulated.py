@@ -51,6 +51,7 @@ class Run:
     omega1_radps: np.ndarray
     omega2_radps: np.ndarray
     alignment_t_s: np.ndarray
+    alignment_on_t_s: np.ndarray  # the switch's level reports (every 2 s while ON)
     t_end_s: float
     truth_t_s: np.ndarray
     gamma_rad: np.ndarray
@@ -61,6 +62,7 @@ class Run:
         a = (self.angle_t_s >= t_from_s) & (self.angle_t_s <= t_to_s)
         g = (self.gyro_t_s >= t_from_s) & (self.gyro_t_s <= t_to_s)
         e = (self.alignment_t_s >= t_from_s) & (self.alignment_t_s <= t_to_s)
+        on = (self.alignment_on_t_s >= t_from_s) & (self.alignment_on_t_s <= t_to_s)
         return {
             "angle_t_s": self.angle_t_s[a],
             "angle_rad": np.where(self.angle_valid, self.angle_rad, np.nan)[a],
@@ -68,6 +70,7 @@ class Run:
             "omega1_radps": self.omega1_radps[g],
             "omega2_radps": self.omega2_radps[g],
             "alignment_t_s": self.alignment_t_s[e],
+            "alignment_on_t_s": self.alignment_on_t_s[on],
             "t_end_s": float(min(t_to_s, self.t_end_s)),
         }
 
@@ -87,13 +90,15 @@ class Run:
 
 
 def _run_from_streams(st: streams.StreamSet) -> Run:
-    a, g1, g2, al = (st[c] for c in ("angle.primary", "imu.front.gyro_z", "imu.rear.gyro_z",
-                                     "angle.alignment"))
+    a, g1, g2, al, on = (st[c] for c in ("angle.primary", "imu.front.gyro_z", "imu.rear.gyro_z",
+                                         "angle.alignment", "angle.alignment_on"))
     valid = np.ones(a.values.size, bool) if a.valid is None else a.valid.copy()
     events = al.values if al.valid is None else al.values[al.valid]
+    reports = on.values if on.valid is None else on.values[on.valid]
     assert g1.rate_hz == g2.rate_hz and g1.values.size == g2.values.size
     return Run(a.t_s.copy(), a.values.copy(), valid, g1.t_s.copy(), g1.values.copy(),
-               g2.values.copy(), events.copy(), float(st.t_end_s), st.truth.t_s.copy(),
+               g2.values.copy(), events.copy(), reports.copy(), float(st.t_end_s),
+               st.truth.t_s.copy(),
                st.truth["gamma_rad"].copy(), st.truth["gamma_rate_rad_s"].copy())
 
 
@@ -230,13 +235,13 @@ def test_fallback_after_primary_loss_stays_within_half_a_degree_for_60_s(city):
             # The reported sigma holds the error: outside 3 sigma for well under 1 % of it.
             assert np.mean(err > 3.0 * out.angle_sigma_rad[window]) < 0.01, t_fail
     worst = np.array(worst) / DEG
-    # Dead reckoning on the gyro difference between alignment events has a 60 s sigma of
-    # about 0.3 deg when no event comes (the joint stays inside the +-0.45 deg re-arm band on
-    # a long straight), so a window now and then ends above 0.5 deg: measured 1 of 48
-    # (0.57 deg, at 1.8 sigma); median 0.15 deg.
-    assert np.mean(worst < 0.5) >= 0.95
-    assert np.max(worst) < 0.75
-    assert np.median(worst) < 0.3
+    # The target in every window. Dead reckoning on the gyro difference alone has a
+    # 60 s sigma of about 0.3 deg; on a long straight inside the +-0.45 deg re-arm band no
+    # entry event comes, and the switch's level reports bound the angle instead (measured:
+    # worst 0.33 deg, p90 0.26, median 0.15; without the reports 0.57 deg, 1 of 48 above).
+    assert np.all(worst < 0.5)
+    assert np.max(worst) < 0.42
+    assert np.median(worst) < 0.2
 
 
 def test_fallback_uses_the_alignment_events(city):
@@ -247,12 +252,37 @@ def test_fallback_uses_the_alignment_events(city):
     with_events = AngleFusion().process(lost.batch(t_to_s=420.0))
     batch = lost.batch(t_to_s=420.0)
     without = AngleFusion().process({**batch, "alignment_t_s": batch["alignment_t_s"][
-        batch["alignment_t_s"] < 120.0]})
+        batch["alignment_t_s"] < 120.0], "alignment_on_t_s": batch["alignment_on_t_s"][
+        batch["alignment_on_t_s"] < 120.0]})
     late = with_events.t_s > 200.0
     assert np.max(np.abs(run.error_rad(without)[late])) > np.max(
         np.abs(run.error_rad(with_events)[late]))
     assert np.mean(without.angle_sigma_rad[late]) > 2.0 * np.mean(
         with_events.angle_sigma_rad[late])
+
+
+def test_level_reports_bound_the_fallback_on_a_long_straight(city):
+    # Vehicle 22 loses the primary at 480 s and then drives 60 s straight at 60 km/h with the
+    # joint still at -0.05 deg: the switch stays ON, so no entry event comes. Without the level
+    # reports the bias drift carries the dead-reckoned angle to 0.57 deg; with them the
+    # truncation to +-0.5 deg holds it (and its sigma stays above the 0.15 deg floor).
+    run = city[1][0]
+    lost = run.with_primary_faults(["sensor_dropout:angle.primary@480s"],
+                                   np.random.default_rng(0))
+    batch = lost.batch(t_to_s=540.0)
+    assert np.count_nonzero(batch["alignment_t_s"] > 480.0) == 0  # no entry event in the window
+    assert np.count_nonzero(batch["alignment_on_t_s"] > 480.0) == 30  # ON throughout
+    fus = AngleFusion()
+    with_reports = fus.process(batch)
+    without = AngleFusion().process({**batch, "alignment_on_t_s": np.empty(0)})
+    window = with_reports.t_s > 480.0
+    err_with = np.abs(run.error_rad(with_reports)[window])
+    err_without = np.abs(run.error_rad(without)[window])
+    assert np.max(err_without) > 0.5 * DEG  # measured 0.57 deg
+    assert np.max(err_with) < 0.35 * DEG  # measured 0.30 deg
+    assert np.all(err_with < 3.0 * with_reports.angle_sigma_rad[window])
+    assert fus.counters["alignment_on_applied"] > 0
+    assert fus.counters["alignment_on_rejected"] == 0
 
 
 # ---------------------------------------------------------------------------------------------

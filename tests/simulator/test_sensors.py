@@ -561,6 +561,69 @@ def test_alignment_detector_does_not_fire_when_starting_aligned():
     np.testing.assert_allclose(S.measure_alignment(gamma, t, params), [2.865], atol=1e-9)
 
 
+def test_alignment_level_reports_on_the_grid_while_the_switch_is_on():
+    # Enter at 1.0 s (ON), wiggle up to 0.42 deg (below the 0.45 deg release: still ON), leave
+    # beyond 0.45 deg at 9.0 s (OFF), re-enter at 12.0 s, stay until the end. Reports every
+    # 2 s on the grid k * 2 s: the level as it was 5 ms before each grid instant.
+    params = S.AlignmentDetectorParams()
+    t = np.arange(0, 20_000) / 1000.0
+    knots = [(0.0, 1.0), (0.935, 1.0), (1.0, 0.35), (3.0, 0.0), (5.0, 0.42), (7.0, 0.0),
+             (8.5, 0.3), (9.0, 0.46), (9.5, 1.0), (12.235, 1.0), (12.3, 0.35), (20.0, 0.1)]
+    gamma = _ramp_gamma(t, knots)
+    edges, on = S.measure_alignment_with_level(gamma, t, params)
+    np.testing.assert_allclose(edges, [1.005, 12.305], atol=1e-9)
+    np.testing.assert_array_equal(edges, S.measure_alignment(gamma, t, params))
+    # 20.0 s samples the level at 19.995 s, inside the record (t ends at 19.999 s)
+    np.testing.assert_allclose(on, [2.0, 4.0, 6.0, 8.0, 14.0, 16.0, 18.0, 20.0], atol=1e-12)
+    _, on0 = S.measure_alignment_with_level(gamma, t, replace(params, latency_s=0.0))
+    np.testing.assert_allclose(on0, on[:-1], atol=1e-12)
+    _, fast = S.measure_alignment_with_level(gamma, t, replace(params, level_report_period_s=0.5))
+    # ON over (1.0, 8.969) (0.45 deg is crossed at 8.5 + 0.5 * 0.15 / 0.16 s) and (12.3, end]
+    np.testing.assert_allclose(fast, np.r_[np.arange(3, 18) * 0.5, np.arange(25, 41) * 0.5])
+    _, none = S.measure_alignment_with_level(gamma, t, replace(params, level_report_period_s=0.0))
+    assert none.size == 0
+
+
+def test_alignment_level_starts_on_inside_the_window_and_off_in_the_band():
+    params = S.AlignmentDetectorParams(latency_s=0.0, level_report_period_s=1.0)
+    t = np.arange(0, 5000) / 1000.0
+    inside = np.deg2rad(np.full(t.size, 0.2))
+    edges, on = S.measure_alignment_with_level(inside, t, params)
+    assert edges.size == 0  # never armed: no event ...
+    np.testing.assert_allclose(on, [0.0, 1.0, 2.0, 3.0, 4.0])  # ... but the level is ON
+    band = np.deg2rad(np.full(t.size, 0.4))  # between 0.35 and 0.45 deg: undefined, OFF
+    assert S.measure_alignment_with_level(band, t, params)[1].size == 0
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    amps=st.lists(st.floats(0.05, 3.0), min_size=1, max_size=3),
+    freqs=st.lists(st.floats(0.02, 1.0), min_size=3, max_size=3),
+    offset_deg=st.floats(-0.5, 0.5),
+)
+def test_alignment_level_reports_only_inside_the_release_angle(amps, freqs, offset_deg):
+    # Invariant behind the fusion's bounded pseudo-measurement: at every report the angle (as
+    # it was one latency earlier) lies inside the release angle w/2 + hysteresis, and the
+    # switch entered w/2 since it was last beyond that release angle.
+    params = S.AlignmentDetectorParams(level_report_period_s=0.5)
+    t = np.arange(0, 60_000) / 1000.0
+    gamma = np.deg2rad(
+        offset_deg
+        + sum(a * np.sin(2 * np.pi * f * t + f) for a, f in zip(amps, freqs, strict=False))
+    )
+    _, on = S.measure_alignment_with_level(gamma, t, params)
+    half = params.window_rad / 2
+    release = half + params.hysteresis_rad
+    g = np.abs(gamma)
+    for t_r in on:
+        i = np.searchsorted(t, t_r - params.latency_s, side="right") - 1
+        assert g[i] <= release
+        last_out = np.flatnonzero(g[: i + 1] > release)
+        since = last_out[-1] + 1 if last_out.size else 0
+        assert np.any(g[since : i + 1] < half)
+    np.testing.assert_allclose(on / 0.5, np.round(on / 0.5), atol=1e-9)  # on the grid
+
+
 @settings(max_examples=25, deadline=None)
 @given(
     amps=st.lists(st.floats(0.05, 3.0), min_size=1, max_size=3),
