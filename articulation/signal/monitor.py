@@ -346,10 +346,12 @@ class VehicleMonitor:
         n = min(g1[1].size, g2[1].size)
         ok = g1[2][:n] & g2[2][:n]
         tal, _, val = self._block(batch, "angle.alignment")
+        ton, _, von = self._block(batch, "angle.alignment_on")  # "still ON" level reports
         out = self._fusion.process({
             "angle_t_s": ta, "angle_rad": np.where(va, ya, np.nan),
             "gyro_t_s": g1[0][:n][ok], "omega1_radps": g1[1][:n][ok],
             "omega2_radps": g2[1][:n][ok], "alignment_t_s": tal[val],
+            "alignment_on_t_s": ton[von],
             "t_end_s": batch.t_end_s - 1e-9})
         if len(out):
             series["angle/fused"] = (out.t_s, out.angle_rad)

@@ -184,7 +184,8 @@ def test_same_seed_same_streams_other_seeds_differ():
     for name in a:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
     c = generate_streams(r, np.random.default_rng(6))
-    noiseless = {"valve.left.setpoint", "valve.right.setpoint", "angle.alignment"}
+    noiseless = {"valve.left.setpoint", "valve.right.setpoint", "angle.alignment",
+                 "angle.alignment_on"}
     for cid, s in c.channels.items():
         same = np.array_equal(s.values, a[cid])
         assert same == (cid in noiseless), cid
