@@ -4,8 +4,9 @@
 
 * data manipulation: redundant-angle fusion (:mod:`~articulation.signal.fusion`), the
   accelerometer-pair displacement estimate x = a/omega^2 (paper eq 29,
-  :mod:`~articulation.signal.displacement`) for every monitored member, valve diagnostics
-  (:mod:`~articulation.signal.valves`, when present);
+  :mod:`~articulation.signal.displacement`) for every monitored member, the impact statistics
+  of the damper mounts at load reversals (:mod:`~articulation.signal.impacts`: lost motion
+  knocks), valve diagnostics (:mod:`~articulation.signal.valves`, when present);
 * state detection and health assessment: indicators gated by the operating window, baselines
   taught in, limits, event states (:mod:`~articulation.signal.health`);
 * prognostics: trend and remaining useful life (:mod:`~articulation.signal.prognostics`);
