@@ -109,10 +109,16 @@ def alarm_class(alarm_id: str) -> str:
     return "sensor"
 
 
+#: Failure modes of the members whose alarms carry a wear level: the band displacement
+#: (``<member>.wear``) and the mounts' impact indicator (``<mount>.lost_motion``).
+WEAR_FAILURE_MODES = ("wear", "lost_motion")
+
+
 def wear_level(alarm_id: str) -> str | None:
-    """Level (warning, action, stop) of a wear alarm id; None for other alarms."""
+    """Level (warning, action, stop) of a member's wear alarm id
+    (``mount_left.lost_motion.action`` -> action); None for other alarms."""
     parts = alarm_id.split(".")
-    return parts[2] if len(parts) == 3 and parts[1] == "wear" else None
+    return parts[2] if len(parts) == 3 and parts[1] in WEAR_FAILURE_MODES else None
 
 
 # ------------------------------------------------------------------------------------------
