@@ -73,10 +73,45 @@ class PrimaryFault(IntEnum):
 
 
 class FaultEventKind(IntEnum):
-    """Kind of an entry in the fault-event log."""
+    """Kind of an entry in the fault-event log (``event_fault`` holds a :class:`PrimaryFault`
+    for kinds 1-3 and a :class:`GyroFault` for kinds 4-5)."""
 
     DETECTED = 1  #: the primary was declared FAILED (with its class)
     RECOVERED = 2  #: the primary was re-admitted (with the class of the fault it recovered from)
+    #: a DRIFT declaration was withdrawn: alignment evidence showed the primary right and the
+    #: gyro-difference path wrong (the gyro path is declared faulty at the same instant)
+    REVOKED = 3
+    GYRO_DETECTED = 4  #: the gyro-difference path was declared FAILED (with its class)
+    GYRO_RECOVERED = 5  #: the gyro-difference path is trusted again
+
+
+class GyroStatus(IntEnum):
+    """Trust state of the gyro-difference path omega1 - omega2 (research note section 3.5,
+    "gyro-side fault", arbitrated with the alignment events)."""
+
+    OK = 0  #: used and trusted
+    FAILED = 2  #: untrusted; excluded (STUCK, NOISE, DROPOUT) or re-converging (BIAS)
+    RECOVERING = 3  #: used again; trusted after ``gyro_recovery_dwell_s`` without a new verdict
+
+
+class GyroFault(IntEnum):
+    """Class of a gyro-path fault."""
+
+    NONE = 0
+    DROPOUT = 1  #: no gyro sample for longer than ``gyro_timeout_s``
+    STUCK = 2  #: one gyro's reading bit-identical for ``gyro_stuck_samples`` samples
+    #: offset step, drift or gain error: the gyro integral disagreed with the alignment switch
+    #: while the primary agreed with it
+    BIAS = 3
+    NOISE = 4  #: capped gyro NIS over a window above its chi-square quantile
+
+
+class GyroUnit(IntEnum):
+    """Bits of the ``gyro_unit`` output: which IMU the gyro fault was isolated to (0: only the
+    difference is known to be wrong)."""
+
+    FRONT = 1  #: imu.front.gyro_z
+    REAR = 2  #: imu.rear.gyro_z
 
 
 class Source(IntEnum):
@@ -267,3 +302,101 @@ def fault_events_as_records(event_t_s, event_kind, event_fault) -> list[dict]:
         {"t_s": float(ti), "kind": FaultEventKind(int(ki)), "fault": PrimaryFault(int(fi))}
         for ti, ki, fi in zip(t, kind, fault, strict=True)
     ]
+
+
+@dataclass(frozen=True, slots=True)
+class GyroFaultParams:
+    """Thresholds of the gyro-path supervision (research note section 3.5, "gyro-side fault":
+    arbitrate with the alignment events; ``docs/estimators-fusion.md``, "Gyro arbitration").
+
+    A drift of the primary and a bias change of omega1 - omega2 look the same in the
+    innovations (both are a ramp of primary minus integrated gyro difference); only an absolute
+    reference separates them. The filter keeps a *shadow* angle, the gyro-difference integral
+    (corrected with the bias and scale estimates frozen at its anchor) started from the fused
+    angle at the last moment both paths agreed with the alignment switch, and compares it and
+    the primary with every alignment event and level report.
+
+    Parameters
+    ----------
+    stuck_samples : int
+        A gyro whose reading is bit-identical for this many consecutive samples while the other
+        gyro's reading changes is STUCK (0.2 s at 200 Hz; with 0.14 deg/s of noise per sample
+        this cannot happen by chance), samples.
+    noise_window : int
+        Samples per non-overlapping window of the noise test, samples. The test runs on each
+        gyro's second differences w[k] - 2 w[k-1] + w[k-2]: white noise of variance s^2 gives
+        6 s^2, the yaw motion of a bus almost nothing over 10 ms (unlike the filter's gyro
+        NIS, which the manoeuvres inflate through the jerk model), so it isolates the IMU.
+    noise_ratio : float
+        NOISE when a window's mean squared second difference exceeds this multiple of
+        6 s^2, s^2 = half the gyro-difference variance (one gyro), dimensionless. Default 4
+        (a burst of more than 1.7 s); the window mean's relative spread is 0.14 for 200
+        samples (the second differences are correlated), so 4 is about 20 spreads away.
+    noise_recovery_ratio : float
+        A window below this multiple ends a NOISE fault, dimensionless.
+    recovery_dwell_s : float
+        Time the gyro path must be used again without a new verdict before it is trusted, s.
+    evidence_sigmas : float
+        The shadow angle disagrees with the switch when it lies more than this many of its
+        standard deviations (combined with the switch's) outside the switch's angle or bound,
+        dimensionless.
+    evidence_tolerance_rad : float
+        Added to that bound, rad (switch centre zeroing, section 3.3).
+    shadow_max_s : float
+        A shadow older than this is re-anchored at the fused angle (its variance would make it
+        useless), s.
+    reopen_bias_sigma_radps : float
+        On a BIAS verdict the variance of b is raised to at least this squared, so that the
+        bias re-converges from the primary instead of being carried as truth, rad/s.
+    reopen_bias_rate_sigma_radps2 : float
+        The same for b_dot, rad/s^2.
+    reopen_scale_sigma : float
+        The same for each gyro's scale error (a gain fault), dimensionless; only on a BIAS
+        verdict within ``suspicion_s`` of the previous one (see ``_gyro_reopen``).
+    suspicion_s : float
+        For this long after a BIAS verdict the gyro path stays the first suspect: a drift
+        CUSUM alarm of the primary is taken as the gyro's again (a gain fault shows in every
+        turn), s (the note's 300 s EMA window).
+    fast_divergence_radps : float
+        A drift CUSUM alarm whose divergence rate (primary minus integrated gyro difference
+        since the CUSUM's last zero) exceeds this is taken as a gyro fault, not a primary
+        DRIFT, before any alignment evidence: angle-sensor offsets creep (the drift class runs
+        to 0.1 deg/s), gyro offsets jump. Default 0.2 deg/s (the estimate reads 0.09-0.11 for
+        a 0.1 deg/s primary drift and about half the step for a gyro step), rad/s.
+    """
+
+    stuck_samples: int = 40
+    noise_window: int = 200
+    noise_ratio: float = 4.0
+    noise_recovery_ratio: float = 2.0
+    recovery_dwell_s: float = 10.0
+    evidence_sigmas: float = 5.0
+    evidence_tolerance_rad: float = float(deg_to_rad(0.1))
+    shadow_max_s: float = 60.0
+    reopen_bias_sigma_radps: float = float(deg_to_rad(0.5))
+    reopen_bias_rate_sigma_radps2: float = float(deg_to_rad(5.0e-4))
+    reopen_scale_sigma: float = 0.03
+    suspicion_s: float = 300.0
+    fast_divergence_radps: float = float(deg_to_rad(0.2))
+
+    def __post_init__(self):
+        for name in ("stuck_samples", "noise_window"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 2):
+                raise ParameterError(f"{name} must be an int >= 2, was {value!r}")
+        if not (np.isfinite(self.noise_ratio) and self.noise_ratio > 1.0):
+            raise ParameterError(f"noise_ratio must be finite and > 1, was {self.noise_ratio!r}")
+        if not (0.0 < self.noise_recovery_ratio <= self.noise_ratio):
+            raise ParameterError(
+                f"noise_recovery_ratio must lie in (0, noise_ratio], was "
+                f"{self.noise_recovery_ratio!r}"
+            )
+        for name in ("recovery_dwell_s", "evidence_tolerance_rad", "reopen_bias_sigma_radps",
+                     "reopen_bias_rate_sigma_radps2", "reopen_scale_sigma"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ParameterError(f"{name} must be finite and >= 0, was {value!r}")
+        for name in ("evidence_sigmas", "shadow_max_s", "suspicion_s", "fast_divergence_radps"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0.0):
+                raise ParameterError(f"{name} must be finite and > 0, was {value!r}")

@@ -88,7 +88,7 @@ from filterpy.kalman import KalmanFilter
 from numba import njit
 
 from articulation.errors import ConfigError, DataError, DimensionError, ParameterError
-from articulation.signal.angle_faults import PrimaryFaultParams
+from articulation.signal.angle_faults import GyroFaultParams, PrimaryFaultParams
 from articulation.units import deg_to_rad
 
 # ---------------------------------------------------------------------------------------------
@@ -96,7 +96,10 @@ from articulation.units import deg_to_rad
 # (checked by the tests); they are repeated here because numba's cache only tracks this file.
 _OK, _SUSPECT, _FAILED, _RECOVERING = 0, 1, 2, 3
 _F_NONE, _F_DROPOUT, _F_STUCK, _F_JUMP, _F_DRIFT, _F_NOISE = 0, 1, 2, 3, 4, 5
-_LOG_DETECTED, _LOG_RECOVERED = 1, 2
+_LOG_DETECTED, _LOG_RECOVERED, _LOG_REVOKED, _LOG_GYRO_DETECTED, _LOG_GYRO_RECOVERED = 1, 2, 3, 4, 5
+_G_OK, _G_FAILED, _G_RECOVERING = 0, 2, 3  # GyroStatus
+_GF_NONE, _GF_DROPOUT, _GF_STUCK, _GF_BIAS, _GF_NOISE = 0, 1, 2, 3, 4  # GyroFault
+_GU_FRONT, _GU_REAR = 1, 2  # GyroUnit
 _SRC_PRIMARY, _SRC_GYRO, _SRC_ALIGNMENT = 1, 2, 4
 
 # Event kinds. At equal timestamps events run in this order: measurements of the fast rate
@@ -159,8 +162,21 @@ STATE_NAMES = (
     _P_ALIGN_ON_BOUND,
     _P_ALIGN_ON_MIN_MASS,
     _P_ALIGN_ON_FLOOR,
+    _P_G_STUCK_N,
+    _P_G_NOISE_N,
+    _P_G_NOISE_RATIO,
+    _P_G_NOISE_RECOVERY,
+    _P_G_DWELL,
+    _P_G_EVIDENCE_K,
+    _P_G_EVIDENCE_TOL,
+    _P_G_SHADOW_MAX,
+    _P_G_REOPEN_B,
+    _P_G_REOPEN_BD,
+    _P_G_REOPEN_K,
+    _P_G_SUSPICION_S,
+    _P_G_FAST_RATE,
     _P_SIZE,
-) = range(41)
+) = range(54)
 
 # Float state layout: x, P (row-major), then the detector's scalars.
 _S_X = 0
@@ -207,8 +223,45 @@ _S_P = N_X
     _S_REC_W10,
     _S_REC_W20,
     _S_T_GYRO_MISS0,  # time of the first gyro sample of the current run of gate rejections
+    # Gyro-path supervision: last raw readings (stuck test), capped gyro-NIS window sum, start
+    # of the gyro recovery dwell, and the shadow angle's anchor (time of the gyro integral,
+    # angle, its variance, gyro integral and its variance, bias, bias variance, regressor
+    # integrals).
+    _S_W1_LAST,
+    _S_W2_LAST,
+    _S_W1_PREV2,  # the readings before those (second differences of the noise test)
+    _S_W2_PREV2,
+    _S_G_D2_SUM1,  # sums of squared second differences over the current noise window
+    _S_G_D2_SUM2,
+    _S_G_DWELL_T0,
+    _S_SH_T0,
+    _S_SH_ANGLE0,
+    _S_SH_VAR0,
+    _S_SH_G0,
+    _S_SH_GVAR0,
+    _S_SH_B0,
+    _S_SH_PBB0,
+    _S_SH_W10,
+    _S_SH_W20,
+    _S_SH_BD0,  # bias drift rate and its variance at the anchor
+    _S_SH_PBDBD0,
+    _S_SH_PBBD0,  # covariance of b and b_dot at the anchor
+    _S_T_G_BIAS,  # time of the last BIAS verdict on the gyro path
+    # Per side of the drift CUSUM, at its last zero: time, predicted primary reading, gyro
+    # integral, its end time and the bias (divergence-rate estimate at a CUSUM alarm).
+    _S_CU_T0_POS,
+    _S_CU_Z0_POS,
+    _S_CU_G0_POS,
+    _S_CU_TG0_POS,
+    _S_CU_B0_POS,
+    _S_CU_T0_NEG,
+    _S_CU_Z0_NEG,
+    _S_CU_G0_NEG,
+    _S_CU_TG0_NEG,
+    _S_CU_B0_NEG,
+    _S_DIV_RATE,  # divergence rate at the last drift-CUSUM alarm, rad/s
     _SF_END,
-) = range(_S_P + N_X * N_X, _S_P + N_X * N_X + 39)
+) = range(_S_P + N_X * N_X, _S_P + N_X * N_X + 70)
 _SF_SIZE = _SF_END
 
 
@@ -223,6 +276,8 @@ _PI_BB = _pidx(X_BIAS, X_BIAS)
 _PI_K11 = _pidx(X_SCALE_FRONT, X_SCALE_FRONT)
 _PI_K22 = _pidx(X_SCALE_REAR, X_SCALE_REAR)
 _PI_K12 = _pidx(X_SCALE_FRONT, X_SCALE_REAR)
+_PI_BDBD = _pidx(X_BIAS_RATE, X_BIAS_RATE)
+_PI_BBD = _pidx(X_BIAS, X_BIAS_RATE)
 
 # Integer state layout.
 (
@@ -252,8 +307,17 @@ _PI_K12 = _pidx(X_SCALE_FRONT, X_SCALE_REAR)
     _I_N_ALIGN_ON,
     _I_N_ALIGN_ON_APPLIED,
     _I_N_ALIGN_ON_REJECTED,
+    _I_G_STATUS,  # GyroStatus of the omega1 - omega2 path
+    _I_G_FAULT,  # GyroFault
+    _I_G_UNIT,  # GyroUnit bits of the fault (0: not isolated)
+    _I_W1_RUN,  # consecutive bit-identical front / rear gyro readings
+    _I_W2_RUN,
+    _I_G_NOISE_N,  # second differences in the current noise window
+    _I_G_D2_HIST,  # consecutive readings behind the current one (0, 1, 2+)
+    _I_N_GYRO_FAULTS,
+    _I_N_REVOKED,
     _SI_SIZE,
-) = range(27)
+) = range(36)
 
 _COUNTER_NAMES = {
     "primary_samples": _I_N_PRIMARY,
@@ -271,6 +335,8 @@ _COUNTER_NAMES = {
     "alignment_on_applied": _I_N_ALIGN_ON_APPLIED,
     "alignment_on_rejected": _I_N_ALIGN_ON_REJECTED,
     "faults_detected": _I_N_FAULTS,
+    "gyro_faults_detected": _I_N_GYRO_FAULTS,
+    "faults_revoked": _I_N_REVOKED,
 }
 
 # Output columns.
@@ -288,7 +354,7 @@ _OUT_FLOAT_COLUMNS = (
 _OUT_STATE = len(_OUT_FLOAT_COLUMNS)  # x in the N_X columns after the named ones
 _OUT_COV = _OUT_STATE + N_X  # then P, row-major
 _N_OUT_FLOAT = _OUT_COV + N_X * N_X
-_OUT_INT_COLUMNS = ("sources", "status", "fault")
+_OUT_INT_COLUMNS = ("sources", "status", "fault", "gyro_status", "gyro_fault", "gyro_unit")
 
 
 def _deg(value_deg: float) -> float:
@@ -442,6 +508,7 @@ class AngleFusionParams:
     max_stream_skew_s: float = 0.1
     gyro_relock_count: int = 3
     faults: PrimaryFaultParams = field(default_factory=PrimaryFaultParams)
+    gyro_faults: GyroFaultParams = field(default_factory=GyroFaultParams)
 
     _MAY_BE_ZERO = (
         "primary_latency_s",
@@ -459,7 +526,7 @@ class AngleFusionParams:
 
     def __post_init__(self):
         for f in fields(self):
-            if f.name == "faults":
+            if f.name in ("faults", "gyro_faults"):
                 continue
             value = getattr(self, f.name)
             if not (isinstance(value, int | float) and math.isfinite(value)):
@@ -478,6 +545,10 @@ class AngleFusionParams:
         if not isinstance(self.faults, PrimaryFaultParams):
             raise ParameterError(
                 f"faults must be a PrimaryFaultParams, was {type(self.faults).__name__}"
+            )
+        if not isinstance(self.gyro_faults, GyroFaultParams):
+            raise ParameterError(
+                f"gyro_faults must be a GyroFaultParams, was {type(self.gyro_faults).__name__}"
             )
 
     def initial_covariance(self) -> np.ndarray:
@@ -503,7 +574,7 @@ class AngleFusionParams:
 
         Returns
         -------
-        numpy.ndarray, shape (39,)
+        numpy.ndarray, shape (54,)
             Variances (rad^2, rad^2/s^2), PSDs, latencies and thresholds in the layout of the
             ``_P_*`` indices of this module; SI units throughout.
         """
@@ -549,6 +620,20 @@ class AngleFusionParams:
         p[_P_ALIGN_ON_BOUND] = self.alignment_on_bound_rad
         p[_P_ALIGN_ON_MIN_MASS] = self.alignment_on_min_mass
         p[_P_ALIGN_ON_FLOOR] = self.alignment_on_sigma_floor_rad**2
+        g = self.gyro_faults
+        p[_P_G_STUCK_N] = g.stuck_samples
+        p[_P_G_NOISE_N] = g.noise_window
+        p[_P_G_NOISE_RATIO] = g.noise_ratio
+        p[_P_G_NOISE_RECOVERY] = g.noise_recovery_ratio
+        p[_P_G_DWELL] = g.recovery_dwell_s
+        p[_P_G_EVIDENCE_K] = g.evidence_sigmas
+        p[_P_G_EVIDENCE_TOL] = g.evidence_tolerance_rad
+        p[_P_G_SHADOW_MAX] = g.shadow_max_s
+        p[_P_G_REOPEN_B] = g.reopen_bias_sigma_radps**2
+        p[_P_G_REOPEN_BD] = g.reopen_bias_rate_sigma_radps2**2
+        p[_P_G_REOPEN_K] = g.reopen_scale_sigma**2
+        p[_P_G_SUSPICION_S] = g.suspicion_s
+        p[_P_G_FAST_RATE] = g.fast_divergence_radps
         return p
 
 
@@ -661,6 +746,8 @@ def _kf_update(x, P, h, r, z):
 def _reset_tests(sf, si, ring_rej):
     sf[_S_CUSUM_POS] = 0.0
     sf[_S_CUSUM_NEG] = 0.0
+    sf[_S_CU_T0_POS] = np.nan
+    sf[_S_CU_T0_NEG] = np.nan
     sf[_S_NISWIN_SUM] = 0.0
     si[_I_NISWIN_N] = 0
     si[_I_RING_POS] = 0
@@ -711,6 +798,191 @@ def _recover(t_s, sf, si, ring_rej, log_f, log_i, cursor):
     _reset_tests(sf, si, ring_rej)
 
 
+# ---------------------------------------------------------------------------------------------
+# Gyro-path supervision and the arbitration between a primary drift and a gyro bias change
+# (research note section 3.5, "gyro-side fault ... arbitrate with alignment events"; section
+# 3.3). See GyroFaultParams for the rules.
+
+
+@njit(cache=True)
+def _shadow_reset(sf):
+    """Forget the shadow angle; it is re-anchored at the next well-determined primary sample."""
+    sf[_S_SH_T0] = np.nan
+
+
+@njit(cache=True)
+def _shadow_anchor(t_s, sf):
+    """Start the shadow angle at the fused angle: from here it integrates omega1 - omega2 only,
+    with the bias frozen at its current estimate (the scale correction is in _S_GYRO_INT)."""
+    t_g = sf[_S_T_GYRO_INT]
+    if np.isnan(t_g):
+        return
+    sf[_S_SH_T0] = t_g
+    # The fused angle at the end of the gyro integral (bridged with the rate estimate).
+    sf[_S_SH_ANGLE0] = sf[_S_X + X_ANGLE] - sf[_S_X + X_RATE] * (t_s - t_g)
+    sf[_S_SH_VAR0] = sf[_PI_AA]
+    sf[_S_SH_G0] = sf[_S_GYRO_INT]
+    sf[_S_SH_GVAR0] = sf[_S_GYRO_INT_VAR]
+    sf[_S_SH_B0] = sf[_S_X + X_BIAS]
+    sf[_S_SH_PBB0] = sf[_PI_BB]
+    sf[_S_SH_W10] = sf[_S_W1_INT]
+    sf[_S_SH_W20] = sf[_S_W2_INT]
+    sf[_S_SH_BD0] = sf[_S_X + X_BIAS_RATE]
+    sf[_S_SH_PBDBD0] = sf[_PI_BDBD]
+    sf[_S_SH_PBBD0] = sf[_PI_BBD]
+
+
+@njit(cache=True)
+def _shadow_angle(t_s, sf):
+    """Shadow angle at t_s (rad) and its variance (rad^2); NaN when there is no anchor.
+
+    The bias is carried from the anchor with its drift rate (the warm-up drift reaches
+    5e-4 deg/s^2: 3.5 deg over 120 s if ignored). The variance holds the anchor's angle
+    variance, the integrated gyro noise, the variance of b T + b_dot T^2 / 2 at the anchor and
+    the scale-error variances times the integrated yaw rates (as the recovery increment test
+    of the primary).
+    """
+    t0 = sf[_S_SH_T0]
+    t_g = sf[_S_T_GYRO_INT]
+    if np.isnan(t0) or np.isnan(t_g):
+        return np.nan, np.nan
+    span = t_g - t0
+    half_span2 = 0.5 * span * span
+    angle = (
+        sf[_S_SH_ANGLE0]
+        + (sf[_S_GYRO_INT] - sf[_S_SH_G0])
+        - sf[_S_SH_B0] * span
+        - sf[_S_SH_BD0] * half_span2
+        + sf[_S_X + X_RATE] * (t_s - t_g)
+    )
+    i1 = sf[_S_W1_INT] - sf[_S_SH_W10]
+    i2 = sf[_S_W2_INT] - sf[_S_SH_W20]
+    var = (
+        sf[_S_SH_VAR0]
+        + (sf[_S_GYRO_INT_VAR] - sf[_S_SH_GVAR0])
+        + sf[_S_SH_PBB0] * span * span
+        + 2.0 * sf[_S_SH_PBBD0] * span * half_span2
+        + sf[_S_SH_PBDBD0] * half_span2 * half_span2
+        + sf[_PI_K11] * i1 * i1
+        + sf[_PI_K22] * i2 * i2
+        - 2.0 * sf[_PI_K12] * i1 * i2
+    )
+    return angle, max(var, 0.0)
+
+
+@njit(cache=True)
+def _gyro_reopen(p, sf, scale):
+    """Raise the variances of b and b_dot (and, with ``scale``, of both scale errors) so that
+    they re-converge from the primary (a bias step or drift; a gain fault of one gyro).
+    Raising diagonal entries keeps P positive semi-definite.
+
+    The scale errors are re-opened only on a repeated verdict: on a straight they are not
+    observable, and wide scale variances let the common scale error trade against the
+    primary's harmonic error (measured: k1 + k2 wandered to -16 % after an offset step)."""
+    sf[_PI_BB] = max(sf[_PI_BB], p[_P_G_REOPEN_B])
+    sf[_PI_BDBD] = max(sf[_PI_BDBD], p[_P_G_REOPEN_BD])
+    if scale:
+        sf[_PI_K11] = max(sf[_PI_K11], p[_P_G_REOPEN_K])
+        sf[_PI_K22] = max(sf[_PI_K22], p[_P_G_REOPEN_K])
+
+
+@njit(cache=True)
+def _declare_gyro_fault(t_s, fault, unit, p, sf, si, log_f, log_i, cursor):
+    """Mark the gyro path FAILED with class ``fault`` (a new verdict restarts the dwell)."""
+    if fault == _GF_BIAS and _gyro_excluded(si):
+        return  # a stuck, noisy or missing gyro is excluded already: keep that class
+    t_bias = sf[_S_T_G_BIAS]
+    repeated = fault == _GF_BIAS and not np.isnan(t_bias) and t_s - t_bias < p[_P_G_SUSPICION_S]
+    if si[_I_G_STATUS] != _G_FAILED or si[_I_G_FAULT] != fault:
+        _log_event(t_s, _LOG_GYRO_DETECTED, fault, log_f, log_i, cursor)
+        si[_I_N_GYRO_FAULTS] += 1
+    si[_I_G_STATUS] = _G_FAILED
+    si[_I_G_FAULT] = fault
+    si[_I_G_UNIT] = unit
+    sf[_S_G_DWELL_T0] = t_s
+    if fault == _GF_BIAS:
+        sf[_S_T_G_BIAS] = t_s
+        _gyro_reopen(p, sf, repeated)
+        # The primary's innovation tests accumulated the gyro's error: start them afresh.
+        sf[_S_CUSUM_POS] = 0.0
+        sf[_S_CUSUM_NEG] = 0.0
+        sf[_S_CU_T0_POS] = np.nan
+        sf[_S_CU_T0_NEG] = np.nan
+        sf[_S_NISWIN_SUM] = 0.0
+        si[_I_NISWIN_N] = 0
+    _shadow_reset(sf)
+
+
+@njit(cache=True)
+def _gyro_recovering(t_s, reopen, p, sf, si):
+    """The gyro path is used again; it is trusted after the dwell (checked per sample). After
+    a stuck gyro the bias and scale estimates are re-opened (``reopen``)."""
+    si[_I_G_STATUS] = _G_RECOVERING
+    sf[_S_G_DWELL_T0] = t_s
+    if reopen:
+        _gyro_reopen(p, sf, False)
+    _shadow_reset(sf)
+
+
+@njit(cache=True)
+def _gyro_excluded(si):
+    """True while the gyro samples must not enter the filter (STUCK, NOISE, DROPOUT)."""
+    return si[_I_G_STATUS] == _G_FAILED and si[_I_G_FAULT] != _GF_BIAS
+
+
+@njit(cache=True)
+def _revoke_drift(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
+    """Withdraw a DRIFT declaration: the switch agreed with the primary and not with the
+    gyro-carried estimate, so the gyro path is the faulty one. The primary is trusted again at
+    once (its variance re-opened to the disagreement) and the gyro path is declared BIAS."""
+    _log_event(t_s, _LOG_REVOKED, si[_I_FAULT], log_f, log_i, cursor)
+    si[_I_N_REVOKED] += 1
+    si[_I_STATUS] = _OK
+    si[_I_FAULT] = _F_NONE
+    si[_I_ALIGN_MISSES] = 0
+    sf[_S_DWELL_T0] = np.nan
+    _reset_tests(sf, si, ring_rej)
+    d = sf[_S_Z_LAST] - sf[_S_X + X_ANGLE]
+    sf[_PI_AA] = max(sf[_PI_AA], d * d + p[_P_REANCHOR_VAR])
+    _declare_gyro_fault(t_s, _GF_BIAS, 0, p, sf, si, log_f, log_i, cursor)
+
+
+@njit(cache=True)
+def _shadow_evidence(t_s, ref, ref_var, bound, primary_ok, p, sf, si, log_f, log_i, cursor):
+    """Compare the shadow angle with the switch (reference angle ``ref`` with variance
+    ``ref_var``, widened by ``bound``; rad) while the primary is trusted.
+
+    Shadow outside while the primary agrees: the gyro path has drifted away -> BIAS verdict.
+    Both agree at an edge event (``bound`` = 0): re-anchor the shadow there.
+    """
+    if _gyro_excluded(si):
+        return
+    angle, var = _shadow_angle(t_s, sf)
+    if np.isnan(angle):
+        return
+    margin = p[_P_G_EVIDENCE_K] * np.sqrt(var + ref_var) + p[_P_G_EVIDENCE_TOL]
+    off = abs(angle - ref) - bound
+    if off > margin and primary_ok:
+        _declare_gyro_fault(t_s, _GF_BIAS, 0, p, sf, si, log_f, log_i, cursor)
+    elif off <= margin and primary_ok and bound == 0.0:
+        _shadow_anchor(t_s, sf)
+
+
+@njit(cache=True)
+def _gyro_dwell(t_s, p, sf, si, log_f, log_i, cursor):
+    """End of the gyro recovery: trusted again after the dwell without a new verdict."""
+    status = si[_I_G_STATUS]
+    if status == _G_OK:
+        return
+    if status == _G_FAILED and si[_I_G_FAULT] != _GF_BIAS:
+        return
+    if t_s - sf[_S_G_DWELL_T0] >= p[_P_G_DWELL]:
+        _log_event(t_s, _LOG_GYRO_RECOVERED, si[_I_G_FAULT], log_f, log_i, cursor)
+        si[_I_G_STATUS] = _G_OK
+        si[_I_G_FAULT] = _GF_NONE
+        si[_I_G_UNIT] = 0
+
+
 @njit(cache=True)
 def _event_dt(t_s, sf):
     """Prediction interval to the next event, s (0 for the very first event)."""
@@ -727,6 +999,10 @@ def _begin_event(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
         sf[_S_T_LAST_VALID] = t_s  # the primary is expected from the start of the stream
     if si[_I_STATUS] != _FAILED and t_s - sf[_S_T_LAST_VALID] > p[_P_DROPOUT_TIMEOUT]:
         _declare_fault(t_s, _F_DROPOUT, p, sf, si, ring_rej, log_f, log_i, cursor)
+    t_gyro = sf[_S_T_PREV_GYRO]
+    if not np.isnan(t_gyro) and t_s - t_gyro > p[_P_GYRO_TIMEOUT]:
+        if not (si[_I_G_STATUS] == _G_FAILED and si[_I_G_FAULT] == _GF_DROPOUT):
+            _declare_gyro_fault(t_s, _GF_DROPOUT, 0, p, sf, si, log_f, log_i, cursor)
 
 
 @njit(cache=True)
@@ -755,18 +1031,84 @@ def _gyro_regressors(t_s, w1, w2, p, sf):
 
 
 @njit(cache=True)
-def _on_gyro(t_s, z, y, s, p, sf, si):
-    """Gate one gyro-difference sample and feed the stuck test's integral.
+def _gyro_supervise(t_s, w1, w2, p, sf, si, log_f, log_i, cursor):
+    """Per-sample gyro-path tests: dropout end, stuck gyro (per unit), noise (per unit, on
+    second differences), and the recovery dwell. ``w1``, ``w2`` are the raw yaw rates
+    (rad/s)."""
+    n_stuck = p[_P_G_STUCK_N]
+    t_prev = sf[_S_T_PREV_GYRO]
+    if np.isnan(t_prev) or t_s - t_prev > p[_P_GYRO_MAX_GAP]:
+        si[_I_G_D2_HIST] = 0  # a gap: second differences restart
+    if si[_I_G_D2_HIST] >= 2:
+        d1 = w1 - 2.0 * sf[_S_W1_LAST] + sf[_S_W1_PREV2]
+        d2 = w2 - 2.0 * sf[_S_W2_LAST] + sf[_S_W2_PREV2]
+        sf[_S_G_D2_SUM1] += d1 * d1
+        sf[_S_G_D2_SUM2] += d2 * d2
+        si[_I_G_NOISE_N] += 1
+    else:
+        si[_I_G_D2_HIST] += 1
+    sf[_S_W1_PREV2] = sf[_S_W1_LAST]
+    sf[_S_W2_PREV2] = sf[_S_W2_LAST]
+    si[_I_W1_RUN] = si[_I_W1_RUN] + 1 if w1 == sf[_S_W1_LAST] else 1
+    si[_I_W2_RUN] = si[_I_W2_RUN] + 1 if w2 == sf[_S_W2_LAST] else 1
+    sf[_S_W1_LAST] = w1
+    sf[_S_W2_LAST] = w2
+    # One gyro frozen while the other one is not (its noise alone keeps it moving). Both
+    # frozen at once is a noise-free input (synthetic tests) or a frozen bus, not one stuck
+    # sensor.
+    frozen1 = si[_I_W1_RUN] >= n_stuck
+    frozen2 = si[_I_W2_RUN] >= n_stuck
+    stuck_unit = 0
+    if frozen1 and not frozen2:
+        stuck_unit = _GU_FRONT
+    elif frozen2 and not frozen1:
+        stuck_unit = _GU_REAR
+    status = si[_I_G_STATUS]
+    fault = si[_I_G_FAULT]
+    if status == _G_FAILED and fault == _GF_DROPOUT:
+        _gyro_recovering(t_s, False, p, sf, si)
+    elif status == _G_FAILED and fault == _GF_STUCK and not (frozen1 or frozen2):
+        _gyro_recovering(t_s, True, p, sf, si)
+    if stuck_unit != 0:
+        if not (si[_I_G_STATUS] == _G_FAILED and si[_I_G_FAULT] == _GF_STUCK):
+            _declare_gyro_fault(t_s, _GF_STUCK, stuck_unit, p, sf, si, log_f, log_i, cursor)
+        return
+    n = si[_I_G_NOISE_N]
+    if n >= p[_P_G_NOISE_N]:
+        # One gyro's white-noise variance is half that of the difference; a second
+        # difference of white noise has 6 times the variance.
+        ref = 6.0 * 0.5 * p[_P_R_GYRO] * n
+        r1 = sf[_S_G_D2_SUM1] / ref
+        r2 = sf[_S_G_D2_SUM2] / ref
+        sf[_S_G_D2_SUM1] = 0.0
+        sf[_S_G_D2_SUM2] = 0.0
+        si[_I_G_NOISE_N] = 0
+        unit = (_GU_FRONT if r1 > p[_P_G_NOISE_RATIO] else 0) | (
+            _GU_REAR if r2 > p[_P_G_NOISE_RATIO] else 0
+        )
+        noisy = si[_I_G_STATUS] == _G_FAILED and si[_I_G_FAULT] == _GF_NOISE
+        if unit != 0:
+            _declare_gyro_fault(t_s, _GF_NOISE, unit, p, sf, si, log_f, log_i, cursor)
+        elif noisy and max(r1, r2) < p[_P_G_NOISE_RECOVERY]:
+            _gyro_recovering(t_s, False, p, sf, si)
+    _gyro_dwell(t_s, p, sf, si, log_f, log_i, cursor)
+
+
+@njit(cache=True)
+def _on_gyro(t_s, w1, w2, z, y, s, p, sf, si, log_f, log_i, cursor):
+    """Supervise and gate one gyro-difference sample and feed the stuck test's integral.
 
     ``z`` is the difference corrected for the estimated scale errors (rad/s); the integral
-    therefore tracks the joint's motion plus the bias, which the users subtract.
+    therefore tracks the joint's motion plus the bias, which the users subtract. ``w1``,
+    ``w2`` are the raw yaw rates (rad/s) for the per-unit stuck test.
 
-    Returns 0 (rejected), 1 (gated in) or 2 (the ``gyro_relock_count``-th rejection in a row:
-    use it after raising the variances of the rate to y^2, of the acceleration to (y / T)^2
-    and of the angle to (y T / 2)^2, T the duration of the rejected run, over which the
-    mismatch built up).
+    Returns 0 (rejected, or excluded while the gyro path is FAILED as STUCK, NOISE or
+    DROPOUT), 1 (gated in) or 2 (the ``gyro_relock_count``-th rejection in a row: use it after
+    raising the variances of the rate to y^2, of the acceleration to (y / T)^2 and of the angle
+    to (y T / 2)^2, T the duration of the rejected run, over which the mismatch built up).
     """
     si[_I_N_GYRO] += 1
+    _gyro_supervise(t_s, w1, w2, p, sf, si, log_f, log_i, cursor)
     t_prev = sf[_S_T_PREV_GYRO]
     if not np.isnan(t_prev) and t_s - t_prev <= p[_P_GYRO_MAX_GAP]:
         dt_s = t_s - t_prev
@@ -776,6 +1118,9 @@ def _on_gyro(t_s, z, y, s, p, sf, si):
     dt_prev = t_s - t_prev if not np.isnan(t_prev) else 0.0
     sf[_S_T_PREV_GYRO] = t_s
     sf[_S_Z_PREV_GYRO] = z
+    if _gyro_excluded(si):
+        si[_I_GYRO_MISSES] = 0
+        return 0
     if y * y / s <= p[_P_GATE]:
         sf[_S_T_GYRO_ACCEPTED] = t_s
         si[_I_GYRO_MISSES] = 0
@@ -862,8 +1207,19 @@ def _on_alignment(t_s, z_a, r_a, y, s, p, sf, si, ring_rej, log_f, log_i, cursor
                 # The fused angle followed the primary, so it is off by about the residual.
                 sf[_PI_AA] = max(sf[_PI_AA], residual * residual)
                 forced = True
+            else:
+                # The primary agrees with the switch: does the gyro-only shadow angle?
+                _shadow_evidence(t_s, z_a, r_a, 0.0, True, p, sf, si, log_f, log_i, cursor)
         elif abs(residual) <= limit:
             si[_I_ALIGN_OK] = 1
+            if si[_I_FAULT] == _F_DRIFT and y * y / s > p[_P_GATE]:
+                # The switch sides with the primary against the gyro-carried estimate: the
+                # DRIFT verdict (taken before any absolute evidence) was wrong.
+                _revoke_drift(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
+                sf[_PI_AA] = max(sf[_PI_AA], y * y)
+                sf[_S_T_ALIGN_ACCEPTED] = t_s
+                si[_I_ALIGN_IN_INTERVAL] = 1
+                return 2
     if trusted and not forced:
         si[_I_ALIGN_MISSES] = 0
     if forced:
@@ -889,7 +1245,7 @@ def _on_alignment(t_s, z_a, r_a, y, s, p, sf, si, ring_rej, log_f, log_i, cursor
 
 
 @njit(cache=True)
-def _alignment_on_terms(p, sf, si):
+def _alignment_on_terms(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
     """Level report "switch ON": the bound |gamma(t - tau_a)| < a as an equivalent measurement.
 
     The report says only that the angle lies inside +-a (a = ``alignment_on_bound_rad``); its
@@ -914,15 +1270,30 @@ def _alignment_on_terms(p, sf, si):
     var_t is held at or above ``alignment_on_sigma_floor_rad``^2, and a prior already below
     that floor is left alone.
 
+    The report is also evidence in the gyro arbitration (``GyroFaultParams``): with the
+    primary trusted and inside the bound, a shadow angle outside it convicts the gyro path;
+    with the primary FAILED as DRIFT, a primary inside the bound and a rejected report revoke
+    that verdict.
+
     Returns (mode, z_eq, r_eq): mode 0 = rejected (Z below ``alignment_on_min_mass``: the
     report contradicts the estimate), 1 = apply, 2 = no effect (prior variance at or below the
-    floor, prior inside the window to within a relative variance change of 1e-9, or the
-    reports disabled).
+    floor, prior inside the window to within a relative variance change of 1e-9, the reports
+    disabled, or a revoked DRIFT).
     """
     si[_I_N_ALIGN_ON] += 1
     bound = p[_P_ALIGN_ON_BOUND]
     if bound == 0.0:
         return 2, 0.0, 0.0
+    primary_ok = False
+    t_z = sf[_S_T_Z_LAST]
+    if not np.isnan(t_z) and t_s - t_z <= p[_P_ALIGN_PAIR_S]:
+        lag = (t_s - p[_P_TAU_ALIGN]) - (t_z - p[_P_TAU_PRIMARY])
+        zc = sf[_S_Z_LAST] + sf[_S_X + X_RATE] * lag
+        limit = bound + p[_P_ALIGN_CHECK_K] * np.sqrt(p[_P_R_PRIMARY]) + p[_P_ALIGN_TOL]
+        primary_ok = abs(zc) <= limit
+    status = si[_I_STATUS]
+    if (status == _OK or status == _SUSPECT) and primary_ok:
+        _shadow_evidence(t_s, 0.0, p[_P_R_ALIGN], bound, True, p, sf, si, log_f, log_i, cursor)
     tau = p[_P_TAU_ALIGN]
     h0, h1, h2 = 1.0, -tau, 0.5 * tau * tau
     m = h0 * sf[_S_X + X_ANGLE] + h1 * sf[_S_X + X_RATE] + h2 * sf[_S_X + X_ACCEL]
@@ -942,6 +1313,9 @@ def _alignment_on_terms(p, sf, si):
     mass = 0.5 * (math.erfc(-beta / r2) - math.erfc(-alpha / r2))
     if mass < p[_P_ALIGN_ON_MIN_MASS]:
         si[_I_N_ALIGN_ON_REJECTED] += 1
+        if status == _FAILED and si[_I_FAULT] == _F_DRIFT and primary_ok:
+            _revoke_drift(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
+            return 2, 0.0, 0.0
         return 0, 0.0, 0.0
     inv_sqrt_2pi = 1.0 / np.sqrt(2.0 * np.pi)
     pa = inv_sqrt_2pi * np.exp(-0.5 * alpha * alpha)
@@ -1011,7 +1385,12 @@ def _on_primary(t_s, z, y, s, p, sf, si, ring_y, ring_rej, log_f, log_i, cursor)
         motion = (sf[_S_GYRO_INT] - sf[_S_RUN_GYRO_INT0]) - sf[_S_RUN_BIAS0] * (
             t_gyro - sf[_S_RUN_T0]
         )
-    stuck = run_s >= p[_P_STUCK_MIN_S] and abs(motion) >= p[_P_STUCK_MOTION]
+    # The motion comes from the gyros: only a trusted gyro path can convict the primary.
+    stuck = (
+        run_s >= p[_P_STUCK_MIN_S]
+        and abs(motion) >= p[_P_STUCK_MOTION]
+        and si[_I_G_STATUS] == _G_OK
+    )
 
     status = si[_I_STATUS]
     trusted = status == _OK or status == _SUSPECT
@@ -1055,7 +1434,31 @@ def _on_primary(t_s, z, y, s, p, sf, si, ring_y, ring_rej, log_f, log_i, cursor)
     g_neg = max(0.0, sf[_S_CUSUM_NEG] - nu - p[_P_CUSUM_K])
     sf[_S_CUSUM_POS] = g_pos
     sf[_S_CUSUM_NEG] = g_neg
+    if g_pos == 0.0:
+        _cusum_anchor(t_s, _S_CU_T0_POS, sf)
+    if g_neg == 0.0:
+        _cusum_anchor(t_s, _S_CU_T0_NEG, sf)
     if g_pos > p[_P_CUSUM_H] or g_neg > p[_P_CUSUM_H]:
+        g_status = si[_I_G_STATUS]
+        t_bias = sf[_S_T_G_BIAS]
+        gyro_suspect = (
+            g_status == _G_RECOVERING
+            or (g_status == _G_FAILED and si[_I_G_FAULT] == _GF_BIAS)
+            or (g_status == _G_OK and not np.isnan(t_bias) and t_s - t_bias < p[_P_G_SUSPICION_S])
+        )
+        base = _S_CU_T0_POS if g_pos > p[_P_CUSUM_H] else _S_CU_T0_NEG
+        sf[_S_DIV_RATE] = _divergence_rate(t_s, base, sf)
+        fast = abs(sf[_S_DIV_RATE]) > p[_P_G_FAST_RATE]
+        if (gyro_suspect or fast) and not constant and not _gyro_excluded(si):
+            # Primary and gyro integral part again while the gyro path is the convicted one
+            # (its bias still re-converging, or a gain fault in a turn): blame the gyro again.
+            _declare_gyro_fault(t_s, _GF_BIAS, 0, p, sf, si, log_f, log_i, cursor)
+            si[_I_STATUS] = _SUSPECT if n_rejected > 0 else _OK
+            return gated_in
+        # Without absolute evidence a primary drift and a gyro bias change look alike; the
+        # primary is blamed (its drift must be caught within seconds) and the verdict is
+        # revoked if the next alignment evidence sides with it (_on_alignment,
+        # _alignment_on_terms).
         fault = _F_STUCK if constant else _F_DRIFT
         _declare_fault(t_s, fault, p, sf, si, ring_rej, log_f, log_i, cursor)
         return False
@@ -1073,7 +1476,55 @@ def _on_primary(t_s, z, y, s, p, sf, si, ring_y, ring_rej, log_f, log_i, cursor)
             return False
 
     si[_I_STATUS] = _SUSPECT if n_rejected > 0 else _OK
+    # (Re-)anchor the gyro-only shadow angle once the fused angle is pinned by the primary.
+    t0 = sf[_S_SH_T0]
+    stale = not np.isnan(t0) and t_s - t0 > p[_P_G_SHADOW_MAX]
+    if (np.isnan(t0) or stale) and sf[_PI_AA] <= 4.0 * p[_P_R_PRIMARY]:
+        _shadow_anchor(t_s, sf)
     return gated_in
+
+
+@njit(cache=True)
+def _smoothed_reading(t_s, t_g, sf):
+    """The filter's predicted primary reading (angle plus the primary's slow error), carried
+    back to the end t_g of the gyro integral, rad. (Raw readings are too noisy over the
+    fraction of a second of a fast divergence; adding the recent innovations made the
+    primary's angle-dependent harmonic error look like extra drift: 0.14-0.30 deg/s measured
+    for a 0.1 deg/s drift.)"""
+    z = sf[_S_X + X_ANGLE] + sf[_S_X + X_OFFSET]
+    return z - sf[_S_X + X_RATE] * (t_s - t_g)
+
+
+@njit(cache=True)
+def _cusum_anchor(t_s, base, sf):
+    """Remember, at a zero of one side of the drift CUSUM, what the divergence-rate estimate
+    needs (``base`` is that side's first slot)."""
+    t_g = sf[_S_T_GYRO_INT]
+    if np.isnan(t_g):
+        return
+    sf[base] = t_s
+    sf[base + 1] = _smoothed_reading(t_s, t_g, sf)
+    sf[base + 2] = sf[_S_GYRO_INT]
+    sf[base + 3] = t_g
+    sf[base + 4] = sf[_S_X + X_BIAS]
+
+
+@njit(cache=True)
+def _divergence_rate(t_s, base, sf):
+    """Rate at which the predicted primary reading and the integrated gyro difference (bias
+    frozen) have parted since the CUSUM side's last zero, rad/s (0 if unknown).
+
+    A primary drift and a gyro bias step give the same rate; its size is the prior that picks
+    the suspect before absolute evidence: angle sensors creep, gyro offsets jump. The estimate
+    is biased low for a gyro step (the fused angle follows the gyro in part: 0.22 deg/s
+    measured for a 0.5 deg/s step) and close for a primary drift (0.09-0.11 for 0.1)."""
+    t0 = sf[base]
+    t_g = sf[_S_T_GYRO_INT]
+    if np.isnan(t0) or np.isnan(t_g) or t_s - t0 <= 0.0:
+        return 0.0
+    z = _smoothed_reading(t_s, t_g, sf)
+    gyro = (sf[_S_GYRO_INT] - sf[base + 2]) - sf[base + 4] * (t_g - sf[base + 3])
+    return ((z - sf[base + 1]) - gyro) / (t_s - t0)
 
 
 @njit(cache=True)
@@ -1188,13 +1639,17 @@ def _emit(t_s, p, sf, si, out_f, out_i, cursor):
     primary_fresh = t_s - sf[_S_T_LAST_VALID] <= p[_P_DROPOUT_TIMEOUT]
     if (status == _OK or status == _SUSPECT) and primary_fresh:
         sources |= _SRC_PRIMARY
-    if not np.isnan(sf[_S_T_GYRO_ACCEPTED]) and t_s - sf[_S_T_GYRO_ACCEPTED] <= p[_P_GYRO_TIMEOUT]:
+    gyro_fresh = t_s - sf[_S_T_GYRO_ACCEPTED] <= p[_P_GYRO_TIMEOUT]
+    if si[_I_G_STATUS] == _G_OK and not np.isnan(sf[_S_T_GYRO_ACCEPTED]) and gyro_fresh:
         sources |= _SRC_GYRO
     if si[_I_ALIGN_IN_INTERVAL] != 0:
         sources |= _SRC_ALIGNMENT
     out_i[n, 0] = sources
     out_i[n, 1] = status
     out_i[n, 2] = si[_I_FAULT]
+    out_i[n, 3] = si[_I_G_STATUS]
+    out_i[n, 4] = si[_I_G_FAULT]
+    out_i[n, 5] = si[_I_G_UNIT]
     sf[_S_LAST_NIS] = np.nan
     si[_I_ALIGN_IN_INTERVAL] = 0
     cursor[0] = n + 1
@@ -1251,7 +1706,7 @@ def _run_events_compiled(
                 d = z - z2
                 y, s = _kf_innovation(x, P, h_g, r_g, d)
                 corrected = d - x[X_SCALE_FRONT] * w1f + x[X_SCALE_REAR] * w2f
-                if _on_gyro(t_s, corrected, y, s, p, sf, si) > 0:
+                if _on_gyro(t_s, z, z2, corrected, y, s, p, sf, si, log_f, log_i, cursor) > 0:
                     _kf_update(x, P, h_g, r_g, d)
             else:
                 si[_I_N_GYRO_INVALID] += 1
@@ -1269,7 +1724,9 @@ def _run_events_compiled(
             if mode > 0:
                 _kf_update(x, P, h_a, r_a, z_a)
         elif kind == EV_ALIGNMENT_ON:
-            mode, z_on, r_on = _alignment_on_terms(p, sf, si)
+            mode, z_on, r_on = _alignment_on_terms(
+                t_s, p, sf, si, ring_rej, log_f, log_i, cursor
+            )
             if mode == 1:
                 _kf_update(x, P, h_a, r_on, z_on)
         else:
@@ -1357,9 +1814,8 @@ def _run_events_filterpy(
                 corrected = (
                     d - float(kf.x[X_SCALE_FRONT, 0]) * w1f + float(kf.x[X_SCALE_REAR, 0]) * w2f
                 )
-                mode = _on_gyro(t_s, corrected, y, s, p, sf, si)
-                if mode == 2:
-                    pull()
+                mode = _on_gyro(t_s, z, z2, corrected, y, s, p, sf, si, log_f, log_i, cursor)
+                pull()
                 if mode > 0:
                     kf.update(np.array([[d]]), R=r_g, H=h_gyro)
                     sync()
@@ -1384,7 +1840,10 @@ def _run_events_filterpy(
                 kf.update(np.array([[z_a]]), R=r_a, H=h_align)
                 sync()
         elif kind == EV_ALIGNMENT_ON:
-            mode, z_on, r_on = _alignment_on_terms(p, sf, si)
+            mode, z_on, r_on = _alignment_on_terms(
+                t_s, p, sf, si, ring_rej, log_f, log_i, cursor
+            )
+            pull()
             if mode == 1:
                 kf.update(np.array([[z_on]]), R=r_on, H=h_align)
                 sync()
@@ -1398,7 +1857,7 @@ _BACKENDS = {"compiled": _run_events_compiled, "filterpy": _run_events_filterpy}
 # ---------------------------------------------------------------------------------------------
 # Streaming wrapper.
 
-_STATE_VERSION = 3  # 3: level reports (event kinds renumbered); 2: eight states; 1: three
+_STATE_VERSION = 4  # 4: gyro supervision; 3: level reports; 2: eight states; 1: three
 
 
 @dataclass(frozen=True, slots=True)
@@ -1426,6 +1885,9 @@ class FusionOutput:
         :class:`~articulation.signal.angle_faults.PrimaryStatus`.
     fault : ndarray of int, shape (n,)
         :class:`~articulation.signal.angle_faults.PrimaryFault` while FAILED / RECOVERING.
+    gyro_status, gyro_fault, gyro_unit : ndarray of int, shape (n,)
+        :class:`~articulation.signal.angle_faults.GyroStatus`, ``GyroFault`` and ``GyroUnit``
+        bits of the gyro-difference path (the GYRO source bit is set only while it is OK).
     state : ndarray, shape (n, 8)
         The whole state x in the order of :data:`STATE_NAMES` (SI units of those names).
     covariance : ndarray, shape (n, 8, 8)
@@ -1436,7 +1898,8 @@ class FusionOutput:
     event_kind : ndarray of int, shape (m,)
         :class:`~articulation.signal.angle_faults.FaultEventKind`.
     event_fault : ndarray of int, shape (m,)
-        :class:`~articulation.signal.angle_faults.PrimaryFault` of each event.
+        :class:`~articulation.signal.angle_faults.PrimaryFault` of each event (``GyroFault`` for
+        the GYRO_* kinds).
     """
 
     t_s: np.ndarray
@@ -1451,6 +1914,9 @@ class FusionOutput:
     sources: np.ndarray
     status: np.ndarray
     fault: np.ndarray
+    gyro_status: np.ndarray
+    gyro_fault: np.ndarray
+    gyro_unit: np.ndarray
     state: np.ndarray
     covariance: np.ndarray
     event_t_s: np.ndarray
@@ -1537,8 +2003,9 @@ def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
         (n_g,) rad/s, the two units' yaw rates; ``alignment_t_s`` (n_e,) s, alignment-event
         times; ``alignment_on_t_s`` (n_on,) s, optional, times of the switch's level reports
         "ON" (channel ``angle.alignment_on``; without them a long straight inside the re-arm
-        band gives no absolute reference); ``t_end_s`` (scalar, s), optional promise that every channel is complete up to
-        and including this time. Each channel's timestamps must be finite and non-decreasing.
+        band gives no absolute reference); ``t_end_s`` (scalar, s), optional promise that
+        every channel is complete up to and including this time. Each channel's timestamps
+        must be finite and non-decreasing.
 
     Returns
     -------
@@ -1654,6 +2121,8 @@ class AngleFusion:
         self._sf[_S_CUSUM_POS] = 0.0
         self._sf[_S_CUSUM_NEG] = 0.0
         self._sf[_S_NISWIN_SUM] = 0.0
+        self._sf[_S_G_D2_SUM1] = 0.0
+        self._sf[_S_G_D2_SUM2] = 0.0
         self._si = np.zeros(_SI_SIZE, dtype=np.int64)
         n_ring = prm.faults.reject_window
         self._ring_y = np.zeros(n_ring)
@@ -1749,6 +2218,10 @@ class AngleFusion:
             "last_fault_t_s": float(self._sf[_S_T_FAULT]),
             "cusum_pos": float(self._sf[_S_CUSUM_POS]),
             "cusum_neg": float(self._sf[_S_CUSUM_NEG]),
+            "gyro_status": int(self._si[_I_G_STATUS]),
+            "gyro_fault": int(self._si[_I_G_FAULT]),
+            "gyro_unit": int(self._si[_I_G_UNIT]),
+            "last_divergence_rate_radps": float(self._sf[_S_DIV_RATE]),
         }
 
     def state_dict(self) -> dict:

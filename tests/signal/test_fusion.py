@@ -728,7 +728,11 @@ def _level_report_posterior(m_rad, sd_rad, params):
     sf[fusion._S_X : fusion._S_X + fusion.N_X] = 0.0
     sf[fusion._S_X + fusion.X_ANGLE] = m_rad
     sf[fusion._S_P : fusion._S_P + fusion.N_X**2] = cov.ravel()
-    mode, z_eq, r_eq = fusion._alignment_on_terms(fus._p, sf, si)
+    log_f, log_i, cursor = np.empty(4), np.empty((4, 2), dtype=np.int64), np.zeros(2, np.int64)
+    mode, z_eq, r_eq = fusion._alignment_on_terms(
+        0.0, fus._p, sf, si, fus._ring_rej, log_f, log_i, cursor
+    )
+    assert cursor[1] == 0  # no primary reading: no arbitration, no event
     if mode != 1:
         return mode, m_rad, sd_rad, cov, None
     x = sf[fusion._S_X : fusion._S_X + fusion.N_X].copy()
