@@ -110,8 +110,9 @@ def alarm_class(alarm_id: str) -> str:
 
 
 #: Failure modes of the members whose alarms carry a wear level: the band displacement
-#: (``<member>.wear``) and the mounts' impact indicator (``<mount>.lost_motion``).
-WEAR_FAILURE_MODES = ("wear", "lost_motion")
+#: (``<member>.wear``), the mounts' impact indicator (``<mount>.lost_motion``) and the
+#: bearing's play indicator (``bearing.play``).
+WEAR_FAILURE_MODES = ("wear", "lost_motion", "play")
 
 
 def wear_level(alarm_id: str) -> str | None:

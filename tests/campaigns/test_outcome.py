@@ -95,6 +95,7 @@ def test_classes_of_faults_and_alarms():
     assert oc.alarm_class("valve_left.stuck_open") == "valve"
     assert oc.wear_level("bearing.wear.action") == "action"
     assert oc.wear_level("mount_left.lost_motion.stop") == "stop"  # the impact indicator
+    assert oc.wear_level("bearing.play.action") == "action"
     assert oc.wear_level("angle_primary.fault") is None
 
 
