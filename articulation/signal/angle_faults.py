@@ -363,6 +363,12 @@ class GyroFaultParams:
         DRIFT, before any alignment evidence: angle-sensor offsets creep (the drift class runs
         to 0.1 deg/s), gyro offsets jump. Default 0.2 deg/s (the estimate reads 0.09-0.11 for
         a 0.1 deg/s primary drift and about half the step for a gyro step), rad/s.
+    reopen_rate_sigma_radps : float
+        When a gyro is excluded (STUCK, NOISE) the rate variance is raised to at least this
+        squared: the bad samples before the verdict may have moved the rate, rad/s.
+    blame_window_s : float
+        A primary fault (other than DROPOUT) declared at most this long before a STUCK or
+        NOISE verdict on a gyro is revoked: the gyro's error was its evidence, s.
     """
 
     stuck_samples: int = 40
@@ -377,6 +383,8 @@ class GyroFaultParams:
     reopen_bias_rate_sigma_radps2: float = float(deg_to_rad(5.0e-4))
     reopen_scale_sigma: float = 0.03
     suspicion_s: float = 300.0
+    reopen_rate_sigma_radps: float = float(deg_to_rad(2.0))
+    blame_window_s: float = 1.0
     fast_divergence_radps: float = float(deg_to_rad(0.2))
 
     def __post_init__(self):
@@ -396,7 +404,8 @@ class GyroFaultParams:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0.0):
                 raise ParameterError(f"{name} must be finite and >= 0, was {value!r}")
-        for name in ("evidence_sigmas", "shadow_max_s", "suspicion_s", "fast_divergence_radps"):
+        for name in ("evidence_sigmas", "shadow_max_s", "suspicion_s", "fast_divergence_radps",
+                     "reopen_rate_sigma_radps", "blame_window_s"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0.0):
                 raise ParameterError(f"{name} must be finite and > 0, was {value!r}")

@@ -100,6 +100,7 @@ _LOG_DETECTED, _LOG_RECOVERED, _LOG_REVOKED, _LOG_GYRO_DETECTED, _LOG_GYRO_RECOV
 _G_OK, _G_FAILED, _G_RECOVERING = 0, 2, 3  # GyroStatus
 _GF_NONE, _GF_DROPOUT, _GF_STUCK, _GF_BIAS, _GF_NOISE = 0, 1, 2, 3, 4  # GyroFault
 _GU_FRONT, _GU_REAR = 1, 2  # GyroUnit
+_LLR_DECIDE = math.log(1000.0)  # evidence that revokes (or confirms) a DRIFT verdict
 _SRC_PRIMARY, _SRC_GYRO, _SRC_ALIGNMENT = 1, 2, 4
 
 # Event kinds. At equal timestamps events run in this order: measurements of the fast rate
@@ -175,8 +176,10 @@ STATE_NAMES = (
     _P_G_REOPEN_K,
     _P_G_SUSPICION_S,
     _P_G_FAST_RATE,
+    _P_G_REOPEN_RATE,
+    _P_G_BLAME_S,
     _P_SIZE,
-) = range(54)
+) = range(56)
 
 # Float state layout: x, P (row-major), then the detector's scalars.
 _S_X = 0
@@ -260,8 +263,9 @@ _S_P = N_X
     _S_CU_TG0_NEG,
     _S_CU_B0_NEG,
     _S_DIV_RATE,  # divergence rate at the last drift-CUSUM alarm, rad/s
+    _S_REVOKE_LLR,  # log likelihood ratio "gyro wrong" : "primary wrong" since a DRIFT verdict
     _SF_END,
-) = range(_S_P + N_X * N_X, _S_P + N_X * N_X + 70)
+) = range(_S_P + N_X * N_X, _S_P + N_X * N_X + 71)
 _SF_SIZE = _SF_END
 
 
@@ -574,7 +578,7 @@ class AngleFusionParams:
 
         Returns
         -------
-        numpy.ndarray, shape (54,)
+        numpy.ndarray, shape (56,)
             Variances (rad^2, rad^2/s^2), PSDs, latencies and thresholds in the layout of the
             ``_P_*`` indices of this module; SI units throughout.
         """
@@ -634,6 +638,8 @@ class AngleFusionParams:
         p[_P_G_REOPEN_K] = g.reopen_scale_sigma**2
         p[_P_G_SUSPICION_S] = g.suspicion_s
         p[_P_G_FAST_RATE] = g.fast_divergence_radps
+        p[_P_G_REOPEN_RATE] = g.reopen_rate_sigma_radps**2
+        p[_P_G_BLAME_S] = g.blame_window_s
         return p
 
 
@@ -777,6 +783,7 @@ def _declare_fault(t_s, fault, p, sf, si, ring_rej, log_f, log_i, cursor):
     si[_I_N_FAULTS] += 1
     sf[_S_T_FAULT] = t_s
     sf[_S_DWELL_T0] = np.nan
+    sf[_S_REVOKE_LLR] = 0.0
     _reset_tests(sf, si, ring_rej)
     if fault == _F_DRIFT or fault == _F_STUCK:
         # Faulty samples may have passed the gate before the test fired (a slow drift, a
@@ -914,6 +921,21 @@ def _declare_gyro_fault(t_s, fault, unit, p, sf, si, log_f, log_i, cursor):
 
 
 @njit(cache=True)
+def _gyro_bias_verdict(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
+    """BIAS verdict on the gyro path while the primary is trusted: the fused angle has partly
+    followed the gyro's error, so its variance is re-opened to the disagreement with the
+    primary's last reading, and the primary's rejection ring (filled by that error) is
+    cleared together with its other tests."""
+    if _gyro_excluded(si):
+        return
+    _declare_gyro_fault(t_s, _GF_BIAS, 0, p, sf, si, log_f, log_i, cursor)
+    _reset_tests(sf, si, ring_rej)
+    if not np.isnan(sf[_S_Z_LAST]):
+        d = sf[_S_Z_LAST] - sf[_S_X + X_ANGLE] - sf[_S_X + X_OFFSET]
+        sf[_PI_AA] = max(sf[_PI_AA], d * d)
+
+
+@njit(cache=True)
 def _gyro_recovering(t_s, reopen, p, sf, si):
     """The gyro path is used again; it is trusted after the dwell (checked per sample). After
     a stuck gyro the bias and scale estimates are re-opened (``reopen``)."""
@@ -935,6 +957,14 @@ def _revoke_drift(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
     """Withdraw a DRIFT declaration: the switch agreed with the primary and not with the
     gyro-carried estimate, so the gyro path is the faulty one. The primary is trusted again at
     once (its variance re-opened to the disagreement) and the gyro path is declared BIAS."""
+    _revoke_primary(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
+    _declare_gyro_fault(t_s, _GF_BIAS, 0, p, sf, si, log_f, log_i, cursor)
+
+
+@njit(cache=True)
+def _revoke_primary(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
+    """Withdraw the primary's fault declaration (REVOKED event): trusted again at once, its
+    tests restarted, the angle variance re-opened to the disagreement with its last reading."""
     _log_event(t_s, _LOG_REVOKED, si[_I_FAULT], log_f, log_i, cursor)
     si[_I_N_REVOKED] += 1
     si[_I_STATUS] = _OK
@@ -942,18 +972,70 @@ def _revoke_drift(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
     si[_I_ALIGN_MISSES] = 0
     sf[_S_DWELL_T0] = np.nan
     _reset_tests(sf, si, ring_rej)
-    d = sf[_S_Z_LAST] - sf[_S_X + X_ANGLE]
-    sf[_PI_AA] = max(sf[_PI_AA], d * d + p[_P_REANCHOR_VAR])
-    _declare_gyro_fault(t_s, _GF_BIAS, 0, p, sf, si, log_f, log_i, cursor)
+    if not np.isnan(sf[_S_Z_LAST]):
+        d = sf[_S_Z_LAST] - sf[_S_X + X_ANGLE]
+        sf[_PI_AA] = max(sf[_PI_AA], d * d + p[_P_REANCHOR_VAR])
 
 
 @njit(cache=True)
-def _shadow_evidence(t_s, ref, ref_var, bound, primary_ok, p, sf, si, log_f, log_i, cursor):
-    """Compare the shadow angle with the switch (reference angle ``ref`` with variance
-    ``ref_var``, widened by ``bound``; rad) while the primary is trusted.
+def _reopen_kinematics(p, sf):
+    """Raise the rate variance to ``reopen_rate_sigma_radps``^2 and the acceleration variance
+    to (10 / s times that)^2: the primary alone re-estimates them within a fraction of a
+    second, and rate and acceleration may carry a bad gyro's error."""
+    sf[_PI_RR] = max(sf[_PI_RR], p[_P_G_REOPEN_RATE])
+    i_acc = _S_P + N_X * X_ACCEL + X_ACCEL
+    sf[i_acc] = max(sf[i_acc], 100.0 * p[_P_G_REOPEN_RATE])
 
-    Shadow outside while the primary agrees: the gyro path has drifted away -> BIAS verdict.
-    Both agree at an edge event (``bound`` = 0): re-anchor the shadow there.
+
+@njit(cache=True)
+def _gyro_excluded_now(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
+    """The gyro path has just been excluded (STUCK or NOISE: unambiguous, per unit). Whatever
+    its bad samples did before the verdict is undone as far as possible: the rate variance is
+    re-opened, the primary's tests restart, and a primary fault other than DROPOUT declared
+    within ``gyro_blame_s`` before the verdict is revoked (its evidence was the gyro's error;
+    without the revocation no source would be left)."""
+    _reopen_kinematics(p, sf)
+    status = si[_I_STATUS]
+    recent = t_s - sf[_S_T_FAULT] <= p[_P_G_BLAME_S]
+    if status == _FAILED and si[_I_FAULT] != _F_DROPOUT and recent:
+        _revoke_primary(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
+    elif status == _OK or status == _SUSPECT:
+        _reset_tests(sf, si, ring_rej)
+        if not np.isnan(sf[_S_Z_LAST]):
+            d = sf[_S_Z_LAST] - sf[_S_X + X_ANGLE] - sf[_S_X + X_OFFSET]
+            sf[_PI_AA] = max(sf[_PI_AA], d * d)
+
+
+@njit(cache=True)
+def _revoke_evidence(llr, sf, si):
+    """Add one piece of switch evidence (log likelihood ratio, gyro wrong : primary wrong) to
+    the account of a DRIFT verdict; True when it reaches 1000 : 1 for a gyro fault. Once it
+    reaches 1 : 1000 the other way the DRIFT stands and the account is closed (NaN)."""
+    if si[_I_STATUS] != _FAILED or si[_I_FAULT] != _F_DRIFT:
+        return False
+    total = sf[_S_REVOKE_LLR]
+    if np.isnan(total):
+        return False
+    total += llr
+    sf[_S_REVOKE_LLR] = total
+    if total < -_LLR_DECIDE:
+        sf[_S_REVOKE_LLR] = np.nan
+        return False
+    return total > _LLR_DECIDE
+
+
+@njit(cache=True)
+def _shadow_evidence(t_s, ref, ref_var, bound, primary_off, p, sf, si, ring_rej, log_f, log_i,
+                     cursor):
+    """Compare the shadow angle with the switch (reference angle ``ref`` with variance
+    ``ref_var``, widened by ``bound``; rad) while the primary is trusted; ``primary_off`` is
+    how far the primary reading lies outside the same reference, rad.
+
+    BIAS verdict when the shadow lies outside by more than its margin *plus* the primary's
+    excess, and the primary itself agrees within 3 sigma of its noise and slow error (no
+    mounting tolerance here): a slowly drifting primary that the fused angle (and with it the
+    shadow's anchor) has followed is then not taken for a gyro fault, since both lie off
+    together. Both agree at an edge event (``bound`` = 0): re-anchor the shadow there.
     """
     if _gyro_excluded(si):
         return
@@ -962,9 +1044,11 @@ def _shadow_evidence(t_s, ref, ref_var, bound, primary_ok, p, sf, si, log_f, log
         return
     margin = p[_P_G_EVIDENCE_K] * np.sqrt(var + ref_var) + p[_P_G_EVIDENCE_TOL]
     off = abs(angle - ref) - bound
-    if off > margin and primary_ok:
-        _declare_gyro_fault(t_s, _GF_BIAS, 0, p, sf, si, log_f, log_i, cursor)
-    elif off <= margin and primary_ok and bound == 0.0:
+    primary_tight = 3.0 * np.sqrt(p[_P_R_PRIMARY] + ref_var + p[_P_OFFSET_VAR])
+    primary_agrees = primary_off <= primary_tight
+    if off > margin + max(primary_off, 0.0) and primary_agrees:
+        _gyro_bias_verdict(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
+    elif off <= margin and primary_agrees and bound == 0.0:
         _shadow_anchor(t_s, sf)
 
 
@@ -1031,7 +1115,7 @@ def _gyro_regressors(t_s, w1, w2, p, sf):
 
 
 @njit(cache=True)
-def _gyro_supervise(t_s, w1, w2, p, sf, si, log_f, log_i, cursor):
+def _gyro_supervise(t_s, w1, w2, p, sf, si, ring_rej, log_f, log_i, cursor):
     """Per-sample gyro-path tests: dropout end, stuck gyro (per unit), noise (per unit, on
     second differences), and the recovery dwell. ``w1``, ``w2`` are the raw yaw rates
     (rad/s)."""
@@ -1072,30 +1156,40 @@ def _gyro_supervise(t_s, w1, w2, p, sf, si, log_f, log_i, cursor):
     if stuck_unit != 0:
         if not (si[_I_G_STATUS] == _G_FAILED and si[_I_G_FAULT] == _GF_STUCK):
             _declare_gyro_fault(t_s, _GF_STUCK, stuck_unit, p, sf, si, log_f, log_i, cursor)
-        return
-    n = si[_I_G_NOISE_N]
-    if n >= p[_P_G_NOISE_N]:
-        # One gyro's white-noise variance is half that of the difference; a second
-        # difference of white noise has 6 times the variance.
-        ref = 6.0 * 0.5 * p[_P_R_GYRO] * n
-        r1 = sf[_S_G_D2_SUM1] / ref
-        r2 = sf[_S_G_D2_SUM2] / ref
+            _gyro_excluded_now(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
+        # The noise windows restart when the gyro moves again.
         sf[_S_G_D2_SUM1] = 0.0
         sf[_S_G_D2_SUM2] = 0.0
         si[_I_G_NOISE_N] = 0
-        unit = (_GU_FRONT if r1 > p[_P_G_NOISE_RATIO] else 0) | (
-            _GU_REAR if r2 > p[_P_G_NOISE_RATIO] else 0
-        )
-        noisy = si[_I_G_STATUS] == _G_FAILED and si[_I_G_FAULT] == _GF_NOISE
-        if unit != 0:
-            _declare_gyro_fault(t_s, _GF_NOISE, unit, p, sf, si, log_f, log_i, cursor)
-        elif noisy and max(r1, r2) < p[_P_G_NOISE_RECOVERY]:
+        return
+    n = si[_I_G_NOISE_N]
+    # One gyro's white-noise variance is half that of the difference; a second difference of
+    # white noise has 6 times the variance. The window's threshold is on the sum, which only
+    # grows: a burst is declared as soon as the partial sum passes it (tens of ms for 1 deg/s).
+    limit = p[_P_G_NOISE_RATIO] * 6.0 * 0.5 * p[_P_R_GYRO] * p[_P_G_NOISE_N]
+    noisy = si[_I_G_STATUS] == _G_FAILED and si[_I_G_FAULT] == _GF_NOISE
+    unit = (_GU_FRONT if sf[_S_G_D2_SUM1] > limit else 0) | (
+        _GU_REAR if sf[_S_G_D2_SUM2] > limit else 0
+    )
+    if unit != 0 and not noisy:
+        _declare_gyro_fault(t_s, _GF_NOISE, unit, p, sf, si, log_f, log_i, cursor)
+        _gyro_excluded_now(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
+        noisy = True
+    if n >= p[_P_G_NOISE_N]:
+        ref = 6.0 * 0.5 * p[_P_R_GYRO] * n
+        r_max = max(sf[_S_G_D2_SUM1], sf[_S_G_D2_SUM2]) / ref
+        sf[_S_G_D2_SUM1] = 0.0
+        sf[_S_G_D2_SUM2] = 0.0
+        si[_I_G_NOISE_N] = 0
+        if noisy and unit == 0 and r_max < p[_P_G_NOISE_RECOVERY]:
             _gyro_recovering(t_s, False, p, sf, si)
+        elif noisy:
+            sf[_S_G_DWELL_T0] = t_s
     _gyro_dwell(t_s, p, sf, si, log_f, log_i, cursor)
 
 
 @njit(cache=True)
-def _on_gyro(t_s, w1, w2, z, y, s, p, sf, si, log_f, log_i, cursor):
+def _on_gyro(t_s, w1, w2, z, y, s, p, sf, si, ring_rej, log_f, log_i, cursor):
     """Supervise and gate one gyro-difference sample and feed the stuck test's integral.
 
     ``z`` is the difference corrected for the estimated scale errors (rad/s); the integral
@@ -1108,7 +1202,7 @@ def _on_gyro(t_s, w1, w2, z, y, s, p, sf, si, log_f, log_i, cursor):
     to (y T / 2)^2, T the duration of the rejected run, over which the mismatch built up).
     """
     si[_I_N_GYRO] += 1
-    _gyro_supervise(t_s, w1, w2, p, sf, si, log_f, log_i, cursor)
+    _gyro_supervise(t_s, w1, w2, p, sf, si, ring_rej, log_f, log_i, cursor)
     t_prev = sf[_S_T_PREV_GYRO]
     if not np.isnan(t_prev) and t_s - t_prev <= p[_P_GYRO_MAX_GAP]:
         dt_s = t_s - t_prev
@@ -1209,12 +1303,18 @@ def _on_alignment(t_s, z_a, r_a, y, s, p, sf, si, ring_rej, log_f, log_i, cursor
                 forced = True
             else:
                 # The primary agrees with the switch: does the gyro-only shadow angle?
-                _shadow_evidence(t_s, z_a, r_a, 0.0, True, p, sf, si, log_f, log_i, cursor)
-        elif abs(residual) <= limit:
-            si[_I_ALIGN_OK] = 1
-            if si[_I_FAULT] == _F_DRIFT and y * y / s > p[_P_GATE]:
-                # The switch sides with the primary against the gyro-carried estimate: the
-                # DRIFT verdict (taken before any absolute evidence) was wrong.
+                _shadow_evidence(
+                    t_s, z_a, r_a, 0.0, abs(residual), p, sf, si, ring_rej, log_f, log_i, cursor
+                )
+        else:
+            if abs(residual) <= limit:
+                si[_I_ALIGN_OK] = 1
+            # Which story does the switch tell: primary right (residual ~ N(0, var_p)) or the
+            # gyro-carried estimate right (innovation ~ N(0, s))?
+            var_p = p[_P_R_PRIMARY] + r_a + p[_P_OFFSET_VAR]
+            llr = 0.5 * (y * y / s - residual * residual / var_p) + 0.5 * np.log(s / var_p)
+            if _revoke_evidence(min(max(llr, -10.0), 10.0), sf, si):
+                # The DRIFT verdict (taken before any absolute evidence) was wrong.
                 _revoke_drift(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
                 sf[_PI_AA] = max(sf[_PI_AA], y * y)
                 sf[_S_T_ALIGN_ACCEPTED] = t_s
@@ -1285,15 +1385,21 @@ def _alignment_on_terms(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
     if bound == 0.0:
         return 2, 0.0, 0.0
     primary_ok = False
+    primary_fresh = False
+    zc = 0.0
     t_z = sf[_S_T_Z_LAST]
     if not np.isnan(t_z) and t_s - t_z <= p[_P_ALIGN_PAIR_S]:
+        primary_fresh = True
         lag = (t_s - p[_P_TAU_ALIGN]) - (t_z - p[_P_TAU_PRIMARY])
         zc = sf[_S_Z_LAST] + sf[_S_X + X_RATE] * lag
         limit = bound + p[_P_ALIGN_CHECK_K] * np.sqrt(p[_P_R_PRIMARY]) + p[_P_ALIGN_TOL]
         primary_ok = abs(zc) <= limit
     status = si[_I_STATUS]
     if (status == _OK or status == _SUSPECT) and primary_ok:
-        _shadow_evidence(t_s, 0.0, p[_P_R_ALIGN], bound, True, p, sf, si, log_f, log_i, cursor)
+        _shadow_evidence(
+            t_s, 0.0, p[_P_R_ALIGN], bound, abs(zc) - bound, p, sf, si, ring_rej, log_f, log_i,
+            cursor,
+        )
     tau = p[_P_TAU_ALIGN]
     h0, h1, h2 = 1.0, -tau, 0.5 * tau * tau
     m = h0 * sf[_S_X + X_ANGLE] + h1 * sf[_S_X + X_RATE] + h2 * sf[_S_X + X_ACCEL]
@@ -1311,11 +1417,20 @@ def _alignment_on_terms(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
     beta = (bound - ma) / sd
     r2 = np.sqrt(2.0)
     mass = 0.5 * (math.erfc(-beta / r2) - math.erfc(-alpha / r2))
-    if mass < p[_P_ALIGN_ON_MIN_MASS]:
-        si[_I_N_ALIGN_ON_REJECTED] += 1
-        if status == _FAILED and si[_I_FAULT] == _F_DRIFT and primary_ok:
+    if status == _FAILED and si[_I_FAULT] == _F_DRIFT and primary_fresh:
+        # Evidence account of the DRIFT verdict: probability of "inside +-a" for the primary
+        # reading (with its noise and slow error) against that for the gyro-carried estimate.
+        sd_p = np.sqrt(p[_P_R_PRIMARY] + p[_P_OFFSET_VAR])
+        zp = abs(zc)
+        mass_p = 0.5 * (
+            math.erfc(-((bound - zp) / sd_p) / r2) - math.erfc(-((-bound - zp) / sd_p) / r2)
+        )
+        llr = np.log(max(mass_p, 1e-300)) - np.log(max(mass, 1e-300))
+        if _revoke_evidence(min(max(llr, -10.0), 10.0), sf, si):
             _revoke_drift(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
             return 2, 0.0, 0.0
+    if mass < p[_P_ALIGN_ON_MIN_MASS]:
+        si[_I_N_ALIGN_ON_REJECTED] += 1
         return 0, 0.0, 0.0
     inv_sqrt_2pi = 1.0 / np.sqrt(2.0 * np.pi)
     pa = inv_sqrt_2pi * np.exp(-0.5 * alpha * alpha)
@@ -1416,6 +1531,19 @@ def _on_primary(t_s, z, y, s, p, sf, si, ring_y, ring_rej, log_f, log_i, cursor)
         _primary_recovery(t_s, z, nis, stuck or burst, p, sf, si, ring_rej, log_f, log_i, cursor)
         return False
 
+    if _gyro_excluded(si):
+        # The primary is the only source: there is nothing to fall back on, so it is not
+        # declared FAILED on innovation tests (only a dropout fails it). A rejection burst
+        # re-opens the kinematic variances instead (the estimate, not the sensor, is off).
+        if burst:
+            sf[_PI_AA] = max(sf[_PI_AA], y * y)
+            _reopen_kinematics(p, sf)
+            _reset_tests(sf, si, ring_rej)
+            si[_I_STATUS] = _SUSPECT
+            return True
+        si[_I_STATUS] = _SUSPECT if n_rejected > 0 else _OK
+        return gated_in
+
     if stuck:
         _declare_fault(t_s, _F_STUCK, p, sf, si, ring_rej, log_f, log_i, cursor)
         return False
@@ -1451,10 +1579,11 @@ def _on_primary(t_s, z, y, s, p, sf, si, ring_y, ring_rej, log_f, log_i, cursor)
         fast = abs(sf[_S_DIV_RATE]) > p[_P_G_FAST_RATE]
         if (gyro_suspect or fast) and not constant and not _gyro_excluded(si):
             # Primary and gyro integral part again while the gyro path is the convicted one
-            # (its bias still re-converging, or a gain fault in a turn): blame the gyro again.
-            _declare_gyro_fault(t_s, _GF_BIAS, 0, p, sf, si, log_f, log_i, cursor)
-            si[_I_STATUS] = _SUSPECT if n_rejected > 0 else _OK
-            return gated_in
+            # (its bias still re-converging, or a gain fault in a turn), or faster than a
+            # primary drift: blame the gyro.
+            _gyro_bias_verdict(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
+            si[_I_STATUS] = _OK
+            return False
         # Without absolute evidence a primary drift and a gyro bias change look alike; the
         # primary is blamed (its drift must be caught within seconds) and the verdict is
         # revoked if the next alignment evidence sides with it (_on_alignment,
@@ -1706,7 +1835,10 @@ def _run_events_compiled(
                 d = z - z2
                 y, s = _kf_innovation(x, P, h_g, r_g, d)
                 corrected = d - x[X_SCALE_FRONT] * w1f + x[X_SCALE_REAR] * w2f
-                if _on_gyro(t_s, z, z2, corrected, y, s, p, sf, si, log_f, log_i, cursor) > 0:
+                use = _on_gyro(
+                    t_s, z, z2, corrected, y, s, p, sf, si, ring_rej, log_f, log_i, cursor
+                )
+                if use > 0:
                     _kf_update(x, P, h_g, r_g, d)
             else:
                 si[_I_N_GYRO_INVALID] += 1
@@ -1814,7 +1946,9 @@ def _run_events_filterpy(
                 corrected = (
                     d - float(kf.x[X_SCALE_FRONT, 0]) * w1f + float(kf.x[X_SCALE_REAR, 0]) * w2f
                 )
-                mode = _on_gyro(t_s, z, z2, corrected, y, s, p, sf, si, log_f, log_i, cursor)
+                mode = _on_gyro(
+                    t_s, z, z2, corrected, y, s, p, sf, si, ring_rej, log_f, log_i, cursor
+                )
                 pull()
                 if mode > 0:
                     kf.update(np.array([[d]]), R=r_g, H=h_gyro)

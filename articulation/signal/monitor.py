@@ -34,7 +34,14 @@ from articulation.errors import DataError
 from articulation.layout import Layout, default_layout
 from articulation.signal import alarms as al
 from articulation.signal import health as hl
-from articulation.signal.angle_faults import PrimaryFault, PrimaryStatus, Source
+from articulation.signal.angle_faults import (
+    GyroFault,
+    GyroStatus,
+    GyroUnit,
+    PrimaryFault,
+    PrimaryStatus,
+    Source,
+)
 from articulation.signal.band_displacement import BandDisplacement
 from articulation.signal.displacement import DisplacementEstimator, DisplacementParams
 from articulation.signal.fusion import AngleFusion, AngleFusionParams
@@ -265,6 +272,10 @@ class VehicleMonitor:
             pol[f"{sensor}.signal_fault"] = al.AlarmPolicy(direction=hl.Direction.RISING)
         pol["angle_primary.fault"] = al.AlarmPolicy(direction=hl.Direction.RISING,
                                                     on_delay_s=0.2, off_delay_s=10.0)
+        # the fusion's verdict on the gyro-difference path (either IMU's yaw-rate gyro;
+        # GyroFault code as the value), with the primary's delays
+        pol["imu.fault"] = al.AlarmPolicy(direction=hl.Direction.RISING,
+                                          on_delay_s=0.2, off_delay_s=10.0)
         return pol
 
     @staticmethod
@@ -365,24 +376,36 @@ class VehicleMonitor:
                 "trusted_sources": [s.name.lower() for s in Source
                                     if int(out.sources[-1]) & int(s)],
                 "primary_status": PrimaryStatus(int(out.status[-1])).name.lower(),
-                "primary_fault": PrimaryFault(int(out.fault[-1])).name.lower()}
+                "primary_fault": PrimaryFault(int(out.fault[-1])).name.lower(),
+                "gyro_status": GyroStatus(int(out.gyro_status[-1])).name.lower(),
+                "gyro_fault": GyroFault(int(out.gyro_fault[-1])).name.lower(),
+                "gyro_units": [u.name.lower() for u in GyroUnit
+                               if int(out.gyro_unit[-1]) & int(u)]}
             self._status_conditions(out)
         if ta.size:
             series["angle/primary"] = (ta[va], ya[va])
         return self._fused_last
 
     def _status_conditions(self, out) -> None:
-        """Primary-sensor fault alarm: a condition at every status change and on a fixed grid."""
+        """Primary-sensor and gyro-path fault alarms (``angle_primary.fault``, ``imu.fault``):
+        a condition of each at every change of either status and on a fixed grid."""
         status = out.status.astype(int)
         fault = out.fault.astype(int)
-        prev = self._last_status
+        g_status = out.gyro_status.astype(int)
+        g_fault = out.gyro_fault.astype(int)
+        prev = tuple(self._last_status)
+        if len(prev) == 2:  # (primary status, fault) before the gyro path had a status
+            prev = (*prev, int(GyroStatus.OK), int(GyroFault.NONE))
         for i in range(out.t_s.size):
-            cur = (int(status[i]), int(fault[i]))
+            cur = (int(status[i]), int(fault[i]), int(g_status[i]), int(g_fault[i]))
             t = float(out.t_s[i])
             if cur != prev or t >= self._next_condition_t - 1e-9:
                 active = cur[0] == PrimaryStatus.FAILED
                 self._pending.append(al.Condition(
                     "angle_primary.fault", t, active, float(cur[1]), al.Priority.HIGH))
+                self._pending.append(al.Condition(
+                    "imu.fault", t, cur[2] == GyroStatus.FAILED, float(cur[3]),
+                    al.Priority.HIGH))
                 while self._next_condition_t <= t + 1e-9:
                     self._next_condition_t += CONDITION_PERIOD_S
             prev = cur
@@ -728,7 +751,8 @@ class VehicleMonitor:
         """Latest fused articulation angle with its 1-sigma and trusted sources."""
         if not self._fused_last:
             return {"t_s": None, "angle_rad": None, "sigma_rad": None, "rate_radps": None,
-                    "trusted_sources": [], "primary_status": "unknown", "primary_fault": None}
+                    "trusted_sources": [], "primary_status": "unknown", "primary_fault": None,
+                    "gyro_status": "unknown", "gyro_fault": None, "gyro_units": []}
         return dict(self._fused_last)
 
     def indicator_history(self, name: str, t0_s: float, t1_s: float) -> dict:

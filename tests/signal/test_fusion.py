@@ -31,6 +31,10 @@ from articulation.errors import ConfigError, DataError, DimensionError, Paramete
 from articulation.signal import fusion
 from articulation.signal.angle_faults import (
     FaultEventKind,
+    GyroFault,
+    GyroFaultParams,
+    GyroStatus,
+    GyroUnit,
     PrimaryFault,
     PrimaryFaultParams,
     PrimaryStatus,
@@ -294,6 +298,26 @@ def inject(streams, fault, t0_s, rng=None, **kw):
     return streams.replace_angle(t, z)
 
 
+def inject_gyro(streams, fault, unit, t0_s, rng=None, **kw):
+    """Gyro fault on one unit ("front" = omega1, "rear" = omega2) from t0_s: stuck, noise,
+    offset (rad/s) or dropout (NaN, as the monitor's invalid samples)."""
+    name = "omega1_radps" if unit == "front" else "omega2_radps"
+    w = getattr(streams, name).copy()
+    t = streams.gyro_t_s
+    sel = (t >= t0_s) & (t < t0_s + kw.get("duration_s", np.inf))
+    if fault == "stuck":
+        w[sel] = w[np.flatnonzero(t < t0_s)[-1]]
+    elif fault == "noise":
+        w[sel] += rng.standard_normal(np.count_nonzero(sel)) * kw["sigma_radps"]
+    elif fault == "offset":
+        w[sel] += kw["offset_radps"]
+    elif fault == "dropout":
+        w[sel] = np.nan
+    else:
+        raise ValueError(fault)
+    return replace(streams, **{name: w})
+
+
 def scenario(seed, duration_s):
     rng = np.random.default_rng(seed)
     truth = make_truth(duration_s, rng)
@@ -370,6 +394,61 @@ def test_enum_codes_match_the_compiled_constants():
         fusion._SRC_GYRO,
         fusion._SRC_ALIGNMENT,
     )
+    assert [int(k) for k in FaultEventKind] == [
+        fusion._LOG_DETECTED,
+        fusion._LOG_RECOVERED,
+        fusion._LOG_REVOKED,
+        fusion._LOG_GYRO_DETECTED,
+        fusion._LOG_GYRO_RECOVERED,
+    ]
+    assert [int(g) for g in GyroStatus] == [fusion._G_OK, fusion._G_FAILED, fusion._G_RECOVERING]
+    assert [int(g) for g in GyroFault] == [
+        fusion._GF_NONE,
+        fusion._GF_DROPOUT,
+        fusion._GF_STUCK,
+        fusion._GF_BIAS,
+        fusion._GF_NOISE,
+    ]
+    assert (int(GyroUnit.FRONT), int(GyroUnit.REAR)) == (fusion._GU_FRONT, fusion._GU_REAR)
+
+
+def test_gyro_fault_params_are_validated():
+    with pytest.raises(ParameterError, match="stuck_samples"):
+        GyroFaultParams(stuck_samples=1)
+    with pytest.raises(ParameterError, match="noise_ratio"):
+        GyroFaultParams(noise_ratio=1.0)
+    with pytest.raises(ParameterError, match="noise_recovery_ratio"):
+        GyroFaultParams(noise_ratio=3.0, noise_recovery_ratio=4.0)
+    with pytest.raises(ParameterError, match="gyro_faults"):
+        AngleFusionParams(gyro_faults=PrimaryFaultParams())
+
+
+def test_synthetic_gyro_faults_are_isolated_and_the_primary_stays_trusted():
+    # Model-matched synthetic drive (harder manoeuvres than the bus's): a gyro that freezes or
+    # gets noisy is excluded at once and isolated to its unit; the primary is never failed and
+    # carries the angle alone (primary-only accuracy).
+    for seed, (fault, unit, kw, cls, delay_max_s) in enumerate([
+        ("stuck", "front", {}, GyroFault.STUCK, 0.21),  # 40 samples at 200 Hz
+        ("stuck", "rear", {}, GyroFault.STUCK, 0.21),
+        ("noise", "rear", {"sigma_radps": 1.0 * DEG}, GyroFault.NOISE, 0.2),
+        ("dropout", "front", {}, GyroFault.DROPOUT, 0.055),  # gyro_timeout_s
+    ]):
+        truth, streams, rng = scenario(400 + seed, 90.0)
+        t0 = 50.0
+        out, fus = run(inject_gyro(streams, fault, unit, t0, rng, duration_s=20.0, **kw))
+        assert not np.any(out.event_kind == FaultEventKind.DETECTED), fault
+        sel = np.flatnonzero(out.event_kind == FaultEventKind.GYRO_DETECTED)
+        assert sel.size and out.event_fault[sel[0]] == cls, fault
+        assert 0.0 < out.event_t_s[sel[0]] - t0 <= delay_max_s, fault
+        failed = out.gyro_status == GyroStatus.FAILED
+        assert np.all(out.sources[failed] & Source.GYRO == 0)
+        if fault != "dropout":
+            expected = GyroUnit.FRONT if unit == "front" else GyroUnit.REAR
+            assert np.all(out.gyro_unit[failed] == expected), fault
+        err = angle_error(out, truth)[(out.t_s > t0) & (out.t_s < t0 + 20.0)]
+        assert np.sqrt(np.mean(err**2)) < 0.2 * DEG, fault
+        # back to OK after the fault ends plus the dwell
+        assert out.gyro_status[-1] == GyroStatus.OK, fault
 
 
 def test_default_noise_model_is_the_datasheet_arithmetic():
@@ -1118,6 +1197,26 @@ def test_compiled_path_equals_filterpy_reference():
     assert_outputs_equal(ref, fast, atol=1e-9)
 
 
+def test_compiled_path_equals_filterpy_reference_with_gyro_faults():
+    # Stuck front gyro, noisy rear gyro, a front gyro offset step and a gyro dropout: the gyro
+    # supervision, the revocation and the re-opened variances take the same path in both.
+    truth, streams, rng = scenario(8, 70.0)
+    s = inject_gyro(streams, "stuck", "front", 10.0, duration_s=2.0)
+    s = inject_gyro(s, "noise", "rear", 20.0, rng, sigma_radps=1.0 * DEG, duration_s=1.0)
+    s = inject_gyro(s, "dropout", "front", 30.0, duration_s=0.3)
+    s = inject_gyro(s, "offset", "front", 40.0, offset_radps=0.5 * DEG)
+    ref, fus_ref = run(s, backend="filterpy")
+    fast, fus_fast = run(s, backend="compiled")
+    gyro_faults = ref.event_fault[ref.event_kind == FaultEventKind.GYRO_DETECTED]
+    assert {GyroFault.STUCK, GyroFault.NOISE, GyroFault.DROPOUT, GyroFault.BIAS} <= set(
+        gyro_faults.tolist()
+    )
+    assert fus_ref.counters == fus_fast.counters
+    assert_outputs_equal(ref, fast, atol=1e-9)
+    np.testing.assert_array_equal(ref.gyro_status, fast.gyro_status)
+    np.testing.assert_array_equal(ref.gyro_unit, fast.gyro_unit)
+
+
 def test_compiled_path_equals_filterpy_reference_with_level_reports():
     # Gyro difference without a primary, level reports every 2 s, and a rate step at 59 s:
     # the truncation updates take the same path in both backends.
@@ -1145,8 +1244,12 @@ def _stream_30s():
     truth, streams, rng = scenario(31, 30.0)
     s = inject(streams, "noise", 8.0, rng, sigma_rad=2.0 * DEG, duration_s=1.0)
     s = inject(s, "dropout", 20.0, duration_s=0.3)
+    s = inject_gyro(s, "stuck", "front", 12.0, duration_s=1.0)
+    s = inject_gyro(s, "noise", "rear", 24.0, rng, sigma_radps=2.0 * DEG, duration_s=0.5)
     whole, _ = run(s)
     assert whole.event_t_s.size >= 3  # the state machine is exercised across cuts
+    kinds = set(whole.event_kind.tolist())
+    assert {FaultEventKind.GYRO_DETECTED, FaultEventKind.GYRO_RECOVERED} <= kinds
     return s, whole
 
 

@@ -27,7 +27,15 @@ from scipy import stats
 
 from articulation.campaigns.paper import TABLE2
 from articulation.layout import default_layout
-from articulation.signal.angle_faults import FaultEventKind, PrimaryFault, PrimaryStatus, Source
+from articulation.signal.angle_faults import (
+    FaultEventKind,
+    GyroFault,
+    GyroStatus,
+    GyroUnit,
+    PrimaryFault,
+    PrimaryStatus,
+    Source,
+)
 from articulation.signal.fusion import X_ANGLE, X_RATE, AngleFusion, AngleFusionParams
 from articulation.simulator import manoeuvres, routes, streams
 from articulation.simulator.faults import apply_sensor_faults, parse_fault
@@ -38,6 +46,7 @@ DEG = math.pi / 180.0
 CITY_SEEDS = (21, 22, 23, 24, 25, 26)  # route/run seed = vehicle seed (sensor constants)
 CITY_DURATION_S = 600.0
 ANGLE_CHANNEL = default_layout().channel("angle.primary")
+GYRO_CHANNELS = {c: default_layout().channel(c) for c in ("imu.front.gyro_z", "imu.rear.gyro_z")}
 
 
 @dataclass(frozen=True)
@@ -81,6 +90,21 @@ class Run:
             self.angle_rad, self.angle_t_s, ANGLE_CHANNEL, faults, rng
         )
         return replace(self, angle_rad=values, angle_valid=valid & self.angle_valid)
+
+    def with_gyro_faults(self, specs, rng):
+        """The run with one gyro's readings passed through ``apply_sensor_faults``; invalid
+        samples become NaN (the monitor drops them)."""
+        faults = [parse_fault(s) for s in specs]
+        out = self
+        for name, cid in (("omega1_radps", "imu.front.gyro_z"),
+                          ("omega2_radps", "imu.rear.gyro_z")):
+            mine = [f for f in faults if f.target == cid]
+            if mine:
+                values, valid = apply_sensor_faults(
+                    getattr(self, name), self.gyro_t_s, GYRO_CHANNELS[cid], mine, rng
+                )
+                out = replace(out, **{name: np.where(valid, values, np.nan)})
+        return out
 
     def error_rad(self, out):
         return out.angle_rad - np.interp(out.t_s, self.truth_t_s, self.gamma_rad)
@@ -351,3 +375,108 @@ def test_table2_manoeuvres_with_a_healthy_primary(load):
         err = run.error_rad(out)[out.t_s > 1.0]
         assert np.sqrt(np.mean(err**2)) < 0.2 * DEG, (name, speed_kmh)  # measured 0.02-0.03
         assert np.max(np.abs(err)) < 0.2 * DEG, (name, speed_kmh)  # measured 0.05-0.08
+
+
+# ---------------------------------------------------------------------------------------------
+# Gyro faults and the arbitration between a primary drift and a gyro bias change
+
+
+GYRO_ONSET_S = 411.9
+
+
+def _events(out, kind):
+    sel = out.event_kind == kind
+    return out.event_t_s[sel], out.event_fault[sel]
+
+
+UNAMBIGUOUS_GYRO_CASES = [
+    # (spec, class, unit, delay target s): a frozen or noisy gyro is told apart from the other
+    ("sensor_stuck:imu.front.gyro_z@{t}s", GyroFault.STUCK, GyroUnit.FRONT, 0.2),  # 0.19
+    ("sensor_stuck:imu.rear.gyro_z@{t}s", GyroFault.STUCK, GyroUnit.REAR, 0.2),
+    ("sensor_noise_burst:imu.front.gyro_z=1deg/s@{t}s,for=5s", GyroFault.NOISE, GyroUnit.FRONT,
+     0.2),  # measured 0.03-0.15 s
+    ("sensor_dropout:imu.rear.gyro_z@{t}s", GyroFault.DROPOUT, 0, 0.055),  # 0.05 s
+]
+
+
+@pytest.mark.parametrize(("spec", "cls", "unit", "target_s"), UNAMBIGUOUS_GYRO_CASES)
+def test_stuck_noisy_or_missing_gyro_is_excluded_and_the_primary_stays_trusted(
+    city, spec, cls, unit, target_s
+):
+    rng = np.random.default_rng(4)
+    t0 = GYRO_ONSET_S
+    for run, _, _ in city:
+        faulty = run.with_gyro_faults([spec.format(t=t0)], rng)
+        out = AngleFusion().process(faulty.batch(t0 - WARMUP_S, t0 + 60.0))
+        assert not np.any(out.event_kind == FaultEventKind.DETECTED)  # no primary fault
+        assert np.all(out.status != PrimaryStatus.FAILED)
+        t_g, f_g = _events(out, FaultEventKind.GYRO_DETECTED)
+        assert t_g.size and f_g[0] == cls and 0.0 < t_g[0] - t0 <= target_s, (t_g, f_g)
+        until = t0 + 5.0 if "for=" in spec else math.inf  # the burst lasts 5 s
+        after = (out.t_s > t0 + target_s) & (out.t_s < until)
+        failed = out.gyro_status == GyroStatus.FAILED
+        assert np.all(failed[after])  # excluded while the fault lasts
+        assert np.all(out.gyro_unit[after] == unit)
+        assert np.all(out.sources[after] & Source.GYRO == 0)
+        assert np.all(out.sources[after] & Source.PRIMARY)
+        err = faulty.error_rad(out)[out.t_s > t0]
+        assert np.sqrt(np.mean(err**2)) < 0.2 * DEG  # target; measured 0.02-0.03 deg
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        "sensor_offset:imu.front.gyro_z=0.5deg/s@{t}s",
+        "sensor_offset:imu.rear.gyro_z=-0.5deg/s@{t}s",
+        "sensor_offset:imu.rear.gyro_z=0.2deg/s@{t}s",
+    ],
+)
+def test_gyro_offset_step_ends_as_a_gyro_fault_not_a_primary_fault(city, spec):
+    # Before any absolute evidence a gyro bias step and a primary drift look alike. A fast
+    # divergence is blamed on the gyro at once; a slower one first costs a provisional DRIFT,
+    # which the next alignment evidence revokes. Either way the drive ends with the primary
+    # trusted and the gyro path convicted (BIAS), and its bias re-converged.
+    rng = np.random.default_rng(4)
+    t0 = GYRO_ONSET_S
+    never_blamed, rms = 0, []
+    for run, _, _ in city:
+        faulty = run.with_gyro_faults([spec.format(t=t0)], rng)
+        out = AngleFusion().process(faulty.batch(t0 - WARMUP_S, t0 + 60.0))
+        t_d, f_d = _events(out, FaultEventKind.DETECTED)
+        t_r, f_r = _events(out, FaultEventKind.REVOKED)
+        assert np.all(f_d == PrimaryFault.DRIFT)
+        assert t_d.size == t_r.size and np.all(t_r - t_d < 30.0), (t_d, t_r)  # measured < 12 s
+        never_blamed += t_d.size == 0
+        t_g, f_g = _events(out, FaultEventKind.GYRO_DETECTED)
+        assert t_g.size and f_g[0] == GyroFault.BIAS
+        assert out.status[-1] == PrimaryStatus.OK and out.gyro_status[-1] == GyroStatus.OK
+        err = faulty.error_rad(out)
+        rms.append(np.sqrt(np.mean(err[out.t_s > t0] ** 2)))
+        settled = out.t_s > t0 + 30.0
+        assert np.max(np.abs(err[settled])) < 0.3 * DEG  # bias re-converged; measured <= 0.2
+    assert np.median(rms) < 0.2 * DEG, np.degrees(rms)  # measured median 0.03-0.13 deg
+    if "0.5deg" in spec:
+        assert never_blamed >= 2  # the fast-divergence prior; measured 3 of 6
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        "sensor_drift:angle.primary=0.01deg/s@{t}s",
+        "sensor_drift:angle.primary=0.05deg/s@{t}s",
+        "sensor_drift:angle.primary=-0.1deg/s@{t}s",
+    ],
+)
+def test_primary_drift_is_not_taken_for_a_gyro_fault(city, spec):
+    # The same divergence with the primary at fault: the alignment evidence (and, before it,
+    # the slow rate) keeps the verdict on the primary: DRIFT, never revoked, no gyro verdict.
+    rng = np.random.default_rng(5)
+    t0 = 187.3
+    for run, _, _ in city:
+        faulty = run.with_primary_faults([spec.format(t=t0)], rng)
+        out = AngleFusion().process(faulty.batch())
+        t_d, f_d = _events(out, FaultEventKind.DETECTED)
+        assert np.all(f_d == PrimaryFault.DRIFT)
+        assert not np.any(out.event_kind == FaultEventKind.REVOKED)
+        assert not np.any(out.event_kind == FaultEventKind.GYRO_DETECTED)
+        assert np.all(out.gyro_status == GyroStatus.OK)

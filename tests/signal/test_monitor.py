@@ -130,7 +130,10 @@ def test_sensor_dropout_and_stuck_output_are_diagnosed_per_sensor():
     assert raised["imu_rear.signal_fault"] == pytest.approx(5.045)
     # 2 s of identical samples after it froze at 4.5 s
     assert raised["acc_mount_left_eye.signal_fault"] == pytest.approx(6.499)
-    assert set(raised) == {"imu_rear.signal_fault", "acc_mount_left_eye.signal_fault"}
+    # the fusion loses the gyro difference too (its own dropout test, 50 ms + 0.2 s on-delay)
+    assert 5.05 <= raised["imu.fault"] <= 5.05 + 0.2 + 0.5
+    assert set(raised) == {"imu_rear.signal_fault", "acc_mount_left_eye.signal_fault",
+                           "imu.fault"}
     comps = m.health()["components"]
     # both recovered in the last batch (the accelerometer moves again from 8 s on)
     assert comps["acc_mount_left_eye"]["state"] == comps["imu_rear"]["state"] == "ok"
@@ -219,3 +222,42 @@ def test_impact_indicator_is_chunk_invariant_and_checkpointable(knocking, cuts, 
     m = _run_impacts(cuts, restore_at=min(restore, len(cuts)))
     assert _journal(m) == _journal(knocking)
     assert m.health() == knocking.health()
+
+
+def _simulated_monitor(spec, duration_s=80.0):
+    """Monitor of a simulated city drive (split integrator, road C) with one sensor fault."""
+    from articulation.simulator.faults import parse_fault
+    from articulation.simulator.parameters import BusModel
+    from articulation.simulator.routes import city_route
+    from articulation.simulator.streams import StreamOptions, simulate_streams
+
+    model = BusModel.for_load("empty")
+    route = city_route(duration_s, np.random.default_rng(3), (20.0, 60.0), model)
+    _, st_ = simulate_streams(model, route.steer, route.speed, duration_s,
+                              np.random.default_rng(5), faults=[parse_fault(spec)],
+                              integrator="split",
+                              options=StreamOptions(road_class="C", vehicle_seed=9))
+    m = VehicleMonitor("bus")
+    for b in st_.cut_batches("bus", 10.0):
+        m.process(b)
+    return m
+
+
+def test_stuck_gyro_raises_the_imu_alarm_and_not_the_primary_alarm():
+    # The front gyro freezes at 50 s: the fusion isolates it (the rear one keeps moving), keeps
+    # trusting the primary, and the monitor raises imu.fault (class "sensor" in campaigns).
+    from articulation.campaigns.outcome import alarm_class
+
+    m = _simulated_monitor("sensor_stuck:imu.front.gyro_z@50s")
+    active = [e for e in m.alarms.journal if e.to_state == "ACTIVE_UNACKED"]
+    imu = [e for e in active if e.alarm_id == "imu.fault"]
+    # 0.2 s stuck run + 0.2 s on-delay, checked on the 0.5 s condition grid (measured 50.5 s)
+    assert imu and 50.0 < imu[0].t_s <= 50.0 + 0.2 + 0.2 + 0.5
+    assert imu[0].value == 2.0  # GyroFault.STUCK
+    assert not any(e.alarm_id == "angle_primary.fault" for e in active)
+    fused = m.fused_angle()
+    assert fused["primary_status"] == "ok"
+    assert fused["gyro_status"] == "failed" and fused["gyro_fault"] == "stuck"
+    assert fused["gyro_units"] == ["front"]
+    assert "gyro" not in fused["trusted_sources"]
+    assert alarm_class("imu.fault") == "sensor"
