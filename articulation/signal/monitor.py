@@ -822,6 +822,14 @@ class VehicleMonitor:
                       "failed": "action"}.get(fused["primary_status"], "unknown"),
             "event_state": None, "failure_modes": {}, "indicators": [],
             "fault": fused.get("primary_fault")}
+        # the fusion's verdict on the yaw-rate gyros (isolated to a unit where it can tell,
+        # else both units are suspect) joins each IMU's own dropout/stuck checks
+        gyro_state = {"recovering": "warning", "failed": "action"}.get(fused["gyro_status"])
+        if gyro_state is not None:
+            for unit in fused["gyro_units"] or ["front", "rear"]:
+                comp = comps.get(f"imu_{unit}")
+                if comp is not None and comp["state"] == "ok":
+                    comp["state"], comp["fault"] = gyro_state, fused["gyro_fault"]
         return {"vehicle_id": self.vehicle_id, "t_s": _num(self._t_end_s),
                 "components": comps, "emergency": self.emergency}
 

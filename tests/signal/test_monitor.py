@@ -135,8 +135,12 @@ def test_sensor_dropout_and_stuck_output_are_diagnosed_per_sensor():
     assert set(raised) == {"imu_rear.signal_fault", "acc_mount_left_eye.signal_fault",
                            "imu.fault"}
     comps = m.health()["components"]
-    # both recovered in the last batch (the accelerometer moves again from 8 s on)
-    assert comps["acc_mount_left_eye"]["state"] == comps["imu_rear"]["state"] == "ok"
+    # both recovered in the last batch (the accelerometer moves again from 8 s on) as far as
+    # their own checks go; the fusion still re-admits the gyro path (a 10 s dwell), and a
+    # dropout of the pair is not isolated to a unit, so both IMUs read "warning" until then
+    assert comps["acc_mount_left_eye"]["state"] == "ok"
+    assert m.fused_angle()["gyro_status"] == "recovering"
+    assert comps["imu_rear"]["state"] == comps["imu_front"]["state"] == "warning"
     returned = {e.alarm_id for e in m.alarms.journal if e.to_state == "RETURNED_UNACKED"}
     assert {"imu_rear.signal_fault", "acc_mount_left_eye.signal_fault"} <= returned
     assert comps["acc_bearing_front"]["state"] == "ok"
@@ -261,3 +265,7 @@ def test_stuck_gyro_raises_the_imu_alarm_and_not_the_primary_alarm():
     assert fused["gyro_units"] == ["front"]
     assert "gyro" not in fused["trusted_sources"]
     assert alarm_class("imu.fault") == "sensor"
+    # the health view names the isolated unit; the other IMU stays ok
+    comps = m.health()["components"]
+    assert comps["imu_front"]["state"] == "action" and comps["imu_front"]["fault"] == "stuck"
+    assert comps["imu_rear"]["state"] == "ok"
