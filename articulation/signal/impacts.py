@@ -26,6 +26,18 @@ white and Gaussian, as the floor):
   -``reversal_pa`` inside the window. Lost motion can only knock while the load changes sign,
   so only such windows say anything about it.
 
+For a member with two axes whose play is radial (the slewing bearing: a clearance circle, not
+a gap along one axis, docs/joint-mechanics.md section 2) the knock of a crossing shows in
+whichever axis the load reverses along, so :func:`pooled_jerk_kurtosis` pools the differences
+of all axes into one kurtosis per window (each axis centred on its own mean): 3 for Gaussian
+axes of equal variance. The bearing's modal response is strong (its relative acceleration is
+0.3-0.6 m/s^2 RMS at its 15 Hz mode, docs/joint-mechanics.md section 3), so the monitor takes
+the *second* difference there (+40 dB/decade): it leaves the knocks' broadband content over a
+floor of the sensor noise, where the first difference still carries the mode. Its load
+reversal is that of the lateral pin force, which the damper pressure differences follow
+(correlation 0.98 between the left damper's dp and the pin force F1 y, both low-passed at
+2 Hz, on a simulated city route; docs/monitor.md).
+
 Windows lie on the vehicle-clock grid, so a stream cut anywhere gives the same windows
 (chunk invariance); :class:`ImpactIndicator` carries the partial window and is checkpointable
 with plain arrays (:meth:`ImpactIndicator.state_dict`).
@@ -111,6 +123,59 @@ def _count_of(d: np.ndarray, fs_hz: float, params: ImpactParams) -> np.ndarray:
     first[1:] = (rows[1:] != rows[:-1]) | (pos[1:] - pos[:-1] > r)
     counts = np.bincount(rows[first], minlength=over.shape[0] * over.shape[1])
     return counts.reshape(over.shape[:2])
+
+
+def _pooled_kurtosis_of(a: np.ndarray, order: int = 1) -> np.ndarray:
+    """Kurtosis of the ``order``-th differences of all channels pooled, ``a`` the windows
+    (m, n_win, n_channels)."""
+    if order == 2:  # the monitor's case, without np.diff's general path
+        d = a[:, 2:] - 2.0 * a[:, 1:-1] + a[:, :-2]
+    else:
+        d = np.diff(a, n=order, axis=1)
+    d = d - d.mean(axis=1, keepdims=True)
+    d2 = (d * d).reshape(d.shape[0], -1)
+    m2 = d2.mean(axis=1)
+    m4 = np.einsum("ij,ij->i", d2, d2) / d2.shape[1]
+    out = np.full(m2.shape, np.nan)
+    np.divide(m4, m2 * m2, out=out, where=m2 > 0.0)
+    return out
+
+
+def _check_order(order) -> int:
+    if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 1:
+        raise ParameterError(f"difference order must be an int >= 1, was {order!r}")
+    return int(order)
+
+
+def pooled_jerk_kurtosis(rel_acc_mps2, order: int = 1) -> np.ndarray:
+    """Kurtosis m4 / m2^2 of the differences of all channels pooled, per window.
+
+    Each channel's differences (of ``order``: 1 the first difference, the jerk times the
+    sample interval; 2 the second) are centred on their own window mean; m2 and m4 are then the
+    means of d^2 and d^4 over every channel and sample of the window. For the two axes of a
+    member with radial play (the bearing) this is one impact statistic whatever the direction
+    of the knock; it is 3 for Gaussian channels of equal variance (more when their variances
+    differ, the kurtosis of a Gaussian scale mixture).
+
+    Parameters
+    ----------
+    rel_acc_mps2 : array_like, shape (m, n_win, n_channels)
+        Relative acceleration a_B - a_A of m windows, m/s^2 (for the bearing: x and y in the
+        rear unit's frame).
+    order : int, optional
+        Difference order, >= 1 (default 1); the window must hold more than ``order + 1``
+        samples.
+
+    Returns
+    -------
+    numpy.ndarray, shape (m,)
+        Dimensionless; NaN where every difference of the window is equal.
+    """
+    order = _check_order(order)
+    a = _windows(rel_acc_mps2, "rel_acc_mps2")
+    if a.shape[1] < order + 2:
+        raise DimensionError(f"windows of {a.shape[1]} samples are too short for order {order}")
+    return _pooled_kurtosis_of(a, order)
 
 
 def jerk_kurtosis(rel_acc_mps2) -> np.ndarray:
@@ -200,10 +265,24 @@ class ImpactIndicator:
     fs_hz : float
         Sample rate of the relative acceleration and of the load, Hz.
     params : ImpactParams, optional
+    pooled : bool, optional
+        Also report :func:`pooled_jerk_kurtosis` over all channels (key ``pooled_kurtosis``,
+        shape (m,)): the channels are the axes of one member (the bearing's x and y).
+    pooled_order : int, optional
+        Difference order of the pooled kurtosis (default 1).
+    per_channel : bool, optional
+        Compute the per-channel kurtosis and impact count (default True); False (only with
+        ``pooled``) leaves out the keys ``kurtosis`` and ``impacts`` and their cost.
     """
 
-    def __init__(self, n_channels: int, fs_hz: float, params: ImpactParams | None = None):
+    def __init__(self, n_channels: int, fs_hz: float, params: ImpactParams | None = None,
+                 pooled: bool = False, pooled_order: int = 1, per_channel: bool = True):
         self.params = params or ImpactParams()
+        self.pooled = bool(pooled)
+        self.pooled_order = _check_order(pooled_order)
+        self.per_channel = bool(per_channel)
+        if not (self.pooled or self.per_channel):
+            raise ParameterError("ImpactIndicator needs per_channel or pooled statistics")
         self.n_channels = int(n_channels)
         if self.n_channels < 1:
             raise ParameterError(f"n_channels must be >= 1, was {n_channels!r}")
@@ -238,6 +317,8 @@ class ImpactIndicator:
             int (m, n_channels), ``reversal`` bool (m, n_channels) and ``complete`` bool
             (m, n_channels: every sample of the window valid) of the windows completed.
             A gap in k restarts the window (samples of the interrupted window are discarded).
+            With ``pooled``: also ``pooled_kurtosis`` (m,); without ``per_channel`` no
+            ``kurtosis`` and ``impacts``.
         """
         c = self.n_channels
         a = np.asarray(rel_acc_mps2, dtype=float)
@@ -263,20 +344,29 @@ class ImpactIndicator:
         acc, ld, ok = done[..., :c], done[..., c:2 * c], done[..., 2 * c:] > 0.5
         if m == 0:
             z = np.zeros((0, c))
-            return {"t_s": t_end, "kurtosis": z, "impacts": z.astype(int),
-                    "reversal": z.astype(bool), "complete": z.astype(bool)}
+            out = {"t_s": t_end, "kurtosis": z, "impacts": z.astype(int),
+                   "reversal": z.astype(bool), "complete": z.astype(bool)}
+            if self.pooled:
+                out["pooled_kurtosis"] = np.zeros(0)
+            if not self.per_channel:
+                del out["kurtosis"], out["impacts"]
+            return out
         complete = ok.all(axis=1)
         if not complete.all():
             # invalid samples hold whatever the source sent: zero them so no NaN reaches the
             # statistics (their windows are marked incomplete anyway)
             acc = np.where(ok, acc, 0.0)
             ld = np.where(ok, ld, 0.0)
-        d = _differences(acc)
         rev = (ld.max(axis=1) >= self.params.reversal_pa) & \
             (ld.min(axis=1) <= -self.params.reversal_pa)  # load_reversal, inputs checked
-        return {"t_s": t_end, "kurtosis": _kurtosis_of(d),
-                "impacts": _count_of(d, self.fs_hz, self.params),
-                "reversal": rev, "complete": complete}
+        out = {"t_s": t_end, "reversal": rev, "complete": complete}
+        if self.per_channel:
+            d = _differences(acc)
+            out["kurtosis"] = _kurtosis_of(d)
+            out["impacts"] = _count_of(d, self.fs_hz, self.params)
+        if self.pooled:
+            out["pooled_kurtosis"] = _pooled_kurtosis_of(acc, self.pooled_order)
+        return out
 
     def state_dict(self) -> dict:
         """The partial window and its grid position as plain data."""

@@ -67,6 +67,11 @@ MEMBERS = ("bearing", "metalastik_left", "metalastik_right", "mount_left", "moun
 #: Members with the impact indicator (lost motion knocks at load reversals,
 #: :mod:`~articulation.signal.impacts`), with the damper whose pressure difference is their load.
 IMPACT_MEMBERS = {"mount_left": "left", "mount_right": "right"}
+#: Member whose radial play is watched by the pooled impact indicator of its two axes, and the
+#: dampers whose pressure differences mark its load reversals (the lateral pin force follows
+#: the damper forces; a reversal of either counts).
+PLAY_MEMBER = "bearing"
+PLAY_DAMPERS = ("left", "right")
 BAND_NOISE_FLOOR_M = 1e-7  # band displacement of the sensor noise alone, about 0.1 um
 CONDITION_PERIOD_S = 0.5  # sensor-status conditions on a fixed grid (plus every change)
 HISTORY_LEN = 1024  # indicator samples kept in memory per indicator for quick queries
@@ -83,6 +88,20 @@ def _default_impact_limits() -> dict[str, hl.FailureModeLimits]:
         direction=hl.Direction.RISING, stop=hl.LevelLimit(factor=6.0),
         action=hl.LevelLimit(factor=4.0), warning=hl.LevelLimit(factor=2.0), cap=18.0)
         for m in IMPACT_MEMBERS}
+
+
+def _default_play_limits() -> hl.FailureModeLimits:
+    """Limits of the bearing's play indicator (median pooled kurtosis of the second
+    difference of its x and y relative accelerations in 0.5 s load-reversal windows,
+    :mod:`~articulation.signal.impacts`): warning 3x, action 8x, stop 24x the taught-in
+    baseline, capped at 90. Measured on simulated 600 s city routes, seeds 2-4
+    (docs/monitor.md): new 3.2-4.4 (a 25-window median of a healthy route up to 1.9x its
+    route median); worn/new 5.0-9.2 at the warning play (0.5 mm), 9.2-14.4 at the action
+    play (1 mm), 29 at the stop play (2 mm). The indicator sees play from 0.5 mm on; it
+    grades 1 mm from 2 mm only weakly (a 25-window median of 1 mm of play reaches 60)."""
+    return hl.FailureModeLimits(
+        direction=hl.Direction.RISING, stop=hl.LevelLimit(factor=24.0),
+        action=hl.LevelLimit(factor=8.0), warning=hl.LevelLimit(factor=3.0), cap=90.0)
 
 
 def _default_limits() -> dict[str, hl.FailureModeLimits]:
@@ -153,6 +172,16 @@ class MonitorConfig:
     impact_baseline: hl.BaselinePolicy = field(default_factory=lambda: hl.BaselinePolicy(
         n_samples=20, duration_s=3600.0, min_samples=10))
     impact_limits: dict = field(default_factory=_default_impact_limits)
+    #: Play indicator of the bearing (:func:`~articulation.signal.impacts.pooled_jerk_kurtosis`
+    #: of the second difference, x and y pooled): 0.5 s windows (the knock of a crossing is
+    #: brief; a shorter window dilutes it less), reversal of either damper's pressure
+    #: difference through +-2 bar; median of the last 25 valid windows (from 10 on); the
+    #: impact indicator's teach-in; its own limits.
+    play_impacts: ImpactParams = field(default_factory=lambda: ImpactParams(window_s=0.5))
+    play_difference_order: int = 2
+    play_smoothing_windows: int = 25
+    play_smoothing_min: int = 10
+    play_limits: hl.FailureModeLimits = field(default_factory=_default_play_limits)
 
 
 def _wear_indicator(member: str) -> str:
@@ -169,6 +198,14 @@ def _impact_indicator(member: str) -> str:
 
 def _impact_failure_mode(member: str) -> str:
     return f"{member}.lost_motion"
+
+
+def _play_indicator(member: str) -> str:
+    return f"{member}.impact_kurtosis"
+
+
+def _play_failure_mode(member: str) -> str:
+    return f"{member}.play"
 
 
 class VehicleMonitor:
@@ -201,6 +238,14 @@ class VehicleMonitor:
                                 for fs, pairs in self._pairs.items()}
         self._impact_members = {fs: ms for fs, ms in self._impact_members.items() if ms}
         self._impacts = self._new_impact_estimators()
+        # the bearing's two axes on one clock: the play indicator's columns (x, y)
+        self._play_fs, self._play_cols = None, []
+        for fs, pairs in self._pairs.items():
+            cols = [j for j, p in enumerate(pairs) if p.member == PLAY_MEMBER]
+            if len(cols) == 2:
+                self._play_fs, self._play_cols = fs, cols
+        self._play = self._new_play_estimator()
+        play = [PLAY_MEMBER] if self._play is not None else []
         self._fusion = AngleFusion(self.config.fusion)
         self._valves = ValveMonitor(self.config.valves)
         # every sensor but the primary angle sensor (the fusion diagnoses it in depth)
@@ -217,15 +262,19 @@ class VehicleMonitor:
         impact_members = [m for ms in self._impact_members.values() for m in ms]
         specs = [hl.IndicatorSpec(_wear_indicator(m), m, "m") for m in MEMBERS]
         specs += [hl.IndicatorSpec(_impact_indicator(m), m, "1") for m in impact_members]
+        specs += [hl.IndicatorSpec(_play_indicator(m), m, "1") for m in play]
         modes = [hl.FailureMode(_failure_mode(m), m, _wear_indicator(m), self.config.limits[m])
                  for m in MEMBERS]
         modes += [hl.FailureMode(_impact_failure_mode(m), m, _impact_indicator(m),
                                  self.config.impact_limits[m]) for m in impact_members]
+        modes += [hl.FailureMode(_play_failure_mode(m), m, _play_indicator(m),
+                                 self.config.play_limits) for m in play]
         #: failure mode -> the indicator it watches (trends restore with its baseline)
         self._indicator_of = {f.name: f.indicator for f in modes}
         self._health = hl.HealthMonitor(
             specs, modes, self.config.baseline,
-            {_impact_indicator(m): self.config.impact_baseline for m in impact_members})
+            {_impact_indicator(m): self.config.impact_baseline
+             for m in [*impact_members, *play]})
         self._alarms = al.AlarmEngine(self._alarm_policies())
         self._trends: dict[str, TrendTracker] = {}
         self._last_trend: dict[str, dict] = {}
@@ -235,6 +284,7 @@ class VehicleMonitor:
         self._history: dict[str, list] = {s.name: [] for s in specs}
         self._smooth: dict[str, list[float]] = {m: [] for m in MEMBERS}
         self._smooth.update({_impact_indicator(m): [] for m in impact_members})
+        self._smooth.update({_play_indicator(m): [] for m in play})
         self._last_angle_rad = 0.0  # hold value for rotating the bearing's front side
         self._last_speed_mps = math.nan
         self._last_status = (int(PrimaryStatus.OK), int(PrimaryFault.NONE))
@@ -251,11 +301,20 @@ class VehicleMonitor:
         return {fs: ImpactIndicator(len(ms), fs, self.config.impacts)
                 for fs, ms in self._impact_members.items()}
 
+    def _new_play_estimator(self) -> ImpactIndicator | None:
+        if self._play_fs is None:
+            return None
+        return ImpactIndicator(2, self._play_fs, self.config.play_impacts, pooled=True,
+                               pooled_order=self.config.play_difference_order,
+                               per_channel=False)
+
     def _alarm_policies(self) -> dict[str, al.AlarmPolicy]:
         c = self.config
         pol = {}
         fms = [_failure_mode(m) for m in MEMBERS]
         fms += [_impact_failure_mode(m) for ms in self._impact_members.values() for m in ms]
+        if self._play is not None:
+            fms.append(_play_failure_mode(PLAY_MEMBER))
         for fm in fms:
             for level in hl.LEVELS:
                 pol[f"{fm}.{level}"] = al.AlarmPolicy(
@@ -338,6 +397,7 @@ class VehicleMonitor:
         self._band = {fs: BandDisplacement(est.f_nominal_hz, fs, self.config.band_window_s)
                       for fs, est in self._band.items()}
         self._impacts = self._new_impact_estimators()
+        self._play = self._new_play_estimator()
         self._fused_last = {}
         self._last_status = (int(PrimaryStatus.OK), int(PrimaryFault.NONE))
 
@@ -483,6 +543,8 @@ class VehicleMonitor:
                     self._assess(member, t_band, smooth, smooth_ok)
             if fs in self._impacts:
                 indicators += self._run_impacts(batch, fs, k0, b - a, speed)
+            if fs == self._play_fs:
+                indicators += self._run_play(batch, fs, k0, b - a, speed)
             win = est.process(a, b)
             if win.n_windows:
                 for member, cols in per_member.items():
@@ -556,6 +618,68 @@ class VehicleMonitor:
             if smooth_ok.any():
                 self._assess(m, t[smooth_ok], smooth[smooth_ok], smooth_ok[smooth_ok],
                              name, _impact_failure_mode(m))
+        return indicators
+
+    def _run_play(self, batch: Batch, fs: float, k0: int, rel_acc: np.ndarray,
+                  speed) -> list[dict]:
+        """Play indicator of the bearing (:func:`impacts.pooled_jerk_kurtosis`): per window
+        the kurtosis of the second difference of its x and y relative accelerations (rear
+        frame) pooled, valid in
+        windows where either damper's pressure difference passes through +-reversal_pa (the
+        lateral pin force reverses with the damper forces, and only a reversal makes the ring
+        cross its clearance and knock), inside the speed band with no sample missing; smoothed
+        and assessed like the mounts' impact indicator."""
+        pairs = self._pairs[fs]
+        n = rel_acc.shape[0]
+        acc = rel_acc[:, self._play_cols]
+        load = np.zeros((n, 2))
+        ok = np.ones(n, bool)
+        for j in self._play_cols:
+            for blk in (batch.blocks[pairs[j].channel_a.id], batch.blocks[pairs[j].channel_b.id]):
+                if blk.valid is not None:
+                    ok &= blk.valid
+        have_load = np.zeros(2, bool)
+        for j, side in enumerate(PLAY_DAMPERS):
+            p1 = batch.blocks.get(f"pressure.{side}.chamber1")
+            p2 = batch.blocks.get(f"pressure.{side}.chamber2")
+            if (p1 is None or p2 is None
+                    or self.layout.channel(f"pressure.{side}.chamber1").rate_hz != fs
+                    or not (p1.k0 == p2.k0 == k0 and p1.values.size == p2.values.size == n)):
+                continue
+            good = np.ones(n, bool)
+            for blk in (p1, p2):
+                if blk.valid is not None:
+                    good &= blk.valid
+            # a lost pressure sample cannot fake a reversal: it reads as zero load
+            load[:, j] = np.where(good, p2.values - p1.values, 0.0)
+            have_load[j] = True
+        if not have_load.any():
+            ok[:] = False  # no load on this clock: no window can be judged
+        both = np.column_stack([ok, ok])
+        out = self._play.process(k0, acc, load, both)
+        t = out["t_s"]
+        if not t.size:
+            return []
+        v_at = self._speed_at(t, speed, advance=False)
+        in_speed = self.config.window.mask(v_at, np.full(t.size, np.inf))
+        kurt = out["pooled_kurtosis"]
+        valid = (out["complete"][:, 0] & out["reversal"].any(axis=1) & in_speed
+                 & np.isfinite(kurt))
+        m = PLAY_MEMBER
+        name = _play_indicator(m)
+        smooth, smooth_ok = self._rolling_median(
+            name, kurt, valid, self.config.play_smoothing_windows,
+            self.config.play_smoothing_min)
+        indicators = [
+            {"name": name, "unit": "1", "t_s": t, "values": smooth, "valid": smooth_ok},
+            # no impact count: the first difference that counts them is dominated by the
+            # bearing's modal response, and the count does not separate play (0.4 against 0.4
+            # per window at 0.5 mm)
+            {"name": f"{m}.window_impact_kurtosis", "unit": "1", "t_s": t, "values": kurt,
+             "valid": valid}]
+        if smooth_ok.any():
+            self._assess(m, t[smooth_ok], smooth[smooth_ok], smooth_ok[smooth_ok],
+                         name, _play_failure_mode(m))
         return indicators
 
     def _run_valves(self, batch: Batch, series: dict) -> list[dict]:
@@ -773,6 +897,9 @@ class VehicleMonitor:
             if m in impact_members:
                 entries.append((_impact_failure_mode(m), _impact_indicator(m), "1",
                                 self.config.impact_limits[m]))
+            if m == PLAY_MEMBER and self._play is not None:
+                entries.append((_play_failure_mode(m), _play_indicator(m), "1",
+                                self.config.play_limits))
             fmodes, inds, states = {}, [], []
             for fm, name, unit, limits in entries:
                 st, ind = self._failure_mode_health(fm, name, unit, limits)
@@ -872,6 +999,7 @@ class VehicleMonitor:
             "displacement": {repr(fs): est.state_dict() for fs, est in self._disp.items()},
             "band": {repr(fs): est.state_dict() for fs, est in self._band.items()},
             "impacts": {repr(fs): est.state_dict() for fs, est in self._impacts.items()},
+            "play": None if self._play is None else self._play.state_dict(),
             "health": self._health.state_dict(),
             "alarms": self._alarms.state_dict(),
             "trends": {k: v.state_dict() for k, v in self._trends.items()},
@@ -911,6 +1039,8 @@ class VehicleMonitor:
             est.load_state_dict(state["band"][repr(fs)])
         for fs, est in m._impacts.items():
             est.load_state_dict(state["impacts"][repr(fs)])
+        if m._play is not None and state.get("play") is not None:
+            m._play.load_state_dict(state["play"])
         m._health.load_state_dict(state["health"])
         m._alarms.load_state_dict(state["alarms"])
         for k, d in state["trends"].items():

@@ -14,6 +14,7 @@ from articulation.signal.impacts import (
     impact_train_kurtosis,
     jerk_kurtosis,
     load_reversal,
+    pooled_jerk_kurtosis,
 )
 
 FS = 1000.0
@@ -120,17 +121,17 @@ def _stream(n, seed=7):
     return acc, load, valid
 
 
-def _feed(cuts, k0=3, restore_at=None):
+def _feed(cuts, k0=3, restore_at=None, **kw):
     acc, load, valid = _stream(4200)
     edges = [0, *sorted(cuts), acc.shape[0]]
-    ind = ImpactIndicator(2, FS)
+    ind = ImpactIndicator(2, FS, **kw)
     parts = []
     for i, (a, b) in enumerate(zip(edges, edges[1:], strict=False)):
         parts.append(ind.process(k0 + a, acc[a:b], load[a:b], valid[a:b]))
         if restore_at == i:
             saved = {k: (v.copy() if isinstance(v, np.ndarray) else v)
                      for k, v in ind.state_dict().items()}
-            ind = ImpactIndicator(2, FS)
+            ind = ImpactIndicator(2, FS, **kw)
             ind.load_state_dict(saved)
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
@@ -164,7 +165,94 @@ def test_a_gap_restarts_on_the_next_window_boundary():
     np.testing.assert_array_equal(after["kurtosis"], jerk_kurtosis(acc[None, 3000:4000]))
 
 
+# -- pooled kurtosis of a member's axes (the bearing's play) ---------------------------------
+
+def test_pooled_kurtosis_is_the_fourth_moment_ratio_of_all_axes_differences_together():
+    rng = np.random.default_rng(11)
+    a = np.cumsum(rng.standard_t(5, (6, 500, 2)), axis=1) * [1.0, 3.0]
+    for order in (1, 2):
+        d = np.diff(a, n=order, axis=1)
+        d = d - d.mean(axis=1, keepdims=True)  # each axis about its own mean
+        ref = stats.kurtosis(d.reshape(6, -1), axis=1, fisher=False, bias=True)
+        # pooled about zero = about the common mean, which is zero after per-axis centring
+        np.testing.assert_allclose(pooled_jerk_kurtosis(a, order), ref, rtol=1e-10)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_pooled_gaussian_axes_read_three_or_the_scale_mixture_value(order):
+    rng = np.random.default_rng(12)
+    m, n = 300, 1000
+    d = rng.normal(0.0, 1.0, (m, n, 2))
+    a = np.cumsum(d, axis=1)
+    if order == 2:
+        a = np.cumsum(a, axis=1)  # second differences exactly Gaussian
+    k = pooled_jerk_kurtosis(a, order)
+    # 2 (n - order) pooled Gaussian values: sd sqrt(24 / 2n) = 0.11; mean of 300 windows
+    # within 4 standard errors (0.025)
+    assert abs(k.mean() - 3.0) < 0.025
+    np.testing.assert_allclose(pooled_jerk_kurtosis(7.0 * a, order), k, rtol=1e-9)
+    # axes of different level: the kurtosis of an equal mixture of two Gaussians,
+    # 3 (s1^4 + s2^4) / 2 / ((s1^2 + s2^2) / 2)^2 = 3 * 41 / 25 for s = 1, 3
+    k13 = pooled_jerk_kurtosis(a * [1.0, 3.0], order)
+    assert abs(k13.mean() - 3.0 * 41.0 / 25.0) < 0.06
+
+
+def test_second_difference_sees_knocks_under_a_strong_mode_that_the_first_does_not():
+    """The bearing's case: a 15 Hz modal response of 0.5 m/s^2 dominates the first
+    difference (x and y in quadrature: their pooled squares are constant, kurtosis 1), while
+    single-sample knocks of 0.05 m/s^2 stand out of the second difference, whose floor is the
+    2 mm/s^2 sensor noise."""
+    rng = np.random.default_rng(13)
+    m, n = 40, 500
+    t = np.arange(n) / FS
+    phase = rng.uniform(0, 2 * np.pi, (m, 1))
+    w = 2 * np.pi * 15.0 * t + phase
+    a = np.stack([0.5 * np.sin(w), 0.5 * np.cos(w)], axis=-1) + rng.normal(0, 0.002, (m, n, 2))
+    a[:, 60::110, 0] += 0.05  # 4 knocks per 0.5 s window
+    k1, k2 = pooled_jerk_kurtosis(a, 1), pooled_jerk_kurtosis(a, 2)
+    assert np.median(k1) < 3.0, np.median(k1)
+    assert np.median(k2) > 10.0, np.median(k2)
+    # without the knocks the second difference is near Gaussian (the mode's residue is small)
+    a[:, 60::110, 0] -= 0.05
+    assert np.median(pooled_jerk_kurtosis(a, 2)) < 3.6
+
+
+WHOLE_POOLED = _feed([], pooled=True, pooled_order=2)
+
+
+def test_pooled_output_adds_to_the_per_channel_outputs_without_changing_them():
+    for k, v in WHOLE.items():
+        np.testing.assert_array_equal(WHOLE_POOLED[k], v, err_msg=k)
+    acc, _, valid = _stream(4200)
+    # windows [1, 2), [2, 3), [3, 4) of samples on grid 3 ...; samples invalid are zeroed
+    acc = np.where(valid, acc, 0.0)
+    wins = np.stack([acc[1000 * j - 3:1000 * (j + 1) - 3] for j in (1, 2, 3)])
+    np.testing.assert_allclose(WHOLE_POOLED["pooled_kurtosis"], pooled_jerk_kurtosis(wins, 2),
+                               rtol=1e-12)
+    only = _feed([1234], pooled=True, pooled_order=2, per_channel=False)
+    assert "kurtosis" not in only and "impacts" not in only
+    for k, v in only.items():
+        np.testing.assert_array_equal(v, WHOLE_POOLED[k], err_msg=k)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(1, 4199), max_size=6, unique=True), st.integers(0, 6))
+def test_pooled_chunk_invariance_and_checkpoint(cuts, restore_at):
+    out = _feed(cuts, restore_at=restore_at, pooled=True, pooled_order=2)
+    for k, v in WHOLE_POOLED.items():
+        np.testing.assert_array_equal(out[k], v, err_msg=k)
+
+
 def test_bad_input_is_refused():
+    for order in (0, 1.5, True):
+        with pytest.raises(ParameterError, match="order"):
+            pooled_jerk_kurtosis(np.zeros((1, 10, 2)), order)
+        with pytest.raises(ParameterError, match="order"):
+            ImpactIndicator(2, FS, pooled=True, pooled_order=order)
+    with pytest.raises(ParameterError, match="per_channel or pooled"):
+        ImpactIndicator(2, FS, per_channel=False)
+    with pytest.raises(DimensionError, match="too short"):
+        pooled_jerk_kurtosis(np.zeros((1, 3, 2)), 2)
     with pytest.raises(ParameterError, match="window_s"):
         ImpactIndicator(1, 10.0)
     with pytest.raises(ParameterError, match="reversal_pa"):

@@ -1,5 +1,7 @@
 """The monitor on the project's simulated streams, scored against the simulator's truth."""
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -117,10 +119,16 @@ def _valid_windows(updates, name):
     return v[ok]
 
 
+@functools.cache
+def _healthy_300(seed):
+    """Indicator updates of a healthy 300 s city route (shared by the impact tests)."""
+    return _run(route_s=300.0, seed=seed)[2]
+
+
 def test_worn_mount_reads_above_the_healthy_spread():
     """Jerk kurtosis of the load-reversal windows (median over a 300 s route): healthy mounts
     of two routes against the left mount with 1 mm of lost motion on the first route."""
-    healthy = [_run(route_s=300.0, seed=3)[2], _run(route_s=300.0, seed=4)[2]]
+    healthy = [_healthy_300(3), _healthy_300(4)]
     _, _, worn = _run(route_s=300.0, seed=3,
                       faults=[parse_fault("mount_wear:mount_left=1mm@0s")])
     spread = []
@@ -159,3 +167,50 @@ def test_lost_motion_at_the_action_limit_is_flagged_after_a_healthy_teach_in():
     assert not any(a.startswith("mount_right") for a in raised), raised
     lm = mon.health()["components"]["mount_left"]["failure_modes"]["mount_left.lost_motion"]
     assert lm["state"] in ("action", "stop")
+
+
+def test_bearing_play_at_the_warning_limit_reads_above_the_healthy_spread():
+    """Pooled kurtosis of the second difference of the bearing's x and y relative
+    accelerations in 0.5 s windows where a damper's pressure difference reverses (the lateral
+    pin force reverses with it): healthy bearings of two routes against 0.5 mm of play (the
+    warning limit of the layout) on the first route."""
+    healthy = [_healthy_300(3), _healthy_300(4)]
+    _, _, worn = _run(route_s=300.0, seed=3,
+                      faults=[parse_fault("bearing_play:bearing=0.5mm@0s")])
+    spread = []
+    for updates in healthy:
+        k = _valid_windows(updates, "bearing.window_impact_kurtosis")
+        assert k.size >= 10, k.size  # load reversals happen in city driving
+        spread.append(np.median(k))
+    # near Gaussian, a little above 3: the new bearing's 0.05 mm play rattles (measured
+    # 3.2-4.4 on 600 s routes)
+    assert 2.8 < min(spread) and max(spread) < 5.5, spread
+    k_worn = np.median(_valid_windows(worn, "bearing.window_impact_kurtosis"))
+    assert k_worn > 3.0 * max(spread), (k_worn, spread)
+    # the mounts are not blamed for the bearing's knocks
+    for m in ("mount_left", "mount_right"):
+        k_m = np.median(_valid_windows(worn, f"{m}.window_impact_kurtosis"))
+        assert k_m < 4.0, (m, k_m)
+
+
+@pytest.mark.slow
+def test_bearing_play_at_the_action_limit_is_flagged_after_a_healthy_teach_in():
+    """20 min of city driving, 1 mm of play in the bearing from 10 min on (the action limit of
+    the layout): the play indicator's baseline is taught in on the healthy part, its action
+    alarm follows within the worn 10 minutes, nothing is raised before the onset and no mount
+    is blamed."""
+    onset = 600.0
+    st, mon, _ = _run(route_s=1200.0, seed=3,
+                      faults=[parse_fault(f"bearing_play:bearing=1mm@{onset:g}s")])
+    base = mon._health.baseline("bearing.impact_kurtosis")
+    assert base is not None and base.t_learnt_s < onset
+    assert 2.8 < base.centre < 5.5, base
+    raised = {}
+    for e in mon.alarms.journal:
+        if e.to_state == "ACTIVE_UNACKED":
+            raised.setdefault(e.alarm_id, e.t_s)
+    assert all(t >= onset for t in raised.values()), raised
+    assert onset < raised["bearing.play.action"] < onset + 600.0, raised
+    assert not any(a.startswith("mount_") for a in raised), raised
+    fm = mon.health()["components"]["bearing"]["failure_modes"]["bearing.play"]
+    assert fm["state"] in ("action", "stop")
