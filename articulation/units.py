@@ -5,7 +5,8 @@ Conversions happen here and at the boundaries (CLI, files, API); nowhere else.
 
 import math
 
-#: Gravitational acceleration used by the paper's static loads (vehicle-model spec section 3.2), m/s².
+#: Gravitational acceleration used by the paper's static loads (vehicle-model spec section 3.2),
+#: m/s².
 GRAVITY_MPS2 = 9.81
 
 DEG_PER_RAD = 180.0 / math.pi

@@ -1237,6 +1237,23 @@ def _on_gyro(t_s, w1, w2, z, y, s, p, sf, si, ring_rej, log_f, log_i, cursor):
 
 
 @njit(cache=True)
+def _delayed_angle_moments(p, sf):
+    """Mean (rad) and variance (rad^2) of the switch's angle gamma(t - tau_a) from the state:
+    h x and h P h^T with h = (1, -tau_a, tau_a^2 / 2) over (angle, rate, acceleration), the
+    Taylor series of the module docstring."""
+    tau = p[_P_TAU_ALIGN]
+    h0, h1, h2 = 1.0, -tau, 0.5 * tau * tau
+    mean = h0 * sf[_S_X + X_ANGLE] + h1 * sf[_S_X + X_RATE] + h2 * sf[_S_X + X_ACCEL]
+    var = 0.0
+    for i in range(3):
+        hi = h0 if i == 0 else (h1 if i == 1 else h2)
+        for j in range(3):
+            hj = h0 if j == 0 else (h1 if j == 1 else h2)
+            var += hi * hj * sf[_S_P + N_X * i + j]
+    return mean, var
+
+
+@njit(cache=True)
 def _alignment_measurement(p, sf):
     """Value (rad) and variance (rad^2) of the angle at an alignment event (edge-triggered).
 
@@ -1252,15 +1269,7 @@ def _alignment_measurement(p, sf):
     rate = sf[_S_X + X_RATE]
     if abs(rate) > 3.0 * np.sqrt(sf[_PI_RR]):
         return -half if rate > 0.0 else half, r
-    tau = p[_P_TAU_ALIGN]
-    h0, h1, h2 = 1.0, -tau, 0.5 * tau * tau
-    angle = h0 * sf[_S_X + X_ANGLE] + h1 * sf[_S_X + X_RATE] + h2 * sf[_S_X + X_ACCEL]
-    var = 0.0
-    for i in range(3):
-        hi = h0 if i == 0 else (h1 if i == 1 else h2)
-        for j in range(3):
-            hj = h0 if j == 0 else (h1 if j == 1 else h2)
-            var += hi * hj * sf[_S_P + N_X * i + j]
+    angle, var = _delayed_angle_moments(p, sf)
     if abs(angle) > 3.0 * np.sqrt(var):
         return half if angle > 0.0 else -half, r
     return 0.0, r + half * half
@@ -1400,15 +1409,7 @@ def _alignment_on_terms(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
             t_s, 0.0, p[_P_R_ALIGN], bound, abs(zc) - bound, p, sf, si, ring_rej, log_f, log_i,
             cursor,
         )
-    tau = p[_P_TAU_ALIGN]
-    h0, h1, h2 = 1.0, -tau, 0.5 * tau * tau
-    m = h0 * sf[_S_X + X_ANGLE] + h1 * sf[_S_X + X_RATE] + h2 * sf[_S_X + X_ACCEL]
-    s2 = 0.0
-    for i in range(3):
-        hi = h0 if i == 0 else (h1 if i == 1 else h2)
-        for j in range(3):
-            hj = h0 if j == 0 else (h1 if j == 1 else h2)
-            s2 += hi * hj * sf[_S_P + N_X * i + j]
+    m, s2 = _delayed_angle_moments(p, sf)
     sd = np.sqrt(s2)
     # The window is symmetric: work with |m| (accurate tails of Phi via erfc), flip back.
     sign = 1.0 if m >= 0.0 else -1.0

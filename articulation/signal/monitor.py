@@ -200,10 +200,6 @@ def _impact_failure_mode(member: str) -> str:
     return f"{member}.lost_motion"
 
 
-def _play_indicator(member: str) -> str:
-    return f"{member}.impact_kurtosis"
-
-
 def _play_failure_mode(member: str) -> str:
     return f"{member}.play"
 
@@ -262,12 +258,12 @@ class VehicleMonitor:
         impact_members = [m for ms in self._impact_members.values() for m in ms]
         specs = [hl.IndicatorSpec(_wear_indicator(m), m, "m") for m in MEMBERS]
         specs += [hl.IndicatorSpec(_impact_indicator(m), m, "1") for m in impact_members]
-        specs += [hl.IndicatorSpec(_play_indicator(m), m, "1") for m in play]
+        specs += [hl.IndicatorSpec(_impact_indicator(m), m, "1") for m in play]
         modes = [hl.FailureMode(_failure_mode(m), m, _wear_indicator(m), self.config.limits[m])
                  for m in MEMBERS]
         modes += [hl.FailureMode(_impact_failure_mode(m), m, _impact_indicator(m),
                                  self.config.impact_limits[m]) for m in impact_members]
-        modes += [hl.FailureMode(_play_failure_mode(m), m, _play_indicator(m),
+        modes += [hl.FailureMode(_play_failure_mode(m), m, _impact_indicator(m),
                                  self.config.play_limits) for m in play]
         #: failure mode -> the indicator it watches (trends restore with its baseline)
         self._indicator_of = {f.name: f.indicator for f in modes}
@@ -284,7 +280,7 @@ class VehicleMonitor:
         self._history: dict[str, list] = {s.name: [] for s in specs}
         self._smooth: dict[str, list[float]] = {m: [] for m in MEMBERS}
         self._smooth.update({_impact_indicator(m): [] for m in impact_members})
-        self._smooth.update({_play_indicator(m): [] for m in play})
+        self._smooth.update({_impact_indicator(m): [] for m in play})
         self._last_angle_rad = 0.0  # hold value for rotating the bearing's front side
         self._last_speed_mps = math.nan
         self._last_status = (int(PrimaryStatus.OK), int(PrimaryFault.NONE))
@@ -666,7 +662,7 @@ class VehicleMonitor:
         valid = (out["complete"][:, 0] & out["reversal"].any(axis=1) & in_speed
                  & np.isfinite(kurt))
         m = PLAY_MEMBER
-        name = _play_indicator(m)
+        name = _impact_indicator(m)
         smooth, smooth_ok = self._rolling_median(
             name, kurt, valid, self.config.play_smoothing_windows,
             self.config.play_smoothing_min)
@@ -898,7 +894,7 @@ class VehicleMonitor:
                 entries.append((_impact_failure_mode(m), _impact_indicator(m), "1",
                                 self.config.impact_limits[m]))
             if m == PLAY_MEMBER and self._play is not None:
-                entries.append((_play_failure_mode(m), _play_indicator(m), "1",
+                entries.append((_play_failure_mode(m), _impact_indicator(m), "1",
                                 self.config.play_limits))
             fmodes, inds, states = {}, [], []
             for fm, name, unit, limits in entries:
