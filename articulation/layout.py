@@ -583,6 +583,13 @@ def _accelerometer_channels(g: JointGeometry, members: list[Component]):
     return packages, channels
 
 
+def _switch_channel(cid: str, g: JointGeometry) -> Channel:
+    """An event channel of the alignment switch at the rear pivot (its edge events, its
+    level reports): the payload is the event timestamps, s."""
+    return Channel(cid, "event", "s", None, None, None, None, "rear", g.pivot_m("rear"),
+                   "alignment_detector", is_event=True, sensor="alignment_detector")
+
+
 def _build_layout(geometry: JointGeometry) -> Layout:
     g = geometry
     members = _members(g)
@@ -708,20 +715,7 @@ def _build_layout(geometry: JointGeometry) -> Layout:
             "angle_primary",
             sensor="angle_primary",
         ),
-        Channel(
-            "angle.alignment",
-            "event",
-            "s",
-            None,
-            None,
-            None,
-            None,
-            "rear",
-            g.pivot_m("rear"),
-            "alignment_detector",
-            is_event=True,
-            sensor="alignment_detector",
-        ),
+        _switch_channel("angle.alignment", g),
     ]
     for side in ("left", "right"):
         for k in (1, 2):
@@ -808,22 +802,7 @@ def _build_layout(geometry: JointGeometry) -> Layout:
     # without it a long straight inside the re-arm band gives the fusion no absolute reference.
     # Appended last so that the per-channel random streams of the simulator (spawned in
     # channel order) stay those of the layout without it.
-    channels.append(
-        Channel(
-            "angle.alignment_on",
-            "event",
-            "s",
-            None,
-            None,
-            None,
-            None,
-            "rear",
-            g.pivot_m("rear"),
-            "alignment_detector",
-            is_event=True,
-            sensor="alignment_detector",
-        )
-    )
+    channels.append(_switch_channel("angle.alignment_on", g))
     return Layout(tuple(members) + tuple(sensors), tuple(channels), g)
 
 

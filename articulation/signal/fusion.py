@@ -2188,20 +2188,15 @@ def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
         parts_kind.append(np.full(t_g.size, EV_GYRO, dtype=np.int64))
         parts_z.append(w1)
         parts_z2.append(w2)
-    if "alignment_t_s" in batch:
-        t_e = _as_1d(batch, "alignment_t_s")
-        _check_times(t_e, "alignment_t_s")
-        parts_t.append(t_e)
-        parts_kind.append(np.full(t_e.size, EV_ALIGNMENT, dtype=np.int64))
-        parts_z.append(np.zeros(t_e.size))
-        parts_z2.append(np.zeros(t_e.size))
-    if "alignment_on_t_s" in batch:
-        t_on = _as_1d(batch, "alignment_on_t_s")
-        _check_times(t_on, "alignment_on_t_s")
-        parts_t.append(t_on)
-        parts_kind.append(np.full(t_on.size, EV_ALIGNMENT_ON, dtype=np.int64))
-        parts_z.append(np.zeros(t_on.size))
-        parts_z2.append(np.zeros(t_on.size))
+    # the switch's edge events and level reports carry a time only
+    for key, kind in (("alignment_t_s", EV_ALIGNMENT), ("alignment_on_t_s", EV_ALIGNMENT_ON)):
+        if key in batch:
+            t_e = _as_1d(batch, key)
+            _check_times(t_e, key)
+            parts_t.append(t_e)
+            parts_kind.append(np.full(t_e.size, kind, dtype=np.int64))
+            parts_z.append(np.zeros(t_e.size))
+            parts_z2.append(np.zeros(t_e.size))
     if not parts_t:
         return np.empty(0), np.empty(0, dtype=np.int64), np.empty(0), np.empty(0)
     return (
