@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -97,7 +98,8 @@ def _write_streams(args, res, faults, stream_seed) -> dict:
 
     streams = generate_streams(res, np.random.default_rng(stream_seed), faults=faults,
                                options=StreamOptions(road_class=args.road_class,
-                                                     vehicle_seed=args.seed))
+                                                     vehicle_seed=args.seed),
+                               threads=args.threads)
     path = save_parquet(streams, args.streams_out)
     return {"streams_out": str(path), "road_class": args.road_class, "seed": args.seed,
             "stream_samples": streams.n_samples, "channels": len(streams.channels)}
@@ -328,6 +330,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ISO 8608 road class of the road excitation (streams)")
     s.add_argument("--streams-out", metavar="PATH",
                    help="write the sensor streams and the ground truth (Parquet directory)")
+    s.add_argument("--threads", type=int, default=min(4, os.cpu_count() or 1),
+                   help="threads for the accelerometer streams (default: the cores, at most "
+                        "4); the streams are the same for any number")
     s.add_argument("--out", help="save the full result (.npz)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--paper-literal-tyres", action="store_true",

@@ -16,6 +16,11 @@ and system time (``os.times``), with the ratio on user time alone: the system pa
 the kernel providing fresh (huge) pages for the run's arrays and varies with the machine's
 memory state, not with our code.
 
+The streams are timed twice per repetition: on one thread (the work, CPU time, and the stage
+split) and on ``THREADS`` threads (the accelerometer packages side by side, as ``articulation
+simulate`` runs them: the time a user waits, wall time; the streams are the same bit for bit).
+The RK4 simulation is one thread in both.
+
 Run: ``.venv/bin/python bench/bench_streams.py [repetitions]``. Prints figures; asserts nothing.
 """
 
@@ -35,6 +40,7 @@ from articulation.simulator.streams import StreamOptions, generate_streams
 
 DURATION_S = 600.0
 ROAD_CLASS = "D"
+THREADS = min(4, os.cpu_count() or 1)
 
 
 def _timed(fn, split: list | None = None):
@@ -63,17 +69,20 @@ def main(repetitions: int = 5) -> None:
 
     results = {"rk4": run("rk4", 2e-4), "split": run("split", 1e-3)}  # warm-up (compile/load)
     generate_streams(results["rk4"], np.random.default_rng(1), options=options)
-    best: dict[str, list[float]] = {k: [np.inf, np.inf] for k in ("rk4", "split", "streams")}
+    best: dict[str, list[float]] = {k: [np.inf, np.inf]
+                                    for k in ("rk4", "split", "streams", "threaded")}
     stages: dict[str, float] = {}
     per_rep: list[float] = []  # CPU ratio streams / RK4 of each repetition
+    per_rep_wall: list[float] = []  # wall ratio threaded streams / RK4 of each repetition
     split: dict[str, list] = {"rk4": [], "streams": []}  # (user, system) s per repetition
     n_samples = 0
     for rep in range(repetitions):
-        cpu_rk4 = np.inf
+        cpu_rk4 = wall_rk4 = np.inf
         for name, dt in (("rk4", 2e-4), ("split", 1e-3)):
             results[name], wall, cpu = _timed(lambda n=name, d=dt: run(n, d), split.get(name))
             best[name] = [min(best[name][0], wall), min(best[name][1], cpu)]
-            cpu_rk4 = cpu if name == "rk4" else cpu_rk4
+            if name == "rk4":
+                cpu_rk4, wall_rk4 = cpu, wall
         timings: dict[str, float] = {}
         streams, wall, cpu = _timed(lambda t=timings, r=rep: generate_streams(
             results["rk4"], np.random.default_rng(r), options=options, timings=t),
@@ -84,10 +93,15 @@ def main(repetitions: int = 5) -> None:
             stages[k] = min(stages.get(k, np.inf), v)
         n_samples = streams.n_samples
         del streams
+        _, wall, cpu = _timed(lambda r=rep: generate_streams(
+            results["rk4"], np.random.default_rng(r), options=options, threads=THREADS))
+        best["threaded"] = [min(best["threaded"][0], wall), min(best["threaded"][1], cpu)]
+        per_rep_wall.append(wall / wall_rk4)
     sim_s = route.duration_s
     print(f"best of {repetitions} (wall / CPU):")
     for name, label in (("rk4", "simulation, RK4 0.2 ms"), ("split", "simulation, split 1 ms"),
-                        ("streams", "streams + truth")):
+                        ("streams", "streams + truth"),
+                        ("threaded", f"streams, {THREADS} threads")):
         wall, cpu = best[name]
         print(f"  {label:<24} {wall:6.3f} s / {cpu:6.3f} s  ({1e3 * wall / sim_s:.2f} ms per "
               f"simulated s)")
@@ -98,6 +112,8 @@ def main(repetitions: int = 5) -> None:
               f"CPU {best['streams'][1] / best[ref][1]:.0%}")
     print("  streams / RK4 per repetition (CPU): " + ", ".join(f"{r:.0%}" for r in per_rep)
           + f"  (median {float(np.median(per_rep)):.0%})")
+    print(f"  streams on {THREADS} threads / RK4 per repetition (wall): " + ", ".join(
+        f"{r:.0%}" for r in per_rep_wall) + f"  (median {float(np.median(per_rep_wall)):.0%})")
     for name in ("rk4", "streams"):
         print(f"  {name} user / system s per repetition: " + ", ".join(
             f"{u:.2f}/{k:.2f}" for u, k in split[name]))

@@ -1225,7 +1225,7 @@ def _truth_node(series, term_idx, term_w, n_terms, b, node):
         node[r] = v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _uniform_sampled_chain(
     series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
     t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v, seg_slope, extra,
@@ -1235,6 +1235,7 @@ def _uniform_sampled_chain(
     # same order (so the same numbers and draws), with the state in scalars and the
     # temperature walked segment by segment instead of sample by sample. `two` (two axes) is a
     # compile-time constant: one compiled loop per case, without the other's branches.
+    # nogil: streams.generate_streams may run packages on threads, each with its own rng.
     numba.literally(two)
     n = out.shape[0]
     m = series[0].shape[0]
@@ -1348,7 +1349,7 @@ def _uniform_sampled_chain(
     return math.isfinite(check)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _uniform_sampled_chain_1(
     series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
     t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v, seg_slope, extra,
@@ -1360,7 +1361,7 @@ def _uniform_sampled_chain_1(
         seg_slope, extra, sigma, rng, a, lsb, lo, hi, out, False)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _uniform_sampled_chain_2(
     series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
     t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v, seg_slope, extra,
@@ -1372,7 +1373,7 @@ def _uniform_sampled_chain_2(
         seg_slope, extra, sigma, rng, a, lsb, lo, hi, out, True)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _sampled_sensor_chain(
     series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
     positions, t, mat, offset, offset_tc, gain_tc, seg, extra, sigma, rng, a, lsb, lo, hi, out

@@ -43,6 +43,7 @@ import json
 import math
 import time
 from collections.abc import Iterable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -565,7 +566,7 @@ def _member_severities(faults: Iterable[Fault], t_s: np.ndarray,
 def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
                      faults: Iterable[Fault] = (), layout: Layout | None = None,
                      options: StreamOptions | None = None,
-                     timings: dict | None = None) -> StreamSet:
+                     timings: dict | None = None, threads: int = 1) -> StreamSet:
     """Streams and ground truth of one vehicle run (module docstring: what each sensor reads).
 
     Parameters
@@ -585,12 +586,19 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
         Road class, seeds and the rest; default ``StreamOptions()`` (road class C).
     timings : dict, optional
         If given, filled with the CPU time of each stage, s (``time.process_time``: on a shared
-        machine it is steadier than wall time; for the benchmark).
+        machine it is steadier than wall time; for the benchmark). It is the whole process's
+        time, so with ``threads`` > 1 it is still the work done, not the time waited.
+    threads : int
+        Threads for the accelerometer packages, >= 1 (their compiled passes release the GIL).
+        The streams do not depend on it, bit for bit; it changes only the wall time. Keep 1
+        where the cores are already busy (a campaign's worker processes).
 
     Returns
     -------
     StreamSet
     """
+    if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
+        raise ParameterError(f"threads must be an int >= 1, was {threads!r}")
     options = StreamOptions() if options is None else options
     if not isinstance(rng, np.random.Generator):
         raise ParameterError(f"rng must be a numpy.random.Generator, was {type(rng).__name__}")
@@ -646,7 +654,7 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
 
     readings: dict[str, np.ndarray] = {}
     _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_temp, t_end,
-                    channel_rng, options.self_test, readings, clock)
+                    channel_rng, options.self_test, readings, clock, threads)
     del base
     _imus(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, readings)
     clock.lap("imus")
@@ -720,9 +728,13 @@ def _sample(run: _Run, truth: np.ndarray, t: np.ndarray, latency_s: float = 0.0,
 
 
 def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_temp, t_end,
-                    channel_rng, self_test, readings, clock) -> None:
+                    channel_rng, self_test, readings, clock, threads: int) -> None:
     """Every MEMS accelerometer package on a member: its truth terms, then sampling and the
-    error model in one compiled pass (:func:`sensors.measure_accelerometer_from_series`)."""
+    error model in one compiled pass (:func:`sensors.measure_accelerometer_from_series`).
+
+    The packages are independent (each has its own generator and output), so with
+    ``threads`` > 1 their compiled passes run side by side; the readings are the same."""
+    jobs = []  # (channels, positional arguments, keyword arguments) per package
     for member in layout.components:
         if member.id not in response:
             continue
@@ -736,17 +748,28 @@ def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_te
             axes = [member.axes.index(c.axis) for c in chans]
             series, weights, products = _package_terms(
                 run, comp, member_base, None if side == member.sides[0] else rel, axes)
-            params = model(chans[0].noise_model)
-            inst = vehicle.by_sensor[pkg]
             t = run.channel_times(chans[0].rate_hz)
-            clock.lap("accelerometer_truth")
-            y = sn.measure_accelerometer_from_series(
-                series, weights, 0.0, run.fs_hz, t, params, inst, channel_rng[chans[0].id],
-                temperature_degc=_temperature(pkg, true_temp, t_temp), self_test=self_test,
-                fs_hz=chans[0].rate_hz, products=products)
-            for j, c in enumerate(chans):
-                readings[c.id] = y[:, j]  # a column view: no copy
-            clock.lap("accelerometer_model")
+            args = (series, weights, 0.0, run.fs_hz, t, model(chans[0].noise_model),
+                    vehicle.by_sensor[pkg], channel_rng[chans[0].id])
+            kwargs = {"temperature_degc": _temperature(pkg, true_temp, t_temp),
+                      "self_test": self_test, "fs_hz": chans[0].rate_hz, "products": products}
+            jobs.append((chans, args, kwargs))
+    clock.lap("accelerometer_truth")
+
+    def measure(job):
+        return sn.measure_accelerometer_from_series(*job[1], **job[2])
+
+    if threads > 1:
+        # the largest packages first (samples x axes), so that the threads end together
+        order = sorted(range(len(jobs)), key=lambda i: -jobs[i][1][4].shape[0] * len(jobs[i][0]))
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            done = dict(zip(order, pool.map(lambda i: measure(jobs[i]), order), strict=True))
+    else:
+        done = {i: measure(job) for i, job in enumerate(jobs)}
+    for i, (chans, _, _) in enumerate(jobs):
+        for j, c in enumerate(chans):
+            readings[c.id] = done[i][:, j]  # a column view: no copy
+    clock.lap("accelerometer_model")
 
 
 def _package_terms(run: _Run, comp, base_f2: np.ndarray | None, rel_f2: np.ndarray | None,
@@ -928,7 +951,7 @@ def simulate_streams(model, steer, speed, duration_s: float, rng: np.random.Gene
                      faults: Iterable[Fault] = (), strategy: str = "alg",
                      integrator: str = "rk4", options: StreamOptions | None = None,
                      layout: Layout | None = None, meta: dict | None = None,
-                     timings: dict | None = None, **simulator_kwargs
+                     timings: dict | None = None, threads: int = 1, **simulator_kwargs
                      ) -> tuple[SimulationResult, StreamSet]:
     """Run the bus with the faults and produce its streams and truth.
 
@@ -948,7 +971,7 @@ def simulate_streams(model, steer, speed, duration_s: float, rng: np.random.Gene
         Damping strategy (``"alg"``, ``"D0"`` ... ``"Dmax"``).
     integrator : {"rk4", "split"}
         RK4 at 0.2 ms (reference) or the split integrator at 1 ms (campaigns).
-    options, layout, timings
+    options, layout, timings, threads
         As in :func:`generate_streams`; ``timings`` also gets ``"simulation"`` (CPU s).
     meta : dict, optional
         Extra run description stored in the result's meta.
@@ -972,7 +995,7 @@ def simulate_streams(model, steer, speed, duration_s: float, rng: np.random.Gene
     if timings is not None:
         timings["simulation"] = time.process_time() - t0
     streams = generate_streams(result, rng, faults=faults, layout=layout, options=options,
-                               timings=timings)
+                               timings=timings, threads=threads)
     return result, streams
 
 

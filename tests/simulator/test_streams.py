@@ -205,6 +205,28 @@ def test_same_seed_same_streams_other_seeds_differ():
     np.testing.assert_allclose(delta, want, rtol=0, atol=1.01 * p.resolution_rad)
 
 
+def test_threads_change_nothing_but_the_wall_time():
+    # the accelerometer packages run on threads with their own generators: every array and
+    # the caller's generator state afterwards must be those of the sequential run
+    r = run()
+    faults = [parse_fault("bearing_play=0.8mm@1s"), parse_fault("mount_wear:mount_left=1mm@2s"),
+              parse_fault("sensor_offset:acc.bearing.rear.x=0.5m/s^2@3s")]
+    options = StreamOptions(road_class="D", self_test=sn.SelfTest(((1.0, 1.2),), 2.0))
+    rng1, rng3 = np.random.default_rng(9), np.random.default_rng(9)
+    one = all_arrays(generate_streams(r, rng1, faults=faults, options=options))
+    three = all_arrays(generate_streams(r, rng3, faults=faults, options=options, threads=3))
+    assert one.keys() == three.keys()
+    for name in one:
+        np.testing.assert_array_equal(one[name], three[name], err_msg=name)
+    assert rng1.random() == rng3.random()
+
+
+@pytest.mark.parametrize("threads", [0, -1, 1.5, True, "2"])
+def test_bad_thread_counts_are_refused(threads):
+    with pytest.raises(ParameterError, match="threads"):
+        generate_streams(run(), np.random.default_rng(0), threads=threads)
+
+
 def test_a_sensor_fault_changes_its_channel_only():
     r = run()
     offset = 0.5 * math.pi / 180
