@@ -15,12 +15,17 @@ What the outcome records, all against the simulator's truth (scored by
 
 * every annunciated alarm activation (case time, alarm, priority) and the alarm KPIs of the run
   (:meth:`articulation.signal.alarms.AlarmEngine.kpis`);
-* per member, the sustained indicator margin (running median of valid windows over the
-  monitor's warning threshold) before and after the fault onset, for the ROC sweep;
+* per member and per failure mode of that member (``VehicleMonitor.health()``: the band
+  displacement's ``<member>.wear`` for every member, the impact indicator's
+  ``<mount>.lost_motion`` for the damper mounts, ``bearing.play`` for the bearing), the
+  sustained margin of that failure mode's indicator (running median of its valid smoothed
+  windows over that failure mode's own warning threshold) before and after the fault onset,
+  for the ROC sweep (:func:`failure_mode_margins`);
 * the displacement indicator against the true band amplitude of the member's relative
   displacement (paper eq 29 estimate vs truth), over the monitor's valid windows;
 * the fused articulation angle against the true angle (paper eq 6 redundancy);
-* health snapshots (state, thresholds, remaining useful life) every minute, the true end of life
+* health snapshots every minute: per member its state and, per failure mode, the indicator
+  value, thresholds, state and remaining useful life (:func:`health_snapshot`); the true end of life
   of a growing wear fault (its :class:`~articulation.simulator.joint_mechanics.WearLimits` stop
   limit), an odometer, and short traces for the report.
 
@@ -41,7 +46,7 @@ import numpy as np
 
 from articulation import checkpoint
 from articulation.batches import Batch, Block
-from articulation.errors import ParameterError
+from articulation.errors import DataError, DimensionError, ParameterError
 from articulation.jsondata import json_ready
 from articulation.layout import default_layout
 from articulation.simulator.faults import Fault, FaultKind
@@ -56,12 +61,18 @@ __all__ = [
     "MARGIN_WINDOWS",
     "SNAPSHOT_S",
     "alarm_class",
+    "failure_mode_indicators",
+    "failure_mode_margins",
     "fault_class",
+    "health_snapshot",
+    "member_kind",
+    "snapshot_failure_modes",
     "run_case",
     "run_commissioning",
     "shift_batch",
     "sustained_margin",
     "trip_faults",
+    "wear_failure_mode",
 ]
 
 #: Interval of the health snapshots (state, thresholds, RUL), s of vehicle time.
@@ -120,6 +131,99 @@ def wear_level(alarm_id: str) -> str | None:
     (``mount_left.lost_motion.action`` -> action); None for other alarms."""
     parts = alarm_id.split(".")
     return parts[2] if len(parts) == 3 and parts[1] in WEAR_FAILURE_MODES else None
+
+
+def wear_failure_mode(member: str) -> str:
+    """The band-displacement failure mode every member has (``bearing`` -> ``bearing.wear``)."""
+    return f"{member}.wear"
+
+
+def member_kind(member: str) -> str:
+    """Kind of a joint member, its isolation class (``mount_left`` -> ``mount``)."""
+    return member.split("_")[0]
+
+
+def failure_mode_indicators(health: dict) -> dict[str, dict[str, dict]]:
+    """Per member, its failure modes and the indicator each one watches, from a health report.
+
+    ``VehicleMonitor.health()`` lists, per member component, its ``failure_modes`` (a dict in
+    the monitor's order) and one ``indicators`` entry per failure mode in the same order; the
+    two are paired here so that nothing downstream needs the monitor's private naming.
+
+    Parameters
+    ----------
+    health : dict
+        A :meth:`articulation.signal.monitor.VehicleMonitor.health` report.
+
+    Returns
+    -------
+    dict
+        ``member -> failure mode -> {"indicator": name, "unit": unit}`` for every member of
+        :data:`MEMBER_IDS` in the report.
+    """
+    out: dict[str, dict[str, dict]] = {}
+    comps = health.get("components")
+    if not isinstance(comps, dict):
+        raise DataError("health report without a 'components' mapping")
+    for m in MEMBER_IDS:
+        c = comps.get(m)
+        if c is None:
+            continue
+        fms, inds = list(c.get("failure_modes", {})), list(c.get("indicators", []))
+        if len(fms) != len(inds):
+            raise DataError(f"health of {m!r} lists {len(fms)} failure modes but {len(inds)} "
+                            f"indicators; expected one indicator per failure mode")
+        out[m] = {fm: {"indicator": ind["name"], "unit": ind["unit"]}
+                  for fm, ind in zip(fms, inds, strict=True)}
+    return out
+
+
+def health_snapshot(health: dict, t_case_s: float) -> dict:
+    """The part of a health report a case keeps every :data:`SNAPSHOT_S`.
+
+    Parameters
+    ----------
+    health : dict
+        A :meth:`articulation.signal.monitor.VehicleMonitor.health` report.
+    t_case_s : float
+        Case (driving) time of the report, s.
+
+    Returns
+    -------
+    dict
+        ``t_s``; ``members[m]`` with the member's (worst) ``state`` and ``failure_modes[fm]``
+        = ``indicator``, ``unit``, ``state``, ``value`` (indicator unit), ``limits``
+        (warning / action / stop / cap, indicator unit) and ``rul_h`` (p5 / p50 / p95, h, or
+        None) for each of its failure modes. ``value``, ``limits`` and ``rul_h`` directly
+        under ``members[m]`` repeat the band displacement's (``<m>.wear``), for readers of the
+        single-indicator records; ``angle_primary`` (state).
+    """
+    snap: dict = {"t_s": t_case_s, "members": {}}
+    for m in MEMBER_IDS:
+        c = health["components"][m]
+        fms, inds = list(c["failure_modes"]), c["indicators"]
+        modes = {fm: {"indicator": ind["name"], "unit": ind["unit"],
+                      "state": c["failure_modes"][fm]["state"], "value": ind["value"],
+                      "limits": ind["limits"], "rul_h": ind["rul_h"]}
+                 for fm, ind in zip(fms, inds, strict=True)}
+        wear = modes.get(wear_failure_mode(m)) or next(iter(modes.values()))
+        snap["members"][m] = {"state": c["state"], "value": wear["value"],
+                              "limits": wear["limits"], "rul_h": wear["rul_h"],
+                              "failure_modes": modes}
+    snap["angle_primary"] = health["components"]["angle_primary"]["state"]
+    return snap
+
+
+def snapshot_failure_modes(member_snapshot: dict, member: str) -> dict[str, dict]:
+    """``failure mode -> entry`` of one member in a stored snapshot; a snapshot of the
+    single-indicator records (before the failure modes were kept) reads as its one band
+    displacement mode ``<member>.wear``."""
+    modes = member_snapshot.get("failure_modes")
+    if modes is not None:
+        return modes
+    if "rul_h" not in member_snapshot:
+        raise DataError(f"snapshot of {member!r} has neither 'failure_modes' nor 'rul_h'")
+    return {wear_failure_mode(member): member_snapshot}
 
 
 # ------------------------------------------------------------------------------------------
@@ -208,6 +312,47 @@ def sustained_margin(values: np.ndarray, threshold: float, window: int) -> float
         return float(np.max(x) / threshold)
     runs = np.lib.stride_tricks.sliding_window_view(x, window)
     return float(np.max(np.median(runs, axis=1)) / threshold)
+
+
+def failure_mode_margins(t_s: np.ndarray, values: np.ndarray, onset_s: float,
+                         warning_threshold: float | None, n_windows: int = 0,
+                         windows=MARGIN_WINDOWS) -> dict:
+    """Sustained margins of one failure mode's indicator before and after the onset.
+
+    Parameters
+    ----------
+    t_s : numpy.ndarray, shape (n,)
+        Case times of the valid indicator windows, s, in time order.
+    values : numpy.ndarray, shape (n,)
+        Their values, the indicator's unit.
+    onset_s : float
+        Fault onset, case time, s (``inf`` for a nominal run: every window is "pre").
+    warning_threshold : float or None
+        The failure mode's own warning threshold, the indicator's unit (None or NaN: none
+        learnt, every margin is None).
+    n_windows : int
+        Windows the monitor reported for the indicator, valid or not (kept for the record).
+    windows : sequence of int
+        Running-median lengths, windows.
+
+    Returns
+    -------
+    dict
+        ``n_windows``, ``n_valid_pre``, ``n_valid_post``, ``warning_threshold`` (indicator
+        unit or None), and ``pre`` / ``post``: window count (str) -> :func:`sustained_margin`
+        (dimensionless, None where it is -inf).
+    """
+    t = np.asarray(t_s, dtype=float)
+    v = np.asarray(values, dtype=float)
+    if t.shape != v.shape or t.ndim != 1:
+        raise DimensionError(f"t_s and values must be 1-D of one length, were {t.shape} and "
+                             f"{v.shape}")
+    warn = math.nan if warning_threshold is None else float(warning_threshold)
+    pre, post = v[t < onset_s], v[t >= onset_s]
+    return {"n_windows": int(n_windows), "n_valid_pre": int(pre.size),
+            "n_valid_post": int(post.size), "warning_threshold": _num(warn),
+            "pre": {str(w): _num(sustained_margin(pre, warn, w)) for w in windows},
+            "post": {str(w): _num(sustained_margin(post, warn, w)) for w in windows}}
 
 
 def _bin_median(t: np.ndarray, v: np.ndarray, edges: np.ndarray) -> list:
@@ -338,15 +483,7 @@ class _Drive:
             on_trip(j, tau, offset, streams, updates)
 
     def _snapshot(self, t_case_s: float) -> None:
-        h = self.monitor.health()
-        snap = {"t_s": t_case_s, "members": {}}
-        for m in MEMBER_IDS:
-            c = h["components"][m]
-            ind = c["indicators"][0]
-            snap["members"][m] = {"state": c["state"], "value": ind["value"],
-                                  "limits": ind["limits"], "rul_h": ind["rul_h"]}
-        snap["angle_primary"] = h["components"]["angle_primary"]["state"]
-        self.snapshots.append(snap)
+        self.snapshots.append(health_snapshot(self.monitor.health(), t_case_s))
 
 
 def _annunciated(journal, to_case_time) -> list[dict]:
@@ -455,42 +592,62 @@ def _eol_s(fault: Fault | None) -> float | None:
 
 
 class _CaseCollector:
-    """Per-trip reduction of a case's streams, truth and monitor updates (kept small)."""
+    """Per-trip reduction of a case's streams, truth and monitor updates (kept small).
 
-    def __init__(self, case, fault: Fault | None, members: tuple[str, ...]):
+    ``modes`` is :func:`failure_mode_indicators` of the case's monitor: the valid smoothed
+    windows of every failure mode's indicator are kept (in case time), so that each failure
+    mode gets its own sustained margin; the band displacement (``<member>.wear``) is also
+    compared with the true band amplitude and traced for the report.
+    """
+
+    def __init__(self, case, fault: Fault | None, members: tuple[str, ...],
+                 modes: dict[str, dict[str, dict]]):
         self.case = case
         self.fault = fault
         self.onset = fault.onset_s if fault is not None else math.inf
         self.members = members
-        self.valid = {m: ([], []) for m in MEMBER_IDS}  # (case t, value) of valid windows
-        self.n_windows = dict.fromkeys(MEMBER_IDS, 0)
+        self.modes = modes
+        #: member -> name of its band displacement indicator (the wear failure mode's)
+        self.disp_name = {m: modes.get(m, {}).get(wear_failure_mode(m), {}).get(
+            "indicator", f"{m}.displacement_m") for m in MEMBER_IDS}
+        names = set(self.disp_name.values())
+        names |= {d["indicator"] for fms in modes.values() for d in fms.values()}
+        self.valid = {n: ([], []) for n in sorted(names)}  # (case t, value) of valid windows
+        self.n_windows = dict.fromkeys(sorted(names), 0)
         self.disp_err = {m: [] for m in MEMBER_IDS}  # relative errors on aligned windows
         self.angle_err: list[np.ndarray] = []
         self.angle_cover: list[np.ndarray] = []
         self.trace_truth = {m: ([], []) for m in members}
         self.onset_trace: dict = {}
 
+    def _indicator_windows(self, updates, offset: float) -> dict[str, tuple]:
+        """Per kept indicator: (trip time s, values, valid) of this trip's updates."""
+        parts: dict[str, tuple[list, list, list]] = {}
+        for u in updates:
+            for ind in u.indicators:
+                if ind["name"] in self.valid:
+                    t, v, ok = parts.setdefault(ind["name"], ([], [], []))
+                    t.append(ind["t_s"])
+                    v.append(ind["values"])
+                    ok.append(ind["valid"])
+        return {n: (np.concatenate(t) - offset, np.asarray(np.concatenate(v), dtype=float),
+                    np.asarray(np.concatenate(ok), dtype=bool))
+                for n, (t, v, ok) in parts.items()}
+
     def __call__(self, j, tau, offset, streams, updates) -> None:
         truth = streams.truth
         band_t = truth.band_t_s
+        windows = self._indicator_windows(updates, offset)
+        for name, (t_loc, v, ok) in windows.items():
+            self.n_windows[name] += int(ok.size)
+            self.valid[name][0].extend((tau + t_loc[ok]).tolist())
+            self.valid[name][1].extend(v[ok].tolist())
         for m in MEMBER_IDS:
+            if self.disp_name[m] not in windows:
+                continue
+            t_loc, v, ok = windows[self.disp_name[m]]
             axes = [a for a in ("x", "y") if f"xband.{m}.{a}_m" in truth.band]
             true_amp = np.sqrt(sum(truth.band[f"xband.{m}.{a}_m"] ** 2 for a in axes))
-            t_all, v_all, ok_all = [], [], []
-            for u in updates:
-                for ind in u.indicators:
-                    if ind["name"] == f"{m}.displacement_m":
-                        t_all.append(ind["t_s"])
-                        v_all.append(ind["values"])
-                        ok_all.append(ind["valid"])
-            if not t_all:
-                continue
-            t_loc = np.concatenate(t_all) - offset
-            v = np.concatenate(v_all)
-            ok = np.concatenate(ok_all)
-            self.n_windows[m] += int(ok.size)
-            self.valid[m][0].extend((tau + t_loc[ok]).tolist())
-            self.valid[m][1].extend(v[ok].tolist())
             # monitor window [t - T, t) equals truth window k when t - T = k * T
             k = (t_loc - TRUTH_WINDOW_S) / TRUTH_WINDOW_S
             aligned = ok & (np.abs(k - np.rint(k)) < 1e-6) & (k >= 0)
@@ -531,24 +688,29 @@ class _CaseCollector:
                     "truth_rad": g[sel].tolist(),
                     "primary_rad": [_num(x) for x in np.interp(ft[sel], pt, pv)]}
 
+    def margins(self, last_snapshot: dict) -> dict:
+        """``member -> failure mode ->`` :func:`failure_mode_margins` of its indicator against
+        its own warning threshold in ``last_snapshot`` (the ``members`` of a health snapshot),
+        plus ``indicator`` and ``unit``."""
+        out: dict = {}
+        for m in MEMBER_IDS:
+            snap_modes = snapshot_failure_modes(last_snapshot[m], m) \
+                if m in last_snapshot else {}
+            out[m] = {}
+            for fm, d in self.modes.get(m, {}).items():
+                name = d["indicator"]
+                warn = ((snap_modes.get(fm) or {}).get("limits") or {}).get("warning")
+                out[m][fm] = {"indicator": name, "unit": d["unit"], **failure_mode_margins(
+                    np.asarray(self.valid[name][0]), np.asarray(self.valid[name][1]),
+                    self.onset, warn, self.n_windows[name])}
+        return out
+
     def summary(self, drive: _Drive) -> dict:
         res: dict = {}
-        onset = self.onset
         snaps = drive.snapshots
-        last = snaps[-1]["members"] if snaps else {}
-        margins, disp = {}, {}
+        margins = self.margins(snaps[-1]["members"] if snaps else {})
+        disp = {}
         for m in MEMBER_IDS:
-            t = np.asarray(self.valid[m][0])
-            v = np.asarray(self.valid[m][1])
-            warn = (last.get(m, {}).get("limits") or {}).get("warning")
-            warn = math.nan if warn is None else warn
-            pre, post = v[t < onset], v[t >= onset]
-            margins[m] = {
-                "n_windows": self.n_windows[m],
-                "n_valid_pre": int(pre.size), "n_valid_post": int(post.size),
-                "warning_threshold_m": _num(warn),
-                "pre": {str(w): _num(sustained_margin(pre, warn, w)) for w in MARGIN_WINDOWS},
-                "post": {str(w): _num(sustained_margin(post, warn, w)) for w in MARGIN_WINDOWS}}
             e = np.asarray(self.disp_err[m])
             disp[m] = {"n": int(e.size),
                        "median_rel": _num(np.median(e)) if e.size else None,
@@ -568,8 +730,8 @@ class _CaseCollector:
         edges = np.arange(0.0, self.case.duration_s + TRACE_S / 2, TRACE_S)
         traces = {}
         for m in self.members:
-            t = np.asarray(self.valid[m][0])
-            v = np.asarray(self.valid[m][1])
+            t = np.asarray(self.valid[self.disp_name[m]][0])
+            v = np.asarray(self.valid[self.disp_name[m]][1])
             tt = np.asarray(self.trace_truth[m][0])
             tv = np.asarray(self.trace_truth[m][1])
             traces[m] = {"t_s": (edges[:-1] + TRACE_S / 2).tolist(),
@@ -657,7 +819,7 @@ def run_case(case, commissioning: dict | None) -> dict:
     drive = _Drive(case, mon, t0, int(commissioning["seq"]), phase=1, replicate=case.replicate)
     members = (fault.target,) if fault is not None and fault.kind.is_mechanical \
         else ("bearing",)
-    collect = _CaseCollector(case, fault, members)
+    collect = _CaseCollector(case, fault, members, failure_mode_indicators(mon.health()))
     n_trips = int(round(case.duration_s / case.drive.trip_s))
     for j in range(n_trips):
         drive.trip(j, trip_faults(fault, j * case.drive.trip_s, case.drive.trip_s), collect)

@@ -25,15 +25,25 @@ from collections import OrderedDict
 import numpy as np
 from scipy import stats
 
-from articulation.campaigns.outcome import CLASSES, fault_class
-from articulation.errors import ParameterError
+from articulation.campaigns.outcome import (
+    CLASSES,
+    fault_class,
+    member_kind,
+    snapshot_failure_modes,
+    wear_failure_mode,
+)
+from articulation.errors import DataError, ParameterError
 from articulation.jsondata import json_ready
 
 __all__ = [
     "alpha_lambda",
     "case_rows",
     "confusion_matrix",
+    "case_margins",
     "first_detection",
+    "kind_score",
+    "mode_order",
+    "mode_suffix",
     "poisson_interval",
     "quantile_mass",
     "roc_points",
@@ -275,15 +285,128 @@ def true_level(case) -> str | None:
 # Monitor campaigns
 # ------------------------------------------------------------------------------------------
 
-def _member_score(out: dict, phase: str, window: int, members=None) -> float:
-    best = -math.inf
+def mode_suffix(failure_mode: str, member: str) -> str:
+    """The failure mode's name without its member (``mount_left.lost_motion`` ->
+    ``lost_motion``), which is what failure modes of one member kind share."""
+    head = f"{member}."
+    return failure_mode[len(head):] if failure_mode.startswith(head) else failure_mode
+
+
+def mode_order(suffix: str) -> tuple[bool, str]:
+    """Sort key of failure-mode suffixes: the band displacement (``wear``) every member has
+    first, the others by name. Records are stored with sorted keys, so dict order is not the
+    monitor's; this fixed order makes ties and listings the same from memory and from disk."""
+    return (suffix != "wear", suffix)
+
+
+def case_margins(out: dict) -> dict[str, dict[str, dict]]:
+    """``member -> failure mode -> margin entry`` of a case result.
+
+    A result stores ``margins[member][failure_mode]`` (:meth:`outcome._CaseCollector.margins`).
+    Records of the single-indicator collector stored ``margins[member]`` with ``pre`` / ``post``
+    of the band displacement directly; they read as that one failure mode, ``<member>.wear``,
+    so their scores are what they were. Anything else raises :class:`DataError`.
+    """
+    res: dict[str, dict[str, dict]] = {}
     for m, d in out["margins"].items():
-        if members is not None and m not in members:
+        if isinstance(d, dict) and "pre" in d and "post" in d:
+            res[m] = {wear_failure_mode(m): d}
+        elif isinstance(d, dict) and all(isinstance(e, dict) and "pre" in e and "post" in e
+                                         for e in d.values()):
+            res[m] = d
+        else:
+            raise DataError(f"margins of {m!r} are neither per failure mode nor a single "
+                            f"pre/post entry: {sorted(d) if isinstance(d, dict) else d!r}")
+    return res
+
+
+def kind_score(margins: dict[str, dict[str, dict]], phase: str, window: int, kind: str,
+               modes=None) -> tuple[float, str | None]:
+    """Score of a case for the ROC of one member kind, and the failure mode that gave it.
+
+    The score is the largest sustained margin (running median of ``window`` valid windows over
+    the failure mode's own warning threshold, dimensionless) over every member of ``kind`` and
+    every failure mode of those members (only those whose :func:`mode_suffix` is in ``modes``,
+    when given). The same function scores positives and negatives, so a fault on
+    ``mount_left`` and a nominal run are both read over both mounts.
+
+    Parameters
+    ----------
+    margins : dict
+        :func:`case_margins` of a case.
+    phase : {"pre", "post"}
+        Before or after the onset.
+    window : int
+        Running-median length, windows (one of ``outcome.MARGIN_WINDOWS``).
+    kind : str
+        Member kind (``bearing``, ``metalastik``, ``mount``, ``bumper``).
+    modes : collection of str, optional
+        Failure-mode suffixes to consider (default all).
+
+    Returns
+    -------
+    (float, str or None)
+        The score (``-inf`` when no margin exists) and the suffix of its failure mode.
+    """
+    best, which = -math.inf, None
+    for m in sorted(margins):
+        if member_kind(m) != kind:
             continue
-        v = d[phase].get(str(window))
-        if v is not None:
-            best = max(best, v)
-    return best
+        fms = margins[m]
+        for fm in sorted(fms, key=lambda f, m=m: mode_order(mode_suffix(f, m))):
+            suffix = mode_suffix(fm, m)
+            if modes is not None and suffix not in modes:
+                continue
+            v = fms[fm][phase].get(str(window))
+            if v is not None and v > best:  # a tie keeps the earlier mode (mode_order)
+                best, which = v, suffix
+    return best, which
+
+
+def _kind_modes(margin_sets, kind: str) -> list[str]:
+    """Failure-mode suffixes of the members of ``kind`` over some cases (:func:`mode_order`)."""
+    seen = {mode_suffix(fm, m) for mg in margin_sets for m, fms in mg.items()
+            if member_kind(m) == kind for fm in fms}
+    return sorted(seen, key=mode_order)
+
+
+def _sweep_scores(pos_m, neg_m, window: int, kind: str, modes=None):
+    """(score, failure mode) of each positive after its onset, and the score of each negative
+    over its whole run (the larger of before and after the nominal 'onset')."""
+    pos = [kind_score(mg, "post", window, kind, modes) for mg in pos_m]
+    neg = [max(kind_score(mg, "pre", window, kind, modes)[0],
+               kind_score(mg, "post", window, kind, modes)[0]) for mg in neg_m]
+    return pos, neg
+
+
+def _roc_curves(faulty, nominal, opt) -> OrderedDict:
+    """ROC per member fault kind (see :func:`score_monitor_campaign`)."""
+    w = opt.roc_window
+    neg_m = [case_margins(o) for _, o in nominal]
+    roc = OrderedDict()
+    for kind in OrderedDict.fromkeys(c.fault_kind for c, _ in faulty):
+        pos_m = [case_margins(o) for c, o in faulty
+                 if c.fault_kind == kind and true_level(c) in ("warning", "action", "stop")]
+        if not pos_m:
+            continue
+        mk = fault_class(kind)
+        modes = _kind_modes(pos_m + neg_m, mk)
+        pos, neg = _sweep_scores(pos_m, neg_m, w, mk)
+        curve = roc_points([p for p, _ in pos], neg, opt.roc_thresholds)
+        led = OrderedDict((md, 0) for md in modes)
+        for _, which in pos:
+            if which is not None:
+                led[which] += 1
+        curve |= {"member_kind": mk, "failure_modes": modes,
+                  # which failure mode gave each positive its score
+                  "positives_scored_by": dict(led),
+                  "by_failure_mode": {}}
+        for md in modes:
+            p1, n1 = _sweep_scores(pos_m, neg_m, w, mk, {md})
+            curve["by_failure_mode"][md] = roc_points([p for p, _ in p1], n1,
+                                                      opt.roc_thresholds)
+        roc[kind] = curve
+    return roc
 
 
 def score_monitor_campaign(spec, records: list[dict]) -> dict:
@@ -393,18 +516,15 @@ def score_monitor_campaign(spec, records: list[dict]) -> dict:
                                     "alarm after onset (none: no alarm)"}
 
     # ROC per member fault kind: positives reach at least the warning limit by the end
-    neg = [max(_member_score(o, "pre", opt.roc_window), _member_score(o, "post", opt.roc_window))
-           for _, o in nominal]
-    roc = OrderedDict()
-    for kind in OrderedDict.fromkeys(c.fault_kind for c, _ in faulty):
-        pos = [_member_score(o, "post", opt.roc_window) for c, o in faulty
-               if c.fault_kind == kind and true_level(c) in ("warning", "action", "stop")]
-        if pos:
-            roc[kind] = roc_points(pos, neg, opt.roc_thresholds)
-    summary["roc"] = {"window": opt.roc_window, "curves": roc,
-                      "note": "score: largest running median of valid indicator windows over "
-                              "the monitor's warning threshold, any member; positives: member "
-                              "faults at or beyond the warning limit; negatives: nominal runs"}
+    summary["roc"] = {"window": opt.roc_window, "curves": _roc_curves(faulty, nominal, opt),
+                      "note": "score of a case: the largest sustained margin (running median "
+                              "of valid indicator windows over that failure mode's own warning "
+                              "threshold) over every failure mode of every member of the "
+                              "faulted member kind (e.g. wear and lost_motion of both mounts), "
+                              "after the onset for positives, before or after for negatives; "
+                              "positives: member faults at or beyond the warning limit; "
+                              "negatives: nominal runs, scored over the same failure modes; "
+                              "by_failure_mode: the same sweep on one failure mode alone"}
 
     summary["displacement_error"] = _displacement_errors([o for _, o in nominal + faulty])
     summary["angle_error"] = _angle_errors(nominal, faulty)
@@ -468,39 +588,88 @@ def _kpi_totals(outs: list[dict]) -> dict:
             "stale_alarms": sum(len(k["stale"]) for k in ks)}
 
 
+def _rul_predictions(out: dict, member: str) -> OrderedDict:
+    """Per failure mode of ``member`` (suffix, :func:`mode_order`): the snapshots at or after
+    the onset with a complete RUL (p5, p50, p95, h), as (case time s, rul_h)."""
+    preds: dict[str, list] = {}
+    for s in out["snapshots"]:
+        for fm, d in snapshot_failure_modes(s["members"][member], member).items():
+            lst = preds.setdefault(mode_suffix(fm, member), [])
+            r = d.get("rul_h")
+            if s["t_s"] >= out["onset_s"] and r and \
+                    all(r.get(q) is not None for q in ("p5", "p50", "p95")):
+                lst.append((s["t_s"], r))
+    return OrderedDict((md, preds[md]) for md in sorted(preds, key=mode_order))
+
+
+def _alpha_lambda_at(preds: list, eol_s: float, opt) -> dict[str, bool | None]:
+    """alpha-lambda of one failure mode's predictions (time-ordered (t s, rul_h)) at each
+    lambda: t_lambda = t_p + lambda (EOL - t_p) from its first prediction t_p; the prediction
+    scored is the first snapshot at or after t_lambda (None: none before the end of life)."""
+    t_p = preds[0][0]
+    res: dict[str, bool | None] = {}
+    for lam in opt.lambdas:
+        t_lam = t_p + lam * (eol_s - t_p)
+        later = [(t, r) for t, r in preds if t >= t_lam - 1e-9]
+        if not later or later[0][0] >= eol_s:
+            res[str(lam)] = None
+            continue
+        t, r = later[0]
+        q = {0.05: r["p5"] * _S_PER_H, 0.5: r["p50"] * _S_PER_H, 0.95: r["p95"] * _S_PER_H}
+        res[str(lam)] = alpha_lambda(eol_s - t, q, opt.alpha, opt.beta)[0]
+    return res
+
+
+def _rul_tally(opt) -> dict:
+    return {"cases": 0, "with_prediction": 0,
+            "lambda": {str(lam): {"evaluated": 0, "passed": 0} for lam in opt.lambdas}}
+
+
+def _rul_count(tally: dict, verdicts: dict[str, bool | None] | None) -> None:
+    tally["cases"] += 1
+    if verdicts is None:
+        return
+    tally["with_prediction"] += 1
+    for lam, ok in verdicts.items():
+        if ok is not None:
+            tally["lambda"][lam]["evaluated"] += 1
+            tally["lambda"][lam]["passed"] += int(ok)
+
+
 def _rul_scores(faulty, opt) -> dict:
-    """alpha-lambda of the faulted member's RUL for growing member faults."""
+    """alpha-lambda of the faulted member's RUL for growing member faults.
+
+    Every failure mode of the faulted member is scored on its own (``by_failure_mode``). The
+    kind's headline (``cases``, ``with_prediction``, ``lambda``) follows, per case, the failure
+    mode that gives the first prediction after the onset (the earliest snapshot with a complete
+    RUL; a tie goes to the earlier mode of :func:`mode_order`), the RUL a maintainer would have
+    seen first; ``first_mode`` counts which mode that was.
+    """
     per_kind: OrderedDict = OrderedDict()
     for c, o in faulty:
         if o["eol_s"] is None:
             continue
-        k = per_kind.setdefault(c.fault_kind, {"cases": 0, "with_prediction": 0,
-                                               "lambda": {str(lam): {"evaluated": 0, "passed": 0}
-                                                          for lam in opt.lambdas}})
-        k["cases"] += 1
-        snaps = [(s["t_s"], s["members"][c.target]["rul_h"]) for s in o["snapshots"]
-                 if s["t_s"] >= o["onset_s"] and s["members"][c.target]["rul_h"]]
-        snaps = [(t, r) for t, r in snaps if all(r.get(q) is not None for q in
-                                                 ("p5", "p50", "p95"))]
-        if not snaps:
+        preds = _rul_predictions(o, c.target)
+        k = per_kind.setdefault(c.fault_kind, _rul_tally(opt) | {"first_mode": {},
+                                                                 "by_failure_mode": {}})
+        verdicts = {md: _alpha_lambda_at(p, o["eol_s"], opt) if p else None
+                    for md, p in preds.items()}
+        for md, v in verdicts.items():
+            _rul_count(k["by_failure_mode"].setdefault(md, _rul_tally(opt)), v)
+        with_pred = [md for md, p in preds.items() if p]
+        if not with_pred:
+            _rul_count(k, None)
             continue
-        k["with_prediction"] += 1
-        t_p, eol = snaps[0][0], o["eol_s"]
-        for lam in opt.lambdas:
-            t_lam = t_p + lam * (eol - t_p)
-            later = [(t, r) for t, r in snaps if t >= t_lam - 1e-9]
-            if not later or later[0][0] >= eol:
-                continue
-            t, r = later[0]
-            q = {0.05: r["p5"] * _S_PER_H, 0.5: r["p50"] * _S_PER_H, 0.95: r["p95"] * _S_PER_H}
-            passed, _ = alpha_lambda(eol - t, q, opt.alpha, opt.beta)
-            e = k["lambda"][str(lam)]
-            e["evaluated"] += 1
-            e["passed"] += int(passed)
+        first = min(with_pred, key=lambda md: preds[md][0][0])  # min keeps the first of a tie
+        k["first_mode"][first] = k["first_mode"].get(first, 0) + 1
+        _rul_count(k, verdicts[first])
     return {"alpha": opt.alpha, "beta": opt.beta, "by_kind": per_kind,
             "note": "true end of life: the fault's wear reaching the member's stop limit "
                     "(WearLimits.stop); prediction: the monitor's RUL quantiles (p5/p50/p95) of "
-                    "the faulted member at the first snapshot at or after t_lambda"}
+                    "a failure mode of the faulted member at the first snapshot at or after "
+                    "t_lambda, t_lambda counted from that mode's first prediction after onset; "
+                    "per kind: the failure mode that predicted first in each case "
+                    "(first_mode), and every failure mode on its own (by_failure_mode)"}
 
 
 def _teach_in(outs: list[dict]) -> dict:

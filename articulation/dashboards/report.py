@@ -8,11 +8,13 @@ resource, so it can be mailed or archived as one file.
 
 Sections: headline figures; detection heatmap (fault type x severity, rate and Wilson interval);
 time-to-detect distributions (s and km); false alarms per 1000 operating hours with the hours
-simulated; ROC curves of the threshold sweep; isolation confusion matrix; estimation errors
-(displacement vs truth, fused angle vs truth); alarm KPIs; remaining-useful-life alpha-lambda;
-example traces of detections with the truth overlaid; the Fig. 7-style slip-angle bars for the
-paper's matrix (paper section 3); the manifest. Nothing in the page depends on wall-clock time,
-so the same stored results always give the same file.
+simulated; ROC curves of the threshold sweep (the failure modes in each score named, with the
+AUC of each failure mode alone); isolation confusion matrix; estimation errors (displacement vs
+truth, fused angle vs truth); alarm KPIs; remaining-useful-life alpha-lambda (per fault type
+and per failure mode); example traces of detections with the truth overlaid; the Fig. 7-style
+slip-angle bars for the paper's matrix (paper section 3); the manifest. Nothing in the page
+depends on wall-clock time, so
+the same stored results always give the same file.
 """
 
 from __future__ import annotations
@@ -144,15 +146,24 @@ def ttd_figure(det: list[dict]):
     return fig
 
 
+def _modes_label(c: dict) -> str:
+    """The failure modes a ROC curve's score is taken over (``wear + play``); empty for a
+    summary of the single-indicator scoring."""
+    return " + ".join(c.get("failure_modes") or [])
+
+
 def roc_figure(roc: dict):
-    """ROC curves of the threshold sweep, one per member fault type."""
-    fig, ax = plt.subplots(figsize=(6, 5))
+    """ROC curves of the threshold sweep, one per member fault type, labelled with the
+    failure modes its score is the largest margin of."""
+    fig, ax = plt.subplots(figsize=(6.5, 5))
     ax.plot([0, 1], [0, 1], ":", color="grey")
     for kind, c in roc.get("curves", {}).items():
         if c["fpr"][0] is None:
             continue
+        modes = _modes_label(c)
         ax.plot([1.0, *c["fpr"], 0.0], [1.0, *c["tpr"], 0.0], "-o", ms=2.5,
-                label=f"{kind} (AUC {_fmt(c['auc'], '.2f')}, {c['n_pos']}+/{c['n_neg']}-)")
+                label=f"{kind}{f' [{modes}]' if modes else ''} (AUC {_fmt(c['auc'], '.2f')}, "
+                      f"{c['n_pos']}+/{c['n_neg']}-)")
     ax.set_xlabel("false positive rate (nominal runs)")
     ax.set_ylabel("true positive rate")
     ax.set_xlim(-0.02, 1.02)
@@ -265,6 +276,26 @@ def slip_bars_base64(rows: list[dict]) -> str:
 # The page
 # ------------------------------------------------------------------------------------------
 
+def _roc_table(roc: dict) -> str:
+    """Per fault type: the failure modes in its score, the AUC of the combined score and of
+    each failure mode alone, and which mode gave the positives their score."""
+    rows = []
+    for kind, c in roc.get("curves", {}).items():
+        per = c.get("by_failure_mode") or {}
+        led = c.get("positives_scored_by") or {}
+        rows.append([html.escape(kind), html.escape(c.get("member_kind", "")),
+                     html.escape(_modes_label(c)), _fmt(c["auc"], ".3f"),
+                     html.escape("; ".join(f"{m}: {_fmt(d['auc'], '.3f')}"
+                                           for m, d in per.items())),
+                     html.escape(", ".join(f"{m}: {n}" for m, n in led.items())),
+                     f"{c['n_pos']}/{c['n_neg']}"])
+    if not rows:
+        return ""
+    return _table(["fault", "member kind", "failure modes in the score", "AUC",
+                   "AUC of each failure mode alone", "positives scored by",
+                   "positives/negatives"], rows, left=3)
+
+
 def _monitor_sections(summary: dict, examples: list[dict]) -> list[str]:
     out = []
     fa = summary["false_alarms"]
@@ -320,6 +351,7 @@ def _monitor_sections(summary: dict, examples: list[dict]) -> list[str]:
     out.append(f'<p class="note">{html.escape(summary["roc"]["note"])}; running median over '
                f'{summary["roc"]["window"]} windows.</p>')
     out.append(_img(figure_base64(roc_figure(summary["roc"])), "ROC curves"))
+    out.append(_roc_table(summary["roc"]))
     out.append("<h2>Isolation</h2>")
     out.append(f'<p class="note">{html.escape(summary["confusion"]["note"])}.</p>')
     out.append(_img(figure_base64(confusion_figure(summary["confusion"])), "confusion matrix"))
@@ -353,12 +385,21 @@ def _monitor_sections(summary: dict, examples: list[dict]) -> list[str]:
     out.append("<h2>Remaining useful life (α-λ)</h2>")
     rul = summary["rul"]
     rrows = []
+
+    def lam_text(d):
+        return html.escape("; ".join(f"λ={k}: {v['passed']}/{v['evaluated']}"
+                                     for k, v in d["lambda"].items()))
+
     for kind, d in rul["by_kind"].items():
-        lam = "; ".join(f"λ={k}: {v['passed']}/{v['evaluated']}" for k, v in d["lambda"].items())
-        rrows.append([kind, str(d["cases"]), str(d["with_prediction"]), html.escape(lam)])
-    out.append(_table(["fault", "growing-wear cases", "with an RUL prediction",
-                       f"passed α={rul['alpha']}, β={rul['beta']}"], rrows) if rrows else
-               "<p>No growing-wear cases.</p>")
+        first = ", ".join(f"{m}: {n}" for m, n in (d.get("first_mode") or {}).items())
+        rrows.append([html.escape(kind), "first to predict" + (f" ({first})" if first else ""),
+                      str(d["cases"]), str(d["with_prediction"]), lam_text(d)])
+        for mode, dm in (d.get("by_failure_mode") or {}).items():
+            rrows.append([html.escape(kind), html.escape(mode), str(dm["cases"]),
+                          str(dm["with_prediction"]), lam_text(dm)])
+    out.append(_table(["fault", "failure mode", "growing-wear cases", "with an RUL prediction",
+                       f"passed α={rul['alpha']}, β={rul['beta']}"], rrows, left=2) if rrows
+               else "<p>No growing-wear cases.</p>")
     out.append(f'<p class="note">{html.escape(rul["note"])}.</p>')
     out.append("<h2>Baselines taught in</h2>")
     out.append(_table(["member", "share of cases with a learnt baseline"],
