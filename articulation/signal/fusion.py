@@ -264,9 +264,22 @@ _S_P = N_X
     _S_CU_B0_NEG,
     _S_DIV_RATE,  # divergence rate at the last drift-CUSUM alarm, rad/s
     _S_REVOKE_LLR,  # log likelihood ratio "gyro wrong" : "primary wrong" since a DRIFT verdict
-    _SF_END,
-) = range(_S_P + N_X * N_X, _S_P + N_X * N_X + 71)
+    # At the start of the current constant run of primary readings (a stuck sensor's first
+    # reading is still valid): the end time and noise variance of the gyro integral, the
+    # regressor integrals, the primary's slow error c, and the gyro calibration states
+    # (b, b_dot, k1, k2) with their 4 x 4 covariance block, row-major (_forget_stuck_run).
+    _S_RUN_TG0,
+    _S_RUN_GVAR0,
+    _S_RUN_W10,
+    _S_RUN_W20,
+    _S_RUN_C0,
+    _S_RUN_CAL0,  # 4 slots
+) = range(_S_P + N_X * N_X, _S_P + N_X * N_X + 76)
+_S_RUN_PCAL0 = _S_RUN_CAL0 + 4  # 16 slots
+_SF_END = _S_RUN_PCAL0 + 16
 _SF_SIZE = _SF_END
+# The gyro calibration states, in the order of the run snapshot.
+_CAL_STATES = (X_BIAS, X_BIAS_RATE, X_SCALE_FRONT, X_SCALE_REAR)
 
 
 def _pidx(i: int, j: int) -> int:
@@ -474,6 +487,11 @@ class AngleFusionParams:
         When a batch carries no ``t_end_s``, events are processed only up to
         max(min(last gyro t, last angle t), max(last gyro t, last angle t) - max_stream_skew_s),
         so the continuous streams may lag one another by up to this much between batches, s.
+    restart_bias_sigma_radps : float
+        Added (in quadrature) to the bias's standard deviation when :meth:`AngleFusion.restarted`
+        carries the gyro calibration over a gap, rad/s. Default 0.3 deg/s: the two gyros'
+        tempcos (0.015 deg/s/K each, so 0.021 deg/s/K for the difference) times a full warm-up
+        of 15 K, which a bus parked long enough loses again (``docs/sensor-layer.md``).
     gyro_relock_count : int
         This many consecutive gyro samples outside the gate are taken as a model mismatch (a
         step of the articulation acceleration the jerk model did not expect), not as outliers:
@@ -510,6 +528,7 @@ class AngleFusionParams:
     gyro_max_gap_s: float = 0.05
     alignment_min_interval_s: float = 1.0
     max_stream_skew_s: float = 0.1
+    restart_bias_sigma_radps: float = _deg(0.3)
     gyro_relock_count: int = 3
     faults: PrimaryFaultParams = field(default_factory=PrimaryFaultParams)
     gyro_faults: GyroFaultParams = field(default_factory=GyroFaultParams)
@@ -719,12 +738,18 @@ def _kf_innovation(x, P, h, r, z):
 
 
 @njit(cache=True)
-def _kf_update(x, P, h, r, z):
+def _kf_update(x, P, h, r, z, consider_scale=False):
     """Scalar Kalman update in the Joseph form, as filterpy 2.0.0 ``update`` (in place).
 
     (I - k h) P (I - k h)^T + r k k^T is expanded to P - k ph^T - ph k^T + s k k^T with
     ph = P h^T and s = h P h^T + r; it is the same matrix for any gain, keeps a symmetric P
     exactly symmetric (each term is written symmetrically in i, j) and costs O(n^2), not O(n^3).
+
+    With ``consider_scale`` the gain of the *common* scale error (k1 + k2) / 2 is zero: the
+    two scale gains are replaced by +-(K_k1 - K_k2) / 2, so only the difference k1 - k2 is
+    estimated and the common part is a Schmidt-Kalman "consider" state (its uncertainty still
+    enters S and the cross-covariances, its mean stays). The Joseph form is exact for that
+    sub-optimal gain.
     """
     ph = np.zeros(N_X)
     for i in range(N_X):
@@ -736,11 +761,32 @@ def _kf_update(x, P, h, r, z):
         s += h[i] * ph[i]
         y -= h[i] * x[i]
     k = ph / s
+    if consider_scale:
+        half = 0.5 * (k[X_SCALE_FRONT] - k[X_SCALE_REAR])
+        k[X_SCALE_FRONT] = half
+        k[X_SCALE_REAR] = -half
     for i in range(N_X):
         x[i] += k[i] * y
     for i in range(N_X):
         for j in range(N_X):
             P[i, j] = P[i, j] - (k[i] * ph[j] + ph[i] * k[j]) + s * (k[i] * k[j])
+
+
+@njit(cache=True)
+def _scale_unobservable(si):
+    """True while the primary is not used (FAILED or RECOVERING): then the common scale error
+    (k1 + k2) / 2 is held as a consider state (:func:`_kf_update`).
+
+    Without the primary the gyro difference only fixes gamma_dot + b + k1 w1 - k2 w2; the
+    common part multiplies (about) gamma_dot itself, and the switch, which sees only gamma near
+    0, cannot tell it from gamma_dot, so the split is left to the process model. Its mismatch
+    (the articulation rate is not white jerk) moved the common scale error steadily: measured
+    on campaign vehicle 100, a 600 s trip with no primary, -0.02 %/s to -12 % (truth +0.7 %),
+    with the gyros alone as with the switch. The difference k1 - k2 multiplies the yaw rate,
+    whose integral (the heading) the switch does constrain: it is still estimated (there
+    -2.06 %, truth -2.11 %)."""
+    status = si[_I_STATUS]
+    return status == _FAILED or status == _RECOVERING
 
 
 # ---------------------------------------------------------------------------------------------
@@ -771,6 +817,96 @@ def _log_event(t_s, kind, fault, log_f, log_i, cursor):
 
 
 @njit(cache=True)
+def _snapshot_run(sf):
+    """Remember, at the first reading of a constant run, what :func:`_forget_stuck_run` needs
+    to undo the run: the gyro integral's bookkeeping, c and the calibration states with their
+    covariance block."""
+    sf[_S_RUN_TG0] = sf[_S_T_GYRO_INT]
+    sf[_S_RUN_GVAR0] = sf[_S_GYRO_INT_VAR]
+    sf[_S_RUN_W10] = sf[_S_W1_INT]
+    sf[_S_RUN_W20] = sf[_S_W2_INT]
+    sf[_S_RUN_C0] = sf[_S_X + X_OFFSET]
+    for a in range(4):
+        sf[_S_RUN_CAL0 + a] = sf[_S_X + _CAL_STATES[a]]
+        for b in range(4):
+            sf[_S_RUN_PCAL0 + 4 * a + b] = sf[_S_P + N_X * _CAL_STATES[a] + _CAL_STATES[b]]
+
+
+@njit(cache=True)
+def _forget_stuck_run(t_s, p, sf):
+    """Undo what the readings of a stuck run taught the filter (STUCK verdict, section 3.5).
+
+    While the joint moves under a frozen reading, the filter explains the gyro difference
+    against the frozen angle with a wrong bias and wrong scale errors. Measured on a cold start
+    (campaign vehicle 102, stuck from the first sample, a lane change at once): b went from
+    0 +- 1 deg/s to 0.15 +- 0.05 deg/s in 0.6 s, the truth being -0.89 deg/s, and the fallback
+    ran away. So the calibration states (b, b_dot, k1, k2) and their covariance block go back
+    to their values at the run's first reading, decoupled from the other states (a block
+    diagonal of principal blocks of a PSD matrix is PSD). The angle is carried from that first
+    reading (still valid: the reading froze there) with the corrected gyro integral, its
+    variance built like the shadow angle's; the rate keeps rate + b + k1 w1 - k2 w2, the
+    quantity the gyro measured, and its variance is widened by the restored bias variance.
+    """
+    t0 = sf[_S_RUN_T0]
+    t_g = sf[_S_T_GYRO_INT]
+    t_g0 = sf[_S_RUN_TG0]
+    if np.isnan(t_g0):
+        t_g0 = t0  # the run began before the gyro integral did (it starts at zero)
+    if np.isnan(t0) or np.isnan(t_g) or np.isnan(sf[_S_RUN_CAL0]):
+        return
+    x = sf[_S_X : _S_X + N_X]
+    P = sf[_S_P : _S_P + N_X * N_X].reshape((N_X, N_X))
+    old_b = x[X_BIAS]
+    old_k1 = x[X_SCALE_FRONT]
+    old_k2 = x[X_SCALE_REAR]
+    for a in range(4):
+        i = _CAL_STATES[a]
+        x[i] = sf[_S_RUN_CAL0 + a]
+        for j in range(N_X):
+            P[i, j] = 0.0
+            P[j, i] = 0.0
+    for a in range(4):
+        for b in range(4):
+            P[_CAL_STATES[a], _CAL_STATES[b]] = sf[_S_RUN_PCAL0 + 4 * a + b]
+    w1f = sf[_S_W1_FILT] if not np.isnan(sf[_S_W1_FILT]) else 0.0
+    w2f = sf[_S_W2_FILT] if not np.isnan(sf[_S_W2_FILT]) else 0.0
+    x[X_RATE] += (
+        (old_b - x[X_BIAS])
+        + (old_k1 - x[X_SCALE_FRONT]) * w1f
+        - (old_k2 - x[X_SCALE_REAR]) * w2f
+    )
+    p_k11 = P[X_SCALE_FRONT, X_SCALE_FRONT]
+    p_k22 = P[X_SCALE_REAR, X_SCALE_REAR]
+    p_k12 = P[X_SCALE_FRONT, X_SCALE_REAR]
+    P[X_RATE, X_RATE] += P[X_BIAS, X_BIAS] + p_k11 * w1f * w1f + p_k22 * w2f * w2f
+    # The angle: first reading of the run minus c, plus the gyro integral since (bias and its
+    # drift rate frozen at the run start), bridged to t_s with the rate.
+    span = t_g - t_g0
+    half_span2 = 0.5 * span * span
+    b0 = x[X_BIAS]
+    bd0 = x[X_BIAS_RATE]
+    motion = (sf[_S_GYRO_INT] - sf[_S_RUN_GYRO_INT0]) - b0 * span - bd0 * half_span2
+    i1 = sf[_S_W1_INT] - sf[_S_RUN_W10]
+    i2 = sf[_S_W2_INT] - sf[_S_RUN_W20]
+    var = (
+        p[_P_R_PRIMARY]
+        + p[_P_OFFSET_VAR]
+        + (sf[_S_GYRO_INT_VAR] - sf[_S_RUN_GVAR0])
+        + P[X_BIAS, X_BIAS] * span * span
+        + 2.0 * P[X_BIAS, X_BIAS_RATE] * span * half_span2
+        + P[X_BIAS_RATE, X_BIAS_RATE] * half_span2 * half_span2
+        + p_k11 * i1 * i1
+        + p_k22 * i2 * i2
+        - 2.0 * p_k12 * i1 * i2
+    )
+    x[X_ANGLE] = sf[_S_RUN_ANCHOR] - sf[_S_RUN_C0] + motion + x[X_RATE] * (t_s - t_g)
+    for j in range(N_X):
+        P[X_ANGLE, j] = 0.0
+        P[j, X_ANGLE] = 0.0
+    P[X_ANGLE, X_ANGLE] = max(var, 0.0)
+
+
+@njit(cache=True)
 def _declare_fault(t_s, fault, p, sf, si, ring_rej, log_f, log_i, cursor):
     """Mark the primary FAILED with class ``fault`` (no-op if it already is)."""
     if si[_I_STATUS] == _FAILED:
@@ -785,6 +921,9 @@ def _declare_fault(t_s, fault, p, sf, si, ring_rej, log_f, log_i, cursor):
     sf[_S_DWELL_T0] = np.nan
     sf[_S_REVOKE_LLR] = 0.0
     _reset_tests(sf, si, ring_rej)
+    if fault == _F_STUCK:
+        _forget_stuck_run(t_s, p, sf)
+        _shadow_reset(sf)  # anchored on the frozen reading
     if fault == _F_DRIFT or fault == _F_STUCK:
         # Faulty samples may have passed the gate before the test fired (a slow drift, a
         # slowly moving joint under a frozen reading) and P does not know it: re-open the angle
@@ -1492,6 +1631,7 @@ def _on_primary(t_s, z, y, s, p, sf, si, ring_y, ring_rej, log_f, log_i, cursor)
         sf[_S_RUN_GYRO_INT0] = sf[_S_GYRO_INT]
         sf[_S_RUN_BIAS0] = sf[_S_X + X_BIAS]
         si[_I_RUN_COUNT] = 1
+        _snapshot_run(sf)
     else:
         si[_I_RUN_COUNT] += 1
     run_s = t_s - sf[_S_RUN_T0]
@@ -1840,7 +1980,7 @@ def _run_events_compiled(
                     t_s, z, z2, corrected, y, s, p, sf, si, ring_rej, log_f, log_i, cursor
                 )
                 if use > 0:
-                    _kf_update(x, P, h_g, r_g, d)
+                    _kf_update(x, P, h_g, r_g, d, _scale_unobservable(si))
             else:
                 si[_I_N_GYRO_INVALID] += 1
         elif kind == EV_PRIMARY:
@@ -1855,13 +1995,13 @@ def _run_events_compiled(
             y, s = _kf_innovation(x, P, h_a, r_a, z_a)
             mode = _on_alignment(t_s, z_a, r_a, y, s, p, sf, si, ring_rej, log_f, log_i, cursor)
             if mode > 0:
-                _kf_update(x, P, h_a, r_a, z_a)
+                _kf_update(x, P, h_a, r_a, z_a, _scale_unobservable(si))
         elif kind == EV_ALIGNMENT_ON:
             mode, z_on, r_on = _alignment_on_terms(
                 t_s, p, sf, si, ring_rej, log_f, log_i, cursor
             )
             if mode == 1:
-                _kf_update(x, P, h_a, r_on, z_on)
+                _kf_update(x, P, h_a, r_on, z_on, _scale_unobservable(si))
         else:
             _emit(t_s, p, sf, si, out_f, out_i, cursor)
 
@@ -1917,8 +2057,27 @@ def _run_events_filterpy(
         sf[_S_P : _S_P + N_X * N_X] = kf.P.ravel()
 
     def pull():
-        # A fault declaration or a relock may re-open variances in P.
+        # A fault declaration or a relock may re-open variances in P (and a STUCK verdict
+        # restores states in x).
+        kf.x = sf[_S_X : _S_X + N_X].reshape(N_X, 1).copy()
         kf.P = sf[_S_P : _S_P + N_X * N_X].reshape(N_X, N_X).copy()
+
+    def update(z, r, h):
+        if not _scale_unobservable(si):
+            kf.update(np.array([[z]]), R=r, H=h)
+        else:
+            # filterpy's update with the scale errors' gain set to zero (consider states);
+            # KalmanFilter has no such option, so its steps are written out here.
+            y = z - (h @ kf.x).item()
+            pht = kf.P @ h.T
+            gain = pht / ((h @ pht).item() + r)
+            half = 0.5 * (gain[X_SCALE_FRONT, 0] - gain[X_SCALE_REAR, 0])
+            gain[X_SCALE_FRONT, 0] = half
+            gain[X_SCALE_REAR, 0] = -half
+            kf.x = kf.x + gain * y
+            i_kh = np.eye(N_X) - gain @ h
+            kf.P = i_kh @ kf.P @ i_kh.T + (gain * r) @ gain.T
+        sync()
 
     def innovation(h, r, z):
         y = z - (h @ kf.x).item()
@@ -1952,8 +2111,7 @@ def _run_events_filterpy(
                 )
                 pull()
                 if mode > 0:
-                    kf.update(np.array([[d]]), R=r_g, H=h_gyro)
-                    sync()
+                    update(d, r_g, h_gyro)
             else:
                 si[_I_N_GYRO_INVALID] += 1
         elif kind == EV_PRIMARY:
@@ -1972,16 +2130,14 @@ def _run_events_filterpy(
             mode = _on_alignment(t_s, z_a, r_a, y, s, p, sf, si, ring_rej, log_f, log_i, cursor)
             pull()
             if mode > 0:
-                kf.update(np.array([[z_a]]), R=r_a, H=h_align)
-                sync()
+                update(z_a, r_a, h_align)
         elif kind == EV_ALIGNMENT_ON:
             mode, z_on, r_on = _alignment_on_terms(
                 t_s, p, sf, si, ring_rej, log_f, log_i, cursor
             )
             pull()
             if mode == 1:
-                kf.update(np.array([[z_on]]), R=r_on, H=h_align)
-                sync()
+                update(z_on, r_on, h_align)
         else:
             _emit(t_s, p, sf, si, out_f, out_i, cursor)
 
@@ -1992,7 +2148,8 @@ _BACKENDS = {"compiled": _run_events_compiled, "filterpy": _run_events_filterpy}
 # ---------------------------------------------------------------------------------------------
 # Streaming wrapper.
 
-_STATE_VERSION = 4  # 4: gyro supervision; 3: level reports; 2: eight states; 1: three
+# 5: stuck-run snapshot; 4: gyro supervision; 3: level reports; 2: eight states; 1: three
+_STATE_VERSION = 5
 
 
 @dataclass(frozen=True, slots=True)
@@ -2320,6 +2477,51 @@ class AngleFusion:
         if self._pending_t.size == 0:
             return _empty_output()
         return self.process({"t_end_s": float(self._pending_t.max())})
+
+    def restarted(self) -> "AngleFusion":
+        """A fresh fusion for the same vehicle after a gap in the data (a parked bus, lost
+        batches) that starts from this one's gyro calibration.
+
+        A fresh filter knows the bias of omega1 - omega2 only to its 1 deg/s prior, and with a
+        primary that is missing or frozen from the start the angle then runs off at the bias
+        error until the switch has pinned it (campaign vehicle 100, no primary from the start:
+        41 deg after 56 s without an alignment event). The bias is mostly a constant of the
+        two sensors (``docs/sensor-layer.md``: the instance is drawn once per vehicle), so it
+        is carried over with its variance plus ``restart_bias_sigma_radps``^2 (the warm-up
+        part starts again). The difference of the scale errors, k1 - k2, is carried with its
+        variance; the common part (k1 + k2) / 2 goes back to its prior: with the primary it is
+        not separable from the primary's harmonic error (``docs/estimators-fusion.md``,
+        Doubts), and a confident wrong value would be held through a fallback
+        (:func:`_scale_unobservable`). Everything else, the fault detector included, starts
+        afresh; the bias drift rate starts from its prior (a new warm-up).
+
+        Returns
+        -------
+        AngleFusion
+            Same parameters and backend, no samples processed.
+        """
+        new = AngleFusion(self.params, backend=self.backend)
+        if self._si[_I_N_GYRO] == 0:
+            return new
+        idx = np.array([X_BIAS, X_SCALE_FRONT, X_SCALE_REAR])
+        x_old = self._sf[_S_X : _S_X + N_X]
+        p_old = self._sf[_S_P : _S_P + N_X * N_X].reshape(N_X, N_X)
+        # (b, k1, k2) -> (b, k_mean, k_diff) and back.
+        to_md = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 0.5], [0.0, 1.0, -1.0]])
+        from_md = np.linalg.inv(to_md)
+        m = to_md @ x_old[idx]
+        c = to_md @ p_old[np.ix_(idx, idx)] @ to_md.T
+        prm = self.params
+        m[1] = 0.0
+        c[1, :] = 0.0
+        c[:, 1] = 0.0
+        c[1, 1] = 0.5 * prm.initial_scale_sigma**2
+        c[0, 0] += prm.restart_bias_sigma_radps**2
+        x_new = new._sf[_S_X : _S_X + N_X]
+        p_new = new._sf[_S_P : _S_P + N_X * N_X].reshape(N_X, N_X)
+        x_new[idx] = from_md @ m
+        p_new[np.ix_(idx, idx)] = from_md @ c @ from_md.T
+        return new
 
     @property
     def counters(self) -> dict:

@@ -382,7 +382,9 @@ class VehicleMonitor:
         self._pending.sort(key=lambda c: (c.t_s, c.alarm_id))
         ready, self._pending = self._pending, []
         self._deliver(ready)
-        self._fusion = AngleFusion(self.config.fusion)
+        # the gyro calibration outlives the gap (a cold start would otherwise learn the bias
+        # from scratch, with nothing but the switch if the primary is out or frozen)
+        self._fusion = self._fusion.restarted()
         self._valves = ValveMonitor(self.config.valves)
         for chk in self._checks.values():  # a gap is not a dropout of the sensors
             chk.invalid_run = chk.equal_run = 0

@@ -1048,6 +1048,115 @@ def test_stuck_sensor_while_the_joint_moves_is_classified_stuck():
         assert np.max(np.abs(err[(out.t_s > t0) & (out.t_s < t0 + 20.0)])) < 0.5 * DEG
 
 
+def _from(streams, t_start_s):
+    """The streams from t_start_s on (a filter that starts cold there)."""
+    ka, kg = streams.angle_t_s >= t_start_s, streams.gyro_t_s >= t_start_s
+    return replace(
+        streams,
+        angle_t_s=streams.angle_t_s[ka],
+        angle_rad=streams.angle_rad[ka],
+        gyro_t_s=streams.gyro_t_s[kg],
+        omega1_radps=streams.omega1_radps[kg],
+        omega2_radps=streams.omega2_radps[kg],
+        alignment_t_s=streams.alignment_t_s[streams.alignment_t_s >= t_start_s],
+        alignment_on_t_s=streams.alignment_on_t_s[streams.alignment_on_t_s >= t_start_s],
+    )
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_stuck_from_a_cold_start_in_a_manoeuvre_does_not_corrupt_the_bias(seed):
+    # Regression (campaign vehicle 102, trip 2): the filter starts while the joint moves at
+    # > 3 deg/s and the primary is frozen from its first reading. Until the STUCK verdict
+    # (0.3-0.6 s) the frozen readings taught the wide-open bias the gyro motion; it was left
+    # there with a small variance, the switch events were gated out and the angle ran away
+    # (before the fix: 117-900 deg, bias off by 0.9-6.5 deg/s at 3-7 sigma of itself). The
+    # verdict now restores the calibration states of the run's first reading.
+    rng = np.random.default_rng(700 + seed)
+    truth = make_truth(160.0, rng, bias_sigma_radps=0.7 * DEG)
+    moving = (truth.t_s > 20.0) & (np.abs(truth.rate_radps) > 3.0 * DEG)
+    t_start = truth.t_s[np.flatnonzero(moving)[0]]
+    streams = _from(make_streams(truth, rng), t_start)
+    frozen = np.full(streams.angle_rad.size, streams.angle_rad[0])
+    out, fus = run(streams.replace_angle(streams.angle_t_s, frozen))
+    delay, cls = first_detection(out, t_start)
+    assert cls is PrimaryFault.STUCK and delay < 1.0
+    b_err = out.bias_radps[-1] - truth.at(out.t_s[-1:])[0, 2]
+    assert abs(b_err) <= 3.0 * out.bias_sigma_radps[-1]  # measured 0.0-1.0 sigma
+    assert abs(b_err) < 0.02 * DEG  # measured <= 0.010 deg/s
+    err = angle_error(out, truth)
+    # The first seconds dead-reckon with the bias prior (1 deg/s): measured 1.5-7.4 deg.
+    assert np.max(np.abs(err)) < 10.0 * DEG
+    assert np.max(np.abs(err[out.t_s > t_start + 30.0])) < 3.5 * DEG  # measured 0.26-3.1 deg
+
+
+def test_without_the_primary_the_common_scale_error_is_held_and_the_difference_learnt():
+    # Regression (campaign vehicle 100, trip 2 without a primary): with the gyros alone the
+    # common scale error (k1 + k2) / 2 is not observable, yet the process-model mismatch moved
+    # it steadily (before the fix: here to 0.8-3.4 %, on the campaign vehicle to -12 %). It
+    # is now a consider state while the primary is out; k1 - k2, which the switch does pin
+    # through the heading, is still estimated.
+    for seed in range(4):
+        truth, streams, rng = scenario(720 + seed, 300.0)
+        out, fus = run(inject(streams, "dropout", 0.0))
+        k_mean = 0.5 * (out.state[:, fusion.X_SCALE_FRONT] + out.state[:, fusion.X_SCALE_REAR])
+        k_diff = out.state[-1, fusion.X_SCALE_FRONT] - out.state[-1, fusion.X_SCALE_REAR]
+        cov = out.covariance[-1][np.ix_([5, 6], [5, 6])]
+        sd_mean = 0.5 * math.sqrt(cov[0, 0] + cov[1, 1] + 2.0 * cov[0, 1])
+        true_mean = 0.5 * (truth.scale1 + truth.scale2)
+        assert np.max(np.abs(k_mean)) < 5e-5, seed  # moved only in the first 50 ms
+        assert abs(k_mean[-1] - true_mean) <= 3.0 * sd_mean, seed
+        assert abs(k_diff - (truth.scale1 - truth.scale2)) < 0.002, seed  # measured <= 0.0012
+        err = angle_error(out, truth)[out.t_s > 60.0]
+        assert np.max(np.abs(err)) < 0.6 * DEG, seed  # measured 0.13-0.55 deg
+
+
+def test_restart_carries_the_bias_and_the_scale_difference_only():
+    truth, streams, rng = scenario(11, 120.0)
+    prm = AngleFusionParams()
+    out, fus = run(streams, prm)
+    new = fus.restarted()
+    assert new.counters["gyro_samples"] == 0 and new.counters["pending_events"] == 0
+
+    def x_and_p(f):
+        sf = f.state_dict()["filter_state"]
+        x = sf[fusion._S_X : fusion._S_X + fusion.N_X]
+        return x, sf[fusion._S_P : fusion._S_P + fusion.N_X**2].reshape(fusion.N_X, fusion.N_X)
+
+    x0, p0 = x_and_p(fus)
+    x1, p1 = x_and_p(new)
+    fresh = AngleFusionParams().initial_covariance()
+    i_b, i1, i2 = fusion.X_BIAS, fusion.X_SCALE_FRONT, fusion.X_SCALE_REAR
+    # Independent re-derivation in the (b, k1 - k2, (k1 + k2) / 2) coordinates.
+    assert x1[i_b] == pytest.approx(x0[i_b], abs=1e-15)
+    assert x1[i1] - x1[i2] == pytest.approx(x0[i1] - x0[i2], abs=1e-15)
+    assert x1[i1] + x1[i2] == pytest.approx(0.0, abs=1e-15)
+    assert p1[i_b, i_b] == pytest.approx(p0[i_b, i_b] + prm.restart_bias_sigma_radps**2)
+    d = np.array([0.0, 1.0, -1.0])
+    m = np.array([0.0, 0.5, 0.5])
+    blk0, blk1 = p0[np.ix_([i_b, i1, i2], [i_b, i1, i2])], p1[np.ix_([i_b, i1, i2], [i_b, i1, i2])]
+    assert d @ blk1 @ d == pytest.approx(d @ blk0 @ d, rel=1e-12)
+    assert m @ blk1 @ m == pytest.approx(0.5 * prm.initial_scale_sigma**2, rel=1e-12)
+    assert m @ blk1 @ d == pytest.approx(0.0, abs=1e-18)
+    assert blk1[0, 1] - blk1[0, 2] == pytest.approx(blk0[0, 1] - blk0[0, 2], rel=1e-12)
+    assert np.all(np.linalg.eigvalsh(p1) > 0.0)
+    others = [i for i in range(fusion.N_X) if i not in (i_b, i1, i2)]
+    np.testing.assert_array_equal(x1[others], 0.0)
+    np.testing.assert_array_equal(p1[np.ix_(others, others)], fresh[np.ix_(others, others)])
+    # What it buys: the same drive again without a primary from the start. The fresh filter
+    # dead-reckons with the 1 deg/s bias prior until the switch pins it; the restarted one
+    # starts from the learnt bias.
+    s2 = inject(streams, "dropout", 0.0)
+    t_first = s2.alignment_t_s[0]
+    errs = {}
+    for name, f in (("fresh", AngleFusion(prm)), ("restarted", fus.restarted())):
+        o = FusionOutput.concatenate([f.process(s2.batch()), f.flush()])
+        errs[name] = np.max(np.abs(angle_error(o, truth)[o.t_s < t_first]))
+    assert errs["restarted"] < 0.5 * DEG < errs["fresh"]
+    assert AngleFusion(prm).restarted().state_dict()["filter_state"].tobytes() == (
+        AngleFusion(prm).state_dict()["filter_state"].tobytes()
+    )
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
 def test_fallback_after_permanent_loss_stays_within_half_a_degree(seed):
     # Primary lost for good at 60 s; 120 s on gyro difference + alignment events.
