@@ -106,15 +106,23 @@ def _default_play_limits() -> hl.FailureModeLimits:
 
 def _default_limits() -> dict[str, hl.FailureModeLimits]:
     """Wear limits of the displacement indicators, relative to the taught-in baseline with an
-    absolute cap (anchors note, design point 4): warning 1.5x, action 2x, stop 3x baseline;
-    caps from the research note's wear limits (bearing play 1.0 mm, mount lost motion 2 mm,
-    metalastik deflection 3 mm, bumper 5 mm). The relative factors are starting values to be
-    tuned by the fault campaigns."""
+    absolute cap (anchors note, design point 4): warning 1.5x, action 2x, stop 3x baseline for
+    the metalastiks, whose wear the band displacement does show (+32-58 % at 30 % stiffness
+    loss); caps from the research note's wear limits (bearing play 1.0 mm, mount lost motion
+    2 mm, metalastik deflection 3 mm, bumper 5 mm).
+
+    The bearing and the mounts get the bumpers' wide factors 2.5x / 3.5x / 5x: their wear
+    barely moves the band displacement (0.85-1.2x with bearing play, +4 % at 1 mm of mount lost
+    motion; docs/monitor.md), so at 1.5x it raised only false warnings (three of the five false
+    alarms of the detection campaign's nominal runs), while their impact indicators carry the
+    wear decision. The wide limits still flag a gross change of the member's motion."""
     caps_m = {"bearing": 1.0e-3, "metalastik": 3.0e-3, "mount": 2.0e-3, "bumper": 5.0e-3}
     # The bumpers' band displacement is small (about 6 um) and follows speed most (0.3 to 1.4
     # times its median between 3 and 17 m/s): wider factors keep an hour of healthy city
-    # driving free of warnings. Bumper wear itself barely shows in it (docs/monitor.md).
-    factors = {"bumper": (2.5, 3.5, 5.0)}
+    # driving free of warnings. Bumper wear itself barely shows in it (docs/monitor.md), nor
+    # do bearing play and mount lost motion, which have impact indicators of their own.
+    wide = (2.5, 3.5, 5.0)
+    factors = {"bumper": wide, "bearing": wide, "mount": wide}
     out = {}
     for m in MEMBERS:
         kind = m.split("_")[0]
@@ -471,7 +479,10 @@ class VehicleMonitor:
 
     def _angle_at(self, batch: Batch, t_s: np.ndarray) -> np.ndarray:
         """Primary angle (rad) held from the latest valid sample at or before each time; the
-        bearing's front-side sensor is rotated with it into the rear frame."""
+        bearing's front-side sensor is rotated with it into the rear frame. (A stuck primary
+        thus skews the bearing pair a little, docs/monitor.md; the fused angle would not, but
+        it is not yet known for a batch's last samples, so using it would make the results
+        depend on where batches are cut.)"""
         ta, ya, va = self._block(batch, "angle.primary")
         ta = np.concatenate(([-math.inf], ta[va]))
         ya = np.concatenate(([self._last_angle_rad], ya[va]))

@@ -48,13 +48,18 @@ def test_chunk_invariance_and_checkpoint(whole, cuts, restore):
 
 
 def test_wear_growth_raises_latched_alarms_and_reset_needs_a_record(whole):
+    # every member's tone grows to 3.1x its taught-in level: action and beyond at the
+    # metalastiks' limits (1.5x / 2x / 3x), only a warning at the bearing's wide band limits
+    # (2.5x / 3.5x / 5x: its wear decision is the play indicator's)
     h = whole.health()
-    assert h["components"]["bearing"]["state"] in ("action", "stop")
-    st_ = whole.alarms.status("bearing.wear.action")
+    assert h["components"]["metalastik_left"]["state"] in ("action", "stop")
+    assert h["components"]["bearing"]["failure_modes"]["bearing.wear"]["state"] == "warning"
+    st_ = whole.alarms.status("metalastik_left.wear.action")
     assert st_.condition_active and st_.lifecycle != "NORMAL"
-    assert "bearing.wear.action" in whole.alarms.annunciated()
-    with pytest.raises(StateError, match="bearing.wear.action"):  # still active: refused
-        whole.alarms.reset("bearing.wear.action", "tech", "replaced bearing", "WO-1",
+    assert "metalastik_left.wear.action" in whole.alarms.annunciated()
+    assert "bearing.wear.action" not in whole.alarms.annunciated()
+    with pytest.raises(StateError, match="metalastik_left.wear.action"):  # active: refused
+        whole.alarms.reset("metalastik_left.wear.action", "tech", "replaced bushing", "WO-1",
                            t_s=whole.alarms.now_s)
 
 
