@@ -133,6 +133,7 @@ STATE_NAMES = (
     _P_TAU_PRIMARY,
     _P_R_GYRO,
     _P_YAW_TAU,
+    _P_SCALE_MIN_RATE,
     _P_R_ALIGN,
     _P_TAU_ALIGN,
     _P_ALIGN_HALF,
@@ -179,7 +180,7 @@ STATE_NAMES = (
     _P_G_REOPEN_RATE,
     _P_G_BLAME_S,
     _P_SIZE,
-) = range(56)
+) = range(57)
 
 # Float state layout: x, P (row-major), then the detector's scalars.
 _S_X = 0
@@ -428,6 +429,12 @@ class AngleFusionParams:
     yaw_rate_filter_s : float
         Time constant of the low-pass that turns each unit's yaw rate into the regressor of its
         scale-factor error, s (uses earlier samples only).
+    scale_min_rate_radps : float
+        Below this estimated articulation rate, rad/s, the gyro samples do not move the common
+        scale error (k1 + k2) / 2 (a consider state, as without the primary); only k1 - k2 is
+        learnt. Default 2 deg/s, ten times the noise of one omega1 - omega2 sample: on campaign
+        vehicle 101 the mean scale error otherwise ran off at -0.02 %/s on straights with a
+        healthy primary (``docs/estimators-fusion.md``, false imu.fault). 0 disables the rule.
     alignment_half_window_rad : float
         Half width w/2 of the alignment detector's window, rad (0.35 deg, section 1.8): the angle
         at an event is +-w/2 (edge-triggered switch).
@@ -507,6 +514,7 @@ class AngleFusionParams:
     primary_offset_length_rad: float = 2.0
     gyro_diff_sigma_radps: float = _GYRO_DIFF_SIGMA_RADPS
     yaw_rate_filter_s: float = 0.05
+    scale_min_rate_radps: float = _deg(2.0)
     alignment_half_window_rad: float = _deg(0.35)
     alignment_sigma_rad: float = _deg(0.05)
     alignment_latency_s: float = 0.005
@@ -545,6 +553,7 @@ class AngleFusionParams:
         "scale_psd_per_s",
         "initial_bias_rate_sigma_radps2",
         "initial_scale_sigma",
+        "scale_min_rate_radps",
     )
 
     def __post_init__(self):
@@ -613,6 +622,7 @@ class AngleFusionParams:
         p[_P_TAU_PRIMARY] = self.primary_latency_s
         p[_P_R_GYRO] = self.gyro_diff_sigma_radps**2
         p[_P_YAW_TAU] = self.yaw_rate_filter_s
+        p[_P_SCALE_MIN_RATE] = self.scale_min_rate_radps
         p[_P_R_ALIGN] = self.alignment_sigma_rad**2
         p[_P_TAU_ALIGN] = self.alignment_latency_s
         p[_P_ALIGN_HALF] = self.alignment_half_window_rad
@@ -787,6 +797,27 @@ def _scale_unobservable(si):
     -2.06 %, truth -2.11 %)."""
     status = si[_I_STATUS]
     return status == _FAILED or status == _RECOVERING
+
+
+@njit(cache=True)
+def _scale_held(rate_radps, p, si):
+    """True when a gyro or primary sample must not move the common scale error
+    (k1 + k2) / 2: without the primary (:func:`_scale_unobservable`), or while the joint
+    barely moves (estimated rate ``rate_radps`` below ``scale_min_rate_radps``, rad/s).
+
+    The common scale error multiplies gamma_dot. On a straight its regressor is a few tenths
+    of a deg/s, and the filter nevertheless moved it steadily at about -0.02 %/s with a
+    healthy primary (campaign vehicle 101, trip 2: -4.9 % after 240 s of mostly straight
+    driving, 8 sigma of its own covariance; the synthetic straight of ``test_fusion.py``
+    reproduces it); a 21 deg turn at 9 deg/s then gave a 0.45 deg/s gyro/primary divergence
+    and a false gyro BIAS verdict. It is held there as a consider state (its variance still
+    enters S and P). Held for the gyro samples alone, it still moved by about +1 % in 240 s
+    through the primary's updates (cross-covariance); held for both, it does not move on a
+    straight. k1 - k2 is learnt as before. Cause of the drift not pinned down: not the bias
+    inside the regressor (removing b / 2 from each reading left it unchanged); the rate
+    estimate as regressor doubled it.
+    """
+    return _scale_unobservable(si) or abs(rate_radps) < p[_P_SCALE_MIN_RATE]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1980,14 +2011,14 @@ def _run_events_compiled(
                     t_s, z, z2, corrected, y, s, p, sf, si, ring_rej, log_f, log_i, cursor
                 )
                 if use > 0:
-                    _kf_update(x, P, h_g, r_g, d, _scale_unobservable(si))
+                    _kf_update(x, P, h_g, r_g, d, _scale_held(x[X_RATE], p, si))
             else:
                 si[_I_N_GYRO_INVALID] += 1
         elif kind == EV_PRIMARY:
             if np.isfinite(z):
                 y, s = _kf_innovation(x, P, h_p, r_p, z)
                 if _on_primary(t_s, z, y, s, p, sf, si, ring_y, ring_rej, log_f, log_i, cursor):
-                    _kf_update(x, P, h_p, r_p, z)
+                    _kf_update(x, P, h_p, r_p, z, _scale_held(x[X_RATE], p, si))
             else:
                 si[_I_N_PRIMARY_INVALID] += 1
         elif kind == EV_ALIGNMENT:
@@ -2062,8 +2093,10 @@ def _run_events_filterpy(
         kf.x = sf[_S_X : _S_X + N_X].reshape(N_X, 1).copy()
         kf.P = sf[_S_P : _S_P + N_X * N_X].reshape(N_X, N_X).copy()
 
-    def update(z, r, h):
-        if not _scale_unobservable(si):
+    def update(z, r, h, consider=None):
+        if consider is None:
+            consider = _scale_unobservable(si)
+        if not consider:
             kf.update(np.array([[z]]), R=r, H=h)
         else:
             # filterpy's update with the scale errors' gain set to zero (consider states);
@@ -2111,7 +2144,7 @@ def _run_events_filterpy(
                 )
                 pull()
                 if mode > 0:
-                    update(d, r_g, h_gyro)
+                    update(d, r_g, h_gyro, _scale_held(float(kf.x[X_RATE, 0]), p, si))
             else:
                 si[_I_N_GYRO_INVALID] += 1
         elif kind == EV_PRIMARY:
@@ -2120,8 +2153,7 @@ def _run_events_filterpy(
                 use = _on_primary(t_s, z, y, s, p, sf, si, ring_y, ring_rej, log_f, log_i, cursor)
                 pull()
                 if use:
-                    kf.update(np.array([[z]]), R=r_p, H=h_primary)
-                    sync()
+                    update(z, r_p, h_primary, _scale_held(float(kf.x[X_RATE, 0]), p, si))
             else:
                 si[_I_N_PRIMARY_INVALID] += 1
         elif kind == EV_ALIGNMENT:
@@ -2149,7 +2181,7 @@ _BACKENDS = {"compiled": _run_events_compiled, "filterpy": _run_events_filterpy}
 # Streaming wrapper.
 
 # 5: stuck-run snapshot; 4: gyro supervision; 3: level reports; 2: eight states; 1: three
-_STATE_VERSION = 5
+_STATE_VERSION = 6
 
 
 @dataclass(frozen=True, slots=True)

@@ -1110,6 +1110,45 @@ def test_without_the_primary_the_common_scale_error_is_held_and_the_difference_l
         assert np.max(np.abs(err)) < 0.6 * DEG, seed  # measured 0.13-0.55 deg
 
 
+def _straight_truth(seed, duration_s):
+    """A straight: the joint wanders by a few hundredths of a degree (rate RMS 0.07-0.1 deg/s),
+    the front gyro warms up (bias 0.8 deg/s falling at 2e-4 deg/s^2), k1 = 0.5 %, k2 = -0.3 %."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration_s * FS_TRUTH_HZ) + 1) / FS_TRUTH_HZ
+    f_hz = rng.uniform(0.1, 0.6, 4)
+    phase = rng.uniform(0.0, 2.0 * np.pi, 4)
+    arg = 2.0 * np.pi * f_hz[None] * t[:, None] + phase[None]
+    amp = 0.025 * DEG
+    angle = amp * np.sum(np.sin(arg), axis=1)
+    rate = amp * np.sum(2.0 * np.pi * f_hz[None] * np.cos(arg), axis=1)
+    b1 = 0.8 * DEG - 2e-4 * DEG * t
+    b2 = np.zeros_like(t)
+    truth = Truth(t, angle, rate, b1 - b2, b1, b2, 0.005, -0.003, 0.0, 0.1 * DEG, 1.0)
+    return truth, make_streams(truth, rng)
+
+
+@pytest.mark.parametrize("seed", [900, 901])
+def test_common_scale_error_does_not_drift_on_a_straight_with_a_healthy_primary(seed):
+    # Regression (campaign vehicle 101, fault-free, trip 2): with a healthy primary and the
+    # joint barely moving, (k1 + k2) / 2 ran off steadily (-4.9 % after 240 s there; here
+    # -4.7 to -5.6 % before the fix, 7-8 sigma of its own covariance), and the next brisk turn
+    # made primary and gyro path diverge enough for a false gyro BIAS verdict. It is now a
+    # consider state below scale_min_rate_radps: measured 0.00 % here.
+    truth, streams = _straight_truth(seed, 240.0)
+    out, fus = run(streams)
+    k_mean = 0.5 * (out.state[:, fusion.X_SCALE_FRONT] + out.state[:, fusion.X_SCALE_REAR])
+    cov = out.covariance[-1]
+    sd_mean = 0.5 * math.sqrt(cov[5, 5] + cov[6, 6] + 2.0 * cov[5, 6])
+    true_mean = 0.5 * (truth.scale1 + truth.scale2)
+    assert abs(k_mean[-1] - true_mean) <= 2.0 * sd_mean
+    assert np.max(np.abs(k_mean)) < 0.005
+    assert fus.counters["gyro_faults_detected"] == 0
+    # Disabling the rule brings the drift back: the test sees the mechanism, not luck.
+    out_off, _ = run(streams, AngleFusionParams(scale_min_rate_radps=0.0))
+    k_off = 0.5 * (out_off.state[-1, fusion.X_SCALE_FRONT] + out_off.state[-1, fusion.X_SCALE_REAR])
+    assert k_off < -0.03
+
+
 def test_restart_carries_the_bias_and_the_scale_difference_only():
     truth, streams, rng = scenario(11, 120.0)
     prm = AngleFusionParams()
