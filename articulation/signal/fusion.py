@@ -277,7 +277,21 @@ _S_P = N_X
     _S_RUN_CAL0,  # 4 slots
 ) = range(_S_P + N_X * N_X, _S_P + N_X * N_X + 76)
 _S_RUN_PCAL0 = _S_RUN_CAL0 + 4  # 16 slots
-_SF_END = _S_RUN_PCAL0 + 16
+# At a DRIFT verdict (its re-check of the divergence rate, _drift_divergence_check): time,
+# raw primary reading carried to the gyro integral's end, the gyro integral, its end time and
+# noise variance, the bias and its variance, and the regressor integrals.
+(
+    _S_DV_T0,
+    _S_DV_Z0,
+    _S_DV_G0,
+    _S_DV_TG0,
+    _S_DV_GVAR0,
+    _S_DV_B0,
+    _S_DV_PBB0,
+    _S_DV_W10,
+    _S_DV_W20,
+) = range(_S_RUN_PCAL0 + 16, _S_RUN_PCAL0 + 25)
+_SF_END = _S_RUN_PCAL0 + 25
 _SF_SIZE = _SF_END
 # The gyro calibration states, in the order of the run snapshot.
 _CAL_STATES = (X_BIAS, X_BIAS_RATE, X_SCALE_FRONT, X_SCALE_REAR)
@@ -955,6 +969,8 @@ def _declare_fault(t_s, fault, p, sf, si, ring_rej, log_f, log_i, cursor):
     if fault == _F_STUCK:
         _forget_stuck_run(t_s, p, sf)
         _shadow_reset(sf)  # anchored on the frozen reading
+    if fault == _F_DRIFT:
+        _drift_divergence_base(t_s, sf)
     if fault == _F_DRIFT or fault == _F_STUCK:
         # Faulty samples may have passed the gate before the test fired (a slow drift, a
         # slowly moving joint under a frozen reading) and P does not know it: re-open the angle
@@ -963,6 +979,66 @@ def _declare_fault(t_s, fault, p, sf, si, ring_rej, log_f, log_i, cursor):
         # once), a NOISE burst (the few samples that pass are small, zero-mean errors) or a
         # DROPOUT (no samples).
         sf[_PI_AA] = max(sf[_PI_AA], p[_P_REANCHOR_VAR])
+
+
+@njit(cache=True)
+def _drift_divergence_base(t_s, sf):
+    """Remember, at a DRIFT verdict, what :func:`_drift_divergence_check` needs: the raw
+    primary reading (carried to the end of the gyro integral with the rate estimate), the
+    bias-uncorrected gyro integral with its noise variance, the bias with its variance and
+    the regressor integrals. NaN time if there is no gyro integral or primary reading yet."""
+    sf[_S_DV_T0] = np.nan
+    t_g = sf[_S_T_GYRO_INT]
+    t_z = sf[_S_T_Z_LAST]
+    if np.isnan(t_g) or np.isnan(t_z):
+        return
+    sf[_S_DV_T0] = t_s
+    sf[_S_DV_Z0] = sf[_S_Z_LAST] + sf[_S_X + X_RATE] * (t_g - t_z)
+    sf[_S_DV_G0] = sf[_S_GYRO_INT]
+    sf[_S_DV_TG0] = t_g
+    sf[_S_DV_GVAR0] = sf[_S_GYRO_INT_VAR]
+    sf[_S_DV_B0] = sf[_S_X + X_BIAS]
+    sf[_S_DV_PBB0] = sf[_PI_BB]
+    sf[_S_DV_W10] = sf[_S_W1_INT]
+    sf[_S_DV_W20] = sf[_S_W2_INT]
+
+
+@njit(cache=True)
+def _drift_divergence_check(p, sf):
+    """True when the primary readings since a provisional DRIFT verdict part from the
+    bias-frozen gyro integral significantly faster than ``fast_divergence_radps``.
+
+    The divergence-rate estimate at the CUSUM alarm (:func:`_divergence_rate`) is biased low
+    for a gyro step, because the fused angle has partly followed the gyro before the alarm
+    (0.18 deg/s read for a 0.5 deg/s front-gyro offset, campaign vehicle 102). After the
+    verdict the primary no longer enters the filter, so raw readings against the gyro
+    integral measure the rate without that bias. The test is the one-sided bound
+    |d| > r_fast T + k sqrt(var) + tol, with d the divergence over the span T since the
+    verdict, var = 2 sigma_p^2 (two raw readings) + integrated gyro noise + P_bb T^2 + the
+    scale-error variances times the integrated yaw rates, k = ``evidence_sigmas`` and tol =
+    ``evidence_tolerance_rad``. A primary drift slower than r_fast never passes it; the
+    fast prior (gyro offsets jump, angle sensors creep; section "Gyro supervision" of
+    docs/estimators-fusion.md) then decides as it would have at the alarm.
+    """
+    t0 = sf[_S_DV_T0]
+    t_g = sf[_S_T_GYRO_INT]
+    t_z = sf[_S_T_Z_LAST]
+    if np.isnan(t0) or np.isnan(t_g) or np.isnan(t_z) or t_g <= sf[_S_DV_TG0]:
+        return False
+    span = t_g - sf[_S_DV_TG0]
+    z = sf[_S_Z_LAST] + sf[_S_X + X_RATE] * (t_g - t_z)
+    gyro = (sf[_S_GYRO_INT] - sf[_S_DV_G0]) - sf[_S_DV_B0] * span
+    d = (z - sf[_S_DV_Z0]) - gyro
+    i1 = sf[_S_W1_INT] - sf[_S_DV_W10]
+    i2 = sf[_S_W2_INT] - sf[_S_DV_W20]
+    var = (
+        2.0 * p[_P_R_PRIMARY]
+        + max(sf[_S_GYRO_INT_VAR] - sf[_S_DV_GVAR0], 0.0)
+        + sf[_S_DV_PBB0] * span * span
+        + max(sf[_PI_K11] * i1 * i1 + sf[_PI_K22] * i2 * i2 - 2.0 * sf[_PI_K12] * i1 * i2, 0.0)
+    )
+    bound = p[_P_G_FAST_RATE] * span + p[_P_G_EVIDENCE_K] * np.sqrt(var) + p[_P_G_EVIDENCE_TOL]
+    return abs(d) > bound
 
 
 @njit(cache=True)
@@ -1700,6 +1776,17 @@ def _on_primary(t_s, z, y, s, p, sf, si, ring_y, ring_rej, log_f, log_i, cursor)
     constant = si[_I_RUN_COUNT] >= p[_P_REJECT_COUNT]
 
     if not trusted:
+        if (
+            si[_I_FAULT] == _F_DRIFT
+            and not np.isnan(sf[_S_REVOKE_LLR])
+            and si[_I_G_STATUS] == _G_OK
+            and _drift_divergence_check(p, sf)
+        ):
+            # The provisional DRIFT has since diverged faster than a primary creeps: the
+            # gyro path is the faulty one (as the fast-divergence rule at the alarm would
+            # have said without the estimate's lag).
+            _revoke_drift(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
+            return False
         _primary_recovery(t_s, z, nis, stuck or burst, p, sf, si, ring_rej, log_f, log_i, cursor)
         return False
 
@@ -2181,7 +2268,7 @@ _BACKENDS = {"compiled": _run_events_compiled, "filterpy": _run_events_filterpy}
 # Streaming wrapper.
 
 # 5: stuck-run snapshot; 4: gyro supervision; 3: level reports; 2: eight states; 1: three
-_STATE_VERSION = 6
+_STATE_VERSION = 7
 
 
 @dataclass(frozen=True, slots=True)

@@ -1149,6 +1149,55 @@ def test_common_scale_error_does_not_drift_on_a_straight_with_a_healthy_primary(
     assert k_off < -0.03
 
 
+def _still_off_centre(seed, duration_s, angle_rad=-0.6 * DEG):
+    """The straight of :func:`_straight_truth` with the joint sitting off-centre, outside the
+    switch's re-arm band (0.45 deg): no edge event and no level report at all."""
+    truth, _ = _straight_truth(seed, duration_s)
+    truth = replace(truth, angle_rad=truth.angle_rad + angle_rad)
+    return truth, make_streams(truth, np.random.default_rng(seed + 1))
+
+
+@pytest.mark.parametrize("seed", [900, 901, 903])
+def test_gyro_offset_without_switch_evidence_is_taken_from_the_primary_quickly(seed):
+    # Regression (campaign vehicle 102, front-gyro offset 0.5 deg/s from 300 s): the joint sat
+    # still at -0.47 deg, just outside the switch band, so for 60 s there was neither an edge
+    # event nor a level report. The divergence rate read at the CUSUM alarm was 0.18 deg/s
+    # (biased low: the fused angle had partly followed the gyro), below the 0.2 deg/s fast
+    # prior, so the healthy primary was declared DRIFT and the fallback followed the gyro to
+    # 30 deg. Here (seeds where the alarm reads below 0.2 deg/s too) the verdict was never
+    # revoked before the fix. After it the rate re-read since the verdict revokes it in
+    # 1.2-1.6 s (measured), max error 0.84-0.96 deg.
+    truth, streams = _still_off_centre(seed, 160.0)
+    assert streams.alignment_t_s.size == 0 and streams.alignment_on_t_s.size == 0
+    t0 = 100.0
+    out, fus = run(inject_gyro(streams, "offset", "front", t0, offset_radps=0.5 * DEG))
+    kinds = list(out.event_kind)
+    assert kinds[:3] == [FaultEventKind.DETECTED, FaultEventKind.REVOKED,
+                         FaultEventKind.GYRO_DETECTED]
+    assert out.event_fault[0] == PrimaryFault.DRIFT
+    assert out.event_fault[2] == GyroFault.BIAS
+    assert out.event_t_s[1] - out.event_t_s[0] < 3.0
+    assert fus.counters["faults_revoked"] == 1
+    after = out.t_s > t0
+    assert np.all(out.status[out.t_s > out.event_t_s[1] + 0.1] != PrimaryStatus.FAILED)
+    err = angle_error(out, truth)[after]
+    assert np.max(np.abs(err)) < 1.2 * DEG
+    assert np.sqrt(np.mean(err**2)) < 0.2 * DEG
+
+
+@pytest.mark.parametrize("seed", [900, 902])
+def test_slow_primary_drift_without_switch_evidence_stays_drift(seed):
+    # The counterpart of the test above: a primary creeping at 0.1 deg/s (below the fast
+    # prior) in the same still, off-centre straight stays DRIFT and the gyros are not blamed.
+    truth, streams = _still_off_centre(seed, 160.0)
+    t0 = 100.0
+    out, fus = run(inject(streams, "drift", t0, rate_radps=0.1 * DEG))
+    assert list(out.event_kind) == [FaultEventKind.DETECTED]
+    assert out.event_fault[0] == PrimaryFault.DRIFT
+    assert out.status[-1] == PrimaryStatus.FAILED
+    assert fus.counters["gyro_faults_detected"] == 0
+
+
 def test_restart_carries_the_bias_and_the_scale_difference_only():
     truth, streams, rng = scenario(11, 120.0)
     prm = AngleFusionParams()
