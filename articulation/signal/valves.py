@@ -697,6 +697,12 @@ def _block_symmetry(st, P, block, use_angle):
     (arms within about 25 % for |gamma| < 10 deg, spec [E7.2]), so the block means of dp change
     by mirrored amounts. A damper whose mean does not move while the other's does, and which
     holds no pressure, has a valve that lets the oil through.
+
+    The other damper's change counts only while it *builds* pressure (its mean moves away from
+    zero). A valve that sticks open while its damper holds pressure lets that pressure go at
+    once: then the faulty damper's own mean falls by several bar while the healthy one's barely
+    moves, which would otherwise convict the healthy valve (the demo's bus-1 at 240 s, a held
+    4.4 bar released).
     """
     dt_blk = block / P[_P_FP]
     full = st[_G_END + _V_BLK_N] == block and st[_G_END + _V_N + _V_BLK_N] == block
@@ -715,7 +721,8 @@ def _block_symmetry(st, P, block, use_angle):
                 and st[ow + _V_BLK_CMD] >= P[_P_MIN_OPEN]):
             c_self = means[v] - st[o + _V_PREV_MEAN]
             c_other = means[1 - v] - st[ow + _V_PREV_MEAN]
-            if abs(c_other) >= P[_P_SYM_MIN]:
+            builds = abs(means[1 - v]) > abs(st[ow + _V_PREV_MEAN])
+            if abs(c_other) >= P[_P_SYM_MIN] and builds:
                 if (abs(c_self) <= P[_P_SYM_RATIO] * abs(c_other)
                         and st[o + _V_BLK_ABS] < P[_P_OPEN_FRAC] * st[o + _V_BLK_FLOOR]):
                     ev = True

@@ -630,3 +630,51 @@ def test_bad_streams_are_refused():
         vd.plateau_pressure_pa(-1.0, 1e-4)
     with pytest.raises(DimensionError):
         vd.stroke_rates_mps(np.zeros(3), np.zeros(4))
+
+
+# ---------------------------------------------------------------------------------------------
+# A valve that sticks open while its damper holds pressure (the demo's bus-1 at 240 s)
+# ---------------------------------------------------------------------------------------------
+
+
+def _held_pressure_release(rng, t_end_s=4.0, t_fail_s=2.0, t_swing_s=3.0):
+    """Synthetic streams on a straight at D1 (60 bar), joint at rest with mirrored held
+    pressures (left -8 bar, right +8 bar). At ``t_fail_s`` the left valve sticks open and its
+    held pressure vanishes at once; the right one keeps its oil. From ``t_swing_s`` a slow swing
+    builds the right damper's pressure by 80 bar/s for 0.2 s while the open left stays at 0."""
+    p_pre = bar_to_pa(120.0)
+    out = {}
+    for cid in CHANNELS:
+        ch = LAYOUT.channel(cid)
+        k0, k1 = grid_range(0.0, t_end_s, ch.rate_hz)
+        t = np.arange(k0, k1) / ch.rate_hz
+        if ch.kind == "pressure":
+            if ".left." in cid:
+                dp = np.where(t < t_fail_s, bar_to_pa(-8.0), 0.0)
+            else:
+                dp = bar_to_pa(8.0) + bar_to_pa(80.0) * np.clip(t - t_swing_s, 0.0, 0.2)
+            sign = 1.0 if cid.endswith("2") else -1.0  # dp = p2 - p1
+            y = p_pre + sign * dp / 2 + rng.normal(0.0, bar_to_pa(0.1), t.size)
+        elif ch.kind == "setpoint":
+            y = np.full(t.size, bar_to_pa(60.0))
+        elif cid.startswith("imu."):
+            y = rng.normal(0.0, deg_to_rad(0.05), t.size)
+        else:
+            y = np.zeros(t.size)
+        out[cid] = Block(y, None, k0)
+    return out
+
+
+def test_release_of_held_pressure_does_not_convict_the_healthy_valve():
+    # Before the fix the symmetry test read the left damper's release (8 bar in one 0.1 s
+    # block, the right one unchanged and below 0.25 x 60 bar) as "the other damper moved and
+    # this one did not": the healthy right valve was stuck open from 2.1 s on.
+    out = ValveMonitor().process(_held_pressure_release(np.random.default_rng(7)))
+    right = out.state[:, 1]
+    assert not np.any(right == ValveState.STUCK_OPEN)
+    assert np.all(out.open_cusum_s[:, 1] == 0.0)
+    # the genuinely open left valve is still found once the right damper builds pressure
+    # alone: within two 0.1 s blocks of the swing's start
+    t_left = _first(out.state[:, 0] == ValveState.STUCK_OPEN, out.t_s)
+    assert 3.0 < t_left <= 3.2 + 1e-9
+    assert out.emergency[out.t_s > t_left].all()
