@@ -2267,7 +2267,8 @@ _BACKENDS = {"compiled": _run_events_compiled, "filterpy": _run_events_filterpy}
 # ---------------------------------------------------------------------------------------------
 # Streaming wrapper.
 
-# 5: stuck-run snapshot; 4: gyro supervision; 3: level reports; 2: eight states; 1: three
+# 7: DRIFT re-check base; 6: scale_min_rate parameter; 5: stuck-run snapshot; 4: gyro
+# supervision; 3: level reports; 2: eight states; 1: three
 _STATE_VERSION = 7
 
 
