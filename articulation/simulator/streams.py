@@ -734,7 +734,7 @@ def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_te
 
     The packages are independent (each has its own generator and output), so with
     ``threads`` > 1 their compiled passes run side by side; the readings are the same."""
-    jobs = []  # (channels, positional arguments, keyword arguments) per package
+    jobs = []  # (channels, values to produce, positional and keyword arguments) per package
     for member in layout.components:
         if member.id not in response:
             continue
@@ -753,20 +753,21 @@ def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_te
                     vehicle.by_sensor[pkg], channel_rng[chans[0].id])
             kwargs = {"temperature_degc": _temperature(pkg, true_temp, t_temp),
                       "self_test": self_test, "fs_hz": chans[0].rate_hz, "products": products}
-            jobs.append((chans, args, kwargs))
+            jobs.append((chans, t.shape[0] * len(chans), args, kwargs))
     clock.lap("accelerometer_truth")
 
-    def measure(job):
-        return sn.measure_accelerometer_from_series(*job[1], **job[2])
+    def measure(i):
+        _, _, args, kwargs = jobs[i]
+        return sn.measure_accelerometer_from_series(*args, **kwargs)
 
     if threads > 1:
-        # the largest packages first (samples x axes), so that the threads end together
-        order = sorted(range(len(jobs)), key=lambda i: -jobs[i][1][4].shape[0] * len(jobs[i][0]))
+        # the largest packages first, so that the threads end together
+        order = sorted(range(len(jobs)), key=lambda i: -jobs[i][1])
         with ThreadPoolExecutor(max_workers=threads) as pool:
-            done = dict(zip(order, pool.map(lambda i: measure(jobs[i]), order), strict=True))
+            done = dict(zip(order, pool.map(measure, order), strict=True))
     else:
-        done = {i: measure(job) for i, job in enumerate(jobs)}
-    for i, (chans, _, _) in enumerate(jobs):
+        done = {i: measure(i) for i in range(len(jobs))}
+    for i, (chans, _, _, _) in enumerate(jobs):
         for j, c in enumerate(chans):
             readings[c.id] = done[i][:, j]  # a column view: no copy
     clock.lap("accelerometer_model")
