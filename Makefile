@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench lint reproduce clean
+.PHONY: run test bench lint reproduce golden golden-check clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -23,6 +23,13 @@ bench: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check articulation tests bench
+
+# Behaviour pinning for refactorings (tools/golden.py): write once before, check after.
+golden: $(STAMP)
+	$(BIN)/python tools/golden.py write
+
+golden-check: $(STAMP)
+	$(BIN)/python tools/golden.py check
 
 reproduce: $(STAMP)
 	$(BIN)/articulation reproduce --out docs/reproduction

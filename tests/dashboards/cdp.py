@@ -4,7 +4,7 @@ The research notes (section 1.10) drive Chromium's DevTools WebSocket with the `
 package, which is not a project dependency; this helper speaks the few WebSocket frames it needs
 itself (RFC 6455: client frames masked, server frames plain). As the notes found, the plain
 ``--screenshot`` mode captures before the wasm viewer has started (a blank page), so we
-navigate, wait real seconds, then capture. Chromium picks a free loopback port
+navigate, then capture until the caller's condition holds. Chromium picks a free loopback port
 (``--remote-debugging-port=0``) and prints it on stderr.
 """
 
@@ -151,9 +151,17 @@ def _devtools_url(proc: subprocess.Popen, timeout_s: float) -> tuple[str, thread
     return found[0], reader
 
 
-def screenshot(url: str, wait_s: float, width: int = 1280, height: int = 800,
-               chromium: Path = CHROMIUM) -> bytes:
-    """Open ``url`` in headless Chromium, wait ``wait_s`` real seconds, return a PNG."""
+def screenshot(url: str, wait_s: float = 0.0, width: int = 1280, height: int = 800,
+               chromium: Path = CHROMIUM, *, until=None, timeout_s: float = 120.0,
+               poll_s: float = 1.0) -> bytes:
+    """Open ``url`` in headless Chromium and return a PNG.
+
+    Without ``until``: the page after ``wait_s`` real seconds. With ``until`` (a predicate on
+    the PNG bytes): the first capture, ``poll_s`` apart after ``wait_s``, for which it holds, or
+    the last one after ``timeout_s`` s, for the caller's assertion to report. A loaded machine
+    renders the wasm viewer many times slower than an idle one, so a fixed wait is no
+    condition (issue 12, item 14).
+    """
     with tempfile.TemporaryDirectory() as profile:
         proc = subprocess.Popen(
             [str(chromium), *_FLAGS, f"--window-size={width},{height}",
@@ -172,8 +180,20 @@ def screenshot(url: str, wait_s: float, width: int = 1280, height: int = 800,
                      height=height, deviceScaleFactor=1, mobile=False)
             cdp.call("Page.navigate", session=session, url=url)
             time.sleep(wait_s)
-            shot = cdp.call("Page.captureScreenshot", session=session, format="png")
-            return base64.b64decode(shot["data"])
+            deadline = time.monotonic() + timeout_s
+            while True:
+                try:
+                    shot = cdp.call("Page.captureScreenshot", session=session, format="png")
+                except RuntimeError:
+                    # Still navigating ("Not attached to an active page"): not yet a picture.
+                    if until is None or time.monotonic() > deadline:
+                        raise
+                    time.sleep(poll_s)
+                    continue
+                png = base64.b64decode(shot["data"])
+                if until is None or until(png) or time.monotonic() > deadline:
+                    return png
+                time.sleep(poll_s)
         finally:
             if ws is not None:
                 ws.close()

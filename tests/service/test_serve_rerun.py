@@ -38,6 +38,9 @@ def test_serve_with_the_rerun_bridge_saves_a_recording_per_vehicle(tmp_path):
                     break
             except httpx.TransportError:
                 time.sleep(0.1)
+        else:
+            raise AssertionError("articulation serve was not ready within 60 s: "
+                                 f"{(tmp_path / 'server.log').read_text()[-2000:]}")
         headers = {"Authorization": f"Bearer {token}", "Content-Type": ARROW_MEDIA_TYPE}
         for seq in range(3):
             r = httpx.post(f"{url}/v1/vehicles/bus-1/batches", headers=headers, timeout=30,
