@@ -50,7 +50,8 @@ WORKERS = 2
 # Three drives: (seed, load, road class, duration s, faults as parse_fault specs).
 DRIVES = (
     (1, "empty", "B", 60.0, ()),
-    (2, "loaded", "C", 60.0, ("bearing_play:bearing=0.001m@20s", "valve_sluggish:valve_left=0.5s@30s")),
+    (2, "loaded", "C", 60.0, ("bearing_play:bearing=0.001m@20s",
+                              "valve_sluggish:valve_left=0.5s@30s")),
     (3, "empty", "D", 60.0, ("sensor_offset:angle.primary=3deg@20s",
                              "sensor_dropout:pressure.left.chamber1@40s")),
 )
