@@ -4,7 +4,9 @@
 * peak articulation; max chamber pressure and max |dp| per damper;
 * accomplished = path criterion and stable;
 * the articulation oscillation after the steer input: successive peak amplitudes and their
-  geometric-mean ratio, classified as decays / grows / sustained.
+  geometric-mean ratio, classified as decays / grows / sustained, or none when there is no
+  oscillation to classify (fewer than two amplitudes: a joint held still, e.g. at a residual
+  angle by a stiff level).
 """
 
 from __future__ import annotations
@@ -36,9 +38,9 @@ class Evaluation:
     peak_articulation_angle_deg: float
     max_damper_pressure_bar: float
     max_abs_dp_bar: tuple[float, float]
-    oscillation: str  # "decays" | "grows" | "sustained"
+    oscillation: str  # "decays" | "grows" | "sustained" | "none"
     peak_amplitudes_deg: list[float]
-    amplitude_ratio: float
+    amplitude_ratio: float | None  # None with oscillation "none"
     damping_level_shares: dict[str, float]
     path: dict = field(default_factory=dict)
     max_speed_error_pct: float = 0.0
@@ -86,12 +88,19 @@ def articulation_peaks(t_s: np.ndarray, gamma_rad: np.ndarray, t_from_s: float) 
     return 0.5 * np.abs(np.diff(e))
 
 
-def classify_oscillation(peaks_rad: np.ndarray, hit_stop: bool) -> tuple[str, float]:
-    """(class, geometric-mean ratio of up to 6 successive amplitude ratios) of spec 13."""
+def classify_oscillation(peaks_rad: np.ndarray, hit_stop: bool) -> tuple[str, float | None]:
+    """(class, geometric-mean ratio of up to 6 successive amplitude ratios) of spec 13.
+
+    ``peaks_rad``: successive amplitudes, rad, shape (n,) (:func:`articulation_peaks`).
+    Reaching the end stop is "grows" (ratio inf). Spec 13 classifies only oscillations that
+    exist: with fewer than two amplitudes the class is "none" and the ratio None, and the
+    stable verdict of :func:`evaluate` rests on its other criteria (the joint at rest over the
+    last 3 s, or returning monotonically towards straight there).
+    """
     if hit_stop:
         return "grows", math.inf
     if peaks_rad.size < 2:
-        return "decays", 0.0
+        return "none", None
     p = peaks_rad[: MAX_RATIOS + 1]
     ratio = float(np.exp(np.mean(np.log(p[1:] / p[:-1]))))
     if ratio < 0.98:
@@ -140,8 +149,13 @@ def evaluate(result: SimulationResult, man: Manoeuvre, gamma_stop_rad: float,
     peaks = articulation_peaks(t, gamma, man.t_end_steer_s)
     osc, ratio = classify_oscillation(peaks, hit_stop)
     last3 = t >= t[-1] - 3.0
-    calm = float(np.max(np.abs(result["gamma_rate"][last3]))) <= math.radians(0.5)
-    stable = (not hit_stop) and (calm or osc == "decays")
+    rate = result["gamma_rate"][last3]
+    calm = float(np.max(np.abs(rate))) <= math.radians(0.5)
+    # With no oscillation to classify, a joint still moving towards straight throughout the
+    # last 3 s is settling, not diverging: a 90 deg turn at 10 km/h ends 10 s after the steer
+    # with gamma relaxing monotonically (13 -> 0.3 deg, still 0.9 deg/s 3 s before the end).
+    returning = osc == "none" and bool(np.all(gamma[last3] * rate <= 0.0))
+    stable = (not hit_stop) and (calm or osc == "decays" or returning)
     path: dict = {}
     if man.kind == "turn":
         heading = float(np.interp(man.t_end_steer_s + 2.0, t, result["psi1"]))

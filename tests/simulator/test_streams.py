@@ -414,7 +414,9 @@ def test_stuck_open_valves_no_pressure_difference_and_a_growing_oscillation():
         verdict[name] = classify_oscillation(peaks, np.max(np.abs(smooth)) >= gamma_stop)[0]
         if name == "stuck":
             assert peaks.size >= 3 and np.max(peaks) > 1.5 * peaks[0]
-    assert verdict == {"healthy": "decays", "stuck": "grows"}
+    # the damped joint does not oscillate at all after the steer (no two amplitudes above the
+    # 0.1 deg hysteresis); the free one snakes to the stop
+    assert verdict == {"healthy": "none", "stuck": "grows"}
     assert np.max(np.abs(out["healthy"]["angle.primary"].values)) < math.radians(2.0)
 
 

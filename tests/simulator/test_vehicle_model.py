@@ -15,8 +15,13 @@ from articulation.simulator.dynamics import (
     S_PL2,
     S_PP1,
     S_PP2,
+    S_PSI1,
     S_U,
+    S_V,
     S_W1,
+    S_W2,
+    S_X1,
+    S_Y1,
     S_Z,
     damper_geometry,
     rhs,
@@ -107,33 +112,85 @@ def test_straight_line_equilibrium(speed_kmh):
     assert out[43] == pytest.approx(EMPTY.C_rr * (EMPTY.Fz1 + EMPTY.Fz2 + EMPTY.Fz3))
 
 
-def test_closed_form_solve_matches_generic_solver():
-    """The spec 8.2 elimination against numpy.linalg.solve on the mass matrix of [E8.1]-[E8.4]."""
-    from articulation.simulator.dynamics import O_UDOT, O_VDOT, O_W1DOT, O_W2DOT
+def _free_bus_parameters():
+    """The empty bus with every external force removed: no tyre grip (mu = 0), no rolling
+    resistance, no drive force (speed controller gains 0), so only internal forces act."""
+    from articulation.simulator.parameters import P_CRR, P_KI, P_KP, P_MU
 
-    rng = np.random.default_rng(3)
-    v = EMPTY
-    P = kernel_vector(EMPTY_MODEL)
-    for _ in range(5):
-        x = np.zeros(N_STATES)
-        x[S_GAMMA] = rng.uniform(-0.6, 0.6)
-        x[S_U] = rng.uniform(3, 20)
-        x[5:8] = rng.normal(0, [0.5, 0.2, 0.2])
-        x[S_PL1:S_PP2 + 1] = rng.normal(0, 3e6, 4)
-        dx = np.zeros(N_STATES)
-        out = np.zeros(N_OUTPUTS)
-        rhs(x, P, 0.05, x[S_U], 0.0, 0.0, 6e6, 6e6, 0.0, 0.0, dx, out, True)
-        cg, sg = math.cos(x[S_GAMMA]), math.sin(x[S_GAMMA])
-        m = v.m1 + v.m2
-        M = np.array([[m, 0, 0, -v.m2 * v.c2 * sg],
-                      [0, m, -v.m2 * v.c1, -v.m2 * v.c2 * cg],
-                      [0, v.m1 * v.c1, v.J1, 0],
-                      [-v.m2 * v.c2 * sg, -v.m2 * v.c2 * cg, v.m2 * v.c1 * v.c2 * cg,
-                       v.J2 + v.m2 * v.c2**2]])
-        acc = np.array([out[O_UDOT], out[O_VDOT], out[O_W1DOT], out[O_W2DOT]])
-        h = M @ acc  # the same h must come back through the generic solver
-        np.testing.assert_allclose(np.linalg.solve(M, h), acc, rtol=1e-10, atol=1e-12)
-        assert np.linalg.cond(M) < 1e6
+    P = kernel_vector(EMPTY_MODEL).copy()
+    P[[P_MU, P_CRR, P_KP, P_KI]] = 0.0
+    return P
+
+
+def _momenta(q, v):
+    """Inertial linear momentum (2,), angular momentum about the origin and kinetic energy of
+    the two units, from (X1, Y1, psi1, gamma) and (u, v, omega1, omega2); complex-safe, so
+    that a complex step gives exact time derivatives. Written from the geometry alone (front
+    CG at (X1, Y1), hitch c1 behind it, rear CG c2 behind the hitch, psi2 = psi1 - gamma),
+    independently of the spec's equations of motion."""
+    X, Y, psi1, gamma = q
+    u, w, om1, om2 = v
+    m1, m2, J1, J2, c1, c2 = EMPTY.m1, EMPTY.m2, EMPTY.J1, EMPTY.J2, EMPTY.c1, EMPTY.c2
+    psi2 = psi1 - gamma
+    e1 = np.array([np.cos(psi1), np.sin(psi1)])
+    e2 = np.array([np.cos(psi2), np.sin(psi2)])
+    n1 = np.array([-e1[1], e1[0]])
+    n2 = np.array([-e2[1], e2[0]])
+    r1 = np.array([X, Y])
+    v1 = u * e1 + w * n1
+    r2 = r1 - c1 * e1 - c2 * e2
+    v2 = v1 - c1 * om1 * n1 - c2 * om2 * n2
+
+    def cross(a, b):
+        return a[0] * b[1] - a[1] * b[0]
+
+    p = m1 * v1 + m2 * v2
+    h = m1 * cross(r1, v1) + m2 * cross(r2, v2) + J1 * om1 + J2 * om2
+    t = 0.5 * (m1 * (v1 @ v1) + m2 * (v2 @ v2) + J1 * om1**2 + J2 * om2**2)
+    return p, h, t
+
+
+def _rates(x, dx):
+    """Exact time derivatives (complex step) of the momenta along the state derivative dx."""
+    step = 1e-20
+    z = x[:8] + 1j * step * dx[:8]
+    p, h, t = _momenta(z[[S_X1, S_Y1, S_PSI1, S_GAMMA]], z[[S_U, S_V, S_W1, S_W2]])
+    return p.imag / step, h.imag / step, t.imag / step
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_free_bus_conserves_momentum_and_energy_balances_the_joint_moment(seed):
+    """Newton's laws for the two units without external forces, against rhs's accelerations:
+    linear and angular momentum are conserved and the kinetic energy changes by the power of
+    the internal joint moment, M_ext * (omega1 - omega2). Four independent laws for the four
+    accelerations: a scaled, swapped or mis-signed acceleration breaks at least one."""
+    rng = np.random.default_rng(seed)
+    P = _free_bus_parameters()
+    x = np.zeros(N_STATES)
+    x[[S_X1, S_Y1]] = rng.uniform(-50.0, 50.0, 2)
+    x[S_PSI1] = rng.uniform(-math.pi, math.pi)
+    x[S_GAMMA] = rng.uniform(-0.5, 0.5)  # inside the end stops: no stop moment
+    x[S_U] = rng.uniform(2.0, 20.0)
+    x[[S_V, S_W1, S_W2]] = rng.normal(0.0, [0.5, 0.3, 0.3])
+    m_ext = float(rng.normal(0.0, 2e4))  # N*m; chamber pressures 0, so it is the whole M_J
+    dx = np.zeros(N_STATES)
+    out = np.zeros(N_OUTPUTS)
+    rhs(x, P, float(rng.uniform(-0.3, 0.3)), x[S_U], 0.0, m_ext, 6e6, 6e6, 0.0, 0.0, dx, out,
+        True)
+    p_rate, h_rate, t_rate = _rates(x, dx)
+    m = EMPTY.m1 + EMPTY.m2
+    force_scale = m * (abs(x[S_U]) + 1.0) * (abs(x[S_W1]) + abs(x[S_W2]) + 0.1)
+    power = m_ext * (x[S_W1] - x[S_W2])
+    assert np.abs(p_rate).max() <= 1e-9 * force_scale
+    assert abs(h_rate) <= 1e-9 * force_scale * (np.abs(x[[S_X1, S_Y1]]).max() + 10.0)
+    assert t_rate == pytest.approx(power, rel=1e-9, abs=1e-9 * force_scale * abs(x[S_U]))
+    # The laws are sharp: a small error in any one acceleration violates one of them.
+    for k in (S_U, S_V, S_W1, S_W2):
+        bad = dx.copy()
+        bad[k] += 1e-3 * force_scale / m
+        bp, bh, bt = _rates(x, bad)
+        assert (np.abs(bp).max() > 1e-6 * force_scale or abs(bh) > 1e-6 * force_scale
+                or abs(bt - power) > 1e-6 * force_scale * abs(x[S_U]))
 
 
 def test_rk4_fourth_order_on_analytic_case():
