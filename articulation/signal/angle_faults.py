@@ -4,10 +4,11 @@ The paper (section 4) asks for a redundant articulation-angle measurement so tha
 unit can carry on when the primary angle sensor fails, and so that the primary can be checked
 whenever the units are aligned. This module names what the detector in
 :mod:`articulation.signal.fusion` can conclude about the primary sensor, and holds its tuning.
-The detector itself is compiled together with the Kalman filter in ``fusion.py`` (numba's
-on-disk cache only notices edits to the file of the compiled entry point, so every compiled
-function lives in that one file); ``tests/signal/test_fusion.py`` checks that the integer codes
-below are the ones the compiled code writes.
+The detector itself is compiled together with the Kalman filter in ``fusion/kernel.py``
+(numba's on-disk cache only notices edits to the file of the compiled entry point, so every
+compiled function lives in that one file; its integer codes are in ``fusion/slots.py``);
+``tests/signal/test_fusion.py`` checks that the integer codes below are the ones the compiled
+code writes.
 
 Detection rules (research note ``sensors-and-estimation.md`` section 3.5, adapted):
 

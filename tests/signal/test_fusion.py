@@ -41,7 +41,14 @@ from articulation.signal.angle_faults import (
     Source,
     fault_events_as_records,
 )
-from articulation.signal.fusion import AngleFusion, AngleFusionParams, FusionOutput
+from articulation.signal.fusion import (
+    AngleFusion,
+    AngleFusionParams,
+    FusionOutput,
+    kernel,
+    reference,
+    slots,
+)
 from articulation.simulator.sensors import AlignmentDetectorParams, measure_alignment_with_level
 from articulation.units import rad_to_deg
 
@@ -372,44 +379,44 @@ def assert_outputs_equal(a, b, *, atol=0.0):
 
 def test_enum_codes_match_the_compiled_constants():
     assert [int(s) for s in PrimaryStatus] == [
-        fusion._OK,
-        fusion._SUSPECT,
-        fusion._FAILED,
-        fusion._RECOVERING,
+        slots._OK,
+        slots._SUSPECT,
+        slots._FAILED,
+        slots._RECOVERING,
     ]
     assert [int(f) for f in PrimaryFault] == [
-        fusion._F_NONE,
-        fusion._F_DROPOUT,
-        fusion._F_STUCK,
-        fusion._F_JUMP,
-        fusion._F_DRIFT,
-        fusion._F_NOISE,
+        slots._F_NONE,
+        slots._F_DROPOUT,
+        slots._F_STUCK,
+        slots._F_JUMP,
+        slots._F_DRIFT,
+        slots._F_NOISE,
     ]
     assert (int(FaultEventKind.DETECTED), int(FaultEventKind.RECOVERED)) == (
-        fusion._LOG_DETECTED,
-        fusion._LOG_RECOVERED,
+        slots._LOG_DETECTED,
+        slots._LOG_RECOVERED,
     )
     assert (int(Source.PRIMARY), int(Source.GYRO), int(Source.ALIGNMENT)) == (
-        fusion._SRC_PRIMARY,
-        fusion._SRC_GYRO,
-        fusion._SRC_ALIGNMENT,
+        slots._SRC_PRIMARY,
+        slots._SRC_GYRO,
+        slots._SRC_ALIGNMENT,
     )
     assert [int(k) for k in FaultEventKind] == [
-        fusion._LOG_DETECTED,
-        fusion._LOG_RECOVERED,
-        fusion._LOG_REVOKED,
-        fusion._LOG_GYRO_DETECTED,
-        fusion._LOG_GYRO_RECOVERED,
+        slots._LOG_DETECTED,
+        slots._LOG_RECOVERED,
+        slots._LOG_REVOKED,
+        slots._LOG_GYRO_DETECTED,
+        slots._LOG_GYRO_RECOVERED,
     ]
-    assert [int(g) for g in GyroStatus] == [fusion._G_OK, fusion._G_FAILED, fusion._G_RECOVERING]
+    assert [int(g) for g in GyroStatus] == [slots._G_OK, slots._G_FAILED, slots._G_RECOVERING]
     assert [int(g) for g in GyroFault] == [
-        fusion._GF_NONE,
-        fusion._GF_DROPOUT,
-        fusion._GF_STUCK,
-        fusion._GF_BIAS,
-        fusion._GF_NOISE,
+        slots._GF_NONE,
+        slots._GF_DROPOUT,
+        slots._GF_STUCK,
+        slots._GF_BIAS,
+        slots._GF_NOISE,
     ]
-    assert (int(GyroUnit.FRONT), int(GyroUnit.REAR)) == (fusion._GU_FRONT, fusion._GU_REAR)
+    assert (int(GyroUnit.FRONT), int(GyroUnit.REAR)) == (slots._GU_FRONT, slots._GU_REAR)
 
 
 def test_gyro_fault_params_are_validated():
@@ -466,7 +473,7 @@ def test_default_noise_model_is_the_datasheet_arithmetic():
     assert prm.initial_covariance().shape == (fusion.N_X, fusion.N_X)
     # Gates of section 3.4 / 3.5.
     assert prm.faults.gate_nis == pytest.approx(10.83, abs=5e-3)
-    assert prm.as_vector().shape == (fusion._P_SIZE,)
+    assert prm.as_vector().shape == (slots._P_SIZE,)
 
 
 @pytest.mark.parametrize(
@@ -570,7 +577,7 @@ def test_noise_free_ramp_is_tracked_exactly_with_latency_in_h():
 
 def _observability_rank(rows, dt_s, n_steps):
     """Rank of the stacked H_k F^k (rows: callables k -> list of H rows), numerically."""
-    f_mat = fusion._transition(dt_s, 1.0)
+    f_mat = reference._transition(dt_s, 1.0)
     blocks, phi = [], np.eye(fusion.N_X)
     for k in range(n_steps):
         for row in rows(k):
@@ -670,23 +677,23 @@ def test_covariance_stays_symmetric_positive_definite(dts, kinds, zs):
     x[fusion.X_RATE] = 0.1  # travel for c's Gauss-Markov step
     P = AngleFusionParams().initial_covariance() * 0.01
     for dt, kind, z in zip(dts, kinds, zs, strict=False):
-        fusion._kf_predict(x, P, dt, p)
+        kernel._kf_predict(x, P, dt, p)
         h = np.zeros(fusion.N_X)
         if kind == 0:
             h[[fusion.X_RATE, fusion.X_BIAS, fusion.X_SCALE_FRONT, fusion.X_SCALE_REAR]] = [
                 1.0, 1.0, z, -0.5 * z]
-            r = p[fusion._P_R_GYRO]
+            r = p[slots._P_R_GYRO]
         elif kind == 1:
             h[[fusion.X_ANGLE, fusion.X_RATE]] = [1.0, -0.005]
-            r = p[fusion._P_R_ALIGN]
+            r = p[slots._P_R_ALIGN]
         else:
             h[[fusion.X_ANGLE, fusion.X_RATE, fusion.X_OFFSET]] = [1.0, -0.002, 1.0]
-            r = p[fusion._P_R_PRIMARY]
-        y, s = fusion._kf_innovation(x, P, h, r, z)
+            r = p[slots._P_R_PRIMARY]
+        y, s = kernel._kf_innovation(x, P, h, r, z)
         assert s >= r
         assert s == pytest.approx(h @ P @ h + r, rel=1e-12)
         trace_before = np.trace(P)
-        fusion._kf_update(x, P, h, r, z)
+        kernel._kf_update(x, P, h, r, z)
         assert np.trace(P) <= trace_before * (1 + 1e-12)  # a measurement never adds uncertainty
         np.testing.assert_array_equal(P, P.T)  # kept exactly symmetric
         assert np.all(np.linalg.eigvalsh(P) > 0.0)
@@ -701,10 +708,10 @@ def test_predict_equals_filterpy_matrices():
     P = a @ a.T + 1e-6 * np.eye(fusion.N_X)
     x = rng.standard_normal(fusion.N_X) * 0.1
     for dt in (0.0, 0.005, 0.37):
-        phi = math.exp(-(abs(x[fusion.X_RATE]) * dt) / p[fusion._P_OFFSET_LENGTH])
-        f_mat, q_mat = fusion._transition(dt, phi), fusion._process_noise(dt, phi, p)
+        phi = math.exp(-(abs(x[fusion.X_RATE]) * dt) / p[slots._P_OFFSET_LENGTH])
+        f_mat, q_mat = reference._transition(dt, phi), reference._process_noise(dt, phi, p)
         x1, P1 = x.copy(), P.copy()
-        fusion._kf_predict(x1, P1, dt, p)
+        kernel._kf_predict(x1, P1, dt, p)
         np.testing.assert_allclose(x1, f_mat @ x, rtol=1e-13, atol=1e-16)
         np.testing.assert_allclose(P1, f_mat @ P @ f_mat.T + q_mat, rtol=1e-12, atol=1e-18)
 
@@ -804,22 +811,22 @@ def _level_report_posterior(m_rad, sd_rad, params):
     cov[fusion.X_ANGLE, fusion.X_BIAS] = cov[fusion.X_BIAS, fusion.X_ANGLE] = (
         0.5 * sd_rad * 0.01 * DEG
     )
-    sf[fusion._S_X : fusion._S_X + fusion.N_X] = 0.0
-    sf[fusion._S_X + fusion.X_ANGLE] = m_rad
-    sf[fusion._S_P : fusion._S_P + fusion.N_X**2] = cov.ravel()
+    sf[slots._S_X : slots._S_X + fusion.N_X] = 0.0
+    sf[slots._S_X + fusion.X_ANGLE] = m_rad
+    sf[slots._S_P : slots._S_P + fusion.N_X**2] = cov.ravel()
     log_f, log_i, cursor = np.empty(4), np.empty((4, 2), dtype=np.int64), np.zeros(2, np.int64)
-    mode, z_eq, r_eq = fusion._alignment_on_terms(
+    mode, z_eq, r_eq = kernel._alignment_on_terms(
         0.0, fus._p, sf, si, fus._ring_rej, log_f, log_i, cursor
     )
     assert cursor[1] == 0  # no primary reading: no arbitration, no event
     if mode != 1:
         return mode, m_rad, sd_rad, cov, None
-    x = sf[fusion._S_X : fusion._S_X + fusion.N_X].copy()
+    x = sf[slots._S_X : slots._S_X + fusion.N_X].copy()
     P = cov.copy()
     h = np.zeros(fusion.N_X)
     tau = params.alignment_latency_s
     h[[fusion.X_ANGLE, fusion.X_RATE, fusion.X_ACCEL]] = [1.0, -tau, 0.5 * tau * tau]
-    fusion._kf_update(x, P, h, r_eq, z_eq)
+    kernel._kf_update(x, P, h, r_eq, z_eq)
     return mode, x[fusion.X_ANGLE], math.sqrt(P[0, 0]), cov, (x, P)
 
 
@@ -1207,8 +1214,8 @@ def test_restart_carries_the_bias_and_the_scale_difference_only():
 
     def x_and_p(f):
         sf = f.state_dict()["filter_state"]
-        x = sf[fusion._S_X : fusion._S_X + fusion.N_X]
-        return x, sf[fusion._S_P : fusion._S_P + fusion.N_X**2].reshape(fusion.N_X, fusion.N_X)
+        x = sf[slots._S_X : slots._S_X + fusion.N_X]
+        return x, sf[slots._S_P : slots._S_P + fusion.N_X**2].reshape(fusion.N_X, fusion.N_X)
 
     x0, p0 = x_and_p(fus)
     x1, p1 = x_and_p(new)
