@@ -22,7 +22,11 @@ What is catalogued (paper section 4, "Sensor layer"):
 Geometry: body points are in the body frames of ``docs/vehicle-model.md`` section 2.1 (origin at the
 unit's centre of gravity, x forward, y left) and use the standard points of its section 14.2. The
 centre-of-gravity positions depend on the load case (Table 1 of the paper), so
-:func:`default_layout` takes a :class:`JointGeometry`; the ids never depend on it.
+:func:`default_layout` takes a :class:`JointGeometry`; the ids never depend on it. The Table 1
+values themselves live in :mod:`articulation.plant`.
+
+Channel ids are spelled here only: the constants ``*_ID`` and the functions ``*_channel_id``
+build them, for the catalogue below and for every module that looks a channel up.
 """
 
 from __future__ import annotations
@@ -34,24 +38,46 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from articulation.errors import ParameterError
+from articulation.plant import CONTROLLER_PERIOD_S, DAMPER_MOUNTS, EMPTY, LOAD_CASES, DamperMounts
 
 __all__ = [
+    "ACC_RATE_HZ",
+    "ANGLE_ALIGNMENT_ID",
+    "ANGLE_ALIGNMENT_ON_ID",
+    "ANGLE_PRIMARY_ID",
+    "ANGLE_RATE_HZ",
     "BEARING_FREQUENCY_HZ",
+    "BUMPER_ACC_RATE_HZ",
     "BUMPER_FREQUENCY_HZ",
     "BUMPER_LATERAL_OFFSET_M",
+    "DAMPER_SIDES",
     "IMU_PIVOT_DISTANCE_M",
+    "IMU_RATE_HZ",
+    "IMU_UNITS",
     "METALASTIK_LATERAL_FREQUENCY_HZ",
     "METALASTIK_LATERAL_OFFSET_M",
     "METALASTIK_LONGITUDINAL_FREQUENCY_HZ",
     "MOUNT_FREQUENCY_HZ",
     "NOISE_MODELS",
+    "PRESSURE_RATE_HZ",
+    "SETPOINT_RATE_HZ",
+    "SPEED_RATE_HZ",
+    "STEERING_ANGLE_ID",
+    "STEERING_RATE_HZ",
+    "TEMPERATURE_RATE_HZ",
+    "VEHICLE_SPEED_ID",
     "Channel",
     "ChannelPair",
     "Component",
     "JointGeometry",
     "Layout",
+    "accelerometer_channel_id",
     "default_layout",
+    "imu_channel_id",
     "nominal_frequency_hz",
+    "pressure_channel_id",
+    "setpoint_channel_id",
+    "temperature_channel_id",
 ]
 
 # --- nominal local natural frequencies (single source; joint_mechanics imports these) ---------
@@ -118,6 +144,58 @@ Body = Literal["front", "rear"]
 #: Member kinds that carry an accelerometer pair.
 MONITORED_KINDS = ("bearing", "metalastik", "bumper", "mount")
 
+# --- channel ids -----------------------------------------------------------------------------
+#: The two dampers (and their valves and pressure transmitters): L = left (+y), P = right.
+DAMPER_SIDES = ("left", "right")
+#: The two vehicle units, each with an IMU.
+IMU_UNITS: tuple[Body, Body] = ("front", "rear")
+#: Primary articulation-angle sensor, rad.
+ANGLE_PRIMARY_ID = "angle.primary"
+#: Alignment switch edges (event timestamps, s).
+ANGLE_ALIGNMENT_ID = "angle.alignment"
+#: Alignment switch "still ON" level reports (event timestamps, s).
+ANGLE_ALIGNMENT_ON_ID = "angle.alignment_on"
+#: Steering-wheel angle, rad.
+STEERING_ANGLE_ID = "steer.wheel_angle"
+#: Vehicle speed, m/s.
+VEHICLE_SPEED_ID = "vehicle.speed"
+
+
+def _check(what: str, value: str, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise ParameterError(f"{what} must be one of {allowed}, was {value!r}")
+    return value
+
+
+def imu_channel_id(unit: str, quantity: str) -> str:
+    """``imu.<unit>.<quantity>``: ``unit`` front or rear, ``quantity`` ``gyro_z`` (yaw rate,
+    rad/s), ``acc_x`` or ``acc_y`` (m/s^2)."""
+    _check("unit", unit, IMU_UNITS)
+    return f"imu.{unit}.{_check('IMU quantity', quantity, ('gyro_z', 'acc_x', 'acc_y'))}"
+
+
+def pressure_channel_id(side: str, chamber: int) -> str:
+    """``pressure.<side>.chamber<1|2>``: absolute chamber pressure of one damper, Pa."""
+    if chamber not in (1, 2):
+        raise ParameterError(f"chamber must be 1 or 2, was {chamber!r}")
+    return f"pressure.{_check('damper side', side, DAMPER_SIDES)}.chamber{chamber}"
+
+
+def setpoint_channel_id(side: str) -> str:
+    """``valve.<side>.setpoint``: commanded set point of one valve, Pa."""
+    return f"valve.{_check('valve side', side, DAMPER_SIDES)}.setpoint"
+
+
+def accelerometer_channel_id(member: str, side: str, axis: str) -> str:
+    """``acc.<member>.<side>.<axis>``: one axis of the accelerometer on one side of a member,
+    m/s^2."""
+    return f"acc.{member}.{side}.{axis}"
+
+
+def temperature_channel_id(package: str) -> str:
+    """``temp.<package>``: temperature of a MEMS package (a sensor component id), degC."""
+    return f"temp.{package}"
+
 
 @dataclass(frozen=True, slots=True)
 class JointGeometry:
@@ -126,30 +204,25 @@ class JointGeometry:
     Parameters
     ----------
     c1_m : float
-        Front unit CG -> pivot, rearward distance (Table 1, LC1), m.
+        Front unit CG -> pivot, rearward distance (Table 1, LC1: the spec's c1), m.
     c2_m : float
-        Pivot -> rear unit CG, rearward distance (Table 1, LC2), m.
-    s1_m : float
-        Distance between the front damper mounts (Table 1, S1), m.
-    s2_m : float
-        Distance between the rear damper mounts (Table 1, S2), m.
-    s2d_m : float
-        Longitudinal offset of the rear damper mounts behind the pivot (Table 1, S2D), m.
+        Pivot -> rear unit CG, rearward distance (Table 1, LC2: the spec's c2), m.
+    mounts : articulation.plant.DamperMounts
+        The damper mounts S1, S2, S2D (Table 1).
 
     Notes
     -----
-    Defaults are the *empty* bus of Table 1; :meth:`for_load_case` gives the loaded one. Only the
-    CG distances change with load, so only the points change; ids and rates do not.
+    Defaults are the *empty* bus of Table 1 (:data:`articulation.plant.EMPTY`);
+    :meth:`for_load_case` gives the loaded one. Only the CG distances change with load, so only
+    the points change; ids and rates do not.
     """
 
-    c1_m: float = 3.846
-    c2_m: float = 6.402
-    s1_m: float = 0.781
-    s2_m: float = 1.857
-    s2d_m: float = 0.648
+    c1_m: float = EMPTY.c1
+    c2_m: float = EMPTY.c2
+    mounts: DamperMounts = DAMPER_MOUNTS
 
     def __post_init__(self) -> None:
-        for name in ("c1_m", "c2_m", "s1_m", "s2_m", "s2d_m"):
+        for name in ("c1_m", "c2_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ParameterError(
@@ -159,11 +232,10 @@ class JointGeometry:
     @classmethod
     def for_load_case(cls, load_case: Literal["empty", "loaded"]) -> JointGeometry:
         """Geometry of Table 1 for ``"empty"`` or ``"loaded"`` (c1, c2 differ; mounts do not)."""
-        if load_case == "empty":
-            return cls()
-        if load_case == "loaded":
-            return cls(c1_m=4.196, c2_m=5.433)
-        raise ParameterError(f"load_case must be 'empty' or 'loaded', was {load_case!r}")
+        if load_case not in LOAD_CASES:
+            raise ParameterError(f"load_case must be 'empty' or 'loaded', was {load_case!r}")
+        v = LOAD_CASES[load_case]
+        return cls(c1_m=v.c1, c2_m=v.c2)
 
     def pivot_m(self, body: Body) -> tuple[float, float]:
         """Pivot in the given body frame (spec 14.2: front (-c1, 0), rear (c2, 0)), m."""
@@ -424,7 +496,8 @@ class Layout:
 
     def articulation_rate_pair(self) -> tuple[Channel, Channel]:
         """The two yaw-rate channels whose difference is the articulation rate (paper eq 6)."""
-        return self.channel("imu.front.gyro_z"), self.channel("imu.rear.gyro_z")
+        return (self.channel(imu_channel_id("front", "gyro_z")),
+                self.channel(imu_channel_id("rear", "gyro_z")))
 
     def resolve_target(self, target: str) -> Component | Channel:
         """A component or a channel by id (component ids and channel ids never collide)."""
@@ -451,9 +524,10 @@ PRESSURE_RATE_HZ = 1000.0
 STEERING_RATE_HZ = 100.0
 SPEED_RATE_HZ = 50.0
 TEMPERATURE_RATE_HZ = 1.0
-#: Valve set points are the damping controller's output, held for one controller period of
-#: 0.01 s (vehicle-model spec 3.2), so they are sent as a regular 100 Hz stream, not events.
-SETPOINT_RATE_HZ = 100.0
+#: Valve set points are the damping controller's output, held for one controller period
+#: (0.01 s, :data:`articulation.plant.CONTROLLER_PERIOD_S`), so they are sent as a regular
+#: stream at its rate (100 Hz), not as events.
+SETPOINT_RATE_HZ = 1.0 / CONTROLLER_PERIOD_S
 
 _SIDE_WORDS = {
     "front": "front-unit side",
@@ -465,7 +539,7 @@ _SIDE_WORDS = {
 
 
 def _members(g: JointGeometry) -> list[Component]:
-    rear_mount_x = g.c2_m - g.s2d_m
+    rear_mount_x = g.c2_m - g.mounts.rear_mount_offset_m
     members = [
         Component(
             "bearing",
@@ -514,7 +588,7 @@ def _members(g: JointGeometry) -> list[Component]:
                 "mount",
                 f"{name} damper mounting (rubber eye) on the rear unit",
                 body="rear",
-                point_m=(rear_mount_x, sign * g.s2_m / 2.0),
+                point_m=(rear_mount_x, sign * g.mounts.rear_mount_spacing_m / 2.0),
                 axes=("x",),
                 sides=("bracket", "eye"),
                 nominal_frequency_hz=(MOUNT_FREQUENCY_HZ,),
@@ -567,7 +641,7 @@ def _accelerometer_channels(g: JointGeometry, members: list[Component]):
             for axis in m.axes:
                 channels.append(
                     Channel(
-                        f"acc.{m.id}.{side}.{axis}",
+                        accelerometer_channel_id(m.id, side, axis),
                         "acceleration",
                         "m/s^2",
                         rate,
@@ -611,7 +685,7 @@ def _build_layout(geometry: JointGeometry) -> Layout:
                 axes=("z", "x", "y"),
                 sensor_kind="imu",
             )
-            for u in ("front", "rear")
+            for u in IMU_UNITS
         ),
         Component(
             "angle_primary",
@@ -635,11 +709,12 @@ def _build_layout(geometry: JointGeometry) -> Layout:
                 "sensor",
                 f"pressure transmitter, {side} damper, chamber {k}",
                 body="rear",
-                point_m=(g.c2_m - g.s2d_m, (1.0 if side == "left" else -1.0) * g.s2_m / 2),
+                point_m=(g.c2_m - g.mounts.rear_mount_offset_m,
+                         (1.0 if side == "left" else -1.0) * g.mounts.rear_mount_spacing_m / 2),
                 sensor_kind="pressure_transmitter",
                 monitors=f"valve_{side}",
             )
-            for side in ("left", "right")
+            for side in DAMPER_SIDES
             for k in (1, 2)
         ),
         Component(
@@ -657,12 +732,12 @@ def _build_layout(geometry: JointGeometry) -> Layout:
     ]
 
     channels = list(acc_channels)
-    for u in ("front", "rear"):
+    for u in IMU_UNITS:
         s = f"imu_{u}"
         p = imu_points[u]
         channels += [
             Channel(
-                f"imu.{u}.gyro_z",
+                imu_channel_id(u, "gyro_z"),
                 "angular_rate",
                 "rad/s",
                 IMU_RATE_HZ,
@@ -675,7 +750,7 @@ def _build_layout(geometry: JointGeometry) -> Layout:
                 sensor=s,
             ),
             Channel(
-                f"imu.{u}.acc_x",
+                imu_channel_id(u, "acc_x"),
                 "acceleration",
                 "m/s^2",
                 IMU_RATE_HZ,
@@ -688,7 +763,7 @@ def _build_layout(geometry: JointGeometry) -> Layout:
                 sensor=s,
             ),
             Channel(
-                f"imu.{u}.acc_y",
+                imu_channel_id(u, "acc_y"),
                 "acceleration",
                 "m/s^2",
                 IMU_RATE_HZ,
@@ -703,7 +778,7 @@ def _build_layout(geometry: JointGeometry) -> Layout:
         ]
     channels += [
         Channel(
-            "angle.primary",
+            ANGLE_PRIMARY_ID,
             "angle",
             "rad",
             ANGLE_RATE_HZ,
@@ -715,15 +790,15 @@ def _build_layout(geometry: JointGeometry) -> Layout:
             "angle_primary",
             sensor="angle_primary",
         ),
-        _switch_channel("angle.alignment", g),
+        _switch_channel(ANGLE_ALIGNMENT_ID, g),
     ]
-    for side in ("left", "right"):
+    for side in DAMPER_SIDES:
         for k in (1, 2):
             s = f"pressure_{side}_chamber{k}"
             comp = next(c for c in sensors if c.id == s)
             channels.append(
                 Channel(
-                    f"pressure.{side}.chamber{k}",
+                    pressure_channel_id(side, k),
                     "pressure",
                     "Pa",
                     PRESSURE_RATE_HZ,
@@ -738,7 +813,7 @@ def _build_layout(geometry: JointGeometry) -> Layout:
             )
     channels += [
         Channel(
-            "steer.wheel_angle",
+            STEERING_ANGLE_ID,
             "angle",
             "rad",
             STEERING_RATE_HZ,
@@ -751,7 +826,7 @@ def _build_layout(geometry: JointGeometry) -> Layout:
             sensor="steering_sensor",
         ),
         Channel(
-            "vehicle.speed",
+            VEHICLE_SPEED_ID,
             "speed",
             "m/s",
             SPEED_RATE_HZ,
@@ -769,7 +844,7 @@ def _build_layout(geometry: JointGeometry) -> Layout:
         if comp.sensor_kind in ("accelerometer", "imu"):
             channels.append(
                 Channel(
-                    f"temp.{comp.id}",
+                    temperature_channel_id(comp.id),
                     "temperature",
                     "degC",
                     TEMPERATURE_RATE_HZ,
@@ -782,10 +857,10 @@ def _build_layout(geometry: JointGeometry) -> Layout:
                     sensor=comp.id,
                 )
             )
-    for side in ("left", "right"):
+    for side in DAMPER_SIDES:
         channels.append(
             Channel(
-                f"valve.{side}.setpoint",
+                setpoint_channel_id(side),
                 "setpoint",
                 "Pa",
                 SETPOINT_RATE_HZ,
@@ -802,7 +877,7 @@ def _build_layout(geometry: JointGeometry) -> Layout:
     # without it a long straight inside the re-arm band gives the fusion no absolute reference.
     # Appended last so that the per-channel random streams of the simulator (spawned in
     # channel order) stay those of the layout without it.
-    channels.append(_switch_channel("angle.alignment_on", g))
+    channels.append(_switch_channel(ANGLE_ALIGNMENT_ON_ID, g))
     return Layout(tuple(members) + tuple(sensors), tuple(channels), g)
 
 

@@ -8,6 +8,7 @@ import pytest
 from articulation import layout as lay
 from articulation.errors import ParameterError
 from articulation.layout import JointGeometry, default_layout
+from articulation.plant import DAMPER_MOUNTS, EMPTY, LOADED
 
 # The paper's section 4 members, and what kind of accelerometer each one gets.
 DUAL_AXIS = {"bearing", "metalastik_left", "metalastik_right"}
@@ -111,7 +112,8 @@ def test_body_points_follow_vehicle_model_standard_points():
     assert layout.channel("acc.bearing.rear.x").point_m == (g.c2_m, 0.0)
     # mounts: the rear damper mount points (c2 - S2D, +-S2/2)
     left = layout.component("mount_left").point_m
-    assert left == pytest.approx((g.c2_m - g.s2d_m, g.s2_m / 2))
+    assert left == pytest.approx((g.c2_m - g.mounts.rear_mount_offset_m,
+                                  g.mounts.rear_mount_spacing_m / 2))
     assert layout.component("mount_right").point_m == pytest.approx((left[0], -left[1]))
     # metalastiks at +-0.45 m lateral on the rear side, bumpers at +-0.6 m
     assert layout.component("metalastik_left").point_m == pytest.approx((g.c2_m, 0.45))
@@ -170,4 +172,31 @@ def test_broken_catalogues_are_rejected():
         lay.Layout(base.components, tuple(c for c in base.channels if c is not ch), base.geometry)
     with pytest.raises(ParameterError, match="c1_m"):
         JointGeometry(c1_m=-1.0)
-    assert math.isclose(JointGeometry().s2_m, 1.857)
+    assert math.isclose(JointGeometry().mounts.rear_mount_spacing_m, 1.857)
+
+
+def test_channel_id_constants_and_builders_name_layout_channels(layout):
+    fixed = (lay.ANGLE_PRIMARY_ID, lay.ANGLE_ALIGNMENT_ID, lay.ANGLE_ALIGNMENT_ON_ID,
+             lay.STEERING_ANGLE_ID, lay.VEHICLE_SPEED_ID)
+    built = [lay.imu_channel_id(u, q) for u in lay.IMU_UNITS for q in ("gyro_z", "acc_x", "acc_y")]
+    built += [lay.pressure_channel_id(s, k) for s in lay.DAMPER_SIDES for k in (1, 2)]
+    built += [lay.setpoint_channel_id(s) for s in lay.DAMPER_SIDES]
+    built += [lay.accelerometer_channel_id("bearing", "front", "x"),
+              lay.temperature_channel_id("imu_front")]
+    for cid in (*fixed, *built):
+        assert layout.has_channel(cid), cid
+    assert layout.channel(lay.pressure_channel_id("left", 1)).rate_hz == lay.PRESSURE_RATE_HZ
+    assert layout.channel(lay.setpoint_channel_id("right")).rate_hz == lay.SETPOINT_RATE_HZ
+    assert layout.channel(lay.ANGLE_PRIMARY_ID).rate_hz == lay.ANGLE_RATE_HZ
+    with pytest.raises(ParameterError, match="damper side"):
+        lay.pressure_channel_id("middle", 1)
+    with pytest.raises(ParameterError, match="chamber"):
+        lay.pressure_channel_id("left", 3)
+    with pytest.raises(ParameterError, match="unit"):
+        lay.imu_channel_id("middle", "gyro_z")
+
+
+def test_geometry_defaults_are_table_1():
+    assert (JointGeometry().c1_m, JointGeometry().c2_m) == (EMPTY.c1, EMPTY.c2)
+    loaded = JointGeometry.for_load_case("loaded")
+    assert (loaded.c1_m, loaded.c2_m, loaded.mounts) == (LOADED.c1, LOADED.c2, DAMPER_MOUNTS)

@@ -346,7 +346,7 @@ def top_view_frame(gamma_rad: float, health: Mapping | None, layout: Layout,
     """
     g = float(gamma_rad) if math.isfinite(_num(gamma_rad)) else 0.0
     strips = [tv.to_screen(s) for s in tv.front_unit_strips_m(g, geometry)]
-    dampers = tv.to_screen(tv.damper_segments_m(g, layout.geometry))
+    dampers = tv.to_screen(tv.damper_segments_m(g, layout.geometry.mounts))
     ids, pts = tv.member_points_m(layout)
     states = [_state_of(health, m) for m in ids]
     colours = np.array([tv.state_colour(s) for s in states], dtype=np.uint8).reshape(-1, 3)

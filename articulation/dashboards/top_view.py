@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from articulation.errors import DimensionError, ParameterError
-from articulation.layout import MONITORED_KINDS, JointGeometry, Layout
+from articulation.layout import MONITORED_KINDS, Layout
+from articulation.plant import DAMPER_MOUNTS, DamperMounts
 
 __all__ = [
     "STATE_COLOURS",
@@ -193,15 +194,15 @@ def turntable_ring_m(geometry: TopViewGeometry | None = None, n_points: int = 49
     return g.turntable_radius_m * np.column_stack([np.cos(phi), np.sin(phi)])
 
 
-def damper_segments_m(gamma_rad, joint: JointGeometry | None = None) -> np.ndarray:
+def damper_segments_m(gamma_rad, mounts: DamperMounts = DAMPER_MOUNTS) -> np.ndarray:
     """The two dampers as segments from the front mount A_i to the rear mount B_i (spec 7.1).
 
     Parameters
     ----------
     gamma_rad : float
         Articulation angle, rad.
-    joint : JointGeometry, optional
-        S1, S2 and S2D of Table 1 (default: the empty bus; they do not change with load).
+    mounts : articulation.plant.DamperMounts
+        S1, S2 and S2D of Table 1 (the same for every load).
 
     Returns
     -------
@@ -210,12 +211,13 @@ def damper_segments_m(gamma_rad, joint: JointGeometry | None = None) -> np.ndarr
         ``R(gamma) A_i``, end 1 the rear mount ``B_i``; pivot-centred rear-unit frame, m.
         The segment length is the damper length S_i(gamma) of spec [E7.1].
     """
-    j = joint or JointGeometry()
     gamma = float(gamma_rad)
     if not math.isfinite(gamma):
         raise ParameterError(f"gamma_rad must be finite, was {gamma_rad}")
-    a = np.array([[0.0, j.s1_m / 2.0], [0.0, -j.s1_m / 2.0]])
-    b = np.array([[-j.s2d_m, j.s2_m / 2.0], [-j.s2d_m, -j.s2_m / 2.0]])
+    s1, s2, s2d = (mounts.front_mount_spacing_m, mounts.rear_mount_spacing_m,
+                   mounts.rear_mount_offset_m)
+    a = np.array([[0.0, s1 / 2.0], [0.0, -s1 / 2.0]])
+    b = np.array([[-s2d, s2 / 2.0], [-s2d, -s2 / 2.0]])
     return np.stack([_rotate(a, gamma), b], axis=1)
 
 

@@ -31,7 +31,18 @@ import numpy as np
 
 from articulation.batches import Batch
 from articulation.errors import DataError
-from articulation.layout import Layout, default_layout
+from articulation.layout import (
+    ANGLE_ALIGNMENT_ID,
+    ANGLE_ALIGNMENT_ON_ID,
+    ANGLE_PRIMARY_ID,
+    DAMPER_SIDES,
+    VEHICLE_SPEED_ID,
+    Layout,
+    default_layout,
+    imu_channel_id,
+    pressure_channel_id,
+    setpoint_channel_id,
+)
 from articulation.signal import alarms as al
 from articulation.signal import health as hl
 from articulation.signal.angle_faults import (
@@ -71,7 +82,7 @@ IMPACT_MEMBERS = {"mount_left": "left", "mount_right": "right"}
 #: dampers whose pressure differences mark its load reversals (the lateral pin force follows
 #: the damper forces; a reversal of either counts).
 PLAY_MEMBER = "bearing"
-PLAY_DAMPERS = ("left", "right")
+PLAY_DAMPERS = DAMPER_SIDES
 BAND_NOISE_FLOOR_M = 1e-7  # band displacement of the sensor noise alone, about 0.1 um
 CONDITION_PERIOD_S = 0.5  # sensor-status conditions on a fixed grid (plus every change)
 HISTORY_LEN = 1024  # indicator samples kept in memory per indicator for quick queries
@@ -368,7 +379,7 @@ class VehicleMonitor:
         indicators = self._run_displacement(batch, series)
         indicators += self._run_valves(batch, series)
         self._run_sensor_checks(batch)
-        _, ya, va = self._block(batch, "angle.primary")
+        _, ya, va = self._block(batch, ANGLE_PRIMARY_ID)
         if va.any():
             self._last_angle_rad = float(ya[va][-1])
         self._record_raw_series(batch, series)
@@ -418,13 +429,13 @@ class VehicleMonitor:
         return b.times_s(ch.rate_hz), b.values, valid
 
     def _run_fusion(self, batch: Batch, series: dict) -> dict:
-        ta, ya, va = self._block(batch, "angle.primary")
-        g1 = self._block(batch, "imu.front.gyro_z")
-        g2 = self._block(batch, "imu.rear.gyro_z")
+        ta, ya, va = self._block(batch, ANGLE_PRIMARY_ID)
+        g1 = self._block(batch, imu_channel_id("front", "gyro_z"))
+        g2 = self._block(batch, imu_channel_id("rear", "gyro_z"))
         n = min(g1[1].size, g2[1].size)
         ok = g1[2][:n] & g2[2][:n]
-        tal, _, val = self._block(batch, "angle.alignment")
-        ton, _, von = self._block(batch, "angle.alignment_on")  # "still ON" level reports
+        tal, _, val = self._block(batch, ANGLE_ALIGNMENT_ID)
+        ton, _, von = self._block(batch, ANGLE_ALIGNMENT_ON_ID)  # "still ON" level reports
         out = self._fusion.process({
             "angle_t_s": ta, "angle_rad": np.where(va, ya, np.nan),
             "gyro_t_s": g1[0][:n][ok], "omega1_radps": g1[1][:n][ok],
@@ -483,7 +494,7 @@ class VehicleMonitor:
         thus skews the bearing pair a little, docs/monitor.md; the fused angle would not, but
         it is not yet known for a batch's last samples, so using it would make the results
         depend on where batches are cut.)"""
-        ta, ya, va = self._block(batch, "angle.primary")
+        ta, ya, va = self._block(batch, ANGLE_PRIMARY_ID)
         ta = np.concatenate(([-math.inf], ta[va]))
         ya = np.concatenate(([self._last_angle_rad], ya[va]))
         return ya[np.searchsorted(ta, t_s, side="right") - 1]
@@ -521,7 +532,7 @@ class VehicleMonitor:
         :mod:`displacement`) and that frequency are reported beside it when their window is
         valid (a stiffness loss shows as a frequency drop)."""
         indicators = []
-        speed = self._block(batch, "vehicle.speed")
+        speed = self._block(batch, VEHICLE_SPEED_ID)
         for fs, est in self._disp.items():
             arrays = self._pair_arrays(batch, fs)
             if arrays is None:
@@ -591,10 +602,10 @@ class VehicleMonitor:
                 if blk.valid is not None:
                     ok[:, j] &= blk.valid
             side = IMPACT_MEMBERS[m]
-            p1 = batch.blocks.get(f"pressure.{side}.chamber1")
-            p2 = batch.blocks.get(f"pressure.{side}.chamber2")
+            p1 = batch.blocks.get(pressure_channel_id(side, 1))
+            p2 = batch.blocks.get(pressure_channel_id(side, 2))
             same_grid = (p1 is not None and p2 is not None
-                         and self.layout.channel(f"pressure.{side}.chamber1").rate_hz == fs
+                         and self.layout.channel(pressure_channel_id(side, 1)).rate_hz == fs
                          and p1.k0 == p2.k0 == k0 and p1.values.size == p2.values.size == n)
             if not same_grid:
                 ok[:, j] = False  # no load on this clock: no window can be judged
@@ -649,10 +660,10 @@ class VehicleMonitor:
                     ok &= blk.valid
         have_load = np.zeros(2, bool)
         for j, side in enumerate(PLAY_DAMPERS):
-            p1 = batch.blocks.get(f"pressure.{side}.chamber1")
-            p2 = batch.blocks.get(f"pressure.{side}.chamber2")
+            p1 = batch.blocks.get(pressure_channel_id(side, 1))
+            p2 = batch.blocks.get(pressure_channel_id(side, 2))
             if (p1 is None or p2 is None
-                    or self.layout.channel(f"pressure.{side}.chamber1").rate_hz != fs
+                    or self.layout.channel(pressure_channel_id(side, 1)).rate_hz != fs
                     or not (p1.k0 == p2.k0 == k0 and p1.values.size == p2.values.size == n)):
                 continue
             good = np.ones(n, bool)
@@ -821,13 +832,13 @@ class VehicleMonitor:
                            initial_slope_std=std)
 
     def _record_raw_series(self, batch: Batch, series: dict) -> None:
-        for side in ("left", "right"):
-            t1, p1, ok1 = self._block(batch, f"pressure.{side}.chamber1")
-            t2, p2, ok2 = self._block(batch, f"pressure.{side}.chamber2")
+        for side in DAMPER_SIDES:
+            t1, p1, ok1 = self._block(batch, pressure_channel_id(side, 1))
+            t2, p2, ok2 = self._block(batch, pressure_channel_id(side, 2))
             n = min(p1.size, p2.size)
             if n:
                 series[f"pressure/{side}/dp"] = (t1[:n], p2[:n] - p1[:n])
-            ts, sp, _ = self._block(batch, f"valve.{side}.setpoint")
+            ts, sp, _ = self._block(batch, setpoint_channel_id(side))
             if sp.size:
                 series[f"pressure/{side}/setpoint"] = (ts, sp)
 

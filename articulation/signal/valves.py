@@ -72,6 +72,25 @@ from numba import njit
 
 from articulation.batches import Batch, Block, grid_range
 from articulation.errors import DataError, DimensionError, ParameterError
+from articulation.layout import (
+    ANGLE_PRIMARY_ID,
+    ANGLE_RATE_HZ,
+    DAMPER_SIDES,
+    IMU_RATE_HZ,
+    IMU_UNITS,
+    PRESSURE_RATE_HZ,
+    SETPOINT_RATE_HZ,
+    imu_channel_id,
+    pressure_channel_id,
+    setpoint_channel_id,
+)
+from articulation.plant import (
+    CONTROLLER_PERIOD_S,
+    DAMPER_MOUNTS,
+    HYDRAULICS,
+    DamperGeometry,
+    DamperMounts,
+)
 from articulation.signal.alarms import AlarmPolicy, Condition, Priority
 from articulation.signal.health import Direction
 from articulation.units import bar_to_pa, deg_to_rad
@@ -93,7 +112,7 @@ __all__ = [
     "valve_conditions",
 ]
 
-SIDES = ("left", "right")
+SIDES = DAMPER_SIDES
 #: Fault kinds with an alarm each (``valve_<side>.<kind>``).
 FAULT_KINDS = ("stuck_open", "stuck_closed", "sluggish", "drift")
 #: Block key of an externally supplied articulation rate (rad/s) in :meth:`ValveMonitor.process`.
@@ -120,9 +139,10 @@ _UNKNOWN, _OK, _NOT_OBS, _OPEN, _CLOSED, _SLUGGISH, _DRIFT = range(7)
 class ValveDiagnosticsParams:
     """Parameters of the valve diagnostics. SI units throughout.
 
-    The hydraulic and geometric defaults are paper Table 1 (vehicle-model spec 3.3, 7.1, 7.2);
-    the signal package does not import the simulator, so they are repeated here (a test checks
-    them against :mod:`articulation.simulator.parameters`).
+    The hydraulic and geometric defaults are the plant's facts (:mod:`articulation.plant`:
+    paper Table 1, vehicle-model spec 3.2, 3.3, 7.1, 7.2), the grid rates those of the layout's
+    channels (:mod:`articulation.layout`); they are fields so that the diagnosis can be set up
+    for another bus.
 
     Parameters
     ----------
@@ -147,7 +167,8 @@ class ValveDiagnosticsParams:
 
     pressure_rate_hz, setpoint_rate_hz, gyro_rate_hz, angle_rate_hz, external_rate_hz : int
         Grid rates of the chamber pressures (1000), valve set points (100), IMU gyros (200),
-        primary angle (100) and the external rate (100), Hz; whole numbers.
+        primary angle (100): the layout's channel rates; and of the external rate (100), Hz;
+        whole numbers.
     pressure_valid_min_pa, pressure_valid_max_pa : float
         Absolute readings outside this range are taken as saturated and not used, Pa (1 bar and
         249 bar for the 0-250 bar transmitters, research note 1.6). The model has no cavitation
@@ -160,7 +181,8 @@ class ValveDiagnosticsParams:
         Use ``angle.primary`` for the damper arms (spec [E7.2]); without it gamma = 0 is
         assumed, which overstates the inner damper's stroke in tight turns.
     output_period_s : float
-        Output row period, s (10 ms: the damping controller's period, spec 3.2).
+        Output row period, s (10 ms: the damping controller's period, spec 3.2,
+        :data:`articulation.plant.CONTROLLER_PERIOD_S`).
     condition_period_s : float
         Period of the alarm conditions, s (multiple of ``output_period_s``).
 
@@ -247,28 +269,28 @@ class ValveDiagnosticsParams:
         over-damped, not under-damped).
     """
 
-    piston_area_m2: float = 0.00341
-    chamber_volume_m3: float = 0.00136
-    bulk_modulus_pa: float = 1.5e9
-    discharge_coefficient: float = 0.611
-    oil_density_kgpm3: float = 844.0
-    orifice_area_max_m2: float = 1e-4
-    orifice_area_min_m2: float = 1e-12
-    regulation_range_pa: float = bar_to_pa(30.0)
-    secondary_relief_pa: float = bar_to_pa(230.0)
-    front_mount_spacing_m: float = 0.781
-    rear_mount_spacing_m: float = 1.857
-    rear_mount_offset_m: float = 0.648
-    pressure_rate_hz: int = 1000
-    setpoint_rate_hz: int = 100
-    gyro_rate_hz: int = 200
-    angle_rate_hz: int = 100
-    external_rate_hz: int = 100
+    piston_area_m2: float = HYDRAULICS.piston_area_1_m2  # A1 = A2 (Table 1)
+    chamber_volume_m3: float = HYDRAULICS.chamber_volume_m3
+    bulk_modulus_pa: float = HYDRAULICS.bulk_modulus_pa
+    discharge_coefficient: float = HYDRAULICS.discharge_coefficient
+    oil_density_kgpm3: float = HYDRAULICS.oil_density_kgpm3
+    orifice_area_max_m2: float = HYDRAULICS.orifice_area_max_m2
+    orifice_area_min_m2: float = HYDRAULICS.orifice_area_min_m2
+    regulation_range_pa: float = HYDRAULICS.regulation_range_pa
+    secondary_relief_pa: float = HYDRAULICS.secondary_relief_pa
+    front_mount_spacing_m: float = DAMPER_MOUNTS.front_mount_spacing_m
+    rear_mount_spacing_m: float = DAMPER_MOUNTS.rear_mount_spacing_m
+    rear_mount_offset_m: float = DAMPER_MOUNTS.rear_mount_offset_m
+    pressure_rate_hz: int = int(PRESSURE_RATE_HZ)
+    setpoint_rate_hz: int = int(SETPOINT_RATE_HZ)
+    gyro_rate_hz: int = int(IMU_RATE_HZ)
+    angle_rate_hz: int = int(ANGLE_RATE_HZ)
+    external_rate_hz: int = 100  # not a layout channel: whatever grid the caller supplies
     pressure_valid_min_pa: float = bar_to_pa(1.0)
     pressure_valid_max_pa: float = bar_to_pa(249.0)
     rate_source: str = "gyro"
     use_angle: bool = True
-    output_period_s: float = 0.01
+    output_period_s: float = CONTROLLER_PERIOD_S
     condition_period_s: float = 0.1
     rate_threshold_radps: float = deg_to_rad(2.0)
     rate_lowpass_hz: float = 10.0
@@ -354,15 +376,21 @@ class ValveDiagnosticsParams:
                                  f"multiple of output_period_s ({self.output_period_s} s)")
 
     @property
+    def mounts(self) -> DamperMounts:
+        """The damper mounts these parameters describe (S1, S2, S2D)."""
+        return DamperMounts(front_mount_spacing_m=self.front_mount_spacing_m,
+                            rear_mount_spacing_m=self.rear_mount_spacing_m,
+                            rear_mount_offset_m=self.rear_mount_offset_m)
+
+    @property
     def output_every(self) -> int:
         """Pressure samples per output row."""
         return int(round(self.output_period_s * self.pressure_rate_hz))
 
     def as_vector(self) -> np.ndarray:
         """The numeric parameters in the kernel's layout (``_P_*``), shape (N_PARAMS,)."""
-        a = 0.5 * self.front_mount_spacing_m
-        b = math.hypot(0.5 * self.rear_mount_spacing_m, self.rear_mount_offset_m)
-        beta0 = math.atan2(self.rear_mount_offset_m, 0.5 * self.rear_mount_spacing_m)
+        geo = DamperGeometry.from_mounts(self.mounts)
+        a, b, beta0 = geo.front_radius_m, geo.rear_radius_m, geo.beta0_rad
         v = np.zeros(_N_PARAMS)
         v[_P_A] = a
         v[_P_B] = b
@@ -433,6 +461,10 @@ class ValveDiagnosticsParams:
 # =============================================================================================
 # Pure physics: geometry, locked-oil stiffness, the healthy plateau
 # =============================================================================================
+# The compiled functions below restate the damper arm ([E7.2]) and invert the valve law
+# (P25, P27, P28) because numba's cache does not follow calls into other files; their
+# references are articulation.plant.DamperGeometry and articulation.plant.orifice_area_m2
+# (tests/signal/test_valves.py compares them).
 
 
 @njit(cache=True)
@@ -445,12 +477,6 @@ def arm_at(gamma, a, b, beta0):
     beta = beta0 - gamma
     s = math.sqrt(a * a + b * b - 2.0 * a * b * math.cos(beta))
     return a * b * math.sin(beta) / s
-
-
-def _geometry(params: ValveDiagnosticsParams) -> tuple[float, float, float]:
-    a = 0.5 * params.front_mount_spacing_m
-    b = math.hypot(0.5 * params.rear_mount_spacing_m, params.rear_mount_offset_m)
-    return a, b, math.atan2(params.rear_mount_offset_m, 0.5 * params.rear_mount_spacing_m)
 
 
 def damper_arms_m(gamma_rad, params: ValveDiagnosticsParams | None = None) -> np.ndarray:
@@ -468,15 +494,12 @@ def damper_arms_m(gamma_rad, params: ValveDiagnosticsParams | None = None) -> np
         dS/dgamma of the left and the right damper, m (left negative and right positive at
         gamma = 0, where both are 0.30045 m in magnitude: spec 3.3).
     """
-    a, b, beta0 = _geometry(params or ValveDiagnosticsParams())
+    geo = DamperGeometry.from_mounts((params or ValveDiagnosticsParams()).mounts)
     g = np.atleast_1d(np.asarray(gamma_rad, dtype=float))
     if g.ndim != 1:
         raise DimensionError(f"gamma_rad must be a scalar or 1-D, had shape {g.shape}")
     out = np.empty((g.size, 2))
-    for col, beta in ((0, beta0 - g), (1, beta0 + g)):
-        s = np.sqrt(a * a + b * b - 2.0 * a * b * np.cos(beta))
-        out[:, col] = a * b * np.sin(beta) / s
-    out[:, 0] *= -1.0
+    _, _, out[:, 0], out[:, 1] = geo.lengths_and_arms(g)
     return out
 
 
@@ -1137,14 +1160,10 @@ def _empty_output() -> ValveDiagnostics:
 # =============================================================================================
 
 
-def _pressure_ids(side: str) -> tuple[str, str]:
-    return f"pressure.{side}.chamber1", f"pressure.{side}.chamber2"
-
-
-_PRESSURES = _pressure_ids("left") + _pressure_ids("right")
-_SETPOINTS = ("valve.left.setpoint", "valve.right.setpoint")
-_GYROS = ("imu.front.gyro_z", "imu.rear.gyro_z")
-_ANGLE = "angle.primary"
+_PRESSURES = tuple(pressure_channel_id(side, k) for side in SIDES for k in (1, 2))
+_SETPOINTS = tuple(setpoint_channel_id(side) for side in SIDES)
+_GYROS = tuple(imu_channel_id(unit, "gyro_z") for unit in IMU_UNITS)
+_ANGLE = ANGLE_PRIMARY_ID
 
 
 class _Pending:

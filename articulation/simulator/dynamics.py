@@ -1,7 +1,8 @@
 """Right-hand side of the planar articulated-bus model (paper eqs 1-28, spec sections 5-9).
 
 One compiled function, :func:`rhs`, evaluates kinematics (P6-P10, [E5.1]-[E5.3]), tyre forces
-(P19-P22, Dugoff with s = 0), the damper geometry (P1-P5 in vector form, [E7.1]-[E7.3]), the
+(P19-P22, Dugoff with s = 0), the damper geometry (P1-P5 in vector form, [E7.1]-[E7.3]; its
+constants from :class:`articulation.plant.DamperGeometry` through the parameter vector), the
 hydraulics with the proportional relief valve (P23-P28, valve law on |dp|), the joint moment
 ([E7.4]-[E7.5]), the drive force of the speed controller (spec section 9) and the equations of
 motion (P15-P18 = [E8.1]-[E8.4]) solved in closed form (spec 8.2). When asked, it also writes the
@@ -161,7 +162,8 @@ def dugoff_lateral(vx, vy, fz, k_axle, mu, eps):
 def orifice_area(dp_abs, p_set, p_reg, a_min, a_max, a_floor):
     """Valve opening of (P27)-(P28) on |dp| (spec 7.2), m^2.
 
-    ``a_floor`` (m^2) models a stuck-open spool: the opening never falls below it."""
+    ``a_floor`` (m^2) models a stuck-open spool: the opening never falls below it. The compiled
+    copy of :func:`articulation.plant.orifice_area_m2` (same operations; a test compares them)."""
     if dp_abs <= p_set:
         a = a_min
     elif dp_abs <= p_set + p_reg:
@@ -418,31 +420,3 @@ def rhs(x, P, phi, vref, vref_dot, m_ext, pset_L, pset_P, afl_L, afl_P, dx, out,
         out[O_PSETL] = pset_L
         out[O_PSETP] = pset_P
 
-
-def damper_geometry(gamma_rad, model_vehicle):
-    """Damper lengths and moment arms at articulation angle(s) ([E7.1]-[E7.2]), numpy.
-
-    Parameters
-    ----------
-    gamma_rad : float or ndarray, any shape
-        Articulation angle, rad.
-    model_vehicle : VehicleParameters
-        Table 1 geometry (S1, S2, S2D).
-
-    Returns
-    -------
-    (S_L, S_P, dS_L/dgamma, dS_P/dgamma) : tuple of ndarray, same shape as ``gamma_rad``, m.
-    """
-    import numpy as np
-
-    from articulation.simulator.parameters import JointGeometry
-
-    g = JointGeometry.from_vehicle(model_vehicle)
-    gamma = np.asarray(gamma_rad, dtype=float)
-    beta_l = g.beta0_rad - gamma
-    beta_p = g.beta0_rad + gamma
-    ab = g.a_m * g.b_m
-    r2 = g.a_m**2 + g.b_m**2
-    s_l = np.sqrt(r2 - 2 * ab * np.cos(beta_l))
-    s_p = np.sqrt(r2 - 2 * ab * np.cos(beta_p))
-    return s_l, s_p, -ab * np.sin(beta_l) / s_l, ab * np.sin(beta_p) / s_p

@@ -64,7 +64,7 @@ from numba import njit
 
 from articulation.errors import DimensionError, ParameterError, SimulationError
 from articulation.layout import BUMPER_LATERAL_OFFSET_M, Layout, default_layout
-from articulation.layout import JointGeometry as LayoutGeometry
+from articulation.plant import DAMPER_MOUNTS, DamperMounts
 from articulation.simulator.parameters import ModelOptions
 
 #: Monitored members (ids shared with :mod:`articulation.layout`).
@@ -551,7 +551,7 @@ def rotate_front_to_rear(vector_f1, gamma_rad) -> np.ndarray:
 
 
 def mount_load_x(damper_force_n, gamma_rad, side: int,
-                 geometry: LayoutGeometry | None = None) -> np.ndarray:
+                 mounts: DamperMounts = DAMPER_MOUNTS) -> np.ndarray:
     """Body-x (F2) component of the damper force on its rear-unit mounting, N.
 
     The damper pushes its rear mount B away from the front mount A when in compression
@@ -568,8 +568,8 @@ def mount_load_x(damper_force_n, gamma_rad, side: int,
         Articulation angle, rad.
     side : int
         +1 left damper (L), −1 right damper (P).
-    geometry : articulation.layout.JointGeometry, optional
-        S1, S2, S2D (Table 1); default the layout's.
+    mounts : articulation.plant.DamperMounts
+        S1, S2, S2D (Table 1); default :data:`articulation.plant.DAMPER_MOUNTS`.
 
     Returns
     -------
@@ -577,11 +577,12 @@ def mount_load_x(damper_force_n, gamma_rad, side: int,
     """
     if side not in (1, -1):
         raise ParameterError(f"side must be +1 or -1, was {side}")
-    geo = LayoutGeometry() if geometry is None else geometry
     g = _series("gamma_rad", gamma_rad)
     f = _series("damper_force_n", damper_force_n, g.size)
-    ax, ay = -np.sin(g) * side * geo.s1_m / 2, np.cos(g) * side * geo.s1_m / 2
-    bx, by = -geo.s2d_m, side * geo.s2_m / 2
+    s1, s2, s2d = (mounts.front_mount_spacing_m, mounts.rear_mount_spacing_m,
+                   mounts.rear_mount_offset_m)
+    ax, ay = -np.sin(g) * side * s1 / 2, np.cos(g) * side * s1 / 2
+    bx, by = -s2d, side * s2 / 2
     return f * (bx - ax) / np.hypot(bx - ax, by - ay)
 
 
@@ -590,7 +591,7 @@ def member_loads(pin_force_n, damper_force_n, gamma_rad, gamma_rate_rad_s, *,
                  parameters: Mapping[str, MemberParameters] | None = None,
                  metalastik_share: float = 0.5,
                  bumper_geometry: Mapping[str, BumperGeometry] | None = None,
-                 geometry: LayoutGeometry | None = None,
+                 mounts: DamperMounts = DAMPER_MOUNTS,
                  cos_gamma=None, sin_gamma=None) -> dict[str, np.ndarray]:
     """Force on side B of every member along its layout axes (rear-unit frame F2), N.
 
@@ -625,8 +626,8 @@ def member_loads(pin_force_n, damper_force_n, gamma_rad, gamma_rate_rad_s, *,
         Share of the pin force per metalastik, in (0, 1].
     bumper_geometry : mapping, optional
         ``bumper_left`` / ``bumper_right`` → :class:`BumperGeometry`.
-    geometry : articulation.layout.JointGeometry, optional
-        Damper mount geometry for :func:`mount_load_x`.
+    mounts : articulation.plant.DamperMounts
+        Damper mounts for :func:`mount_load_x` (default Table 1's).
     cos_gamma, sin_gamma : array_like, shape (n_samples,), optional
         ``numpy.cos(gamma_rad)`` and ``numpy.sin(gamma_rad)`` if the caller has them already
         (dimensionless); computed here otherwise.
@@ -645,7 +646,7 @@ def member_loads(pin_force_n, damper_force_n, gamma_rad, gamma_rate_rad_s, *,
                              f"{damper.shape}")
     return _member_loads_from_columns(pin[:, 0], pin[:, 1], damper[:, 0], damper[:, 1],
                                       gamma_rad, gamma_rate_rad_s, severity, parameters,
-                                      metalastik_share, bumper_geometry, geometry, cos_gamma,
+                                      metalastik_share, bumper_geometry, mounts, cos_gamma,
                                       sin_gamma)
 
 
@@ -659,7 +660,7 @@ def member_loads_from_result(result, **kwargs) -> dict[str, np.ndarray]:
         result["pin_force_x"], result["pin_force_y"], result["force_L"], result["force_P"],
         result["gamma"], result["gamma_rate"], kwargs.pop("severity", None),
         kwargs.pop("parameters", None), kwargs.pop("metalastik_share", 0.5),
-        kwargs.pop("bumper_geometry", None), kwargs.pop("geometry", None),
+        kwargs.pop("bumper_geometry", None), kwargs.pop("mounts", DAMPER_MOUNTS),
         kwargs.pop("cos_gamma", None), kwargs.pop("sin_gamma", None), **kwargs)
 
 
@@ -669,7 +670,7 @@ _LOAD_INPUTS = ("pin_force_n (x)", "pin_force_n (y)", "damper_force_n (left)",
 
 def _member_loads_from_columns(pin_x, pin_y, force_l, force_p, gamma_rad, gamma_rate_rad_s,
                                severity, parameters, metalastik_share, bumper_geometry,
-                               geometry, cos_gamma, sin_gamma, **unknown):
+                               mounts, cos_gamma, sin_gamma, **unknown):
     if unknown:
         raise ParameterError(f"unknown member_loads arguments {sorted(unknown)}")
     if not 0 < metalastik_share <= 1:
@@ -688,7 +689,6 @@ def _member_loads_from_columns(pin_x, pin_y, force_l, force_p, gamma_rad, gamma_
     if cos_g.shape != (n,) or sin_g.shape != (n,):
         raise DimensionError(f"cos_gamma and sin_gamma must have shape ({n},)")
     severity = {} if severity is None else severity
-    geo = LayoutGeometry() if geometry is None else geometry
     bumpers = []
     for member in ("bumper_left", "bumper_right"):
         bg = (default_bumper_geometry(member) if bumper_geometry is None
@@ -706,8 +706,9 @@ def _member_loads_from_columns(pin_x, pin_y, force_l, force_p, gamma_rad, gamma_
     sums = np.zeros(6)
     (bl, hl), (br, hr) = bumpers
     _loads_kernel(*(np.ascontiguousarray(c) for c in cols), np.ascontiguousarray(cos_g),
-                  np.ascontiguousarray(sin_g), float(metalastik_share), geo.s1_m, geo.s2_m,
-                  geo.s2d_m, np.array([bl.side, br.side], dtype=np.float64),
+                  np.ascontiguousarray(sin_g), float(metalastik_share),
+                  mounts.front_mount_spacing_m, mounts.rear_mount_spacing_m,
+                  mounts.rear_mount_offset_m, np.array([bl.side, br.side], dtype=np.float64),
                   np.array([b.lever_arm_m for b, _ in bumpers]),
                   np.array([b.block_thickness_m for b, _ in bumpers]),
                   np.array([b.gamma_stop_rad for b, _ in bumpers]),

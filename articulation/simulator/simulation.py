@@ -121,6 +121,8 @@ class Simulator:
         self._chunks: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self.meta = {
             "model": {"vehicle": dataclasses.asdict(model.vehicle),
+                      "hydraulics": dataclasses.asdict(model.hydraulics),
+                      "mounts": dataclasses.asdict(model.mounts),
                       "options": dataclasses.asdict(model.options)},
             "strategy": strategy, "dt_s": self.dt_s, "output_dt_s": output_dt_s,
             "integrator": integrator, "closed_loop_driver": driver_path_m is not None,

@@ -52,7 +52,16 @@ from numba import njit
 
 from articulation.batches import MAX_BATCH_DURATION_S, Batch, Block, grid_range, validate
 from articulation.errors import DataError, DimensionError, ParameterError
-from articulation.layout import JointGeometry, Layout, default_layout
+from articulation.layout import (
+    ANGLE_ALIGNMENT_ID,
+    ANGLE_ALIGNMENT_ON_ID,
+    ANGLE_PRIMARY_ID,
+    JointGeometry,
+    Layout,
+    default_layout,
+    imu_channel_id,
+)
+from articulation.plant import DAMPER_MOUNTS, LEVEL_SET_POINT_PA, DamperMounts
 from articulation.simulator import sensors as sn
 from articulation.simulator.dynamics import OUTPUT_NAMES, STATE_NAMES
 from articulation.simulator.faults import Fault, apply_sensor_faults, format_fault, parse_fault
@@ -64,7 +73,6 @@ from articulation.simulator.joint_mechanics import (
     member_parameters_from_layout,
     simulate_joint,
 )
-from articulation.simulator.parameters import LEVEL_SET_POINT_PA
 from articulation.simulator.results import SimulationResult
 from articulation.simulator.road import (
     ROAD_CLASS_GD_N0_M3,
@@ -531,11 +539,39 @@ def _gather_rows(matrix, columns, n, out):
 
 
 def _geometry_from_meta(result: SimulationResult) -> JointGeometry:
-    v = result.meta.get("model", {}).get("vehicle") if isinstance(result.meta, dict) else None
+    model = result.meta.get("model", {}) if isinstance(result.meta, dict) else {}
+    v = model.get("vehicle")
     if not v:
         return JointGeometry()
-    return JointGeometry(c1_m=v["c1"], c2_m=v["c2"], s1_m=v["S1"], s2_m=v["S2"],
-                         s2d_m=v["S2D"])
+    if "mounts" in model:
+        mounts = DamperMounts(**model["mounts"])
+    elif "S1" in v:  # a result saved before the mounts had their own entry
+        mounts = DamperMounts(front_mount_spacing_m=v["S1"], rear_mount_spacing_m=v["S2"],
+                              rear_mount_offset_m=v["S2D"])
+    else:
+        mounts = DAMPER_MOUNTS
+    return JointGeometry(c1_m=v["c1"], c2_m=v["c2"], mounts=mounts)
+
+
+#: Keys of the layout geometry in a stream set's meta written before the mounts were named
+#: after the plant's facts (``articulation.plant.DamperMounts``).
+_OLD_MOUNT_KEYS = {"s1_m": "front_mount_spacing_m", "s2_m": "rear_mount_spacing_m",
+                   "s2d_m": "rear_mount_offset_m"}
+
+
+def _geometry_meta(geometry: JointGeometry) -> dict:
+    """The layout geometry as a flat JSON object (meta of a stream set)."""
+    m = geometry.mounts
+    return {"c1_m": geometry.c1_m, "c2_m": geometry.c2_m,
+            "front_mount_spacing_m": m.front_mount_spacing_m,
+            "rear_mount_spacing_m": m.rear_mount_spacing_m,
+            "rear_mount_offset_m": m.rear_mount_offset_m}
+
+
+def _geometry_from_dict(d: Mapping) -> JointGeometry:
+    """Inverse of :func:`_geometry_meta`; also reads the older keys s1_m, s2_m, s2d_m."""
+    flat = {_OLD_MOUNT_KEYS.get(k, k): v for k, v in d.items()}
+    return JointGeometry(c1_m=flat.pop("c1_m"), c2_m=flat.pop("c2_m"), mounts=DamperMounts(**flat))
 
 
 def _member_severities(faults: Iterable[Fault], t_s: np.ndarray,
@@ -625,7 +661,7 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
 
     severity = _member_severities(faults, run.t_s, params)
     loads = member_loads_from_result(run, severity=severity, parameters=params,
-                                     geometry=layout.geometry, cos_gamma=run.cos_g,
+                                     mounts=layout.geometry.mounts, cos_gamma=run.cos_g,
                                      sin_gamma=run.sin_g)
     clock.lap("member_loads")
     if options.road_class is None:
@@ -689,9 +725,7 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
         "truth_decimation": int(options.truth_decimation),
         "band_window_s": options.band_window_s,
         "simulation_fs_hz": run.fs_hz,
-        "geometry": {"c1_m": layout.geometry.c1_m, "c2_m": layout.geometry.c2_m,
-                     "s1_m": layout.geometry.s1_m, "s2_m": layout.geometry.s2_m,
-                     "s2d_m": layout.geometry.s2d_m},
+        "geometry": _geometry_meta(layout.geometry),
         "faults": [format_fault(f) for f in faults],
         "sensor_ids": sensor_ids,
         "run": result.meta,
@@ -833,12 +867,13 @@ def _imus(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, re
         comp = layout.component(pkg)
         inst = vehicle.by_sensor[pkg]
         temp = _temperature(pkg, true_temp, t_temp)
-        gyro = layout.channel(f"imu.{body}.gyro_z")
+        gyro = layout.channel(imu_channel_id(body, "gyro_z"))
         t = run.channel_times(gyro.rate_hz)
         w = _sample(run, run[omega], t, gyro_p.latency_s, inst.gyro.skew_s)
         readings[gyro.id] = sn.measure_gyro(w, t, gyro_p, inst.gyro, channel_rng[gyro.id],
                                             temperature_degc=temp, fs_hz=gyro.rate_hz)
-        cx, cy = layout.channel(f"imu.{body}.acc_x"), layout.channel(f"imu.{body}.acc_y")
+        cx = layout.channel(imu_channel_id(body, "acc_x"))
+        cy = layout.channel(imu_channel_id(body, "acc_y"))
         t = run.channel_times(cx.rate_hz)
         series, weights = run.rigid_body_terms(body, *comp.point_m, [0, 1])
         y = sn.measure_accelerometer_from_series(series, weights, 0.0, run.fs_hz, t, acc_p,
@@ -869,11 +904,11 @@ def _other_channels(run, layout, vehicle, model, true_temp, t_temp, t_end, chann
         if ch.is_event:
             if ch.id not in events:
                 edges, on = sn.measure_alignment_with_level(run["gamma"], run.t_s, p, inst)
-                events["angle.alignment"] = edges[edges < t_end]
-                events["angle.alignment_on"] = on[on < t_end]
+                events[ANGLE_ALIGNMENT_ID] = edges[edges < t_end]
+                events[ANGLE_ALIGNMENT_ON_ID] = on[on < t_end]
             continue
         t = run.channel_times(ch.rate_hz)
-        if ch.kind == "angle" and ch.id == "angle.primary":
+        if ch.kind == "angle" and ch.id == ANGLE_PRIMARY_ID:
             g = _sample(run, run["gamma"], t, p.latency_s)
             readings[ch.id] = sn.measure_angle(g, t, p, inst, rng)
         elif ch.kind == "pressure":
@@ -1111,7 +1146,7 @@ def load_parquet(path: str | Path) -> StreamSet:
     if meta.get("format_version") != FORMAT_VERSION:
         raise DataError(f"{src}: format version {meta.get('format_version')} is not "
                         f"{FORMAT_VERSION}")
-    layout = default_layout(JointGeometry(**meta["geometry"]))
+    layout = default_layout(_geometry_from_dict(meta["geometry"]))
     rates = meta["channel_rates_hz"]
     streams: dict[str, ChannelStream] = {}
     try:

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from articulation.dashboards import top_view as tv
 from articulation.errors import DimensionError, ParameterError
-from articulation.layout import JointGeometry, default_layout
+from articulation.layout import default_layout
+from articulation.plant import DAMPER_MOUNTS
 
 angles = st.floats(min_value=-1.2, max_value=1.2, allow_nan=False)
 
@@ -65,13 +66,14 @@ def test_turning_the_front_unit_keeps_every_distance_to_the_pivot(gamma):
 
 @given(angles)
 def test_damper_segments_have_the_closed_form_length_of_eq_e7_1(gamma):
-    j = JointGeometry()
+    j = DAMPER_MOUNTS
     seg = tv.damper_segments_m(gamma, j)
     length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
     # spec [E7.1]: S_i^2 = a^2 + b^2 - 2ab cos(beta_i),
     # beta_L = beta0 - gamma, beta_P = beta0 + gamma
-    a, b = j.s1_m / 2, math.hypot(j.s2_m / 2, j.s2d_m)
-    beta0 = math.atan2(j.s2d_m, j.s2_m / 2)
+    s1, s2, s2d = j.front_mount_spacing_m, j.rear_mount_spacing_m, j.rear_mount_offset_m
+    a, b = s1 / 2, math.hypot(s2 / 2, s2d)
+    beta0 = math.atan2(s2d, s2 / 2)
     expected = [math.sqrt(a * a + b * b - 2 * a * b * math.cos(beta0 + s * gamma))
                 for s in (-1.0, 1.0)]
     np.testing.assert_allclose(length, expected, rtol=1e-12)
@@ -92,7 +94,7 @@ def test_member_points_come_from_the_layout_relative_to_the_pivot():
     p = dict(zip(ids, pts, strict=True))
     np.testing.assert_allclose(p["bearing"], [0.0, 0.0], atol=1e-12)
     # the mounts are the rear damper mounts B_i of spec 7.1: a second, independent source
-    seg = tv.damper_segments_m(0.0, layout.geometry)
+    seg = tv.damper_segments_m(0.0, layout.geometry.mounts)
     np.testing.assert_allclose(p["mount_left"], seg[0, 1], atol=1e-12)
     np.testing.assert_allclose(p["mount_right"], seg[1, 1], atol=1e-12)
     for side in ("left", "right"):

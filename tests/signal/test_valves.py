@@ -21,6 +21,7 @@ from articulation import checkpoint
 from articulation.batches import Batch, Block, grid_range, validate
 from articulation.errors import DataError, DimensionError, ParameterError
 from articulation.layout import default_layout
+from articulation.plant import HYDRAULICS, DamperGeometry, orifice_area_m2
 from articulation.signal import valves as vd
 from articulation.signal.alarms import AlarmEngine, Lifecycle, Priority
 from articulation.signal.valves import (
@@ -30,9 +31,11 @@ from articulation.signal.valves import (
     ValveState,
 )
 from articulation.simulator import manoeuvres as mv
+from articulation.simulator import parameters as sp
 from articulation.simulator import sensors as se
+from articulation.simulator.dynamics import orifice_area
 from articulation.simulator.faults import Fault
-from articulation.simulator.parameters import LEVEL_SET_POINT_PA, BusModel, JointGeometry
+from articulation.simulator.parameters import LEVEL_SET_POINT_PA, BusModel
 from articulation.simulator.simulation import Simulator, simulate
 from articulation.units import bar_to_pa, deg_to_rad, kmh_to_mps, rad_to_deg
 
@@ -147,9 +150,10 @@ def _assert_outputs_equal(a: ValveDiagnostics, b: ValveDiagnostics):
 def test_arms_are_the_derivative_of_the_mount_geometry():
     # Independent re-derivation: damper lengths from the mount coordinates of spec 7.1 with the
     # rear mounts rotated into the front frame, differentiated numerically.
-    v = BusModel.for_load("empty").vehicle
-    a_l, a_p = np.array([0.0, v.S1 / 2]), np.array([0.0, -v.S1 / 2])
-    b_l, b_p = np.array([-v.S2D, v.S2 / 2]), np.array([-v.S2D, -v.S2 / 2])
+    m = BusModel.for_load("empty").mounts
+    s1, s2, s2d = m.front_mount_spacing_m, m.rear_mount_spacing_m, m.rear_mount_offset_m
+    a_l, a_p = np.array([0.0, s1 / 2]), np.array([0.0, -s1 / 2])
+    b_l, b_p = np.array([-s2d, s2 / 2]), np.array([-s2d, -s2 / 2])
 
     def lengths(g):
         rot = np.array([[math.cos(-g), -math.sin(-g)], [math.sin(-g), math.cos(-g)]])
@@ -177,35 +181,45 @@ def test_stroke_rates_match_the_simulator():
 
 
 def test_locked_stiffness_gives_the_spec_k_gamma():
-    v = BusModel.for_load("empty").vehicle
+    h = BusModel.for_load("empty").hydraulics
     kx = vd.locked_stiffness_pa_per_m()
-    assert kx == pytest.approx(v.K_bm * v.A1 * 2 / v.V0, rel=1e-12)
+    area = h.piston_area_1_m2
+    assert kx == pytest.approx(h.bulk_modulus_pa * area * 2 / h.chamber_volume_m3, rel=1e-12)
     # spec 3.3: k_gamma = 2 K_bm A^2 (1/V1 + 1/V2) (dS/dgamma)^2 = 4.63e6 N m/rad
     arm = abs(vd.damper_arms_m(0.0)[0, 0])
-    assert 2 * kx * v.A1 * arm**2 == pytest.approx(4.63e6, rel=2e-3)
+    assert 2 * kx * area * arm**2 == pytest.approx(4.63e6, rel=2e-3)
     # about 394 bar of dp per degree of joint motion while the valve is shut
     assert kx * arm * DEG == pytest.approx(bar_to_pa(394.0), rel=2e-3)
 
 
 def test_default_parameters_are_the_vehicle_models():
-    # The signal package may not import the simulator; its Table 1 copy must agree with it.
+    # Both sides take the plant's facts from articulation.plant: the same numbers, bit for bit.
     model = BusModel.for_load("empty")
-    v, o = model.vehicle, model.options
+    h, m, o = model.hydraulics, model.mounts, model.options
     p = ValveDiagnosticsParams()
-    pairs = [(p.piston_area_m2, v.A1), (p.piston_area_m2, v.A2), (p.chamber_volume_m3, v.V0),
-             (p.bulk_modulus_pa, v.K_bm), (p.discharge_coefficient, v.C_d),
-             (p.oil_density_kgpm3, v.rho), (p.orifice_area_max_m2, v.A_orif_max),
-             (p.orifice_area_min_m2, v.A_orif_min), (p.regulation_range_pa, o.p_reg_pa),
-             (p.secondary_relief_pa, o.p_relief_secondary_pa),
-             (p.front_mount_spacing_m, v.S1), (p.rear_mount_spacing_m, v.S2),
-             (p.rear_mount_offset_m, v.S2D),
+    pairs = [(p.piston_area_m2, h.piston_area_1_m2), (p.piston_area_m2, h.piston_area_2_m2),
+             (p.chamber_volume_m3, h.chamber_volume_m3), (p.bulk_modulus_pa, h.bulk_modulus_pa),
+             (p.discharge_coefficient, h.discharge_coefficient),
+             (p.oil_density_kgpm3, h.oil_density_kgpm3),
+             (p.orifice_area_max_m2, h.orifice_area_max_m2),
+             (p.orifice_area_min_m2, h.orifice_area_min_m2),
+             (p.regulation_range_pa, h.regulation_range_pa),
+             (p.secondary_relief_pa, h.secondary_relief_pa),
+             (p.regulation_range_pa, bar_to_pa(30.0)), (p.secondary_relief_pa, bar_to_pa(230.0)),
+             (p.front_mount_spacing_m, m.front_mount_spacing_m),
+             (p.rear_mount_spacing_m, m.rear_mount_spacing_m),
+             (p.rear_mount_offset_m, m.rear_mount_offset_m),
              (p.output_period_s, o.controller_period_s)]
     for mine, theirs in pairs:
         assert mine == theirs
-    geo = JointGeometry.from_vehicle(v)
+    geo = DamperGeometry.from_mounts(m)
     vec = p.as_vector()
-    assert (vec[vd._P_A], vec[vd._P_B], vec[vd._P_BETA0]) == pytest.approx(
-        (geo.a_m, geo.b_m, geo.beta0_rad), rel=1e-12)
+    assert (vec[vd._P_A], vec[vd._P_B], vec[vd._P_BETA0]) == (
+        geo.front_radius_m, geo.rear_radius_m, geo.beta0_rad)
+    # the simulator's kernel vector carries the same derived geometry
+    kv = sp.kernel_vector(model)
+    assert (kv[sp.P_GA], kv[sp.P_GB], kv[sp.P_BETA0], kv[sp.P_S0]) == (
+        geo.front_radius_m, geo.rear_radius_m, geo.beta0_rad, geo.neutral_length_m)
     for cid, rate in (("pressure.left.chamber1", p.pressure_rate_hz),
                       ("valve.left.setpoint", p.setpoint_rate_hz),
                       ("imu.front.gyro_z", p.gyro_rate_hz), ("angle.primary", p.angle_rate_hz)):
@@ -215,14 +229,26 @@ def test_default_parameters_are_the_vehicle_models():
 
 def _valve_flow(dp, p_set, p):
     """Forward valve law (eqs P25, P27, P28): flow through the valve at |dp|, m^3/s."""
-    if dp <= p_set:
-        area = p.orifice_area_min_m2
-    elif dp <= p_set + p.regulation_range_pa:
-        area = p.orifice_area_min_m2 + (p.orifice_area_max_m2 - p.orifice_area_min_m2) * (
-            dp - p_set) / p.regulation_range_pa
-    else:
-        area = p.orifice_area_max_m2
+    area = float(orifice_area_m2(dp, p_set, HYDRAULICS))
     return area * p.discharge_coefficient * math.sqrt(2 * dp / p.oil_density_kgpm3)
+
+
+@settings(max_examples=200, deadline=None)
+@given(dp_bar=st.floats(0.0, 300.0), p_set_bar=st.floats(0.0, 230.0),
+       floor=st.sampled_from([0.0, 1e-6, 5e-5, 2e-4]))
+def test_the_compiled_valve_law_is_the_plants(dp_bar, p_set_bar, floor):
+    # simulator.dynamics.orifice_area is the compiled copy of plant.orifice_area_m2
+    h = HYDRAULICS
+    dp, p_set = bar_to_pa(dp_bar), bar_to_pa(p_set_bar)
+    compiled = orifice_area(dp, p_set, h.regulation_range_pa, h.orifice_area_min_m2,
+                            h.orifice_area_max_m2, floor)
+    assert compiled == float(orifice_area_m2(dp, p_set, h, floor))
+    # and the diagnosis inverts it: the override of a regulating valve gives back its opening
+    if p_set < dp < p_set + h.regulation_range_pa and floor == 0.0:
+        flow = compiled * h.discharge_coefficient * math.sqrt(2 * dp / h.oil_density_kgpm3)
+        u = vd._override(dp, flow, h.discharge_coefficient, h.oil_density_kgpm3,
+                         h.orifice_area_min_m2, h.orifice_area_max_m2, h.regulation_range_pa)
+        assert u == pytest.approx(dp - p_set, rel=1e-9, abs=1e-3)
 
 
 @settings(max_examples=60, deadline=None)

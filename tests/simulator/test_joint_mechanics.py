@@ -456,7 +456,7 @@ def test_member_loads_frames_and_geometry():
     assert np.allclose(loads["bearing"][:, 0], c * pin[:, 0] - s * pin[:, 1])
     assert np.allclose(loads["metalastik_left"] + loads["metalastik_right"], loads["bearing"])
     # mounts at γ = 0: x-component of the damper axis is −S2D/S0 (spec 3.3: S0 = 0.84223 m)
-    geo = layout.JointGeometry()
+    geo = layout.JointGeometry().mounts
     at_zero = jm.mount_load_x(np.ones(3), np.zeros(3), 1, geo)
     assert at_zero == pytest.approx(np.full(3, -0.648 / 0.84223), rel=1e-4)
     # left/right mirror: the left mount at γ equals the right one at −γ

@@ -10,7 +10,6 @@ side forces at any speed), and so is the damper's stiffness (a nearly incompress
 hold the valves' residual moment), so that the kinematic limit exists.
 """
 
-import dataclasses
 import math
 
 import pytest
@@ -36,8 +35,7 @@ def _steady(model, phi_rad: float, speed_mps: float) -> tuple[float, float]:
 @pytest.fixture(scope="module")
 def frictionless_joint_bus():
     model = BusModel.for_load("empty")
-    vehicle = dataclasses.replace(model.vehicle, C_rr=0.0, K_bm=1.0)  # K_bm in Pa
-    return dataclasses.replace(model, vehicle=vehicle)
+    return model.replace(C_rr=0.0, bulk_modulus_pa=1.0)  # K_bm in Pa
 
 
 @pytest.mark.parametrize("phi_deg", [3.0, 17.0])

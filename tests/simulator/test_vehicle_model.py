@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from articulation.plant import DamperGeometry
 from articulation.simulator import manoeuvres as mv
 from articulation.simulator.dynamics import (
     N_OUTPUTS,
@@ -23,7 +24,6 @@ from articulation.simulator.dynamics import (
     S_X1,
     S_Y1,
     S_Z,
-    damper_geometry,
     rhs,
 )
 from articulation.simulator.inputs import constant, sine_period
@@ -33,7 +33,6 @@ from articulation.simulator.parameters import (
     LEVEL_SET_POINT_PA,
     LOADED,
     BusModel,
-    JointGeometry,
     kernel_vector,
     static_load_check,
 )
@@ -53,27 +52,27 @@ def test_table1_consistency():
 
 
 def test_geometry_sanity_values():
-    g = JointGeometry.from_vehicle(EMPTY)
-    assert g.S0_m == pytest.approx(0.84223, rel=1e-4)
+    g = DamperGeometry.from_mounts(EMPTY_MODEL.mounts)
+    assert g.neutral_length_m == pytest.approx(0.84223, rel=1e-4)
     assert math.degrees(g.beta0_rad) == pytest.approx(34.911, abs=1e-3)
-    s_l, s_p, ds_l, ds_p = damper_geometry(0.0, EMPTY)
+    s_l, s_p, ds_l, ds_p = g.lengths_and_arms(0.0)
     assert (ds_l, ds_p) == pytest.approx((-0.30045, 0.30045), rel=1e-4)
-    s_l, s_p, ds_l, ds_p = damper_geometry(math.radians(20.0), EMPTY)
+    s_l, s_p, ds_l, ds_p = g.lengths_and_arms(math.radians(20.0))
     assert (s_l, s_p) == pytest.approx((0.7616, 0.9624), abs=1e-4)
     assert (ds_l, ds_p) == pytest.approx((-0.1494, 0.3759), abs=1e-4)
-    assert damper_geometry(g.beta0_rad, EMPTY)[2] == pytest.approx(0.0, abs=1e-12)
+    assert g.lengths_and_arms(g.beta0_rad)[2] == pytest.approx(0.0, abs=1e-12)
     # the arms are the derivatives of the lengths (independent check by finite differences)
     gam = np.linspace(-0.8, 0.8, 33)
     h = 1e-6
-    lp, lm = damper_geometry(gam + h, EMPTY), damper_geometry(gam - h, EMPTY)
-    np.testing.assert_allclose((lp[0] - lm[0]) / (2 * h), damper_geometry(gam, EMPTY)[2],
+    lp, lm = g.lengths_and_arms(gam + h), g.lengths_and_arms(gam - h)
+    np.testing.assert_allclose((lp[0] - lm[0]) / (2 * h), g.lengths_and_arms(gam)[2],
                                atol=1e-8)
 
 
 @pytest.mark.parametrize("level, kNm", [(0, 1.02), (1, 12.3), (2, 24.6), (3, 45.1)])
 def test_breakaway_moments(level, kNm):
-    arm = abs(damper_geometry(0.0, EMPTY)[2])
-    moment = 2 * LEVEL_SET_POINT_PA[level] * EMPTY.A1 * arm
+    arm = abs(DamperGeometry.from_mounts(EMPTY_MODEL.mounts).lengths_and_arms(0.0)[2])
+    moment = 2 * LEVEL_SET_POINT_PA[level] * EMPTY_MODEL.hydraulics.piston_area_1_m2 * arm
     assert moment / 1e3 == pytest.approx(kNm, rel=5e-3)
 
 
@@ -248,8 +247,10 @@ def test_joint_constraint_both_sides(turn_result):
 def test_point_accelerations_match_finite_differences(turn_result):
     """[E14.1] against d/dt of the point velocity in the rotating body frame."""
     _, r = turn_result
-    for body, pt, w in (("front", (-EMPTY.c1, EMPTY.S1 / 2), "omega1"),
-                        ("rear", (EMPTY.c2 - EMPTY.S2D, -EMPTY.S2 / 2), "omega2")):
+    mounts = EMPTY_MODEL.mounts
+    for body, pt, w in (("front", (-EMPTY.c1, mounts.front_mount_spacing_m / 2), "omega1"),
+                        ("rear", (EMPTY.c2 - mounts.rear_mount_offset_m,
+                                  -mounts.rear_mount_spacing_m / 2), "omega2")):
         vel = r.point_velocity(body, *pt)
         acc = r.point_acceleration(body, *pt)
         dv = np.gradient(vel, r.t_s, axis=0)
