@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from articulation import layout
 from articulation.errors import DimensionError, ParameterError
 from articulation.simulator import joint_mechanics as jm
+from articulation.simulator.joint_mechanics import bumpers, engine, integration
 
 FS_HZ = 1000.0
 PARAMS = jm.default_joint_parameters()
@@ -395,7 +396,7 @@ def test_zero_severity_is_identical_to_no_fault_and_chunks_are_invisible():
 
 def _spec_end_stop_moment(gamma, gamma_rate):
     """[E7.5] as written in the vehicle-model spec (moment on the front unit)."""
-    opts = jm._VEHICLE_OPTIONS
+    opts = bumpers._VEHICLE_OPTIONS
     m = np.zeros_like(gamma)
     hi, lo = gamma > opts.gamma_stop_rad, gamma < -opts.gamma_stop_rad
     m[hi] = -opts.k_stop_nm_per_rad * (gamma[hi] - opts.gamma_stop_rad) \
@@ -510,8 +511,9 @@ def test_members_run_side_by_side_give_their_own_kernels_numbers(stiff, monkeypa
     worn = {"metalastik_right": np.linspace(0.0, 0.5, n), "mount_left": 0.4e-3}
     cuts = [0, 1, 900, 901, n]
     grouped = []
-    shared_kernel = jm._integrate_linear_group
-    monkeypatch.setattr(jm, "_integrate_linear_group", lambda group, dt: (
+    shared_kernel = integration._integrate_linear_group
+    # JointMechanics.step looks the shared kernel up in engine
+    monkeypatch.setattr(engine, "_integrate_linear_group", lambda group, dt: (
         grouped.append({p.params.member for p in group}), shared_kernel(group, dt)))
     for severity, chunks in ((None, None), (worn, cuts)):
         own = _own_kernel(params, loads, base, severity, chunks)
