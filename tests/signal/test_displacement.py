@@ -21,7 +21,6 @@ from articulation.signal.displacement import (
     DisplacementEstimator,
     DisplacementParams,
     DisplacementWindows,
-    _pair_block_kernel,
     choose_decimation,
     double_integrate,
     estimate_displacement,
@@ -29,6 +28,7 @@ from articulation.signal.displacement import (
     pair_gain_ratio,
     tone_displacement_m,
 )
+from articulation.signal.displacement.kernel import _pair_block_kernel
 from articulation.units import g_to_mps2
 
 FS_HZ = 1000.0
