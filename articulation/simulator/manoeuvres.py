@@ -16,7 +16,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import root
 
 from articulation.errors import ParameterError, SimulationError
 from articulation.simulator.dynamics import (
@@ -104,6 +103,8 @@ def steady_turn(model: BusModel, speed_mps: float, radius_m: float) -> dict:
     w0 = speed_mps / radius_m
     guess = [veh.b2 * w0, w0, math.atan((veh.c1 - veh.b2) / r2) + math.asin(min(veh.L3 / rj, 1.0)),
              math.atan(L / r2), crr_sum / 1e4]
+    from scipy.optimize import root  # 0.8 s to import; only the turn sizing needs it
+
     for method in ("hybr", "lm"):
         sol = root(residual, guess, method=method, options={"xtol": 1e-12} if method == "hybr"
                    else {"xtol": 1e-12, "ftol": 1e-14})
