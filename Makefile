@@ -22,7 +22,8 @@ bench: $(STAMP)
 	for f in bench/bench_*.py; do $(BIN)/python $$f || exit 1; done
 
 lint: $(STAMP)
-	$(BIN)/ruff check articulation tests bench
+	$(BIN)/ruff check articulation tests bench tools
+	$(BIN)/lint-imports importlinter.toml
 
 # Behaviour pinning for refactorings (tools/golden.py): write once before, check after.
 golden: $(STAMP)

@@ -16,18 +16,27 @@ from __future__ import annotations
 import io
 import math
 import re
+import struct
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from articulation.errors import DataError
+from articulation.errors import DataError, SizeLimitError
 from articulation.layout import Layout, default_layout
 
 VEHICLE_ID_PATTERN = r"^[A-Za-z0-9_-]{1,32}$"
 _VEHICLE_ID = re.compile(VEHICLE_ID_PATTERN)
 MAX_BATCH_DURATION_S = 600.0
 MAX_BATCH_SAMPLES = 25_000_000  # 10 min of a full layout; the service sets its own body limit
+#: Most channels (blocks, Arrow rows) one batch may carry.
+MAX_BATCH_CHANNELS = 1000
+#: Largest sequence number, 2**53 - 1: exact in a double (a JavaScript number, most JSON
+#: parsers) and in SQLite's INTEGER. Every encoding is held to it by :func:`validate`.
+MAX_SEQ = 2**53 - 1
+#: Default bound on what an Arrow body may decode to, bytes (buffers after decompression).
+MAX_DECODED_BYTES = 64 * 2**20
+_SEQ_TEXT = re.compile(r"^(0|[1-9][0-9]{0,15})$")
 _EPS = 1e-9
 
 
@@ -92,14 +101,19 @@ class Batch:
 def validate(batch: Batch, layout: Layout) -> Batch:
     """Check a batch whole against the layout; returns it with grid indices filled in.
 
-    Raises :class:`DataError` naming what is wrong: vehicle id, sequence number, interval,
+    Raises :class:`DataError` naming what is wrong: vehicle id, sequence number (an integer in
+    ``[0, MAX_SEQ]``), number of channels, interval,
     unknown channel, wrong length, non-finite value, timestamps outside the interval or not
     increasing, mask length, total size.
     """
     if not isinstance(batch.vehicle_id, str) or not _VEHICLE_ID.match(batch.vehicle_id):
         raise DataError(f"vehicle_id must match {VEHICLE_ID_PATTERN}, was {batch.vehicle_id!r}")
-    if not isinstance(batch.seq, (int, np.integer)) or isinstance(batch.seq, bool) or batch.seq < 0:
-        raise DataError(f"seq must be a non-negative integer, was {batch.seq!r}")
+    seq = batch.seq
+    if isinstance(seq, bool) or not isinstance(seq, (int, np.integer)) or not 0 <= seq <= MAX_SEQ:
+        raise DataError(f"seq must be an integer in [0, {MAX_SEQ}] (2**53 - 1), was {seq!r}")
+    if len(batch.blocks) > MAX_BATCH_CHANNELS:
+        raise DataError(f"a batch may carry at most {MAX_BATCH_CHANNELS} channels, carries "
+                        f"{len(batch.blocks)}")
     t0, t1 = batch.t_start_s, batch.t_end_s
     if not (math.isfinite(t0) and math.isfinite(t1)):
         raise DataError(f"t_start_s and t_end_s must be finite, were {t0}, {t1}")
@@ -194,38 +208,207 @@ def batch_to_arrow(batch: Batch) -> bytes:
     return sink.getvalue()
 
 
-def batch_from_arrow(data: bytes, layout: Layout | None = None) -> Batch:
-    """Decode and validate the Arrow IPC form of :func:`batch_to_arrow`."""
+def batch_from_arrow(data: bytes, layout: Layout | None = None, *,
+                     max_decoded_bytes: int = MAX_DECODED_BYTES) -> Batch:
+    """Decode and validate the Arrow IPC form of :func:`batch_to_arrow`.
+
+    The body comes from a client, so it is inspected before anything is decoded: exactly one
+    schema and one record batch (no dictionary batches), the columns' types, at most
+    :data:`MAX_BATCH_CHANNELS` rows, every buffer inside the body, and the size the buffers
+    take once decompressed (their lengths are stated up front: the record batch's metadata and
+    each compressed buffer's length prefix) at most ``max_decoded_bytes``. A few kilobytes of
+    zstd cannot unpack to gigabytes.
+
+    Raises
+    ------
+    SizeLimitError
+        The record batch would decode to more than ``max_decoded_bytes`` bytes.
+    DataError
+        Anything else malformed: not an Arrow stream, other messages, wrong column types,
+        metadata missing or not numbers, or batch-level problems (:func:`validate`).
+    """
     import pyarrow as pa
 
     try:
-        table = pa.ipc.open_stream(data).read_all()
-        meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
+        schema, rb = _read_arrow_batch(data, max_decoded_bytes)
+        meta = {k.decode(): v.decode() for k, v in (schema.metadata or {}).items()}
         for key in ("vehicle_id", "seq", "t_start_s", "t_end_s"):
             if key not in meta:
                 raise DataError(f"Arrow batch metadata {key!r} is missing")
-        for col in ("channel", "values"):
-            if col not in table.column_names:
-                raise DataError(f"Arrow batch column {col!r} is missing")
-        ids = table.column("channel").to_pylist()
-        values = table.column("values").combine_chunks()
-        valid = (table.column("valid").combine_chunks() if "valid" in table.column_names
-                 else None)
+        if not _SEQ_TEXT.match(meta["seq"]):
+            raise DataError(f"Arrow batch metadata 'seq' must be a decimal integer in [0, "
+                            f"{MAX_SEQ}], was {meta['seq'][:40]!r}")
+        seq = int(meta["seq"])
+        times = []
+        for key in ("t_start_s", "t_end_s"):
+            try:
+                times.append(float(meta[key]))
+            except ValueError:
+                raise DataError(f"Arrow batch metadata {key!r} must be a number, was "
+                                f"{meta[key][:40]!r}") from None
+        ids = rb.column("channel").to_pylist()
+        values = rb.column("values")
+        valid = rb.column("valid") if "valid" in schema.names else None
         blocks = {}
         for i, cid in enumerate(ids):
+            if cid in blocks:
+                raise DataError(f"Arrow batch: channel {cid!r} appears more than once")
             v = values[i].values.to_numpy(zero_copy_only=False) if values[i].is_valid else \
                 np.zeros(0)
             m = None
             if valid is not None and valid[i].is_valid:
-                m = np.asarray(valid[i].values.to_numpy(zero_copy_only=False), dtype=bool)
+                mask = valid[i].values
+                if mask.null_count:
+                    raise DataError(f"channel {cid!r}: valid holds nulls; it must be booleans")
+                m = np.asarray(mask.to_numpy(zero_copy_only=False), dtype=bool)
             blocks[cid] = Block(np.asarray(v, dtype=float), m)
-        seq = int(meta["seq"])
-        t0, t1 = float(meta["t_start_s"]), float(meta["t_end_s"])
     except DataError:
         raise
-    except (pa.ArrowException, ValueError, TypeError, KeyError) as exc:
+    except (pa.ArrowException, OSError, ValueError, TypeError, KeyError, IndexError,
+            OverflowError) as exc:
         raise DataError(f"malformed Arrow IPC batch: {exc}") from None
-    return validate(Batch(meta["vehicle_id"], seq, t0, t1, blocks), layout or default_layout())
+    return validate(Batch(meta["vehicle_id"], seq, times[0], times[1], blocks),
+                    layout or default_layout())
+
+
+_ARROW_COLUMNS = {"channel": "string", "values": "list<double>", "valid": "list<bool>"}
+_IPC_RECORD_BATCH = 3  # MessageHeader union tag of a RecordBatch (Arrow format, Message.fbs)
+_IPC_MAX_NODES = 64
+_IPC_MAX_BUFFERS = 256
+
+
+def _read_arrow_batch(data: bytes, max_decoded_bytes: int):
+    """(schema, record batch) of a one-batch IPC stream, checked before decompressing."""
+    import pyarrow as pa
+
+    reader = pa.ipc.MessageReader.open_stream(pa.py_buffer(data))
+    messages = []
+    for _ in range(3):  # a third message is one too many; no need to read further
+        try:
+            messages.append(reader.read_next_message())
+        except StopIteration:
+            break
+    kinds = [m.type for m in messages]
+    if kinds != ["schema", "record batch"]:
+        raise DataError(f"an Arrow batch must be one schema and one record batch, found "
+                        f"{kinds[:3] if kinds else 'no messages'}")
+    schema = pa.ipc.read_schema(messages[0])
+    for name, check in (("channel", pa.types.is_string), ("values", pa.types.is_list),
+                        ("valid", pa.types.is_list)):
+        if name not in schema.names:
+            if name == "valid":
+                continue
+            raise DataError(f"Arrow batch column {name!r} is missing")
+        if schema.names.count(name) > 1:
+            raise DataError(f"Arrow batch column {name!r} appears more than once")
+        kind = schema.field(name).type
+        if not check(kind):
+            raise DataError(f"Arrow batch column {name!r} must be {_ARROW_COLUMNS[name]}, is "
+                            f"{kind}")
+    if not pa.types.is_floating(schema.field("values").type.value_type):
+        raise DataError(f"Arrow batch column 'values' must hold floats, holds "
+                        f"{schema.field('values').type.value_type}")
+    if "valid" in schema.names and not pa.types.is_boolean(schema.field("valid").type
+                                                           .value_type):
+        raise DataError(f"Arrow batch column 'valid' must hold booleans, holds "
+                        f"{schema.field('valid').type.value_type}")
+    rows, decoded = _record_batch_extent(messages[1], max_decoded_bytes)
+    if rows > MAX_BATCH_CHANNELS:
+        raise DataError(f"an Arrow batch may have at most {MAX_BATCH_CHANNELS} rows "
+                        f"(channels), has {rows}")
+    if decoded > max_decoded_bytes:
+        raise SizeLimitError(f"the Arrow batch would decode to {decoded} bytes, more than the "
+                             f"limit of {max_decoded_bytes} bytes (max_decoded_bytes)")
+    rb = pa.ipc.read_record_batch(messages[1], schema)
+    rb.validate(full=True)  # offsets and lengths inside their buffers before any read
+    return schema, rb
+
+
+def _record_batch_extent(message, max_decoded_bytes: int) -> tuple[int, int]:
+    """(rows, bytes once decompressed) of an IPC record-batch message, from its FlatBuffers
+    metadata and the compressed buffers' length prefixes, without decompressing anything."""
+    meta = message.metadata.to_pybytes()
+    body = memoryview(message.body) if message.body is not None else memoryview(b"")
+    root = _Flat(meta, _fb_read("<I", meta, 0))
+    if root.scalar(1, "<B", 0) != _IPC_RECORD_BATCH:
+        raise DataError("malformed Arrow IPC batch: the record batch message has another header")
+    rb = root.table(2)
+    if rb is None:
+        raise DataError("malformed Arrow IPC batch: the record batch message has no header")
+    rows = rb.scalar(0, "<q", 0)
+    nodes = rb.structs(1, "<qq", _IPC_MAX_NODES)
+    buffers = rb.structs(2, "<qq", _IPC_MAX_BUFFERS)
+    compressed = rb.table(3) is not None
+    # No column of ours can hold more elements than its decoded data has bits.
+    max_elements = 8 * max_decoded_bytes + 8
+    if not 0 <= rows <= max_elements or any(not 0 <= n <= max_elements or not 0 <= z <= n
+                                             for n, z in nodes):
+        raise DataError("malformed Arrow IPC batch: implausible row or element counts")
+    total = 0
+    for offset, length in buffers:
+        if offset < 0 or length < 0 or offset + length > len(body):
+            raise DataError(f"malformed Arrow IPC batch: a buffer ({offset}, {length}) lies "
+                            f"outside the {len(body)}-byte message body")
+        if compressed and length:
+            if length < 8:
+                raise DataError("malformed Arrow IPC batch: a compressed buffer has no length")
+            n = int.from_bytes(body[offset:offset + 8], "little", signed=True)
+            if n < -1:
+                raise DataError(f"malformed Arrow IPC batch: a compressed buffer states a "
+                                f"length of {n} bytes")
+            total += length - 8 if n == -1 else n  # -1: stored uncompressed
+        else:
+            total += length
+    return rows, total
+
+
+def _fb_read(fmt: str, buf: bytes, pos: int):
+    size = struct.calcsize(fmt)
+    if not 0 <= pos <= len(buf) - size:
+        raise DataError("malformed Arrow IPC batch: message metadata points outside itself")
+    return struct.unpack_from(fmt, buf, pos)[0]
+
+
+class _Flat:
+    """One FlatBuffers table of an Arrow message's metadata, read with bounds checks (the
+    metadata comes from the client; pyarrow exposes it only as bytes)."""
+
+    __slots__ = ("buf", "nfields", "pos", "vtable")
+
+    def __init__(self, buf: bytes, pos: int) -> None:
+        self.buf, self.pos = buf, pos
+        self.vtable = pos - _fb_read("<i", buf, pos)
+        size = _fb_read("<H", buf, self.vtable)
+        if size < 4 or size % 2:
+            raise DataError("malformed Arrow IPC batch: bad metadata table")
+        self.nfields = (size - 4) // 2
+
+    def _field(self, i: int) -> int:
+        return _fb_read("<H", self.buf, self.vtable + 4 + 2 * i) if i < self.nfields else 0
+
+    def scalar(self, i: int, fmt: str, default):
+        off = self._field(i)
+        return default if off == 0 else _fb_read(fmt, self.buf, self.pos + off)
+
+    def table(self, i: int) -> _Flat | None:
+        off = self._field(i)
+        if off == 0:
+            return None
+        at = self.pos + off
+        return _Flat(self.buf, at + _fb_read("<I", self.buf, at))
+
+    def structs(self, i: int, fmt: str, limit: int) -> list[tuple]:
+        off = self._field(i)
+        if off == 0:
+            return []
+        at = self.pos + off
+        vec = at + _fb_read("<I", self.buf, at)
+        n = _fb_read("<I", self.buf, vec)
+        size = struct.calcsize(fmt)
+        if n > limit or vec + 4 + n * size > len(self.buf):
+            raise DataError(f"malformed Arrow IPC batch: {n} metadata entries where at most "
+                            f"{limit} fit")
+        return list(struct.iter_unpack(fmt, self.buf[vec + 4:vec + 4 + n * size]))
 
 
 def concatenate(batches: Iterable[Batch], layout: Layout | None = None) -> Batch:

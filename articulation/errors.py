@@ -25,6 +25,11 @@ class DataError(ArticulationError, ValueError):
     """Input data (a batch, a stream, a stored file) is malformed or inconsistent."""
 
 
+class SizeLimitError(DataError):
+    """Input data is, or would decode to, more than a size limit allows (e.g. a compressed
+    batch that would expand past the decoded-size limit)."""
+
+
 class SimulationError(ArticulationError, RuntimeError):
     """A simulation could not proceed (non-finite state, solver failure)."""
 

@@ -31,7 +31,7 @@ def test_simulate_json_contract(tmp_path):
                 "damping_level_shares"):
         assert key in report
     assert report["accomplished"] is True
-    assert report["oscillation"] in ("decays", "grows", "sustained")
+    assert report["oscillation"] in ("none", "decays", "grows", "sustained")  # evaluation.py
     assert report["damping_level_shares"]["D2"] == pytest.approx(1.0)  # Alg = D2 at 80 km/h
     assert out.exists()
 
@@ -41,6 +41,7 @@ def test_simulate_table_output_and_bad_input(capsys):
                  "--duration-s", "2"]) == 0
     text = capsys.readouterr().out
     assert "mean_abs_slip_angle_deg" in text and "accomplished" in text
-    assert main(["simulate", "--manoeuvre", "straight", "--speed-kmh", "-5",
-                 "--duration-s", "2"]) == 2
-    assert "speed" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # refused while parsing, in the user's units
+        main(["simulate", "--manoeuvre", "straight", "--speed-kmh", "-5", "--duration-s", "2"])
+    assert exc.value.code == 2
+    assert "--speed-kmh: must be > 0 km/h, was -5" in capsys.readouterr().err

@@ -4,13 +4,22 @@ Layout (style anchors, section (b)): :mod:`.app` (factory and lifespan), :mod:`.
 (settings), :mod:`.deps` (dependencies), :mod:`.schemas` (API models), :mod:`.store` (SQLite),
 :mod:`.auth` (tokens and roles), :mod:`.fleet` (monitors per vehicle, ingest, commands),
 :mod:`.codec` (request bodies to batches), :mod:`.bridge` (hand-off to the Rerun live view),
-:mod:`.problems` (error classes), ``routes/`` (one module per resource). Only :mod:`.app`,
-:mod:`.deps`, :mod:`.schemas` and ``routes/`` import FastAPI or pydantic. See ``docs/service.md``.
+:mod:`.problems` (error classes), :mod:`.admin` (tokens and vehicles from the command line),
+``routes/`` (one module per resource). Only :mod:`.app`, :mod:`.deps`, :mod:`.schemas` and
+``routes/`` import FastAPI or pydantic. See ``docs/service.md``.
 """
 
-from articulation.service.config import Settings, load_settings
-
 __all__ = ["Settings", "create_app", "load_settings"]
+
+
+def __getattr__(name: str):
+    # Imported on first use: the `articulation` command imports this package to build its
+    # parser, and the settings pull in numpy (articulation --help must stay fast).
+    if name in ("Settings", "load_settings"):
+        from articulation.service import config
+
+        return getattr(config, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def create_app(*args, **kwargs):

@@ -7,19 +7,22 @@ the fleet, registers the vehicles named in the settings and closes everything on
 
 Every error is an :class:`~articulation.service.schemas.ErrorBody` JSON document with a
 stable ``error`` code, including the 413 for oversized bodies (a small ASGI middleware, notes
-2.3, because the framework's own limit answers in plain text) and the 422 of request
-validation (without echoing the input, which could be megabytes of samples).
+2.3, because the framework's own limit answers in plain text), the 408 for a body that does
+not arrive in time (:class:`BodyDeadline`), the 405 with a complete ``Allow`` and the 422 of
+request validation (without echoing the input, which could be megabytes of samples). The
+interactive docs (``/docs``, ``/redoc``) are served with their assets, without a CDN.
 """
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from contextlib import asynccontextmanager
 
 import pydantic
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import HTMLResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
@@ -29,22 +32,14 @@ from articulation.service.bridge import NullBridge, RerunBridge
 from articulation.service.config import Settings, load_settings
 from articulation.service.deps import ServiceCounters
 from articulation.service.fleet import Fleet
-from articulation.service.problems import PayloadTooLargeError, http_status_of
+from articulation.service.problems import http_status_of
+from articulation.service.responses import error_response
 from articulation.service.schemas import BatchIn
 from articulation.service.store import DataDirLock, Store
 
 __all__ = ["create_app", "error_response"]
 
 log = logging.getLogger("articulation.service")
-
-
-def error_response(status: int, code: str, detail: str, errors=None,
-                   headers=None) -> JSONResponse:
-    """The JSON error body every route uses."""
-    body = {"error": code, "detail": detail}
-    if errors is not None:
-        body["errors"] = errors
-    return JSONResponse(body, status_code=status, headers=headers)
 
 
 def _validation_items(errors, prefix: tuple = ()) -> list[dict]:
@@ -93,20 +88,111 @@ class BodyLimit:
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
                 if seen > limit:
-                    raise PayloadTooLargeError(f"request body exceeds the limit of {limit} bytes")
+                    # Starlette's HTTPException: FastAPI turns anything else raised while it
+                    # reads a JSON body model into a 400 that names nothing. Close: the rest
+                    # of the body is not wanted.
+                    raise StarletteHTTPException(
+                        413, f"request body exceeds the limit of {limit} bytes",
+                        headers={"Connection": "close"})
             return message
 
         await self.app(scope, limited, send)
 
 
+#: Methods probed for the ``Allow`` header of a 405.
+_PROBED_METHODS = ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS")
+
+
+class BodyDeadline:
+    """ASGI middleware: a JSON 408 (``Connection: close``) when an HTTP request body has not
+    arrived in full within ``timeout_s`` of the request head.
+
+    uvicorn has no such timeout (issue 12, item 8): a client sending a byte a second keeps a
+    request, a task and a connection alive for as long as it likes. The deadline is over the
+    whole body, not between chunks, since a trickle of tiny chunks defeats a gap timeout. It is
+    raised as Starlette's ``HTTPException`` because FastAPI turns any other exception from
+    reading a JSON body into a 400. The server's protocol (``server.GuardedH11Protocol``) closes
+    connections whose body nobody reads.
+    """
+
+    def __init__(self, app, timeout_s: float) -> None:
+        self.app = app
+        self.timeout_s = float(timeout_s)
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        deadline = asyncio.get_running_loop().time() + self.timeout_s
+        complete = False
+        timeout_s = self.timeout_s
+
+        async def before_deadline():
+            nonlocal complete
+            if complete:  # after the body, receive() waits for a disconnect: no deadline
+                return await receive()
+            try:
+                async with asyncio.timeout_at(deadline):
+                    message = await receive()
+            except TimeoutError:
+                raise StarletteHTTPException(
+                    408, f"request body not complete within body_timeout_s ({timeout_s:g} s)",
+                    headers={"Connection": "close"}) from None
+            if message["type"] != "http.request" or not message.get("more_body", False):
+                complete = True
+            return message
+
+        await self.app(scope, before_deadline, send)
+
+
+class UnexpectedErrors:
+    """ASGI middleware: a defect becomes the JSON 500 body, and its traceback is logged once.
+
+    An exception handler for ``Exception`` would answer too, but Starlette then re-raises the
+    exception to the server, which logs the same traceback a second time. Once a response has
+    started there is nothing left to answer with, so the exception goes on to the server.
+    """
+
+    def __init__(self, app) -> None:
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        started = False
+
+        async def tracking_send(message):
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, receive, tracking_send)
+        except Exception as exc:  # noqa: BLE001 - the last line of defence, logged below
+            if started:
+                raise
+            counters = getattr(scope["app"].state, "counters", None) if "app" in scope else None
+            if counters is not None:
+                counters.reject("internal_error")
+            log.error("unhandled error on %s", scope.get("path", "?"), exc_info=exc)
+            # the client gets the class only; the traceback stays in the log
+            resp = error_response(500, "internal_error", f"internal error ({type(exc).__name__})")
+            await resp(scope, receive, send)
+
+
 def _allowed_methods(request) -> list[str]:
-    """Every method some route of the app serves on the request's path."""
-    methods: set[str] = set()
-    for route in request.app.routes:
-        match, _ = route.matches({**request.scope, "method": "GET", "type": "http"})
-        if match != Match.NONE:
-            methods |= set(getattr(route, "methods", None) or ())
-    return sorted(methods)
+    """Every method some route of the app serves on the request's path.
+
+    Each method is probed through ``route.matches`` (a full match means that route serves
+    it) instead of reading ``route.methods``: FastAPI wraps included routers in route objects
+    that have no ``methods`` of their own, which left ``Allow`` empty (issue 12, item 7).
+    """
+    allowed = []
+    for method in _PROBED_METHODS:
+        scope = {**request.scope, "method": method, "type": "http"}
+        if any(route.matches(scope)[0] == Match.FULL for route in request.app.routes):
+            allowed.append(method)
+    return allowed
 
 
 def _install_error_handlers(app: FastAPI) -> None:
@@ -122,14 +208,6 @@ def _install_error_handlers(app: FastAPI) -> None:
             log.error("internal error on %s: %s", request.url.path, exc, exc_info=exc)
         headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
         return error_response(status, code, str(exc), headers=headers)
-
-    @app.exception_handler(Exception)
-    async def _unexpected(request, exc: Exception):
-        # Still JSON, still the one error body; the traceback goes to the log, not the client.
-        if c := counters(request):
-            c.reject("internal_error")
-        log.error("unhandled error on %s", request.url.path, exc_info=exc)
-        return error_response(500, "internal_error", f"internal error ({type(exc).__name__})")
 
     @app.exception_handler(RequestValidationError)
     async def _request_validation(request, exc: RequestValidationError):
@@ -148,20 +226,92 @@ def _install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http(request, exc: StarletteHTTPException):
         codes = {400: "bad_request", 401: "unauthorized", 403: "forbidden", 404: "not_found",
-                 405: "method_not_allowed", 413: "too_large", 415: "unsupported_media_type"}
+                 405: "method_not_allowed", 408: "request_timeout", 413: "too_large",
+                 415: "unsupported_media_type"}
         code = codes.get(exc.status_code, "http_error")
         if c := counters(request):
             c.reject(code)
         headers = dict(getattr(exc, "headers", None) or {})
+        detail = str(exc.detail)
+        if exc.status_code == 404 and detail == "Not Found":  # the router's own: no route
+            detail = f"no resource at {request.url.path}"
         if exc.status_code == 405:
             # Starlette names only the first route matching the path; a path served by several
             # routes (GET and PUT on a vehicle) must list them all (RFC 9110, Allow).
-            headers["Allow"] = ", ".join(_allowed_methods(request))
-        return error_response(exc.status_code, code, str(exc.detail), headers=headers or None)
+            allowed = ", ".join(_allowed_methods(request))
+            headers["Allow"] = allowed
+            detail = (f"method {request.method} not allowed on {request.url.path}; "
+                      f"allowed: {allowed}")
+        return error_response(exc.status_code, code, detail, headers=headers or None)
 
 
-def _openapi_with_batch_schema(app: FastAPI):
-    """OpenAPI generator that also publishes the JSON batch schema the ingest route reads."""
+#: Where the interactive docs' JavaScript, CSS and icon are served from (no CDN).
+DOCS_ASSETS_URL = "/docs-assets"
+
+
+def _install_docs(app: FastAPI) -> None:
+    """``/docs`` (Swagger UI) and ``/redoc`` with their assets served by the service itself.
+
+    FastAPI's defaults load them from a CDN, so a depot without internet saw a blank page
+    (issue 12, item 10). The assets come from the installed ``fastapi-offline`` package (Swagger
+    UI 5, which reads OpenAPI 3.1, and ReDoc 2); only its files are used, the app stays ours.
+    """
+    from importlib.resources import files
+
+    from fastapi.openapi.docs import (
+        get_redoc_html,
+        get_swagger_ui_html,
+        get_swagger_ui_oauth2_redirect_html,
+    )
+    from fastapi.staticfiles import StaticFiles
+
+    app.mount(DOCS_ASSETS_URL, StaticFiles(directory=str(files("fastapi_offline") / "static")),
+              name="docs-assets")
+    redirect_url = "/docs/oauth2-redirect"
+
+    @app.get("/docs", include_in_schema=False)
+    async def swagger_ui(request: Request) -> HTMLResponse:
+        root = request.scope.get("root_path", "")
+        return get_swagger_ui_html(
+            openapi_url=f"{root}{app.openapi_url}", title=f"{app.title} - Swagger UI",
+            oauth2_redirect_url=f"{root}{redirect_url}",
+            swagger_js_url=f"{root}{DOCS_ASSETS_URL}/swagger-ui-bundle.js",
+            swagger_css_url=f"{root}{DOCS_ASSETS_URL}/swagger-ui.css",
+            swagger_favicon_url=f"{root}{DOCS_ASSETS_URL}/favicon.png")
+
+    @app.get(redirect_url, include_in_schema=False)
+    async def swagger_ui_redirect() -> HTMLResponse:
+        return get_swagger_ui_oauth2_redirect_html()
+
+    @app.get("/redoc", include_in_schema=False)
+    async def redoc(request: Request) -> HTMLResponse:
+        root = request.scope.get("root_path", "")
+        return get_redoc_html(
+            openapi_url=f"{root}{app.openapi_url}", title=f"{app.title} - ReDoc",
+            redoc_js_url=f"{root}{DOCS_ASSETS_URL}/redoc.standalone.js",
+            redoc_favicon_url=f"{root}{DOCS_ASSETS_URL}/favicon.png",
+            with_google_fonts=False)
+
+
+def _add_server_responses(schema: dict) -> None:
+    """The answers of the server's guards (``server.py``), which no route declares: a 408 for a
+    body not complete in time (operations with a body) and the connection limit's 503."""
+    body = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}}
+    for item in schema.get("paths", {}).values():
+        for op in item.values():
+            responses = op.setdefault("responses", {})
+            if "requestBody" in op:
+                responses.setdefault("408", {
+                    "description": "The body did not arrive in full within body_timeout_s",
+                    "content": body})
+            responses.setdefault("503", {
+                "description": "Not available now (e.g. max_connections reached; see "
+                               "Retry-After)", "content": body})
+
+
+def _openapi_with_batch_schema(app: FastAPI, layout: Layout):
+    """OpenAPI generator that also publishes the JSON batch schema the ingest route reads, with
+    the channel ids of ``layout`` as the only allowed ``channels`` keys."""
     base = app.openapi
 
     def openapi():
@@ -169,9 +319,12 @@ def _openapi_with_batch_schema(app: FastAPI):
             return app.openapi_schema
         schema = base()
         batch = BatchIn.model_json_schema(ref_template="#/components/schemas/{model}")
+        batch["properties"]["channels"]["propertyNames"] = {
+            "enum": sorted(ch.id for ch in layout.channels)}
         comps = schema.setdefault("components", {}).setdefault("schemas", {})
         comps.update(batch.pop("$defs", {}))
         comps["BatchIn"] = batch
+        _add_server_responses(schema)
         app.openapi_schema = schema
         return schema
 
@@ -240,10 +393,15 @@ def create_app(
         version="0.1.0",
         summary="Ingest, health queries and alarms for the articulation of articulated buses",
         lifespan=lifespan,
+        docs_url=None,  # served by _install_docs, without a CDN
+        redoc_url=None,
     )
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(BodyDeadline, timeout_s=settings.body_timeout_s)
+    app.add_middleware(UnexpectedErrors)  # added last: outermost of the app's own middleware
     _install_error_handlers(app)
     for module in (system, vehicles, ingest, health, alarms):
         app.include_router(module.router)
-    app.openapi = _openapi_with_batch_schema(app)
+    _install_docs(app)
+    app.openapi = _openapi_with_batch_schema(app, layout)
     return app

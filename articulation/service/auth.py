@@ -16,9 +16,9 @@ Roles (issue 5, "Access control"):
 
 Command line (tokens are created offline, in the store the server uses)::
 
-    python -m articulation.service token create --data-dir DIR --role ingest --vehicle bus-1
-    python -m articulation.service token list --data-dir DIR
-    python -m articulation.service token revoke --data-dir DIR --name NAME
+    articulation token create --data-dir DIR --role ingest --name NAME --vehicle bus-1
+    articulation token list --data-dir DIR
+    articulation token revoke --data-dir DIR --name NAME
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from articulation.batches import VEHICLE_ID_PATTERN
+from articulation.batches import MAX_SEQ, VEHICLE_ID_PATTERN
 from articulation.errors import ConfigError
 
 __all__ = ["ENV_PREFIX", "Settings", "load_settings"]
@@ -54,6 +54,23 @@ class Settings:
         Vehicle ids registered at start-up (more can be registered later).
     max_body_bytes : int
         Largest accepted request body or WebSocket message, bytes; larger ones get a JSON 413.
+    max_decoded_bytes : int
+        Largest size a batch's samples may take once decoded, bytes (8 per value, 1 per
+        ``valid`` entry; for Arrow, every buffer after decompression); larger ones get a JSON
+        413 before anything is decompressed. The default, 4 x the default body limit, is more
+        than any JSON body of that limit can hold, and bounds what a compressed Arrow body may
+        unpack to.
+    max_concurrent_decodes : int
+        Batches decoded and processed at the same time, over all HTTP requests and WebSocket
+        messages; each holds its body, its decoded samples and the monitor's work in memory,
+        so this bounds the ingest memory (and two cores gain nothing from more).
+    decode_wait_s : float
+        How long a batch waits for one of those slots, s; then HTTP 503 with ``Retry-After``
+        (a WebSocket gets the same error as a message and stays open).
+    max_seq_jump : int
+        Largest forward jump of a vehicle's sequence number, batches: a batch numbered more
+        than this above the last accepted one is refused with 409 and nothing is stored (a
+        maintainer can move the numbering with ``POST /v1/vehicles/{id}/resync``).
     sqlite_synchronous : str
         SQLite ``PRAGMA synchronous`` in WAL mode: ``FULL`` survives power loss, ``NORMAL``
         survives a process crash (SIGKILL) but may lose the last commits on power loss.
@@ -66,6 +83,20 @@ class Settings:
         Capacity of the Rerun bridge queue, monitor updates; a full queue drops, never blocks.
     log_level : str
         uvicorn log level.
+    header_timeout_s : float
+        A request's head (request line and headers) must arrive in full within this time, s,
+        counted from the connection opening (first request) or from the head's first byte (a
+        later request on a kept-alive connection); else a JSON 408 and the connection is
+        closed (slow-header clients, "slowloris"; a silent new connection is just closed).
+    body_timeout_s : float
+        A request's body must arrive in full within this time of its head, s; else a JSON 408
+        and the connection is closed. Bounds slow-body clients; a 16 MiB body needs about
+        2.2 Mbit/s to make the default.
+    keep_alive_timeout_s : float
+        An idle keep-alive connection is closed after this time without a byte, s.
+    max_connections : int
+        Open HTTP and WebSocket connections above this get a JSON 503 with
+        ``Connection: close`` (keep it below the process's file-descriptor limit).
     """
 
     host: str = "127.0.0.1"
@@ -74,11 +105,19 @@ class Settings:
     db_filename: str = "articulation.sqlite3"
     vehicles: tuple[str, ...] = ()
     max_body_bytes: int = 16 * 2**20
+    max_decoded_bytes: int = 64 * 2**20
+    max_concurrent_decodes: int = 2
+    decode_wait_s: float = 10.0
+    max_seq_jump: int = 100_000
     sqlite_synchronous: str = "FULL"
     health_snapshot_interval_s: float = 60.0
     max_history_points: int = 100_000
     bridge_queue_size: int = 64
     log_level: str = "warning"
+    header_timeout_s: float = 10.0
+    body_timeout_s: float = 60.0
+    keep_alive_timeout_s: float = 5.0
+    max_connections: int = 500
 
     def __post_init__(self) -> None:
         import re
@@ -90,8 +129,15 @@ class Settings:
             raise ConfigError(f"host must be a non-empty string, was {self.host!r}")
         _check_int("port", self.port, 0, 65535)
         _check_int("max_body_bytes", self.max_body_bytes, 1024, 2**31)
+        _check_int("max_decoded_bytes", self.max_decoded_bytes, 2**20, 2**34)
+        _check_int("max_concurrent_decodes", self.max_concurrent_decodes, 1, 256)
+        _check_seconds("decode_wait_s", self.decode_wait_s, 3600.0)
+        _check_int("max_seq_jump", self.max_seq_jump, 1, MAX_SEQ)
         _check_int("max_history_points", self.max_history_points, 1, 10_000_000)
         _check_int("bridge_queue_size", self.bridge_queue_size, 1, 1_000_000)
+        _check_int("max_connections", self.max_connections, 1, 1_000_000)
+        for name in ("header_timeout_s", "body_timeout_s", "keep_alive_timeout_s"):
+            _check_seconds(name, getattr(self, name), 3600.0)
         if self.sqlite_synchronous not in _SYNCHRONOUS:
             raise ConfigError(f"sqlite_synchronous must be one of {_SYNCHRONOUS}, was "
                               f"{self.sqlite_synchronous!r}")
@@ -115,6 +161,11 @@ class Settings:
 def _check_int(name: str, value, lo: int, hi: int) -> None:
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
         raise ConfigError(f"{name} must be an integer in [{lo}, {hi}], was {value!r}")
+
+
+def _check_seconds(name: str, value, hi: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= hi:
+        raise ConfigError(f"{name} must be a number of seconds in (0, {hi:g}], was {value!r}")
 
 
 _FIELDS = {f.name: f for f in dataclasses.fields(Settings) if f.init}

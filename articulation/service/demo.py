@@ -139,6 +139,7 @@ def run_demo(n_buses: int = 2, duration_s: float = 600.0, speed: float = 1.0,
     from articulation.service.app import create_app
     from articulation.service.auth import create_token
     from articulation.service.config import Settings
+    from articulation.service.server import uvicorn_config
     from articulation.service.store import Store
 
     if n_buses < 1 or not duration_s > 0 or not speed > 0:
@@ -173,8 +174,7 @@ def run_demo(n_buses: int = 2, duration_s: float = 600.0, speed: float = 1.0,
                                           web_port=web_port or free_port()))
         bridge.wait_ready(15.0)
     app = create_app(settings, bridge=bridge, monitor_class=_demo_monitor_class())
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port,
-                                           log_level="warning", lifespan="on"))
+    server = uvicorn.Server(uvicorn_config(app, settings))
     server_thread = threading.Thread(target=server.run, daemon=True, name="demo-uvicorn")
     server_thread.start()
     deadline = time.monotonic() + 30.0

@@ -13,7 +13,9 @@ Ingest of one validated batch (issue 5, "Ingest"):
    recorded gap, and the monitor cannot go back in time); a batch starting before the end of
    the last accepted one is refused as times running backwards;
 3. a number above ``last + 1`` is accepted and the skipped numbers are recorded as a gap (the
-   first batch of a vehicle sets the origin, so no gap is recorded before it);
+   first batch of a vehicle sets the origin, so no gap is recorded before it), unless it lies
+   more than ``max_seq_jump`` above ``last``: a far-future number would otherwise turn every
+   later batch into one "in a recorded gap" (:meth:`Fleet.resync` repairs such a numbering);
 4. the monitor processes the batch; its checkpoint, health, fused angle, new journal entries
    and indicator samples are committed in one transaction (:meth:`Store.commit_batch`);
 5. if anything fails between 4's start and the commit, the monitor is restored from the last
@@ -30,19 +32,27 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from articulation.batches import Batch, Block, grid_range
 from articulation.checkpoint import dumps, loads
-from articulation.errors import DataError
+from articulation.errors import DataError, StateError
 from articulation.layout import Layout
 from articulation.service.bridge import NullBridge, RerunBridge
 from articulation.service.problems import ConflictError, NotFoundError, UnavailableError
-from articulation.service.store import BatchCommit, Store, json_ready
+from articulation.service.store import (
+    BatchCommit,
+    DataDirLock,
+    ResyncRecord,
+    Store,
+    json_ready,
+)
 
-__all__ = ["ALARM_COMMANDS", "Fleet", "IngestOutcome", "VehicleSlot", "default_monitor_class"]
+__all__ = ["ALARM_COMMANDS", "DEFAULT_MAX_SEQ_JUMP", "Fleet", "IngestOutcome", "VehicleSlot",
+           "default_monitor_class", "rebased_checkpoint", "resync_offline"]
 
 log = logging.getLogger("articulation.service")
 _EPS_S = 1e-9
@@ -50,6 +60,8 @@ _EPS_S = 1e-9
 MAX_KPI_WINDOW_S = 366 * 86400.0
 #: Operator commands on alarms and the engine method each maps to.
 ALARM_COMMANDS = ("acknowledge", "shelve", "unshelve", "reset")
+#: Default largest forward jump of a sequence number, batches (``Settings.max_seq_jump``).
+DEFAULT_MAX_SEQ_JUMP = 100_000
 
 
 def default_monitor_class():
@@ -170,7 +182,8 @@ class Fleet:
 
     # -- ingest -----------------------------------------------------------------------------
 
-    def ingest(self, vehicle_id: str, batch: Batch) -> IngestOutcome:
+    def ingest(self, vehicle_id: str, batch: Batch, *,
+               max_seq_jump: int = DEFAULT_MAX_SEQ_JUMP) -> IngestOutcome:
         """Process and persist one validated batch (steps in the module docstring).
 
         Raises
@@ -181,7 +194,8 @@ class Fleet:
             Body and path name different vehicles, times run backwards, or the monitor refuses
             the batch; nothing is stored and the monitor is as before.
         ConflictError
-            A used sequence number with different content, or one inside a recorded gap.
+            A used sequence number with different content, one inside a recorded gap, or one
+            more than ``max_seq_jump`` above the last accepted one.
         """
         if batch.vehicle_id != vehicle_id:
             raise DataError(f"batch vehicle_id {batch.vehicle_id!r} differs from the vehicle "
@@ -207,6 +221,12 @@ class Fleet:
             if slot.t_end_s is not None and batch.t_start_s < slot.t_end_s - _EPS_S:
                 raise DataError(f"times run backwards: t_start_s {batch.t_start_s} is before "
                                 f"the end of the last accepted batch ({slot.t_end_s} s)")
+            if slot.last_seq is not None and batch.seq - slot.last_seq > max_seq_jump:
+                raise ConflictError(
+                    f"seq {batch.seq} lies {batch.seq - slot.last_seq} past the last accepted "
+                    f"seq {slot.last_seq}, more than max_seq_jump ({max_seq_jump}); nothing was "
+                    f"stored. Resume from seq {slot.last_seq + 1}, or have a maintainer resync "
+                    f"the vehicle's numbering")
             gap = None
             if slot.last_seq is not None and batch.seq > slot.last_seq + 1:
                 gap = (slot.last_seq + 1, batch.seq - 1)
@@ -238,6 +258,45 @@ class Fleet:
         return IngestOutcome(vehicle_id, batch.seq, "accepted", batch.n_samples,
                              int(update.samples), batch.t_start_s, batch.t_end_s, batch.seq,
                              gap_out, len(journal))
+
+    def resync(self, vehicle_id: str, next_seq: int, *, who: str, reason: str,
+               max_seq_jump: int = DEFAULT_MAX_SEQ_JUMP) -> ResyncRecord:
+        """Let a vehicle's numbering continue at ``next_seq`` (maintainer action, recorded).
+
+        See :meth:`Store.resync_seq`: batches numbered ``next_seq`` or above leave the
+        numbering, gaps above it close, and the next batch may carry ``next_seq``. The
+        monitor is not touched: the next batch must still start at or after the end of the
+        last one processed (its clock cannot go back).
+
+        Raises
+        ------
+        NotFoundError
+            Unknown vehicle.
+        DataError
+            ``next_seq`` out of range, or an empty ``reason``.
+        ConflictError
+            The move would take too many batches out, or jump more than ``max_seq_jump``.
+        """
+        if not isinstance(reason, str) or not reason.strip():
+            raise DataError("a resync needs a reason (it is recorded with the maintainer's "
+                            "name)")
+        slot = self.slot(vehicle_id)
+        with slot.lock:
+            try:
+                rec = self.store.resync_seq(vehicle_id, next_seq, who=who, reason=reason,
+                                            max_seq_jump=max_seq_jump,
+                                            rebase=rebased_checkpoint)
+            except StateError as exc:
+                raise ConflictError(str(exc)) from None
+            # The committed checkpoint is the live monitor's, with the new last seq.
+            slot.checkpoint = self.store.checkpoint(vehicle_id)
+            slot.monitor = self._restore(vehicle_id, slot.checkpoint)
+            slot.last_seq = rec.last_seq
+        log.warning("vehicle %s: sequence numbering resynced by %s from last_seq %s to %s "
+                    "(%d batches and %d gaps moved): %s", vehicle_id, who,
+                    rec.previous_last_seq, rec.last_seq, len(rec.moved_batches),
+                    len(rec.closed_gaps), reason)
+        return rec
 
     # -- alarms -----------------------------------------------------------------------------
 
@@ -392,3 +451,56 @@ def _record(entry) -> dict:
     if isinstance(entry, dict):
         return entry
     raise DataError(f"cannot persist a journal entry of type {type(entry).__name__}")
+
+
+def rebased_checkpoint(checkpoint: bytes, last_seq: int | None) -> bytes:
+    """A monitor checkpoint whose last processed sequence number is ``last_seq`` (-1: none).
+
+    The monitor refuses a batch numbered at or below the last one it processed, so a resync
+    that moves the numbering back must move the monitor's too; nothing else changes.
+    """
+    state = loads(checkpoint)
+    if "seq" in state:
+        state["seq"] = -1 if last_seq is None else int(last_seq)
+    return dumps(state)
+
+
+def resync_offline(data_dir, vehicle_id: str, next_seq: int, *, who: str, reason: str,
+                   db_filename: str = "articulation.sqlite3",
+                   max_seq_jump: int = DEFAULT_MAX_SEQ_JUMP) -> ResyncRecord:
+    """:meth:`Fleet.resync` for the command line, on a store no service is running on.
+
+    Takes the data directory's lock first: a running service keeps each vehicle's position in
+    memory, so changing the store under it would be undone or contradicted; use
+    ``POST /v1/vehicles/{id}/resync`` then.
+
+    Raises
+    ------
+    StateError
+        A service holds the data directory.
+    NotFoundError
+        Unknown vehicle.
+    DataError / ConflictError
+        As :meth:`Fleet.resync`; nothing changes.
+    """
+    if not isinstance(reason, str) or not reason.strip():
+        raise DataError("a resync needs a reason (it is recorded with the maintainer's name)")
+    try:
+        lock = DataDirLock(data_dir)
+    except StateError as exc:
+        raise StateError(f"{exc}: while the service runs, resync through its REST route "
+                         f"POST /v1/vehicles/{vehicle_id}/resync") from None
+    try:
+        store = Store(Path(data_dir) / db_filename)
+        try:
+            if store.vehicle(vehicle_id) is None:
+                raise NotFoundError(f"unknown vehicle {vehicle_id!r}")
+            try:
+                return store.resync_seq(vehicle_id, next_seq, who=who, reason=reason,
+                                        max_seq_jump=max_seq_jump, rebase=rebased_checkpoint)
+            except StateError as exc:
+                raise ConflictError(str(exc)) from None
+        finally:
+            store.close()
+    finally:
+        lock.release()

@@ -15,6 +15,7 @@ from articulation.errors import (
     DataError,
     DimensionError,
     ParameterError,
+    SizeLimitError,
     StateError,
 )
 
@@ -52,7 +53,7 @@ class ConflictError(ServiceError, StateError):
     code = "conflict"
 
 
-class PayloadTooLargeError(ServiceError, DataError):
+class PayloadTooLargeError(ServiceError, SizeLimitError):
     """A body or message above ``Settings.max_body_bytes``."""
 
     status = 413
@@ -90,12 +91,14 @@ class UnavailableError(ServiceError):
 def http_status_of(exc: BaseException) -> tuple[int, str]:
     """HTTP status and error code for an exception raised while serving a request.
 
-    Library errors map as: ``DataError``/``DimensionError``/``ParameterError`` -> 422
-    (``invalid_input``), ``StateError`` -> 409 (``conflict``), ``ConfigError`` -> 500; anything
-    else is a 500.
+    Library errors map as: ``SizeLimitError`` -> 413 (``too_large``), other
+    ``DataError``/``DimensionError``/``ParameterError`` -> 422 (``invalid_input``),
+    ``StateError`` -> 409 (``conflict``), ``ConfigError`` -> 500; anything else is a 500.
     """
     if isinstance(exc, ServiceError):
         return exc.status, exc.code
+    if isinstance(exc, SizeLimitError):
+        return 413, "too_large"
     if isinstance(exc, StateError):
         return 409, "conflict"
     if isinstance(exc, (DataError, DimensionError, ParameterError)):

@@ -10,9 +10,15 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, FiniteFloat, model_validator
 
-from articulation.batches import MAX_BATCH_SAMPLES, VEHICLE_ID_PATTERN
+from articulation.batches import (
+    MAX_BATCH_CHANNELS,
+    MAX_BATCH_DURATION_S,
+    MAX_BATCH_SAMPLES,
+    MAX_SEQ,
+    VEHICLE_ID_PATTERN,
+)
 
 __all__ = [
     "ARROW_MEDIA_TYPE",
@@ -36,19 +42,40 @@ __all__ = [
     "KpisOut",
     "ReadyOut",
     "ResetIn",
+    "ResyncIn",
+    "ResyncOut",
+    "ResyncsOut",
     "ServiceStatsOut",
     "ShelveIn",
     "StatusOut",
     "UnshelveIn",
     "VehicleOut",
+    "WHOLE_NUMBER",
 ]
 
 #: IANA media type of the Arrow IPC stream format (the binary batch encoding).
 ARROW_MEDIA_TYPE = "application/vnd.apache.arrow.stream"
-#: Largest sequence number: exact in a JavaScript number and in SQLite's INTEGER.
-MAX_SEQ = 2**53
+#: Largest magnitude of a vehicle-clock time a query or command takes, s (~31 700 years).
+MAX_TIME_S = 1e12
+#: Longest shelving, s (366 days): ``duration_s`` and ``until_s`` minus the vehicle clock's now.
+MAX_SHELVE_S = 366 * 86400.0
 HealthStateName = Literal["ok", "warning", "action", "stop", "unknown"]
 _Text = Annotated[str, Field(max_length=1000)]
+
+
+def _whole_number(value):
+    # JSON Schema's "integer" is any number with a zero fractional part, 1.0 included, and a
+    # client generated from the published schema may send one; strict mode refuses it, so a
+    # schema-valid request was a 422 (issue 12, item 13). true, "1" and 1.5 stay refused.
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    return value
+
+
+#: Marker for an integer field of a strict input model that also takes a whole-valued JSON
+#: number (1.0); put it after the ``Field``: ``Annotated[int, Field(ge=0), WHOLE_NUMBER]``
+#: (before it, pydantic publishes ``ge``/``le`` instead of ``minimum``/``maximum``).
+WHOLE_NUMBER = BeforeValidator(_whole_number)
 _IN = ConfigDict(extra="forbid", strict=True)
 _OUT = ConfigDict(extra="allow")
 
@@ -66,7 +93,8 @@ class ErrorBody(BaseModel):
 
     error: str = Field(description="stable code: unauthorized, forbidden, not_found, conflict, "
                                    "too_large, unsupported_media_type, invalid_input, "
-                                   "validation_error, bad_request, unavailable, internal_error")
+                                   "validation_error, bad_request, method_not_allowed, "
+                                   "request_timeout, unavailable, internal_error")
     detail: str
     errors: list[ErrorItem] | None = None
 
@@ -91,11 +119,20 @@ class BatchIn(BaseModel):
     """
 
     model_config = _IN
-    vehicle_id: Annotated[str, Field(pattern=VEHICLE_ID_PATTERN)]
-    seq: Annotated[int, Field(ge=0, le=MAX_SEQ)]
-    t_start_s: FiniteFloat
-    t_end_s: FiniteFloat
-    channels: Annotated[dict[str, BlockIn], Field(max_length=1000)]
+    vehicle_id: Annotated[str, Field(pattern=VEHICLE_ID_PATTERN,
+                                     description="the vehicle of the request path")]
+    seq: Annotated[int, Field(ge=0, le=MAX_SEQ), WHOLE_NUMBER]
+    t_start_s: Annotated[FiniteFloat, Field(description="start of the interval, vehicle "
+                                                        "clock, s (included)")]
+    # t_end_s > t_start_s and the span limit are cross-field rules JSON Schema cannot state:
+    # published in the description (issue 12, item 13).
+    t_end_s: Annotated[FiniteFloat, Field(description=(
+        f"end of the interval, vehicle clock, s (excluded): after t_start_s, by at most "
+        f"{MAX_BATCH_DURATION_S:g} s"))]
+    channels: Annotated[dict[str, BlockIn], Field(max_length=MAX_BATCH_CHANNELS, description=(
+        "channel id (the layout catalogue) -> block. A regular channel's block holds exactly "
+        "its grid samples k / rate_hz in [t_start_s, t_end_s); an event channel's block holds "
+        "increasing timestamps in that interval; valid, if given, is as long as values"))]
 
 
 class GapOut(BaseModel):
@@ -391,18 +428,49 @@ class AcknowledgeIn(BaseModel):
 
 
 class ShelveIn(BaseModel):
-    """Shelve an alarm until ``until_s`` (vehicle clock, s) or for ``duration_s`` (s)."""
+    """Shelve an alarm until ``until_s`` (vehicle clock, s) or for ``duration_s`` (s): exactly
+    one of the two, at most :data:`MAX_SHELVE_S` (366 days) past the vehicle clock's now."""
 
     model_config = _IN
     reason: Annotated[str, Field(min_length=1, max_length=1000, pattern=r"\S")]
-    until_s: FiniteFloat | None = None
-    duration_s: Annotated[float, Field(gt=0, le=366 * 86400.0, allow_inf_nan=False)] | None = None
+    until_s: Annotated[float, Field(ge=-MAX_TIME_S, le=MAX_TIME_S, allow_inf_nan=False,
+                                    description="vehicle clock, s: after now and at most "
+                                                "366 days (31622400 s) after it")] | None = None
+    duration_s: Annotated[float, Field(gt=0, le=MAX_SHELVE_S, allow_inf_nan=False,
+                                       description="s from now")] | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_null(cls, data):
+        # The published schema has no null branch (oneOf of two shapes); refuse it here too.
+        if isinstance(data, dict):
+            for k in ("until_s", "duration_s"):
+                if k in data and data[k] is None:
+                    raise ValueError(f"{k} must be a number, not null (leave it out instead)")
+        return data
 
     @model_validator(mode="after")
     def _one_of(self) -> ShelveIn:
         if (self.until_s is None) == (self.duration_s is None):
             raise ValueError("give exactly one of until_s and duration_s")
         return self
+
+    @classmethod
+    def __get_pydantic_json_schema__(cls, core_schema, handler):
+        # Published as oneOf of the two closed shapes, so a generated client cannot send both,
+        # neither, or a null (issue 12, item 13); validation stays one model for clear errors.
+        schema = handler.resolve_ref_schema(handler(core_schema))
+        props = schema.pop("properties")
+        number = {k: next(b for b in props[k]["anyOf"] if b.get("type") == "number")
+                  for k in ("until_s", "duration_s")}
+        schema.pop("required", None)
+        schema.pop("additionalProperties", None)
+        schema["oneOf"] = [
+            {"type": "object", "title": f"Shelve{title}",
+             "properties": {"reason": props["reason"], key: number[key]},
+             "required": ["reason", key], "additionalProperties": False}
+            for key, title in (("until_s", "Until"), ("duration_s", "For"))]
+        return schema
 
 
 class UnshelveIn(BaseModel):
@@ -468,3 +536,36 @@ class ServiceStatsOut(BaseModel):
     rejections: dict[str, int]
     bridge: dict[str, int]
     loaded_vehicles: int
+
+
+class ResyncIn(BaseModel):
+    """Let the vehicle's numbering continue at ``next_seq`` (why, for the record)."""
+
+    model_config = _IN
+    next_seq: Annotated[int, Field(ge=0, le=MAX_SEQ, description="the seq the sender's next "
+                                                                 "batch carries"), WHOLE_NUMBER]
+    reason: Annotated[str, Field(min_length=1, max_length=1000, pattern=r"\S")]
+
+
+class ResyncOut(BaseModel):
+    """A recorded resync: who, why, the numbering before and after, and the batch and gap
+    records it took out of the numbering (``gap``: the gap it recorded or shortened)."""
+
+    resync_id: int
+    vehicle_id: str
+    resynced_unix_s: float
+    who: str
+    reason: str
+    previous_last_seq: int | None
+    last_seq: int | None
+    next_seq: int
+    moved_batches: list[BatchOut]
+    closed_gaps: list[GapOut]
+    gap: GapOut | None = None
+
+
+class ResyncsOut(BaseModel):
+    """Every resync of a vehicle, oldest first."""
+
+    vehicle_id: str
+    resyncs: list[ResyncOut]

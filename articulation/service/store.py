@@ -17,17 +17,19 @@ connection per thread; WAL lets readers run while a batch commits. No FastAPI im
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import os
 import sqlite3
 import threading
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from articulation.errors import DataError, StateError
+from articulation.errors import ConfigError, DataError, StateError
 from articulation.jsondata import json_ready
 
 __all__ = [
@@ -36,6 +38,7 @@ __all__ = [
     "BatchCommit",
     "BatchRecord",
     "GapRecord",
+    "ResyncRecord",
     "IndicatorSeries",
     "Store",
     "TokenRecord",
@@ -125,7 +128,50 @@ CREATE TABLE IF NOT EXISTS tokens (
     created_unix_s      REAL NOT NULL,
     revoked             INTEGER NOT NULL DEFAULT 0
 );
+CREATE TABLE IF NOT EXISTS seq_resyncs (
+    resync_id           INTEGER PRIMARY KEY,
+    vehicle_id          TEXT NOT NULL REFERENCES vehicles(vehicle_id),
+    resynced_unix_s     REAL NOT NULL,
+    who                 TEXT NOT NULL,
+    reason              TEXT NOT NULL,
+    previous_last_seq   INTEGER,
+    last_seq            INTEGER,
+    next_seq            INTEGER NOT NULL,
+    moved_json          TEXT NOT NULL
+);
 """
+
+
+def _problem(path: Path, exc: BaseException) -> str:
+    """One line naming ``path`` and why it cannot be used (data directory unwritable, file
+    read-only, or the system's own reason)."""
+    d = path.parent
+    if d.is_dir() and not os.access(d, os.W_OK | os.X_OK):
+        return f"data directory {str(d)!r} is not writable"
+    if path.is_dir():
+        return f"{str(path)!r} is a directory, not a file"
+    if path.exists() and not os.access(path, os.R_OK | os.W_OK):
+        return f"{str(path)!r} is read-only"
+    reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+    return f"cannot open {str(path)!r}: {reason}"
+
+
+def _private_dir(d: Path) -> None:
+    """Create the data directory with mode 0700: the store holds monitor checkpoints and token
+    hashes. An existing directory is used as it is (the operator chose it; the command line
+    warns when others can enter it)."""
+    try:
+        if d.exists() and not d.is_dir():
+            raise ConfigError(f"data directory {str(d)!r} is a file, not a directory")
+        d.mkdir(mode=0o700, parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create data directory {str(d)!r}: "
+                          f"{exc.strerror or exc}") from None
+
+
+def _private_opener(path, flags: int) -> int:
+    """``open(..., opener=)`` creating a missing file 0600 (an existing one keeps its mode)."""
+    return os.open(path, flags, 0o600)
 
 
 class DataDirLock:
@@ -141,8 +187,12 @@ class DataDirLock:
         import fcntl
 
         self.path = Path(data_dir) / "service.lock"
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._f = open(self.path, "a+")  # noqa: SIM115 - held open for the process's life
+        _private_dir(self.path.parent)
+        try:
+            # held open for the process's life
+            self._f = open(self.path, "a+", opener=_private_opener)  # noqa: SIM115
+        except OSError as exc:
+            raise ConfigError(_problem(self.path, exc)) from None
         try:
             fcntl.flock(self._f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -200,6 +250,27 @@ class GapRecord:
     after_t_end_s: float
     before_t_start_s: float
     recorded_unix_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class ResyncRecord:
+    """A maintainer's move of a vehicle's sequence numbering (:meth:`Store.resync_seq`).
+
+    ``moved_batches`` and ``closed_gaps`` are the batch and gap records taken out of the
+    numbering (as they were); ``gap`` is the gap recorded or shortened by the move, if any.
+    """
+
+    resync_id: int
+    vehicle_id: str
+    resynced_unix_s: float
+    who: str
+    reason: str
+    previous_last_seq: int | None
+    last_seq: int | None
+    next_seq: int
+    moved_batches: tuple[BatchRecord, ...]
+    closed_gaps: tuple[GapRecord, ...]
+    gap: GapRecord | None
 
 
 @dataclass(frozen=True, slots=True)
@@ -285,29 +356,49 @@ class Store:
     Parameters
     ----------
     path : path
-        Database file; its directory is created if missing.
+        Database file; its directory is created if missing (mode 0700), the file too (0600;
+        SQLite gives the -wal and -shm files the database file's mode).
     synchronous : str
         ``PRAGMA synchronous`` (``FULL`` or ``NORMAL`` are the sensible choices in WAL mode).
+
+    Raises
+    ------
+    ConfigError
+        The directory or the file cannot be created, written or opened as a database (the
+        message names the path and the problem).
     """
 
     def __init__(self, path: str | Path, *, synchronous: str = "FULL") -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        _private_dir(self.path.parent)
+        try:
+            os.close(os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+        except FileExistsError:
+            pass  # an existing store keeps its mode (the command line warns if it is open)
+        except OSError as exc:
+            raise ConfigError(_problem(self.path, exc)) from None
         self._synchronous = synchronous
         self._write_lock = threading.Lock()
         self._local = threading.local()
         self._readers: list[sqlite3.Connection] = []
         self._readers_lock = threading.Lock()
         self._closed = False
-        self._w = self._connect()
-        mode = self._w.execute("PRAGMA journal_mode=WAL").fetchone()[0]
-        if mode.lower() != "wal":
-            raise StateError(f"SQLite refused WAL mode for {str(self.path)!r} (got {mode!r})")
-        with self._write_lock:
-            self._w.executescript(_SCHEMA)
-            self._w.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
-                            (str(SCHEMA_VERSION),))
-        found = self._w.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
+        try:
+            self._w = self._connect()
+            mode = self._w.execute("PRAGMA journal_mode=WAL").fetchone()[0]
+            if mode.lower() != "wal":
+                raise StateError(f"SQLite refused WAL mode for {str(self.path)!r} "
+                                 f"(got {mode!r})")
+            with self._write_lock:
+                self._w.executescript(_SCHEMA)
+                self._w.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
+                                (str(SCHEMA_VERSION),))
+            found = self._w.execute(
+                "SELECT value FROM meta WHERE key='schema_version'").fetchone()
+        except sqlite3.Error as exc:  # read-only file or directory, not a database, ...
+            if hasattr(self, "_w"):
+                self._w.close()
+            raise ConfigError(_problem(self.path, exc)) from None
         if int(found[0]) != SCHEMA_VERSION:
             raise StateError(f"store {str(self.path)!r} has schema version {found[0]}, this code "
                              f"needs {SCHEMA_VERSION}")
@@ -447,6 +538,120 @@ class Store:
             "SELECT first_seq, last_seq, after_t_end_s, before_t_start_s, recorded_unix_s "
             "FROM gaps WHERE vehicle_id=? ORDER BY first_seq", (vehicle_id,))
         return [GapRecord(*r) for r in rows]
+
+    def resync_seq(self, vehicle_id: str, next_seq: int, *, who: str, reason: str,
+                   max_seq_jump: int, max_moved: int = 1000,
+                   rebase: Callable[[bytes, int | None], bytes] | None = None,
+                   now_unix_s: float | None = None) -> ResyncRecord:
+        """Let a vehicle's numbering continue at ``next_seq``, in one transaction.
+
+        For a sender that restarted its numbering, or whose wrongly accepted far-future
+        ``seq`` left every later batch "in a recorded gap": accepted batches numbered
+        ``next_seq`` or above are taken out of the numbering (their data went through the
+        monitor, so the sample counters and the monitor's clock stay as they are), gaps at or
+        above ``next_seq`` are closed (one straddling it is shortened), the numbers between
+        the last batch kept and ``next_seq`` become a recorded gap, and ``last_seq`` becomes
+        ``next_seq - 1`` (None when nothing is kept and ``next_seq`` is 0: the next batch sets
+        the origin). ``rebase(checkpoint, last_seq)``, if given, returns the monitor
+        checkpoint to store with it (the monitor keeps its own last sequence number). The move
+        and everything it took out are recorded in ``seq_resyncs``.
+
+        Raises
+        ------
+        DataError
+            Unknown vehicle, or ``next_seq`` not an integer in ``[0, MAX_SEQ]``.
+        StateError
+            More than ``max_moved`` batches would move, or ``next_seq`` lies more than
+            ``max_seq_jump`` past the last batch kept; nothing changes.
+        """
+        from articulation.batches import MAX_SEQ
+
+        if isinstance(next_seq, bool) or not isinstance(next_seq, int) or \
+                not 0 <= next_seq <= MAX_SEQ:
+            raise DataError(f"next_seq must be an integer in [0, {MAX_SEQ}], was {next_seq!r}")
+        now = time.time() if now_unix_s is None else float(now_unix_s)
+        cols = "seq, t_start_s, t_end_s, samples, samples_processed, received_unix_s"
+        gap_cols = "first_seq, last_seq, after_t_end_s, before_t_start_s, recorded_unix_s"
+        with self._transaction() as con:
+            row = con.execute("SELECT last_seq, last_t_end_s FROM vehicles WHERE vehicle_id=?",
+                              (vehicle_id,)).fetchone()
+            if row is None:
+                raise DataError(f"no vehicle {vehicle_id!r} in the store")
+            previous, t_end_s = row
+            n_moved = con.execute("SELECT COUNT(*) FROM batches WHERE vehicle_id=? AND seq>=?",
+                                  (vehicle_id, next_seq)).fetchone()[0]
+            if n_moved > max_moved:
+                raise StateError(f"vehicle {vehicle_id!r}: a resync to seq {next_seq} would "
+                                 f"take {n_moved} accepted batches out of the numbering, more "
+                                 f"than {max_moved}; choose a later next_seq")
+            kept = con.execute(f"SELECT {cols} FROM batches WHERE vehicle_id=? AND seq<? "
+                               f"ORDER BY seq DESC LIMIT 1", (vehicle_id, next_seq)).fetchone()
+            kept = BatchRecord(*kept) if kept else None
+            if kept is not None and next_seq - kept.seq > max_seq_jump:
+                raise StateError(f"vehicle {vehicle_id!r}: next_seq {next_seq} lies "
+                                 f"{next_seq - kept.seq} past the last batch kept (seq "
+                                 f"{kept.seq}), more than max_seq_jump ({max_seq_jump})")
+            moved = [BatchRecord(*r) for r in con.execute(
+                f"SELECT {cols} FROM batches WHERE vehicle_id=? AND seq>=? ORDER BY seq",
+                (vehicle_id, next_seq))]
+            touched = [GapRecord(*r) for r in con.execute(
+                f"SELECT {gap_cols} FROM gaps WHERE vehicle_id=? AND last_seq>=? "
+                f"ORDER BY first_seq", (vehicle_id, next_seq))]
+            con.execute("DELETE FROM batches WHERE vehicle_id=? AND seq>=?",
+                        (vehicle_id, next_seq))
+            con.execute("DELETE FROM gaps WHERE vehicle_id=? AND first_seq>=?",
+                        (vehicle_id, next_seq))
+            gap = None
+            straddling = [g for g in touched if g.first_seq < next_seq]
+            if straddling:
+                g = straddling[0]
+                con.execute("UPDATE gaps SET last_seq=? WHERE vehicle_id=? AND first_seq=?",
+                            (next_seq - 1, vehicle_id, g.first_seq))
+                gap = GapRecord(g.first_seq, next_seq - 1, g.after_t_end_s,
+                                g.before_t_start_s, g.recorded_unix_s)
+            elif kept is not None and next_seq > kept.seq + 1:
+                # The numbers the move skips: no batch will ever carry them.
+                gap = GapRecord(kept.seq + 1, next_seq - 1, kept.t_end_s,
+                                t_end_s if t_end_s is not None else kept.t_end_s, now)
+                con.execute("INSERT INTO gaps VALUES (?, ?, ?, ?, ?, ?)",
+                            (vehicle_id, gap.first_seq, gap.last_seq, gap.after_t_end_s,
+                             gap.before_t_start_s, gap.recorded_unix_s))
+            last = next_seq - 1 if (kept is not None or next_seq > 0) else None
+            n_gaps, n_missing = con.execute(
+                "SELECT COUNT(*), COALESCE(SUM(last_seq - first_seq + 1), 0) FROM gaps "
+                "WHERE vehicle_id=?", (vehicle_id,)).fetchone()
+            con.execute("UPDATE vehicles SET last_seq=?, n_gaps=?, n_missing_batches=? WHERE "
+                        "vehicle_id=?", (last, n_gaps, n_missing, vehicle_id))
+            if rebase is not None:
+                ckpt = con.execute("SELECT checkpoint FROM vehicles WHERE vehicle_id=?",
+                                   (vehicle_id,)).fetchone()[0]
+                con.execute("UPDATE vehicles SET checkpoint=? WHERE vehicle_id=?",
+                            (rebase(bytes(ckpt), last), vehicle_id))
+            moved_json = json.dumps({
+                "batches": [dataclasses.asdict(b) for b in moved],
+                "gaps": [dataclasses.asdict(g) for g in touched],
+                "gap": None if gap is None else dataclasses.asdict(gap)}, separators=(",", ":"))
+            cur = con.execute(
+                "INSERT INTO seq_resyncs (vehicle_id, resynced_unix_s, who, reason, "
+                "previous_last_seq, last_seq, next_seq, moved_json) VALUES (?, ?, ?, ?, ?, ?, "
+                "?, ?)", (vehicle_id, now, who, reason, previous, last, next_seq, moved_json))
+            return ResyncRecord(cur.lastrowid, vehicle_id, now, who, reason, previous, last,
+                                next_seq, tuple(moved), tuple(touched), gap)
+
+    def resyncs(self, vehicle_id: str) -> list[ResyncRecord]:
+        """Every resync of a vehicle's numbering, oldest first."""
+        rows = self._r().execute(
+            "SELECT resync_id, vehicle_id, resynced_unix_s, who, reason, previous_last_seq, "
+            "last_seq, next_seq, moved_json FROM seq_resyncs WHERE vehicle_id=? "
+            "ORDER BY resync_id", (vehicle_id,))
+        out = []
+        for *head, moved_json in rows:
+            moved = json.loads(moved_json)
+            gap = moved["gap"]
+            out.append(ResyncRecord(*head, tuple(BatchRecord(**b) for b in moved["batches"]),
+                                    tuple(GapRecord(**g) for g in moved["gaps"]),
+                                    None if gap is None else GapRecord(**gap)))
+        return out
 
     def commit_batch(self, c: BatchCommit) -> None:
         """Write everything a batch produced, and its checkpoint, in one transaction.

@@ -72,14 +72,16 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def _run_uvicorn(app):
+def _run_uvicorn(app, settings: Settings):
     import uvicorn
 
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning",
-                                           lifespan="on"))
+    from articulation.service.server import uvicorn_config
+
+    # The service's own server options (timeouts, limits), on a free loopback port.
+    server = uvicorn.Server(uvicorn_config(app, settings, host="127.0.0.1", port=0))
     th = threading.Thread(target=server.run, daemon=True)
     th.start()
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + 90  # start-up warms the monitor: slow on a loaded machine
     while not server.started:
         if not th.is_alive() or time.monotonic() > deadline:
             raise RuntimeError("uvicorn did not start")
@@ -88,10 +90,11 @@ def _run_uvicorn(app):
 
 
 @contextlib.contextmanager
-def running_server(settings):
-    """An in-process uvicorn server on a free loopback port: (base_url, app, Tokens)."""
-    app = create_app(settings)
-    server, th, port = _run_uvicorn(app)
+def running_server(settings, **app_kw):
+    """An in-process uvicorn server on a free loopback port: (base_url, app, Tokens);
+    ``app_kw`` go to :func:`create_app` (e.g. ``monitor_class``)."""
+    app = create_app(settings, **app_kw)
+    server, th, port = _run_uvicorn(app, settings)
     try:
         yield f"http://127.0.0.1:{port}", app, Tokens.create(app.state.store)
     finally:

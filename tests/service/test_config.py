@@ -63,3 +63,22 @@ def test_bad_environment_and_overrides_are_refused(tmp_path):
         load_settings(env={}, colour="red")
     with pytest.raises(ConfigError, match="cannot read config file"):
         load_settings(tmp_path / "missing.toml", env={})
+
+
+@pytest.mark.parametrize("key,value,fragment", [
+    ("header_timeout_s", 0, "header_timeout_s must be a number of seconds in (0, 3600]"),
+    ("body_timeout_s", float("nan"), "body_timeout_s must be a number of seconds"),
+    ("keep_alive_timeout_s", 3601, "keep_alive_timeout_s must be a number of seconds"),
+    ("keep_alive_timeout_s", True, "keep_alive_timeout_s must be a number of seconds"),
+    ("max_connections", 0, "max_connections must be an integer in [1, 1000000]"),
+])
+def test_server_guard_settings_are_range_checked(key, value, fragment):
+    with pytest.raises(ConfigError) as exc:
+        Settings(**{key: value})
+    assert fragment in str(exc.value)
+
+
+def test_server_guard_settings_come_from_the_environment():
+    s = load_settings(env={"ARTICULATION_HEADER_TIMEOUT_S": "2.5",
+                           "ARTICULATION_MAX_CONNECTIONS": "64"})
+    assert (s.header_timeout_s, s.max_connections, s.body_timeout_s) == (2.5, 64, 60.0)

@@ -197,6 +197,8 @@ def test_websocket_stream_over_a_real_socket(live_server):
         err = json.loads(ws.recv(timeout=30))
         assert err["status"] == 422 and "malformed Arrow" in err["detail"]
     assert app.state.store.vehicle("bus-1").last_seq == 2
-    with pytest.raises(websockets.exceptions.InvalidStatus) as exc:
-        websockets.sync.client.connect(url, additional_headers=tok.h("read"))
-    assert exc.value.response.status_code == 403
+    # Refused after the upgrade, with 1008 and a reason the client can read (not an HTTP 403).
+    with websockets.sync.client.connect(url, additional_headers=tok.h("read")) as ws:
+        with pytest.raises(websockets.exceptions.ConnectionClosedError) as exc:
+            ws.recv(timeout=30)
+    assert exc.value.rcvd.code == 1008 and "role 'read'" in exc.value.rcvd.reason

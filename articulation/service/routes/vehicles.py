@@ -1,4 +1,5 @@
-"""The fleet: list, summary, registration, one vehicle's ingest status and accepted batches."""
+"""The fleet: list, summary, registration, one vehicle's ingest status and accepted batches,
+and the maintainer's repair of a vehicle's sequence numbering (resync)."""
 
 from __future__ import annotations
 
@@ -6,10 +7,12 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Response
 
+from articulation.batches import MAX_SEQ
 from articulation.service.deps import (
     FleetDep,
     MaintainerPrincipal,
     ReaderPrincipal,
+    SettingsDep,
     StatusReaderPrincipal,
     StoreDep,
     VehicleIdPath,
@@ -22,9 +25,12 @@ from articulation.service.schemas import (
     FleetOut,
     FleetSummaryOut,
     GapOut,
+    ResyncIn,
+    ResyncOut,
+    ResyncsOut,
     VehicleOut,
 )
-from articulation.service.store import Store, VehicleRecord
+from articulation.service.store import BatchRecord, GapRecord, ResyncRecord, Store, VehicleRecord
 
 router = APIRouter(prefix="/v1", tags=["vehicles"])
 _STATE_ORDER = ("unknown", "ok", "warning", "action", "stop")
@@ -98,15 +104,56 @@ def get_vehicle(vehicle_id: VehicleIdPath, _: StatusReaderPrincipal,
             responses=error_responses(*AUTH_ERRORS, 404))
 def get_batches(
     vehicle_id: VehicleIdPath, _: StatusReaderPrincipal, store: StoreDep,
-    from_seq: Annotated[int, Query(ge=0, le=2**53)] = 0,
+    from_seq: Annotated[int, Query(ge=0, le=MAX_SEQ)] = 0,
     limit: Annotated[int, Query(ge=1, le=10_000)] = 1000,
 ) -> BatchesOut:
     rec = known_vehicle(store, vehicle_id)
     return BatchesOut(
         vehicle_id=vehicle_id, last_seq=rec.last_seq,
-        batches=[BatchOut(seq=b.seq, t_start_s=b.t_start_s, t_end_s=b.t_end_s,
-                          samples=b.samples, samples_processed=b.samples_processed,
-                          received_unix_s=b.received_unix_s)
-                 for b in store.batches(vehicle_id, from_seq, limit)],
-        gaps=[GapOut(first_seq=g.first_seq, last_seq=g.last_seq, after_t_end_s=g.after_t_end_s,
-                     before_t_start_s=g.before_t_start_s) for g in store.gaps(vehicle_id)])
+        batches=[batch_out(b) for b in store.batches(vehicle_id, from_seq, limit)],
+        gaps=[gap_out(g) for g in store.gaps(vehicle_id)])
+
+
+def batch_out(b: BatchRecord) -> BatchOut:
+    return BatchOut(seq=b.seq, t_start_s=b.t_start_s, t_end_s=b.t_end_s, samples=b.samples,
+                    samples_processed=b.samples_processed, received_unix_s=b.received_unix_s)
+
+
+def gap_out(g: GapRecord) -> GapOut:
+    return GapOut(first_seq=g.first_seq, last_seq=g.last_seq, after_t_end_s=g.after_t_end_s,
+                  before_t_start_s=g.before_t_start_s)
+
+
+# -- resync ------------------------------------------------------------------------------------
+
+def resync_out(r: ResyncRecord) -> ResyncOut:
+    return ResyncOut(resync_id=r.resync_id, vehicle_id=r.vehicle_id,
+                     resynced_unix_s=r.resynced_unix_s, who=r.who, reason=r.reason,
+                     previous_last_seq=r.previous_last_seq, last_seq=r.last_seq,
+                     next_seq=r.next_seq, moved_batches=[batch_out(b) for b in r.moved_batches],
+                     closed_gaps=[gap_out(g) for g in r.closed_gaps],
+                     gap=None if r.gap is None else gap_out(r.gap))
+
+
+@router.post("/vehicles/{vehicle_id}/resync",
+             summary="Let a vehicle's sequence numbering continue at next_seq (maintainer)",
+             responses=error_responses(*AUTH_ERRORS, 404, 409))
+def resync_vehicle(vehicle_id: VehicleIdPath, body: ResyncIn, principal: MaintainerPrincipal,
+                   fleet: FleetDep, settings: SettingsDep) -> ResyncOut:
+    """For a sender that restarted its numbering, or a far-future ``seq`` that was accepted
+    and now puts every later batch "in a recorded gap": accepted batches numbered
+    ``next_seq`` or above leave the numbering (their data stays processed; they are kept in
+    the resync record), gaps above it close, the numbers between the last batch kept and
+    ``next_seq`` become a gap, and the next batch may carry ``next_seq``. Its time must still
+    follow the last batch processed. Recorded with the maintainer's token name."""
+    rec = fleet.resync(vehicle_id, body.next_seq, who=principal.name, reason=body.reason,
+                       max_seq_jump=settings.max_seq_jump)
+    return resync_out(rec)
+
+
+@router.get("/vehicles/{vehicle_id}/resyncs", summary="Every resync of a vehicle's numbering",
+            responses=error_responses(*AUTH_ERRORS, 404))
+def get_resyncs(vehicle_id: VehicleIdPath, _: ReaderPrincipal, store: StoreDep) -> ResyncsOut:
+    known_vehicle(store, vehicle_id)
+    return ResyncsOut(vehicle_id=vehicle_id,
+                      resyncs=[resync_out(r) for r in store.resyncs(vehicle_id)])
