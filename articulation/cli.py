@@ -307,7 +307,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from articulation.campaigns.paper import reproduce
 
     summary = reproduce(args.out, workers=args.workers,
-                        paper_literal_tyres=args.paper_literal_tyres)
+                        paper_literal_tyres=args.paper_literal_tyres, progress_stream=sys.stderr)
     print((Path(args.out) / "table2.md").read_text())
     print(f"wrote {args.out}/table2.json, table2.md, fig7_mean_abs_slip.png/.svg "
           f"({len(summary['cases'])} cases)")

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import json
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
+from articulation.campaigns.progress import progress_bar
 from articulation.jsondata import json_ready
 from articulation.simulator import manoeuvres as mv
 from articulation.simulator.evaluation import evaluate
@@ -67,20 +69,30 @@ def all_cases() -> list[CaseKey]:
             for s in STRATEGIES]
 
 
-def reproduce(out_dir: str | Path, workers: int = 2, paper_literal_tyres: bool = False) -> dict:
-    """Run the whole matrix, write ``table2.json``, ``table2.md`` and the Fig. 7 bars."""
+def reproduce(out_dir: str | Path, workers: int = 2, paper_literal_tyres: bool = False,
+              progress_stream=None) -> dict:
+    """Run the whole matrix, write ``table2.json``, ``table2.md`` and the Fig. 7 bars.
+
+    ``progress_stream`` (e.g. ``sys.stderr``) gets the cases done, the rate and the time left
+    (:func:`articulation.campaigns.progress.progress_bar`); None: silent.
+    """
     from articulation.dashboards.figures import fig7_bars
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     keys = all_cases()
-    # lane-change calibration is cached per process: warm it once per (load, speed) first
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            rows = list(pool.map(run_case, keys, [paper_literal_tyres] * len(keys),
-                                 chunksize=5))
-    else:
-        rows = [run_case(k, paper_literal_tyres) for k in keys]
+    rows = []
+    with progress_bar(len(keys), progress_stream, desc="[reproduce]") as prog, \
+            ExitStack() as stack:
+        # lane-change calibration is cached per process: warm it once per (load, speed) first
+        if workers > 1:
+            pool = stack.enter_context(ProcessPoolExecutor(max_workers=workers))
+            results = pool.map(run_case, keys, [paper_literal_tyres] * len(keys), chunksize=5)
+        else:
+            results = (run_case(k, paper_literal_tyres) for k in keys)
+        for row in results:  # in the matrix's order (pool.map), whatever the workers
+            rows.append(row)
+            prog.update()
     summary = {"cases": rows, "findings": findings(rows)}
     (out / "table2.json").write_text(json.dumps(json_ready(summary), indent=1, allow_nan=False))
     (out / "table2.md").write_text(markdown_table(rows, summary["findings"]))

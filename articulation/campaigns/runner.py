@@ -33,14 +33,17 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import json
-import math
 import multiprocessing
 import os
 import time
 import traceback
 from pathlib import Path
 
+from tqdm import tqdm
+
 from articulation.campaigns import outcome as oc
+from articulation.campaigns.progress import progress_bar
+from articulation.campaigns.provenance import git_commit, manifest
 from articulation.campaigns.spec import (
     CampaignSpec,
     case_from_dict,
@@ -221,58 +224,14 @@ class _Dask:
 # Progress
 # ------------------------------------------------------------------------------------------
 
-class Progress:
-    """Plain-text progress on a stream: cases done, rate, simulated hours and time left.
-
-    On a terminal the line is rewritten in place; otherwise a line is printed at most every
-    ``every_s`` seconds (and at the end).
-    """
-
-    def __init__(self, total: int, already: int, stream, every_s: float = 10.0,
-                 name: str = "campaign"):
-        self.total, self.done, self.start_done = total, already, already
-        self.stream = stream
-        self.every_s = every_s
-        self.name = name
-        self.t0 = time.monotonic()
-        self.last = -math.inf
-        self.sim_h = 0.0
-        self.errors = 0
-        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
-
-    def line(self) -> str:
-        el = time.monotonic() - self.t0
-        new = self.done - self.start_done
-        rate = new / el if el > 0 else 0.0
-        left = (self.total - self.done) / rate if rate > 0 else math.inf
-        eta = "--" if not math.isfinite(left) else _hms(left)
-        pct = 100 * self.done / max(1, self.total)
-        return (f"[{self.name}] {self.done}/{self.total} cases ({pct:.0f} %), "
-                f"{rate * 60:.2f} cases/min, {self.sim_h / max(el, 1e-9) * 3600:.0f} sim h/h, "
-                f"elapsed {_hms(el)}, left {eta}" + (f", {self.errors} errors" if self.errors
-                                                     else ""))
-
-    def update(self, n: int = 1, sim_h: float = 0.0, error: bool = False,
-               force: bool = False) -> None:
-        self.done += n
-        self.sim_h += sim_h
-        self.errors += int(error)
-        if self.stream is None:
-            return
-        now = time.monotonic()
-        if self.tty:
-            self.stream.write("\r" + self.line() + ("\n" if force else ""))
-            self.stream.flush()
-        elif force or now - self.last >= self.every_s or self.done == self.total:
-            self.stream.write(self.line() + "\n")
-            self.stream.flush()
-            self.last = now
-
-
-def _hms(s: float) -> str:
-    s = int(round(s))
-    return f"{s // 3600}h{s % 3600 // 60:02d}m{s % 60:02d}s" if s >= 3600 else \
-        f"{s // 60}m{s % 60:02d}s"
+def _note_progress(prog, sim_h: float, n_errors: int) -> None:
+    """The campaign's own figures after tqdm's count, rate and time left: simulated driving
+    per hour of wall time, and the failed cases."""
+    if prog.disable:
+        return
+    rate = sim_h / max(prog.format_dict["elapsed"], 1e-9) * 3600
+    prog.set_postfix_str(f"{rate:.0f} sim h/h" + (f", {n_errors} errors" if n_errors else ""),
+                         refresh=False)
 
 
 # ------------------------------------------------------------------------------------------
@@ -323,11 +282,10 @@ def run_campaign(spec_or_path, out_dir: str | Path, *, workers: int = 2,
     if isinstance(spec_or_path, CampaignSpec):
         spec, path = spec_or_path, None
     else:
-        p = Path(spec_or_path)
-        spec = load_spec(spec_or_path)
-        from articulation.campaigns.spec import shipped_spec_path
+        from articulation.campaigns.spec import spec_path
 
-        path = p if p.exists() else shipped_spec_path(str(spec_or_path))
+        path = spec_path(spec_or_path)
+        spec = load_spec(path)
     store = CampaignStore(out_dir)
     _save_spec(path, spec, store)
     cases = expand_cases(spec)
@@ -336,23 +294,20 @@ def run_campaign(spec_or_path, out_dir: str | Path, *, workers: int = 2,
     todo = [(k, c) for k, c in zip(keys, cases, strict=True) if k not in done]
     if max_cases is not None:
         todo = todo[:max_cases]
-    prog = Progress(len(keys), len(done), progress_stream, name=spec.name)
-    from articulation.campaigns.cli_support import git_commit
-
     code = git_commit()  # stored with every record: a resumed campaign shows mixed code
     t0w, t0c = time.perf_counter(), time.process_time()
     ran, errors, cpu = [], [], 0.0
-    if todo:
-        ex = _Dask(scheduler) if scheduler else (_Inline() if workers <= 1 else
-                                                 _LocalPool(workers))
-        try:
-            ran, errors, cpu = _execute(ex, store, todo, prog, code)
-        except BaseException:
-            ex.close(abort=True)  # interrupted: stop the workers now, stored records stay
-            raise
-        ex.close()
-    if prog.stream is not None:
-        prog.update(0, force=True)
+    with progress_bar(len(keys), progress_stream, desc=f"[{spec.name}]",
+                      initial=len(done)) as prog:
+        if todo:
+            ex = _Dask(scheduler) if scheduler else (_Inline() if workers <= 1 else
+                                                     _LocalPool(workers))
+            try:
+                ran, errors, cpu = _execute(ex, store, todo, prog, code)
+            except BaseException:
+                ex.close(abort=True)  # interrupted: stop the workers now, stored records stay
+                raise
+            ex.close()
     timing = {"wall_s": time.perf_counter() - t0w, "driver_cpu_s": time.process_time() - t0c,
               "case_cpu_s": cpu, "workers": None if scheduler else workers,
               "scheduler": scheduler}
@@ -364,7 +319,7 @@ def run_campaign(spec_or_path, out_dir: str | Path, *, workers: int = 2,
             "timing": timing}
 
 
-def _execute(ex, store: CampaignStore, todo, prog: Progress, code: dict | None):
+def _execute(ex, store: CampaignStore, todo, prog: tqdm, code: dict | None):
     by_comm: dict[str, list] = {}
     comm_of: dict[str, object] = {}
     for k, c in todo:
@@ -386,7 +341,7 @@ def _execute(ex, store: CampaignStore, todo, prog: Progress, code: dict | None):
     for ck, res in ready.items():
         for k, c in by_comm.get(ck, []):
             pending[ex.submit(task_case, c.to_dict(), res)] = ("case", k, c)
-    ran, errors, cpu = [], [], 0.0
+    ran, errors, cpu, sim_h = [], [], 0.0, 0.0
     while pending:
         done, _ = ex.wait(set(pending))
         for f in done:
@@ -409,9 +364,10 @@ def _execute(ex, store: CampaignStore, todo, prog: Progress, code: dict | None):
                 cpu += rec["timing"]["cpu_s"]
             else:
                 errors.append(k)
-            hours = (rec["result"] or {}).get("operating_s", 0.0) / 3600.0 \
-                if rec["status"] == "ok" and c.kind == "monitor" else 0.0
-            prog.update(1, hours, rec["status"] != "ok")
+            if rec["status"] == "ok" and c.kind == "monitor":
+                sim_h += (rec["result"] or {}).get("operating_s", 0.0) / 3600.0
+            _note_progress(prog, sim_h, len(errors))
+            prog.update(1)
     return ran, errors, cpu
 
 
@@ -453,7 +409,6 @@ def render_outputs(root: str | Path, timing: dict | None = None) -> dict:
     import io
 
     from articulation.campaigns import scoring
-    from articulation.campaigns.cli_support import manifest
     from articulation.dashboards.report import render_report
 
     spec, records = load_records(root)

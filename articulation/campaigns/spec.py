@@ -24,6 +24,21 @@ Severities of the mechanical faults can be written against the member's wear lim
 warning / action / stop ladder): ``"warning"``, ``"0.5*warning"``, ``"mid(action,stop)"``. Other
 severities are numbers in SI units or text with a unit in the fault grammar of
 :func:`articulation.simulator.faults.parse_fault` (``"2deg"``, ``"-20bar"``, ``"0.5s"``).
+
+Validation. The document's format is the pydantic models below: :class:`SpecDocument` with its
+tables ``[campaign]``, ``[drive]`` (:class:`DriveSpec`), ``[commissioning]``
+(:class:`CommissioningSpec`), ``[nominal]``, ``[[faults]]`` (:class:`FaultAxis`), ``[[cases]]``
+(:class:`ExplicitCase`), ``[monitor]``, ``[scoring]`` (:class:`ScoringOptions`), ``[report]`` and
+``[paper]`` (``SpecDocument.model_json_schema()`` writes it out). Every table forbids unknown
+keys and takes values without coercion (a string never passes as a number, a number never as a
+string; an int passes as a float); bounds, units and choices are in the field definitions, rules
+between fields in model validators. Rules owned elsewhere are checked when :func:`spec_from_dict`
+expands every case: the fault grammar, targets and severity ranges
+(:mod:`articulation.simulator.faults`), the wear-limit ladder (below) and the ``[monitor]``
+overrides (:class:`articulation.signal.monitor.MonitorConfig`). A bad spec raises one
+:class:`~articulation.errors.ConfigError` naming each offending key path (indices from 0) and
+what was expected: ``campaign spec: faults[2].onsets_s[0]: Input should be greater than or equal
+to 0, was -5 (onset, s of case time after the commissioning drive)``.
 """
 
 from __future__ import annotations
@@ -33,11 +48,24 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Annotated, Any, Literal, Self, TypeVar, get_args
+
+import tomli_w
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    model_validator,
+)
 
 from articulation.errors import ConfigError, ParameterError
 from articulation.simulator.faults import Fault, FaultKind, format_fault, parse_fault
@@ -54,9 +82,12 @@ __all__ = [
     "CommissioningCase",
     "CommissioningSpec",
     "DriveSpec",
+    "ExplicitCase",
+    "FaultAxis",
     "MonitorCase",
     "PaperCase",
     "ScoringOptions",
+    "SpecDocument",
     "case_from_dict",
     "case_key",
     "commissioning_of",
@@ -66,16 +97,24 @@ __all__ = [
     "monitor_config",
     "resolve_severity",
     "shipped_spec_path",
+    "spec_path",
     "spec_from_dict",
 ]
 
 #: Drive scenarios of a monitor campaign: a random mixed city route
 #: (:func:`articulation.simulator.routes.city_route`) or one of the paper's manoeuvres
 #: (spec section 10) repeated with straight running in between.
-SCENARIOS = ("city", "lane-change", "turn-15m", "turn-30m", "straight")
-LOADS = ("empty", "loaded")
-_STRATEGIES = ("alg", "D0", "D1", "D2", "Dmax")
-_LIMITS = ("warning", "action", "stop")
+_Scenario = Literal["city", "lane-change", "turn-15m", "turn-30m", "straight"]
+_Load = Literal["empty", "loaded"]
+_Strategy = Literal["alg", "D0", "D1", "D2", "Dmax"]
+_Limit = Literal["warning", "action", "stop"]
+# ISO 8608 classes, the keys of simulator.road.ROAD_CLASS_GD_N0_M3: written out because importing
+# road.py costs seconds (scipy.signal); test_spec.py keeps the two equal.
+_RoadClass = Literal["A", "B", "C", "D", "E", "F", "G", "H"]
+SCENARIOS: tuple[str, ...] = get_args(_Scenario)
+LOADS: tuple[str, ...] = get_args(_Load)
+_STRATEGIES: tuple[str, ...] = get_args(_Strategy)
+_LIMITS: tuple[str, ...] = get_args(_Limit)
 _SPEC_DIR = "specs"
 
 
@@ -84,138 +123,383 @@ def _err(where: str, message: str) -> ConfigError:
 
 
 # ------------------------------------------------------------------------------------------
-# Spec sections
+# The spec document (pydantic models)
 # ------------------------------------------------------------------------------------------
 
-@dataclass(frozen=True, slots=True)
-class DriveSpec:
-    """How every case of a monitor campaign drives (everything but the axes).
+class _Table(BaseModel):
+    """A table of the spec document. Frozen and hashable: the cases carry their drive and
+    commissioning sections, and the case key hashes them."""
 
-    Attributes
-    ----------
-    scenario : str
-        One of :data:`SCENARIOS`.
-    speed_band_kmh : (float, float)
-        Cruising speed band of a city route, km/h.
-    strategy : str
-        Damping strategy of section 2.4 (``"alg"``) or a fixed level.
-    road_class : str or None
-        ISO 8608 road class of the base excitation (None: smooth road).
-    trip_s : float
-        Length of one trip, s: a case is driven as consecutive trips (separate vehicle runs, each
-        with its own route) so that a long case never holds more than one trip in memory.
-    gap_s : float
-        Parked time between trips on the vehicle clock, s (integer, so every channel grid stays
-        whole when the trips are placed one after another). Default 3600: every trip's streams
-        start cold (package temperatures at ambient, gyro biases at their cold values, fresh
-        drift states), which is what a bus parked for an hour delivers; the monitor sees the
-        gap and restarts its sample-level estimators. With 0 the trips abut and the sensor
-        errors jump at every trip boundary, which no real bus does (the fusion then reads the
-        gyro-bias step as a primary-sensor fault).
-    batch_s : float
-        Length of the ingest batches fed to the monitor, s.
+    # strict: "600" is not a number and 1 is not a bool (an int still passes as a float); TOML
+    # has inf and nan, a spec never needs them
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False,
+                              use_enum_values=True)
+
+
+class _RuleError(ValueError):
+    """A rule between fields, raised by a model validator; ``loc`` (relative to the model)
+    names the key it is about, so that the error's key path ends there."""
+
+    def __init__(self, loc: tuple, message: str) -> None:
+        super().__init__(message)
+        self.loc = loc
+
+
+def _one_or_more(value):
+    """An axis written as one value stands for a one-item array (``loads = "empty"``)."""
+    return value if isinstance(value, list | tuple) else [value]
+
+
+def _distinct(values: tuple) -> tuple:
+    if len(set(values)) != len(values):
+        raise ValueError("must be distinct")
+    return values
+
+
+def _increasing(values: tuple) -> tuple:
+    if any(b <= a for a, b in itertools.pairwise(values)):
+        raise ValueError("must increase")
+    return values
+
+
+def _in_table2(cases: tuple) -> tuple:
+    from articulation.campaigns.paper import TABLE2  # heavy (the simulator): paper specs only
+
+    unknown = [list(c) for c in cases if (c[0], c[1]) not in {(m, float(v)) for m, v in TABLE2}]
+    if unknown:
+        raise ValueError(f"not in Table 2: {unknown}; Table 2 has {sorted(TABLE2)}")
+    return cases
+
+
+_T = TypeVar("_T")
+# TOML arrays arrive as lists: the tuple itself is not strict, its items are
+_Array = Annotated[tuple[_T, ...], Field(strict=False)]
+_Axis = Annotated[tuple[_T, ...], BeforeValidator(_one_or_more), Field(strict=False, min_length=1)]
+_Kmh = Annotated[float, Field(gt=0, le=120)]
+_Seed = Annotated[int, Field(ge=0)]
+# a number (SI) or text (a quantity with a unit, a wear-limit expression); an int stays an int,
+# as the case's severity label and its key print it as written
+_NumberOrText = int | float | str
+
+
+class DriveSpec(_Table):
+    """``[drive]``: how every case of a monitor campaign drives (everything but the axes).
+
+    A case is driven as consecutive trips (separate vehicle runs, each with its own route) so
+    that a long case never holds more than one trip in memory. Between trips the bus is parked
+    ``gap_s``: the default hour makes every trip's streams start cold (package temperatures at
+    ambient, gyro biases at their cold values, fresh drift states), which is what a bus parked
+    for an hour delivers; the monitor sees the gap and restarts its sample-level estimators.
+    With 0 the trips abut and the sensor errors jump at every trip boundary, which no real bus
+    does (the fusion then reads the gyro-bias step as a primary-sensor fault).
     """
 
-    scenario: str = "city"
-    speed_band_kmh: tuple[float, float] = (20.0, 60.0)
-    strategy: str = "alg"
-    road_class: str | None = "C"
-    trip_s: float = 600.0
-    gap_s: float = 3600.0
-    batch_s: float = 10.0
+    scenario: _Scenario = Field(
+        "city", title="scenario",
+        description="a random city route or a paper manoeuvre repeated with straight running")
+    speed_band_kmh: tuple[_Kmh, _Kmh] = Field(
+        (20.0, 60.0), strict=False, description="cruising speed band of a city route, km/h")
+    strategy: _Strategy = Field(
+        "alg", title="strategy",
+        description="damping strategy of section 2.4 ('alg') or a fixed level")
+    road_class: _RoadClass | None = Field(
+        "C", title="road class",
+        description="ISO 8608 road class of the base excitation; None: smooth road")
+    trip_s: float = Field(600.0, ge=60, multiple_of=1,
+                          description="length of one trip, whole seconds")
+    # whole seconds, so that every channel grid stays whole when the trips are placed one
+    # after another
+    gap_s: float = Field(
+        3600.0, ge=0, multiple_of=1,
+        description="parked time between trips on the vehicle clock, whole seconds")
+    batch_s: float = Field(10.0, gt=0, le=600,
+                           description="length of the ingest batches fed to the monitor, s")
 
-    def __post_init__(self) -> None:
-        if self.scenario not in SCENARIOS:
-            raise _err("drive.scenario", f"must be one of {SCENARIOS}, was {self.scenario!r}")
-        lo, hi = (float(v) for v in self.speed_band_kmh)
-        if not (0 < lo <= hi <= 120):
-            raise _err("drive.speed_band_kmh", f"need 0 < low <= high <= 120 km/h, was "
-                                                f"{self.speed_band_kmh}")
-        object.__setattr__(self, "speed_band_kmh", (lo, hi))
-        if self.strategy not in _STRATEGIES:
-            raise _err("drive.strategy", f"must be one of {_STRATEGIES}, was {self.strategy!r}")
-        if not (self.trip_s >= 60 and float(self.trip_s).is_integer()):
-            raise _err("drive.trip_s", f"must be a whole number of seconds >= 60, was "
-                                       f"{self.trip_s}")
-        if not (self.gap_s >= 0 and float(self.gap_s).is_integer()):
-            raise _err("drive.gap_s", f"must be a whole number of seconds >= 0, was {self.gap_s}")
-        if not (0 < self.batch_s <= 600 and (self.trip_s / self.batch_s).is_integer()):
-            raise _err("drive.batch_s", f"must lie in (0, 600] s and divide trip_s, was "
-                                        f"{self.batch_s}")
-        for name in ("trip_s", "gap_s", "batch_s"):
-            object.__setattr__(self, name, float(getattr(self, name)))
-
-
-@dataclass(frozen=True, slots=True)
-class CommissioningSpec:
-    """Teach-in drive of each vehicle before its cases (the monitor's baselines, section (d)4
-    of the condition-monitoring note).
-
-    Attributes
-    ----------
-    max_duration_s : float
-        Longest commissioning drive, s; it stops at the end of the first trip after which every
-        member's baseline is learnt, or here (members still unknown stay unknown in the cases).
-    """
-
-    max_duration_s: float = 7200.0
-
-    def __post_init__(self) -> None:
-        if not (self.max_duration_s >= 60 and math.isfinite(self.max_duration_s)):
-            raise _err("commissioning.max_duration_s", f"must be >= 60 s, was "
-                                                        f"{self.max_duration_s}")
-        object.__setattr__(self, "max_duration_s", float(self.max_duration_s))
+    @model_validator(mode="after")
+    def _band_and_batches(self) -> Self:
+        lo, hi = self.speed_band_kmh
+        if lo > hi:
+            raise _RuleError(("speed_band_kmh",), f"need low <= high, was {self.speed_band_kmh}")
+        if not (self.trip_s / self.batch_s).is_integer():
+            raise _RuleError(("batch_s",), f"must divide trip_s = {self.trip_s} s, was "
+                                           f"{self.batch_s}")
+        return self
 
 
-@dataclass(frozen=True, slots=True)
-class ScoringOptions:
-    """Scoring options (condition-monitoring note section (b), detection conventions).
+class CommissioningSpec(_Table):
+    """``[commissioning]``: the teach-in drive of each vehicle before its cases (the monitor's
+    baselines, section (d)4 of the condition-monitoring note). It stops at the end of the first
+    trip after which every member's baseline is learnt, or at ``max_duration_s`` (members still
+    unknown stay unknown in the cases)."""
 
-    Attributes
-    ----------
-    confidence : float
-        Two-sided confidence level of the Wilson and Poisson intervals.
-    detect_levels : tuple of str
-        Wear-alarm levels that count as a detection (other alarms always count).
-    alpha, beta : float
-        alpha-lambda accuracy cone (relative) and required probability mass (ProgPy semantics).
-    lambdas : tuple of float
-        Fractions of the time from the first prediction to the true end of life at which
-        alpha-lambda is evaluated.
-    roc_window : int
-        Consecutive valid indicator windows whose median forms the sustained margin of the ROC.
-    roc_thresholds : tuple of float
-        Decision thresholds of the ROC sweep, as multiples of the monitor's warning threshold.
-    """
+    max_duration_s: float = Field(7200.0, ge=60, description="longest commissioning drive, s")
 
-    confidence: float = 0.95
-    detect_levels: tuple[str, ...] = _LIMITS
-    alpha: float = 0.2
-    beta: float = 0.5
-    lambdas: tuple[float, ...] = (0.25, 0.5, 0.75)
-    roc_window: int = 5
-    roc_thresholds: tuple[float, ...] = tuple(round(0.25 * k, 2) for k in range(1, 25))
 
-    def __post_init__(self) -> None:
-        if not 0.5 < self.confidence < 1:
-            raise _err("scoring.confidence", f"must lie in (0.5, 1), was {self.confidence}")
-        bad = [lv for lv in self.detect_levels if lv not in _LIMITS]
-        if bad or not self.detect_levels:
-            raise _err("scoring.detect_levels", f"must be a non-empty subset of {_LIMITS}, was "
-                                                f"{self.detect_levels}")
-        if not (0 < self.alpha < 1 and 0 < self.beta <= 1):
-            raise _err("scoring.alpha/beta", f"need 0 < alpha < 1 and 0 < beta <= 1, were "
-                                             f"{self.alpha}, {self.beta}")
-        if not self.lambdas or any(not 0 <= lam < 1 for lam in self.lambdas):
-            raise _err("scoring.lambdas", f"need values in [0, 1), was {self.lambdas}")
-        if self.roc_window < 1:
-            raise _err("scoring.roc_window", f"must be >= 1, was {self.roc_window}")
-        th = tuple(float(x) for x in self.roc_thresholds)
-        if len(th) < 2 or any(b <= a for a, b in itertools.pairwise(th)) or th[0] <= 0:
-            raise _err("scoring.roc_thresholds", "need >= 2 positive, increasing values")
-        object.__setattr__(self, "roc_thresholds", th)
-        object.__setattr__(self, "detect_levels", tuple(self.detect_levels))
-        object.__setattr__(self, "lambdas", tuple(float(x) for x in self.lambdas))
+class ScoringOptions(_Table):
+    """``[scoring]``: scoring options (condition-monitoring note section (b), detection
+    conventions)."""
+
+    confidence: float = Field(
+        0.95, gt=0.5, lt=1,
+        description="two-sided confidence level of the Wilson and Poisson intervals")
+    detect_levels: _Array[_Limit] = Field(
+        _LIMITS, min_length=1, title="wear-alarm level",
+        description="wear-alarm levels that count as a detection; other alarms always count")
+    alpha: float = Field(0.2, gt=0, lt=1,
+                         description="alpha-lambda accuracy cone, relative, ProgPy semantics")
+    beta: float = Field(0.5, gt=0, le=1,
+                        description="alpha-lambda required probability mass")
+    lambdas: _Array[Annotated[float, Field(ge=0, lt=1)]] = Field(
+        (0.25, 0.5, 0.75), min_length=1,
+        description="fractions of the time from the first prediction to the true end of life at "
+                    "which alpha-lambda is evaluated")
+    roc_window: int = Field(
+        5, ge=1, description="consecutive valid indicator windows whose median forms the "
+                             "sustained margin of the ROC")
+    roc_thresholds: Annotated[_Array[Annotated[float, Field(gt=0)]],
+                              AfterValidator(_increasing)] = Field(
+        tuple(round(0.25 * k, 2) for k in range(1, 25)), min_length=2,
+        description="decision thresholds of the ROC sweep, multiples of the monitor's warning "
+                    "threshold")
+
+
+class FaultAxis(_Table):
+    """``[[faults]]``: a fault kind with its targets, severities, onsets and wear rates (the
+    product of the four is taken)."""
+
+    # the enum's value string is kept (use_enum_values); not strict, so that text names it
+    kind: FaultKind = Field(strict=False, title="fault kind",
+                            description="a FaultKind of articulation.simulator.faults")
+    targets: _Axis[str] = Field(description="component or channel ids")
+    severities: _Axis[_NumberOrText | None] = Field(
+        (None,), description="SI numbers, quantities with a unit ('2deg') or, for the member "
+                             "faults, wear-limit expressions ('0.5*warning'); default: the "
+                             "kind's own")
+    onsets_s: _Axis[Annotated[float, Field(ge=0)]] = Field(
+        (0.0,), description="onset, s of case time after the commissioning drive")
+    wear_rates: _Axis[_NumberOrText] = Field(
+        (0.0,), description="severity growth per s (SI), per time with a unit ('1mm/h') or "
+                            "'LIMIT@FRACTION': that limit reached at that fraction of the time "
+                            "after onset")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _bearing_by_default(cls, data: Any) -> Any:
+        # the joint has one bearing, so its play needs no target; every other kind names one
+        if isinstance(data, dict) and "targets" not in data and data.get("kind") == "bearing_play":
+            return {**data, "targets": ["bearing"]}
+        return data
+
+
+class ExplicitCase(_Table):
+    """``[[cases]]``: one case added to the product of the axes."""
+
+    fault: str = Field("none", description="a fault in the text form of parse_fault "
+                                           "('bearing_play=0.8mm@30s'), or 'none'")
+    load: _Load | None = Field(None, title="load",
+                               description="load case; default: the first of campaign.loads")
+    # int or float as written: the case key hashes it
+    speed_kmh: Annotated[int, Field(gt=0, le=120)] | _Kmh | None = Field(
+        None, description="manoeuvre speed, km/h; default: the first of campaign.speeds_kmh")
+    seed: _Seed | None = Field(None, description="vehicle seed; default: the first seed")
+    replicate: int = Field(0, ge=0, description="index of the drive of this vehicle")
+    label: str | None = Field(None, description="severity label for grouping; default: the "
+                                                "fault text")
+
+
+class _CampaignTable(_Table):
+    """``[campaign]``: name, kind and the axes every case shares."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_-]{1,64}$",
+                      description="1 to 64 letters, digits, '-' and '_'")
+    kind: Literal["monitor", "paper"] = Field(
+        title="campaign kind",
+        description="monitor: cases through the VehicleMonitor; paper: the Table 2 matrix")
+    description: str = ""
+    seeds: Annotated[_Axis[_Seed], AfterValidator(_distinct)] | None = Field(
+        None, description="vehicle seeds; default: 0, or n_seeds from first_seed")
+    n_seeds: int | None = Field(None, ge=1, description="number of consecutive vehicle seeds")
+    first_seed: int | None = Field(None, ge=0, description="first of n_seeds; default 0")
+    loads: _Axis[_Load] = Field(("empty",), title="load", description="Table 1 load cases")
+    speeds_kmh: _Axis[_Kmh | Literal["route"]] = Field(
+        ("route",), description="manoeuvre speeds, km/h; 'route': a city route's own")
+    duration_s: float = Field(1200.0, gt=0,
+                              description="driving time per case, s, in whole trips")
+
+    @model_validator(mode="after")
+    def _one_way_to_seed(self) -> Self:
+        if self.seeds is not None and (self.n_seeds, self.first_seed) != (None, None):
+            raise _RuleError(("seeds",), "give seeds or n_seeds (and first_seed), not both")
+        if self.first_seed is not None and self.n_seeds is None:
+            raise _RuleError(("first_seed",), "needs n_seeds")
+        return self
+
+    def seed_values(self) -> tuple[int, ...]:
+        if self.seeds is not None:
+            return self.seeds
+        if self.n_seeds is not None:
+            first = self.first_seed or 0
+            return tuple(range(first, first + self.n_seeds))
+        return (0,)
+
+    def speed_values(self) -> tuple[float | None, ...]:
+        """The speeds with None for a city route's own."""
+        return tuple(None if v == "route" else v for v in self.speeds_kmh)
+
+
+class _NominalTable(_Table):
+    """``[nominal]``: the fault-free runs, for the false-alarm statistics."""
+
+    replicates: int = Field(1, ge=0, description="fault-free runs per vehicle")
+
+
+class _ReportTable(_Table):
+    """``[report]``; an absent key takes the runner's default."""
+
+    example_traces: int | None = Field(None, ge=0, description="cases whose traces are plotted")
+    recordings: int | None = Field(None, ge=0,
+                                   description="cases re-run into .rrd recordings")
+
+
+class _PaperTable(_Table):
+    """``[paper]``: the part of the Table 2 matrix a paper campaign runs."""
+
+    loads: _Axis[_Load] = Field(LOADS, title="load")
+    strategies: _Axis[_Strategy] = Field(_STRATEGIES, title="strategy")
+    paper_literal_tyres: bool = Field(
+        False, description="the paper's tyre data as printed, see BusModel.for_load")
+    cases: Annotated[_Array[Annotated[tuple[str, float], Field(strict=False)]],
+                     AfterValidator(_in_table2)] | None = Field(
+        None, min_length=1,
+        description="[manoeuvre, speed km/h] pairs of Table 2; default: all of them")
+
+
+class SpecDocument(_Table):
+    """A campaign spec as read from TOML, every table validated (see the module docstring)."""
+
+    campaign: _CampaignTable
+    drive: DriveSpec = DriveSpec()
+    commissioning: CommissioningSpec = CommissioningSpec()
+    nominal: _NominalTable = _NominalTable()
+    faults: _Array[FaultAxis] = ()
+    cases: _Array[ExplicitCase] = ()
+    # checked against MonitorConfig by monitor_config, which owns those fields
+    monitor: dict[str, Any] = Field(
+        default_factory=dict,
+        description="dotted overrides of MonitorConfig fields ('baseline.n_samples'), in their "
+                    "units")
+    scoring: ScoringOptions = ScoringOptions()
+    report: _ReportTable = _ReportTable()
+    paper: _PaperTable = _PaperTable()
+
+    @model_validator(mode="after")
+    def _monitor_campaign_rules(self) -> Self:
+        c, drive = self.campaign, self.drive
+        if c.kind != "monitor":
+            return self
+        speeds = c.speed_values()
+        if drive.scenario == "city" and speeds != (None,):
+            raise _RuleError(("campaign", "speeds_kmh"), "a city route draws its speeds from "
+                             "drive.speed_band_kmh; leave speeds_kmh out")
+        if drive.scenario != "city" and None in speeds:
+            raise _RuleError(("campaign", "speeds_kmh"),
+                             f"scenario {drive.scenario!r} needs speeds in km/h")
+        if not (c.duration_s >= drive.trip_s and (c.duration_s / drive.trip_s).is_integer()):
+            raise _RuleError(("campaign", "duration_s"), f"must be a whole number of trips of "
+                             f"{drive.trip_s} s, was {c.duration_s}")
+        for i, axis in enumerate(self.faults):
+            for j, onset in enumerate(axis.onsets_s):
+                if onset >= c.duration_s:
+                    raise _RuleError(("faults", i, "onsets_s", j), f"onset {onset} s must lie "
+                                     f"before the end of the case, campaign.duration_s = "
+                                     f"{c.duration_s} s")
+        if not (self.faults or self.cases or self.nominal.replicates):
+            raise _RuleError(("nominal", "replicates"), "the spec has no cases: no [[faults]], "
+                             "no [[cases]] and no nominal runs")
+        return self
+
+
+def _model_in(annotation) -> type[BaseModel] | None:
+    """The model class a field's annotation holds (directly or as array items), if any."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in get_args(annotation):
+        found = _model_in(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _key_path(root: type[BaseModel], loc: tuple):
+    """A pydantic error location as a TOML key path (``faults[2].severities[0]``), with the
+    model it ends in and the last field on the way. The member tags of a union ('int', 'str')
+    are not keys and are left out."""
+    path, model, fld = "", root, None
+    for part in loc:
+        if isinstance(part, int):
+            path += f"[{part}]"
+        elif model is not None and part in model.model_fields:
+            fld = model.model_fields[part]
+            path = f"{path}.{part}" if path else part
+            model = _model_in(fld.annotation)
+    return path, model, fld
+
+
+_TABLE_TYPES = {"model_type", "model_attributes_type", "dict_type"}
+_ARRAY_TYPES = {"tuple_type", "list_type"}
+_MAX_LISTED = 10
+
+
+def _error_text(exc: ValidationError, root: type[BaseModel]) -> str:
+    """All that pydantic found in one line: ``key.path: what was expected, was X`` each."""
+    errors = exc.errors()
+    locs = [tuple(e["loc"]) for e in errors]
+    found: dict = {}
+    for e in errors:
+        loc, kind, raw = tuple(e["loc"]), e["type"], e["msg"]
+        if kind == "too_short" and any(x[:len(loc)] == loc and x != loc for x in locs):
+            continue  # the array's bad items do not count: the items' own errors say it all
+        cause = e.get("ctx", {}).get("error")
+        desc, key = None, None
+        if isinstance(cause, _RuleError):
+            path, text = _key_path(root, loc + cause.loc)[0], str(cause)
+        elif kind == "extra_forbidden":
+            parent, model, _ = _key_path(root, loc[:-1])
+            path = f"{parent}.{loc[-1]}" if parent else str(loc[-1])
+            text = f"unknown key; known: {', '.join(model.model_fields) if model else 'none'}"
+        elif kind == "missing":
+            path = _key_path(root, loc[:-1])[0] or "top level"
+            text, key = f"needs {loc[-1]!r}", (path, loc[-1])
+        else:
+            path, _, fld = _key_path(root, loc)
+            desc = fld.description if fld is not None else None
+            if kind in ("literal_error", "enum"):
+                what = fld.title if fld is not None and fld.title else "value"
+                text = f"unknown {what} {e['input']!r}; expected {e['ctx']['expected']}"
+                desc = None
+            elif kind in _TABLE_TYPES:
+                text, desc = f"must be a table, was {e['input']!r}", None
+            elif kind in _ARRAY_TYPES:
+                text = f"must be an array, was {e['input']!r}"
+            else:
+                text = f"{raw.removeprefix('Value error, ')}, was {e['input']!r}"
+        # errors of one path are the members of a union (their tags are not in the path)
+        entry = found.setdefault(key or path, {"path": path, "texts": [], "raws": [],
+                                               "input": e.get("input"), "desc": desc})
+        entry["texts"].append(text)
+        entry["raws"].append(raw)
+    parts = []
+    for entry in found.values():
+        if len(entry["texts"]) == 1:
+            text = entry["texts"][0]
+        else:  # one message naming what each member accepts
+            wants = dict.fromkeys(r.removeprefix("Input should be ") for r in entry["raws"])
+            text = f"Input should be {' or '.join(wants)}, was {entry['input']!r}"
+        desc = f" ({entry['desc']})" if entry["desc"] else ""
+        parts.append(f"{entry['path']}: {text}{desc}")
+    if len(parts) > _MAX_LISTED:
+        parts[_MAX_LISTED:] = [f"and {len(parts) - _MAX_LISTED} more"]
+    return "; ".join(parts)
 
 
 # ------------------------------------------------------------------------------------------
@@ -325,16 +609,20 @@ class PaperCase:
         return _asdict(self)
 
 
+def _plain(value):
+    """A case's canonical JSON-ready form: dataclasses and the spec sections' models as dicts of
+    their fields, tuples as lists (dicts and lists inside [monitor] values stay as read)."""
+    if dataclasses.is_dataclass(value):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, BaseModel):
+        return {name: _plain(getattr(value, name)) for name in type(value).model_fields}
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
 def _asdict(obj) -> dict:
-    d = {}
-    for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
-        if dataclasses.is_dataclass(v):
-            v = _asdict(v)
-        elif isinstance(v, tuple):
-            v = [list(x) if isinstance(x, tuple) else x for x in v]
-        d[f.name] = v
-    return d
+    return _plain(obj)
 
 
 def case_from_dict(d: dict):
@@ -343,14 +631,21 @@ def case_from_dict(d: dict):
     try:
         if kind == "paper":
             return PaperCase(**d)
-        drive = DriveSpec(**{**d["drive"], "speed_band_kmh": tuple(d["drive"]["speed_band_kmh"])})
-        comm = CommissioningSpec(**d["commissioning"])
+        drive = _stored_section(DriveSpec, d["drive"])
+        comm = _stored_section(CommissioningSpec, d["commissioning"])
         mon = tuple((k, v) for k, v in d.get("monitor", ()))
         rest = {k: v for k, v in d.items() if k not in ("drive", "commissioning", "monitor")}
         cls = {"monitor": MonitorCase, "commissioning": CommissioningCase}[kind]
         return cls(**rest, drive=drive, commissioning=comm, monitor=mon)
     except (KeyError, TypeError) as exc:
         raise ConfigError(f"not a stored campaign case ({exc}): {d!r}"[:300]) from None
+
+
+def _stored_section(model: type[BaseModel], data):
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise TypeError(_error_text(exc, model)) from None
 
 
 def case_key(case) -> str:
@@ -451,19 +746,9 @@ def _wear_rate(kind: str, target: str, severity: float, onset_s: float, duration
 # ------------------------------------------------------------------------------------------
 
 @dataclass(frozen=True, slots=True)
-class FaultAxis:
-    """One ``[[faults]]`` block: a kind with its targets, severities, onsets and wear rates."""
-
-    kind: str
-    targets: tuple[str, ...]
-    severities: tuple
-    onsets_s: tuple[float, ...]
-    wear_rates: tuple
-
-
-@dataclass(frozen=True, slots=True)
 class CampaignSpec:
-    """A parsed campaign spec (see the module docstring and ``docs/campaigns.md``)."""
+    """A parsed campaign spec (see the module docstring and ``docs/campaigns.md``): the
+    validated tables in the form the expansion, the runner and the scoring read."""
 
     name: str
     kind: str
@@ -476,11 +761,11 @@ class CampaignSpec:
     commissioning: CommissioningSpec = field(default_factory=CommissioningSpec)
     nominal_replicates: int = 1
     faults: tuple[FaultAxis, ...] = ()
-    explicit: tuple[dict, ...] = ()
+    explicit: tuple[ExplicitCase, ...] = ()
     monitor: tuple = ()
     scoring: ScoringOptions = field(default_factory=ScoringOptions)
     report: dict = field(default_factory=dict)
-    paper: dict = field(default_factory=dict)
+    paper: _PaperTable = field(default_factory=_PaperTable)
     source: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -488,128 +773,65 @@ class CampaignSpec:
         return self.source
 
 
-def _tuple(v, where: str) -> tuple:
-    if isinstance(v, list | tuple):
-        if not v:
-            raise _err(where, "must not be empty")
-        return tuple(v)
-    return (v,)
-
-
-def _known(table: dict, keys: set, where: str) -> None:
-    extra = set(table) - keys
-    if extra:
-        raise _err(where, f"unknown key(s) {sorted(extra)}; known: {sorted(keys)}")
-
-
-def _seeds(c: dict) -> tuple[int, ...]:
-    if "seeds" in c:
-        seeds = _tuple(c["seeds"], "campaign.seeds")
-    elif "n_seeds" in c:
-        n, first = c["n_seeds"], c.get("first_seed", 0)
-        if not (isinstance(n, int) and n >= 1 and isinstance(first, int) and first >= 0):
-            raise _err("campaign.n_seeds", "need an int n_seeds >= 1 and first_seed >= 0")
-        seeds = tuple(range(first, first + n))
-    else:
-        seeds = (0,)
-    if any(not isinstance(s, int) or isinstance(s, bool) or s < 0 for s in seeds):
-        raise _err("campaign.seeds", f"must be non-negative integers, were {seeds}")
-    if len(set(seeds)) != len(seeds):
-        raise _err("campaign.seeds", "must be distinct")
-    return seeds
-
-
 def spec_from_dict(doc: dict) -> CampaignSpec:
-    """Validate a TOML document (as a dict) into a :class:`CampaignSpec`; ConfigError names the
-    offending key."""
-    _known(doc, {"campaign", "drive", "commissioning", "nominal", "faults", "cases", "monitor",
-                 "scoring", "report", "paper"}, "top level")
-    c = doc.get("campaign")
-    if not isinstance(c, dict) or "name" not in c or "kind" not in c:
-        raise _err("[campaign]", "needs a table with 'name' and 'kind'")
-    _known(c, {"name", "kind", "description", "seeds", "n_seeds", "first_seed", "loads",
-               "speeds_kmh", "duration_s"}, "[campaign]")
-    name, kind = str(c["name"]), c["kind"]
-    if not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", name):
-        raise _err("campaign.name", f"use letters, digits, '-' and '_', was {name!r}")
-    if kind not in ("monitor", "paper"):
-        raise _err("campaign.kind", f"must be 'monitor' or 'paper', was {kind!r}")
+    """Validate a TOML document (as a dict) into a :class:`CampaignSpec`, every case expanded;
+    ConfigError names the offending keys."""
     try:
-        scoring = ScoringOptions(**{k: tuple(v) if isinstance(v, list) else v
-                                    for k, v in doc.get("scoring", {}).items()})
-    except TypeError as exc:
-        raise _err("[scoring]", str(exc)) from None
-    report = dict(doc.get("report", {}))
-    _known(report, {"example_traces", "recordings"}, "[report]")
-    if kind == "paper":
-        paper = dict(doc.get("paper", {}))
-        _known(paper, {"loads", "strategies", "paper_literal_tyres", "cases"}, "[paper]")
-        return CampaignSpec(name=name, kind=kind, description=str(c.get("description", "")),
-                            scoring=scoring, report=report, paper=paper, source=doc)
-    loads = _tuple(c.get("loads", "empty"), "campaign.loads")
-    if any(x not in LOADS for x in loads):
-        raise _err("campaign.loads", f"must be among {LOADS}, was {loads}")
-    speeds = tuple(None if v in (None, "route") else float(v)
-                   for v in _tuple(c.get("speeds_kmh", ["route"]), "campaign.speeds_kmh"))
-    try:
-        drive = DriveSpec(**{k: tuple(v) if isinstance(v, list) else v
-                             for k, v in doc.get("drive", {}).items()})
-        comm = CommissioningSpec(**doc.get("commissioning", {}))
-    except TypeError as exc:
-        raise _err("[drive]/[commissioning]", str(exc)) from None
-    if drive.scenario == "city" and speeds != (None,):
-        raise _err("campaign.speeds_kmh", "a city route draws its speeds from "
-                                          "drive.speed_band_kmh; leave speeds_kmh out")
-    if drive.scenario != "city" and None in speeds:
-        raise _err("campaign.speeds_kmh", f"scenario {drive.scenario!r} needs speeds in km/h")
-    duration = float(c.get("duration_s", 1200.0))
-    if not (duration >= drive.trip_s and (duration / drive.trip_s).is_integer()):
-        raise _err("campaign.duration_s", f"must be a whole number of trips of {drive.trip_s} s,"
-                                          f" was {duration}")
-    nominal = dict(doc.get("nominal", {}))
-    _known(nominal, {"replicates"}, "[nominal]")
-    reps = nominal.get("replicates", 1)
-    if not (isinstance(reps, int) and reps >= 0):
-        raise _err("nominal.replicates", f"must be an int >= 0, was {reps!r}")
-    axes = []
-    for i, fb in enumerate(doc.get("faults", [])):
-        where = f"[[faults]] #{i + 1}"
-        _known(fb, {"kind", "targets", "severities", "onsets_s", "wear_rates"}, where)
-        try:
-            fkind = FaultKind(fb.get("kind")).value
-        except ValueError:
-            raise _err(where, f"unknown fault kind {fb.get('kind')!r}") from None
-        targets = _tuple(fb["targets"] if "targets" in fb else [_default_target(fkind, where)],
-                         where + ".targets")
-        axes.append(FaultAxis(fkind, tuple(str(t) for t in targets),
-                              _tuple(fb.get("severities", [None]), where + ".severities"),
-                              tuple(float(x) for x in _tuple(fb.get("onsets_s", [0.0]),
-                                                             where + ".onsets_s")),
-                              _tuple(fb.get("wear_rates", [0.0]), where + ".wear_rates")))
-    explicit = tuple(dict(x) for x in doc.get("cases", []))
-    overrides = tuple(sorted(dict(doc.get("monitor", {})).items()))
-    spec = CampaignSpec(name=name, kind=kind, description=str(c.get("description", "")),
-                        seeds=_seeds(c), loads=loads, speeds_kmh=speeds, duration_s=duration,
-                        drive=drive, commissioning=comm, nominal_replicates=reps,
-                        faults=tuple(axes), explicit=explicit, monitor=overrides,
-                        scoring=scoring, report=report, source=doc)
-    monitor_config(overrides)  # validate the overrides now
-    expand_cases(spec)  # and every case
+        d = SpecDocument.model_validate(doc)
+    except ValidationError as exc:
+        raise ConfigError(f"campaign spec: {_error_text(exc, SpecDocument)}") from None
+    c = d.campaign
+    common = {"name": c.name, "kind": c.kind, "description": c.description,
+              "scoring": d.scoring, "report": d.report.model_dump(exclude_unset=True),
+              "source": doc}
+    if c.kind == "paper":
+        return CampaignSpec(**common, paper=d.paper)
+    spec = CampaignSpec(**common, seeds=c.seed_values(), loads=c.loads,
+                        speeds_kmh=c.speed_values(), duration_s=c.duration_s, drive=d.drive,
+                        commissioning=d.commissioning, nominal_replicates=d.nominal.replicates,
+                        faults=d.faults, explicit=d.cases,
+                        monitor=tuple(sorted(d.monitor.items())))
+    monitor_config(spec.monitor)  # the overrides, against MonitorConfig
+    expand_cases(spec)  # every fault, against the fault grammar and the wear limits
     return spec
 
 
-def _default_target(kind: str, where: str) -> str:
-    if kind == "bearing_play":
-        return "bearing"
-    raise _err(where, f"{kind} needs 'targets'")
+def spec_path(path_or_name: str | Path) -> Path:
+    """The TOML file a spec argument names, one way only (see :func:`load_spec`).
+
+    A ``Path``, or a string ending in ``.toml`` or holding a path separator, is a file path. A
+    bare name is the shipped spec of that name if there is one, else a file of that name. A
+    directory is never a spec, so a directory ``./smoke`` (an earlier ``--out smoke``) does not
+    hide the shipped ``smoke``; a bare name that is both a shipped spec and a file here is
+    refused as ambiguous (``./smoke`` names the file).
+    """
+    text = str(path_or_name)
+    p = Path(text)
+    seps = {"/", os.sep, os.altsep} - {None}
+    if isinstance(path_or_name, Path) or text.endswith(".toml") or any(s in text for s in seps):
+        if p.is_dir():
+            raise ConfigError(f"campaign spec {text!r} is a directory, not a TOML file")
+        if not p.is_file():
+            raise ConfigError(f"campaign spec file {text!r} does not exist")
+        return p
+    shipped = Path(str(resources.files("articulation.campaigns") / _SPEC_DIR / f"{text}.toml"))
+    if shipped.is_file():
+        if p.is_file():
+            raise ConfigError(f"campaign spec {text!r} is ambiguous: both a shipped spec and a "
+                              f"file here; write ./{text} for the file")
+        return shipped
+    if p.is_file():
+        return p
+    known = sorted(q.stem for q in shipped.parent.glob("*.toml"))
+    here = " (a directory of that name is not a spec)" if p.is_dir() else ""
+    raise ConfigError(f"no campaign spec {text!r}: no such file and no shipped spec of that "
+                      f"name{here}; shipped: {known}")
 
 
 def load_spec(path_or_name: str | Path) -> CampaignSpec:
     """Read a spec from a TOML file, or a shipped one by name (``table2``, ``detection``,
-    ``smoke``)."""
-    p = Path(path_or_name)
-    if not p.exists() and not p.suffix:
-        p = shipped_spec_path(str(path_or_name))
+    ``smoke``); :func:`spec_path` says which."""
+    p = spec_path(path_or_name)
     try:
         doc = tomllib.loads(p.read_text())
     except OSError as exc:
@@ -648,33 +870,31 @@ def expand_cases(spec: CampaignSpec) -> list:
     out: list = []
     base = {"drive": spec.drive, "commissioning": spec.commissioning, "monitor": spec.monitor,
             "duration_s": spec.duration_s}
-    for ax in spec.faults:
+    for i, ax in enumerate(spec.faults):
         for scen_speed, load, target, sev, onset, rate, seed in itertools.product(
                 spec.speeds_kmh, spec.loads, ax.targets, ax.severities, ax.onsets_s,
                 ax.wear_rates, spec.seeds):
-            out.append(_fault_case(spec, base, ax.kind, target, sev, onset, rate, load,
+            out.append(_fault_case(spec, base, i, ax.kind, target, sev, onset, rate, load,
                                    scen_speed, seed, 0))
     for i, ex in enumerate(spec.explicit):
-        where = f"[[cases]] #{i + 1}"
-        _known(ex, {"fault", "load", "speed_kmh", "seed", "replicate", "label"}, where)
-        text = ex.get("fault", "none")
-        seed = ex.get("seed", spec.seeds[0])
-        speed = ex.get("speed_kmh", spec.speeds_kmh[0])
-        load = ex.get("load", spec.loads[0])
-        if load not in LOADS:
-            raise _err(where, f"load must be one of {LOADS}, was {load!r}")
-        if text == "none":
+        seed = spec.seeds[0] if ex.seed is None else ex.seed
+        speed = spec.speeds_kmh[0] if ex.speed_kmh is None else ex.speed_kmh
+        load = spec.loads[0] if ex.load is None else ex.load
+        if ex.fault == "none":
             out.append(MonitorCase(spec.drive.scenario, load, speed, "none", "", "none", "",
-                                   int(seed), int(ex.get("replicate", 0)), **base))
+                                   seed, ex.replicate, **base))
             continue
         try:
-            f = parse_fault(text)
+            f = parse_fault(ex.fault)
         except ParameterError as exc:
-            raise _err(where, str(exc)) from None
-        _check_onset(f.onset_s, spec.duration_s, where)
-        out.append(MonitorCase(spec.drive.scenario, load, speed, f.kind.value, f.target,
-                               str(ex.get("label", text)), format_fault(f), int(seed),
-                               int(ex.get("replicate", 0)), **base))
+            raise _err(f"cases[{i}].fault", str(exc)) from None
+        if not f.onset_s < spec.duration_s:  # parse_fault refuses a negative onset
+            raise _err(f"cases[{i}].fault", f"onset {f.onset_s} s must lie before the end of "
+                                            f"the case, campaign.duration_s = "
+                                            f"{spec.duration_s} s")
+        label = ex.fault if ex.label is None else ex.label
+        out.append(MonitorCase(spec.drive.scenario, load, speed, f.kind.value, f.target, label,
+                               format_fault(f), seed, ex.replicate, **base))
     for speed, load, seed, rep in itertools.product(spec.speeds_kmh, spec.loads, spec.seeds,
                                                     range(spec.nominal_replicates)):
         out.append(MonitorCase(spec.drive.scenario, load, speed, "none", "", "none", "", seed,
@@ -685,26 +905,23 @@ def expand_cases(spec: CampaignSpec) -> list:
         if k not in seen:
             seen.add(k)
             unique.append(c)
-    if not unique:
-        raise _err("[[faults]]/[nominal]", "the spec has no cases")
     return unique
 
 
-def _check_onset(onset_s: float, duration_s: float, where: str) -> None:
-    if not 0 <= onset_s < duration_s:
-        raise _err(where, f"onset {onset_s} s must lie in [0, duration_s = {duration_s} s)")
-
-
-def _fault_case(spec, base, kind, target, sev, onset, rate, load, speed, seed, rep):
-    where = f"fault {kind} on {target}"
-    _check_onset(onset, spec.duration_s, where)
+def _fault_case(spec, base, i, kind, target, sev, onset, rate, load, speed, seed, rep):
+    """One case of the ``i``-th fault block; a failure names the block and its values (the
+    fault module's message does not say whether the target or the severity is at fault)."""
+    where = f"faults[{i}]"
     try:
         value = resolve_severity(kind, target, sev) if sev is not None else None
         f = Fault(kind, target, onset, value)
+    except ParameterError as exc:
+        raise _err(where, f"{kind} on {target!r}, severity {sev!r}: {exc}") from None
+    try:
         w = _wear_rate(kind, target, f.severity, onset, spec.duration_s, rate)
         f = Fault(kind, target, onset, f.severity, wear_rate_per_s=w)
     except ParameterError as exc:
-        raise _err(where, str(exc)) from None
+        raise _err(f"{where}.wear_rates", f"{rate!r} for {kind} on {target!r}: {exc}") from None
     label = "default" if sev is None else str(sev)
     if w:
         label += f" +{rate}"
@@ -713,23 +930,12 @@ def _fault_case(spec, base, kind, target, sev, onset, rate, load, speed, seed, r
 
 
 def _paper_cases(spec: CampaignSpec) -> list[PaperCase]:
-    from articulation.campaigns.paper import LOADS as PAPER_LOADS
-    from articulation.campaigns.paper import STRATEGIES, TABLE2
+    from articulation.campaigns.paper import TABLE2  # heavy (the simulator): paper specs only
 
     p = spec.paper
-    loads = _tuple(p.get("loads", list(PAPER_LOADS)), "paper.loads")
-    strategies = _tuple(p.get("strategies", list(STRATEGIES)), "paper.strategies")
-    if any(x not in PAPER_LOADS for x in loads) or any(s not in STRATEGIES for s in strategies):
-        raise _err("[paper]", f"loads among {PAPER_LOADS}, strategies among {STRATEGIES}")
-    matrix = [(m, float(v)) for (m, v) in TABLE2]
-    if "cases" in p:
-        matrix = [(str(m), float(v)) for m, v in p["cases"]]
-        unknown = [c for c in matrix if (c[0], int(c[1])) not in TABLE2]
-        if unknown:
-            raise _err("paper.cases", f"not in Table 2: {unknown}")
-    lit = bool(p.get("paper_literal_tyres", False))
-    return [PaperCase(load, m, v, s, lit) for load in loads for (m, v) in matrix
-            for s in strategies]
+    matrix = [(m, float(v)) for (m, v) in (TABLE2 if p.cases is None else p.cases)]
+    return [PaperCase(load, m, v, s, p.paper_literal_tyres) for load in p.loads
+            for (m, v) in matrix for s in p.strategies]
 
 
 # ------------------------------------------------------------------------------------------
@@ -794,50 +1000,24 @@ def _replace_tree(obj, tree: dict):
 # Writing a spec back (stdlib tomllib only reads)
 # ------------------------------------------------------------------------------------------
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            raise ConfigError(f"a spec value must be finite, was {v!r}")
-        return repr(v)
-    if isinstance(v, str):
-        return _toml_string(v)
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise ConfigError(f"cannot write {type(v).__name__} {v!r} to TOML")
-
-
-def _toml_string(text: str) -> str:
-    """A TOML basic string: quote, backslash and the control characters escaped (TOML 1.0
-    forbids them raw; JSON's surrogate-pair escapes are not valid TOML, so no json.dumps)."""
-    out = []
-    for ch in text:
-        if ch in '"\\':
-            out.append("\\" + ch)
-        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
-            out.append(f"\\u{ord(ch):04x}")
-        else:
-            out.append(ch)
-    return '"' + "".join(out) + '"'
+def _check_finite(doc) -> None:
+    """TOML has inf and nan, but a spec never needs them: a non-finite value is a mistake."""
+    if isinstance(doc, dict):
+        for v in doc.values():
+            _check_finite(v)
+    elif isinstance(doc, list | tuple):
+        for v in doc:
+            _check_finite(v)
+    elif isinstance(doc, float) and not math.isfinite(doc):
+        raise ConfigError(f"a spec value must be finite, was {doc!r}")
 
 
 def dump_toml(doc: dict) -> str:
     """A spec document (tables of scalars and lists; arrays of tables) as TOML text that
-    :func:`tomllib.loads` reads back equal."""
-    lines: list[str] = []
-    scalars = {k: v for k, v in doc.items() if not isinstance(v, dict) and not (
-        isinstance(v, list) and v and all(isinstance(x, dict) for x in v))}
-    for k, v in scalars.items():
-        lines.append(f"{_toml_string(k)} = {_toml_value(v)}")
-    for k, v in doc.items():
-        if isinstance(v, dict):
-            lines += ["", f"[{_toml_string(k)}]"]
-            lines += [f"{_toml_string(a)} = {_toml_value(b)}" for a, b in v.items()]
-        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            for item in v:
-                lines += ["", f"[[{_toml_string(k)}]]"]
-                lines += [f"{_toml_string(a)} = {_toml_value(b)}" for a, b in item.items()]
-    return "\n".join(lines).lstrip("\n") + "\n"
+    :func:`tomllib.loads` reads back equal (tomli-w: TOML 1.0 string escaping and quoting of
+    keys done right)."""
+    _check_finite(doc)
+    try:
+        return tomli_w.dumps(doc)
+    except TypeError as exc:
+        raise ConfigError(f"cannot write the spec to TOML: {exc}") from None

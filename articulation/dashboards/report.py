@@ -4,7 +4,9 @@ Input is plain data -- the campaign's ``summary.json`` content, its manifest, an
 pre-selected example cases -- so this module depends on nothing above ``dashboards`` (the
 architecture's dependency direction: campaigns import dashboards, not the reverse). Plots are
 drawn with matplotlib (Agg) and embedded as base64 PNG ``<img>`` tags; the page has no external
-resource, so it can be mailed or archived as one file.
+resource, so it can be mailed or archived as one file. The page itself is laid out by the
+Jinja2 templates in ``templates/`` (``report.html.j2`` and its partials, autoescaped); this
+module draws the figures and hands the templates the summary as it is.
 
 Sections: headline figures; detection heatmap (fault type x severity, rate and Wilson interval);
 time-to-detect distributions (s and km); false alarms per 1000 operating hours with the hours
@@ -13,20 +15,19 @@ AUC of each failure mode alone); isolation confusion matrix; estimation errors (
 truth, fused angle vs truth); alarm KPIs; remaining-useful-life alpha-lambda (per fault type
 and per failure mode); example traces of detections with the truth overlaid; the Fig. 7-style
 slip-angle bars for the paper's matrix (paper section 3); the manifest. Nothing in the page
-depends on wall-clock time, so
-the same stored results always give the same file.
+depends on wall-clock time, so the same stored results always give the same file.
 """
 
 from __future__ import annotations
 
 import base64
-import html
 import io
 import json
 import math
 import tempfile
 from pathlib import Path
 
+import jinja2
 import matplotlib
 
 matplotlib.use("Agg")
@@ -34,18 +35,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 __all__ = ["figure_base64", "render_report"]
-
-_CSS = """
-body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;margin:2em auto;max-width:1150px;
-color:#222;line-height:1.4}
-h1{font-size:1.6em}h2{font-size:1.25em;margin-top:2em;border-bottom:1px solid #ccc}
-table{border-collapse:collapse;margin:0.6em 0;font-size:0.8em}
-td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}th{background:#f2f2f2}
-td.l,th.l{text-align:left}.note{color:#555;font-size:0.9em}
-img{max-width:100%;height:auto;display:block;margin:0.6em 0}
-.kpi{display:inline-block;margin:0 1.6em 0.8em 0}.kpi b{font-size:1.4em;display:block}
-code{background:#f4f4f4;padding:0 3px}
-"""
 
 
 def figure_base64(fig) -> str:
@@ -56,26 +45,22 @@ def figure_base64(fig) -> str:
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
-def _img(b64: str, alt: str) -> str:
-    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{b64}">'
-
-
 def _fmt(x, spec: str = ".3g", none: str = "–") -> str:
+    """A number for the page (the template filter ``fmt``): missing or non-finite values as
+    ``none``, booleans as yes/no, anything else as text (the template escapes it)."""
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return none
     if isinstance(x, bool):
         return "yes" if x else "no"
     if isinstance(x, int | float):
         return format(x, spec)
-    return html.escape(str(x))
+    return str(x)
 
 
-def _table(headers: list[str], rows: list[list], left: int = 1) -> str:
-    h = "".join(f'<th class="{"l" if i < left else ""}">{html.escape(c)}</th>'
-                for i, c in enumerate(headers))
-    body = "".join("<tr>" + "".join(f'<td class="{"l" if i < left else ""}">{c}</td>'
-                                    for i, c in enumerate(r)) + "</tr>" for r in rows)
-    return f"<table><tr>{h}</tr>{body}</table>"
+def _pairs(mapping: dict, sep: str, key: str | None = None, spec: str = ".3g") -> str:
+    """``k: v`` pairs of a mapping joined by ``sep`` (the template filter ``pairs``); with
+    ``key``, each value is a dict and its ``key`` entry is shown formatted by ``spec``."""
+    return sep.join(f"{k}: {_fmt(v[key], spec) if key else v}" for k, v in mapping.items())
 
 
 # ------------------------------------------------------------------------------------------
@@ -276,160 +261,23 @@ def slip_bars_base64(rows: list[dict]) -> str:
 # The page
 # ------------------------------------------------------------------------------------------
 
-def _roc_table(roc: dict) -> str:
-    """Per fault type: the failure modes in its score, the AUC of the combined score and of
-    each failure mode alone, and which mode gave the positives their score."""
-    rows = []
-    for kind, c in roc.get("curves", {}).items():
-        per = c.get("by_failure_mode") or {}
-        led = c.get("positives_scored_by") or {}
-        rows.append([html.escape(kind), html.escape(c.get("member_kind", "")),
-                     html.escape(_modes_label(c)), _fmt(c["auc"], ".3f"),
-                     html.escape("; ".join(f"{m}: {_fmt(d['auc'], '.3f')}"
-                                           for m, d in per.items())),
-                     html.escape(", ".join(f"{m}: {n}" for m, n in led.items())),
-                     f"{c['n_pos']}/{c['n_neg']}"])
-    if not rows:
-        return ""
-    return _table(["fault", "member kind", "failure modes in the score", "AUC",
-                   "AUC of each failure mode alone", "positives scored by",
-                   "positives/negatives"], rows, left=3)
+# StrictUndefined: a key missing from the summary fails the rendering instead of leaving a
+# blank cell; the filters keep the number formats in one place.
+_ENV = jinja2.Environment(loader=jinja2.PackageLoader("articulation.dashboards", "templates"),
+                          autoescape=True, undefined=jinja2.StrictUndefined,
+                          trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
+_ENV.filters.update(fmt=_fmt, pairs=_pairs, modes=_modes_label, json=json.dumps)
 
 
-def _monitor_sections(summary: dict, examples: list[dict]) -> list[str]:
-    out = []
-    fa = summary["false_alarms"]
+def _monitor_figures(summary: dict, examples: list[dict]) -> dict:
     det = summary["detection"]
-    n_det = sum(g["detected_as_class"] for g in det)
-    n_fault = sum(g["n"] for g in det)
-    ci = fa["ci"] or [None, None]
-    out.append(
-        f'<div class="kpi"><b>{summary["n_cases"]}</b>cases ({summary["n_errors"]} failed)</div>'
-        f'<div class="kpi"><b>{_fmt(summary["simulated_hours"], ".1f")} h</b>simulated driving'
-        f'</div><div class="kpi"><b>{n_det}/{n_fault}</b>fault runs detected by an alarm of '
-        f'their own class</div>'
-        f'<div class="kpi"><b>{_fmt(fa["per_1000h"], ".3g")}</b>false alarms / 1000 h '
-        f'(95 % CI {_fmt(ci[0], ".3g")}–{_fmt(ci[1], ".3g")};'
-        f' {_fmt(fa["nominal_hours"], ".2f")} nominal hours)</div>'
-        f'<div class="kpi"><b>{len(summary.get("seeds", []))}</b>vehicle seeds</div>')
-    out.append("<h2>Detection per fault type and severity</h2>")
-    out.append(_img(figure_base64(detection_heatmap(det)), "detection heatmap"))
-    rows = [[html.escape(g["row"]), html.escape(g["severity_label"]),
-             _fmt(g["true_level"]), html.escape(", ".join(g["targets"])), str(g["n"]),
-             f"{g['detected_as_class']} ({100 * g['class_rate']:.0f} %)",
-             f"{100 * g['class_ci'][0]:.0f}–{100 * g['class_ci'][1]:.0f} %",
-             _fmt(g["ttd_class_median_s"], ".0f"), _fmt(g["ttd_class_p95_s"], ".0f"),
-             _fmt(g["ttd_class_median_km"], ".2f"), _fmt(g["ttd_class_p95_km"], ".2f"),
-             f"{g['detected']} ({100 * g['rate']:.0f} %)", _fmt(g["ttd_median_s"], ".0f"),
-             _fmt(g["isolation_rate"], ".0%")] for g in det]
-    out.append(_table(["fault", "severity", "true level", "targets", "n",
-                       "detected (own class)", "Wilson 95 %", "ttd median s", "ttd p95 s",
-                       "ttd median km", "ttd p95 km", "any alarm after onset",
-                       "its ttd median s", "first alarm of the own class"], rows, left=4))
-    out.append('<p class="note">Detected (own class): an alarm of the fault\'s isolation class '
-               '(bearing, metalastik, mount, bumper, valve, sensor) annunciated after the onset. '
-               '"Any alarm after onset" also counts alarms of other classes, false ones '
-               'included; the last column is the share of those whose first alarm had the '
-               'right class (the confusion matrix below).</p>')
-    out.append("<h2>Time to detect</h2>")
-    out.append(_img(figure_base64(ttd_figure(det)), "time to detect distributions"))
-    out.append("<h2>False alarms (nominal runs)</h2>")
-    bc = fa["by_class"]
-    pre = fa.get("pre_onset") or {}
-    out.append(_table(["quantity", "value"], [
-        ["nominal runs", str(fa["nominal_runs"])],
-        ["nominal operating hours", _fmt(fa["nominal_hours"], ".2f")],
-        ["false alarms (annunciated activations)", str(fa["false_alarms"])],
-        ["per 1000 operating hours", _fmt(fa["per_1000h"], ".4g")],
-        ["95 % interval (exact Poisson)",
-         " – ".join(_fmt(x, ".4g") for x in (fa["ci"] or []))],
-        ["by class", html.escape(", ".join(f"{k}: {v}" for k, v in bc.items()))],
-        ["before onset in fault runs: hours / alarms / per 1000 h",
-         f"{_fmt(fa['pre_onset_hours'], '.2f')} / {_fmt(pre.get('false_alarms'))} / "
-         f"{_fmt(pre.get('per_1000h'), '.4g')}"]]))
-    out.append("<h2>ROC (threshold sweep)</h2>")
-    out.append(f'<p class="note">{html.escape(summary["roc"]["note"])}; running median over '
-               f'{summary["roc"]["window"]} windows.</p>')
-    out.append(_img(figure_base64(roc_figure(summary["roc"])), "ROC curves"))
-    out.append(_roc_table(summary["roc"]))
-    out.append("<h2>Isolation</h2>")
-    out.append(f'<p class="note">{html.escape(summary["confusion"]["note"])}.</p>')
-    out.append(_img(figure_base64(confusion_figure(summary["confusion"])), "confusion matrix"))
-    out.append("<h2>Estimation errors against the truth</h2>")
-    de = summary["displacement_error"]
-    out.append(_table(["member", "cases", "valid windows compared", "median relative error",
-                       "median |relative error|", "max p95 |relative error|"],
-                      [[m, str(d["cases"]), str(d["windows"]),
-                        _fmt(d["median_of_case_median_rel"], "+.1%"),
-                        _fmt(d["median_of_case_median_abs_rel"], ".1%"),
-                        _fmt(d["max_of_case_p95_abs_rel"], ".1%")] for m, d in de.items()]))
-    out.append('<p class="note">Displacement indicator (x = a/ω², paper eq 29) against the band '
-               'amplitude of the true relative displacement over the same 2-s windows; per-case '
-               'medians, then their median over cases.</p>')
-    ae = summary["angle_error"]
-    out.append(_table(["runs", "cases", "median RMS deg", "p95 RMS deg", "max |error| deg",
-                       "median p95 |error| deg", "median share within 2σ"],
-                      [[k.replace("_", " "), str(v.get("cases", 0)),
-                        _fmt(v.get("median_rms_deg"), ".3f"), _fmt(v.get("p95_rms_deg"), ".3f"),
-                        _fmt(v.get("max_abs_deg"), ".2f"),
-                        _fmt(v.get("median_p95_abs_deg"), ".3f"),
-                        _fmt(v.get("median_coverage_2sigma"), ".1%")] for k, v in ae.items()]))
-    out.append("<h2>Alarm KPIs</h2>")
-    kp = summary["alarm_kpis"]
-    keys = ["runs", "runs_with_chattering", "chattering_alarms", "flood_intervals",
-            "flood_fraction", "peak_per_10min", "mean_rate_per_hour", "stale_alarms"]
-    out.append(_table(["runs", *keys], [[k, *[_fmt(v.get(q)) for q in keys]]
-                                        for k, v in kp.items() if v]))
-    out.append('<p class="note">Chattering: ≥ 3 activations of one alarm within 60 s; flood: '
-               'more than 10 annunciated alarms in a 10-min interval (EEMUA 191 / ISA-18.2).</p>')
-    out.append("<h2>Remaining useful life (α-λ)</h2>")
-    rul = summary["rul"]
-    rrows = []
-
-    def lam_text(d):
-        return html.escape("; ".join(f"λ={k}: {v['passed']}/{v['evaluated']}"
-                                     for k, v in d["lambda"].items()))
-
-    for kind, d in rul["by_kind"].items():
-        first = ", ".join(f"{m}: {n}" for m, n in (d.get("first_mode") or {}).items())
-        rrows.append([html.escape(kind), "first to predict" + (f" ({first})" if first else ""),
-                      str(d["cases"]), str(d["with_prediction"]), lam_text(d)])
-        for mode, dm in (d.get("by_failure_mode") or {}).items():
-            rrows.append([html.escape(kind), html.escape(mode), str(dm["cases"]),
-                          str(dm["with_prediction"]), lam_text(dm)])
-    out.append(_table(["fault", "failure mode", "growing-wear cases", "with an RUL prediction",
-                       f"passed α={rul['alpha']}, β={rul['beta']}"], rrows, left=2) if rrows
-               else "<p>No growing-wear cases.</p>")
-    out.append(f'<p class="note">{html.escape(rul["note"])}.</p>')
-    out.append("<h2>Baselines taught in</h2>")
-    out.append(_table(["member", "share of cases with a learnt baseline"],
-                      [[m, _fmt(v, ".0%")] for m, v in summary["teach_in"].items()]))
-    if examples:
-        out.append("<h2>Example traces</h2>")
-        for ex in examples:
-            if ex.get("kind") == "angle":
-                out.append(_img(figure_base64(angle_figure(ex)), ex["title"]))
-            else:
-                out.append(_img(figure_base64(example_figure(ex)), ex["title"]))
-    return out
-
-
-def _paper_sections(summary: dict, rows: list[dict]) -> list[str]:
-    out = ["<h2>Mean absolute slip angle per strategy (paper section 3, Fig. 7)</h2>"]
-    if rows:
-        out.append(_img(slip_bars_base64(rows), "Fig. 7-style slip angle bars"))
-    trs = []
-    for load, d in summary["masa_per_strategy"].items():
-        for s, v in d.items():
-            trs.append([load, s, str(v["cases"]), _fmt(v["mean_abs_slip_angle_deg"], ".4f"),
-                        f"{v['accomplished']}/{v['cases']}"])
-    out.append(_table(["load", "strategy", "cases", "mean |slip angle| deg", "accomplished"],
-                      trs, left=2))
-    if summary.get("findings"):
-        out.append("<h3>Findings</h3><ul>" + "".join(
-            f"<li><b>{html.escape(k)}</b>: <code>{html.escape(json.dumps(v))}</code></li>"
-            for k, v in summary["findings"].items()) + "</ul>")
-    return out
+    return {"heatmap": figure_base64(detection_heatmap(det)),
+            "ttd": figure_base64(ttd_figure(det)),
+            "roc": figure_base64(roc_figure(summary["roc"])),
+            "confusion": figure_base64(confusion_figure(summary["confusion"])),
+            "examples": [(figure_base64(angle_figure(ex) if ex.get("kind") == "angle"
+                                        else example_figure(ex)), ex["title"])
+                         for ex in examples]}
 
 
 def render_report(path: str | Path, *, title: str, description: str, summary: dict,
@@ -459,28 +307,13 @@ def render_report(path: str | Path, *, title: str, description: str, summary: di
     -------
     Path
     """
-    parts = [f"<h1>Fault campaign <code>{html.escape(title)}</code></h1>",
-             f"<p>{html.escape(description)}</p>"]
     if summary["kind"] == "paper":
-        parts += _paper_sections(summary, paper_rows or [])
+        figures = {"slip_bars": slip_bars_base64(paper_rows) if paper_rows else None}
     else:
-        parts += _monitor_sections(summary, examples or [])
-    parts.append("<h2>Reproduce</h2>")
-    git = manifest.get("git") or {}
-    vers = manifest.get("versions", {})
-    parts.append(_table(["item", "value"], [
-        ["git commit", html.escape(f"{git.get('commit', 'n/a')}"
-                                   f"{' (local changes)' if git.get('dirty') else ''}")],
-        ["python", html.escape(str(manifest.get("python")))],
-        *[[html.escape(k), html.escape(str(v))] for k, v in vers.items()],
-        ["cases", str(len(manifest.get("cases", [])))],
-        ["seeds", html.escape(", ".join(str(s) for s in manifest.get("seeds", [])))]]))
-    parts.append('<p class="note">The spec, every case key and the versions are in '
-                 '<code>manifest.json</code>; per-case results in <code>cases/</code>, '
-                 'a row per case in <code>cases.csv</code>.</p>')
-    page = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            f"<title>Fault campaign {html.escape(title)}</title><style>{_CSS}</style></head>"
-            "<body>\n" + "\n".join(parts) + "\n</body></html>\n")
+        figures = _monitor_figures(summary, examples or [])
+    page = _ENV.get_template("report.html.j2").render(
+        title=title, description=description, summary=summary, manifest=manifest,
+        figures=figures)
     p = Path(path)
     p.write_text(page, encoding="utf-8")
     return p

@@ -2,6 +2,7 @@
 
 import copy
 import math
+import re
 import tomllib
 
 import pytest
@@ -97,6 +98,159 @@ def test_wear_rate_reaching_a_limit():
 def test_bad_specs_name_the_key(change, match):
     with pytest.raises(ConfigError, match=match):
         _spec(**change)
+
+
+_SENSOR_FAULT = {"kind": "sensor_offset", "targets": ["angle.primary"], "severities": ["1deg"],
+                 "onsets_s": [10]}
+
+
+def _message(**change) -> str:
+    with pytest.raises(ConfigError) as info:
+        _spec(**change)
+    return str(info.value)
+
+
+@pytest.mark.parametrize("change, expected", [
+    ({"extra": {}}, "campaign spec: extra: unknown key; known: campaign, drive, commissioning,"),
+    ({"campaign__seed": [1]}, "campaign.seed: unknown key; known: name, kind, description,"),
+    ({"drive__tirp_s": 60}, "drive.tirp_s: unknown key; known: scenario, speed_band_kmh,"),
+    ({"faults": [BASE["faults"][0], {**_SENSOR_FAULT, "sevrities": ["2deg"]}]},
+     "faults[1].sevrities: unknown key; known: kind, targets, severities, onsets_s, wear_rates"),
+    ({"cases": [{"fault": "none", "sed": 1}]}, "cases[0].sed: unknown key; known: fault, load,"),
+    ({"scoring__roc": 3}, "scoring.roc: unknown key; known: confidence, detect_levels,"),
+    ({"report__plots": 1}, "report.plots: unknown key; known: example_traces, recordings"),
+])
+def test_unknown_keys_are_named_by_their_path_at_every_depth(change, expected):
+    assert expected in _message(**change)
+
+
+@pytest.mark.parametrize("change, expected", [
+    ({"drive__trip_s": "600"}, "drive.trip_s: Input should be a valid number, was '600' "
+                               "(length of one trip, whole seconds)"),
+    ({"campaign__seeds": [1.0]}, "campaign.seeds[0]: Input should be a valid integer, was 1.0"),
+    ({"campaign__name": 5}, "campaign.name: Input should be a valid string, was 5"),
+    ({"nominal__replicates": True}, "nominal.replicates: Input should be a valid integer, "
+                                    "was True"),
+    ({"faults": [{**_SENSOR_FAULT, "severities": [True]}]},
+     "faults[0].severities[0]: Input should be a valid integer or a valid number or a valid "
+     "string, was True"),
+    ({"campaign__speeds_kmh": ["fast"], "drive__scenario": "turn-15m"},
+     "campaign.speeds_kmh[0]: Input should be a valid number or 'route', was 'fast'"),
+    ({"drive": 5}, "drive: must be a table, was 5"),
+    ({"faults": {"kind": "bearing_play"}}, "faults: must be an array"),
+    ({"scoring__detect_levels": "warning"}, "scoring.detect_levels: must be an array"),
+])
+def test_wrong_types_are_refused_not_coerced(change, expected):
+    assert expected in _message(**change)
+
+
+@pytest.mark.parametrize("change, expected", [
+    ({"drive__trip_s": 10}, "drive.trip_s: Input should be greater than or equal to 60, was 10 "
+                            "(length of one trip, whole seconds)"),
+    ({"drive__trip_s": 60.5}, "drive.trip_s: Input should be a multiple of 1, was 60.5"),
+    ({"drive__speed_band_kmh": [20, 130]},
+     "drive.speed_band_kmh[1]: Input should be less than or equal to 120, was 130 "
+     "(cruising speed band of a city route, km/h)"),
+    ({"faults": [{**_SENSOR_FAULT, "onsets_s": [-5]}]},
+     "faults[0].onsets_s[0]: Input should be greater than or equal to 0, was -5"),
+    ({"campaign__duration_s": math.inf}, "campaign.duration_s: Input should be a finite number"),
+    ({"scoring__lambdas": [1.0]}, "scoring.lambdas[0]: Input should be less than 1, was 1.0"),
+    ({"scoring__roc_thresholds": [0.5, 0.25]}, "scoring.roc_thresholds: must increase"),
+    ({"drive__road_class": "Z"}, "drive.road_class: unknown road class 'Z'; expected 'A', 'B',"),
+])
+def test_out_of_range_values_name_the_bound_and_the_unit(change, expected):
+    message = _message(**change)
+    assert expected in message
+    assert "Tuple should have" not in message  # an array's bad item is not also "too short"
+
+
+@pytest.mark.parametrize("change, expected", [
+    ({"drive__speed_band_kmh": [60, 20]}, "drive.speed_band_kmh: need low <= high"),
+    ({"campaign__n_seeds": 3}, "campaign.seeds: give seeds or n_seeds (and first_seed), not both"),
+    ({"faults": [{**_SENSOR_FAULT, "onsets_s": [120]}]},
+     "faults[0].onsets_s[0]: onset 120.0 s must lie before the end of the case"),
+    ({"faults": [], "nominal__replicates": 0}, "nominal.replicates: the spec has no cases"),
+    ({"cases": [{"fault": "bearing_play=0.8mm@300s"}]}, "cases[0].fault: onset 300.0 s"),
+    ({"faults": [{"kind": "bearing_play", "severities": ["warnin"]}]},
+     "faults[0]: bearing_play on 'bearing', severity 'warnin': "),
+    ({"faults": [{**_SENSOR_FAULT, "targets": ["angle.primry"]}]},
+     "faults[0]: sensor_offset on 'angle.primry', severity '1deg': "),
+    ({"faults": [{"kind": "bearing_play", "severities": ["warning"], "wear_rates": ["stop@2"]}]},
+     "faults[0].wear_rates: 'stop@2' for bearing_play on 'bearing': "),
+])
+def test_rules_between_keys_name_the_key_they_are_about(change, expected):
+    assert expected in _message(**change)
+
+
+def test_seeds_are_given_one_way():
+    doc = copy.deepcopy(BASE)
+    del doc["campaign"]["seeds"]
+    doc["campaign"]["first_seed"] = 3
+    with pytest.raises(ConfigError, match="campaign.first_seed: needs n_seeds"):
+        sp.spec_from_dict(doc)
+    doc["campaign"]["n_seeds"] = 2
+    assert sp.spec_from_dict(doc).seeds == (3, 4)
+
+
+def test_every_error_of_a_spec_is_in_one_message_on_one_line():
+    message = _message(drive__trip_s="x", drive__gap_s=-1, faults=[{"kind": "nosuch"}],
+                       scoring__alpha=2)
+    for part in ("drive.trip_s: Input should be a valid number, was 'x'",
+                 "drive.gap_s: Input should be greater than or equal to 0, was -1",
+                 "faults[0].kind: unknown fault kind 'nosuch'; expected 'bearing_play',",
+                 "faults[0]: needs 'targets'",
+                 "scoring.alpha: Input should be less than 1, was 2"):
+        assert part in message
+    assert "\n" not in message and message.count("campaign spec:") == 1
+    with pytest.raises(ConfigError, match=re.escape("top level: needs 'campaign'")):
+        sp.spec_from_dict({})
+    with pytest.raises(ConfigError, match=re.escape("campaign: needs 'name'; campaign: needs "
+                                                    "'kind'")):
+        sp.spec_from_dict({"campaign": {}})
+
+
+def test_paper_tables_are_checked_against_table2():
+    doc = {"campaign": {"name": "p", "kind": "paper"}, "paper": {"cases": [["turn-15m", 11]]}}
+    with pytest.raises(ConfigError, match=re.escape("paper.cases: not in Table 2: "
+                                                    "[['turn-15m', 11.0]]")):
+        sp.spec_from_dict(doc)
+    doc["paper"] = {"paper_literal_tyres": 1}
+    with pytest.raises(ConfigError, match="paper.paper_literal_tyres: Input should be a valid "
+                                          "boolean, was 1"):
+        sp.spec_from_dict(doc)
+
+
+def test_road_classes_are_the_simulators():
+    from typing import get_args
+
+    from articulation.simulator.road import ROAD_CLASS_GD_N0_M3
+
+    assert get_args(sp._RoadClass) == tuple(ROAD_CLASS_GD_N0_M3)
+    assert [sp.DriveSpec(road_class=c).road_class for c in ROAD_CLASS_GD_N0_M3] == list(
+        ROAD_CLASS_GD_N0_M3)
+
+
+def test_int_severities_stay_ints_in_labels_and_keys():
+    s = _spec(faults=[{"kind": "valve_stuck_open", "targets": ["valve_left"],
+                       "severities": [1, 1.0], "onsets_s": [10]}])
+    faulty = [c for c in sp.expand_cases(s) if not c.nominal]
+    assert [c.severity_label for c in faulty] == ["1", "1", "1.0", "1.0"]
+    assert len({sp.case_key(c) for c in faulty}) == 4
+
+
+def test_a_stored_case_with_an_unknown_key_is_refused():
+    d = sp.expand_cases(_spec())[0].to_dict()
+    d["drive"]["bogus"] = 1
+    with pytest.raises(ConfigError, match=r"not a stored campaign case \(bogus: unknown key"):
+        sp.case_from_dict(d)
+
+
+def test_the_json_schema_forbids_unknown_keys_in_every_table():
+    schema = sp.SpecDocument.model_json_schema()
+    assert schema["additionalProperties"] is False
+    assert all(d.get("additionalProperties") is False for d in schema["$defs"].values()
+               if d.get("type") == "object")
+    assert schema["$defs"]["DriveSpec"]["properties"]["trip_s"]["minimum"] == 60
 
 
 def test_monitor_overrides_apply_together():
