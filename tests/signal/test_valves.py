@@ -29,6 +29,8 @@ from articulation.signal.valves import (
     ValveDiagnosticsParams,
     ValveMonitor,
     ValveState,
+    kernel,
+    slots,
 )
 from articulation.simulator import manoeuvres as mv
 from articulation.simulator import parameters as sp
@@ -214,7 +216,7 @@ def test_default_parameters_are_the_vehicle_models():
         assert mine == theirs
     geo = DamperGeometry.from_mounts(m)
     vec = p.as_vector()
-    assert (vec[vd._P_A], vec[vd._P_B], vec[vd._P_BETA0]) == (
+    assert (vec[slots._P_A], vec[slots._P_B], vec[slots._P_BETA0]) == (
         geo.front_radius_m, geo.rear_radius_m, geo.beta0_rad)
     # the simulator's kernel vector carries the same derived geometry
     kv = sp.kernel_vector(model)
@@ -246,8 +248,8 @@ def test_the_compiled_valve_law_is_the_plants(dp_bar, p_set_bar, floor):
     # and the diagnosis inverts it: the override of a regulating valve gives back its opening
     if p_set < dp < p_set + h.regulation_range_pa and floor == 0.0:
         flow = compiled * h.discharge_coefficient * math.sqrt(2 * dp / h.oil_density_kgpm3)
-        u = vd._override(dp, flow, h.discharge_coefficient, h.oil_density_kgpm3,
-                         h.orifice_area_min_m2, h.orifice_area_max_m2, h.regulation_range_pa)
+        u = kernel._override(dp, flow, h.discharge_coefficient, h.oil_density_kgpm3,
+                             h.orifice_area_min_m2, h.orifice_area_max_m2, h.regulation_range_pa)
         assert u == pytest.approx(dp - p_set, rel=1e-9, abs=1e-3)
 
 
@@ -425,9 +427,9 @@ def test_external_rate_source():
 
 def test_state_codes_match_the_kernel():
     assert [int(s) for s in ValveState] == list(range(7))
-    assert (vd._OPEN, vd._CLOSED, vd._SLUGGISH, vd._DRIFT) == tuple(FAULT_STATES)
-    assert (vd._UNKNOWN, vd._OK, vd._NOT_OBS) == (ValveState.UNKNOWN, ValveState.OK,
-                                                  ValveState.NOT_OBSERVABLE)
+    assert (slots._OPEN, slots._CLOSED, slots._SLUGGISH, slots._DRIFT) == tuple(FAULT_STATES)
+    assert (slots._UNKNOWN, slots._OK, slots._NOT_OBS) == (ValveState.UNKNOWN, ValveState.OK,
+                                                           ValveState.NOT_OBSERVABLE)
 
 
 def test_swapped_chamber_channels_are_not_a_valve_fault():

@@ -1,0 +1,259 @@
+"""The streaming valve monitor: input buffering, the kernel call, queries and the checkpoint.
+
+:class:`ValveMonitor` takes channel blocks cut anywhere, processes every pressure sample that
+all streams have covered in one :func:`.kernel._run` call, and carries the kernel's state (the
+layout of :mod:`.slots`) and the unprocessed samples (:class:`.pending._Pending`) between
+calls; both are its checkpoint (version 1). :func:`diagnose_valves` is the one-call form.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict
+
+import numpy as np
+
+from articulation.batches import Batch, Block, grid_range
+from articulation.errors import DataError
+from articulation.layout import (
+    ANGLE_PRIMARY_ID,
+    IMU_UNITS,
+    imu_channel_id,
+    pressure_channel_id,
+    setpoint_channel_id,
+)
+from articulation.signal.valves.kernel import _run
+from articulation.signal.valves.output import SIDES, ValveDiagnostics, _empty_output
+from articulation.signal.valves.params import ValveDiagnosticsParams
+from articulation.signal.valves.pending import _Pending
+from articulation.signal.valves.slots import (
+    _G_EMERG,
+    _G_HELD,
+    _N_OUT_G,
+    _N_OUT_V,
+    N_STATE,
+    _initial_state,
+)
+
+#: Block key of an externally supplied articulation rate (rad/s) in :meth:`ValveMonitor.process`.
+EXTERNAL_RATE_KEY = "rate.external"
+
+# chamber 1 and 2 of the left damper, then of the right: the rows of the kernel's chunk
+_PRESSURES = tuple(pressure_channel_id(side, k) for side in SIDES for k in (1, 2))
+_SETPOINTS = tuple(setpoint_channel_id(side) for side in SIDES)
+_GYROS = tuple(imu_channel_id(unit, "gyro_z") for unit in IMU_UNITS)
+_ANGLE = ANGLE_PRIMARY_ID
+
+
+class ValveMonitor:
+    """Streaming valve diagnostics for one vehicle (see the package docstring).
+
+    Feed regular channel blocks (``articulation.batches.Block`` with ``k0`` set, as in a
+    validated :class:`~articulation.batches.Batch`) with :meth:`process`, or whole batches with
+    :meth:`process_batch`. Channels used: ``pressure.<side>.chamber<1|2>`` (Pa, absolute),
+    ``valve.<side>.setpoint`` (Pa), ``imu.front.gyro_z`` and ``imu.rear.gyro_z`` (rad/s;
+    or ``rate.external`` with ``rate_source="external"``) and ``angle.primary`` (rad, with
+    ``use_angle``). Samples are processed once every stream has covered their time; the rest is
+    buffered, so outputs do not depend on how the streams were cut.
+
+    Parameters
+    ----------
+    params : ValveDiagnosticsParams, optional
+    """
+
+    def __init__(self, params: ValveDiagnosticsParams | None = None):
+        self.params = params or ValveDiagnosticsParams()
+        self._P = self.params.as_vector()
+        self._reset()
+
+    def _reset(self) -> None:
+        self._state = _initial_state()
+        self._next_n = -1  # next pressure grid index to process
+        self._pending = {name: _Pending() for name in self._required()}
+        self._gyro_diff = _Pending()
+
+    def _required(self) -> tuple[str, ...]:
+        p = self.params
+        names = _PRESSURES + _SETPOINTS
+        names += _GYROS if p.rate_source == "gyro" else (EXTERNAL_RATE_KEY,)
+        if p.use_angle:
+            names += (_ANGLE,)
+        return names
+
+    def _rate_of(self, name: str) -> int:
+        p = self.params
+        if name in _PRESSURES:
+            return p.pressure_rate_hz
+        if name in _SETPOINTS:
+            return p.setpoint_rate_hz
+        if name in _GYROS:
+            return p.gyro_rate_hz
+        if name == EXTERNAL_RATE_KEY:
+            return p.external_rate_hz
+        return p.angle_rate_hz
+
+    # -- input --------------------------------------------------------------------------------
+
+    def process_batch(self, batch: Batch, external_rate: Block | None = None) -> ValveDiagnostics:
+        """Process a validated batch (:func:`articulation.batches.validate`).
+
+        A channel the diagnostics need but the batch lacks is taken as missing (invalid) over
+        the batch's interval, so a silent sensor never stalls the monitor.
+
+        Parameters
+        ----------
+        batch : Batch
+        external_rate : Block, optional
+            The external articulation rate (rad/s) on its grid at ``external_rate_hz``, when
+            ``rate_source="external"``; missing means invalid over the batch.
+        """
+        blocks = {}
+        for name in self._required():
+            src = external_rate if name == EXTERNAL_RATE_KEY else batch.blocks.get(name)
+            if src is None or src.k0 < 0:
+                k0, k1 = grid_range(batch.t_start_s, batch.t_end_s, self._rate_of(name))
+                src = Block(np.zeros(k1 - k0), np.zeros(k1 - k0, dtype=bool), k0)
+            blocks[name] = src
+        return self.process(blocks)
+
+    def process(self, blocks: Mapping[str, Block]) -> ValveDiagnostics:
+        """Append blocks (channel id -> Block with ``k0``) and process every ready sample.
+
+        Raises
+        ------
+        DataError
+            For a gap or an overlap in a stream, or a block without its grid index.
+        """
+        for name, block in blocks.items():
+            if name not in self._pending:
+                continue  # channels the diagnostics do not use
+            self._pending[name].append(name, block)
+        if self.params.rate_source == "gyro":
+            self._pair_gyros()
+        return self._advance()
+
+    def _pair_gyros(self) -> None:
+        front, rear = (self._pending[g] for g in _GYROS)
+        if front.k0 < 0 or rear.k0 < 0:
+            return
+        start = max(front.k0, rear.k0)
+        front.drop_before(start)
+        rear.drop_before(start)
+        n = min(front.values.size, rear.values.size)
+        if n == 0:
+            return
+        diff = Block(front.values[:n] - rear.values[:n], front.valid[:n] & rear.valid[:n],
+                     start if self._gyro_diff.k0 < 0 else self._gyro_diff.end)
+        if self._gyro_diff.k0 >= 0 and start != self._gyro_diff.end:
+            raise DataError("gyro streams lost their alignment")
+        self._gyro_diff.append("gyro difference", diff)
+        front.drop_before(start + n)
+        rear.drop_before(start + n)
+
+    def _aux(self) -> list[tuple[_Pending, int]]:
+        p = self.params
+        rate = (self._gyro_diff, p.gyro_rate_hz) if p.rate_source == "gyro" else (
+            self._pending[EXTERNAL_RATE_KEY], p.external_rate_hz)
+        aux = [(self._pending[_SETPOINTS[0]], p.setpoint_rate_hz),
+               (self._pending[_SETPOINTS[1]], p.setpoint_rate_hz), rate]
+        if p.use_angle:
+            aux.append((self._pending[_ANGLE], p.angle_rate_hz))
+        return aux
+
+    def _advance(self) -> ValveDiagnostics:
+        p = self.params
+        fp = p.pressure_rate_hz
+        pres = [self._pending[c] for c in _PRESSURES]
+        if any(x.k0 < 0 for x in pres):
+            return _empty_output()
+        start = max(x.k0 for x in pres) if self._next_n < 0 else self._next_n
+        for x in pres:
+            x.drop_before(start)
+        if any(x.k0 != start for x in pres):  # a chamber channel starts later: wait for it
+            return _empty_output()
+        end = min(x.end for x in pres)
+        aux = self._aux()
+        for stream, fa in aux:
+            if stream.k0 < 0:
+                return _empty_output()
+            end = min(end, (stream.end * fp - 1) // fa + 1)  # last n with floor(n fa/fp) < end
+        if end <= start:
+            return _empty_output()
+        st = self._state
+        for (stream, _), slot in zip(aux, _G_HELD, strict=False):
+            if st[slot + 2] < 0:
+                st[slot + 2] = stream.k0  # first block of that stream: nothing held before it
+            stream.drop_before(int(st[slot + 2]))
+        count = end - start
+        max_rows = count // p.output_every + 2
+        out_t = np.empty(max_rows)
+        out_v = np.empty((max_rows, 2, _N_OUT_V))
+        out_g = np.empty((max_rows, _N_OUT_G))
+        chunk = np.stack([x.values[:count] for x in pres])  # rows in the order of .slots._PR_*
+        chunk_ok = np.stack([x.valid[:count] for x in pres])
+        held = tuple((stream.values, stream.valid, stream.k0) for stream, _ in aux)
+        if not p.use_angle:
+            held += ((np.zeros(0), np.zeros(0, dtype=bool), 0),)  # never read without the angle
+        rows = _run(st, self._P, start, chunk, chunk_ok, held, out_t, out_v, out_g)
+        for x in pres:
+            x.drop_before(end)
+        for (stream, _), slot in zip(aux, _G_HELD, strict=False):
+            stream.drop_before(int(st[slot + 2]))
+        self._next_n = end
+        for x in (*pres, *(stream for stream, _ in aux)):
+            x.own()  # leftovers must not alias the caller's arrays
+        return ValveDiagnostics.from_kernel(out_t[:rows], out_v[:rows], out_g[:rows])
+
+    # -- queries ------------------------------------------------------------------------------
+
+    @property
+    def emergency(self) -> bool:
+        """Joint-malfunction emergency state at the last output row (spec 11.1)."""
+        return bool(self._state[_G_EMERG] > 0.0)
+
+    @property
+    def processed_until_s(self) -> float:
+        """Time up to which pressure samples have been processed, s (-inf before any)."""
+        return -math.inf if self._next_n < 0 else self._next_n / self.params.pressure_rate_hz
+
+    # -- checkpoint ---------------------------------------------------------------------------
+
+    def state_dict(self) -> dict:
+        """Plain data (numbers, lists, numpy arrays) restoring this monitor exactly."""
+        return {"version": 1, "params": asdict(self.params), "state": self._state.copy(),
+                "next_n": int(self._next_n),
+                "pending": {k: v.to_dict() for k, v in self._pending.items()},
+                "gyro_diff": self._gyro_diff.to_dict()}
+
+    def load_state_dict(self, d: Mapping) -> None:
+        """Restore a :meth:`state_dict`; its parameters must equal this monitor's."""
+        if d.get("version") != 1:
+            raise DataError(f"valve monitor checkpoint version must be 1, was {d.get('version')!r}")
+        if dict(d["params"]) != asdict(self.params):
+            raise DataError("valve monitor checkpoint was made with other parameters")
+        state = np.asarray(d["state"], dtype=float)
+        if state.shape != (N_STATE,):
+            raise DataError(f"valve monitor checkpoint state must have shape ({N_STATE},), "
+                            f"was {state.shape}")
+        if set(d["pending"]) != set(self._required()):
+            raise DataError("valve monitor checkpoint streams differ from this configuration")
+        self._state = state.copy()
+        self._next_n = int(d["next_n"])
+        self._pending = {k: _Pending.from_dict(v) for k, v in d["pending"].items()}
+        self._gyro_diff = _Pending.from_dict(d["gyro_diff"])
+
+    @classmethod
+    def from_state_dict(cls, d: Mapping) -> ValveMonitor:
+        """A monitor restored from :meth:`state_dict` (parameters taken from the checkpoint)."""
+        params = dict(d["params"])
+        mon = cls(ValveDiagnosticsParams(**params))
+        mon.load_state_dict(d)
+        return mon
+
+
+def diagnose_valves(blocks: Mapping[str, Block], params: ValveDiagnosticsParams | None = None
+                    ) -> ValveDiagnostics:
+    """Valve diagnostics of whole streams in one call (a fresh :class:`ValveMonitor`)."""
+    return ValveMonitor(params).process(blocks)
+
