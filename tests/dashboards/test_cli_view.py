@@ -55,5 +55,10 @@ def test_view_of_a_simulated_run_saves_recording_and_blueprint(tmp_path, capsys)
 ])
 def test_view_bad_input_names_the_problem(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert main(argv) == 2
-    assert message in capsys.readouterr().err
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # refused while parsing (argparse exits with status 2)
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err

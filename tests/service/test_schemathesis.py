@@ -266,6 +266,10 @@ def test_alarm_commands_statefully(api_schema, served):
                 satisfy_rules(case, app)
 
         def get_call_kwargs(self, case):
+            meta = case.meta
+            if (meta is not None and meta.generation.mode.is_negative
+                    and meta.is_negative_at(ParameterLocation.HEADER)):
+                return {}  # a mutated or missing header goes out as it is (as stateless)
             return {"headers": tok.h("maintain")}
 
         def after_call(self, response, case):
