@@ -20,7 +20,7 @@ import logging
 from contextlib import asynccontextmanager
 
 import pydantic
-from fastapi import FastAPI, Request
+from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
@@ -30,7 +30,7 @@ from articulation.errors import ArticulationError
 from articulation.layout import Layout, default_layout
 from articulation.service.bridge import NullBridge, RerunBridge
 from articulation.service.config import Settings, load_settings
-from articulation.service.deps import ServiceCounters
+from articulation.service.deps import ServiceCounters, refuse_unknown_query
 from articulation.service.fleet import Fleet
 from articulation.service.problems import http_status_of
 from articulation.service.responses import error_response
@@ -395,6 +395,7 @@ def create_app(
         lifespan=lifespan,
         docs_url=None,  # served by _install_docs, without a CDN
         redoc_url=None,
+        dependencies=[Depends(refuse_unknown_query)],
     )
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(BodyDeadline, timeout_s=settings.body_timeout_s)
@@ -403,5 +404,5 @@ def create_app(
     for module in (system, vehicles, ingest, health, alarms):
         app.include_router(module.router)
     _install_docs(app)
-    app.openapi = _openapi_with_batch_schema(app, layout)
+    app.openapi = _openapi_with_batch_schema(app, layout)  # type: ignore[method-assign]  # FastAPI's way
     return app

@@ -16,6 +16,7 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.requests import HTTPConnection
 
 from articulation.batches import VEHICLE_ID_PATTERN
+from articulation.errors import DataError
 from articulation.service.auth import Principal, authenticate, require_ingest, require_role
 from articulation.service.config import Settings
 from articulation.service.fleet import Fleet
@@ -35,6 +36,7 @@ __all__ = [
     "StatusReaderPrincipal",
     "StoreDep",
     "VehicleIdPath",
+    "refuse_unknown_query",
 ]
 
 ALARM_ID_PATTERN = r"^[A-Za-z0-9_.:-]{1,128}$"
@@ -122,3 +124,33 @@ ReaderPrincipal = Annotated[Principal, Depends(reader)]
 MaintainerPrincipal = Annotated[Principal, Depends(maintainer)]
 IngestPrincipal = Annotated[Principal, Depends(ingester)]
 StatusReaderPrincipal = Annotated[Principal, Depends(status_reader)]
+
+
+def _query_names(dependant) -> set[str]:
+    """The query parameters a route declares, its sub-dependencies' included."""
+    names = {f.alias for f in dependant.query_params}
+    for sub in dependant.dependencies:
+        names |= _query_names(sub)
+    return names
+
+
+async def refuse_unknown_query(conn: HTTPConnection) -> None:
+    """App-wide dependency: a query parameter the route does not declare is a 422 naming it.
+
+    FastAPI ignores unknown query parameters, so a misspelt ``?limt=10`` would silently mean
+    the default; request bodies forbid unknown fields, and so do queries.
+    """
+    if not conn.query_params:
+        return
+    route = conn.scope.get("route")
+    dependant = getattr(route, "dependant", None)
+    if dependant is None:
+        return
+    known = getattr(route, "_articulation_query_names", None)
+    if known is None:  # computed once per route, kept on the route itself
+        known = frozenset(_query_names(dependant))
+        route._articulation_query_names = known
+    unknown = sorted(set(conn.query_params) - known)
+    if unknown:
+        allowed = ", ".join(sorted(known)) or "none"
+        raise DataError(f"unknown query parameter {unknown[0]!r} (this route takes: {allowed})")

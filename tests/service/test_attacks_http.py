@@ -377,3 +377,19 @@ def test_a_defect_is_a_json_500_logged_once_and_not_re_raised(tmp_path, caplog):
     tracebacks = [rec for rec in caplog.records if rec.exc_info and rec.levelname == "ERROR"]
     assert len(tracebacks) == 1 and "a defect in the monitor" in str(tracebacks[0].exc_info[1])
     assert "internal_error" in str(stats)
+
+
+# -- unknown query parameters -------------------------------------------------------------------
+
+def test_an_unknown_query_parameter_is_a_422_naming_it(guarded):
+    """A misspelt ``?limt=`` must not silently mean the default (FastAPI ignores unknown query
+    parameters; the service refuses them, as it refuses unknown body fields)."""
+    base, _, tok = guarded
+    with httpx.Client(base_url=base, timeout=30) as c:
+        r = c.get("/v1/vehicles/bus-1/alarms/journal?limt=3", headers=tok.h("read"))
+        assert r.status_code == 422, r.text
+        assert "'limt'" in r.json()["detail"] and "limit" in r.json()["detail"], r.text
+        r = c.get("/v1/vehicles/bus-1/alarms/journal?limit=3", headers=tok.h("read"))
+        assert r.status_code == 200, r.text
+        r = c.get("/healthz?x=1")
+        assert r.status_code == 422 and "takes: none" in r.json()["detail"], r.text
