@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench lint reproduce golden golden-check clean
+.PHONY: run test test-fast bench lint reproduce golden golden-check clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -18,12 +18,19 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# The inner loop, about 2 minutes on 2 cores: the suite without the tests marked slow (servers
+# in subprocesses, browsers, campaigns, long simulated drives). `make test` runs them all.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
+
 bench: $(STAMP)
 	for f in bench/bench_*.py; do $(BIN)/python $$f || exit 1; done
 
+# ruff; the arrows of docs/architecture.md; the library's types (mypy, [tool.mypy] in pyproject)
 lint: $(STAMP)
 	$(BIN)/ruff check articulation tests bench tools
 	$(BIN)/lint-imports importlinter.toml
+	$(BIN)/mypy
 
 # Behaviour pinning for refactorings (tools/golden.py): write once before, check after.
 golden: $(STAMP)

@@ -9,6 +9,11 @@ channel carries explicit timestamps inside the interval. A block may mark sample
 
 Encodings: a JSON-ready dict (:meth:`Batch.to_dict` / :func:`batch_from_dict`) and Apache Arrow
 IPC (:func:`batch_to_arrow` / :func:`batch_from_arrow`), the binary form for throughput.
+
+This module owns the contract's rules, and the other layers call them instead of restating
+them: the vehicle id (:func:`is_vehicle_id`), the sequence number's range (:func:`is_seq`),
+the grid (:func:`grid_range`) and when one batch continues another (:func:`runs_backwards`,
+:func:`leaves_gap`, with :data:`TIME_TOLERANCE_S`).
 """
 
 from __future__ import annotations
@@ -19,12 +24,16 @@ import re
 import struct
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
 from articulation.errors import DataError, SizeLimitError
 from articulation.layout import Layout, default_layout
 
+#: A vehicle id, as JSON Schema states it (the service publishes it in its OpenAPI document).
+#: Check a value with :func:`is_vehicle_id`: Python's ``re.match`` lets ``$`` match before a
+#: final newline, which JSON Schema's regex (and pydantic's) does not.
 VEHICLE_ID_PATTERN = r"^[A-Za-z0-9_-]{1,32}$"
 _VEHICLE_ID = re.compile(VEHICLE_ID_PATTERN)
 MAX_BATCH_DURATION_S = 600.0
@@ -36,14 +45,48 @@ MAX_BATCH_CHANNELS = 1000
 MAX_SEQ = 2**53 - 1
 #: Default bound on what an Arrow body may decode to, bytes (buffers after decompression).
 MAX_DECODED_BYTES = 64 * 2**20
-_SEQ_TEXT = re.compile(r"^(0|[1-9][0-9]{0,15})$")
-_EPS = 1e-9
+_SEQ_TEXT = re.compile(r"0|[1-9][0-9]{0,15}")  # used with fullmatch
+#: Two vehicle-clock times closer than this, s, are one instant: a batch starting within it of
+#: the last one's end continues it (no gap, not backwards), an event stamped within it before
+#: a batch's end belongs to the next batch. It absorbs the rounding of times computed as
+#: ``k / rate_hz`` or as sums of batch lengths (a few ulps of a clock up to 10**6 s, where one
+#: ulp is 1.2e-10 s) and is far below the shortest sample period (4 kHz: 2.5e-4 s). Changing
+#: it moves samples between batches and alarms between windows: golden outputs change.
+TIME_TOLERANCE_S = 1e-9
+#: A time this fraction of a grid step (a sample period, a batch length) short of a grid point
+#: counts as on it (:func:`grid_range`): it absorbs the rounding of ``t * rate_hz`` for an edge
+#: meant to sit on the grid. A fraction of a step, not seconds; the same value as
+#: :data:`TIME_TOLERANCE_S` by history, and as pinned by the golden outputs.
+GRID_TOLERANCE = 1e-9
+
+
+def is_vehicle_id(value: object) -> bool:
+    """Whether ``value`` is a vehicle id: a str matching :data:`VEHICLE_ID_PATTERN` whole."""
+    return isinstance(value, str) and _VEHICLE_ID.fullmatch(value) is not None
+
+
+def is_seq(value: object) -> bool:
+    """Whether ``value`` is a sequence number: an integer (not a bool) in ``[0, MAX_SEQ]``."""
+    return (not isinstance(value, bool) and isinstance(value, (int, np.integer))
+            and 0 <= int(value) <= MAX_SEQ)
+
+
+def runs_backwards(t_end_s: float, t_start_s: float) -> bool:
+    """Whether a batch starting at ``t_start_s`` begins before ``t_end_s`` (s, the end of the
+    one before it) by more than :data:`TIME_TOLERANCE_S`: times would run backwards."""
+    return t_start_s < t_end_s - TIME_TOLERANCE_S
+
+
+def leaves_gap(t_end_s: float, t_start_s: float) -> bool:
+    """Whether a batch starting at ``t_start_s`` begins after ``t_end_s`` (s, the end of the
+    one before it) by more than :data:`TIME_TOLERANCE_S`: data are missing between them."""
+    return t_start_s > t_end_s + TIME_TOLERANCE_S
 
 
 def grid_range(t_start_s: float, t_end_s: float, rate_hz: float) -> tuple[int, int]:
     """Grid indices [k0, k1) of a channel at ``rate_hz`` (Hz) inside [t_start_s, t_end_s)."""
-    k0 = math.ceil(t_start_s * rate_hz - _EPS)
-    k1 = math.ceil(t_end_s * rate_hz - _EPS)
+    k0 = math.ceil(t_start_s * rate_hz - GRID_TOLERANCE)
+    k1 = math.ceil(t_end_s * rate_hz - GRID_TOLERANCE)
     return k0, k1
 
 
@@ -106,10 +149,10 @@ def validate(batch: Batch, layout: Layout) -> Batch:
     unknown channel, wrong length, non-finite value, timestamps outside the interval or not
     increasing, mask length, total size.
     """
-    if not isinstance(batch.vehicle_id, str) or not _VEHICLE_ID.match(batch.vehicle_id):
+    if not is_vehicle_id(batch.vehicle_id):
         raise DataError(f"vehicle_id must match {VEHICLE_ID_PATTERN}, was {batch.vehicle_id!r}")
     seq = batch.seq
-    if isinstance(seq, bool) or not isinstance(seq, (int, np.integer)) or not 0 <= seq <= MAX_SEQ:
+    if not is_seq(seq):
         raise DataError(f"seq must be an integer in [0, {MAX_SEQ}] (2**53 - 1), was {seq!r}")
     if len(batch.blocks) > MAX_BATCH_CHANNELS:
         raise DataError(f"a batch may carry at most {MAX_BATCH_CHANNELS} channels, carries "
@@ -143,13 +186,14 @@ def validate(batch: Batch, layout: Layout) -> Batch:
                 raise DataError(f"channel {cid!r}: valid must be {values.size} booleans, was "
                                 f"{valid.dtype} of shape {valid.shape}")
         if ch.is_event:
-            if values.size and (values[0] < t0 - _EPS or values[-1] >= t1 - _EPS):
+            if values.size and (values[0] < t0 - TIME_TOLERANCE_S
+                                or values[-1] >= t1 - TIME_TOLERANCE_S):
                 raise DataError(f"channel {cid!r}: event times must lie in [{t0}, {t1})")
             if np.any(np.diff(values) <= 0):
                 raise DataError(f"channel {cid!r}: event times must be increasing")
             out[cid] = Block(values, valid, -1)
             continue
-        k0, k1 = grid_range(t0, t1, ch.rate_hz)
+        k0, k1 = grid_range(t0, t1, cast(float, ch.rate_hz))  # a sampled channel
         if values.size != k1 - k0:
             raise DataError(f"channel {cid!r}: expected {k1 - k0} samples at {ch.rate_hz:g} Hz "
                             f"in [{t0}, {t1}), got {values.size}")
@@ -235,7 +279,7 @@ def batch_from_arrow(data: bytes, layout: Layout | None = None, *,
         for key in ("vehicle_id", "seq", "t_start_s", "t_end_s"):
             if key not in meta:
                 raise DataError(f"Arrow batch metadata {key!r} is missing")
-        if not _SEQ_TEXT.match(meta["seq"]):
+        if not _SEQ_TEXT.fullmatch(meta["seq"]):
             raise DataError(f"Arrow batch metadata 'seq' must be a decimal integer in [0, "
                             f"{MAX_SEQ}], was {meta['seq'][:40]!r}")
         seq = int(meta["seq"])
@@ -418,7 +462,7 @@ def concatenate(batches: Iterable[Batch], layout: Layout | None = None) -> Batch
         raise DataError("nothing to concatenate")
     layout = layout or default_layout()
     for a, b in zip(batches, batches[1:], strict=False):
-        if abs(b.t_start_s - a.t_end_s) > _EPS:
+        if runs_backwards(a.t_end_s, b.t_start_s) or leaves_gap(a.t_end_s, b.t_start_s):
             raise DataError(f"batches {a.seq} and {b.seq} do not tile: {a.t_end_s} != "
                             f"{b.t_start_s}")
     ids = []

@@ -273,7 +273,9 @@ def _emit(args, report: dict) -> None:
     if args.json:
         from articulation.jsondata import json_ready
 
-        print(json.dumps(json_ready(report), allow_nan=False, default=str))
+        # null, the documented contract: an amplitude ratio inf (the end stop was reached) and
+        # an unknown figure both read null; "oscillation" tells the two apart
+        print(json.dumps(json_ready(report, nonfinite="null"), allow_nan=False, default=str))
     else:
         _print_table(report)
 
@@ -346,9 +348,15 @@ def _serve_bridge(args: argparse.Namespace, settings):
     if not (args.rerun_save or args.rerun_connect or args.rerun_serve):
         return None
     os.environ.setdefault("CI", "1")  # Rerun's analytics off (research notes 1.9)
-    from articulation.dashboards.live import GrpcViewer, RerunLive, RrdDirectory, ServeWebViewer
+    from articulation.dashboards.live import (
+        GrpcViewer,
+        RerunLive,
+        RrdDirectory,
+        ServeWebViewer,
+        SinkSpec,
+    )
 
-    sinks = []
+    sinks: list[SinkSpec] = []
     if args.rerun_save:
         sinks.append(RrdDirectory(args.rerun_save))
     if args.rerun_connect:
@@ -445,7 +453,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
     if args.teach_in_windows is not None and args.teach_in_windows < 2:
         raise ConfigError(f"--teach-in-windows must be >= 2, was {args.teach_in_windows}")
-    sinks = []
+    sinks: list[dl.SinkSpec] = []
     if args.save:
         sinks.append(dl.RrdDirectory(args.save))
     if args.connect:

@@ -435,14 +435,14 @@ class Layout:
             if len(comp.sides) != 2:
                 raise ParameterError(f"member {comp.id!r} must have two sides, has {comp.sides}")
             for axis in comp.axes:
-                found = {}
+                found: dict[str | None, Channel] = {}
                 for ch in self.channels:
                     if ch.member == comp.id and ch.axis == axis and ch.kind == "acceleration":
                         found[ch.side] = ch
                 if set(found) != set(comp.sides):
                     raise ParameterError(
                         f"member {comp.id!r} axis {axis!r} needs one acceleration channel per side "
-                        f"{comp.sides}, found sides {sorted(found)}"
+                        f"{comp.sides}, found sides {sorted(found, key=str)}"
                     )
                 a, b = comp.sides
                 pairs.append(ChannelPair(comp.id, axis, a, b, found[a], found[b]))

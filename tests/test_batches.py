@@ -15,6 +15,8 @@ from articulation.batches import (
     batch_to_arrow,
     concatenate,
     grid_range,
+    is_seq,
+    is_vehicle_id,
     validate,
 )
 from articulation.errors import DataError
@@ -93,6 +95,30 @@ def test_every_bad_input_class_is_named(mutate, message):
     mutate(d)
     with pytest.raises(DataError, match=message):
         batch_from_dict(d, LAYOUT)
+
+
+def test_a_trailing_newline_is_no_vehicle_id_and_no_seq_as_in_json_schema():
+    # Python's re lets "$" match before a final newline; pydantic (the JSON body, the path
+    # parameters) does not, and the rule must answer the same in every layer.
+    assert is_vehicle_id("bus-1") and not is_vehicle_id("bus-1\n") and not is_vehicle_id(7)
+    d = make_batch(0.5, 2.5).to_dict()
+    d["vehicle_id"] = "bus-1\n"
+    with pytest.raises(DataError, match="vehicle_id must match"):
+        batch_from_dict(d, LAYOUT)
+    import pyarrow as pa
+
+    table = pa.ipc.open_stream(batch_to_arrow(make_batch(0.5, 2.5, seq=7))).read_all()
+    sink = pa.BufferOutputStream()
+    table = table.replace_schema_metadata({**table.schema.metadata, b"seq": b"7\n"})
+    with pa.ipc.new_stream(sink, table.schema) as writer:
+        writer.write_table(table)
+    with pytest.raises(DataError, match="'seq' must be a decimal integer"):
+        batch_from_arrow(sink.getvalue().to_pybytes(), LAYOUT)
+
+
+def test_a_seq_is_an_integer_in_zero_to_max_seq():
+    assert is_seq(0) and is_seq(np.int64(5)) and is_seq(2**53 - 1)
+    assert not any(is_seq(v) for v in (-1, 2**53, True, 1.0, "1", None))
 
 
 def test_malformed_arrow_is_a_data_error():

@@ -19,6 +19,7 @@ def test_every_subcommand_has_help(sub, capsys):
     assert "usage: articulation " + sub in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_simulate_json_contract(tmp_path):
     out = tmp_path / "run.npz"
     proc = subprocess.run(

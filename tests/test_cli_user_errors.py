@@ -172,6 +172,7 @@ def test_a_port_in_use_is_one_line_before_anything_starts(tmp_path):
         assert_user_error(proc, f"--port {port} on 127.0.0.1 is in use")
 
 
+@pytest.mark.slow
 def test_serve_prints_its_address_once_started_and_answers_at_once(tmp_path):
     """Port 0: the banner names the port the system picked; the service answers right after
     the banner; the store files are private."""
@@ -210,6 +211,7 @@ ADMIN = [["token", "create", "--role", "read", "--name", "me"], ["token", "list"
          ["token", "revoke", "--name", "me"], ["vehicle", "add", "bus-1"], ["vehicle", "list"]]
 
 
+@pytest.mark.slow  # one CLI process per case
 @pytest.mark.parametrize("command", [["serve", "--port", "0"], *ADMIN],
                          ids=lambda c: " ".join(c[:2]))
 def test_a_data_dir_that_is_a_file(tmp_path, afile, command):
@@ -229,6 +231,7 @@ def _store(data: Path) -> None:
     Store(data / "articulation.sqlite3").close()
 
 
+@pytest.mark.slow  # one CLI process per case
 @pytest.mark.parametrize("command", [["serve", "--port", "0"], ADMIN[0], ADMIN[3]],
                          ids=lambda c: " ".join(c[:2]))
 def test_a_read_only_data_dir(tmp_path, command):
@@ -242,6 +245,7 @@ def test_a_read_only_data_dir(tmp_path, command):
     assert_user_error(proc, f"data directory {str(data)!r} is not writable")
 
 
+@pytest.mark.slow  # one CLI process per case
 @pytest.mark.parametrize("command", [["serve", "--port", "0"], ADMIN[0], ADMIN[1]],
                          ids=lambda c: " ".join(c[:2]))
 def test_a_read_only_database(tmp_path, command):
@@ -253,6 +257,7 @@ def test_a_read_only_database(tmp_path, command):
     assert_user_error(proc, f"{str(db)!r} is read-only")
 
 
+@pytest.mark.slow  # one CLI process per case
 @pytest.mark.parametrize("command", [["serve", "--port", "0"], ADMIN[1]],
                          ids=lambda c: " ".join(c[:2]))
 def test_a_file_that_is_not_a_database(tmp_path, command):
@@ -351,6 +356,7 @@ def test_a_directory_named_like_a_shipped_spec_does_not_shadow_it(tmp_path, monk
         spec_path("nosuch")
 
 
+@pytest.mark.slow  # one CLI process per case
 @pytest.mark.parametrize(("spec", "fragment"), [
     ("smoke/", "'smoke/' is a directory, not a TOML file"),
     ("detection", "'detection' is ambiguous: both a shipped spec and a file here"),
@@ -366,6 +372,7 @@ def test_campaign_spec_errors_are_one_line(tmp_path, spec, fragment):
 
 # -- tokens and vehicles are `articulation` subcommands ---------------------------------------
 
+@pytest.mark.slow
 def test_token_and_vehicle_are_subcommands_and_the_old_module_is_an_alias(tmp_path, capsys):
     from articulation.service.__main__ import main as alias_main
 
@@ -447,16 +454,18 @@ def test_no_help_text_names_an_issue_number():
 
 
 def test_help_imports_nothing_heavy():
-    """`articulation --help` must stay fast (issue 15: <= 0.3 s): no numpy, numba, FastAPI."""
+    """`articulation --help` must stay fast (issue 15: <= 0.3 s): no numpy, numba, FastAPI,
+    pydantic-settings (the service's settings, about 0.5 s)."""
     code = ("import sys\nfrom articulation.cli import main\n"
             "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
-            "print(sorted(m for m in ('numpy', 'numba', 'fastapi', 'uvicorn', 'sqlite3') "
-            "if m in sys.modules))")
+            "print(sorted(m for m in ('numpy', 'numba', 'fastapi', 'uvicorn', 'sqlite3', "
+            "'pydantic', 'pydantic_settings') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env=ENV, timeout=60, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"
 
 
+@pytest.mark.slow
 def test_vehicle_resync_from_the_command_line(tmp_path):
     """``articulation vehicle resync``: refused in one line while a service holds the data
     directory, recorded with the user's name once it has stopped."""

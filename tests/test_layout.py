@@ -170,6 +170,10 @@ def test_broken_catalogues_are_rejected():
         lay.Layout(base.components, (replace(ch, member="ghost"),), base.geometry)
     with pytest.raises(ParameterError, match="needs one acceleration channel per side"):
         lay.Layout(base.components, tuple(c for c in base.channels if c is not ch), base.geometry)
+    # a member's acceleration channel without a side: named, not a TypeError while sorting
+    sideless = tuple(replace(c, side=None) if c is ch else c for c in base.channels)
+    with pytest.raises(ParameterError, match=r"found sides \[None, 'rear'\]"):
+        lay.Layout(base.components, sideless, base.geometry)
     with pytest.raises(ParameterError, match="c1_m"):
         JointGeometry(c1_m=-1.0)
     assert math.isclose(JointGeometry().mounts.rear_mount_spacing_m, 1.857)

@@ -5,6 +5,7 @@ The manifest and the code version of the records are in :mod:`articulation.campa
 
 from __future__ import annotations
 
+import argparse
 import signal
 import sys
 
@@ -14,7 +15,7 @@ from articulation.errors import ParameterError
 __all__ = ["cmd_report", "cmd_run"]
 
 
-def cmd_run(args) -> int:
+def cmd_run(args: argparse.Namespace) -> int:
     """``articulation campaign run SPEC --out DIR [--workers N] [--scheduler ADDRESS]``."""
     if args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, was {args.workers}")
@@ -31,7 +32,7 @@ def cmd_run(args) -> int:
     return 1 if out["errors"] else 0
 
 
-def cmd_report(args) -> int:
+def cmd_report(args: argparse.Namespace) -> int:
     """``articulation campaign report DIR``: re-render the outputs from the stored records."""
     render_outputs(args.dir)
     print(f"wrote {args.dir}/report.html, summary.json, cases.csv, manifest.json")

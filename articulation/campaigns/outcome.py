@@ -41,17 +41,20 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
+from typing import Any, cast
 
 import numpy as np
 
 from articulation import checkpoint
-from articulation.batches import Batch, Block
+from articulation.batches import TIME_TOLERANCE_S, Batch, Block
 from articulation.errors import DataError, DimensionError, ParameterError
 from articulation.jsondata import json_ready
 from articulation.layout import default_layout
 from articulation.simulator.faults import Fault, FaultKind
 from articulation.simulator.joint_mechanics import (
     MEMBER_IDS,
+    WearLimits,
     default_member_parameters,
     wear_quantity,
 )
@@ -395,7 +398,8 @@ def _route(drive, model, speed_kmh, trip_s: float, rng: np.random.Generator):
         r = routes.city_route(trip_s, rng, drive.speed_band_kmh, model)
         return r.steer, r.speed
     v = kmh_to_mps(speed_kmh)
-    legs, t = [], 0.0
+    legs: list[routes.Leg] = []
+    t = 0.0
     while trip_s - t > 30.0:
         hold = float(rng.uniform(8.0, 15.0))
         side = "left" if rng.random() < 0.5 else "right"
@@ -432,7 +436,8 @@ class _Drive:
         self.next_snapshot = t0_monitor_s + SNAPSHOT_S
         self.distance_m = [0.0]
         self.distance_t = [0.0]
-        self.on_update = None  # optional hook per monitor update (recordings)
+        #: optional hook per monitor update (recordings)
+        self.on_update: Callable[[Any], object] | None = None
 
     def monitor_time(self, j: int) -> float:
         d = self.case.drive
@@ -442,7 +447,7 @@ class _Drive:
         """Case (driving) time of a monitor time, s; parked gaps removed."""
         best = self.trip_offsets[0]
         for tau, off in self.trip_offsets:
-            if off <= t_monitor_s + 1e-9:
+            if off <= t_monitor_s + TIME_TOLERANCE_S:
                 best = (tau, off)
         tau, off = best
         return tau + min(max(t_monitor_s - off, 0.0), self.case.drive.trip_s)
@@ -470,7 +475,7 @@ class _Drive:
                 self.on_update(u)
             if on_trip is not None:
                 updates.append(u)
-            while u.t_end_s >= self.next_snapshot - 1e-9:
+            while u.t_end_s >= self.next_snapshot - TIME_TOLERANCE_S:
                 self._snapshot(self.to_case_time(u.t_end_s))
                 self.next_snapshot += SNAPSHOT_S
         truth = streams.truth
@@ -577,15 +582,15 @@ def _eol_s(fault: Fault | None) -> float | None:
     """Case time at which a growing member fault reaches its stop wear limit, s (analytic)."""
     if fault is None or not fault.kind.is_mechanical or fault.wear_rate_per_s <= 0:
         return None
-    params = default_member_parameters(fault.target)
-    stop = params.wear_limits.stop
-    q0 = float(wear_quantity(params, fault.severity))
+    params = default_member_parameters(cast(str, fault.target))
+    stop = cast(WearLimits, params.wear_limits).stop  # a member's defaults have limits
+    q0 = float(wear_quantity(params, cast(float, fault.severity)))
     if q0 >= stop:
         return fault.onset_s
     # wear quantity is affine in the severity for every member kind below the crack onset and
     # beyond it; solve on a fine grid of the severity path to stay exact for both pieces
-    t = fault.onset_s + np.linspace(0.0, (fault.cap - fault.severity) / fault.wear_rate_per_s,
-                                    20001)
+    t = fault.onset_s + np.linspace(
+        0.0, (fault.cap - cast(float, fault.severity)) / fault.wear_rate_per_s, 20001)
     q = wear_quantity(params, fault.severity_at(t))
     hit = np.flatnonzero(q >= stop)
     return float(t[hit[0]]) if hit.size else None
@@ -612,12 +617,14 @@ class _CaseCollector:
             "indicator", f"{m}.displacement_m") for m in MEMBER_IDS}
         names = set(self.disp_name.values())
         names |= {d["indicator"] for fms in modes.values() for d in fms.values()}
-        self.valid = {n: ([], []) for n in sorted(names)}  # (case t, value) of valid windows
+        # (case t, value) of valid windows
+        self.valid: dict[str, tuple[list, list]] = {n: ([], []) for n in sorted(names)}
         self.n_windows = dict.fromkeys(sorted(names), 0)
-        self.disp_err = {m: [] for m in MEMBER_IDS}  # relative errors on aligned windows
+        # relative errors on aligned windows
+        self.disp_err: dict[str, list] = {m: [] for m in MEMBER_IDS}
         self.angle_err: list[np.ndarray] = []
         self.angle_cover: list[np.ndarray] = []
-        self.trace_truth = {m: ([], []) for m in members}
+        self.trace_truth: dict[str, tuple[list, list]] = {m: ([], []) for m in members}
         self.onset_trace: dict = {}
 
     def _indicator_windows(self, updates, offset: float) -> dict[str, tuple]:
@@ -805,7 +812,9 @@ def run_case(case, commissioning: dict | None) -> dict:
 
         row = paper.run_case(paper.CaseKey(case.load, case.manoeuvre, case.speed_kmh,
                                            case.strategy), case.paper_literal_tyres)
-        return json_ready(row)
+        # null as in table2.json: the amplitude ratio inf of a run that reached the end stop
+        # is written null (its oscillation "grows" says so)
+        return json_ready(row, nonfinite="null")
     from articulation.campaigns.spec import monitor_config
     from articulation.signal.monitor import VehicleMonitor
 
@@ -831,7 +840,7 @@ def run_case(case, commissioning: dict | None) -> dict:
            "eol_s": _eol_s(fault),
            "learnt": commissioning["learnt"],
            "alarms": [a for a in _annunciated(mon.alarms.journal.entries, drive.to_case_time)
-                      if a["t_monitor_s"] >= t0 - 1e-9],
+                      if a["t_monitor_s"] >= t0 - TIME_TOLERANCE_S],
            "kpis": _kpis(mon, t0, t_end),
            "snapshots": drive.snapshots,
            "odometer": {"t_s": drive.distance_t, "km": [d / 1000.0 for d in drive.distance_m]}}

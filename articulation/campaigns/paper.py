@@ -11,6 +11,7 @@ from concurrent.futures import ProcessPoolExecutor
 from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, TextIO
 
 from articulation.campaigns.progress import progress_bar
 from articulation.jsondata import json_ready
@@ -70,7 +71,7 @@ def all_cases() -> list[CaseKey]:
 
 
 def reproduce(out_dir: str | Path, workers: int = 2, paper_literal_tyres: bool = False,
-              progress_stream=None) -> dict:
+              progress_stream: TextIO | None = None) -> dict:
     """Run the whole matrix, write ``table2.json``, ``table2.md`` and the Fig. 7 bars.
 
     ``progress_stream`` (e.g. ``sys.stderr``) gets the cases done, the rate and the time left
@@ -93,8 +94,11 @@ def reproduce(out_dir: str | Path, workers: int = 2, paper_literal_tyres: bool =
         for row in results:  # in the matrix's order (pool.map), whatever the workers
             rows.append(row)
             prog.update()
-    summary = {"cases": rows, "findings": findings(rows)}
-    (out / "table2.json").write_text(json.dumps(json_ready(summary), indent=1, allow_nan=False))
+    summary: dict[str, Any] = {"cases": rows, "findings": findings(rows)}
+    # null: the D0 lane changes at 80 km/h reach the end stop, amplitude ratio inf (oscillation
+    # "grows"); a ratio of "none" is null too
+    doc = json_ready(summary, nonfinite="null")
+    (out / "table2.json").write_text(json.dumps(doc, indent=1, allow_nan=False))
     (out / "table2.md").write_text(markdown_table(rows, summary["findings"]))
     fig7_bars(rows, out / "fig7_mean_abs_slip")
     return summary
@@ -106,7 +110,7 @@ def findings(rows: list[dict]) -> dict:
         return next(r for r in rows if (r["load"], r["manoeuvre"], r["speed_kmh"],
                                         r["strategy"]) == (load, m, v, s))
 
-    out = {}
+    out: dict[str, Any] = {}
     for load in LOADS:
         in_paper = [r for r in rows if r["load"] == load and r["in_paper"]]
         out[f"{load}: all paper cases accomplished"] = all(r["accomplished"] for r in in_paper)
@@ -119,14 +123,14 @@ def findings(rows: list[dict]) -> dict:
         ranks = []
         for (m, v), strategies in TABLE2.items():
             masa = {s: get(load, m, float(v), s)["mean_abs_slip_angle_deg"] for s in strategies}
-            order = sorted(masa, key=masa.get)
+            order = sorted(masa, key=masa.__getitem__)
             ranks.append({"case": f"{m} {v} km/h", "alg_rank": order.index("alg") + 1,
                           "of": len(order), "alg_excess_over_best_pct": 100.0 * (
                               masa["alg"] / masa[order[0]] - 1.0)})
         out[f"{load}: algorithm MASA rank per case"] = ranks
-        for v in (60.0, 80.0):
-            r = get(load, "lane-change", v, "D0")
-            out[f"{load}: D0 lane change {v:g} km/h oscillation"] = r["oscillation"]
+        for speed in (60.0, 80.0):
+            r = get(load, "lane-change", speed, "D0")
+            out[f"{load}: D0 lane change {speed:g} km/h oscillation"] = r["oscillation"]
     return out
 
 

@@ -9,6 +9,7 @@ at the end.
 from __future__ import annotations
 
 import os
+from typing import TextIO
 
 from tqdm import tqdm
 
@@ -52,8 +53,8 @@ def _isatty(stream) -> bool:
         return False
 
 
-def progress_bar(total: int, stream, *, desc: str, initial: int = 0, unit: str = "case",
-                 every_s: float = 10.0) -> tqdm:
+def progress_bar(total: int, stream: TextIO | None, *, desc: str, initial: int = 0,
+                 unit: str = "case", every_s: float = 10.0) -> tqdm:
     """A tqdm bar of ``total`` items on ``stream`` (None: a disabled bar, nothing written).
 
     ``initial`` items are done already (a resumed campaign): the rate and the time left count

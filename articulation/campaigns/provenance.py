@@ -14,6 +14,10 @@ import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from articulation.campaigns.spec import CampaignSpec
 
 __all__ = ["DEPENDENCIES", "git_commit", "manifest", "versions"]
 
@@ -24,7 +28,7 @@ DEPENDENCIES = ("articulation", "numpy", "scipy", "numba", "filterpy", "matplotl
 
 def versions() -> dict[str, str | None]:
     """Installed versions of :data:`DEPENDENCIES` (None when not installed)."""
-    out = {}
+    out: dict[str, str | None] = {}
     for name in DEPENDENCIES:
         try:
             out[name] = metadata.version(name)
@@ -49,7 +53,7 @@ def git_commit(path: str | Path | None = None) -> dict | None:
     return {"commit": sha, "dirty": dirty}
 
 
-def manifest(spec, records: list[dict], timing: dict | None) -> dict:
+def manifest(spec: CampaignSpec, records: list[dict], timing: dict | None) -> dict:
     """The manifest of a rendered campaign (see the module docstring)."""
     return {"campaign": spec.name, "kind": spec.kind, "spec": spec.to_dict(),
             "seeds": list(spec.seeds) if spec.kind == "monitor" else [],

@@ -37,7 +37,9 @@ import multiprocessing
 import os
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
+from typing import TextIO
 
 from tqdm import tqdm
 
@@ -46,6 +48,7 @@ from articulation.campaigns.progress import progress_bar
 from articulation.campaigns.provenance import git_commit, manifest
 from articulation.campaigns.spec import (
     CampaignSpec,
+    CommissioningCase,
     case_from_dict,
     case_key,
     commissioning_of,
@@ -116,7 +119,8 @@ class CampaignStore:
 def task_commissioning(comm_dict: dict) -> dict:
     """Run one commissioning drive (worker side)."""
     res, timing = oc.timed(oc.run_commissioning, case_from_dict(comm_dict))
-    return json_ready({k: v for k, v in res.items() if k != "checkpoint"}) | {
+    # null, as in every campaign record: a NaN there is a figure the drive could not give
+    return json_ready({k: v for k, v in res.items() if k != "checkpoint"}, nonfinite="null") | {
         "checkpoint": res["checkpoint"], "timing": timing}
 
 
@@ -125,7 +129,8 @@ def task_case(case_dict: dict, commissioning: dict | None) -> dict:
     case = case_from_dict(case_dict)
     try:
         res, timing = oc.timed(oc.run_case, case, commissioning)
-        return {"status": "ok", "result": json_ready(res), "timing": timing, "error": None}
+        return {"status": "ok", "result": json_ready(res, nonfinite="null"), "timing": timing,
+                "error": None}
     except Exception as exc:  # noqa: BLE001 - a case's failure is data for the report
         return {"status": "error", "result": None, "timing": None,
                 "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}"}
@@ -140,18 +145,16 @@ class _Inline:
     stored before the next task starts, as with a real pool)."""
 
     def __init__(self):
-        self._order: list = []
+        self._order: list[tuple[cf.Future, Callable, tuple]] = []
 
-    def submit(self, fn, *args):
-        f = cf.Future()
-        f.task = (fn, args)
-        self._order.append(f)
+    def submit(self, fn: Callable, *args) -> cf.Future:
+        f: cf.Future = cf.Future()
+        self._order.append((f, fn, args))
         return f
 
     def wait(self, futures):
-        f = next(x for x in self._order if x in futures)
-        self._order.remove(f)
-        fn, args = f.task
+        i = next(i for i, (x, _, _) in enumerate(self._order) if x in futures)
+        f, fn, args = self._order.pop(i)
         try:
             f.set_result(fn(*args))
         except BaseException as exc:  # noqa: BLE001 - handed back through the future
@@ -250,8 +253,9 @@ def _save_spec(spec_path: Path | None, spec: CampaignSpec, store: CampaignStore)
     target.write_text(text if text is not None else dump_toml(spec.to_dict()))
 
 
-def run_campaign(spec_or_path, out_dir: str | Path, *, workers: int = 2,
-                 scheduler: str | None = None, progress_stream=None,
+def run_campaign(spec_or_path: CampaignSpec | str | Path, out_dir: str | Path, *,
+                 workers: int = 2, scheduler: str | None = None,
+                 progress_stream: TextIO | None = None,
                  max_cases: int | None = None, render: bool = True) -> dict:
     """Run (or resume) a campaign and write its outputs.
 
@@ -321,7 +325,7 @@ def run_campaign(spec_or_path, out_dir: str | Path, *, workers: int = 2,
 
 def _execute(ex, store: CampaignStore, todo, prog: tqdm, code: dict | None):
     by_comm: dict[str, list] = {}
-    comm_of: dict[str, object] = {}
+    comm_of: dict[str, CommissioningCase] = {}
     for k, c in todo:
         if c.kind == "monitor":
             comm = commissioning_of(c)
@@ -417,7 +421,7 @@ def render_outputs(root: str | Path, timing: dict | None = None) -> dict:
         summary = scoring.score_paper_campaign(spec, records)
     else:
         summary = scoring.score_monitor_campaign(spec, records)
-    summary = json_ready(summary)
+    summary = json_ready(summary, nonfinite="null")  # NaN: e.g. no detection to average
     (root / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False,
                                                   sort_keys=False) + "\n")
     rows = scoring.case_rows(spec, records)
@@ -437,8 +441,9 @@ def render_outputs(root: str | Path, timing: dict | None = None) -> dict:
             man["run"] = json.loads(prev.read_text()).get("run")
         except ValueError:
             pass
-    (root / "manifest.json").write_text(json.dumps(json_ready(man), indent=1, allow_nan=False)
-                                        + "\n")
+    # spec, versions, counts and timings are finite by construction: a NaN there is a bug
+    (root / "manifest.json").write_text(
+        json.dumps(json_ready(man, nonfinite="error"), indent=1, allow_nan=False) + "\n")
     paper_rows = [r["result"] for r in records if r["status"] == "ok"] \
         if spec.kind == "paper" else None
     render_report(root / "report.html", title=spec.name, description=spec.description,
@@ -464,11 +469,11 @@ def select_examples(spec: CampaignSpec, records: list[dict]) -> list[dict]:
         return any(a["class"] == res["true_class"] and a["t_s"] >= res["onset_s"]
                    and (a["level"] is None or a["level"] in levels) for a in res["alarms"])
 
-    member = [(i, r) for i, r in enumerate(ok)
+    ranked = [(i, r) for i, r in enumerate(ok)
               if r["case"]["fault_kind"] in oc.MEMBER_FAULT_KINDS]
     # detected ones first, then the most severe (latest in the spec) first
-    member.sort(key=lambda ir: (not detected(ir[1]), -ir[0]))
-    member = [r for _, r in member]
+    ranked.sort(key=lambda ir: (not detected(ir[1]), -ir[0]))
+    member = [r for _, r in ranked]
     chosen, kinds = [], set()
     for r in member:
         if r["case"]["fault_kind"] not in kinds:

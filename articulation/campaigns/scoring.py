@@ -21,10 +21,13 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from collections.abc import Collection, Iterable, Sequence
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from scipy import stats
 
+from articulation.batches import TIME_TOLERANCE_S
 from articulation.campaigns.outcome import (
     CLASSES,
     fault_class,
@@ -34,6 +37,9 @@ from articulation.campaigns.outcome import (
 )
 from articulation.errors import DataError, ParameterError
 from articulation.jsondata import json_ready
+
+if TYPE_CHECKING:
+    from articulation.campaigns.spec import CampaignSpec
 
 __all__ = [
     "alpha_lambda",
@@ -125,7 +131,8 @@ def poisson_interval(k: int, exposure: float, confidence: float = 0.95) -> tuple
     return lo / exposure, hi / exposure
 
 
-def confusion_matrix(true_labels, predicted_labels, classes=CLASSES) -> np.ndarray:
+def confusion_matrix(true_labels: Sequence[str], predicted_labels: Sequence[str],
+                     classes: Sequence[str] = CLASSES) -> np.ndarray:
     """Counts ``M[i, j]`` of cases of true class ``classes[i]`` isolated as ``classes[j]``.
 
     Parameters
@@ -150,7 +157,8 @@ def confusion_matrix(true_labels, predicted_labels, classes=CLASSES) -> np.ndarr
     return m
 
 
-def roc_points(scores_pos, scores_neg, thresholds) -> dict:
+def roc_points(scores_pos: Iterable[float], scores_neg: Iterable[float],
+               thresholds: Iterable[float]) -> dict:
     """ROC of a threshold sweep: a case is flagged at threshold ``th`` when its score >= th.
 
     Parameters
@@ -174,8 +182,9 @@ def roc_points(scores_pos, scores_neg, thresholds) -> dict:
     fpr = [float(np.mean(neg >= t)) if neg.size else None for t in th]
     auc = None
     if pos.size and neg.size:
-        x = np.concatenate(([1.0], fpr, [0.0]))[::-1]
-        y = np.concatenate(([1.0], tpr, [0.0]))[::-1]
+        # both lists hold numbers here (None only without positives or negatives)
+        x = np.concatenate(([1.0], cast(list[float], fpr), [0.0]))[::-1]
+        y = np.concatenate(([1.0], cast(list[float], tpr), [0.0]))[::-1]
         auc = float(np.sum(np.diff(x) * (y[1:] + y[:-1]) / 2))
     return {"thresholds": th.tolist(), "tpr": tpr, "fpr": fpr, "auc": auc,
             "n_pos": int(pos.size), "n_neg": int(neg.size)}
@@ -236,17 +245,18 @@ def alpha_lambda(rul_true_s: float, quantiles_s: dict, alpha: float = 0.2,
     return mass >= beta, mass
 
 
-def first_detection(alarms: list[dict], onset_s: float, levels) -> dict | None:
+def first_detection(alarms: list[dict], onset_s: float,
+                    levels: Collection[str]) -> dict | None:
     """The first counted alarm at or after ``onset_s`` (s, case time): any non-wear alarm, or a
     wear alarm of one of ``levels``."""
     for a in alarms:
-        if a["t_s"] >= onset_s - 1e-9 and (a["level"] is None or a["level"] in levels):
+        if a["t_s"] >= onset_s - TIME_TOLERANCE_S and (a["level"] is None or a["level"] in levels):
             return a
     return None
 
 
 def _counted(alarms: list[dict], levels, t0: float = -math.inf, t1: float = math.inf):
-    return [a for a in alarms if t0 - 1e-9 <= a["t_s"] < t1 and
+    return [a for a in alarms if t0 - TIME_TOLERANCE_S <= a["t_s"] < t1 and
             (a["level"] is None or a["level"] in levels)]
 
 
@@ -266,14 +276,18 @@ def _odometer_km(out: dict, t_s: float) -> float:
 def true_level(case) -> str | None:
     """Highest wear-limit level the case's true wear reaches by its end: ``below``,
     ``warning``, ``action`` or ``stop`` (None for non-member faults and nominal runs)."""
-    from articulation.simulator.joint_mechanics import default_member_parameters, wear_quantity
+    from articulation.simulator.joint_mechanics import (
+        WearLimits,
+        default_member_parameters,
+        wear_quantity,
+    )
 
     f = case.fault_object() if hasattr(case, "fault_object") else None
     if f is None or not f.kind.is_mechanical:
         return None
     params = default_member_parameters(f.target)
     q = float(wear_quantity(params, f.severity_at(case.duration_s - 1e-6)))
-    lim = params.wear_limits
+    lim = cast(WearLimits, params.wear_limits)  # wear_quantity has refused a member without
     tol = 1e-9 * max(1.0, lim.stop)
     for name in ("stop", "action", "warning"):
         if q >= getattr(lim, name) - tol:
@@ -321,7 +335,7 @@ def case_margins(out: dict) -> dict[str, dict[str, dict]]:
 
 
 def kind_score(margins: dict[str, dict[str, dict]], phase: str, window: int, kind: str,
-               modes=None) -> tuple[float, str | None]:
+               modes: Collection[str] | None = None) -> tuple[float, str | None]:
     """Score of a case for the ROC of one member kind, and the failure mode that gave it.
 
     The score is the largest sustained margin (running median of ``window`` valid windows over
@@ -353,7 +367,7 @@ def kind_score(margins: dict[str, dict[str, dict]], phase: str, window: int, kin
         if member_kind(m) != kind:
             continue
         fms = margins[m]
-        for fm in sorted(fms, key=lambda f, m=m: mode_order(mode_suffix(f, m))):
+        for fm in sorted(fms, key=lambda f: mode_order(mode_suffix(f, m))):
             suffix = mode_suffix(fm, m)
             if modes is not None and suffix not in modes:
                 continue
@@ -409,7 +423,7 @@ def _roc_curves(faulty, nominal, opt) -> OrderedDict:
     return roc
 
 
-def score_monitor_campaign(spec, records: list[dict]) -> dict:
+def score_monitor_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
     """``summary.json`` of a monitor campaign.
 
     Parameters
@@ -610,7 +624,7 @@ def _alpha_lambda_at(preds: list, eol_s: float, opt) -> dict[str, bool | None]:
     res: dict[str, bool | None] = {}
     for lam in opt.lambdas:
         t_lam = t_p + lam * (eol_s - t_p)
-        later = [(t, r) for t, r in preds if t >= t_lam - 1e-9]
+        later = [(t, r) for t, r in preds if t >= t_lam - TIME_TOLERANCE_S]
         if not later or later[0][0] >= eol_s:
             res[str(lam)] = None
             continue
@@ -679,7 +693,7 @@ def _teach_in(outs: list[dict]) -> dict:
     return {m: float(np.mean([bool(o["learnt"][m]) for o in outs])) for m in members}
 
 
-def case_rows(spec, records: list[dict]) -> list[dict]:
+def case_rows(spec: CampaignSpec, records: list[dict]) -> list[dict]:
     """One flat row per case for ``cases.csv`` (same order as ``records``)."""
     from articulation.campaigns.spec import case_from_dict
 
@@ -726,7 +740,7 @@ def case_rows(spec, records: list[dict]) -> list[dict]:
 # Paper campaign
 # ------------------------------------------------------------------------------------------
 
-def score_paper_campaign(spec, records: list[dict]) -> dict:
+def score_paper_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
     """``summary.json`` of a Table 2 campaign: the paper's own metric, the mean absolute slip
     angle (section 3, Fig. 7), averaged per strategy and load over the cases; accomplished
     shares; and the findings of :func:`articulation.campaigns.paper.findings` when the whole
@@ -751,4 +765,4 @@ def score_paper_campaign(spec, records: list[dict]) -> dict:
         found = None
     return {"campaign": spec.name, "kind": spec.kind, "n_cases": len(records),
             "n_errors": len(records) - len(rows), "masa_per_strategy": masa,
-            "findings": json_ready(found) if found is not None else None}
+            "findings": json_ready(found, nonfinite="null") if found is not None else None}

@@ -51,10 +51,11 @@ import math
 import os
 import re
 import tomllib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal, Self, TypeVar, get_args
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Self, TypeVar, cast, get_args
 
 import tomli_w
 from pydantic import (
@@ -75,6 +76,9 @@ from articulation.simulator.joint_mechanics import (
     default_member_parameters,
     wear_quantity,
 )
+
+if TYPE_CHECKING:  # imported where used: the monitor is heavy
+    from articulation.signal.monitor import MonitorConfig
 
 __all__ = [
     "SCENARIOS",
@@ -112,9 +116,9 @@ _Limit = Literal["warning", "action", "stop"]
 # road.py costs seconds (scipy.signal); test_spec.py keeps the two equal.
 _RoadClass = Literal["A", "B", "C", "D", "E", "F", "G", "H"]
 SCENARIOS: tuple[str, ...] = get_args(_Scenario)
-LOADS: tuple[str, ...] = get_args(_Load)
-_STRATEGIES: tuple[str, ...] = get_args(_Strategy)
-_LIMITS: tuple[str, ...] = get_args(_Limit)
+LOADS: tuple[_Load, ...] = get_args(_Load)
+_STRATEGIES: tuple[_Strategy, ...] = get_args(_Strategy)
+_LIMITS: tuple[_Limit, ...] = get_args(_Limit)
 _SPEC_DIR = "specs"
 
 
@@ -434,7 +438,8 @@ def _key_path(root: type[BaseModel], loc: tuple):
     """A pydantic error location as a TOML key path (``faults[2].severities[0]``), with the
     model it ends in and the last field on the way. The member tags of a union ('int', 'str')
     are not keys and are left out."""
-    path, model, fld = "", root, None
+    path, fld = "", None
+    model: type[BaseModel] | None = root
     for part in loc:
         if isinstance(part, int):
             path += f"[{part}]"
@@ -627,7 +632,7 @@ def _asdict(obj) -> dict:
 
 def case_from_dict(d: dict):
     """Inverse of ``case.to_dict()`` for the three case types."""
-    kind = d.get("kind")
+    kind: Any = d.get("kind")  # whatever the stored record holds
     try:
         if kind == "paper":
             return PaperCase(**d)
@@ -672,6 +677,8 @@ _LIMIT_EXPR = re.compile(
 
 def _severity_at_wear(params: MemberParameters, quantity: float) -> float:
     """Severity (fault unit) at which the member's wear quantity equals ``quantity`` (SI)."""
+    if params.wear_limits is None:
+        raise ParameterError(f"{params.member} has no wear limits")
     q = params.wear_limits.quantity
     sev = quantity - params.clearance_new_m if q in ("radial_play_m", "lost_motion_m") \
         else quantity
@@ -681,7 +688,7 @@ def _severity_at_wear(params: MemberParameters, quantity: float) -> float:
     return float(sev)
 
 
-def resolve_severity(kind: str, target: str, text) -> float:
+def resolve_severity(kind: str, target: str, text: float | str) -> float:
     """A severity from the spec, in the fault kind's SI unit.
 
     Parameters
@@ -718,10 +725,10 @@ def resolve_severity(kind: str, target: str, text) -> float:
         else:
             quantity = 0.5 * (getattr(lim, m.group("a")) + getattr(lim, m.group("b")))
         return _severity_at_wear(params, quantity)
-    return parse_fault(f"{kind}:{target}={text}").severity
+    return cast(float, parse_fault(f"{kind}:{target}={text}").severity)
 
 
-def _wear_rate(kind: str, target: str, severity: float, onset_s: float, duration_s: float,
+def _wear_rate(kind: FaultKind, target: str, severity: float, onset_s: float, duration_s: float,
                text) -> float:
     """Wear rate, severity unit per s: a number (SI), text with a unit per time (``"1mm/h"``),
     or ``"LIMIT@FRACTION"``: reach that wear limit after FRACTION of the time after onset."""
@@ -781,9 +788,9 @@ def spec_from_dict(doc: dict) -> CampaignSpec:
     except ValidationError as exc:
         raise ConfigError(f"campaign spec: {_error_text(exc, SpecDocument)}") from None
     c = d.campaign
-    common = {"name": c.name, "kind": c.kind, "description": c.description,
-              "scoring": d.scoring, "report": d.report.model_dump(exclude_unset=True),
-              "source": doc}
+    common: dict[str, Any] = {
+        "name": c.name, "kind": c.kind, "description": c.description, "scoring": d.scoring,
+        "report": d.report.model_dump(exclude_unset=True), "source": doc}
     if c.kind == "paper":
         return CampaignSpec(**common, paper=d.paper)
     spec = CampaignSpec(**common, seeds=c.seed_values(), loads=c.loads,
@@ -807,7 +814,7 @@ def spec_path(path_or_name: str | Path) -> Path:
     """
     text = str(path_or_name)
     p = Path(text)
-    seps = {"/", os.sep, os.altsep} - {None}
+    seps = {sep for sep in ("/", os.sep, os.altsep) if sep is not None}
     if isinstance(path_or_name, Path) or text.endswith(".toml") or any(s in text for s in seps):
         if p.is_dir():
             raise ConfigError(f"campaign spec {text!r} is a directory, not a TOML file")
@@ -868,8 +875,8 @@ def expand_cases(spec: CampaignSpec) -> list:
     if spec.kind == "paper":
         return _paper_cases(spec)
     out: list = []
-    base = {"drive": spec.drive, "commissioning": spec.commissioning, "monitor": spec.monitor,
-            "duration_s": spec.duration_s}
+    base: dict[str, Any] = {"drive": spec.drive, "commissioning": spec.commissioning,
+                            "monitor": spec.monitor, "duration_s": spec.duration_s}
     for i, ax in enumerate(spec.faults):
         for scen_speed, load, target, sev, onset, rate, seed in itertools.product(
                 spec.speeds_kmh, spec.loads, ax.targets, ax.severities, ax.onsets_s,
@@ -893,8 +900,9 @@ def expand_cases(spec: CampaignSpec) -> list:
                                             f"the case, campaign.duration_s = "
                                             f"{spec.duration_s} s")
         label = ex.fault if ex.label is None else ex.label
-        out.append(MonitorCase(spec.drive.scenario, load, speed, f.kind.value, f.target, label,
-                               format_fault(f), seed, ex.replicate, **base))
+        out.append(MonitorCase(spec.drive.scenario, load, speed, f.kind.value,
+                               cast(str, f.target), label, format_fault(f), seed, ex.replicate,
+                               **base))
     for speed, load, seed, rep in itertools.product(spec.speeds_kmh, spec.loads, spec.seeds,
                                                     range(spec.nominal_replicates)):
         out.append(MonitorCase(spec.drive.scenario, load, speed, "none", "", "none", "", seed,
@@ -918,15 +926,15 @@ def _fault_case(spec, base, i, kind, target, sev, onset, rate, load, speed, seed
     except ParameterError as exc:
         raise _err(where, f"{kind} on {target!r}, severity {sev!r}: {exc}") from None
     try:
-        w = _wear_rate(kind, target, f.severity, onset, spec.duration_s, rate)
+        w = _wear_rate(kind, target, cast(float, f.severity), onset, spec.duration_s, rate)
         f = Fault(kind, target, onset, f.severity, wear_rate_per_s=w)
     except ParameterError as exc:
         raise _err(f"{where}.wear_rates", f"{rate!r} for {kind} on {target!r}: {exc}") from None
     label = "default" if sev is None else str(sev)
     if w:
         label += f" +{rate}"
-    return MonitorCase(spec.drive.scenario, load, speed, f.kind.value, f.target, label,
-                       format_fault(f), int(seed), rep, **base)
+    return MonitorCase(spec.drive.scenario, load, speed, f.kind.value, cast(str, f.target),
+                       label, format_fault(f), int(seed), rep, **base)
 
 
 def _paper_cases(spec: CampaignSpec) -> list[PaperCase]:
@@ -942,7 +950,7 @@ def _paper_cases(spec: CampaignSpec) -> list[PaperCase]:
 # Monitor configuration overrides
 # ------------------------------------------------------------------------------------------
 
-def monitor_config(overrides=()):
+def monitor_config(overrides: Iterable[tuple[str, Any]] = ()) -> MonitorConfig:
     """A :class:`~articulation.signal.monitor.MonitorConfig` with dotted-key overrides.
 
     Parameters

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Literal
 
 import rerun as rr
 import rerun.blueprint as rrb
@@ -145,7 +146,7 @@ def live_blueprint(vehicle_id: str, *, members: Sequence[str] | None = None,
             column_shares=[1, 1]),
         displacement,
         row_shares=[3, 2])
-    state = "collapsed" if collapse_panels else "expanded"
+    state: Literal["collapsed", "expanded"] = "collapsed" if collapse_panels else "expanded"
     return rrb.Blueprint(layout, rrb.BlueprintPanel(state=state),
                          rrb.SelectionPanel(state=state), rrb.TimePanel(state=state))
 

@@ -34,13 +34,13 @@ def fig7_bars(rows: list[dict], path_stem: str | Path) -> list[Path]:
         for j, s in enumerate(STRATEGY_ORDER):
             xs, hs, hatches = [], [], []
             for i, c in enumerate(cases):
-                r = next((r for r in rows if r["load"] == load and r["strategy"] == s
-                          and (r["manoeuvre"], r["speed_kmh"]) == c), None)
-                if r is None:
+                row = next((r for r in rows if r["load"] == load and r["strategy"] == s
+                            and (r["manoeuvre"], r["speed_kmh"]) == c), None)
+                if row is None:
                     continue
                 xs.append(i + (j - 2) * width)
-                hs.append(r["mean_abs_slip_angle_deg"])
-                hatches.append("" if r["accomplished"] else "//")
+                hs.append(row["mean_abs_slip_angle_deg"])
+                hatches.append("" if row["accomplished"] else "//")
             bars = ax.bar(xs, hs, width, label=STRATEGY_LABELS[s], color=STRATEGY_COLOURS[s])
             for b, h in zip(bars, hatches, strict=True):
                 b.set_hatch(h)

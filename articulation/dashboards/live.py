@@ -29,17 +29,15 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import queue
 import re
 import socket
 import subprocess
-import threading
 import time
 import urllib.parse
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -48,7 +46,7 @@ from articulation.dashboards import top_view as tv
 from articulation.errors import ConfigError
 from articulation.layout import Layout, default_layout
 from articulation.units import DEG_PER_RAD
-from articulation.workers import stop_worker
+from articulation.workers import QueueWorker
 
 __all__ = [
     "GrpcViewer",
@@ -181,7 +179,7 @@ def update_columns(update, health: Mapping | None = None, layout: Layout | None 
         if path is None:
             continue
         t, v = _finite_pair(t_s, values)
-        out[path] = (seconds_to_ns(t), v * ent.SERIES_SCALE[ent.unit_suffix(path)])
+        out[path] = (seconds_to_ns(t), v * ent.SERIES_SCALE[cast(str, ent.unit_suffix(path))])
     for ind in update.indicators or ():
         member, _, rest = str(ind.get("name", "")).partition(".")
         if rest != "displacement_m" or not member:
@@ -605,9 +603,6 @@ def _safe_file_stem(vehicle_id: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]", "_", vehicle_id) or "_"
 
 
-_STOP = object()
-
-
 class RerunLive:
     """Bridge from monitor updates to Rerun, never blocking and never raising into the caller.
 
@@ -667,14 +662,10 @@ class RerunLive:
         self._server: subprocess.Popen | None = None
         if self._serve is not None:
             self._server = self._start_server(self._serve)
-        self._q: queue.Queue = queue.Queue(maxsize=maxsize)
-        self._lock = threading.Lock()
-        self._counts = {"submitted": 0, "logged": 0, "dropped": 0, "errors": 0, "samples": 0}
-        self.last_error: str | None = None
-        self._closed = False
         self._recordings: dict[str, Any] = {}
-        self._thread = threading.Thread(target=self._run, name="rerun-live", daemon=True)
-        self._thread.start()
+        # the shared bounded-queue worker: submit never blocks, drops and errors are counted
+        self._worker = QueueWorker(self._log, maxsize, name="rerun-live", on_stop=self._finish,
+                                   counters=("samples",))
 
     # -- server ------------------------------------------------------------------------------
 
@@ -722,9 +713,10 @@ class RerunLive:
 
     # -- ingest side -------------------------------------------------------------------------
 
-    def _count(self, key: str, k: int = 1) -> None:
-        with self._lock:
-            self._counts[key] += k
+    @property
+    def last_error(self) -> str | None:
+        """``"Type: message"`` of the last error counted, or None."""
+        return self._worker.last_error
 
     def submit(self, update, health: Mapping | None = None) -> bool:
         """Queue one update (and the vehicle's health after it) without blocking.
@@ -741,32 +733,19 @@ class RerunLive:
         bool
             True if queued; False if dropped because the queue was full or the bridge closed.
         """
-        try:
-            self._count("submitted")
-            if self._closed:
-                self._count("dropped")
-                return False
-            self._q.put_nowait((update, health))
-            return True
-        except queue.Full:
-            self._count("dropped")
-            return False
-        except Exception as exc:  # noqa: BLE001 - ingest must never see a live-view failure
-            self.last_error = f"{type(exc).__name__}: {exc}"
-            self._count("errors")
-            return False
+        return self._worker.submit((update, health))
 
     def counters(self) -> dict[str, int]:
         """``submitted``, ``logged`` (updates sent), ``dropped``, ``errors``, ``samples``
         (scalar samples sent) and ``queued`` (waiting now)."""
-        with self._lock:
-            return {**self._counts, "queued": self._q.qsize()}
+        c = self._worker.counters()
+        return {"submitted": c["submitted"], "logged": c["delivered"], "dropped": c["dropped"],
+                "errors": c["failed"], "samples": c["samples"], "queued": c["queued"]}
 
     def stats(self) -> dict[str, int]:
         """The counters under the names of ``articulation.service.bridge.bridge_stats``."""
-        c = self.counters()
-        return {"submitted": c["submitted"], "delivered": c["logged"], "dropped": c["dropped"],
-                "failed": c["errors"], "queued": c["queued"]}
+        c = self._worker.counters()
+        return {k: c[k] for k in ("submitted", "delivered", "dropped", "failed", "queued")}
 
     # -- worker ------------------------------------------------------------------------------
 
@@ -801,36 +780,26 @@ class RerunLive:
         self._recordings[vehicle_id] = rec
         return rec
 
-    def _run(self) -> None:
-        while True:
-            item = self._q.get()
-            if item is _STOP:
-                break
-            update, health = item
-            try:
-                rec = self._recording(update.vehicle_id)
-                n = log_update(rec, update, health, self._layout, self._geometry)
-                self._count("logged")
-                self._count("samples", n)
-            except Exception as exc:  # noqa: BLE001 - counted, never raised into ingest
-                self.last_error = f"{type(exc).__name__}: {exc}"
-                self._count("errors")
+    def _log(self, item: tuple[Any, Mapping | None]) -> None:
+        update, health = item
+        rec = self._recording(update.vehicle_id)
+        self._worker.count("samples", log_update(rec, update, health, self._layout,
+                                                 self._geometry))
+
+    def _finish(self) -> None:
+        """On the worker, once the queue is drained: flush and disconnect every recording."""
         for rec in list(self._recordings.values()):
             try:
                 rec.flush(timeout_sec=self._flush_timeout_s)
             except Exception as exc:  # noqa: BLE001 - e.g. a viewer that never answered
-                self.last_error = f"{type(exc).__name__}: {exc}"
-                self._count("errors")
+                self._worker.fail(exc)
             with contextlib.suppress(Exception):
                 rec.disconnect()
 
     def close(self, timeout_s: float = 15.0) -> None:
         """Stop accepting, log what is queued, flush every recording, stop the worker and the
         served viewer. Waits at most about ``timeout_s`` s; never raises."""
-        if self._closed:
-            return
-        self._closed = True
-        stop_worker(self._q, self._thread, _STOP, timeout_s)
+        self._worker.close(timeout_s)
         if self._server is not None:
             self._stop_server(self._server)
             self._server = None

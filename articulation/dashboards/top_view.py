@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import DimensionError, ParameterError
 from articulation.layout import MONITORED_KINDS, Layout
@@ -120,7 +121,7 @@ class TopViewGeometry:
                                          f"body (0, {ends}) m, got {x}")
 
 
-def rotation(gamma_rad) -> np.ndarray:
+def rotation(gamma_rad: npt.ArrayLike) -> np.ndarray:
     """R(gamma) of spec 2.1, front-unit components -> rear-unit components.
 
     Parameters
@@ -153,7 +154,8 @@ def _axle(x_m: float, track_m: float) -> np.ndarray:
     return np.array([[x_m, -track_m / 2.0], [x_m, track_m / 2.0]])
 
 
-def front_unit_strips_m(gamma_rad, geometry: TopViewGeometry | None = None) -> list[np.ndarray]:
+def front_unit_strips_m(gamma_rad: float,
+                        geometry: TopViewGeometry | None = None) -> list[np.ndarray]:
     """Outline and axle lines of the front unit, turned by gamma about the pivot.
 
     Parameters
@@ -194,7 +196,7 @@ def turntable_ring_m(geometry: TopViewGeometry | None = None, n_points: int = 49
     return g.turntable_radius_m * np.column_stack([np.cos(phi), np.sin(phi)])
 
 
-def damper_segments_m(gamma_rad, mounts: DamperMounts = DAMPER_MOUNTS) -> np.ndarray:
+def damper_segments_m(gamma_rad: float, mounts: DamperMounts = DAMPER_MOUNTS) -> np.ndarray:
     """The two dampers as segments from the front mount A_i to the rear mount B_i (spec 7.1).
 
     Parameters
@@ -249,7 +251,8 @@ def member_points_m(layout: Layout) -> tuple[tuple[str, ...], np.ndarray]:
     return tuple(ids), np.asarray(pts, dtype=float).reshape(-1, 2)
 
 
-def legend_positions_m(points_m, x_m: float = 1.5, spacing_m: float = 0.42) -> np.ndarray:
+def legend_positions_m(points_m: npt.ArrayLike, x_m: float = 1.5,
+                       spacing_m: float = 0.42) -> np.ndarray:
     """Where the labelled legend entries of the members go, one column beside the joint.
 
     The members sit within about 1 m of the pivot, too close together for readable labels, so
@@ -283,7 +286,7 @@ def legend_positions_m(points_m, x_m: float = 1.5, spacing_m: float = 0.42) -> n
     return np.column_stack([np.full(n, float(x_m)), y])
 
 
-def to_screen(points_m) -> np.ndarray:
+def to_screen(points_m: npt.ArrayLike) -> np.ndarray:
     """Drawing frame (x forward, y left) -> Rerun 2-D view coordinates (y down): flip y.
 
     Parameters

@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import ParameterError
 
@@ -107,8 +108,8 @@ class DamperGeometry:
         """a^2 + b^2, m^2: the constant term of S_i^2 in [E7.1]."""
         return self.front_radius_m * self.front_radius_m + self.rear_radius_m * self.rear_radius_m
 
-    def lengths_and_arms(self, gamma_rad) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                   np.ndarray]:
+    def lengths_and_arms(self, gamma_rad: npt.ArrayLike
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Damper lengths and moment arms at articulation angle(s) ([E7.1]-[E7.2]).
 
         ``S_i^2 = a^2 + b^2 - 2ab cos(beta_i)`` with ``beta_L = beta0 - gamma`` and

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import ParameterError
 from articulation.units import bar_to_pa
@@ -104,8 +105,9 @@ LEVEL_SET_POINT_PA = (bar_to_pa(5.0), bar_to_pa(60.0), bar_to_pa(120.0), bar_to_
 CONTROLLER_PERIOD_S = 0.01
 
 
-def orifice_area_m2(dp_abs_pa, set_point_pa, hydraulics: DamperHydraulics = HYDRAULICS,
-                    floor_m2=0.0) -> np.ndarray:
+def orifice_area_m2(dp_abs_pa: npt.ArrayLike, set_point_pa: npt.ArrayLike,
+                    hydraulics: DamperHydraulics = HYDRAULICS,
+                    floor_m2: npt.ArrayLike = 0.0) -> np.ndarray:
     """Valve opening at a pressure drop |dp|: the valve law of eqs P27-P28 on |dp| (spec 7.2).
 
     ``A_min`` while ``|dp| <= p_set``; rising linearly with slope ``(A_max - A_min)/p_reg`` up to

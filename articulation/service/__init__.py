@@ -6,7 +6,8 @@ Layout (style anchors, section (b)): :mod:`.app` (factory and lifespan), :mod:`.
 :mod:`.codec` (request bodies to batches), :mod:`.bridge` (hand-off to the Rerun live view),
 :mod:`.problems` (error classes), :mod:`.admin` (tokens and vehicles from the command line),
 ``routes/`` (one module per resource). Only :mod:`.app`, :mod:`.deps`, :mod:`.schemas` and
-``routes/`` import FastAPI or pydantic. See ``docs/service.md``.
+``routes/`` import FastAPI or pydantic, and :mod:`.config` pydantic-settings. See
+``docs/service.md``.
 """
 
 __all__ = ["Settings", "create_app", "load_settings"]
@@ -14,7 +15,7 @@ __all__ = ["Settings", "create_app", "load_settings"]
 
 def __getattr__(name: str):
     # Imported on first use: the `articulation` command imports this package to build its
-    # parser, and the settings pull in numpy (articulation --help must stay fast).
+    # parser, and the settings pull in numpy and pydantic-settings (--help must stay fast).
     if name in ("Settings", "load_settings"):
         from articulation.service import config
 

@@ -24,6 +24,11 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the parser is built without importing these (numpy)
+    from articulation.service.config import Settings
+    from articulation.service.store import Store
 
 __all__ = ["ROLE_CHOICES", "add_commands", "loose_permissions", "open_store", "preflight"]
 
@@ -34,7 +39,7 @@ ROLE_CHOICES = ("ingest", "read", "maintain")
 _STORE_FILES = ("", "-wal", "-shm")
 
 
-def loose_permissions(settings) -> list[str]:
+def loose_permissions(settings: Settings) -> list[str]:
     """Warnings for the data directory and store files that others may read or enter.
 
     New directories and files are created 0700 / 0600; existing ones keep the mode the
@@ -60,7 +65,7 @@ def _warn(settings) -> None:
         print(f"articulation: warning: {text}", file=sys.stderr)
 
 
-def open_store(settings, *, create: bool = True):
+def open_store(settings: Settings, *, create: bool = True) -> Store:
     """The :class:`~articulation.service.store.Store` of ``settings``, after the permission
     warnings; with ``create=False`` a missing store is an error naming the path."""
     from articulation.errors import ConfigError
@@ -78,7 +83,7 @@ def open_store(settings, *, create: bool = True):
     return store
 
 
-def preflight(settings) -> None:
+def preflight(settings: Settings) -> None:
     """Open and close what the service's start-up opens (the data-directory lock, the store),
     so that an unusable data directory is reported in one line before anything starts."""
     from articulation.service.store import DataDirLock
@@ -172,18 +177,18 @@ def _vehicle_resync(args) -> int:
 
 
 def _seq(text: str) -> int:
-    from articulation.batches import MAX_SEQ
+    from articulation.batches import MAX_SEQ, is_seq
 
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a whole number, was {text!r}") from None
-    if not 0 <= value <= MAX_SEQ:
+    if not is_seq(value):
         raise argparse.ArgumentTypeError(f"must be in [0, {MAX_SEQ}], was {value}")
     return value
 
 
-def add_commands(sub) -> None:
+def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add ``token`` and ``vehicle`` to the sub-command action ``sub`` of a parser."""
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--data-dir", help="the service's data directory (default: the "

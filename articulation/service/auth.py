@@ -30,7 +30,7 @@ import secrets
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from articulation.batches import VEHICLE_ID_PATTERN
+from articulation.batches import VEHICLE_ID_PATTERN, is_vehicle_id
 from articulation.errors import ParameterError
 from articulation.service.problems import AuthenticationError, PermissionDeniedError
 from articulation.service.store import Store
@@ -97,7 +97,7 @@ def create_token(store: Store, role: str, name: str, vehicles: Sequence[str] = (
     if role != "ingest" and vehicles:
         raise ParameterError(f"only ingest tokens carry a vehicle list, not {role!r}")
     for vid in vehicles:
-        if not re.match(VEHICLE_ID_PATTERN, vid):
+        if not is_vehicle_id(vid):
             raise ParameterError(f"vehicle id {vid!r} does not match {VEHICLE_ID_PATTERN}")
     token = TOKEN_PREFIX + secrets.token_urlsafe(32)
     store.add_token(hash_token(token), name, role, vehicles)

@@ -31,9 +31,11 @@ import bisect
 import json
 import re
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from pydantic import ConfigDict, FiniteFloat, TypeAdapter, ValidationError
+from pydantic_core import ErrorDetails, InitErrorDetails
 
 from articulation.batches import (
     MAX_BATCH_SAMPLES,
@@ -64,9 +66,10 @@ _NON_WS = re.compile(rb"[^ \t\n\r]")
 _POSITION = re.compile(r"line (\d+) column (\d+)")
 # The element types of BlockIn.values and BlockIn.valid, strict as BatchIn is.
 _STRICT = ConfigDict(strict=True)
-_ELEMENTS = {"values": (TypeAdapter(list[FiniteFloat], config=_STRICT), float, 8),
-             "valid": (TypeAdapter(list[bool], config=_STRICT), bool, 1),
-             "any": (TypeAdapter(list), None, 0)}  # syntax only, for error reports
+_ELEMENTS: dict[str, tuple[TypeAdapter, type | None, int]] = {
+    "values": (TypeAdapter(list[FiniteFloat], config=_STRICT), float, 8),
+    "valid": (TypeAdapter(list[bool], config=_STRICT), bool, 1),
+    "any": (TypeAdapter(list), None, 0)}  # syntax only, for error reports
 # What stands in for a string, array or object found inside an array: an element of the same
 # kind, so the adapter reports pydantic's own error for it without parsing the rest.
 _STAND_IN = {_QUOTE: b'""', _OPEN: b"[]", _BRACE: b"{}"}
@@ -234,7 +237,7 @@ def _line_col(text: bytes, index: int) -> tuple[int, int]:
     return text.count(b"\n", 0, index + 1) + 1, index - text.rfind(b"\n", 0, index + 1)
 
 
-def _json_invalid(body: bytes, err: dict, to_body) -> tuple[int, dict]:
+def _json_invalid(body: bytes, err: ErrorDetails, to_body) -> tuple[int, InitErrorDetails]:
     """(body offset, error) of a json_invalid error of a derived document, its position moved
     to the body by ``to_body`` (document offset -> body offset)."""
     text = err["ctx"]["error"]
@@ -248,14 +251,15 @@ def _json_invalid(body: bytes, err: dict, to_body) -> tuple[int, dict]:
     return off, {"type": "json_invalid", "loc": (), "input": "", "ctx": {"error": text}}
 
 
-def _syntax_error(body: bytes, base: int, doc: bytes, err: dict) -> tuple[int, dict]:
+def _syntax_error(body: bytes, base: int, doc: bytes,
+                  err: ErrorDetails) -> tuple[int, InitErrorDetails]:
     """A json_invalid error of a chunk document; ``base`` is the body offset the chunk's
     leading ``[`` stands for."""
     return _json_invalid(body, err, lambda line, col: base + _index(doc, line, col))
 
 
-def _parse_array(body: bytes, s: _Span, field: str, loc: tuple,
-                 errors: list) -> tuple[np.ndarray | None, tuple[int, dict] | None]:
+def _parse_array(body: bytes, s: _Span, field: str, loc: tuple, errors: list[InitErrorDetails]
+                 ) -> tuple[np.ndarray | None, tuple[int, InitErrorDetails] | None]:
     """Decode one array in chunks: (values, None), or (None, first syntax error as
     ``(offset, error)``), or (None, None) with element errors appended to ``errors`` under
     their pydantic locations. ``field`` "any" only checks the syntax."""
@@ -289,7 +293,7 @@ def _parse_array(body: bytes, s: _Span, field: str, loc: tuple,
         try:
             got = adapter.validate_json(doc)
             if many:
-                out[k:k + len(got)] = got
+                cast(np.ndarray, out)[k:k + len(got)] = got
             elif dtype is not None and not failed and s.nested < 0:
                 out = np.array(got, dtype=dtype)
             k += len(got)
@@ -298,9 +302,12 @@ def _parse_array(body: bytes, s: _Span, field: str, loc: tuple,
                 if e["type"] == "json_invalid":
                     return None, _syntax_error(body, pos - 1, doc, e)
                 if len(errors) < 100:
-                    errors.append({"type": e["type"], "loc": (*loc, k + e["loc"][0],
-                                                              *e["loc"][1:]),
-                                   "input": "", **({"ctx": e["ctx"]} if "ctx" in e else {})})
+                    index = cast(int, e["loc"][0])  # the element's index in the chunk
+                    err: InitErrorDetails = {"type": e["type"],
+                                             "loc": (*loc, k + index, *e["loc"][1:]), "input": ""}
+                    if "ctx" in e:
+                        err["ctx"] = e["ctx"]
+                    errors.append(err)
             k += body.count(b",", pos, cut) + 1
             out, failed = None, True
         if final:
@@ -374,7 +381,7 @@ def decode_json(body: bytes | str, layout: Layout, *,
             raise SizeLimitError(f"the JSON batch would decode to {decoded} bytes of samples, "
                                  f"more than the limit of {max_decoded_bytes} bytes "
                                  f"(max_decoded_bytes)")
-    errors: list[dict] = []
+    errors: list[InitErrorDetails] = []
     arrays: dict[tuple, np.ndarray | None] = {}
     for s, loc in fields:
         n = _elements(body, s) if s.nested < 0 and s.end - s.start > 2 * MAX_BATCH_SAMPLES \
@@ -391,7 +398,8 @@ def decode_json(body: bytes | str, layout: Layout, *,
         raise ValidationError.from_exception_data("BatchIn", errors)
     blocks = {}
     for cid, b in m.channels.items():
-        blocks[cid] = Block(arrays[("channels", cid, "values")],
+        # no errors: every array was decoded
+        blocks[cid] = Block(cast(np.ndarray, arrays[("channels", cid, "values")]),
                             None if b.valid is None else arrays[("channels", cid, "valid")])
     return validate(Batch(m.vehicle_id, m.seq, m.t_start_s, m.t_end_s, blocks), layout)
 

@@ -1,10 +1,16 @@
 """Service settings: defaults < TOML config file < environment (``ARTICULATION_*``) < explicit.
 
-The settings are one frozen dataclass, built once by :func:`load_settings` and handed to
-:func:`articulation.service.app.create_app`; nothing reads the environment at import time
-(style anchors, item 14 and "patterns not to copy"). The TOML file holds a ``[service]`` table
-whose keys are the field names below; an unknown key is a :class:`ConfigError` naming it, so a
-typo never silently falls back to a default.
+The settings are one frozen pydantic-settings model, built by :func:`load_settings` and handed
+to :func:`articulation.service.app.create_app`; nothing reads the environment at import time
+(style anchors, item 14 and "patterns not to copy"). pydantic-settings layers the sources; the
+file and the environment are those of one :func:`load_settings` call (``env`` is injectable),
+so ``Settings(...)`` on its own is defaults < arguments and reads neither. The TOML file holds
+a ``[service]`` table whose keys are the field names below; an unknown key is a
+:class:`ConfigError` naming it, so a typo never silently falls back to a default. Every bad
+value is a :class:`ConfigError` naming the key (or the variable) and the value.
+
+This module imports pydantic-settings (about 0.5 s): only the commands that build settings and
+the app import it, never ``articulation --help``.
 
 Example ``articulation.toml``::
 
@@ -18,15 +24,25 @@ Example ``articulation.toml``::
 
 from __future__ import annotations
 
-import dataclasses
+import contextvars
 import math
 import os
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated, Any
 
-from articulation.batches import MAX_SEQ, VEHICLE_ID_PATTERN
+from pydantic import BeforeValidator, ValidationError, ValidationInfo
+from pydantic_settings import (
+    BaseSettings,
+    EnvSettingsSource,
+    InitSettingsSource,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    SettingsError,
+)
+
+from articulation.batches import MAX_SEQ, VEHICLE_ID_PATTERN, is_vehicle_id
 from articulation.errors import ConfigError
 
 __all__ = ["ENV_PREFIX", "Settings", "load_settings"]
@@ -36,8 +52,66 @@ ENV_PREFIX = "ARTICULATION_"
 _SYNCHRONOUS = ("OFF", "NORMAL", "FULL", "EXTRA")
 
 
-@dataclass(frozen=True, slots=True)
-class Settings:
+# -- value checks (before pydantic's own, so that each message names the key and the value) --
+
+def _integer(lo: int, hi: int) -> BeforeValidator:
+    def check(value: Any, info: ValidationInfo) -> Any:
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise ValueError(f"{info.field_name} must be an integer in [{lo}, {hi}], was "
+                             f"{value!r}")
+        return value
+    return BeforeValidator(check)
+
+
+def _seconds(hi: float) -> BeforeValidator:
+    def check(value: Any, info: ValidationInfo) -> Any:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= hi:
+            raise ValueError(f"{info.field_name} must be a number of seconds in (0, {hi:g}], "
+                             f"was {value!r}")
+        return value
+    return BeforeValidator(check)
+
+
+def _positive_seconds(value: Any, info: ValidationInfo) -> Any:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+            math.isfinite(value) and value > 0):
+        raise ValueError(f"{info.field_name} must be a positive number of seconds, was "
+                         f"{value!r}")
+    return value
+
+
+def _host(value: Any) -> Any:
+    if not isinstance(value, str) or not value:
+        raise ValueError(f"host must be a non-empty string, was {value!r}")
+    return value
+
+
+def _file_name(value: Any) -> Any:
+    if not isinstance(value, str) or not value or "/" in value:
+        raise ValueError(f"db_filename must be a plain file name, was {value!r}")
+    return value
+
+
+def _synchronous(value: Any) -> str:
+    text = str(value).upper()
+    if text not in _SYNCHRONOUS:
+        raise ValueError(f"sqlite_synchronous must be one of {_SYNCHRONOUS}, was {text!r}")
+    return text
+
+
+def _vehicle_ids(value: Any) -> tuple:
+    if isinstance(value, str) or not isinstance(value, (list, tuple)):
+        raise ValueError(f"vehicles must be a list of vehicle ids, was {value!r}")
+    for vid in value:
+        if not is_vehicle_id(vid):
+            raise ValueError(f"vehicles: id {vid!r} does not match {VEHICLE_ID_PATTERN}")
+    return tuple(value)
+
+
+_Seconds = Annotated[float, _seconds(3600.0)]
+
+
+class Settings(BaseSettings):
     """Everything the service needs to start.
 
     Parameters
@@ -99,58 +173,55 @@ class Settings:
         ``Connection: close`` (keep it below the process's file-descriptor limit).
     """
 
-    host: str = "127.0.0.1"
-    port: int = 8000
+    model_config = SettingsConfigDict(env_prefix=ENV_PREFIX, frozen=True, extra="forbid")
+
+    host: Annotated[str, BeforeValidator(_host)] = "127.0.0.1"
+    port: Annotated[int, _integer(0, 65535)] = 8000
     data_dir: Path = Path("articulation-data")
-    db_filename: str = "articulation.sqlite3"
-    vehicles: tuple[str, ...] = ()
-    max_body_bytes: int = 16 * 2**20
-    max_decoded_bytes: int = 64 * 2**20
-    max_concurrent_decodes: int = 2
-    decode_wait_s: float = 10.0
-    max_seq_jump: int = 100_000
-    sqlite_synchronous: str = "FULL"
-    health_snapshot_interval_s: float = 60.0
-    max_history_points: int = 100_000
-    bridge_queue_size: int = 64
+    db_filename: Annotated[str, BeforeValidator(_file_name)] = "articulation.sqlite3"
+    vehicles: Annotated[tuple[str, ...], BeforeValidator(_vehicle_ids)] = ()
+    max_body_bytes: Annotated[int, _integer(1024, 2**31)] = 16 * 2**20
+    max_decoded_bytes: Annotated[int, _integer(2**20, 2**34)] = 64 * 2**20
+    max_concurrent_decodes: Annotated[int, _integer(1, 256)] = 2
+    decode_wait_s: _Seconds = 10.0
+    max_seq_jump: Annotated[int, _integer(1, MAX_SEQ)] = 100_000
+    sqlite_synchronous: Annotated[str, BeforeValidator(_synchronous)] = "FULL"
+    health_snapshot_interval_s: Annotated[float, BeforeValidator(_positive_seconds)] = 60.0
+    max_history_points: Annotated[int, _integer(1, 10_000_000)] = 100_000
+    bridge_queue_size: Annotated[int, _integer(1, 1_000_000)] = 64
     log_level: str = "warning"
-    header_timeout_s: float = 10.0
-    body_timeout_s: float = 60.0
-    keep_alive_timeout_s: float = 5.0
-    max_connections: int = 500
+    header_timeout_s: _Seconds = 10.0
+    body_timeout_s: _Seconds = 60.0
+    keep_alive_timeout_s: _Seconds = 5.0
+    max_connections: Annotated[int, _integer(1, 1_000_000)] = 500
 
-    def __post_init__(self) -> None:
-        import re
+    def __init__(self, **values: Any) -> None:
+        try:
+            super().__init__(**values)
+        except ValidationError as exc:
+            raise _config_error(exc) from None
+        except SettingsError as exc:  # a source could not read a value; its cause names it
+            cause = exc.__cause__
+            raise (cause if isinstance(cause, ConfigError) else ConfigError(str(exc))) from None
 
-        object.__setattr__(self, "data_dir", Path(self.data_dir))
-        object.__setattr__(self, "vehicles", tuple(self.vehicles))
-        object.__setattr__(self, "sqlite_synchronous", str(self.sqlite_synchronous).upper())
-        if not isinstance(self.host, str) or not self.host:
-            raise ConfigError(f"host must be a non-empty string, was {self.host!r}")
-        _check_int("port", self.port, 0, 65535)
-        _check_int("max_body_bytes", self.max_body_bytes, 1024, 2**31)
-        _check_int("max_decoded_bytes", self.max_decoded_bytes, 2**20, 2**34)
-        _check_int("max_concurrent_decodes", self.max_concurrent_decodes, 1, 256)
-        _check_seconds("decode_wait_s", self.decode_wait_s, 3600.0)
-        _check_int("max_seq_jump", self.max_seq_jump, 1, MAX_SEQ)
-        _check_int("max_history_points", self.max_history_points, 1, 10_000_000)
-        _check_int("bridge_queue_size", self.bridge_queue_size, 1, 1_000_000)
-        _check_int("max_connections", self.max_connections, 1, 1_000_000)
-        for name in ("header_timeout_s", "body_timeout_s", "keep_alive_timeout_s"):
-            _check_seconds(name, getattr(self, name), 3600.0)
-        if self.sqlite_synchronous not in _SYNCHRONOUS:
-            raise ConfigError(f"sqlite_synchronous must be one of {_SYNCHRONOUS}, was "
-                              f"{self.sqlite_synchronous!r}")
-        v = self.health_snapshot_interval_s
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v)
-                                                                           and v > 0):
-            raise ConfigError(f"health_snapshot_interval_s must be a positive number of "
-                              f"seconds, was {v!r}")
-        if not self.db_filename or "/" in self.db_filename:
-            raise ConfigError(f"db_filename must be a plain file name, was {self.db_filename!r}")
-        for vid in self.vehicles:
-            if not isinstance(vid, str) or not re.match(VEHICLE_ID_PATTERN, vid):
-                raise ConfigError(f"vehicles: id {vid!r} does not match {VEHICLE_ID_PATTERN}")
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        """The layers, highest first: explicit values, the environment, the config file (the
+        defaults lie under them all). pydantic-settings' own environment, ``.env`` and secrets
+        sources are never used: outside :func:`load_settings` only the arguments count."""
+        layers = _LAYERS.get()
+        if layers is None:
+            return (init_settings,)
+        file_values, environ = layers
+        return (init_settings, _Environment(settings_cls, environ),
+                InitSettingsSource(settings_cls, file_values))
 
     @property
     def db_path(self) -> Path:
@@ -158,35 +229,52 @@ class Settings:
         return self.data_dir / self.db_filename
 
 
-def _check_int(name: str, value, lo: int, hi: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise ConfigError(f"{name} must be an integer in [{lo}, {hi}], was {value!r}")
+#: (values of the config file, environment) of the :func:`load_settings` call under way.
+_LAYERS: contextvars.ContextVar[tuple[dict, Mapping[str, str]] | None] = contextvars.ContextVar(
+    "articulation_settings_layers", default=None)
 
 
-def _check_seconds(name: str, value, hi: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= hi:
-        raise ConfigError(f"{name} must be a number of seconds in (0, {hi:g}], was {value!r}")
+class _Environment(EnvSettingsSource):
+    """``ARTICULATION_<FIELD>`` variables of a given mapping, read as before: exact upper-case
+    names, an empty value is unset, text converted by the field's type (``VEHICLES=a,b`` is a
+    comma list, not JSON), a bad text a :class:`ConfigError` naming the variable."""
+
+    def __init__(self, settings_cls: type[BaseSettings], environ: Mapping[str, str]) -> None:
+        self._environ = environ
+        super().__init__(settings_cls)
+
+    def _load_env_vars(self) -> Mapping[str, str | None]:
+        # instead of os.environ (pydantic-settings matches names in lower case)
+        return {k.lower(): v for k, v in self._environ.items()
+                if k.startswith(ENV_PREFIX) and k.isupper() and v != ""}
+
+    def prepare_field_value(self, field_name: str, field: Any, value: Any,
+                            value_is_complex: bool) -> Any:
+        if value is None:
+            return None
+        kind = field.annotation
+        if kind == tuple[str, ...]:
+            return tuple(s.strip() for s in value.split(",") if s.strip())
+        try:
+            return Path(value) if kind is Path else kind(value) if kind in (int, float) else value
+        except ValueError:
+            raise ConfigError(f"{ENV_PREFIX}{field_name.upper()} must be of type "
+                              f"{kind.__name__}, was {value!r}") from None
 
 
-_FIELDS = {f.name: f for f in dataclasses.fields(Settings) if f.init}
-
-
-def _from_text(name: str, text: str):
-    """Convert one environment-variable string to the field's type."""
-    kind = _FIELDS[name].type
-    try:
-        if kind == "int":
-            return int(text)
-        if kind == "float":
-            return float(text)
-        if kind == "Path":
-            return Path(text)
-        if kind == "tuple[str, ...]":
-            return tuple(s.strip() for s in text.split(",") if s.strip())
-    except ValueError:
-        raise ConfigError(f"{ENV_PREFIX}{name.upper()} must be of type {kind}, was "
-                          f"{text!r}") from None
-    return text
+def _config_error(exc: ValidationError) -> ConfigError:
+    """One ConfigError naming each refused key and its value."""
+    parts = []
+    for e in exc.errors(include_url=False):
+        key = ".".join(str(p) for p in e["loc"])
+        if e["type"] == "value_error":  # raised by the checks above, already in our words
+            parts.append(str(e["ctx"]["error"]))
+        elif e["type"] == "extra_forbidden":
+            parts.append(f"unknown setting {key!r} (was {e['input']!r}); known settings are "
+                         f"{sorted(Settings.model_fields)}")
+        else:
+            parts.append(f"{key}: {e['msg']}, was {e['input']!r}")
+    return ConfigError("; ".join(parts))
 
 
 def _read_toml(path: Path) -> dict:
@@ -200,25 +288,27 @@ def _read_toml(path: Path) -> dict:
     table = doc.get("service", {})
     if not isinstance(table, dict):
         raise ConfigError(f"config file {str(path)!r}: [service] must be a table")
-    unknown = sorted(set(table) - set(_FIELDS))
+    known = sorted(Settings.model_fields)
+    unknown = sorted(set(table) - set(known))
     if unknown:
         raise ConfigError(f"config file {str(path)!r}: unknown [service] keys {unknown}; known "
-                          f"keys are {sorted(_FIELDS)}")
+                          f"keys are {known}")
     out = dict(table)
     if "data_dir" in out:
+        if not isinstance(out["data_dir"], str):
+            raise ConfigError(f"config file {str(path)!r}: data_dir must be a string, was "
+                              f"{out['data_dir']!r}")
         # A relative data_dir in a file is relative to that file, not to the working directory.
         out["data_dir"] = (Path(path).parent / Path(out["data_dir"])).resolve()
-    if "vehicles" in out:
-        if not isinstance(out["vehicles"], list):
-            raise ConfigError(f"config file {str(path)!r}: vehicles must be a list of strings")
-        out["vehicles"] = tuple(out["vehicles"])
+    if "vehicles" in out and not isinstance(out["vehicles"], list):
+        raise ConfigError(f"config file {str(path)!r}: vehicles must be a list of strings")
     return out
 
 
 def load_settings(
     config_file: str | os.PathLike | None = None,
     env: Mapping[str, str] | None = None,
-    **overrides,
+    **overrides: Any,
 ) -> Settings:
     """Build :class:`Settings` from the config file, the environment and explicit overrides.
 
@@ -243,19 +333,14 @@ def load_settings(
         the key and the value).
     """
     env = os.environ if env is None else env
-    values: dict = {}
-    path = config_file if config_file is not None else env.get(f"{ENV_PREFIX}CONFIG")
-    if path:
-        values.update(_read_toml(Path(path)))
-    for name in _FIELDS:
-        key = f"{ENV_PREFIX}{name.upper()}"
-        if key in env and env[key] != "":
-            values[name] = _from_text(name, env[key])
-    unknown = sorted(set(overrides) - set(_FIELDS))
+    unknown = sorted(set(overrides) - set(Settings.model_fields))
     if unknown:
-        raise ConfigError(f"unknown settings {unknown}; known settings are {sorted(_FIELDS)}")
-    values.update({k: v for k, v in overrides.items() if v is not None})
+        raise ConfigError(f"unknown settings {unknown}; known settings are "
+                          f"{sorted(Settings.model_fields)}")
+    path = config_file if config_file is not None else env.get(f"{ENV_PREFIX}CONFIG")
+    file_values = _read_toml(Path(path)) if path else {}
+    token = _LAYERS.set((file_values, env))
     try:
-        return Settings(**values)
-    except TypeError as exc:
-        raise ConfigError(f"bad settings: {exc}") from None
+        return Settings(**{k: v for k, v in overrides.items() if v is not None})
+    finally:
+        _LAYERS.reset(token)

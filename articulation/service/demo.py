@@ -24,6 +24,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -132,7 +133,7 @@ class _Driver(threading.Thread):
 def run_demo(n_buses: int = 2, duration_s: float = 600.0, speed: float = 1.0,
              batch_s: float = 1.0, data_dir: str | None = None, port: int = 0,
              rerun: bool = True, web_port: int = 0, grpc_port: int = 0,
-             out=sys.stdout) -> dict:
+             out: TextIO = sys.stdout) -> dict:
     """Run the demo (module docstring); returns a summary of what was sent and accepted."""
     import uvicorn
 
@@ -229,7 +230,7 @@ def _banner(base: str, tokens: dict, buses, bridge, speed: float) -> str:
 def _summary(base: str, read_token: str, buses, drivers) -> dict:
     import httpx
 
-    out = {"vehicles": {}}
+    out: dict[str, dict] = {"vehicles": {}}
     with httpx.Client(base_url=base, timeout=30.0,
                       headers={"Authorization": f"Bearer {read_token}"}) as c:
         for b, d in zip(buses, drivers, strict=True):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import threading
 from collections import Counter
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, Path
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -142,7 +142,7 @@ async def refuse_unknown_query(conn: HTTPConnection) -> None:
     """
     if not conn.query_params:
         return
-    route = conn.scope.get("route")
+    route: Any = conn.scope.get("route")  # a Starlette route; we keep a note on it
     dependant = getattr(route, "dependant", None)
     if dependant is None:
         return

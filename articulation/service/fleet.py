@@ -33,13 +33,21 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
-from articulation.batches import Batch, Block, grid_range
+from articulation.batches import (
+    TIME_TOLERANCE_S,
+    VEHICLE_ID_PATTERN,
+    Batch,
+    Block,
+    grid_range,
+    is_vehicle_id,
+    runs_backwards,
+)
 from articulation.checkpoint import dumps, loads
-from articulation.errors import DataError, StateError
+from articulation.errors import DataError, ParameterError, StateError
 from articulation.layout import Layout
 from articulation.service.bridge import NullBridge, RerunBridge
 from articulation.service.problems import ConflictError, NotFoundError, UnavailableError
@@ -48,6 +56,7 @@ from articulation.service.store import (
     DataDirLock,
     ResyncRecord,
     Store,
+    VehicleRecord,
     json_ready,
 )
 
@@ -55,7 +64,6 @@ __all__ = ["ALARM_COMMANDS", "DEFAULT_MAX_SEQ_JUMP", "Fleet", "IngestOutcome", "
            "default_monitor_class", "rebased_checkpoint", "resync_offline"]
 
 log = logging.getLogger("articulation.service")
-_EPS_S = 1e-9
 #: Longest KPI window, s (366 days of vehicle clock).
 MAX_KPI_WINDOW_S = 366 * 86400.0
 #: Operator commands on alarms and the engine method each maps to.
@@ -89,7 +97,7 @@ class IngestOutcome:
     t_start_s: float
     t_end_s: float
     last_seq: int
-    gap: tuple[int, int, float, float] | None = None
+    gap: tuple[int, int, float | None, float] | None = None
     journal_entries: int = 0
 
 
@@ -140,12 +148,22 @@ class Fleet:
     # -- vehicles ---------------------------------------------------------------------------
 
     def register(self, vehicle_id: str) -> bool:
-        """Register a vehicle with a fresh monitor; False if it was registered already."""
+        """Register a vehicle with a fresh monitor; False if it was registered already.
+
+        Raises
+        ------
+        ParameterError
+            ``vehicle_id`` is not a vehicle id (:data:`~articulation.batches.VEHICLE_ID_PATTERN`).
+        """
+        # The route's path parameter checks it too; the CLI and library callers come here.
+        if not is_vehicle_id(vehicle_id):
+            raise ParameterError(f"vehicle id {vehicle_id!r} does not match {VEHICLE_ID_PATTERN}")
         if self.store.vehicle(vehicle_id) is not None:
             return False
         mon = self.monitor_class(vehicle_id, self.layout)
         return self.store.add_vehicle(vehicle_id, dumps(mon.state_dict()),
-                                      json_ready(mon.health()), json_ready(mon.fused_angle()))
+                                      json_ready(mon.health(), nonfinite="null"),
+                                      json_ready(mon.fused_angle(), nonfinite="null"))
 
     def slot(self, vehicle_id: str) -> VehicleSlot:
         """The live slot of a vehicle, restoring its monitor from the store on first use.
@@ -205,20 +223,23 @@ class Fleet:
             prev = self.store.accepted_batch(vehicle_id, batch.seq)
             if prev is not None:
                 same = (prev.samples == batch.n_samples
-                        and math.isclose(prev.t_start_s, batch.t_start_s, abs_tol=_EPS_S)
-                        and math.isclose(prev.t_end_s, batch.t_end_s, abs_tol=_EPS_S))
+                        and math.isclose(prev.t_start_s, batch.t_start_s,
+                                         abs_tol=TIME_TOLERANCE_S)
+                        and math.isclose(prev.t_end_s, batch.t_end_s, abs_tol=TIME_TOLERANCE_S))
                 if not same:
                     raise ConflictError(
                         f"seq {batch.seq} was already accepted with interval [{prev.t_start_s}, "
                         f"{prev.t_end_s}) s and {prev.samples} samples; this batch differs")
                 return IngestOutcome(vehicle_id, batch.seq, "duplicate", prev.samples,
                                      prev.samples_processed, prev.t_start_s, prev.t_end_s,
-                                     slot.last_seq)
+                                     cast(int, slot.last_seq))
             if slot.last_seq is not None and batch.seq < slot.last_seq:
                 raise ConflictError(f"seq {batch.seq} precedes the last accepted seq "
                                     f"{slot.last_seq} and was never accepted: it lies in a "
                                     f"recorded gap and can no longer be processed")
-            if slot.t_end_s is not None and batch.t_start_s < slot.t_end_s - _EPS_S:
+            # The monitor refuses this too; the service answers from its record first, before
+            # the monitor (any monitor_class) is touched and before the jump rule.
+            if slot.t_end_s is not None and runs_backwards(slot.t_end_s, batch.t_start_s):
                 raise DataError(f"times run backwards: t_start_s {batch.t_start_s} is before "
                                 f"the end of the last accepted batch ({slot.t_end_s} s)")
             if slot.last_seq is not None and batch.seq - slot.last_seq > max_seq_jump:
@@ -236,10 +257,12 @@ class Fleet:
                 update = slot.monitor.process(batch)
                 journal = [_record(e) for e in update.journal]
                 ckpt = dumps(slot.monitor.state_dict())
-                health = json_ready(slot.monitor.health())
+                # null as stored: a NaN in the health or the angle is an unknown value
+                health = json_ready(slot.monitor.health(), nonfinite="null")
+                angle = json_ready(slot.monitor.fused_angle(), nonfinite="null")
                 self.store.commit_batch(BatchCommit(
                     vehicle_id, batch.seq, batch.t_start_s, batch.t_end_s, batch.n_samples,
-                    int(update.samples), ckpt, health, json_ready(slot.monitor.fused_angle()),
+                    int(update.samples), ckpt, health, angle,
                     journal, update.indicators, gap, snapshot, self._clock()))
             except BaseException:
                 slot.monitor = self._restore(vehicle_id, slot.checkpoint)
@@ -316,7 +339,7 @@ class Fleet:
                     "shelved": st.shelved,
                     "shelved_until_s": st.shelved_until_s if st.shelved else None,
                     "shelve_reason": st.shelve_reason, "suppressed": st.suppressed,
-                    "out_of_service": st.out_of_service})
+                    "out_of_service": st.out_of_service}, nonfinite="null")  # NaN: no value
                 out.append(d)
             return out
 
@@ -324,7 +347,7 @@ class Fleet:
         """Alarm KPIs over ``[t0_s, t1_s)`` (s; default the vehicle's accepted span, at most the
         last :data:`MAX_KPI_WINDOW_S`)."""
         slot = self.slot(vehicle_id)
-        rec = self.store.vehicle(vehicle_id)
+        rec = cast(VehicleRecord, self.store.vehicle(vehicle_id))  # slot() found it
         t1 = rec.last_t_end_s if t1_s is None else t1_s
         t0 = t0_s
         if t0 is None and t1 is not None and rec.first_t_start_s is not None:
@@ -342,7 +365,7 @@ class Fleet:
             k = slot.monitor.alarms.kpis(t0, t1)
         d = {f.name: getattr(k, f.name) for f in dataclasses.fields(k)}
         d["top"] = [{"alarm_id": a, "count": n} for a, n in d["top"]]
-        return json_ready(d)
+        return json_ready(d, nonfinite="null")  # NaN: no activation to take a share or mean of
 
     def alarm_command(self, vehicle_id: str, alarm_id: str, command: str, who: str,
                       **kwargs) -> list[dict]:
@@ -404,12 +427,12 @@ class Fleet:
                 records = [_record(e) for e in entries]
                 ckpt = dumps(slot.monitor.state_dict())
                 self.store.commit_command(vehicle_id, records, ckpt,
-                                          json_ready(slot.monitor.health()))
+                                          json_ready(slot.monitor.health(), nonfinite="null"))
             except BaseException:
                 slot.monitor = self._restore(vehicle_id, slot.checkpoint)
                 raise
             slot.checkpoint = ckpt
-        return json_ready(records)
+        return json_ready(records, nonfinite="null")  # as the journal stores them
 
     # -- housekeeping -----------------------------------------------------------------------
 
@@ -429,7 +452,7 @@ class Fleet:
             if ch.is_event:
                 blocks[ch.id] = Block(np.zeros(0))
             else:
-                k0, k1 = grid_range(0.0, 1.0, ch.rate_hz)
+                k0, k1 = grid_range(0.0, 1.0, cast(float, ch.rate_hz))
                 blocks[ch.id] = Block(np.zeros(k1 - k0), None, k0)
         try:
             self.monitor_class("warm-up", self.layout).process(

@@ -12,8 +12,13 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+from collections.abc import AsyncIterator
+from typing import TYPE_CHECKING, Any
 
 from articulation.service.problems import UnavailableError
+
+if TYPE_CHECKING:
+    from articulation.service.config import Settings
 
 __all__ = ["DecodeBusyError", "DecodeSlots", "decode_slots"]
 
@@ -36,7 +41,7 @@ class DecodeSlots:
         self.busy_refusals = 0
 
     @contextlib.asynccontextmanager
-    async def slot(self):
+    async def slot(self) -> AsyncIterator[None]:
         """Hold one slot for the body of the ``async with``.
 
         Raises
@@ -58,7 +63,7 @@ class DecodeSlots:
             self._free.release()
 
 
-def decode_slots(state, settings) -> DecodeSlots:
+def decode_slots(state: Any, settings: Settings) -> DecodeSlots:
     """The app's :class:`DecodeSlots`, made on first use from ``settings`` in the running
     event loop (one coroutine runs at a time, so two requests cannot both make one; an app
     served again in another loop, as tests do, gets new ones)."""

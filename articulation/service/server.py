@@ -26,7 +26,9 @@ lists ``--timeout-request-start`` and ``--timeout-request-complete`` as not done
 
 from __future__ import annotations
 
+import asyncio
 import json
+from typing import Any
 
 import h11
 import uvicorn
@@ -62,9 +64,9 @@ class GuardedH11Protocol(H11Protocol):
     body_timeout_s: float = 60.0
     max_connections: int = 500
 
-    def connection_made(self, transport) -> None:  # type: ignore[override]
+    def connection_made(self, transport) -> None:
         super().connection_made(transport)
-        self._deadline = None
+        self._deadline: asyncio.TimerHandle | None = None
         self._phase = "head"
         self._head_bytes = False
         self._refused = len(self.connections) > self.max_connections
@@ -144,8 +146,9 @@ class GuardedH11Protocol(H11Protocol):
         self._deadline = self.loop.call_later(delay_s, callback)
 
     def _cancel(self) -> None:
-        if getattr(self, "_deadline", None) is not None:
-            self._deadline.cancel()
+        deadline = getattr(self, "_deadline", None)
+        if deadline is not None:
+            deadline.cancel()
             self._deadline = None
 
     def _header_expired(self) -> None:
@@ -191,7 +194,7 @@ def guarded_protocol(settings: Settings) -> type[GuardedH11Protocol]:
     })
 
 
-def uvicorn_config(app, settings: Settings, **overrides) -> uvicorn.Config:
+def uvicorn_config(app: Any, settings: Settings, **overrides: Any) -> uvicorn.Config:
     """The uvicorn configuration of the service for ``app`` and ``settings``.
 
     Parameters
@@ -208,7 +211,7 @@ def uvicorn_config(app, settings: Settings, **overrides) -> uvicorn.Config:
     uvicorn.Config
         Run it with ``uvicorn.Server(config).run()``.
     """
-    options = {
+    options: dict[str, Any] = {
         "host": settings.host, "port": settings.port, "log_level": settings.log_level,
         "lifespan": "on",
         # The h11 protocol is pinned (never httptools): the guards above are written for it.

@@ -207,7 +207,8 @@ class DataDirLock:
 
 
 def _dumps(obj) -> str:
-    return json.dumps(json_ready(obj), allow_nan=False, separators=(",", ":"))
+    # a stored NaN is an unknown value (a limit not yet known, an open until_s): null
+    return json.dumps(json_ready(obj, nonfinite="null"), allow_nan=False, separators=(",", ":"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -564,11 +565,11 @@ class Store:
             More than ``max_moved`` batches would move, or ``next_seq`` lies more than
             ``max_seq_jump`` past the last batch kept; nothing changes.
         """
-        from articulation.batches import MAX_SEQ
+        from articulation.batches import MAX_SEQ, is_seq
 
-        if isinstance(next_seq, bool) or not isinstance(next_seq, int) or \
-                not 0 <= next_seq <= MAX_SEQ:
+        if not is_seq(next_seq):
             raise DataError(f"next_seq must be an integer in [0, {MAX_SEQ}], was {next_seq!r}")
+        next_seq = int(next_seq)  # a numpy integer is a sequence number too; SQLite binds int
         now = time.time() if now_unix_s is None else float(now_unix_s)
         cols = "seq, t_start_s, t_end_s, samples, samples_processed, received_unix_s"
         gap_cols = "first_seq, last_seq, after_t_end_s, before_t_start_s, recorded_unix_s"
@@ -648,7 +649,7 @@ class Store:
         for *head, moved_json in rows:
             moved = json.loads(moved_json)
             gap = moved["gap"]
-            out.append(ResyncRecord(*head, tuple(BatchRecord(**b) for b in moved["batches"]),
+            out.append(ResyncRecord(*head, tuple(BatchRecord(**b) for b in moved["batches"]),  # type: ignore[call-arg]
                                     tuple(GapRecord(**g) for g in moved["gaps"]),
                                     None if gap is None else GapRecord(**gap)))
         return out
@@ -745,8 +746,8 @@ class Store:
             sid = con.execute("SELECT series_id FROM indicator_series WHERE vehicle_id=? AND "
                               "name=?", (vehicle_id, str(ind["name"]))).fetchone()[0]
             # SQLite has no NaN: a missing value is stored as NULL.
-            vals = np.where(np.isfinite(v), v, None).tolist() if not np.all(np.isfinite(v)) \
-                else v.tolist()
+            vals = (np.where(np.isfinite(v), v, None).tolist()  # type: ignore[call-overload]
+                    if not np.all(np.isfinite(v)) else v.tolist())
             con.executemany("INSERT INTO indicator_samples VALUES (?, ?, ?, ?)",
                             zip([sid] * t.size, t.tolist(), vals, ok.astype(int).tolist(),
                                 strict=True))

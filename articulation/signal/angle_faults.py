@@ -47,6 +47,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
+import numpy.typing as npt
 from scipy import stats
 
 from articulation.errors import DimensionError, ParameterError
@@ -274,7 +275,8 @@ class PrimaryFaultParams:
         return float(stats.chi2.ppf(self.nis_window_probability, self.nis_window))
 
 
-def fault_events_as_records(event_t_s, event_kind, event_fault) -> list[dict]:
+def fault_events_as_records(event_t_s: npt.ArrayLike, event_kind: npt.ArrayLike,
+                            event_fault: npt.ArrayLike) -> list[dict]:
     """Turn the fault-event arrays of a fusion output into a list of readable records.
 
     Parameters

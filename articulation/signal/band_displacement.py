@@ -22,6 +22,7 @@ import functools
 import math
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import DimensionError, ParameterError
 
@@ -42,7 +43,7 @@ def band_plan(n_win: int, fs_hz: float, f_nominal_hz: np.ndarray) -> tuple[np.nd
 
 
 def band_amplitude_from_acceleration(rel_acc_mps2: np.ndarray, fs_hz: float,
-                                     f_nominal_hz) -> np.ndarray:
+                                     f_nominal_hz: npt.ArrayLike) -> np.ndarray:
     """Band displacement amplitude of whole windows of relative acceleration, m.
 
     Parameters
@@ -102,7 +103,7 @@ class BandDisplacement:
         Window length T, s (default 1 s); ``T * fs_hz`` must be whole.
     """
 
-    def __init__(self, f_nominal_hz, fs_hz: float, window_s: float = 1.0):
+    def __init__(self, f_nominal_hz: npt.ArrayLike, fs_hz: float, window_s: float = 1.0):
         self.f_nominal_hz = np.atleast_1d(np.asarray(f_nominal_hz, dtype=float))
         self.fs_hz = float(fs_hz)
         n = window_s * fs_hz
@@ -111,7 +112,7 @@ class BandDisplacement:
         self.window_s = float(window_s)
         self.n_win = int(round(n))
         self._buf = np.zeros((0, self.f_nominal_hz.size))
-        self._k_next = None  # grid index of the first buffered sample
+        self._k_next: int | None = None  # grid index of the first buffered sample
 
     def process(self, k0: int, rel_acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Feed samples starting at grid index ``k0`` (time k0 / fs_hz).

@@ -14,6 +14,7 @@ All frequencies are in Hz, sample rates in Hz, signals in SI units. Arrays are t
 import math
 
 import numpy as np
+import numpy.typing as npt
 from scipy import signal
 
 from articulation.errors import DimensionError, ParameterError
@@ -34,7 +35,7 @@ def _check_fs(fs_hz):
         raise ParameterError(f"fs_hz must be positive and finite, was {fs_hz!r}")
 
 
-def bandpass_sos(f_lo_hz, f_hi_hz, fs_hz, order=2):
+def bandpass_sos(f_lo_hz: float, f_hi_hz: float, fs_hz: float, order: int = 2) -> np.ndarray:
     """Butterworth band-pass as second-order sections (causal, for streaming with ``zi``).
 
     Parameters
@@ -68,7 +69,8 @@ def bandpass_sos(f_lo_hz, f_hi_hz, fs_hz, order=2):
     return signal.butter(int(order), [f_lo_hz, f_hi_hz], btype="bandpass", fs=fs_hz, output="sos")
 
 
-def band_sos(f_lo_hz, f_hi_hz, fs_hz, order_lo=1, order_hi=4):
+def band_sos(f_lo_hz: float, f_hi_hz: float, fs_hz: float, order_lo: int = 1,
+             order_hi: int = 4) -> np.ndarray:
     """Band-pass built from a Butterworth high-pass and a Butterworth low-pass of separate orders.
 
     Used for the common-mode (vehicle-body) band of the gain regression: a gentle high-pass only
@@ -104,7 +106,7 @@ def band_sos(f_lo_hz, f_hi_hz, fs_hz, order_lo=1, order_hi=4):
     return signal.zpk2sos(np.r_[z_hp, z_lp], np.r_[p_hp, p_lp], k_hp * k_lp)
 
 
-def double_integrator_sos(highpass_hz, fs_hz, order=4):
+def double_integrator_sos(highpass_hz: float, fs_hz: float, order: int = 4) -> np.ndarray:
     """Acceleration-to-displacement filter: Butterworth high-pass times a double integrator.
 
     The transfer function is ``HP_n(z) · N(z)`` with ``HP_n`` the digital Butterworth high-pass of
@@ -147,10 +149,10 @@ def double_integrator_sos(highpass_hz, fs_hz, order=4):
     dt_s = 1.0 / fs_hz
     zeros = np.concatenate([np.ones(order - 2), np.asarray(_NUMEROV_ZEROS)])
     gain = k_hp * dt_s**2 / 12.0
-    return signal.zpk2sos(zeros, p_hp, gain)
+    return signal.zpk2sos(zeros, p_hp, gain)  # type: ignore[arg-type]  # stubs: real poles only
 
 
-def sos_response(sos, frequency_hz, fs_hz):
+def sos_response(sos: npt.ArrayLike, frequency_hz: npt.ArrayLike, fs_hz: float) -> np.ndarray:
     """Complex frequency response of an SOS filter at arbitrary frequencies.
 
     Parameters
@@ -180,7 +182,7 @@ def sos_response(sos, frequency_hz, fs_hz):
     return h
 
 
-def block_mean_gain(frequency_hz, fs_hz, factor):
+def block_mean_gain(frequency_hz: npt.ArrayLike, fs_hz: float, factor: int) -> np.ndarray:
     """Magnitude response of a ``factor``-sample block mean (boxcar), evaluated at full rate.
 
     Averaging blocks of ``D`` samples and keeping one value per block is a boxcar FIR
@@ -211,7 +213,7 @@ def block_mean_gain(frequency_hz, fs_hz, factor):
     return np.abs(np.divide(np.sin(factor * x), den, out=np.ones(x.shape), where=safe))
 
 
-def slowest_time_constant_s(sos, fs_hz):
+def slowest_time_constant_s(sos: npt.ArrayLike, fs_hz: float) -> float:
     """Time constant of the slowest pole of an SOS filter, s (how long a transient lasts).
 
     Parameters
@@ -233,7 +235,7 @@ def slowest_time_constant_s(sos, fs_hz):
     return -1.0 / (fs_hz * math.log(radius))
 
 
-def periodic_hann(n_samples):
+def periodic_hann(n_samples: int) -> np.ndarray:
     """Periodic (DFT-even) Hann window, the one the ratio interpolation below is exact for.
 
     Parameters
@@ -251,7 +253,8 @@ def periodic_hann(n_samples):
     return signal.get_window("hann", int(n_samples), fftbins=True)
 
 
-def hann_peak_offset_bins(peak_magnitude, neighbour_magnitude):
+def hann_peak_offset_bins(peak_magnitude: npt.ArrayLike,
+                          neighbour_magnitude: npt.ArrayLike) -> np.ndarray:
     """Fractional offset of a tone from its largest DFT bin, periodic Hann window (ratio method).
 
     For a tone at ``k + δ`` bins the periodic Hann DFT magnitudes satisfy
@@ -287,7 +290,8 @@ def _grid_split(n):
     return 1, n
 
 
-def demodulate(windows, frequency_hz, fs_hz, taper):
+def demodulate(windows: npt.ArrayLike, frequency_hz: npt.ArrayLike, fs_hz: float,
+               taper: npt.ArrayLike | None) -> np.ndarray:
     """Windowed synchronous demodulation (one DFT coefficient) at per-window frequencies.
 
     Computes ``Y = Σ_n w[n]·x[n]·exp(-j 2π f n / fs)`` for every window: the lock-in of research

@@ -36,6 +36,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import ConfigError, DataError, DimensionError, ParameterError
 
@@ -136,12 +137,13 @@ class OperatingWindow:
         if self.excitation_min < 0.0:
             raise ParameterError(f"excitation_min must be >= 0, was {self.excitation_min!r}")
 
-    def mask(self, speed_mps, excitation) -> np.ndarray:
+    def mask(self, speed_mps: npt.ArrayLike, excitation: npt.ArrayLike) -> np.ndarray:
         """Validity mask of each sample; see :func:`operating_window_mask`."""
         return operating_window_mask(speed_mps, excitation, self)
 
 
-def operating_window_mask(speed_mps, excitation, window: OperatingWindow) -> np.ndarray:
+def operating_window_mask(speed_mps: npt.ArrayLike, excitation: npt.ArrayLike,
+                          window: OperatingWindow) -> np.ndarray:
     """Which samples lie inside the operating window.
 
     Parameters
@@ -240,7 +242,7 @@ class Baseline:
     t_learnt_s: float
 
 
-def robust_centre_scale(values) -> tuple[float, float]:
+def robust_centre_scale(values: npt.ArrayLike) -> tuple[float, float]:
     """Median and MAD-based sigma of a sample.
 
     Parameters
@@ -275,7 +277,8 @@ def _baseline_completion(
     return int(np.argmax(done)) if done.any() else -1
 
 
-def learn_baseline(t_s, values, valid, policy: BaselinePolicy) -> tuple[Baseline | None, int]:
+def learn_baseline(t_s: npt.ArrayLike, values: npt.ArrayLike, valid: npt.ArrayLike,
+                   policy: BaselinePolicy) -> tuple[Baseline | None, int]:
     """Teach a baseline in from the start of a stream (pure form of :class:`BaselineLearner`).
 
     Parameters
@@ -349,7 +352,7 @@ class BaselineLearner:
         self._baseline = None
         self._last_t_s = float(t_s)
 
-    def feed(self, t_s, values, valid) -> int:
+    def feed(self, t_s: npt.ArrayLike, values: npt.ArrayLike, valid: npt.ArrayLike) -> int:
         """Consume a chunk; return the index of its first sample assessed against the baseline.
 
         Parameters
@@ -541,7 +544,8 @@ def resolve_thresholds(baseline: Baseline, limits: FailureModeLimits) -> np.ndar
     return out
 
 
-def event_state(values, centre: float, stop: float, direction: Direction) -> np.ndarray:
+def event_state(values: npt.ArrayLike, centre: float, stop: float,
+                direction: Direction) -> np.ndarray:
     """ProgPy-style event state: 1 at the baseline centre, 0 at the stop threshold, linear
     between them and clipped to [0, 1] (anchors note section 3.1, ``(AbMax - Aeb)/(AbMax - Aeb0)``).
 
@@ -609,9 +613,9 @@ class HealthAssessment:
 
 def assess_failure_mode(
     name: str,
-    t_s,
-    values,
-    valid,
+    t_s: npt.ArrayLike,
+    values: npt.ArrayLike,
+    valid: npt.ArrayLike,
     baseline: Baseline | None,
     limits: FailureModeLimits,
 ) -> HealthAssessment:
@@ -781,7 +785,8 @@ class HealthMonitor:
         self._latest = {name: FailureModeStatus() for name in self.failure_modes}
         self._reset_log: list[dict] = []
 
-    def update(self, indicator: str, t_s, values, valid) -> dict[str, HealthAssessment]:
+    def update(self, indicator: str, t_s: npt.ArrayLike, values: npt.ArrayLike,
+               valid: npt.ArrayLike) -> dict[str, HealthAssessment]:
         """Feed a chunk of one indicator and assess every failure mode that watches it.
 
         Parameters

@@ -49,6 +49,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import DimensionError, ParameterError
 
@@ -147,7 +148,7 @@ def _check_order(order) -> int:
     return int(order)
 
 
-def pooled_jerk_kurtosis(rel_acc_mps2, order: int = 1) -> np.ndarray:
+def pooled_jerk_kurtosis(rel_acc_mps2: npt.ArrayLike, order: int = 1) -> np.ndarray:
     """Kurtosis m4 / m2^2 of the differences of all channels pooled, per window.
 
     Each channel's differences (of ``order``: 1 the first difference, the jerk times the
@@ -178,7 +179,7 @@ def pooled_jerk_kurtosis(rel_acc_mps2, order: int = 1) -> np.ndarray:
     return _pooled_kurtosis_of(a, order)
 
 
-def jerk_kurtosis(rel_acc_mps2) -> np.ndarray:
+def jerk_kurtosis(rel_acc_mps2: npt.ArrayLike) -> np.ndarray:
     """Kurtosis m4 / m2^2 of the first difference of the relative acceleration, per window.
 
     Parameters
@@ -195,7 +196,7 @@ def jerk_kurtosis(rel_acc_mps2) -> np.ndarray:
     return _kurtosis_of(_differences(_windows(rel_acc_mps2, "rel_acc_mps2")))
 
 
-def impact_count(rel_acc_mps2, fs_hz: float, params: ImpactParams = ImpactParams()
+def impact_count(rel_acc_mps2: npt.ArrayLike, fs_hz: float, params: ImpactParams = ImpactParams()
                  ) -> np.ndarray:
     """Number of impacts per window: onsets of |d| > threshold_mads robust sigmas.
 
@@ -219,7 +220,7 @@ def impact_count(rel_acc_mps2, fs_hz: float, params: ImpactParams = ImpactParams
     return _count_of(_differences(a), float(fs_hz), params)
 
 
-def load_reversal(load, reversal: float) -> np.ndarray:
+def load_reversal(load: npt.ArrayLike, reversal: float) -> np.ndarray:
     """Whether the load reaches both +reversal and -reversal inside each window.
 
     Parameters
@@ -296,7 +297,8 @@ class ImpactIndicator:
         self._buf = np.zeros((0, 3 * self.n_channels))
         self._k_next: int | None = None  # grid index of the first buffered sample
 
-    def process(self, k0: int, rel_acc_mps2, load, valid=None):
+    def process(self, k0: int, rel_acc_mps2: npt.ArrayLike, load: npt.ArrayLike,
+                valid: npt.ArrayLike | None = None) -> dict:
         """Feed samples starting at grid index ``k0`` (time k0 / fs_hz).
 
         Parameters

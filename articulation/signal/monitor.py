@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from articulation.batches import Batch
+from articulation.batches import TIME_TOLERANCE_S, Batch, leaves_gap, runs_backwards
 from articulation.errors import DataError
 from articulation.layout import (
     ANGLE_ALIGNMENT_ID,
@@ -367,11 +367,11 @@ class VehicleMonitor:
         if batch.seq <= self._seq:
             raise DataError(f"batch seq {batch.seq} is not after the last processed "
                             f"({self._seq})")
-        if batch.t_start_s < self._t_end_s - 1e-9:
+        if runs_backwards(self._t_end_s, batch.t_start_s):
             raise DataError(f"batch starts at {batch.t_start_s} s, before the end of the last "
                             f"one ({self._t_end_s} s): times run backwards")
         gap = None
-        if math.isfinite(self._t_end_s) and batch.t_start_s > self._t_end_s + 1e-9:
+        if math.isfinite(self._t_end_s) and leaves_gap(self._t_end_s, batch.t_start_s):
             gap = (self._t_end_s, batch.t_start_s)
             self._restart_streams()
         series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -441,7 +441,7 @@ class VehicleMonitor:
             "gyro_t_s": g1[0][:n][ok], "omega1_radps": g1[1][:n][ok],
             "omega2_radps": g2[1][:n][ok], "alignment_t_s": tal[val],
             "alignment_on_t_s": ton[von],
-            "t_end_s": batch.t_end_s - 1e-9})
+            "t_end_s": batch.t_end_s - TIME_TOLERANCE_S})  # [t_start_s, t_end_s): excluded
         if len(out):
             series["angle/fused"] = (out.t_s, out.angle_rad)
             series["angle/fused_sigma"] = (out.t_s, out.angle_sigma_rad)
@@ -476,14 +476,14 @@ class VehicleMonitor:
         for i in range(out.t_s.size):
             cur = (int(status[i]), int(fault[i]), int(g_status[i]), int(g_fault[i]))
             t = float(out.t_s[i])
-            if cur != prev or t >= self._next_condition_t - 1e-9:
+            if cur != prev or t >= self._next_condition_t - TIME_TOLERANCE_S:
                 active = cur[0] == PrimaryStatus.FAILED
                 self._pending.append(al.Condition(
                     "angle_primary.fault", t, active, float(cur[1]), al.Priority.HIGH))
                 self._pending.append(al.Condition(
                     "imu.fault", t, cur[2] == GyroStatus.FAILED, float(cur[3]),
                     al.Priority.HIGH))
-                while self._next_condition_t <= t + 1e-9:
+                while self._next_condition_t <= t + TIME_TOLERANCE_S:
                     self._next_condition_t += CONDITION_PERIOD_S
             prev = cur
         self._last_status = prev
@@ -548,7 +548,7 @@ class VehicleMonitor:
             t_band, amp_band = self._band[fs].process(k0, b - a)
             if t_band.size:
                 v_at = self._speed_at(t_band, speed, advance=False)
-                clean = t_band > self._invalid_until[fs] + 1e-9
+                clean = t_band > self._invalid_until[fs] + TIME_TOLERANCE_S
                 for member, cols in per_member.items():
                     amp = np.sqrt(np.sum(amp_band[:, cols] ** 2, axis=1))
                     excitation = amp / BAND_NOISE_FLOOR_M

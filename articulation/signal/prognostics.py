@@ -41,6 +41,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 from scipy.special import ndtr, ndtri
 
@@ -241,7 +242,9 @@ def _trend_kernel(u, y, valid, r, q, p_bb0, clip, state):  # pragma: no cover - 
     return level, slope, cov, n_upd, span, out
 
 
-def track_trend(usage_s, values, valid, params: TrendParams, state=None):
+def track_trend(usage_s: npt.ArrayLike, values: npt.ArrayLike, valid: npt.ArrayLike,
+                params: TrendParams,
+                state: np.ndarray | None = None) -> tuple[TrendEstimate, np.ndarray]:
     """Run the trend filter over a chunk (pure: returns a new state, never mutates inputs).
 
     Parameters
@@ -303,7 +306,8 @@ def _gap_rate(trend: TrendEstimate, limit, direction: Direction):
     return gap, rate, cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
 
 
-def rul_cdf(trend: TrendEstimate, limit, direction: Direction, tau_s) -> np.ndarray:
+def rul_cdf(trend: TrendEstimate, limit: npt.ArrayLike, direction: Direction,
+            tau_s: npt.ArrayLike) -> np.ndarray:
     """P(RUL <= tau) of the extrapolated linear trend (module docstring).
 
     Parameters
@@ -332,7 +336,7 @@ def rul_cdf(trend: TrendEstimate, limit, direction: Direction, tau_s) -> np.ndar
 
 def remaining_useful_life(
     trend: TrendEstimate,
-    limit,
+    limit: npt.ArrayLike,
     direction: Direction,
     *,
     min_slope_z: float = 3.0,
@@ -401,7 +405,8 @@ def remaining_useful_life(
     )
 
 
-def alpha_lambda(usage_s, rul_s, eol_usage_s: float, alpha: float = 0.2) -> np.ndarray:
+def alpha_lambda(usage_s: npt.ArrayLike, rul_s: npt.ArrayLike, eol_usage_s: float,
+                 alpha: float = 0.2) -> np.ndarray:
     """ProgPy alpha-lambda accuracy of point RUL predictions (median form).
 
     Parameters
@@ -443,7 +448,8 @@ class TrendTracker:
         self.params = params
         self._state = initial_trend_state()
 
-    def update(self, usage_s, values, valid) -> TrendEstimate:
+    def update(self, usage_s: npt.ArrayLike, values: npt.ArrayLike,
+               valid: npt.ArrayLike) -> TrendEstimate:
         """Feed a chunk; see :func:`track_trend` for the arguments."""
         est, self._state = track_trend(usage_s, values, valid, self.params, self._state)
         return est

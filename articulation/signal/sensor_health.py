@@ -14,6 +14,7 @@ floor under every sensor of the layout.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,7 +61,8 @@ class ChannelCheck:
         self.last_value = np.nan
         self.faulty = False
 
-    def feed(self, values: np.ndarray, valid: np.ndarray, time_of) -> list:
+    def feed(self, values: np.ndarray, valid: np.ndarray,
+             time_of: Callable[[np.ndarray], np.ndarray]) -> list:
         """Consume samples; returns [(t_s, faulty, cause)] at every change of the flag.
 
         ``values`` and ``valid`` have shape (n,); ``time_of`` maps an int array of sample

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -123,7 +124,7 @@ def path_deviation(result: SimulationResult, path_m: np.ndarray, mask: np.ndarra
     s = np.concatenate(([0.0], np.cumsum(seg)))
     fine = np.arange(0.0, s[-1], 0.01)
     dense = np.column_stack((np.interp(fine, s, path_m[:, 0]), np.interp(fine, s, path_m[:, 1])))
-    return float(cKDTree(dense).query(result.positions()["axle1"][mask])[0].max())
+    return float(np.max(cKDTree(dense).query(result.positions()["axle1"][mask])[0]))
 
 
 def evaluate(result: SimulationResult, man: Manoeuvre, gamma_stop_rad: float,
@@ -137,7 +138,8 @@ def evaluate(result: SimulationResult, man: Manoeuvre, gamma_stop_rad: float,
     w_end = man.t_end_steer_s + 2.0 if man.kind in ("turn", "lane-change") else t[-1]
     w = result.window(man.t_start_s, w_end)
     alphas = np.abs(np.column_stack([result[f"alpha{i}"] for i in (1, 2, 3)]))[w] * DEG_PER_RAD
-    per_axle = tuple(float(v) for v in alphas.mean(axis=0))
+    per_axle = cast(tuple[float, float, float],  # three axles
+                    tuple(float(v) for v in alphas.mean(axis=0)))
     masa = float(np.mean(per_axle))
     gamma = result["gamma"]
     peak = float(np.max(np.abs(gamma)))

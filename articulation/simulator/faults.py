@@ -41,11 +41,13 @@ from __future__ import annotations
 import functools
 import math
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import DimensionError, ParameterError
 from articulation.layout import Channel, Layout, default_layout
@@ -162,12 +164,12 @@ METALASTIK_CRACK_ONSET_LOSS = 0.3
 METALASTIK_PLAY_AT_FULL_LOSS_M = 2.0e-3
 
 
-def metalastik_stiffness_factor(loss_fraction):
+def metalastik_stiffness_factor(loss_fraction: npt.ArrayLike):
     """Remaining stiffness of a worn metalastik, ``1 - loss``; scalar or ndarray, dimensionless."""
     return 1.0 - np.clip(loss_fraction, 0.0, 1.0)
 
 
-def metalastik_play_m(loss_fraction):
+def metalastik_play_m(loss_fraction: npt.ArrayLike):
     """Clearance of a worn metalastik, m, from its stiffness loss (0..1; scalar or ndarray).
 
     Zero up to :data:`METALASTIK_CRACK_ONSET_LOSS`, then growing linearly to
@@ -221,6 +223,8 @@ class Fault:
         range, or inconsistent times.
     """
 
+    # The constructor takes a kind's name, no target, no severity; __post_init__ turns them into
+    # a FaultKind and the kind's default target and severity. Readers past it cast to str, float.
     kind: FaultKind
     target: str | None = None
     onset_s: float = 0.0
@@ -271,7 +275,7 @@ class Fault:
             raise ParameterError(
                 f"{name}: wear_rate_per_s must be finite and >= 0, was {self.wear_rate_per_s}"
             )
-        sev = self.severity
+        sev = cast(float, self.severity)  # never None after __post_init__
         if not math.isfinite(sev) or not rule.low <= sev <= rule.high:
             raise ParameterError(
                 f"{name}: severity {sev} outside [{rule.low}, {rule.high}] "
@@ -288,7 +292,7 @@ class Fault:
 
     def _validate_target(self, rule: _KindRule) -> None:
         layout = _catalogue()
-        name, target = self.kind.value, self.target
+        name, target = self.kind.value, cast(str, self.target)  # never None after __post_init__
         if not (layout.has_component(target) or layout.has_channel(target)):
             layout.resolve_target(target)  # raises, naming the unknown id
         if rule.target_kind != "sensor":
@@ -342,7 +346,7 @@ class Fault:
             active &= elapsed < self.duration_s
         return active, elapsed
 
-    def severity_at(self, t_s) -> np.ndarray:
+    def severity_at(self, t_s: npt.ArrayLike) -> np.ndarray:
         """Severity at times ``t_s`` (s, any shape): 0 outside [onset, onset + duration), else
         ``severity`` growing in magnitude at ``wear_rate_per_s``, capped at :attr:`cap`.
 
@@ -352,14 +356,14 @@ class Fault:
             Severity in the kind's SI unit.
         """
         active, elapsed = self._active_elapsed(t_s)
-        sev = self.severity
+        sev = cast(float, self.severity)
         if self.wear_rate_per_s == 0.0:
             return np.where(active, sev, 0.0)
         sign = -1.0 if sev < 0.0 else 1.0
         mag = np.minimum(abs(sev) + self.wear_rate_per_s * np.maximum(elapsed, 0.0), self.cap)
         return np.where(active, sign * mag, 0.0)
 
-    def integrated_severity(self, t_s) -> np.ndarray:
+    def integrated_severity(self, t_s: npt.ArrayLike) -> np.ndarray:
         """Integral of :meth:`severity_at` from onset to ``t_s`` while active, 0 otherwise.
 
         For ``sensor_drift`` this is the accumulated offset (channel unit). Exact for the
@@ -367,8 +371,9 @@ class Fault:
         """
         active, elapsed = self._active_elapsed(t_s)
         tau = np.maximum(elapsed, 0.0)
-        s0, w, cap = abs(self.severity), self.wear_rate_per_s, self.cap
-        sign = -1.0 if self.severity < 0.0 else 1.0
+        sev = cast(float, self.severity)
+        s0, w, cap = abs(sev), self.wear_rate_per_s, self.cap
+        sign = -1.0 if sev < 0.0 else 1.0
         if w == 0.0:
             area = s0 * tau
         else:
@@ -388,7 +393,8 @@ def _target_hint(rule: _KindRule) -> str:
     return "one of " + ", ".join(repr(i) for i in ids)
 
 
-def faults_for(faults, target: str, *, kinds=None) -> tuple[Fault, ...]:
+def faults_for(faults: Iterable[Fault], target: str, *,
+               kinds: Iterable[FaultKind | str] | None = None) -> tuple[Fault, ...]:
     """The faults of ``faults`` aimed at ``target`` (optionally only of the given kinds)."""
     wanted = None if kinds is None else {FaultKind(k) for k in kinds}
     return tuple(f for f in faults if f.target == target and (wanted is None or f.kind in wanted))
@@ -437,7 +443,7 @@ def apply_sensor_faults(
     readings: np.ndarray,
     t_s: np.ndarray,
     channel: Channel,
-    faults,
+    faults: Iterable[Fault],
     rng: np.random.Generator,
     *,
     self_test: SelfTest | None = None,
@@ -751,7 +757,7 @@ def _si_unit(kind: FaultKind, target: str) -> str:
 
 def format_fault(fault: Fault) -> str:
     """Canonical text form of a fault, in SI units; ``parse_fault(format_fault(f)) == f``."""
-    unit = _si_unit(fault.kind, fault.target)
+    unit = _si_unit(fault.kind, cast(str, fault.target))
     text = f"{fault.kind.value}:{fault.target}={fault.severity!r}{unit}@{fault.onset_s!r}s"
     if fault.wear_rate_per_s != 0.0:
         text += f",rate={fault.wear_rate_per_s!r}{unit}/s"

@@ -8,7 +8,7 @@ profiles of city routes). Emergency flags (spec 11.1) and valve faults become sm
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,27 +62,6 @@ class Profile:
 def constant(value: float, t0_s: float = 0.0, t1_s: float = 1e9) -> Profile:
     """A constant profile (any unit)."""
     return Profile(((t0_s, t1_s, _LINEAR, value, value),))
-
-
-def piecewise_linear(t_s: Sequence[float], values: Sequence[float]) -> Profile:
-    """Linear interpolation through knots ``(t_s[i], values[i])``; held outside the knots.
-
-    Parameters
-    ----------
-    t_s : sequence of float, shape (n,), strictly increasing, s
-    values : sequence of float, shape (n,), any unit (rad for steer, m/s for speed)
-    """
-    t = np.asarray(t_s, dtype=float)
-    y = np.asarray(values, dtype=float)
-    if t.ndim != 1 or t.shape != y.shape or t.size < 1:
-        raise ParameterError(f"knot times and values must be 1-D of equal length, were "
-                             f"{t.shape} and {y.shape}")
-    if t.size == 1:
-        return constant(float(y[0]), float(t[0]))
-    if np.any(np.diff(t) <= 0):
-        raise ParameterError("knot times must be strictly increasing")
-    return Profile(tuple((float(t[i]), float(t[i + 1]), _LINEAR, float(y[i]), float(y[i + 1]))
-                         for i in range(t.size - 1)))
 
 
 def trapezoid(amplitude: float, t_start_s: float, ramp_s: float, hold_s: float) -> Profile:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 
 import numpy as np
 
@@ -44,21 +43,11 @@ __all__ = [
     "LOADED",
     "BusModel",
     "ControlThresholds",
-    "DampingLevel",
     "ModelOptions",
     "VehicleParameters",
     "kernel_vector",
     "static_load_check",
 ]
-
-
-class DampingLevel(IntEnum):
-    """Damping levels of paper section 2.4 (spec section 7.3)."""
-
-    D0 = 0
-    D1 = 1
-    D2 = 2
-    DMAX = 3
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,7 +135,7 @@ class BusModel:
     def replace(self, **changes) -> BusModel:
         """A copy with fields of ``vehicle``, ``hydraulics``, ``mounts``, ``options`` or
         ``control`` replaced by name (the field names are unique across the five)."""
-        groups = {name: {} for name in _GROUPS}
+        groups: dict[str, dict[str, object]] = {name: {} for name in _GROUPS}
         for key, value in changes.items():
             for group in groups:
                 if key in {f.name for f in dataclasses.fields(getattr(self, group))}:

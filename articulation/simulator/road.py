@@ -38,9 +38,11 @@ acceleration m/s².
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 import scipy.fft
 import scipy.integrate
 import scipy.signal
@@ -71,7 +73,7 @@ def _check_road_class(road_class: str) -> float:
         ) from None
 
 
-def road_displacement_psd(n_cpm, road_class: str) -> np.ndarray:
+def road_displacement_psd(n_cpm: npt.ArrayLike, road_class: str) -> np.ndarray:
     """ISO 8608 one-sided displacement PSD of a road class.
 
     Parameters
@@ -93,7 +95,7 @@ def road_displacement_psd(n_cpm, road_class: str) -> np.ndarray:
     return gd0 * (n / ISO8608_REFERENCE_SPATIAL_FREQUENCY_CPM) ** (-ISO8608_WAVINESS)
 
 
-def road_profile(distance_m, road_class: str, rng: np.random.Generator, *,
+def road_profile(distance_m: npt.ArrayLike, road_class: str, rng: np.random.Generator, *,
                  band_cpm: tuple[float, float] = ISO8608_BAND_CPM) -> np.ndarray:
     """One Gaussian realisation of an ISO 8608 road profile on a uniform distance grid.
 
@@ -204,7 +206,8 @@ class QuarterCarParameters:
         return num, den
 
 
-def quarter_car_body_acceleration_response(f_hz, params: QuarterCarParameters) -> np.ndarray:
+def quarter_car_body_acceleration_response(f_hz: npt.ArrayLike,
+                                           params: QuarterCarParameters) -> np.ndarray:
     """Complex frequency response of body acceleration to road elevation (continuous time).
 
     Parameters
@@ -223,7 +226,7 @@ def quarter_car_body_acceleration_response(f_hz, params: QuarterCarParameters) -
     return np.polyval(num, s) / np.polyval(den, s)
 
 
-def quarter_car_body_acceleration(road_elevation_m, fs_hz: float,
+def quarter_car_body_acceleration(road_elevation_m: npt.ArrayLike, fs_hz: float,
                                   params: QuarterCarParameters) -> np.ndarray:
     """Vertical body acceleration of a quarter-car driven by a road elevation time series.
 
@@ -413,7 +416,8 @@ class JointRoadVibration:
     roll_mps2: np.ndarray
 
 
-def joint_road_vibration(t_s, speed_mps, road_class: str, rng: np.random.Generator,
+def joint_road_vibration(t_s: npt.ArrayLike, speed_mps: npt.ArrayLike, road_class: str,
+                         rng: np.random.Generator,
                          params: RoadTransferParameters | None = None) -> JointRoadVibration:
     """Vertical body vibration at the pivot for a drive at a given speed history.
 
@@ -576,8 +580,9 @@ def _couple(heave, roll, heave_gain, roll_gain, out):
             out[i, j] = heave[i] * gh + roll[i] * gr
 
 
-def road_base_accelerations(t_s, speed_mps, road_class: str, rng: np.random.Generator,
-                            members=None, params: RoadTransferParameters | None = None,
+def road_base_accelerations(t_s: npt.ArrayLike, speed_mps: npt.ArrayLike, road_class: str,
+                            rng: np.random.Generator, members: Iterable[str] | None = None,
+                            params: RoadTransferParameters | None = None,
                             coupling=None) -> dict[str, np.ndarray]:
     """Base acceleration of every member from one road drive (convenience composition).
 

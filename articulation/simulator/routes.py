@@ -28,9 +28,12 @@ operating range of the planar model (spec section 1, no roll-over).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import ParameterError
 from articulation.simulator.inputs import Profile
@@ -227,7 +230,7 @@ class Route:
         """Speed set point at t = 0, m/s."""
         return self.spans[0].speed_start_mps
 
-    def leg_index_at(self, t_s) -> np.ndarray:
+    def leg_index_at(self, t_s: npt.ArrayLike) -> np.ndarray:
         """Index into :attr:`spans` of the leg driven at ``t_s`` (s, any shape); int array."""
         starts = np.array([s.t_start_s for s in self.spans])
         t = np.asarray(t_s, dtype=float)
@@ -324,7 +327,7 @@ def _add_straight(b: _Builder, leg: Straight) -> None:
                 f"straight leg of {total} s is shorter than its speed ramp "
                 f"{v0:.2f} -> {leg.speed_mps:.2f} m/s at {leg.accel_mps2} m/s^2 ({t_ramp:.2f} s)")
     else:
-        rest = leg.distance_m - d_ramp
+        rest = cast(float, leg.distance_m) - d_ramp  # a Straight has one of the two
         if rest < -1e-9:
             raise ParameterError(
                 f"straight leg of {leg.distance_m} m is shorter than its speed ramp "
@@ -393,8 +396,8 @@ def _add_stop(b: _Builder, leg: Stop) -> None:
     b.span("stop", t1, v0, {"braking_distance_m": d_ramp, "dwell_s": leg.dwell_s})
 
 
-def compose_route(legs, model: BusModel | None = None, initial_speed_mps: float | None = None
-                  ) -> Route:
+def compose_route(legs: Sequence[Leg], model: BusModel | None = None,
+                  initial_speed_mps: float | None = None) -> Route:
     """Compose legs into a :class:`Route` (steer and speed profiles plus the timeline).
 
     Parameters

@@ -193,7 +193,7 @@ class Simulator:
 
 
 def _fault_dict(f) -> dict:
-    if dataclasses.is_dataclass(f):
+    if dataclasses.is_dataclass(f) and not isinstance(f, type):
         d = dataclasses.asdict(f)
         return {k: (getattr(v, "value", v)) for k, v in d.items()}
     return dict(vars(f))

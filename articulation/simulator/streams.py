@@ -46,11 +46,21 @@ from collections.abc import Iterable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 from numba import njit
 
-from articulation.batches import MAX_BATCH_DURATION_S, Batch, Block, grid_range, validate
+from articulation.batches import (
+    GRID_TOLERANCE,
+    MAX_BATCH_DURATION_S,
+    MAX_SEQ,
+    Batch,
+    Block,
+    grid_range,
+    is_seq,
+    validate,
+)
 from articulation.errors import DataError, DimensionError, ParameterError
 from articulation.layout import (
     ANGLE_ALIGNMENT_ID,
@@ -295,7 +305,7 @@ class StreamSet:
         batch_s : float
             Batch length, s, in (0, ``batches.MAX_BATCH_DURATION_S``].
         seq0 : int
-            Sequence number of the first batch, >= 0.
+            Sequence number of the first batch, in ``[0, batches.MAX_SEQ]``.
 
         Returns
         -------
@@ -305,9 +315,10 @@ class StreamSet:
         if not (math.isfinite(batch_s) and 0 < batch_s <= MAX_BATCH_DURATION_S):
             raise ParameterError(f"batch_s must lie in (0, {MAX_BATCH_DURATION_S}] s, was "
                                  f"{batch_s}")
-        if not (isinstance(seq0, int | np.integer) and seq0 >= 0):
-            raise ParameterError(f"seq0 must be a non-negative int, was {seq0!r}")
-        n_batches = max(1, math.ceil(self.t_end_s / batch_s - 1e-9))
+        if not is_seq(seq0):
+            raise ParameterError(f"seq0 must be an integer in [0, {MAX_SEQ}], was {seq0!r}")
+        # the batch grid j * batch_s, with the channel grids' tolerance (a fraction of a step)
+        n_batches = max(1, math.ceil(self.t_end_s / batch_s - GRID_TOLERANCE))
         edges = [j * batch_s for j in range(n_batches)] + [self.t_end_s]
         events = {}
         for cid, s in self.channels.items():
@@ -588,7 +599,8 @@ def _member_severities(faults: Iterable[Fault], t_s: np.ndarray,
         sev = f.severity_at(t_s)
         if not np.any(sev != 0.0):
             continue
-        out[f.target] = out[f.target] + sev if f.target in out else sev
+        member = cast(str, f.target)  # Fault has filled it in
+        out[member] = out[member] + sev if member in out else sev
     for member, sev in out.items():
         p = params[member]
         if p.wear_mode == "stiffness_loss":
@@ -708,7 +720,7 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
         mine = [f for f in sensor_faults if f.target in (ch.id, ch.sensor)]
         if mine:
             if t is None:
-                t = run.channel_times(ch.rate_hz)
+                t = run.channel_times(cast(float, ch.rate_hz))  # a sampled channel
             values, mask = apply_sensor_faults(values, t, ch, mine, fault_rng[ch.id],
                                                self_test=options.self_test)
             valid = None if mask.all() else mask
@@ -819,7 +831,8 @@ def _package_terms(run: _Run, comp, base_f2: np.ndarray | None, rel_f2: np.ndarr
     base's products (front body). Returns ``(series, weights, products)`` for
     :func:`sensors.measure_accelerometer_from_series` (at most 8 series).
     """
-    series, w = run.rigid_body_terms(comp.body, *comp.point_m, axes)
+    x_m, y_m = cast(tuple[float, float], comp.point_m)  # a member: a spatial component
+    series, w = run.rigid_body_terms(comp.body, x_m, y_m, axes)
     blocks = [w]
     products: list[tuple[int, int]] = []
     product_weights: list[list[float]] = []
@@ -887,7 +900,7 @@ _PRESSURE_STATE = {"left": ("p_L1", "p_L2"), "right": ("p_P1", "p_P2")}
 
 
 def _other_channels(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng,
-                    readings) -> np.ndarray:
+                    readings) -> dict[str, np.ndarray]:
     """Angle, alignment events, pressures, steering, speed, temperatures, set points.
 
     Returns the event timestamps (s) of each event channel: the alignment switch's entry events
@@ -900,7 +913,7 @@ def _other_channels(run, layout, vehicle, model, true_temp, t_temp, t_end, chann
             continue
         rng = channel_rng[ch.id]
         p = model(ch.noise_model)
-        inst = vehicle.by_sensor.get(ch.sensor) if ch.sensor is not None else None
+        inst: Any = vehicle.by_sensor.get(ch.sensor) if ch.sensor is not None else None
         if ch.is_event:
             if ch.id not in events:
                 edges, on = sn.measure_alignment_with_level(run["gamma"], run.t_s, p, inst)
@@ -1078,7 +1091,7 @@ def save_parquet(streams: StreamSet, path: str | Path) -> Path:
             event_rows.append(s)
         else:
             by_rate.setdefault(s.rate_hz, []).append(s)
-    rates = {}
+    rates: dict[str, float | None] = {}
     for rate, group in by_rate.items():
         n = group[0].values.shape[0]
         k0 = group[0].k0

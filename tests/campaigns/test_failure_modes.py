@@ -297,6 +297,7 @@ def test_rul_scores_each_failure_mode_and_the_first_to_predict():
 # The smoke campaign's records and summary
 # ------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_smoke_records_and_summary_use_every_failure_mode(smoke_reference):
     """The stored records hold a margin per failure mode against the threshold of the last
     snapshot's same mode, and the summary's bearing ROC is re-derived from them."""

@@ -38,6 +38,7 @@ def _rendered(html_path: Path, tmp: Path) -> dict:
     return json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&"))
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed at "
                                                    "/usr/bin/chromium (.ci/run installs it)")
 def test_report_plots_render_in_chromium(smoke_reference, tmp_path):

@@ -25,6 +25,9 @@ from articulation.campaigns.runner import CampaignStore, render_outputs, run_cam
 from articulation.campaigns.spec import case_key, expand_cases, load_spec
 from articulation.errors import ConfigError
 
+# every test here runs the smoke campaign (or a paper campaign) end to end: make test only
+pytestmark = pytest.mark.slow
+
 OUTPUTS = ("summary.json", "cases.csv", "report.html")
 
 

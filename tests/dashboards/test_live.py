@@ -347,6 +347,7 @@ def test_a_stuck_viewer_makes_submit_drop_not_wait(run30, tmp_path, monkeypatch)
     assert (c["logged"], c["dropped"], c["errors"], c["queued"]) == (4, 6, 0, 0)
 
 
+@pytest.mark.slow
 def test_an_absent_viewer_is_counted_not_raised(run30, tmp_path):
     """gRPC to a port where nobody listens, teed with a file: submit returns at once, the file
     still gets everything, the failed flush is counted and close() does not raise."""

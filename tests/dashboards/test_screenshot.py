@@ -67,6 +67,7 @@ def _wait_for(condition, timeout_s: float, what: str) -> None:
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_live_web_viewer_shows_the_blueprint_with_data(run30):
     updates, healths = (x[:N_BATCHES] for x in run30)
     bridge = live.RerunLive(live.ServeWebViewer(free_port(), free_port()), window_s=30.0)

@@ -144,6 +144,7 @@ def _status_and_body(raw: bytes) -> tuple[int, dict, dict]:
     return int(lines[0].split()[1]), headers, json.loads(body)
 
 
+@pytest.mark.slow  # a server with real timeouts / in a subprocess
 def test_slow_request_heads_are_cut_off_at_the_header_timeout(guarded):
     """8 slowloris connections (a byte a second) are answered with a JSON 408 and closed
     within the header timeout, and a normal request meanwhile is served."""
@@ -168,6 +169,7 @@ def test_slow_request_heads_are_cut_off_at_the_header_timeout(guarded):
         assert "header_timeout_s" in body["detail"]
 
 
+@pytest.mark.slow  # a server with real timeouts / in a subprocess
 def test_silent_connections_are_closed_at_the_header_timeout(guarded):
     base, app, tok = guarded
     (c,) = run_slow_clients(_port(base), [Slow(b"", b"")], period_s=1.0,
@@ -177,6 +179,7 @@ def test_silent_connections_are_closed_at_the_header_timeout(guarded):
     assert c.received == b""  # nothing was asked, nothing is answered
 
 
+@pytest.mark.slow  # a server with real timeouts / in a subprocess
 def test_a_slow_head_after_a_kept_alive_request_is_cut_off_too(guarded):
     base, app, tok = guarded
     first = b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n"
@@ -195,6 +198,7 @@ def _post_head(path: str, token: str, length: int = 1000) -> bytes:
             f"Content-Type: application/json\r\nContent-Length: {length}\r\n\r\n").encode()
 
 
+@pytest.mark.slow  # a server with real timeouts / in a subprocess
 @pytest.mark.parametrize("path,role", [
     ("/v1/vehicles/bus-1/batches", "ingest"),  # the route reads the raw body
     ("/v1/vehicles/bus-1/alarms/angle_primary.fault/shelve", "maintain"),  # a JSON body model
@@ -213,6 +217,7 @@ def test_slow_bodies_get_a_json_408_at_the_body_timeout(guarded, path, role):
     assert fingerprint(app, "bus-1") == before
 
 
+@pytest.mark.slow  # a server with real timeouts / in a subprocess
 def test_a_body_nobody_reads_cannot_hold_the_connection(guarded):
     """A bad token is answered at once (401, the body unread); the rest of the body trickling
     in afterwards is cut off by the protocol's backstop."""

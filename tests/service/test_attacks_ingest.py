@@ -46,6 +46,9 @@ from articulation.signal.monitor import VehicleMonitor
 from tests.service.conftest import fingerprint, make_settings, running_server, tokens_for
 from tests.service.factories import make_batch
 
+# adversarial bodies, sequence and resync attacks, servers in subprocesses: make test only
+pytestmark = pytest.mark.slow
+
 LAYOUT = default_layout()
 JSON = {"content-type": "application/json"}
 ARROW = {"content-type": ARROW_MEDIA_TYPE}
@@ -132,6 +135,7 @@ def renumbered(batch: Batch, seq: int) -> Batch:
 # -- 1. Arrow decompression bomb ----------------------------------------------------------------
 
 
+@pytest.mark.slow  # a server with real timeouts / in a subprocess
 def test_an_arrow_bomb_is_refused_before_it_is_decompressed(server_process):
     sp = server_process()
     tok = tokens_for(sp.data_dir)
@@ -187,6 +191,7 @@ def test_an_arrow_body_is_one_schema_and_one_bounded_record_batch():
 # -- 2. JSON memory amplification ---------------------------------------------------------------
 
 
+@pytest.mark.slow  # a server with real timeouts / in a subprocess
 def test_maximal_json_bodies_stay_within_a_memory_bound(server_process):
     """One and four concurrent 16 MiB bodies of 8.4 M numbers (refused after decoding: a
     batch of 1 s holds 100 samples of angle.primary): the server's peak memory rise stays

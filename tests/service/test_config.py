@@ -82,3 +82,58 @@ def test_server_guard_settings_come_from_the_environment():
     s = load_settings(env={"ARTICULATION_HEADER_TIMEOUT_S": "2.5",
                            "ARTICULATION_MAX_CONNECTIONS": "64"})
     assert (s.header_timeout_s, s.max_connections, s.body_timeout_s) == (2.5, 64, 60.0)
+
+
+def test_only_the_given_environment_is_read(monkeypatch):
+    monkeypatch.setenv("ARTICULATION_PORT", "1234")
+    assert load_settings(env={}).port == 8000  # an injected env replaces os.environ
+    assert load_settings().port == 1234  # the default is os.environ, read at the call
+    assert Settings().port == 8000  # Settings(...) alone reads no environment
+
+
+def test_environment_names_are_exact_and_text_is_converted_by_type():
+    s = load_settings(env={"articulation_port": "1", "ARTICULATION_VEHICLES": " , ",
+                           "ARTICULATION_HEALTH_SNAPSHOT_INTERVAL_S": "30",
+                           "ARTICULATION_DATA_DIR": "rel/store", "OTHER_PORT": "2"})
+    assert (s.port, s.vehicles, s.health_snapshot_interval_s) == (8000, (), 30.0)
+    assert s.data_dir == Path("rel/store")  # relative to the working directory, as given
+    with pytest.raises(ConfigError, match="ARTICULATION_DECODE_WAIT_S must be of type float, "
+                                          "was 'soon'"):
+        load_settings(env={"ARTICULATION_DECODE_WAIT_S": "soon"})
+    with pytest.raises(ConfigError, match="vehicles: id '\\[\"a\"\\]' does not match"):
+        load_settings(env={"ARTICULATION_VEHICLES": '["a"]'})  # a comma list, not JSON
+
+
+def test_settings_are_frozen_and_hashable():
+    s = load_settings(env={}, vehicles=["a", "b"])
+    assert s.vehicles == ("a", "b") and hash(s) == hash(Settings(vehicles=("a", "b")))
+    with pytest.raises(ValueError, match="frozen"):
+        s.port = 1
+
+
+@pytest.mark.parametrize("overrides, fragment", [
+    ({"port": 8000.0}, "port must be an integer in [0, 65535], was 8000.0"),
+    ({"port": "8000"}, "port must be an integer in [0, 65535], was '8000'"),
+    ({"data_dir": 5}, "data_dir: "),
+    ({"log_level": 5}, "log_level: "),
+    ({"vehicles": "ab"}, "vehicles must be a list of vehicle ids, was 'ab'"),
+    ({"host": ""}, "host must be a non-empty string, was ''"),
+    ({"db_filename": "a/b"}, "db_filename must be a plain file name, was 'a/b'"),
+    ({"health_snapshot_interval_s": float("inf")}, "positive number of seconds, was inf"),
+])
+def test_bad_explicit_values_are_config_errors_naming_key_and_value(overrides, fragment):
+    with pytest.raises(ConfigError) as exc:
+        load_settings(env={}, **overrides)
+    assert fragment in str(exc.value)
+
+
+def test_unknown_keys_passed_to_settings_are_refused_by_name(tmp_path):
+    with pytest.raises(ConfigError, match="unknown setting 'prot'"):
+        Settings(prot=1)
+    with pytest.raises(ConfigError, match="data_dir must be a string, was 5"):
+        load_settings(write(tmp_path, "[service]\ndata_dir = 5\n"), env={})
+
+
+def test_lower_case_synchronous_and_int_seconds_are_accepted():
+    s = load_settings(env={"ARTICULATION_SQLITE_SYNCHRONOUS": "normal"}, decode_wait_s=3)
+    assert (s.sqlite_synchronous, s.decode_wait_s) == ("NORMAL", 3.0)

@@ -9,6 +9,7 @@ import threading
 import time
 
 import httpx
+import pytest
 from fastapi.testclient import TestClient
 
 from articulation.batches import batch_to_arrow
@@ -16,6 +17,9 @@ from articulation.service import create_app
 from articulation.service.schemas import ARROW_MEDIA_TYPE
 from tests.service.conftest import Tokens, make_settings, tokens_for
 from tests.service.factories import make_batch
+
+# a served process killed and restarted: make test only
+pytestmark = pytest.mark.slow
 
 SEQS = list(range(9))
 DROPOUT = {3: ("angle.primary",)}  # the primary sensor drops out: its alarm fires in both runs

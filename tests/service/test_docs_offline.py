@@ -22,8 +22,11 @@ import pytest
 from tests.dashboards import cdp
 from tests.service.conftest import make_settings, running_server
 
-pytestmark = pytest.mark.skipif(not cdp.CHROMIUM.exists(),
-                                reason="needs /usr/bin/chromium (apt-get install -y chromium)")
+pytestmark = [
+    pytest.mark.slow,  # a browser: make test only
+    pytest.mark.skipif(not cdp.CHROMIUM.exists(),
+                       reason="needs /usr/bin/chromium (apt-get install -y chromium)"),
+]
 
 # Nothing but loopback resolves, and no QUIC, sync, component or background fetches.
 OFFLINE_FLAGS = ['--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1', "--disable-gpu",

@@ -9,11 +9,12 @@ import math
 import tempfile
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from articulation.checkpoint import dumps, loads
-from articulation.errors import DataError
+from articulation.errors import DataError, ParameterError
 from articulation.layout import default_layout
 from articulation.service.fleet import Fleet
 from articulation.service.problems import ConflictError
@@ -77,10 +78,23 @@ def test_sequence_numbers_follow_the_model(seqs):
             assert rec.n_samples == rec.n_samples_processed == sum(
                 batch(s).n_samples for s in accepted)
             assert rec.n_missing_batches == sum(b - a + 1 for a, b in gaps)
-            assert store.journal("v", 0, 10**6) == json_ready(twin.alarms.journal.to_records())
-            assert store.latest_health("v") == json_ready(twin.health())
+            assert store.journal("v", 0, 10**6) == json_ready(twin.alarms.journal.to_records(),
+                                                              nonfinite="null")
+            assert store.latest_health("v") == json_ready(twin.health(), nonfinite="null")
             assert store.checkpoint("v") == dumps(twin.state_dict())
             if accepted:
                 assert math.isclose(rec.last_t_end_s, (accepted[-1] + 1) * DURATION_S)
         finally:
             store.close()
+
+
+def test_register_refuses_an_id_the_path_parameter_refuses(tmp_path):
+    store = Store(tmp_path / "f.sqlite3", synchronous="OFF")
+    try:
+        fleet = Fleet(store, default_layout())
+        for bad in ("bad id!", "bus-1\n", "x" * 33, ""):
+            with pytest.raises(ParameterError, match="does not match"):
+                fleet.register(bad)
+        assert store.vehicles() == []
+    finally:
+        store.close()

@@ -57,11 +57,11 @@ def test_json_and_arrow_give_the_same_monitor_results(service):
     j1, j2 = store.journal("bus-1", 0, 10**6), store.journal("bus-2", 0, 10**6)
     assert len(j1) > 0
     assert j1 == j2
-    assert j1 == json_ready(direct.alarms.journal.to_records())
+    assert j1 == json_ready(direct.alarms.journal.to_records(), nonfinite="null")
     h1, h2 = store.latest_health("bus-1"), store.latest_health("bus-2")
-    assert h1 == json_ready(direct.health())
+    assert h1 == json_ready(direct.health(), nonfinite="null")
     assert {**h2, "vehicle_id": "bus-1"} == h1
-    assert store.latest_angle("bus-1") == json_ready(direct.fused_angle())
+    assert store.latest_angle("bus-1") == json_ready(direct.fused_angle(), nonfinite="null")
     rec = store.vehicle("bus-1")
     assert any(e["alarm_id"] == "angle_primary.fault" and e["to_state"] == "ACTIVE_UNACKED"
                for e in j1)

@@ -17,6 +17,9 @@ from tests.service.conftest import fingerprint, make_settings, running_server
 from tests.service.factories import make_batch
 from tests.service.test_ingest import BAD_INPUTS
 
+# a real uvicorn server on a loopback port: make test only
+pytestmark = pytest.mark.slow
+
 ARROW = {"content-type": ARROW_MEDIA_TYPE}
 
 

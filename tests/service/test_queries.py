@@ -88,14 +88,14 @@ def test_health_angle_and_fleet_views_match_the_monitor(worn_ro):
     client, app, tok, twin = worn_ro
     h = client.get("/v1/vehicles/bus-1/health", headers=tok.h("read"))
     assert h.status_code == 200
-    assert h.json() == json_ready(twin.health())
+    assert h.json() == json_ready(twin.health(), nonfinite="null")
     bearing = h.json()["components"]["bearing"]
     ind = bearing["indicators"][0]
     assert ind["unit"] == "m" and ind["limits"]["warning"] < ind["limits"]["action"]
     assert ind["limits"]["action"] < ind["limits"]["stop"] <= ind["limits"]["cap"]
     assert "angle_primary" in h.json()["components"]  # sensor health is reported too
     a = client.get("/v1/vehicles/bus-1/angle", headers=tok.h("read")).json()
-    assert a == json_ready(twin.fused_angle())
+    assert a == json_ready(twin.fused_angle(), nonfinite="null")
     assert a["sigma_rad"] > 0 and "primary" in a["trusted_sources"]
     worst = max(("unknown", "ok", "warning", "action", "stop").index(c["state"])
                 for c in twin.health()["components"].values())
@@ -142,7 +142,7 @@ def test_indicator_history_is_the_monitor_output_in_the_half_open_range(quick_se
 
 def test_journal_pages_reassemble_the_whole_journal(worn_ro):
     client, app, tok, twin = worn_ro
-    expected = json_ready(twin.alarms.journal.to_records())
+    expected = json_ready(twin.alarms.journal.to_records(), nonfinite="null")
     assert len(expected) > 20
     got, since = [], 0
     while True:

@@ -44,6 +44,9 @@ from articulation.service.schemas import ARROW_MEDIA_TYPE, MAX_SHELVE_S, MAX_TIM
 from tests.service.conftest import make_settings, running_server
 from tests.service.factories import make_batch
 
+# property tests of the served API against its own schema: make test only
+pytestmark = pytest.mark.slow
+
 MAX_EXAMPLES = 6
 STATEFUL_EXAMPLES = 10
 #: Longest interval of a repaired positive batch, s (bodies stay small: 52 channels x rate).

@@ -7,6 +7,7 @@ import sys
 import time
 
 import httpx
+import pytest
 
 from articulation.batches import batch_to_arrow
 from articulation.service.auth import create_token
@@ -14,6 +15,9 @@ from articulation.service.schemas import ARROW_MEDIA_TYPE
 from articulation.service.store import Store
 from tests.service.conftest import REPO, free_port
 from tests.service.factories import make_batch
+
+# a served process with the Rerun bridge: make test only
+pytestmark = pytest.mark.slow
 
 
 def test_serve_with_the_rerun_bridge_saves_a_recording_per_vehicle(tmp_path):

@@ -308,6 +308,7 @@ def test_frequency_offset_is_tracked_and_nominal_omega_would_be_21_percent_off()
     np.testing.assert_allclose(naive / x_m, 1.21, rtol=0.01)
 
 
+@pytest.mark.slow
 def test_uncertainty_is_calibrated_over_noise_seeds():
     """|error|/σ behaves like a unit normal: 400 independent records as 400 axes of one run.
 

@@ -938,6 +938,7 @@ def test_constant_primary_offset_is_caught_by_the_alignment_check():
 # Accuracy and consistency on simulated truth
 
 
+@pytest.mark.slow  # statistics over long simulated runs
 def test_healthy_primary_accuracy_and_no_false_alarm_over_1000_s():
     truth, streams, rng = scenario(11, 1000.0)
     out, fus = run(streams)
@@ -979,6 +980,7 @@ def _nees_runs(params, n_runs=20, duration_s=100.0, burn_in_s=20.0):
     return np.array(nees), np.array(rate_nees), np.concatenate(nis)
 
 
+@pytest.mark.slow  # statistics over long simulated runs
 def test_nees_and_nis_consistency_with_the_tuned_q():
     # Section 3.6: with N runs, N * ANEES ~ chi2(3 N) at each epoch; N = 20 gives [2.02, 4.16].
     n_runs = 20
@@ -998,6 +1000,7 @@ def test_nees_and_nis_consistency_with_the_tuned_q():
     assert abs(nis.mean() - 1.0) < 0.02  # measured 0.990 over 1.6e5 samples
 
 
+@pytest.mark.slow  # statistics over long simulated runs
 def test_nees_exposes_a_too_small_q_that_nis_does_not():
     # The note's lesson (section 3.6), here on the optimistic side: a jerk PSD 11x too small
     # for these manoeuvres leaves the primary's mean NIS at 1 (S is dominated by R) while the
@@ -1379,6 +1382,7 @@ def test_switch_back_after_a_noise_burst_and_after_a_dropout():
 # filterpy reference vs compiled fast path
 
 
+@pytest.mark.slow
 def test_compiled_path_equals_filterpy_reference():
     truth, streams, rng = scenario(7, 130.0)
     s = inject(streams, "noise", 15.0, rng, sigma_rad=1.0 * DEG, duration_s=2.0)
@@ -1401,6 +1405,7 @@ def test_compiled_path_equals_filterpy_reference():
     assert_outputs_equal(ref, fast, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_compiled_path_equals_filterpy_reference_with_gyro_faults():
     # Stuck front gyro, noisy rear gyro, a front gyro offset step and a gyro dropout: the gyro
     # supervision, the revocation and the re-opened variances take the same path in both.
@@ -1421,6 +1426,7 @@ def test_compiled_path_equals_filterpy_reference_with_gyro_faults():
     np.testing.assert_array_equal(ref.gyro_unit, fast.gyro_unit)
 
 
+@pytest.mark.slow
 def test_compiled_path_equals_filterpy_reference_with_level_reports():
     # Gyro difference without a primary, level reports every 2 s, and a rate step at 59 s:
     # the truncation updates take the same path in both backends.

@@ -42,6 +42,9 @@ from articulation.simulator.faults import apply_sensor_faults, parse_fault
 from articulation.simulator.parameters import BusModel
 from articulation.units import kmh_to_mps
 
+# simulated drives, an hour of city driving among them: make test only
+pytestmark = pytest.mark.slow
+
 DEG = math.pi / 180.0
 CITY_SEEDS = (21, 22, 23, 24, 25, 26)  # route/run seed = vehicle seed (sensor constants)
 CITY_DURATION_S = 600.0

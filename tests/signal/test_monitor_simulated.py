@@ -11,6 +11,9 @@ from articulation.simulator import routes, streams
 from articulation.simulator.faults import parse_fault
 from articulation.simulator.parameters import BusModel
 
+# simulated drives of minutes to an hour: make test only (test_monitor.py is the inner loop's)
+pytestmark = pytest.mark.slow
+
 MODEL = BusModel.for_load("empty")
 
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Mapping
+from typing import Any
 
 import pydantic
 from fastapi import APIRouter, Request, WebSocket, status
@@ -91,7 +93,8 @@ async def post_batch(vehicle_id: VehicleIdPath, _: IngestPrincipal, request: Req
                                               body, request.headers.get("content-type"))
     except DecodeBusyError as exc:
         counters.reject(exc.code)
-        return error_response(exc.status, exc.code, str(exc),
+        # a Response is sent as it is (the annotation is the documented body, IngestAck)
+        return error_response(exc.status, exc.code, str(exc),  # type: ignore[return-value]
                               headers={"Retry-After": str(exc.retry_after_s)})
     counters.count(f"batches_{outcome.status}")
     return ack(outcome)
@@ -158,8 +161,8 @@ async def stream(websocket: WebSocket, vehicle_id: VehicleIdPath, store: StoreDe
         return
 
 
-async def _answer(msg: dict, fleet: Fleet, settings: Settings, vehicle_id: str, limit: int,
-                  slots, counters) -> str:
+async def _answer(msg: Mapping[str, Any], fleet: Fleet, settings: Settings, vehicle_id: str,
+                  limit: int, slots, counters) -> str:
     """The acknowledgement or error body (JSON text) for one WebSocket message."""
     data, text = msg.get("bytes"), msg.get("text")
     try:

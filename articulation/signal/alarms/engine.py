@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
+from typing import Any
 
 from articulation.errors import ConfigError, DataError, ParameterError
 from articulation.signal.alarms.inputs import (
@@ -146,27 +147,33 @@ class AlarmEngine:
         """
         return self._step(alarm_id, command, self._check_time(t_s))
 
-    def acknowledge(self, alarm_id: str, who: str, comment: str = "", *, t_s: float):
+    def acknowledge(self, alarm_id: str, who: str, comment: str = "", *,
+                    t_s: float) -> list[Transition]:
         """Acknowledge (ACTIVE_UNACKED -> ACTIVE_ACKED, RETURNED_UNACKED -> NORMAL); t_s in s."""
         return self.apply(alarm_id, Acknowledge(who, comment), t_s)
 
-    def shelve(self, alarm_id: str, until_s: float, reason: str, who: str, *, t_s: float):
+    def shelve(self, alarm_id: str, until_s: float, reason: str, who: str, *,
+               t_s: float) -> list[Transition]:
         """Shelve until ``until_s`` (s, > ``t_s``); released automatically at expiry."""
         return self.apply(alarm_id, Shelve(until_s, reason, who), t_s)
 
-    def unshelve(self, alarm_id: str, who: str, reason: str = "", *, t_s: float):
+    def unshelve(self, alarm_id: str, who: str, reason: str = "", *,
+                 t_s: float) -> list[Transition]:
         """Release a shelved alarm before its expiry; ``t_s`` in s."""
         return self.apply(alarm_id, Unshelve(who, reason), t_s)
 
-    def remove_from_service(self, alarm_id: str, who: str, reason: str, *, t_s: float):
+    def remove_from_service(self, alarm_id: str, who: str, reason: str, *,
+                            t_s: float) -> list[Transition]:
         """Take an alarm out of service (conditions are ignored); ``t_s`` in s."""
         return self.apply(alarm_id, RemoveFromService(who, reason), t_s)
 
-    def return_to_service(self, alarm_id: str, who: str, reason: str = "", *, t_s: float):
+    def return_to_service(self, alarm_id: str, who: str, reason: str = "", *,
+                          t_s: float) -> list[Transition]:
         """Put an alarm back in service; ``t_s`` in s."""
         return self.apply(alarm_id, ReturnToService(who, reason), t_s)
 
-    def reset(self, alarm_id: str, who: str, action: str, work_order_id: str, *, t_s: float):
+    def reset(self, alarm_id: str, who: str, action: str, work_order_id: str, *,
+              t_s: float) -> list[Transition]:
         """Reset a latched alarm with a maintenance record (who, what was done, work order) at
         ``t_s`` (s); refused with StateError while the condition is active or if not latched."""
         return self.apply(alarm_id, Reset(who, action, work_order_id), t_s)
@@ -218,7 +225,7 @@ class AlarmEngine:
         """Alarms currently shown (not NORMAL; not shelved, suppressed or out of service)."""
         return [a for a, s in sorted(self._states.items()) if s.annunciated]
 
-    def kpis(self, t_start_s: float, t_end_s: float, **kwargs) -> AlarmKpis:
+    def kpis(self, t_start_s: float, t_end_s: float, **kwargs: Any) -> AlarmKpis:
         """:func:`alarm_kpis` over this engine's journal."""
         return alarm_kpis(self._journal.entries, t_start_s, t_end_s, **kwargs)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 from articulation.errors import DataError, ParameterError, StateError
 from articulation.signal.alarms.inputs import (
@@ -82,8 +83,10 @@ def _clear(st: AlarmState, policy: AlarmPolicy, t: float, trs: list) -> AlarmSta
     return replace(st, lifecycle=to, active_since_s=math.nan)
 
 
-def _on_condition(st: AlarmState, c: Condition, policy: AlarmPolicy, t: float, trs: list):
-    no_timers = {"raise_pending_since_s": math.nan, "clear_pending_since_s": math.nan}
+def _on_condition(st: AlarmState, c: Condition, policy: AlarmPolicy, t: float,
+                  trs: list) -> AlarmState:
+    no_timers: dict[str, Any] = {"raise_pending_since_s": math.nan,
+                                 "clear_pending_since_s": math.nan}
     if st.out_of_service:
         return replace(st, **no_timers)
     if not c.valid:

@@ -6,10 +6,13 @@ per hop (:mod:`.gain`) and estimates every completed window (:mod:`.tone`). Chun
 checkpointable (``state_dict`` / ``load_state_dict`` / ``from_state_dict``).
 """
 
+from __future__ import annotations
+
 import dataclasses
 import math
 
 import numpy as np
+import numpy.typing as npt
 from scipy import signal
 
 from articulation.errors import DataError, DimensionError, ParameterError, StateError
@@ -70,7 +73,8 @@ class DisplacementEstimator:
     >>> rows.amplitude_m[rows.valid[:, 0], 0]     # doctest: +SKIP
     """
 
-    def __init__(self, f_nominal_hz, fs_hz, params=None, t0_s=0.0):
+    def __init__(self, f_nominal_hz: npt.ArrayLike, fs_hz: float,
+                 params: DisplacementParams | None = None, t0_s: float = 0.0):
         params = DisplacementParams() if params is None else params
         if not isinstance(params, DisplacementParams):
             raise ParameterError(f"params must be a DisplacementParams, was {type(params)}")
@@ -150,32 +154,32 @@ class DisplacementEstimator:
         self._gain_weight_sq = 0.0
 
     @property
-    def n_axes(self):
+    def n_axes(self) -> int:
         """Number of pair axes."""
         return self._f_nominal_hz.shape[0]
 
     @property
-    def fs_hz(self):
+    def fs_hz(self) -> float:
         """Sample rate, Hz."""
         return self._fs_hz
 
     @property
-    def params(self):
+    def params(self) -> DisplacementParams:
         """Settings (:class:`DisplacementParams`)."""
         return self._params
 
     @property
-    def window_samples(self):
+    def window_samples(self) -> int:
         """Window length L, samples."""
         return self._window
 
     @property
-    def hop_samples(self):
+    def hop_samples(self) -> int:
         """Hop between window ends, samples."""
         return self._hop
 
     @property
-    def decimation(self):
+    def decimation(self) -> int:
         """Block-mean factor D of the band analysis."""
         return self._decimation
 
@@ -196,7 +200,7 @@ class DisplacementEstimator:
             raise DataError(f"{name} contains non-finite samples; fill or drop dropouts first")
         return x.T
 
-    def process(self, acc_a_mps2, acc_b_mps2):
+    def process(self, acc_a_mps2: npt.ArrayLike, acc_b_mps2: npt.ArrayLike) -> DisplacementWindows:
         """Consume a batch of both sensors and return the windows it completes.
 
         Parameters
@@ -362,7 +366,7 @@ class DisplacementEstimator:
 
     _ARRAYS = ("pending", "buffer", "hop_acc", "fb_history", "zi_cm", "zi_fast", "gain_sums")
 
-    def state_dict(self):
+    def state_dict(self) -> dict:
         """Complete state as plain Python scalars, lists, dicts and numpy arrays (copies).
 
         Returns
@@ -381,7 +385,7 @@ class DisplacementEstimator:
             "gain_weight_sq": float(self._gain_weight_sq),
         }
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: dict) -> None:
         """Restore a state written by :meth:`state_dict` of an identically configured estimator.
 
         Parameters
@@ -438,7 +442,7 @@ class DisplacementEstimator:
         self._gain_weight_sq = float(state["gain_weight_sq"])
 
     @classmethod
-    def from_state_dict(cls, state):
+    def from_state_dict(cls, state: dict) -> DisplacementEstimator:
         """Build an estimator from a :meth:`state_dict` alone (configuration included).
 
         Parameters
@@ -462,7 +466,10 @@ class DisplacementEstimator:
         return estimator
 
 
-def estimate_displacement(acc_a_mps2, acc_b_mps2, f_nominal_hz, fs_hz, params=None, t0_s=0.0):
+def estimate_displacement(acc_a_mps2: npt.ArrayLike, acc_b_mps2: npt.ArrayLike,
+                          f_nominal_hz: npt.ArrayLike, fs_hz: float,
+                          params: DisplacementParams | None = None,
+                          t0_s: float = 0.0) -> DisplacementWindows:
     """Batch convenience: run a fresh :class:`DisplacementEstimator` over a whole record.
 
     Parameters

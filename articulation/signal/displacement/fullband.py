@@ -6,6 +6,7 @@ over each window; :func:`double_integrate` is the stand-alone, chunk-invariant f
 """
 
 import numpy as np
+import numpy.typing as npt
 from scipy import signal
 
 from articulation.errors import DimensionError
@@ -13,7 +14,8 @@ from articulation.signal import bands
 from articulation.signal.displacement.steady_state import _steady_state_zi
 
 
-def double_integrate(acc_mps2, fs_hz, highpass_hz=0.5, order=4, zi=None):
+def double_integrate(acc_mps2: npt.ArrayLike, fs_hz: float, highpass_hz: float = 0.5,
+                     order: int = 4, zi: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Full-band displacement from acceleration: high-pass and double integration, causal.
 
     Applies :func:`articulation.signal.bands.double_integrator_sos` along axis 0 (research note

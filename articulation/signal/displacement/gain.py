@@ -8,6 +8,7 @@ form over a whole record.
 """
 
 import numpy as np
+import numpy.typing as npt
 from scipy import signal
 
 from articulation.errors import DimensionError
@@ -15,7 +16,9 @@ from articulation.signal import bands
 from articulation.signal.displacement.steady_state import _steady_state_zi
 
 
-def gain_ratio_from_sums(s_aa, s_ab, s_bb, effective_count, cm_bandwidth_hz, fs_hz, prior_sigma):
+def gain_ratio_from_sums(s_aa: npt.ArrayLike, s_ab: npt.ArrayLike, s_bb: npt.ArrayLike,
+                         effective_count: npt.ArrayLike, cm_bandwidth_hz: float, fs_hz: float,
+                         prior_sigma: float) -> tuple[np.ndarray, np.ndarray]:
     """Pair gain ratio ``k = g_B/g_A`` and its 1-σ from (weighted) regression sums.
 
     Least-squares slope of B on A through the origin, ``k̂ = Σab/Σaa`` (research note section 2.5:
@@ -66,8 +69,10 @@ def gain_ratio_from_sums(s_aa, s_ab, s_bb, effective_count, cm_bandwidth_hz, fs_
 
 
 def pair_gain_ratio(
-    acc_a_mps2, acc_b_mps2, fs_hz, band_hz=(0.1, 3.0), orders=(1, 4), prior_sigma=0.05
-):
+    acc_a_mps2: npt.ArrayLike, acc_b_mps2: npt.ArrayLike, fs_hz: float,
+    band_hz: tuple[float, float] = (0.1, 3.0), orders: tuple[int, int] = (1, 4),
+    prior_sigma: float = 0.05,
+) -> tuple[np.ndarray, np.ndarray]:
     """Batch estimate of the pair gain ratio ``g_B/g_A`` from common-mode motion.
 
     Band-passes both channels to ``band_hz`` (causal, steady-state start) and regresses B on A

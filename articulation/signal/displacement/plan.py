@@ -5,13 +5,20 @@ Computed once per estimator from the nominal member frequencies (research note
 filter gain at a tracked frequency from the plan's table.
 """
 
+from __future__ import annotations
+
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import ParameterError
 from articulation.signal import bands
+
+if TYPE_CHECKING:
+    from articulation.signal.displacement.params import DisplacementParams
 
 #: Down-sampled rate of the band analysis must exceed this multiple of the upper band-pass edge
 #: (automatic ``decimation``). At 6x, content that folds onto the member band is attenuated by
@@ -19,7 +26,8 @@ from articulation.signal import bands
 ALIAS_MARGIN = 6.0
 
 
-def choose_decimation(f_nominal_hz, fs_hz, params):
+def choose_decimation(f_nominal_hz: npt.ArrayLike, fs_hz: float,
+                      params: DisplacementParams) -> int:
     """Block-mean decimation factor of the band analysis (``params.decimation``, 0 = automatic).
 
     The band-passed signals, the common-mode pair and the full-band products are reduced to one
@@ -137,7 +145,8 @@ class TonePlan:
 _GAIN_GRID_STEPS = 100
 
 
-def filter_gain(sos, fs_hz, decimation, frequency_hz):
+def filter_gain(sos: np.ndarray, fs_hz: float, decimation: int,
+                frequency_hz: npt.ArrayLike) -> np.ndarray:
     """Band-pass times block-mean gain ``G(f)``, dimensionless, shape of ``frequency_hz``.
 
     Parameters
@@ -156,7 +165,8 @@ def filter_gain(sos, fs_hz, decimation, frequency_hz):
     )
 
 
-def tone_plan(f_nominal_hz, fs_hz, params, decimation=1):
+def tone_plan(f_nominal_hz: npt.ArrayLike, fs_hz: float, params: DisplacementParams,
+              decimation: int = 1) -> TonePlan:
     """Build the band-passes, window and bin sets of the tone estimator for every axis.
 
     Parameters
@@ -273,7 +283,7 @@ def tone_plan(f_nominal_hz, fs_hz, params, decimation=1):
     )
 
 
-def interpolate_gain(plan, frequency_hz):
+def interpolate_gain(plan: TonePlan, frequency_hz: np.ndarray) -> np.ndarray:
     """Filter gain ``G`` at arbitrary frequencies from the plan's table, per axis.
 
     Parameters

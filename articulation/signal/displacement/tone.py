@@ -6,10 +6,11 @@ lock-in of research note ``sensors-and-estimation.md`` section 2.2 with its unce
 """
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import DimensionError, ParameterError
 from articulation.signal import bands
-from articulation.signal.displacement.plan import interpolate_gain
+from articulation.signal.displacement.plan import TonePlan, interpolate_gain
 
 #: Empirical factor of the frequency-tracking error: ``σ_f = C·(σ_A/A)/T`` for the periodic Hann
 #: window with ratio interpolation (Monte-Carlo over tone offsets in the bin, documented in
@@ -18,7 +19,8 @@ from articulation.signal.displacement.plan import interpolate_gain
 FREQUENCY_SIGMA_FACTOR = 0.9
 
 
-def tone_displacement_m(acc_amplitude_mps2, frequency_hz):
+def tone_displacement_m(acc_amplitude_mps2: npt.ArrayLike,
+                        frequency_hz: npt.ArrayLike) -> np.ndarray:
     """Displacement amplitude of a sinusoidal motion from its acceleration amplitude (eq 29).
 
     ``X = A/ω²`` with ``ω = 2πf``: paper section 4, eq 29; research note section 2.1. Exact only
@@ -55,7 +57,8 @@ def _take(values, index):
     return values[axes, windows, index]
 
 
-def tone_windows(rel_windows_mps2, b_windows_mps2, plan, gain_ratio, gain_sigma):
+def tone_windows(rel_windows_mps2: np.ndarray, b_windows_mps2: np.ndarray, plan: TonePlan,
+                 gain_ratio: np.ndarray, gain_sigma: np.ndarray) -> dict[str, np.ndarray]:
     """Tone amplitude, frequency and uncertainty from band-passed windows, all axes at once.
 
     Steps (research note section 2.2, frequency-tracking lock-in): Hann spectrum of each window

@@ -1,6 +1,9 @@
 """The estimator's result: :class:`DisplacementWindows`, one row per analysis window."""
 
+from __future__ import annotations
+
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,12 +56,12 @@ class DisplacementWindows:
     valid: np.ndarray
 
     @property
-    def n_windows(self):
+    def n_windows(self) -> int:
         """Number of windows (rows)."""
         return self.t_s.shape[0]
 
     @staticmethod
-    def concatenate(parts):
+    def concatenate(parts: Sequence[DisplacementWindows]) -> DisplacementWindows:
         """Join results of consecutive :meth:`DisplacementEstimator.process` calls.
 
         Parameters

@@ -6,6 +6,7 @@ covariance in the order of :data:`.slots.STATE_NAMES`, plus the fault events of 
 the kernel writes is ``_OUT_*`` of :mod:`.slots`.
 """
 
+from collections.abc import Iterable
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -87,7 +88,7 @@ class FusionOutput:
         return int(self.t_s.size)
 
     @classmethod
-    def concatenate(cls, outputs) -> "FusionOutput":
+    def concatenate(cls, outputs: Iterable["FusionOutput"]) -> "FusionOutput":
         """Join consecutive outputs (e.g. of many ``process`` calls) into one.
 
         Parameters

@@ -10,6 +10,7 @@ checkpoint, plain scalars and arrays of version ``_STATE_VERSION`` (``docs/estim
 """
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -54,7 +55,8 @@ from articulation.signal.fusion.slots import (
     X_SCALE_REAR,
 )
 
-_BACKENDS = {"compiled": _run_events_compiled, "filterpy": _run_events_filterpy}
+_BACKENDS: dict[str, Callable[..., None]] = {"compiled": _run_events_compiled,
+                                             "filterpy": _run_events_filterpy}
 
 # 7: DRIFT re-check base; 6: scale_min_rate parameter; 5: stuck-run snapshot; 4: gyro
 # supervision; 3: level reports; 2: eight states; 1: three

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import ParameterError
 from articulation.layout import BUMPER_LATERAL_OFFSET_M
@@ -65,8 +66,9 @@ def default_bumper_geometry(member: str) -> BumperGeometry:
     return BumperGeometry(side=1 if member == "bumper_left" else -1)
 
 
-def bumper_contact_force(gamma_rad, gamma_rate_rad_s, geometry: BumperGeometry,
-                         lost_thickness_m=0.0) -> np.ndarray:
+def bumper_contact_force(gamma_rad: npt.ArrayLike, gamma_rate_rad_s: npt.ArrayLike,
+                         geometry: BumperGeometry,
+                         lost_thickness_m: npt.ArrayLike = 0.0) -> np.ndarray:
     """Contact force on a bumping block from the articulation motion, N (compression ≥ 0).
 
     A new block reproduces the vehicle model's end stop ([E7.5]):
@@ -106,7 +108,7 @@ def bumper_contact_force(gamma_rad, gamma_rate_rad_s, geometry: BumperGeometry,
     return np.where(penetration > 0, np.maximum(moment, 0.0), 0.0) / r
 
 
-def bumper_contact_force_from_moment(moment_stop_nm, gamma_rad,
+def bumper_contact_force_from_moment(moment_stop_nm: npt.ArrayLike, gamma_rad: npt.ArrayLike,
                                      geometry: BumperGeometry) -> np.ndarray:
     """Contact force on a new block from the vehicle model's end-stop moment, N.
 

@@ -12,6 +12,7 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import ParameterError
 from articulation.simulator.joint_mechanics.integration import (
@@ -28,9 +29,12 @@ from articulation.simulator.joint_mechanics.members import (
 from articulation.simulator.joint_mechanics.state import MemberResponse, MemberState
 
 
-def simulate_member(params: MemberParameters, load_n, fs_hz: float, *, severity=None,
-                    base_acceleration_mps2=None, state: MemberState | None = None,
-                    initial_displacement_m=None, initial_velocity_mps=None
+def simulate_member(params: MemberParameters, load_n: npt.ArrayLike, fs_hz: float, *,
+                    severity: npt.ArrayLike | None = None,
+                    base_acceleration_mps2: npt.ArrayLike | None = None,
+                    state: MemberState | None = None,
+                    initial_displacement_m: npt.ArrayLike | None = None,
+                    initial_velocity_mps: npt.ArrayLike | None = None
                     ) -> tuple[MemberResponse, MemberState]:
     """Integrate one member over a block of samples (pure: the state is passed in and out).
 

@@ -10,7 +10,8 @@ gathered by :func:`_column_block`); the response and end state (:func:`_finish_m
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -84,11 +85,12 @@ class _Prepared:
     first: int
     n_sub: int
     total: np.ndarray | None = None  # (n, n_axes) load − m·a_base, N
-    x: np.ndarray | None = None
-    v: np.ndarray | None = None
-    a: np.ndarray | None = None
-    eng: np.ndarray | None = None
-    imp: np.ndarray | None = None
+    # the outputs, set by the kernel's driver (unset before)
+    x: np.ndarray = field(init=False)
+    v: np.ndarray = field(init=False)
+    a: np.ndarray = field(init=False)
+    eng: np.ndarray = field(init=False)
+    imp: np.ndarray = field(init=False)
 
     @property
     def n(self) -> int:
@@ -209,6 +211,7 @@ def _integrate_prepared(prep: _Prepared, dt: float) -> None:
     p, start = prep.params, prep.start
     n = prep.n
     prep.fill_total()
+    total = cast(np.ndarray, prep.total)  # fill_total has set it
     prep.x, prep.v, prep.a = (np.empty((n, p.n_axes), order="F") for _ in range(3))
     k0 = p.stiffness_n_per_m * p.contact_stiffness_factor
     c = p.damping_n_s_per_m
@@ -224,13 +227,13 @@ def _integrate_prepared(prep: _Prepared, dt: float) -> None:
     x0, v0 = start.displacement_m, start.velocity_mps
     try:
         if p.n_axes == 1:
-            _integrate_1d(np.ascontiguousarray(prep.total[:, 0]), half, ks_c, k0[0], c[0],
+            _integrate_1d(np.ascontiguousarray(total[:, 0]), half, ks_c, k0[0], c[0],
                           p.gap_damping_fraction, inv_m, prep.n_sub, dt, prep.first, x0[0],
                           v0[0], start.force_n[0], 0.5 * start.clearance_m,
                           start.stiffness_scale, prep.x[:, 0], prep.v[:, 0], prep.a[:, 0],
                           prep.eng, prep.imp)
         else:
-            _integrate_2d(prep.total, half, ks_c, k0[0], k0[1], c[0],
+            _integrate_2d(total, half, ks_c, k0[0], k0[1], c[0],
                           c[1], p.gap_damping_fraction, inv_m, prep.n_sub, dt, prep.first,
                           x0[0], x0[1], v0[0], v0[1], start.force_n[0], start.force_n[1],
                           0.5 * start.clearance_m, start.stiffness_scale, prep.x, prep.v,

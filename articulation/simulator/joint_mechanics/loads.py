@@ -13,6 +13,7 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from articulation.errors import DimensionError, ParameterError
@@ -26,7 +27,7 @@ from articulation.simulator.joint_mechanics.members import (
 from articulation.simulator.joint_mechanics.wear import _severity_series, lost_thickness_m
 
 
-def rotate_front_to_rear(vector_f1, gamma_rad) -> np.ndarray:
+def rotate_front_to_rear(vector_f1: npt.ArrayLike, gamma_rad: npt.ArrayLike) -> np.ndarray:
     """Components in the rear-unit frame F2 of vectors given in F1: ``R(γ)·v`` (spec 2.1).
 
     Parameters
@@ -44,7 +45,7 @@ def rotate_front_to_rear(vector_f1, gamma_rad) -> np.ndarray:
     return np.column_stack((c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]))
 
 
-def mount_load_x(damper_force_n, gamma_rad, side: int,
+def mount_load_x(damper_force_n: npt.ArrayLike, gamma_rad: npt.ArrayLike, side: int,
                  mounts: DamperMounts = DAMPER_MOUNTS) -> np.ndarray:
     """Body-x (F2) component of the damper force on its rear-unit mounting, N.
 
@@ -80,13 +81,14 @@ def mount_load_x(damper_force_n, gamma_rad, side: int,
     return f * (bx - ax) / np.hypot(bx - ax, by - ay)
 
 
-def member_loads(pin_force_n, damper_force_n, gamma_rad, gamma_rate_rad_s, *,
+def member_loads(pin_force_n: npt.ArrayLike, damper_force_n: npt.ArrayLike,
+                 gamma_rad: npt.ArrayLike, gamma_rate_rad_s: npt.ArrayLike, *,
                  severity: Mapping | None = None,
                  parameters: Mapping[str, MemberParameters] | None = None,
                  metalastik_share: float = 0.5,
                  bumper_geometry: Mapping[str, BumperGeometry] | None = None,
-                 mounts: DamperMounts = DAMPER_MOUNTS,
-                 cos_gamma=None, sin_gamma=None) -> dict[str, np.ndarray]:
+                 mounts: DamperMounts = DAMPER_MOUNTS, cos_gamma: npt.ArrayLike | None=None,
+                 sin_gamma: npt.ArrayLike | None=None) -> dict[str, np.ndarray]:
     """Force on side B of every member along its layout axes (rear-unit frame F2), N.
 
     * **bearing**: the pin force (spec 8.4) rotated into F2: the rear ring is pushed by the rear
@@ -199,7 +201,8 @@ def _member_loads_from_columns(pin_x, pin_y, force_l, force_p, gamma_rad, gamma_
     out = np.empty((n, 10), order="F")  # one block: each member's axes are a view
     sums = np.zeros(6)
     (bl, hl), (br, hr) = bumpers
-    _loads_kernel(*(np.ascontiguousarray(c) for c in cols), np.ascontiguousarray(cos_g),
+    px, py, fl, fp, gc, gdc = (np.ascontiguousarray(c) for c in cols)
+    _loads_kernel(px, py, fl, fp, gc, gdc, np.ascontiguousarray(cos_g),
                   np.ascontiguousarray(sin_g), float(metalastik_share),
                   mounts.front_mount_spacing_m, mounts.rear_mount_spacing_m,
                   mounts.rear_mount_offset_m, np.array([bl.side, br.side], dtype=np.float64),

@@ -9,13 +9,15 @@ constant force that a block without a carried state starts from.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.simulator.joint_mechanics.inputs import _series
 from articulation.simulator.joint_mechanics.members import MemberParameters
 from articulation.simulator.joint_mechanics.state import MemberState
 
 
-def spring_force_n(params: MemberParameters, displacement_m, clearance, scale=1.0) -> np.ndarray:
+def spring_force_n(params: MemberParameters, displacement_m: npt.ArrayLike,
+                   clearance: npt.ArrayLike, scale: npt.ArrayLike = 1.0) -> np.ndarray:
     """Dead-zone spring force ``F_s(x)`` of a member (the restoring force is −F_s), N.
 
     Parameters
@@ -49,7 +51,8 @@ def spring_force_n(params: MemberParameters, displacement_m, clearance, scale=1.
     return (1.0 - s)[:, None] * ke + (s * proj)[:, None] * u
 
 
-def potential_energy_j(params: MemberParameters, displacement_m, clearance, scale=1.0):
+def potential_energy_j(params: MemberParameters, displacement_m: npt.ArrayLike,
+                       clearance: npt.ArrayLike, scale: npt.ArrayLike = 1.0) -> np.ndarray:
     """Elastic energy ``V = ½·eᵀKe`` of the dead-zone spring, J, shape (n_samples,)."""
     x = _series("displacement_m", displacement_m, None, params.n_axes)
     half = 0.5 * np.broadcast_to(np.asarray(clearance, dtype=float), x.shape[:1])
@@ -80,7 +83,7 @@ def _static_state(params: MemberParameters, force, clearance: float, scale: floa
     return x
 
 
-def initial_state(params: MemberParameters, force_n, clearance: float | None = None,
+def initial_state(params: MemberParameters, force_n: npt.ArrayLike, clearance: float | None = None,
                   scale: float = 1.0) -> MemberState:
     """Static equilibrium under ``force_n`` (no start-up ringing), at rest.
 

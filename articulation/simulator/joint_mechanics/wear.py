@@ -11,6 +11,7 @@ are compared with.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import DimensionError, ParameterError
 from articulation.simulator.joint_mechanics.members import MemberParameters
@@ -31,7 +32,7 @@ def _severity_series(severity, n_samples: int, what: str, wear_mode: str = "play
     return s
 
 
-def clearance_m(params: MemberParameters, severity) -> np.ndarray:
+def clearance_m(params: MemberParameters, severity: npt.ArrayLike) -> np.ndarray:
     """Clearance (full play width) at a severity, m.
 
     ``play`` mode: ``clearance_new + severity``. ``stiffness_loss`` mode:
@@ -59,7 +60,7 @@ def clearance_m(params: MemberParameters, severity) -> np.ndarray:
     return np.full_like(s, params.clearance_new_m)
 
 
-def stiffness_scale(params: MemberParameters, severity) -> np.ndarray:
+def stiffness_scale(params: MemberParameters, severity: npt.ArrayLike) -> np.ndarray:
     """Stiffness multiplier, dimensionless, same shape as ``severity``.
 
     ``max(1 − loss, min_stiffness_fraction)`` in ``stiffness_loss`` mode, 1 otherwise.
@@ -70,13 +71,13 @@ def stiffness_scale(params: MemberParameters, severity) -> np.ndarray:
     return np.ones_like(s)
 
 
-def lost_thickness_m(params: MemberParameters, severity) -> np.ndarray:
+def lost_thickness_m(params: MemberParameters, severity: npt.ArrayLike) -> np.ndarray:
     """Bumper block thickness lost, m: the severity in ``lost_thickness`` mode, else 0."""
     s = np.asarray(severity, dtype=float)
     return s if params.wear_mode == "lost_thickness" else np.zeros_like(s)
 
 
-def wear_quantity(params: MemberParameters, severity) -> np.ndarray:
+def wear_quantity(params: MemberParameters, severity: npt.ArrayLike) -> np.ndarray:
     """The member's wear quantity (``params.wear_limits.quantity``) at a severity, SI.
 
     Radial play and lost motion are the total clearance (m); stiffness loss is the fraction;

@@ -9,6 +9,7 @@ of truth-rate series) and the sampler into the same compiled loop for the stream
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -329,7 +330,7 @@ MAX_SERIES_TERMS = 8
 
 
 def measure_accelerometer_from_series(
-    series,
+    series: Sequence[np.ndarray],
     weights: np.ndarray,
     truth_t0_s: float,
     truth_fs_hz: float,
@@ -341,7 +342,7 @@ def measure_accelerometer_from_series(
     temperature_degc: TemperatureLike = None,
     self_test: SelfTest | None = None,
     fs_hz: float | None = None,
-    products=(),
+    products: Sequence[tuple[int, int]] | None=(),
 ) -> np.ndarray:
     """Sampling and :func:`measure_accelerometer` in one compiled pass, from truth-rate series.
 

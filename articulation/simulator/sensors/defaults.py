@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -112,7 +113,7 @@ def _imu_accel() -> AccelerometerParams:
     )
 
 
-_DEFAULTS = {
+_DEFAULTS: dict[str, Callable[[], object]] = {
     "accel_bearing": _accel_bearing,
     "accel_metalastik": _accel_metalastik,
     "accel_mount": _accel_mount,

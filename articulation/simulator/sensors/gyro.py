@@ -161,7 +161,7 @@ def measure_gyro(
         Readings, rad/s.
     """
     t = _time_vector(t_s)
-    n = t.shape[0]
+    n: int = t.shape[0]
     x = _truth_matrix(truth_radps, n, 1, "truth_radps")
     if n == 0:
         return np.empty(0)

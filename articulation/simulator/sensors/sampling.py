@@ -13,6 +13,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from articulation.batches import grid_range
 from articulation.errors import DimensionError
 from articulation.simulator.sensors.validation import _check, _time_vector
 
@@ -39,7 +40,7 @@ def channel_times(t0_s: float, duration_s: float, rate_hz: float) -> np.ndarray:
         math.isfinite(duration_s) and duration_s >= 0.0,
         f"duration_s must be >= 0, was {duration_s}",
     )
-    n = int(math.ceil(duration_s * rate_hz - 1e-9))
+    _, n = grid_range(0.0, duration_s, rate_hz)  # the batches' grid: cut_batches slices it
     return t0_s + np.arange(n, dtype=np.float64) / rate_hz
 
 

@@ -4,6 +4,7 @@ functionality"): the commanded windows and the output shift they produce."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,7 +38,7 @@ class SelfTest:
         _check(math.isfinite(self.shift), f"SelfTest.shift must be finite, was {self.shift}")
 
 
-def self_test_mask(t_s: np.ndarray, windows_s) -> np.ndarray:
+def self_test_mask(t_s: np.ndarray, windows_s: Iterable[tuple[float, float]]) -> np.ndarray:
     """Boolean mask, shape (n,), True where ``t_s`` lies in one of the windows ``[start, stop)``."""
     t = _time_vector(t_s)
     mask = np.zeros(t.shape[0], dtype=bool)

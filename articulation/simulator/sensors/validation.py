@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import DataError, DimensionError, ParameterError
 
@@ -74,7 +75,7 @@ def _truth_matrix(truth: np.ndarray, n: int, n_axes: int, name: str) -> np.ndarr
     return x
 
 
-def _truth_vector(truth: np.ndarray, n: int, name: str) -> np.ndarray:
+def _truth_vector(truth: npt.ArrayLike, n: int, name: str) -> np.ndarray:
     x = np.asarray(truth, dtype=np.float64)
     if x.shape != (n,):
         raise DimensionError(f"{name} must have shape ({n},) to match t_s, has shape {x.shape}")
