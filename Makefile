@@ -26,9 +26,10 @@ test-fast: $(STAMP)
 bench: $(STAMP)
 	for f in bench/bench_*.py; do $(BIN)/python $$f || exit 1; done
 
-# ruff; the arrows of docs/architecture.md; the library's types (mypy, [tool.mypy] in pyproject)
+# ruff (lint and format); the arrows of docs/architecture.md; the library's types (mypy)
 lint: $(STAMP)
 	$(BIN)/ruff check articulation tests bench tools
+	$(BIN)/ruff format --check articulation tests bench tools
 	$(BIN)/lint-imports importlinter.toml
 	$(BIN)/mypy
 

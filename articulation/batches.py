@@ -67,8 +67,11 @@ def is_vehicle_id(value: object) -> bool:
 
 def is_seq(value: object) -> bool:
     """Whether ``value`` is a sequence number: an integer (not a bool) in ``[0, MAX_SEQ]``."""
-    return (not isinstance(value, bool) and isinstance(value, (int, np.integer))
-            and 0 <= int(value) <= MAX_SEQ)
+    return (
+        not isinstance(value, bool)
+        and isinstance(value, (int, np.integer))
+        and 0 <= int(value) <= MAX_SEQ
+    )
 
 
 def runs_backwards(t_end_s: float, t_start_s: float) -> bool:
@@ -137,8 +140,13 @@ class Batch:
             if b.valid is not None:
                 entry["valid"] = b.valid.tolist()
             channels[cid] = entry
-        return {"vehicle_id": self.vehicle_id, "seq": self.seq, "t_start_s": self.t_start_s,
-                "t_end_s": self.t_end_s, "channels": channels}
+        return {
+            "vehicle_id": self.vehicle_id,
+            "seq": self.seq,
+            "t_start_s": self.t_start_s,
+            "t_end_s": self.t_end_s,
+            "channels": channels,
+        }
 
 
 def validate(batch: Batch, layout: Layout) -> Batch:
@@ -155,8 +163,9 @@ def validate(batch: Batch, layout: Layout) -> Batch:
     if not is_seq(seq):
         raise DataError(f"seq must be an integer in [0, {MAX_SEQ}] (2**53 - 1), was {seq!r}")
     if len(batch.blocks) > MAX_BATCH_CHANNELS:
-        raise DataError(f"a batch may carry at most {MAX_BATCH_CHANNELS} channels, carries "
-                        f"{len(batch.blocks)}")
+        raise DataError(
+            f"a batch may carry at most {MAX_BATCH_CHANNELS} channels, carries {len(batch.blocks)}"
+        )
     t0, t1 = batch.t_start_s, batch.t_end_s
     if not (math.isfinite(t0) and math.isfinite(t1)):
         raise DataError(f"t_start_s and t_end_s must be finite, were {t0}, {t1}")
@@ -165,8 +174,9 @@ def validate(batch: Batch, layout: Layout) -> Batch:
     if t1 - t0 > MAX_BATCH_DURATION_S:
         raise DataError(f"a batch may span at most {MAX_BATCH_DURATION_S} s, spans {t1 - t0} s")
     if batch.n_samples > MAX_BATCH_SAMPLES:
-        raise DataError(f"a batch may hold at most {MAX_BATCH_SAMPLES} samples, holds "
-                        f"{batch.n_samples}")
+        raise DataError(
+            f"a batch may hold at most {MAX_BATCH_SAMPLES} samples, holds {batch.n_samples}"
+        )
     out = {}
     for cid, b in batch.blocks.items():
         if not layout.has_channel(cid):
@@ -174,8 +184,9 @@ def validate(batch: Batch, layout: Layout) -> Batch:
         ch = layout.channel(cid)
         values = np.asarray(b.values, dtype=float)
         if values.ndim != 1:
-            raise DataError(f"channel {cid!r}: values must be a flat list, had shape "
-                            f"{values.shape}")
+            raise DataError(
+                f"channel {cid!r}: values must be a flat list, had shape {values.shape}"
+            )
         if not np.all(np.isfinite(values)):
             bad = int(np.flatnonzero(~np.isfinite(values))[0])
             raise DataError(f"channel {cid!r}: value {bad} is not finite ({values[bad]})")
@@ -183,11 +194,14 @@ def validate(batch: Batch, layout: Layout) -> Batch:
         if b.valid is not None:
             valid = np.asarray(b.valid)
             if valid.dtype != bool or valid.shape != values.shape:
-                raise DataError(f"channel {cid!r}: valid must be {values.size} booleans, was "
-                                f"{valid.dtype} of shape {valid.shape}")
+                raise DataError(
+                    f"channel {cid!r}: valid must be {values.size} booleans, was "
+                    f"{valid.dtype} of shape {valid.shape}"
+                )
         if ch.is_event:
-            if values.size and (values[0] < t0 - TIME_TOLERANCE_S
-                                or values[-1] >= t1 - TIME_TOLERANCE_S):
+            if values.size and (
+                values[0] < t0 - TIME_TOLERANCE_S or values[-1] >= t1 - TIME_TOLERANCE_S
+            ):
                 raise DataError(f"channel {cid!r}: event times must lie in [{t0}, {t1})")
             if np.any(np.diff(values) <= 0):
                 raise DataError(f"channel {cid!r}: event times must be increasing")
@@ -195,8 +209,10 @@ def validate(batch: Batch, layout: Layout) -> Batch:
             continue
         k0, k1 = grid_range(t0, t1, cast(float, ch.rate_hz))  # a sampled channel
         if values.size != k1 - k0:
-            raise DataError(f"channel {cid!r}: expected {k1 - k0} samples at {ch.rate_hz:g} Hz "
-                            f"in [{t0}, {t1}), got {values.size}")
+            raise DataError(
+                f"channel {cid!r}: expected {k1 - k0} samples at {ch.rate_hz:g} Hz "
+                f"in [{t0}, {t1}), got {values.size}"
+            )
         out[cid] = Block(values, valid, k0)
     return Batch(batch.vehicle_id, int(batch.seq), float(t0), float(t1), out)
 
@@ -240,20 +256,28 @@ def batch_to_arrow(batch: Batch) -> bytes:
 
     ids = list(batch.blocks)
     values = pa.array([batch.blocks[c].values for c in ids], type=pa.list_(pa.float64()))
-    valid = pa.array([None if batch.blocks[c].valid is None else batch.blocks[c].valid
-                      for c in ids], type=pa.list_(pa.bool_()))
-    meta = {"vehicle_id": batch.vehicle_id, "seq": str(batch.seq),
-            "t_start_s": repr(batch.t_start_s), "t_end_s": repr(batch.t_end_s)}
-    table = pa.table({"channel": pa.array(ids, type=pa.string()), "values": values,
-                      "valid": valid}).replace_schema_metadata(meta)
+    valid = pa.array(
+        [None if batch.blocks[c].valid is None else batch.blocks[c].valid for c in ids],
+        type=pa.list_(pa.bool_()),
+    )
+    meta = {
+        "vehicle_id": batch.vehicle_id,
+        "seq": str(batch.seq),
+        "t_start_s": repr(batch.t_start_s),
+        "t_end_s": repr(batch.t_end_s),
+    }
+    table = pa.table(
+        {"channel": pa.array(ids, type=pa.string()), "values": values, "valid": valid}
+    ).replace_schema_metadata(meta)
     sink = io.BytesIO()
     with pa.ipc.new_stream(sink, table.schema) as writer:
         writer.write_table(table)
     return sink.getvalue()
 
 
-def batch_from_arrow(data: bytes, layout: Layout | None = None, *,
-                     max_decoded_bytes: int = MAX_DECODED_BYTES) -> Batch:
+def batch_from_arrow(
+    data: bytes, layout: Layout | None = None, *, max_decoded_bytes: int = MAX_DECODED_BYTES
+) -> Batch:
     """Decode and validate the Arrow IPC form of :func:`batch_to_arrow`.
 
     The body comes from a client, so it is inspected before anything is decoded: exactly one
@@ -280,16 +304,19 @@ def batch_from_arrow(data: bytes, layout: Layout | None = None, *,
             if key not in meta:
                 raise DataError(f"Arrow batch metadata {key!r} is missing")
         if not _SEQ_TEXT.fullmatch(meta["seq"]):
-            raise DataError(f"Arrow batch metadata 'seq' must be a decimal integer in [0, "
-                            f"{MAX_SEQ}], was {meta['seq'][:40]!r}")
+            raise DataError(
+                f"Arrow batch metadata 'seq' must be a decimal integer in [0, "
+                f"{MAX_SEQ}], was {meta['seq'][:40]!r}"
+            )
         seq = int(meta["seq"])
         times = []
         for key in ("t_start_s", "t_end_s"):
             try:
                 times.append(float(meta[key]))
             except ValueError:
-                raise DataError(f"Arrow batch metadata {key!r} must be a number, was "
-                                f"{meta[key][:40]!r}") from None
+                raise DataError(
+                    f"Arrow batch metadata {key!r} must be a number, was {meta[key][:40]!r}"
+                ) from None
         ids = rb.column("channel").to_pylist()
         values = rb.column("values")
         valid = rb.column("valid") if "valid" in schema.names else None
@@ -297,8 +324,11 @@ def batch_from_arrow(data: bytes, layout: Layout | None = None, *,
         for i, cid in enumerate(ids):
             if cid in blocks:
                 raise DataError(f"Arrow batch: channel {cid!r} appears more than once")
-            v = values[i].values.to_numpy(zero_copy_only=False) if values[i].is_valid else \
-                np.zeros(0)
+            v = (
+                values[i].values.to_numpy(zero_copy_only=False)
+                if values[i].is_valid
+                else np.zeros(0)
+            )
             m = None
             if valid is not None and valid[i].is_valid:
                 mask = valid[i].values
@@ -308,11 +338,19 @@ def batch_from_arrow(data: bytes, layout: Layout | None = None, *,
             blocks[cid] = Block(np.asarray(v, dtype=float), m)
     except DataError:
         raise
-    except (pa.ArrowException, OSError, ValueError, TypeError, KeyError, IndexError,
-            OverflowError) as exc:
+    except (
+        pa.ArrowException,
+        OSError,
+        ValueError,
+        TypeError,
+        KeyError,
+        IndexError,
+        OverflowError,
+    ) as exc:
         raise DataError(f"malformed Arrow IPC batch: {exc}") from None
-    return validate(Batch(meta["vehicle_id"], seq, times[0], times[1], blocks),
-                    layout or default_layout())
+    return validate(
+        Batch(meta["vehicle_id"], seq, times[0], times[1], blocks), layout or default_layout()
+    )
 
 
 _ARROW_COLUMNS = {"channel": "string", "values": "list<double>", "valid": "list<bool>"}
@@ -334,11 +372,16 @@ def _read_arrow_batch(data: bytes, max_decoded_bytes: int):
             break
     kinds = [m.type for m in messages]
     if kinds != ["schema", "record batch"]:
-        raise DataError(f"an Arrow batch must be one schema and one record batch, found "
-                        f"{kinds[:3] if kinds else 'no messages'}")
+        raise DataError(
+            f"an Arrow batch must be one schema and one record batch, found "
+            f"{kinds[:3] if kinds else 'no messages'}"
+        )
     schema = pa.ipc.read_schema(messages[0])
-    for name, check in (("channel", pa.types.is_string), ("values", pa.types.is_list),
-                        ("valid", pa.types.is_list)):
+    for name, check in (
+        ("channel", pa.types.is_string),
+        ("values", pa.types.is_list),
+        ("valid", pa.types.is_list),
+    ):
         if name not in schema.names:
             if name == "valid":
                 continue
@@ -347,22 +390,29 @@ def _read_arrow_batch(data: bytes, max_decoded_bytes: int):
             raise DataError(f"Arrow batch column {name!r} appears more than once")
         kind = schema.field(name).type
         if not check(kind):
-            raise DataError(f"Arrow batch column {name!r} must be {_ARROW_COLUMNS[name]}, is "
-                            f"{kind}")
+            raise DataError(
+                f"Arrow batch column {name!r} must be {_ARROW_COLUMNS[name]}, is {kind}"
+            )
     if not pa.types.is_floating(schema.field("values").type.value_type):
-        raise DataError(f"Arrow batch column 'values' must hold floats, holds "
-                        f"{schema.field('values').type.value_type}")
-    if "valid" in schema.names and not pa.types.is_boolean(schema.field("valid").type
-                                                           .value_type):
-        raise DataError(f"Arrow batch column 'valid' must hold booleans, holds "
-                        f"{schema.field('valid').type.value_type}")
+        raise DataError(
+            f"Arrow batch column 'values' must hold floats, holds "
+            f"{schema.field('values').type.value_type}"
+        )
+    if "valid" in schema.names and not pa.types.is_boolean(schema.field("valid").type.value_type):
+        raise DataError(
+            f"Arrow batch column 'valid' must hold booleans, holds "
+            f"{schema.field('valid').type.value_type}"
+        )
     rows, decoded = _record_batch_extent(messages[1], max_decoded_bytes)
     if rows > MAX_BATCH_CHANNELS:
-        raise DataError(f"an Arrow batch may have at most {MAX_BATCH_CHANNELS} rows "
-                        f"(channels), has {rows}")
+        raise DataError(
+            f"an Arrow batch may have at most {MAX_BATCH_CHANNELS} rows (channels), has {rows}"
+        )
     if decoded > max_decoded_bytes:
-        raise SizeLimitError(f"the Arrow batch would decode to {decoded} bytes, more than the "
-                             f"limit of {max_decoded_bytes} bytes (max_decoded_bytes)")
+        raise SizeLimitError(
+            f"the Arrow batch would decode to {decoded} bytes, more than the "
+            f"limit of {max_decoded_bytes} bytes (max_decoded_bytes)"
+        )
     rb = pa.ipc.read_record_batch(messages[1], schema)
     rb.validate(full=True)  # offsets and lengths inside their buffers before any read
     return schema, rb
@@ -385,21 +435,25 @@ def _record_batch_extent(message, max_decoded_bytes: int) -> tuple[int, int]:
     compressed = rb.table(3) is not None
     # No column of ours can hold more elements than its decoded data has bits.
     max_elements = 8 * max_decoded_bytes + 8
-    if not 0 <= rows <= max_elements or any(not 0 <= n <= max_elements or not 0 <= z <= n
-                                             for n, z in nodes):
+    if not 0 <= rows <= max_elements or any(
+        not 0 <= n <= max_elements or not 0 <= z <= n for n, z in nodes
+    ):
         raise DataError("malformed Arrow IPC batch: implausible row or element counts")
     total = 0
     for offset, length in buffers:
         if offset < 0 or length < 0 or offset + length > len(body):
-            raise DataError(f"malformed Arrow IPC batch: a buffer ({offset}, {length}) lies "
-                            f"outside the {len(body)}-byte message body")
+            raise DataError(
+                f"malformed Arrow IPC batch: a buffer ({offset}, {length}) lies "
+                f"outside the {len(body)}-byte message body"
+            )
         if compressed and length:
             if length < 8:
                 raise DataError("malformed Arrow IPC batch: a compressed buffer has no length")
-            n = int.from_bytes(body[offset:offset + 8], "little", signed=True)
+            n = int.from_bytes(body[offset : offset + 8], "little", signed=True)
             if n < -1:
-                raise DataError(f"malformed Arrow IPC batch: a compressed buffer states a "
-                                f"length of {n} bytes")
+                raise DataError(
+                    f"malformed Arrow IPC batch: a compressed buffer states a length of {n} bytes"
+                )
             total += length - 8 if n == -1 else n  # -1: stored uncompressed
         else:
             total += length
@@ -450,9 +504,10 @@ class _Flat:
         n = _fb_read("<I", self.buf, vec)
         size = struct.calcsize(fmt)
         if n > limit or vec + 4 + n * size > len(self.buf):
-            raise DataError(f"malformed Arrow IPC batch: {n} metadata entries where at most "
-                            f"{limit} fit")
-        return list(struct.iter_unpack(fmt, self.buf[vec + 4:vec + 4 + n * size]))
+            raise DataError(
+                f"malformed Arrow IPC batch: {n} metadata entries where at most {limit} fit"
+            )
+        return list(struct.iter_unpack(fmt, self.buf[vec + 4 : vec + 4 + n * size]))
 
 
 def concatenate(batches: Iterable[Batch], layout: Layout | None = None) -> Batch:
@@ -463,8 +518,9 @@ def concatenate(batches: Iterable[Batch], layout: Layout | None = None) -> Batch
     layout = layout or default_layout()
     for a, b in zip(batches, batches[1:], strict=False):
         if runs_backwards(a.t_end_s, b.t_start_s) or leaves_gap(a.t_end_s, b.t_start_s):
-            raise DataError(f"batches {a.seq} and {b.seq} do not tile: {a.t_end_s} != "
-                            f"{b.t_start_s}")
+            raise DataError(
+                f"batches {a.seq} and {b.seq} do not tile: {a.t_end_s} != {b.t_start_s}"
+            )
     ids = []
     for b in batches:
         ids += [c for c in b.blocks if c not in ids]
@@ -473,10 +529,15 @@ def concatenate(batches: Iterable[Batch], layout: Layout | None = None) -> Batch
         parts = [b.blocks[cid] for b in batches if cid in b.blocks]
         values = np.concatenate([p.values for p in parts])
         if any(p.valid is not None for p in parts):
-            valid = np.concatenate([p.valid if p.valid is not None else
-                                    np.ones(p.values.size, bool) for p in parts])
+            valid = np.concatenate(
+                [p.valid if p.valid is not None else np.ones(p.values.size, bool) for p in parts]
+            )
         else:
             valid = None
         blocks[cid] = Block(values, valid)
-    return validate(Batch(batches[0].vehicle_id, batches[0].seq, batches[0].t_start_s,
-                          batches[-1].t_end_s, blocks), layout)
+    return validate(
+        Batch(
+            batches[0].vehicle_id, batches[0].seq, batches[0].t_start_s, batches[-1].t_end_s, blocks
+        ),
+        layout,
+    )

@@ -71,8 +71,7 @@ def dumps(state: dict) -> bytes:
         offsets.append(pos)
         pos += arr.nbytes
     doc = json.dumps({"tree": tree, "offsets": offsets}, allow_nan=False).encode()
-    return b"".join([_MAGIC, struct.pack("<Q", len(doc)), doc,
-                     *(arr.tobytes() for arr in arrays)])
+    return b"".join([_MAGIC, struct.pack("<Q", len(doc)), doc, *(arr.tobytes() for arr in arrays)])
 
 
 def loads(data: bytes) -> dict:
@@ -83,7 +82,7 @@ def loads(data: bytes) -> dict:
     (n,) = struct.unpack_from("<Q", data, len(_MAGIC))
     start = len(_MAGIC) + 8
     try:
-        doc = json.loads(data[start:start + n].decode())
+        doc = json.loads(data[start : start + n].decode())
         offsets = doc["offsets"]
     except (ValueError, KeyError, UnicodeDecodeError) as exc:
         raise DataError(f"not a checkpoint: {exc}") from None
@@ -97,6 +96,7 @@ def loads(data: bytes) -> dict:
             if begin + count * dt.itemsize > len(data):
                 raise DataError("not a checkpoint: an array runs past the end")
             return np.frombuffer(data, dtype=dt, count=count, offset=begin).reshape(shape).copy()
+
         return make
 
     return _decode(doc["tree"], [reader(i) for i in range(len(offsets))])

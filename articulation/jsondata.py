@@ -46,8 +46,9 @@ def json_ready(obj, *, nonfinite: NonFinite):
         return _convert(obj, nonfinite == "null")
     except _NonFiniteFound as exc:
         where = "/" + "/".join(reversed(exc.path))
-        raise ValueError(f"non-finite float {exc.value!r} at {where} has no JSON form "
-                         f"(nonfinite='error')") from None
+        raise ValueError(
+            f"non-finite float {exc.value!r} at {where} has no JSON form (nonfinite='error')"
+        ) from None
 
 
 def _convert(obj, null: bool):

@@ -496,8 +496,10 @@ class Layout:
 
     def articulation_rate_pair(self) -> tuple[Channel, Channel]:
         """The two yaw-rate channels whose difference is the articulation rate (paper eq 6)."""
-        return (self.channel(imu_channel_id("front", "gyro_z")),
-                self.channel(imu_channel_id("rear", "gyro_z")))
+        return (
+            self.channel(imu_channel_id("front", "gyro_z")),
+            self.channel(imu_channel_id("rear", "gyro_z")),
+        )
 
     def resolve_target(self, target: str) -> Component | Channel:
         """A component or a channel by id (component ids and channel ids never collide)."""
@@ -660,8 +662,20 @@ def _accelerometer_channels(g: JointGeometry, members: list[Component]):
 def _switch_channel(cid: str, g: JointGeometry) -> Channel:
     """An event channel of the alignment switch at the rear pivot (its edge events, its
     level reports): the payload is the event timestamps, s."""
-    return Channel(cid, "event", "s", None, None, None, None, "rear", g.pivot_m("rear"),
-                   "alignment_detector", is_event=True, sensor="alignment_detector")
+    return Channel(
+        cid,
+        "event",
+        "s",
+        None,
+        None,
+        None,
+        None,
+        "rear",
+        g.pivot_m("rear"),
+        "alignment_detector",
+        is_event=True,
+        sensor="alignment_detector",
+    )
 
 
 def _build_layout(geometry: JointGeometry) -> Layout:
@@ -709,8 +723,10 @@ def _build_layout(geometry: JointGeometry) -> Layout:
                 "sensor",
                 f"pressure transmitter, {side} damper, chamber {k}",
                 body="rear",
-                point_m=(g.c2_m - g.mounts.rear_mount_offset_m,
-                         (1.0 if side == "left" else -1.0) * g.mounts.rear_mount_spacing_m / 2),
+                point_m=(
+                    g.c2_m - g.mounts.rear_mount_offset_m,
+                    (1.0 if side == "left" else -1.0) * g.mounts.rear_mount_spacing_m / 2,
+                ),
                 sensor_kind="pressure_transmitter",
                 monitors=f"valve_{side}",
             )

@@ -16,8 +16,9 @@ from typing import Any
 __all__ = ["QueueWorker", "stop_worker"]
 
 
-def stop_worker(q: queue.Queue, thread: threading.Thread, sentinel: object,
-                timeout_s: float) -> None:
+def stop_worker(
+    q: queue.Queue, thread: threading.Thread, sentinel: object, timeout_s: float
+) -> None:
     """Queue ``sentinel`` behind the items already queued and join ``thread``.
 
     The queue may be full while the worker drains it, so the sentinel is offered again until
@@ -62,9 +63,15 @@ class QueueWorker:
         ``"Type: message"`` of the last counted failure.
     """
 
-    def __init__(self, handle: Callable[[Any], object], maxsize: int, *, name: str,
-                 on_stop: Callable[[], object] | None = None,
-                 counters: Iterable[str] = ()) -> None:
+    def __init__(
+        self,
+        handle: Callable[[Any], object],
+        maxsize: int,
+        *,
+        name: str,
+        on_stop: Callable[[], object] | None = None,
+        counters: Iterable[str] = (),
+    ) -> None:
         if isinstance(maxsize, bool) or not isinstance(maxsize, int) or maxsize < 1:
             raise ValueError(f"maxsize must be an int >= 1, was {maxsize!r}")
         self._handle = handle

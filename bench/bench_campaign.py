@@ -41,16 +41,35 @@ def case_throughput(trips: int, seed: int = 7) -> dict:
     c_wall, c_cpu = time.perf_counter(), time.process_time()
     commissioning = oc.run_commissioning(comm)
     c_wall, c_cpu = time.perf_counter() - c_wall, time.process_time() - c_cpu
-    case = MonitorCase("city", "empty", None, "bearing_play", "bearing", "action",
-                       "bearing_play:bearing=0.00095m@300.0s", seed, 0, 600.0 * trips, drive,
-                       comm_spec, ())
+    case = MonitorCase(
+        "city",
+        "empty",
+        None,
+        "bearing_play",
+        "bearing",
+        "action",
+        "bearing_play:bearing=0.00095m@300.0s",
+        seed,
+        0,
+        600.0 * trips,
+        drive,
+        comm_spec,
+        (),
+    )
     wall, cpu = time.perf_counter(), time.process_time()
     res = oc.run_case(case, commissioning)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     sim_h = res["operating_s"] / 3600.0
-    return {"trips": trips, "sim_h": sim_h, "wall_s": wall, "cpu_s": cpu,
-            "sim_h_per_cpu_h": sim_h / (cpu / 3600.0), "sim_h_per_wall_h": sim_h / (wall / 3600.0),
-            "commissioning_cpu_s": c_cpu, "commissioning_wall_s": c_wall}
+    return {
+        "trips": trips,
+        "sim_h": sim_h,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "sim_h_per_cpu_h": sim_h / (cpu / 3600.0),
+        "sim_h_per_wall_h": sim_h / (wall / 3600.0),
+        "commissioning_cpu_s": c_cpu,
+        "commissioning_wall_s": c_wall,
+    }
 
 
 def stage_split(seed: int = 8) -> dict:
@@ -67,20 +86,31 @@ def stage_split(seed: int = 8) -> dict:
     route_s = time.process_time() - t
     timings: dict = {}
     t = time.process_time()
-    _, streams = simulate_streams(model, steer, speed, 600.0, stream_rng, integrator="split",
-                                  options=StreamOptions(vehicle_seed=oc.vehicle_seed(seed),
-                                                        truth_decimation=10,
-                                                        band_window_s=2.0),
-                                  timings=timings)
+    _, streams = simulate_streams(
+        model,
+        steer,
+        speed,
+        600.0,
+        stream_rng,
+        integrator="split",
+        options=StreamOptions(
+            vehicle_seed=oc.vehicle_seed(seed), truth_decimation=10, band_window_s=2.0
+        ),
+        timings=timings,
+    )
     gen_s = time.process_time() - t
     mon = VehicleMonitor("bench", default_layout())
     t = time.process_time()
     for b in streams.cut_batches("bench", 10.0):
         mon.process(b)
     mon_s = time.process_time() - t
-    return {"route_s": route_s, "simulation_s": timings["simulation"],
-            "streams_s": gen_s - timings["simulation"], "monitor_s": mon_s,
-            "samples": streams.n_samples}
+    return {
+        "route_s": route_s,
+        "simulation_s": timings["simulation"],
+        "streams_s": gen_s - timings["simulation"],
+        "monitor_s": mon_s,
+        "samples": streams.n_samples,
+    }
 
 
 def main(argv=None) -> int:
@@ -94,14 +124,20 @@ def main(argv=None) -> int:
     print("one 10-minute city trip, CPU s (one core):")
     for k in ("route_s", "simulation_s", "streams_s", "monitor_s"):
         print(f"  {k[:-2]:<11} {st[k]:6.2f} s  ({100 * st[k] / total:4.1f} %)")
-    print(f"  total       {total:6.2f} s = {600.0 / total:.0f}x real time "
-          f"({st['samples'] / 600.0:.0f} samples/s of streams)")
+    print(
+        f"  total       {total:6.2f} s = {600.0 / total:.0f}x real time "
+        f"({st['samples'] / 600.0:.0f} samples/s of streams)"
+    )
     r = case_throughput(args.trips)
-    print(f"campaign case, {r['trips']} trips = {r['sim_h']:.2f} simulated h: "
-          f"CPU {r['cpu_s']:.1f} s, wall {r['wall_s']:.1f} s")
-    print(f"  throughput: {r['sim_h_per_cpu_h']:.0f} simulated h per CPU hour (one core), "
-          f"{r['sim_h_per_wall_h']:.0f} per wall hour on this shared machine "
-          f"(target >= {TARGET_SIM_H_PER_H:.0f})")
+    print(
+        f"campaign case, {r['trips']} trips = {r['sim_h']:.2f} simulated h: "
+        f"CPU {r['cpu_s']:.1f} s, wall {r['wall_s']:.1f} s"
+    )
+    print(
+        f"  throughput: {r['sim_h_per_cpu_h']:.0f} simulated h per CPU hour (one core), "
+        f"{r['sim_h_per_wall_h']:.0f} per wall hour on this shared machine "
+        f"(target >= {TARGET_SIM_H_PER_H:.0f})"
+    )
     print(f"  commissioning trip (10 min): CPU {r['commissioning_cpu_s']:.1f} s")
     ok = r["sim_h_per_cpu_h"] >= TARGET_SIM_H_PER_H
     print("  target met" if ok else "  TARGET MISSED")

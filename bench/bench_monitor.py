@@ -39,8 +39,13 @@ def bench_monitor(duration_s: float = 120.0, batch_s: float = 1.0) -> dict:
             m.process(b)
         best = min(best, time.process_time() - t0)
     samples = sum(b.n_samples for b in batches)
-    return {"cpu_s": best, "bus_s": duration_s, "buses_per_core": duration_s / best,
-            "samples_per_s": samples / best, "samples_per_bus_s": samples / duration_s}
+    return {
+        "cpu_s": best,
+        "bus_s": duration_s,
+        "buses_per_core": duration_s / best,
+        "samples_per_s": samples / best,
+        "samples_per_bus_s": samples / duration_s,
+    }
 
 
 def naive_per_sample(duration_s: float = 3.0) -> dict:
@@ -90,12 +95,16 @@ def main() -> None:
     fast = bench_monitor()
     naive = naive_per_sample()
     print(f"monitor, {fast['samples_per_bus_s']:.0f} samples per bus-second, 1 s batches:")
-    print(f"  VehicleMonitor : {1e3 * fast['cpu_s'] / fast['bus_s']:.2f} ms CPU per bus-second "
-          f"-> {fast['buses_per_core']:.0f} buses per core in real time "
-          f"({fast['samples_per_s'] / 1e6:.1f} M samples/s)")
-    print(f"  naive per-sample (pairs + filterpy fusion only): "
-          f"{1e3 * naive['cpu_s'] / naive['bus_s']:.0f} ms CPU per bus-second "
-          f"-> {naive['buses_per_core']:.2f} buses per core")
+    print(
+        f"  VehicleMonitor : {1e3 * fast['cpu_s'] / fast['bus_s']:.2f} ms CPU per bus-second "
+        f"-> {fast['buses_per_core']:.0f} buses per core in real time "
+        f"({fast['samples_per_s'] / 1e6:.1f} M samples/s)"
+    )
+    print(
+        f"  naive per-sample (pairs + filterpy fusion only): "
+        f"{1e3 * naive['cpu_s'] / naive['bus_s']:.0f} ms CPU per bus-second "
+        f"-> {naive['buses_per_core']:.2f} buses per core"
+    )
     print(f"  ratio: {fast['buses_per_core'] / naive['buses_per_core']:.0f}x")
 
 

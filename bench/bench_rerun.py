@@ -42,10 +42,15 @@ VID = "bench-1"
 
 
 def monitored(duration_s: float):
-    batches = synthetic_batches(duration_s, [float(x) for x in range(1, int(duration_s))],
-                                vehicle=VID, grow_after=20.0)
-    mon = VehicleMonitor(VID, config=MonitorConfig(
-        baseline=hl.BaselinePolicy(n_samples=5, duration_s=10.0, min_samples=3)))
+    batches = synthetic_batches(
+        duration_s, [float(x) for x in range(1, int(duration_s))], vehicle=VID, grow_after=20.0
+    )
+    mon = VehicleMonitor(
+        VID,
+        config=MonitorConfig(
+            baseline=hl.BaselinePolicy(n_samples=5, duration_s=10.0, min_samples=3)
+        ),
+    )
     out = []
     for b in batches:
         u = mon.process(b)
@@ -92,12 +97,17 @@ def per_row_run(items, sink: str, tmp: pathlib.Path, tag: str) -> tuple[float, i
             rec.log(ent.alarms_path(VID), rr.TextLog(text, level=level))
         frame = live.top_view_frame(u.fused.get("angle_rad", 0.0), h, layout)
         rec.set_time(ent.TIMELINE, duration=np.timedelta64(round(u.t_end_s * 1e9), "ns"))
-        rec.log(ent.top_view_path(VID, "front_unit"),
-                rr.LineStrips2D(frame["front_unit"]["strips"]))
-        rec.log(ent.top_view_path(VID, "members"),
-                rr.Points2D(frame["members"]["points"], colors=frame["members"]["colours"]))
-        rec.log(ent.health_summary_path(VID),
-                rr.TextDocument(live.health_markdown(h, u.fused), media_type="text/markdown"))
+        rec.log(
+            ent.top_view_path(VID, "front_unit"), rr.LineStrips2D(frame["front_unit"]["strips"])
+        )
+        rec.log(
+            ent.top_view_path(VID, "members"),
+            rr.Points2D(frame["members"]["points"], colors=frame["members"]["colours"]),
+        )
+        rec.log(
+            ent.health_summary_path(VID),
+            rr.TextDocument(live.health_markdown(h, u.fused), media_type="text/markdown"),
+        )
     rec.flush()
     wall = time.perf_counter() - t0
     if mem is not None:
@@ -135,14 +145,20 @@ def main() -> None:
             wall_r, n_r = best_of(per_row_run, few, sink, tmp, repeat=1 if sink == "file" else 2)
             bus_c = DURATION_S / wall_c
             bus_r = len(few) / wall_r
-            print(f"  {sink:6s} send_columns: {n_c / DURATION_S:7.0f} scalars per bus-s, "
-                  f"{bus_c:8.1f} bus-s per wall-s ({n_c / wall_c / 1e6:.2f} M scalars/s)")
-            print(f"  {sink:6s} per-row log : {n_r / len(few):7.0f} scalars per bus-s, "
-                  f"{bus_r:8.2f} bus-s per wall-s ({n_r / wall_r / 1e3:.1f} k rows/s)   "
-                  f"ratio {bus_c / bus_r:.0f}x")
+            print(
+                f"  {sink:6s} send_columns: {n_c / DURATION_S:7.0f} scalars per bus-s, "
+                f"{bus_c:8.1f} bus-s per wall-s ({n_c / wall_c / 1e6:.2f} M scalars/s)"
+            )
+            print(
+                f"  {sink:6s} per-row log : {n_r / len(few):7.0f} scalars per bus-s, "
+                f"{bus_r:8.2f} bus-s per wall-s ({n_r / wall_r / 1e3:.1f} k rows/s)   "
+                f"ratio {bus_c / bus_r:.0f}x"
+            )
         wall_b, submit_med, counters = bridge_run(items, tmp, "bridge")
-        print(f"  RerunLive(RrdDirectory), submit loop to close(): {DURATION_S / wall_b:.1f} "
-              f"bus-s per wall-s; median submit() {submit_med * 1e6:.1f} us; {counters}")
+        print(
+            f"  RerunLive(RrdDirectory), submit loop to close(): {DURATION_S / wall_b:.1f} "
+            f"bus-s per wall-s; median submit() {submit_med * 1e6:.1f} us; {counters}"
+        )
 
 
 if __name__ == "__main__":

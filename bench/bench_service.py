@@ -57,9 +57,16 @@ class Relabeller:
     def __init__(self, template: Batch, encoding: str) -> None:
         # Event timestamps are absolute, so they cannot be relabelled: send those blocks empty.
         layout = default_layout()
-        template = Batch(template.vehicle_id, template.seq, template.t_start_s, template.t_end_s,
-                         {c: (Block(np.zeros(0)) if layout.channel(c).is_event else b)
-                          for c, b in template.blocks.items()})
+        template = Batch(
+            template.vehicle_id,
+            template.seq,
+            template.t_start_s,
+            template.t_end_s,
+            {
+                c: (Block(np.zeros(0)) if layout.channel(c).is_event else b)
+                for c, b in template.blocks.items()
+            },
+        )
         self.d = template.duration_s
         self.n = template.n_samples
         self.encoding = encoding
@@ -72,11 +79,11 @@ class Relabeller:
     def body(self, vehicle_id: str, seq: int) -> bytes:
         t0, t1 = seq * self.d, (seq + 1) * self.d
         if self.encoding == "json":
-            head = (f'{{"vehicle_id":"{vehicle_id}","seq":{seq},"t_start_s":{t0!r},'
-                    f'"t_end_s":{t1!r}')
+            head = f'{{"vehicle_id":"{vehicle_id}","seq":{seq},"t_start_s":{t0!r},"t_end_s":{t1!r}'
             return (head + self._tail).encode()
-        t = self._table.replace_schema_metadata({"vehicle_id": vehicle_id, "seq": str(seq),
-                                                 "t_start_s": repr(t0), "t_end_s": repr(t1)})
+        t = self._table.replace_schema_metadata(
+            {"vehicle_id": vehicle_id, "seq": str(seq), "t_start_s": repr(t0), "t_end_s": repr(t1)}
+        )
         sink = io.BytesIO()
         with pa.ipc.new_stream(sink, t.schema) as w:
             w.write_table(t)
@@ -93,8 +100,13 @@ def breakdown(batch_s: float, n: int = 20) -> dict:
         fleet.warm_up()
         tmpl = make_batch("b", 0, duration_s=batch_s)
         arrow, js = Relabeller(tmpl, "arrow"), Relabeller(tmpl, "json")
-        t = {"decode_arrow": 0.0, "decode_json": 0.0, "ingest": 0.0, "process": 0.0,
-             "checkpoint": 0.0}
+        t = {
+            "decode_arrow": 0.0,
+            "decode_json": 0.0,
+            "ingest": 0.0,
+            "process": 0.0,
+            "checkpoint": 0.0,
+        }
         for seq in range(n):
             a, j = arrow.body("b", seq), js.body("b", seq)
             t0 = time.perf_counter()
@@ -118,29 +130,40 @@ def breakdown(batch_s: float, n: int = 20) -> dict:
             t["checkpoint"] += time.perf_counter() - t1
         store.close()
     per = {k: 1e3 * v / n for k, v in t.items()}
-    per["bus_equivalents_per_core_arrow"] = batch_s / ((per["decode_arrow"] + per["ingest"]) /
-                                                       1e3)
+    per["bus_equivalents_per_core_arrow"] = batch_s / ((per["decode_arrow"] + per["ingest"]) / 1e3)
     per["bus_equivalents_per_core_json"] = batch_s / ((per["decode_json"] + per["ingest"]) / 1e3)
     return {"batch_s": batch_s, **{k: round(v, 2) for k, v in per.items()}}
 
 
-def throughput(encoding: str, batch_s: float, vehicles: int, seconds: float,
-               synchronous: str, bridge: bool = False) -> dict:
+def throughput(
+    encoding: str,
+    batch_s: float,
+    vehicles: int,
+    seconds: float,
+    synchronous: str,
+    bridge: bool = False,
+) -> dict:
     """End to end through one ``articulation serve`` worker, back to back, ``seconds`` long;
     with ``bridge`` the server also logs every update to the Rerun live view (.rrd files)."""
     with tempfile.TemporaryDirectory() as d:
         vids = [f"bench-{i:02d}" for i in range(vehicles)]
         store = Store(Path(d) / "data" / "articulation.sqlite3", synchronous=synchronous)
-        hdr = {"Authorization": f"Bearer {create_token(store, 'ingest', 'bench', vids)}",
-               "content-type": ARROW_MEDIA_TYPE if encoding == "arrow" else "application/json"}
+        hdr = {
+            "Authorization": f"Bearer {create_token(store, 'ingest', 'bench', vids)}",
+            "content-type": ARROW_MEDIA_TYPE if encoding == "arrow" else "application/json",
+        }
         read = {"Authorization": f"Bearer {create_token(store, 'read', 'r')}"}
         store.close()
-        server = ServerProcess(Path(d) / "data", vehicles=vids,
-                               extra_env={"ARTICULATION_SQLITE_SYNCHRONOUS": synchronous,
-                                          "ARTICULATION_MAX_BODY_BYTES": str(64 * 2**20),
-                                          "CI": "1"},
-                               extra_args=("--rerun-save", str(Path(d) / "rrd")) if bridge
-                               else ())
+        server = ServerProcess(
+            Path(d) / "data",
+            vehicles=vids,
+            extra_env={
+                "ARTICULATION_SQLITE_SYNCHRONOUS": synchronous,
+                "ARTICULATION_MAX_BODY_BYTES": str(64 * 2**20),
+                "CI": "1",
+            },
+            extra_args=("--rerun-save", str(Path(d) / "rrd")) if bridge else (),
+        )
         server.start()
         rel = Relabeller(make_batch("t", 0, duration_s=batch_s), encoding)
         counts = {"samples": 0, "batches": 0, "errors": 0}
@@ -151,8 +174,9 @@ def throughput(encoding: str, batch_s: float, vehicles: int, seconds: float,
             seq = 0
             with httpx.Client(base_url=server.url, timeout=120) as c:
                 while time.monotonic() < stop_at:
-                    r = c.post(f"/v1/vehicles/{vid}/batches", content=rel.body(vid, seq),
-                               headers=hdr)
+                    r = c.post(
+                        f"/v1/vehicles/{vid}/batches", content=rel.body(vid, seq), headers=hdr
+                    )
                     with lock:
                         if r.status_code == 200 and r.json()["status"] == "accepted":
                             counts["samples"] += rel.n
@@ -169,17 +193,27 @@ def throughput(encoding: str, batch_s: float, vehicles: int, seconds: float,
             for th in threads:
                 th.join()
             wall = time.monotonic() - t0
-            totals = httpx.get(server.url + "/v1/service/stats", headers=read,
-                               timeout=30).json()["totals"]
+            totals = httpx.get(server.url + "/v1/service/stats", headers=read, timeout=30).json()[
+                "totals"
+            ]
         finally:
             server.stop()
     sps = counts["samples"] / wall
-    return {"encoding": encoding, "batch_s": batch_s, "vehicles": vehicles, "bridge": bridge,
-            "synchronous": synchronous, "wall_s": round(wall, 2), "batches": counts["batches"],
-            "errors": counts["errors"], "samples_per_s": round(sps),
-            "bus_equivalents": round(sps / BUS, 1),
-            "nothing_lost": totals["samples_accepted"] == totals["samples_processed"]
-            == counts["samples"]}
+    return {
+        "encoding": encoding,
+        "batch_s": batch_s,
+        "vehicles": vehicles,
+        "bridge": bridge,
+        "synchronous": synchronous,
+        "wall_s": round(wall, 2),
+        "batches": counts["batches"],
+        "errors": counts["errors"],
+        "samples_per_s": round(sps),
+        "bus_equivalents": round(sps / BUS, 1),
+        "nothing_lost": totals["samples_accepted"]
+        == totals["samples_processed"]
+        == counts["samples"],
+    }
 
 
 def load(seconds: int, vehicles: int = 20) -> dict:
@@ -194,15 +228,26 @@ def load(seconds: int, vehicles: int = 20) -> dict:
         bodies = {v: encoded_batches(v, seconds, 1.0, "arrow", template) for v in vids}
         server = ServerProcess(Path(d) / "data", vehicles=vids).start()
         try:
-            res = run_load(server.url, ingest, read, bodies, content_type=ARROW,
-                           batch_period_s=1.0, health_rate_hz=10.0, deadline_s=seconds + 300)
-            totals = httpx.get(server.url + "/v1/service/stats", headers=read,
-                               timeout=30).json()["totals"]
+            res = run_load(
+                server.url,
+                ingest,
+                read,
+                bodies,
+                content_type=ARROW,
+                batch_period_s=1.0,
+                health_rate_hz=10.0,
+                deadline_s=seconds + 300,
+            )
+            totals = httpx.get(server.url + "/v1/service/stats", headers=read, timeout=30).json()[
+                "totals"
+            ]
         finally:
             server.stop()
     s = res.summary()
-    s["nothing_lost"] = (not res.errors and totals["samples_accepted"]
-                         == totals["samples_processed"] == res.sent_samples)
+    s["nothing_lost"] = (
+        not res.errors
+        and totals["samples_accepted"] == totals["samples_processed"] == res.sent_samples
+    )
     s["vehicles"] = vehicles
     return {k: (round(v, 2) if isinstance(v, float) else v) for k, v in s.items()}
 
@@ -217,15 +262,23 @@ def main(argv=None) -> int:
     p.add_argument("--load", action="store_true", help="also run the 20-vehicle load test")
     p.add_argument("--load-seconds", type=int, default=60)
     p.add_argument("--skip-throughput", action="store_true")
-    p.add_argument("--bridge", action="store_true",
-                   help="also run Arrow throughput with the Rerun bridge (.rrd sink)")
+    p.add_argument(
+        "--bridge",
+        action="store_true",
+        help="also run Arrow throughput with the Rerun bridge (.rrd sink)",
+    )
     p.add_argument("--out", help="write all results as JSON here")
     args = p.parse_args(argv)
     os.environ.setdefault("CI", "1")
-    results: dict = {"bus_samples_per_s": BUS, "cpu_count": os.cpu_count(),
-                     "loadavg_start": os.getloadavg()}
-    print(f"bus-equivalent = {BUS:.0f} samples/s; load average at start "
-          f"{results['loadavg_start'][0]:.2f} on {os.cpu_count()} cores")
+    results: dict = {
+        "bus_samples_per_s": BUS,
+        "cpu_count": os.cpu_count(),
+        "loadavg_start": os.getloadavg(),
+    }
+    print(
+        f"bus-equivalent = {BUS:.0f} samples/s; load average at start "
+        f"{results['loadavg_start'][0]:.2f} on {os.cpu_count()} cores"
+    )
     results["breakdown"] = [breakdown(b) for b in args.batch_s]
     print("\nper batch, in process (ms):")
     for r in results["breakdown"]:
@@ -239,19 +292,24 @@ def main(argv=None) -> int:
             for b in args.batch_s:
                 r = throughput(enc, b, args.vehicles, args.seconds, args.synchronous)
                 results["throughput"].append(r)
-                print(f"| {enc} | {b:g} s | {r['vehicles']} | {r['samples_per_s']:,} | "
-                      f"{r['bus_equivalents']} | {r['batches']} | "
-                      f"{'none' if r['nothing_lost'] and not r['errors'] else 'SOME'} |",
-                      flush=True)
+                print(
+                    f"| {enc} | {b:g} s | {r['vehicles']} | {r['samples_per_s']:,} | "
+                    f"{r['bus_equivalents']} | {r['batches']} | "
+                    f"{'none' if r['nothing_lost'] and not r['errors'] else 'SOME'} |",
+                    flush=True,
+                )
         if args.bridge:
             for b in args.batch_s:
-                r = throughput("arrow", b, args.vehicles, args.seconds, args.synchronous,
-                               bridge=True)
+                r = throughput(
+                    "arrow", b, args.vehicles, args.seconds, args.synchronous, bridge=True
+                )
                 results["throughput"].append(r)
-                print(f"| arrow + Rerun bridge | {b:g} s | {r['vehicles']} | "
-                      f"{r['samples_per_s']:,} | {r['bus_equivalents']} | {r['batches']} | "
-                      f"{'none' if r['nothing_lost'] and not r['errors'] else 'SOME'} |",
-                      flush=True)
+                print(
+                    f"| arrow + Rerun bridge | {b:g} s | {r['vehicles']} | "
+                    f"{r['samples_per_s']:,} | {r['bus_equivalents']} | {r['batches']} | "
+                    f"{'none' if r['nothing_lost'] and not r['errors'] else 'SOME'} |",
+                    flush=True,
+                )
     if args.load:
         r = load(args.load_seconds)
         results["load"] = r

@@ -60,9 +60,29 @@ def _plain_python_run(model, man, duration_s):
     outs = np.empty((n // 5 + 1, N_OUTPUTS))
     with plain_python() as loop:
         t0 = time.perf_counter()
-        loop(x, ctrl, vst, P, -1, man.steer.array(), man.speed.array(), constant(0.0).array(),
-             np.zeros((0, 3)), np.zeros((0, 7)), np.zeros((0, 2)), np.zeros(4), 0, n, 2e-4, 50, 5,
-             False, xs, outs, 0)
+        loop(
+            x,
+            ctrl,
+            vst,
+            P,
+            -1,
+            man.steer.array(),
+            man.speed.array(),
+            constant(0.0).array(),
+            np.zeros((0, 3)),
+            np.zeros((0, 7)),
+            np.zeros((0, 2)),
+            np.zeros(4),
+            0,
+            n,
+            2e-4,
+            50,
+            5,
+            False,
+            xs,
+            outs,
+            0,
+        )
         return time.perf_counter() - t0, x
 
 
@@ -78,20 +98,27 @@ def bench_reference() -> dict:
     wall = min(reps)
     py_dur = 0.5
     py_wall, _ = _plain_python_run(model, man, py_dur)
-    return {"compiled_ms_per_sim_s": 1e3 * wall / man.duration_s,
-            "compiled_x_realtime": man.duration_s / wall,
-            "python_ms_per_sim_s": 1e3 * py_wall / py_dur,
-            "python_x_realtime": py_dur / py_wall,
-            "speedup": (py_wall / py_dur) / (wall / man.duration_s)}
+    return {
+        "compiled_ms_per_sim_s": 1e3 * wall / man.duration_s,
+        "compiled_x_realtime": man.duration_s / wall,
+        "python_ms_per_sim_s": 1e3 * py_wall / py_dur,
+        "python_x_realtime": py_dur / py_wall,
+        "speedup": (py_wall / py_dur) / (wall / man.duration_s),
+    }
 
 
 def batch_cases() -> list:
     cases = []
     for load in ("empty", "loaded"):
         model = BusModel.for_load(load)
-        mans = [mv.turn(model, 10 / 3.6, 15.0), mv.turn(model, 25 / 3.6, 15.0),
-                mv.turn(model, 25 / 3.6, 30.0), mv.turn(model, 45 / 3.6, 30.0),
-                mv.lane_change(model, 60 / 3.6), mv.lane_change(model, 80 / 3.6)]
+        mans = [
+            mv.turn(model, 10 / 3.6, 15.0),
+            mv.turn(model, 25 / 3.6, 15.0),
+            mv.turn(model, 25 / 3.6, 30.0),
+            mv.turn(model, 45 / 3.6, 30.0),
+            mv.lane_change(model, 60 / 3.6),
+            mv.lane_change(model, 80 / 3.6),
+        ]
         for man, s in itertools.product(mans, ("alg", "D0", "D1", "D2", "Dmax")):
             cases.append((model, man, s))
         for man, s in itertools.product(mans, ("alg", "D1")):
@@ -103,37 +130,64 @@ def batch_cases() -> list:
 
 def bench_batch(integrator: str, dt_s: float) -> dict:
     cases = batch_cases()
-    simulate(cases[0][0], cases[0][1].steer, cases[0][1].speed, 0.1, "alg", dt_s=dt_s,
-             integrator=integrator)
+    simulate(
+        cases[0][0],
+        cases[0][1].steer,
+        cases[0][1].speed,
+        0.1,
+        "alg",
+        dt_s=dt_s,
+        integrator=integrator,
+    )
     sim_s = 0.0
     t0 = time.perf_counter()
     for model, man, s in cases:
-        simulate(model, man.steer, man.speed, man.duration_s, s, dt_s=dt_s,
-                 integrator=integrator, output_dt_s=1e-2)
+        simulate(
+            model,
+            man.steer,
+            man.speed,
+            man.duration_s,
+            s,
+            dt_s=dt_s,
+            integrator=integrator,
+            output_dt_s=1e-2,
+        )
         sim_s += man.duration_s
     wall = time.perf_counter() - t0
-    return {"runs": len(cases), "simulated_s": sim_s, "wall_s": wall,
-            "x_realtime_per_core": sim_s / wall}
+    return {
+        "runs": len(cases),
+        "simulated_s": sim_s,
+        "wall_s": wall,
+        "x_realtime_per_core": sim_s / wall,
+    }
 
 
 def main() -> None:
     ref = bench_reference()
     print("reference fidelity (RK4 0.2 ms, algorithm, 60 km/h lane change, 16 s):")
-    print(f"  compiled     {ref['compiled_ms_per_sim_s']:7.2f} ms per simulated s  "
-          f"({ref['compiled_x_realtime']:6.0f}x real time)")
-    print(f"  plain Python {ref['python_ms_per_sim_s']:7.1f} ms per simulated s  "
-          f"({ref['python_x_realtime']:6.2f}x real time)")
+    print(
+        f"  compiled     {ref['compiled_ms_per_sim_s']:7.2f} ms per simulated s  "
+        f"({ref['compiled_x_realtime']:6.0f}x real time)"
+    )
+    print(
+        f"  plain Python {ref['python_ms_per_sim_s']:7.1f} ms per simulated s  "
+        f"({ref['python_x_realtime']:6.2f}x real time)"
+    )
     print(f"  ratio compiled / plain Python: {ref['speedup']:.0f}x")
     ref_batch = bench_batch("rk4", 2e-4)
     split = bench_batch("split", 1e-3)
     print("campaign batch, one core, sequential:")
-    print(f"  RK4 0.2 ms  : {ref_batch['runs']} runs, {ref_batch['simulated_s']:.0f} s simulated "
-          f"in {ref_batch['wall_s']:.2f} s -> {ref_batch['x_realtime_per_core']:.0f}x real time")
-    print(f"  split 1 ms  : {split['runs']} runs, {split['simulated_s']:.0f} s simulated "
-          f"in {split['wall_s']:.2f} s -> {split['x_realtime_per_core']:.0f}x real time "
-          f"(ratio to RK4 batch "
-          f"{split['x_realtime_per_core'] / ref_batch['x_realtime_per_core']:.1f}x, "
-          f"to plain Python {split['x_realtime_per_core'] / ref['python_x_realtime']:.0f}x)")
+    print(
+        f"  RK4 0.2 ms  : {ref_batch['runs']} runs, {ref_batch['simulated_s']:.0f} s simulated "
+        f"in {ref_batch['wall_s']:.2f} s -> {ref_batch['x_realtime_per_core']:.0f}x real time"
+    )
+    print(
+        f"  split 1 ms  : {split['runs']} runs, {split['simulated_s']:.0f} s simulated "
+        f"in {split['wall_s']:.2f} s -> {split['x_realtime_per_core']:.0f}x real time "
+        f"(ratio to RK4 batch "
+        f"{split['x_realtime_per_core'] / ref_batch['x_realtime_per_core']:.1f}x, "
+        f"to plain Python {split['x_realtime_per_core'] / ref['python_x_realtime']:.0f}x)"
+    )
 
 
 if __name__ == "__main__":

@@ -58,19 +58,23 @@ def _timed(fn, split: list | None = None):
 def main(repetitions: int = 5) -> None:
     model = BusModel.for_load("empty")
     route, wall, _ = _timed(lambda: city_route(DURATION_S, np.random.default_rng(7)))
-    print(f"route: {len(route.spans)} legs over {route.duration_s:.0f} s, composed in "
-          f"{wall:.2f} s; time shares "
-          + ", ".join(f"{k} {v:.0%}" for k, v in sorted(route.shares().items())))
+    print(
+        f"route: {len(route.spans)} legs over {route.duration_s:.0f} s, composed in "
+        f"{wall:.2f} s; time shares "
+        + ", ".join(f"{k} {v:.0%}" for k, v in sorted(route.shares().items()))
+    )
     options = StreamOptions(road_class=ROAD_CLASS)
 
     def run(integrator, dt):
-        return simulate(model, route.steer, route.speed, route.duration_s, "alg",
-                        integrator=integrator, dt_s=dt)
+        return simulate(
+            model, route.steer, route.speed, route.duration_s, "alg", integrator=integrator, dt_s=dt
+        )
 
     results = {"rk4": run("rk4", 2e-4), "split": run("split", 1e-3)}  # warm-up (compile/load)
     generate_streams(results["rk4"], np.random.default_rng(1), options=options)
-    best: dict[str, list[float]] = {k: [np.inf, np.inf]
-                                    for k in ("rk4", "split", "streams", "threaded")}
+    best: dict[str, list[float]] = {
+        k: [np.inf, np.inf] for k in ("rk4", "split", "streams", "threaded")
+    }
     stages: dict[str, float] = {}
     per_rep: list[float] = []  # CPU ratio streams / RK4 of each repetition
     per_rep_wall: list[float] = []  # wall ratio threaded streams / RK4 of each repetition
@@ -84,52 +88,81 @@ def main(repetitions: int = 5) -> None:
             if name == "rk4":
                 cpu_rk4, wall_rk4 = cpu, wall
         timings: dict[str, float] = {}
-        streams, wall, cpu = _timed(lambda t=timings, r=rep: generate_streams(
-            results["rk4"], np.random.default_rng(r), options=options, timings=t),
-            split["streams"])
+        streams, wall, cpu = _timed(
+            lambda t=timings, r=rep: generate_streams(
+                results["rk4"], np.random.default_rng(r), options=options, timings=t
+            ),
+            split["streams"],
+        )
         best["streams"] = [min(best["streams"][0], wall), min(best["streams"][1], cpu)]
         per_rep.append(cpu / cpu_rk4)
         for k, v in timings.items():
             stages[k] = min(stages.get(k, np.inf), v)
         n_samples = streams.n_samples
         del streams
-        _, wall, cpu = _timed(lambda r=rep: generate_streams(
-            results["rk4"], np.random.default_rng(r), options=options, threads=THREADS))
+        _, wall, cpu = _timed(
+            lambda r=rep: generate_streams(
+                results["rk4"], np.random.default_rng(r), options=options, threads=THREADS
+            )
+        )
         best["threaded"] = [min(best["threaded"][0], wall), min(best["threaded"][1], cpu)]
         per_rep_wall.append(wall / wall_rk4)
     sim_s = route.duration_s
     print(f"best of {repetitions} (wall / CPU):")
-    for name, label in (("rk4", "simulation, RK4 0.2 ms"), ("split", "simulation, split 1 ms"),
-                        ("streams", "streams + truth"),
-                        ("threaded", f"streams, {THREADS} threads")):
+    for name, label in (
+        ("rk4", "simulation, RK4 0.2 ms"),
+        ("split", "simulation, split 1 ms"),
+        ("streams", "streams + truth"),
+        ("threaded", f"streams, {THREADS} threads"),
+    ):
         wall, cpu = best[name]
-        print(f"  {label:<24} {wall:6.3f} s / {cpu:6.3f} s  ({1e3 * wall / sim_s:.2f} ms per "
-              f"simulated s)")
-    print(f"  samples: {n_samples / 1e6:.1f} M ({n_samples / sim_s:.0f} per s), "
-          f"{1e9 * best['streams'][0] / n_samples:.1f} ns per sample")
+        print(
+            f"  {label:<24} {wall:6.3f} s / {cpu:6.3f} s  ({1e3 * wall / sim_s:.2f} ms per "
+            f"simulated s)"
+        )
+    print(
+        f"  samples: {n_samples / 1e6:.1f} M ({n_samples / sim_s:.0f} per s), "
+        f"{1e9 * best['streams'][0] / n_samples:.1f} ns per sample"
+    )
     for ref in ("rk4", "split"):
-        print(f"  streams / simulation ({ref}): wall {best['streams'][0] / best[ref][0]:.0%}, "
-              f"CPU {best['streams'][1] / best[ref][1]:.0%}")
-    print("  streams / RK4 per repetition (CPU): " + ", ".join(f"{r:.0%}" for r in per_rep)
-          + f"  (median {float(np.median(per_rep)):.0%})")
-    print(f"  streams on {THREADS} threads / RK4 per repetition (wall): " + ", ".join(
-        f"{r:.0%}" for r in per_rep_wall) + f"  (median {float(np.median(per_rep_wall)):.0%})")
+        print(
+            f"  streams / simulation ({ref}): wall {best['streams'][0] / best[ref][0]:.0%}, "
+            f"CPU {best['streams'][1] / best[ref][1]:.0%}"
+        )
+    print(
+        "  streams / RK4 per repetition (CPU): "
+        + ", ".join(f"{r:.0%}" for r in per_rep)
+        + f"  (median {float(np.median(per_rep)):.0%})"
+    )
+    print(
+        f"  streams on {THREADS} threads / RK4 per repetition (wall): "
+        + ", ".join(f"{r:.0%}" for r in per_rep_wall)
+        + f"  (median {float(np.median(per_rep_wall)):.0%})"
+    )
     for name in ("rk4", "streams"):
-        print(f"  {name} user / system s per repetition: " + ", ".join(
-            f"{u:.2f}/{k:.2f}" for u, k in split[name]))
-    users = [u_s / u_r for (u_s, _), (u_r, _) in zip(split["streams"], split["rk4"],
-                                                      strict=True)]
-    print("  streams / RK4 per repetition (user time only): " + ", ".join(
-        f"{r:.0%}" for r in users) + f"  (median {float(np.median(users)):.0%})")
-    print("  stages (best per stage, CPU s): " + ", ".join(
-        f"{k} {v:.3f}" for k, v in sorted(stages.items(), key=lambda kv: -kv[1])))
+        print(
+            f"  {name} user / system s per repetition: "
+            + ", ".join(f"{u:.2f}/{k:.2f}" for u, k in split[name])
+        )
+    users = [u_s / u_r for (u_s, _), (u_r, _) in zip(split["streams"], split["rk4"], strict=True)]
+    print(
+        "  streams / RK4 per repetition (user time only): "
+        + ", ".join(f"{r:.0%}" for r in users)
+        + f"  (median {float(np.median(users)):.0%})"
+    )
+    print(
+        "  stages (best per stage, CPU s): "
+        + ", ".join(f"{k} {v:.3f}" for k, v in sorted(stages.items(), key=lambda kv: -kv[1]))
+    )
     # floors for scale: one Gaussian draw and one float64 copy per sample
     rng = np.random.default_rng(0)
     draw = min(_timed(lambda: rng.standard_normal(n_samples))[1] for _ in range(3))
     buf = np.ones(n_samples)
     copy = min(_timed(lambda: buf.copy())[1] for _ in range(3))
-    print(f"  floors: {n_samples / 1e6:.1f} M numpy standard normals {draw:.3f} s, "
-          f"a float64 copy of them {copy:.3f} s")
+    print(
+        f"  floors: {n_samples / 1e6:.1f} M numpy standard normals {draw:.3f} s, "
+        f"a float64 copy of them {copy:.3f} s"
+    )
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"  peak resident memory of the process: {peak_mb:.0f} MB")
 

@@ -26,8 +26,17 @@ LAYOUT = default_layout()
 RATES = sorted({c.rate_hz for c in LAYOUT.channels if c.rate_hz})
 
 
-def make_batch(t0, t1, seq=0, channels=("angle.primary", "pressure.left.chamber1",
-                                        "temp.imu_front", "acc.bumper_left.rear.x")):
+def make_batch(
+    t0,
+    t1,
+    seq=0,
+    channels=(
+        "angle.primary",
+        "pressure.left.chamber1",
+        "temp.imu_front",
+        "acc.bumper_left.rear.x",
+    ),
+):
     blocks = {}
     for cid in channels:
         ch = LAYOUT.channel(cid)
@@ -38,8 +47,9 @@ def make_batch(t0, t1, seq=0, channels=("angle.primary", "pressure.left.chamber1
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(0.001, 7.999), min_size=1, max_size=6, unique=True),
-       st.sampled_from(RATES))
+@given(
+    st.lists(st.floats(0.001, 7.999), min_size=1, max_size=6, unique=True), st.sampled_from(RATES)
+)
 def test_batches_tile_every_grid_without_gap_or_overlap(cuts, rate):
     edges = [0.0, *sorted(cuts), 8.0]
     ks = [grid_range(a, b, rate) for a, b in zip(edges, edges[1:], strict=False)]
@@ -62,34 +72,45 @@ def test_split_batches_concatenate_to_the_whole(cuts):
 def test_json_and_arrow_roundtrip():
     b = make_batch(0.5, 2.5, seq=7)
     blocks = dict(b.blocks)
-    blocks["angle.primary"] = Block(blocks["angle.primary"].values,
-                                    np.arange(blocks["angle.primary"].values.size) % 3 != 0)
+    blocks["angle.primary"] = Block(
+        blocks["angle.primary"].values, np.arange(blocks["angle.primary"].values.size) % 3 != 0
+    )
     b = validate(Batch(b.vehicle_id, b.seq, b.t_start_s, b.t_end_s, blocks), LAYOUT)
     for back in (batch_from_dict(b.to_dict()), batch_from_arrow(batch_to_arrow(b))):
-        assert (back.vehicle_id, back.seq, back.t_start_s, back.t_end_s) == \
-            (b.vehicle_id, b.seq, b.t_start_s, b.t_end_s)
+        assert (back.vehicle_id, back.seq, back.t_start_s, back.t_end_s) == (
+            b.vehicle_id,
+            b.seq,
+            b.t_start_s,
+            b.t_end_s,
+        )
         for cid, block in b.blocks.items():
             np.testing.assert_array_equal(back.blocks[cid].values, block.values)
             assert (back.blocks[cid].valid is None) == (block.valid is None)
-        np.testing.assert_array_equal(back.blocks["angle.primary"].valid,
-                                      blocks["angle.primary"].valid)
+        np.testing.assert_array_equal(
+            back.blocks["angle.primary"].valid, blocks["angle.primary"].valid
+        )
 
 
-@pytest.mark.parametrize("mutate, message", [
-    (lambda d: d.update(vehicle_id="no spaces allowed"), "vehicle_id"),
-    (lambda d: d.update(seq=-1), "seq"),
-    (lambda d: d.update(t_end_s=0.1), "backwards"),
-    (lambda d: d["channels"].update({"acc.nowhere.x": {"values": [1.0]}}), "unknown channel"),
-    (lambda d: d["channels"]["angle.primary"]["values"].append(0.0), "expected 200 samples"),
-    (lambda d: d["channels"]["angle.primary"]["values"].__setitem__(3, float("nan")),
-     "not finite"),
-    (lambda d: d["channels"]["angle.alignment"].update(values=[3.5, 1.25]), "increasing"),
-    (lambda d: d["channels"]["angle.alignment"].update(values=[9.0]), "lie in"),
-    (lambda d: d["channels"]["angle.primary"].update(valid=[True]), "valid"),
-    (lambda d: d["channels"]["angle.primary"].update(values="abc"), "numbers"),
-    (lambda d: d.pop("seq"), "'seq' is missing"),
-    (lambda d: d.update(t_end_s=1000.0), "at most"),
-])
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda d: d.update(vehicle_id="no spaces allowed"), "vehicle_id"),
+        (lambda d: d.update(seq=-1), "seq"),
+        (lambda d: d.update(t_end_s=0.1), "backwards"),
+        (lambda d: d["channels"].update({"acc.nowhere.x": {"values": [1.0]}}), "unknown channel"),
+        (lambda d: d["channels"]["angle.primary"]["values"].append(0.0), "expected 200 samples"),
+        (
+            lambda d: d["channels"]["angle.primary"]["values"].__setitem__(3, float("nan")),
+            "not finite",
+        ),
+        (lambda d: d["channels"]["angle.alignment"].update(values=[3.5, 1.25]), "increasing"),
+        (lambda d: d["channels"]["angle.alignment"].update(values=[9.0]), "lie in"),
+        (lambda d: d["channels"]["angle.primary"].update(valid=[True]), "valid"),
+        (lambda d: d["channels"]["angle.primary"].update(values="abc"), "numbers"),
+        (lambda d: d.pop("seq"), "'seq' is missing"),
+        (lambda d: d.update(t_end_s=1000.0), "at most"),
+    ],
+)
 def test_every_bad_input_class_is_named(mutate, message):
     d = make_batch(0.5, 2.5).to_dict()
     mutate(d)

@@ -23,13 +23,38 @@ def test_every_subcommand_has_help(sub, capsys):
 def test_simulate_json_contract(tmp_path):
     out = tmp_path / "run.npz"
     proc = subprocess.run(
-        [sys.executable, "-m", "articulation.cli", "simulate", "--manoeuvre", "lane-change",
-         "--speed-kmh", "80", "--load", "empty", "--damping", "alg", "--out", str(out), "--json"],
-        capture_output=True, text=True, check=True, timeout=300)
+        [
+            sys.executable,
+            "-m",
+            "articulation.cli",
+            "simulate",
+            "--manoeuvre",
+            "lane-change",
+            "--speed-kmh",
+            "80",
+            "--load",
+            "empty",
+            "--damping",
+            "alg",
+            "--out",
+            str(out),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
     report = json.loads(proc.stdout)
-    for key in ("accomplished", "mean_abs_slip_angle_deg", "peak_articulation_angle_deg",
-                "max_damper_pressure_bar", "oscillation", "peak_amplitudes_deg",
-                "damping_level_shares"):
+    for key in (
+        "accomplished",
+        "mean_abs_slip_angle_deg",
+        "peak_articulation_angle_deg",
+        "max_damper_pressure_bar",
+        "oscillation",
+        "peak_amplitudes_deg",
+        "damping_level_shares",
+    ):
         assert key in report
     assert report["accomplished"] is True
     assert report["oscillation"] in ("none", "decays", "grows", "sustained")  # evaluation.py
@@ -38,8 +63,9 @@ def test_simulate_json_contract(tmp_path):
 
 
 def test_simulate_table_output_and_bad_input(capsys):
-    assert main(["simulate", "--manoeuvre", "straight", "--speed-kmh", "30",
-                 "--duration-s", "2"]) == 0
+    assert (
+        main(["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--duration-s", "2"]) == 0
+    )
     text = capsys.readouterr().out
     assert "mean_abs_slip_angle_deg" in text and "accomplished" in text
     with pytest.raises(SystemExit) as exc:  # refused while parsing, in the user's units

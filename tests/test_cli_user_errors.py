@@ -34,9 +34,15 @@ for _key in [k for k in ENV if k.startswith("ARTICULATION_")]:
 
 
 def run_cli(*args, cwd, prefix=(), timeout=120) -> subprocess.CompletedProcess:
-    return subprocess.run([*prefix, *CLI, *map(str, args)], cwd=cwd, env=ENV,
-                          capture_output=True, text=True, timeout=timeout,
-                          stdin=subprocess.DEVNULL)
+    return subprocess.run(
+        [*prefix, *CLI, *map(str, args)],
+        cwd=cwd,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        stdin=subprocess.DEVNULL,
+    )
 
 
 def assert_user_error(proc: subprocess.CompletedProcess, *fragments: str) -> str:
@@ -73,33 +79,50 @@ def afile(tmp_path) -> Path:
 
 # -- values: refused while parsing, in the user's units ---------------------------------------
 
-@pytest.mark.parametrize(("args", "fragments"), [
-    (["simulate", "--manoeuvre", "lane-change", "--speed-kmh", "-80"],
-     ["--speed-kmh", "must be > 0 km/h, was -80"]),
-    (["simulate", "--manoeuvre", "lane-change", "--speed-kmh", "fast"],
-     ["--speed-kmh", "km/h", "'fast'"]),
-    (["simulate", "--route", "city", "--duration-s", "5", "--speed-band-kmh", "0", "40"],
-     ["--speed-band-kmh", "km/h"]),
-    (["simulate", "--route", "city", "--duration-s", "-5"], ["--duration-s", "> 0 s"]),
-    (["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--threads", "0"],
-     ["--threads", ">= 1, was 0"]),
-    (["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--seed", "-1"],
-     ["--seed", ">= 0, was -1"]),
-    (["reproduce", "--workers", "0"], ["--workers", ">= 1, was 0"]),
-    (["reproduce", "--workers", "two"], ["--workers", "'two'"]),
-    (["campaign", "run", "smoke", "--out", "c", "--workers", "0"], ["--workers", ">= 1, was 0"]),
-    (["campaign", "run", "smoke", "--out", "c", "--workers", "-3"], ["--workers", "was -3"]),
-    (["campaign", "run", "smoke", "--out", "c", "--max-cases", "0"], ["--max-cases", "was 0"]),
-    (["demo", "--buses", "0"], ["--buses", "was 0"]),
-    (["demo", "--speed", "-2"], ["--speed", "times real time"]),
-    (["serve", "--rerun-serve", "9876"], ["--rerun-serve", "two ports GRPC,WEB", "'9876'"]),
-    (["serve", "--rerun-serve", "9876,9876"], ["--rerun-serve", "must differ"]),
-    (["serve", "--rerun-serve", "9876,http"], ["--rerun-serve", "TCP port", "'http'"]),
-    (["serve", "--port", "70000"], ["--port", "0..65535, was 70000"]),
-    (["view", "--simulate", "10", "--serve", "--web-port", "0"], ["--web-port", "was 0"]),
-    (["simulate"], ["one of the arguments --manoeuvre --route is required"]),
-    (["frobnicate"], ["invalid choice: 'frobnicate'"]),
-])
+
+@pytest.mark.parametrize(
+    ("args", "fragments"),
+    [
+        (
+            ["simulate", "--manoeuvre", "lane-change", "--speed-kmh", "-80"],
+            ["--speed-kmh", "must be > 0 km/h, was -80"],
+        ),
+        (
+            ["simulate", "--manoeuvre", "lane-change", "--speed-kmh", "fast"],
+            ["--speed-kmh", "km/h", "'fast'"],
+        ),
+        (
+            ["simulate", "--route", "city", "--duration-s", "5", "--speed-band-kmh", "0", "40"],
+            ["--speed-band-kmh", "km/h"],
+        ),
+        (["simulate", "--route", "city", "--duration-s", "-5"], ["--duration-s", "> 0 s"]),
+        (
+            ["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--threads", "0"],
+            ["--threads", ">= 1, was 0"],
+        ),
+        (
+            ["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--seed", "-1"],
+            ["--seed", ">= 0, was -1"],
+        ),
+        (["reproduce", "--workers", "0"], ["--workers", ">= 1, was 0"]),
+        (["reproduce", "--workers", "two"], ["--workers", "'two'"]),
+        (
+            ["campaign", "run", "smoke", "--out", "c", "--workers", "0"],
+            ["--workers", ">= 1, was 0"],
+        ),
+        (["campaign", "run", "smoke", "--out", "c", "--workers", "-3"], ["--workers", "was -3"]),
+        (["campaign", "run", "smoke", "--out", "c", "--max-cases", "0"], ["--max-cases", "was 0"]),
+        (["demo", "--buses", "0"], ["--buses", "was 0"]),
+        (["demo", "--speed", "-2"], ["--speed", "times real time"]),
+        (["serve", "--rerun-serve", "9876"], ["--rerun-serve", "two ports GRPC,WEB", "'9876'"]),
+        (["serve", "--rerun-serve", "9876,9876"], ["--rerun-serve", "must differ"]),
+        (["serve", "--rerun-serve", "9876,http"], ["--rerun-serve", "TCP port", "'http'"]),
+        (["serve", "--port", "70000"], ["--port", "0..65535, was 70000"]),
+        (["view", "--simulate", "10", "--serve", "--web-port", "0"], ["--web-port", "was 0"]),
+        (["simulate"], ["one of the arguments --manoeuvre --route is required"]),
+        (["frobnicate"], ["invalid choice: 'frobnicate'"]),
+    ],
+)
 def test_bad_values_are_one_line_in_the_users_units(tmp_path, args, fragments):
     line = assert_user_error(run_cli(*args, cwd=tmp_path), *fragments)
     assert "m/s" not in line
@@ -108,8 +131,10 @@ def test_bad_values_are_one_line_in_the_users_units(tmp_path, args, fragments):
 
 def test_speed_is_checked_in_kmh_after_parsing_too(capsys):
     """Checks that need two values also speak km/h (the simulator itself speaks m/s)."""
-    assert main(["simulate", "--route", "city", "--duration-s", "5",
-                 "--speed-band-kmh", "60", "20"]) == 2
+    assert (
+        main(["simulate", "--route", "city", "--duration-s", "5", "--speed-band-kmh", "60", "20"])
+        == 2
+    )
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "were 60 and 20 km/h" in err and "m/s" not in err
     assert main(["simulate", "--manoeuvre", "straight"]) == 2
@@ -118,29 +143,55 @@ def test_speed_is_checked_in_kmh_after_parsing_too(capsys):
 
 # -- output paths: checked before the work starts ---------------------------------------------
 
+
 def test_simulate_out_creates_missing_directories(tmp_path, capsys):
     out = tmp_path / "new" / "dirs" / "run.npz"
-    assert main(["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--duration-s", "1",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--manoeuvre",
+                "straight",
+                "--speed-kmh",
+                "30",
+                "--duration-s",
+                "1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert out.is_file()
     capsys.readouterr()
 
 
-@pytest.mark.parametrize(("option", "where", "fragment"), [
-    (["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--out"], "afile/run.npz",
-     "is a file, not a directory"),
-    (["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--out"], ".",
-     "is a directory; give a file name"),
-    (["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--streams-out"], "afile",
-     "exists and is not a directory"),
-    (["reproduce", "--out"], "afile/x", "is a file, not a directory"),
-    (["campaign", "run", "smoke", "--out"], "afile", "exists and is not a directory"),
-    (["serve", "--rerun-save"], "afile/rrd", "is a file, not a directory"),
-    (["view", "--simulate", "10", "--save"], "afile", "exists and is not a directory"),
-    (["view", "--simulate", "10", "--blueprint"], "afile/x.rbl", "is a file, not a directory"),
-])
-def test_unwritable_outputs_are_refused_before_the_work(tmp_path, afile, option, where,
-                                                        fragment):
+@pytest.mark.parametrize(
+    ("option", "where", "fragment"),
+    [
+        (
+            ["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--out"],
+            "afile/run.npz",
+            "is a file, not a directory",
+        ),
+        (
+            ["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--out"],
+            ".",
+            "is a directory; give a file name",
+        ),
+        (
+            ["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--streams-out"],
+            "afile",
+            "exists and is not a directory",
+        ),
+        (["reproduce", "--out"], "afile/x", "is a file, not a directory"),
+        (["campaign", "run", "smoke", "--out"], "afile", "exists and is not a directory"),
+        (["serve", "--rerun-save"], "afile/rrd", "is a file, not a directory"),
+        (["view", "--simulate", "10", "--save"], "afile", "exists and is not a directory"),
+        (["view", "--simulate", "10", "--blueprint"], "afile/x.rbl", "is a file, not a directory"),
+    ],
+)
+def test_unwritable_outputs_are_refused_before_the_work(tmp_path, afile, option, where, fragment):
     # a run of 10^6 s would not end within the timeout: the refusal must come first
     extra = ["--duration-s", "1e6"] if option[0] == "simulate" else []
     proc = run_cli(*option, where, *extra, cwd=tmp_path, timeout=60)
@@ -151,13 +202,25 @@ def test_unwritable_outputs_are_refused_before_the_work(tmp_path, afile, option,
 def test_an_unwritable_output_directory_is_refused(tmp_path):
     locked = tmp_path / "locked"
     locked.mkdir(mode=0o500)
-    proc = run_cli("simulate", "--manoeuvre", "straight", "--speed-kmh", "30",
-                   "--duration-s", "1e6", "--out", locked / "sub" / "run.npz", cwd=tmp_path,
-                   prefix=unprivileged(), timeout=60)
+    proc = run_cli(
+        "simulate",
+        "--manoeuvre",
+        "straight",
+        "--speed-kmh",
+        "30",
+        "--duration-s",
+        "1e6",
+        "--out",
+        locked / "sub" / "run.npz",
+        cwd=tmp_path,
+        prefix=unprivileged(),
+        timeout=60,
+    )
     assert_user_error(proc, f"directory {str(locked)!r} is not writable")
 
 
 # -- ports ------------------------------------------------------------------------------------
+
 
 def test_a_port_in_use_is_one_line_before_anything_starts(tmp_path):
     with socket.socket() as taken:
@@ -176,9 +239,15 @@ def test_a_port_in_use_is_one_line_before_anything_starts(tmp_path):
 def test_serve_prints_its_address_once_started_and_answers_at_once(tmp_path):
     """Port 0: the banner names the port the system picked; the service answers right after
     the banner; the store files are private."""
-    proc = subprocess.Popen([*CLI, "serve", "--port", "0", "--data-dir", str(tmp_path / "d")],
-                            cwd=tmp_path, env=ENV, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [*CLI, "serve", "--port", "0", "--data-dir", str(tmp_path / "d")],
+        cwd=tmp_path,
+        env=ENV,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     try:
         sel = selectors.DefaultSelector()
         sel.register(proc.stderr, selectors.EVENT_READ)
@@ -207,21 +276,28 @@ def test_serve_prints_its_address_once_started_and_answers_at_once(tmp_path):
 
 # -- start-up faults of the data directory ----------------------------------------------------
 
-ADMIN = [["token", "create", "--role", "read", "--name", "me"], ["token", "list"],
-         ["token", "revoke", "--name", "me"], ["vehicle", "add", "bus-1"], ["vehicle", "list"]]
+ADMIN = [
+    ["token", "create", "--role", "read", "--name", "me"],
+    ["token", "list"],
+    ["token", "revoke", "--name", "me"],
+    ["vehicle", "add", "bus-1"],
+    ["vehicle", "list"],
+]
 
 
 @pytest.mark.slow  # one CLI process per case
-@pytest.mark.parametrize("command", [["serve", "--port", "0"], *ADMIN],
-                         ids=lambda c: " ".join(c[:2]))
+@pytest.mark.parametrize(
+    "command", [["serve", "--port", "0"], *ADMIN], ids=lambda c: " ".join(c[:2])
+)
 def test_a_data_dir_that_is_a_file(tmp_path, afile, command):
     proc = run_cli(*command, "--data-dir", afile, cwd=tmp_path)
     assert_user_error(proc, f"data directory {str(afile)!r} is a file, not a directory")
 
 
 def test_a_data_dir_below_a_file(tmp_path, afile):
-    proc = run_cli("token", "create", "--role", "read", "--name", "me", "--data-dir",
-                   afile / "d", cwd=tmp_path)
+    proc = run_cli(
+        "token", "create", "--role", "read", "--name", "me", "--data-dir", afile / "d", cwd=tmp_path
+    )
     assert_user_error(proc, repr(str(afile / "d")), "Not a directory")
 
 
@@ -232,8 +308,9 @@ def _store(data: Path) -> None:
 
 
 @pytest.mark.slow  # one CLI process per case
-@pytest.mark.parametrize("command", [["serve", "--port", "0"], ADMIN[0], ADMIN[3]],
-                         ids=lambda c: " ".join(c[:2]))
+@pytest.mark.parametrize(
+    "command", [["serve", "--port", "0"], ADMIN[0], ADMIN[3]], ids=lambda c: " ".join(c[:2])
+)
 def test_a_read_only_data_dir(tmp_path, command):
     data = tmp_path / "data"
     _store(data)
@@ -246,8 +323,9 @@ def test_a_read_only_data_dir(tmp_path, command):
 
 
 @pytest.mark.slow  # one CLI process per case
-@pytest.mark.parametrize("command", [["serve", "--port", "0"], ADMIN[0], ADMIN[1]],
-                         ids=lambda c: " ".join(c[:2]))
+@pytest.mark.parametrize(
+    "command", [["serve", "--port", "0"], ADMIN[0], ADMIN[1]], ids=lambda c: " ".join(c[:2])
+)
 def test_a_read_only_database(tmp_path, command):
     data = tmp_path / "data"
     _store(data)
@@ -258,8 +336,9 @@ def test_a_read_only_database(tmp_path, command):
 
 
 @pytest.mark.slow  # one CLI process per case
-@pytest.mark.parametrize("command", [["serve", "--port", "0"], ADMIN[1]],
-                         ids=lambda c: " ".join(c[:2]))
+@pytest.mark.parametrize(
+    "command", [["serve", "--port", "0"], ADMIN[1]], ids=lambda c: " ".join(c[:2])
+)
 def test_a_file_that_is_not_a_database(tmp_path, command):
     data = tmp_path / "data"
     data.mkdir(mode=0o700)
@@ -296,7 +375,8 @@ def test_a_fault_at_app_start_up_is_one_line_too(tmp_path, afile, monkeypatch, c
     err = capsys.readouterr().err
     assert "Traceback" not in err and "Application startup failed" not in err
     assert err.splitlines() == [
-        f"articulation: error: data directory {str(afile)!r} is a file, not a directory"]
+        f"articulation: error: data directory {str(afile)!r} is a file, not a directory"
+    ]
 
 
 def test_new_store_files_are_private_whatever_the_umask(tmp_path):
@@ -309,8 +389,12 @@ def test_new_store_files_are_private_whatever_the_umask(tmp_path):
         store = Store(data / "articulation.sqlite3")
         store.tokens()  # a reader connection: WAL and SHM exist while the store is open
         names = {f.name for f in data.iterdir()}
-        assert {"articulation.sqlite3", "articulation.sqlite3-wal", "articulation.sqlite3-shm",
-                "service.lock"} <= names
+        assert {
+            "articulation.sqlite3",
+            "articulation.sqlite3-wal",
+            "articulation.sqlite3-shm",
+            "service.lock",
+        } <= names
         for f in data.iterdir():
             assert stat.S_IMODE(f.stat().st_mode) == 0o600, f.name
         assert stat.S_IMODE(data.stat().st_mode) == 0o700
@@ -324,8 +408,9 @@ def test_an_open_data_dir_is_kept_and_warned_about(tmp_path):
     data = tmp_path / "shared"
     data.mkdir()
     data.chmod(0o755)
-    proc = run_cli("token", "create", "--role", "read", "--name", "me", "--data-dir", data,
-                   cwd=tmp_path)
+    proc = run_cli(
+        "token", "create", "--role", "read", "--name", "me", "--data-dir", data, cwd=tmp_path
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("art_")
     (line,) = proc.stderr.splitlines()
@@ -336,6 +421,7 @@ def test_an_open_data_dir_is_kept_and_warned_about(tmp_path):
 
 
 # -- campaign specs: a directory never shadows a shipped spec ---------------------------------
+
 
 def test_a_directory_named_like_a_shipped_spec_does_not_shadow_it(tmp_path, monkeypatch):
     from articulation.campaigns.spec import shipped_spec_path, spec_path
@@ -357,11 +443,14 @@ def test_a_directory_named_like_a_shipped_spec_does_not_shadow_it(tmp_path, monk
 
 
 @pytest.mark.slow  # one CLI process per case
-@pytest.mark.parametrize(("spec", "fragment"), [
-    ("smoke/", "'smoke/' is a directory, not a TOML file"),
-    ("detection", "'detection' is ambiguous: both a shipped spec and a file here"),
-    ("nosuch.toml", "campaign spec file 'nosuch.toml' does not exist"),
-])
+@pytest.mark.parametrize(
+    ("spec", "fragment"),
+    [
+        ("smoke/", "'smoke/' is a directory, not a TOML file"),
+        ("detection", "'detection' is ambiguous: both a shipped spec and a file here"),
+        ("nosuch.toml", "campaign spec file 'nosuch.toml' does not exist"),
+    ],
+)
 def test_campaign_spec_errors_are_one_line(tmp_path, spec, fragment):
     (tmp_path / "smoke").mkdir()
     (tmp_path / "detection").write_text("[campaign]\n")
@@ -372,6 +461,7 @@ def test_campaign_spec_errors_are_one_line(tmp_path, spec, fragment):
 
 # -- tokens and vehicles are `articulation` subcommands ---------------------------------------
 
+
 @pytest.mark.slow
 def test_token_and_vehicle_are_subcommands_and_the_old_module_is_an_alias(tmp_path, capsys):
     from articulation.service.__main__ import main as alias_main
@@ -379,8 +469,18 @@ def test_token_and_vehicle_are_subcommands_and_the_old_module_is_an_alias(tmp_pa
     top = run_cli("--help", cwd=tmp_path)
     assert top.returncode == 0 and "token" in top.stdout and "vehicle" in top.stdout
     d = ["--data-dir", str(tmp_path / "d")]
-    proc = run_cli("token", "create", "--role", "ingest", "--name", "gw", "--vehicle", "bus-1",
-                   *d, cwd=tmp_path)
+    proc = run_cli(
+        "token",
+        "create",
+        "--role",
+        "ingest",
+        "--name",
+        "gw",
+        "--vehicle",
+        "bus-1",
+        *d,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     token = proc.stdout.strip()
     assert token.startswith("art_")
@@ -393,9 +493,27 @@ def test_token_and_vehicle_are_subcommands_and_the_old_module_is_an_alias(tmp_pa
     assert token not in listing
     assert alias_main(["vehicle", "list", *d]) == 0
     assert '"vehicle_id": "bus-1"' in capsys.readouterr().out
-    proc = subprocess.run([sys.executable, "-m", "articulation.service", "token", "create",
-                           "--role", "read", "--name", "x", "--vehicle", "b", *d], cwd=REPO,
-                          env=ENV, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "articulation.service",
+            "token",
+            "create",
+            "--role",
+            "read",
+            "--name",
+            "x",
+            "--vehicle",
+            "b",
+            *d,
+        ],
+        cwd=REPO,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert_user_error(proc, "only ingest tokens")
 
 
@@ -407,6 +525,7 @@ def test_the_role_choices_are_the_services_roles():
 
 
 # -- --version, --help ------------------------------------------------------------------------
+
 
 def test_version(tmp_path):
     from importlib import metadata
@@ -444,8 +563,9 @@ def test_help_explains_the_choices_from_the_codes_own_definitions(tmp_path):
     text = run_cli("simulate", "--help", cwd=tmp_path).stdout
     for table in (MANOEUVRES, DAMPING, LOADS):
         for key, meaning in table.items():
-            assert re.search(rf"^  {re.escape(key)} +{re.escape(meaning.split()[0])}", text,
-                             re.M), key
+            assert re.search(
+                rf"^  {re.escape(key)} +{re.escape(meaning.split()[0])}", text, re.M
+            ), key
 
 
 def test_no_help_text_names_an_issue_number():
@@ -456,12 +576,20 @@ def test_no_help_text_names_an_issue_number():
 def test_help_imports_nothing_heavy():
     """`articulation --help` must stay fast (issue 15: <= 0.3 s): no numpy, numba, FastAPI,
     pydantic-settings (the service's settings, about 0.5 s)."""
-    code = ("import sys\nfrom articulation.cli import main\n"
-            "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
-            "print(sorted(m for m in ('numpy', 'numba', 'fastapi', 'uvicorn', 'sqlite3', "
-            "'pydantic', 'pydantic_settings') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=ENV, timeout=60, check=True).stdout
+    code = (
+        "import sys\nfrom articulation.cli import main\n"
+        "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in ('numpy', 'numba', 'fastapi', 'uvicorn', 'sqlite3', "
+        "'pydantic', 'pydantic_settings') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=60,
+        check=True,
+    ).stdout
     assert out.strip().splitlines()[-1] == "[]"
 
 
@@ -477,19 +605,65 @@ def test_vehicle_resync_from_the_command_line(tmp_path):
     s = make_settings(tmp_path / "d")
     with running_server(s) as (base, _, tok):
         for seq in (0, 1, 5):
-            r = httpx.post(f"{base}/v1/vehicles/bus-1/batches", timeout=60,
-                           content=batch_to_arrow(make_batch("bus-1", seq)),
-                           headers={**tok.h("ingest"), "content-type": ARROW_MEDIA_TYPE})
+            r = httpx.post(
+                f"{base}/v1/vehicles/bus-1/batches",
+                timeout=60,
+                content=batch_to_arrow(make_batch("bus-1", seq)),
+                headers={**tok.h("ingest"), "content-type": ARROW_MEDIA_TYPE},
+            )
             assert r.is_success, r.text
-        held = run_cli("vehicle", "resync", "--data-dir", s.data_dir, "bus-1", "2", "--reason",
-                       "client restarted", cwd=tmp_path)
+        held = run_cli(
+            "vehicle",
+            "resync",
+            "--data-dir",
+            s.data_dir,
+            "bus-1",
+            "2",
+            "--reason",
+            "client restarted",
+            cwd=tmp_path,
+        )
         assert_user_error(held, "POST /v1/vehicles/bus-1/resync")
-    assert_user_error(run_cli("vehicle", "resync", "--data-dir", s.data_dir, "bus-1", "-1",
-                              "--reason", "x", cwd=tmp_path), "NEXT_SEQ", "-1")
-    assert_user_error(run_cli("vehicle", "resync", "--data-dir", s.data_dir, "bus-9", "2",
-                              "--reason", "x", cwd=tmp_path), "bus-9")
-    done = run_cli("vehicle", "resync", "--data-dir", s.data_dir, "bus-1", "3", "--reason",
-                   "client restarted", cwd=tmp_path)
+    assert_user_error(
+        run_cli(
+            "vehicle",
+            "resync",
+            "--data-dir",
+            s.data_dir,
+            "bus-1",
+            "-1",
+            "--reason",
+            "x",
+            cwd=tmp_path,
+        ),
+        "NEXT_SEQ",
+        "-1",
+    )
+    assert_user_error(
+        run_cli(
+            "vehicle",
+            "resync",
+            "--data-dir",
+            s.data_dir,
+            "bus-9",
+            "2",
+            "--reason",
+            "x",
+            cwd=tmp_path,
+        ),
+        "bus-9",
+    )
+    done = run_cli(
+        "vehicle",
+        "resync",
+        "--data-dir",
+        s.data_dir,
+        "bus-1",
+        "3",
+        "--reason",
+        "client restarted",
+        cwd=tmp_path,
+    )
     assert done.returncode == 0, done.stderr
     out = json.loads(done.stdout)
     assert (out["previous_last_seq"], out["last_seq"], out["next_seq"]) == (5, 2, 3)

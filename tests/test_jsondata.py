@@ -24,12 +24,15 @@ def test_null_turns_every_non_finite_float_into_none():
     json.dumps(out, allow_nan=False)
 
 
-@pytest.mark.parametrize("doc, where", [
-    (math.nan, "/"),
-    ({"run": {"wall_s": math.inf}}, "/run/wall_s"),
-    ({"cases": [{"x": 1.0}, {"x": np.float64(-np.inf)}]}, "/cases/1/x"),
-    ({"a": np.array([[0.0], [np.nan]])}, "/a/1/0"),
-])
+@pytest.mark.parametrize(
+    "doc, where",
+    [
+        (math.nan, "/"),
+        ({"run": {"wall_s": math.inf}}, "/run/wall_s"),
+        ({"cases": [{"x": 1.0}, {"x": np.float64(-np.inf)}]}, "/cases/1/x"),
+        ({"a": np.array([[0.0], [np.nan]])}, "/a/1/0"),
+    ],
+)
 def test_error_names_where_the_non_finite_float_is(doc, where):
     with pytest.raises(ValueError, match=f"at {where} has no JSON form"):
         json_ready(doc, nonfinite="error")

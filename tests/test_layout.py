@@ -112,8 +112,9 @@ def test_body_points_follow_vehicle_model_standard_points():
     assert layout.channel("acc.bearing.rear.x").point_m == (g.c2_m, 0.0)
     # mounts: the rear damper mount points (c2 - S2D, +-S2/2)
     left = layout.component("mount_left").point_m
-    assert left == pytest.approx((g.c2_m - g.mounts.rear_mount_offset_m,
-                                  g.mounts.rear_mount_spacing_m / 2))
+    assert left == pytest.approx(
+        (g.c2_m - g.mounts.rear_mount_offset_m, g.mounts.rear_mount_spacing_m / 2)
+    )
     assert layout.component("mount_right").point_m == pytest.approx((left[0], -left[1]))
     # metalastiks at +-0.45 m lateral on the rear side, bumpers at +-0.6 m
     assert layout.component("metalastik_left").point_m == pytest.approx((g.c2_m, 0.45))
@@ -180,13 +181,20 @@ def test_broken_catalogues_are_rejected():
 
 
 def test_channel_id_constants_and_builders_name_layout_channels(layout):
-    fixed = (lay.ANGLE_PRIMARY_ID, lay.ANGLE_ALIGNMENT_ID, lay.ANGLE_ALIGNMENT_ON_ID,
-             lay.STEERING_ANGLE_ID, lay.VEHICLE_SPEED_ID)
+    fixed = (
+        lay.ANGLE_PRIMARY_ID,
+        lay.ANGLE_ALIGNMENT_ID,
+        lay.ANGLE_ALIGNMENT_ON_ID,
+        lay.STEERING_ANGLE_ID,
+        lay.VEHICLE_SPEED_ID,
+    )
     built = [lay.imu_channel_id(u, q) for u in lay.IMU_UNITS for q in ("gyro_z", "acc_x", "acc_y")]
     built += [lay.pressure_channel_id(s, k) for s in lay.DAMPER_SIDES for k in (1, 2)]
     built += [lay.setpoint_channel_id(s) for s in lay.DAMPER_SIDES]
-    built += [lay.accelerometer_channel_id("bearing", "front", "x"),
-              lay.temperature_channel_id("imu_front")]
+    built += [
+        lay.accelerometer_channel_id("bearing", "front", "x"),
+        lay.temperature_channel_id("imu_front"),
+    ]
     for cid in (*fixed, *built):
         assert layout.has_channel(cid), cid
     assert layout.channel(lay.pressure_channel_id("left", 1)).rate_hz == lay.PRESSURE_RATE_HZ

@@ -50,16 +50,27 @@ WORKERS = 2
 # Three drives: (seed, load, road class, duration s, faults as parse_fault specs).
 DRIVES = (
     (1, "empty", "B", 60.0, ()),
-    (2, "loaded", "C", 60.0, ("bearing_play:bearing=0.001m@20s",
-                              "valve_sluggish:valve_left=0.5s@30s")),
-    (3, "empty", "D", 60.0, ("sensor_offset:angle.primary=3deg@20s",
-                             "sensor_dropout:pressure.left.chamber1@40s")),
+    (
+        2,
+        "loaded",
+        "C",
+        60.0,
+        ("bearing_play:bearing=0.001m@20s", "valve_sluggish:valve_left=0.5s@30s"),
+    ),
+    (
+        3,
+        "empty",
+        "D",
+        60.0,
+        ("sensor_offset:angle.primary=3deg@20s", "sensor_dropout:pressure.left.chamber1@40s"),
+    ),
 )
 
 
 # ------------------------------------------------------------------------------------------
 # Canonical forms
 # ------------------------------------------------------------------------------------------
+
 
 def _digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
@@ -99,6 +110,7 @@ def digest_of(obj) -> str:
 # The parts
 # ------------------------------------------------------------------------------------------
 
+
 def _table2_row(key):
     from articulation.campaigns import paper
 
@@ -111,8 +123,10 @@ def part_table2() -> dict:
     keys = paper.all_cases()
     with ProcessPoolExecutor(max_workers=WORKERS) as pool:
         rows = list(pool.map(_table2_row, keys, chunksize=5))
-    return {f"{k.load}/{k.manoeuvre}/{k.speed_kmh:g}/{k.strategy}": canonical(r)
-            for k, r in zip(keys, rows, strict=True)}
+    return {
+        f"{k.load}/{k.manoeuvre}/{k.speed_kmh:g}/{k.strategy}": canonical(r)
+        for k, r in zip(keys, rows, strict=True)
+    }
 
 
 def _drive(seed: int, load: str, road: str, duration_s: float, fault_specs):
@@ -125,20 +139,34 @@ def _drive(seed: int, load: str, road: str, duration_s: float, fault_specs):
     route_seed, stream_seed = np.random.SeedSequence(seed).spawn(2)
     route = city_route(duration_s, np.random.default_rng(route_seed), (20.0, 50.0), model)
     faults = [parse_fault(s) for s in fault_specs]
-    _, streams = simulate_streams(model, route.steer, route.speed, duration_s,
-                                  np.random.default_rng(stream_seed), faults=faults,
-                                  options=StreamOptions(road_class=road, vehicle_seed=seed))
+    _, streams = simulate_streams(
+        model,
+        route.steer,
+        route.speed,
+        duration_s,
+        np.random.default_rng(stream_seed),
+        faults=faults,
+        options=StreamOptions(road_class=road, vehicle_seed=seed),
+    )
     return streams
 
 
 def _stream_hashes(streams) -> dict:
     out = {}
     for cid, s in sorted(streams.channels.items()):
-        out[cid] = {"rate_hz": s.rate_hz, "k0": s.k0, "values": canonical(s.values),
-                    "valid": None if s.valid is None else canonical(s.valid)}
+        out[cid] = {
+            "rate_hz": s.rate_hz,
+            "k0": s.k0,
+            "values": canonical(s.values),
+            "valid": None if s.valid is None else canonical(s.valid),
+        }
     truth = streams.truth
-    out["truth"] = {"t_s": canonical(truth.t_s), "band_t_s": canonical(truth.band_t_s),
-                    "series": canonical(truth.series), "band": canonical(truth.band)}
+    out["truth"] = {
+        "t_s": canonical(truth.t_s),
+        "band_t_s": canonical(truth.band_t_s),
+        "series": canonical(truth.series),
+        "band": canonical(truth.band),
+    }
     return out
 
 
@@ -151,13 +179,25 @@ def _monitor_digests(streams) -> dict:
     updates = []
     for b in streams.cut_batches("golden", 10.0):
         u = mon.process(b)
-        updates.append({"seq": u.seq, "t_end_s": u.t_end_s, "samples": u.samples,
-                        "indicators": digest_of(u.indicators), "journal": digest_of(u.journal),
-                        "series": digest_of(u.series), "fused": digest_of(u.fused),
-                        "gap": canonical(u.gap), "n_journal": len(u.journal)})
-    return {"updates": updates, "health": canonical(mon.health()),
-            "fused_angle": canonical(mon.fused_angle()),
-            "journal": canonical(mon.alarms.journal.entries)}
+        updates.append(
+            {
+                "seq": u.seq,
+                "t_end_s": u.t_end_s,
+                "samples": u.samples,
+                "indicators": digest_of(u.indicators),
+                "journal": digest_of(u.journal),
+                "series": digest_of(u.series),
+                "fused": digest_of(u.fused),
+                "gap": canonical(u.gap),
+                "n_journal": len(u.journal),
+            }
+        )
+    return {
+        "updates": updates,
+        "health": canonical(mon.health()),
+        "fused_angle": canonical(mon.fused_angle()),
+        "journal": canonical(mon.alarms.journal.entries),
+    }
 
 
 def _drive_parts(args) -> tuple[dict, dict]:
@@ -169,12 +209,23 @@ def part_streams_and_monitor() -> tuple[dict, dict]:
     with ProcessPoolExecutor(max_workers=WORKERS) as pool:
         results = list(pool.map(_drive_parts, DRIVES))
     names = [f"seed{d[0]}-{d[1]}-{d[2]}" for d in DRIVES]
-    return ({n: r[0] for n, r in zip(names, results, strict=True)},
-            {n: r[1] for n, r in zip(names, results, strict=True)})
+    return (
+        {n: r[0] for n, r in zip(names, results, strict=True)},
+        {n: r[1] for n, r in zip(names, results, strict=True)},
+    )
 
 
-_VOLATILE = {"timing", "code", "wall_s", "cpu_s", "driver_cpu_s", "case_cpu_s", "versions",
-             "generated_unix_s", "created_unix_s"}
+_VOLATILE = {
+    "timing",
+    "code",
+    "wall_s",
+    "cpu_s",
+    "driver_cpu_s",
+    "case_cpu_s",
+    "versions",
+    "generated_unix_s",
+    "created_unix_s",
+}
 
 
 def _strip(obj):
@@ -221,6 +272,7 @@ def compute(parts) -> dict:
 # Comparison
 # ------------------------------------------------------------------------------------------
 
+
 def differences(old, new, path: str = "") -> list[str]:
     """Every place where ``new`` differs from ``old`` (paths in dotted form)."""
     if isinstance(old, dict) and isinstance(new, dict):
@@ -249,8 +301,11 @@ def differences(old, new, path: str = "") -> list[str]:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("action", choices=("write", "check"))
-    p.add_argument("--only", default=",".join(PARTS),
-                   help=f"comma-separated parts ({', '.join(PARTS)}); default all")
+    p.add_argument(
+        "--only",
+        default=",".join(PARTS),
+        help=f"comma-separated parts ({', '.join(PARTS)}); default all",
+    )
     args = p.parse_args(argv)
     parts = [s.strip() for s in args.only.split(",") if s.strip()]
     unknown = sorted(set(parts) - set(PARTS))

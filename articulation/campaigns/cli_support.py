@@ -21,10 +21,18 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--workers must be >= 1, was {args.workers}")
     # a terminated campaign unwinds (stopping its workers); every stored case stays valid
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
-    out = run_campaign(args.spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                       progress_stream=sys.stderr, max_cases=args.max_cases)
-    print(f"campaign: {len(out['ran'])} cases run, {len(out['skipped'])} already done, "
-          f"{len(out['errors'])} failed; wall {out['timing']['wall_s']:.1f} s")
+    out = run_campaign(
+        args.spec,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress_stream=sys.stderr,
+        max_cases=args.max_cases,
+    )
+    print(
+        f"campaign: {len(out['ran'])} cases run, {len(out['skipped'])} already done, "
+        f"{len(out['errors'])} failed; wall {out['timing']['wall_s']:.1f} s"
+    )
     if out["summary"] is not None:
         print(f"wrote {args.out}/report.html, summary.json, cases.csv, manifest.json")
     elif args.max_cases is not None:

@@ -106,8 +106,12 @@ def fault_class(kind: str) -> str:
         return "sensor"
     if k.is_valve:
         return "valve"
-    return {"bearing_play": "bearing", "metalastik_wear": "metalastik", "mount_wear": "mount",
-            "bumper_wear": "bumper"}[k.value]
+    return {
+        "bearing_play": "bearing",
+        "metalastik_wear": "metalastik",
+        "mount_wear": "mount",
+        "bumper_wear": "bumper",
+    }[k.value]
 
 
 def alarm_class(alarm_id: str) -> str:
@@ -174,10 +178,14 @@ def failure_mode_indicators(health: dict) -> dict[str, dict[str, dict]]:
             continue
         fms, inds = list(c.get("failure_modes", {})), list(c.get("indicators", []))
         if len(fms) != len(inds):
-            raise DataError(f"health of {m!r} lists {len(fms)} failure modes but {len(inds)} "
-                            f"indicators; expected one indicator per failure mode")
-        out[m] = {fm: {"indicator": ind["name"], "unit": ind["unit"]}
-                  for fm, ind in zip(fms, inds, strict=True)}
+            raise DataError(
+                f"health of {m!r} lists {len(fms)} failure modes but {len(inds)} "
+                f"indicators; expected one indicator per failure mode"
+            )
+        out[m] = {
+            fm: {"indicator": ind["name"], "unit": ind["unit"]}
+            for fm, ind in zip(fms, inds, strict=True)
+        }
     return out
 
 
@@ -205,14 +213,25 @@ def health_snapshot(health: dict, t_case_s: float) -> dict:
     for m in MEMBER_IDS:
         c = health["components"][m]
         fms, inds = list(c["failure_modes"]), c["indicators"]
-        modes = {fm: {"indicator": ind["name"], "unit": ind["unit"],
-                      "state": c["failure_modes"][fm]["state"], "value": ind["value"],
-                      "limits": ind["limits"], "rul_h": ind["rul_h"]}
-                 for fm, ind in zip(fms, inds, strict=True)}
+        modes = {
+            fm: {
+                "indicator": ind["name"],
+                "unit": ind["unit"],
+                "state": c["failure_modes"][fm]["state"],
+                "value": ind["value"],
+                "limits": ind["limits"],
+                "rul_h": ind["rul_h"],
+            }
+            for fm, ind in zip(fms, inds, strict=True)
+        }
         wear = modes.get(wear_failure_mode(m)) or next(iter(modes.values()))
-        snap["members"][m] = {"state": c["state"], "value": wear["value"],
-                              "limits": wear["limits"], "rul_h": wear["rul_h"],
-                              "failure_modes": modes}
+        snap["members"][m] = {
+            "state": c["state"],
+            "value": wear["value"],
+            "limits": wear["limits"],
+            "rul_h": wear["rul_h"],
+            "failure_modes": modes,
+        }
     snap["angle_primary"] = health["components"]["angle_primary"]["state"]
     return snap
 
@@ -232,6 +251,7 @@ def snapshot_failure_modes(member_snapshot: dict, member: str) -> dict[str, dict
 # ------------------------------------------------------------------------------------------
 # Pure helpers
 # ------------------------------------------------------------------------------------------
+
 
 def trip_faults(fault: Fault | None, tau_s: float, trip_s: float) -> list[Fault]:
     """A case-time fault as seen by the trip that starts at case time ``tau_s``.
@@ -264,11 +284,19 @@ def trip_faults(fault: Fault | None, tau_s: float, trip_s: float) -> list[Fault]
         return [dataclasses.replace(fault, onset_s=fault.onset_s - tau_s)]
     left = None if fault.duration_s is None else end - tau_s
     sev = float(fault.severity_at(tau_s))
-    out = [Fault(fault.kind, fault.target, 0.0, sev, fault.wear_rate_per_s, left,
-                 fault.max_severity)]
+    out = [
+        Fault(fault.kind, fault.target, 0.0, sev, fault.wear_rate_per_s, left, fault.max_severity)
+    ]
     if fault.kind is FaultKind.SENSOR_DRIFT:
-        out.append(Fault(FaultKind.SENSOR_OFFSET, fault.target, 0.0,
-                         float(fault.integrated_severity(tau_s)), duration_s=left))
+        out.append(
+            Fault(
+                FaultKind.SENSOR_OFFSET,
+                fault.target,
+                0.0,
+                float(fault.integrated_severity(tau_s)),
+                duration_s=left,
+            )
+        )
     return out
 
 
@@ -287,8 +315,9 @@ def shift_batch(batch: Batch, offset_s: float, seq: int, layout) -> Batch:
             blocks[cid] = Block(b.values + offset_s, b.valid, -1)
         else:
             blocks[cid] = Block(b.values, b.valid, b.k0 + int(round(offset_s * rate)))
-    return Batch(batch.vehicle_id, seq, batch.t_start_s + offset_s, batch.t_end_s + offset_s,
-                 blocks)
+    return Batch(
+        batch.vehicle_id, seq, batch.t_start_s + offset_s, batch.t_end_s + offset_s, blocks
+    )
 
 
 def sustained_margin(values: np.ndarray, threshold: float, window: int) -> float:
@@ -317,9 +346,14 @@ def sustained_margin(values: np.ndarray, threshold: float, window: int) -> float
     return float(np.max(np.median(runs, axis=1)) / threshold)
 
 
-def failure_mode_margins(t_s: np.ndarray, values: np.ndarray, onset_s: float,
-                         warning_threshold: float | None, n_windows: int = 0,
-                         windows=MARGIN_WINDOWS) -> dict:
+def failure_mode_margins(
+    t_s: np.ndarray,
+    values: np.ndarray,
+    onset_s: float,
+    warning_threshold: float | None,
+    n_windows: int = 0,
+    windows=MARGIN_WINDOWS,
+) -> dict:
     """Sustained margins of one failure mode's indicator before and after the onset.
 
     Parameters
@@ -348,14 +382,19 @@ def failure_mode_margins(t_s: np.ndarray, values: np.ndarray, onset_s: float,
     t = np.asarray(t_s, dtype=float)
     v = np.asarray(values, dtype=float)
     if t.shape != v.shape or t.ndim != 1:
-        raise DimensionError(f"t_s and values must be 1-D of one length, were {t.shape} and "
-                             f"{v.shape}")
+        raise DimensionError(
+            f"t_s and values must be 1-D of one length, were {t.shape} and {v.shape}"
+        )
     warn = math.nan if warning_threshold is None else float(warning_threshold)
     pre, post = v[t < onset_s], v[t >= onset_s]
-    return {"n_windows": int(n_windows), "n_valid_pre": int(pre.size),
-            "n_valid_post": int(post.size), "warning_threshold": _num(warn),
-            "pre": {str(w): _num(sustained_margin(pre, warn, w)) for w in windows},
-            "post": {str(w): _num(sustained_margin(post, warn, w)) for w in windows}}
+    return {
+        "n_windows": int(n_windows),
+        "n_valid_pre": int(pre.size),
+        "n_valid_post": int(post.size),
+        "warning_threshold": _num(warn),
+        "pre": {str(w): _num(sustained_margin(pre, warn, w)) for w in windows},
+        "post": {str(w): _num(sustained_margin(post, warn, w)) for w in windows},
+    }
 
 
 def _bin_median(t: np.ndarray, v: np.ndarray, edges: np.ndarray) -> list:
@@ -390,6 +429,7 @@ def vehicle_seed(seed: int) -> int:
 # Trips
 # ------------------------------------------------------------------------------------------
 
+
 def _route(drive, model, speed_kmh, trip_s: float, rng: np.random.Generator):
     """Steer and speed profiles of one trip."""
     from articulation.simulator import routes
@@ -418,8 +458,7 @@ def _route(drive, model, speed_kmh, trip_s: float, rng: np.random.Generator):
 class _Drive:
     """Trips of one vehicle fed to its monitor, and what they leave behind."""
 
-    def __init__(self, case, monitor, t0_monitor_s: float, seq0: int, phase: int,
-                 replicate: int):
+    def __init__(self, case, monitor, t0_monitor_s: float, seq0: int, phase: int, replicate: int):
         from articulation.simulator.parameters import BusModel
 
         self.case = case
@@ -458,11 +497,23 @@ class _Drive:
         d = self.case.drive
         route_rng, stream_rng = _seed_streams(self.case.seed, self.phase, self.replicate, j)
         steer, speed = _route(d, self.model, self.case.speed_kmh, d.trip_s, route_rng)
-        options = StreamOptions(road_class=d.road_class, vehicle_seed=vehicle_seed(self.case.seed),
-                                truth_decimation=10, band_window_s=TRUTH_WINDOW_S)
-        _, streams = simulate_streams(self.model, steer, speed, d.trip_s, stream_rng,
-                                      faults=faults, strategy=d.strategy, integrator="split",
-                                      options=options)
+        options = StreamOptions(
+            road_class=d.road_class,
+            vehicle_seed=vehicle_seed(self.case.seed),
+            truth_decimation=10,
+            band_window_s=TRUTH_WINDOW_S,
+        )
+        _, streams = simulate_streams(
+            self.model,
+            steer,
+            speed,
+            d.trip_s,
+            stream_rng,
+            faults=faults,
+            strategy=d.strategy,
+            integrator="split",
+            options=options,
+        )
         offset = self.monitor_time(j)
         tau = j * d.trip_s
         self.trip_offsets.append((tau, offset))
@@ -482,8 +533,8 @@ class _Drive:
         dt = float(truth.t_s[1] - truth.t_s[0])
         dist = np.cumsum(truth.series["speed_mps"]) * dt
         step = max(1, int(round(TRACE_S / dt)))
-        self.distance_t += list(tau + truth.t_s[step - 1::step] + dt)
-        self.distance_m += list(self.distance_m[-1] + dist[step - 1::step])
+        self.distance_t += list(tau + truth.t_s[step - 1 :: step] + dt)
+        self.distance_m += list(self.distance_m[-1] + dist[step - 1 :: step])
         if on_trip is not None:
             on_trip(j, tau, offset, streams, updates)
 
@@ -505,22 +556,36 @@ def _annunciated(journal, to_case_time) -> list[dict]:
             f["oos"] = e.to_state == "OUT_OF_SERVICE"
         elif aspect == "shelving":
             f["until"] = e.until_s if e.to_state == "SHELVED" else -math.inf
-        elif aspect == "lifecycle" and str(e.cause) == "condition" and \
-                e.to_state == "ACTIVE_UNACKED":
+        elif (
+            aspect == "lifecycle" and str(e.cause) == "condition" and e.to_state == "ACTIVE_UNACKED"
+        ):
             if not (f["supp"] or f["oos"] or f["until"] > e.t_s):
-                out.append({"t_s": to_case_time(e.t_s), "t_monitor_s": e.t_s,
-                            "alarm_id": e.alarm_id, "priority": int(e.priority),
-                            "class": alarm_class(e.alarm_id), "level": wear_level(e.alarm_id)})
+                out.append(
+                    {
+                        "t_s": to_case_time(e.t_s),
+                        "t_monitor_s": e.t_s,
+                        "alarm_id": e.alarm_id,
+                        "priority": int(e.priority),
+                        "class": alarm_class(e.alarm_id),
+                        "level": wear_level(e.alarm_id),
+                    }
+                )
     return out
 
 
 def _kpis(monitor, t0: float, t1: float) -> dict:
     k = monitor.alarms.kpis(t0, t1)
-    return {"n_annunciated": k.n_annunciated, "n_activations": k.n_activations,
-            "rate_per_hour": k.rate_per_hour, "peak_per_10min": k.peak_per_10min,
-            "n_flood_intervals": k.n_flood_intervals, "flood_fraction": k.flood_fraction,
-            "chattering": list(k.chattering), "stale": list(k.stale),
-            "n_intervals": max(1, math.ceil((t1 - t0) / 600.0))}
+    return {
+        "n_annunciated": k.n_annunciated,
+        "n_activations": k.n_activations,
+        "rate_per_hour": k.rate_per_hour,
+        "peak_per_10min": k.peak_per_10min,
+        "n_flood_intervals": k.n_flood_intervals,
+        "flood_fraction": k.flood_fraction,
+        "chattering": list(k.chattering),
+        "stale": list(k.stale),
+        "n_intervals": max(1, math.ceil((t1 - t0) / 600.0)),
+    }
 
 
 def _learnt(monitor) -> dict[str, bool]:
@@ -531,6 +596,7 @@ def _learnt(monitor) -> dict[str, bool]:
 # ------------------------------------------------------------------------------------------
 # Commissioning
 # ------------------------------------------------------------------------------------------
+
 
 def run_commissioning(comm) -> dict:
     """Teach-in drive of one vehicle (:class:`~articulation.campaigns.spec.CommissioningCase`).
@@ -564,19 +630,23 @@ def run_commissioning(comm) -> dict:
             break
     n_trips = len(drive.trip_offsets)
     t_end = drive.monitor_time(n_trips - 1) + comm.drive.trip_s
-    return {"checkpoint": checkpoint.dumps(mon.state_dict()),
-            "t_end_monitor_s": t_end, "seq": drive.seq,
-            "duration_s": n_trips * comm.drive.trip_s,
-            "distance_km": drive.distance_m[-1] / 1000.0,
-            "learnt": {m: v is not None for m, v in learnt_at.items()},
-            "learnt_at_s": learnt_at,
-            "alarms": _annunciated(mon.alarms.journal.entries, drive.to_case_time),
-            "kpis": _kpis(mon, 0.0, t_end)}
+    return {
+        "checkpoint": checkpoint.dumps(mon.state_dict()),
+        "t_end_monitor_s": t_end,
+        "seq": drive.seq,
+        "duration_s": n_trips * comm.drive.trip_s,
+        "distance_km": drive.distance_m[-1] / 1000.0,
+        "learnt": {m: v is not None for m, v in learnt_at.items()},
+        "learnt_at_s": learnt_at,
+        "alarms": _annunciated(mon.alarms.journal.entries, drive.to_case_time),
+        "kpis": _kpis(mon, 0.0, t_end),
+    }
 
 
 # ------------------------------------------------------------------------------------------
 # A monitor case
 # ------------------------------------------------------------------------------------------
+
 
 def _eol_s(fault: Fault | None) -> float | None:
     """Case time at which a growing member fault reaches its stop wear limit, s (analytic)."""
@@ -590,7 +660,8 @@ def _eol_s(fault: Fault | None) -> float | None:
     # wear quantity is affine in the severity for every member kind below the crack onset and
     # beyond it; solve on a fine grid of the severity path to stay exact for both pieces
     t = fault.onset_s + np.linspace(
-        0.0, (fault.cap - cast(float, fault.severity)) / fault.wear_rate_per_s, 20001)
+        0.0, (fault.cap - cast(float, fault.severity)) / fault.wear_rate_per_s, 20001
+    )
     q = wear_quantity(params, fault.severity_at(t))
     hit = np.flatnonzero(q >= stop)
     return float(t[hit[0]]) if hit.size else None
@@ -605,16 +676,21 @@ class _CaseCollector:
     compared with the true band amplitude and traced for the report.
     """
 
-    def __init__(self, case, fault: Fault | None, members: tuple[str, ...],
-                 modes: dict[str, dict[str, dict]]):
+    def __init__(
+        self, case, fault: Fault | None, members: tuple[str, ...], modes: dict[str, dict[str, dict]]
+    ):
         self.case = case
         self.fault = fault
         self.onset = fault.onset_s if fault is not None else math.inf
         self.members = members
         self.modes = modes
         #: member -> name of its band displacement indicator (the wear failure mode's)
-        self.disp_name = {m: modes.get(m, {}).get(wear_failure_mode(m), {}).get(
-            "indicator", f"{m}.displacement_m") for m in MEMBER_IDS}
+        self.disp_name = {
+            m: modes.get(m, {})
+            .get(wear_failure_mode(m), {})
+            .get("indicator", f"{m}.displacement_m")
+            for m in MEMBER_IDS
+        }
         names = set(self.disp_name.values())
         names |= {d["indicator"] for fms in modes.values() for d in fms.values()}
         # (case t, value) of valid windows
@@ -637,9 +713,14 @@ class _CaseCollector:
                     t.append(ind["t_s"])
                     v.append(ind["values"])
                     ok.append(ind["valid"])
-        return {n: (np.concatenate(t) - offset, np.asarray(np.concatenate(v), dtype=float),
-                    np.asarray(np.concatenate(ok), dtype=bool))
-                for n, (t, v, ok) in parts.items()}
+        return {
+            n: (
+                np.concatenate(t) - offset,
+                np.asarray(np.concatenate(v), dtype=float),
+                np.asarray(np.concatenate(ok), dtype=bool),
+            )
+            for n, (t, v, ok) in parts.items()
+        }
 
     def __call__(self, j, tau, offset, streams, updates) -> None:
         truth = streams.truth
@@ -688,12 +769,13 @@ class _CaseCollector:
                 sel &= (np.arange(ft.size) % 10) == 0  # 10 Hz of the 100 Hz fusion grid
                 prim = streams["angle.primary"]
                 pt = prim.t_s
-                pv = np.where(prim.valid if prim.valid is not None else True, prim.values,
-                              np.nan)
+                pv = np.where(prim.valid if prim.valid is not None else True, prim.values, np.nan)
                 self.onset_trace = {
-                    "t_s": (tau + ft[sel]).tolist(), "fused_rad": fa[sel].tolist(),
+                    "t_s": (tau + ft[sel]).tolist(),
+                    "fused_rad": fa[sel].tolist(),
                     "truth_rad": g[sel].tolist(),
-                    "primary_rad": [_num(x) for x in np.interp(ft[sel], pt, pv)]}
+                    "primary_rad": [_num(x) for x in np.interp(ft[sel], pt, pv)],
+                }
 
     def margins(self, last_snapshot: dict) -> dict:
         """``member -> failure mode ->`` :func:`failure_mode_margins` of its indicator against
@@ -701,15 +783,22 @@ class _CaseCollector:
         plus ``indicator`` and ``unit``."""
         out: dict = {}
         for m in MEMBER_IDS:
-            snap_modes = snapshot_failure_modes(last_snapshot[m], m) \
-                if m in last_snapshot else {}
+            snap_modes = snapshot_failure_modes(last_snapshot[m], m) if m in last_snapshot else {}
             out[m] = {}
             for fm, d in self.modes.get(m, {}).items():
                 name = d["indicator"]
                 warn = ((snap_modes.get(fm) or {}).get("limits") or {}).get("warning")
-                out[m][fm] = {"indicator": name, "unit": d["unit"], **failure_mode_margins(
-                    np.asarray(self.valid[name][0]), np.asarray(self.valid[name][1]),
-                    self.onset, warn, self.n_windows[name])}
+                out[m][fm] = {
+                    "indicator": name,
+                    "unit": d["unit"],
+                    **failure_mode_margins(
+                        np.asarray(self.valid[name][0]),
+                        np.asarray(self.valid[name][1]),
+                        self.onset,
+                        warn,
+                        self.n_windows[name],
+                    ),
+                }
         return out
 
     def summary(self, drive: _Drive) -> dict:
@@ -719,19 +808,24 @@ class _CaseCollector:
         disp = {}
         for m in MEMBER_IDS:
             e = np.asarray(self.disp_err[m])
-            disp[m] = {"n": int(e.size),
-                       "median_rel": _num(np.median(e)) if e.size else None,
-                       "median_abs_rel": _num(np.median(np.abs(e))) if e.size else None,
-                       "p95_abs_rel": _num(np.percentile(np.abs(e), 95)) if e.size else None}
+            disp[m] = {
+                "n": int(e.size),
+                "median_rel": _num(np.median(e)) if e.size else None,
+                "median_abs_rel": _num(np.median(np.abs(e))) if e.size else None,
+                "p95_abs_rel": _num(np.percentile(np.abs(e), 95)) if e.size else None,
+            }
         res["margins"] = margins
         res["displacement_error"] = disp
         if self.angle_err:
             e = np.concatenate(self.angle_err)
             cover = np.concatenate(self.angle_cover)
-            res["angle_error"] = {"n": int(e.size), "rms_rad": _num(np.sqrt(np.mean(e * e))),
-                                  "p95_abs_rad": _num(np.percentile(np.abs(e), 95)),
-                                  "max_abs_rad": _num(np.max(np.abs(e))),
-                                  "coverage_2sigma": _num(np.mean(cover))}
+            res["angle_error"] = {
+                "n": int(e.size),
+                "rms_rad": _num(np.sqrt(np.mean(e * e))),
+                "p95_abs_rad": _num(np.percentile(np.abs(e), 95)),
+                "max_abs_rad": _num(np.max(np.abs(e))),
+                "coverage_2sigma": _num(np.mean(cover)),
+            }
         else:
             res["angle_error"] = {"n": 0}
         edges = np.arange(0.0, self.case.duration_s + TRACE_S / 2, TRACE_S)
@@ -741,15 +835,19 @@ class _CaseCollector:
             v = np.asarray(self.valid[self.disp_name[m]][1])
             tt = np.asarray(self.trace_truth[m][0])
             tv = np.asarray(self.trace_truth[m][1])
-            traces[m] = {"t_s": (edges[:-1] + TRACE_S / 2).tolist(),
-                         "indicator_m": _bin_median(t, v, edges),
-                         "truth_m": _bin_median(tt, tv, edges),
-                         "valid_t_s": t.tolist()[:2000], "valid_m": v.tolist()[:2000]}
+            traces[m] = {
+                "t_s": (edges[:-1] + TRACE_S / 2).tolist(),
+                "indicator_m": _bin_median(t, v, edges),
+                "truth_m": _bin_median(tt, tv, edges),
+                "valid_t_s": t.tolist()[:2000],
+                "valid_m": v.tolist()[:2000],
+            }
         if self.fault is not None:
             t_mid = edges[:-1] + TRACE_S / 2
             for m in self.members:
-                traces[m]["severity"] = self.fault.severity_at(t_mid).tolist() \
-                    if self.fault.target == m else None
+                traces[m]["severity"] = (
+                    self.fault.severity_at(t_mid).tolist() if self.fault.target == m else None
+                )
         res["traces"] = traces
         res["onset_trace"] = self.onset_trace
         return res
@@ -772,15 +870,22 @@ def record_case(case, commissioning: dict, path) -> None:
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     layout = default_layout()
-    mon = VehicleMonitor.from_state_dict(checkpoint.loads(commissioning["checkpoint"]), layout,
-                                         monitor_config(case.monitor))
+    mon = VehicleMonitor.from_state_dict(
+        checkpoint.loads(commissioning["checkpoint"]), layout, monitor_config(case.monitor)
+    )
     bp = live_blueprint(_VEHICLE)
     rec = rr.RecordingStream(ent.application_id(_VEHICLE), recording_id=case_key(case))
     rec.set_sinks(rr.FileSink(str(tmp)), default_blueprint=bp)
     rec.send_blueprint(bp)
     live.log_static(rec, _VEHICLE, layout)
-    drive = _Drive(case, mon, commissioning["t_end_monitor_s"] + case.drive.gap_s,
-                   int(commissioning["seq"]), phase=1, replicate=case.replicate)
+    drive = _Drive(
+        case,
+        mon,
+        commissioning["t_end_monitor_s"] + case.drive.gap_s,
+        int(commissioning["seq"]),
+        phase=1,
+        replicate=case.replicate,
+    )
     drive.on_update = lambda u: live.log_update(rec, u, mon.health(), layout)
     fault = case.fault_object()
     try:
@@ -810,8 +915,10 @@ def run_case(case, commissioning: dict | None) -> dict:
     if case.kind == "paper":
         from articulation.campaigns import paper
 
-        row = paper.run_case(paper.CaseKey(case.load, case.manoeuvre, case.speed_kmh,
-                                           case.strategy), case.paper_literal_tyres)
+        row = paper.run_case(
+            paper.CaseKey(case.load, case.manoeuvre, case.speed_kmh, case.strategy),
+            case.paper_literal_tyres,
+        )
         # null as in table2.json: the amplitude ratio inf of a run that reached the end stop
         # is written null (its oscillation "grows" says so)
         return json_ready(row, nonfinite="null")
@@ -821,29 +928,34 @@ def run_case(case, commissioning: dict | None) -> dict:
     if commissioning is None:
         raise ParameterError("a monitor case needs its commissioning result")
     cfg = monitor_config(case.monitor)
-    mon = VehicleMonitor.from_state_dict(checkpoint.loads(commissioning["checkpoint"]),
-                                         default_layout(), cfg)
+    mon = VehicleMonitor.from_state_dict(
+        checkpoint.loads(commissioning["checkpoint"]), default_layout(), cfg
+    )
     fault = case.fault_object()
     t0 = commissioning["t_end_monitor_s"] + case.drive.gap_s
     drive = _Drive(case, mon, t0, int(commissioning["seq"]), phase=1, replicate=case.replicate)
-    members = (fault.target,) if fault is not None and fault.kind.is_mechanical \
-        else ("bearing",)
+    members = (fault.target,) if fault is not None and fault.kind.is_mechanical else ("bearing",)
     collect = _CaseCollector(case, fault, members, failure_mode_indicators(mon.health()))
     n_trips = int(round(case.duration_s / case.drive.trip_s))
     for j in range(n_trips):
         drive.trip(j, trip_faults(fault, j * case.drive.trip_s, case.drive.trip_s), collect)
     t_end = drive.monitor_time(n_trips - 1) + case.drive.trip_s
-    out = {"operating_s": case.duration_s,
-           "distance_km": drive.distance_m[-1] / 1000.0,
-           "onset_s": fault.onset_s if fault is not None else None,
-           "true_class": fault_class(case.fault_kind),
-           "eol_s": _eol_s(fault),
-           "learnt": commissioning["learnt"],
-           "alarms": [a for a in _annunciated(mon.alarms.journal.entries, drive.to_case_time)
-                      if a["t_monitor_s"] >= t0 - TIME_TOLERANCE_S],
-           "kpis": _kpis(mon, t0, t_end),
-           "snapshots": drive.snapshots,
-           "odometer": {"t_s": drive.distance_t, "km": [d / 1000.0 for d in drive.distance_m]}}
+    out = {
+        "operating_s": case.duration_s,
+        "distance_km": drive.distance_m[-1] / 1000.0,
+        "onset_s": fault.onset_s if fault is not None else None,
+        "true_class": fault_class(case.fault_kind),
+        "eol_s": _eol_s(fault),
+        "learnt": commissioning["learnt"],
+        "alarms": [
+            a
+            for a in _annunciated(mon.alarms.journal.entries, drive.to_case_time)
+            if a["t_monitor_s"] >= t0 - TIME_TOLERANCE_S
+        ],
+        "kpis": _kpis(mon, t0, t_end),
+        "snapshots": drive.snapshots,
+        "odometer": {"t_s": drive.distance_t, "km": [d / 1000.0 for d in drive.distance_m]},
+    }
     out.update(collect.summary(drive))
     return out
 

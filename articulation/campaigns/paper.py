@@ -46,32 +46,49 @@ def run_case(key: CaseKey, paper_literal_tyres: bool = False) -> dict:
     """Simulate and evaluate one case, open loop and with the closed-loop driver; a dict."""
     model = BusModel.for_load(key.load, paper_literal_tyres=paper_literal_tyres)
     man = mv.by_name(key.manoeuvre, model, kmh_to_mps(key.speed_kmh))
-    res = simulate(model, man.steer, man.speed, man.duration_s, key.strategy,
-                   output_dt_s=2e-3)
+    res = simulate(model, man.steer, man.speed, man.duration_s, key.strategy, output_dt_s=2e-3)
     ev = evaluate(res, man, model.options.gamma_stop_rad).as_dict()
     road = mv.reference_path(man, model)
-    closed = simulate(model, man.steer, man.speed, man.duration_s, key.strategy,
-                      output_dt_s=2e-3, driver_path_m=road)
+    closed = simulate(
+        model,
+        man.steer,
+        man.speed,
+        man.duration_s,
+        key.strategy,
+        output_dt_s=2e-3,
+        driver_path_m=road,
+    )
     cev = evaluate(closed, man, model.options.gamma_stop_rad, reference_path_m=road)
     ev["closed_loop"] = {
-        "accomplished": cev.accomplished, "stable": cev.stable,
+        "accomplished": cev.accomplished,
+        "stable": cev.stable,
         "max_path_deviation_m": cev.max_path_deviation_m,
         "mean_abs_slip_angle_deg": cev.mean_abs_slip_angle_deg,
         "peak_articulation_angle_deg": cev.peak_articulation_angle_deg,
-        "oscillation": cev.oscillation}
-    return {"load": key.load, "manoeuvre": key.manoeuvre, "speed_kmh": key.speed_kmh,
-            "strategy": key.strategy, "in_paper": key.strategy in TABLE2[
-                (key.manoeuvre, int(key.speed_kmh))],
-            "steer_amplitude_deg": man.steer_amplitude_rad * 57.29577951308232} | ev
+        "oscillation": cev.oscillation,
+    }
+    return {
+        "load": key.load,
+        "manoeuvre": key.manoeuvre,
+        "speed_kmh": key.speed_kmh,
+        "strategy": key.strategy,
+        "in_paper": key.strategy in TABLE2[(key.manoeuvre, int(key.speed_kmh))],
+        "steer_amplitude_deg": man.steer_amplitude_rad * 57.29577951308232,
+    } | ev
 
 
 def all_cases() -> list[CaseKey]:
-    return [CaseKey(load, m, float(v), s) for load in LOADS for (m, v) in TABLE2
-            for s in STRATEGIES]
+    return [
+        CaseKey(load, m, float(v), s) for load in LOADS for (m, v) in TABLE2 for s in STRATEGIES
+    ]
 
 
-def reproduce(out_dir: str | Path, workers: int = 2, paper_literal_tyres: bool = False,
-              progress_stream: TextIO | None = None) -> dict:
+def reproduce(
+    out_dir: str | Path,
+    workers: int = 2,
+    paper_literal_tyres: bool = False,
+    progress_stream: TextIO | None = None,
+) -> dict:
     """Run the whole matrix, write ``table2.json``, ``table2.md`` and the Fig. 7 bars.
 
     ``progress_stream`` (e.g. ``sys.stderr``) gets the cases done, the rate and the time left
@@ -83,8 +100,7 @@ def reproduce(out_dir: str | Path, workers: int = 2, paper_literal_tyres: bool =
     out.mkdir(parents=True, exist_ok=True)
     keys = all_cases()
     rows = []
-    with progress_bar(len(keys), progress_stream, desc="[reproduce]") as prog, \
-            ExitStack() as stack:
+    with progress_bar(len(keys), progress_stream, desc="[reproduce]") as prog, ExitStack() as stack:
         # lane-change calibration is cached per process: warm it once per (load, speed) first
         if workers > 1:
             pool = stack.enter_context(ProcessPoolExecutor(max_workers=workers))
@@ -106,9 +122,13 @@ def reproduce(out_dir: str | Path, workers: int = 2, paper_literal_tyres: bool =
 
 def findings(rows: list[dict]) -> dict:
     """The paper's claims, checked on the matrix."""
+
     def get(load, m, v, s):
-        return next(r for r in rows if (r["load"], r["manoeuvre"], r["speed_kmh"],
-                                        r["strategy"]) == (load, m, v, s))
+        return next(
+            r
+            for r in rows
+            if (r["load"], r["manoeuvre"], r["speed_kmh"], r["strategy"]) == (load, m, v, s)
+        )
 
     out: dict[str, Any] = {}
     for load in LOADS:
@@ -116,17 +136,26 @@ def findings(rows: list[dict]) -> dict:
         out[f"{load}: all paper cases accomplished"] = all(r["accomplished"] for r in in_paper)
         out[f"{load}: cases not accomplished"] = [
             f"{r['manoeuvre']} {r['speed_kmh']:g} km/h {r['strategy']}"
-            for r in in_paper if not r["accomplished"]]
+            for r in in_paper
+            if not r["accomplished"]
+        ]
         out[f"{load}: cases not accomplished with the closed-loop driver"] = [
             f"{r['manoeuvre']} {r['speed_kmh']:g} km/h {r['strategy']}"
-            for r in in_paper if not r["closed_loop"]["accomplished"]]
+            for r in in_paper
+            if not r["closed_loop"]["accomplished"]
+        ]
         ranks = []
         for (m, v), strategies in TABLE2.items():
             masa = {s: get(load, m, float(v), s)["mean_abs_slip_angle_deg"] for s in strategies}
             order = sorted(masa, key=masa.__getitem__)
-            ranks.append({"case": f"{m} {v} km/h", "alg_rank": order.index("alg") + 1,
-                          "of": len(order), "alg_excess_over_best_pct": 100.0 * (
-                              masa["alg"] / masa[order[0]] - 1.0)})
+            ranks.append(
+                {
+                    "case": f"{m} {v} km/h",
+                    "alg_rank": order.index("alg") + 1,
+                    "of": len(order),
+                    "alg_excess_over_best_pct": 100.0 * (masa["alg"] / masa[order[0]] - 1.0),
+                }
+            )
         out[f"{load}: algorithm MASA rank per case"] = ranks
         for speed in (60.0, 80.0):
             r = get(load, "lane-change", speed, "D0")
@@ -138,18 +167,20 @@ def markdown_table(rows: list[dict], found: dict) -> str:
     """A readable table per load case plus the findings."""
     lines = ["# Table 2 reproduction", ""]
     for load in LOADS:
-        lines += [f"## {load}", "",
-                  "| manoeuvre | km/h | strategy | in paper | accomplished | path | MASA deg | "
-                  "peak gamma deg | max p bar | oscillation | peaks deg | levels | "
-                  "closed loop: accomplished | deviation m | MASA deg |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        lines += [
+            f"## {load}",
+            "",
+            "| manoeuvre | km/h | strategy | in paper | accomplished | path | MASA deg | "
+            "peak gamma deg | max p bar | oscillation | peaks deg | levels | "
+            "closed loop: accomplished | deviation m | MASA deg |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
         for r in rows:
             if r["load"] != load:
                 continue
             path = ", ".join(f"{k}={v:.2f}" for k, v in r["path"].items())
             peaks = " ".join(f"{p:.2f}" for p in r["peak_amplitudes_deg"][:6])
-            levels = " ".join(f"{k}:{v:.2f}" for k, v in r["damping_level_shares"].items()
-                              if v > 0)
+            levels = " ".join(f"{k}:{v:.2f}" for k, v in r["damping_level_shares"].items() if v > 0)
             lines.append(
                 f"| {r['manoeuvre']} | {r['speed_kmh']:g} | {r['strategy']} | "
                 f"{'yes' if r['in_paper'] else 'no'} | {'yes' if r['accomplished'] else 'NO'} | "
@@ -159,7 +190,8 @@ def markdown_table(rows: list[dict], found: dict) -> str:
                 f"{'yes' if r['closed_loop']['accomplished'] else 'NO'}"
                 f"{'' if r['closed_loop']['stable'] else ' (unstable)'} | "
                 f"{r['closed_loop']['max_path_deviation_m']:.2f} | "
-                f"{r['closed_loop']['mean_abs_slip_angle_deg']:.3f} |")
+                f"{r['closed_loop']['mean_abs_slip_angle_deg']:.3f} |"
+            )
         lines.append("")
     lines += ["## Findings", ""]
     for k, v in found.items():

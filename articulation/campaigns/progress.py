@@ -16,8 +16,10 @@ from tqdm import tqdm
 __all__ = ["progress_bar"]
 
 #: The line written off a terminal (a log reader finds "6/6 cases" as before tqdm).
-_LOG_FORMAT = ("{desc} {n_fmt}/{total_fmt} {unit}s ({percentage:.0f} %), {rate_fmt}, "
-               "elapsed {elapsed}, left {remaining}{postfix}")
+_LOG_FORMAT = (
+    "{desc} {n_fmt}/{total_fmt} {unit}s ({percentage:.0f} %), {rate_fmt}, "
+    "elapsed {elapsed}, left {remaining}{postfix}"
+)
 
 
 class _Lines:
@@ -53,8 +55,15 @@ def _isatty(stream) -> bool:
         return False
 
 
-def progress_bar(total: int, stream: TextIO | None, *, desc: str, initial: int = 0,
-                 unit: str = "case", every_s: float = 10.0) -> tqdm:
+def progress_bar(
+    total: int,
+    stream: TextIO | None,
+    *,
+    desc: str,
+    initial: int = 0,
+    unit: str = "case",
+    every_s: float = 10.0,
+) -> tqdm:
     """A tqdm bar of ``total`` items on ``stream`` (None: a disabled bar, nothing written).
 
     ``initial`` items are done already (a resumed campaign): the rate and the time left count
@@ -71,8 +80,26 @@ def progress_bar(total: int, stream: TextIO | None, *, desc: str, initial: int =
             cols = os.get_terminal_size(stream.fileno()).columns
         except (AttributeError, OSError, ValueError):
             cols = 0
-        return _Bar(total=total, initial=initial, desc=desc, unit=unit, file=stream,
-                    ncols=cols if cols > 0 else 100, nrows=20, mininterval=0.5, miniters=1,
-                    smoothing=0)
-    return _Bar(total=total, initial=initial, desc=desc, unit=unit, file=_Lines(stream),
-                bar_format=_LOG_FORMAT, mininterval=every_s, miniters=1, smoothing=0)
+        return _Bar(
+            total=total,
+            initial=initial,
+            desc=desc,
+            unit=unit,
+            file=stream,
+            ncols=cols if cols > 0 else 100,
+            nrows=20,
+            mininterval=0.5,
+            miniters=1,
+            smoothing=0,
+        )
+    return _Bar(
+        total=total,
+        initial=initial,
+        desc=desc,
+        unit=unit,
+        file=_Lines(stream),
+        bar_format=_LOG_FORMAT,
+        mininterval=every_s,
+        miniters=1,
+        smoothing=0,
+    )

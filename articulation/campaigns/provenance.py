@@ -22,8 +22,21 @@ if TYPE_CHECKING:
 __all__ = ["DEPENDENCIES", "git_commit", "manifest", "versions"]
 
 #: Distributions whose versions go into the manifest.
-DEPENDENCIES = ("articulation", "numpy", "scipy", "numba", "filterpy", "matplotlib", "pyarrow",
-                "dask", "distributed", "rerun-sdk", "jinja2", "tqdm", "tomli-w")
+DEPENDENCIES = (
+    "articulation",
+    "numpy",
+    "scipy",
+    "numba",
+    "filterpy",
+    "matplotlib",
+    "pyarrow",
+    "dask",
+    "distributed",
+    "rerun-sdk",
+    "jinja2",
+    "tqdm",
+    "tomli-w",
+)
 
 
 def versions() -> dict[str, str | None]:
@@ -43,11 +56,25 @@ def git_commit(path: str | Path | None = None) -> dict | None:
     # the package directory: its files are the code that computed the results
     where = Path(path) if path is not None else Path(__file__).resolve().parents[1]
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True,
-                             text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--",
-                                "."], cwd=where, capture_output=True, text=True, timeout=10,
-                               check=True).stdout.strip() != ""
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=where,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        dirty = (
+            subprocess.run(
+                ["git", "status", "--porcelain", "--untracked-files=no", "--", "."],
+                cwd=where,
+                capture_output=True,
+                text=True,
+                timeout=10,
+                check=True,
+            ).stdout.strip()
+            != ""
+        )
     except (OSError, subprocess.SubprocessError):
         return None
     return {"commit": sha, "dirty": dirty}
@@ -55,14 +82,18 @@ def git_commit(path: str | Path | None = None) -> dict | None:
 
 def manifest(spec: CampaignSpec, records: list[dict], timing: dict | None) -> dict:
     """The manifest of a rendered campaign (see the module docstring)."""
-    return {"campaign": spec.name, "kind": spec.kind, "spec": spec.to_dict(),
-            "seeds": list(spec.seeds) if spec.kind == "monitor" else [],
-            "cases": [r["key"] for r in records],
-            "n_errors": sum(1 for r in records if r["status"] != "ok"),
-            "versions": versions(), "python": sys.version.split()[0],
-            "platform": platform.platform(), "git": git_commit(),
-            "run": timing,
-            "code_of_records": sorted({json.dumps(r.get("code"), sort_keys=True)
-                                       for r in records}),
-            "case_cpu_s_stored": sum((r.get("timing") or {}).get("cpu_s", 0.0)
-                                     for r in records)}
+    return {
+        "campaign": spec.name,
+        "kind": spec.kind,
+        "spec": spec.to_dict(),
+        "seeds": list(spec.seeds) if spec.kind == "monitor" else [],
+        "cases": [r["key"] for r in records],
+        "n_errors": sum(1 for r in records if r["status"] != "ok"),
+        "versions": versions(),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "git": git_commit(),
+        "run": timing,
+        "code_of_records": sorted({json.dumps(r.get("code"), sort_keys=True) for r in records}),
+        "case_cpu_s_stored": sum((r.get("timing") or {}).get("cpu_s", 0.0) for r in records),
+    }

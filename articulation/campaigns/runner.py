@@ -68,6 +68,7 @@ SPEC_FILE = "spec.toml"
 # Storage
 # ------------------------------------------------------------------------------------------
 
+
 class CampaignStore:
     """The on-disk results of one campaign directory (see the module docstring)."""
 
@@ -93,8 +94,9 @@ class CampaignStore:
             return None
 
     def save_case(self, key: str, record: dict) -> None:
-        self._write(self.cases / f"{key}.json",
-                    json.dumps(record, allow_nan=False, sort_keys=True).encode())
+        self._write(
+            self.cases / f"{key}.json", json.dumps(record, allow_nan=False, sort_keys=True).encode()
+        )
 
     def commissioning(self, key: str) -> dict | None:
         """A stored commissioning result with its checkpoint bytes, or None."""
@@ -108,20 +110,24 @@ class CampaignStore:
     def save_commissioning(self, key: str, result: dict) -> None:
         self._write(self.comm / f"{key}.ckpt", result["checkpoint"])
         meta = {k: v for k, v in result.items() if k != "checkpoint"}
-        self._write(self.comm / f"{key}.json",
-                    json.dumps(meta, allow_nan=False, sort_keys=True).encode())
+        self._write(
+            self.comm / f"{key}.json", json.dumps(meta, allow_nan=False, sort_keys=True).encode()
+        )
 
 
 # ------------------------------------------------------------------------------------------
 # Tasks (module level: picklable for process pools and Dask)
 # ------------------------------------------------------------------------------------------
 
+
 def task_commissioning(comm_dict: dict) -> dict:
     """Run one commissioning drive (worker side)."""
     res, timing = oc.timed(oc.run_commissioning, case_from_dict(comm_dict))
     # null, as in every campaign record: a NaN there is a figure the drive could not give
     return json_ready({k: v for k, v in res.items() if k != "checkpoint"}, nonfinite="null") | {
-        "checkpoint": res["checkpoint"], "timing": timing}
+        "checkpoint": res["checkpoint"],
+        "timing": timing,
+    }
 
 
 def task_case(case_dict: dict, commissioning: dict | None) -> dict:
@@ -129,16 +135,25 @@ def task_case(case_dict: dict, commissioning: dict | None) -> dict:
     case = case_from_dict(case_dict)
     try:
         res, timing = oc.timed(oc.run_case, case, commissioning)
-        return {"status": "ok", "result": json_ready(res, nonfinite="null"), "timing": timing,
-                "error": None}
+        return {
+            "status": "ok",
+            "result": json_ready(res, nonfinite="null"),
+            "timing": timing,
+            "error": None,
+        }
     except Exception as exc:  # noqa: BLE001 - a case's failure is data for the report
-        return {"status": "error", "result": None, "timing": None,
-                "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}"}
+        return {
+            "status": "error",
+            "result": None,
+            "timing": None,
+            "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}",
+        }
 
 
 # ------------------------------------------------------------------------------------------
 # Executors
 # ------------------------------------------------------------------------------------------
+
 
 class _Inline:
     """Runs tasks in this process, one per :meth:`wait`, in submission order (so each result is
@@ -173,11 +188,15 @@ class _LocalPool:
         ctx = multiprocessing.get_context("forkserver")
         # everything a case imports, loaded once in the server: every worker forks the same code
         # even if the source tree changes while the campaign runs
-        ctx.set_forkserver_preload(["articulation.campaigns.runner",
-                                    "articulation.signal.monitor",
-                                    "articulation.simulator.streams",
-                                    "articulation.simulator.routes",
-                                    "articulation.campaigns.spec"])
+        ctx.set_forkserver_preload(
+            [
+                "articulation.campaigns.runner",
+                "articulation.signal.monitor",
+                "articulation.simulator.streams",
+                "articulation.simulator.routes",
+                "articulation.campaigns.spec",
+            ]
+        )
         self.pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
 
     def submit(self, fn, *args):
@@ -227,19 +246,22 @@ class _Dask:
 # Progress
 # ------------------------------------------------------------------------------------------
 
+
 def _note_progress(prog, sim_h: float, n_errors: int) -> None:
     """The campaign's own figures after tqdm's count, rate and time left: simulated driving
     per hour of wall time, and the failed cases."""
     if prog.disable:
         return
     rate = sim_h / max(prog.format_dict["elapsed"], 1e-9) * 3600
-    prog.set_postfix_str(f"{rate:.0f} sim h/h" + (f", {n_errors} errors" if n_errors else ""),
-                         refresh=False)
+    prog.set_postfix_str(
+        f"{rate:.0f} sim h/h" + (f", {n_errors} errors" if n_errors else ""), refresh=False
+    )
 
 
 # ------------------------------------------------------------------------------------------
 # The campaign
 # ------------------------------------------------------------------------------------------
+
 
 def _save_spec(spec_path: Path | None, spec: CampaignSpec, store: CampaignStore) -> None:
     target = store.root / SPEC_FILE
@@ -247,16 +269,24 @@ def _save_spec(spec_path: Path | None, spec: CampaignSpec, store: CampaignStore)
     if target.exists():
         old = load_spec(target)
         if old.to_dict() != spec.to_dict():
-            raise ConfigError(f"{store.root} holds campaign {old.name!r} with another spec; use "
-                              f"a new --out directory")
+            raise ConfigError(
+                f"{store.root} holds campaign {old.name!r} with another spec; use "
+                f"a new --out directory"
+            )
         return
     target.write_text(text if text is not None else dump_toml(spec.to_dict()))
 
 
-def run_campaign(spec_or_path: CampaignSpec | str | Path, out_dir: str | Path, *,
-                 workers: int = 2, scheduler: str | None = None,
-                 progress_stream: TextIO | None = None,
-                 max_cases: int | None = None, render: bool = True) -> dict:
+def run_campaign(
+    spec_or_path: CampaignSpec | str | Path,
+    out_dir: str | Path,
+    *,
+    workers: int = 2,
+    scheduler: str | None = None,
+    progress_stream: TextIO | None = None,
+    max_cases: int | None = None,
+    render: bool = True,
+) -> dict:
     """Run (or resume) a campaign and write its outputs.
 
     Parameters
@@ -301,26 +331,37 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path, out_dir: str | Path, *
     code = git_commit()  # stored with every record: a resumed campaign shows mixed code
     t0w, t0c = time.perf_counter(), time.process_time()
     ran, errors, cpu = [], [], 0.0
-    with progress_bar(len(keys), progress_stream, desc=f"[{spec.name}]",
-                      initial=len(done)) as prog:
+    with progress_bar(len(keys), progress_stream, desc=f"[{spec.name}]", initial=len(done)) as prog:
         if todo:
-            ex = _Dask(scheduler) if scheduler else (_Inline() if workers <= 1 else
-                                                     _LocalPool(workers))
+            ex = (
+                _Dask(scheduler)
+                if scheduler
+                else (_Inline() if workers <= 1 else _LocalPool(workers))
+            )
             try:
                 ran, errors, cpu = _execute(ex, store, todo, prog, code)
             except BaseException:
                 ex.close(abort=True)  # interrupted: stop the workers now, stored records stay
                 raise
             ex.close()
-    timing = {"wall_s": time.perf_counter() - t0w, "driver_cpu_s": time.process_time() - t0c,
-              "case_cpu_s": cpu, "workers": None if scheduler else workers,
-              "scheduler": scheduler}
+    timing = {
+        "wall_s": time.perf_counter() - t0w,
+        "driver_cpu_s": time.process_time() - t0c,
+        "case_cpu_s": cpu,
+        "workers": None if scheduler else workers,
+        "scheduler": scheduler,
+    }
     summary = None
     complete = all((store.case_record(k) or {}).get("status") in ("ok", "error") for k in keys)
     if render and complete:
         summary = render_outputs(store.root, timing=timing)
-    return {"summary": summary, "ran": ran, "skipped": sorted(done), "errors": errors,
-            "timing": timing}
+    return {
+        "summary": summary,
+        "ran": ran,
+        "skipped": sorted(done),
+        "errors": errors,
+        "timing": timing,
+    }
 
 
 def _execute(ex, store: CampaignStore, todo, prog: tqdm, code: dict | None):
@@ -379,6 +420,7 @@ def _execute(ex, store: CampaignStore, todo, prog: tqdm, code: dict | None):
 # Outputs
 # ------------------------------------------------------------------------------------------
 
+
 def load_records(root: str | Path) -> tuple[CampaignSpec, list[dict]]:
     """The spec and every case record of a campaign directory, in spec order (missing cases
     raise DataError)."""
@@ -396,8 +438,10 @@ def load_records(root: str | Path) -> tuple[CampaignSpec, list[dict]]:
         else:
             records.append(r)
     if missing:
-        raise DataError(f"{store.root}: {len(missing)} of {len(records) + len(missing)} cases "
-                        f"have no result yet (first {missing[0]}); run the campaign to finish")
+        raise DataError(
+            f"{store.root}: {len(missing)} of {len(records) + len(missing)} cases "
+            f"have no result yet (first {missing[0]}); run the campaign to finish"
+        )
     return spec, records
 
 
@@ -422,8 +466,9 @@ def render_outputs(root: str | Path, timing: dict | None = None) -> dict:
     else:
         summary = scoring.score_monitor_campaign(spec, records)
     summary = json_ready(summary, nonfinite="null")  # NaN: e.g. no detection to average
-    (root / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False,
-                                                  sort_keys=False) + "\n")
+    (root / "summary.json").write_text(
+        json.dumps(summary, indent=1, allow_nan=False, sort_keys=False) + "\n"
+    )
     rows = scoring.case_rows(spec, records)
     fields: list[str] = []
     for r in rows:
@@ -443,12 +488,20 @@ def render_outputs(root: str | Path, timing: dict | None = None) -> dict:
             pass
     # spec, versions, counts and timings are finite by construction: a NaN there is a bug
     (root / "manifest.json").write_text(
-        json.dumps(json_ready(man, nonfinite="error"), indent=1, allow_nan=False) + "\n")
-    paper_rows = [r["result"] for r in records if r["status"] == "ok"] \
-        if spec.kind == "paper" else None
-    render_report(root / "report.html", title=spec.name, description=spec.description,
-                  summary=summary, manifest=man, examples=select_examples(spec, records),
-                  paper_rows=paper_rows)
+        json.dumps(json_ready(man, nonfinite="error"), indent=1, allow_nan=False) + "\n"
+    )
+    paper_rows = (
+        [r["result"] for r in records if r["status"] == "ok"] if spec.kind == "paper" else None
+    )
+    render_report(
+        root / "report.html",
+        title=spec.name,
+        description=spec.description,
+        summary=summary,
+        manifest=man,
+        examples=select_examples(spec, records),
+        paper_rows=paper_rows,
+    )
     _recordings(spec, records, root)
     return summary
 
@@ -466,11 +519,14 @@ def select_examples(spec: CampaignSpec, records: list[dict]) -> list[dict]:
     def detected(r):
         """An alarm of the fault's own class after the onset."""
         res = r["result"]
-        return any(a["class"] == res["true_class"] and a["t_s"] >= res["onset_s"]
-                   and (a["level"] is None or a["level"] in levels) for a in res["alarms"])
+        return any(
+            a["class"] == res["true_class"]
+            and a["t_s"] >= res["onset_s"]
+            and (a["level"] is None or a["level"] in levels)
+            for a in res["alarms"]
+        )
 
-    ranked = [(i, r) for i, r in enumerate(ok)
-              if r["case"]["fault_kind"] in oc.MEMBER_FAULT_KINDS]
+    ranked = [(i, r) for i, r in enumerate(ok) if r["case"]["fault_kind"] in oc.MEMBER_FAULT_KINDS]
     # detected ones first, then the most severe (latest in the spec) first
     ranked.sort(key=lambda ir: (not detected(ir[1]), -ir[0]))
     member = [r for _, r in ranked]
@@ -487,25 +543,40 @@ def select_examples(spec: CampaignSpec, records: list[dict]) -> list[dict]:
         limits = res["snapshots"][-1]["members"][m]["limits"] if res["snapshots"] else {}
         unit, scale = ("%", 100.0) if c["fault_kind"] == "metalastik_wear" else ("mm", 1e3)
         after = [a for a in res["alarms"] if a["t_s"] >= res["onset_s"]]
-        out.append({"kind": "member", "member": m, "trace": res["traces"][m], "limits": limits,
-                    "onset_s": res["onset_s"],
-                    "alarms": [a for a in after if a["class"] == res["true_class"]],
-                    "other_alarms": [a for a in after if a["class"] != res["true_class"]],
-                    "severity_unit": unit, "severity_scale": scale,
-                    "title": f"{c['fault_kind']} {c['severity_label']} on {m}, seed {c['seed']}, "
-                             f"{c['load']} ({'detected' if detected(r) else 'not detected'} by "
-                             f"a {res['true_class']} alarm); case {r['key']}"})
-    angle = [r for r in ok if r["case"]["target"] == "angle.primary"
-             and r["result"].get("onset_trace")]
+        out.append(
+            {
+                "kind": "member",
+                "member": m,
+                "trace": res["traces"][m],
+                "limits": limits,
+                "onset_s": res["onset_s"],
+                "alarms": [a for a in after if a["class"] == res["true_class"]],
+                "other_alarms": [a for a in after if a["class"] != res["true_class"]],
+                "severity_unit": unit,
+                "severity_scale": scale,
+                "title": f"{c['fault_kind']} {c['severity_label']} on {m}, seed {c['seed']}, "
+                f"{c['load']} ({'detected' if detected(r) else 'not detected'} by "
+                f"a {res['true_class']} alarm); case {r['key']}",
+            }
+        )
+    angle = [
+        r for r in ok if r["case"]["target"] == "angle.primary" and r["result"].get("onset_trace")
+    ]
     angle.sort(key=lambda r: not detected(r))
     if angle:
         r = angle[0]
         c = r["case"]
-        out.append({"kind": "angle", "onset_trace": r["result"]["onset_trace"],
-                    "onset_s": r["result"]["onset_s"], "alarms": r["result"]["alarms"],
-                    "title": f"{c['fault_kind']} {c['severity_label']} on angle.primary, seed "
-                             f"{c['seed']} ({'detected' if detected(r) else 'not detected'}); "
-                             f"case {r['key']}"})
+        out.append(
+            {
+                "kind": "angle",
+                "onset_trace": r["result"]["onset_trace"],
+                "onset_s": r["result"]["onset_s"],
+                "alarms": r["result"]["alarms"],
+                "title": f"{c['fault_kind']} {c['severity_label']} on angle.primary, seed "
+                f"{c['seed']} ({'detected' if detected(r) else 'not detected'}); "
+                f"case {r['key']}",
+            }
+        )
     return out
 
 
@@ -521,8 +592,9 @@ def _recordings(spec: CampaignSpec, records: list[dict], root: Path) -> None:
     for r in records:
         if r["status"] != "ok" or r["result"]["onset_s"] is None:
             continue
-        if first_detection(r["result"]["alarms"], r["result"]["onset_s"],
-                           spec.scoring.detect_levels):
+        if first_detection(
+            r["result"]["alarms"], r["result"]["onset_s"], spec.scoring.detect_levels
+        ):
             chosen.append(r)
     chosen = (chosen + [r for r in records if r not in chosen and r["status"] == "ok"])[:n]
     out = root / "recordings"

@@ -66,6 +66,7 @@ _S_PER_H = 3600.0
 # Pure statistics
 # ------------------------------------------------------------------------------------------
 
+
 def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of a proportion ``k / n``.
 
@@ -85,8 +86,12 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
     (float, float)
         Lower and upper bound, dimensionless.
     """
-    if not (isinstance(k, int | np.integer) and isinstance(n, int | np.integer)
-            and 0 <= k <= n and n >= 1):
+    if not (
+        isinstance(k, int | np.integer)
+        and isinstance(n, int | np.integer)
+        and 0 <= k <= n
+        and n >= 1
+    ):
         raise ParameterError(f"need integers 0 <= k <= n and n >= 1, were k={k!r}, n={n!r}")
     if not 0 < confidence < 1:
         raise ParameterError(f"confidence must lie in (0, 1), was {confidence!r}")
@@ -131,8 +136,9 @@ def poisson_interval(k: int, exposure: float, confidence: float = 0.95) -> tuple
     return lo / exposure, hi / exposure
 
 
-def confusion_matrix(true_labels: Sequence[str], predicted_labels: Sequence[str],
-                     classes: Sequence[str] = CLASSES) -> np.ndarray:
+def confusion_matrix(
+    true_labels: Sequence[str], predicted_labels: Sequence[str], classes: Sequence[str] = CLASSES
+) -> np.ndarray:
     """Counts ``M[i, j]`` of cases of true class ``classes[i]`` isolated as ``classes[j]``.
 
     Parameters
@@ -146,8 +152,10 @@ def confusion_matrix(true_labels: Sequence[str], predicted_labels: Sequence[str]
     """
     true_labels, predicted_labels = list(true_labels), list(predicted_labels)
     if len(true_labels) != len(predicted_labels):
-        raise ParameterError(f"need as many predictions as truths, had {len(predicted_labels)} "
-                             f"and {len(true_labels)}")
+        raise ParameterError(
+            f"need as many predictions as truths, had {len(predicted_labels)} "
+            f"and {len(true_labels)}"
+        )
     index = {c: i for i, c in enumerate(classes)}
     m = np.zeros((len(classes), len(classes)), dtype=int)
     for t, p in zip(true_labels, predicted_labels, strict=True):
@@ -157,8 +165,9 @@ def confusion_matrix(true_labels: Sequence[str], predicted_labels: Sequence[str]
     return m
 
 
-def roc_points(scores_pos: Iterable[float], scores_neg: Iterable[float],
-               thresholds: Iterable[float]) -> dict:
+def roc_points(
+    scores_pos: Iterable[float], scores_neg: Iterable[float], thresholds: Iterable[float]
+) -> dict:
     """ROC of a threshold sweep: a case is flagged at threshold ``th`` when its score >= th.
 
     Parameters
@@ -186,8 +195,14 @@ def roc_points(scores_pos: Iterable[float], scores_neg: Iterable[float],
         x = np.concatenate(([1.0], cast(list[float], fpr), [0.0]))[::-1]
         y = np.concatenate(([1.0], cast(list[float], tpr), [0.0]))[::-1]
         auc = float(np.sum(np.diff(x) * (y[1:] + y[:-1]) / 2))
-    return {"thresholds": th.tolist(), "tpr": tpr, "fpr": fpr, "auc": auc,
-            "n_pos": int(pos.size), "n_neg": int(neg.size)}
+    return {
+        "thresholds": th.tolist(),
+        "tpr": tpr,
+        "fpr": fpr,
+        "auc": auc,
+        "n_pos": int(pos.size),
+        "n_neg": int(neg.size),
+    }
 
 
 def quantile_mass(quantiles: dict, lo: float, hi: float) -> float:
@@ -219,8 +234,9 @@ def quantile_mass(quantiles: dict, lo: float, hi: float) -> float:
     return float(f[1] - f[0])
 
 
-def alpha_lambda(rul_true_s: float, quantiles_s: dict, alpha: float = 0.2,
-                 beta: float = 0.5) -> tuple[bool, float]:
+def alpha_lambda(
+    rul_true_s: float, quantiles_s: dict, alpha: float = 0.2, beta: float = 0.5
+) -> tuple[bool, float]:
     """alpha-lambda test of one prediction (Saxena et al.; ProgPy ``alpha_lambda``).
 
     Parameters
@@ -245,8 +261,7 @@ def alpha_lambda(rul_true_s: float, quantiles_s: dict, alpha: float = 0.2,
     return mass >= beta, mass
 
 
-def first_detection(alarms: list[dict], onset_s: float,
-                    levels: Collection[str]) -> dict | None:
+def first_detection(alarms: list[dict], onset_s: float, levels: Collection[str]) -> dict | None:
     """The first counted alarm at or after ``onset_s`` (s, case time): any non-wear alarm, or a
     wear alarm of one of ``levels``."""
     for a in alarms:
@@ -256,8 +271,11 @@ def first_detection(alarms: list[dict], onset_s: float,
 
 
 def _counted(alarms: list[dict], levels, t0: float = -math.inf, t1: float = math.inf):
-    return [a for a in alarms if t0 - TIME_TOLERANCE_S <= a["t_s"] < t1 and
-            (a["level"] is None or a["level"] in levels)]
+    return [
+        a
+        for a in alarms
+        if t0 - TIME_TOLERANCE_S <= a["t_s"] < t1 and (a["level"] is None or a["level"] in levels)
+    ]
 
 
 def _pct(values, q):
@@ -272,6 +290,7 @@ def _odometer_km(out: dict, t_s: float) -> float:
 # ------------------------------------------------------------------------------------------
 # True wear level of a case
 # ------------------------------------------------------------------------------------------
+
 
 def true_level(case) -> str | None:
     """Highest wear-limit level the case's true wear reaches by its end: ``below``,
@@ -299,11 +318,12 @@ def true_level(case) -> str | None:
 # Monitor campaigns
 # ------------------------------------------------------------------------------------------
 
+
 def mode_suffix(failure_mode: str, member: str) -> str:
     """The failure mode's name without its member (``mount_left.lost_motion`` ->
     ``lost_motion``), which is what failure modes of one member kind share."""
     head = f"{member}."
-    return failure_mode[len(head):] if failure_mode.startswith(head) else failure_mode
+    return failure_mode[len(head) :] if failure_mode.startswith(head) else failure_mode
 
 
 def mode_order(suffix: str) -> tuple[bool, str]:
@@ -325,17 +345,25 @@ def case_margins(out: dict) -> dict[str, dict[str, dict]]:
     for m, d in out["margins"].items():
         if isinstance(d, dict) and "pre" in d and "post" in d:
             res[m] = {wear_failure_mode(m): d}
-        elif isinstance(d, dict) and all(isinstance(e, dict) and "pre" in e and "post" in e
-                                         for e in d.values()):
+        elif isinstance(d, dict) and all(
+            isinstance(e, dict) and "pre" in e and "post" in e for e in d.values()
+        ):
             res[m] = d
         else:
-            raise DataError(f"margins of {m!r} are neither per failure mode nor a single "
-                            f"pre/post entry: {sorted(d) if isinstance(d, dict) else d!r}")
+            raise DataError(
+                f"margins of {m!r} are neither per failure mode nor a single "
+                f"pre/post entry: {sorted(d) if isinstance(d, dict) else d!r}"
+            )
     return res
 
 
-def kind_score(margins: dict[str, dict[str, dict]], phase: str, window: int, kind: str,
-               modes: Collection[str] | None = None) -> tuple[float, str | None]:
+def kind_score(
+    margins: dict[str, dict[str, dict]],
+    phase: str,
+    window: int,
+    kind: str,
+    modes: Collection[str] | None = None,
+) -> tuple[float, str | None]:
     """Score of a case for the ROC of one member kind, and the failure mode that gave it.
 
     The score is the largest sustained margin (running median of ``window`` valid windows over
@@ -379,8 +407,13 @@ def kind_score(margins: dict[str, dict[str, dict]], phase: str, window: int, kin
 
 def _kind_modes(margin_sets, kind: str) -> list[str]:
     """Failure-mode suffixes of the members of ``kind`` over some cases (:func:`mode_order`)."""
-    seen = {mode_suffix(fm, m) for mg in margin_sets for m, fms in mg.items()
-            if member_kind(m) == kind for fm in fms}
+    seen = {
+        mode_suffix(fm, m)
+        for mg in margin_sets
+        for m, fms in mg.items()
+        if member_kind(m) == kind
+        for fm in fms
+    }
     return sorted(seen, key=mode_order)
 
 
@@ -388,8 +421,13 @@ def _sweep_scores(pos_m, neg_m, window: int, kind: str, modes=None):
     """(score, failure mode) of each positive after its onset, and the score of each negative
     over its whole run (the larger of before and after the nominal 'onset')."""
     pos = [kind_score(mg, "post", window, kind, modes) for mg in pos_m]
-    neg = [max(kind_score(mg, "pre", window, kind, modes)[0],
-               kind_score(mg, "post", window, kind, modes)[0]) for mg in neg_m]
+    neg = [
+        max(
+            kind_score(mg, "pre", window, kind, modes)[0],
+            kind_score(mg, "post", window, kind, modes)[0],
+        )
+        for mg in neg_m
+    ]
     return pos, neg
 
 
@@ -399,8 +437,11 @@ def _roc_curves(faulty, nominal, opt) -> OrderedDict:
     neg_m = [case_margins(o) for _, o in nominal]
     roc = OrderedDict()
     for kind in OrderedDict.fromkeys(c.fault_kind for c, _ in faulty):
-        pos_m = [case_margins(o) for c, o in faulty
-                 if c.fault_kind == kind and true_level(c) in ("warning", "action", "stop")]
+        pos_m = [
+            case_margins(o)
+            for c, o in faulty
+            if c.fault_kind == kind and true_level(c) in ("warning", "action", "stop")
+        ]
         if not pos_m:
             continue
         mk = fault_class(kind)
@@ -411,14 +452,16 @@ def _roc_curves(faulty, nominal, opt) -> OrderedDict:
         for _, which in pos:
             if which is not None:
                 led[which] += 1
-        curve |= {"member_kind": mk, "failure_modes": modes,
-                  # which failure mode gave each positive its score
-                  "positives_scored_by": dict(led),
-                  "by_failure_mode": {}}
+        curve |= {
+            "member_kind": mk,
+            "failure_modes": modes,
+            # which failure mode gave each positive its score
+            "positives_scored_by": dict(led),
+            "by_failure_mode": {},
+        }
         for md in modes:
             p1, n1 = _sweep_scores(pos_m, neg_m, w, mk, {md})
-            curve["by_failure_mode"][md] = roc_points([p for p, _ in p1], n1,
-                                                      opt.roc_thresholds)
+            curve["by_failure_mode"][md] = roc_points([p for p, _ in p1], n1, opt.roc_thresholds)
         roc[kind] = curve
     return roc
 
@@ -443,8 +486,9 @@ def score_monitor_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
 
     opt = spec.scoring
     if opt.roc_window not in MARGIN_WINDOWS:
-        raise ParameterError(f"scoring.roc_window must be one of {MARGIN_WINDOWS}, was "
-                             f"{opt.roc_window}")
+        raise ParameterError(
+            f"scoring.roc_window must be one of {MARGIN_WINDOWS}, was {opt.roc_window}"
+        )
     levels = set(opt.detect_levels)
     ok = [r for r in records if r["status"] == "ok"]
     cases = [case_from_dict(r["case"]) for r in ok]
@@ -460,16 +504,20 @@ def score_monitor_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
     pre_hours = sum(o["onset_s"] for _, o in faulty) / _S_PER_H
     pre_alarms = [a for _, o in faulty for a in _counted(o["alarms"], levels, t1=o["onset_s"])]
     summary: dict = {
-        "campaign": spec.name, "kind": spec.kind, "n_cases": len(records),
+        "campaign": spec.name,
+        "kind": spec.kind,
+        "n_cases": len(records),
         "n_errors": len(records) - len(ok),
         "simulated_hours": sum(o["operating_s"] for _, o in nominal + faulty) / _S_PER_H,
         "seeds": list(spec.seeds),
         "false_alarms": {
-            "nominal_runs": len(nominal), "nominal_hours": nom_hours,
+            "nominal_runs": len(nominal),
+            "nominal_hours": nom_hours,
             **_far(len(nom_alarms), nom_hours, opt.confidence),
             "by_class": dict(by_class),
             "pre_onset_hours": pre_hours,
-            "pre_onset": _far(len(pre_alarms), pre_hours, opt.confidence) if pre_hours else None},
+            "pre_onset": _far(len(pre_alarms), pre_hours, opt.confidence) if pre_hours else None,
+        },
     }
 
     # detection per fault kind and severity
@@ -477,13 +525,26 @@ def score_monitor_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
     true_lbl, pred_lbl = [], []
     for c, o in faulty:
         # sensor faults on different channels are different faults; members left / right alike
-        row = f"{c.fault_kind}:{c.target}" if c.fault_kind.startswith("sensor_") \
-            else c.fault_kind
-        g = groups.setdefault((row, c.severity_label), {
-            "row": row, "fault_kind": c.fault_kind, "class": fault_class(c.fault_kind),
-            "severity_label": c.severity_label, "true_level": true_level(c), "targets": [],
-            "n": 0, "detected": 0, "correct_class": 0, "ttd_s": [], "ttd_km": [],
-            "detected_as_class": 0, "ttd_class_s": [], "ttd_class_km": []})
+        row = f"{c.fault_kind}:{c.target}" if c.fault_kind.startswith("sensor_") else c.fault_kind
+        g = groups.setdefault(
+            (row, c.severity_label),
+            {
+                "row": row,
+                "fault_kind": c.fault_kind,
+                "class": fault_class(c.fault_kind),
+                "severity_label": c.severity_label,
+                "true_level": true_level(c),
+                "targets": [],
+                "n": 0,
+                "detected": 0,
+                "correct_class": 0,
+                "ttd_s": [],
+                "ttd_km": [],
+                "detected_as_class": 0,
+                "ttd_class_s": [],
+                "ttd_class_km": [],
+            },
+        )
         if c.target not in g["targets"]:
             g["targets"].append(c.target)
         g["n"] += 1
@@ -496,8 +557,14 @@ def score_monitor_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
             g["correct_class"] += int(pred == o["true_class"])
             g["ttd_s"].append(d["t_s"] - o["onset_s"])
             g["ttd_km"].append(_odometer_km(o, d["t_s"]) - _odometer_km(o, o["onset_s"]))
-        dc = next((a for a in _counted(o["alarms"], levels, t0=o["onset_s"])
-                   if a["class"] == o["true_class"]), None)
+        dc = next(
+            (
+                a
+                for a in _counted(o["alarms"], levels, t0=o["onset_s"])
+                if a["class"] == o["true_class"]
+            ),
+            None,
+        )
         if dc is not None:
             g["detected_as_class"] += 1
             g["ttd_class_s"].append(dc["t_s"] - o["onset_s"])
@@ -510,40 +577,56 @@ def score_monitor_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
     for g in groups.values():
         lo, hi = wilson_interval(g["detected"], g["n"], opt.confidence)
         clo, chi = wilson_interval(g["detected_as_class"], g["n"], opt.confidence)
-        det.append({k: v for k, v in g.items() if k not in ("ttd_km", "ttd_class_km")} | {
-            # any counted alarm after onset (false alarms of other classes count too)
-            "rate": g["detected"] / g["n"], "ci": [lo, hi],
-            "isolation_rate": g["correct_class"] / g["detected"] if g["detected"] else None,
-            "ttd_median_s": _pct(g["ttd_s"], 50), "ttd_p95_s": _pct(g["ttd_s"], 95),
-            "ttd_median_km": _pct(g["ttd_km"], 50), "ttd_p95_km": _pct(g["ttd_km"], 95),
-            # an alarm of the fault's own class after onset: the detection that matters when
-            # other alarms fire falsely
-            "class_rate": g["detected_as_class"] / g["n"], "class_ci": [clo, chi],
-            "ttd_class_median_s": _pct(g["ttd_class_s"], 50),
-            "ttd_class_p95_s": _pct(g["ttd_class_s"], 95),
-            "ttd_class_median_km": _pct(g["ttd_class_km"], 50),
-            "ttd_class_p95_km": _pct(g["ttd_class_km"], 95)})
+        det.append(
+            {k: v for k, v in g.items() if k not in ("ttd_km", "ttd_class_km")}
+            | {
+                # any counted alarm after onset (false alarms of other classes count too)
+                "rate": g["detected"] / g["n"],
+                "ci": [lo, hi],
+                "isolation_rate": g["correct_class"] / g["detected"] if g["detected"] else None,
+                "ttd_median_s": _pct(g["ttd_s"], 50),
+                "ttd_p95_s": _pct(g["ttd_s"], 95),
+                "ttd_median_km": _pct(g["ttd_km"], 50),
+                "ttd_p95_km": _pct(g["ttd_km"], 95),
+                # an alarm of the fault's own class after onset: the detection that matters when
+                # other alarms fire falsely
+                "class_rate": g["detected_as_class"] / g["n"],
+                "class_ci": [clo, chi],
+                "ttd_class_median_s": _pct(g["ttd_class_s"], 50),
+                "ttd_class_p95_s": _pct(g["ttd_class_s"], 95),
+                "ttd_class_median_km": _pct(g["ttd_class_km"], 50),
+                "ttd_class_p95_km": _pct(g["ttd_class_km"], 95),
+            }
+        )
     summary["detection"] = det
     cm = confusion_matrix(true_lbl, pred_lbl)
-    summary["confusion"] = {"classes": list(CLASSES), "matrix": cm.tolist(),
-                            "note": "rows: true class; columns: class of the first counted "
-                                    "alarm after onset (none: no alarm)"}
+    summary["confusion"] = {
+        "classes": list(CLASSES),
+        "matrix": cm.tolist(),
+        "note": "rows: true class; columns: class of the first counted "
+        "alarm after onset (none: no alarm)",
+    }
 
     # ROC per member fault kind: positives reach at least the warning limit by the end
-    summary["roc"] = {"window": opt.roc_window, "curves": _roc_curves(faulty, nominal, opt),
-                      "note": "score of a case: the largest sustained margin (running median "
-                              "of valid indicator windows over that failure mode's own warning "
-                              "threshold) over every failure mode of every member of the "
-                              "faulted member kind (e.g. wear and lost_motion of both mounts), "
-                              "after the onset for positives, before or after for negatives; "
-                              "positives: member faults at or beyond the warning limit; "
-                              "negatives: nominal runs, scored over the same failure modes; "
-                              "by_failure_mode: the same sweep on one failure mode alone"}
+    summary["roc"] = {
+        "window": opt.roc_window,
+        "curves": _roc_curves(faulty, nominal, opt),
+        "note": "score of a case: the largest sustained margin (running median "
+        "of valid indicator windows over that failure mode's own warning "
+        "threshold) over every failure mode of every member of the "
+        "faulted member kind (e.g. wear and lost_motion of both mounts), "
+        "after the onset for positives, before or after for negatives; "
+        "positives: member faults at or beyond the warning limit; "
+        "negatives: nominal runs, scored over the same failure modes; "
+        "by_failure_mode: the same sweep on one failure mode alone",
+    }
 
     summary["displacement_error"] = _displacement_errors([o for _, o in nominal + faulty])
     summary["angle_error"] = _angle_errors(nominal, faulty)
-    summary["alarm_kpis"] = {"nominal": _kpi_totals([o for _, o in nominal]),
-                             "all": _kpi_totals([o for _, o in nominal + faulty])}
+    summary["alarm_kpis"] = {
+        "nominal": _kpi_totals([o for _, o in nominal]),
+        "all": _kpi_totals([o for _, o in nominal + faulty]),
+    }
     summary["rul"] = _rul_scores(faulty, opt)
     summary["teach_in"] = _teach_in([o for _, o in nominal + faulty])
     return summary
@@ -562,11 +645,13 @@ def _displacement_errors(outs: list[dict]) -> dict:
     for m in members:
         rows = [o["displacement_error"][m] for o in outs if o["displacement_error"][m]["n"]]
         n = sum(r["n"] for r in rows)
-        res[m] = {"cases": len(rows), "windows": n,
-                  "median_of_case_median_rel": _pct([r["median_rel"] for r in rows], 50),
-                  "median_of_case_median_abs_rel": _pct([r["median_abs_rel"] for r in rows], 50),
-                  "max_of_case_p95_abs_rel": max((r["p95_abs_rel"] for r in rows),
-                                                 default=None)}
+        res[m] = {
+            "cases": len(rows),
+            "windows": n,
+            "median_of_case_median_rel": _pct([r["median_rel"] for r in rows], 50),
+            "median_of_case_median_abs_rel": _pct([r["median_abs_rel"] for r in rows], 50),
+            "max_of_case_p95_abs_rel": max((r["p95_abs_rel"] for r in rows), default=None),
+        }
     return res
 
 
@@ -574,17 +659,24 @@ def _angle_errors(nominal, faulty) -> dict:
     def agg(outs):
         rows = [o["angle_error"] for o in outs if o["angle_error"]["n"]]
         deg = 180.0 / math.pi
-        return {"cases": len(rows),
-                "median_rms_deg": _pct([r["rms_rad"] * deg for r in rows], 50),
-                "p95_rms_deg": _pct([r["rms_rad"] * deg for r in rows], 95),
-                "max_abs_deg": max((r["max_abs_rad"] * deg for r in rows), default=None),
-                "median_p95_abs_deg": _pct([r["p95_abs_rad"] * deg for r in rows], 50),
-                "median_coverage_2sigma": _pct([r["coverage_2sigma"] for r in rows], 50)}
+        return {
+            "cases": len(rows),
+            "median_rms_deg": _pct([r["rms_rad"] * deg for r in rows], 50),
+            "p95_rms_deg": _pct([r["rms_rad"] * deg for r in rows], 95),
+            "max_abs_deg": max((r["max_abs_rad"] * deg for r in rows), default=None),
+            "median_p95_abs_deg": _pct([r["p95_abs_rad"] * deg for r in rows], 50),
+            "median_coverage_2sigma": _pct([r["coverage_2sigma"] for r in rows], 50),
+        }
+
     angle = [o for c, o in faulty if c.target.startswith("angle.") or c.target.startswith("imu")]
-    other = [o for c, o in faulty if not (c.target.startswith("angle.")
-                                          or c.target.startswith("imu"))]
-    return {"nominal": agg([o for _, o in nominal]), "faults_not_on_angle_sensors": agg(other),
-            "faults_on_angle_or_imu_sensors": agg(angle)}
+    other = [
+        o for c, o in faulty if not (c.target.startswith("angle.") or c.target.startswith("imu"))
+    ]
+    return {
+        "nominal": agg([o for _, o in nominal]),
+        "faults_not_on_angle_sensors": agg(other),
+        "faults_on_angle_or_imu_sensors": agg(angle),
+    }
 
 
 def _kpi_totals(outs: list[dict]) -> dict:
@@ -592,14 +684,16 @@ def _kpi_totals(outs: list[dict]) -> dict:
         return {}
     ks = [o["kpis"] for o in outs]
     n_int = sum(k["n_intervals"] for k in ks)
-    return {"runs": len(ks),
-            "runs_with_chattering": sum(1 for k in ks if k["chattering"]),
-            "chattering_alarms": sum(len(k["chattering"]) for k in ks),
-            "flood_intervals": sum(k["n_flood_intervals"] for k in ks),
-            "flood_fraction": sum(k["n_flood_intervals"] for k in ks) / n_int,
-            "peak_per_10min": max(k["peak_per_10min"] for k in ks),
-            "mean_rate_per_hour": float(np.mean([k["rate_per_hour"] for k in ks])),
-            "stale_alarms": sum(len(k["stale"]) for k in ks)}
+    return {
+        "runs": len(ks),
+        "runs_with_chattering": sum(1 for k in ks if k["chattering"]),
+        "chattering_alarms": sum(len(k["chattering"]) for k in ks),
+        "flood_intervals": sum(k["n_flood_intervals"] for k in ks),
+        "flood_fraction": sum(k["n_flood_intervals"] for k in ks) / n_int,
+        "peak_per_10min": max(k["peak_per_10min"] for k in ks),
+        "mean_rate_per_hour": float(np.mean([k["rate_per_hour"] for k in ks])),
+        "stale_alarms": sum(len(k["stale"]) for k in ks),
+    }
 
 
 def _rul_predictions(out: dict, member: str) -> OrderedDict:
@@ -610,8 +704,11 @@ def _rul_predictions(out: dict, member: str) -> OrderedDict:
         for fm, d in snapshot_failure_modes(s["members"][member], member).items():
             lst = preds.setdefault(mode_suffix(fm, member), [])
             r = d.get("rul_h")
-            if s["t_s"] >= out["onset_s"] and r and \
-                    all(r.get(q) is not None for q in ("p5", "p50", "p95")):
+            if (
+                s["t_s"] >= out["onset_s"]
+                and r
+                and all(r.get(q) is not None for q in ("p5", "p50", "p95"))
+            ):
                 lst.append((s["t_s"], r))
     return OrderedDict((md, preds[md]) for md in sorted(preds, key=mode_order))
 
@@ -635,8 +732,11 @@ def _alpha_lambda_at(preds: list, eol_s: float, opt) -> dict[str, bool | None]:
 
 
 def _rul_tally(opt) -> dict:
-    return {"cases": 0, "with_prediction": 0,
-            "lambda": {str(lam): {"evaluated": 0, "passed": 0} for lam in opt.lambdas}}
+    return {
+        "cases": 0,
+        "with_prediction": 0,
+        "lambda": {str(lam): {"evaluated": 0, "passed": 0} for lam in opt.lambdas},
+    }
 
 
 def _rul_count(tally: dict, verdicts: dict[str, bool | None] | None) -> None:
@@ -664,10 +764,12 @@ def _rul_scores(faulty, opt) -> dict:
         if o["eol_s"] is None:
             continue
         preds = _rul_predictions(o, c.target)
-        k = per_kind.setdefault(c.fault_kind, _rul_tally(opt) | {"first_mode": {},
-                                                                 "by_failure_mode": {}})
-        verdicts = {md: _alpha_lambda_at(p, o["eol_s"], opt) if p else None
-                    for md, p in preds.items()}
+        k = per_kind.setdefault(
+            c.fault_kind, _rul_tally(opt) | {"first_mode": {}, "by_failure_mode": {}}
+        )
+        verdicts = {
+            md: _alpha_lambda_at(p, o["eol_s"], opt) if p else None for md, p in preds.items()
+        }
         for md, v in verdicts.items():
             _rul_count(k["by_failure_mode"].setdefault(md, _rul_tally(opt)), v)
         with_pred = [md for md, p in preds.items() if p]
@@ -677,13 +779,17 @@ def _rul_scores(faulty, opt) -> dict:
         first = min(with_pred, key=lambda md: preds[md][0][0])  # min keeps the first of a tie
         k["first_mode"][first] = k["first_mode"].get(first, 0) + 1
         _rul_count(k, verdicts[first])
-    return {"alpha": opt.alpha, "beta": opt.beta, "by_kind": per_kind,
-            "note": "true end of life: the fault's wear reaching the member's stop limit "
-                    "(WearLimits.stop); prediction: the monitor's RUL quantiles (p5/p50/p95) of "
-                    "a failure mode of the faulted member at the first snapshot at or after "
-                    "t_lambda, t_lambda counted from that mode's first prediction after onset; "
-                    "per kind: the failure mode that predicted first in each case "
-                    "(first_mode), and every failure mode on its own (by_failure_mode)"}
+    return {
+        "alpha": opt.alpha,
+        "beta": opt.beta,
+        "by_kind": per_kind,
+        "note": "true end of life: the fault's wear reaching the member's stop limit "
+        "(WearLimits.stop); prediction: the monitor's RUL quantiles (p5/p50/p95) of "
+        "a failure mode of the faulted member at the first snapshot at or after "
+        "t_lambda, t_lambda counted from that mode's first prediction after onset; "
+        "per kind: the failure mode that predicted first in each case "
+        "(first_mode), and every failure mode on its own (by_failure_mode)",
+    }
 
 
 def _teach_in(outs: list[dict]) -> dict:
@@ -704,32 +810,49 @@ def case_rows(spec: CampaignSpec, records: list[dict]) -> list[dict]:
         row = {"key": r["key"], "status": r["status"]}
         if c.kind == "paper":
             res = r.get("result") or {}
-            row |= {"load": c.load, "manoeuvre": c.manoeuvre, "speed_kmh": c.speed_kmh,
-                    "strategy": c.strategy,
-                    "accomplished": res.get("accomplished"),
-                    "mean_abs_slip_angle_deg": res.get("mean_abs_slip_angle_deg"),
-                    "peak_articulation_angle_deg": res.get("peak_articulation_angle_deg")}
+            row |= {
+                "load": c.load,
+                "manoeuvre": c.manoeuvre,
+                "speed_kmh": c.speed_kmh,
+                "strategy": c.strategy,
+                "accomplished": res.get("accomplished"),
+                "mean_abs_slip_angle_deg": res.get("mean_abs_slip_angle_deg"),
+                "peak_articulation_angle_deg": res.get("peak_articulation_angle_deg"),
+            }
             rows.append(row)
             continue
-        row |= {"load": c.load, "scenario": c.scenario, "speed_kmh": c.speed_kmh,
-                "seed": c.seed, "replicate": c.replicate, "fault_kind": c.fault_kind,
-                "target": c.target, "severity_label": c.severity_label, "fault": c.fault,
-                "true_level": true_level(c)}
+        row |= {
+            "load": c.load,
+            "scenario": c.scenario,
+            "speed_kmh": c.speed_kmh,
+            "seed": c.seed,
+            "replicate": c.replicate,
+            "fault_kind": c.fault_kind,
+            "target": c.target,
+            "severity_label": c.severity_label,
+            "fault": c.fault,
+            "true_level": true_level(c),
+        }
         o = r.get("result")
         if r["status"] == "ok" and o is not None:
             onset = o["onset_s"] if o["onset_s"] is not None else 0.0
             d = first_detection(o["alarms"], onset, levels)
-            row |= {"operating_h": o["operating_s"] / _S_PER_H, "distance_km": o["distance_km"],
-                    "detected": d is not None and not c.nominal,
-                    "first_alarm": d["alarm_id"] if d else "",
-                    "predicted_class": d["class"] if d else "none",
-                    "ttd_s": d["t_s"] - onset if d and not c.nominal else None,
-                    "alarms_total": len(_counted(o["alarms"], levels)),
-                    "alarms_before_onset": len(_counted(o["alarms"], levels, t1=onset))
-                    if not c.nominal else None,
-                    "chattering": len(o["kpis"]["chattering"]),
-                    "angle_rms_deg": o["angle_error"].get("rms_rad", math.nan) * 180 / math.pi
-                    if o["angle_error"]["n"] else None}
+            row |= {
+                "operating_h": o["operating_s"] / _S_PER_H,
+                "distance_km": o["distance_km"],
+                "detected": d is not None and not c.nominal,
+                "first_alarm": d["alarm_id"] if d else "",
+                "predicted_class": d["class"] if d else "none",
+                "ttd_s": d["t_s"] - onset if d and not c.nominal else None,
+                "alarms_total": len(_counted(o["alarms"], levels)),
+                "alarms_before_onset": len(_counted(o["alarms"], levels, t1=onset))
+                if not c.nominal
+                else None,
+                "chattering": len(o["kpis"]["chattering"]),
+                "angle_rms_deg": o["angle_error"].get("rms_rad", math.nan) * 180 / math.pi
+                if o["angle_error"]["n"]
+                else None,
+            }
         else:
             row["error"] = (r.get("error") or "")[:200]
         rows.append(row)
@@ -739,6 +862,7 @@ def case_rows(spec: CampaignSpec, records: list[dict]) -> list[dict]:
 # ------------------------------------------------------------------------------------------
 # Paper campaign
 # ------------------------------------------------------------------------------------------
+
 
 def score_paper_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
     """``summary.json`` of a Table 2 campaign: the paper's own metric, the mean absolute slip
@@ -756,13 +880,20 @@ def score_paper_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
             if sel:
                 masa[load][s] = {
                     "cases": len(sel),
-                    "mean_abs_slip_angle_deg": float(np.mean([r["mean_abs_slip_angle_deg"]
-                                                              for r in sel])),
-                    "accomplished": sum(bool(r["accomplished"]) for r in sel)}
+                    "mean_abs_slip_angle_deg": float(
+                        np.mean([r["mean_abs_slip_angle_deg"] for r in sel])
+                    ),
+                    "accomplished": sum(bool(r["accomplished"]) for r in sel),
+                }
     try:
         found = paper.findings(rows)
     except (StopIteration, KeyError):
         found = None
-    return {"campaign": spec.name, "kind": spec.kind, "n_cases": len(records),
-            "n_errors": len(records) - len(rows), "masa_per_strategy": masa,
-            "findings": json_ready(found, nonfinite="null") if found is not None else None}
+    return {
+        "campaign": spec.name,
+        "kind": spec.kind,
+        "n_cases": len(records),
+        "n_errors": len(records) - len(rows),
+        "masa_per_strategy": masa,
+        "findings": json_ready(found, nonfinite="null") if found is not None else None,
+    }

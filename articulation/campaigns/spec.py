@@ -130,14 +130,16 @@ def _err(where: str, message: str) -> ConfigError:
 # The spec document (pydantic models)
 # ------------------------------------------------------------------------------------------
 
+
 class _Table(BaseModel):
     """A table of the spec document. Frozen and hashable: the cases carry their drive and
     commissioning sections, and the case key hashes them."""
 
     # strict: "600" is not a number and 1 is not a bool (an int still passes as a float); TOML
     # has inf and nan, a spec never needs them
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False,
-                              use_enum_values=True)
+    model_config = ConfigDict(
+        extra="forbid", strict=True, frozen=True, allow_inf_nan=False, use_enum_values=True
+    )
 
 
 class _RuleError(ValueError):
@@ -199,25 +201,37 @@ class DriveSpec(_Table):
     """
 
     scenario: _Scenario = Field(
-        "city", title="scenario",
-        description="a random city route or a paper manoeuvre repeated with straight running")
+        "city",
+        title="scenario",
+        description="a random city route or a paper manoeuvre repeated with straight running",
+    )
     speed_band_kmh: tuple[_Kmh, _Kmh] = Field(
-        (20.0, 60.0), strict=False, description="cruising speed band of a city route, km/h")
+        (20.0, 60.0), strict=False, description="cruising speed band of a city route, km/h"
+    )
     strategy: _Strategy = Field(
-        "alg", title="strategy",
-        description="damping strategy of section 2.4 ('alg') or a fixed level")
+        "alg",
+        title="strategy",
+        description="damping strategy of section 2.4 ('alg') or a fixed level",
+    )
     road_class: _RoadClass | None = Field(
-        "C", title="road class",
-        description="ISO 8608 road class of the base excitation; None: smooth road")
-    trip_s: float = Field(600.0, ge=60, multiple_of=1,
-                          description="length of one trip, whole seconds")
+        "C",
+        title="road class",
+        description="ISO 8608 road class of the base excitation; None: smooth road",
+    )
+    trip_s: float = Field(
+        600.0, ge=60, multiple_of=1, description="length of one trip, whole seconds"
+    )
     # whole seconds, so that every channel grid stays whole when the trips are placed one
     # after another
     gap_s: float = Field(
-        3600.0, ge=0, multiple_of=1,
-        description="parked time between trips on the vehicle clock, whole seconds")
-    batch_s: float = Field(10.0, gt=0, le=600,
-                           description="length of the ingest batches fed to the monitor, s")
+        3600.0,
+        ge=0,
+        multiple_of=1,
+        description="parked time between trips on the vehicle clock, whole seconds",
+    )
+    batch_s: float = Field(
+        10.0, gt=0, le=600, description="length of the ingest batches fed to the monitor, s"
+    )
 
     @model_validator(mode="after")
     def _band_and_batches(self) -> Self:
@@ -225,8 +239,9 @@ class DriveSpec(_Table):
         if lo > hi:
             raise _RuleError(("speed_band_kmh",), f"need low <= high, was {self.speed_band_kmh}")
         if not (self.trip_s / self.batch_s).is_integer():
-            raise _RuleError(("batch_s",), f"must divide trip_s = {self.trip_s} s, was "
-                                           f"{self.batch_s}")
+            raise _RuleError(
+                ("batch_s",), f"must divide trip_s = {self.trip_s} s, was {self.batch_s}"
+            )
         return self
 
 
@@ -244,27 +259,41 @@ class ScoringOptions(_Table):
     conventions)."""
 
     confidence: float = Field(
-        0.95, gt=0.5, lt=1,
-        description="two-sided confidence level of the Wilson and Poisson intervals")
+        0.95,
+        gt=0.5,
+        lt=1,
+        description="two-sided confidence level of the Wilson and Poisson intervals",
+    )
     detect_levels: _Array[_Limit] = Field(
-        _LIMITS, min_length=1, title="wear-alarm level",
-        description="wear-alarm levels that count as a detection; other alarms always count")
-    alpha: float = Field(0.2, gt=0, lt=1,
-                         description="alpha-lambda accuracy cone, relative, ProgPy semantics")
-    beta: float = Field(0.5, gt=0, le=1,
-                        description="alpha-lambda required probability mass")
+        _LIMITS,
+        min_length=1,
+        title="wear-alarm level",
+        description="wear-alarm levels that count as a detection; other alarms always count",
+    )
+    alpha: float = Field(
+        0.2, gt=0, lt=1, description="alpha-lambda accuracy cone, relative, ProgPy semantics"
+    )
+    beta: float = Field(0.5, gt=0, le=1, description="alpha-lambda required probability mass")
     lambdas: _Array[Annotated[float, Field(ge=0, lt=1)]] = Field(
-        (0.25, 0.5, 0.75), min_length=1,
+        (0.25, 0.5, 0.75),
+        min_length=1,
         description="fractions of the time from the first prediction to the true end of life at "
-                    "which alpha-lambda is evaluated")
+        "which alpha-lambda is evaluated",
+    )
     roc_window: int = Field(
-        5, ge=1, description="consecutive valid indicator windows whose median forms the "
-                             "sustained margin of the ROC")
-    roc_thresholds: Annotated[_Array[Annotated[float, Field(gt=0)]],
-                              AfterValidator(_increasing)] = Field(
-        tuple(round(0.25 * k, 2) for k in range(1, 25)), min_length=2,
+        5,
+        ge=1,
+        description="consecutive valid indicator windows whose median forms the "
+        "sustained margin of the ROC",
+    )
+    roc_thresholds: Annotated[
+        _Array[Annotated[float, Field(gt=0)]], AfterValidator(_increasing)
+    ] = Field(
+        tuple(round(0.25 * k, 2) for k in range(1, 25)),
+        min_length=2,
         description="decision thresholds of the ROC sweep, multiples of the monitor's warning "
-                    "threshold")
+        "threshold",
+    )
 
 
 class FaultAxis(_Table):
@@ -272,19 +301,25 @@ class FaultAxis(_Table):
     product of the four is taken)."""
 
     # the enum's value string is kept (use_enum_values); not strict, so that text names it
-    kind: FaultKind = Field(strict=False, title="fault kind",
-                            description="a FaultKind of articulation.simulator.faults")
+    kind: FaultKind = Field(
+        strict=False, title="fault kind", description="a FaultKind of articulation.simulator.faults"
+    )
     targets: _Axis[str] = Field(description="component or channel ids")
     severities: _Axis[_NumberOrText | None] = Field(
-        (None,), description="SI numbers, quantities with a unit ('2deg') or, for the member "
-                             "faults, wear-limit expressions ('0.5*warning'); default: the "
-                             "kind's own")
+        (None,),
+        description="SI numbers, quantities with a unit ('2deg') or, for the member "
+        "faults, wear-limit expressions ('0.5*warning'); default: the "
+        "kind's own",
+    )
     onsets_s: _Axis[Annotated[float, Field(ge=0)]] = Field(
-        (0.0,), description="onset, s of case time after the commissioning drive")
+        (0.0,), description="onset, s of case time after the commissioning drive"
+    )
     wear_rates: _Axis[_NumberOrText] = Field(
-        (0.0,), description="severity growth per s (SI), per time with a unit ('1mm/h') or "
-                            "'LIMIT@FRACTION': that limit reached at that fraction of the time "
-                            "after onset")
+        (0.0,),
+        description="severity growth per s (SI), per time with a unit ('1mm/h') or "
+        "'LIMIT@FRACTION': that limit reached at that fraction of the time "
+        "after onset",
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -298,37 +333,45 @@ class FaultAxis(_Table):
 class ExplicitCase(_Table):
     """``[[cases]]``: one case added to the product of the axes."""
 
-    fault: str = Field("none", description="a fault in the text form of parse_fault "
-                                           "('bearing_play=0.8mm@30s'), or 'none'")
-    load: _Load | None = Field(None, title="load",
-                               description="load case; default: the first of campaign.loads")
+    fault: str = Field(
+        "none",
+        description="a fault in the text form of parse_fault ('bearing_play=0.8mm@30s'), or 'none'",
+    )
+    load: _Load | None = Field(
+        None, title="load", description="load case; default: the first of campaign.loads"
+    )
     # int or float as written: the case key hashes it
     speed_kmh: Annotated[int, Field(gt=0, le=120)] | _Kmh | None = Field(
-        None, description="manoeuvre speed, km/h; default: the first of campaign.speeds_kmh")
+        None, description="manoeuvre speed, km/h; default: the first of campaign.speeds_kmh"
+    )
     seed: _Seed | None = Field(None, description="vehicle seed; default: the first seed")
     replicate: int = Field(0, ge=0, description="index of the drive of this vehicle")
-    label: str | None = Field(None, description="severity label for grouping; default: the "
-                                                "fault text")
+    label: str | None = Field(
+        None, description="severity label for grouping; default: the fault text"
+    )
 
 
 class _CampaignTable(_Table):
     """``[campaign]``: name, kind and the axes every case shares."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_-]{1,64}$",
-                      description="1 to 64 letters, digits, '-' and '_'")
+    name: str = Field(
+        pattern=r"^[A-Za-z0-9_-]{1,64}$", description="1 to 64 letters, digits, '-' and '_'"
+    )
     kind: Literal["monitor", "paper"] = Field(
         title="campaign kind",
-        description="monitor: cases through the VehicleMonitor; paper: the Table 2 matrix")
+        description="monitor: cases through the VehicleMonitor; paper: the Table 2 matrix",
+    )
     description: str = ""
     seeds: Annotated[_Axis[_Seed], AfterValidator(_distinct)] | None = Field(
-        None, description="vehicle seeds; default: 0, or n_seeds from first_seed")
+        None, description="vehicle seeds; default: 0, or n_seeds from first_seed"
+    )
     n_seeds: int | None = Field(None, ge=1, description="number of consecutive vehicle seeds")
     first_seed: int | None = Field(None, ge=0, description="first of n_seeds; default 0")
     loads: _Axis[_Load] = Field(("empty",), title="load", description="Table 1 load cases")
     speeds_kmh: _Axis[_Kmh | Literal["route"]] = Field(
-        ("route",), description="manoeuvre speeds, km/h; 'route': a city route's own")
-    duration_s: float = Field(1200.0, gt=0,
-                              description="driving time per case, s, in whole trips")
+        ("route",), description="manoeuvre speeds, km/h; 'route': a city route's own"
+    )
+    duration_s: float = Field(1200.0, gt=0, description="driving time per case, s, in whole trips")
 
     @model_validator(mode="after")
     def _one_way_to_seed(self) -> Self:
@@ -361,8 +404,7 @@ class _ReportTable(_Table):
     """``[report]``; an absent key takes the runner's default."""
 
     example_traces: int | None = Field(None, ge=0, description="cases whose traces are plotted")
-    recordings: int | None = Field(None, ge=0,
-                                   description="cases re-run into .rrd recordings")
+    recordings: int | None = Field(None, ge=0, description="cases re-run into .rrd recordings")
 
 
 class _PaperTable(_Table):
@@ -371,11 +413,18 @@ class _PaperTable(_Table):
     loads: _Axis[_Load] = Field(LOADS, title="load")
     strategies: _Axis[_Strategy] = Field(_STRATEGIES, title="strategy")
     paper_literal_tyres: bool = Field(
-        False, description="the paper's tyre data as printed, see BusModel.for_load")
-    cases: Annotated[_Array[Annotated[tuple[str, float], Field(strict=False)]],
-                     AfterValidator(_in_table2)] | None = Field(
-        None, min_length=1,
-        description="[manoeuvre, speed km/h] pairs of Table 2; default: all of them")
+        False, description="the paper's tyre data as printed, see BusModel.for_load"
+    )
+    cases: (
+        Annotated[
+            _Array[Annotated[tuple[str, float], Field(strict=False)]], AfterValidator(_in_table2)
+        ]
+        | None
+    ) = Field(
+        None,
+        min_length=1,
+        description="[manoeuvre, speed km/h] pairs of Table 2; default: all of them",
+    )
 
 
 class SpecDocument(_Table):
@@ -391,7 +440,8 @@ class SpecDocument(_Table):
     monitor: dict[str, Any] = Field(
         default_factory=dict,
         description="dotted overrides of MonitorConfig fields ('baseline.n_samples'), in their "
-                    "units")
+        "units",
+    )
     scoring: ScoringOptions = ScoringOptions()
     report: _ReportTable = _ReportTable()
     paper: _PaperTable = _PaperTable()
@@ -403,23 +453,33 @@ class SpecDocument(_Table):
             return self
         speeds = c.speed_values()
         if drive.scenario == "city" and speeds != (None,):
-            raise _RuleError(("campaign", "speeds_kmh"), "a city route draws its speeds from "
-                             "drive.speed_band_kmh; leave speeds_kmh out")
+            raise _RuleError(
+                ("campaign", "speeds_kmh"),
+                "a city route draws its speeds from drive.speed_band_kmh; leave speeds_kmh out",
+            )
         if drive.scenario != "city" and None in speeds:
-            raise _RuleError(("campaign", "speeds_kmh"),
-                             f"scenario {drive.scenario!r} needs speeds in km/h")
+            raise _RuleError(
+                ("campaign", "speeds_kmh"), f"scenario {drive.scenario!r} needs speeds in km/h"
+            )
         if not (c.duration_s >= drive.trip_s and (c.duration_s / drive.trip_s).is_integer()):
-            raise _RuleError(("campaign", "duration_s"), f"must be a whole number of trips of "
-                             f"{drive.trip_s} s, was {c.duration_s}")
+            raise _RuleError(
+                ("campaign", "duration_s"),
+                f"must be a whole number of trips of {drive.trip_s} s, was {c.duration_s}",
+            )
         for i, axis in enumerate(self.faults):
             for j, onset in enumerate(axis.onsets_s):
                 if onset >= c.duration_s:
-                    raise _RuleError(("faults", i, "onsets_s", j), f"onset {onset} s must lie "
-                                     f"before the end of the case, campaign.duration_s = "
-                                     f"{c.duration_s} s")
+                    raise _RuleError(
+                        ("faults", i, "onsets_s", j),
+                        f"onset {onset} s must lie "
+                        f"before the end of the case, campaign.duration_s = "
+                        f"{c.duration_s} s",
+                    )
         if not (self.faults or self.cases or self.nominal.replicates):
-            raise _RuleError(("nominal", "replicates"), "the spec has no cases: no [[faults]], "
-                             "no [[cases]] and no nominal runs")
+            raise _RuleError(
+                ("nominal", "replicates"),
+                "the spec has no cases: no [[faults]], no [[cases]] and no nominal runs",
+            )
         return self
 
 
@@ -462,7 +522,7 @@ def _error_text(exc: ValidationError, root: type[BaseModel]) -> str:
     found: dict = {}
     for e in errors:
         loc, kind, raw = tuple(e["loc"]), e["type"], e["msg"]
-        if kind == "too_short" and any(x[:len(loc)] == loc and x != loc for x in locs):
+        if kind == "too_short" and any(x[: len(loc)] == loc and x != loc for x in locs):
             continue  # the array's bad items do not count: the items' own errors say it all
         cause = e.get("ctx", {}).get("error")
         desc, key = None, None
@@ -489,8 +549,10 @@ def _error_text(exc: ValidationError, root: type[BaseModel]) -> str:
             else:
                 text = f"{raw.removeprefix('Value error, ')}, was {e['input']!r}"
         # errors of one path are the members of a union (their tags are not in the path)
-        entry = found.setdefault(key or path, {"path": path, "texts": [], "raws": [],
-                                               "input": e.get("input"), "desc": desc})
+        entry = found.setdefault(
+            key or path,
+            {"path": path, "texts": [], "raws": [], "input": e.get("input"), "desc": desc},
+        )
         entry["texts"].append(text)
         entry["raws"].append(raw)
     parts = []
@@ -510,6 +572,7 @@ def _error_text(exc: ValidationError, root: type[BaseModel]) -> str:
 # ------------------------------------------------------------------------------------------
 # Cases
 # ------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True, slots=True)
 class CommissioningCase:
@@ -661,8 +724,15 @@ def case_key(case) -> str:
 
 def commissioning_of(case: MonitorCase) -> CommissioningCase:
     """The commissioning drive a monitor case starts from (same vehicle, drive and monitor)."""
-    return CommissioningCase(case.scenario, case.load, case.speed_kmh, case.seed, case.drive,
-                             case.commissioning, case.monitor)
+    return CommissioningCase(
+        case.scenario,
+        case.load,
+        case.speed_kmh,
+        case.seed,
+        case.drive,
+        case.commissioning,
+        case.monitor,
+    )
 
 
 # ------------------------------------------------------------------------------------------
@@ -672,7 +742,8 @@ def commissioning_of(case: MonitorCase) -> CommissioningCase:
 _MECHANICAL = {"bearing_play", "metalastik_wear", "mount_wear", "bumper_wear"}
 _LIMIT_EXPR = re.compile(
     r"^\s*(?:(?P<factor>[0-9.eE+-]+)\s*\*\s*)?(?P<limit>warning|action|stop)\s*$"
-    r"|^\s*mid\(\s*(?P<a>warning|action|stop)\s*,\s*(?P<b>warning|action|stop)\s*\)\s*$")
+    r"|^\s*mid\(\s*(?P<a>warning|action|stop)\s*,\s*(?P<b>warning|action|stop)\s*\)\s*$"
+)
 
 
 def _severity_at_wear(params: MemberParameters, quantity: float) -> float:
@@ -680,10 +751,10 @@ def _severity_at_wear(params: MemberParameters, quantity: float) -> float:
     if params.wear_limits is None:
         raise ParameterError(f"{params.member} has no wear limits")
     q = params.wear_limits.quantity
-    sev = quantity - params.clearance_new_m if q in ("radial_play_m", "lost_motion_m") \
-        else quantity
-    if sev < 0 or not math.isclose(float(wear_quantity(params, sev)), quantity, rel_tol=1e-9,
-                                   abs_tol=1e-12):
+    sev = quantity - params.clearance_new_m if q in ("radial_play_m", "lost_motion_m") else quantity
+    if sev < 0 or not math.isclose(
+        float(wear_quantity(params, sev)), quantity, rel_tol=1e-9, abs_tol=1e-12
+    ):
         raise ParameterError(f"{params.member}: no severity gives wear {quantity!r} ({q})")
     return float(sev)
 
@@ -715,8 +786,10 @@ def resolve_severity(kind: str, target: str, text: float | str) -> float:
     m = _LIMIT_EXPR.match(str(text))
     if m:
         if kind not in _MECHANICAL or target not in MEMBER_IDS:
-            raise ParameterError(f"severity {text!r}: wear-limit expressions apply to the "
-                                 f"member faults only, not {kind} on {target!r}")
+            raise ParameterError(
+                f"severity {text!r}: wear-limit expressions apply to the "
+                f"member faults only, not {kind} on {target!r}"
+            )
         params = default_member_parameters(target)
         lim = params.wear_limits
         if m.group("limit"):
@@ -728,8 +801,9 @@ def resolve_severity(kind: str, target: str, text: float | str) -> float:
     return cast(float, parse_fault(f"{kind}:{target}={text}").severity)
 
 
-def _wear_rate(kind: FaultKind, target: str, severity: float, onset_s: float, duration_s: float,
-               text) -> float:
+def _wear_rate(
+    kind: FaultKind, target: str, severity: float, onset_s: float, duration_s: float, text
+) -> float:
     """Wear rate, severity unit per s: a number (SI), text with a unit per time (``"1mm/h"``),
     or ``"LIMIT@FRACTION"``: reach that wear limit after FRACTION of the time after onset."""
     if isinstance(text, int | float) and not isinstance(text, bool):
@@ -741,8 +815,10 @@ def _wear_rate(kind: FaultKind, target: str, severity: float, onset_s: float, du
         frac = float(m.group(2))
         span = (duration_s - onset_s) * frac
         if not (0 < frac <= 1 and span > 0 and goal > severity):
-            raise ParameterError(f"wear rate {text!r}: need 0 < fraction <= 1, onset before the "
-                                 f"end and a limit above the starting severity")
+            raise ParameterError(
+                f"wear rate {text!r}: need 0 < fraction <= 1, onset before the "
+                f"end and a limit above the starting severity"
+            )
         return (goal - severity) / span
     base = format_fault(Fault(kind, target, 0.0, severity))
     return parse_fault(f"{base},rate={text}").wear_rate_per_s
@@ -751,6 +827,7 @@ def _wear_rate(kind: FaultKind, target: str, severity: float, onset_s: float, du
 # ------------------------------------------------------------------------------------------
 # The campaign spec
 # ------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True, slots=True)
 class CampaignSpec:
@@ -789,15 +866,28 @@ def spec_from_dict(doc: dict) -> CampaignSpec:
         raise ConfigError(f"campaign spec: {_error_text(exc, SpecDocument)}") from None
     c = d.campaign
     common: dict[str, Any] = {
-        "name": c.name, "kind": c.kind, "description": c.description, "scoring": d.scoring,
-        "report": d.report.model_dump(exclude_unset=True), "source": doc}
+        "name": c.name,
+        "kind": c.kind,
+        "description": c.description,
+        "scoring": d.scoring,
+        "report": d.report.model_dump(exclude_unset=True),
+        "source": doc,
+    }
     if c.kind == "paper":
         return CampaignSpec(**common, paper=d.paper)
-    spec = CampaignSpec(**common, seeds=c.seed_values(), loads=c.loads,
-                        speeds_kmh=c.speed_values(), duration_s=c.duration_s, drive=d.drive,
-                        commissioning=d.commissioning, nominal_replicates=d.nominal.replicates,
-                        faults=d.faults, explicit=d.cases,
-                        monitor=tuple(sorted(d.monitor.items())))
+    spec = CampaignSpec(
+        **common,
+        seeds=c.seed_values(),
+        loads=c.loads,
+        speeds_kmh=c.speed_values(),
+        duration_s=c.duration_s,
+        drive=d.drive,
+        commissioning=d.commissioning,
+        nominal_replicates=d.nominal.replicates,
+        faults=d.faults,
+        explicit=d.cases,
+        monitor=tuple(sorted(d.monitor.items())),
+    )
     monitor_config(spec.monitor)  # the overrides, against MonitorConfig
     expand_cases(spec)  # every fault, against the fault grammar and the wear limits
     return spec
@@ -824,15 +914,19 @@ def spec_path(path_or_name: str | Path) -> Path:
     shipped = Path(str(resources.files("articulation.campaigns") / _SPEC_DIR / f"{text}.toml"))
     if shipped.is_file():
         if p.is_file():
-            raise ConfigError(f"campaign spec {text!r} is ambiguous: both a shipped spec and a "
-                              f"file here; write ./{text} for the file")
+            raise ConfigError(
+                f"campaign spec {text!r} is ambiguous: both a shipped spec and a "
+                f"file here; write ./{text} for the file"
+            )
         return shipped
     if p.is_file():
         return p
     known = sorted(q.stem for q in shipped.parent.glob("*.toml"))
     here = " (a directory of that name is not a spec)" if p.is_dir() else ""
-    raise ConfigError(f"no campaign spec {text!r}: no such file and no shipped spec of that "
-                      f"name{here}; shipped: {known}")
+    raise ConfigError(
+        f"no campaign spec {text!r}: no such file and no shipped spec of that "
+        f"name{here}; shipped: {known}"
+    )
 
 
 def load_spec(path_or_name: str | Path) -> CampaignSpec:
@@ -864,6 +958,7 @@ def shipped_spec_path(name: str) -> Path:
 # Expansion
 # ------------------------------------------------------------------------------------------
 
+
 def expand_cases(spec: CampaignSpec) -> list:
     """Every case of a spec, in a deterministic order (fault blocks, then explicit cases, then
     the nominal runs); duplicates are dropped.
@@ -875,38 +970,79 @@ def expand_cases(spec: CampaignSpec) -> list:
     if spec.kind == "paper":
         return _paper_cases(spec)
     out: list = []
-    base: dict[str, Any] = {"drive": spec.drive, "commissioning": spec.commissioning,
-                            "monitor": spec.monitor, "duration_s": spec.duration_s}
+    base: dict[str, Any] = {
+        "drive": spec.drive,
+        "commissioning": spec.commissioning,
+        "monitor": spec.monitor,
+        "duration_s": spec.duration_s,
+    }
     for i, ax in enumerate(spec.faults):
         for scen_speed, load, target, sev, onset, rate, seed in itertools.product(
-                spec.speeds_kmh, spec.loads, ax.targets, ax.severities, ax.onsets_s,
-                ax.wear_rates, spec.seeds):
-            out.append(_fault_case(spec, base, i, ax.kind, target, sev, onset, rate, load,
-                                   scen_speed, seed, 0))
+            spec.speeds_kmh,
+            spec.loads,
+            ax.targets,
+            ax.severities,
+            ax.onsets_s,
+            ax.wear_rates,
+            spec.seeds,
+        ):
+            out.append(
+                _fault_case(
+                    spec, base, i, ax.kind, target, sev, onset, rate, load, scen_speed, seed, 0
+                )
+            )
     for i, ex in enumerate(spec.explicit):
         seed = spec.seeds[0] if ex.seed is None else ex.seed
         speed = spec.speeds_kmh[0] if ex.speed_kmh is None else ex.speed_kmh
         load = spec.loads[0] if ex.load is None else ex.load
         if ex.fault == "none":
-            out.append(MonitorCase(spec.drive.scenario, load, speed, "none", "", "none", "",
-                                   seed, ex.replicate, **base))
+            out.append(
+                MonitorCase(
+                    spec.drive.scenario,
+                    load,
+                    speed,
+                    "none",
+                    "",
+                    "none",
+                    "",
+                    seed,
+                    ex.replicate,
+                    **base,
+                )
+            )
             continue
         try:
             f = parse_fault(ex.fault)
         except ParameterError as exc:
             raise _err(f"cases[{i}].fault", str(exc)) from None
         if not f.onset_s < spec.duration_s:  # parse_fault refuses a negative onset
-            raise _err(f"cases[{i}].fault", f"onset {f.onset_s} s must lie before the end of "
-                                            f"the case, campaign.duration_s = "
-                                            f"{spec.duration_s} s")
+            raise _err(
+                f"cases[{i}].fault",
+                f"onset {f.onset_s} s must lie before the end of "
+                f"the case, campaign.duration_s = "
+                f"{spec.duration_s} s",
+            )
         label = ex.fault if ex.label is None else ex.label
-        out.append(MonitorCase(spec.drive.scenario, load, speed, f.kind.value,
-                               cast(str, f.target), label, format_fault(f), seed, ex.replicate,
-                               **base))
-    for speed, load, seed, rep in itertools.product(spec.speeds_kmh, spec.loads, spec.seeds,
-                                                    range(spec.nominal_replicates)):
-        out.append(MonitorCase(spec.drive.scenario, load, speed, "none", "", "none", "", seed,
-                               rep, **base))
+        out.append(
+            MonitorCase(
+                spec.drive.scenario,
+                load,
+                speed,
+                f.kind.value,
+                cast(str, f.target),
+                label,
+                format_fault(f),
+                seed,
+                ex.replicate,
+                **base,
+            )
+        )
+    for speed, load, seed, rep in itertools.product(
+        spec.speeds_kmh, spec.loads, spec.seeds, range(spec.nominal_replicates)
+    ):
+        out.append(
+            MonitorCase(spec.drive.scenario, load, speed, "none", "", "none", "", seed, rep, **base)
+        )
     seen, unique = set(), []
     for c in out:
         k = case_key(c)
@@ -933,8 +1069,18 @@ def _fault_case(spec, base, i, kind, target, sev, onset, rate, load, speed, seed
     label = "default" if sev is None else str(sev)
     if w:
         label += f" +{rate}"
-    return MonitorCase(spec.drive.scenario, load, speed, f.kind.value, cast(str, f.target),
-                       label, format_fault(f), int(seed), rep, **base)
+    return MonitorCase(
+        spec.drive.scenario,
+        load,
+        speed,
+        f.kind.value,
+        cast(str, f.target),
+        label,
+        format_fault(f),
+        int(seed),
+        rep,
+        **base,
+    )
 
 
 def _paper_cases(spec: CampaignSpec) -> list[PaperCase]:
@@ -942,13 +1088,18 @@ def _paper_cases(spec: CampaignSpec) -> list[PaperCase]:
 
     p = spec.paper
     matrix = [(m, float(v)) for (m, v) in (TABLE2 if p.cases is None else p.cases)]
-    return [PaperCase(load, m, v, s, p.paper_literal_tyres) for load in p.loads
-            for (m, v) in matrix for s in p.strategies]
+    return [
+        PaperCase(load, m, v, s, p.paper_literal_tyres)
+        for load in p.loads
+        for (m, v) in matrix
+        for s in p.strategies
+    ]
 
 
 # ------------------------------------------------------------------------------------------
 # Monitor configuration overrides
 # ------------------------------------------------------------------------------------------
+
 
 def monitor_config(overrides: Iterable[tuple[str, Any]] = ()) -> MonitorConfig:
     """A :class:`~articulation.signal.monitor.MonitorConfig` with dotted-key overrides.
@@ -1007,6 +1158,7 @@ def _replace_tree(obj, tree: dict):
 # ------------------------------------------------------------------------------------------
 # Writing a spec back (stdlib tomllib only reads)
 # ------------------------------------------------------------------------------------------
+
 
 def _check_finite(doc) -> None:
     """TOML has inf and nan, but a spec never needs them: a non-finite value is a mistake."""

@@ -38,9 +38,14 @@ __all__ = ["default_members", "live_blueprint", "save_blueprint"]
 
 
 #: Short plot titles (a grid cell's title bar has room for about 15 characters).
-_SHORT = {"metalastik_left": "metalastik L", "metalastik_right": "metalastik R",
-          "bumper_left": "bumper L", "bumper_right": "bumper R", "mount_left": "mount L",
-          "mount_right": "mount R"}
+_SHORT = {
+    "metalastik_left": "metalastik L",
+    "metalastik_right": "metalastik R",
+    "bumper_left": "bumper L",
+    "bumper_right": "bumper R",
+    "mount_left": "mount L",
+    "mount_right": "mount R",
+}
 
 
 def default_members() -> tuple[str, ...]:
@@ -53,14 +58,19 @@ def _rolling(window_s: float) -> rrb.VisibleTimeRange:
     return rrb.VisibleTimeRange(
         ent.TIMELINE,
         start=rrb.TimeRangeBoundary.cursor_relative(seconds=-window_s),
-        end=rrb.TimeRangeBoundary.cursor_relative())
+        end=rrb.TimeRangeBoundary.cursor_relative(),
+    )
 
 
-def live_blueprint(vehicle_id: str, *, members: Sequence[str] | None = None,
-                   window_s: float = 60.0, geometry: TopViewGeometry | None = None,
-                   collapse_panels: bool = True,
-                   alarm_levels: Sequence[str] = ("CRITICAL", "ERROR", "WARN", "INFO")
-                   ) -> rrb.Blueprint:
+def live_blueprint(
+    vehicle_id: str,
+    *,
+    members: Sequence[str] | None = None,
+    window_s: float = 60.0,
+    geometry: TopViewGeometry | None = None,
+    collapse_panels: bool = True,
+    alarm_levels: Sequence[str] = ("CRITICAL", "ERROR", "WARN", "INFO"),
+) -> rrb.Blueprint:
     """The live dashboard of one vehicle.
 
     Parameters
@@ -95,60 +105,102 @@ def live_blueprint(vehicle_id: str, *, members: Sequence[str] | None = None,
     rolling = _rolling(float(window_s))
 
     angle = rrb.Tabs(
-        rrb.TimeSeriesView(origin=ent.angle_root(vid), name="Articulation angle [deg]",
-                           time_ranges=rolling, plot_legend=rrb.PlotLegend(corner="LeftTop")),
-        rrb.TimeSeriesView(origin=ent.angle_rate_path(vid), name="Articulation rate [deg/s]",
-                           time_ranges=rolling),
-        active_tab=0)
-    damper = rrb.TimeSeriesView(origin=ent.damper_root(vid),
-                                name="Damper pressure difference vs set point [bar]",
-                                time_ranges=rolling,
-                                plot_legend=rrb.PlotLegend(corner="LeftTop"))
+        rrb.TimeSeriesView(
+            origin=ent.angle_root(vid),
+            name="Articulation angle [deg]",
+            time_ranges=rolling,
+            plot_legend=rrb.PlotLegend(corner="LeftTop"),
+        ),
+        rrb.TimeSeriesView(
+            origin=ent.angle_rate_path(vid), name="Articulation rate [deg/s]", time_ranges=rolling
+        ),
+        active_tab=0,
+    )
+    damper = rrb.TimeSeriesView(
+        origin=ent.damper_root(vid),
+        name="Damper pressure difference vs set point [bar]",
+        time_ranges=rolling,
+        plot_legend=rrb.PlotLegend(corner="LeftTop"),
+    )
     states = rrb.TimeSeriesView(
-        origin=ent.health_states_path(vid), name="Health state 0 unknown..4 stop",
+        origin=ent.health_states_path(vid),
+        name="Health state 0 unknown..4 stop",
         axis_y=rrb.ScalarAxis(range=(-0.2, max(STATE_LEVELS.values()) + 0.2), zoom_lock=True),
-        plot_legend=rrb.PlotLegend(corner="LeftTop"))
+        plot_legend=rrb.PlotLegend(corner="LeftTop"),
+    )
     displacement = rrb.Grid(
-        *(rrb.TimeSeriesView(origin=ent.displacement_member_root(vid, m),
-                             name=f"{_SHORT.get(m, m)} [mm]",
-                             plot_legend=rrb.PlotLegend(visible=False))
-          for m in members),
+        *(
+            rrb.TimeSeriesView(
+                origin=ent.displacement_member_root(vid, m),
+                name=f"{_SHORT.get(m, m)} [mm]",
+                plot_legend=rrb.PlotLegend(visible=False),
+            )
+            for m in members
+        ),
         states,
-        grid_columns=4, name="Member displacement vs limits [mm]")
+        grid_columns=4,
+        name="Member displacement vs limits [mm]",
+    )
 
     top = ent.top_view_root(vid)
     no_labels = rr.LineStrips2D.from_fields(show_labels=False)
     reach = g.front_end_m + 0.6
     whole = rrb.Spatial2DView(
-        origin=top, name="Top view (health colours)",
-        contents=["+ $origin/**", f"- {ent.top_view_path(vid, 'legend')}",
-                  f"- {ent.top_view_path(vid, 'leaders')}"],
+        origin=top,
+        name="Top view (health colours)",
+        contents=[
+            "+ $origin/**",
+            f"- {ent.top_view_path(vid, 'legend')}",
+            f"- {ent.top_view_path(vid, 'leaders')}",
+        ],
         overrides={ent.top_view_path(vid, "dampers"): no_labels},
-        visual_bounds=rrb.VisualBounds2D(x_range=(-g.rear_end_m - 0.6, reach),
-                                         y_range=(-0.3 * reach, 0.3 * reach)))
+        visual_bounds=rrb.VisualBounds2D(
+            x_range=(-g.rear_end_m - 0.6, reach), y_range=(-0.3 * reach, 0.3 * reach)
+        ),
+    )
     close_up = rrb.Spatial2DView(
-        origin=top, name="Joint close-up",
-        overrides={ent.top_view_path(vid, "front_unit"): no_labels,
-                   ent.top_view_path(vid, "rear_unit"): no_labels},
-        visual_bounds=rrb.VisualBounds2D(x_range=(-1.4, 2.6), y_range=(-1.6, 1.6)))
+        origin=top,
+        name="Joint close-up",
+        overrides={
+            ent.top_view_path(vid, "front_unit"): no_labels,
+            ent.top_view_path(vid, "rear_unit"): no_labels,
+        },
+        visual_bounds=rrb.VisualBounds2D(x_range=(-1.4, 2.6), y_range=(-1.6, 1.6)),
+    )
     health = rrb.TextDocumentView(origin=ent.health_summary_path(vid), name="Health")
     alarms = rrb.TextLogView(
-        origin=ent.alarms_path(vid), name="Alarm log",
-        columns=rrb.archetypes.TextLogColumns(text_log_columns=[
-            rrb.components.TextLogColumn("LogLevel"), rrb.components.TextLogColumn("Body")]),
-        rows=rrb.archetypes.TextLogRows(filter_by_log_level=list(alarm_levels)))
+        origin=ent.alarms_path(vid),
+        name="Alarm log",
+        columns=rrb.archetypes.TextLogColumns(
+            text_log_columns=[
+                rrb.components.TextLogColumn("LogLevel"),
+                rrb.components.TextLogColumn("Body"),
+            ]
+        ),
+        rows=rrb.archetypes.TextLogRows(filter_by_log_level=list(alarm_levels)),
+    )
 
     layout = rrb.Vertical(
         rrb.Horizontal(
             rrb.Vertical(angle, damper, row_shares=[3, 2]),
-            rrb.Vertical(rrb.Horizontal(whole, close_up, column_shares=[3, 2]), health, alarms,
-                         row_shares=[5, 5, 3]),
-            column_shares=[1, 1]),
+            rrb.Vertical(
+                rrb.Horizontal(whole, close_up, column_shares=[3, 2]),
+                health,
+                alarms,
+                row_shares=[5, 5, 3],
+            ),
+            column_shares=[1, 1],
+        ),
         displacement,
-        row_shares=[3, 2])
+        row_shares=[3, 2],
+    )
     state: Literal["collapsed", "expanded"] = "collapsed" if collapse_panels else "expanded"
-    return rrb.Blueprint(layout, rrb.BlueprintPanel(state=state),
-                         rrb.SelectionPanel(state=state), rrb.TimePanel(state=state))
+    return rrb.Blueprint(
+        layout,
+        rrb.BlueprintPanel(state=state),
+        rrb.SelectionPanel(state=state),
+        rrb.TimePanel(state=state),
+    )
 
 
 def save_blueprint(path: str | Path, vehicle_id: str = "bus-1", **kwargs) -> Path:

@@ -220,8 +220,12 @@ def series_path(vehicle_id: str, series_name: str) -> str | None:
         if parts[1] == "rate":
             return angle_rate_path(vehicle_id)
         return None
-    if (parts[0] == "pressure" and len(parts) == 3 and parts[1] in DAMPER_SIDES
-            and parts[2] in DAMPER_QUANTITIES):
+    if (
+        parts[0] == "pressure"
+        and len(parts) == 3
+        and parts[1] in DAMPER_SIDES
+        and parts[2] in DAMPER_QUANTITIES
+    ):
         return damper_path(vehicle_id, parts[1], parts[2])
     if parts[0] == "displacement" and len(parts) == 2 and parts[1]:
         return displacement_path(vehicle_id, parts[1], "estimate")

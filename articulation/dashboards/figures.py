@@ -12,8 +12,13 @@ import numpy as np  # noqa: E402
 
 STRATEGY_ORDER = ("alg", "D0", "D1", "D2", "Dmax")
 STRATEGY_LABELS = {"alg": "Alg", "D0": "D0", "D1": "D1", "D2": "D2", "Dmax": "Dmax"}
-STRATEGY_COLOURS = {"alg": "#1b9e77", "D0": "#d95f02", "D1": "#7570b3", "D2": "#e7298a",
-                    "Dmax": "#66a61e"}
+STRATEGY_COLOURS = {
+    "alg": "#1b9e77",
+    "D0": "#d95f02",
+    "D1": "#7570b3",
+    "D2": "#e7298a",
+    "Dmax": "#66a61e",
+}
 
 
 def fig7_bars(rows: list[dict], path_stem: str | Path) -> list[Path]:
@@ -34,8 +39,16 @@ def fig7_bars(rows: list[dict], path_stem: str | Path) -> list[Path]:
         for j, s in enumerate(STRATEGY_ORDER):
             xs, hs, hatches = [], [], []
             for i, c in enumerate(cases):
-                row = next((r for r in rows if r["load"] == load and r["strategy"] == s
-                            and (r["manoeuvre"], r["speed_kmh"]) == c), None)
+                row = next(
+                    (
+                        r
+                        for r in rows
+                        if r["load"] == load
+                        and r["strategy"] == s
+                        and (r["manoeuvre"], r["speed_kmh"]) == c
+                    ),
+                    None,
+                )
                 if row is None:
                     continue
                 xs.append(i + (j - 2) * width)

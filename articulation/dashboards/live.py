@@ -84,11 +84,21 @@ _DISPLACEMENT_STYLE = {
     "estimate": ("window estimate", (80, 210, 255), 1.2),
     "indicator": ("wear indicator", (40, 70, 200), 2.5),
 }
-_LIMIT_STYLE = {level: (f"{level} limit", tv.STATE_COLOURS[level], 1.0)
-                for level in ent.LIMIT_LEVELS}
-_COMPONENT_PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40),
-                      (148, 103, 189), (140, 86, 75), (227, 119, 194), (188, 189, 34),
-                      (23, 190, 207), (200, 200, 200)]
+_LIMIT_STYLE = {
+    level: (f"{level} limit", tv.STATE_COLOURS[level], 1.0) for level in ent.LIMIT_LEVELS
+}
+_COMPONENT_PALETTE = [
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (188, 189, 34),
+    (23, 190, 207),
+    (200, 200, 200),
+]
 _FRONT_UNIT_COLOUR = (210, 210, 210)
 _REAR_UNIT_COLOUR = (160, 160, 160)
 
@@ -105,6 +115,7 @@ def state_components(layout: Layout | None = None) -> tuple[str, ...]:
 # ------------------------------------------------------------------------------------------
 # Pure part: update -> columns
 # ------------------------------------------------------------------------------------------
+
 
 def seconds_to_ns(t_s) -> np.ndarray:
     """Vehicle-clock seconds -> integer nanoseconds (rounded to the nearest ns).
@@ -143,8 +154,9 @@ def _health_time_s(update, health: Mapping | None) -> float:
     return t if math.isfinite(t) else float(update.t_end_s)
 
 
-def update_columns(update, health: Mapping | None = None, layout: Layout | None = None
-                   ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def update_columns(
+    update, health: Mapping | None = None, layout: Layout | None = None
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Scalar columns of one monitor update, keyed by entity path, in display units.
 
     Parameters
@@ -188,7 +200,9 @@ def update_columns(update, health: Mapping | None = None, layout: Layout | None 
         values = np.where(valid, np.asarray(ind["values"], dtype=float), np.nan)
         t, v = _finite_pair(ind["t_s"], values)
         out[ent.displacement_path(vid, member, "indicator")] = (
-            seconds_to_ns(t), v * ent.SERIES_SCALE["mm"])
+            seconds_to_ns(t),
+            v * ent.SERIES_SCALE["mm"],
+        )
     if "angle/fused" in series and "angle/fused_sigma" in series:
         t_f, g = (np.asarray(a, dtype=float).ravel() for a in series["angle/fused"])
         t_sig, sig = (np.asarray(a, dtype=float).ravel() for a in series["angle/fused_sigma"])
@@ -201,9 +215,17 @@ def update_columns(update, health: Mapping | None = None, layout: Layout | None 
         mm = ent.SERIES_SCALE["mm"]
         comps = health.get("components") or {}
         order = state_components(layout)
-        out[ent.health_states_path(vid)] = (t_ns, np.array([[
-            float(tv.state_level(comps[c].get("state"))) if c in comps else math.nan
-            for c in order]]))
+        out[ent.health_states_path(vid)] = (
+            t_ns,
+            np.array(
+                [
+                    [
+                        float(tv.state_level(comps[c].get("state"))) if c in comps else math.nan
+                        for c in order
+                    ]
+                ]
+            ),
+        )
         for comp_id, comp in comps.items():
             for ind in comp.get("indicators") or ():
                 if str(ind.get("name", "")) != f"{comp_id}.displacement_m":
@@ -259,8 +281,10 @@ def journal_rows(entries: Iterable) -> tuple[np.ndarray, list[str], list[str]]:
         t = _num(r.get("t_s"))
         if not math.isfinite(t):
             continue
-        text = (f"[{r.get('seq', '?')}] {r.get('alarm_id')}: {r.get('aspect')} "
-                f"{r.get('from_state')} -> {r.get('to_state')} ({r.get('cause')})")
+        text = (
+            f"[{r.get('seq', '?')}] {r.get('alarm_id')}: {r.get('aspect')} "
+            f"{r.get('from_state')} -> {r.get('to_state')} ({r.get('cause')})"
+        )
         if r.get("why"):
             text += f" - {r['why']}"
         if r.get("who") and r.get("who") != "system":
@@ -293,24 +317,36 @@ def health_markdown(health: Mapping, fused: Mapping | None = None) -> str:
     mm = ent.SERIES_SCALE["mm"]
     head = f"**{health.get('vehicle_id', '?')}** t = {_fmt(health.get('t_s'), 1, '.1f')} s"
     if fused and fused.get("angle_rad") is not None:
-        head += (f"; angle {_fmt(fused.get('angle_rad'), DEG_PER_RAD, '+.2f')} +- "
-                 f"{_fmt(fused.get('sigma_rad'), DEG_PER_RAD, '.3f')} deg; trusted "
-                 f"{', '.join(fused.get('trusted_sources') or []) or 'none'}; primary sensor "
-                 f"{fused.get('primary_status')}")
+        head += (
+            f"; angle {_fmt(fused.get('angle_rad'), DEG_PER_RAD, '+.2f')} +- "
+            f"{_fmt(fused.get('sigma_rad'), DEG_PER_RAD, '.3f')} deg; trusted "
+            f"{', '.join(fused.get('trusted_sources') or []) or 'none'}; primary sensor "
+            f"{fused.get('primary_status')}"
+        )
     lines = [head]
     if health.get("emergency"):
         lines.append("**EMERGENCY: joint malfunction reported to the damping control**")
-    lines += ["", "| component | state | event state | value mm | warning mm | action mm | "
-              "stop mm |", "|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "| component | state | event state | value mm | warning mm | action mm | stop mm |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for comp_id, comp in (health.get("components") or {}).items():
-        ind = next((i for i in comp.get("indicators") or ()
-                    if str(i.get("name", "")).endswith(".displacement_m")), None)
+        ind = next(
+            (
+                i
+                for i in comp.get("indicators") or ()
+                if str(i.get("name", "")).endswith(".displacement_m")
+            ),
+            None,
+        )
         lim = (ind or {}).get("limits") or {}
         value = (ind or {}).get("value")
         lines.append(
             f"| {comp_id} | {comp.get('state', 'unknown')} | {_fmt(comp.get('event_state'))} | "
             f"{_fmt(value, mm, '.4f')} | {_fmt(lim.get('warning'), mm, '.4f')} | "
-            f"{_fmt(lim.get('action'), mm, '.4f')} | {_fmt(lim.get('stop'), mm, '.4f')} |")
+            f"{_fmt(lim.get('action'), mm, '.4f')} | {_fmt(lim.get('stop'), mm, '.4f')} |"
+        )
     return "\n".join(lines)
 
 
@@ -319,8 +355,12 @@ def _state_of(health: Mapping | None, comp_id: str) -> str:
     return str((comps.get(comp_id) or {}).get("state") or "unknown")
 
 
-def top_view_frame(gamma_rad: float, health: Mapping | None, layout: Layout,
-                   geometry: tv.TopViewGeometry | None = None) -> dict[str, Any]:
+def top_view_frame(
+    gamma_rad: float,
+    health: Mapping | None,
+    layout: Layout,
+    geometry: tv.TopViewGeometry | None = None,
+) -> dict[str, Any]:
     """Geometry and colours of the temporal part of the top view at one articulation angle.
 
     Parameters
@@ -350,23 +390,31 @@ def top_view_frame(gamma_rad: float, health: Mapping | None, layout: Layout,
     colours = np.array([tv.state_colour(s) for s in states], dtype=np.uint8).reshape(-1, 3)
     legend = tv.legend_positions_m(pts)
     return {
-        "front_unit": {"strips": strips,
-                       "label": f"front unit, gamma = {g * DEG_PER_RAD:+.1f} deg"},
-        "dampers": {"segments": dampers,
-                    "colours": np.array([tv.state_colour(_state_of(health, f"valve_{s}"))
-                                         for s in ent.DAMPER_SIDES], dtype=np.uint8)},
-        "members": {"ids": ids, "points": tv.to_screen(pts), "colours": colours,
-                    "states": states},
-        "legend": {"points": tv.to_screen(legend), "colours": colours,
-                   "labels": [f"{m}: {s}" for m, s in zip(ids, states, strict=True)],
-                   "leaders": [tv.to_screen(np.stack([a, b])) for a, b in
-                               zip(pts, legend, strict=True)]},
+        "front_unit": {
+            "strips": strips,
+            "label": f"front unit, gamma = {g * DEG_PER_RAD:+.1f} deg",
+        },
+        "dampers": {
+            "segments": dampers,
+            "colours": np.array(
+                [tv.state_colour(_state_of(health, f"valve_{s}")) for s in ent.DAMPER_SIDES],
+                dtype=np.uint8,
+            ),
+        },
+        "members": {"ids": ids, "points": tv.to_screen(pts), "colours": colours, "states": states},
+        "legend": {
+            "points": tv.to_screen(legend),
+            "colours": colours,
+            "labels": [f"{m}: {s}" for m, s in zip(ids, states, strict=True)],
+            "leaders": [tv.to_screen(np.stack([a, b])) for a, b in zip(pts, legend, strict=True)],
+        },
     }
 
 
 # ------------------------------------------------------------------------------------------
 # Rerun part: explicit recording stream
 # ------------------------------------------------------------------------------------------
+
 
 def _rr():
     import rerun as rr  # local: importing the live module stays cheap for the service
@@ -375,8 +423,9 @@ def _rr():
 
 
 def _time(rr, t_ns: np.ndarray):
-    return rr.TimeColumn(ent.TIMELINE, duration=np.asarray(t_ns, dtype=np.int64)
-                         .astype("timedelta64[ns]"))
+    return rr.TimeColumn(
+        ent.TIMELINE, duration=np.asarray(t_ns, dtype=np.int64).astype("timedelta64[ns]")
+    )
 
 
 def _style(rec, path: str, name: str, colour, width: float) -> None:
@@ -384,9 +433,13 @@ def _style(rec, path: str, name: str, colour, width: float) -> None:
     rec.log(path, rr.SeriesLines(names=name, colors=[colour], widths=width), static=True)
 
 
-def log_static(rec, vehicle_id: str, layout: Layout | None = None,
-               geometry: tv.TopViewGeometry | None = None,
-               members: Sequence[str] | None = None) -> None:
+def log_static(
+    rec,
+    vehicle_id: str,
+    layout: Layout | None = None,
+    geometry: tv.TopViewGeometry | None = None,
+    members: Sequence[str] | None = None,
+) -> None:
     """Styling of every series and the fixed part of the top view, once per recording.
 
     Only style components (``SeriesLines``) and fixed geometry are static; no ``Scalars`` are
@@ -411,30 +464,55 @@ def log_static(rec, vehicle_id: str, layout: Layout | None = None,
     for (side, q), (name, colour, width) in _DAMPER_STYLE.items():
         _style(rec, ent.damper_path(vid, side, q), name, colour, width)
     ids, _ = tv.member_points_m(layout)
-    for m in (ids if members is None else members):
+    for m in ids if members is None else members:
         for q, (name, colour, width) in _DISPLACEMENT_STYLE.items():
             _style(rec, ent.displacement_path(vid, m, q), f"{m} {name}", colour, width)
-        rec.log(ent.displacement_path(vid, m, "limits"),
-                rr.SeriesLines(names=[st[0] for st in _LIMIT_STYLE.values()],
-                               colors=[st[1] for st in _LIMIT_STYLE.values()],
-                               widths=[st[2] for st in _LIMIT_STYLE.values()]), static=True)
+        rec.log(
+            ent.displacement_path(vid, m, "limits"),
+            rr.SeriesLines(
+                names=[st[0] for st in _LIMIT_STYLE.values()],
+                colors=[st[1] for st in _LIMIT_STYLE.values()],
+                widths=[st[2] for st in _LIMIT_STYLE.values()],
+            ),
+            static=True,
+        )
     comps = state_components(layout)
-    rec.log(ent.health_states_path(vid),
-            rr.SeriesLines(names=list(comps),
-                           colors=[_COMPONENT_PALETTE[i % len(_COMPONENT_PALETTE)]
-                                   for i in range(len(comps))],
-                           widths=[1.5] * len(comps)), static=True)
+    rec.log(
+        ent.health_states_path(vid),
+        rr.SeriesLines(
+            names=list(comps),
+            colors=[_COMPONENT_PALETTE[i % len(_COMPONENT_PALETTE)] for i in range(len(comps))],
+            widths=[1.5] * len(comps),
+        ),
+        static=True,
+    )
     rear = [tv.to_screen(s) for s in tv.rear_unit_strips_m(geometry)]
-    rec.log(ent.top_view_path(vid, "rear_unit"),
-            rr.LineStrips2D(rear, colors=[_REAR_UNIT_COLOUR] * len(rear), radii=0.04,
-                            labels=["rear unit"] + [""] * (len(rear) - 1)), static=True)
-    rec.log(ent.top_view_path(vid, "joint"),
-            rr.LineStrips2D([tv.to_screen(tv.turntable_ring_m(geometry))],
-                            colors=[(110, 110, 110)], radii=0.02), static=True)
+    rec.log(
+        ent.top_view_path(vid, "rear_unit"),
+        rr.LineStrips2D(
+            rear,
+            colors=[_REAR_UNIT_COLOUR] * len(rear),
+            radii=0.04,
+            labels=["rear unit"] + [""] * (len(rear) - 1),
+        ),
+        static=True,
+    )
+    rec.log(
+        ent.top_view_path(vid, "joint"),
+        rr.LineStrips2D(
+            [tv.to_screen(tv.turntable_ring_m(geometry))], colors=[(110, 110, 110)], radii=0.02
+        ),
+        static=True,
+    )
 
 
-def log_update(rec, update, health: Mapping | None = None, layout: Layout | None = None,
-               geometry: tv.TopViewGeometry | None = None) -> int:
+def log_update(
+    rec,
+    update,
+    health: Mapping | None = None,
+    layout: Layout | None = None,
+    geometry: tv.TopViewGeometry | None = None,
+) -> int:
     """Log one monitor update with ``send_columns`` (one call per entity path).
 
     Parameters
@@ -462,61 +540,93 @@ def log_update(rec, update, health: Mapping | None = None, layout: Layout | None
             continue
         if values.ndim == 2:  # k values per row
             scalars = rr.Scalars.columns(scalars=values.ravel()).partition(
-                [values.shape[1]] * values.shape[0])
+                [values.shape[1]] * values.shape[0]
+            )
         else:
             scalars = rr.Scalars.columns(scalars=values)
         rec.send_columns(path, indexes=[_time(rr, t_ns)], columns=scalars)
         n += int(values.size)
     t_ns, texts, levels = journal_rows(update.journal or ())
     if texts:
-        rec.send_columns(ent.alarms_path(vid), indexes=[_time(rr, t_ns)],
-                         columns=rr.TextLog.columns(text=texts, level=levels))
+        rec.send_columns(
+            ent.alarms_path(vid),
+            indexes=[_time(rr, t_ns)],
+            columns=rr.TextLog.columns(text=texts, level=levels),
+        )
     if health is None:
         return n
     fused = update.fused or {}
     t_h = seconds_to_ns([_health_time_s(update, health)])
-    rec.send_columns(ent.health_summary_path(vid), indexes=[_time(rr, t_h)],
-                     columns=rr.TextDocument.columns(text=[health_markdown(health, fused)],
-                                                     media_type=["text/markdown"]))
+    rec.send_columns(
+        ent.health_summary_path(vid),
+        indexes=[_time(rr, t_h)],
+        columns=rr.TextDocument.columns(
+            text=[health_markdown(health, fused)], media_type=["text/markdown"]
+        ),
+    )
     gamma = _num(fused.get("angle_rad"))
     t_g = _num(fused.get("t_s"))
     t_top = seconds_to_ns([t_g if math.isfinite(t_g) else _health_time_s(update, health)])
     frame = top_view_frame(gamma, health, layout, geometry)
     fu = frame["front_unit"]
     k = len(fu["strips"])
-    rec.send_columns(ent.top_view_path(vid, "front_unit"), indexes=[_time(rr, t_top)],
-                     columns=rr.LineStrips2D.columns(
-                         strips=fu["strips"], colors=[_FRONT_UNIT_COLOUR] * k,
-                         labels=[fu["label"]] + [""] * (k - 1), radii=[0.04] * k
-                     ).partition([k]))
+    rec.send_columns(
+        ent.top_view_path(vid, "front_unit"),
+        indexes=[_time(rr, t_top)],
+        columns=rr.LineStrips2D.columns(
+            strips=fu["strips"],
+            colors=[_FRONT_UNIT_COLOUR] * k,
+            labels=[fu["label"]] + [""] * (k - 1),
+            radii=[0.04] * k,
+        ).partition([k]),
+    )
     d = frame["dampers"]
-    rec.send_columns(ent.top_view_path(vid, "dampers"), indexes=[_time(rr, t_top)],
-                     columns=rr.LineStrips2D.columns(strips=list(d["segments"]),
-                                                     colors=d["colours"], radii=[0.06] * 2,
-                                                     labels=["damper L", "damper R"]
-                                                     ).partition([2]))
+    rec.send_columns(
+        ent.top_view_path(vid, "dampers"),
+        indexes=[_time(rr, t_top)],
+        columns=rr.LineStrips2D.columns(
+            strips=list(d["segments"]),
+            colors=d["colours"],
+            radii=[0.06] * 2,
+            labels=["damper L", "damper R"],
+        ).partition([2]),
+    )
     m = frame["members"]
     n_m = len(m["ids"])
     if n_m:
         t_idx = [_time(rr, t_top)]
-        rec.send_columns(ent.top_view_path(vid, "members"), indexes=t_idx,
-                         columns=rr.Points2D.columns(positions=m["points"], colors=m["colours"],
-                                                     radii=[0.11] * n_m).partition([n_m]))
+        rec.send_columns(
+            ent.top_view_path(vid, "members"),
+            indexes=t_idx,
+            columns=rr.Points2D.columns(
+                positions=m["points"], colors=m["colours"], radii=[0.11] * n_m
+            ).partition([n_m]),
+        )
         lg = frame["legend"]
-        rec.send_columns(ent.top_view_path(vid, "legend"), indexes=t_idx,
-                         columns=rr.Points2D.columns(positions=lg["points"], colors=lg["colours"],
-                                                     radii=[0.07] * n_m, labels=lg["labels"]
-                                                     ).partition([n_m]))
-        rec.send_columns(ent.top_view_path(vid, "leaders"), indexes=t_idx,
-                         columns=rr.LineStrips2D.columns(strips=lg["leaders"],
-                                                         colors=lg["colours"],
-                                                         radii=[0.012] * n_m).partition([n_m]))
+        rec.send_columns(
+            ent.top_view_path(vid, "legend"),
+            indexes=t_idx,
+            columns=rr.Points2D.columns(
+                positions=lg["points"],
+                colors=lg["colours"],
+                radii=[0.07] * n_m,
+                labels=lg["labels"],
+            ).partition([n_m]),
+        )
+        rec.send_columns(
+            ent.top_view_path(vid, "leaders"),
+            indexes=t_idx,
+            columns=rr.LineStrips2D.columns(
+                strips=lg["leaders"], colors=lg["colours"], radii=[0.012] * n_m
+            ).partition([n_m]),
+        )
     return n
 
 
 # ------------------------------------------------------------------------------------------
 # Sinks
 # ------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True, slots=True)
 class RrdDirectory:
@@ -546,8 +656,10 @@ class GrpcViewer:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.url, str) and re.match(r"^rerun(\+https?)?://", self.url)):
-            raise ConfigError(f"gRPC url must start with rerun+http:// (or rerun://, "
-                              f"rerun+https://), was {self.url!r}")
+            raise ConfigError(
+                f"gRPC url must start with rerun+http:// (or rerun://, "
+                f"rerun+https://), was {self.url!r}"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -585,8 +697,7 @@ class ServeWebViewer:
     @property
     def viewer_url(self) -> str:
         """Page to open in a browser: the web viewer, connected to the proxy."""
-        return (f"http://127.0.0.1:{self.web_port}/?url="
-                f"{urllib.parse.quote(self.grpc_url, safe='')}")
+        return f"http://127.0.0.1:{self.web_port}/?url={urllib.parse.quote(self.grpc_url, safe='')}"
 
 
 SinkSpec = RrdDirectory | GrpcViewer | ServeWebViewer
@@ -630,17 +741,24 @@ class RerunLive:
     the static styling, then every update goes out through :func:`log_update`.
     """
 
-    def __init__(self, sink: SinkSpec | Sequence[SinkSpec], *, maxsize: int = 256,
-                 window_s: float = 60.0, layout: Layout | None = None,
-                 geometry: tv.TopViewGeometry | None = None,
-                 flush_timeout_s: float = 5.0) -> None:
+    def __init__(
+        self,
+        sink: SinkSpec | Sequence[SinkSpec],
+        *,
+        maxsize: int = 256,
+        window_s: float = 60.0,
+        layout: Layout | None = None,
+        geometry: tv.TopViewGeometry | None = None,
+        flush_timeout_s: float = 5.0,
+    ) -> None:
         specs = tuple(sink) if isinstance(sink, list | tuple) else (sink,)
         if not specs:
             raise ConfigError("RerunLive needs at least one sink")
         for s in specs:
             if not isinstance(s, RrdDirectory | GrpcViewer | ServeWebViewer):
-                raise ConfigError(f"unknown Rerun sink {s!r}; use RrdDirectory, GrpcViewer or "
-                                  "ServeWebViewer")
+                raise ConfigError(
+                    f"unknown Rerun sink {s!r}; use RrdDirectory, GrpcViewer or ServeWebViewer"
+                )
         if sum(isinstance(s, ServeWebViewer) for s in specs) > 1:
             raise ConfigError("at most one ServeWebViewer per RerunLive")
         if not (isinstance(maxsize, int) and maxsize >= 1):
@@ -664,8 +782,9 @@ class RerunLive:
             self._server = self._start_server(self._serve)
         self._recordings: dict[str, Any] = {}
         # the shared bounded-queue worker: submit never blocks, drops and errors are counted
-        self._worker = QueueWorker(self._log, maxsize, name="rerun-live", on_stop=self._finish,
-                                   counters=("samples",))
+        self._worker = QueueWorker(
+            self._log, maxsize, name="rerun-live", on_stop=self._finish, counters=("samples",)
+        )
 
     # -- server ------------------------------------------------------------------------------
 
@@ -674,12 +793,28 @@ class RerunLive:
         env = dict(os.environ)
         env.setdefault("CI", "1")  # the viewer's analytics are off whenever CI is set
         env.setdefault("TELEMETRY_ENABLED", "false")
-        cmd = [str(rerun_binary()), "--serve-web", "--bind", "127.0.0.1",
-               "--port", str(spec.grpc_port), "--web-viewer-port", str(spec.web_port),
-               "--server-memory-limit", spec.server_memory_limit, "--hide-welcome-screen"]
+        cmd = [
+            str(rerun_binary()),
+            "--serve-web",
+            "--bind",
+            "127.0.0.1",
+            "--port",
+            str(spec.grpc_port),
+            "--web-viewer-port",
+            str(spec.web_port),
+            "--server-memory-limit",
+            spec.server_memory_limit,
+            "--hide-welcome-screen",
+        ]
         try:
-            return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                    stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+            return subprocess.Popen(
+                cmd,
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                env=env,
+                start_new_session=True,
+            )
         except OSError as exc:
             raise ConfigError(f"cannot start the Rerun web viewer ({cmd[0]}): {exc}") from exc
 
@@ -739,8 +874,14 @@ class RerunLive:
         """``submitted``, ``logged`` (updates sent), ``dropped``, ``errors``, ``samples``
         (scalar samples sent) and ``queued`` (waiting now)."""
         c = self._worker.counters()
-        return {"submitted": c["submitted"], "logged": c["delivered"], "dropped": c["dropped"],
-                "errors": c["failed"], "samples": c["samples"], "queued": c["queued"]}
+        return {
+            "submitted": c["submitted"],
+            "logged": c["delivered"],
+            "dropped": c["dropped"],
+            "errors": c["failed"],
+            "samples": c["samples"],
+            "queued": c["queued"],
+        }
 
     def stats(self) -> dict[str, int]:
         """The counters under the names of ``articulation.service.bridge.bridge_stats``."""
@@ -757,8 +898,9 @@ class RerunLive:
         from articulation.dashboards.blueprints import live_blueprint
 
         bp = live_blueprint(vehicle_id, window_s=self._window_s, geometry=self._geometry)
-        rec = rr.RecordingStream(ent.application_id(vehicle_id),
-                                 recording_id=ent.recording_id(vehicle_id))
+        rec = rr.RecordingStream(
+            ent.application_id(vehicle_id), recording_id=ent.recording_id(vehicle_id)
+        )
         sinks = []
         for s in self._specs:
             if isinstance(s, RrdDirectory):
@@ -783,8 +925,7 @@ class RerunLive:
     def _log(self, item: tuple[Any, Mapping | None]) -> None:
         update, health = item
         rec = self._recording(update.vehicle_id)
-        self._worker.count("samples", log_update(rec, update, health, self._layout,
-                                                 self._geometry))
+        self._worker.count("samples", log_update(rec, update, health, self._layout, self._geometry))
 
     def _finish(self) -> None:
         """On the worker, once the queue is drained: flush and disconnect every recording."""

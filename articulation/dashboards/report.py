@@ -67,6 +67,7 @@ def _pairs(mapping: dict, sep: str, key: str | None = None, spec: str = ".3g") -
 # Figures
 # ------------------------------------------------------------------------------------------
 
+
 def _kinds_and_columns(det: list[dict]):
     kinds: list[str] = []
     for g in det:
@@ -88,15 +89,24 @@ def detection_heatmap(det: list[dict]):
     for i, k in enumerate(kinds):
         for j, g in enumerate(per_kind[k]):
             lo, hi = g["class_ci"]
-            ax.text(j, i, f"{g['severity_label']}\n{100 * g['class_rate']:.0f}% "
-                          f"[{100 * lo:.0f}-{100 * hi:.0f}] n={g['n']}",
-                    ha="center", va="center", fontsize=6.5)
+            ax.text(
+                j,
+                i,
+                f"{g['severity_label']}\n{100 * g['class_rate']:.0f}% "
+                f"[{100 * lo:.0f}-{100 * hi:.0f}] n={g['n']}",
+                ha="center",
+                va="center",
+                fontsize=6.5,
+            )
     ax.set_yticks(range(len(kinds)))
     ax.set_yticklabels(kinds, fontsize=8)
     ax.set_xticks(range(grid.shape[1]))
     ax.set_xticklabels([f"severity {j + 1}" for j in range(grid.shape[1])], fontsize=8)
-    ax.set_title("Detection rate: an alarm of the fault's own class after onset (95 % Wilson "
-                 "interval, n cases)", fontsize=10)
+    ax.set_title(
+        "Detection rate: an alarm of the fault's own class after onset (95 % Wilson "
+        "interval, n cases)",
+        fontsize=10,
+    )
     fig.colorbar(im, ax=ax, fraction=0.03, label="detection rate")
     fig.tight_layout()
     return fig
@@ -120,12 +130,17 @@ def ttd_figure(det: list[dict]):
         if g["ttd_class_p95_s"] is not None:
             ax.plot([g["ttd_class_p95_s"]] * 2, [i - 0.3, i + 0.3], color="#d62728", lw=1.5)
     ax.set_yticks(range(len(groups)))
-    ax.set_yticklabels([f"{g['row']} {g['severity_label']} "
-                        f"(median {_fmt(g['ttd_class_median_km'], '.2f')} km)" for g in groups],
-                       fontsize=7)
+    ax.set_yticklabels(
+        [
+            f"{g['row']} {g['severity_label']} (median {_fmt(g['ttd_class_median_km'], '.2f')} km)"
+            for g in groups
+        ],
+        fontsize=7,
+    )
     ax.set_xscale("symlog", linthresh=10)
-    ax.set_xlabel("time to detect after onset [s] (alarm of the fault's class; black: median, "
-                  "red: p95)")
+    ax.set_xlabel(
+        "time to detect after onset [s] (alarm of the fault's class; black: median, red: p95)"
+    )
     ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
     return fig
@@ -146,9 +161,14 @@ def roc_figure(roc: dict):
         if c["fpr"][0] is None:
             continue
         modes = _modes_label(c)
-        ax.plot([1.0, *c["fpr"], 0.0], [1.0, *c["tpr"], 0.0], "-o", ms=2.5,
-                label=f"{kind}{f' [{modes}]' if modes else ''} (AUC {_fmt(c['auc'], '.2f')}, "
-                      f"{c['n_pos']}+/{c['n_neg']}-)")
+        ax.plot(
+            [1.0, *c["fpr"], 0.0],
+            [1.0, *c["tpr"], 0.0],
+            "-o",
+            ms=2.5,
+            label=f"{kind}{f' [{modes}]' if modes else ''} (AUC {_fmt(c['auc'], '.2f')}, "
+            f"{c['n_pos']}+/{c['n_neg']}-)",
+        )
     ax.set_xlabel("false positive rate (nominal runs)")
     ax.set_ylabel("true positive rate")
     ax.set_xlim(-0.02, 1.02)
@@ -157,8 +177,14 @@ def roc_figure(roc: dict):
     if ax.get_legend_handles_labels()[1]:
         ax.legend(fontsize=7, loc="lower right")
     else:
-        ax.text(0.5, 0.5, "no member fault reached the warning limit\nor no nominal runs",
-                ha="center", va="center", transform=ax.transAxes)
+        ax.text(
+            0.5,
+            0.5,
+            "no member fault reached the warning limit\nor no nominal runs",
+            ha="center",
+            va="center",
+            transform=ax.transAxes,
+        )
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig
@@ -174,8 +200,15 @@ def confusion_figure(conf: dict):
     for i in range(m.shape[0]):
         for j in range(m.shape[1]):
             if m[i, j]:
-                ax.text(j, i, f"{int(m[i, j])}", ha="center", va="center",
-                        color="white" if norm[i, j] > 0.6 else "black", fontsize=9)
+                ax.text(
+                    j,
+                    i,
+                    f"{int(m[i, j])}",
+                    ha="center",
+                    va="center",
+                    color="white" if norm[i, j] > 0.6 else "black",
+                    fontsize=9,
+                )
     ax.set_xticks(range(len(classes)))
     ax.set_xticklabels(classes, rotation=30, fontsize=8)
     ax.set_yticks(range(len(classes)))
@@ -195,8 +228,14 @@ def example_figure(ex: dict):
     t = np.asarray(tr["t_s"], dtype=float)
     ind = np.array([np.nan if v is None else v for v in tr["indicator_m"]], dtype=float)
     tru = np.array([np.nan if v is None else v for v in tr["truth_m"]], dtype=float)
-    ax.plot(tr["valid_t_s"], np.asarray(tr["valid_m"]) * 1e6, ".", ms=3, color="#9ecae1",
-            label="indicator, valid windows")
+    ax.plot(
+        tr["valid_t_s"],
+        np.asarray(tr["valid_m"]) * 1e6,
+        ".",
+        ms=3,
+        color="#9ecae1",
+        label="indicator, valid windows",
+    )
     ax.plot(t, ind * 1e6, "-", color="#1f77b4", lw=1.5, label="indicator, 10-s median")
     ax.plot(t, tru * 1e6, "-", color="k", lw=1.0, label="truth: band amplitude")
     for name, colour in (("warning", "#e6ab02"), ("action", "#d95f02"), ("stop", "#a50f15")):
@@ -208,14 +247,24 @@ def example_figure(ex: dict):
     for i, a in enumerate(ex.get("other_alarms", [])[:40]):
         ax.axvline(a["t_s"], color="#bbbbbb", lw=0.6, label="other alarms" if i == 0 else None)
     for i, a in enumerate(ex.get("alarms", [])[:12]):
-        ax.axvline(a["t_s"], color="#d62728", lw=1.0, alpha=0.9,
-                   label=f"{a['alarm_id']}" if i == 0 else None)
+        ax.axvline(
+            a["t_s"],
+            color="#d62728",
+            lw=1.0,
+            alpha=0.9,
+            label=f"{a['alarm_id']}" if i == 0 else None,
+        )
     ax.set_xlabel("case time [s]")
     ax.set_ylabel(f"{ex['member']} displacement [µm]")
     if tr.get("severity") is not None:
         ax2 = ax.twinx()
-        ax2.plot(t, np.asarray(tr["severity"], dtype=float) * ex.get("severity_scale", 1.0),
-                 color="#7570b3", lw=1, alpha=0.8)
+        ax2.plot(
+            t,
+            np.asarray(tr["severity"], dtype=float) * ex.get("severity_scale", 1.0),
+            color="#7570b3",
+            lw=1,
+            alpha=0.8,
+        )
         ax2.set_ylabel(f"true severity [{ex.get('severity_unit', '')}]", color="#7570b3")
     ax.set_title(ex["title"], fontsize=9)
     ax.legend(fontsize=6.5, loc="upper left", ncol=3)
@@ -263,26 +312,46 @@ def slip_bars_base64(rows: list[dict]) -> str:
 
 # StrictUndefined: a key missing from the summary fails the rendering instead of leaving a
 # blank cell; the filters keep the number formats in one place.
-_ENV = jinja2.Environment(loader=jinja2.PackageLoader("articulation.dashboards", "templates"),
-                          autoescape=True, undefined=jinja2.StrictUndefined,
-                          trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
+_ENV = jinja2.Environment(
+    loader=jinja2.PackageLoader("articulation.dashboards", "templates"),
+    autoescape=True,
+    undefined=jinja2.StrictUndefined,
+    trim_blocks=True,
+    lstrip_blocks=True,
+    keep_trailing_newline=True,
+)
 _ENV.filters.update(fmt=_fmt, pairs=_pairs, modes=_modes_label, json=json.dumps)
 
 
 def _monitor_figures(summary: dict, examples: list[dict]) -> dict:
     det = summary["detection"]
-    return {"heatmap": figure_base64(detection_heatmap(det)),
-            "ttd": figure_base64(ttd_figure(det)),
-            "roc": figure_base64(roc_figure(summary["roc"])),
-            "confusion": figure_base64(confusion_figure(summary["confusion"])),
-            "examples": [(figure_base64(angle_figure(ex) if ex.get("kind") == "angle"
-                                        else example_figure(ex)), ex["title"])
-                         for ex in examples]}
+    return {
+        "heatmap": figure_base64(detection_heatmap(det)),
+        "ttd": figure_base64(ttd_figure(det)),
+        "roc": figure_base64(roc_figure(summary["roc"])),
+        "confusion": figure_base64(confusion_figure(summary["confusion"])),
+        "examples": [
+            (
+                figure_base64(
+                    angle_figure(ex) if ex.get("kind") == "angle" else example_figure(ex)
+                ),
+                ex["title"],
+            )
+            for ex in examples
+        ],
+    }
 
 
-def render_report(path: str | Path, *, title: str, description: str, summary: dict,
-                  manifest: dict, examples: list[dict] | None = None,
-                  paper_rows: list[dict] | None = None) -> Path:
+def render_report(
+    path: str | Path,
+    *,
+    title: str,
+    description: str,
+    summary: dict,
+    manifest: dict,
+    examples: list[dict] | None = None,
+    paper_rows: list[dict] | None = None,
+) -> Path:
     """Write the campaign report.
 
     Parameters
@@ -312,8 +381,8 @@ def render_report(path: str | Path, *, title: str, description: str, summary: di
     else:
         figures = _monitor_figures(summary, examples or [])
     page = _ENV.get_template("report.html.j2").render(
-        title=title, description=description, summary=summary, manifest=manifest,
-        figures=figures)
+        title=title, description=description, summary=summary, manifest=manifest, figures=figures
+    )
     p = Path(path)
     p.write_text(page, encoding="utf-8")
     return p

@@ -105,20 +105,30 @@ class TopViewGeometry:
     turntable_radius_m: float = 0.8
 
     def __post_init__(self) -> None:
-        for name in ("width_m", "front_end_m", "rear_end_m", "gap_m", "track_m",
-                     "turntable_radius_m"):
+        for name in (
+            "width_m",
+            "front_end_m",
+            "rear_end_m",
+            "gap_m",
+            "track_m",
+            "turntable_radius_m",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ParameterError(f"TopViewGeometry.{name} must be positive and finite, "
-                                     f"was {value}")
+                raise ParameterError(
+                    f"TopViewGeometry.{name} must be positive and finite, was {value}"
+                )
         if self.gap_m >= min(self.front_end_m, self.rear_end_m):
-            raise ParameterError(f"TopViewGeometry.gap_m ({self.gap_m} m) must be shorter than "
-                                 "both bodies")
+            raise ParameterError(
+                f"TopViewGeometry.gap_m ({self.gap_m} m) must be shorter than both bodies"
+            )
         for name, ends in (("axle_front_m", self.front_end_m), ("axle_rear_m", self.rear_end_m)):
             for x in getattr(self, name):
                 if not (math.isfinite(x) and 0.0 < x < ends):
-                    raise ParameterError(f"TopViewGeometry.{name} entries must lie inside the "
-                                         f"body (0, {ends}) m, got {x}")
+                    raise ParameterError(
+                        f"TopViewGeometry.{name} entries must lie inside the "
+                        f"body (0, {ends}) m, got {x}"
+                    )
 
 
 def rotation(gamma_rad: npt.ArrayLike) -> np.ndarray:
@@ -146,16 +156,24 @@ def _rotate(points_m: np.ndarray, gamma_rad) -> np.ndarray:
 
 def _rectangle(x0_m: float, x1_m: float, half_width_m: float) -> np.ndarray:
     """Closed outline (5, 2) of the rectangle x0..x1, -w..+w."""
-    return np.array([[x0_m, -half_width_m], [x1_m, -half_width_m], [x1_m, half_width_m],
-                     [x0_m, half_width_m], [x0_m, -half_width_m]])
+    return np.array(
+        [
+            [x0_m, -half_width_m],
+            [x1_m, -half_width_m],
+            [x1_m, half_width_m],
+            [x0_m, half_width_m],
+            [x0_m, -half_width_m],
+        ]
+    )
 
 
 def _axle(x_m: float, track_m: float) -> np.ndarray:
     return np.array([[x_m, -track_m / 2.0], [x_m, track_m / 2.0]])
 
 
-def front_unit_strips_m(gamma_rad: float,
-                        geometry: TopViewGeometry | None = None) -> list[np.ndarray]:
+def front_unit_strips_m(
+    gamma_rad: float, geometry: TopViewGeometry | None = None
+) -> list[np.ndarray]:
     """Outline and axle lines of the front unit, turned by gamma about the pivot.
 
     Parameters
@@ -216,8 +234,11 @@ def damper_segments_m(gamma_rad: float, mounts: DamperMounts = DAMPER_MOUNTS) ->
     gamma = float(gamma_rad)
     if not math.isfinite(gamma):
         raise ParameterError(f"gamma_rad must be finite, was {gamma_rad}")
-    s1, s2, s2d = (mounts.front_mount_spacing_m, mounts.rear_mount_spacing_m,
-                   mounts.rear_mount_offset_m)
+    s1, s2, s2d = (
+        mounts.front_mount_spacing_m,
+        mounts.rear_mount_spacing_m,
+        mounts.rear_mount_offset_m,
+    )
     a = np.array([[0.0, s1 / 2.0], [0.0, -s1 / 2.0]])
     b = np.array([[-s2d, s2 / 2.0], [-s2d, -s2 / 2.0]])
     return np.stack([_rotate(a, gamma), b], axis=1)
@@ -244,15 +265,18 @@ def member_points_m(layout: Layout) -> tuple[tuple[str, ...], np.ndarray]:
         if c.kind not in MONITORED_KINDS or c.point_m is None:
             continue
         if c.body != "rear":
-            raise ParameterError(f"member {c.id!r} is placed on the {c.body} body; the drawing "
-                                 "expects every member on the rear body")
+            raise ParameterError(
+                f"member {c.id!r} is placed on the {c.body} body; the drawing "
+                "expects every member on the rear body"
+            )
         ids.append(c.id)
         pts.append((c.point_m[0] - px, c.point_m[1] - py))
     return tuple(ids), np.asarray(pts, dtype=float).reshape(-1, 2)
 
 
-def legend_positions_m(points_m: npt.ArrayLike, x_m: float = 1.5,
-                       spacing_m: float = 0.42) -> np.ndarray:
+def legend_positions_m(
+    points_m: npt.ArrayLike, x_m: float = 1.5, spacing_m: float = 0.42
+) -> np.ndarray:
     """Where the labelled legend entries of the members go, one column beside the joint.
 
     The members sit within about 1 m of the pivot, too close together for readable labels, so

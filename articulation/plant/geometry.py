@@ -52,17 +52,21 @@ class DamperMounts:
         for name in ("front_mount_spacing_m", "rear_mount_spacing_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ParameterError(f"DamperMounts.{name} must be positive and finite, "
-                                     f"was {value}")
+                raise ParameterError(
+                    f"DamperMounts.{name} must be positive and finite, was {value}"
+                )
         # zero is a valid (degenerate: no moment arm at gamma = 0) geometry
         if not (math.isfinite(self.rear_mount_offset_m) and self.rear_mount_offset_m >= 0.0):
-            raise ParameterError(f"DamperMounts.rear_mount_offset_m must be finite and >= 0, "
-                                 f"was {self.rear_mount_offset_m}")
+            raise ParameterError(
+                f"DamperMounts.rear_mount_offset_m must be finite and >= 0, "
+                f"was {self.rear_mount_offset_m}"
+            )
 
 
 #: Table 1: S1 = 0.781 m, S2 = 1.857 m, S2D = 0.648 m (spec 3.1).
-DAMPER_MOUNTS = DamperMounts(front_mount_spacing_m=0.781, rear_mount_spacing_m=1.857,
-                             rear_mount_offset_m=0.648)
+DAMPER_MOUNTS = DamperMounts(
+    front_mount_spacing_m=0.781, rear_mount_spacing_m=1.857, rear_mount_offset_m=0.648
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,8 +112,9 @@ class DamperGeometry:
         """a^2 + b^2, m^2: the constant term of S_i^2 in [E7.1]."""
         return self.front_radius_m * self.front_radius_m + self.rear_radius_m * self.rear_radius_m
 
-    def lengths_and_arms(self, gamma_rad: npt.ArrayLike
-                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def lengths_and_arms(
+        self, gamma_rad: npt.ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Damper lengths and moment arms at articulation angle(s) ([E7.1]-[E7.2]).
 
         ``S_i^2 = a^2 + b^2 - 2ab cos(beta_i)`` with ``beta_L = beta0 - gamma`` and

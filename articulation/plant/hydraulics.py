@@ -77,21 +77,35 @@ class DamperHydraulics:
         for f in fields(self):
             value = getattr(self, f.name)
             if not math.isfinite(value) or value < 0:
-                raise ParameterError(f"DamperHydraulics.{f.name} must be finite and >= 0, "
-                                     f"was {value}")
-        for name in ("bulk_modulus_pa", "chamber_volume_m3", "piston_area_1_m2",
-                     "piston_area_2_m2", "oil_density_kgpm3", "orifice_area_max_m2",
-                     "regulation_range_pa"):
+                raise ParameterError(
+                    f"DamperHydraulics.{f.name} must be finite and >= 0, was {value}"
+                )
+        for name in (
+            "bulk_modulus_pa",
+            "chamber_volume_m3",
+            "piston_area_1_m2",
+            "piston_area_2_m2",
+            "oil_density_kgpm3",
+            "orifice_area_max_m2",
+            "regulation_range_pa",
+        ):
             if not getattr(self, name) > 0:
-                raise ParameterError(f"DamperHydraulics.{name} must be positive, was "
-                                     f"{getattr(self, name)}")
+                raise ParameterError(
+                    f"DamperHydraulics.{name} must be positive, was {getattr(self, name)}"
+                )
 
 
 #: Table 1 hydraulics with the spec's p_reg (3.2) and the project's 230 bar secondary relief.
 HYDRAULICS = DamperHydraulics(
-    bulk_modulus_pa=1.5e9, chamber_volume_m3=0.00136, piston_area_1_m2=0.00341,
-    piston_area_2_m2=0.00341, discharge_coefficient=0.611, oil_density_kgpm3=844.0,
-    orifice_area_min_m2=1e-12, orifice_area_max_m2=1e-4, regulation_range_pa=30e5,
+    bulk_modulus_pa=1.5e9,
+    chamber_volume_m3=0.00136,
+    piston_area_1_m2=0.00341,
+    piston_area_2_m2=0.00341,
+    discharge_coefficient=0.611,
+    oil_density_kgpm3=844.0,
+    orifice_area_min_m2=1e-12,
+    orifice_area_max_m2=1e-4,
+    regulation_range_pa=30e5,
     secondary_relief_pa=230e5,
 )
 
@@ -105,9 +119,12 @@ LEVEL_SET_POINT_PA = (bar_to_pa(5.0), bar_to_pa(60.0), bar_to_pa(120.0), bar_to_
 CONTROLLER_PERIOD_S = 0.01
 
 
-def orifice_area_m2(dp_abs_pa: npt.ArrayLike, set_point_pa: npt.ArrayLike,
-                    hydraulics: DamperHydraulics = HYDRAULICS,
-                    floor_m2: npt.ArrayLike = 0.0) -> np.ndarray:
+def orifice_area_m2(
+    dp_abs_pa: npt.ArrayLike,
+    set_point_pa: npt.ArrayLike,
+    hydraulics: DamperHydraulics = HYDRAULICS,
+    floor_m2: npt.ArrayLike = 0.0,
+) -> np.ndarray:
     """Valve opening at a pressure drop |dp|: the valve law of eqs P27-P28 on |dp| (spec 7.2).
 
     ``A_min`` while ``|dp| <= p_set``; rising linearly with slope ``(A_max - A_min)/p_reg`` up to
@@ -135,7 +152,9 @@ def orifice_area_m2(dp_abs_pa: npt.ArrayLike, set_point_pa: npt.ArrayLike,
     a_min, a_max = hydraulics.orifice_area_min_m2, hydraulics.orifice_area_max_m2
     p_reg = hydraulics.regulation_range_pa
     # the kernels' order of operations: a_min + (a_max - a_min) / p_reg * (|dp| - p_set)
-    area = np.where(dp <= p_set, a_min,
-                    np.where(dp <= p_set + p_reg, a_min + (a_max - a_min) / p_reg * (dp - p_set),
-                             a_max))
+    area = np.where(
+        dp <= p_set,
+        a_min,
+        np.where(dp <= p_set + p_reg, a_min + (a_max - a_min) / p_reg * (dp - p_set), a_max),
+    )
     return np.maximum(area, floor_m2)

@@ -17,8 +17,14 @@ from types import MappingProxyType
 from articulation.errors import ParameterError
 from articulation.units import GRAVITY_MPS2
 
-__all__ = ["EMPTY", "LOAD_CASES", "LOADED", "VehicleParameters", "static_load_check",
-           "vehicle_for_load"]
+__all__ = [
+    "EMPTY",
+    "LOAD_CASES",
+    "LOADED",
+    "VehicleParameters",
+    "static_load_check",
+    "vehicle_for_load",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,14 +68,40 @@ class VehicleParameters:
 
 #: Table 1, empty bus.
 EMPTY = VehicleParameters(
-    m1=10170.0, J1=82761.0, a1=2.875, b2=2.255, c1=3.846, Fz1=48.2e3, Fz2=33.2e3,
-    K1=143e3, K2=126e3, m2=6690.0, J2=40335.0, d3=-1.488, c2=6.402, Fz3=84.0e3, K3=132e3,
+    m1=10170.0,
+    J1=82761.0,
+    a1=2.875,
+    b2=2.255,
+    c1=3.846,
+    Fz1=48.2e3,
+    Fz2=33.2e3,
+    K1=143e3,
+    K2=126e3,
+    m2=6690.0,
+    J2=40335.0,
+    d3=-1.488,
+    c2=6.402,
+    Fz3=84.0e3,
+    K3=132e3,
 )
 
 #: Table 1, loaded bus.
 LOADED = VehicleParameters(
-    m1=16740.0, J1=127017.0, a1=2.525, b2=2.605, c1=4.196, Fz1=86.1e3, Fz2=66.5e3,
-    K1=189e3, K2=115e3, m2=12120.0, J2=77742.0, d3=-0.519, c2=5.433, Fz3=130.5e3, K3=172e3,
+    m1=16740.0,
+    J1=127017.0,
+    a1=2.525,
+    b2=2.605,
+    c1=4.196,
+    Fz1=86.1e3,
+    Fz2=66.5e3,
+    K1=189e3,
+    K2=115e3,
+    m2=12120.0,
+    J2=77742.0,
+    d3=-0.519,
+    c2=5.433,
+    Fz3=130.5e3,
+    K3=172e3,
 )
 
 #: The two load cases of Table 1 by name (read-only).

@@ -11,9 +11,11 @@ def build_parser() -> argparse.ArgumentParser:
     from articulation.cli import _Parser
     from articulation.service.admin import add_commands
 
-    p = _Parser(prog="python -m articulation.service",
-                description="Administer a service store: tokens and vehicles (the same as "
-                            "'articulation token' and 'articulation vehicle').")
+    p = _Parser(
+        prog="python -m articulation.service",
+        description="Administer a service store: tokens and vehicles (the same as "
+        "'articulation token' and 'articulation vehicle').",
+    )
     add_commands(p.add_subparsers(dest="command", required=True, metavar="COMMAND"))
     return p
 

@@ -46,8 +46,11 @@ def loose_permissions(settings: Settings) -> list[str]:
     operator gave them (a backup group, say), so they are reported, never changed.
     """
     found = []
-    paths = [settings.data_dir] + [Path(f"{settings.db_path}{s}") for s in _STORE_FILES] + [
-        settings.data_dir / "service.lock"]
+    paths = (
+        [settings.data_dir]
+        + [Path(f"{settings.db_path}{s}") for s in _STORE_FILES]
+        + [settings.data_dir / "service.lock"]
+    )
     for p in paths:
         try:
             mode = p.stat().st_mode & 0o777
@@ -55,8 +58,10 @@ def loose_permissions(settings: Settings) -> list[str]:
             continue
         if mode & 0o077:
             what = "data directory" if p == settings.data_dir else "store file"
-            found.append(f"{what} {str(p)!r} is open to other users (mode {mode:04o}); "
-                         f"chmod {'700' if p.is_dir() else '600'} it to close it")
+            found.append(
+                f"{what} {str(p)!r} is open to other users (mode {mode:04o}); "
+                f"chmod {'700' if p.is_dir() else '600'} it to close it"
+            )
     return found
 
 
@@ -75,9 +80,11 @@ def open_store(settings: Settings, *, create: bool = True) -> Store:
     if d.exists() and not d.is_dir():
         raise ConfigError(f"data directory {str(d)!r} is a file, not a directory")
     if not create and not settings.db_path.is_file():
-        raise ConfigError(f"no store at {str(settings.db_path)!r} (check --data-dir; the "
-                          f"store is created by 'articulation serve', 'token create' or "
-                          f"'vehicle add')")
+        raise ConfigError(
+            f"no store at {str(settings.db_path)!r} (check --data-dir; the "
+            f"store is created by 'articulation serve', 'token create' or "
+            f"'vehicle add')"
+        )
     store = Store(settings.db_path, synchronous=settings.sqlite_synchronous)
     _warn(settings)
     return store
@@ -116,8 +123,17 @@ def _token_list(args) -> int:
     store = open_store(_settings(args), create=False)
     try:
         for t in store.tokens():
-            print(json.dumps({"name": t.name, "role": t.role, "vehicles": list(t.vehicles),
-                              "created_unix_s": t.created_unix_s, "revoked": t.revoked}))
+            print(
+                json.dumps(
+                    {
+                        "name": t.name,
+                        "role": t.role,
+                        "vehicles": list(t.vehicles),
+                        "created_unix_s": t.created_unix_s,
+                        "revoked": t.revoked,
+                    }
+                )
+            )
     finally:
         store.close()
     return 0
@@ -152,9 +168,18 @@ def _vehicle_list(args) -> int:
     store = open_store(_settings(args), create=False)
     try:
         for v in store.vehicles():
-            print(json.dumps({"vehicle_id": v.vehicle_id, "n_batches": v.n_batches,
-                              "last_seq": v.last_seq, "last_t_end_s": v.last_t_end_s,
-                              "n_gaps": v.n_gaps, "created_unix_s": v.created_unix_s}))
+            print(
+                json.dumps(
+                    {
+                        "vehicle_id": v.vehicle_id,
+                        "n_batches": v.n_batches,
+                        "last_seq": v.last_seq,
+                        "last_t_end_s": v.last_t_end_s,
+                        "n_gaps": v.n_gaps,
+                        "created_unix_s": v.created_unix_s,
+                    }
+                )
+            )
     finally:
         store.close()
     return 0
@@ -166,13 +191,28 @@ def _vehicle_resync(args) -> int:
     from articulation.service.fleet import resync_offline
 
     settings = _settings(args)
-    rec = resync_offline(settings.data_dir, args.vehicle_id, args.next_seq,
-                         who=f"cli:{getpass.getuser()}", reason=args.reason,
-                         db_filename=settings.db_filename, max_seq_jump=settings.max_seq_jump)
-    print(json.dumps({"vehicle_id": rec.vehicle_id, "resync_id": rec.resync_id,
-                      "previous_last_seq": rec.previous_last_seq, "last_seq": rec.last_seq,
-                      "next_seq": rec.next_seq, "moved_batches": len(rec.moved_batches),
-                      "closed_gaps": len(rec.closed_gaps)}))
+    rec = resync_offline(
+        settings.data_dir,
+        args.vehicle_id,
+        args.next_seq,
+        who=f"cli:{getpass.getuser()}",
+        reason=args.reason,
+        db_filename=settings.db_filename,
+        max_seq_jump=settings.max_seq_jump,
+    )
+    print(
+        json.dumps(
+            {
+                "vehicle_id": rec.vehicle_id,
+                "resync_id": rec.resync_id,
+                "previous_last_seq": rec.previous_last_seq,
+                "last_seq": rec.last_seq,
+                "next_seq": rec.next_seq,
+                "moved_batches": len(rec.moved_batches),
+                "closed_gaps": len(rec.closed_gaps),
+            }
+        )
+    )
     return 0
 
 
@@ -191,32 +231,45 @@ def _seq(text: str) -> int:
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add ``token`` and ``vehicle`` to the sub-command action ``sub`` of a parser."""
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--data-dir", help="the service's data directory (default: the "
-                                           "settings' data_dir, ./articulation-data)")
+    common.add_argument(
+        "--data-dir",
+        help="the service's data directory (default: the settings' data_dir, ./articulation-data)",
+    )
     common.add_argument("--config", help="TOML config file with a [service] table")
 
-    tok = sub.add_parser("token", help="create, list or revoke the service's API tokens",
-                         description="API tokens of a service store. Roles: ingest (sends "
-                                     "batches for the vehicles it lists), read (queries), "
-                                     "maintain (queries, registers vehicles, alarm commands).")
+    tok = sub.add_parser(
+        "token",
+        help="create, list or revoke the service's API tokens",
+        description="API tokens of a service store. Roles: ingest (sends "
+        "batches for the vehicles it lists), read (queries), "
+        "maintain (queries, registers vehicles, alarm commands).",
+    )
     tsub = tok.add_subparsers(dest="action", required=True, metavar="ACTION")
-    c = tsub.add_parser("create", parents=[common], help="create a token and print it once",
-                        description="Create a token and print it once on stdout (only its "
-                                    "hash is stored).")
+    c = tsub.add_parser(
+        "create",
+        parents=[common],
+        help="create a token and print it once",
+        description="Create a token and print it once on stdout (only its hash is stored).",
+    )
     c.add_argument("--role", required=True, choices=ROLE_CHOICES)
     c.add_argument("--name", required=True, help="unique name (journaled as who)")
-    c.add_argument("--vehicle", action="append", help="vehicle an ingest token may send for "
-                                                      "(repeat for several)")
+    c.add_argument(
+        "--vehicle",
+        action="append",
+        help="vehicle an ingest token may send for (repeat for several)",
+    )
     c.set_defaults(func=_token_create)
-    ls = tsub.add_parser("list", parents=[common], help="list tokens (never the tokens "
-                                                        "themselves)")
+    ls = tsub.add_parser("list", parents=[common], help="list tokens (never the tokens themselves)")
     ls.set_defaults(func=_token_list)
     rv = tsub.add_parser("revoke", parents=[common], help="revoke a token by name")
     rv.add_argument("--name", required=True)
     rv.set_defaults(func=_token_revoke)
 
-    veh = sub.add_parser("vehicle", help="register, list or resync the service's vehicles",
-                         description="Vehicles of a service store.")
+    veh = sub.add_parser(
+        "vehicle",
+        help="register, list or resync the service's vehicles",
+        description="Vehicles of a service store.",
+    )
     vsub = veh.add_subparsers(dest="action", required=True, metavar="ACTION")
     a = vsub.add_parser("add", parents=[common], help="register one or more vehicles")
     a.add_argument("vehicle_ids", nargs="+", metavar="VEHICLE_ID")
@@ -224,15 +277,19 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     vl = vsub.add_parser("list", parents=[common], help="list the registered vehicles")
     vl.set_defaults(func=_vehicle_list)
     rs = vsub.add_parser(
-        "resync", parents=[common], help="let a vehicle's batch numbering continue at NEXT_SEQ",
+        "resync",
+        parents=[common],
+        help="let a vehicle's batch numbering continue at NEXT_SEQ",
         description="Repair a vehicle's sequence numbering while the service is stopped (while "
-                    "it runs: POST /v1/vehicles/{id}/resync). For a sender that restarted its "
-                    "numbering, or a far-future seq that was accepted and now refuses every "
-                    "normal batch: accepted batches numbered NEXT_SEQ or above leave the "
-                    "numbering (their data stays processed), and the next batch may carry "
-                    "NEXT_SEQ. Recorded with your user name and the reason.")
+        "it runs: POST /v1/vehicles/{id}/resync). For a sender that restarted its "
+        "numbering, or a far-future seq that was accepted and now refuses every "
+        "normal batch: accepted batches numbered NEXT_SEQ or above leave the "
+        "numbering (their data stays processed), and the next batch may carry "
+        "NEXT_SEQ. Recorded with your user name and the reason.",
+    )
     rs.add_argument("vehicle_id", metavar="VEHICLE_ID")
-    rs.add_argument("next_seq", metavar="NEXT_SEQ", type=_seq,
-                    help="the seq the sender's next batch carries")
+    rs.add_argument(
+        "next_seq", metavar="NEXT_SEQ", type=_seq, help="the seq the sender's next batch carries"
+    )
     rs.add_argument("--reason", required=True, help="why (recorded)")
     rs.set_defaults(func=_vehicle_resync)

@@ -76,8 +76,12 @@ class BodyLimit:
             return await self.app(scope, receive, send)
         declared = dict(scope["headers"]).get(b"content-length")
         if declared is not None and declared.isdigit() and int(declared) > self.max_bytes:
-            resp = error_response(413, "too_large", f"request body of {int(declared)} bytes "
-                                  f"exceeds the limit of {self.max_bytes} bytes")
+            resp = error_response(
+                413,
+                "too_large",
+                f"request body of {int(declared)} bytes "
+                f"exceeds the limit of {self.max_bytes} bytes",
+            )
             return await resp(scope, receive, send)
         seen = 0
         limit = self.max_bytes
@@ -92,8 +96,10 @@ class BodyLimit:
                     # reads a JSON body model into a 400 that names nothing. Close: the rest
                     # of the body is not wanted.
                     raise StarletteHTTPException(
-                        413, f"request body exceeds the limit of {limit} bytes",
-                        headers={"Connection": "close"})
+                        413,
+                        f"request body exceeds the limit of {limit} bytes",
+                        headers={"Connection": "close"},
+                    )
             return message
 
         await self.app(scope, limited, send)
@@ -135,8 +141,10 @@ class BodyDeadline:
                     message = await receive()
             except TimeoutError:
                 raise StarletteHTTPException(
-                    408, f"request body not complete within body_timeout_s ({timeout_s:g} s)",
-                    headers={"Connection": "close"}) from None
+                    408,
+                    f"request body not complete within body_timeout_s ({timeout_s:g} s)",
+                    headers={"Connection": "close"},
+                ) from None
             if message["type"] != "http.request" or not message.get("more_body", False):
                 complete = True
             return message
@@ -225,9 +233,16 @@ def _install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request, exc: StarletteHTTPException):
-        codes = {400: "bad_request", 401: "unauthorized", 403: "forbidden", 404: "not_found",
-                 405: "method_not_allowed", 408: "request_timeout", 413: "too_large",
-                 415: "unsupported_media_type"}
+        codes = {
+            400: "bad_request",
+            401: "unauthorized",
+            403: "forbidden",
+            404: "not_found",
+            405: "method_not_allowed",
+            408: "request_timeout",
+            413: "too_large",
+            415: "unsupported_media_type",
+        }
         code = codes.get(exc.status_code, "http_error")
         if c := counters(request):
             c.reject(code)
@@ -240,8 +255,9 @@ def _install_error_handlers(app: FastAPI) -> None:
             # routes (GET and PUT on a vehicle) must list them all (RFC 9110, Allow).
             allowed = ", ".join(_allowed_methods(request))
             headers["Allow"] = allowed
-            detail = (f"method {request.method} not allowed on {request.url.path}; "
-                      f"allowed: {allowed}")
+            detail = (
+                f"method {request.method} not allowed on {request.url.path}; allowed: {allowed}"
+            )
         return error_response(exc.status_code, code, detail, headers=headers or None)
 
 
@@ -265,19 +281,24 @@ def _install_docs(app: FastAPI) -> None:
     )
     from fastapi.staticfiles import StaticFiles
 
-    app.mount(DOCS_ASSETS_URL, StaticFiles(directory=str(files("fastapi_offline") / "static")),
-              name="docs-assets")
+    app.mount(
+        DOCS_ASSETS_URL,
+        StaticFiles(directory=str(files("fastapi_offline") / "static")),
+        name="docs-assets",
+    )
     redirect_url = "/docs/oauth2-redirect"
 
     @app.get("/docs", include_in_schema=False)
     async def swagger_ui(request: Request) -> HTMLResponse:
         root = request.scope.get("root_path", "")
         return get_swagger_ui_html(
-            openapi_url=f"{root}{app.openapi_url}", title=f"{app.title} - Swagger UI",
+            openapi_url=f"{root}{app.openapi_url}",
+            title=f"{app.title} - Swagger UI",
             oauth2_redirect_url=f"{root}{redirect_url}",
             swagger_js_url=f"{root}{DOCS_ASSETS_URL}/swagger-ui-bundle.js",
             swagger_css_url=f"{root}{DOCS_ASSETS_URL}/swagger-ui.css",
-            swagger_favicon_url=f"{root}{DOCS_ASSETS_URL}/favicon.png")
+            swagger_favicon_url=f"{root}{DOCS_ASSETS_URL}/favicon.png",
+        )
 
     @app.get(redirect_url, include_in_schema=False)
     async def swagger_ui_redirect() -> HTMLResponse:
@@ -287,10 +308,12 @@ def _install_docs(app: FastAPI) -> None:
     async def redoc(request: Request) -> HTMLResponse:
         root = request.scope.get("root_path", "")
         return get_redoc_html(
-            openapi_url=f"{root}{app.openapi_url}", title=f"{app.title} - ReDoc",
+            openapi_url=f"{root}{app.openapi_url}",
+            title=f"{app.title} - ReDoc",
             redoc_js_url=f"{root}{DOCS_ASSETS_URL}/redoc.standalone.js",
             redoc_favicon_url=f"{root}{DOCS_ASSETS_URL}/favicon.png",
-            with_google_fonts=False)
+            with_google_fonts=False,
+        )
 
 
 def _add_server_responses(schema: dict) -> None:
@@ -301,12 +324,21 @@ def _add_server_responses(schema: dict) -> None:
         for op in item.values():
             responses = op.setdefault("responses", {})
             if "requestBody" in op:
-                responses.setdefault("408", {
-                    "description": "The body did not arrive in full within body_timeout_s",
-                    "content": body})
-            responses.setdefault("503", {
-                "description": "Not available now (e.g. max_connections reached; see "
-                               "Retry-After)", "content": body})
+                responses.setdefault(
+                    "408",
+                    {
+                        "description": "The body did not arrive in full within body_timeout_s",
+                        "content": body,
+                    },
+                )
+            responses.setdefault(
+                "503",
+                {
+                    "description": "Not available now (e.g. max_connections reached; see "
+                    "Retry-After)",
+                    "content": body,
+                },
+            )
 
 
 def _openapi_with_batch_schema(app: FastAPI, layout: Layout):
@@ -320,7 +352,8 @@ def _openapi_with_batch_schema(app: FastAPI, layout: Layout):
         schema = base()
         batch = BatchIn.model_json_schema(ref_template="#/components/schemas/{model}")
         batch["properties"]["channels"]["propertyNames"] = {
-            "enum": sorted(ch.id for ch in layout.channels)}
+            "enum": sorted(ch.id for ch in layout.channels)
+        }
         comps = schema.setdefault("components", {}).setdefault("schemas", {})
         comps.update(batch.pop("$defs", {}))
         comps["BatchIn"] = batch
@@ -372,8 +405,7 @@ def create_app(
             dir_lock.release()
             raise
         try:
-            fleet = Fleet(store, layout, monitor_class, bridge,
-                          settings.health_snapshot_interval_s)
+            fleet = Fleet(store, layout, monitor_class, bridge, settings.health_snapshot_interval_s)
             for vid in settings.vehicles:
                 fleet.register(vid)
             fleet.warm_up()

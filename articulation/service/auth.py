@@ -125,8 +125,9 @@ def authenticate(store: Store, token: str | None) -> Principal:
 def require_role(principal: Principal, *roles: str) -> Principal:
     """The principal if its role is one of ``roles``; PermissionDeniedError otherwise."""
     if principal.role not in roles:
-        raise PermissionDeniedError(f"token {principal.name!r} has role {principal.role!r}; this "
-                                    f"needs one of {list(roles)}")
+        raise PermissionDeniedError(
+            f"token {principal.name!r} has role {principal.role!r}; this needs one of {list(roles)}"
+        )
     return principal
 
 
@@ -134,6 +135,7 @@ def require_ingest(principal: Principal, vehicle_id: str) -> Principal:
     """The principal if it is an ingest token listing ``vehicle_id``."""
     require_role(principal, "ingest")
     if vehicle_id not in principal.vehicles:
-        raise PermissionDeniedError(f"token {principal.name!r} may not send for vehicle "
-                                    f"{vehicle_id!r}")
+        raise PermissionDeniedError(
+            f"token {principal.name!r} may not send for vehicle {vehicle_id!r}"
+        )
     return principal

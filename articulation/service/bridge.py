@@ -17,12 +17,18 @@ from typing import Any, Protocol, runtime_checkable
 __all__ = ["bridge_stats", "NullBridge", "RerunBridge"]
 
 
-def bridge_stats(submitted: int = 0, delivered: int = 0, dropped: int = 0,
-                failed: int = 0, queued: int = 0) -> dict[str, int]:
+def bridge_stats(
+    submitted: int = 0, delivered: int = 0, dropped: int = 0, failed: int = 0, queued: int = 0
+) -> dict[str, int]:
     """Counters every bridge reports: updates submitted, delivered to the sink, dropped on a
     full queue, failed in the sink, and waiting now."""
-    return {"submitted": submitted, "delivered": delivered, "dropped": dropped,
-            "failed": failed, "queued": queued}
+    return {
+        "submitted": submitted,
+        "delivered": delivered,
+        "dropped": dropped,
+        "failed": failed,
+        "queued": queued,
+    }
 
 
 @runtime_checkable
@@ -55,4 +61,3 @@ class NullBridge:
 
     def close(self, timeout_s: float = 5.0) -> None:
         return None
-

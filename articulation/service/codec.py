@@ -50,8 +50,14 @@ from articulation.layout import Layout
 from articulation.service.problems import UnsupportedMediaTypeError
 from articulation.service.schemas import ARROW_MEDIA_TYPE, BatchIn
 
-__all__ = ["JSON_MEDIA_TYPE", "MAX_JSON_TOKENS", "decode_arrow", "decode_batch", "decode_json",
-           "media_type"]
+__all__ = [
+    "JSON_MEDIA_TYPE",
+    "MAX_JSON_TOKENS",
+    "decode_arrow",
+    "decode_batch",
+    "decode_json",
+    "media_type",
+]
 
 JSON_MEDIA_TYPE = "application/json"
 #: Most quotes, brackets, braces and backslashes a JSON batch may contain. A batch of the
@@ -69,7 +75,8 @@ _STRICT = ConfigDict(strict=True)
 _ELEMENTS: dict[str, tuple[TypeAdapter, type | None, int]] = {
     "values": (TypeAdapter(list[FiniteFloat], config=_STRICT), float, 8),
     "valid": (TypeAdapter(list[bool], config=_STRICT), bool, 1),
-    "any": (TypeAdapter(list), None, 0)}  # syntax only, for error reports
+    "any": (TypeAdapter(list), None, 0),
+}  # syntax only, for error reports
 # What stands in for a string, array or object found inside an array: an element of the same
 # kind, so the adapter reports pydantic's own error for it without parsing the rest.
 _STAND_IN = {_QUOTE: b'""', _OPEN: b"[]", _BRACE: b"{}"}
@@ -111,8 +118,12 @@ def _top_level_arrays(body: bytes) -> list[_Span]:
             pos = end.end()
         elif c == _OPEN:
             close = body.find(b"]", p + 1)
-            if close >= 0 and body.find(b'"', p + 1, close) < 0 and \
-                    body.find(b"[", p + 1, close) < 0 and body.find(b"{", p + 1, close) < 0:
+            if (
+                close >= 0
+                and body.find(b'"', p + 1, close) < 0
+                and body.find(b"[", p + 1, close) < 0
+                and body.find(b"{", p + 1, close) < 0
+            ):
                 spans.append(_Span(p, close, -1))
             else:
                 span, tokens = _nested_array(body, p, tokens)
@@ -154,9 +165,11 @@ def _nested_array(body: bytes, start: int, tokens: int) -> tuple[_Span, int]:
 
 
 def _too_many_tokens() -> DataError:
-    return DataError(f"a JSON batch may contain at most {MAX_JSON_TOKENS} strings and "
-                     f"brackets outside its value lists; this body has more, so it cannot be "
-                     f"a batch")
+    return DataError(
+        f"a JSON batch may contain at most {MAX_JSON_TOKENS} strings and "
+        f"brackets outside its value lists; this body has more, so it cannot be "
+        f"a batch"
+    )
 
 
 def _no_duplicate_keys(pairs):
@@ -172,7 +185,7 @@ def _array_fields(body: bytes, spans: list[_Span], m: BatchIn) -> list[tuple[_Sp
     """(span, pydantic location) of every values / valid array, in document order."""
     parts, prev = [], 0
     for i, s in enumerate(spans):
-        parts += [body[prev:s.start], b"[%d]" % i]
+        parts += [body[prev : s.start], b"[%d]" % i]
         prev = s.end + 1
     parts.append(body[prev:])
     # The skeleton passed BatchIn, so this small document is plain JSON of the same shape.
@@ -200,7 +213,7 @@ def _skeleton(body: bytes, spans: list[_Span]) -> tuple[bytes, list[tuple[int, i
     marks ``(skeleton offset, body offset)`` where each kept piece starts."""
     parts, marks, prev, at = [], [], 0, 0
     for s in spans:
-        piece = body[prev:s.start + 1]
+        piece = body[prev : s.start + 1]
         marks.append((at, prev))
         parts.append(piece)
         at += len(piece)
@@ -243,23 +256,24 @@ def _json_invalid(body: bytes, err: ErrorDetails, to_body) -> tuple[int, InitErr
     text = err["ctx"]["error"]
     m = _POSITION.search(text)
     if m is None:
-        return len(body), {"type": "json_invalid", "loc": (), "input": "",
-                           "ctx": {"error": text}}
+        return len(body), {"type": "json_invalid", "loc": (), "input": "", "ctx": {"error": text}}
     off = min(max(to_body(int(m.group(1)), int(m.group(2))), 0), len(body))
     line, col = _line_col(body, off)
-    text = f"{text[:m.start()]}line {line} column {col}{text[m.end():]}"
+    text = f"{text[: m.start()]}line {line} column {col}{text[m.end() :]}"
     return off, {"type": "json_invalid", "loc": (), "input": "", "ctx": {"error": text}}
 
 
-def _syntax_error(body: bytes, base: int, doc: bytes,
-                  err: ErrorDetails) -> tuple[int, InitErrorDetails]:
+def _syntax_error(
+    body: bytes, base: int, doc: bytes, err: ErrorDetails
+) -> tuple[int, InitErrorDetails]:
     """A json_invalid error of a chunk document; ``base`` is the body offset the chunk's
     leading ``[`` stands for."""
     return _json_invalid(body, err, lambda line, col: base + _index(doc, line, col))
 
 
-def _parse_array(body: bytes, s: _Span, field: str, loc: tuple, errors: list[InitErrorDetails]
-                 ) -> tuple[np.ndarray | None, tuple[int, InitErrorDetails] | None]:
+def _parse_array(
+    body: bytes, s: _Span, field: str, loc: tuple, errors: list[InitErrorDetails]
+) -> tuple[np.ndarray | None, tuple[int, InitErrorDetails] | None]:
     """Decode one array in chunks: (values, None), or (None, first syntax error as
     ``(offset, error)``), or (None, None) with element errors appended to ``errors`` under
     their pydantic locations. ``field`` "any" only checks the syntax."""
@@ -285,7 +299,7 @@ def _parse_array(body: bytes, s: _Span, field: str, loc: tuple, errors: list[Ini
         if final:
             cut = end
         if final and pos == s.start + 1 and not tail and s.end < len(body):
-            doc = body[s.start:s.end + 1]  # the whole array is the document
+            doc = body[s.start : s.end + 1]  # the whole array is the document
         else:
             # An array the body never closes is not closed here either: pydantic's EOF.
             close = b"]" if not final or s.end < len(body) else b""
@@ -293,7 +307,7 @@ def _parse_array(body: bytes, s: _Span, field: str, loc: tuple, errors: list[Ini
         try:
             got = adapter.validate_json(doc)
             if many:
-                cast(np.ndarray, out)[k:k + len(got)] = got
+                cast(np.ndarray, out)[k : k + len(got)] = got
             elif dtype is not None and not failed and s.nested < 0:
                 out = np.array(got, dtype=dtype)
             k += len(got)
@@ -303,8 +317,11 @@ def _parse_array(body: bytes, s: _Span, field: str, loc: tuple, errors: list[Ini
                     return None, _syntax_error(body, pos - 1, doc, e)
                 if len(errors) < 100:
                     index = cast(int, e["loc"][0])  # the element's index in the chunk
-                    err: InitErrorDetails = {"type": e["type"],
-                                             "loc": (*loc, k + index, *e["loc"][1:]), "input": ""}
+                    err: InitErrorDetails = {
+                        "type": e["type"],
+                        "loc": (*loc, k + index, *e["loc"][1:]),
+                        "input": "",
+                    }
                     if "ctx" in e:
                         err["ctx"] = e["ctx"]
                     errors.append(err)
@@ -319,14 +336,16 @@ def _parse_array(body: bytes, s: _Span, field: str, loc: tuple, errors: list[Ini
     return (None if failed else out), None
 
 
-def _first_syntax_error(body: bytes, spans: list[_Span], skeleton: bytes, marks,
-                        exc: ValidationError) -> ValidationError:
+def _first_syntax_error(
+    body: bytes, spans: list[_Span], skeleton: bytes, marks, exc: ValidationError
+) -> ValidationError:
     """The error pydantic would have raised for the whole body: the earliest syntax error,
     inside an array or in the rest (``exc``, from the skeleton, moved to its place in the
     body), else ``exc`` itself."""
     first = exc.errors(include_input=False)[0]
     before, error = len(body) + 1, None
     if first["type"] == "json_invalid":
+
         def to_body(line: int, col: int) -> int:
             if first["ctx"]["error"].startswith("EOF"):
                 return len(body) - 1  # where pydantic puts the end of the body
@@ -346,8 +365,9 @@ def _first_syntax_error(body: bytes, spans: list[_Span], skeleton: bytes, marks,
     return exc
 
 
-def decode_json(body: bytes | str, layout: Layout, *,
-                max_decoded_bytes: int = MAX_DECODED_BYTES) -> Batch:
+def decode_json(
+    body: bytes | str, layout: Layout, *, max_decoded_bytes: int = MAX_DECODED_BYTES
+) -> Batch:
     """Strict JSON body to a validated batch (method in the module docstring).
 
     Raises
@@ -375,21 +395,32 @@ def decode_json(body: bytes | str, layout: Layout, *,
     # Each element takes at least two bytes ("0,") and decodes to at most 8: count the
     # elements only when the bound allows more than the limit.
     if 4 * sum(s.end - s.start for s, _ in fields) > max_decoded_bytes:
-        decoded = sum(_ELEMENTS[loc[-1]][2] * _elements(body, s) for s, loc in fields
-                      if s.nested < 0)
+        decoded = sum(
+            _ELEMENTS[loc[-1]][2] * _elements(body, s) for s, loc in fields if s.nested < 0
+        )
         if decoded > max_decoded_bytes:
-            raise SizeLimitError(f"the JSON batch would decode to {decoded} bytes of samples, "
-                                 f"more than the limit of {max_decoded_bytes} bytes "
-                                 f"(max_decoded_bytes)")
+            raise SizeLimitError(
+                f"the JSON batch would decode to {decoded} bytes of samples, "
+                f"more than the limit of {max_decoded_bytes} bytes "
+                f"(max_decoded_bytes)"
+            )
     errors: list[InitErrorDetails] = []
     arrays: dict[tuple, np.ndarray | None] = {}
     for s, loc in fields:
-        n = _elements(body, s) if s.nested < 0 and s.end - s.start > 2 * MAX_BATCH_SAMPLES \
-            else 0
+        n = _elements(body, s) if s.nested < 0 and s.end - s.start > 2 * MAX_BATCH_SAMPLES else 0
         if n > MAX_BATCH_SAMPLES:
-            errors.append({"type": "too_long", "loc": loc, "input": "",
-                           "ctx": {"field_type": "List", "max_length": MAX_BATCH_SAMPLES,
-                                   "actual_length": n}})
+            errors.append(
+                {
+                    "type": "too_long",
+                    "loc": loc,
+                    "input": "",
+                    "ctx": {
+                        "field_type": "List",
+                        "max_length": MAX_BATCH_SAMPLES,
+                        "actual_length": n,
+                    },
+                }
+            )
             continue
         arrays[loc], syntax = _parse_array(body, s, loc[-1], loc, errors)
         if syntax is not None:  # like pydantic: a body that is not JSON gets only that error
@@ -399,13 +430,16 @@ def decode_json(body: bytes | str, layout: Layout, *,
     blocks = {}
     for cid, b in m.channels.items():
         # no errors: every array was decoded
-        blocks[cid] = Block(cast(np.ndarray, arrays[("channels", cid, "values")]),
-                            None if b.valid is None else arrays[("channels", cid, "valid")])
+        blocks[cid] = Block(
+            cast(np.ndarray, arrays[("channels", cid, "values")]),
+            None if b.valid is None else arrays[("channels", cid, "valid")],
+        )
     return validate(Batch(m.vehicle_id, m.seq, m.t_start_s, m.t_end_s, blocks), layout)
 
 
-def decode_arrow(body: bytes, layout: Layout, *,
-                 max_decoded_bytes: int = MAX_DECODED_BYTES) -> Batch:
+def decode_arrow(
+    body: bytes, layout: Layout, *, max_decoded_bytes: int = MAX_DECODED_BYTES
+) -> Batch:
     """Arrow IPC stream body (:func:`articulation.batches.batch_to_arrow`) to a validated batch.
 
     Raises
@@ -418,8 +452,13 @@ def decode_arrow(body: bytes, layout: Layout, *,
     return batch_from_arrow(body, layout, max_decoded_bytes=max_decoded_bytes)
 
 
-def decode_batch(body: bytes, content_type: str | None, layout: Layout, *,
-                 max_decoded_bytes: int = MAX_DECODED_BYTES) -> Batch:
+def decode_batch(
+    body: bytes,
+    content_type: str | None,
+    layout: Layout,
+    *,
+    max_decoded_bytes: int = MAX_DECODED_BYTES,
+) -> Batch:
     """Decode by ``Content-Type``: ``application/json`` or the Arrow IPC stream type.
 
     Raises
@@ -433,5 +472,5 @@ def decode_batch(body: bytes, content_type: str | None, layout: Layout, *,
     if kind == ARROW_MEDIA_TYPE:
         return decode_arrow(body, layout, max_decoded_bytes=max_decoded_bytes)
     raise UnsupportedMediaTypeError(
-        f"Content-Type must be {JSON_MEDIA_TYPE!r} or {ARROW_MEDIA_TYPE!r}, was "
-        f"{content_type!r}")
+        f"Content-Type must be {JSON_MEDIA_TYPE!r} or {ARROW_MEDIA_TYPE!r}, was {content_type!r}"
+    )

@@ -54,29 +54,34 @@ _SYNCHRONOUS = ("OFF", "NORMAL", "FULL", "EXTRA")
 
 # -- value checks (before pydantic's own, so that each message names the key and the value) --
 
+
 def _integer(lo: int, hi: int) -> BeforeValidator:
     def check(value: Any, info: ValidationInfo) -> Any:
         if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-            raise ValueError(f"{info.field_name} must be an integer in [{lo}, {hi}], was "
-                             f"{value!r}")
+            raise ValueError(f"{info.field_name} must be an integer in [{lo}, {hi}], was {value!r}")
         return value
+
     return BeforeValidator(check)
 
 
 def _seconds(hi: float) -> BeforeValidator:
     def check(value: Any, info: ValidationInfo) -> Any:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= hi:
-            raise ValueError(f"{info.field_name} must be a number of seconds in (0, {hi:g}], "
-                             f"was {value!r}")
+            raise ValueError(
+                f"{info.field_name} must be a number of seconds in (0, {hi:g}], was {value!r}"
+            )
         return value
+
     return BeforeValidator(check)
 
 
 def _positive_seconds(value: Any, info: ValidationInfo) -> Any:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-            math.isfinite(value) and value > 0):
-        raise ValueError(f"{info.field_name} must be a positive number of seconds, was "
-                         f"{value!r}")
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not (math.isfinite(value) and value > 0)
+    ):
+        raise ValueError(f"{info.field_name} must be a positive number of seconds, was {value!r}")
     return value
 
 
@@ -220,8 +225,11 @@ class Settings(BaseSettings):
         if layers is None:
             return (init_settings,)
         file_values, environ = layers
-        return (init_settings, _Environment(settings_cls, environ),
-                InitSettingsSource(settings_cls, file_values))
+        return (
+            init_settings,
+            _Environment(settings_cls, environ),
+            InitSettingsSource(settings_cls, file_values),
+        )
 
     @property
     def db_path(self) -> Path:
@@ -231,7 +239,8 @@ class Settings(BaseSettings):
 
 #: (values of the config file, environment) of the :func:`load_settings` call under way.
 _LAYERS: contextvars.ContextVar[tuple[dict, Mapping[str, str]] | None] = contextvars.ContextVar(
-    "articulation_settings_layers", default=None)
+    "articulation_settings_layers", default=None
+)
 
 
 class _Environment(EnvSettingsSource):
@@ -245,11 +254,15 @@ class _Environment(EnvSettingsSource):
 
     def _load_env_vars(self) -> Mapping[str, str | None]:
         # instead of os.environ (pydantic-settings matches names in lower case)
-        return {k.lower(): v for k, v in self._environ.items()
-                if k.startswith(ENV_PREFIX) and k.isupper() and v != ""}
+        return {
+            k.lower(): v
+            for k, v in self._environ.items()
+            if k.startswith(ENV_PREFIX) and k.isupper() and v != ""
+        }
 
-    def prepare_field_value(self, field_name: str, field: Any, value: Any,
-                            value_is_complex: bool) -> Any:
+    def prepare_field_value(
+        self, field_name: str, field: Any, value: Any, value_is_complex: bool
+    ) -> Any:
         if value is None:
             return None
         kind = field.annotation
@@ -258,8 +271,9 @@ class _Environment(EnvSettingsSource):
         try:
             return Path(value) if kind is Path else kind(value) if kind in (int, float) else value
         except ValueError:
-            raise ConfigError(f"{ENV_PREFIX}{field_name.upper()} must be of type "
-                              f"{kind.__name__}, was {value!r}") from None
+            raise ConfigError(
+                f"{ENV_PREFIX}{field_name.upper()} must be of type {kind.__name__}, was {value!r}"
+            ) from None
 
 
 def _config_error(exc: ValidationError) -> ConfigError:
@@ -270,8 +284,10 @@ def _config_error(exc: ValidationError) -> ConfigError:
         if e["type"] == "value_error":  # raised by the checks above, already in our words
             parts.append(str(e["ctx"]["error"]))
         elif e["type"] == "extra_forbidden":
-            parts.append(f"unknown setting {key!r} (was {e['input']!r}); known settings are "
-                         f"{sorted(Settings.model_fields)}")
+            parts.append(
+                f"unknown setting {key!r} (was {e['input']!r}); known settings are "
+                f"{sorted(Settings.model_fields)}"
+            )
         else:
             parts.append(f"{key}: {e['msg']}, was {e['input']!r}")
     return ConfigError("; ".join(parts))
@@ -291,13 +307,15 @@ def _read_toml(path: Path) -> dict:
     known = sorted(Settings.model_fields)
     unknown = sorted(set(table) - set(known))
     if unknown:
-        raise ConfigError(f"config file {str(path)!r}: unknown [service] keys {unknown}; known "
-                          f"keys are {known}")
+        raise ConfigError(
+            f"config file {str(path)!r}: unknown [service] keys {unknown}; known keys are {known}"
+        )
     out = dict(table)
     if "data_dir" in out:
         if not isinstance(out["data_dir"], str):
-            raise ConfigError(f"config file {str(path)!r}: data_dir must be a string, was "
-                              f"{out['data_dir']!r}")
+            raise ConfigError(
+                f"config file {str(path)!r}: data_dir must be a string, was {out['data_dir']!r}"
+            )
         # A relative data_dir in a file is relative to that file, not to the working directory.
         out["data_dir"] = (Path(path).parent / Path(out["data_dir"])).resolve()
     if "vehicles" in out and not isinstance(out["vehicles"], list):
@@ -335,8 +353,9 @@ def load_settings(
     env = os.environ if env is None else env
     unknown = sorted(set(overrides) - set(Settings.model_fields))
     if unknown:
-        raise ConfigError(f"unknown settings {unknown}; known settings are "
-                          f"{sorted(Settings.model_fields)}")
+        raise ConfigError(
+            f"unknown settings {unknown}; known settings are {sorted(Settings.model_fields)}"
+        )
     path = config_file if config_file is not None else env.get(f"{ENV_PREFIX}CONFIG")
     file_values = _read_toml(Path(path)) if path else {}
     token = _LAYERS.set((file_values, env))

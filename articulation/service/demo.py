@@ -52,8 +52,9 @@ def _demo_monitor_class():
     from articulation.signal import health as hl
     from articulation.signal.monitor import MonitorConfig, VehicleMonitor
 
-    config = MonitorConfig(baseline=hl.BaselinePolicy(n_samples=60, duration_s=600.0,
-                                                      min_samples=30))
+    config = MonitorConfig(
+        baseline=hl.BaselinePolicy(n_samples=60, duration_s=600.0, min_samples=30)
+    )
 
     class DemoMonitor(VehicleMonitor):
         def __init__(self, vehicle_id, layout=None, config_=None):
@@ -68,8 +69,10 @@ def default_buses(n: int, duration_s: float) -> list[DemoBus]:
     t_valve = round(0.4 * duration_s, 1)
     t_play = round(0.55 * duration_s, 1)
     rate = 1.0e-3 / max(duration_s - t_play, 1.0)  # reaches 1 mm of play by the end
-    story = (f"valve_stuck_open:valve_left=1@{t_valve}s",
-             f"bearing_play:bearing=0.05mm@{t_play}s,rate={rate * 1e3:.6g}mm/s,max=1.2mm")
+    story = (
+        f"valve_stuck_open:valve_left=1@{t_valve}s",
+        f"bearing_play:bearing=0.05mm@{t_play}s,rate={rate * 1e3:.6g}mm/s,max=1.2mm",
+    )
     return [DemoBus(f"bus-{i + 1}", story if i == 0 else (), 100 + i) for i in range(n)]
 
 
@@ -82,9 +85,16 @@ def _simulate(bus: DemoBus, duration_s: float, batch_s: float):
     rng = np.random.default_rng(bus.seed)
     route = routes.city_route(duration_s, np.random.default_rng(bus.seed + 1), model=model)
     faults = [parse_fault(s) for s in bus.faults]
-    _, st = streams.simulate_streams(model, route.steer, route.speed, duration_s, rng,
-                                     faults=faults, integrator="split",
-                                     options=streams.StreamOptions(vehicle_seed=bus.seed))
+    _, st = streams.simulate_streams(
+        model,
+        route.steer,
+        route.speed,
+        duration_s,
+        rng,
+        faults=faults,
+        integrator="split",
+        options=streams.StreamOptions(vehicle_seed=bus.seed),
+    )
     return st.cut_batches(bus.vehicle_id, batch_s)
 
 
@@ -117,8 +127,11 @@ class _Driver(threading.Thread):
                     return
                 for attempt in range(3):  # the same seq may be re-sent safely (idempotent)
                     try:
-                        r = client.post(f"/v1/vehicles/{vid}/batches", content=batch_to_arrow(b),
-                                        headers=headers)
+                        r = client.post(
+                            f"/v1/vehicles/{vid}/batches",
+                            content=batch_to_arrow(b),
+                            headers=headers,
+                        )
                         if r.status_code < 300:
                             self.sent += 1
                             break
@@ -130,10 +143,18 @@ class _Driver(threading.Thread):
                         time.sleep(0.2)
 
 
-def run_demo(n_buses: int = 2, duration_s: float = 600.0, speed: float = 1.0,
-             batch_s: float = 1.0, data_dir: str | None = None, port: int = 0,
-             rerun: bool = True, web_port: int = 0, grpc_port: int = 0,
-             out: TextIO = sys.stdout) -> dict:
+def run_demo(
+    n_buses: int = 2,
+    duration_s: float = 600.0,
+    speed: float = 1.0,
+    batch_s: float = 1.0,
+    data_dir: str | None = None,
+    port: int = 0,
+    rerun: bool = True,
+    web_port: int = 0,
+    grpc_port: int = 0,
+    out: TextIO = sys.stdout,
+) -> dict:
     """Run the demo (module docstring); returns a summary of what was sent and accepted."""
     import uvicorn
 
@@ -144,8 +165,9 @@ def run_demo(n_buses: int = 2, duration_s: float = 600.0, speed: float = 1.0,
     from articulation.service.store import Store
 
     if n_buses < 1 or not duration_s > 0 or not speed > 0:
-        raise ConfigError(f"need buses >= 1, duration_s > 0 and speed > 0, were {n_buses}, "
-                          f"{duration_s}, {speed}")
+        raise ConfigError(
+            f"need buses >= 1, duration_s > 0 and speed > 0, were {n_buses}, {duration_s}, {speed}"
+        )
     os.environ.setdefault("CI", "1")  # Rerun's analytics off (research notes 1.9)
     tmp = None
     if data_dir is None:
@@ -153,26 +175,36 @@ def run_demo(n_buses: int = 2, duration_s: float = 600.0, speed: float = 1.0,
         data_dir = tmp.name
     buses = default_buses(n_buses, duration_s)
     port = port or free_port()
-    settings = Settings(host="127.0.0.1", port=port, data_dir=Path(data_dir),
-                        vehicles=tuple(b.vehicle_id for b in buses),
-                        sqlite_synchronous="NORMAL", log_level="warning")
+    settings = Settings(
+        host="127.0.0.1",
+        port=port,
+        data_dir=Path(data_dir),
+        vehicles=tuple(b.vehicle_id for b in buses),
+        sqlite_synchronous="NORMAL",
+        log_level="warning",
+    )
     store = Store(settings.db_path)
-    tokens = {"ingest": create_token(store, "ingest", "demo-ingest",
-                                     [b.vehicle_id for b in buses]),
-              "read": create_token(store, "read", "demo-read"),
-              "maintain": create_token(store, "maintain", "demo-maintain")}
+    tokens = {
+        "ingest": create_token(store, "ingest", "demo-ingest", [b.vehicle_id for b in buses]),
+        "read": create_token(store, "read", "demo-read"),
+        "maintain": create_token(store, "maintain", "demo-maintain"),
+    }
     store.close()
 
-    print(f"simulating {n_buses} bus(es), {duration_s:g} s of city driving each ...", file=out,
-          flush=True)
+    print(
+        f"simulating {n_buses} bus(es), {duration_s:g} s of city driving each ...",
+        file=out,
+        flush=True,
+    )
     plans = [_simulate(b, duration_s, batch_s) for b in buses]
 
     bridge = None
     if rerun:
         from articulation.dashboards.live import RerunLive, ServeWebViewer
 
-        bridge = RerunLive(ServeWebViewer(grpc_port=grpc_port or free_port(),
-                                          web_port=web_port or free_port()))
+        bridge = RerunLive(
+            ServeWebViewer(grpc_port=grpc_port or free_port(), web_port=web_port or free_port())
+        )
         bridge.wait_ready(15.0)
     app = create_app(settings, bridge=bridge, monitor_class=_demo_monitor_class())
     server = uvicorn.Server(uvicorn_config(app, settings))
@@ -212,18 +244,23 @@ def _banner(base: str, tokens: dict, buses, bridge, speed: float) -> str:
     lines = ["", "articulation demo", f"  service      {base}  (OpenAPI docs: {base}/docs)"]
     if bridge is not None and bridge.viewer_url:
         lines.append(f"  Rerun viewer {bridge.viewer_url}")
-    lines += [f"  tokens       ingest   {tokens['ingest']}",
-              f"               read     {tokens['read']}",
-              f"               maintain {tokens['maintain']}",
-              f"  buses        {', '.join(b.vehicle_id for b in buses)} "
-              f"(streaming at {speed:g}x real time)"]
+    lines += [
+        f"  tokens       ingest   {tokens['ingest']}",
+        f"               read     {tokens['read']}",
+        f"               maintain {tokens['maintain']}",
+        f"  buses        {', '.join(b.vehicle_id for b in buses)} "
+        f"(streaming at {speed:g}x real time)",
+    ]
     for b in buses:
         if b.faults:
             lines.append(f"  faults       {b.vehicle_id}: {'; '.join(b.faults)}")
-    lines += ["  health query:",
-              f"    curl -s -H 'Authorization: Bearer {tokens['read']}' "
-              f"{base}/v1/vehicles/{buses[0].vehicle_id}/health",
-              "  Ctrl-C stops.", ""]
+    lines += [
+        "  health query:",
+        f"    curl -s -H 'Authorization: Bearer {tokens['read']}' "
+        f"{base}/v1/vehicles/{buses[0].vehicle_id}/health",
+        "  Ctrl-C stops.",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -231,8 +268,9 @@ def _summary(base: str, read_token: str, buses, drivers) -> dict:
     import httpx
 
     out: dict[str, dict] = {"vehicles": {}}
-    with httpx.Client(base_url=base, timeout=30.0,
-                      headers={"Authorization": f"Bearer {read_token}"}) as c:
+    with httpx.Client(
+        base_url=base, timeout=30.0, headers={"Authorization": f"Bearer {read_token}"}
+    ) as c:
         for b, d in zip(buses, drivers, strict=True):
             entry = {"sent": d.sent, "errors": d.errors[:5]}
             with contextlib.suppress(httpx.HTTPError, ValueError):
@@ -241,8 +279,9 @@ def _summary(base: str, read_token: str, buses, drivers) -> dict:
                 entry["states"] = {k: v.get("state") for k, v in comps.items()}
                 alarms = c.get(f"/v1/vehicles/{b.vehicle_id}/alarms").json()
                 entry["active_alarms"] = sorted(
-                    a.get("alarm_id") for a in (alarms if isinstance(alarms, list)
-                                                else alarms.get("alarms", [])))
+                    a.get("alarm_id")
+                    for a in (alarms if isinstance(alarms, list) else alarms.get("alarms", []))
+                )
             out["vehicles"][b.vehicle_id] = entry
     return out
 
@@ -250,8 +289,10 @@ def _summary(base: str, read_token: str, buses, drivers) -> dict:
 def _format_summary(summary: dict) -> str:
     lines = ["demo summary:"]
     for vid, e in summary["vehicles"].items():
-        lines.append(f"  {vid}: {e['sent']} batches accepted; states "
-                     f"{e.get('states', {})}; active alarms {e.get('active_alarms', [])}")
+        lines.append(
+            f"  {vid}: {e['sent']} batches accepted; states "
+            f"{e.get('states', {})}; active alarms {e.get('active_alarms', [])}"
+        )
         for err in e["errors"]:
             lines.append(f"    error: {err}")
     return "\n".join(lines)

@@ -115,8 +115,7 @@ def ingester(vehicle_id: VehicleIdPath, principal: PrincipalDep) -> Principal:
 def status_reader(vehicle_id: VehicleIdPath, principal: PrincipalDep) -> Principal:
     """Readers, maintainers, and ingest tokens for their own vehicles (to resume a stream)."""
     if principal.role == "ingest" and vehicle_id not in principal.vehicles:
-        raise PermissionDeniedError(f"token {principal.name!r} may not see vehicle "
-                                    f"{vehicle_id!r}")
+        raise PermissionDeniedError(f"token {principal.name!r} may not see vehicle {vehicle_id!r}")
     return principal
 
 

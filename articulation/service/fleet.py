@@ -60,8 +60,16 @@ from articulation.service.store import (
     json_ready,
 )
 
-__all__ = ["ALARM_COMMANDS", "DEFAULT_MAX_SEQ_JUMP", "Fleet", "IngestOutcome", "VehicleSlot",
-           "default_monitor_class", "rebased_checkpoint", "resync_offline"]
+__all__ = [
+    "ALARM_COMMANDS",
+    "DEFAULT_MAX_SEQ_JUMP",
+    "Fleet",
+    "IngestOutcome",
+    "VehicleSlot",
+    "default_monitor_class",
+    "rebased_checkpoint",
+    "resync_offline",
+]
 
 log = logging.getLogger("articulation.service")
 #: Longest KPI window, s (366 days of vehicle clock).
@@ -132,9 +140,15 @@ class Fleet:
         Vehicle-clock spacing of stored health snapshots, s.
     """
 
-    def __init__(self, store: Store, layout: Layout, monitor_class=None,
-                 bridge: RerunBridge | None = None, health_snapshot_interval_s: float = 60.0,
-                 clock: Callable[[], float] = time.time) -> None:
+    def __init__(
+        self,
+        store: Store,
+        layout: Layout,
+        monitor_class=None,
+        bridge: RerunBridge | None = None,
+        health_snapshot_interval_s: float = 60.0,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
         self.store = store
         self.layout = layout
         self.monitor_class = monitor_class or default_monitor_class()
@@ -161,9 +175,12 @@ class Fleet:
         if self.store.vehicle(vehicle_id) is not None:
             return False
         mon = self.monitor_class(vehicle_id, self.layout)
-        return self.store.add_vehicle(vehicle_id, dumps(mon.state_dict()),
-                                      json_ready(mon.health(), nonfinite="null"),
-                                      json_ready(mon.fused_angle(), nonfinite="null"))
+        return self.store.add_vehicle(
+            vehicle_id,
+            dumps(mon.state_dict()),
+            json_ready(mon.health(), nonfinite="null"),
+            json_ready(mon.fused_angle(), nonfinite="null"),
+        )
 
     def slot(self, vehicle_id: str) -> VehicleSlot:
         """The live slot of a vehicle, restoring its monitor from the store on first use.
@@ -186,8 +203,14 @@ class Fleet:
             if rec is None:
                 raise NotFoundError(f"unknown vehicle {vehicle_id!r}: register it first")
             ckpt = self.store.checkpoint(vehicle_id)
-            s = VehicleSlot(vehicle_id, self._restore(vehicle_id, ckpt), ckpt, rec.last_seq,
-                            rec.last_t_end_s, rec.last_snapshot_t_s)
+            s = VehicleSlot(
+                vehicle_id,
+                self._restore(vehicle_id, ckpt),
+                ckpt,
+                rec.last_seq,
+                rec.last_t_end_s,
+                rec.last_snapshot_t_s,
+            )
             self._slots[vehicle_id] = s
             return s
 
@@ -195,13 +218,16 @@ class Fleet:
         try:
             return self.monitor_class.from_state_dict(loads(checkpoint), self.layout)
         except Exception as exc:
-            raise UnavailableError(f"vehicle {vehicle_id!r}: its monitor checkpoint cannot be "
-                                   f"restored ({type(exc).__name__}: {exc})") from exc
+            raise UnavailableError(
+                f"vehicle {vehicle_id!r}: its monitor checkpoint cannot be "
+                f"restored ({type(exc).__name__}: {exc})"
+            ) from exc
 
     # -- ingest -----------------------------------------------------------------------------
 
-    def ingest(self, vehicle_id: str, batch: Batch, *,
-               max_seq_jump: int = DEFAULT_MAX_SEQ_JUMP) -> IngestOutcome:
+    def ingest(
+        self, vehicle_id: str, batch: Batch, *, max_seq_jump: int = DEFAULT_MAX_SEQ_JUMP
+    ) -> IngestOutcome:
         """Process and persist one validated batch (steps in the module docstring).
 
         Raises
@@ -216,43 +242,61 @@ class Fleet:
             more than ``max_seq_jump`` above the last accepted one.
         """
         if batch.vehicle_id != vehicle_id:
-            raise DataError(f"batch vehicle_id {batch.vehicle_id!r} differs from the vehicle "
-                            f"{vehicle_id!r} in the path")
+            raise DataError(
+                f"batch vehicle_id {batch.vehicle_id!r} differs from the vehicle "
+                f"{vehicle_id!r} in the path"
+            )
         slot = self.slot(vehicle_id)
         with slot.lock:
             prev = self.store.accepted_batch(vehicle_id, batch.seq)
             if prev is not None:
-                same = (prev.samples == batch.n_samples
-                        and math.isclose(prev.t_start_s, batch.t_start_s,
-                                         abs_tol=TIME_TOLERANCE_S)
-                        and math.isclose(prev.t_end_s, batch.t_end_s, abs_tol=TIME_TOLERANCE_S))
+                same = (
+                    prev.samples == batch.n_samples
+                    and math.isclose(prev.t_start_s, batch.t_start_s, abs_tol=TIME_TOLERANCE_S)
+                    and math.isclose(prev.t_end_s, batch.t_end_s, abs_tol=TIME_TOLERANCE_S)
+                )
                 if not same:
                     raise ConflictError(
                         f"seq {batch.seq} was already accepted with interval [{prev.t_start_s}, "
-                        f"{prev.t_end_s}) s and {prev.samples} samples; this batch differs")
-                return IngestOutcome(vehicle_id, batch.seq, "duplicate", prev.samples,
-                                     prev.samples_processed, prev.t_start_s, prev.t_end_s,
-                                     cast(int, slot.last_seq))
+                        f"{prev.t_end_s}) s and {prev.samples} samples; this batch differs"
+                    )
+                return IngestOutcome(
+                    vehicle_id,
+                    batch.seq,
+                    "duplicate",
+                    prev.samples,
+                    prev.samples_processed,
+                    prev.t_start_s,
+                    prev.t_end_s,
+                    cast(int, slot.last_seq),
+                )
             if slot.last_seq is not None and batch.seq < slot.last_seq:
-                raise ConflictError(f"seq {batch.seq} precedes the last accepted seq "
-                                    f"{slot.last_seq} and was never accepted: it lies in a "
-                                    f"recorded gap and can no longer be processed")
+                raise ConflictError(
+                    f"seq {batch.seq} precedes the last accepted seq "
+                    f"{slot.last_seq} and was never accepted: it lies in a "
+                    f"recorded gap and can no longer be processed"
+                )
             # The monitor refuses this too; the service answers from its record first, before
             # the monitor (any monitor_class) is touched and before the jump rule.
             if slot.t_end_s is not None and runs_backwards(slot.t_end_s, batch.t_start_s):
-                raise DataError(f"times run backwards: t_start_s {batch.t_start_s} is before "
-                                f"the end of the last accepted batch ({slot.t_end_s} s)")
+                raise DataError(
+                    f"times run backwards: t_start_s {batch.t_start_s} is before "
+                    f"the end of the last accepted batch ({slot.t_end_s} s)"
+                )
             if slot.last_seq is not None and batch.seq - slot.last_seq > max_seq_jump:
                 raise ConflictError(
                     f"seq {batch.seq} lies {batch.seq - slot.last_seq} past the last accepted "
                     f"seq {slot.last_seq}, more than max_seq_jump ({max_seq_jump}); nothing was "
                     f"stored. Resume from seq {slot.last_seq + 1}, or have a maintainer resync "
-                    f"the vehicle's numbering")
+                    f"the vehicle's numbering"
+                )
             gap = None
             if slot.last_seq is not None and batch.seq > slot.last_seq + 1:
                 gap = (slot.last_seq + 1, batch.seq - 1)
-            snapshot = (slot.last_snapshot_t_s is None
-                        or batch.t_end_s - slot.last_snapshot_t_s >= self.snapshot_interval_s)
+            snapshot = (
+                slot.last_snapshot_t_s is None
+                or batch.t_end_s - slot.last_snapshot_t_s >= self.snapshot_interval_s
+            )
             try:
                 update = slot.monitor.process(batch)
                 journal = [_record(e) for e in update.journal]
@@ -260,10 +304,24 @@ class Fleet:
                 # null as stored: a NaN in the health or the angle is an unknown value
                 health = json_ready(slot.monitor.health(), nonfinite="null")
                 angle = json_ready(slot.monitor.fused_angle(), nonfinite="null")
-                self.store.commit_batch(BatchCommit(
-                    vehicle_id, batch.seq, batch.t_start_s, batch.t_end_s, batch.n_samples,
-                    int(update.samples), ckpt, health, angle,
-                    journal, update.indicators, gap, snapshot, self._clock()))
+                self.store.commit_batch(
+                    BatchCommit(
+                        vehicle_id,
+                        batch.seq,
+                        batch.t_start_s,
+                        batch.t_end_s,
+                        batch.n_samples,
+                        int(update.samples),
+                        ckpt,
+                        health,
+                        angle,
+                        journal,
+                        update.indicators,
+                        gap,
+                        snapshot,
+                        self._clock(),
+                    )
+                )
             except BaseException:
                 slot.monitor = self._restore(vehicle_id, slot.checkpoint)
                 raise
@@ -278,12 +336,28 @@ class Fleet:
         except Exception:  # noqa: BLE001 - a live view must never fail an accepted batch
             log.exception("bridge.submit failed for %s seq %s", vehicle_id, batch.seq)
         gap_out = None if gap is None else (*gap, prev_end_s, batch.t_start_s)
-        return IngestOutcome(vehicle_id, batch.seq, "accepted", batch.n_samples,
-                             int(update.samples), batch.t_start_s, batch.t_end_s, batch.seq,
-                             gap_out, len(journal))
+        return IngestOutcome(
+            vehicle_id,
+            batch.seq,
+            "accepted",
+            batch.n_samples,
+            int(update.samples),
+            batch.t_start_s,
+            batch.t_end_s,
+            batch.seq,
+            gap_out,
+            len(journal),
+        )
 
-    def resync(self, vehicle_id: str, next_seq: int, *, who: str, reason: str,
-               max_seq_jump: int = DEFAULT_MAX_SEQ_JUMP) -> ResyncRecord:
+    def resync(
+        self,
+        vehicle_id: str,
+        next_seq: int,
+        *,
+        who: str,
+        reason: str,
+        max_seq_jump: int = DEFAULT_MAX_SEQ_JUMP,
+    ) -> ResyncRecord:
         """Let a vehicle's numbering continue at ``next_seq`` (maintainer action, recorded).
 
         See :meth:`Store.resync_seq`: batches numbered ``next_seq`` or above leave the
@@ -301,24 +375,35 @@ class Fleet:
             The move would take too many batches out, or jump more than ``max_seq_jump``.
         """
         if not isinstance(reason, str) or not reason.strip():
-            raise DataError("a resync needs a reason (it is recorded with the maintainer's "
-                            "name)")
+            raise DataError("a resync needs a reason (it is recorded with the maintainer's name)")
         slot = self.slot(vehicle_id)
         with slot.lock:
             try:
-                rec = self.store.resync_seq(vehicle_id, next_seq, who=who, reason=reason,
-                                            max_seq_jump=max_seq_jump,
-                                            rebase=rebased_checkpoint)
+                rec = self.store.resync_seq(
+                    vehicle_id,
+                    next_seq,
+                    who=who,
+                    reason=reason,
+                    max_seq_jump=max_seq_jump,
+                    rebase=rebased_checkpoint,
+                )
             except StateError as exc:
                 raise ConflictError(str(exc)) from None
             # The committed checkpoint is the live monitor's, with the new last seq.
             slot.checkpoint = self.store.checkpoint(vehicle_id)
             slot.monitor = self._restore(vehicle_id, slot.checkpoint)
             slot.last_seq = rec.last_seq
-        log.warning("vehicle %s: sequence numbering resynced by %s from last_seq %s to %s "
-                    "(%d batches and %d gaps moved): %s", vehicle_id, who,
-                    rec.previous_last_seq, rec.last_seq, len(rec.moved_batches),
-                    len(rec.closed_gaps), reason)
+        log.warning(
+            "vehicle %s: sequence numbering resynced by %s from last_seq %s to %s "
+            "(%d batches and %d gaps moved): %s",
+            vehicle_id,
+            who,
+            rec.previous_last_seq,
+            rec.last_seq,
+            len(rec.moved_batches),
+            len(rec.closed_gaps),
+            reason,
+        )
         return rec
 
     # -- alarms -----------------------------------------------------------------------------
@@ -331,15 +416,24 @@ class Fleet:
             out = []
             for aid in eng.alarm_ids:
                 st = eng.state(aid)
-                d = json_ready({
-                    "alarm_id": aid, "lifecycle": str(st.lifecycle),
-                    "condition_active": st.condition_active, "latched": st.latched,
-                    "annunciated": st.annunciated, "priority": int(st.priority),
-                    "value": st.value, "active_since_s": st.active_since_s,
-                    "shelved": st.shelved,
-                    "shelved_until_s": st.shelved_until_s if st.shelved else None,
-                    "shelve_reason": st.shelve_reason, "suppressed": st.suppressed,
-                    "out_of_service": st.out_of_service}, nonfinite="null")  # NaN: no value
+                d = json_ready(
+                    {
+                        "alarm_id": aid,
+                        "lifecycle": str(st.lifecycle),
+                        "condition_active": st.condition_active,
+                        "latched": st.latched,
+                        "annunciated": st.annunciated,
+                        "priority": int(st.priority),
+                        "value": st.value,
+                        "active_since_s": st.active_since_s,
+                        "shelved": st.shelved,
+                        "shelved_until_s": st.shelved_until_s if st.shelved else None,
+                        "shelve_reason": st.shelve_reason,
+                        "suppressed": st.suppressed,
+                        "out_of_service": st.out_of_service,
+                    },
+                    nonfinite="null",
+                )  # NaN: no value
                 out.append(d)
             return out
 
@@ -353,22 +447,26 @@ class Fleet:
         if t0 is None and t1 is not None and rec.first_t_start_s is not None:
             t0 = max(rec.first_t_start_s, t1 - MAX_KPI_WINDOW_S)
         if t0 is None or t1 is None:
-            raise ConflictError(f"vehicle {vehicle_id!r} has no accepted data yet: give t0_s "
-                                f"and t1_s")
+            raise ConflictError(
+                f"vehicle {vehicle_id!r} has no accepted data yet: give t0_s and t1_s"
+            )
         if not t1 > t0:
             raise DataError(f"t1_s ({t1}) must be after t0_s ({t0})")
         if t1 - t0 > MAX_KPI_WINDOW_S:
             # The KPIs bin the window in 10-min intervals: bound the work a query can ask for.
-            raise DataError(f"a KPI window may span at most {MAX_KPI_WINDOW_S:g} s (366 days), "
-                            f"spans {t1 - t0:g} s")
+            raise DataError(
+                f"a KPI window may span at most {MAX_KPI_WINDOW_S:g} s (366 days), "
+                f"spans {t1 - t0:g} s"
+            )
         with slot.lock:
             k = slot.monitor.alarms.kpis(t0, t1)
         d = {f.name: getattr(k, f.name) for f in dataclasses.fields(k)}
         d["top"] = [{"alarm_id": a, "count": n} for a, n in d["top"]]
         return json_ready(d, nonfinite="null")  # NaN: no activation to take a share or mean of
 
-    def alarm_command(self, vehicle_id: str, alarm_id: str, command: str, who: str,
-                      **kwargs) -> list[dict]:
+    def alarm_command(
+        self, vehicle_id: str, alarm_id: str, command: str, who: str, **kwargs
+    ) -> list[dict]:
         """Apply an operator command to an alarm and persist its journal entries atomically.
 
         Parameters
@@ -422,12 +520,14 @@ class Fleet:
                 elif command == "unshelve":
                     entries = eng.unshelve(alarm_id, who, kwargs.get("reason", ""), t_s=t)
                 else:
-                    entries = eng.reset(alarm_id, who, kwargs["action"], kwargs["work_order_id"],
-                                        t_s=t)
+                    entries = eng.reset(
+                        alarm_id, who, kwargs["action"], kwargs["work_order_id"], t_s=t
+                    )
                 records = [_record(e) for e in entries]
                 ckpt = dumps(slot.monitor.state_dict())
-                self.store.commit_command(vehicle_id, records, ckpt,
-                                          json_ready(slot.monitor.health(), nonfinite="null"))
+                self.store.commit_command(
+                    vehicle_id, records, ckpt, json_ready(slot.monitor.health(), nonfinite="null")
+                )
             except BaseException:
                 slot.monitor = self._restore(vehicle_id, slot.checkpoint)
                 raise
@@ -456,10 +556,10 @@ class Fleet:
                 blocks[ch.id] = Block(np.zeros(k1 - k0), None, k0)
         try:
             self.monitor_class("warm-up", self.layout).process(
-                Batch("warm-up", 0, 0.0, 1.0, blocks))
+                Batch("warm-up", 0, 0.0, 1.0, blocks)
+            )
         except Exception:  # noqa: BLE001 - warming is an optimisation, never a reason to fail
             log.warning("monitor warm-up batch failed", exc_info=True)
-
 
     def loaded(self) -> list[str]:
         """Vehicles whose monitors are in memory."""
@@ -488,9 +588,16 @@ def rebased_checkpoint(checkpoint: bytes, last_seq: int | None) -> bytes:
     return dumps(state)
 
 
-def resync_offline(data_dir, vehicle_id: str, next_seq: int, *, who: str, reason: str,
-                   db_filename: str = "articulation.sqlite3",
-                   max_seq_jump: int = DEFAULT_MAX_SEQ_JUMP) -> ResyncRecord:
+def resync_offline(
+    data_dir,
+    vehicle_id: str,
+    next_seq: int,
+    *,
+    who: str,
+    reason: str,
+    db_filename: str = "articulation.sqlite3",
+    max_seq_jump: int = DEFAULT_MAX_SEQ_JUMP,
+) -> ResyncRecord:
     """:meth:`Fleet.resync` for the command line, on a store no service is running on.
 
     Takes the data directory's lock first: a running service keeps each vehicle's position in
@@ -511,16 +618,24 @@ def resync_offline(data_dir, vehicle_id: str, next_seq: int, *, who: str, reason
     try:
         lock = DataDirLock(data_dir)
     except StateError as exc:
-        raise StateError(f"{exc}: while the service runs, resync through its REST route "
-                         f"POST /v1/vehicles/{vehicle_id}/resync") from None
+        raise StateError(
+            f"{exc}: while the service runs, resync through its REST route "
+            f"POST /v1/vehicles/{vehicle_id}/resync"
+        ) from None
     try:
         store = Store(Path(data_dir) / db_filename)
         try:
             if store.vehicle(vehicle_id) is None:
                 raise NotFoundError(f"unknown vehicle {vehicle_id!r}")
             try:
-                return store.resync_seq(vehicle_id, next_seq, who=who, reason=reason,
-                                        max_seq_jump=max_seq_jump, rebase=rebased_checkpoint)
+                return store.resync_seq(
+                    vehicle_id,
+                    next_seq,
+                    who=who,
+                    reason=reason,
+                    max_seq_jump=max_seq_jump,
+                    rebase=rebased_checkpoint,
+                )
             except StateError as exc:
                 raise ConflictError(str(exc)) from None
         finally:

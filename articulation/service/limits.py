@@ -56,7 +56,8 @@ class DecodeSlots:
             self.busy_refusals += 1
             raise DecodeBusyError(
                 f"all {self.permits} decode slots (max_concurrent_decodes) stayed busy for "
-                f"decode_wait_s ({self.wait_s:g} s); retry later") from None
+                f"decode_wait_s ({self.wait_s:g} s); retry later"
+            ) from None
         try:
             yield
         finally:

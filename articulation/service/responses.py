@@ -10,8 +10,7 @@ from fastapi.responses import JSONResponse
 __all__ = ["error_response"]
 
 
-def error_response(status: int, code: str, detail: str, errors=None,
-                   headers=None) -> JSONResponse:
+def error_response(status: int, code: str, detail: str, errors=None, headers=None) -> JSONResponse:
     """The JSON error body every route uses: ``status`` the HTTP status, ``code`` the stable
     slug of :mod:`articulation.service.problems`, ``detail`` what was wrong, ``errors`` the
     validation items (optional)."""

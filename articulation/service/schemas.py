@@ -91,10 +91,12 @@ class ErrorItem(BaseModel):
 class ErrorBody(BaseModel):
     """Every error response: a stable ``error`` code and a ``detail`` naming what was wrong."""
 
-    error: str = Field(description="stable code: unauthorized, forbidden, not_found, conflict, "
-                                   "too_large, unsupported_media_type, invalid_input, "
-                                   "validation_error, bad_request, method_not_allowed, "
-                                   "request_timeout, unavailable, internal_error")
+    error: str = Field(
+        description="stable code: unauthorized, forbidden, not_found, conflict, "
+        "too_large, unsupported_media_type, invalid_input, "
+        "validation_error, bad_request, method_not_allowed, "
+        "request_timeout, unavailable, internal_error"
+    )
     detail: str
     errors: list[ErrorItem] | None = None
 
@@ -119,20 +121,36 @@ class BatchIn(BaseModel):
     """
 
     model_config = _IN
-    vehicle_id: Annotated[str, Field(pattern=VEHICLE_ID_PATTERN,
-                                     description="the vehicle of the request path")]
+    vehicle_id: Annotated[
+        str, Field(pattern=VEHICLE_ID_PATTERN, description="the vehicle of the request path")
+    ]
     seq: Annotated[int, Field(ge=0, le=MAX_SEQ), WHOLE_NUMBER]
-    t_start_s: Annotated[FiniteFloat, Field(description="start of the interval, vehicle "
-                                                        "clock, s (included)")]
+    t_start_s: Annotated[
+        FiniteFloat, Field(description="start of the interval, vehicle clock, s (included)")
+    ]
     # t_end_s > t_start_s and the span limit are cross-field rules JSON Schema cannot state:
     # published in the description (issue 12, item 13).
-    t_end_s: Annotated[FiniteFloat, Field(description=(
-        f"end of the interval, vehicle clock, s (excluded): after t_start_s, by at most "
-        f"{MAX_BATCH_DURATION_S:g} s"))]
-    channels: Annotated[dict[str, BlockIn], Field(max_length=MAX_BATCH_CHANNELS, description=(
-        "channel id (the layout catalogue) -> block. A regular channel's block holds exactly "
-        "its grid samples k / rate_hz in [t_start_s, t_end_s); an event channel's block holds "
-        "increasing timestamps in that interval; valid, if given, is as long as values"))]
+    t_end_s: Annotated[
+        FiniteFloat,
+        Field(
+            description=(
+                f"end of the interval, vehicle clock, s (excluded): after t_start_s, by at most "
+                f"{MAX_BATCH_DURATION_S:g} s"
+            )
+        ),
+    ]
+    channels: Annotated[
+        dict[str, BlockIn],
+        Field(
+            max_length=MAX_BATCH_CHANNELS,
+            description=(
+                "channel id (the layout catalogue) -> block. A regular channel's block holds "
+                "exactly its grid samples k / rate_hz in [t_start_s, t_end_s); an event channel's "
+                "block holds increasing timestamps in that interval; valid, if given, is as long "
+                "as values"
+            ),
+        ),
+    ]
 
 
 class GapOut(BaseModel):
@@ -433,11 +451,25 @@ class ShelveIn(BaseModel):
 
     model_config = _IN
     reason: Annotated[str, Field(min_length=1, max_length=1000, pattern=r"\S")]
-    until_s: Annotated[float, Field(ge=-MAX_TIME_S, le=MAX_TIME_S, allow_inf_nan=False,
-                                    description="vehicle clock, s: after now and at most "
-                                                "366 days (31622400 s) after it")] | None = None
-    duration_s: Annotated[float, Field(gt=0, le=MAX_SHELVE_S, allow_inf_nan=False,
-                                       description="s from now")] | None = None
+    until_s: (
+        Annotated[
+            float,
+            Field(
+                ge=-MAX_TIME_S,
+                le=MAX_TIME_S,
+                allow_inf_nan=False,
+                description="vehicle clock, s: after now and at most "
+                "366 days (31622400 s) after it",
+            ),
+        ]
+        | None
+    ) = None
+    duration_s: (
+        Annotated[
+            float, Field(gt=0, le=MAX_SHELVE_S, allow_inf_nan=False, description="s from now")
+        ]
+        | None
+    ) = None
 
     @model_validator(mode="before")
     @classmethod
@@ -461,15 +493,22 @@ class ShelveIn(BaseModel):
         # neither, or a null (issue 12, item 13); validation stays one model for clear errors.
         schema = handler.resolve_ref_schema(handler(core_schema))
         props = schema.pop("properties")
-        number = {k: next(b for b in props[k]["anyOf"] if b.get("type") == "number")
-                  for k in ("until_s", "duration_s")}
+        number = {
+            k: next(b for b in props[k]["anyOf"] if b.get("type") == "number")
+            for k in ("until_s", "duration_s")
+        }
         schema.pop("required", None)
         schema.pop("additionalProperties", None)
         schema["oneOf"] = [
-            {"type": "object", "title": f"Shelve{title}",
-             "properties": {"reason": props["reason"], key: number[key]},
-             "required": ["reason", key], "additionalProperties": False}
-            for key, title in (("until_s", "Until"), ("duration_s", "For"))]
+            {
+                "type": "object",
+                "title": f"Shelve{title}",
+                "properties": {"reason": props["reason"], key: number[key]},
+                "required": ["reason", key],
+                "additionalProperties": False,
+            }
+            for key, title in (("until_s", "Until"), ("duration_s", "For"))
+        ]
         return schema
 
 
@@ -542,8 +581,11 @@ class ResyncIn(BaseModel):
     """Let the vehicle's numbering continue at ``next_seq`` (why, for the record)."""
 
     model_config = _IN
-    next_seq: Annotated[int, Field(ge=0, le=MAX_SEQ, description="the seq the sender's next "
-                                                                 "batch carries"), WHOLE_NUMBER]
+    next_seq: Annotated[
+        int,
+        Field(ge=0, le=MAX_SEQ, description="the seq the sender's next batch carries"),
+        WHOLE_NUMBER,
+    ]
     reason: Annotated[str, Field(min_length=1, max_length=1000, pattern=r"\S")]
 
 

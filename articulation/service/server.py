@@ -44,12 +44,18 @@ BODY_BACKSTOP_GRACE_S = 1.0
 MAX_HEAD_BYTES = 16 * 1024
 
 
-def _raw_response(status: int, reason: str, code: str, detail: str,
-                  extra: tuple[tuple[str, str], ...] = ()) -> bytes:
+def _raw_response(
+    status: int, reason: str, code: str, detail: str, extra: tuple[tuple[str, str], ...] = ()
+) -> bytes:
     """A complete HTTP/1.1 response with a JSON error body, closing the connection."""
     body = json.dumps({"error": code, "detail": detail}, separators=(",", ":")).encode()
-    head = [f"HTTP/1.1 {status} {reason}", "content-type: application/json",
-            f"content-length: {len(body)}", "connection: close", *(f"{k}: {v}" for k, v in extra)]
+    head = [
+        f"HTTP/1.1 {status} {reason}",
+        "content-type: application/json",
+        f"content-length: {len(body)}",
+        "connection: close",
+        *(f"{k}: {v}" for k, v in extra),
+    ]
     return ("\r\n".join(head) + "\r\n\r\n").encode() + body
 
 
@@ -72,8 +78,10 @@ class GuardedH11Protocol(H11Protocol):
         self._refused = len(self.connections) > self.max_connections
         if self._refused:
             n = len(self.connections)
-            self.app = _refusal_app(f"{n} connections open, more than max_connections "
-                                    f"({self.max_connections}); retry later")
+            self.app = _refusal_app(
+                f"{n} connections open, more than max_connections "
+                f"({self.max_connections}); retry later"
+            )
         self._arm(self.header_timeout_s, self._header_expired)
 
     def connection_lost(self, exc) -> None:
@@ -107,10 +115,15 @@ class GuardedH11Protocol(H11Protocol):
         self._phase = "upgraded"
         if self._refused:
             # The upgrade is refused like any request over the limit (no 101).
-            self.transport.write(_raw_response(
-                503, "Service Unavailable", "unavailable",
-                f"more than max_connections ({self.max_connections}) open; retry later",
-                (("retry-after", "1"),)))
+            self.transport.write(
+                _raw_response(
+                    503,
+                    "Service Unavailable",
+                    "unavailable",
+                    f"more than max_connections ({self.max_connections}) open; retry later",
+                    (("retry-after", "1"),),
+                )
+            )
             self.transport.close()
             return
         super().handle_websocket_upgrade(event)
@@ -118,10 +131,15 @@ class GuardedH11Protocol(H11Protocol):
     def send_400_response(self, msg: str) -> None:
         # Same wire behaviour as uvicorn's (400, close), with the service's JSON error body.
         self._cancel()
-        self.transport.write(_raw_response(
-            400, "Bad Request", "bad_request",
-            f"{msg.rstrip('.')}: malformed request line or headers, or a request head over "
-            f"{MAX_HEAD_BYTES} bytes"))
+        self.transport.write(
+            _raw_response(
+                400,
+                "Bad Request",
+                "bad_request",
+                f"{msg.rstrip('.')}: malformed request line or headers, or a request head over "
+                f"{MAX_HEAD_BYTES} bytes",
+            )
+        )
         self.transport.close()
 
     # -- deadlines ------------------------------------------------------------------------
@@ -156,18 +174,25 @@ class GuardedH11Protocol(H11Protocol):
         if self.transport.is_closing() or self.conn.their_state is not h11.IDLE:
             return
         if self._head_bytes:
-            self.transport.write(_raw_response(
-                408, "Request Timeout", "request_timeout",
-                f"request head not complete within header_timeout_s ({self.header_timeout_s:g} "
-                f"s)"))
+            self.transport.write(
+                _raw_response(
+                    408,
+                    "Request Timeout",
+                    "request_timeout",
+                    f"request head not complete within header_timeout_s ({self.header_timeout_s:g} "
+                    f"s)",
+                )
+            )
         self.transport.close()
 
     def _body_expired(self) -> None:
         self._deadline = None
         if self.transport.is_closing() or self.conn.their_state is not h11.SEND_BODY:
             return
-        self.logger.info("closing a connection whose request body was not complete within "
-                         "%g s", self.body_timeout_s)
+        self.logger.info(
+            "closing a connection whose request body was not complete within %g s",
+            self.body_timeout_s,
+        )
         self.transport.close()
 
 
@@ -176,10 +201,18 @@ def _refusal_app(detail: str):
     body = json.dumps({"error": "unavailable", "detail": detail}, separators=(",", ":")).encode()
 
     async def refuse(scope, receive, send) -> None:
-        await send({"type": "http.response.start", "status": 503,
-                    "headers": [(b"content-type", b"application/json"),
-                                (b"content-length", str(len(body)).encode()),
-                                (b"connection", b"close"), (b"retry-after", b"1")]})
+        await send(
+            {
+                "type": "http.response.start",
+                "status": 503,
+                "headers": [
+                    (b"content-type", b"application/json"),
+                    (b"content-length", str(len(body)).encode()),
+                    (b"connection", b"close"),
+                    (b"retry-after", b"1"),
+                ],
+            }
+        )
         await send({"type": "http.response.body", "body": body, "more_body": False})
 
     return refuse
@@ -187,11 +220,15 @@ def _refusal_app(detail: str):
 
 def guarded_protocol(settings: Settings) -> type[GuardedH11Protocol]:
     """A :class:`GuardedH11Protocol` subclass with the limits of ``settings``."""
-    return type("GuardedH11Protocol", (GuardedH11Protocol,), {
-        "header_timeout_s": settings.header_timeout_s,
-        "body_timeout_s": settings.body_timeout_s,
-        "max_connections": settings.max_connections,
-    })
+    return type(
+        "GuardedH11Protocol",
+        (GuardedH11Protocol,),
+        {
+            "header_timeout_s": settings.header_timeout_s,
+            "body_timeout_s": settings.body_timeout_s,
+            "max_connections": settings.max_connections,
+        },
+    )
 
 
 def uvicorn_config(app: Any, settings: Settings, **overrides: Any) -> uvicorn.Config:
@@ -212,7 +249,9 @@ def uvicorn_config(app: Any, settings: Settings, **overrides: Any) -> uvicorn.Co
         Run it with ``uvicorn.Server(config).run()``.
     """
     options: dict[str, Any] = {
-        "host": settings.host, "port": settings.port, "log_level": settings.log_level,
+        "host": settings.host,
+        "port": settings.port,
+        "log_level": settings.log_level,
         "lifespan": "on",
         # The h11 protocol is pinned (never httptools): the guards above are written for it.
         "http": guarded_protocol(settings),

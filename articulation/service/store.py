@@ -165,8 +165,9 @@ def _private_dir(d: Path) -> None:
             raise ConfigError(f"data directory {str(d)!r} is a file, not a directory")
         d.mkdir(mode=0o700, parents=True, exist_ok=True)
     except OSError as exc:
-        raise ConfigError(f"cannot create data directory {str(d)!r}: "
-                          f"{exc.strerror or exc}") from None
+        raise ConfigError(
+            f"cannot create data directory {str(d)!r}: {exc.strerror or exc}"
+        ) from None
 
 
 def _private_opener(path, flags: int) -> int:
@@ -197,8 +198,10 @@ class DataDirLock:
             fcntl.flock(self._f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             self._f.close()
-            raise StateError(f"data directory {str(self.path.parent)!r} is in use by another "
-                             f"service process (one process per store)") from None
+            raise StateError(
+                f"data directory {str(self.path.parent)!r} is in use by another "
+                f"service process (one process per store)"
+            ) from None
 
     def release(self) -> None:
         """Drop the lock (idempotent)."""
@@ -346,9 +349,11 @@ class BatchCommit:
     received_unix_s: float = field(default_factory=time.time)
 
 
-_VEHICLE_COLS = ("vehicle_id, created_unix_s, last_seq, first_t_start_s, last_t_end_s, n_batches, "
-                 "n_samples, n_samples_processed, n_gaps, n_missing_batches, journal_len, "
-                 "last_snapshot_t_s")
+_VEHICLE_COLS = (
+    "vehicle_id, created_unix_s, last_seq, first_t_start_s, last_t_end_s, n_batches, "
+    "n_samples, n_samples_processed, n_gaps, n_missing_batches, journal_len, "
+    "last_snapshot_t_s"
+)
 
 
 class Store:
@@ -388,28 +393,31 @@ class Store:
             self._w = self._connect()
             mode = self._w.execute("PRAGMA journal_mode=WAL").fetchone()[0]
             if mode.lower() != "wal":
-                raise StateError(f"SQLite refused WAL mode for {str(self.path)!r} "
-                                 f"(got {mode!r})")
+                raise StateError(f"SQLite refused WAL mode for {str(self.path)!r} (got {mode!r})")
             with self._write_lock:
                 self._w.executescript(_SCHEMA)
-                self._w.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
-                                (str(SCHEMA_VERSION),))
-            found = self._w.execute(
-                "SELECT value FROM meta WHERE key='schema_version'").fetchone()
+                self._w.execute(
+                    "INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
+                    (str(SCHEMA_VERSION),),
+                )
+            found = self._w.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
         except sqlite3.Error as exc:  # read-only file or directory, not a database, ...
             if hasattr(self, "_w"):
                 self._w.close()
             raise ConfigError(_problem(self.path, exc)) from None
         if int(found[0]) != SCHEMA_VERSION:
-            raise StateError(f"store {str(self.path)!r} has schema version {found[0]}, this code "
-                             f"needs {SCHEMA_VERSION}")
+            raise StateError(
+                f"store {str(self.path)!r} has schema version {found[0]}, this code "
+                f"needs {SCHEMA_VERSION}"
+            )
 
     # -- connections ------------------------------------------------------------------------
 
     def _connect(self) -> sqlite3.Connection:
         # isolation_level=None: autocommit; transactions are explicit (BEGIN IMMEDIATE).
-        con = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False,
-                              timeout=30.0)
+        con = sqlite3.connect(
+            self.path, isolation_level=None, check_same_thread=False, timeout=30.0
+        )
         con.execute(f"PRAGMA synchronous={self._synchronous}")
         con.execute("PRAGMA foreign_keys=ON")
         return con
@@ -470,20 +478,25 @@ class Store:
 
     # -- vehicles ---------------------------------------------------------------------------
 
-    def add_vehicle(self, vehicle_id: str, checkpoint: bytes, health: Mapping,
-                    angle: Mapping) -> bool:
+    def add_vehicle(
+        self, vehicle_id: str, checkpoint: bytes, health: Mapping, angle: Mapping
+    ) -> bool:
         """Register a vehicle with its initial monitor checkpoint; False if it already exists."""
         with self._transaction() as con:
             cur = con.execute(
                 "INSERT OR IGNORE INTO vehicles (vehicle_id, created_unix_s, checkpoint, "
                 "health_json, angle_json) VALUES (?, ?, ?, ?, ?)",
-                (vehicle_id, time.time(), checkpoint, _dumps(health), _dumps(angle)))
+                (vehicle_id, time.time(), checkpoint, _dumps(health), _dumps(angle)),
+            )
             return cur.rowcount == 1
 
     def vehicle(self, vehicle_id: str) -> VehicleRecord | None:
         """The stored record of a vehicle, or None."""
-        row = self._r().execute(f"SELECT {_VEHICLE_COLS} FROM vehicles WHERE vehicle_id=?",
-                                (vehicle_id,)).fetchone()
+        row = (
+            self._r()
+            .execute(f"SELECT {_VEHICLE_COLS} FROM vehicles WHERE vehicle_id=?", (vehicle_id,))
+            .fetchone()
+        )
         return VehicleRecord(*row) if row else None
 
     def vehicles(self) -> list[VehicleRecord]:
@@ -493,22 +506,31 @@ class Store:
 
     def checkpoint(self, vehicle_id: str) -> bytes:
         """The latest committed monitor checkpoint of a vehicle."""
-        row = self._r().execute("SELECT checkpoint FROM vehicles WHERE vehicle_id=?",
-                                (vehicle_id,)).fetchone()
+        row = (
+            self._r()
+            .execute("SELECT checkpoint FROM vehicles WHERE vehicle_id=?", (vehicle_id,))
+            .fetchone()
+        )
         if row is None:
             raise DataError(f"no vehicle {vehicle_id!r} in the store")
         return bytes(row[0])
 
     def latest_health(self, vehicle_id: str) -> dict | None:
         """The health committed with the latest batch or command."""
-        row = self._r().execute("SELECT health_json FROM vehicles WHERE vehicle_id=?",
-                                (vehicle_id,)).fetchone()
+        row = (
+            self._r()
+            .execute("SELECT health_json FROM vehicles WHERE vehicle_id=?", (vehicle_id,))
+            .fetchone()
+        )
         return json.loads(row[0]) if row else None
 
     def latest_angle(self, vehicle_id: str) -> dict | None:
         """The fused articulation angle committed with the latest batch."""
-        row = self._r().execute("SELECT angle_json FROM vehicles WHERE vehicle_id=?",
-                                (vehicle_id,)).fetchone()
+        row = (
+            self._r()
+            .execute("SELECT angle_json FROM vehicles WHERE vehicle_id=?", (vehicle_id,))
+            .fetchone()
+        )
         return json.loads(row[0]) if row else None
 
     def latest_health_all(self) -> dict[str, dict]:
@@ -520,9 +542,15 @@ class Store:
 
     def accepted_batch(self, vehicle_id: str, seq: int) -> BatchRecord | None:
         """The accepted batch with this sequence number, or None."""
-        row = self._r().execute(
-            "SELECT seq, t_start_s, t_end_s, samples, samples_processed, received_unix_s "
-            "FROM batches WHERE vehicle_id=? AND seq=?", (vehicle_id, int(seq))).fetchone()
+        row = (
+            self._r()
+            .execute(
+                "SELECT seq, t_start_s, t_end_s, samples, samples_processed, received_unix_s "
+                "FROM batches WHERE vehicle_id=? AND seq=?",
+                (vehicle_id, int(seq)),
+            )
+            .fetchone()
+        )
         return BatchRecord(*row) if row else None
 
     def batches(self, vehicle_id: str, from_seq: int = 0, limit: int = 1000) -> list[BatchRecord]:
@@ -530,20 +558,31 @@ class Store:
         rows = self._r().execute(
             "SELECT seq, t_start_s, t_end_s, samples, samples_processed, received_unix_s "
             "FROM batches WHERE vehicle_id=? AND seq>=? ORDER BY seq LIMIT ?",
-            (vehicle_id, int(from_seq), int(limit)))
+            (vehicle_id, int(from_seq), int(limit)),
+        )
         return [BatchRecord(*r) for r in rows]
 
     def gaps(self, vehicle_id: str) -> list[GapRecord]:
         """Recorded gaps of a vehicle, in order."""
         rows = self._r().execute(
             "SELECT first_seq, last_seq, after_t_end_s, before_t_start_s, recorded_unix_s "
-            "FROM gaps WHERE vehicle_id=? ORDER BY first_seq", (vehicle_id,))
+            "FROM gaps WHERE vehicle_id=? ORDER BY first_seq",
+            (vehicle_id,),
+        )
         return [GapRecord(*r) for r in rows]
 
-    def resync_seq(self, vehicle_id: str, next_seq: int, *, who: str, reason: str,
-                   max_seq_jump: int, max_moved: int = 1000,
-                   rebase: Callable[[bytes, int | None], bytes] | None = None,
-                   now_unix_s: float | None = None) -> ResyncRecord:
+    def resync_seq(
+        self,
+        vehicle_id: str,
+        next_seq: int,
+        *,
+        who: str,
+        reason: str,
+        max_seq_jump: int,
+        max_moved: int = 1000,
+        rebase: Callable[[bytes, int | None], bytes] | None = None,
+        now_unix_s: float | None = None,
+    ) -> ResyncRecord:
         """Let a vehicle's numbering continue at ``next_seq``, in one transaction.
 
         For a sender that restarted its numbering, or whose wrongly accepted far-future
@@ -574,84 +613,153 @@ class Store:
         cols = "seq, t_start_s, t_end_s, samples, samples_processed, received_unix_s"
         gap_cols = "first_seq, last_seq, after_t_end_s, before_t_start_s, recorded_unix_s"
         with self._transaction() as con:
-            row = con.execute("SELECT last_seq, last_t_end_s FROM vehicles WHERE vehicle_id=?",
-                              (vehicle_id,)).fetchone()
+            row = con.execute(
+                "SELECT last_seq, last_t_end_s FROM vehicles WHERE vehicle_id=?", (vehicle_id,)
+            ).fetchone()
             if row is None:
                 raise DataError(f"no vehicle {vehicle_id!r} in the store")
             previous, t_end_s = row
-            n_moved = con.execute("SELECT COUNT(*) FROM batches WHERE vehicle_id=? AND seq>=?",
-                                  (vehicle_id, next_seq)).fetchone()[0]
+            n_moved = con.execute(
+                "SELECT COUNT(*) FROM batches WHERE vehicle_id=? AND seq>=?", (vehicle_id, next_seq)
+            ).fetchone()[0]
             if n_moved > max_moved:
-                raise StateError(f"vehicle {vehicle_id!r}: a resync to seq {next_seq} would "
-                                 f"take {n_moved} accepted batches out of the numbering, more "
-                                 f"than {max_moved}; choose a later next_seq")
-            kept = con.execute(f"SELECT {cols} FROM batches WHERE vehicle_id=? AND seq<? "
-                               f"ORDER BY seq DESC LIMIT 1", (vehicle_id, next_seq)).fetchone()
+                raise StateError(
+                    f"vehicle {vehicle_id!r}: a resync to seq {next_seq} would "
+                    f"take {n_moved} accepted batches out of the numbering, more "
+                    f"than {max_moved}; choose a later next_seq"
+                )
+            kept = con.execute(
+                f"SELECT {cols} FROM batches WHERE vehicle_id=? AND seq<? "
+                f"ORDER BY seq DESC LIMIT 1",
+                (vehicle_id, next_seq),
+            ).fetchone()
             kept = BatchRecord(*kept) if kept else None
             if kept is not None and next_seq - kept.seq > max_seq_jump:
-                raise StateError(f"vehicle {vehicle_id!r}: next_seq {next_seq} lies "
-                                 f"{next_seq - kept.seq} past the last batch kept (seq "
-                                 f"{kept.seq}), more than max_seq_jump ({max_seq_jump})")
-            moved = [BatchRecord(*r) for r in con.execute(
-                f"SELECT {cols} FROM batches WHERE vehicle_id=? AND seq>=? ORDER BY seq",
-                (vehicle_id, next_seq))]
-            touched = [GapRecord(*r) for r in con.execute(
-                f"SELECT {gap_cols} FROM gaps WHERE vehicle_id=? AND last_seq>=? "
-                f"ORDER BY first_seq", (vehicle_id, next_seq))]
-            con.execute("DELETE FROM batches WHERE vehicle_id=? AND seq>=?",
-                        (vehicle_id, next_seq))
-            con.execute("DELETE FROM gaps WHERE vehicle_id=? AND first_seq>=?",
-                        (vehicle_id, next_seq))
+                raise StateError(
+                    f"vehicle {vehicle_id!r}: next_seq {next_seq} lies "
+                    f"{next_seq - kept.seq} past the last batch kept (seq "
+                    f"{kept.seq}), more than max_seq_jump ({max_seq_jump})"
+                )
+            moved = [
+                BatchRecord(*r)
+                for r in con.execute(
+                    f"SELECT {cols} FROM batches WHERE vehicle_id=? AND seq>=? ORDER BY seq",
+                    (vehicle_id, next_seq),
+                )
+            ]
+            touched = [
+                GapRecord(*r)
+                for r in con.execute(
+                    f"SELECT {gap_cols} FROM gaps WHERE vehicle_id=? AND last_seq>=? "
+                    f"ORDER BY first_seq",
+                    (vehicle_id, next_seq),
+                )
+            ]
+            con.execute("DELETE FROM batches WHERE vehicle_id=? AND seq>=?", (vehicle_id, next_seq))
+            con.execute(
+                "DELETE FROM gaps WHERE vehicle_id=? AND first_seq>=?", (vehicle_id, next_seq)
+            )
             gap = None
             straddling = [g for g in touched if g.first_seq < next_seq]
             if straddling:
                 g = straddling[0]
-                con.execute("UPDATE gaps SET last_seq=? WHERE vehicle_id=? AND first_seq=?",
-                            (next_seq - 1, vehicle_id, g.first_seq))
-                gap = GapRecord(g.first_seq, next_seq - 1, g.after_t_end_s,
-                                g.before_t_start_s, g.recorded_unix_s)
+                con.execute(
+                    "UPDATE gaps SET last_seq=? WHERE vehicle_id=? AND first_seq=?",
+                    (next_seq - 1, vehicle_id, g.first_seq),
+                )
+                gap = GapRecord(
+                    g.first_seq,
+                    next_seq - 1,
+                    g.after_t_end_s,
+                    g.before_t_start_s,
+                    g.recorded_unix_s,
+                )
             elif kept is not None and next_seq > kept.seq + 1:
                 # The numbers the move skips: no batch will ever carry them.
-                gap = GapRecord(kept.seq + 1, next_seq - 1, kept.t_end_s,
-                                t_end_s if t_end_s is not None else kept.t_end_s, now)
-                con.execute("INSERT INTO gaps VALUES (?, ?, ?, ?, ?, ?)",
-                            (vehicle_id, gap.first_seq, gap.last_seq, gap.after_t_end_s,
-                             gap.before_t_start_s, gap.recorded_unix_s))
+                gap = GapRecord(
+                    kept.seq + 1,
+                    next_seq - 1,
+                    kept.t_end_s,
+                    t_end_s if t_end_s is not None else kept.t_end_s,
+                    now,
+                )
+                con.execute(
+                    "INSERT INTO gaps VALUES (?, ?, ?, ?, ?, ?)",
+                    (
+                        vehicle_id,
+                        gap.first_seq,
+                        gap.last_seq,
+                        gap.after_t_end_s,
+                        gap.before_t_start_s,
+                        gap.recorded_unix_s,
+                    ),
+                )
             last = next_seq - 1 if (kept is not None or next_seq > 0) else None
             n_gaps, n_missing = con.execute(
                 "SELECT COUNT(*), COALESCE(SUM(last_seq - first_seq + 1), 0) FROM gaps "
-                "WHERE vehicle_id=?", (vehicle_id,)).fetchone()
-            con.execute("UPDATE vehicles SET last_seq=?, n_gaps=?, n_missing_batches=? WHERE "
-                        "vehicle_id=?", (last, n_gaps, n_missing, vehicle_id))
+                "WHERE vehicle_id=?",
+                (vehicle_id,),
+            ).fetchone()
+            con.execute(
+                "UPDATE vehicles SET last_seq=?, n_gaps=?, n_missing_batches=? WHERE vehicle_id=?",
+                (last, n_gaps, n_missing, vehicle_id),
+            )
             if rebase is not None:
-                ckpt = con.execute("SELECT checkpoint FROM vehicles WHERE vehicle_id=?",
-                                   (vehicle_id,)).fetchone()[0]
-                con.execute("UPDATE vehicles SET checkpoint=? WHERE vehicle_id=?",
-                            (rebase(bytes(ckpt), last), vehicle_id))
-            moved_json = json.dumps({
-                "batches": [dataclasses.asdict(b) for b in moved],
-                "gaps": [dataclasses.asdict(g) for g in touched],
-                "gap": None if gap is None else dataclasses.asdict(gap)}, separators=(",", ":"))
+                ckpt = con.execute(
+                    "SELECT checkpoint FROM vehicles WHERE vehicle_id=?", (vehicle_id,)
+                ).fetchone()[0]
+                con.execute(
+                    "UPDATE vehicles SET checkpoint=? WHERE vehicle_id=?",
+                    (rebase(bytes(ckpt), last), vehicle_id),
+                )
+            moved_json = json.dumps(
+                {
+                    "batches": [dataclasses.asdict(b) for b in moved],
+                    "gaps": [dataclasses.asdict(g) for g in touched],
+                    "gap": None if gap is None else dataclasses.asdict(gap),
+                },
+                separators=(",", ":"),
+            )
             cur = con.execute(
                 "INSERT INTO seq_resyncs (vehicle_id, resynced_unix_s, who, reason, "
                 "previous_last_seq, last_seq, next_seq, moved_json) VALUES (?, ?, ?, ?, ?, ?, "
-                "?, ?)", (vehicle_id, now, who, reason, previous, last, next_seq, moved_json))
-            return ResyncRecord(cur.lastrowid, vehicle_id, now, who, reason, previous, last,
-                                next_seq, tuple(moved), tuple(touched), gap)
+                "?, ?)",
+                (vehicle_id, now, who, reason, previous, last, next_seq, moved_json),
+            )
+            return ResyncRecord(
+                cur.lastrowid,
+                vehicle_id,
+                now,
+                who,
+                reason,
+                previous,
+                last,
+                next_seq,
+                tuple(moved),
+                tuple(touched),
+                gap,
+            )
 
     def resyncs(self, vehicle_id: str) -> list[ResyncRecord]:
         """Every resync of a vehicle's numbering, oldest first."""
         rows = self._r().execute(
             "SELECT resync_id, vehicle_id, resynced_unix_s, who, reason, previous_last_seq, "
             "last_seq, next_seq, moved_json FROM seq_resyncs WHERE vehicle_id=? "
-            "ORDER BY resync_id", (vehicle_id,))
+            "ORDER BY resync_id",
+            (vehicle_id,),
+        )
         out = []
         for *head, moved_json in rows:
             moved = json.loads(moved_json)
             gap = moved["gap"]
-            out.append(ResyncRecord(*head, tuple(BatchRecord(**b) for b in moved["batches"]),  # type: ignore[call-arg]
-                                    tuple(GapRecord(**g) for g in moved["gaps"]),
-                                    None if gap is None else GapRecord(**gap)))
+            out.append(
+                ResyncRecord(
+                    *head,
+                    tuple(BatchRecord(**b) for b in moved["batches"]),  # type: ignore[call-arg]
+                    tuple(GapRecord(**g) for g in moved["gaps"]),
+                    None if gap is None else GapRecord(**gap),
+                )
+            )
         return out
 
     def commit_batch(self, c: BatchCommit) -> None:
@@ -664,36 +772,52 @@ class Store:
             journal records do not continue the stored journal; nothing is written then.
         """
         with self._transaction() as con:
-            row = con.execute("SELECT journal_len, last_seq FROM vehicles WHERE vehicle_id=?",
-                              (c.vehicle_id,)).fetchone()
+            row = con.execute(
+                "SELECT journal_len, last_seq FROM vehicles WHERE vehicle_id=?", (c.vehicle_id,)
+            ).fetchone()
             if row is None:
                 raise DataError(f"no vehicle {c.vehicle_id!r} in the store")
             journal_len, last_seq = row
             if last_seq is not None and c.seq <= last_seq:
-                raise DataError(f"vehicle {c.vehicle_id!r}: seq {c.seq} is not after the last "
-                                f"accepted seq {last_seq}")
+                raise DataError(
+                    f"vehicle {c.vehicle_id!r}: seq {c.seq} is not after the last "
+                    f"accepted seq {last_seq}"
+                )
             try:
-                con.execute("INSERT INTO batches VALUES (?, ?, ?, ?, ?, ?, ?)",
-                            (c.vehicle_id, c.seq, c.t_start_s, c.t_end_s, c.samples,
-                             c.samples_processed, c.received_unix_s))
+                con.execute(
+                    "INSERT INTO batches VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (
+                        c.vehicle_id,
+                        c.seq,
+                        c.t_start_s,
+                        c.t_end_s,
+                        c.samples,
+                        c.samples_processed,
+                        c.received_unix_s,
+                    ),
+                )
             except sqlite3.IntegrityError:
                 raise DataError(f"vehicle {c.vehicle_id!r}: seq {c.seq} already stored") from None
             n_missing = 0
             if c.gap is not None:
                 first, last = c.gap
                 n_missing = last - first + 1
-                prev_end = con.execute("SELECT last_t_end_s FROM vehicles WHERE vehicle_id=?",
-                                       (c.vehicle_id,)).fetchone()[0]
-                con.execute("INSERT INTO gaps VALUES (?, ?, ?, ?, ?, ?)",
-                            (c.vehicle_id, first, last, prev_end, c.t_start_s,
-                             c.received_unix_s))
+                prev_end = con.execute(
+                    "SELECT last_t_end_s FROM vehicles WHERE vehicle_id=?", (c.vehicle_id,)
+                ).fetchone()[0]
+                con.execute(
+                    "INSERT INTO gaps VALUES (?, ?, ?, ?, ?, ?)",
+                    (c.vehicle_id, first, last, prev_end, c.t_start_s, c.received_unix_s),
+                )
             new_len = self._append_journal(con, c.vehicle_id, journal_len, c.journal)
             self._append_indicators(con, c.vehicle_id, c.indicators)
             health = _dumps(c.health)
             if c.snapshot:
-                con.execute("INSERT INTO health_snapshots (vehicle_id, t_s, batch_seq, "
-                            "health_json) VALUES (?, ?, ?, ?)",
-                            (c.vehicle_id, c.t_end_s, c.seq, health))
+                con.execute(
+                    "INSERT INTO health_snapshots (vehicle_id, t_s, batch_seq, "
+                    "health_json) VALUES (?, ?, ?, ?)",
+                    (c.vehicle_id, c.t_end_s, c.seq, health),
+                )
             con.execute(
                 "UPDATE vehicles SET last_seq=?, first_t_start_s=COALESCE(first_t_start_s, ?), "
                 "last_t_end_s=?, n_batches=n_batches+1, n_samples=n_samples+?, "
@@ -701,31 +825,50 @@ class Store:
                 "n_missing_batches=n_missing_batches+?, journal_len=?, "
                 "last_snapshot_t_s=CASE WHEN ? THEN ? ELSE last_snapshot_t_s END, "
                 "checkpoint=?, health_json=?, angle_json=? WHERE vehicle_id=?",
-                (c.seq, c.t_start_s, c.t_end_s, c.samples, c.samples_processed,
-                 int(c.gap is not None), n_missing, new_len, int(c.snapshot), c.t_end_s,
-                 c.checkpoint, health, _dumps(c.angle), c.vehicle_id))
+                (
+                    c.seq,
+                    c.t_start_s,
+                    c.t_end_s,
+                    c.samples,
+                    c.samples_processed,
+                    int(c.gap is not None),
+                    n_missing,
+                    new_len,
+                    int(c.snapshot),
+                    c.t_end_s,
+                    c.checkpoint,
+                    health,
+                    _dumps(c.angle),
+                    c.vehicle_id,
+                ),
+            )
 
-    def commit_command(self, vehicle_id: str, journal: Sequence[Mapping], checkpoint: bytes,
-                       health: Mapping) -> None:
+    def commit_command(
+        self, vehicle_id: str, journal: Sequence[Mapping], checkpoint: bytes, health: Mapping
+    ) -> None:
         """Write the journal entries of an operator command and the new checkpoint atomically."""
         with self._transaction() as con:
-            row = con.execute("SELECT journal_len FROM vehicles WHERE vehicle_id=?",
-                              (vehicle_id,)).fetchone()
+            row = con.execute(
+                "SELECT journal_len FROM vehicles WHERE vehicle_id=?", (vehicle_id,)
+            ).fetchone()
             if row is None:
                 raise DataError(f"no vehicle {vehicle_id!r} in the store")
             new_len = self._append_journal(con, vehicle_id, row[0], journal)
-            con.execute("UPDATE vehicles SET journal_len=?, checkpoint=?, health_json=? "
-                        "WHERE vehicle_id=?", (new_len, checkpoint, _dumps(health), vehicle_id))
+            con.execute(
+                "UPDATE vehicles SET journal_len=?, checkpoint=?, health_json=? WHERE vehicle_id=?",
+                (new_len, checkpoint, _dumps(health), vehicle_id),
+            )
 
     @staticmethod
-    def _append_journal(con, vehicle_id: str, journal_len: int,
-                        records: Iterable[Mapping]) -> int:
+    def _append_journal(con, vehicle_id: str, journal_len: int, records: Iterable[Mapping]) -> int:
         rows = []
         expected = journal_len
         for r in records:
             if int(r["seq"]) != expected:
-                raise DataError(f"vehicle {vehicle_id!r}: journal record seq {r['seq']} does not "
-                                f"continue the stored journal (expected {expected})")
+                raise DataError(
+                    f"vehicle {vehicle_id!r}: journal record seq {r['seq']} does not "
+                    f"continue the stored journal (expected {expected})"
+                )
             rows.append((vehicle_id, expected, float(r["t_s"]), str(r["alarm_id"]), _dumps(r)))
             expected += 1
         con.executemany("INSERT INTO journal VALUES (?, ?, ?, ?, ?)", rows)
@@ -739,23 +882,34 @@ class Store:
             v = np.asarray(ind["values"], dtype=float).ravel()
             ok = np.asarray(ind.get("valid", np.ones(t.size, bool)), dtype=bool).ravel()
             if not (v.size == t.size == ok.size):
-                raise DataError(f"indicator {ind['name']!r}: t_s, values and valid differ in "
-                                f"length ({t.size}, {v.size}, {ok.size})")
-            con.execute("INSERT OR IGNORE INTO indicator_series (vehicle_id, name, unit) "
-                        "VALUES (?, ?, ?)", (vehicle_id, str(ind["name"]), str(ind["unit"])))
-            sid = con.execute("SELECT series_id FROM indicator_series WHERE vehicle_id=? AND "
-                              "name=?", (vehicle_id, str(ind["name"]))).fetchone()[0]
+                raise DataError(
+                    f"indicator {ind['name']!r}: t_s, values and valid differ in "
+                    f"length ({t.size}, {v.size}, {ok.size})"
+                )
+            con.execute(
+                "INSERT OR IGNORE INTO indicator_series (vehicle_id, name, unit) VALUES (?, ?, ?)",
+                (vehicle_id, str(ind["name"]), str(ind["unit"])),
+            )
+            sid = con.execute(
+                "SELECT series_id FROM indicator_series WHERE vehicle_id=? AND name=?",
+                (vehicle_id, str(ind["name"])),
+            ).fetchone()[0]
             # SQLite has no NaN: a missing value is stored as NULL.
-            vals = (np.where(np.isfinite(v), v, None).tolist()  # type: ignore[call-overload]
-                    if not np.all(np.isfinite(v)) else v.tolist())
-            con.executemany("INSERT INTO indicator_samples VALUES (?, ?, ?, ?)",
-                            zip([sid] * t.size, t.tolist(), vals, ok.astype(int).tolist(),
-                                strict=True))
+            vals = (
+                np.where(np.isfinite(v), v, None).tolist()  # type: ignore[call-overload]
+                if not np.all(np.isfinite(v))
+                else v.tolist()
+            )
+            con.executemany(
+                "INSERT INTO indicator_samples VALUES (?, ?, ?, ?)",
+                zip([sid] * t.size, t.tolist(), vals, ok.astype(int).tolist(), strict=True),
+            )
 
     # -- journal, indicators, snapshots -----------------------------------------------------
 
-    def journal(self, vehicle_id: str, since_seq: int = 0, limit: int = 1000,
-                alarm_id: str | None = None) -> list[dict]:
+    def journal(
+        self, vehicle_id: str, since_seq: int = 0, limit: int = 1000, alarm_id: str | None = None
+    ) -> list[dict]:
         """Journal records with ``seq >= since_seq`` (optionally of one alarm), oldest first."""
         q = "SELECT record FROM journal WHERE vehicle_id=? AND seq>=?"
         args: list = [vehicle_id, int(since_seq)]
@@ -770,21 +924,27 @@ class Store:
         rows = self._r().execute(
             "SELECT s.name, s.unit, (SELECT COUNT(*) FROM indicator_samples i WHERE "
             "i.series_id=s.series_id) FROM indicator_series s WHERE vehicle_id=? ORDER BY name",
-            (vehicle_id,))
+            (vehicle_id,),
+        )
         return [tuple(r) for r in rows]
 
-    def indicator_history(self, vehicle_id: str, name: str, t0_s: float, t1_s: float,
-                          limit: int) -> IndicatorSeries | None:
+    def indicator_history(
+        self, vehicle_id: str, name: str, t0_s: float, t1_s: float, limit: int
+    ) -> IndicatorSeries | None:
         """Stored samples of one indicator with ``t0_s <= t < t1_s`` (s), oldest first."""
         con = self._r()
-        row = con.execute("SELECT series_id, unit FROM indicator_series WHERE vehicle_id=? AND "
-                          "name=?", (vehicle_id, name)).fetchone()
+        row = con.execute(
+            "SELECT series_id, unit FROM indicator_series WHERE vehicle_id=? AND name=?",
+            (vehicle_id, name),
+        ).fetchone()
         if row is None:
             return None
         sid, unit = row
-        rows = con.execute("SELECT t_s, value, valid FROM indicator_samples WHERE series_id=? "
-                           "AND t_s>=? AND t_s<? ORDER BY t_s, rowid LIMIT ?",
-                           (sid, float(t0_s), float(t1_s), int(limit) + 1)).fetchall()
+        rows = con.execute(
+            "SELECT t_s, value, valid FROM indicator_samples WHERE series_id=? "
+            "AND t_s>=? AND t_s<? ORDER BY t_s, rowid LIMIT ?",
+            (sid, float(t0_s), float(t1_s), int(limit) + 1),
+        ).fetchall()
         truncated = len(rows) > limit
         rows = rows[:limit]
         t = np.array([r[0] for r in rows], dtype=float)
@@ -792,48 +952,70 @@ class Store:
         ok = np.array([bool(r[2]) for r in rows], dtype=bool)
         return IndicatorSeries(name, unit, t, v, ok, truncated)
 
-    def health_snapshots(self, vehicle_id: str, t0_s: float, t1_s: float,
-                         limit: int) -> list[tuple[float, int, dict]]:
+    def health_snapshots(
+        self, vehicle_id: str, t0_s: float, t1_s: float, limit: int
+    ) -> list[tuple[float, int, dict]]:
         """(t_s, batch_seq, health) snapshots with ``t0_s <= t_s < t1_s``, oldest first."""
         rows = self._r().execute(
             "SELECT t_s, batch_seq, health_json FROM health_snapshots WHERE vehicle_id=? AND "
             "t_s>=? AND t_s<? ORDER BY id LIMIT ?",
-            (vehicle_id, float(t0_s), float(t1_s), int(limit)))
+            (vehicle_id, float(t0_s), float(t1_s), int(limit)),
+        )
         return [(t, s, json.loads(h)) for t, s, h in rows]
 
     def totals(self) -> dict[str, int]:
         """Fleet-wide counters: vehicles, batches, samples accepted and processed, journal."""
-        row = self._r().execute(
-            "SELECT COUNT(*), COALESCE(SUM(n_batches), 0), COALESCE(SUM(n_samples), 0), "
-            "COALESCE(SUM(n_samples_processed), 0), COALESCE(SUM(n_gaps), 0), "
-            "COALESCE(SUM(journal_len), 0) FROM vehicles").fetchone()
-        keys = ("vehicles", "batches", "samples_accepted", "samples_processed", "gaps",
-                "journal_entries")
+        row = (
+            self._r()
+            .execute(
+                "SELECT COUNT(*), COALESCE(SUM(n_batches), 0), COALESCE(SUM(n_samples), 0), "
+                "COALESCE(SUM(n_samples_processed), 0), COALESCE(SUM(n_gaps), 0), "
+                "COALESCE(SUM(journal_len), 0) FROM vehicles"
+            )
+            .fetchone()
+        )
+        keys = (
+            "vehicles",
+            "batches",
+            "samples_accepted",
+            "samples_processed",
+            "gaps",
+            "journal_entries",
+        )
         return dict(zip(keys, (int(x) for x in row), strict=True))
 
     # -- tokens -----------------------------------------------------------------------------
 
-    def add_token(self, token_sha256: str, name: str, role: str,
-                  vehicles: Sequence[str]) -> None:
+    def add_token(self, token_sha256: str, name: str, role: str, vehicles: Sequence[str]) -> None:
         """Store a token hash; DataError if the name or the hash is taken."""
         try:
             with self._transaction() as con:
-                con.execute("INSERT INTO tokens VALUES (?, ?, ?, ?, ?, 0)",
-                            (token_sha256, name, role, json.dumps(list(vehicles)), time.time()))
+                con.execute(
+                    "INSERT INTO tokens VALUES (?, ?, ?, ?, ?, 0)",
+                    (token_sha256, name, role, json.dumps(list(vehicles)), time.time()),
+                )
         except sqlite3.IntegrityError:
             raise DataError(f"a token named {name!r} already exists") from None
 
     def token(self, token_sha256: str) -> TokenRecord | None:
         """The token with this hash (revoked ones included), or None."""
-        row = self._r().execute("SELECT token_sha256, name, role, vehicles_json, created_unix_s, "
-                                "revoked FROM tokens WHERE token_sha256=?",
-                                (token_sha256,)).fetchone()
+        row = (
+            self._r()
+            .execute(
+                "SELECT token_sha256, name, role, vehicles_json, created_unix_s, "
+                "revoked FROM tokens WHERE token_sha256=?",
+                (token_sha256,),
+            )
+            .fetchone()
+        )
         return self._token(row) if row else None
 
     def tokens(self) -> list[TokenRecord]:
         """Every token, by name."""
-        rows = self._r().execute("SELECT token_sha256, name, role, vehicles_json, "
-                                 "created_unix_s, revoked FROM tokens ORDER BY name")
+        rows = self._r().execute(
+            "SELECT token_sha256, name, role, vehicles_json, "
+            "created_unix_s, revoked FROM tokens ORDER BY name"
+        )
         return [self._token(r) for r in rows]
 
     def revoke_token(self, name: str) -> bool:

@@ -275,8 +275,9 @@ class PrimaryFaultParams:
         return float(stats.chi2.ppf(self.nis_window_probability, self.nis_window))
 
 
-def fault_events_as_records(event_t_s: npt.ArrayLike, event_kind: npt.ArrayLike,
-                            event_fault: npt.ArrayLike) -> list[dict]:
+def fault_events_as_records(
+    event_t_s: npt.ArrayLike, event_kind: npt.ArrayLike, event_fault: npt.ArrayLike
+) -> list[dict]:
     """Turn the fault-event arrays of a fusion output into a list of readable records.
 
     Parameters
@@ -402,13 +403,24 @@ class GyroFaultParams:
                 f"noise_recovery_ratio must lie in (0, noise_ratio], was "
                 f"{self.noise_recovery_ratio!r}"
             )
-        for name in ("recovery_dwell_s", "evidence_tolerance_rad", "reopen_bias_sigma_radps",
-                     "reopen_bias_rate_sigma_radps2", "reopen_scale_sigma"):
+        for name in (
+            "recovery_dwell_s",
+            "evidence_tolerance_rad",
+            "reopen_bias_sigma_radps",
+            "reopen_bias_rate_sigma_radps2",
+            "reopen_scale_sigma",
+        ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0.0):
                 raise ParameterError(f"{name} must be finite and >= 0, was {value!r}")
-        for name in ("evidence_sigmas", "shadow_max_s", "suspicion_s", "fast_divergence_radps",
-                     "reopen_rate_sigma_radps", "blame_window_s"):
+        for name in (
+            "evidence_sigmas",
+            "shadow_max_s",
+            "suspicion_s",
+            "fast_divergence_radps",
+            "reopen_rate_sigma_radps",
+            "blame_window_s",
+        ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0.0):
                 raise ParameterError(f"{name} must be finite and > 0, was {value!r}")

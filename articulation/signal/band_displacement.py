@@ -42,8 +42,9 @@ def band_plan(n_win: int, fs_hz: float, f_nominal_hz: np.ndarray) -> tuple[np.nd
     return w, 4.0 / (n_win * float(np.sum(hann * hann)))
 
 
-def band_amplitude_from_acceleration(rel_acc_mps2: np.ndarray, fs_hz: float,
-                                     f_nominal_hz: npt.ArrayLike) -> np.ndarray:
+def band_amplitude_from_acceleration(
+    rel_acc_mps2: np.ndarray, fs_hz: float, f_nominal_hz: npt.ArrayLike
+) -> np.ndarray:
     """Band displacement amplitude of whole windows of relative acceleration, m.
 
     Parameters
@@ -69,7 +70,7 @@ def band_amplitude_from_acceleration(rel_acc_mps2: np.ndarray, fs_hz: float,
     if np.any(fn * BAND_EDGE_RATIO >= fs_hz / 2):
         raise ParameterError(f"the band of {fn} Hz reaches Nyquist at {fs_hz} Hz")
     weights_t, lo, norm, hann = _cached_plan(n_win, float(fs_hz), tuple(fn.tolist()))
-    spec = np.fft.rfft(a * hann[None, :, None], axis=1)[:, lo:lo + weights_t.shape[0]]
+    spec = np.fft.rfft(a * hann[None, :, None], axis=1)[:, lo : lo + weights_t.shape[0]]
     power = (spec.real**2 + spec.imag**2) * weights_t[None]
     return np.sqrt(np.sum(power, axis=1) * norm)
 
@@ -123,8 +124,9 @@ class BandDisplacement:
         """
         x = np.asarray(rel_acc_mps2, dtype=float)
         if x.ndim != 2 or x.shape[1] != self.f_nominal_hz.size:
-            raise DimensionError(f"rel_acc_mps2 must be (n, {self.f_nominal_hz.size}), was "
-                                 f"{x.shape}")
+            raise DimensionError(
+                f"rel_acc_mps2 must be (n, {self.f_nominal_hz.size}), was {x.shape}"
+            )
         if self._k_next is None or k0 != self._k_next + self._buf.shape[0]:
             # start (or restart after a gap) on the next window boundary
             start = -(-k0 // self.n_win) * self.n_win
@@ -141,7 +143,7 @@ class BandDisplacement:
             self._buf = data.copy()
             return t_end, np.zeros((0, self.f_nominal_hz.size))
         done = data[: m * self.n_win].reshape(m, self.n_win, self.f_nominal_hz.size)
-        self._buf = data[m * self.n_win:].copy()
+        self._buf = data[m * self.n_win :].copy()
         self._k_next = first + m * self.n_win
         return t_end, band_amplitude_from_acceleration(done, self.fs_hz, self.f_nominal_hz)
 

@@ -69,8 +69,9 @@ def bandpass_sos(f_lo_hz: float, f_hi_hz: float, fs_hz: float, order: int = 2) -
     return signal.butter(int(order), [f_lo_hz, f_hi_hz], btype="bandpass", fs=fs_hz, output="sos")
 
 
-def band_sos(f_lo_hz: float, f_hi_hz: float, fs_hz: float, order_lo: int = 1,
-             order_hi: int = 4) -> np.ndarray:
+def band_sos(
+    f_lo_hz: float, f_hi_hz: float, fs_hz: float, order_lo: int = 1, order_hi: int = 4
+) -> np.ndarray:
     """Band-pass built from a Butterworth high-pass and a Butterworth low-pass of separate orders.
 
     Used for the common-mode (vehicle-body) band of the gain regression: a gentle high-pass only
@@ -253,8 +254,9 @@ def periodic_hann(n_samples: int) -> np.ndarray:
     return signal.get_window("hann", int(n_samples), fftbins=True)
 
 
-def hann_peak_offset_bins(peak_magnitude: npt.ArrayLike,
-                          neighbour_magnitude: npt.ArrayLike) -> np.ndarray:
+def hann_peak_offset_bins(
+    peak_magnitude: npt.ArrayLike, neighbour_magnitude: npt.ArrayLike
+) -> np.ndarray:
     """Fractional offset of a tone from its largest DFT bin, periodic Hann window (ratio method).
 
     For a tone at ``k + δ`` bins the periodic Hann DFT magnitudes satisfy
@@ -274,9 +276,7 @@ def hann_peak_offset_bins(peak_magnitude: npt.ArrayLike,
         slightly negative (tone close to the bin centre).
     """
     peak = np.asarray(peak_magnitude, dtype=float)
-    alpha = np.divide(
-        neighbour_magnitude, peak, out=np.zeros(peak.shape), where=peak > 0.0
-    )
+    alpha = np.divide(neighbour_magnitude, peak, out=np.zeros(peak.shape), where=peak > 0.0)
     return np.clip((2.0 * alpha - 1.0) / (1.0 + alpha), -0.5, 0.5)
 
 
@@ -290,8 +290,9 @@ def _grid_split(n):
     return 1, n
 
 
-def demodulate(windows: npt.ArrayLike, frequency_hz: npt.ArrayLike, fs_hz: float,
-               taper: npt.ArrayLike | None) -> np.ndarray:
+def demodulate(
+    windows: npt.ArrayLike, frequency_hz: npt.ArrayLike, fs_hz: float, taper: npt.ArrayLike | None
+) -> np.ndarray:
     """Windowed synchronous demodulation (one DFT coefficient) at per-window frequencies.
 
     Computes ``Y = Σ_n w[n]·x[n]·exp(-j 2π f n / fs)`` for every window: the lock-in of research

@@ -142,8 +142,9 @@ class OperatingWindow:
         return operating_window_mask(speed_mps, excitation, self)
 
 
-def operating_window_mask(speed_mps: npt.ArrayLike, excitation: npt.ArrayLike,
-                          window: OperatingWindow) -> np.ndarray:
+def operating_window_mask(
+    speed_mps: npt.ArrayLike, excitation: npt.ArrayLike, window: OperatingWindow
+) -> np.ndarray:
     """Which samples lie inside the operating window.
 
     Parameters
@@ -277,8 +278,9 @@ def _baseline_completion(
     return int(np.argmax(done)) if done.any() else -1
 
 
-def learn_baseline(t_s: npt.ArrayLike, values: npt.ArrayLike, valid: npt.ArrayLike,
-                   policy: BaselinePolicy) -> tuple[Baseline | None, int]:
+def learn_baseline(
+    t_s: npt.ArrayLike, values: npt.ArrayLike, valid: npt.ArrayLike, policy: BaselinePolicy
+) -> tuple[Baseline | None, int]:
     """Teach a baseline in from the start of a stream (pure form of :class:`BaselineLearner`).
 
     Parameters
@@ -452,8 +454,11 @@ class LevelLimit:
     span_fraction: float = math.nan
 
     def __post_init__(self) -> None:
-        given = [n for n in ("absolute", "factor", "sigmas", "span_fraction")
-                 if not math.isnan(getattr(self, n))]
+        given = [
+            n
+            for n in ("absolute", "factor", "sigmas", "span_fraction")
+            if not math.isnan(getattr(self, n))
+        ]
         if not given:
             raise ConfigError(
                 "a LevelLimit needs at least one of absolute/factor/sigmas/span_fraction"
@@ -544,8 +549,9 @@ def resolve_thresholds(baseline: Baseline, limits: FailureModeLimits) -> np.ndar
     return out
 
 
-def event_state(values: npt.ArrayLike, centre: float, stop: float,
-                direction: Direction) -> np.ndarray:
+def event_state(
+    values: npt.ArrayLike, centre: float, stop: float, direction: Direction
+) -> np.ndarray:
     """ProgPy-style event state: 1 at the baseline centre, 0 at the stop threshold, linear
     between them and clipped to [0, 1] (anchors note section 3.1, ``(AbMax - Aeb)/(AbMax - Aeb0)``).
 
@@ -682,8 +688,10 @@ def concatenate_assessments(parts: Sequence[HealthAssessment]) -> HealthAssessme
         raise ParameterError(f"parts must all belong to one failure mode, got {sorted(names)}")
     return HealthAssessment(
         parts[0].failure_mode,
-        *(np.concatenate([getattr(p, f) for p in parts], axis=0)
-          for f in ("t_s", "value", "event_state", "threshold_met", "state", "thresholds")),
+        *(
+            np.concatenate([getattr(p, f) for p in parts], axis=0)
+            for f in ("t_s", "value", "event_state", "threshold_met", "state", "thresholds")
+        ),
     )
 
 
@@ -785,8 +793,9 @@ class HealthMonitor:
         self._latest = {name: FailureModeStatus() for name in self.failure_modes}
         self._reset_log: list[dict] = []
 
-    def update(self, indicator: str, t_s: npt.ArrayLike, values: npt.ArrayLike,
-               valid: npt.ArrayLike) -> dict[str, HealthAssessment]:
+    def update(
+        self, indicator: str, t_s: npt.ArrayLike, values: npt.ArrayLike, valid: npt.ArrayLike
+    ) -> dict[str, HealthAssessment]:
         """Feed a chunk of one indicator and assess every failure mode that watches it.
 
         Parameters
@@ -858,17 +867,20 @@ class HealthMonitor:
             raise ParameterError(f"component {component!r} has no indicators")
         late = [n for n in names if t_s < self._learners[n].last_t_s]
         if late:
-            raise DataError(
-                f"reset time {t_s!r} s precedes the last sample of indicator(s) {late}"
-            )
+            raise DataError(f"reset time {t_s!r} s precedes the last sample of indicator(s) {late}")
         for n in names:
             self._learners[n].reset(t_s)
         for fm in self.failure_modes.values():
             if fm.indicator in names:
                 self._latest[fm.name] = FailureModeStatus()
         self._reset_log.append(
-            {"t_s": float(t_s), "component": component, "reason": reason, "who": who,
-             "indicators": list(names)}
+            {
+                "t_s": float(t_s),
+                "component": component,
+                "reason": reason,
+                "who": who,
+                "indicators": list(names),
+            }
         )
         return names
 
@@ -916,7 +928,9 @@ class HealthMonitor:
             self._learners[n].load_state_dict(ld)
         self._latest = {
             n: FailureModeStatus(
-                HealthState(int(s["state"])), float(s["t_s"]), float(s["value"]),
+                HealthState(int(s["state"])),
+                float(s["t_s"]),
+                float(s["value"]),
                 float(s["event_state"]),
                 dict(zip(LEVELS, (bool(v) for v in s["threshold_met"]), strict=True)),
             )

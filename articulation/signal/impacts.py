@@ -86,7 +86,8 @@ class ImpactParams:
                 raise ParameterError(f"ImpactParams.{name} must be finite and > 0, was {v!r}")
         if not (math.isfinite(self.refractory_s) and self.refractory_s >= 0.0):
             raise ParameterError(
-                f"ImpactParams.refractory_s must be finite and >= 0, was {self.refractory_s!r}")
+                f"ImpactParams.refractory_s must be finite and >= 0, was {self.refractory_s!r}"
+            )
 
 
 def _windows(x, name: str) -> np.ndarray:
@@ -115,7 +116,7 @@ def _kurtosis_of(d: np.ndarray) -> np.ndarray:
 def _count_of(d: np.ndarray, fs_hz: float, params: ImpactParams) -> np.ndarray:
     mag = np.abs(d)
     k = (mag.shape[-1] - 1) // 2  # the (lower) median, without np.median's overhead
-    sigma = MAD_TO_SIGMA * np.partition(mag, k, axis=-1)[..., k:k + 1]
+    sigma = MAD_TO_SIGMA * np.partition(mag, k, axis=-1)[..., k : k + 1]
     over = (mag > params.threshold_mads * sigma) & (sigma > 0.0)
     rows, pos = np.nonzero(over.reshape(-1, over.shape[-1]))  # sparse: impacts are rare
     r = int(round(params.refractory_s * fs_hz))
@@ -196,8 +197,9 @@ def jerk_kurtosis(rel_acc_mps2: npt.ArrayLike) -> np.ndarray:
     return _kurtosis_of(_differences(_windows(rel_acc_mps2, "rel_acc_mps2")))
 
 
-def impact_count(rel_acc_mps2: npt.ArrayLike, fs_hz: float, params: ImpactParams = ImpactParams()
-                 ) -> np.ndarray:
+def impact_count(
+    rel_acc_mps2: npt.ArrayLike, fs_hz: float, params: ImpactParams = ImpactParams()
+) -> np.ndarray:
     """Number of impacts per window: onsets of |d| > threshold_mads robust sigmas.
 
     Parameters
@@ -276,8 +278,15 @@ class ImpactIndicator:
         ``pooled``) leaves out the keys ``kurtosis`` and ``impacts`` and their cost.
     """
 
-    def __init__(self, n_channels: int, fs_hz: float, params: ImpactParams | None = None,
-                 pooled: bool = False, pooled_order: int = 1, per_channel: bool = True):
+    def __init__(
+        self,
+        n_channels: int,
+        fs_hz: float,
+        params: ImpactParams | None = None,
+        pooled: bool = False,
+        pooled_order: int = 1,
+        per_channel: bool = True,
+    ):
         self.params = params or ImpactParams()
         self.pooled = bool(pooled)
         self.pooled_order = _check_order(pooled_order)
@@ -297,8 +306,13 @@ class ImpactIndicator:
         self._buf = np.zeros((0, 3 * self.n_channels))
         self._k_next: int | None = None  # grid index of the first buffered sample
 
-    def process(self, k0: int, rel_acc_mps2: npt.ArrayLike, load: npt.ArrayLike,
-                valid: npt.ArrayLike | None = None) -> dict:
+    def process(
+        self,
+        k0: int,
+        rel_acc_mps2: npt.ArrayLike,
+        load: npt.ArrayLike,
+        valid: npt.ArrayLike | None = None,
+    ) -> dict:
         """Feed samples starting at grid index ``k0`` (time k0 / fs_hz).
 
         Parameters
@@ -340,14 +354,19 @@ class ImpactIndicator:
         m = data.shape[0] // self.n_win
         first = self._k_next
         t_end = (first + self.n_win * (np.arange(m) + 1)) / self.fs_hz
-        self._buf = data[m * self.n_win:].copy()
+        self._buf = data[m * self.n_win :].copy()
         self._k_next = first + m * self.n_win
         done = data[: m * self.n_win].reshape(m, self.n_win, 3 * c)
-        acc, ld, ok = done[..., :c], done[..., c:2 * c], done[..., 2 * c:] > 0.5
+        acc, ld, ok = done[..., :c], done[..., c : 2 * c], done[..., 2 * c :] > 0.5
         if m == 0:
             z = np.zeros((0, c))
-            out = {"t_s": t_end, "kurtosis": z, "impacts": z.astype(int),
-                   "reversal": z.astype(bool), "complete": z.astype(bool)}
+            out = {
+                "t_s": t_end,
+                "kurtosis": z,
+                "impacts": z.astype(int),
+                "reversal": z.astype(bool),
+                "complete": z.astype(bool),
+            }
             if self.pooled:
                 out["pooled_kurtosis"] = np.zeros(0)
             if not self.per_channel:
@@ -359,8 +378,9 @@ class ImpactIndicator:
             # statistics (their windows are marked incomplete anyway)
             acc = np.where(ok, acc, 0.0)
             ld = np.where(ok, ld, 0.0)
-        rev = (ld.max(axis=1) >= self.params.reversal_pa) & \
-            (ld.min(axis=1) <= -self.params.reversal_pa)  # load_reversal, inputs checked
+        rev = (ld.max(axis=1) >= self.params.reversal_pa) & (
+            ld.min(axis=1) <= -self.params.reversal_pa
+        )  # load_reversal, inputs checked
         out = {"t_s": t_end, "reversal": rev, "complete": complete}
         if self.per_channel:
             d = _differences(acc)

@@ -73,8 +73,15 @@ from articulation.signal.valves import (
 )
 
 #: Members whose displacement is estimated, with the layout axes combined into one indicator.
-MEMBERS = ("bearing", "metalastik_left", "metalastik_right", "mount_left", "mount_right",
-           "bumper_left", "bumper_right")
+MEMBERS = (
+    "bearing",
+    "metalastik_left",
+    "metalastik_right",
+    "mount_left",
+    "mount_right",
+    "bumper_left",
+    "bumper_right",
+)
 #: Members with the impact indicator (lost motion knocks at load reversals,
 #: :mod:`~articulation.signal.impacts`), with the damper whose pressure difference is their load.
 IMPACT_MEMBERS = {"mount_left": "left", "mount_right": "right"}
@@ -95,10 +102,16 @@ def _default_impact_limits() -> dict[str, hl.FailureModeLimits]:
     (about 3, the Gaussian value), capped at 18. Measured on simulated city routes
     (docs/monitor.md): new 3.0-3.2, lost motion 0.5 mm 11-14, 1 mm 15-18, 2 mm 16-21; the
     indicator sees lost motion clearly from 0.5 mm on but grades its size only weakly."""
-    return {m: hl.FailureModeLimits(
-        direction=hl.Direction.RISING, stop=hl.LevelLimit(factor=6.0),
-        action=hl.LevelLimit(factor=4.0), warning=hl.LevelLimit(factor=2.0), cap=18.0)
-        for m in IMPACT_MEMBERS}
+    return {
+        m: hl.FailureModeLimits(
+            direction=hl.Direction.RISING,
+            stop=hl.LevelLimit(factor=6.0),
+            action=hl.LevelLimit(factor=4.0),
+            warning=hl.LevelLimit(factor=2.0),
+            cap=18.0,
+        )
+        for m in IMPACT_MEMBERS
+    }
 
 
 def _default_play_limits() -> hl.FailureModeLimits:
@@ -111,8 +124,12 @@ def _default_play_limits() -> hl.FailureModeLimits:
     play (1 mm), 29 at the stop play (2 mm). The indicator sees play from 0.5 mm on; it
     grades 1 mm from 2 mm only weakly (a 25-window median of 1 mm of play reaches 60)."""
     return hl.FailureModeLimits(
-        direction=hl.Direction.RISING, stop=hl.LevelLimit(factor=24.0),
-        action=hl.LevelLimit(factor=8.0), warning=hl.LevelLimit(factor=3.0), cap=90.0)
+        direction=hl.Direction.RISING,
+        stop=hl.LevelLimit(factor=24.0),
+        action=hl.LevelLimit(factor=8.0),
+        warning=hl.LevelLimit(factor=3.0),
+        cap=90.0,
+    )
 
 
 def _default_limits() -> dict[str, hl.FailureModeLimits]:
@@ -144,7 +161,8 @@ def _default_limits() -> dict[str, hl.FailureModeLimits]:
             stop=hl.LevelLimit(factor=stop, absolute=cap),
             action=hl.LevelLimit(factor=action),
             warning=hl.LevelLimit(factor=warning),
-            cap=cap)
+            cap=cap,
+        )
     return out
 
 
@@ -159,19 +177,24 @@ class MonitorConfig:
     #: displacement): 2 s windows without overlap, which halves its cost against the
     #: estimator's default half overlap; a wear trend needs no finer time resolution.
     displacement: DisplacementParams = field(
-        default_factory=lambda: DisplacementParams(overlap=0.0))
+        default_factory=lambda: DisplacementParams(overlap=0.0)
+    )
     #: Operating window of the wear indicators: speed band (m/s) and minimum excitation, the
     #: band displacement in multiples of the sensor-noise floor (BAND_NOISE_FLOOR_M).
-    window: hl.OperatingWindow = field(default_factory=lambda: hl.OperatingWindow(
-        speed_min_mps=3.0, speed_max_mps=25.0, excitation_min=10.0))
+    window: hl.OperatingWindow = field(
+        default_factory=lambda: hl.OperatingWindow(
+            speed_min_mps=3.0, speed_max_mps=25.0, excitation_min=10.0
+        )
+    )
     #: Window of the band displacement, s (the simulator's truth uses the same).
     band_window_s: float = 1.0
     #: Wear indicator: median of the last this many valid windows, valid from the minimum on.
     smoothing_windows: int = 30
     smoothing_min: int = 10
     #: Teach-in: 600 valid windows (10 min of driving at one per second) or 2 h.
-    baseline: hl.BaselinePolicy = field(default_factory=lambda: hl.BaselinePolicy(
-        n_samples=600, duration_s=7200.0, min_samples=120))
+    baseline: hl.BaselinePolicy = field(
+        default_factory=lambda: hl.BaselinePolicy(n_samples=600, duration_s=7200.0, min_samples=120)
+    )
     limits: dict = field(default_factory=_default_limits)
     #: Alarm delays on the wear alarms (s of condition time) and their deadband.
     wear_on_delay_s: float = 30.0
@@ -188,8 +211,9 @@ class MonitorConfig:
     impact_smoothing_windows: int = 15
     impact_smoothing_min: int = 5
     #: Teach-in of the impact indicator: 20 updates (one per load-reversal window) or 1 h.
-    impact_baseline: hl.BaselinePolicy = field(default_factory=lambda: hl.BaselinePolicy(
-        n_samples=20, duration_s=3600.0, min_samples=10))
+    impact_baseline: hl.BaselinePolicy = field(
+        default_factory=lambda: hl.BaselinePolicy(n_samples=20, duration_s=3600.0, min_samples=10)
+    )
     impact_limits: dict = field(default_factory=_default_impact_limits)
     #: Play indicator of the bearing (:func:`~articulation.signal.impacts.pooled_jerk_kurtosis`
     #: of the second difference, x and y pooled): 0.5 s windows (the knock of a crossing is
@@ -235,22 +259,40 @@ class VehicleMonitor:
     config : MonitorConfig, optional
     """
 
-    def __init__(self, vehicle_id: str, layout: Layout | None = None,
-                 config: MonitorConfig | None = None):
+    def __init__(
+        self, vehicle_id: str, layout: Layout | None = None, config: MonitorConfig | None = None
+    ):
         self.vehicle_id = vehicle_id
         self.layout = layout or default_layout()
         self.config = config or MonitorConfig()
-        self._pairs = {fs: [p for p in self.layout.pairs() if p.member in MEMBERS
-                            and p.channel_a.rate_hz == fs] for fs in
-                       sorted({p.channel_a.rate_hz for p in self.layout.pairs()})}
-        self._disp = {fs: DisplacementEstimator(
-            [self.layout.component(p.member).frequency_hz(p.axis) for p in pairs], fs,
-            self.config.displacement) for fs, pairs in self._pairs.items() if pairs}
-        self._band = {fs: BandDisplacement(
-            [self.layout.component(p.member).frequency_hz(p.axis) for p in pairs], fs,
-            self.config.band_window_s) for fs, pairs in self._pairs.items() if pairs}
-        self._impact_members = {fs: [p.member for p in pairs if p.member in IMPACT_MEMBERS]
-                                for fs, pairs in self._pairs.items()}
+        self._pairs = {
+            fs: [
+                p for p in self.layout.pairs() if p.member in MEMBERS and p.channel_a.rate_hz == fs
+            ]
+            for fs in sorted({p.channel_a.rate_hz for p in self.layout.pairs()})
+        }
+        self._disp = {
+            fs: DisplacementEstimator(
+                [self.layout.component(p.member).frequency_hz(p.axis) for p in pairs],
+                fs,
+                self.config.displacement,
+            )
+            for fs, pairs in self._pairs.items()
+            if pairs
+        }
+        self._band = {
+            fs: BandDisplacement(
+                [self.layout.component(p.member).frequency_hz(p.axis) for p in pairs],
+                fs,
+                self.config.band_window_s,
+            )
+            for fs, pairs in self._pairs.items()
+            if pairs
+        }
+        self._impact_members = {
+            fs: [p.member for p in pairs if p.member in IMPACT_MEMBERS]
+            for fs, pairs in self._pairs.items()
+        }
         self._impact_members = {fs: ms for fs, ms in self._impact_members.items() if ms}
         self._impacts = self._new_impact_estimators()
         # the bearing's two axes on one clock: the play indicator's columns (x, y)
@@ -264,10 +306,11 @@ class VehicleMonitor:
         self._fusion = AngleFusion(self.config.fusion)
         self._valves = ValveMonitor(self.config.valves)
         # every sensor but the primary angle sensor (the fusion diagnoses it in depth)
-        self._checks = {c.id: ChannelCheck(c.rate_hz, c.kind not in NO_STUCK_TEST,
-                                           self.config.sensors)
-                        for c in self.layout.channels
-                        if c.sensor and c.sensor != "angle_primary" and not c.is_event}
+        self._checks = {
+            c.id: ChannelCheck(c.rate_hz, c.kind not in NO_STUCK_TEST, self.config.sensors)
+            for c in self.layout.channels
+            if c.sensor and c.sensor != "angle_primary" and not c.is_event
+        }
         self._sensor_of = {cid: self.layout.channel(cid).sensor for cid in self._checks}
         self._channels_of: dict[str, list[str]] = {}
         for cid, sensor in self._sensor_of.items():
@@ -278,18 +321,28 @@ class VehicleMonitor:
         specs = [hl.IndicatorSpec(_wear_indicator(m), m, "m") for m in MEMBERS]
         specs += [hl.IndicatorSpec(_impact_indicator(m), m, "1") for m in impact_members]
         specs += [hl.IndicatorSpec(_impact_indicator(m), m, "1") for m in play]
-        modes = [hl.FailureMode(_failure_mode(m), m, _wear_indicator(m), self.config.limits[m])
-                 for m in MEMBERS]
-        modes += [hl.FailureMode(_impact_failure_mode(m), m, _impact_indicator(m),
-                                 self.config.impact_limits[m]) for m in impact_members]
-        modes += [hl.FailureMode(_play_failure_mode(m), m, _impact_indicator(m),
-                                 self.config.play_limits) for m in play]
+        modes = [
+            hl.FailureMode(_failure_mode(m), m, _wear_indicator(m), self.config.limits[m])
+            for m in MEMBERS
+        ]
+        modes += [
+            hl.FailureMode(
+                _impact_failure_mode(m), m, _impact_indicator(m), self.config.impact_limits[m]
+            )
+            for m in impact_members
+        ]
+        modes += [
+            hl.FailureMode(_play_failure_mode(m), m, _impact_indicator(m), self.config.play_limits)
+            for m in play
+        ]
         #: failure mode -> the indicator it watches (trends restore with its baseline)
         self._indicator_of = {f.name: f.indicator for f in modes}
         self._health = hl.HealthMonitor(
-            specs, modes, self.config.baseline,
-            {_impact_indicator(m): self.config.impact_baseline
-             for m in [*impact_members, *play]})
+            specs,
+            modes,
+            self.config.baseline,
+            {_impact_indicator(m): self.config.impact_baseline for m in [*impact_members, *play]},
+        )
         self._alarms = al.AlarmEngine(self._alarm_policies())
         self._trends: dict[str, TrendTracker] = {}
         self._last_trend: dict[str, dict] = {}
@@ -313,15 +366,22 @@ class VehicleMonitor:
     # -- configuration ------------------------------------------------------------------------
 
     def _new_impact_estimators(self) -> dict[float, ImpactIndicator]:
-        return {fs: ImpactIndicator(len(ms), fs, self.config.impacts)
-                for fs, ms in self._impact_members.items()}
+        return {
+            fs: ImpactIndicator(len(ms), fs, self.config.impacts)
+            for fs, ms in self._impact_members.items()
+        }
 
     def _new_play_estimator(self) -> ImpactIndicator | None:
         if self._play_fs is None:
             return None
-        return ImpactIndicator(2, self._play_fs, self.config.play_impacts, pooled=True,
-                               pooled_order=self.config.play_difference_order,
-                               per_channel=False)
+        return ImpactIndicator(
+            2,
+            self._play_fs,
+            self.config.play_impacts,
+            pooled=True,
+            pooled_order=self.config.play_difference_order,
+            per_channel=False,
+        )
 
     def _alarm_policies(self) -> dict[str, al.AlarmPolicy]:
         c = self.config
@@ -333,43 +393,58 @@ class VehicleMonitor:
         for fm in fms:
             for level in hl.LEVELS:
                 pol[f"{fm}.{level}"] = al.AlarmPolicy(
-                    direction=hl.Direction.RISING, deadband_fraction=c.wear_deadband_fraction,
-                    on_delay_s=c.wear_on_delay_s, off_delay_s=c.wear_off_delay_s,
-                    latching=level in ("action", "stop"))
+                    direction=hl.Direction.RISING,
+                    deadband_fraction=c.wear_deadband_fraction,
+                    on_delay_s=c.wear_on_delay_s,
+                    off_delay_s=c.wear_off_delay_s,
+                    latching=level in ("action", "stop"),
+                )
         # the fusion's status already has its own confirmation logic; the delays only keep a
         # primary that flips between FAILED and RECOVERING from chattering the alarm
         pol.update(valve_alarm_policies())
-        for sensor in sorted({c.sensor for c in self.layout.channels
-                              if c.sensor and c.sensor != "angle_primary" and not c.is_event}):
+        for sensor in sorted(
+            {
+                c.sensor
+                for c in self.layout.channels
+                if c.sensor and c.sensor != "angle_primary" and not c.is_event
+            }
+        ):
             # conditions come only at flag changes (sample-exact), so no delay timer could
             # run out between them; the run lengths are the confirmation
             pol[f"{sensor}.signal_fault"] = al.AlarmPolicy(direction=hl.Direction.RISING)
-        pol["angle_primary.fault"] = al.AlarmPolicy(direction=hl.Direction.RISING,
-                                                    on_delay_s=0.2, off_delay_s=10.0)
+        pol["angle_primary.fault"] = al.AlarmPolicy(
+            direction=hl.Direction.RISING, on_delay_s=0.2, off_delay_s=10.0
+        )
         # the fusion's verdict on the gyro-difference path (either IMU's yaw-rate gyro;
         # GyroFault code as the value), with the primary's delays
-        pol["imu.fault"] = al.AlarmPolicy(direction=hl.Direction.RISING,
-                                          on_delay_s=0.2, off_delay_s=10.0)
+        pol["imu.fault"] = al.AlarmPolicy(
+            direction=hl.Direction.RISING, on_delay_s=0.2, off_delay_s=10.0
+        )
         return pol
 
     @staticmethod
     def _priority(level: str) -> al.Priority:
-        return {"warning": al.Priority.LOW, "action": al.Priority.HIGH,
-                "stop": al.Priority.CRITICAL}[level]
+        return {
+            "warning": al.Priority.LOW,
+            "action": al.Priority.HIGH,
+            "stop": al.Priority.CRITICAL,
+        }[level]
 
     # -- processing ---------------------------------------------------------------------------
 
     def process(self, batch: Batch) -> MonitorUpdate:
         """Consume one validated batch (next in sequence; gaps are allowed)."""
         if batch.vehicle_id != self.vehicle_id:
-            raise DataError(f"batch of vehicle {batch.vehicle_id!r} sent to the monitor of "
-                            f"{self.vehicle_id!r}")
+            raise DataError(
+                f"batch of vehicle {batch.vehicle_id!r} sent to the monitor of {self.vehicle_id!r}"
+            )
         if batch.seq <= self._seq:
-            raise DataError(f"batch seq {batch.seq} is not after the last processed "
-                            f"({self._seq})")
+            raise DataError(f"batch seq {batch.seq} is not after the last processed ({self._seq})")
         if runs_backwards(self._t_end_s, batch.t_start_s):
-            raise DataError(f"batch starts at {batch.t_start_s} s, before the end of the last "
-                            f"one ({self._t_end_s} s): times run backwards")
+            raise DataError(
+                f"batch starts at {batch.t_start_s} s, before the end of the last "
+                f"one ({self._t_end_s} s): times run backwards"
+            )
         gap = None
         if math.isfinite(self._t_end_s) and leaves_gap(self._t_end_s, batch.t_start_s):
             gap = (self._t_end_s, batch.t_start_s)
@@ -390,8 +465,17 @@ class VehicleMonitor:
         if gap is not None:
             self._gaps.append(gap)
             del self._gaps[:-100]
-        return MonitorUpdate(self.vehicle_id, batch.seq, batch.t_end_s, batch.n_samples,
-                             indicators, new_journal, series, fused, gap)
+        return MonitorUpdate(
+            self.vehicle_id,
+            batch.seq,
+            batch.t_end_s,
+            batch.n_samples,
+            indicators,
+            new_journal,
+            series,
+            fused,
+            gap,
+        )
 
     def _restart_streams(self) -> None:
         """A gap in the data (lost batches, a parked bus): the sample-level estimators start
@@ -408,11 +492,18 @@ class VehicleMonitor:
         for chk in self._checks.values():  # a gap is not a dropout of the sensors
             chk.invalid_run = chk.equal_run = 0
             chk.last_value = np.nan
-        self._disp = {fs: DisplacementEstimator(
-            [self.layout.component(p.member).frequency_hz(p.axis) for p in self._pairs[fs]],
-            fs, self.config.displacement) for fs in self._disp}
-        self._band = {fs: BandDisplacement(est.f_nominal_hz, fs, self.config.band_window_s)
-                      for fs, est in self._band.items()}
+        self._disp = {
+            fs: DisplacementEstimator(
+                [self.layout.component(p.member).frequency_hz(p.axis) for p in self._pairs[fs]],
+                fs,
+                self.config.displacement,
+            )
+            for fs in self._disp
+        }
+        self._band = {
+            fs: BandDisplacement(est.f_nominal_hz, fs, self.config.band_window_s)
+            for fs, est in self._band.items()
+        }
         self._impacts = self._new_impact_estimators()
         self._play = self._new_play_estimator()
         self._fused_last = {}
@@ -436,28 +527,36 @@ class VehicleMonitor:
         ok = g1[2][:n] & g2[2][:n]
         tal, _, val = self._block(batch, ANGLE_ALIGNMENT_ID)
         ton, _, von = self._block(batch, ANGLE_ALIGNMENT_ON_ID)  # "still ON" level reports
-        out = self._fusion.process({
-            "angle_t_s": ta, "angle_rad": np.where(va, ya, np.nan),
-            "gyro_t_s": g1[0][:n][ok], "omega1_radps": g1[1][:n][ok],
-            "omega2_radps": g2[1][:n][ok], "alignment_t_s": tal[val],
-            "alignment_on_t_s": ton[von],
-            "t_end_s": batch.t_end_s - TIME_TOLERANCE_S})  # [t_start_s, t_end_s): excluded
+        out = self._fusion.process(
+            {
+                "angle_t_s": ta,
+                "angle_rad": np.where(va, ya, np.nan),
+                "gyro_t_s": g1[0][:n][ok],
+                "omega1_radps": g1[1][:n][ok],
+                "omega2_radps": g2[1][:n][ok],
+                "alignment_t_s": tal[val],
+                "alignment_on_t_s": ton[von],
+                "t_end_s": batch.t_end_s - TIME_TOLERANCE_S,
+            }
+        )  # [t_start_s, t_end_s): excluded
         if len(out):
             series["angle/fused"] = (out.t_s, out.angle_rad)
             series["angle/fused_sigma"] = (out.t_s, out.angle_sigma_rad)
             series["angle/rate"] = (out.t_s, out.rate_radps)
             self._fused_last = {
-                "t_s": float(out.t_s[-1]), "angle_rad": float(out.angle_rad[-1]),
+                "t_s": float(out.t_s[-1]),
+                "angle_rad": float(out.angle_rad[-1]),
                 "sigma_rad": float(out.angle_sigma_rad[-1]),
                 "rate_radps": float(out.rate_radps[-1]),
-                "trusted_sources": [s.name.lower() for s in Source
-                                    if int(out.sources[-1]) & int(s)],
+                "trusted_sources": [
+                    s.name.lower() for s in Source if int(out.sources[-1]) & int(s)
+                ],
                 "primary_status": PrimaryStatus(int(out.status[-1])).name.lower(),
                 "primary_fault": PrimaryFault(int(out.fault[-1])).name.lower(),
                 "gyro_status": GyroStatus(int(out.gyro_status[-1])).name.lower(),
                 "gyro_fault": GyroFault(int(out.gyro_fault[-1])).name.lower(),
-                "gyro_units": [u.name.lower() for u in GyroUnit
-                               if int(out.gyro_unit[-1]) & int(u)]}
+                "gyro_units": [u.name.lower() for u in GyroUnit if int(out.gyro_unit[-1]) & int(u)],
+            }
             self._status_conditions(out)
         if ta.size:
             series["angle/primary"] = (ta[va], ya[va])
@@ -478,11 +577,14 @@ class VehicleMonitor:
             t = float(out.t_s[i])
             if cur != prev or t >= self._next_condition_t - TIME_TOLERANCE_S:
                 active = cur[0] == PrimaryStatus.FAILED
-                self._pending.append(al.Condition(
-                    "angle_primary.fault", t, active, float(cur[1]), al.Priority.HIGH))
-                self._pending.append(al.Condition(
-                    "imu.fault", t, cur[2] == GyroStatus.FAILED, float(cur[3]),
-                    al.Priority.HIGH))
+                self._pending.append(
+                    al.Condition("angle_primary.fault", t, active, float(cur[1]), al.Priority.HIGH)
+                )
+                self._pending.append(
+                    al.Condition(
+                        "imu.fault", t, cur[2] == GyroStatus.FAILED, float(cur[3]), al.Priority.HIGH
+                    )
+                )
                 while self._next_condition_t <= t + TIME_TOLERANCE_S:
                     self._next_condition_t += CONDITION_PERIOD_S
             prev = cur
@@ -539,8 +641,9 @@ class VehicleMonitor:
                 continue  # a pair channel missing for this batch: nothing to analyse
             a, b, k0, k1, bad = arrays
             if bad:
-                self._invalid_until[fs] = k1 / fs + max(est.params.window_s,
-                                                        self._band[fs].window_s)
+                self._invalid_until[fs] = k1 / fs + max(
+                    est.params.window_s, self._band[fs].window_s
+                )
             pairs = self._pairs[fs]
             per_member: dict[str, list[int]] = {}
             for j, p in enumerate(pairs):
@@ -555,10 +658,24 @@ class VehicleMonitor:
                     ok = clean & self.config.window.mask(v_at, excitation)
                     smooth, smooth_ok = self._rolling_median(member, amp, ok)
                     name = _wear_indicator(member)
-                    indicators.append({"name": name, "unit": "m", "t_s": t_band,
-                                       "values": smooth, "valid": smooth_ok})
-                    indicators.append({"name": f"{member}.window_displacement_m", "unit": "m",
-                                       "t_s": t_band, "values": amp, "valid": ok})
+                    indicators.append(
+                        {
+                            "name": name,
+                            "unit": "m",
+                            "t_s": t_band,
+                            "values": smooth,
+                            "valid": smooth_ok,
+                        }
+                    )
+                    indicators.append(
+                        {
+                            "name": f"{member}.window_displacement_m",
+                            "unit": "m",
+                            "t_s": t_band,
+                            "values": amp,
+                            "valid": ok,
+                        }
+                    )
                     series[f"displacement/{member}"] = (t_band, amp)
                     self._assess(member, t_band, smooth, smooth_ok)
             if fs in self._impacts:
@@ -572,18 +689,31 @@ class VehicleMonitor:
                     if not ok.any():
                         continue
                     tone = np.sqrt(np.sum(win.amplitude_m[:, cols] ** 2, axis=1))
-                    indicators.append({"name": f"{member}.tone_displacement_m", "unit": "m",
-                                       "t_s": win.t_s, "values": tone, "valid": ok})
+                    indicators.append(
+                        {
+                            "name": f"{member}.tone_displacement_m",
+                            "unit": "m",
+                            "t_s": win.t_s,
+                            "values": tone,
+                            "valid": ok,
+                        }
+                    )
                     for j in cols:
-                        indicators.append({
-                            "name": f"{member}.{pairs[j].axis}.frequency_hz", "unit": "Hz",
-                            "t_s": win.t_s, "values": win.frequency_hz[:, j],
-                            "valid": win.valid[:, j]})
+                        indicators.append(
+                            {
+                                "name": f"{member}.{pairs[j].axis}.frequency_hz",
+                                "unit": "Hz",
+                                "t_s": win.t_s,
+                                "values": win.frequency_hz[:, j],
+                                "valid": win.valid[:, j],
+                            }
+                        )
             self._speed_at(np.zeros(0), speed)  # remember the last speed sample
         return indicators
 
-    def _run_impacts(self, batch: Batch, fs: float, k0: int, rel_acc: np.ndarray,
-                     speed) -> list[dict]:
+    def _run_impacts(
+        self, batch: Batch, fs: float, k0: int, rel_acc: np.ndarray, speed
+    ) -> list[dict]:
         """Impact indicator of the damper mounts (:mod:`impacts`): per window the jerk
         kurtosis and impact count of a_B - a_A, valid in load-reversal windows (the damper's
         pressure difference through +-reversal_pa) inside the operating window's speed band
@@ -604,9 +734,13 @@ class VehicleMonitor:
             side = IMPACT_MEMBERS[m]
             p1 = batch.blocks.get(pressure_channel_id(side, 1))
             p2 = batch.blocks.get(pressure_channel_id(side, 2))
-            same_grid = (p1 is not None and p2 is not None
-                         and self.layout.channel(pressure_channel_id(side, 1)).rate_hz == fs
-                         and p1.k0 == p2.k0 == k0 and p1.values.size == p2.values.size == n)
+            same_grid = (
+                p1 is not None
+                and p2 is not None
+                and self.layout.channel(pressure_channel_id(side, 1)).rate_hz == fs
+                and p1.k0 == p2.k0 == k0
+                and p1.values.size == p2.values.size == n
+            )
             if not same_grid:
                 ok[:, j] = False  # no load on this clock: no window can be judged
                 continue
@@ -627,21 +761,45 @@ class VehicleMonitor:
             valid &= np.isfinite(kurt)
             name = _impact_indicator(m)
             smooth, smooth_ok = self._rolling_median(
-                name, kurt, valid, self.config.impact_smoothing_windows,
-                self.config.impact_smoothing_min)
-            indicators.append({"name": name, "unit": "1", "t_s": t, "values": smooth,
-                               "valid": smooth_ok})
-            indicators.append({"name": f"{m}.window_impact_kurtosis", "unit": "1", "t_s": t,
-                               "values": kurt, "valid": valid})
-            indicators.append({"name": f"{m}.window_impacts", "unit": "1", "t_s": t,
-                               "values": out["impacts"][:, j].astype(float), "valid": valid})
+                name,
+                kurt,
+                valid,
+                self.config.impact_smoothing_windows,
+                self.config.impact_smoothing_min,
+            )
+            indicators.append(
+                {"name": name, "unit": "1", "t_s": t, "values": smooth, "valid": smooth_ok}
+            )
+            indicators.append(
+                {
+                    "name": f"{m}.window_impact_kurtosis",
+                    "unit": "1",
+                    "t_s": t,
+                    "values": kurt,
+                    "valid": valid,
+                }
+            )
+            indicators.append(
+                {
+                    "name": f"{m}.window_impacts",
+                    "unit": "1",
+                    "t_s": t,
+                    "values": out["impacts"][:, j].astype(float),
+                    "valid": valid,
+                }
+            )
             if smooth_ok.any():
-                self._assess(m, t[smooth_ok], smooth[smooth_ok], smooth_ok[smooth_ok],
-                             name, _impact_failure_mode(m))
+                self._assess(
+                    m,
+                    t[smooth_ok],
+                    smooth[smooth_ok],
+                    smooth_ok[smooth_ok],
+                    name,
+                    _impact_failure_mode(m),
+                )
         return indicators
 
-    def _run_play(self, batch: Batch, fs: float, k0: int, rel_acc: np.ndarray,
-                  speed) -> list[dict]:
+    def _run_play(self, batch: Batch, fs: float, k0: int, rel_acc: np.ndarray, speed) -> list[dict]:
         """Play indicator of the bearing (:func:`impacts.pooled_jerk_kurtosis`): per window
         the kurtosis of the second difference of its x and y relative accelerations (rear
         frame) pooled, valid in
@@ -662,9 +820,12 @@ class VehicleMonitor:
         for j, side in enumerate(PLAY_DAMPERS):
             p1 = batch.blocks.get(pressure_channel_id(side, 1))
             p2 = batch.blocks.get(pressure_channel_id(side, 2))
-            if (p1 is None or p2 is None
-                    or self.layout.channel(pressure_channel_id(side, 1)).rate_hz != fs
-                    or not (p1.k0 == p2.k0 == k0 and p1.values.size == p2.values.size == n)):
+            if (
+                p1 is None
+                or p2 is None
+                or self.layout.channel(pressure_channel_id(side, 1)).rate_hz != fs
+                or not (p1.k0 == p2.k0 == k0 and p1.values.size == p2.values.size == n)
+            ):
                 continue
             good = np.ones(n, bool)
             for blk in (p1, p2):
@@ -683,23 +844,34 @@ class VehicleMonitor:
         v_at = self._speed_at(t, speed, advance=False)
         in_speed = self.config.window.mask(v_at, np.full(t.size, np.inf))
         kurt = out["pooled_kurtosis"]
-        valid = (out["complete"][:, 0] & out["reversal"].any(axis=1) & in_speed
-                 & np.isfinite(kurt))
+        valid = out["complete"][:, 0] & out["reversal"].any(axis=1) & in_speed & np.isfinite(kurt)
         m = PLAY_MEMBER
         name = _impact_indicator(m)
         smooth, smooth_ok = self._rolling_median(
-            name, kurt, valid, self.config.play_smoothing_windows,
-            self.config.play_smoothing_min)
+            name, kurt, valid, self.config.play_smoothing_windows, self.config.play_smoothing_min
+        )
         indicators = [
             {"name": name, "unit": "1", "t_s": t, "values": smooth, "valid": smooth_ok},
             # no impact count: the first difference that counts them is dominated by the
             # bearing's modal response, and the count does not separate play (0.4 against 0.4
             # per window at 0.5 mm)
-            {"name": f"{m}.window_impact_kurtosis", "unit": "1", "t_s": t, "values": kurt,
-             "valid": valid}]
+            {
+                "name": f"{m}.window_impact_kurtosis",
+                "unit": "1",
+                "t_s": t,
+                "values": kurt,
+                "valid": valid,
+            },
+        ]
         if smooth_ok.any():
-            self._assess(m, t[smooth_ok], smooth[smooth_ok], smooth_ok[smooth_ok],
-                         name, _play_failure_mode(m))
+            self._assess(
+                m,
+                t[smooth_ok],
+                smooth[smooth_ok],
+                smooth_ok[smooth_ok],
+                name,
+                _play_failure_mode(m),
+            )
         return indicators
 
     def _run_valves(self, batch: Batch, series: dict) -> list[dict]:
@@ -711,19 +883,31 @@ class VehicleMonitor:
         out = []
         for v, side in enumerate(SIDES):
             series[f"valve/{side}/state"] = (diag.t_s, diag.state[:, v].astype(float))
-            for name, unit, values in (("gain", "-", diag.gain[:, v]),
-                                       ("offset_pa", "Pa", diag.offset_pa[:, v]),
-                                       ("time_constant_s", "s", diag.time_constant_s[:, v])):
+            for name, unit, values in (
+                ("gain", "-", diag.gain[:, v]),
+                ("offset_pa", "Pa", diag.offset_pa[:, v]),
+                ("time_constant_s", "s", diag.time_constant_s[:, v]),
+            ):
                 ok = np.isfinite(values)
                 if ok.any():
-                    out.append({"name": f"valve_{side}.{name}", "unit": unit, "t_s": diag.t_s,
-                                "values": values, "valid": ok})
+                    out.append(
+                        {
+                            "name": f"valve_{side}.{name}",
+                            "unit": unit,
+                            "t_s": diag.t_s,
+                            "values": values,
+                            "valid": ok,
+                        }
+                    )
             self._valve_last[side] = {
-                "t_s": float(diag.t_s[-1]), "state": ValveState(int(diag.state[-1, v])),
-                "gain": _num(diag.gain[-1, v]), "offset_pa": _num(diag.offset_pa[-1, v]),
+                "t_s": float(diag.t_s[-1]),
+                "state": ValveState(int(diag.state[-1, v])),
+                "gain": _num(diag.gain[-1, v]),
+                "offset_pa": _num(diag.offset_pa[-1, v]),
                 "time_constant_s": _num(diag.time_constant_s[-1, v]),
                 "setpoint_pa": _num(diag.setpoint_pa[-1, v]),
-                "verified": bool(diag.verified[-1, v])}
+                "verified": bool(diag.verified[-1, v]),
+            }
         return out
 
     def _run_sensor_checks(self, batch: Batch) -> None:
@@ -747,8 +931,9 @@ class VehicleMonitor:
                 time_of = values.__getitem__
             else:
                 time_of = functools.partial(_grid_time, k0, ch.rate_hz)
-            events += [(ti, cid, faulty, cause) for ti, faulty, cause in
-                       check.feed(values, valid, time_of)]
+            events += [
+                (ti, cid, faulty, cause) for ti, faulty, cause in check.feed(values, valid, time_of)
+            ]
         events.sort()
         for t, cid, faulty, cause in events:
             flags[cid] = faulty
@@ -761,11 +946,24 @@ class VehicleMonitor:
                 self._sensor_fault[sensor] = cause
             else:
                 del self._sensor_fault[sensor]
-            self._pending.append(al.Condition(f"{sensor}.signal_fault", float(t), active,
-                                              1.0 if active else 0.0, al.Priority.MEDIUM))
+            self._pending.append(
+                al.Condition(
+                    f"{sensor}.signal_fault",
+                    float(t),
+                    active,
+                    1.0 if active else 0.0,
+                    al.Priority.MEDIUM,
+                )
+            )
 
-    def _rolling_median(self, member: str, amp: np.ndarray, ok: np.ndarray,
-                        n_max: int | None = None, n_min: int | None = None):
+    def _rolling_median(
+        self,
+        member: str,
+        amp: np.ndarray,
+        ok: np.ndarray,
+        n_max: int | None = None,
+        n_min: int | None = None,
+    ):
         """Median of the last ``n_max`` (default ``config.smoothing_windows``) valid windows
         after each window, valid once ``n_min`` (default ``config.smoothing_min``) are in.
 
@@ -800,8 +998,9 @@ class VehicleMonitor:
                 self._last_speed_mps = float(vs[-1])
         return out
 
-    def _assess(self, member: str, t_s, values, valid, name: str | None = None,
-                fm: str | None = None) -> None:
+    def _assess(
+        self, member: str, t_s, values, valid, name: str | None = None, fm: str | None = None
+    ) -> None:
         """Health, alarm conditions, history and trend of one indicator (default the
         member's displacement indicator and wear failure mode)."""
         name = _wear_indicator(member) if name is None else name
@@ -809,7 +1008,8 @@ class VehicleMonitor:
         assessed = self._health.update(name, t_s, values, valid)[fm]
         for level in hl.LEVELS:
             self._pending += al.conditions_from_assessment(
-                assessed, level, f"{fm}.{level}", self._priority(level))
+                assessed, level, f"{fm}.{level}", self._priority(level)
+            )
         hist = self._history[name]
         hist.extend(zip(t_s.tolist(), values.tolist(), valid.tolist(), strict=True))
         del hist[:-HISTORY_LEN]
@@ -821,15 +1021,18 @@ class VehicleMonitor:
         assessed_ok = valid & (assessed.state != hl.HealthState.UNKNOWN)
         tr = self._trends[fm].update(t_s, values, assessed_ok)
         if tr.level.size:
-            self._last_trend[fm] = {k: np.asarray(getattr(tr, k))[-1:].copy()
-                                    for k in ("usage_s", "level", "slope", "covariance",
-                                              "n_updates", "span_s")}
+            self._last_trend[fm] = {
+                k: np.asarray(getattr(tr, k))[-1:].copy()
+                for k in ("usage_s", "level", "slope", "covariance", "n_updates", "span_s")
+            }
 
     def _trend_params(self, base) -> TrendParams:
         std = max(base.scale, 1e-7)
-        return TrendParams(measurement_std=std,
-                           slope_noise_density=self.config.trend_slope_density * std**2,
-                           initial_slope_std=std)
+        return TrendParams(
+            measurement_std=std,
+            slope_noise_density=self.config.trend_slope_density * std**2,
+            initial_slope_std=std,
+        )
 
     def _record_raw_series(self, batch: Batch, series: dict) -> None:
         for side in DAMPER_SIDES:
@@ -847,8 +1050,7 @@ class VehicleMonitor:
         can be earlier. Fusion rows come in grid order, so later ones follow its last row; the
         band-displacement windows lie on the clock grid and each is emitted as soon as its
         last sample has arrived, so later ones end after t_end."""
-        return min(self._fused_last.get("t_s", -math.inf), t_end_s,
-                   self._valves.processed_until_s)
+        return min(self._fused_last.get("t_s", -math.inf), t_end_s, self._valves.processed_until_s)
 
     def _run_alarms(self, t_end_s: float) -> list:
         mark = self._watermark(t_end_s)
@@ -870,9 +1072,13 @@ class VehicleMonitor:
             # the estimators together.
             key = (c.active, c.valid)
             st = self._alarms.state(c.alarm_id) if c.alarm_id in self._last_key else None
-            if (st is not None and self._last_key[c.alarm_id] == key
-                    and not st.condition_active and math.isnan(st.raise_pending_since_s)
-                    and math.isnan(st.clear_pending_since_s)):
+            if (
+                st is not None
+                and self._last_key[c.alarm_id] == key
+                and not st.condition_active
+                and math.isnan(st.raise_pending_since_s)
+                and math.isnan(st.clear_pending_since_s)
+            ):
                 continue
             self._last_key[c.alarm_id] = key
             self._alarms.process([c])
@@ -894,9 +1100,18 @@ class VehicleMonitor:
     def fused_angle(self) -> dict:
         """Latest fused articulation angle with its 1-sigma and trusted sources."""
         if not self._fused_last:
-            return {"t_s": None, "angle_rad": None, "sigma_rad": None, "rate_radps": None,
-                    "trusted_sources": [], "primary_status": "unknown", "primary_fault": None,
-                    "gyro_status": "unknown", "gyro_fault": None, "gyro_units": []}
+            return {
+                "t_s": None,
+                "angle_rad": None,
+                "sigma_rad": None,
+                "rate_radps": None,
+                "trusted_sources": [],
+                "primary_status": "unknown",
+                "primary_fault": None,
+                "gyro_status": "unknown",
+                "gyro_fault": None,
+                "gyro_units": [],
+            }
         return dict(self._fused_last)
 
     def indicator_history(self, name: str, t0_s: float, t1_s: float) -> dict:
@@ -905,8 +1120,13 @@ class VehicleMonitor:
             raise DataError(f"unknown indicator {name!r}; known: {sorted(self._history)}")
         rows = [r for r in self._history[name] if t0_s <= r[0] <= t1_s]
         unit = self._health.indicators[name].unit
-        return {"name": name, "unit": unit, "t_s": [r[0] for r in rows],
-                "values": [r[1] for r in rows], "valid": [r[2] for r in rows]}
+        return {
+            "name": name,
+            "unit": unit,
+            "t_s": [r[0] for r in rows],
+            "values": [r[1] for r in rows],
+            "valid": [r[2] for r in rows],
+        }
 
     def health(self) -> dict:
         """JSON-ready health of every component (NaN and infinities become None)."""
@@ -915,16 +1135,26 @@ class VehicleMonitor:
         for m in MEMBERS:
             entries = [(_failure_mode(m), _wear_indicator(m), "m", self.config.limits[m])]
             if m in impact_members:
-                entries.append((_impact_failure_mode(m), _impact_indicator(m), "1",
-                                self.config.impact_limits[m]))
+                entries.append(
+                    (
+                        _impact_failure_mode(m),
+                        _impact_indicator(m),
+                        "1",
+                        self.config.impact_limits[m],
+                    )
+                )
             if m == PLAY_MEMBER and self._play is not None:
-                entries.append((_play_failure_mode(m), _impact_indicator(m), "1",
-                                self.config.play_limits))
+                entries.append(
+                    (_play_failure_mode(m), _impact_indicator(m), "1", self.config.play_limits)
+                )
             fmodes, inds, states = {}, [], []
             for fm, name, unit, limits in entries:
                 st, ind = self._failure_mode_health(fm, name, unit, limits)
-                fmodes[fm] = {"state": st.state.label, "event_state": _num(st.event_state),
-                              "threshold_met": dict(st.threshold_met)}
+                fmodes[fm] = {
+                    "state": st.state.label,
+                    "event_state": _num(st.event_state),
+                    "threshold_met": dict(st.threshold_met),
+                }
                 inds.append(ind)
                 states.append(st)
             # the worst assessed failure mode; one not assessed yet (no baseline, no valid
@@ -932,43 +1162,90 @@ class VehicleMonitor:
             known = [st for st in states if st.state != hl.HealthState.UNKNOWN]
             worst = max(known, key=lambda st: int(st.state)) if known else states[0]
             comps[m] = {
-                "kind": self.layout.component(m).kind, "state": worst.state.label,
-                "event_state": _num(min((st.event_state for st in known
-                                         if math.isfinite(st.event_state)),
-                                        default=states[0].event_state)),
-                "failure_modes": fmodes, "indicators": inds}
-        state_label = {ValveState.UNKNOWN: "unknown", ValveState.OK: "ok",
-                       ValveState.NOT_OBSERVABLE: "unknown", ValveState.STUCK_OPEN: "stop",
-                       ValveState.STUCK_CLOSED: "action", ValveState.SLUGGISH: "warning",
-                       ValveState.DRIFT: "warning"}
+                "kind": self.layout.component(m).kind,
+                "state": worst.state.label,
+                "event_state": _num(
+                    min(
+                        (st.event_state for st in known if math.isfinite(st.event_state)),
+                        default=states[0].event_state,
+                    )
+                ),
+                "failure_modes": fmodes,
+                "indicators": inds,
+            }
+        state_label = {
+            ValveState.UNKNOWN: "unknown",
+            ValveState.OK: "ok",
+            ValveState.NOT_OBSERVABLE: "unknown",
+            ValveState.STUCK_OPEN: "stop",
+            ValveState.STUCK_CLOSED: "action",
+            ValveState.SLUGGISH: "warning",
+            ValveState.DRIFT: "warning",
+        }
         for side in SIDES:
             last = self._valve_last.get(side)
             st_ = last["state"] if last else ValveState.UNKNOWN
             comps[f"valve_{side}"] = {
-                "kind": "valve", "state": state_label[st_], "event_state": None,
-                "failure_modes": {f"valve_{side}.{k}": {
-                    "state": "stop" if st_ == ValveState.STUCK_OPEN and k == "stuck_open" else
-                    (state_label[st_] if st_.name.lower() == k else "ok" if last else "unknown"),
-                    "event_state": None, "threshold_met": {}}
-                    for k in ("stuck_open", "stuck_closed", "sluggish", "drift")},
+                "kind": "valve",
+                "state": state_label[st_],
+                "event_state": None,
+                "failure_modes": {
+                    f"valve_{side}.{k}": {
+                        "state": "stop"
+                        if st_ == ValveState.STUCK_OPEN and k == "stuck_open"
+                        else (
+                            state_label[st_]
+                            if st_.name.lower() == k
+                            else "ok"
+                            if last
+                            else "unknown"
+                        ),
+                        "event_state": None,
+                        "threshold_met": {},
+                    }
+                    for k in ("stuck_open", "stuck_closed", "sluggish", "drift")
+                },
                 "diagnosis": st_.name.lower(),
-                "indicators": [] if not last else [
-                    {"name": f"valve_{side}.{n}", "unit": u, "value": last[n], "t_s": last["t_s"],
-                     "valid": last[n] is not None, "limits": {}, "trend_per_h": None,
-                     "rul_h": None}
-                    for n, u in (("gain", "-"), ("offset_pa", "Pa"), ("time_constant_s", "s"))]}
+                "indicators": []
+                if not last
+                else [
+                    {
+                        "name": f"valve_{side}.{n}",
+                        "unit": u,
+                        "value": last[n],
+                        "t_s": last["t_s"],
+                        "valid": last[n] is not None,
+                        "limits": {},
+                        "trend_per_h": None,
+                        "rul_h": None,
+                    }
+                    for n, u in (("gain", "-"), ("offset_pa", "Pa"), ("time_constant_s", "s"))
+                ],
+            }
         for sensor in sorted(set(self._sensor_of.values())):
             cause = self._sensor_fault.get(sensor)
-            comps[sensor] = {"kind": "sensor", "state": "action" if cause else "ok",
-                             "event_state": None, "failure_modes": {}, "indicators": [],
-                             "fault": cause}
+            comps[sensor] = {
+                "kind": "sensor",
+                "state": "action" if cause else "ok",
+                "event_state": None,
+                "failure_modes": {},
+                "indicators": [],
+                "fault": cause,
+            }
         fused = self.fused_angle()
         comps["angle_primary"] = {
             "kind": "sensor",
-            "state": {"ok": "ok", "suspect": "warning", "recovering": "warning",
-                      "failed": "action"}.get(fused["primary_status"], "unknown"),
-            "event_state": None, "failure_modes": {}, "indicators": [],
-            "fault": fused.get("primary_fault")}
+            "state": {
+                "ok": "ok",
+                "suspect": "warning",
+                "recovering": "warning",
+                "failed": "action",
+            }.get(fused["primary_status"], "unknown"),
+            "event_state": None,
+            "failure_modes": {},
+            "indicators": [],
+            "fault": fused.get("primary_fault"),
+        }
         # the fusion's verdict on the yaw-rate gyros (isolated to a unit where it can tell,
         # else both units are suspect) joins each IMU's own dropout/stuck checks
         gyro_state = {"recovering": "warning", "failed": "action"}.get(fused["gyro_status"])
@@ -977,8 +1254,12 @@ class VehicleMonitor:
                 comp = comps.get(f"imu_{unit}")
                 if comp is not None and comp["state"] == "ok":
                     comp["state"], comp["fault"] = gyro_state, fused["gyro_fault"]
-        return {"vehicle_id": self.vehicle_id, "t_s": _num(self._t_end_s),
-                "components": comps, "emergency": self.emergency}
+        return {
+            "vehicle_id": self.vehicle_id,
+            "t_s": _num(self._t_end_s),
+            "components": comps,
+            "emergency": self.emergency,
+        }
 
     def _failure_mode_health(self, fm: str, name: str, unit: str, limits):
         """(latest status, JSON-ready indicator entry with limits, trend and RUL) of one
@@ -988,18 +1269,31 @@ class VehicleMonitor:
         rul = None
         if fm in self._last_trend and np.isfinite(th[2]):
             from articulation.signal.prognostics import TrendEstimate
+
             est = TrendEstimate(**self._last_trend[fm])
             r = remaining_useful_life(est, th[2], hl.Direction.RISING)
             if bool(r.reported[-1]):
-                rul = {"p5": _num(r.p05_s[-1] / _S_PER_H), "p50": _num(r.p50_s[-1] / _S_PER_H),
-                       "p95": _num(r.p95_s[-1] / _S_PER_H)}
+                rul = {
+                    "p5": _num(r.p05_s[-1] / _S_PER_H),
+                    "p50": _num(r.p50_s[-1] / _S_PER_H),
+                    "p95": _num(r.p95_s[-1] / _S_PER_H),
+                }
         trend = self._last_trend.get(fm)
-        ind = {"name": name, "unit": unit, "value": _num(st.value), "t_s": _num(st.t_s),
-               "valid": st.state != hl.HealthState.UNKNOWN,
-               "limits": {"warning": _num(th[0]), "action": _num(th[1]), "stop": _num(th[2]),
-                          "cap": _num(limits.cap)},
-               "trend_per_h": _num(float(trend["slope"][-1]) * _S_PER_H) if trend else None,
-               "rul_h": rul}
+        ind = {
+            "name": name,
+            "unit": unit,
+            "value": _num(st.value),
+            "t_s": _num(st.t_s),
+            "valid": st.state != hl.HealthState.UNKNOWN,
+            "limits": {
+                "warning": _num(th[0]),
+                "action": _num(th[1]),
+                "stop": _num(th[2]),
+                "cap": _num(limits.cap),
+            },
+            "trend_per_h": _num(float(trend["slope"][-1]) * _S_PER_H) if trend else None,
+            "rul_h": rul,
+        }
         return st, ind
 
     # -- checkpoint ---------------------------------------------------------------------------
@@ -1007,15 +1301,16 @@ class VehicleMonitor:
     def state_dict(self) -> dict:
         """The whole state as plain data (serialise with :func:`articulation.checkpoint.dumps`)."""
         return {
-            "vehicle_id": self.vehicle_id, "seq": self._seq, "t_end_s": self._t_end_s,
+            "vehicle_id": self.vehicle_id,
+            "seq": self._seq,
+            "t_end_s": self._t_end_s,
             "samples": self._samples,
             "config": None,  # the configuration is code; a checkpoint restores with defaults
             "fusion": self._fusion.state_dict(),
             "valves": self._valves.state_dict(),
             "checks": {c: chk.state_dict() for c, chk in self._checks.items()},
             "sensor_fault": dict(self._sensor_fault),
-            "valve_last": {k: {**v, "state": int(v["state"])} for k, v in
-                           self._valve_last.items()},
+            "valve_last": {k: {**v, "state": int(v["state"])} for k, v in self._valve_last.items()},
             "displacement": {repr(fs): est.state_dict() for fs, est in self._disp.items()},
             "band": {repr(fs): est.state_dict() for fs, est in self._band.items()},
             "impacts": {repr(fs): est.state_dict() for fs, est in self._impacts.items()},
@@ -1023,24 +1318,30 @@ class VehicleMonitor:
             "health": self._health.state_dict(),
             "alarms": self._alarms.state_dict(),
             "trends": {k: v.state_dict() for k, v in self._trends.items()},
-            "trend_params": {k: dataclasses.asdict(v.params) if hasattr(v, "params") else None
-                             for k, v in self._trends.items()},
+            "trend_params": {
+                k: dataclasses.asdict(v.params) if hasattr(v, "params") else None
+                for k, v in self._trends.items()
+            },
             "last_trend": self._last_trend,
             "pending": [dataclasses.asdict(c) for c in self._pending],
             "last_key": {k: list(v) for k, v in self._last_key.items()},
             "gaps": [list(g) for g in self._gaps],
-            "history": {k: np.array(v, dtype=float).reshape(-1, 3)
-                        for k, v in self._history.items()},
+            "history": {
+                k: np.array(v, dtype=float).reshape(-1, 3) for k, v in self._history.items()
+            },
             "smooth": {k: list(v) for k, v in self._smooth.items()},
-            "last_angle_rad": self._last_angle_rad, "last_speed_mps": self._last_speed_mps,
+            "last_angle_rad": self._last_angle_rad,
+            "last_speed_mps": self._last_speed_mps,
             "last_status": list(self._last_status),
-            "next_condition_t": self._next_condition_t, "fused_last": self._fused_last,
+            "next_condition_t": self._next_condition_t,
+            "fused_last": self._fused_last,
             "invalid_until": {repr(k): v for k, v in self._invalid_until.items()},
         }
 
     @classmethod
-    def from_state_dict(cls, state: dict, layout: Layout | None = None,
-                        config: MonitorConfig | None = None) -> VehicleMonitor:
+    def from_state_dict(
+        cls, state: dict, layout: Layout | None = None, config: MonitorConfig | None = None
+    ) -> VehicleMonitor:
         """Restore a monitor saved by :meth:`state_dict`."""
         m = cls(state["vehicle_id"], layout, config)
         m._seq = int(state["seq"])
@@ -1051,8 +1352,9 @@ class VehicleMonitor:
         for c, d in state["checks"].items():
             m._checks[c].load_state_dict(d)
         m._sensor_fault = dict(state["sensor_fault"])
-        m._valve_last = {k: {**v, "state": ValveState(int(v["state"]))}
-                         for k, v in state["valve_last"].items()}
+        m._valve_last = {
+            k: {**v, "state": ValveState(int(v["state"]))} for k, v in state["valve_last"].items()
+        }
         for fs, est in m._disp.items():
             est.load_state_dict(state["displacement"][repr(fs)])
         for fs, est in m._band.items():
@@ -1066,14 +1368,18 @@ class VehicleMonitor:
         for k, d in state["trends"].items():
             base = m._health.baseline(m._indicator_of[k])
             m._trends[k] = TrendTracker.from_state_dict(d, m._trend_params(base))
-        m._last_trend = {k: {f: np.asarray(a) for f, a in v.items()}
-                         for k, v in state["last_trend"].items()}
-        m._pending = [al.Condition(**{**c, "priority": al.Priority(c["priority"])})
-                      for c in state["pending"]]
+        m._last_trend = {
+            k: {f: np.asarray(a) for f, a in v.items()} for k, v in state["last_trend"].items()
+        }
+        m._pending = [
+            al.Condition(**{**c, "priority": al.Priority(c["priority"])}) for c in state["pending"]
+        ]
         m._last_key = {k: (bool(v[0]), bool(v[1])) for k, v in state["last_key"].items()}
         m._gaps = [(float(a), float(b)) for a, b in state["gaps"]]
-        m._history = {k: [(float(t), float(x), bool(ok)) for t, x, ok in np.asarray(v)]
-                      for k, v in state["history"].items()}
+        m._history = {
+            k: [(float(t), float(x), bool(ok)) for t, x, ok in np.asarray(v)]
+            for k, v in state["history"].items()
+        }
         m._smooth = {k: [float(x) for x in v] for k, v in state["smooth"].items()}
         m._last_angle_rad = float(state["last_angle_rad"])
         m._last_speed_mps = float(state["last_speed_mps"])

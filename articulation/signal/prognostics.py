@@ -242,9 +242,13 @@ def _trend_kernel(u, y, valid, r, q, p_bb0, clip, state):  # pragma: no cover - 
     return level, slope, cov, n_upd, span, out
 
 
-def track_trend(usage_s: npt.ArrayLike, values: npt.ArrayLike, valid: npt.ArrayLike,
-                params: TrendParams,
-                state: np.ndarray | None = None) -> tuple[TrendEstimate, np.ndarray]:
+def track_trend(
+    usage_s: npt.ArrayLike,
+    values: npt.ArrayLike,
+    valid: npt.ArrayLike,
+    params: TrendParams,
+    state: np.ndarray | None = None,
+) -> tuple[TrendEstimate, np.ndarray]:
     """Run the trend filter over a chunk (pure: returns a new state, never mutates inputs).
 
     Parameters
@@ -290,8 +294,14 @@ def track_trend(usage_s: npt.ArrayLike, values: npt.ArrayLike, valid: npt.ArrayL
             )
     ok = ok & np.isfinite(y)
     level, slope, cov, n_upd, span, new_state = _trend_kernel(
-        u, y, ok, params.measurement_std**2, params.slope_noise_density,
-        params.initial_slope_std**2, params.innovation_clip, st,
+        u,
+        y,
+        ok,
+        params.measurement_std**2,
+        params.slope_noise_density,
+        params.initial_slope_std**2,
+        params.innovation_clip,
+        st,
     )
     return TrendEstimate(u.copy(), level, slope, cov, n_upd, span), new_state
 
@@ -306,8 +316,9 @@ def _gap_rate(trend: TrendEstimate, limit, direction: Direction):
     return gap, rate, cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
 
 
-def rul_cdf(trend: TrendEstimate, limit: npt.ArrayLike, direction: Direction,
-            tau_s: npt.ArrayLike) -> np.ndarray:
+def rul_cdf(
+    trend: TrendEstimate, limit: npt.ArrayLike, direction: Direction, tau_s: npt.ArrayLike
+) -> np.ndarray:
     """P(RUL <= tau) of the extrapolated linear trend (module docstring).
 
     Parameters
@@ -405,8 +416,9 @@ def remaining_useful_life(
     )
 
 
-def alpha_lambda(usage_s: npt.ArrayLike, rul_s: npt.ArrayLike, eol_usage_s: float,
-                 alpha: float = 0.2) -> np.ndarray:
+def alpha_lambda(
+    usage_s: npt.ArrayLike, rul_s: npt.ArrayLike, eol_usage_s: float, alpha: float = 0.2
+) -> np.ndarray:
     """ProgPy alpha-lambda accuracy of point RUL predictions (median form).
 
     Parameters
@@ -448,8 +460,9 @@ class TrendTracker:
         self.params = params
         self._state = initial_trend_state()
 
-    def update(self, usage_s: npt.ArrayLike, values: npt.ArrayLike,
-               valid: npt.ArrayLike) -> TrendEstimate:
+    def update(
+        self, usage_s: npt.ArrayLike, values: npt.ArrayLike, valid: npt.ArrayLike
+    ) -> TrendEstimate:
         """Feed a chunk; see :func:`track_trend` for the arguments."""
         est, self._state = track_trend(usage_s, values, valid, self.params, self._state)
         return est

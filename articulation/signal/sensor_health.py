@@ -36,8 +36,9 @@ class SensorHealthParams:
 
     def __post_init__(self) -> None:
         if not (self.dropout_s > 0 and self.stuck_s > 0):
-            raise ParameterError(f"dropout_s and stuck_s must be positive, were "
-                                 f"{self.dropout_s}, {self.stuck_s}")
+            raise ParameterError(
+                f"dropout_s and stuck_s must be positive, were {self.dropout_s}, {self.stuck_s}"
+            )
 
 
 def run_lengths(flags: np.ndarray, carry: int) -> np.ndarray:
@@ -61,8 +62,9 @@ class ChannelCheck:
         self.last_value = np.nan
         self.faulty = False
 
-    def feed(self, values: np.ndarray, valid: np.ndarray,
-             time_of: Callable[[np.ndarray], np.ndarray]) -> list:
+    def feed(
+        self, values: np.ndarray, valid: np.ndarray, time_of: Callable[[np.ndarray], np.ndarray]
+    ) -> list:
         """Consume samples; returns [(t_s, faulty, cause)] at every change of the flag.
 
         ``values`` and ``valid`` have shape (n,); ``time_of`` maps an int array of sample
@@ -70,9 +72,16 @@ class ChannelCheck:
         no time vector)."""
         if values.size == 0:
             return []
-        if not self.faulty and self.invalid_run == 0 and self.equal_run == 0 and valid.all() \
-                and (not self.n_stuck or (values[0] != self.last_value
-                                          and not np.any(values[1:] == values[:-1]))):
+        if (
+            not self.faulty
+            and self.invalid_run == 0
+            and self.equal_run == 0
+            and valid.all()
+            and (
+                not self.n_stuck
+                or (values[0] != self.last_value and not np.any(values[1:] == values[:-1]))
+            )
+        ):
             # the common case, a healthy stream: no run can start, nothing changes
             self.last_value = float(values[-1])
             return []
@@ -101,8 +110,12 @@ class ChannelCheck:
         return changes
 
     def state_dict(self) -> dict:
-        return {"invalid_run": self.invalid_run, "equal_run": self.equal_run,
-                "last_value": self.last_value, "faulty": self.faulty}
+        return {
+            "invalid_run": self.invalid_run,
+            "equal_run": self.equal_run,
+            "last_value": self.last_value,
+            "faulty": self.faulty,
+        }
 
     def load_state_dict(self, d: dict) -> None:
         self.invalid_run = int(d["invalid_run"])

@@ -70,10 +70,22 @@ from articulation.simulator.parameters import (
 
 N_STATES = 13
 (S_X1, S_Y1, S_PSI1, S_GAMMA, S_U, S_V, S_W1, S_W2, S_PL1, S_PL2, S_PP1, S_PP2, S_Z) = range(13)
-STATE_NAMES = ("X1", "Y1", "psi1", "gamma", "u", "v", "omega1", "omega2",
-               "p_L1", "p_L2", "p_P1", "p_P2", "z")
-STATE_UNITS = ("m", "m", "rad", "rad", "m/s", "m/s", "rad/s", "rad/s",
-               "Pa", "Pa", "Pa", "Pa", "m")
+STATE_NAMES = (
+    "X1",
+    "Y1",
+    "psi1",
+    "gamma",
+    "u",
+    "v",
+    "omega1",
+    "omega2",
+    "p_L1",
+    "p_L2",
+    "p_P1",
+    "p_P2",
+    "z",
+)
+STATE_UNITS = ("m", "m", "rad", "rad", "m/s", "m/s", "rad/s", "rad/s", "Pa", "Pa", "Pa", "Pa", "m")
 
 #: Diagnostic outputs of spec section 14, in the order of the ``out`` vector.
 OUTPUTS = (
@@ -130,11 +142,58 @@ OUTPUTS = (
 )
 OUTPUT_NAMES = tuple(o[0] for o in OUTPUTS)
 N_OUTPUTS = len(OUTPUTS)
-(O_PHI, O_DSW, O_GDOT, O_PSI2, O_UDOT, O_VDOT, O_W1DOT, O_W2DOT, O_A1X, O_A1Y, O_A2X, O_A2Y,
- O_U2, O_V2, O_XL, O_XP, O_XDL, O_XDP, O_SL, O_SP, O_DSL, O_DSP, O_DPL, O_DPP, O_FL, O_FP,
- O_AOL, O_AOP, O_QL, O_QP, O_MD, O_MSTOP, O_MJ, O_PTX, O_PTY, O_PINX, O_PINY, O_ALPHA1,
- O_ALPHA2, O_ALPHA3, O_FY1, O_FY2, O_FY3, O_FD, O_VREF, O_PSETL, O_PSETP, O_LEVEL, O_EMERG,
- O_TURNING) = range(N_OUTPUTS)
+(
+    O_PHI,
+    O_DSW,
+    O_GDOT,
+    O_PSI2,
+    O_UDOT,
+    O_VDOT,
+    O_W1DOT,
+    O_W2DOT,
+    O_A1X,
+    O_A1Y,
+    O_A2X,
+    O_A2Y,
+    O_U2,
+    O_V2,
+    O_XL,
+    O_XP,
+    O_XDL,
+    O_XDP,
+    O_SL,
+    O_SP,
+    O_DSL,
+    O_DSP,
+    O_DPL,
+    O_DPP,
+    O_FL,
+    O_FP,
+    O_AOL,
+    O_AOP,
+    O_QL,
+    O_QP,
+    O_MD,
+    O_MSTOP,
+    O_MJ,
+    O_PTX,
+    O_PTY,
+    O_PINX,
+    O_PINY,
+    O_ALPHA1,
+    O_ALPHA2,
+    O_ALPHA3,
+    O_FY1,
+    O_FY2,
+    O_FY3,
+    O_FD,
+    O_VREF,
+    O_PSETL,
+    O_PSETP,
+    O_LEVEL,
+    O_EMERG,
+    O_TURNING,
+) = range(N_OUTPUTS)
 
 
 @njit(cache=True, inline="always")
@@ -316,8 +375,7 @@ def rhs(x, P, phi, vref, vref_dot, m_ext, pset_L, pset_P, afl_L, afl_P, dx, out,
     m_j = m_d + m_stop + m_ext
 
     # equations of motion [E8.1]-[E8.4] and their closed-form solution (spec 8.2)
-    h0 = (f1x + fx2 + cg * x3 + sg * y3 + m * w1 * v - m2 * c1 * w1 * w1
-          - m2 * c2 * cg * w2 * w2)
+    h0 = f1x + fx2 + cg * x3 + sg * y3 + m * w1 * v - m2 * c1 * w1 * w1 - m2 * c2 * cg * w2 * w2
     h1 = f1y + fy2 - sg * x3 + cg * y3 - m * w1 * u + m2 * c2 * sg * w2 * w2
     h2 = a1 * f1y - b2 * fy2 + c1 * (f1y + fy2) - m1 * c1 * w1 * u + m_j
     h3 = -L3 * y3 + m2 * c2 * (sg * (c1 * w1 * w1 - w1 * v) + cg * w1 * u) - m_j
@@ -419,4 +477,3 @@ def rhs(x, P, phi, vref, vref_dot, m_ext, pset_L, pset_P, afl_L, afl_P, dx, out,
         out[O_VREF] = vref
         out[O_PSETL] = pset_L
         out[O_PSETP] = pset_P
-

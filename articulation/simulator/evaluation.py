@@ -127,8 +127,12 @@ def path_deviation(result: SimulationResult, path_m: np.ndarray, mask: np.ndarra
     return float(np.max(cKDTree(dense).query(result.positions()["axle1"][mask])[0]))
 
 
-def evaluate(result: SimulationResult, man: Manoeuvre, gamma_stop_rad: float,
-             reference_path_m: np.ndarray | None = None) -> Evaluation:
+def evaluate(
+    result: SimulationResult,
+    man: Manoeuvre,
+    gamma_stop_rad: float,
+    reference_path_m: np.ndarray | None = None,
+) -> Evaluation:
     """The section-13 evaluation of ``result`` for manoeuvre ``man``.
 
     With ``reference_path_m`` (the closed-loop driver's road, shape (n, 2), m) the path
@@ -138,16 +142,20 @@ def evaluate(result: SimulationResult, man: Manoeuvre, gamma_stop_rad: float,
     w_end = man.t_end_steer_s + 2.0 if man.kind in ("turn", "lane-change") else t[-1]
     w = result.window(man.t_start_s, w_end)
     alphas = np.abs(np.column_stack([result[f"alpha{i}"] for i in (1, 2, 3)]))[w] * DEG_PER_RAD
-    per_axle = cast(tuple[float, float, float],  # three axles
-                    tuple(float(v) for v in alphas.mean(axis=0)))
+    per_axle = cast(
+        tuple[float, float, float],  # three axles
+        tuple(float(v) for v in alphas.mean(axis=0)),
+    )
     masa = float(np.mean(per_axle))
     gamma = result["gamma"]
     peak = float(np.max(np.abs(gamma)))
     hit_stop = peak >= gamma_stop_rad
     pressures = np.column_stack([result[n] for n in ("p_L1", "p_L2", "p_P1", "p_P2")])
     max_p = float(pressures.max()) / PA_PER_BAR
-    max_dp = (float(np.abs(result["dp_L"]).max()) / PA_PER_BAR,
-              float(np.abs(result["dp_P"]).max()) / PA_PER_BAR)
+    max_dp = (
+        float(np.abs(result["dp_L"]).max()) / PA_PER_BAR,
+        float(np.abs(result["dp_P"]).max()) / PA_PER_BAR,
+    )
     peaks = articulation_peaks(t, gamma, man.t_end_steer_s)
     osc, ratio = classify_oscillation(peaks, hit_stop)
     last3 = t >= t[-1] - 3.0
@@ -168,10 +176,14 @@ def evaluate(result: SimulationResult, man: Manoeuvre, gamma_stop_rad: float,
         w1 = result["omega1"][hold]
         radius = np.hypot(result["u"][hold], result["v"][hold] + a1 * w1) / np.abs(w1)
         mean_r = float(np.mean(radius))
-        path = {"heading_change_deg": heading * DEG_PER_RAD, "mean_radius_m": mean_r,
-                "radius_error_pct": 100.0 * (mean_r / man.radius_m - 1.0)}
-        path_ok = abs(heading * DEG_PER_RAD - 90.0) <= 10.0 and \
-            abs(mean_r / man.radius_m - 1.0) <= 0.15
+        path = {
+            "heading_change_deg": heading * DEG_PER_RAD,
+            "mean_radius_m": mean_r,
+            "radius_error_pct": 100.0 * (mean_r / man.radius_m - 1.0),
+        }
+        path_ok = (
+            abs(heading * DEG_PER_RAD - 90.0) <= 10.0 and abs(mean_r / man.radius_m - 1.0) <= 0.15
+        )
     elif man.kind == "lane-change":
         offset = front_axle_lateral_offset(result, man.t_end_steer_s)
         path = {"lateral_offset_m": offset}
@@ -190,12 +202,21 @@ def evaluate(result: SimulationResult, man: Manoeuvre, gamma_stop_rad: float,
     v_ref = result["speed_ref"]
     speed_err = float(np.max(np.abs(result["u"] / v_ref - 1.0))) * 100.0
     return Evaluation(
-        accomplished=bool(path_ok and stable), path_ok=bool(path_ok), stable=bool(stable),
-        returned_to_straight=bool(returned), mean_abs_slip_angle_deg=masa,
-        mean_abs_slip_angle_per_axle_deg=per_axle, peak_articulation_angle_deg=peak * DEG_PER_RAD,
-        max_damper_pressure_bar=max_p, max_abs_dp_bar=max_dp, oscillation=osc,
+        accomplished=bool(path_ok and stable),
+        path_ok=bool(path_ok),
+        stable=bool(stable),
+        returned_to_straight=bool(returned),
+        mean_abs_slip_angle_deg=masa,
+        mean_abs_slip_angle_per_axle_deg=per_axle,
+        peak_articulation_angle_deg=peak * DEG_PER_RAD,
+        max_damper_pressure_bar=max_p,
+        max_abs_dp_bar=max_dp,
+        oscillation=osc,
         peak_amplitudes_deg=[float(p) * DEG_PER_RAD for p in peaks[:12]],
-        amplitude_ratio=ratio, damping_level_shares=shares, path=path,
+        amplitude_ratio=ratio,
+        damping_level_shares=shares,
+        path=path,
         max_speed_error_pct=speed_err,
         emergency_share=float(np.mean(result["emergency"][w] > 0)),
-        max_path_deviation_m=deviation)
+        max_path_deviation_m=deviation,
+    )

@@ -393,8 +393,9 @@ def _target_hint(rule: _KindRule) -> str:
     return "one of " + ", ".join(repr(i) for i in ids)
 
 
-def faults_for(faults: Iterable[Fault], target: str, *,
-               kinds: Iterable[FaultKind | str] | None = None) -> tuple[Fault, ...]:
+def faults_for(
+    faults: Iterable[Fault], target: str, *, kinds: Iterable[FaultKind | str] | None = None
+) -> tuple[Fault, ...]:
     """The faults of ``faults`` aimed at ``target`` (optionally only of the given kinds)."""
     wanted = None if kinds is None else {FaultKind(k) for k in kinds}
     return tuple(f for f in faults if f.target == target and (wanted is None or f.kind in wanted))

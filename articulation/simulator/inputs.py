@@ -39,8 +39,10 @@ class Profile:
             if not t1 > t0:
                 raise ParameterError(f"profile segment {i} must have t1 > t0, was {t0}..{t1}")
             if i and t0 < self.rows[i - 1][1] - 1e-12:
-                raise ParameterError(f"profile segment {i} starts at {t0} s, before the "
-                                     f"previous one ends ({self.rows[i - 1][1]} s)")
+                raise ParameterError(
+                    f"profile segment {i} starts at {t0} s, before the "
+                    f"previous one ends ({self.rows[i - 1][1]} s)"
+                )
 
     def array(self) -> np.ndarray:
         """The kernel's row table, shape (n_segments, 5)."""
@@ -97,8 +99,9 @@ class EmergencyInput:
 
     def __post_init__(self) -> None:
         if self.cause not in self._BITS:
-            raise ParameterError(f"emergency cause must be one of {sorted(self._BITS)}, "
-                                 f"was {self.cause!r}")
+            raise ParameterError(
+                f"emergency cause must be one of {sorted(self._BITS)}, was {self.cause!r}"
+            )
         if not self.t_end_s > self.t_start_s:
             raise ParameterError("emergency t_end_s must be after t_start_s")
 
@@ -109,8 +112,12 @@ def emergency_table(inputs: Iterable[EmergencyInput]) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(-1, 3)
 
 
-_VALVE_KINDS = {"valve_stuck_open": VF_STUCK_OPEN, "valve_stuck_closed": VF_STUCK_CLOSED,
-                "valve_sluggish": VF_SLUGGISH, "valve_setpoint_drift": VF_DRIFT}
+_VALVE_KINDS = {
+    "valve_stuck_open": VF_STUCK_OPEN,
+    "valve_stuck_closed": VF_STUCK_CLOSED,
+    "valve_sluggish": VF_SLUGGISH,
+    "valve_setpoint_drift": VF_DRIFT,
+}
 _VALVES = {"valve_left": 0, "valve_right": 1}
 
 
@@ -129,10 +136,20 @@ def valve_fault_table(faults: Iterable) -> np.ndarray:
         if kind not in _VALVE_KINDS:
             continue
         if f.target not in _VALVES:
-            raise ParameterError(f"valve fault target must be one of {sorted(_VALVES)}, "
-                                 f"was {f.target!r}")
+            raise ParameterError(
+                f"valve fault target must be one of {sorted(_VALVES)}, was {f.target!r}"
+            )
         end = math.inf if f.duration_s is None else f.onset_s + f.duration_s
         cap = math.inf if f.max_severity is None else f.max_severity
-        rows.append((_VALVES[f.target], _VALVE_KINDS[kind], f.onset_s, f.severity,
-                     f.wear_rate_per_s, cap, end))
+        rows.append(
+            (
+                _VALVES[f.target],
+                _VALVE_KINDS[kind],
+                f.onset_s,
+                f.severity,
+                f.wear_rate_per_s,
+                cap,
+                end,
+            )
+        )
     return np.array(rows, dtype=float).reshape(-1, 7)

@@ -181,8 +181,10 @@ def driver_correction(x, P, path, gains, vst):
     alpha = math.atan2(path[k, 1] - py, path[k, 0] - px) - course
     alpha0 = math.atan2(path[k, 1] - path[j, 1], path[k, 0] - path[j, 0]) - tangent
     wheelbase = P[P_A1] + P[P_B2]
-    target = gains[1] * (math.atan(2.0 * wheelbase * math.sin(alpha) / ld)
-                         - math.atan(2.0 * wheelbase * math.sin(alpha0) / ld))
+    target = gains[1] * (
+        math.atan(2.0 * wheelbase * math.sin(alpha) / ld)
+        - math.atan(2.0 * wheelbase * math.sin(alpha0) / ld)
+    )
     target = max(-0.5, min(0.5, target))
     prev = vst[V_STEER_CORR]
     return target + (prev - target) * math.exp(-P[P_CTRL_DT] / gains[3])
@@ -250,8 +252,29 @@ def valve_flow_substep(x, P, tau, pset_L, pset_P, afl_L, afl_P):
 
 
 @njit(cache=True)
-def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults, path, gains,
-                  k0, n_steps, dt, ctrl_every, out_every, record_last, xs, outs, method=0):
+def integrate_rk4(
+    x,
+    ctrl,
+    vst,
+    P,
+    strategy,
+    steer,
+    speed,
+    mext,
+    ext,
+    vfaults,
+    path,
+    gains,
+    k0,
+    n_steps,
+    dt,
+    ctrl_every,
+    out_every,
+    record_last,
+    xs,
+    outs,
+    method=0,
+):
     """Advance ``x`` (in place) by ``n_steps`` steps from step index ``k0``.
 
     ``method`` 0: classical RK4 on the whole model (the reference). ``method`` 1: Strang
@@ -287,8 +310,21 @@ def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults, p
         vref, vdot = profile_eval(speed, t)
         mx, _ = profile_eval(mext, t)
         if k % ctrl_every == 0:
-            rhs(x, P, phi, vref, vdot, mx, vst[V_PCMD], vst[V_PCMD + 1], vst[V_AFL],
-                vst[V_AFL + 1], k1, out, True)
+            rhs(
+                x,
+                P,
+                phi,
+                vref,
+                vdot,
+                mx,
+                vst[V_PCMD],
+                vst[V_PCMD + 1],
+                vst[V_AFL],
+                vst[V_AFL + 1],
+                k1,
+                out,
+                True,
+            )
             level = controller_update(ctrl, t, x, out, P, strategy, external_bits(ext, t))
             first = vst[0] < 0.0
             valve_update(vst, level, t, P, vfaults)
@@ -299,7 +335,8 @@ def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults, p
             tau = vst[V_TAU + valve]
             if tau > 0.0:
                 vst[V_PACT + valve] = vst[V_PCMD + valve] + (
-                    vst[V_PACT + valve] - vst[V_PCMD + valve]) * math.exp(-dt / tau)
+                    vst[V_PACT + valve] - vst[V_PCMD + valve]
+                ) * math.exp(-dt / tau)
             else:
                 vst[V_PACT + valve] = vst[V_PCMD + valve]
         psl = vst[V_PACT]
@@ -345,16 +382,28 @@ def integrate_rk4(x, ctrl, vst, P, strategy, steer, speed, mext, ext, vfaults, p
         for j in range(N_STATES):
             x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
         if method == 1:
-            valve_flow_substep(x, P, h2, vst[V_PACT], vst[V_PACT + 1], vst[V_AFL],
-                               vst[V_AFL + 1])
+            valve_flow_substep(x, P, h2, vst[V_PACT], vst[V_PACT + 1], vst[V_AFL], vst[V_AFL + 1])
     if record_last:
         t = (k0 + n_steps) * dt
         phi, _ = profile_eval(steer, t)
         phi += vst[V_STEER_CORR]
         vref, vdot = profile_eval(speed, t)
         mx, _ = profile_eval(mext, t)
-        rhs(x, P, phi, vref, vdot, mx, vst[V_PACT], vst[V_PACT + 1], vst[V_AFL], vst[V_AFL + 1],
-            k1, out, True)
+        rhs(
+            x,
+            P,
+            phi,
+            vref,
+            vdot,
+            mx,
+            vst[V_PACT],
+            vst[V_PACT + 1],
+            vst[V_AFL],
+            vst[V_AFL + 1],
+            k1,
+            out,
+            True,
+        )
         out[O_LEVEL] = level
         out[O_EMERG] = ctrl[C_CAUSES]
         out[O_TURNING] = ctrl[C_TURNING]

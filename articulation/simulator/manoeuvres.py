@@ -101,19 +101,34 @@ def steady_turn(model: BusModel, speed_mps: float, radius_m: float) -> dict:
     r2 = math.sqrt(max(radius_m**2 - L**2, 1e-6))
     rj = math.hypot(r2, veh.c1 - veh.b2)
     w0 = speed_mps / radius_m
-    guess = [veh.b2 * w0, w0, math.atan((veh.c1 - veh.b2) / r2) + math.asin(min(veh.L3 / rj, 1.0)),
-             math.atan(L / r2), crr_sum / 1e4]
+    guess = [
+        veh.b2 * w0,
+        w0,
+        math.atan((veh.c1 - veh.b2) / r2) + math.asin(min(veh.L3 / rj, 1.0)),
+        math.atan(L / r2),
+        crr_sum / 1e4,
+    ]
     from scipy.optimize import root  # 0.8 s to import; only the turn sizing needs it
 
     for method in ("hybr", "lm"):
-        sol = root(residual, guess, method=method, options={"xtol": 1e-12} if method == "hybr"
-                   else {"xtol": 1e-12, "ftol": 1e-14})
+        sol = root(
+            residual,
+            guess,
+            method=method,
+            options={"xtol": 1e-12} if method == "hybr" else {"xtol": 1e-12, "ftol": 1e-14},
+        )
         if sol.success and max(abs(np.asarray(residual(sol.x)))) < 1e-6:
             v, w, gamma, phi, fd = sol.x
-            return {"v_mps": v, "omega_radps": w, "gamma_rad": gamma, "phi_rad": phi,
-                    "drive_force_n": fd * 1e4}
+            return {
+                "v_mps": v,
+                "omega_radps": w,
+                "gamma_rad": gamma,
+                "phi_rad": phi,
+                "drive_force_n": fd * 1e4,
+            }
     raise SimulationError(
-        f"no free-joint steady turn found at {speed_mps:.2f} m/s, R = {radius_m} m")
+        f"no free-joint steady turn found at {speed_mps:.2f} m/s, R = {radius_m} m"
+    )
 
 
 def turn(model: BusModel, speed_mps: float, radius_m: float, ramp_s: float = RAMP_S) -> Manoeuvre:
@@ -122,11 +137,20 @@ def turn(model: BusModel, speed_mps: float, radius_m: float, ramp_s: float = RAM
     hold = max(0.0, (math.pi / 2) / ss["omega_radps"] - ramp_s)
     steer = trapezoid(ss["phi_rad"], T_LEAD_S, ramp_s, hold)
     t_end = T_LEAD_S + 2 * ramp_s + hold
-    return Manoeuvre(kind="turn", speed_mps=speed_mps, steer=steer, speed=constant(speed_mps),
-                     duration_s=round(t_end + T_AFTER_S, 6), t_start_s=T_LEAD_S,
-                     t_end_steer_s=t_end, radius_m=radius_m, hold_start_s=T_LEAD_S + ramp_s,
-                     hold_end_s=T_LEAD_S + ramp_s + hold, steer_amplitude_rad=ss["phi_rad"],
-                     info={"steady_state": ss, "ramp_s": ramp_s, "hold_s": hold})
+    return Manoeuvre(
+        kind="turn",
+        speed_mps=speed_mps,
+        steer=steer,
+        speed=constant(speed_mps),
+        duration_s=round(t_end + T_AFTER_S, 6),
+        t_start_s=T_LEAD_S,
+        t_end_steer_s=t_end,
+        radius_m=radius_m,
+        hold_start_s=T_LEAD_S + ramp_s,
+        hold_end_s=T_LEAD_S + ramp_s + hold,
+        steer_amplitude_rad=ss["phi_rad"],
+        info={"steady_state": ss, "ramp_s": ramp_s, "hold_s": hold},
+    )
 
 
 def front_axle_lateral_offset(result, t_s: float) -> float:
@@ -136,16 +160,29 @@ def front_axle_lateral_offset(result, t_s: float) -> float:
 
 
 @functools.lru_cache(maxsize=64)
-def _calibrated_amplitude(model: BusModel, speed_mps: float, width_m: float,
-                          period_s: float) -> tuple[float, int]:
+def _calibrated_amplitude(
+    model: BusModel, speed_mps: float, width_m: float, period_s: float
+) -> tuple[float, int]:
     big = 2000.0
-    a0 = steady_turn(model, speed_mps, big)["phi_rad"] * big * 2 * math.pi * width_m / (
-        speed_mps**2 * period_s**2)
+    a0 = (
+        steady_turn(model, speed_mps, big)["phi_rad"]
+        * big
+        * 2
+        * math.pi
+        * width_m
+        / (speed_mps**2 * period_s**2)
+    )
     t_check = T_LEAD_S + period_s
 
     def offset_error(amp):
-        r = simulate(model, sine_period(amp, T_LEAD_S, period_s), constant(speed_mps),
-                     round(t_check + 0.01, 6), "D1", output_dt_s=1e-2)
+        r = simulate(
+            model,
+            sine_period(amp, T_LEAD_S, period_s),
+            constant(speed_mps),
+            round(t_check + 0.01, 6),
+            "D1",
+            output_dt_s=1e-2,
+        )
         return front_axle_lateral_offset(r, t_check) - width_m
 
     a_prev, e_prev = a0, offset_error(a0)
@@ -158,34 +195,60 @@ def _calibrated_amplitude(model: BusModel, speed_mps: float, width_m: float,
     raise SimulationError(f"lane-change calibration did not converge at {speed_mps:.2f} m/s")
 
 
-def lane_change(model: BusModel, speed_mps: float, width_m: float = LANE_WIDTH_M,
-                period_s: float = LANE_PERIOD_S) -> Manoeuvre:
+def lane_change(
+    model: BusModel,
+    speed_mps: float,
+    width_m: float = LANE_WIDTH_M,
+    period_s: float = LANE_PERIOD_S,
+) -> Manoeuvre:
     """Single-sine lane change of ``width_m`` (m) in ``period_s`` (s) at ``speed_mps`` (m/s)."""
-    amp, iterations = _calibrated_amplitude(model, float(speed_mps), float(width_m),
-                                            float(period_s))
+    amp, iterations = _calibrated_amplitude(
+        model, float(speed_mps), float(width_m), float(period_s)
+    )
     t_end = T_LEAD_S + period_s
-    return Manoeuvre(kind="lane-change", speed_mps=speed_mps,
-                     steer=sine_period(amp, T_LEAD_S, period_s), speed=constant(speed_mps),
-                     duration_s=round(t_end + T_AFTER_S, 6), t_start_s=T_LEAD_S,
-                     t_end_steer_s=t_end, lane_width_m=width_m, steer_amplitude_rad=amp,
-                     info={"calibration_iterations": iterations})
+    return Manoeuvre(
+        kind="lane-change",
+        speed_mps=speed_mps,
+        steer=sine_period(amp, T_LEAD_S, period_s),
+        speed=constant(speed_mps),
+        duration_s=round(t_end + T_AFTER_S, 6),
+        t_start_s=T_LEAD_S,
+        t_end_steer_s=t_end,
+        lane_width_m=width_m,
+        steer_amplitude_rad=amp,
+        info={"calibration_iterations": iterations},
+    )
 
 
 def straight(speed_mps: float, duration_s: float = 20.0) -> Manoeuvre:
     """Straight running at constant speed."""
-    return Manoeuvre(kind="straight", speed_mps=speed_mps, steer=constant(0.0),
-                     speed=constant(speed_mps), duration_s=duration_s, t_start_s=0.0,
-                     t_end_steer_s=0.0)
+    return Manoeuvre(
+        kind="straight",
+        speed_mps=speed_mps,
+        steer=constant(0.0),
+        speed=constant(speed_mps),
+        duration_s=duration_s,
+        t_start_s=0.0,
+        t_end_steer_s=0.0,
+    )
 
 
 def from_profile(steer: Profile, speed: Profile, duration_s: float) -> Manoeuvre:
     """A general steer (rad) / speed (m/s) time profile as a manoeuvre."""
-    return Manoeuvre(kind="profile", speed_mps=float(speed(0.0)), steer=steer, speed=speed,
-                     duration_s=duration_s, t_start_s=0.0, t_end_steer_s=duration_s)
+    return Manoeuvre(
+        kind="profile",
+        speed_mps=float(speed(0.0)),
+        steer=steer,
+        speed=speed,
+        duration_s=duration_s,
+        t_start_s=0.0,
+        t_end_steer_s=duration_s,
+    )
 
 
-def by_name(name: str, model: BusModel, speed_mps: float, duration_s: float | None = None
-            ) -> Manoeuvre:
+def by_name(
+    name: str, model: BusModel, speed_mps: float, duration_s: float | None = None
+) -> Manoeuvre:
     """The manoeuvre ``name`` in :data:`KINDS` at ``speed_mps`` (m/s)."""
     if not (math.isfinite(speed_mps) and speed_mps > 0):
         raise ParameterError(f"speed must be positive, was {speed_mps} m/s")
@@ -233,20 +296,27 @@ def reference_path(man: Manoeuvre, model: BusModel, spacing_m: float = 0.25) -> 
         arc = r * math.pi / 2 - ramp
         fine = spacing_m / 5
         s = np.arange(0.0, 2 * ramp + arc + far, fine)
-        kappa = np.interp(s, [0.0, ramp, ramp + arc, 2 * ramp + arc], [0.0, 1.0, 1.0, 0.0],
-                          right=0.0) / r
+        kappa = (
+            np.interp(s, [0.0, ramp, ramp + arc, 2 * ramp + arc], [0.0, 1.0, 1.0, 0.0], right=0.0)
+            / r
+        )
         heading = np.concatenate(([0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * fine)))
         x = x_start + np.concatenate(([0.0], np.cumsum(np.cos(heading[:-1]) * fine)))
         y = np.concatenate(([0.0], np.cumsum(np.sin(heading[:-1]) * fine)))
-        return np.vstack((np.column_stack((lead, np.zeros_like(lead))),
-                          np.column_stack((x, y))[::5]))
+        return np.vstack(
+            (np.column_stack((lead, np.zeros_like(lead))), np.column_stack((x, y))[::5])
+        )
     if man.kind == "lane-change":
         length = v * (man.t_end_steer_s - man.t_start_s)
         s = np.arange(0.0, length, spacing_m)
         y = man.lane_width_m * (s / length - np.sin(2 * math.pi * s / length) / (2 * math.pi))
         post = np.arange(x_start + length, x_start + far, spacing_m)
-        return np.vstack((np.column_stack((lead, np.zeros_like(lead))),
-                          np.column_stack((x_start + s, y)),
-                          np.column_stack((post, np.full_like(post, man.lane_width_m)))))
+        return np.vstack(
+            (
+                np.column_stack((lead, np.zeros_like(lead))),
+                np.column_stack((x_start + s, y)),
+                np.column_stack((post, np.full_like(post, man.lane_width_m))),
+            )
+        )
     xs = np.arange(-50.0, x_start + far, spacing_m)
     return np.column_stack((xs, np.zeros_like(xs)))

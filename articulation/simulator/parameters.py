@@ -86,7 +86,10 @@ class ControlThresholds:
     turn_leave_sw_rad: float = deg_to_rad(30.0)  # |delta_SW| below this ...
     turn_leave_gamma_rad: float = deg_to_rad(0.5)  # ... and |gamma| below this to leave
     band_edges_mps: tuple[float, float, float] = (
-        kmh_to_mps(20.0), kmh_to_mps(40.0), kmh_to_mps(70.0))
+        kmh_to_mps(20.0),
+        kmh_to_mps(40.0),
+        kmh_to_mps(70.0),
+    )
     band_hysteresis_mps: float = kmh_to_mps(2.0)
     min_hold_s: float = 0.5  # a new non-emergency level only after this hold time
     # speed band -> level, (turning, straight or lane change); spec 11.2 table
@@ -112,19 +115,23 @@ class BusModel:
             if not getattr(v, name) > 0:
                 raise ParameterError(f"vehicle.{name} must be positive, was {getattr(v, name)}")
         if not self.mounts.rear_mount_offset_m > 0:
-            raise ParameterError(f"mounts.rear_mount_offset_m must be positive, was "
-                                 f"{self.mounts.rear_mount_offset_m}")
+            raise ParameterError(
+                f"mounts.rear_mount_offset_m must be positive, was "
+                f"{self.mounts.rear_mount_offset_m}"
+            )
         if len(o.n_tyres) != 3 or min(o.n_tyres) <= 0:
             raise ParameterError(f"options.n_tyres must be three positive counts, was {o.n_tyres}")
         if not 0 < o.gamma_stop_rad < deg_to_rad(60.0):
             raise ParameterError(
                 f"options.gamma_stop_rad must be in (0, 60 deg) to keep chamber volumes positive, "
-                f"was {o.gamma_stop_rad}")
+                f"was {o.gamma_stop_rad}"
+            )
         steps = o.controller_period_s / 0.0002
         if abs(steps - round(steps)) > 1e-9:
             raise ParameterError(
                 f"options.controller_period_s must be a multiple of 0.2 ms, was "
-                f"{o.controller_period_s}")
+                f"{o.controller_period_s}"
+            )
 
     @classmethod
     def for_load(cls, load: str, *, paper_literal_tyres: bool = False) -> BusModel:
@@ -143,23 +150,98 @@ class BusModel:
                     break
             else:
                 raise ParameterError(f"unknown model parameter {key!r}")
-        return BusModel(**{name: dataclasses.replace(getattr(self, name), **groups[name])
-                           for name in _GROUPS})
+        return BusModel(
+            **{name: dataclasses.replace(getattr(self, name), **groups[name]) for name in _GROUPS}
+        )
 
 
 _GROUPS = ("vehicle", "hydraulics", "mounts", "options", "control")
 
 
 # ---- flat parameter vector for the compiled kernels -------------------------------------------
-(P_M1, P_J1, P_A1, P_B2, P_C1, P_FZ1, P_FZ2, P_K1, P_K2, P_M2, P_J2, P_D3, P_C2, P_FZ3, P_K3,
- P_CRR, P_VTHR, P_EPS, P_MU, P_KBM, P_V0, P_AP1, P_AP2, P_CD, P_RHO, P_AMIN, P_AMAX,
- P_S1, P_S2, P_S2D, P_PREG, P_GSTOP, P_KSTOP, P_CSTOP, P_KP, P_KI, P_IS, P_PRELIEF, P_VMINF,
- P_GA, P_GB, P_BETA0, P_S0, P_L3, P_M, P_SUMFZ,
- P_EM_LATCH, P_SLIP_LIM, P_GAL_LO, P_GAL_HI, P_GAL_VLO, P_GAL_VHI, P_DECEL, P_TE_SW, P_TE_G,
- P_TL_SW, P_TL_G, P_BAND0, P_BAND1, P_BAND2, P_BAND_HYST, P_MIN_HOLD,
- P_LT0, P_LT1, P_LT2, P_LT3, P_LS0, P_LS1, P_LS2, P_LS3,
- P_PSET0, P_PSET1, P_PSET2, P_PSET3,
- P_CB0, P_SB0, P_GAB, P_GR2, P_CQ, P_CTRL_DT, N_PARAMS) = range(81)
+(
+    P_M1,
+    P_J1,
+    P_A1,
+    P_B2,
+    P_C1,
+    P_FZ1,
+    P_FZ2,
+    P_K1,
+    P_K2,
+    P_M2,
+    P_J2,
+    P_D3,
+    P_C2,
+    P_FZ3,
+    P_K3,
+    P_CRR,
+    P_VTHR,
+    P_EPS,
+    P_MU,
+    P_KBM,
+    P_V0,
+    P_AP1,
+    P_AP2,
+    P_CD,
+    P_RHO,
+    P_AMIN,
+    P_AMAX,
+    P_S1,
+    P_S2,
+    P_S2D,
+    P_PREG,
+    P_GSTOP,
+    P_KSTOP,
+    P_CSTOP,
+    P_KP,
+    P_KI,
+    P_IS,
+    P_PRELIEF,
+    P_VMINF,
+    P_GA,
+    P_GB,
+    P_BETA0,
+    P_S0,
+    P_L3,
+    P_M,
+    P_SUMFZ,
+    P_EM_LATCH,
+    P_SLIP_LIM,
+    P_GAL_LO,
+    P_GAL_HI,
+    P_GAL_VLO,
+    P_GAL_VHI,
+    P_DECEL,
+    P_TE_SW,
+    P_TE_G,
+    P_TL_SW,
+    P_TL_G,
+    P_BAND0,
+    P_BAND1,
+    P_BAND2,
+    P_BAND_HYST,
+    P_MIN_HOLD,
+    P_LT0,
+    P_LT1,
+    P_LT2,
+    P_LT3,
+    P_LS0,
+    P_LS1,
+    P_LS2,
+    P_LS3,
+    P_PSET0,
+    P_PSET1,
+    P_PSET2,
+    P_PSET3,
+    P_CB0,
+    P_SB0,
+    P_GAB,
+    P_GR2,
+    P_CQ,
+    P_CTRL_DT,
+    N_PARAMS,
+) = range(81)
 
 
 def kernel_vector(model: BusModel) -> np.ndarray:
@@ -169,38 +251,117 @@ def kernel_vector(model: BusModel) -> np.ndarray:
     g = DamperGeometry.from_mounts(mounts)
     p = np.zeros(N_PARAMS)
     n1, n2, n3 = o.n_tyres
-    p[[P_M1, P_J1, P_A1, P_B2, P_C1, P_FZ1, P_FZ2, P_K1, P_K2, P_M2, P_J2, P_D3, P_C2, P_FZ3,
-       P_K3]] = [v.m1, v.J1, v.a1, v.b2, v.c1, v.Fz1, v.Fz2, n1 * v.K1, n2 * v.K2, v.m2, v.J2,
-                 v.d3, v.c2, v.Fz3, n3 * v.K3]
+    p[
+        [
+            P_M1,
+            P_J1,
+            P_A1,
+            P_B2,
+            P_C1,
+            P_FZ1,
+            P_FZ2,
+            P_K1,
+            P_K2,
+            P_M2,
+            P_J2,
+            P_D3,
+            P_C2,
+            P_FZ3,
+            P_K3,
+        ]
+    ] = [
+        v.m1,
+        v.J1,
+        v.a1,
+        v.b2,
+        v.c1,
+        v.Fz1,
+        v.Fz2,
+        n1 * v.K1,
+        n2 * v.K2,
+        v.m2,
+        v.J2,
+        v.d3,
+        v.c2,
+        v.Fz3,
+        n3 * v.K3,
+    ]
     p[[P_CRR, P_VTHR, P_EPS, P_MU]] = [v.C_rr, v.V_thr, v.eps, v.mu]
     p[[P_KBM, P_V0, P_AP1, P_AP2, P_CD, P_RHO, P_AMIN, P_AMAX]] = [
-        h.bulk_modulus_pa, h.chamber_volume_m3, h.piston_area_1_m2, h.piston_area_2_m2,
-        h.discharge_coefficient, h.oil_density_kgpm3, h.orifice_area_min_m2,
-        h.orifice_area_max_m2]
-    p[[P_S1, P_S2, P_S2D]] = [mounts.front_mount_spacing_m, mounts.rear_mount_spacing_m,
-                              mounts.rear_mount_offset_m]
+        h.bulk_modulus_pa,
+        h.chamber_volume_m3,
+        h.piston_area_1_m2,
+        h.piston_area_2_m2,
+        h.discharge_coefficient,
+        h.oil_density_kgpm3,
+        h.orifice_area_min_m2,
+        h.orifice_area_max_m2,
+    ]
+    p[[P_S1, P_S2, P_S2D]] = [
+        mounts.front_mount_spacing_m,
+        mounts.rear_mount_spacing_m,
+        mounts.rear_mount_offset_m,
+    ]
     p[[P_PREG, P_GSTOP, P_KSTOP, P_CSTOP, P_KP, P_KI, P_IS, P_PRELIEF, P_VMINF]] = [
-        h.regulation_range_pa, o.gamma_stop_rad, o.k_stop_nm_per_rad, o.c_stop_nms_per_rad,
-        o.k_p_per_s, o.k_i_per_s2, o.steering_ratio, h.secondary_relief_pa,
-        o.min_volume_fraction]
+        h.regulation_range_pa,
+        o.gamma_stop_rad,
+        o.k_stop_nm_per_rad,
+        o.c_stop_nms_per_rad,
+        o.k_p_per_s,
+        o.k_i_per_s2,
+        o.steering_ratio,
+        h.secondary_relief_pa,
+        o.min_volume_fraction,
+    ]
     p[[P_GA, P_GB, P_BETA0, P_S0, P_L3, P_M, P_SUMFZ]] = [
-        g.front_radius_m, g.rear_radius_m, g.beta0_rad, g.neutral_length_m, v.L3, v.m,
-        v.Fz1 + v.Fz2 + v.Fz3]
-    p[[P_EM_LATCH, P_SLIP_LIM, P_GAL_LO, P_GAL_HI, P_GAL_VLO, P_GAL_VHI, P_DECEL, P_TE_SW,
-       P_TE_G, P_TL_SW, P_TL_G]] = [
-        c.emergency_latch_s, c.slip_angle_limit_rad, c.gamma_allow_low_rad,
-        c.gamma_allow_high_rad, c.gamma_allow_v_low_mps, c.gamma_allow_v_high_mps,
-        c.decel_limit_mps2, c.turn_enter_sw_rad, c.turn_enter_gamma_rad, c.turn_leave_sw_rad,
-        c.turn_leave_gamma_rad]
+        g.front_radius_m,
+        g.rear_radius_m,
+        g.beta0_rad,
+        g.neutral_length_m,
+        v.L3,
+        v.m,
+        v.Fz1 + v.Fz2 + v.Fz3,
+    ]
+    p[
+        [
+            P_EM_LATCH,
+            P_SLIP_LIM,
+            P_GAL_LO,
+            P_GAL_HI,
+            P_GAL_VLO,
+            P_GAL_VHI,
+            P_DECEL,
+            P_TE_SW,
+            P_TE_G,
+            P_TL_SW,
+            P_TL_G,
+        ]
+    ] = [
+        c.emergency_latch_s,
+        c.slip_angle_limit_rad,
+        c.gamma_allow_low_rad,
+        c.gamma_allow_high_rad,
+        c.gamma_allow_v_low_mps,
+        c.gamma_allow_v_high_mps,
+        c.decel_limit_mps2,
+        c.turn_enter_sw_rad,
+        c.turn_enter_gamma_rad,
+        c.turn_leave_sw_rad,
+        c.turn_leave_gamma_rad,
+    ]
     p[[P_BAND0, P_BAND1, P_BAND2]] = c.band_edges_mps
     p[P_BAND_HYST] = c.band_hysteresis_mps
     p[P_MIN_HOLD] = c.min_hold_s
-    p[P_LT0:P_LT3 + 1] = c.level_turning
-    p[P_LS0:P_LS3 + 1] = c.level_straight
-    p[P_PSET0:P_PSET3 + 1] = LEVEL_SET_POINT_PA
+    p[P_LT0 : P_LT3 + 1] = c.level_turning
+    p[P_LS0 : P_LS3 + 1] = c.level_straight
+    p[P_PSET0 : P_PSET3 + 1] = LEVEL_SET_POINT_PA
     # precomputed products of the hot loop
     p[[P_CB0, P_SB0, P_GAB, P_GR2, P_CQ]] = [
-        math.cos(g.beta0_rad), math.sin(g.beta0_rad), g.radius_product_m2,
-        g.radius_square_sum_m2, h.discharge_coefficient * math.sqrt(2.0 / h.oil_density_kgpm3)]
+        math.cos(g.beta0_rad),
+        math.sin(g.beta0_rad),
+        g.radius_product_m2,
+        g.radius_square_sum_m2,
+        h.discharge_coefficient * math.sqrt(2.0 / h.oil_density_kgpm3),
+    ]
     p[P_CTRL_DT] = o.controller_period_s
     return p

@@ -41,11 +41,13 @@ class SimulationResult:
     def __post_init__(self) -> None:
         n = self.t_s.shape[0]
         if self.states.shape != (n, len(STATE_NAMES)):
-            raise DimensionError(f"states must have shape ({n}, {len(STATE_NAMES)}), "
-                                 f"was {self.states.shape}")
+            raise DimensionError(
+                f"states must have shape ({n}, {len(STATE_NAMES)}), was {self.states.shape}"
+            )
         if self.outputs.shape != (n, len(OUTPUT_NAMES)):
-            raise DimensionError(f"outputs must have shape ({n}, {len(OUTPUT_NAMES)}), "
-                                 f"was {self.outputs.shape}")
+            raise DimensionError(
+                f"outputs must have shape ({n}, {len(OUTPUT_NAMES)}), was {self.outputs.shape}"
+            )
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -107,9 +109,14 @@ class SimulationResult:
         e2 = np.column_stack((np.cos(psi2), np.sin(psi2)))
         c1 = np.column_stack((x1, y1))
         joint = c1 - m["c1"] * e1
-        return {"C1": c1, "axle1": c1 + m["a1"] * e1, "axle2": c1 - m["b2"] * e1,
-                "joint": joint, "axle3": joint - (m["c2"] + m["d3"]) * e2,
-                "C2": joint - m["c2"] * e2}
+        return {
+            "C1": c1,
+            "axle1": c1 + m["a1"] * e1,
+            "axle2": c1 - m["b2"] * e1,
+            "joint": joint,
+            "axle3": joint - (m["c2"] + m["d3"]) * e2,
+            "C2": joint - m["c2"] * e2,
+        }
 
     def window(self, t0_s: float, t1_s: float) -> np.ndarray:
         """Boolean mask of samples with t0_s <= t <= t1_s (+ half a sample), shape (n,)."""
@@ -120,10 +127,22 @@ class SimulationResult:
         """Write to a compressed ``.npz`` (arrays plus names, units and meta as JSON)."""
         path = Path(path)
         np.savez_compressed(
-            path, t_s=self.t_s, states=self.states, outputs=self.outputs,
-            header=np.array(json.dumps({
-                "format_version": FORMAT_VERSION, "state_names": STATE_NAMES,
-                "output_names": OUTPUT_NAMES, "units": _UNITS, "meta": self.meta})))
+            path,
+            t_s=self.t_s,
+            states=self.states,
+            outputs=self.outputs,
+            header=np.array(
+                json.dumps(
+                    {
+                        "format_version": FORMAT_VERSION,
+                        "state_names": STATE_NAMES,
+                        "output_names": OUTPUT_NAMES,
+                        "units": _UNITS,
+                        "meta": self.meta,
+                    }
+                )
+            ),
+        )
         return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
 
     @classmethod
@@ -131,9 +150,12 @@ class SimulationResult:
         """Read a file written by :meth:`save`; checks names against this version's layout."""
         with np.load(Path(path), allow_pickle=False) as f:
             header = json.loads(str(f["header"]))
-            if tuple(header["state_names"]) != STATE_NAMES or \
-                    tuple(header["output_names"]) != OUTPUT_NAMES:
-                raise DataError(f"{path}: series layout differs from this version's "
-                                f"(format {header.get('format_version')})")
-            return cls(t_s=f["t_s"], states=f["states"], outputs=f["outputs"],
-                       meta=header["meta"])
+            if (
+                tuple(header["state_names"]) != STATE_NAMES
+                or tuple(header["output_names"]) != OUTPUT_NAMES
+            ):
+                raise DataError(
+                    f"{path}: series layout differs from this version's "
+                    f"(format {header.get('format_version')})"
+                )
+            return cls(t_s=f["t_s"], states=f["states"], outputs=f["outputs"], meta=header["meta"])

@@ -59,9 +59,7 @@ ISO8608_BAND_CPM = (0.011, 2.83)
 
 #: ISO 8608 classes: geometric-mean Gd(n0) at n0 = 0.1 cycles/m, m³ (the standard's
 #: table gives 16, 64, ... × 10⁻⁶ m³; each class is 4× the previous one).
-ROAD_CLASS_GD_N0_M3: dict[str, float] = {
-    cls: 16e-6 * 4.0**i for i, cls in enumerate("ABCDEFGH")
-}
+ROAD_CLASS_GD_N0_M3: dict[str, float] = {cls: 16e-6 * 4.0**i for i, cls in enumerate("ABCDEFGH")}
 
 
 def _check_road_class(road_class: str) -> float:
@@ -95,8 +93,13 @@ def road_displacement_psd(n_cpm: npt.ArrayLike, road_class: str) -> np.ndarray:
     return gd0 * (n / ISO8608_REFERENCE_SPATIAL_FREQUENCY_CPM) ** (-ISO8608_WAVINESS)
 
 
-def road_profile(distance_m: npt.ArrayLike, road_class: str, rng: np.random.Generator, *,
-                 band_cpm: tuple[float, float] = ISO8608_BAND_CPM) -> np.ndarray:
+def road_profile(
+    distance_m: npt.ArrayLike,
+    road_class: str,
+    rng: np.random.Generator,
+    *,
+    band_cpm: tuple[float, float] = ISO8608_BAND_CPM,
+) -> np.ndarray:
     """One Gaussian realisation of an ISO 8608 road profile on a uniform distance grid.
 
     Spectral synthesis: the one-sided PSD is sampled at the FFT bins ``n_k = k/L`` of the
@@ -140,8 +143,9 @@ def road_profile(distance_m: npt.ArrayLike, road_class: str, rng: np.random.Gene
     return _profile_on_grid(x.size, step, gd0, rng, band_cpm)
 
 
-def _profile_on_grid(n_points: int, step: float, gd0: float, rng: np.random.Generator,
-                     band_cpm: tuple[float, float]) -> np.ndarray:
+def _profile_on_grid(
+    n_points: int, step: float, gd0: float, rng: np.random.Generator, band_cpm: tuple[float, float]
+) -> np.ndarray:
     """The synthesis of :func:`road_profile` on a grid of ``n_points`` spaced ``step`` m
     (validated by the caller); the profile depends on the grid only through these two."""
     n_lo, n_hi = band_cpm
@@ -151,7 +155,8 @@ def _profile_on_grid(n_points: int, step: float, gd0: float, rng: np.random.Gene
     inside[-1] &= n_points % 2 == 1  # the Nyquist bin of an even grid cannot carry a phase
     gd = np.zeros_like(n_k)
     gd[inside] = gd0 * (n_k[inside] / ISO8608_REFERENCE_SPATIAL_FREQUENCY_CPM) ** (
-        -ISO8608_WAVINESS)
+        -ISO8608_WAVINESS
+    )
     normal = rng.standard_normal((2, n_k.size))
     coeff = 0.5 * n_points * np.sqrt(gd * dn) * (normal[0] + 1j * normal[1])
     return np.fft.irfft(coeff, n=n_points)
@@ -187,8 +192,13 @@ class QuarterCarParameters:
     tyre_stiffness_n_per_m: float = 1.8e6
 
     def __post_init__(self) -> None:
-        for name in ("sprung_mass_kg", "unsprung_mass_kg", "suspension_stiffness_n_per_m",
-                     "suspension_damping_n_s_per_m", "tyre_stiffness_n_per_m"):
+        for name in (
+            "sprung_mass_kg",
+            "unsprung_mass_kg",
+            "suspension_stiffness_n_per_m",
+            "suspension_damping_n_s_per_m",
+            "tyre_stiffness_n_per_m",
+        ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ParameterError(f"{name} must be positive and finite, was {value}")
@@ -196,18 +206,23 @@ class QuarterCarParameters:
     def _polynomials(self) -> tuple[np.ndarray, np.ndarray]:
         """Numerator and denominator (descending powers of s) of body accel / road elevation."""
         ms, mu = self.sprung_mass_kg, self.unsprung_mass_kg
-        ks, cs, kt = (self.suspension_stiffness_n_per_m, self.suspension_damping_n_s_per_m,
-                      self.tyre_stiffness_n_per_m)
+        ks, cs, kt = (
+            self.suspension_stiffness_n_per_m,
+            self.suspension_damping_n_s_per_m,
+            self.tyre_stiffness_n_per_m,
+        )
         # Zs/Zr = kt (cs s + ks) / [(ms s² + cs s + ks)(mu s² + cs s + ks + kt) − (cs s + ks)²];
         # the acceleration multiplies by s².
         num = np.polymul([kt * cs, kt * ks], [1.0, 0.0, 0.0])
-        den = np.polysub(np.polymul([ms, cs, ks], [mu, cs, ks + kt]),
-                         np.polymul([cs, ks], [cs, ks]))
+        den = np.polysub(
+            np.polymul([ms, cs, ks], [mu, cs, ks + kt]), np.polymul([cs, ks], [cs, ks])
+        )
         return num, den
 
 
-def quarter_car_body_acceleration_response(f_hz: npt.ArrayLike,
-                                           params: QuarterCarParameters) -> np.ndarray:
+def quarter_car_body_acceleration_response(
+    f_hz: npt.ArrayLike, params: QuarterCarParameters
+) -> np.ndarray:
     """Complex frequency response of body acceleration to road elevation (continuous time).
 
     Parameters
@@ -226,8 +241,9 @@ def quarter_car_body_acceleration_response(f_hz: npt.ArrayLike,
     return np.polyval(num, s) / np.polyval(den, s)
 
 
-def quarter_car_body_acceleration(road_elevation_m: npt.ArrayLike, fs_hz: float,
-                                  params: QuarterCarParameters) -> np.ndarray:
+def quarter_car_body_acceleration(
+    road_elevation_m: npt.ArrayLike, fs_hz: float, params: QuarterCarParameters
+) -> np.ndarray:
     """Vertical body acceleration of a quarter-car driven by a road elevation time series.
 
     The continuous transfer function of :func:`quarter_car_body_acceleration_response` is
@@ -316,8 +332,9 @@ def _two_sections(distance, offset, w, grid, h, sos, zi_unit, out, r, first):
 
 
 @njit(cache=True)
-def _tracks_body_acceleration(distance, offsets, weights, grid, tracks, sos, zi_unit, out,
-                              heave, roll):
+def _tracks_body_acceleration(
+    distance, offsets, weights, grid, tracks, sos, zi_unit, out, heave, roll
+):
     """Body acceleration of each track's axles, combined with the axle weights, in one pass.
 
     For track r and axle a the elevation under the tyre is the track read at
@@ -334,8 +351,9 @@ def _tracks_body_acceleration(distance, offsets, weights, grid, tracks, sos, zi_
         h = tracks[r]
         for a in range(n_axles):
             if n_sec == 2:  # the quarter-car's two sections, the state in registers
-                _two_sections(distance, offsets[a], weights[a], grid, h, sos, zi_unit, out,
-                              r, a == 0)
+                _two_sections(
+                    distance, offsets[a], weights[a], grid, h, sos, zi_unit, out, r, a == 0
+                )
                 continue
             zi = np.empty((n_sec, 2))
             z0, j = _uniform_interp(distance[0] + offsets[a], grid, h, 0)
@@ -394,7 +412,8 @@ class RoadTransferParameters:
             raise ParameterError("axle_positions_m and axle_weights must have the same length >= 1")
         if not (np.isfinite(self.profile_spacing_m) and self.profile_spacing_m > 0):
             raise ParameterError(
-                f"profile_spacing_m must be positive, was {self.profile_spacing_m}")
+                f"profile_spacing_m must be positive, was {self.profile_spacing_m}"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -416,9 +435,13 @@ class JointRoadVibration:
     roll_mps2: np.ndarray
 
 
-def joint_road_vibration(t_s: npt.ArrayLike, speed_mps: npt.ArrayLike, road_class: str,
-                         rng: np.random.Generator,
-                         params: RoadTransferParameters | None = None) -> JointRoadVibration:
+def joint_road_vibration(
+    t_s: npt.ArrayLike,
+    speed_mps: npt.ArrayLike,
+    road_class: str,
+    rng: np.random.Generator,
+    params: RoadTransferParameters | None = None,
+) -> JointRoadVibration:
     """Vertical body vibration at the pivot for a drive at a given speed history.
 
     Two independent ISO 8608 tracks (left, right) are drawn from ``rng`` (left first), each on
@@ -465,8 +488,9 @@ def joint_road_vibration(t_s: npt.ArrayLike, speed_mps: npt.ArrayLike, road_clas
     spacing = (grid[-1] - grid[0]) / (n_grid - 1)  # the spacing road_profile reads off the grid
     if not 0 < params.band_cpm[0] < params.band_cpm[1]:
         raise ParameterError(f"band_cpm must satisfy 0 < low < high, was {params.band_cpm}")
-    tracks = np.stack([_profile_on_grid(n_grid, spacing, gd0, rng, params.band_cpm)
-                       for _ in range(2)])
+    tracks = np.stack(
+        [_profile_on_grid(n_grid, spacing, gd0, rng, params.band_cpm) for _ in range(2)]
+    )
     # Each axle reads its track by linear interpolation on the uniform profile grid and drives
     # the quarter-car of quarter_car_body_acceleration (bilinear sections, static start); the
     # compiled pass gives the numbers of numpy.interp + sosfilt without their intermediates,
@@ -474,9 +498,18 @@ def joint_road_vibration(t_s: npt.ArrayLike, speed_mps: npt.ArrayLike, road_clas
     sos = _quarter_car_sos(params.quarter_car, 1.0 / dt)
     body = np.empty((t.size, 2), order="F")
     heave, roll = np.empty(t.size), np.empty(t.size)
-    _tracks_body_acceleration(distance, offsets, weights, grid, tracks, sos,
-                              np.ascontiguousarray(scipy.signal.sosfilt_zi(sos)), body,
-                              heave, roll)
+    _tracks_body_acceleration(
+        distance,
+        offsets,
+        weights,
+        grid,
+        tracks,
+        sos,
+        np.ascontiguousarray(scipy.signal.sosfilt_zi(sos)),
+        body,
+        heave,
+        roll,
+    )
     return JointRoadVibration(t_s=t, heave_mps2=heave, roll_mps2=roll)
 
 
@@ -529,8 +562,9 @@ MEMBER_ROAD_COUPLING: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
 }
 
 
-def member_base_acceleration(vibration: JointRoadVibration, member: str,
-                             coupling=None, out: np.ndarray | None = None) -> np.ndarray:
+def member_base_acceleration(
+    vibration: JointRoadVibration, member: str, coupling=None, out: np.ndarray | None = None
+) -> np.ndarray:
     """Road-induced base acceleration of a member's side A along each of its axes.
 
     ``a_base[:, j] = heave_gain[j]·heave + roll_gain[j]·roll``.
@@ -580,10 +614,15 @@ def _couple(heave, roll, heave_gain, roll_gain, out):
             out[i, j] = heave[i] * gh + roll[i] * gr
 
 
-def road_base_accelerations(t_s: npt.ArrayLike, speed_mps: npt.ArrayLike, road_class: str,
-                            rng: np.random.Generator, members: Iterable[str] | None = None,
-                            params: RoadTransferParameters | None = None,
-                            coupling=None) -> dict[str, np.ndarray]:
+def road_base_accelerations(
+    t_s: npt.ArrayLike,
+    speed_mps: npt.ArrayLike,
+    road_class: str,
+    rng: np.random.Generator,
+    members: Iterable[str] | None = None,
+    params: RoadTransferParameters | None = None,
+    coupling=None,
+) -> dict[str, np.ndarray]:
     """Base acceleration of every member from one road drive (convenience composition).
 
     Parameters
@@ -618,6 +657,6 @@ def road_base_accelerations(t_s: npt.ArrayLike, speed_mps: npt.ArrayLike, road_c
     block = np.empty((vibration.heave_mps2.shape[0], sum(widths)), order="F")
     out, i = {}, 0
     for m, w in zip(chosen, widths, strict=True):
-        out[m] = member_base_acceleration(vibration, m, table, out=block[:, i:i + w])
+        out[m] = member_base_acceleration(vibration, m, table, out=block[:, i : i + w])
         i += w
     return out

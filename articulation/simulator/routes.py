@@ -196,9 +196,14 @@ class LegSpan:
 
     def as_dict(self) -> dict:
         """JSON-ready form."""
-        return {"kind": self.kind, "t_start_s": self.t_start_s, "t_end_s": self.t_end_s,
-                "speed_start_mps": self.speed_start_mps, "speed_end_mps": self.speed_end_mps,
-                **self.info}
+        return {
+            "kind": self.kind,
+            "t_start_s": self.t_start_s,
+            "t_end_s": self.t_end_s,
+            "speed_start_mps": self.speed_start_mps,
+            "speed_end_mps": self.speed_end_mps,
+            **self.info,
+        }
 
 
 @dataclass(frozen=True, slots=True)
@@ -246,11 +251,16 @@ class Route:
     def manoeuvre(self) -> Manoeuvre:
         """The route as a :class:`~articulation.simulator.manoeuvres.Manoeuvre` of kind
         ``"route"`` (steer input over the whole run), its timeline in ``info["legs"]``."""
-        return Manoeuvre(kind="route", speed_mps=self.initial_speed_mps, steer=self.steer,
-                         speed=self.speed, duration_s=self.duration_s, t_start_s=0.0,
-                         t_end_steer_s=self.duration_s,
-                         info={"legs": [s.as_dict() for s in self.spans],
-                               "shares": self.shares()})
+        return Manoeuvre(
+            kind="route",
+            speed_mps=self.initial_speed_mps,
+            steer=self.steer,
+            speed=self.speed,
+            duration_s=self.duration_s,
+            t_start_s=0.0,
+            t_end_steer_s=self.duration_s,
+            info={"legs": [s.as_dict() for s in self.spans], "shares": self.shares()},
+        )
 
 
 class _Builder:
@@ -305,10 +315,19 @@ class _Builder:
         if len(speed_t) == 1:  # a single instant: hold the speed over the route
             speed_t.append(max(self.t, 1.0))
             speed_v.append(self.v)
-        speed_rows = tuple((t0, t1, _LINEAR, v0, v1) for t0, t1, v0, v1 in zip(
-            speed_t[:-1], speed_t[1:], speed_v[:-1], speed_v[1:], strict=True))
-        return Route(legs=legs, spans=tuple(self.spans), steer=Profile(tuple(self.steer_rows)),
-                     speed=Profile(speed_rows), duration_s=self.t)
+        speed_rows = tuple(
+            (t0, t1, _LINEAR, v0, v1)
+            for t0, t1, v0, v1 in zip(
+                speed_t[:-1], speed_t[1:], speed_v[:-1], speed_v[1:], strict=True
+            )
+        )
+        return Route(
+            legs=legs,
+            spans=tuple(self.spans),
+            steer=Profile(tuple(self.steer_rows)),
+            speed=Profile(speed_rows),
+            duration_s=self.t,
+        )
 
 
 def _ramp(v0: float, v1: float, accel: float) -> tuple[float, float]:
@@ -325,13 +344,15 @@ def _add_straight(b: _Builder, leg: Straight) -> None:
         if total < t_ramp - 1e-9:
             raise ParameterError(
                 f"straight leg of {total} s is shorter than its speed ramp "
-                f"{v0:.2f} -> {leg.speed_mps:.2f} m/s at {leg.accel_mps2} m/s^2 ({t_ramp:.2f} s)")
+                f"{v0:.2f} -> {leg.speed_mps:.2f} m/s at {leg.accel_mps2} m/s^2 ({t_ramp:.2f} s)"
+            )
     else:
         rest = cast(float, leg.distance_m) - d_ramp  # a Straight has one of the two
         if rest < -1e-9:
             raise ParameterError(
                 f"straight leg of {leg.distance_m} m is shorter than its speed ramp "
-                f"({d_ramp:.1f} m)")
+                f"({d_ramp:.1f} m)"
+            )
         if rest > 1e-9 and leg.speed_mps == 0.0:
             raise ParameterError("a straight leg at 0 m/s needs a duration, not a distance")
         total = t_ramp + (rest / leg.speed_mps if rest > 1e-9 else 0.0)
@@ -346,8 +367,10 @@ def _add_straight(b: _Builder, leg: Straight) -> None:
 
 def _need_speed(b: _Builder, what: str) -> float:
     if b.v < MIN_MANOEUVRE_SPEED_MPS:
-        raise ParameterError(f"a {what} needs forward speed (>= {MIN_MANOEUVRE_SPEED_MPS} m/s); "
-                             f"the route is at {b.v:.2f} m/s there: put a Straight before it")
+        raise ParameterError(
+            f"a {what} needs forward speed (>= {MIN_MANOEUVRE_SPEED_MPS} m/s); "
+            f"the route is at {b.v:.2f} m/s there: put a Straight before it"
+        )
     return b.v
 
 
@@ -366,11 +389,21 @@ def _add_turn(b: _Builder, leg: Turn, model: BusModel) -> None:
     t_end = t0 + 2 * ramp + hold
     rows.append((rows[-1][1], t_end, _LINEAR, phi, 0.0))
     b.steer_rows.extend(rows)
-    b.span("turn", t_end, v, {"radius_m": leg.radius_m, "direction": leg.direction,
-                              "angle_rad": leg.angle_rad, "steer_amplitude_rad": phi,
-                              "yaw_rate_radps": sign * ss["omega_radps"],
-                              "gamma_steady_rad": sign * ss["gamma_rad"],
-                              "ramp_s": ramp, "hold_s": hold})
+    b.span(
+        "turn",
+        t_end,
+        v,
+        {
+            "radius_m": leg.radius_m,
+            "direction": leg.direction,
+            "angle_rad": leg.angle_rad,
+            "steer_amplitude_rad": phi,
+            "yaw_rate_radps": sign * ss["omega_radps"],
+            "gamma_steady_rad": sign * ss["gamma_rad"],
+            "ramp_s": ramp,
+            "hold_s": hold,
+        },
+    )
 
 
 def _add_lane_change(b: _Builder, leg: LaneChange, model: BusModel) -> None:
@@ -379,8 +412,17 @@ def _add_lane_change(b: _Builder, leg: LaneChange, model: BusModel) -> None:
     amp *= _direction_sign(leg.direction)
     t_end = b.t + leg.period_s
     b.steer_rows.append((b.t, t_end, 1.0, amp, 0.0))
-    b.span("lane_change", t_end, v, {"direction": leg.direction, "width_m": leg.width_m,
-                                     "period_s": leg.period_s, "steer_amplitude_rad": amp})
+    b.span(
+        "lane_change",
+        t_end,
+        v,
+        {
+            "direction": leg.direction,
+            "width_m": leg.width_m,
+            "period_s": leg.period_s,
+            "steer_amplitude_rad": amp,
+        },
+    )
 
 
 def _add_stop(b: _Builder, leg: Stop) -> None:
@@ -396,8 +438,9 @@ def _add_stop(b: _Builder, leg: Stop) -> None:
     b.span("stop", t1, v0, {"braking_distance_m": d_ramp, "dwell_s": leg.dwell_s})
 
 
-def compose_route(legs: Sequence[Leg], model: BusModel | None = None,
-                  initial_speed_mps: float | None = None) -> Route:
+def compose_route(
+    legs: Sequence[Leg], model: BusModel | None = None, initial_speed_mps: float | None = None
+) -> Route:
     """Compose legs into a :class:`Route` (steer and speed profiles plus the timeline).
 
     Parameters
@@ -440,8 +483,13 @@ def compose_route(legs: Sequence[Leg], model: BusModel | None = None,
 # ------------------------------------------------------------------------------------------
 
 #: Leg mix of :func:`city_route` (probabilities of the next event) [E].
-CITY_LEG_MIX = {"cruise": 0.30, "bend": 0.15, "intersection": 0.15, "lane_change": 0.25,
-                "stop": 0.15}
+CITY_LEG_MIX = {
+    "cruise": 0.30,
+    "bend": 0.15,
+    "intersection": 0.15,
+    "lane_change": 0.25,
+    "stop": 0.15,
+}
 #: Lateral-acceleration limits used to size bends and intersection turns, m/s^2 [E]: bends are
 #: driven at 0.8-1.5 m/s^2, an intersection turn at most at 2.5 m/s^2 (city-bus practice).
 BEND_LATERAL_ACCEL_MPS2 = (0.8, 1.5)
@@ -458,9 +506,15 @@ def _draw_speed_kmh(rng: np.random.Generator, lo: float, hi: float) -> float:
     return float(SPEED_GRID_KMH * rng.choice(grid))
 
 
-def city_route(duration_s: float, rng: np.random.Generator,
-               speed_band_kmh: tuple[float, float] = (20.0, 60.0), model: BusModel | None = None,
-               *, stops: bool = True, accel_mps2: tuple[float, float] = (0.8, 1.2)) -> Route:
+def city_route(
+    duration_s: float,
+    rng: np.random.Generator,
+    speed_band_kmh: tuple[float, float] = (20.0, 60.0),
+    model: BusModel | None = None,
+    *,
+    stops: bool = True,
+    accel_mps2: tuple[float, float] = (0.8, 1.2),
+) -> Route:
     """A random mixed city route of exactly ``duration_s`` seconds.
 
     Events are drawn from :data:`CITY_LEG_MIX`: cruising at a new speed of the band (10-30 s,
@@ -542,8 +596,7 @@ def city_route(duration_s: float, rng: np.random.Generator,
             v_new = kmh_to_mps(_draw_speed_kmh(rng, lo, hi))
             a = accel()
             hold = float(rng.uniform(10.0, 30.0))
-            ok = take([Straight(v_new, duration_s=abs(v_new - v) / a + hold, accel_mps2=a)],
-                      v_new)
+            ok = take([Straight(v_new, duration_s=abs(v_new - v) / a + hold, accel_mps2=a)], v_new)
         elif kind == "bend":
             a_lat = float(rng.uniform(*BEND_LATERAL_ACCEL_MPS2))
             radius = max(15.0, v * v / a_lat)
@@ -554,8 +607,14 @@ def city_route(duration_s: float, rng: np.random.Generator,
             radius = max(float(rng.uniform(15.0, 30.0)), v_turn**2 / TURN_MAX_LATERAL_ACCEL_MPS2)
             a = accel()
             approach = Straight(v_turn, duration_s=abs(v_turn - v) / a + 2.0, accel_mps2=a)
-            ok = take([approach, Turn(radius, direction),
-                       Straight(v_turn, duration_s=float(rng.uniform(3.0, 8.0)))], v_turn)
+            ok = take(
+                [
+                    approach,
+                    Turn(radius, direction),
+                    Straight(v_turn, duration_s=float(rng.uniform(3.0, 8.0))),
+                ],
+                v_turn,
+            )
         elif kind == "lane_change":  # out and back, as round a stopped vehicle
             back = "right" if direction == "left" else "left"
             ok = take([LaneChange(direction), settle(), LaneChange(back), settle()], v)

@@ -71,13 +71,22 @@ class Simulator:
         reference is measured in ``docs/simulator.md``.
     """
 
-    def __init__(self, model: BusModel, steer: Profile, speed: Profile, strategy: str = "alg",
-                 faults: Iterable = (), emergencies: Iterable[EmergencyInput] = (),
-                 joint_moment: Profile | None = None, dt_s: float = REFERENCE_DT_S,
-                 output_dt_s: float = 1e-3, integrator: str = "rk4",
-                 driver_path_m: np.ndarray | None = None,
-                 driver_gains: tuple[float, float, float] = (1.0, 0.7, 0.15),
-                 meta: dict | None = None):
+    def __init__(
+        self,
+        model: BusModel,
+        steer: Profile,
+        speed: Profile,
+        strategy: str = "alg",
+        faults: Iterable = (),
+        emergencies: Iterable[EmergencyInput] = (),
+        joint_moment: Profile | None = None,
+        dt_s: float = REFERENCE_DT_S,
+        output_dt_s: float = 1e-3,
+        integrator: str = "rk4",
+        driver_path_m: np.ndarray | None = None,
+        driver_gains: tuple[float, float, float] = (1.0, 0.7, 0.15),
+        meta: dict | None = None,
+    ):
         if strategy not in STRATEGIES:
             raise ParameterError(f"strategy must be one of {list(STRATEGIES)}, was {strategy!r}")
         if integrator not in ("rk4", "split"):
@@ -104,10 +113,15 @@ class Simulator:
             self._gains = np.zeros(4)
         else:
             path = np.ascontiguousarray(driver_path_m, dtype=float)
-            if path.ndim != 2 or path.shape[1] != 2 or path.shape[0] < 2 or \
-                    not np.all(np.isfinite(path)):
-                raise ParameterError(f"driver_path_m must be a finite (n >= 2, 2) array, "
-                                     f"was shape {path.shape}")
+            if (
+                path.ndim != 2
+                or path.shape[1] != 2
+                or path.shape[0] < 2
+                or not np.all(np.isfinite(path))
+            ):
+                raise ParameterError(
+                    f"driver_path_m must be a finite (n >= 2, 2) array, was shape {path.shape}"
+                )
             self._path = path
             if driver_gains[2] <= 0:
                 raise ParameterError(f"driver lag must be positive, was {driver_gains[2]} s")
@@ -120,12 +134,17 @@ class Simulator:
         self.k = 0
         self._chunks: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self.meta = {
-            "model": {"vehicle": dataclasses.asdict(model.vehicle),
-                      "hydraulics": dataclasses.asdict(model.hydraulics),
-                      "mounts": dataclasses.asdict(model.mounts),
-                      "options": dataclasses.asdict(model.options)},
-            "strategy": strategy, "dt_s": self.dt_s, "output_dt_s": output_dt_s,
-            "integrator": integrator, "closed_loop_driver": driver_path_m is not None,
+            "model": {
+                "vehicle": dataclasses.asdict(model.vehicle),
+                "hydraulics": dataclasses.asdict(model.hydraulics),
+                "mounts": dataclasses.asdict(model.mounts),
+                "options": dataclasses.asdict(model.options),
+            },
+            "strategy": strategy,
+            "dt_s": self.dt_s,
+            "output_dt_s": output_dt_s,
+            "integrator": integrator,
+            "closed_loop_driver": driver_path_m is not None,
             "faults": [_fault_dict(f) for f in self.faults],
         } | (meta or {})
 
@@ -161,10 +180,28 @@ class Simulator:
         xs = np.empty((n_rows, N_STATES))
         outs = np.empty((n_rows, N_OUTPUTS))
         rows, status = integrate_rk4(
-            self.x, self._ctrl, self._vst, self._P, self._strategy_code, self._steer,
-            self._speed, self._mext, self._ext, self._vfaults, self._path, self._gains,
-            self.k, n, self.dt_s,
-            self.ctrl_every, self.out_every, False, xs, outs, self._method)
+            self.x,
+            self._ctrl,
+            self._vst,
+            self._P,
+            self._strategy_code,
+            self._steer,
+            self._speed,
+            self._mext,
+            self._ext,
+            self._vfaults,
+            self._path,
+            self._gains,
+            self.k,
+            n,
+            self.dt_s,
+            self.ctrl_every,
+            self.out_every,
+            False,
+            xs,
+            outs,
+            self._method,
+        )
         t = (first + self.out_every * np.arange(rows)) * self.dt_s
         self._chunks.append((t, xs[:rows], outs[:rows]))
         self.k += n
@@ -179,10 +216,29 @@ class Simulator:
         xs = np.empty((1, N_STATES))
         outs = np.empty((1, N_OUTPUTS))
         x = self.x.copy()
-        _k(x, self._ctrl.copy(), self._vst.copy(), self._P, self._strategy_code, self._steer,
-           self._speed, self._mext, self._ext, self._vfaults, self._path, self._gains,
-           self.k, 0, self.dt_s,
-           self.ctrl_every, self.out_every, True, xs, outs, self._method)
+        _k(
+            x,
+            self._ctrl.copy(),
+            self._vst.copy(),
+            self._P,
+            self._strategy_code,
+            self._steer,
+            self._speed,
+            self._mext,
+            self._ext,
+            self._vfaults,
+            self._path,
+            self._gains,
+            self.k,
+            0,
+            self.dt_s,
+            self.ctrl_every,
+            self.out_every,
+            True,
+            xs,
+            outs,
+            self._method,
+        )
         parts = [c for c in self._chunks if c[0].size]
         if self.k % self.out_every == 0 or not parts:  # the end point, when on the grid
             parts.append((np.array([self.t_s]), xs, outs))
@@ -199,8 +255,14 @@ def _fault_dict(f) -> dict:
     return dict(vars(f))
 
 
-def simulate(model: BusModel, steer: Profile, speed: Profile, duration_s: float,
-             strategy: str = "alg", **kwargs) -> SimulationResult:
+def simulate(
+    model: BusModel,
+    steer: Profile,
+    speed: Profile,
+    duration_s: float,
+    strategy: str = "alg",
+    **kwargs,
+) -> SimulationResult:
     """Run one bus from t = 0 to ``duration_s`` (s); returns its result (see :class:`Simulator`)."""
     sim = Simulator(model, steer, speed, strategy, **kwargs)
     sim.run_until(duration_s)

@@ -32,8 +32,7 @@ _FREE = (S_GAMMA, S_V, S_W1, S_W2)
 _STEP = (1e-6, 1e-5, 1e-6, 1e-6, 100.0, 100.0)  # per coordinate of the reduced state
 
 
-def straight_running_jacobian(model: BusModel, speed_mps: float, joint: str = "free"
-                              ) -> np.ndarray:
+def straight_running_jacobian(model: BusModel, speed_mps: float, joint: str = "free") -> np.ndarray:
     """Jacobian of the lateral dynamics at straight running, shape (4, 4) or (6, 6), SI.
 
     Parameters
@@ -70,22 +69,34 @@ def straight_running_jacobian(model: BusModel, speed_mps: float, joint: str = "f
                 x[S_PP2] += h / 2
                 x[S_PP1] -= h / 2
             rhs(x, P, 0.0, speed_mps, 0.0, 0.0, closed, closed, 0.0, 0.0, dx, out, False)
-            cols.append(np.array([dx[S_GAMMA], dx[S_V], dx[S_W1], dx[S_W2],
-                                  dx[S_PL2] - dx[S_PL1], dx[S_PP2] - dx[S_PP1]])[:n])
+            cols.append(
+                np.array(
+                    [
+                        dx[S_GAMMA],
+                        dx[S_V],
+                        dx[S_W1],
+                        dx[S_W2],
+                        dx[S_PL2] - dx[S_PL1],
+                        dx[S_PP2] - dx[S_PP1],
+                    ]
+                )[:n]
+            )
         jac[:, j] = (cols[0] - cols[1]) / (2 * _STEP[j])
     return jac
 
 
-def max_real_eigenvalue(model: BusModel, speed_mps: float, joint: str = "free"
-                        ) -> tuple[float, float]:
+def max_real_eigenvalue(
+    model: BusModel, speed_mps: float, joint: str = "free"
+) -> tuple[float, float]:
     """(largest real part, 1/s; its frequency, Hz) of the straight-running Jacobian."""
     ev = np.linalg.eigvals(straight_running_jacobian(model, speed_mps, joint))
     k = int(np.argmax(ev.real))
     return float(ev[k].real), float(abs(ev[k].imag) / (2 * np.pi))
 
 
-def snaking_onset(model: BusModel, joint: str = "free", v_max_mps: float = 60.0
-                  ) -> tuple[float, float]:
+def snaking_onset(
+    model: BusModel, joint: str = "free", v_max_mps: float = 60.0
+) -> tuple[float, float]:
     """(onset speed, m/s; frequency at onset, Hz) of straight-running instability.
 
     Raises SimulationError when stable up to ``v_max_mps``.
@@ -94,7 +105,11 @@ def snaking_onset(model: BusModel, joint: str = "free", v_max_mps: float = 60.0
     growth = [max_real_eigenvalue(model, v, joint)[0] for v in speeds]
     for i in range(1, len(speeds)):
         if growth[i - 1] < 0 <= growth[i]:
-            v = brentq(lambda s: max_real_eigenvalue(model, s, joint)[0],
-                       speeds[i - 1], speeds[i], xtol=1e-6)
+            v = brentq(
+                lambda s: max_real_eigenvalue(model, s, joint)[0],
+                speeds[i - 1],
+                speeds[i],
+                xtol=1e-6,
+            )
             return v, max_real_eigenvalue(model, v, joint)[1]
     raise SimulationError(f"{joint} joint is stable up to {v_max_mps} m/s")

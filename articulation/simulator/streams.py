@@ -118,6 +118,7 @@ _MECHANICAL_KINDS = frozenset({"bearing_play", "metalastik_wear", "mount_wear", 
 # Options and containers
 # ------------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True, slots=True)
 class StreamOptions:
     """How streams and truth are produced (everything except the run, faults and rng).
@@ -155,14 +156,18 @@ class StreamOptions:
 
     def __post_init__(self) -> None:
         if self.road_class is not None and self.road_class not in ROAD_CLASS_GD_N0_M3:
-            raise ParameterError(f"road_class must be one of {sorted(ROAD_CLASS_GD_N0_M3)} or "
-                                 f"None, was {self.road_class!r}")
+            raise ParameterError(
+                f"road_class must be one of {sorted(ROAD_CLASS_GD_N0_M3)} or "
+                f"None, was {self.road_class!r}"
+            )
         if not (isinstance(self.vehicle_seed, int | np.integer) and self.vehicle_seed >= 0):
-            raise ParameterError(f"vehicle_seed must be a non-negative int, was "
-                                 f"{self.vehicle_seed!r}")
+            raise ParameterError(
+                f"vehicle_seed must be a non-negative int, was {self.vehicle_seed!r}"
+            )
         if not (isinstance(self.truth_decimation, int | np.integer) and self.truth_decimation >= 1):
-            raise ParameterError(f"truth_decimation must be an int >= 1, was "
-                                 f"{self.truth_decimation!r}")
+            raise ParameterError(
+                f"truth_decimation must be an int >= 1, was {self.truth_decimation!r}"
+            )
         if not (math.isfinite(self.band_window_s) and self.band_window_s > 0):
             raise ParameterError(f"band_window_s must be positive, was {self.band_window_s}")
 
@@ -242,8 +247,9 @@ class Truth:
             return self.series[name]
         if name in self.band:
             return self.band[name]
-        raise ParameterError(f"unknown truth series {name!r}; known: "
-                             f"{', '.join([*self.series, *self.band])}")
+        raise ParameterError(
+            f"unknown truth series {name!r}; known: {', '.join([*self.series, *self.band])}"
+        )
 
     def displacement_m(self, member: str, axis: str) -> np.ndarray:
         """True relative displacement of ``member`` along ``axis``, m, shape (n,)."""
@@ -313,8 +319,9 @@ class StreamSet:
             Each passed through :func:`articulation.batches.validate`.
         """
         if not (math.isfinite(batch_s) and 0 < batch_s <= MAX_BATCH_DURATION_S):
-            raise ParameterError(f"batch_s must lie in (0, {MAX_BATCH_DURATION_S}] s, was "
-                                 f"{batch_s}")
+            raise ParameterError(
+                f"batch_s must lie in (0, {MAX_BATCH_DURATION_S}] s, was {batch_s}"
+            )
         if not is_seq(seq0):
             raise ParameterError(f"seq0 must be an integer in [0, {MAX_SEQ}], was {seq0!r}")
         # the batch grid j * batch_s, with the channel grids' tolerance (a fraction of a step)
@@ -332,7 +339,7 @@ class StreamSet:
             for cid, s in self.channels.items():
                 if s.rate_hz is None:
                     keep, idx = events[cid]
-                    blocks[cid] = Block(keep[idx[j]:idx[j + 1]])
+                    blocks[cid] = Block(keep[idx[j] : idx[j + 1]])
                     continue
                 k0, k1 = grid_range(t0, t1, s.rate_hz)
                 i0, i1 = k0 - s.k0, k1 - s.k0
@@ -341,8 +348,11 @@ class StreamSet:
                     piece = s.valid[i0:i1]
                     valid = None if piece.all() else piece
                 blocks[cid] = Block(s.values[i0:i1], valid, k0)
-            out.append(validate(Batch(vehicle_id, int(seq0) + j, float(t0), float(t1), blocks),
-                                self.layout))
+            out.append(
+                validate(
+                    Batch(vehicle_id, int(seq0) + j, float(t0), float(t1), blocks), self.layout
+                )
+            )
         return out
 
 
@@ -350,8 +360,10 @@ class StreamSet:
 # Band amplitude
 # ------------------------------------------------------------------------------------------
 
-def band_amplitude_m(x_m: np.ndarray, fs_hz: float, frequency_hz: float,
-                     window_s: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+
+def band_amplitude_m(
+    x_m: np.ndarray, fs_hz: float, frequency_hz: float, window_s: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Band amplitude of a displacement around a member's nominal frequency (paper eq 29 band).
 
     The record is cut into consecutive windows of ``window_s``; each is Hann-weighted and
@@ -380,10 +392,16 @@ def band_amplitude_m(x_m: np.ndarray, fs_hz: float, frequency_hz: float,
     x = np.asarray(x_m, dtype=float)
     if x.ndim not in (1, 2):
         raise DimensionError(f"x_m must be (n_samples,) or (n_samples, k), was {x.shape}")
-    if not (math.isfinite(fs_hz) and fs_hz > 0 and math.isfinite(frequency_hz) and
-            0 < frequency_hz * BAND_EDGE_RATIO < fs_hz / 2):
-        raise ParameterError(f"need fs_hz > 0 and the band [f/√2, f√2] below Nyquist, were "
-                             f"fs_hz={fs_hz}, frequency_hz={frequency_hz}")
+    if not (
+        math.isfinite(fs_hz)
+        and fs_hz > 0
+        and math.isfinite(frequency_hz)
+        and 0 < frequency_hz * BAND_EDGE_RATIO < fs_hz / 2
+    ):
+        raise ParameterError(
+            f"need fs_hz > 0 and the band [f/√2, f√2] below Nyquist, were "
+            f"fs_hz={fs_hz}, frequency_hz={frequency_hz}"
+        )
     n_win_f = window_s * fs_hz
     n_win = int(round(n_win_f))
     if abs(n_win_f - n_win) > 1e-6 or n_win < 8:
@@ -442,10 +460,29 @@ _STATE = {n: i for i, n in enumerate(STATE_NAMES)}
 _OUTPUT = {n: i for i, n in enumerate(OUTPUT_NAMES)}
 # series of the run the generation reads, gathered once into contiguous columns
 _STATE_COLS = ("gamma", "u", "omega1", "omega2", "p_L1", "p_L2", "p_P1", "p_P2")
-_OUTPUT_COLS = ("gamma_rate", "pin_force_x", "pin_force_y", "force_L", "force_P",
-                "omega1_dot", "omega2_dot", "a1x", "a1y", "a2x", "a2y", "steering_wheel_angle",
-                "damping_level", "emergency", "turning", "p_set_L", "p_set_P", "orifice_area_L",
-                "orifice_area_P", "dp_L", "dp_P")
+_OUTPUT_COLS = (
+    "gamma_rate",
+    "pin_force_x",
+    "pin_force_y",
+    "force_L",
+    "force_P",
+    "omega1_dot",
+    "omega2_dot",
+    "a1x",
+    "a1y",
+    "a2x",
+    "a2y",
+    "steering_wheel_angle",
+    "damping_level",
+    "emergency",
+    "turning",
+    "p_set_L",
+    "p_set_P",
+    "orifice_area_L",
+    "orifice_area_P",
+    "dp_L",
+    "dp_P",
+)
 
 
 class _Run:
@@ -471,8 +508,7 @@ class _Run:
         o, o_finite = _gather_columns(result.outputs, [_OUTPUT[c] for c in _OUTPUT_COLS], n)
         if not (s_finite and o_finite):
             raise DataError("the simulation result contains non-finite values")
-        self.col = dict(zip(_STATE_COLS, s, strict=True)) | dict(zip(_OUTPUT_COLS, o,
-                                                                     strict=True))
+        self.col = dict(zip(_STATE_COLS, s, strict=True)) | dict(zip(_OUTPUT_COLS, o, strict=True))
         self.cos_g = np.cos(self.col["gamma"])
         self.sin_g = np.sin(self.col["gamma"])
         self.result = result
@@ -480,7 +516,8 @@ class _Run:
         # the valve command of the damping level in effect (section 2.4), same for both valves
         level = np.clip(np.rint(self.col["damping_level"]), 0, len(LEVEL_SET_POINT_PA) - 1)
         self.setpoint_command_pa = np.asarray(LEVEL_SET_POINT_PA, dtype=float)[
-            level.astype(np.intp)]
+            level.astype(np.intp)
+        ]
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.col[name]
@@ -503,8 +540,12 @@ class _Run:
         4) over [a_cx, a_cy, ω², ω̇]); a lever of zero gives a zero weight (skipped).
         """
         u = "1" if body == "front" else "2"
-        series = [self.col[f"a{u}x"], self.col[f"a{u}y"], self.yaw_rate_squared(body),
-                  self.col[f"omega{u}_dot"]]
+        series = [
+            self.col[f"a{u}x"],
+            self.col[f"a{u}y"],
+            self.yaw_rate_squared(body),
+            self.col[f"omega{u}_dot"],
+        ]
         weights = np.zeros((len(axes), 4))
         for r, a in enumerate(axes):
             weights[r, a] = 1.0
@@ -557,8 +598,11 @@ def _geometry_from_meta(result: SimulationResult) -> JointGeometry:
     if "mounts" in model:
         mounts = DamperMounts(**model["mounts"])
     elif "S1" in v:  # a result saved before the mounts had their own entry
-        mounts = DamperMounts(front_mount_spacing_m=v["S1"], rear_mount_spacing_m=v["S2"],
-                              rear_mount_offset_m=v["S2D"])
+        mounts = DamperMounts(
+            front_mount_spacing_m=v["S1"],
+            rear_mount_spacing_m=v["S2"],
+            rear_mount_offset_m=v["S2D"],
+        )
     else:
         mounts = DAMPER_MOUNTS
     return JointGeometry(c1_m=v["c1"], c2_m=v["c2"], mounts=mounts)
@@ -566,17 +610,23 @@ def _geometry_from_meta(result: SimulationResult) -> JointGeometry:
 
 #: Keys of the layout geometry in a stream set's meta written before the mounts were named
 #: after the plant's facts (``articulation.plant.DamperMounts``).
-_OLD_MOUNT_KEYS = {"s1_m": "front_mount_spacing_m", "s2_m": "rear_mount_spacing_m",
-                   "s2d_m": "rear_mount_offset_m"}
+_OLD_MOUNT_KEYS = {
+    "s1_m": "front_mount_spacing_m",
+    "s2_m": "rear_mount_spacing_m",
+    "s2d_m": "rear_mount_offset_m",
+}
 
 
 def _geometry_meta(geometry: JointGeometry) -> dict:
     """The layout geometry as a flat JSON object (meta of a stream set)."""
     m = geometry.mounts
-    return {"c1_m": geometry.c1_m, "c2_m": geometry.c2_m,
-            "front_mount_spacing_m": m.front_mount_spacing_m,
-            "rear_mount_spacing_m": m.rear_mount_spacing_m,
-            "rear_mount_offset_m": m.rear_mount_offset_m}
+    return {
+        "c1_m": geometry.c1_m,
+        "c2_m": geometry.c2_m,
+        "front_mount_spacing_m": m.front_mount_spacing_m,
+        "rear_mount_spacing_m": m.rear_mount_spacing_m,
+        "rear_mount_offset_m": m.rear_mount_offset_m,
+    }
 
 
 def _geometry_from_dict(d: Mapping) -> JointGeometry:
@@ -585,8 +635,9 @@ def _geometry_from_dict(d: Mapping) -> JointGeometry:
     return JointGeometry(c1_m=flat.pop("c1_m"), c2_m=flat.pop("c2_m"), mounts=DamperMounts(**flat))
 
 
-def _member_severities(faults: Iterable[Fault], t_s: np.ndarray,
-                       params: Mapping[str, MemberParameters]) -> dict[str, np.ndarray]:
+def _member_severities(
+    faults: Iterable[Fault], t_s: np.ndarray, params: Mapping[str, MemberParameters]
+) -> dict[str, np.ndarray]:
     """Summed severity per member from its mechanical faults, on the run's grid.
 
     Members whose faults are zero everywhere are left out, so that a zero-severity fault leaves
@@ -611,10 +662,16 @@ def _member_severities(faults: Iterable[Fault], t_s: np.ndarray,
     return out
 
 
-def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
-                     faults: Iterable[Fault] = (), layout: Layout | None = None,
-                     options: StreamOptions | None = None,
-                     timings: dict | None = None, threads: int = 1) -> StreamSet:
+def generate_streams(
+    result: SimulationResult,
+    rng: np.random.Generator,
+    *,
+    faults: Iterable[Fault] = (),
+    layout: Layout | None = None,
+    options: StreamOptions | None = None,
+    timings: dict | None = None,
+    threads: int = 1,
+) -> StreamSet:
     """Streams and ground truth of one vehicle run (module docstring: what each sensor reads).
 
     Parameters
@@ -658,8 +715,11 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
     run = _Run(result)
     clock.lap("gather_run")
     layout = default_layout(_geometry_from_meta(result)) if layout is None else layout
-    params = (member_parameters_from_layout(layout) if options.joint_parameters is None
-              else dict(options.joint_parameters))
+    params = (
+        member_parameters_from_layout(layout)
+        if options.joint_parameters is None
+        else dict(options.joint_parameters)
+    )
     missing = set(MEMBER_IDS) - set(params)
     if missing:
         raise ParameterError(f"joint_parameters lack members {sorted(missing)}")
@@ -672,18 +732,30 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
     clock.lap("prepare")
 
     severity = _member_severities(faults, run.t_s, params)
-    loads = member_loads_from_result(run, severity=severity, parameters=params,
-                                     mounts=layout.geometry.mounts, cos_gamma=run.cos_g,
-                                     sin_gamma=run.sin_g)
+    loads = member_loads_from_result(
+        run,
+        severity=severity,
+        parameters=params,
+        mounts=layout.geometry.mounts,
+        cos_gamma=run.cos_g,
+        sin_gamma=run.sin_g,
+    )
     clock.lap("member_loads")
     if options.road_class is None:
         base = None  # a smooth road: no base vibration at all
     else:
-        base = road_base_accelerations(run.t_s, np.maximum(run["u"], 0.0), options.road_class,
-                                       road_rng, members=MEMBER_IDS, params=options.road_params)
+        base = road_base_accelerations(
+            run.t_s,
+            np.maximum(run["u"], 0.0),
+            options.road_class,
+            road_rng,
+            members=MEMBER_IDS,
+            params=options.road_params,
+        )
     clock.lap("road")
-    response = simulate_joint(loads, run.fs_hz, parameters=params, severity=severity,
-                              base_acceleration=base)
+    response = simulate_joint(
+        loads, run.fs_hz, parameters=params, severity=severity, base_acceleration=base
+    )
     del loads
     clock.lap("joint_mechanics")
 
@@ -696,18 +768,35 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
 
     temp_params = model("package_temperature")
     t_temp = sn.channel_times(0.0, t_end, 1.0)
-    true_temp = {pkg: sn.package_temperature_degc(t_temp, temp_params, inst)
-                 for pkg, inst in vehicle.package_temperature.items()}
+    true_temp = {
+        pkg: sn.package_temperature_degc(t_temp, temp_params, inst)
+        for pkg, inst in vehicle.package_temperature.items()
+    }
     clock.lap("sensor_constants")
 
     readings: dict[str, np.ndarray] = {}
-    _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_temp, t_end,
-                    channel_rng, options.self_test, readings, clock, threads)
+    _accelerometers(
+        run,
+        layout,
+        response,
+        base,
+        vehicle,
+        model,
+        true_temp,
+        t_temp,
+        t_end,
+        channel_rng,
+        options.self_test,
+        readings,
+        clock,
+        threads,
+    )
     del base
     _imus(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, readings)
     clock.lap("imus")
-    events = _other_channels(run, layout, vehicle, model, true_temp, t_temp, t_end,
-                             channel_rng, readings)
+    events = _other_channels(
+        run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, readings
+    )
     clock.lap("other_sensors")
 
     streams: dict[str, ChannelStream] = {}
@@ -721,11 +810,11 @@ def generate_streams(result: SimulationResult, rng: np.random.Generator, *,
         if mine:
             if t is None:
                 t = run.channel_times(cast(float, ch.rate_hz))  # a sampled channel
-            values, mask = apply_sensor_faults(values, t, ch, mine, fault_rng[ch.id],
-                                               self_test=options.self_test)
+            values, mask = apply_sensor_faults(
+                values, t, ch, mine, fault_rng[ch.id], self_test=options.self_test
+            )
             valid = None if mask.all() else mask
-        streams[ch.id] = ChannelStream(ch.id, ch.rate_hz, -1 if ch.is_event else 0, values,
-                                       valid)
+        streams[ch.id] = ChannelStream(ch.id, ch.rate_hz, -1 if ch.is_event else 0, values, valid)
     clock.lap("sensor_faults")
 
     truth = _truth(run, response, faults, params, options)
@@ -764,17 +853,31 @@ def _temperature(pkg: str, true_temp, t_temp) -> sn.TemperatureTrace | None:
     return sn.TemperatureTrace(t_temp, true_temp[pkg]) if pkg in true_temp else None
 
 
-def _sample(run: _Run, truth: np.ndarray, t: np.ndarray, latency_s: float = 0.0,
-            skew_s: float = 0.0) -> np.ndarray:
+def _sample(
+    run: _Run, truth: np.ndarray, t: np.ndarray, latency_s: float = 0.0, skew_s: float = 0.0
+) -> np.ndarray:
     if latency_s == 0.0 and skew_s == 0.0 and t is run.channel_times(run.fs_hz):
         # the channel's stamps are the run's own grid: its samples are the truth itself
         return truth[: t.shape[0]]
-    return sn.sample_at_channel_times(truth, 0.0, run.fs_hz, t, latency_s=latency_s,
-                                      skew_s=skew_s)
+    return sn.sample_at_channel_times(truth, 0.0, run.fs_hz, t, latency_s=latency_s, skew_s=skew_s)
 
 
-def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_temp, t_end,
-                    channel_rng, self_test, readings, clock, threads: int) -> None:
+def _accelerometers(
+    run,
+    layout,
+    response,
+    base,
+    vehicle,
+    model,
+    true_temp,
+    t_temp,
+    t_end,
+    channel_rng,
+    self_test,
+    readings,
+    clock,
+    threads: int,
+) -> None:
     """Every MEMS accelerometer package on a member: its truth terms, then sampling and the
     error model in one compiled pass (:func:`sensors.measure_accelerometer_from_series`).
 
@@ -787,18 +890,34 @@ def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_te
         rel = response[member.id].acceleration_mps2
         member_base = None if base is None else base[member.id]
         for side in member.sides:
-            chans = [c for c in layout.channels
-                     if c.member == member.id and c.side == side and c.kind == "acceleration"]
+            chans = [
+                c
+                for c in layout.channels
+                if c.member == member.id and c.side == side and c.kind == "acceleration"
+            ]
             pkg = chans[0].sensor
             comp = layout.component(pkg)
             axes = [member.axes.index(c.axis) for c in chans]
             series, weights, products = _package_terms(
-                run, comp, member_base, None if side == member.sides[0] else rel, axes)
+                run, comp, member_base, None if side == member.sides[0] else rel, axes
+            )
             t = run.channel_times(chans[0].rate_hz)
-            args = (series, weights, 0.0, run.fs_hz, t, model(chans[0].noise_model),
-                    vehicle.by_sensor[pkg], channel_rng[chans[0].id])
-            kwargs = {"temperature_degc": _temperature(pkg, true_temp, t_temp),
-                      "self_test": self_test, "fs_hz": chans[0].rate_hz, "products": products}
+            args = (
+                series,
+                weights,
+                0.0,
+                run.fs_hz,
+                t,
+                model(chans[0].noise_model),
+                vehicle.by_sensor[pkg],
+                channel_rng[chans[0].id],
+            )
+            kwargs = {
+                "temperature_degc": _temperature(pkg, true_temp, t_temp),
+                "self_test": self_test,
+                "fs_hz": chans[0].rate_hz,
+                "products": products,
+            }
             jobs.append((chans, t.shape[0] * len(chans), args, kwargs))
     clock.lap("accelerometer_truth")
 
@@ -819,8 +938,9 @@ def _accelerometers(run, layout, response, base, vehicle, model, true_temp, t_te
     clock.lap("accelerometer_model")
 
 
-def _package_terms(run: _Run, comp, base_f2: np.ndarray | None, rel_f2: np.ndarray | None,
-                   axes: list[int]):
+def _package_terms(
+    run: _Run, comp, base_f2: np.ndarray | None, rel_f2: np.ndarray | None, axes: list[int]
+):
     """True specific force of a package along its sensing axes, as weighted truth series.
 
     The rigid-body acceleration of the package's point in its body frame ([E14.1]), plus the
@@ -883,15 +1003,25 @@ def _imus(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, re
         gyro = layout.channel(imu_channel_id(body, "gyro_z"))
         t = run.channel_times(gyro.rate_hz)
         w = _sample(run, run[omega], t, gyro_p.latency_s, inst.gyro.skew_s)
-        readings[gyro.id] = sn.measure_gyro(w, t, gyro_p, inst.gyro, channel_rng[gyro.id],
-                                            temperature_degc=temp, fs_hz=gyro.rate_hz)
+        readings[gyro.id] = sn.measure_gyro(
+            w, t, gyro_p, inst.gyro, channel_rng[gyro.id], temperature_degc=temp, fs_hz=gyro.rate_hz
+        )
         cx = layout.channel(imu_channel_id(body, "acc_x"))
         cy = layout.channel(imu_channel_id(body, "acc_y"))
         t = run.channel_times(cx.rate_hz)
         series, weights = run.rigid_body_terms(body, *comp.point_m, [0, 1])
-        y = sn.measure_accelerometer_from_series(series, weights, 0.0, run.fs_hz, t, acc_p,
-                                                 inst.accel, channel_rng[cx.id],
-                                                 temperature_degc=temp, fs_hz=cx.rate_hz)
+        y = sn.measure_accelerometer_from_series(
+            series,
+            weights,
+            0.0,
+            run.fs_hz,
+            t,
+            acc_p,
+            inst.accel,
+            channel_rng[cx.id],
+            temperature_degc=temp,
+            fs_hz=cx.rate_hz,
+        )
         readings[cx.id] = y[:, 0]
         readings[cy.id] = y[:, 1]
 
@@ -899,8 +1029,9 @@ def _imus(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, re
 _PRESSURE_STATE = {"left": ("p_L1", "p_L2"), "right": ("p_P1", "p_P2")}
 
 
-def _other_channels(run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng,
-                    readings) -> dict[str, np.ndarray]:
+def _other_channels(
+    run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, readings
+) -> dict[str, np.ndarray]:
     """Angle, alignment events, pressures, steering, speed, temperatures, set points.
 
     Returns the event timestamps (s) of each event channel: the alignment switch's entry events
@@ -927,14 +1058,16 @@ def _other_channels(run, layout, vehicle, model, true_temp, t_temp, t_end, chann
         elif ch.kind == "pressure":
             side, k = ch.id.split(".")[1], int(ch.id[-1])
             state = _PRESSURE_STATE[side][k - 1]
-            readings[ch.id] = sn.measure_pressure(_sample(run, run[state], t), t, p, inst, rng,
-                                                  fs_hz=ch.rate_hz)
+            readings[ch.id] = sn.measure_pressure(
+                _sample(run, run[state], t), t, p, inst, rng, fs_hz=ch.rate_hz
+            )
         elif ch.kind == "angle":  # steering-wheel angle
             d = _sample(run, run["steering_wheel_angle"], t, p.latency_s)
             readings[ch.id] = sn.measure_steering_angle(d, t, p, inst, rng)
         elif ch.kind == "speed":
-            readings[ch.id] = sn.measure_speed(_sample(run, run["u"], t, p.latency_s), t, p,
-                                               inst, rng)
+            readings[ch.id] = sn.measure_speed(
+                _sample(run, run["u"], t, p.latency_s), t, p, inst, rng
+            )
         elif ch.kind == "temperature":
             temp = np.interp(t, t_temp, true_temp[ch.sensor])
             readings[ch.id] = sn.measure_temperature(temp, t, p, rng)
@@ -996,12 +1129,24 @@ def _member_band(response, params: MemberParameters, fs_hz: float, window_s: flo
 # End to end
 # ------------------------------------------------------------------------------------------
 
-def simulate_streams(model, steer, speed, duration_s: float, rng: np.random.Generator, *,
-                     faults: Iterable[Fault] = (), strategy: str = "alg",
-                     integrator: str = "rk4", options: StreamOptions | None = None,
-                     layout: Layout | None = None, meta: dict | None = None,
-                     timings: dict | None = None, threads: int = 1, **simulator_kwargs
-                     ) -> tuple[SimulationResult, StreamSet]:
+
+def simulate_streams(
+    model,
+    steer,
+    speed,
+    duration_s: float,
+    rng: np.random.Generator,
+    *,
+    faults: Iterable[Fault] = (),
+    strategy: str = "alg",
+    integrator: str = "rk4",
+    options: StreamOptions | None = None,
+    layout: Layout | None = None,
+    meta: dict | None = None,
+    timings: dict | None = None,
+    threads: int = 1,
+    **simulator_kwargs,
+) -> tuple[SimulationResult, StreamSet]:
     """Run the bus with the faults and produce its streams and truth.
 
     Parameters
@@ -1037,20 +1182,32 @@ def simulate_streams(model, steer, speed, duration_s: float, rng: np.random.Gene
     faults = tuple(faults)
     dt = REFERENCE_DT_S if integrator == "rk4" else 1e-3
     t0 = time.process_time()
-    sim = Simulator(model, steer, speed, strategy, faults=faults, dt_s=dt, output_dt_s=1e-3,
-                    integrator=integrator, meta=meta, **simulator_kwargs)
+    sim = Simulator(
+        model,
+        steer,
+        speed,
+        strategy,
+        faults=faults,
+        dt_s=dt,
+        output_dt_s=1e-3,
+        integrator=integrator,
+        meta=meta,
+        **simulator_kwargs,
+    )
     sim.run_until(duration_s)
     result = sim.result()
     if timings is not None:
         timings["simulation"] = time.process_time() - t0
-    streams = generate_streams(result, rng, faults=faults, layout=layout, options=options,
-                               timings=timings, threads=threads)
+    streams = generate_streams(
+        result, rng, faults=faults, layout=layout, options=options, timings=timings, threads=threads
+    )
     return result, streams
 
 
 # ------------------------------------------------------------------------------------------
 # Parquet
 # ------------------------------------------------------------------------------------------
+
 
 def _rate_file(rate_hz: float) -> str:
     return f"streams_{rate_hz:g}hz.parquet"
@@ -1106,21 +1263,36 @@ def save_parquet(streams: StreamSet, path: str | Path) -> Path:
         pq.write_table(pa.table(cols), out / _rate_file(rate))
     names = [s.channel_id for s in event_rows for _ in range(s.values.shape[0])]
     ev_t = np.concatenate([s.values for s in event_rows]) if event_rows else np.empty(0)
-    ev_valid = np.concatenate([np.ones(s.values.shape[0], bool) if s.valid is None else s.valid
-                               for s in event_rows]) if event_rows else np.empty(0, bool)
-    pq.write_table(pa.table({"channel": pa.array(names, type=pa.string()),
-                             "t_s": pa.array(ev_t, type=pa.float64()),
-                             "valid": pa.array(ev_valid, type=pa.bool_())}),
-                   out / "events.parquet")
+    ev_valid = (
+        np.concatenate(
+            [np.ones(s.values.shape[0], bool) if s.valid is None else s.valid for s in event_rows]
+        )
+        if event_rows
+        else np.empty(0, bool)
+    )
+    pq.write_table(
+        pa.table(
+            {
+                "channel": pa.array(names, type=pa.string()),
+                "t_s": pa.array(ev_t, type=pa.float64()),
+                "valid": pa.array(ev_valid, type=pa.bool_()),
+            }
+        ),
+        out / "events.parquet",
+    )
     for s in event_rows:
         rates[s.channel_id] = None
     truth = streams.truth
     pq.write_table(pa.table({"t_s": truth.t_s, **truth.series}), out / "truth.parquet")
     pq.write_table(pa.table({"t_s": truth.band_t_s, **truth.band}), out / "truth_band.parquet")
-    meta = dict(streams.meta) | {"t_end_s": streams.t_end_s, "channel_rates_hz": rates,
-                                 "channel_order": list(streams.channels)}
-    (out / "meta.json").write_text(json.dumps(meta, indent=1, default=_json_default,
-                                              allow_nan=True))
+    meta = dict(streams.meta) | {
+        "t_end_s": streams.t_end_s,
+        "channel_rates_hz": rates,
+        "channel_order": list(streams.channels),
+    }
+    (out / "meta.json").write_text(
+        json.dumps(meta, indent=1, default=_json_default, allow_nan=True)
+    )
     return out
 
 
@@ -1157,8 +1329,9 @@ def load_parquet(path: str | Path) -> StreamSet:
     except (OSError, ValueError) as exc:
         raise DataError(f"{src}: cannot read meta.json ({exc})") from None
     if meta.get("format_version") != FORMAT_VERSION:
-        raise DataError(f"{src}: format version {meta.get('format_version')} is not "
-                        f"{FORMAT_VERSION}")
+        raise DataError(
+            f"{src}: format version {meta.get('format_version')} is not {FORMAT_VERSION}"
+        )
     layout = default_layout(_geometry_from_dict(meta["geometry"]))
     rates = meta["channel_rates_hz"]
     streams: dict[str, ChannelStream] = {}
@@ -1175,8 +1348,11 @@ def load_parquet(path: str | Path) -> StreamSet:
                     continue
                 values = table.column(cid).to_numpy()
                 vname = cid + ":valid"
-                valid = (table.column(vname).to_numpy(zero_copy_only=False)
-                         if vname in table.column_names else None)
+                valid = (
+                    table.column(vname).to_numpy(zero_copy_only=False)
+                    if vname in table.column_names
+                    else None
+                )
                 streams[cid] = ChannelStream(cid, float(rate), k0, values, valid)
         ev = pq.read_table(src / "events.parquet")
         names = np.asarray(ev.column("channel").to_pylist(), dtype=object)
@@ -1186,16 +1362,16 @@ def load_parquet(path: str | Path) -> StreamSet:
             if r is None:
                 mine = names == cid
                 valid = ev_valid[mine]
-                streams[cid] = ChannelStream(cid, None, -1, ev_t[mine].copy(),
-                                             None if valid.all() else valid.copy())
+                streams[cid] = ChannelStream(
+                    cid, None, -1, ev_t[mine].copy(), None if valid.all() else valid.copy()
+                )
         truth_t = pq.read_table(src / "truth.parquet")
         band_t = pq.read_table(src / "truth_band.parquet")
     except (OSError, KeyError) as exc:
         raise DataError(f"{src}: incomplete stream set ({exc})") from None
     series = {c: truth_t.column(c).to_numpy() for c in truth_t.column_names if c != "t_s"}
     band = {c: band_t.column(c).to_numpy() for c in band_t.column_names if c != "t_s"}
-    truth = Truth(truth_t.column("t_s").to_numpy(), series, band_t.column("t_s").to_numpy(),
-                  band)
+    truth = Truth(truth_t.column("t_s").to_numpy(), series, band_t.column("t_s").to_numpy(), band)
     faults = tuple(parse_fault(text) for text in meta.get("faults", []))
     order = meta.get("channel_order", list(streams))
     channels = {cid: streams[cid] for cid in order}

@@ -18,22 +18,26 @@ from articulation.errors import DataError
 from articulation.simulator.faults import Fault
 
 MODES = {
-    "bearing": {"bearing.wear": {"indicator": "bearing.displacement_m", "unit": "m"},
-                "bearing.play": {"indicator": "bearing.impact_kurtosis", "unit": "1"}},
+    "bearing": {
+        "bearing.wear": {"indicator": "bearing.displacement_m", "unit": "m"},
+        "bearing.play": {"indicator": "bearing.impact_kurtosis", "unit": "1"},
+    },
     "mount_left": {
         "mount_left.wear": {"indicator": "mount_left.displacement_m", "unit": "m"},
-        "mount_left.lost_motion": {"indicator": "mount_left.impact_kurtosis", "unit": "1"}},
+        "mount_left.lost_motion": {"indicator": "mount_left.impact_kurtosis", "unit": "1"},
+    },
 }
 
 
 def _median_runs(x, w):
     """Running medians by an explicit loop (independent of the sliding-window code)."""
-    return [float(np.median(x[i:i + w])) for i in range(len(x) - w + 1)]
+    return [float(np.median(x[i : i + w])) for i in range(len(x) - w + 1)]
 
 
 # ------------------------------------------------------------------------------------------
 # Margins per failure mode
 # ------------------------------------------------------------------------------------------
+
 
 def test_failure_mode_margins_hand_case():
     t = np.array([0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0])
@@ -52,8 +56,12 @@ def test_failure_mode_margins_hand_case():
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(0.01, 100.0), min_size=1, max_size=30), st.floats(0.1, 50.0),
-       st.integers(0, 30), st.sampled_from([1, 3, 5, 9]))
+@given(
+    st.lists(st.floats(0.01, 100.0), min_size=1, max_size=30),
+    st.floats(0.1, 50.0),
+    st.integers(0, 30),
+    st.sampled_from([1, 3, 5, 9]),
+)
 def test_failure_mode_margins_match_a_direct_derivation(values, warn, n_pre, w):
     v = np.asarray(values)
     t = np.arange(v.size, dtype=float)
@@ -69,9 +77,15 @@ def test_failure_mode_margins_match_a_direct_derivation(values, warn, n_pre, w):
 # The collector
 # ------------------------------------------------------------------------------------------
 
+
 def _update(name, t, values, valid):
-    return {"name": name, "unit": "1", "t_s": np.asarray(t, float),
-            "values": np.asarray(values, float), "valid": np.asarray(valid, bool)}
+    return {
+        "name": name,
+        "unit": "1",
+        "t_s": np.asarray(t, float),
+        "values": np.asarray(values, float),
+        "valid": np.asarray(valid, bool),
+    }
 
 
 def _trip_streams(trip_s):
@@ -88,22 +102,39 @@ def test_collector_margins_per_failure_mode_against_its_own_threshold():
     case = SimpleNamespace(drive=SimpleNamespace(trip_s=60.0), duration_s=120.0)
     fault = Fault("mount_wear", "mount_left", 70.0, 1e-3)
     col = oc._CaseCollector(case, fault, ("mount_left",), MODES)
-    lm = {0: ([10, 20, 30, 40, 50], [3.0, 3.2, 99.0, 3.1, 3.3], [1, 1, 0, 1, 1]),
-          1: ([5, 15, 25, 35, 45, 55], [12.0, 13.0, 14.0, 15.0, 16.0, 17.0], [1] * 6)}
-    disp = {0: ([2, 4, 6], [1e-6, 2e-6, 1.5e-6], [1, 1, 1]),
-            1: ([2, 4, 6, 8], [1.2e-6, 2.2e-6, 1.4e-6, 1.6e-6], [1, 1, 1, 0])}
+    lm = {
+        0: ([10, 20, 30, 40, 50], [3.0, 3.2, 99.0, 3.1, 3.3], [1, 1, 0, 1, 1]),
+        1: ([5, 15, 25, 35, 45, 55], [12.0, 13.0, 14.0, 15.0, 16.0, 17.0], [1] * 6),
+    }
+    disp = {
+        0: ([2, 4, 6], [1e-6, 2e-6, 1.5e-6], [1, 1, 1]),
+        1: ([2, 4, 6, 8], [1.2e-6, 2.2e-6, 1.4e-6, 1.6e-6], [1, 1, 1, 0]),
+    }
     for j, offset in ((0, 1000.0), (1, 5000.0)):
         t, v, ok = lm[j]
         td, vd, okd = disp[j]
-        u = SimpleNamespace(series={}, indicators=[
-            _update("mount_left.impact_kurtosis", np.add(t, offset), v, ok),
-            _update("mount_left.window_impact_kurtosis", np.add(t, offset), [500.0] * len(t),
-                    [1] * len(t)),
-            _update("mount_left.displacement_m", np.add(td, offset), vd, okd)])
+        u = SimpleNamespace(
+            series={},
+            indicators=[
+                _update("mount_left.impact_kurtosis", np.add(t, offset), v, ok),
+                _update(
+                    "mount_left.window_impact_kurtosis",
+                    np.add(t, offset),
+                    [500.0] * len(t),
+                    [1] * len(t),
+                ),
+                _update("mount_left.displacement_m", np.add(td, offset), vd, okd),
+            ],
+        )
         col(j, j * 60.0, offset, _trip_streams(60.0), [u])
-    last = {"mount_left": {"failure_modes": {
-        "mount_left.wear": {"limits": {"warning": 2e-6}},
-        "mount_left.lost_motion": {"limits": {"warning": 6.0}}}}}
+    last = {
+        "mount_left": {
+            "failure_modes": {
+                "mount_left.wear": {"limits": {"warning": 2e-6}},
+                "mount_left.lost_motion": {"limits": {"warning": 6.0}},
+            }
+        }
+    }
     mg = col.margins(last)
     lost = mg["mount_left"]["mount_left.lost_motion"]
     assert lost["indicator"] == "mount_left.impact_kurtosis" and lost["unit"] == "1"
@@ -139,20 +170,26 @@ def test_snapshot_keeps_every_failure_mode_of_a_real_monitor():
     assert modes["bearing"]["bearing.play"]["indicator"] != "bearing.displacement_m"
     # give each mode its own limits and RUL: the snapshot must keep them apart
     c = h["components"]["mount_left"]
-    c["indicators"][1] = {**c["indicators"][1], "value": 9.0,
-                          "limits": {"warning": 6.0, "action": 12.0, "stop": 18.0, "cap": 18.0},
-                          "rul_h": {"p5": 1.0, "p50": 2.0, "p95": 3.0}}
+    c["indicators"][1] = {
+        **c["indicators"][1],
+        "value": 9.0,
+        "limits": {"warning": 6.0, "action": 12.0, "stop": 18.0, "cap": 18.0},
+        "rul_h": {"p5": 1.0, "p50": 2.0, "p95": 3.0},
+    }
     c["failure_modes"]["mount_left.lost_motion"]["state"] = "warning"
     snap = oc.health_snapshot(h, 120.0)
     m = snap["members"]["mount_left"]
     lost = m["failure_modes"]["mount_left.lost_motion"]
-    assert (lost["value"], lost["state"], lost["limits"]["warning"], lost["rul_h"]["p50"]) == \
-        (9.0, "warning", 6.0, 2.0)
+    assert (lost["value"], lost["state"], lost["limits"]["warning"], lost["rul_h"]["p50"]) == (
+        9.0,
+        "warning",
+        6.0,
+        2.0,
+    )
     # the top-level entry is the band displacement's, as in the single-indicator records
     assert m["rul_h"] is None and m["limits"] == m["failure_modes"]["mount_left.wear"]["limits"]
     assert oc.snapshot_failure_modes(m, "mount_left") is m["failure_modes"]
-    assert list(oc.snapshot_failure_modes({"rul_h": None}, "bumper_left")) == \
-        ["bumper_left.wear"]
+    assert list(oc.snapshot_failure_modes({"rul_h": None}, "bumper_left")) == ["bumper_left.wear"]
     with pytest.raises(DataError):
         oc.snapshot_failure_modes({"state": "ok"}, "bumper_left")
     bad = {"components": {"bearing": {"failure_modes": {"bearing.wear": {}}, "indicators": []}}}
@@ -164,6 +201,7 @@ def test_snapshot_keeps_every_failure_mode_of_a_real_monitor():
 # ROC over the faulted member kind's failure modes
 # ------------------------------------------------------------------------------------------
 
+
 def _margin(post, pre=None):
     return {"pre": {"5": pre}, "post": {"5": post}}
 
@@ -171,17 +209,22 @@ def _margin(post, pre=None):
 def _mount_margins(wear_l, lost_l, wear_r=None, lost_r=None, phase="post"):
     def entry(x):
         return _margin(x) if phase == "post" else _margin(None, x)
-    return {"bearing": {"bearing.wear": entry(0.5), "bearing.play": entry(0.4)},
-            "mount_left": {"mount_left.wear": entry(wear_l),
-                           "mount_left.lost_motion": entry(lost_l)},
-            "mount_right": {"mount_right.wear": entry(wear_r),
-                            "mount_right.lost_motion": entry(lost_r)}}
+
+    return {
+        "bearing": {"bearing.wear": entry(0.5), "bearing.play": entry(0.4)},
+        "mount_left": {"mount_left.wear": entry(wear_l), "mount_left.lost_motion": entry(lost_l)},
+        "mount_right": {
+            "mount_right.wear": entry(wear_r),
+            "mount_right.lost_motion": entry(lost_r),
+        },
+    }
 
 
 def _case(kind, target, severity):
     f = Fault(kind, target, 10.0, severity)
-    return SimpleNamespace(fault_kind=kind, target=target, duration_s=100.0,
-                           fault_object=lambda f=f: f)
+    return SimpleNamespace(
+        fault_kind=kind, target=target, duration_s=100.0, fault_object=lambda f=f: f
+    )
 
 
 @pytest.fixture
@@ -192,11 +235,24 @@ def separating_records():
     rng = np.random.default_rng(7)
     # on the 0.01 grid of the sweep's thresholds, so that the sweep visits every distinct score
     wear = np.round(rng.uniform(0.5, 1.2, 12), 2)
-    pos = [(_case("mount_wear", "mount_left", 1e-3),
-            {"margins": _mount_margins(float(wear[i]), float(rng.uniform(2.0, 3.0)))})
-           for i in range(6)]
-    neg = [(None, {"margins": _mount_margins(float(wear[6 + i]), float(rng.uniform(0.4, 0.9)),
-                                             0.6, 0.5, phase="pre")}) for i in range(6)]
+    pos = [
+        (
+            _case("mount_wear", "mount_left", 1e-3),
+            {"margins": _mount_margins(float(wear[i]), float(rng.uniform(2.0, 3.0)))},
+        )
+        for i in range(6)
+    ]
+    neg = [
+        (
+            None,
+            {
+                "margins": _mount_margins(
+                    float(wear[6 + i]), float(rng.uniform(0.4, 0.9)), 0.6, 0.5, phase="pre"
+                )
+            },
+        )
+        for i in range(6)
+    ]
     return pos, neg, wear
 
 
@@ -219,9 +275,17 @@ def test_roc_auc_comes_from_the_impact_mode(separating_records):
     worse = sc._roc_curves(pos, [*neg[:-1], (None, {"margins": hot})], opt)["mount_wear"]
     assert worse["auc"] == pytest.approx(5 / 6)
     # ... but not the bearing ROC: only the faulted member kind's modes enter its score
-    bpos = [(_case("bearing_play", "bearing", 1e-3),
-             {"margins": {**_mount_margins(0.1, 0.1), "bearing": {
-                 "bearing.wear": _margin(0.9), "bearing.play": _margin(2.5)}}})]
+    bpos = [
+        (
+            _case("bearing_play", "bearing", 1e-3),
+            {
+                "margins": {
+                    **_mount_margins(0.1, 0.1),
+                    "bearing": {"bearing.wear": _margin(0.9), "bearing.play": _margin(2.5)},
+                }
+            },
+        )
+    ]
     bear = sc._roc_curves(bpos, [*neg[:-1], (None, {"margins": hot})], opt)["bearing_play"]
     assert bear["failure_modes"] == ["wear", "play"] and bear["auc"] == pytest.approx(1.0)
     assert bear["positives_scored_by"] == {"wear": 0, "play": 1}
@@ -234,13 +298,23 @@ def test_kind_score_and_old_records():
     assert sc.kind_score(mg, "post", 5, "metalastik") == (-math.inf, None)
     assert sc.kind_score(mg, "pre", 5, "mount") == (-math.inf, None)
     # a tie goes to the band displacement (mode_order), whatever the dict order
-    tie = sc.case_margins({"margins": {"mount_left": {
-        "mount_left.lost_motion": _margin(2.0), "mount_left.wear": _margin(2.0)}}})
+    tie = sc.case_margins(
+        {
+            "margins": {
+                "mount_left": {
+                    "mount_left.lost_motion": _margin(2.0),
+                    "mount_left.wear": _margin(2.0),
+                }
+            }
+        }
+    )
     assert sc.kind_score(tie, "post", 5, "mount") == (2.0, "wear")
     # a record of the single-indicator collector reads as its band displacement mode
     old = sc.case_margins({"margins": {"mount_left": _margin(1.4), "bearing": _margin(0.3)}})
-    assert old == {"mount_left": {"mount_left.wear": _margin(1.4)},
-                   "bearing": {"bearing.wear": _margin(0.3)}}
+    assert old == {
+        "mount_left": {"mount_left.wear": _margin(1.4)},
+        "bearing": {"bearing.wear": _margin(0.3)},
+    }
     assert sc.kind_score(old, "post", 5, "mount") == (1.4, "wear")
     with pytest.raises(DataError, match="mount_left"):
         sc.case_margins({"margins": {"mount_left": {"n_windows": 3}}})
@@ -249,6 +323,7 @@ def test_kind_score_and_old_records():
 # ------------------------------------------------------------------------------------------
 # RUL per failure mode
 # ------------------------------------------------------------------------------------------
+
 
 def _rul(t, eol, bias):
     """RUL quantiles (h) at case time t: median (1 + bias) x the true RUL, +-10 %."""
@@ -265,8 +340,19 @@ def test_rul_scores_each_failure_mode_and_the_first_to_predict():
     for t in np.arange(60.0, 3900.0, 60.0):
         wear = _rul(t, eol, 0.6) if t >= 300 else None
         lost = _rul(t, eol, 0.0) if t >= 600 else None
-        snaps.append({"t_s": float(t), "members": {"mount_left": {"failure_modes": {
-            "mount_left.lost_motion": {"rul_h": lost}, "mount_left.wear": {"rul_h": wear}}}}})
+        snaps.append(
+            {
+                "t_s": float(t),
+                "members": {
+                    "mount_left": {
+                        "failure_modes": {
+                            "mount_left.lost_motion": {"rul_h": lost},
+                            "mount_left.wear": {"rul_h": wear},
+                        }
+                    }
+                },
+            }
+        )
     c = SimpleNamespace(fault_kind="mount_wear", target="mount_left")
     o = {"eol_s": eol, "onset_s": onset, "snapshots": snaps}
     opt = ScoringOptions()
@@ -278,17 +364,37 @@ def test_rul_scores_each_failure_mode_and_the_first_to_predict():
     assert all(v == {"evaluated": 1, "passed": 1} for v in lost["lambda"].values())
     assert res["by_failure_mode"]["wear"]["lambda"] == res["lambda"]
     # a case of the single-indicator records: its one rul_h is the band displacement's
-    old = {"eol_s": eol, "onset_s": onset, "snapshots": [
-        {"t_s": s["t_s"], "members": {"mount_left": {
-            "rul_h": s["members"]["mount_left"]["failure_modes"]["mount_left.lost_motion"][
-                "rul_h"]}}} for s in snaps]}
+    old = {
+        "eol_s": eol,
+        "onset_s": onset,
+        "snapshots": [
+            {
+                "t_s": s["t_s"],
+                "members": {
+                    "mount_left": {
+                        "rul_h": s["members"]["mount_left"]["failure_modes"][
+                            "mount_left.lost_motion"
+                        ]["rul_h"]
+                    }
+                },
+            }
+            for s in snaps
+        ],
+    }
     res2 = sc._rul_scores([(c, old)], opt)["by_kind"]["mount_wear"]
     assert res2["first_mode"] == {"wear": 1}
     assert all(v == {"evaluated": 1, "passed": 1} for v in res2["lambda"].values())
     # no prediction at all
-    none = {"eol_s": eol, "onset_s": onset, "snapshots": [
-        {"t_s": 60.0, "members": {"mount_left": {"failure_modes": {
-            "mount_left.wear": {"rul_h": None}}}}}]}
+    none = {
+        "eol_s": eol,
+        "onset_s": onset,
+        "snapshots": [
+            {
+                "t_s": 60.0,
+                "members": {"mount_left": {"failure_modes": {"mount_left.wear": {"rul_h": None}}}},
+            }
+        ],
+    }
     res3 = sc._rul_scores([(c, none)], opt)["by_kind"]["mount_wear"]
     assert (res3["cases"], res3["with_prediction"], res3["first_mode"]) == (1, 0, {})
 
@@ -296,6 +402,7 @@ def test_rul_scores_each_failure_mode_and_the_first_to_predict():
 # ------------------------------------------------------------------------------------------
 # The smoke campaign's records and summary
 # ------------------------------------------------------------------------------------------
+
 
 @pytest.mark.slow
 def test_smoke_records_and_summary_use_every_failure_mode(smoke_reference):
@@ -323,9 +430,13 @@ def test_smoke_records_and_summary_use_every_failure_mode(smoke_reference):
         c = case_from_dict(r["case"])
 
         def best(phase, o=o):
-            vals = [e[phase]["5"] for fm, e in o["margins"]["bearing"].items()
-                    if e[phase]["5"] is not None]
+            vals = [
+                e[phase]["5"]
+                for fm, e in o["margins"]["bearing"].items()
+                if e[phase]["5"] is not None
+            ]
             return max(vals, default=-math.inf)
+
         if c.nominal:
             neg.append(max(best("pre"), best("post")))
         elif c.fault_kind == "bearing_play":

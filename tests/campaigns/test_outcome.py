@@ -16,9 +16,14 @@ from articulation.simulator.joint_mechanics import default_member_parameters, we
 
 
 @settings(max_examples=80, deadline=None)
-@given(onset=st.floats(0, 500), sev=st.floats(1e-5, 1e-3), rate=st.floats(0, 1e-5),
-       dur=st.one_of(st.none(), st.floats(1, 400)), tau=st.sampled_from([0.0, 120.0, 240.0]),
-       dt=st.floats(0, 119.9))
+@given(
+    onset=st.floats(0, 500),
+    sev=st.floats(1e-5, 1e-3),
+    rate=st.floats(0, 1e-5),
+    dur=st.one_of(st.none(), st.floats(1, 400)),
+    tau=st.sampled_from([0.0, 120.0, 240.0]),
+    dt=st.floats(0, 119.9),
+)
 def test_trip_faults_preserve_the_case_severity(onset, sev, rate, dur, tau, dt):
     """Inside a trip, the trip-time faults give the case-time severity at every instant."""
     f = Fault("bearing_play", "bearing", onset, sev, rate, dur)
@@ -53,8 +58,12 @@ def test_shift_batch_moves_every_grid_by_whole_samples():
     layout = default_layout()
     rng = np.random.default_rng(3)
     blocks = {}
-    for cid in ("angle.primary", "acc.bearing.rear.x", "acc.bumper_left.front.x",
-                "temp.imu_front" if layout.has_channel("temp.imu_front") else "vehicle.speed"):
+    for cid in (
+        "angle.primary",
+        "acc.bearing.rear.x",
+        "acc.bumper_left.front.x",
+        "temp.imu_front" if layout.has_channel("temp.imu_front") else "vehicle.speed",
+    ):
         rate = layout.channel(cid).rate_hz
         n = int(round(10.0 * rate))
         blocks[cid] = Block(rng.normal(size=n), None, int(round(20.0 * rate)))
@@ -104,12 +113,14 @@ def _tr(t, aid, aspect, frm, to, cause):
 
 
 def test_annunciated_skips_suppressed_and_shelved():
-    j = [_tr(1.0, "a", "suppression", "UNSUPPRESSED", "SUPPRESSED_BY_DESIGN", "suppress"),
-         _tr(2.0, "a", "lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition"),  # hidden
-         _tr(3.0, "a", "suppression", "SUPPRESSED_BY_DESIGN", "UNSUPPRESSED", "suppress"),
-         _tr(4.0, "a", "lifecycle", "ACTIVE_UNACKED", "NORMAL", "condition"),
-         _tr(5.0, "a", "lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition"),  # shown
-         _tr(6.0, "b.wear.warning", "lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition")]
+    j = [
+        _tr(1.0, "a", "suppression", "UNSUPPRESSED", "SUPPRESSED_BY_DESIGN", "suppress"),
+        _tr(2.0, "a", "lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition"),  # hidden
+        _tr(3.0, "a", "suppression", "SUPPRESSED_BY_DESIGN", "UNSUPPRESSED", "suppress"),
+        _tr(4.0, "a", "lifecycle", "ACTIVE_UNACKED", "NORMAL", "condition"),
+        _tr(5.0, "a", "lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition"),  # shown
+        _tr(6.0, "b.wear.warning", "lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition"),
+    ]
     out = oc._annunciated(j, lambda t: t - 1.0)
     assert [(a["t_s"], a["alarm_id"]) for a in out] == [(4.0, "a"), (5.0, "b.wear.warning")]
     assert out[1]["level"] == "warning"

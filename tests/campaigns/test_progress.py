@@ -37,8 +37,12 @@ def test_off_a_terminal_each_line_is_whole_and_lines_are_throttled(monkeypatch):
     assert lines[-1].startswith("[c] 40/40 cases (100 %)") and lines[-1].endswith("39 sim h/h")
     # the start, one line per 10 s, the end (tqdm's redraw on close is not repeated)
     assert [line.split(",")[0] for line in lines] == [
-        "[c] 0/40 cases (0 %)", "[c] 10/40 cases (25 %)", "[c] 20/40 cases (50 %)",
-        "[c] 30/40 cases (75 %)", "[c] 40/40 cases (100 %)"], lines
+        "[c] 0/40 cases (0 %)",
+        "[c] 10/40 cases (25 %)",
+        "[c] 20/40 cases (50 %)",
+        "[c] 30/40 cases (75 %)",
+        "[c] 40/40 cases (100 %)",
+    ], lines
 
 
 def test_a_resumed_campaign_prints_its_count_once():

@@ -28,19 +28,33 @@ _BROKEN = '<img alt="broken on purpose" src="data:image/png;base64,bm90IGEgcG5n"
 def _rendered(html_path: Path, tmp: Path) -> dict:
     page = tmp / "checked.html"
     page.write_text(html_path.read_text().replace("</body>", _BROKEN + _CHECK + "</body>"))
-    r = subprocess.run([str(CHROMIUM), "--headless=new", "--no-sandbox", "--disable-gpu",
-                        "--disable-dev-shm-usage", "--no-first-run",
-                        f"--user-data-dir={tmp / 'profile'}", "--virtual-time-budget=15000",
-                        "--dump-dom", page.as_uri()],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            str(CHROMIUM),
+            "--headless=new",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-dev-shm-usage",
+            "--no-first-run",
+            f"--user-data-dir={tmp / 'profile'}",
+            "--virtual-time-budget=15000",
+            "--dump-dom",
+            page.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     m = re.search(r'<pre id="img-check">(.*?)</pre>', r.stdout, re.S)
     assert m, f"no check result in the DOM; stderr: {r.stderr[-1500:]}"
     return json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&"))
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed at "
-                                                   "/usr/bin/chromium (.ci/run installs it)")
+@pytest.mark.skipif(
+    not CHROMIUM.exists(),
+    reason="Debian's chromium is not installed at /usr/bin/chromium (.ci/run installs it)",
+)
 def test_report_plots_render_in_chromium(smoke_reference, tmp_path):
     d, _ = smoke_reference
     shutil.copy(d / "report.html", tmp_path / "report.html")

@@ -54,15 +54,15 @@ def _close(a, b, path="") -> None:
 
 def _cell(v: str):
     try:
-        return float(v) if re.fullmatch(r"[-+0-9.eE]+", v) and any(c.isdigit() for c in v) \
-            else v
+        return float(v) if re.fullmatch(r"[-+0-9.eE]+", v) and any(c.isdigit() for c in v) else v
     except ValueError:
         return v
 
 
 def _assert_same_outputs(d1: Path, d2: Path) -> None:
-    _close(json.loads((d1 / "summary.json").read_text()),
-           json.loads((d2 / "summary.json").read_text()))
+    _close(
+        json.loads((d1 / "summary.json").read_text()), json.loads((d2 / "summary.json").read_text())
+    )
     r1 = [[_cell(c) for c in r] for r in csv.reader(io.StringIO((d1 / "cases.csv").read_text()))]
     r2 = [[_cell(c) for c in r] for r in csv.reader(io.StringIO((d2 / "cases.csv").read_text()))]
     _close(r1, r2)
@@ -112,8 +112,9 @@ def test_rerender_is_identical(reference, tmp_path):
 def test_dask_cluster_gives_identical_scores(reference, tmp_path):
     distributed = pytest.importorskip("distributed")
     d, _ = reference
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         out = run_campaign("smoke", tmp_path, scheduler=cluster.scheduler_address)
     assert len(out["ran"]) == 6 and not out["errors"]
     _assert_same_outputs(tmp_path, d)
@@ -125,17 +126,32 @@ def test_kill_and_resume(reference, tmp_path):
     d, _ = reference
     cases = tmp_path / "cases"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "articulation.cli", "campaign", "run", "smoke", "--out",
-         str(tmp_path), "--workers", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-        start_new_session=True)
+        [
+            sys.executable,
+            "-m",
+            "articulation.cli",
+            "campaign",
+            "run",
+            "smoke",
+            "--out",
+            str(tmp_path),
+            "--workers",
+            "1",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
             if cases.exists() and len(list(cases.glob("*.json"))) >= 2:
                 break
             if proc.poll() is not None:
-                pytest.fail(f"the campaign ended before it could be killed: "
-                            f"{proc.stderr.read().decode()[-2000:]}")
+                pytest.fail(
+                    f"the campaign ended before it could be killed: "
+                    f"{proc.stderr.read().decode()[-2000:]}"
+                )
             time.sleep(0.05)
         os.killpg(proc.pid, signal.SIGTERM)
     finally:
@@ -158,9 +174,23 @@ def test_kill_and_resume(reference, tmp_path):
 def test_cli_runs_nothing_when_done_and_rerenders(reference):
     d, _ = reference
     before = _outputs(d)
-    r = subprocess.run([sys.executable, "-m", "articulation.cli", "campaign", "run", "smoke",
-                        "--out", str(d), "--workers", "1"], capture_output=True, text=True,
-                       timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "articulation.cli",
+            "campaign",
+            "run",
+            "smoke",
+            "--out",
+            str(d),
+            "--workers",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert "0 cases run, 6 already done" in r.stdout
     assert "6/6 cases" in r.stderr  # the progress line
@@ -174,17 +204,20 @@ def test_cli_runs_nothing_when_done_and_rerenders(reference):
 def test_another_spec_in_the_same_directory_is_refused(reference, tmp_path):
     d, _ = reference
     other = tmp_path / "other.toml"
-    other.write_text((Path(d) / "spec.toml").read_text().replace('name = "smoke"',
-                                                                 'name = "smoke2"'))
+    other.write_text(
+        (Path(d) / "spec.toml").read_text().replace('name = "smoke"', 'name = "smoke2"')
+    )
     with pytest.raises(ConfigError, match="another spec"):
         run_campaign(other, d, workers=1)
 
 
 def test_paper_campaign_scores_the_slip_angle(tmp_path):
     spec = tmp_path / "t2.toml"
-    spec.write_text('[campaign]\nname = "t2mini"\nkind = "paper"\n\n[paper]\n'
-                    'loads = ["empty"]\nstrategies = ["alg", "Dmax"]\n'
-                    'cases = [["turn-15m", 10]]\n')
+    spec.write_text(
+        '[campaign]\nname = "t2mini"\nkind = "paper"\n\n[paper]\n'
+        'loads = ["empty"]\nstrategies = ["alg", "Dmax"]\n'
+        'cases = [["turn-15m", 10]]\n'
+    )
     out = run_campaign(spec, tmp_path / "out", workers=1)
     s = out["summary"]
     masa = s["masa_per_strategy"]["empty"]
@@ -195,7 +228,8 @@ def test_paper_campaign_scores_the_slip_angle(tmp_path):
     store = CampaignStore(tmp_path / "out")
     for r in (store.case_record(case_key(c)) for c in expand_cases(load_spec(spec))):
         assert masa[r["case"]["strategy"]]["mean_abs_slip_angle_deg"] == pytest.approx(
-            r["result"]["mean_abs_slip_angle_deg"])
+            r["result"]["mean_abs_slip_angle_deg"]
+        )
     html = (tmp_path / "out" / "report.html").read_text()
     assert "Fig. 7" in html and html.count("data:image/png;base64,") >= 1
 

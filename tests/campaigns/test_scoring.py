@@ -39,8 +39,10 @@ def test_wilson_exact_coverage():
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.integers(1, 400).flatmap(lambda n: st.tuples(st.integers(0, n), st.just(n))),
-       st.floats(0.5, 0.999))
+@given(
+    st.integers(1, 400).flatmap(lambda n: st.tuples(st.integers(0, n), st.just(n))),
+    st.floats(0.5, 0.999),
+)
 def test_wilson_properties(kn, conf):
     k, n = kn
     lo, hi = sc.wilson_interval(k, n, conf)
@@ -123,9 +125,11 @@ def test_quantile_mass_matches_a_uniform_distribution():
 
 
 def test_first_detection_respects_onset_and_levels():
-    alarms = [{"t_s": 5.0, "level": None, "class": "sensor"},
-              {"t_s": 12.0, "level": "warning", "class": "bearing"},
-              {"t_s": 20.0, "level": "action", "class": "bearing"}]
+    alarms = [
+        {"t_s": 5.0, "level": None, "class": "sensor"},
+        {"t_s": 12.0, "level": "warning", "class": "bearing"},
+        {"t_s": 20.0, "level": "action", "class": "bearing"},
+    ]
     assert sc.first_detection(alarms, 10.0, {"warning", "action", "stop"})["t_s"] == 12.0
     assert sc.first_detection(alarms, 10.0, {"action"})["t_s"] == 20.0
     assert sc.first_detection(alarms, 0.0, {"stop"})["t_s"] == 5.0

@@ -44,13 +44,20 @@ def test_expansion_counts_and_order():
 
 def test_severity_ladder_matches_wear_limits():
     """'warning' etc. give the severity whose wear quantity is exactly that limit."""
-    for member, kind in (("bearing", "bearing_play"), ("metalastik_left", "metalastik_wear"),
-                         ("mount_right", "mount_wear"), ("bumper_left", "bumper_wear")):
+    for member, kind in (
+        ("bearing", "bearing_play"),
+        ("metalastik_left", "metalastik_wear"),
+        ("mount_right", "mount_wear"),
+        ("bumper_left", "bumper_wear"),
+    ):
         p = default_member_parameters(member)
         lim = p.wear_limits
-        for expr, want in (("warning", lim.warning), ("action", lim.action),
-                           ("0.5*warning", 0.5 * lim.warning),
-                           ("mid(action,stop)", 0.5 * (lim.action + lim.stop))):
+        for expr, want in (
+            ("warning", lim.warning),
+            ("action", lim.action),
+            ("0.5*warning", 0.5 * lim.warning),
+            ("mid(action,stop)", 0.5 * (lim.action + lim.stop)),
+        ):
             sev = sp.resolve_severity(kind, member, expr)
             assert float(wear_quantity(p, sev)) == pytest.approx(want, rel=1e-12)
     # bearing play is extra play on top of the new bearing's clearance (0.05 mm)
@@ -58,8 +65,9 @@ def test_severity_ladder_matches_wear_limits():
 
 
 def test_severity_units_and_numbers():
-    assert sp.resolve_severity("sensor_offset", "angle.primary", "3deg") == \
-        pytest.approx(math.radians(3))
+    assert sp.resolve_severity("sensor_offset", "angle.primary", "3deg") == pytest.approx(
+        math.radians(3)
+    )
     assert sp.resolve_severity("valve_setpoint_drift", "valve_left", "-20bar") == -2e6
     assert sp.resolve_severity("valve_stuck_open", "valve_left", 0.3) == 0.3
     with pytest.raises(ParameterError, match="wear-limit"):
@@ -69,9 +77,17 @@ def test_severity_units_and_numbers():
 
 
 def test_wear_rate_reaching_a_limit():
-    s = _spec(faults=[{"kind": "mount_wear", "targets": ["mount_left"],
-                       "severities": ["0.5*warning"], "onsets_s": [20],
-                       "wear_rates": ["stop@0.5"]}])
+    s = _spec(
+        faults=[
+            {
+                "kind": "mount_wear",
+                "targets": ["mount_left"],
+                "severities": ["0.5*warning"],
+                "onsets_s": [20],
+                "wear_rates": ["stop@0.5"],
+            }
+        ]
+    )
     c = sp.expand_cases(s)[0]
     f = c.fault_object()
     p = default_member_parameters("mount_left")
@@ -80,28 +96,35 @@ def test_wear_rate_reaching_a_limit():
     assert f.wear_rate_per_s > 0 and "+stop@0.5" in c.severity_label
 
 
-@pytest.mark.parametrize("change, match", [
-    ({"campaign__kind": "other"}, "campaign.kind"),
-    ({"campaign__seeds": [1, 1]}, "distinct"),
-    ({"campaign__duration_s": 90}, "whole number of trips"),
-    ({"drive__scenario": "moon"}, "drive.scenario"),
-    ({"drive__batch_s": 7}, "divide trip_s"),
-    ({"campaign__loads": ["heavy"]}, "campaign.loads"),
-    ({"faults": [{"kind": "bearing_play", "onsets_s": [500]}]}, "onset"),
-    ({"faults": [{"kind": "nosuch"}]}, "unknown fault kind"),
-    ({"faults": [{"kind": "sensor_offset", "severities": ["1deg"]}]}, "needs 'targets'"),
-    ({"monitor": {"baseline.nosuch": 1}}, "monitor"),
-    ({"monitor": {"wear_on_delay_s": "long"}}, "monitor"),
-    ({"scoring": {"confidence": 1.5}}, "confidence"),
-    ({"extra": {}}, "unknown key"),
-])
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"campaign__kind": "other"}, "campaign.kind"),
+        ({"campaign__seeds": [1, 1]}, "distinct"),
+        ({"campaign__duration_s": 90}, "whole number of trips"),
+        ({"drive__scenario": "moon"}, "drive.scenario"),
+        ({"drive__batch_s": 7}, "divide trip_s"),
+        ({"campaign__loads": ["heavy"]}, "campaign.loads"),
+        ({"faults": [{"kind": "bearing_play", "onsets_s": [500]}]}, "onset"),
+        ({"faults": [{"kind": "nosuch"}]}, "unknown fault kind"),
+        ({"faults": [{"kind": "sensor_offset", "severities": ["1deg"]}]}, "needs 'targets'"),
+        ({"monitor": {"baseline.nosuch": 1}}, "monitor"),
+        ({"monitor": {"wear_on_delay_s": "long"}}, "monitor"),
+        ({"scoring": {"confidence": 1.5}}, "confidence"),
+        ({"extra": {}}, "unknown key"),
+    ],
+)
 def test_bad_specs_name_the_key(change, match):
     with pytest.raises(ConfigError, match=match):
         _spec(**change)
 
 
-_SENSOR_FAULT = {"kind": "sensor_offset", "targets": ["angle.primary"], "severities": ["1deg"],
-                 "onsets_s": [10]}
+_SENSOR_FAULT = {
+    "kind": "sensor_offset",
+    "targets": ["angle.primary"],
+    "severities": ["1deg"],
+    "onsets_s": [10],
+}
 
 
 def _message(**change) -> str:
@@ -110,74 +133,132 @@ def _message(**change) -> str:
     return str(info.value)
 
 
-@pytest.mark.parametrize("change, expected", [
-    ({"extra": {}}, "campaign spec: extra: unknown key; known: campaign, drive, commissioning,"),
-    ({"campaign__seed": [1]}, "campaign.seed: unknown key; known: name, kind, description,"),
-    ({"drive__tirp_s": 60}, "drive.tirp_s: unknown key; known: scenario, speed_band_kmh,"),
-    ({"faults": [BASE["faults"][0], {**_SENSOR_FAULT, "sevrities": ["2deg"]}]},
-     "faults[1].sevrities: unknown key; known: kind, targets, severities, onsets_s, wear_rates"),
-    ({"cases": [{"fault": "none", "sed": 1}]}, "cases[0].sed: unknown key; known: fault, load,"),
-    ({"scoring__roc": 3}, "scoring.roc: unknown key; known: confidence, detect_levels,"),
-    ({"report__plots": 1}, "report.plots: unknown key; known: example_traces, recordings"),
-])
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        (
+            {"extra": {}},
+            "campaign spec: extra: unknown key; known: campaign, drive, commissioning,",
+        ),
+        ({"campaign__seed": [1]}, "campaign.seed: unknown key; known: name, kind, description,"),
+        ({"drive__tirp_s": 60}, "drive.tirp_s: unknown key; known: scenario, speed_band_kmh,"),
+        (
+            {"faults": [BASE["faults"][0], {**_SENSOR_FAULT, "sevrities": ["2deg"]}]},
+            "faults[1].sevrities: unknown key; known: kind, targets, severities, onsets_s, "
+            "wear_rates",
+        ),
+        (
+            {"cases": [{"fault": "none", "sed": 1}]},
+            "cases[0].sed: unknown key; known: fault, load,",
+        ),
+        ({"scoring__roc": 3}, "scoring.roc: unknown key; known: confidence, detect_levels,"),
+        ({"report__plots": 1}, "report.plots: unknown key; known: example_traces, recordings"),
+    ],
+)
 def test_unknown_keys_are_named_by_their_path_at_every_depth(change, expected):
     assert expected in _message(**change)
 
 
-@pytest.mark.parametrize("change, expected", [
-    ({"drive__trip_s": "600"}, "drive.trip_s: Input should be a valid number, was '600' "
-                               "(length of one trip, whole seconds)"),
-    ({"campaign__seeds": [1.0]}, "campaign.seeds[0]: Input should be a valid integer, was 1.0"),
-    ({"campaign__name": 5}, "campaign.name: Input should be a valid string, was 5"),
-    ({"nominal__replicates": True}, "nominal.replicates: Input should be a valid integer, "
-                                    "was True"),
-    ({"faults": [{**_SENSOR_FAULT, "severities": [True]}]},
-     "faults[0].severities[0]: Input should be a valid integer or a valid number or a valid "
-     "string, was True"),
-    ({"campaign__speeds_kmh": ["fast"], "drive__scenario": "turn-15m"},
-     "campaign.speeds_kmh[0]: Input should be a valid number or 'route', was 'fast'"),
-    ({"drive": 5}, "drive: must be a table, was 5"),
-    ({"faults": {"kind": "bearing_play"}}, "faults: must be an array"),
-    ({"scoring__detect_levels": "warning"}, "scoring.detect_levels: must be an array"),
-])
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        (
+            {"drive__trip_s": "600"},
+            "drive.trip_s: Input should be a valid number, was '600' "
+            "(length of one trip, whole seconds)",
+        ),
+        ({"campaign__seeds": [1.0]}, "campaign.seeds[0]: Input should be a valid integer, was 1.0"),
+        ({"campaign__name": 5}, "campaign.name: Input should be a valid string, was 5"),
+        (
+            {"nominal__replicates": True},
+            "nominal.replicates: Input should be a valid integer, was True",
+        ),
+        (
+            {"faults": [{**_SENSOR_FAULT, "severities": [True]}]},
+            "faults[0].severities[0]: Input should be a valid integer or a valid number or a valid "
+            "string, was True",
+        ),
+        (
+            {"campaign__speeds_kmh": ["fast"], "drive__scenario": "turn-15m"},
+            "campaign.speeds_kmh[0]: Input should be a valid number or 'route', was 'fast'",
+        ),
+        ({"drive": 5}, "drive: must be a table, was 5"),
+        ({"faults": {"kind": "bearing_play"}}, "faults: must be an array"),
+        ({"scoring__detect_levels": "warning"}, "scoring.detect_levels: must be an array"),
+    ],
+)
 def test_wrong_types_are_refused_not_coerced(change, expected):
     assert expected in _message(**change)
 
 
-@pytest.mark.parametrize("change, expected", [
-    ({"drive__trip_s": 10}, "drive.trip_s: Input should be greater than or equal to 60, was 10 "
-                            "(length of one trip, whole seconds)"),
-    ({"drive__trip_s": 60.5}, "drive.trip_s: Input should be a multiple of 1, was 60.5"),
-    ({"drive__speed_band_kmh": [20, 130]},
-     "drive.speed_band_kmh[1]: Input should be less than or equal to 120, was 130 "
-     "(cruising speed band of a city route, km/h)"),
-    ({"faults": [{**_SENSOR_FAULT, "onsets_s": [-5]}]},
-     "faults[0].onsets_s[0]: Input should be greater than or equal to 0, was -5"),
-    ({"campaign__duration_s": math.inf}, "campaign.duration_s: Input should be a finite number"),
-    ({"scoring__lambdas": [1.0]}, "scoring.lambdas[0]: Input should be less than 1, was 1.0"),
-    ({"scoring__roc_thresholds": [0.5, 0.25]}, "scoring.roc_thresholds: must increase"),
-    ({"drive__road_class": "Z"}, "drive.road_class: unknown road class 'Z'; expected 'A', 'B',"),
-])
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        (
+            {"drive__trip_s": 10},
+            "drive.trip_s: Input should be greater than or equal to 60, was 10 "
+            "(length of one trip, whole seconds)",
+        ),
+        ({"drive__trip_s": 60.5}, "drive.trip_s: Input should be a multiple of 1, was 60.5"),
+        (
+            {"drive__speed_band_kmh": [20, 130]},
+            "drive.speed_band_kmh[1]: Input should be less than or equal to 120, was 130 "
+            "(cruising speed band of a city route, km/h)",
+        ),
+        (
+            {"faults": [{**_SENSOR_FAULT, "onsets_s": [-5]}]},
+            "faults[0].onsets_s[0]: Input should be greater than or equal to 0, was -5",
+        ),
+        (
+            {"campaign__duration_s": math.inf},
+            "campaign.duration_s: Input should be a finite number",
+        ),
+        ({"scoring__lambdas": [1.0]}, "scoring.lambdas[0]: Input should be less than 1, was 1.0"),
+        ({"scoring__roc_thresholds": [0.5, 0.25]}, "scoring.roc_thresholds: must increase"),
+        (
+            {"drive__road_class": "Z"},
+            "drive.road_class: unknown road class 'Z'; expected 'A', 'B',",
+        ),
+    ],
+)
 def test_out_of_range_values_name_the_bound_and_the_unit(change, expected):
     message = _message(**change)
     assert expected in message
     assert "Tuple should have" not in message  # an array's bad item is not also "too short"
 
 
-@pytest.mark.parametrize("change, expected", [
-    ({"drive__speed_band_kmh": [60, 20]}, "drive.speed_band_kmh: need low <= high"),
-    ({"campaign__n_seeds": 3}, "campaign.seeds: give seeds or n_seeds (and first_seed), not both"),
-    ({"faults": [{**_SENSOR_FAULT, "onsets_s": [120]}]},
-     "faults[0].onsets_s[0]: onset 120.0 s must lie before the end of the case"),
-    ({"faults": [], "nominal__replicates": 0}, "nominal.replicates: the spec has no cases"),
-    ({"cases": [{"fault": "bearing_play=0.8mm@300s"}]}, "cases[0].fault: onset 300.0 s"),
-    ({"faults": [{"kind": "bearing_play", "severities": ["warnin"]}]},
-     "faults[0]: bearing_play on 'bearing', severity 'warnin': "),
-    ({"faults": [{**_SENSOR_FAULT, "targets": ["angle.primry"]}]},
-     "faults[0]: sensor_offset on 'angle.primry', severity '1deg': "),
-    ({"faults": [{"kind": "bearing_play", "severities": ["warning"], "wear_rates": ["stop@2"]}]},
-     "faults[0].wear_rates: 'stop@2' for bearing_play on 'bearing': "),
-])
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        ({"drive__speed_band_kmh": [60, 20]}, "drive.speed_band_kmh: need low <= high"),
+        (
+            {"campaign__n_seeds": 3},
+            "campaign.seeds: give seeds or n_seeds (and first_seed), not both",
+        ),
+        (
+            {"faults": [{**_SENSOR_FAULT, "onsets_s": [120]}]},
+            "faults[0].onsets_s[0]: onset 120.0 s must lie before the end of the case",
+        ),
+        ({"faults": [], "nominal__replicates": 0}, "nominal.replicates: the spec has no cases"),
+        ({"cases": [{"fault": "bearing_play=0.8mm@300s"}]}, "cases[0].fault: onset 300.0 s"),
+        (
+            {"faults": [{"kind": "bearing_play", "severities": ["warnin"]}]},
+            "faults[0]: bearing_play on 'bearing', severity 'warnin': ",
+        ),
+        (
+            {"faults": [{**_SENSOR_FAULT, "targets": ["angle.primry"]}]},
+            "faults[0]: sensor_offset on 'angle.primry', severity '1deg': ",
+        ),
+        (
+            {
+                "faults": [
+                    {"kind": "bearing_play", "severities": ["warning"], "wear_rates": ["stop@2"]}
+                ]
+            },
+            "faults[0].wear_rates: 'stop@2' for bearing_play on 'bearing': ",
+        ),
+    ],
+)
 def test_rules_between_keys_name_the_key_they_are_about(change, expected):
     assert expected in _message(**change)
 
@@ -193,30 +274,36 @@ def test_seeds_are_given_one_way():
 
 
 def test_every_error_of_a_spec_is_in_one_message_on_one_line():
-    message = _message(drive__trip_s="x", drive__gap_s=-1, faults=[{"kind": "nosuch"}],
-                       scoring__alpha=2)
-    for part in ("drive.trip_s: Input should be a valid number, was 'x'",
-                 "drive.gap_s: Input should be greater than or equal to 0, was -1",
-                 "faults[0].kind: unknown fault kind 'nosuch'; expected 'bearing_play',",
-                 "faults[0]: needs 'targets'",
-                 "scoring.alpha: Input should be less than 1, was 2"):
+    message = _message(
+        drive__trip_s="x", drive__gap_s=-1, faults=[{"kind": "nosuch"}], scoring__alpha=2
+    )
+    for part in (
+        "drive.trip_s: Input should be a valid number, was 'x'",
+        "drive.gap_s: Input should be greater than or equal to 0, was -1",
+        "faults[0].kind: unknown fault kind 'nosuch'; expected 'bearing_play',",
+        "faults[0]: needs 'targets'",
+        "scoring.alpha: Input should be less than 1, was 2",
+    ):
         assert part in message
     assert "\n" not in message and message.count("campaign spec:") == 1
     with pytest.raises(ConfigError, match=re.escape("top level: needs 'campaign'")):
         sp.spec_from_dict({})
-    with pytest.raises(ConfigError, match=re.escape("campaign: needs 'name'; campaign: needs "
-                                                    "'kind'")):
+    with pytest.raises(
+        ConfigError, match=re.escape("campaign: needs 'name'; campaign: needs 'kind'")
+    ):
         sp.spec_from_dict({"campaign": {}})
 
 
 def test_paper_tables_are_checked_against_table2():
     doc = {"campaign": {"name": "p", "kind": "paper"}, "paper": {"cases": [["turn-15m", 11]]}}
-    with pytest.raises(ConfigError, match=re.escape("paper.cases: not in Table 2: "
-                                                    "[['turn-15m', 11.0]]")):
+    with pytest.raises(
+        ConfigError, match=re.escape("paper.cases: not in Table 2: [['turn-15m', 11.0]]")
+    ):
         sp.spec_from_dict(doc)
     doc["paper"] = {"paper_literal_tyres": 1}
-    with pytest.raises(ConfigError, match="paper.paper_literal_tyres: Input should be a valid "
-                                          "boolean, was 1"):
+    with pytest.raises(
+        ConfigError, match="paper.paper_literal_tyres: Input should be a valid boolean, was 1"
+    ):
         sp.spec_from_dict(doc)
 
 
@@ -227,12 +314,21 @@ def test_road_classes_are_the_simulators():
 
     assert get_args(sp._RoadClass) == tuple(ROAD_CLASS_GD_N0_M3)
     assert [sp.DriveSpec(road_class=c).road_class for c in ROAD_CLASS_GD_N0_M3] == list(
-        ROAD_CLASS_GD_N0_M3)
+        ROAD_CLASS_GD_N0_M3
+    )
 
 
 def test_int_severities_stay_ints_in_labels_and_keys():
-    s = _spec(faults=[{"kind": "valve_stuck_open", "targets": ["valve_left"],
-                       "severities": [1, 1.0], "onsets_s": [10]}])
+    s = _spec(
+        faults=[
+            {
+                "kind": "valve_stuck_open",
+                "targets": ["valve_left"],
+                "severities": [1, 1.0],
+                "onsets_s": [10],
+            }
+        ]
+    )
     faulty = [c for c in sp.expand_cases(s) if not c.nominal]
     assert [c.severity_label for c in faulty] == ["1", "1", "1.0", "1.0"]
     assert len({sp.case_key(c) for c in faulty}) == 4
@@ -248,14 +344,18 @@ def test_a_stored_case_with_an_unknown_key_is_refused():
 def test_the_json_schema_forbids_unknown_keys_in_every_table():
     schema = sp.SpecDocument.model_json_schema()
     assert schema["additionalProperties"] is False
-    assert all(d.get("additionalProperties") is False for d in schema["$defs"].values()
-               if d.get("type") == "object")
+    assert all(
+        d.get("additionalProperties") is False
+        for d in schema["$defs"].values()
+        if d.get("type") == "object"
+    )
     assert schema["$defs"]["DriveSpec"]["properties"]["trip_s"]["minimum"] == 60
 
 
 def test_monitor_overrides_apply_together():
-    cfg = sp.monitor_config((("baseline.min_samples", 3), ("baseline.n_samples", 6),
-                             ("wear_on_delay_s", 5)))
+    cfg = sp.monitor_config(
+        (("baseline.min_samples", 3), ("baseline.n_samples", 6), ("wear_on_delay_s", 5))
+    )
     assert (cfg.baseline.n_samples, cfg.baseline.min_samples) == (6, 3)
     assert cfg.wear_on_delay_s == 5.0
     # one at a time would fail the BaselinePolicy check (min_samples <= n_samples)
@@ -286,10 +386,23 @@ def test_shipped_specs_load():
     assert smoke.kind == "monitor" and len(sp.expand_cases(smoke)) == 6
     det = sp.load_spec("detection")
     kinds = {c.fault_kind for c in sp.expand_cases(det)}
-    assert {"bearing_play", "metalastik_wear", "mount_wear", "bumper_wear", "valve_stuck_open",
-            "valve_stuck_closed", "valve_sluggish", "valve_setpoint_drift", "sensor_offset",
-            "sensor_drift", "sensor_stuck", "sensor_dropout", "sensor_noise_burst",
-            "sensor_gain", "none"} <= kinds
+    assert {
+        "bearing_play",
+        "metalastik_wear",
+        "mount_wear",
+        "bumper_wear",
+        "valve_stuck_open",
+        "valve_stuck_closed",
+        "valve_sluggish",
+        "valve_setpoint_drift",
+        "sensor_offset",
+        "sensor_drift",
+        "sensor_stuck",
+        "sensor_dropout",
+        "sensor_noise_burst",
+        "sensor_gain",
+        "none",
+    } <= kinds
     t2 = sp.expand_cases(sp.load_spec("table2"))
     assert len(t2) == 60 and {c.strategy for c in t2} == {"alg", "D0", "D1", "D2", "Dmax"}
     with pytest.raises(ConfigError, match="shipped"):
@@ -297,8 +410,7 @@ def test_shipped_specs_load():
 
 
 def test_explicit_cases_use_the_fault_grammar():
-    s = _spec(cases=[{"fault": "bearing_play=0.8mm@30s", "seed": 5},
-                     {"fault": "none", "seed": 5}])
+    s = _spec(cases=[{"fault": "bearing_play=0.8mm@30s", "seed": 5}, {"fault": "none", "seed": 5}])
     ex = [c for c in sp.expand_cases(s) if c.seed == 5]
     assert ex[0].fault_object() == parse_fault("bearing_play=0.8mm@30s")
     assert ex[1].nominal
@@ -306,14 +418,26 @@ def test_explicit_cases_use_the_fault_grammar():
         _spec(cases=[{"fault": "bearing_play=0.8@30s"}])
 
 
-_scalar = st.one_of(st.integers(-10**6, 10**6), st.floats(-1e6, 1e6, allow_nan=False),
-                    st.text(max_size=8), st.booleans())
+_scalar = st.one_of(
+    st.integers(-(10**6), 10**6),
+    st.floats(-1e6, 1e6, allow_nan=False),
+    st.text(max_size=8),
+    st.booleans(),
+)
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.dictionaries(st.text(min_size=1, max_size=6), st.one_of(
-    _scalar, st.lists(_scalar, max_size=3),
-    st.dictionaries(st.text(min_size=1, max_size=6), _scalar, max_size=3)), max_size=4))
+@given(
+    st.dictionaries(
+        st.text(min_size=1, max_size=6),
+        st.one_of(
+            _scalar,
+            st.lists(_scalar, max_size=3),
+            st.dictionaries(st.text(min_size=1, max_size=6), _scalar, max_size=3),
+        ),
+        max_size=4,
+    )
+)
 def test_dump_toml_round_trip(doc):
     assert tomllib.loads(sp.dump_toml(doc)) == doc
 

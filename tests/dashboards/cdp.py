@@ -25,10 +25,17 @@ from pathlib import Path
 
 CHROMIUM = Path("/usr/bin/chromium")
 
-_FLAGS = ["--headless=new", "--no-sandbox", "--disable-dev-shm-usage",
-          "--disable-background-networking", "--disable-component-update", "--no-first-run",
-          "--hide-scrollbars", "--remote-debugging-address=127.0.0.1",
-          "--remote-debugging-port=0"]
+_FLAGS = [
+    "--headless=new",
+    "--no-sandbox",
+    "--disable-dev-shm-usage",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--no-first-run",
+    "--hide-scrollbars",
+    "--remote-debugging-address=127.0.0.1",
+    "--remote-debugging-port=0",
+]
 
 
 class _WebSocket:
@@ -41,7 +48,8 @@ class _WebSocket:
         self._sock.sendall(
             f"GET {u.path} HTTP/1.1\r\nHost: {u.hostname}:{u.port}\r\nUpgrade: websocket\r\n"
             f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
-            "Sec-WebSocket-Version: 13\r\n\r\n".encode())
+            "Sec-WebSocket-Version: 13\r\n\r\n".encode()
+        )
         head = b""
         while b"\r\n\r\n" not in head:
             chunk = self._sock.recv(4096)
@@ -143,17 +151,26 @@ def _devtools_url(proc: subprocess.Popen, timeout_s: float) -> tuple[str, thread
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline and not found:
         if proc.poll() is not None:
-            raise RuntimeError(f"Chromium exited with code {proc.returncode} before DevTools "
-                               "came up")
+            raise RuntimeError(
+                f"Chromium exited with code {proc.returncode} before DevTools came up"
+            )
         time.sleep(0.05)
     if not found:
         raise TimeoutError(f"Chromium did not open DevTools within {timeout_s} s")
     return found[0], reader
 
 
-def screenshot(url: str, wait_s: float = 0.0, width: int = 1280, height: int = 800,
-               chromium: Path = CHROMIUM, *, until=None, timeout_s: float = 120.0,
-               poll_s: float = 1.0) -> bytes:
+def screenshot(
+    url: str,
+    wait_s: float = 0.0,
+    width: int = 1280,
+    height: int = 800,
+    chromium: Path = CHROMIUM,
+    *,
+    until=None,
+    timeout_s: float = 120.0,
+    poll_s: float = 1.0,
+) -> bytes:
     """Open ``url`` in headless Chromium and return a PNG.
 
     Without ``until``: the page after ``wait_s`` real seconds. With ``until`` (a predicate on
@@ -164,20 +181,33 @@ def screenshot(url: str, wait_s: float = 0.0, width: int = 1280, height: int = 8
     """
     with tempfile.TemporaryDirectory() as profile:
         proc = subprocess.Popen(
-            [str(chromium), *_FLAGS, f"--window-size={width},{height}",
-             f"--user-data-dir={profile}", "about:blank"],
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-            start_new_session=True)
+            [
+                str(chromium),
+                *_FLAGS,
+                f"--window-size={width},{height}",
+                f"--user-data-dir={profile}",
+                "about:blank",
+            ],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            start_new_session=True,
+        )
         ws = reader = None
         try:
             ws_url, reader = _devtools_url(proc, 30.0)
             ws = _WebSocket(ws_url, timeout_s=60.0)
             cdp = _DevTools(ws)
             target = cdp.call("Target.createTarget", url="about:blank")["targetId"]
-            session = cdp.call("Target.attachToTarget", targetId=target,
-                               flatten=True)["sessionId"]
-            cdp.call("Emulation.setDeviceMetricsOverride", session=session, width=width,
-                     height=height, deviceScaleFactor=1, mobile=False)
+            session = cdp.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
+            cdp.call(
+                "Emulation.setDeviceMetricsOverride",
+                session=session,
+                width=width,
+                height=height,
+                deviceScaleFactor=1,
+                mobile=False,
+            )
             cdp.call("Page.navigate", session=session, url=url)
             time.sleep(wait_s)
             deadline = time.monotonic() + timeout_s

@@ -19,17 +19,26 @@ from tests.signal.synthetic_streams import synthetic_batches  # noqa: E402
 
 #: A monitor that learns its baselines within a few seconds, so that limits, states and alarms
 #: all appear in a 30 s run (the default teach-in is 10 min of driving).
-QUICK = MonitorConfig(baseline=hl.BaselinePolicy(n_samples=5, duration_s=10.0, min_samples=3),
-                      smoothing_windows=5, smoothing_min=3,
-                      wear_on_delay_s=1.0, wear_off_delay_s=2.0)
+QUICK = MonitorConfig(
+    baseline=hl.BaselinePolicy(n_samples=5, duration_s=10.0, min_samples=3),
+    smoothing_windows=5,
+    smoothing_min=3,
+    wear_on_delay_s=1.0,
+    wear_off_delay_s=2.0,
+)
 
 
 def monitored_run(duration_s: float = 30.0, vehicle_id: str = "bus-1", seed: int = 0):
     """(updates, healths): every batch of a synthetic stream with wear growing after 10 s and
     a 3 deg primary-sensor offset after 20 s, through a quick monitor."""
-    batches = synthetic_batches(duration_s, [float(x) for x in range(1, int(duration_s))],
-                                seed=seed, vehicle=vehicle_id, grow_after=10.0,
-                                primary_offset_after=20.0)
+    batches = synthetic_batches(
+        duration_s,
+        [float(x) for x in range(1, int(duration_s))],
+        seed=seed,
+        vehicle=vehicle_id,
+        grow_after=10.0,
+        primary_offset_after=20.0,
+    )
     mon = VehicleMonitor(vehicle_id, config=QUICK)
     updates, healths = [], []
     for b in batches:

@@ -33,8 +33,12 @@ def saved_views(path):
 def test_saved_blueprint_loads_with_every_view(tmp_path):
     path = save_blueprint(tmp_path / "sub" / "live.rbl", "bus-9", window_s=30.0)
     assert path.is_file()
-    assert subprocess.run([rerun_binary(), "rrd", "verify", path], capture_output=True,
-                          timeout=60).returncode == 0
+    assert (
+        subprocess.run(
+            [rerun_binary(), "rrd", "verify", path], capture_output=True, timeout=60
+        ).returncode
+        == 0
+    )
     bp, views = saved_views(path)
     assert bp.application_id == ent.application_id("bus-9")
     vid = "bus-9"
@@ -52,7 +56,8 @@ def test_saved_blueprint_loads_with_every_view(tmp_path):
     assert {k: views[k] for k in expected if k in views} == expected
     # one displacement plot per member, titled in mm, on that member's subtree
     assert sorted(member_views.values()) == sorted(
-        ent.displacement_member_root(vid, m) for m in default_members())
+        ent.displacement_member_root(vid, m) for m in default_members()
+    )
     assert all(k.endswith("[mm]") for k in member_views)
     # every origin lies in the vehicle's own tree: a blueprint never shows another bus
     assert all(o.startswith(ent.vehicle_root(vid) + "/") for o in views.values())
@@ -65,10 +70,13 @@ def test_blueprint_follows_the_member_list():
         live_blueprint("bus-1", members=[])
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"window_s": 0.0}, "window_s"),
-    ({"window_s": float("nan")}, "window_s"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"window_s": 0.0}, "window_s"),
+        ({"window_s": float("nan")}, "window_s"),
+    ],
+)
 def test_bad_blueprint_arguments_are_refused(kwargs, match):
     with pytest.raises(ParameterError, match=match):
         live_blueprint("bus-1", **kwargs)

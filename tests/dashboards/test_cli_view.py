@@ -21,8 +21,19 @@ def test_view_replays_saved_json_and_arrow_batches(tmp_path, capsys):
     (tmp_path / "b.json").write_text(json.dumps(batches[2].to_dict()))
     (tmp_path / "c.arrow").write_bytes(batch_to_arrow(batches[3]))
     out = tmp_path / "rrd"
-    code = main(["view", "--batches", str(tmp_path / "c.arrow"), str(tmp_path / "a.json"),
-                 str(tmp_path / "b.json"), "--save", str(out), "--speed", "0"])
+    code = main(
+        [
+            "view",
+            "--batches",
+            str(tmp_path / "c.arrow"),
+            str(tmp_path / "a.json"),
+            str(tmp_path / "b.json"),
+            "--save",
+            str(out),
+            "--speed",
+            "0",
+        ]
+    )
     assert code == 0
     assert "batches 4  logged 4  dropped 0  errors 0" in capsys.readouterr().out
     # the primary angle in the recording is the raw channel of the batches, in degrees
@@ -35,8 +46,21 @@ def test_view_replays_saved_json_and_arrow_batches(tmp_path, capsys):
 
 def test_view_of_a_simulated_run_saves_recording_and_blueprint(tmp_path, capsys):
     out = tmp_path / "rrd"
-    code = main(["view", "--simulate", "3", "--seed", "4", "--save", str(out),
-                 "--blueprint", str(tmp_path / "live.rbl"), "--vehicle-id", "sim-1"])
+    code = main(
+        [
+            "view",
+            "--simulate",
+            "3",
+            "--seed",
+            "4",
+            "--save",
+            str(out),
+            "--blueprint",
+            str(tmp_path / "live.rbl"),
+            "--vehicle-id",
+            "sim-1",
+        ]
+    )
     assert code == 0
     text = capsys.readouterr().out
     assert "batches 3  logged 3  dropped 0  errors 0" in text
@@ -47,12 +71,15 @@ def test_view_of_a_simulated_run_saves_recording_and_blueprint(tmp_path, capsys)
     np.testing.assert_array_equal(np.diff(t_ns), 1_000_000)
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["view", "--simulate", "2"], "nothing to show"),
-    (["view", "--simulate", "2", "--save", "X", "--speed", "-1"], "--speed"),
-    (["view", "--simulate", "2", "--save", "X", "--teach-in-windows", "1"], "teach-in"),
-    (["view", "--batches", "/nonexistent/batch.json", "--save", "X"], "no such file"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["view", "--simulate", "2"], "nothing to show"),
+        (["view", "--simulate", "2", "--save", "X", "--speed", "-1"], "--speed"),
+        (["view", "--simulate", "2", "--save", "X", "--teach-in-windows", "1"], "teach-in"),
+        (["view", "--batches", "/nonexistent/batch.json", "--save", "X"], "no such file"),
+    ],
+)
 def test_view_bad_input_names_the_problem(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     try:

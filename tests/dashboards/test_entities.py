@@ -16,8 +16,11 @@ def all_leaf_paths(vid: str) -> list[str]:
     paths = [ent.angle_path(vid, s) for s in ent.ANGLE_SOURCES]
     paths.append(ent.angle_rate_path(vid))
     paths += [ent.damper_path(vid, s, q) for s in ent.DAMPER_SIDES for q in ent.DAMPER_QUANTITIES]
-    paths += [ent.displacement_path(vid, m, q) for m in default_members()
-              for q in ent.DISPLACEMENT_QUANTITIES]
+    paths += [
+        ent.displacement_path(vid, m, q)
+        for m in default_members()
+        for q in ent.DISPLACEMENT_QUANTITIES
+    ]
     paths += [ent.health_states_path(vid), ent.health_summary_path(vid), ent.alarms_path(vid)]
     paths += [ent.top_view_path(vid, p) for p in ent.TOP_VIEW_PARTS]
     return paths
@@ -53,8 +56,14 @@ def test_series_leaves_carry_a_unit_suffix_with_its_scale():
 def test_every_monitor_series_name_is_mapped(run30):
     updates, _ = run30
     names = set().union(*(u.series for u in updates))
-    assert {"angle/fused", "angle/primary", "angle/rate", "pressure/left/dp",
-            "pressure/right/setpoint", "displacement/bearing"} <= names
+    assert {
+        "angle/fused",
+        "angle/primary",
+        "angle/rate",
+        "pressure/left/dp",
+        "pressure/right/setpoint",
+        "displacement/bearing",
+    } <= names
     for name in names:
         path = ent.series_path("bus-1", name)
         if name == "angle/fused_sigma" or name.startswith("valve/"):
@@ -63,7 +72,8 @@ def test_every_monitor_series_name_is_mapped(run30):
             assert path is not None, f"monitor series {name!r} has no entity path"
     assert ent.series_path("bus-1", "angle/redundant") == ent.angle_path("bus-1", "redundant")
     assert ent.series_path("bus-1", "displacement/mount_left") == ent.displacement_path(
-        "bus-1", "mount_left", "estimate")
+        "bus-1", "mount_left", "estimate"
+    )
     assert ent.series_path("bus-1", "pressure/middle/dp") is None
     assert ent.series_path("bus-1", "speed") is None
 
@@ -78,22 +88,25 @@ def test_application_and_recording_ids_are_per_vehicle():
 def test_any_vehicle_id_stays_one_path_segment(vid):
     root = ent.vehicle_root(vid)
     assert root.startswith("/vehicle/")
-    seg = root[len("/vehicle/"):]
+    seg = root[len("/vehicle/") :]
     # unescaped slashes would split the id into several path parts
     unescaped = [i for i, ch in enumerate(seg) if ch == "/" and (i == 0 or seg[i - 1] != "\\")]
     assert not unescaped
     assert ent.angle_path(vid, "fused").startswith(root + "/")
 
 
-@pytest.mark.parametrize("call, match", [
-    (lambda: ent.angle_path("v", "secondary"), "angle source"),
-    (lambda: ent.damper_path("v", "middle", "dp"), "damper side"),
-    (lambda: ent.damper_path("v", "left", "flow"), "damper quantity"),
-    (lambda: ent.displacement_path("v", "bearing", "limit"), "displacement quantity"),
-    (lambda: ent.top_view_path("v", "wheels"), "top-view part"),
-    (lambda: ent.vehicle_root(""), "vehicle_id"),
-    (lambda: ent.displacement_member_root("v", ""), "member"),
-])
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda: ent.angle_path("v", "secondary"), "angle source"),
+        (lambda: ent.damper_path("v", "middle", "dp"), "damper side"),
+        (lambda: ent.damper_path("v", "left", "flow"), "damper quantity"),
+        (lambda: ent.displacement_path("v", "bearing", "limit"), "displacement quantity"),
+        (lambda: ent.top_view_path("v", "wheels"), "top-view part"),
+        (lambda: ent.vehicle_root(""), "vehicle_id"),
+        (lambda: ent.displacement_member_root("v", ""), "member"),
+    ],
+)
 def test_bad_names_are_refused_with_what_was_wrong(call, match):
     with pytest.raises(ParameterError, match=match):
         call()

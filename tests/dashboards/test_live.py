@@ -32,11 +32,13 @@ def concat(updates, name):
 def scalar_rows(path, entity):
     """(t_ns, value) of every temporal Scalars row of an entity, sorted by time."""
     temporal, static = read_chunks(path, entity)
-    assert not any("Scalars:scalars" in rb.schema.names for rb in static), \
+    assert not any("Scalars:scalars" in rb.schema.names for rb in static), (
         "static Scalars would hide the temporal rows (notes 1.3)"
+    )
     t = np.concatenate([rb.column(ent.TIMELINE).cast(pa.int64()).to_numpy() for rb in temporal])
-    v = np.concatenate([np.asarray(rb.column("Scalars:scalars").to_pylist(), float).ravel()
-                        for rb in temporal])
+    v = np.concatenate(
+        [np.asarray(rb.column("Scalars:scalars").to_pylist(), float).ravel() for rb in temporal]
+    )
     order = np.argsort(t, kind="stable")
     return t[order], v[order]
 
@@ -53,6 +55,7 @@ def saved(run30, tmp_path_factory):
 
 
 # -- the pure part ------------------------------------------------------------------------------
+
 
 def test_seconds_to_ns_is_exact_on_the_sample_grid():
     k = np.arange(0, 10**6, 997)
@@ -91,8 +94,9 @@ def test_update_columns_match_an_independent_conversion(run30):
     lim = h["components"]["bearing"]["indicators"][0]["limits"]
     tl, vl = cols[ent.displacement_path(VID, "bearing", "limits")]
     assert tl.tolist() == t_h and vl.shape == (1, 3)
-    np.testing.assert_allclose(vl[0], [lim[k] * 1e3 for k in ("warning", "action", "stop")],
-                               rtol=1e-15)
+    np.testing.assert_allclose(
+        vl[0], [lim[k] * 1e3 for k in ("warning", "action", "stop")], rtol=1e-15
+    )
     ts, levels = cols[ent.health_states_path(VID)]
     order = live.state_components()
     assert ts.tolist() == t_h and levels.shape == (1, len(order))
@@ -113,9 +117,19 @@ def test_limits_before_the_baseline_are_not_logged(run30):
 
 def test_update_columns_drop_non_finite_samples_and_unknown_series():
     t = np.array([0.0, 0.01, 0.02, 0.03])
-    u = MonitorUpdate(VID, 0, 0.04, 4, [], [], {
-        "angle/primary": (t, np.array([0.1, np.nan, 0.2, np.inf])),
-        "something/else": (t, np.ones(4))}, {})
+    u = MonitorUpdate(
+        VID,
+        0,
+        0.04,
+        4,
+        [],
+        [],
+        {
+            "angle/primary": (t, np.array([0.1, np.nan, 0.2, np.inf])),
+            "something/else": (t, np.ones(4)),
+        },
+        {},
+    )
     cols = live.update_columns(u)
     assert list(cols) == [ent.angle_path(VID, "primary")]
     tn, v = cols[ent.angle_path(VID, "primary")]
@@ -141,32 +155,53 @@ def test_journal_rows_levels_follow_priority_and_aspect(run30):
     assert live.journal_rows([e.to_record() for e in entries])[1] == texts
 
 
-@pytest.mark.parametrize("aspect, to_state, priority, level", [
-    ("lifecycle", "ACTIVE_UNACKED", 1, "WARN"),
-    ("lifecycle", "ACTIVE_UNACKED", 2, "WARN"),
-    ("lifecycle", "ACTIVE_UNACKED", 3, "ERROR"),
-    ("lifecycle", "ACTIVE_UNACKED", 4, "CRITICAL"),
-    ("lifecycle", "ACTIVE_ACKED", 4, "INFO"),
-    ("lifecycle", "NORMAL", 4, "INFO"),
-    ("condition", "INACTIVE", 3, "INFO"),
-    ("shelving", "SHELVED", 4, "DEBUG"),
-    ("suppression", "SUPPRESSED_BY_DESIGN", 1, "DEBUG"),
-])
+@pytest.mark.parametrize(
+    "aspect, to_state, priority, level",
+    [
+        ("lifecycle", "ACTIVE_UNACKED", 1, "WARN"),
+        ("lifecycle", "ACTIVE_UNACKED", 2, "WARN"),
+        ("lifecycle", "ACTIVE_UNACKED", 3, "ERROR"),
+        ("lifecycle", "ACTIVE_UNACKED", 4, "CRITICAL"),
+        ("lifecycle", "ACTIVE_ACKED", 4, "INFO"),
+        ("lifecycle", "NORMAL", 4, "INFO"),
+        ("condition", "INACTIVE", 3, "INFO"),
+        ("shelving", "SHELVED", 4, "DEBUG"),
+        ("suppression", "SUPPRESSED_BY_DESIGN", 1, "DEBUG"),
+    ],
+)
 def test_journal_level_table(aspect, to_state, priority, level):
-    rec = {"t_s": 1.5, "alarm_id": "valve_left.stuck", "aspect": aspect, "from_state": "X",
-           "to_state": to_state, "cause": "ack", "who": "anna", "why": "checked",
-           "value": 2.5e-3, "priority": priority, "seq": 7}
+    rec = {
+        "t_s": 1.5,
+        "alarm_id": "valve_left.stuck",
+        "aspect": aspect,
+        "from_state": "X",
+        "to_state": to_state,
+        "cause": "ack",
+        "who": "anna",
+        "why": "checked",
+        "value": 2.5e-3,
+        "priority": priority,
+        "seq": 7,
+    }
     t_ns, texts, levels = live.journal_rows([rec, {**rec, "t_s": math.nan}])
     assert t_ns.tolist() == [1_500_000_000] and levels == [level]
-    assert texts == [f"[7] valve_left.stuck: {aspect} X -> {to_state} (ack) - checked by anna; "
-                     "value 0.0025"]
+    assert texts == [
+        f"[7] valve_left.stuck: {aspect} X -> {to_state} (ack) - checked by anna; value 0.0025"
+    ]
 
 
 def test_health_markdown_has_one_row_per_component(run30):
     _, healths = run30
     h = healths[-1]
-    md = live.health_markdown(h, {"angle_rad": 0.05, "sigma_rad": 0.001,
-                                  "trusted_sources": ["gyro"], "primary_status": "failed"})
+    md = live.health_markdown(
+        h,
+        {
+            "angle_rad": 0.05,
+            "sigma_rad": 0.001,
+            "trusted_sources": ["gyro"],
+            "primary_status": "failed",
+        },
+    )
     rows = [line for line in md.splitlines() if line.startswith("| ") and "component" not in line]
     assert len(rows) == len(h["components"])
     for comp, c in h["components"].items():
@@ -189,24 +224,36 @@ def test_top_view_frame_colours_follow_health(run30):
     valves = {**h, "components": {**h["components"], "valve_left": {"state": "stop"}}}
     coloured = live.top_view_frame(0.1, valves, default_layout())["dampers"]["colours"]
     assert tuple(coloured[0]) == tv.STATE_COLOURS["stop"]
-    np.testing.assert_allclose(frame["front_unit"]["strips"][0],
-                               tv.to_screen(tv.front_unit_strips_m(0.1)[0]))
+    np.testing.assert_allclose(
+        frame["front_unit"]["strips"][0], tv.to_screen(tv.front_unit_strips_m(0.1)[0])
+    )
     assert "+5.7 deg" in frame["front_unit"]["label"]
 
 
 # -- a saved recording, read back ---------------------------------------------------------------
+
 
 def test_saved_recording_holds_every_update(saved, run30):
     path, bridge, accepted = saved
     updates, _ = run30
     assert all(accepted)
     c = bridge.counters()
-    assert c == {"submitted": len(updates), "logged": len(updates), "dropped": 0, "errors": 0,
-                 "samples": c["samples"], "queued": 0}
+    assert c == {
+        "submitted": len(updates),
+        "logged": len(updates),
+        "dropped": 0,
+        "errors": 0,
+        "samples": c["samples"],
+        "queued": 0,
+    }
     assert bridge.last_error is None
     rerun_cli = live.rerun_binary()
-    assert subprocess.run([rerun_cli, "rrd", "verify", path], capture_output=True,
-                          timeout=60).returncode == 0
+    assert (
+        subprocess.run(
+            [rerun_cli, "rrd", "verify", path], capture_output=True, timeout=60
+        ).returncode
+        == 0
+    )
 
 
 def test_saved_recording_has_the_expected_entities(saved):
@@ -218,13 +265,16 @@ def test_saved_recording_has_the_expected_entities(saved):
     assert (store.application_id, store.recording_id) == (ent.application_id(VID), VID)
     assert reader.blueprints(), "the blueprint travels with the recording"
     entities = {ch.entity_path for ch in reader.store().stream()}
-    expected = {ent.angle_path(VID, s) for s in ("primary", "fused", "fused_upper",
-                                                 "fused_lower")}
+    expected = {ent.angle_path(VID, s) for s in ("primary", "fused", "fused_upper", "fused_lower")}
     expected |= {ent.angle_rate_path(VID), ent.alarms_path(VID), ent.health_summary_path(VID)}
-    expected |= {ent.damper_path(VID, s, q) for s in ent.DAMPER_SIDES
-                 for q in ent.DAMPER_QUANTITIES}
-    expected |= {ent.displacement_path(VID, m, q) for m in tv.member_points_m(default_layout())[0]
-                 for q in ent.DISPLACEMENT_QUANTITIES}
+    expected |= {
+        ent.damper_path(VID, s, q) for s in ent.DAMPER_SIDES for q in ent.DAMPER_QUANTITIES
+    }
+    expected |= {
+        ent.displacement_path(VID, m, q)
+        for m in tv.member_points_m(default_layout())[0]
+        for q in ent.DISPLACEMENT_QUANTITIES
+    }
     expected |= {ent.top_view_path(VID, p) for p in ent.TOP_VIEW_PARTS}
     expected.add(ent.health_states_path(VID))
     assert expected <= entities, sorted(expected - entities)
@@ -233,11 +283,12 @@ def test_saved_recording_has_the_expected_entities(saved):
 def test_saved_values_and_times_equal_the_monitor_output(saved, run30):
     path, _, _ = saved
     updates, _ = run30
-    for name, entity, scale in [("angle/fused", ent.angle_path(VID, "fused"), 180 / math.pi),
-                                ("angle/primary", ent.angle_path(VID, "primary"), 180 / math.pi),
-                                ("pressure/right/dp", ent.damper_path(VID, "right", "dp"), 1e-5),
-                                ("displacement/mount_left",
-                                 ent.displacement_path(VID, "mount_left", "estimate"), 1e3)]:
+    for name, entity, scale in [
+        ("angle/fused", ent.angle_path(VID, "fused"), 180 / math.pi),
+        ("angle/primary", ent.angle_path(VID, "primary"), 180 / math.pi),
+        ("pressure/right/dp", ent.damper_path(VID, "right", "dp"), 1e-5),
+        ("displacement/mount_left", ent.displacement_path(VID, "mount_left", "estimate"), 1e3),
+    ]:
         t_s, v = concat(updates, name)
         t_ns, got = scalar_rows(path, entity)
         np.testing.assert_array_equal(t_ns, np.round(t_s * 1e9).astype(np.int64))
@@ -250,10 +301,9 @@ def test_saved_alarm_log_equals_the_journal(saved, run30):
     entries = [e for u in updates for e in u.journal]
     temporal, _ = read_chunks(path, ent.alarms_path(VID))
     texts = [t[0] for rb in temporal for t in rb.column("TextLog:text").to_pylist()]
-    times = np.concatenate([rb.column(ent.TIMELINE).cast(pa.int64()).to_numpy()
-                            for rb in temporal])
+    times = np.concatenate([rb.column(ent.TIMELINE).cast(pa.int64()).to_numpy() for rb in temporal])
     assert len(texts) == len(entries)
-    order = [int(t[1:t.index("]")]) for t in texts]
+    order = [int(t[1 : t.index("]")]) for t in texts]
     assert sorted(order) == [e.seq for e in entries]
     by_seq = {e.seq: e for e in entries}
     for seq, t in zip(order, times, strict=True):
@@ -265,24 +315,39 @@ def test_saved_top_view_follows_the_angle_and_health(saved, run30):
     updates, healths = run30
     temporal, static = read_chunks(path, ent.top_view_path(VID, "front_unit"))
     assert not static
-    rows = [(t, s) for rb in temporal for t, s in zip(
-        rb.column(ent.TIMELINE).cast(pa.int64()).to_numpy(),
-        rb.column("LineStrips2D:strips").to_pylist(), strict=True)]
+    rows = [
+        (t, s)
+        for rb in temporal
+        for t, s in zip(
+            rb.column(ent.TIMELINE).cast(pa.int64()).to_numpy(),
+            rb.column("LineStrips2D:strips").to_pylist(),
+            strict=True,
+        )
+    ]
     t_last, strips_last = max(rows, key=lambda r: r[0])
     fused = updates[-1].fused
     assert t_last == round(fused["t_s"] * 1e9)
     outline = np.asarray(strips_last[0], float)
-    np.testing.assert_allclose(outline,
-                               tv.to_screen(tv.front_unit_strips_m(fused["angle_rad"])[0]),
-                               rtol=1e-6, atol=1e-6)  # strips are stored as float32
+    np.testing.assert_allclose(
+        outline, tv.to_screen(tv.front_unit_strips_m(fused["angle_rad"])[0]), rtol=1e-6, atol=1e-6
+    )  # strips are stored as float32
     # the rear unit is static: logged once, never as a temporal row
     temporal, static = read_chunks(path, ent.top_view_path(VID, "rear_unit"))
     assert len(static) == 1 and not temporal
     # member colours of the last row are the states of the last health
     temporal, _ = read_chunks(path, ent.top_view_path(VID, "members"))
-    last = max(((t, c) for rb in temporal for t, c in zip(
-        rb.column(ent.TIMELINE).cast(pa.int64()).to_numpy(),
-        rb.column("Points2D:colors").to_pylist(), strict=True)), key=lambda r: r[0])[1]
+    last = max(
+        (
+            (t, c)
+            for rb in temporal
+            for t, c in zip(
+                rb.column(ent.TIMELINE).cast(pa.int64()).to_numpy(),
+                rb.column("Points2D:colors").to_pylist(),
+                strict=True,
+            )
+        ),
+        key=lambda r: r[0],
+    )[1]
     ids, _ = tv.member_points_m(default_layout())
     want = [tv.state_colour(healths[-1]["components"][m]["state"]) for m in ids]
     got = [((c >> 24) & 255, (c >> 16) & 255, (c >> 8) & 255) for c in last]
@@ -314,10 +379,12 @@ def test_memory_recording_round_trip(run30, tmp_path):
     t_ns, _ = scalar_rows(f, ent.angle_path(VID, "fused"))
     assert t_ns.size == t_s.size and n > t_s.size
     assert ent.damper_path(VID, "left", "setpoint") in {
-        ch.entity_path for ch in RrdReader(f).store().stream()}
+        ch.entity_path for ch in RrdReader(f).store().stream()
+    }
 
 
 # -- never blocking, never raising --------------------------------------------------------------
+
 
 def test_a_stuck_viewer_makes_submit_drop_not_wait(run30, tmp_path, monkeypatch):
     updates, healths = run30
@@ -334,8 +401,7 @@ def test_a_stuck_viewer_makes_submit_drop_not_wait(run30, tmp_path, monkeypatch)
     try:
         assert bridge.submit(updates[0], healths[0])
         assert entered.wait(30), "the worker never picked up the first update"
-        results = [bridge.submit(u, h) for u, h in zip(updates[1:10], healths[1:10],
-                                                       strict=True)]
+        results = [bridge.submit(u, h) for u, h in zip(updates[1:10], healths[1:10], strict=True)]
         # the worker holds one update, the queue three more; the other six are dropped
         assert results == [True] * 3 + [False] * 6
         c = bridge.counters()
@@ -352,8 +418,14 @@ def test_an_absent_viewer_is_counted_not_raised(run30, tmp_path):
     """gRPC to a port where nobody listens, teed with a file: submit returns at once, the file
     still gets everything, the failed flush is counted and close() does not raise."""
     updates, healths = run30
-    bridge = live.RerunLive([live.GrpcViewer(f"rerun+http://127.0.0.1:{free_port()}/proxy"),
-                             live.RrdDirectory(tmp_path)], maxsize=16, flush_timeout_s=0.5)
+    bridge = live.RerunLive(
+        [
+            live.GrpcViewer(f"rerun+http://127.0.0.1:{free_port()}/proxy"),
+            live.RrdDirectory(tmp_path),
+        ],
+        maxsize=16,
+        flush_timeout_s=0.5,
+    )
     assert all(bridge.submit(u, h) for u, h in zip(updates[:5], healths[:5], strict=True))
     bridge.close(timeout_s=30.0)
     c = bridge.counters()
@@ -385,24 +457,32 @@ def test_stats_use_the_service_bridge_names():
     assert set(bridge.stats()) == set(bridge_stats())
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"sink": "file.rrd"}, "unknown Rerun sink"),
-    ({"sink": ()}, "at least one sink"),
-    ({"sink": live.GrpcViewer(), "maxsize": 0}, "maxsize"),
-    ({"sink": live.GrpcViewer(), "window_s": -1.0}, "window_s"),
-    ({"sink": [live.ServeWebViewer(9001, 9002), live.ServeWebViewer(9003, 9004)]},
-     "at most one"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"sink": "file.rrd"}, "unknown Rerun sink"),
+        ({"sink": ()}, "at least one sink"),
+        ({"sink": live.GrpcViewer(), "maxsize": 0}, "maxsize"),
+        ({"sink": live.GrpcViewer(), "window_s": -1.0}, "window_s"),
+        (
+            {"sink": [live.ServeWebViewer(9001, 9002), live.ServeWebViewer(9003, 9004)]},
+            "at most one",
+        ),
+    ],
+)
 def test_bad_configuration_is_refused(kwargs, match):
     with pytest.raises((ConfigError, ValueError), match=match):
         live.RerunLive(**kwargs)
 
 
-@pytest.mark.parametrize("make, match", [
-    (lambda: live.GrpcViewer("http://127.0.0.1:9876"), "rerun\\+http"),
-    (lambda: live.ServeWebViewer(0, 9090), "grpc_port"),
-    (lambda: live.ServeWebViewer(9090, 9090), "must differ"),
-])
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: live.GrpcViewer("http://127.0.0.1:9876"), "rerun\\+http"),
+        (lambda: live.ServeWebViewer(0, 9090), "grpc_port"),
+        (lambda: live.ServeWebViewer(9090, 9090), "must differ"),
+    ],
+)
 def test_bad_sinks_are_refused(make, match):
     with pytest.raises(ConfigError, match=match):
         make()

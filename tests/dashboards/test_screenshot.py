@@ -24,12 +24,14 @@ from articulation.dashboards import live
 from tests.dashboards import cdp
 from tests.dashboards.conftest import free_port
 
-pytestmark = pytest.mark.skipif(not cdp.CHROMIUM.exists(),
-                                reason="headless screenshot needs /usr/bin/chromium "
-                                       "(apt-get install -y chromium)")
+pytestmark = pytest.mark.skipif(
+    not cdp.CHROMIUM.exists(),
+    reason="headless screenshot needs /usr/bin/chromium (apt-get install -y chromium)",
+)
 
-WIDTH, HEIGHT = (int(x) for x in os.environ.get("ARTICULATION_SCREENSHOT_SIZE", "1280x800")
-                 .split("x"))
+WIDTH, HEIGHT = (
+    int(x) for x in os.environ.get("ARTICULATION_SCREENSHOT_SIZE", "1280x800").split("x")
+)
 N_BATCHES = int(os.environ.get("ARTICULATION_SCREENSHOT_BATCHES", "15"))
 TIMEOUT_S = float(os.environ.get("ARTICULATION_SCREENSHOT_TIMEOUT_S", "150"))
 ESTIMATE_CYAN = (80, 210, 255)  # displacement estimate colour of live._DISPLACEMENT_STYLE
@@ -49,14 +51,16 @@ def _image(png: bytes) -> np.ndarray:
 def _estimate_bands(img: np.ndarray) -> list[int]:
     """Cyan estimate pixels in each of the 4 column bands of the bottom 40 % of the page (the
     blueprint's bottom row is a 4-column grid of member displacement plots)."""
-    bottom = img[int(0.55 * HEIGHT):int(0.97 * HEIGHT)]
+    bottom = img[int(0.55 * HEIGHT) : int(0.97 * HEIGHT)]
     return [int(b.sum()) for b in np.array_split(near(bottom, ESTIMATE_CYAN), 4, axis=1)]
 
 
 def _shows_data(png: bytes) -> bool:
     img = _image(png)
-    return (len(np.unique(img.reshape(-1, 3), axis=0)) > 200
-            and sum(n > 30 for n in _estimate_bands(img)) >= 1)
+    return (
+        len(np.unique(img.reshape(-1, 3), axis=0)) > 200
+        and sum(n > 30 for n in _estimate_bands(img)) >= 1
+    )
 
 
 def _wait_for(condition, timeout_s: float, what: str) -> None:
@@ -84,8 +88,9 @@ def test_live_web_viewer_shows_the_blueprint_with_data(run30):
         feeder.start()
         # The stream is under way before the browser connects (notes 1.10).
         _wait_for(lambda: bridge.counters()["logged"] >= 3, 60.0, "no batch was logged")
-        png = cdp.screenshot(bridge.viewer_url, width=WIDTH, height=HEIGHT, until=_shows_data,
-                             timeout_s=TIMEOUT_S)
+        png = cdp.screenshot(
+            bridge.viewer_url, width=WIDTH, height=HEIGHT, until=_shows_data, timeout_s=TIMEOUT_S
+        )
     finally:
         if feeder is not None:
             feeder.join(30)

@@ -74,8 +74,9 @@ def test_damper_segments_have_the_closed_form_length_of_eq_e7_1(gamma):
     s1, s2, s2d = j.front_mount_spacing_m, j.rear_mount_spacing_m, j.rear_mount_offset_m
     a, b = s1 / 2, math.hypot(s2 / 2, s2d)
     beta0 = math.atan2(s2d, s2 / 2)
-    expected = [math.sqrt(a * a + b * b - 2 * a * b * math.cos(beta0 + s * gamma))
-                for s in (-1.0, 1.0)]
+    expected = [
+        math.sqrt(a * a + b * b - 2 * a * b * math.cos(beta0 + s * gamma)) for s in (-1.0, 1.0)
+    ]
     np.testing.assert_allclose(length, expected, rtol=1e-12)
 
 
@@ -89,8 +90,15 @@ def test_left_damper_lengthens_in_a_right_turn():
 def test_member_points_come_from_the_layout_relative_to_the_pivot():
     layout = default_layout()
     ids, pts = tv.member_points_m(layout)
-    assert ids == ("bearing", "metalastik_left", "metalastik_right", "bumper_left",
-                   "bumper_right", "mount_left", "mount_right")
+    assert ids == (
+        "bearing",
+        "metalastik_left",
+        "metalastik_right",
+        "bumper_left",
+        "bumper_right",
+        "mount_left",
+        "mount_right",
+    )
     p = dict(zip(ids, pts, strict=True))
     np.testing.assert_allclose(p["bearing"], [0.0, 0.0], atol=1e-12)
     # the mounts are the rear damper mounts B_i of spec 7.1: a second, independent source
@@ -124,18 +132,26 @@ def test_to_screen_flips_y_and_leaves_the_input_alone():
 
 def test_state_colours_and_levels():
     assert [tv.state_level(s) for s in ("unknown", "ok", "warning", "action", "stop")] == [
-        0, 1, 2, 3, 4]
+        0,
+        1,
+        2,
+        3,
+        4,
+    ]
     assert tv.state_level(None) == 0 and tv.state_level("bogus") == 0
     assert tv.state_colour("bogus") == tv.STATE_COLOURS["unknown"]
     assert len(set(tv.STATE_COLOURS.values())) == len(tv.STATE_COLOURS)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"width_m": 0.0}, "width_m"),
-    ({"gap_m": 20.0}, "gap_m"),
-    ({"axle_front_m": (12.0,)}, "axle_front_m"),
-    ({"front_end_m": math.nan}, "front_end_m"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"width_m": 0.0}, "width_m"),
+        ({"gap_m": 20.0}, "gap_m"),
+        ({"axle_front_m": (12.0,)}, "axle_front_m"),
+        ({"front_end_m": math.nan}, "front_end_m"),
+    ],
+)
 def test_bad_geometry_is_refused(kwargs, match):
     with pytest.raises(ParameterError, match=match):
         tv.TopViewGeometry(**kwargs)

@@ -25,12 +25,23 @@ from articulation.units import bar_to_pa
 def test_table1_rows_are_the_specs():
     # vehicle-model spec 3.1, spot checks of both load cases and of the load-free rows
     assert (EMPTY.m1, EMPTY.c1, EMPTY.d3, LOADED.m2, LOADED.c2) == (
-        10170.0, 3.846, -1.488, 12120.0, 5.433)
-    assert (DAMPER_MOUNTS.front_mount_spacing_m, DAMPER_MOUNTS.rear_mount_spacing_m,
-            DAMPER_MOUNTS.rear_mount_offset_m) == (0.781, 1.857, 0.648)
-    assert (HYDRAULICS.bulk_modulus_pa, HYDRAULICS.chamber_volume_m3,
-            HYDRAULICS.piston_area_1_m2, HYDRAULICS.piston_area_2_m2) == (
-        1.5e9, 0.00136, 0.00341, 0.00341)
+        10170.0,
+        3.846,
+        -1.488,
+        12120.0,
+        5.433,
+    )
+    assert (
+        DAMPER_MOUNTS.front_mount_spacing_m,
+        DAMPER_MOUNTS.rear_mount_spacing_m,
+        DAMPER_MOUNTS.rear_mount_offset_m,
+    ) == (0.781, 1.857, 0.648)
+    assert (
+        HYDRAULICS.bulk_modulus_pa,
+        HYDRAULICS.chamber_volume_m3,
+        HYDRAULICS.piston_area_1_m2,
+        HYDRAULICS.piston_area_2_m2,
+    ) == (1.5e9, 0.00136, 0.00341, 0.00341)
     assert HYDRAULICS.regulation_range_pa == bar_to_pa(30.0)
     assert LEVEL_SET_POINT_PA == tuple(bar_to_pa(np.array([5.0, 60.0, 120.0, 220.0])))
     assert CONTROLLER_PERIOD_S == 0.01
@@ -65,16 +76,16 @@ def test_lengths_are_the_distance_between_the_mount_points():
         bx, by = -m.rear_mount_offset_m, side * m.rear_mount_spacing_m / 2
         rx = np.cos(gamma) * bx + np.sin(gamma) * by
         ry = -np.sin(gamma) * bx + np.cos(gamma) * by
-        np.testing.assert_allclose(s, np.hypot(rx, ry - side * m.front_mount_spacing_m / 2),
-                                   rtol=1e-13)
+        np.testing.assert_allclose(
+            s, np.hypot(rx, ry - side * m.front_mount_spacing_m / 2), rtol=1e-13
+        )
 
 
 def test_mounts_are_checked():
     with pytest.raises(ParameterError, match="front_mount_spacing_m"):
         DamperMounts(front_mount_spacing_m=0.0, rear_mount_spacing_m=1.0, rear_mount_offset_m=0.1)
     with pytest.raises(ParameterError, match="rear_mount_offset_m"):
-        DamperMounts(front_mount_spacing_m=1.0, rear_mount_spacing_m=1.0,
-                     rear_mount_offset_m=-0.1)
+        DamperMounts(front_mount_spacing_m=1.0, rear_mount_spacing_m=1.0, rear_mount_offset_m=-0.1)
 
 
 def test_valve_law_closed_regulating_open():
@@ -82,7 +93,16 @@ def test_valve_law_closed_regulating_open():
     dp = p_set + np.array([-1.0, 0.0, 0.5, 1.0, 2.0]) * h.regulation_range_pa
     area = orifice_area_m2(dp, p_set)
     mid = h.orifice_area_min_m2 + 0.5 * (h.orifice_area_max_m2 - h.orifice_area_min_m2)
-    np.testing.assert_allclose(area, [h.orifice_area_min_m2, h.orifice_area_min_m2, mid,
-                                      h.orifice_area_max_m2, h.orifice_area_max_m2], rtol=1e-12)
+    np.testing.assert_allclose(
+        area,
+        [
+            h.orifice_area_min_m2,
+            h.orifice_area_min_m2,
+            mid,
+            h.orifice_area_max_m2,
+            h.orifice_area_max_m2,
+        ],
+        rtol=1e-12,
+    )
     # a stuck-open spool never closes below its floor
     assert orifice_area_m2(0.0, p_set, h, 3e-5) == 3e-5

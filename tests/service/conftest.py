@@ -40,10 +40,12 @@ class Tokens:
 
     @staticmethod
     def create(store: Store) -> Tokens:
-        return Tokens(create_token(store, "ingest", "ingest-bus-1", ["bus-1"]),
-                      create_token(store, "ingest", "ingest-bus-2", ["bus-2"]),
-                      create_token(store, "read", "reader"),
-                      create_token(store, "maintain", "alice"))
+        return Tokens(
+            create_token(store, "ingest", "ingest-bus-1", ["bus-1"]),
+            create_token(store, "ingest", "ingest-bus-2", ["bus-2"]),
+            create_token(store, "read", "reader"),
+            create_token(store, "maintain", "alice"),
+        )
 
     def h(self, role: str) -> dict[str, str]:
         return {"Authorization": f"Bearer {getattr(self, role)}"}
@@ -111,14 +113,23 @@ def live_server(settings):
 class ServerProcess:
     """``python -m articulation.cli serve`` in its own process group, on a free port."""
 
-    def __init__(self, data_dir: Path, vehicles=VEHICLES, extra_env: dict | None = None,
-                 extra_args: tuple[str, ...] = ()):
+    def __init__(
+        self,
+        data_dir: Path,
+        vehicles=VEHICLES,
+        extra_env: dict | None = None,
+        extra_args: tuple[str, ...] = (),
+    ):
         self.data_dir = Path(data_dir)
         self.extra_args = tuple(extra_args)
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
-        self.env = {**os.environ, "ARTICULATION_VEHICLES": ",".join(vehicles),
-                    "ARTICULATION_SQLITE_SYNCHRONOUS": "NORMAL", **(extra_env or {})}
+        self.env = {
+            **os.environ,
+            "ARTICULATION_VEHICLES": ",".join(vehicles),
+            "ARTICULATION_SQLITE_SYNCHRONOUS": "NORMAL",
+            **(extra_env or {}),
+        }
         self.proc: subprocess.Popen | None = None
         self.log_path = self.data_dir.parent / f"server-{self.port}.log"
         self._log = None
@@ -127,10 +138,25 @@ class ServerProcess:
         self.data_dir.mkdir(parents=True, exist_ok=True)
         self._log = open(self.log_path, "ab")  # noqa: SIM115 - closed in stop()/kill()
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "articulation.cli", "serve", "--host", "127.0.0.1",
-             "--port", str(self.port), "--data-dir", str(self.data_dir), *self.extra_args],
-            cwd=REPO, env=self.env, stdout=self._log, stderr=self._log,
-            start_new_session=True)
+            [
+                sys.executable,
+                "-m",
+                "articulation.cli",
+                "serve",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                "--data-dir",
+                str(self.data_dir),
+                *self.extra_args,
+            ],
+            cwd=REPO,
+            env=self.env,
+            stdout=self._log,
+            stderr=self._log,
+            start_new_session=True,
+        )
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
@@ -198,8 +224,11 @@ def quick_config():
     from articulation.signal import health as hl
     from articulation.signal.monitor import MonitorConfig
 
-    return MonitorConfig(baseline=hl.BaselinePolicy(n_samples=20, min_samples=10),
-                         wear_on_delay_s=2.0, wear_off_delay_s=2.0)
+    return MonitorConfig(
+        baseline=hl.BaselinePolicy(n_samples=20, min_samples=10),
+        wear_on_delay_s=2.0,
+        wear_off_delay_s=2.0,
+    )
 
 
 def quick_monitor_class():

@@ -38,9 +38,18 @@ def _angle_rate(t):
     return ANGLE_AMPLITUDE_RAD * w * np.cos(w * t)
 
 
-def make_batch(vehicle_id: str, seq: int, *, duration_s: float = 1.0, t0_s: float = 0.0,
-               seed: int = 0, layout: Layout | None = None, amplitude_factor=None,
-               channels: list[str] | None = None, dropout: tuple[str, ...] = ()) -> Batch:
+def make_batch(
+    vehicle_id: str,
+    seq: int,
+    *,
+    duration_s: float = 1.0,
+    t0_s: float = 0.0,
+    seed: int = 0,
+    layout: Layout | None = None,
+    amplitude_factor=None,
+    channels: list[str] | None = None,
+    dropout: tuple[str, ...] = (),
+) -> Batch:
     """Batch ``seq`` of a synthetic stream (see the module docstring).
 
     ``amplitude_factor`` (callable of t_s, vectorised) scales the members' relative
@@ -70,8 +79,9 @@ def make_batch(vehicle_id: str, seq: int, *, duration_s: float = 1.0, t0_s: floa
             comp = layout.component(ch.member)
             f = comp.frequency_hz(ch.axis)
             w = 2 * math.pi * f
-            amp = DISPLACEMENT_AMPLITUDE_M * (1.0 if amplitude_factor is None
-                                              else amplitude_factor(t))
+            amp = DISPLACEMENT_AMPLITUDE_M * (
+                1.0 if amplitude_factor is None else amplitude_factor(t)
+            )
             rel = amp * w**2 * np.sin(w * t)
             base = 0.05 * rng.standard_normal(n)
             v = base + (rel if ch.side == comp.sides[1] else 0.0)

@@ -21,8 +21,9 @@ from articulation.service.schemas import ARROW_MEDIA_TYPE
 from tests.service.factories import make_batch
 
 
-def encoded_batches(vehicle_id: str, n: int, duration_s: float, encoding: str,
-                    template: list[Batch] | None = None) -> list[tuple[int, bytes, int]]:
+def encoded_batches(
+    vehicle_id: str, n: int, duration_s: float, encoding: str, template: list[Batch] | None = None
+) -> list[tuple[int, bytes, int]]:
     """``(seq, body, samples)`` for batches 0..n-1 of a vehicle, JSON or Arrow encoded.
 
     ``template`` (batches of another vehicle) is relabelled instead of synthesising anew,
@@ -30,8 +31,11 @@ def encoded_batches(vehicle_id: str, n: int, duration_s: float, encoding: str,
     """
     out = []
     for seq in range(n):
-        b = template[seq] if template is not None else make_batch(vehicle_id, seq,
-                                                                     duration_s=duration_s)
+        b = (
+            template[seq]
+            if template is not None
+            else make_batch(vehicle_id, seq, duration_s=duration_s)
+        )
         b = Batch(vehicle_id, b.seq, b.t_start_s, b.t_end_s, b.blocks)
         body = batch_to_arrow(b) if encoding == "arrow" else json.dumps(b.to_dict()).encode()
         out.append((seq, body, b.n_samples))
@@ -56,7 +60,9 @@ class LoadResult:
 
     def summary(self) -> dict:
         return {
-            "wall_s": self.wall_s, "batches": self.sent_batches, "samples": self.sent_samples,
+            "wall_s": self.wall_s,
+            "batches": self.sent_batches,
+            "samples": self.sent_samples,
             "samples_per_s": self.sent_samples / self.wall_s if self.wall_s else 0.0,
             "ingest_p50_ms": 1e3 * self._q(self.ingest_latency_s, 50),
             "ingest_p99_ms": 1e3 * self._q(self.ingest_latency_s, 99),
@@ -64,14 +70,22 @@ class LoadResult:
             "health_queries": len(self.health_latency_s),
             "health_p50_ms": 1e3 * self._q(self.health_latency_s, 50),
             "health_p99_ms": 1e3 * self._q(self.health_latency_s, 99),
-            "errors": len(self.errors), "statuses": dict(self.statuses),
+            "errors": len(self.errors),
+            "statuses": dict(self.statuses),
         }
 
 
-def run_load(base_url: str, ingest_headers: dict, read_headers: dict,
-             bodies: dict[str, list[tuple[int, bytes, int]]], *, content_type: str,
-             batch_period_s: float | None, health_rate_hz: float = 0.0,
-             deadline_s: float = 600.0) -> LoadResult:
+def run_load(
+    base_url: str,
+    ingest_headers: dict,
+    read_headers: dict,
+    bodies: dict[str, list[tuple[int, bytes, int]]],
+    *,
+    content_type: str,
+    batch_period_s: float | None,
+    health_rate_hz: float = 0.0,
+    deadline_s: float = 600.0,
+) -> LoadResult:
     """Send every vehicle's batches concurrently, one thread per vehicle.
 
     Parameters
@@ -104,11 +118,17 @@ def run_load(base_url: str, ingest_headers: dict, read_headers: dict,
                     break
                 t0 = time.perf_counter()
                 try:
-                    r = c.post(f"/v1/vehicles/{vid}/batches", content=body,
-                               headers={**ingest_headers, "content-type": content_type})
+                    r = c.post(
+                        f"/v1/vehicles/{vid}/batches",
+                        content=body,
+                        headers={**ingest_headers, "content-type": content_type},
+                    )
                     dt = time.perf_counter() - t0
-                    status = r.json().get("status", str(r.status_code)) \
-                        if r.status_code == 200 else str(r.status_code)
+                    status = (
+                        r.json().get("status", str(r.status_code))
+                        if r.status_code == 200
+                        else str(r.status_code)
+                    )
                 except httpx.HTTPError as exc:
                     dt, status = time.perf_counter() - t0, f"error:{type(exc).__name__}"
                 with lock:
@@ -135,8 +155,10 @@ def run_load(base_url: str, ingest_headers: dict, read_headers: dict,
                 k += 1
                 stop.wait(1.0 / health_rate_hz)
 
-    threads = [threading.Thread(target=vehicle, args=(k, v, items))
-               for k, (v, items) in enumerate(bodies.items())]
+    threads = [
+        threading.Thread(target=vehicle, args=(k, v, items))
+        for k, (v, items) in enumerate(bodies.items())
+    ]
     hq = threading.Thread(target=health) if health_rate_hz > 0 else None
     for th in threads:
         th.start()

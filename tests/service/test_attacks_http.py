@@ -50,15 +50,22 @@ MARGIN_S = 4.0
 def guarded(tmp_path_factory):
     """A server with short timeouts and a small connection limit; bus-1 has 5 batches (its
     primary angle sensor drops out in seq 2, so ``angle_primary.fault`` is active)."""
-    settings = make_settings(tmp_path_factory.mktemp("attacks"), header_timeout_s=HEADER_TIMEOUT_S,
-                             body_timeout_s=BODY_TIMEOUT_S, keep_alive_timeout_s=60.0,
-                             max_connections=MAX_CONNECTIONS)
+    settings = make_settings(
+        tmp_path_factory.mktemp("attacks"),
+        header_timeout_s=HEADER_TIMEOUT_S,
+        body_timeout_s=BODY_TIMEOUT_S,
+        keep_alive_timeout_s=60.0,
+        max_connections=MAX_CONNECTIONS,
+    )
     with running_server(settings) as (base, app, tok):
         with httpx.Client(base_url=base, timeout=30) as c:
             for seq in range(5):
                 b = make_batch("bus-1", seq, dropout=("angle.primary",) if seq == 2 else ())
-                r = c.post("/v1/vehicles/bus-1/batches", content=batch_to_arrow(b),
-                           headers={**tok.h("ingest"), "content-type": ARROW_MEDIA_TYPE})
+                r = c.post(
+                    "/v1/vehicles/bus-1/batches",
+                    content=batch_to_arrow(b),
+                    headers={**tok.h("ingest"), "content-type": ARROW_MEDIA_TYPE},
+                )
                 assert r.status_code == 200, r.text
         yield base, app, tok
 
@@ -84,8 +91,9 @@ class Slow:
     next_send: float = field(default=0.0)
 
 
-def run_slow_clients(port: int, clients: list[Slow], period_s: float, limit_s: float,
-                     during=None) -> list[Slow]:
+def run_slow_clients(
+    port: int, clients: list[Slow], period_s: float, limit_s: float, during=None
+) -> list[Slow]:
     """Open every client's connection, trickle its bytes until the server closes it or
     ``limit_s`` passes, and record when (``closed_after_s``, None if still open) and what it
     received. ``during()`` runs once, with all connections open, after the first trickle."""
@@ -106,7 +114,7 @@ def run_slow_clients(port: int, clients: list[Slow], period_s: float, limit_s: f
             for c in clients:
                 if c.closed_after_s is None and now >= c.next_send and c.sent < len(c.trickle):
                     try:
-                        c.sock.send(c.trickle[c.sent:c.sent + 1])
+                        c.sock.send(c.trickle[c.sent : c.sent + 1])
                         c.sent += 1
                     except OSError:  # reset by the server: closed
                         c.closed_after_s = now - c.opened
@@ -156,24 +164,30 @@ def test_slow_request_heads_are_cut_off_at_the_header_timeout(guarded):
         with httpx.Client(base_url=base, timeout=10) as c:
             seen.append(c.get("/healthz").status_code)
 
-    clients = run_slow_clients(_port(base), [Slow(b"", head) for _ in range(8)], period_s=1.0,
-                               limit_s=HEADER_TIMEOUT_S + MARGIN_S + 5, during=normal_request)
+    clients = run_slow_clients(
+        _port(base),
+        [Slow(b"", head) for _ in range(8)],
+        period_s=1.0,
+        limit_s=HEADER_TIMEOUT_S + MARGIN_S + 5,
+        during=normal_request,
+    )
     assert seen == [200]
     for c in clients:
         assert c.closed_after_s is not None, "a slowloris connection was still open"
-        assert HEADER_TIMEOUT_S - 0.5 <= c.closed_after_s <= HEADER_TIMEOUT_S + MARGIN_S, \
+        assert HEADER_TIMEOUT_S - 0.5 <= c.closed_after_s <= HEADER_TIMEOUT_S + MARGIN_S, (
             c.closed_after_s
+        )
         status, headers, body = _status_and_body(c.received)
-        assert (status, headers["connection"], body["error"]) == (408, "close",
-                                                                  "request_timeout")
+        assert (status, headers["connection"], body["error"]) == (408, "close", "request_timeout")
         assert "header_timeout_s" in body["detail"]
 
 
 @pytest.mark.slow  # a server with real timeouts / in a subprocess
 def test_silent_connections_are_closed_at_the_header_timeout(guarded):
     base, app, tok = guarded
-    (c,) = run_slow_clients(_port(base), [Slow(b"", b"")], period_s=1.0,
-                            limit_s=HEADER_TIMEOUT_S + MARGIN_S + 5)
+    (c,) = run_slow_clients(
+        _port(base), [Slow(b"", b"")], period_s=1.0, limit_s=HEADER_TIMEOUT_S + MARGIN_S + 5
+    )
     assert c.closed_after_s is not None
     assert HEADER_TIMEOUT_S - 0.5 <= c.closed_after_s <= HEADER_TIMEOUT_S + MARGIN_S
     assert c.received == b""  # nothing was asked, nothing is answered
@@ -183,10 +197,14 @@ def test_silent_connections_are_closed_at_the_header_timeout(guarded):
 def test_a_slow_head_after_a_kept_alive_request_is_cut_off_too(guarded):
     base, app, tok = guarded
     first = b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n"
-    (c,) = run_slow_clients(_port(base), [Slow(first, b"GET /healthz HTTP/1.1\r\nX: " + b"a" * 99)],
-                            period_s=1.0, limit_s=1.0 + HEADER_TIMEOUT_S + MARGIN_S + 5)
+    (c,) = run_slow_clients(
+        _port(base),
+        [Slow(first, b"GET /healthz HTTP/1.1\r\nX: " + b"a" * 99)],
+        period_s=1.0,
+        limit_s=1.0 + HEADER_TIMEOUT_S + MARGIN_S + 5,
+    )
     assert c.received.startswith(b"HTTP/1.1 200")
-    second = c.received[c.received.index(b'{"status":"ok"}') + 15:]
+    second = c.received[c.received.index(b'{"status":"ok"}') + 15 :]
     status, _, body = _status_and_body(second)
     assert (status, body["error"]) == (408, "request_timeout")
     # The deadline runs from the second head's first byte (sent after one period).
@@ -194,21 +212,29 @@ def test_a_slow_head_after_a_kept_alive_request_is_cut_off_too(guarded):
 
 
 def _post_head(path: str, token: str, length: int = 1000) -> bytes:
-    return (f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {token}\r\n"
-            f"Content-Type: application/json\r\nContent-Length: {length}\r\n\r\n").encode()
+    return (
+        f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {token}\r\n"
+        f"Content-Type: application/json\r\nContent-Length: {length}\r\n\r\n"
+    ).encode()
 
 
 @pytest.mark.slow  # a server with real timeouts / in a subprocess
-@pytest.mark.parametrize("path,role", [
-    ("/v1/vehicles/bus-1/batches", "ingest"),  # the route reads the raw body
-    ("/v1/vehicles/bus-1/alarms/angle_primary.fault/shelve", "maintain"),  # a JSON body model
-])
+@pytest.mark.parametrize(
+    "path,role",
+    [
+        ("/v1/vehicles/bus-1/batches", "ingest"),  # the route reads the raw body
+        ("/v1/vehicles/bus-1/alarms/angle_primary.fault/shelve", "maintain"),  # a JSON body model
+    ],
+)
 def test_slow_bodies_get_a_json_408_at_the_body_timeout(guarded, path, role):
     base, app, tok = guarded
     before = fingerprint(app, "bus-1")
-    (c,) = run_slow_clients(_port(base), [Slow(_post_head(path, getattr(tok, role)),
-                                                b'{"reason": "' + b"x" * 900)],
-                            period_s=1.0, limit_s=BODY_TIMEOUT_S + MARGIN_S + 5)
+    (c,) = run_slow_clients(
+        _port(base),
+        [Slow(_post_head(path, getattr(tok, role)), b'{"reason": "' + b"x" * 900)],
+        period_s=1.0,
+        limit_s=BODY_TIMEOUT_S + MARGIN_S + 5,
+    )
     assert c.closed_after_s is not None
     assert BODY_TIMEOUT_S - 0.5 <= c.closed_after_s <= BODY_TIMEOUT_S + MARGIN_S
     status, headers, body = _status_and_body(c.received)
@@ -222,9 +248,12 @@ def test_a_body_nobody_reads_cannot_hold_the_connection(guarded):
     """A bad token is answered at once (401, the body unread); the rest of the body trickling
     in afterwards is cut off by the protocol's backstop."""
     base, app, tok = guarded
-    (c,) = run_slow_clients(_port(base), [Slow(_post_head("/v1/vehicles/bus-1/batches", "nope"),
-                                                b"x" * 900)],
-                            period_s=1.0, limit_s=BODY_TIMEOUT_S + MARGIN_S + 5)
+    (c,) = run_slow_clients(
+        _port(base),
+        [Slow(_post_head("/v1/vehicles/bus-1/batches", "nope"), b"x" * 900)],
+        period_s=1.0,
+        limit_s=BODY_TIMEOUT_S + MARGIN_S + 5,
+    )
     assert c.received.startswith(b"HTTP/1.1 401")
     limit = BODY_TIMEOUT_S + BODY_BACKSTOP_GRACE_S
     assert c.closed_after_s is not None and limit - 0.5 <= c.closed_after_s <= limit + MARGIN_S
@@ -253,10 +282,11 @@ def test_connections_beyond_the_limit_get_a_json_503(guarded):
         assert r.json()["error"] == "unavailable" and "max_connections" in r.json()["detail"]
         assert r.headers["retry-after"] == "1"
         with pytest.raises(InvalidStatus) as exc:  # a WebSocket upgrade is refused too
-            websockets.sync.client.connect(base.replace("http", "ws")
-                                           + "/v1/vehicles/bus-1/stream",
-                                           additional_headers=tok.h("ingest"),
-                                           open_timeout=10).close()
+            websockets.sync.client.connect(
+                base.replace("http", "ws") + "/v1/vehicles/bus-1/stream",
+                additional_headers=tok.h("ingest"),
+                open_timeout=10,
+            ).close()
         assert exc.value.response.status_code == 503
     finally:
         for s in held:
@@ -295,8 +325,11 @@ def test_a_chunked_body_over_the_limit_to_a_json_model_route_is_a_json_413(guard
             yield b"x" * (1 << 20)
 
     with httpx.Client(base_url=base, timeout=30) as c:
-        r = c.post(SHELVE, content=chunks(), headers={**tok.h("maintain"),
-                                                      "content-type": "application/json"})
+        r = c.post(
+            SHELVE,
+            content=chunks(),
+            headers={**tok.h("maintain"), "content-type": "application/json"},
+        )
     assert r.status_code == 413, r.text
     assert r.json()["error"] == "too_large" and str(limit) in r.json()["detail"]
 
@@ -306,14 +339,17 @@ def test_a_chunked_body_over_the_limit_to_a_json_model_route_is_a_json_413(guard
 METHODS = ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS")
 
 
-@pytest.mark.parametrize("method,path,allow", [
-    ("DELETE", "/v1/vehicles/bus-1", "GET, PUT"),
-    ("POST", "/healthz", "GET"),
-    ("DELETE", "/v1/vehicles/bus-1/batches", "GET, POST"),
-    ("GET", "/v1/vehicles/bus-1/alarms/angle_primary.fault/shelve", "POST"),
-    ("PUT", "/v1/vehicles", "GET"),
-    ("POST", "/docs", "GET"),
-])
+@pytest.mark.parametrize(
+    "method,path,allow",
+    [
+        ("DELETE", "/v1/vehicles/bus-1", "GET, PUT"),
+        ("POST", "/healthz", "GET"),
+        ("DELETE", "/v1/vehicles/bus-1/batches", "GET, POST"),
+        ("GET", "/v1/vehicles/bus-1/alarms/angle_primary.fault/shelve", "POST"),
+        ("PUT", "/v1/vehicles", "GET"),
+        ("POST", "/docs", "GET"),
+    ],
+)
 def test_405_lists_exactly_the_methods_of_the_path(guarded, method, path, allow):
     base, app, tok = guarded
     with httpx.Client(base_url=base, timeout=30) as c:
@@ -341,8 +377,11 @@ def test_shelve_until_far_beyond_now_is_refused_with_the_limit(guarded):
         for body, code, fragment in [
             ({"reason": "r", "until_s": 1e308}, "validation_error", "less than or equal to"),
             ({"reason": "r", "until_s": now + MAX_SHELVE_S + 1}, "invalid_input", "366 days"),
-            ({"reason": "r", "duration_s": MAX_SHELVE_S + 1}, "validation_error",
-             "less than or equal to"),
+            (
+                {"reason": "r", "duration_s": MAX_SHELVE_S + 1},
+                "validation_error",
+                "less than or equal to",
+            ),
             ({"reason": "r"}, "validation_error", "exactly one of until_s and duration_s"),
             ({"reason": "r", "until_s": None, "duration_s": 60}, "validation_error", "null"),
         ]:
@@ -350,20 +389,28 @@ def test_shelve_until_far_beyond_now_is_refused_with_the_limit(guarded):
             assert r.status_code == 422, (body, r.text)
             assert r.json()["error"] == code and fragment in r.json()["detail"], r.text
         assert fingerprint(app, "bus-1") == before
-        r = c.post(SHELVE, json={"reason": "parts ordered", "until_s": now + MAX_SHELVE_S},
-                   headers=tok.h("maintain"))
+        r = c.post(
+            SHELVE,
+            json={"reason": "parts ordered", "until_s": now + MAX_SHELVE_S},
+            headers=tok.h("maintain"),
+        )
         assert r.status_code == 200, r.text
         assert r.json()["entries"][-1]["until_s"] == now + MAX_SHELVE_S
-        r = c.post("/v1/vehicles/bus-1/alarms/angle_primary.fault/unshelve", json={},
-                   headers=tok.h("maintain"))
+        r = c.post(
+            "/v1/vehicles/bus-1/alarms/angle_primary.fault/unshelve",
+            json={},
+            headers=tok.h("maintain"),
+        )
         assert r.status_code == 200, r.text
 
 
 # -- a defect: one JSON 500, one traceback in the log --------------------------------------------
 
+
 def test_a_defect_is_a_json_500_logged_once_and_not_re_raised(tmp_path, caplog):
     """The server answers a defect with the JSON 500 and logs its traceback once: nothing is
     re-raised past the app (the TestClient would raise it, and uvicorn would log it again)."""
+
     class BrokenMonitor(quick_monitor_class()):
         def process(self, batch):
             raise ZeroDivisionError("a defect in the monitor")
@@ -371,9 +418,11 @@ def test_a_defect_is_a_json_500_logged_once_and_not_re_raised(tmp_path, caplog):
     app = create_app(make_settings(tmp_path / "data"), monitor_class=BrokenMonitor)
     with TestClient(app) as client, caplog.at_level("ERROR", logger="articulation.service"):
         tok = Tokens.create(app.state.store)
-        r = client.post("/v1/vehicles/bus-1/batches",
-                        content=batch_to_arrow(make_batch("bus-1", 0)),
-                        headers={**tok.h("ingest"), "content-type": ARROW_MEDIA_TYPE})
+        r = client.post(
+            "/v1/vehicles/bus-1/batches",
+            content=batch_to_arrow(make_batch("bus-1", 0)),
+            headers={**tok.h("ingest"), "content-type": ARROW_MEDIA_TYPE},
+        )
         stats = client.get("/v1/service/stats", headers=tok.h("read")).json()
         assert app.state.store.vehicle("bus-1").last_seq is None  # nothing stored
     assert r.status_code == 500
@@ -385,6 +434,7 @@ def test_a_defect_is_a_json_500_logged_once_and_not_re_raised(tmp_path, caplog):
 
 
 # -- unknown query parameters -------------------------------------------------------------------
+
 
 def test_an_unknown_query_parameter_is_a_422_naming_it(guarded):
     """A misspelt ``?limt=`` must not silently mean the default (FastAPI ignores unknown query

@@ -98,8 +98,9 @@ def _meta(seq="2", t0="2.0", t1="3.0"):
 def arrow_bomb(n_values: int) -> bytes:
     """A zstd Arrow batch of one channel holding ``n_values`` zeros. ``np.zeros`` pages are
     never touched, so building it costs the test little memory."""
-    values = pa.ListArray.from_arrays(pa.array([0, n_values], type=pa.int32()),
-                                      pa.array(np.zeros(n_values)))
+    values = pa.ListArray.from_arrays(
+        pa.array([0, n_values], type=pa.int32()), pa.array(np.zeros(n_values))
+    )
     table = pa.table({"channel": pa.array(["angle.primary"]), "values": values})
     return arrow_stream(table.replace_schema_metadata(_meta()), "zstd")
 
@@ -112,16 +113,22 @@ def compressed(batch: Batch) -> bytes:
 
 def maximal_json_body(limit: int = 16 * MiB) -> bytes:
     """A batch-shaped JSON body of ``limit`` bytes at most, with as many numbers as fit."""
-    head = b'{"vehicle_id":"bus-1","seq":1,"t_start_s":0.0,"t_end_s":1.0,' \
-           b'"channels":{"angle.primary":{"values":['
+    head = (
+        b'{"vehicle_id":"bus-1","seq":1,"t_start_s":0.0,"t_end_s":1.0,'
+        b'"channels":{"angle.primary":{"values":['
+    )
     tail = b"]}}}"
     n = (limit - len(head) - len(tail) + 1) // 2
     return head + b",".join([b"0"] * n) + tail
 
 
 def post(url: str, tok, body: bytes, headers: dict, vehicle="bus-1", role="ingest"):
-    return httpx.post(f"{url}/v1/vehicles/{vehicle}/batches", content=body,
-                      headers={**tok.h(role), **headers}, timeout=120)
+    return httpx.post(
+        f"{url}/v1/vehicles/{vehicle}/batches",
+        content=body,
+        headers={**tok.h(role), **headers},
+        timeout=120,
+    )
 
 
 def ws_url(base: str, vehicle="bus-1") -> str:
@@ -166,24 +173,35 @@ def test_an_arrow_body_is_one_schema_and_one_bounded_record_batch():
         batch_from_arrow(arrow_stream(table, batches=[rb, rb]), LAYOUT)
     with pytest.raises(DataError, match="one schema and one record batch"):
         batch_from_arrow(arrow_stream(table, batches=[]), LAYOUT)
-    coded = pa.table({"channel": pa.array(["angle.primary"]).dictionary_encode(),
-                      "values": table.column("values")}).replace_schema_metadata(_meta())
-    with pytest.raises(DataError, match="must be one schema and one record batch|must be "
-                                        "string"):
+    coded = pa.table(
+        {
+            "channel": pa.array(["angle.primary"]).dictionary_encode(),
+            "values": table.column("values"),
+        }
+    ).replace_schema_metadata(_meta())
+    with pytest.raises(DataError, match="must be one schema and one record batch|must be string"):
         batch_from_arrow(arrow_stream(coded), LAYOUT)
-    rows = pa.table({"channel": pa.array([f"c{i}" for i in range(1001)]),
-                     "values": pa.array([[0.0]] * 1001, type=pa.list_(pa.float64()))})
+    rows = pa.table(
+        {
+            "channel": pa.array([f"c{i}" for i in range(1001)]),
+            "values": pa.array([[0.0]] * 1001, type=pa.list_(pa.float64())),
+        }
+    )
     with pytest.raises(DataError, match="at most 1000 rows"):
         batch_from_arrow(arrow_stream(rows.replace_schema_metadata(_meta())), LAYOUT)
-    twice = pa.table({"channel": pa.array(["angle.primary"] * 2),
-                      "values": pa.array([b.blocks["angle.primary"].values] * 2,
-                                         type=pa.list_(pa.float64()))})
+    twice = pa.table(
+        {
+            "channel": pa.array(["angle.primary"] * 2),
+            "values": pa.array([b.blocks["angle.primary"].values] * 2, type=pa.list_(pa.float64())),
+        }
+    )
     with pytest.raises(DataError, match="appears more than once"):
         batch_from_arrow(arrow_stream(twice.replace_schema_metadata(_meta())), LAYOUT)
     # A compressed batch within the limit decodes to exactly what was sent.
     back = batch_from_arrow(compressed(b), LAYOUT)
-    np.testing.assert_array_equal(back.blocks["angle.primary"].values,
-                                  b.blocks["angle.primary"].values)
+    np.testing.assert_array_equal(
+        back.blocks["angle.primary"].values, b.blocks["angle.primary"].values
+    )
     with pytest.raises(SizeLimitError, match="limit of 500 bytes"):  # 100 doubles and more
         batch_from_arrow(compressed(b), LAYOUT, max_decoded_bytes=500)
 
@@ -206,8 +224,10 @@ def test_maximal_json_bodies_stay_within_a_memory_bound(server_process):
 
     def send(n: int) -> list:
         out: list = []
-        threads = [threading.Thread(target=lambda: out.append(post(sp.url, tok, body, JSON)))
-                   for _ in range(n)]
+        threads = [
+            threading.Thread(target=lambda: out.append(post(sp.url, tok, body, JSON)))
+            for _ in range(n)
+        ]
         for t in threads:
             t.start()
         for t in threads:
@@ -241,18 +261,23 @@ def test_a_batch_that_finds_no_free_decode_slot_gets_503_with_retry_after(tmp_pa
     s = make_settings(tmp_path / "d", max_concurrent_decodes=1, decode_wait_s=0.3)
     with running_server(s, monitor_class=HeldMonitor) as (base, app, tok):
         first: list = []
-        th = threading.Thread(target=lambda: first.append(
-            post(base, tok, batch_to_arrow(make_batch("bus-1", 0)), ARROW)))
+        th = threading.Thread(
+            target=lambda: first.append(
+                post(base, tok, batch_to_arrow(make_batch("bus-1", 0)), ARROW)
+            )
+        )
         th.start()
         try:
             assert entered.wait(60)
-            r = post(base, tok, batch_to_arrow(make_batch("bus-2", 0)), ARROW, "bus-2",
-                     "ingest_bus2")
+            r = post(
+                base, tok, batch_to_arrow(make_batch("bus-2", 0)), ARROW, "bus-2", "ingest_bus2"
+            )
             assert r.status_code == 503 and r.headers["retry-after"] == "1", r.text
             assert r.json()["error"] == "unavailable"
             assert "max_concurrent_decodes" in r.json()["detail"]
-            with websockets.sync.client.connect(ws_url(base, "bus-2"),
-                                                additional_headers=tok.h("ingest_bus2")) as ws:
+            with websockets.sync.client.connect(
+                ws_url(base, "bus-2"), additional_headers=tok.h("ingest_bus2")
+            ) as ws:
                 ws.send(batch_to_arrow(make_batch("bus-2", 0)))
                 err = json.loads(ws.recv(timeout=30))
                 assert (err["status"], err["retry_after_s"]) == (503, 1)
@@ -298,8 +323,10 @@ def test_a_forward_jump_past_max_seq_jump_is_refused_and_stores_nothing(tmp_path
     with running_server(make_settings(tmp_path / "d", max_seq_jump=10)) as (base, app, tok):
         assert post(base, tok, batch_to_arrow(make_batch("bus-1", 0)), ARROW).status_code == 200
         before = fingerprint(app, "bus-1")
-        for body, headers in ((batch_to_arrow(make_batch("bus-1", 11)), ARROW),
-                              (json.dumps(make_batch("bus-1", 11).to_dict()).encode(), JSON)):
+        for body, headers in (
+            (batch_to_arrow(make_batch("bus-1", 11)), ARROW),
+            (json.dumps(make_batch("bus-1", 11).to_dict()).encode(), JSON),
+        ):
             r = post(base, tok, body, headers)
             assert r.status_code == 409 and r.json()["error"] == "conflict", r.text
             assert "lies 11 past the last accepted seq 0" in r.json()["detail"]
@@ -317,8 +344,12 @@ def test_a_maintainer_resync_lets_a_vehicle_continue_after_a_far_future_seq(tmp_
             assert post(base, tok, batch_to_arrow(make_batch("bus-1", seq)), ARROW).is_success
         wrong = renumbered(make_batch("bus-1", 3), MAX_SEQ)  # batch 3 with a corrupted seq
         r = post(base, tok, batch_to_arrow(wrong), ARROW)
-        assert r.json()["gap"] == {"first_seq": 3, "last_seq": MAX_SEQ - 1,
-                                   "after_t_end_s": 3.0, "before_t_start_s": 3.0}
+        assert r.json()["gap"] == {
+            "first_seq": 3,
+            "last_seq": MAX_SEQ - 1,
+            "after_t_end_s": 3.0,
+            "before_t_start_s": 3.0,
+        }
         nxt = renumbered(make_batch("bus-1", 4), 4)
         r = post(base, tok, batch_to_arrow(nxt), ARROW)
         assert r.status_code == 409 and "recorded gap" in r.json()["detail"]
@@ -329,17 +360,21 @@ def test_a_maintainer_resync_lets_a_vehicle_continue_after_a_far_future_seq(tmp_
             assert httpx.post(url, json=body, headers=tok.h(role)).status_code == 403
         r = httpx.post(url, json={"next_seq": 3}, headers=tok.h("maintain"))
         assert r.status_code == 422 and "reason" in r.json()["detail"]
-        r = httpx.post(url, json={"next_seq": MAX_SEQ + 1, "reason": "x"},
-                       headers=tok.h("maintain"))
+        r = httpx.post(
+            url, json={"next_seq": MAX_SEQ + 1, "reason": "x"}, headers=tok.h("maintain")
+        )
         assert r.status_code == 422
         r = httpx.post(url, json=body, headers=tok.h("maintain"), timeout=60)
         assert r.status_code == 200, r.text
         rec = r.json()
-        assert (rec["who"], rec["reason"], rec["previous_last_seq"], rec["last_seq"]) == \
-            ("alice", body["reason"], MAX_SEQ, 2)
+        assert (rec["who"], rec["reason"], rec["previous_last_seq"], rec["last_seq"]) == (
+            "alice",
+            body["reason"],
+            MAX_SEQ,
+            2,
+        )
         assert [b["seq"] for b in rec["moved_batches"]] == [MAX_SEQ]
-        assert [(g["first_seq"], g["last_seq"]) for g in rec["closed_gaps"]] == \
-            [(3, MAX_SEQ - 1)]
+        assert [(g["first_seq"], g["last_seq"]) for g in rec["closed_gaps"]] == [(3, MAX_SEQ - 1)]
         assert rec["gap"] is None
         v = httpx.get(f"{base}/v1/vehicles/bus-1", headers=tok.h("read")).json()
         assert (v["last_seq"], v["n_gaps"], v["n_missing_batches"]) == (2, 0, 0)
@@ -347,8 +382,9 @@ def test_a_maintainer_resync_lets_a_vehicle_continue_after_a_far_future_seq(tmp_
 
         # The sender's numbering goes on at 3; its time follows the batch processed last.
         for seq in (3, 4):
-            r = post(base, tok, batch_to_arrow(renumbered(make_batch("bus-1", seq + 1), seq)),
-                     ARROW)
+            r = post(
+                base, tok, batch_to_arrow(renumbered(make_batch("bus-1", seq + 1), seq)), ARROW
+            )
             assert r.status_code == 200 and r.json()["status"] == "accepted", r.text
             assert r.json()["gap"] is None
         listing = httpx.get(f"{base}/v1/vehicles/bus-1/batches", headers=tok.h("read")).json()
@@ -391,8 +427,9 @@ def test_resync_offline_waits_for_the_service_to_stop(tmp_path):
 
 def test_a_revoked_token_is_cut_off_on_an_open_websocket(live_server):
     base, app, tok = live_server
-    with websockets.sync.client.connect(ws_url(base), additional_headers=tok.h("ingest"),
-                                        max_size=2**25) as ws:
+    with websockets.sync.client.connect(
+        ws_url(base), additional_headers=tok.h("ingest"), max_size=2**25
+    ) as ws:
         ws.send(batch_to_arrow(make_batch("bus-1", 0)))
         assert json.loads(ws.recv(timeout=30))["status"] == "accepted"
         assert app.state.store.revoke_token("ingest-bus-1")
@@ -421,15 +458,16 @@ def _flipped(data: bytes, flips) -> bytes:
 def _garbage():
     """Random bytes, truncations, bit flips and byte overwrites of valid Arrow batches."""
     valid = st.sampled_from([_VALID, _VALID_ZSTD])
-    flips = st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 7)), min_size=1,
-                     max_size=4)
+    flips = st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 7)), min_size=1, max_size=4)
     return st.one_of(
         st.binary(max_size=600),
         st.tuples(valid, st.floats(0, 1, exclude_max=True)).map(
-            lambda vf: vf[0][:int(vf[1] * len(vf[0]))]),
+            lambda vf: vf[0][: int(vf[1] * len(vf[0]))]
+        ),
         st.tuples(valid, flips).map(lambda vf: _flipped(*vf)),
         st.tuples(valid, st.integers(0, 10**6), st.binary(min_size=1, max_size=8)).map(
-            lambda v: v[0][:v[1] % len(v[0])] + v[2] + v[0][v[1] % len(v[0]) + len(v[2]):]),
+            lambda v: v[0][: v[1] % len(v[0])] + v[2] + v[0][v[1] % len(v[0]) + len(v[2]) :]
+        ),
     )
 
 
@@ -448,12 +486,17 @@ def test_the_arrow_decoder_refuses_garbage_with_a_data_error(data):
 def _bad_arrow_bodies() -> dict[str, bytes]:
     rng = random.Random(12)
     table = pa.ipc.open_stream(_VALID).read_all()
-    out = {f"cut_{n}": _VALID[:n] for n in (0, 7, 8, 100, 400, len(_VALID) // 2,
-                                             len(_VALID) - 1)}
+    out = {f"cut_{n}": _VALID[:n] for n in (0, 7, 8, 100, 400, len(_VALID) // 2, len(_VALID) - 1)}
     out.update({f"zstd_cut_{n}": _VALID_ZSTD[:n] for n in (300, len(_VALID_ZSTD) - 9)})
     out.update({f"random_{i}": rng.randbytes(rng.randrange(1, 2000)) for i in range(4)})
-    out.update({f"flip_{i}": _flipped(_VALID, [(rng.randrange(len(_VALID)), rng.randrange(8))
-                                               for _ in range(3)]) for i in range(8)})
+    out.update(
+        {
+            f"flip_{i}": _flipped(
+                _VALID, [(rng.randrange(len(_VALID)), rng.randrange(8)) for _ in range(3)]
+            )
+            for i in range(8)
+        }
+    )
     out["seq_1e31"] = arrow_stream(table.replace_schema_metadata(_meta(seq="1e31")))
     out["seq_2_63"] = arrow_stream(table.replace_schema_metadata(_meta(seq=str(2**63))))
     out["t_not_a_number"] = arrow_stream(table.replace_schema_metadata(_meta(t0="soon")))
@@ -470,19 +513,24 @@ def test_malformed_arrow_over_http_is_a_4xx_naming_the_problem(live_server):
         if r.status_code == 200 and name.startswith("flip_"):
             continue  # a flip inside a sample value leaves a valid batch
         err = r.json()
-        if not (400 <= r.status_code < 500 and r.status_code != 404 and len(err["detail"]) > 10
-                and err["error"] in ("invalid_input", "too_large", "validation_error",
-                                     "conflict")):
+        if not (
+            400 <= r.status_code < 500
+            and r.status_code != 404
+            and len(err["detail"]) > 10
+            and err["error"] in ("invalid_input", "too_large", "validation_error", "conflict")
+        ):
             wrong[name] = (r.status_code, err)
     assert wrong == {}
-    assert app.state.store.totals()["batches"] <= sum(n.startswith("flip_")
-                                                      for n in _bad_arrow_bodies())
+    assert app.state.store.totals()["batches"] <= sum(
+        n.startswith("flip_") for n in _bad_arrow_bodies()
+    )
 
 
 def test_the_websocket_answers_garbage_and_stays_open(live_server):
     base, app, tok = live_server
-    with websockets.sync.client.connect(ws_url(base), additional_headers=tok.h("ingest"),
-                                        max_size=2**25) as ws:
+    with websockets.sync.client.connect(
+        ws_url(base), additional_headers=tok.h("ingest"), max_size=2**25
+    ) as ws:
 
         @settings(max_examples=60, deadline=None)
         @given(st.one_of(_garbage(), st.text(max_size=300)))
@@ -506,21 +554,55 @@ def test_the_websocket_answers_garbage_and_stays_open(live_server):
 
 # -- the strict JSON decoder equals pydantic's --------------------------------------------------
 
-_BASE_JSON = json.dumps({
-    "vehicle_id": "bus-1", "seq": 1, "t_start_s": 1.0, "t_end_s": 1.02,
-    "channels": {"angle.primary": {"values": [0.5, -1.25], "valid": [True, False]},
-                 "angle.alignment": {"values": [1.01]},
-                 "vehicle.speed": {"values": [3.0]}}})
-_TOKENS = ['"', "[", "]", "{", "}", ",", ":", "1", "0", ".", "e", "-", "true", "NaN", " ", "\\",
-           "null", '"x"', "1e400", "\n", "[]", "é"]
+_BASE_JSON = json.dumps(
+    {
+        "vehicle_id": "bus-1",
+        "seq": 1,
+        "t_start_s": 1.0,
+        "t_end_s": 1.02,
+        "channels": {
+            "angle.primary": {"values": [0.5, -1.25], "valid": [True, False]},
+            "angle.alignment": {"values": [1.01]},
+            "vehicle.speed": {"values": [3.0]},
+        },
+    }
+)
+_TOKENS = [
+    '"',
+    "[",
+    "]",
+    "{",
+    "}",
+    ",",
+    ":",
+    "1",
+    "0",
+    ".",
+    "e",
+    "-",
+    "true",
+    "NaN",
+    " ",
+    "\\",
+    "null",
+    '"x"',
+    "1e400",
+    "\n",
+    "[]",
+    "é",
+]
 
 
 def _reference(body: bytes):
     """The decoding before issue 12: pydantic over the whole body, then validate."""
     m = BatchIn.model_validate_json(body)
-    blocks = {c: Block(np.asarray(b.values, dtype=float),
-                       None if b.valid is None else np.asarray(b.valid, dtype=bool))
-              for c, b in m.channels.items()}
+    blocks = {
+        c: Block(
+            np.asarray(b.values, dtype=float),
+            None if b.valid is None else np.asarray(b.valid, dtype=bool),
+        )
+        for c, b in m.channels.items()
+    }
     return validate(Batch(m.vehicle_id, m.seq, m.t_start_s, m.t_end_s, blocks), LAYOUT)
 
 
@@ -531,8 +613,10 @@ def _outcome(decode, body: bytes):
         return "invalid", [(e["type"], e["loc"], e["msg"]) for e in exc.errors()]
     except DataError as exc:
         return "refused", str(exc)
-    return "ok", {c: (v.values.tolist(), None if v.valid is None else v.valid.tolist())
-                  for c, v in b.blocks.items()}
+    return "ok", {
+        c: (v.values.tolist(), None if v.valid is None else v.valid.tolist())
+        for c, v in b.blocks.items()
+    }
 
 
 def _position(msg: str) -> str:
@@ -541,8 +625,13 @@ def _position(msg: str) -> str:
 
 
 @settings(max_examples=600, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 2), st.sampled_from(_TOKENS)),
-                min_size=0, max_size=3))
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 10**6), st.integers(0, 2), st.sampled_from(_TOKENS)),
+        min_size=0,
+        max_size=3,
+    )
+)
 def test_the_json_decoder_says_what_pydantic_says(edits):
     """Random edits of a good body: the chunked decoder accepts the same bodies with the same
     values, and refuses the others with pydantic's first error (or, where pydantic lists
@@ -551,8 +640,11 @@ def test_the_json_decoder_says_what_pydantic_says(edits):
     text = _BASE_JSON
     for pos, op, tok in edits:
         p = pos % (len(text) + 1)
-        text = (text[:p] + tok + text[p:], text[:p] + text[p + 2:],
-                text[:p] + tok + text[p + 1:])[op]
+        text = (
+            text[:p] + tok + text[p:],
+            text[:p] + text[p + 2 :],
+            text[:p] + tok + text[p + 1 :],
+        )[op]
     body = text.encode()
     ours = _outcome(lambda b: decode_json(b, LAYOUT), body)
     ref = _outcome(_reference, body)
@@ -570,16 +662,24 @@ def test_the_json_decoder_says_what_pydantic_says(edits):
 
 
 @settings(max_examples=100, deadline=None)
-@given(st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=1, max_size=300),
-       st.sampled_from([", ", ",", ",\n  ", " ,\r\n"]), st.integers(1, 64))
+@given(
+    st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=1, max_size=300),
+    st.sampled_from([", ", ",", ",\n  ", " ,\r\n"]),
+    st.integers(1, 64),
+)
 def test_the_json_decoder_keeps_every_double_exactly(values, sep, chunk):
     """Any finite doubles, any JSON whitespace, chunks of any size: the same values as
     pydantic's parse, bit for bit."""
     import articulation.service.codec as codec
 
     k = len(values)
-    d = {"vehicle_id": "bus-1", "seq": 1, "t_start_s": 0.0, "t_end_s": k / 100.0,
-         "channels": {"angle.primary": {"values": "@"}}}
+    d = {
+        "vehicle_id": "bus-1",
+        "seq": 1,
+        "t_start_s": 0.0,
+        "t_end_s": k / 100.0,
+        "channels": {"angle.primary": {"values": "@"}},
+    }
     body = json.dumps(d).replace('"@"', "[" + sep.join(repr(v) for v in values) + "]").encode()
     old = codec._CHUNK_BYTES
     codec._CHUNK_BYTES = chunk
@@ -606,20 +706,28 @@ def test_json_decoder_limits():
 # -- 11. WebSocket refusals are close code 1008 with a reason ----------------------------------
 
 
-@pytest.mark.parametrize("who, reason", [
-    ("none", "missing or invalid bearer token"),
-    ("wrong", "missing or invalid bearer token"),
-    ("read", "role 'read'"),
-    ("other_vehicle", "may not send for vehicle 'bus-1'"),
-    ("unknown_vehicle", "unknown vehicle 'bus-9'"),
-])
+@pytest.mark.parametrize(
+    "who, reason",
+    [
+        ("none", "missing or invalid bearer token"),
+        ("wrong", "missing or invalid bearer token"),
+        ("read", "role 'read'"),
+        ("other_vehicle", "may not send for vehicle 'bus-1'"),
+        ("unknown_vehicle", "unknown vehicle 'bus-9'"),
+    ],
+)
 def test_a_refused_websocket_sees_1008_and_the_reason(live_server, who, reason):
     base, app, tok = live_server
     vehicle = "bus-9" if who == "unknown_vehicle" else "bus-1"
-    headers = {"none": {}, "wrong": {"Authorization": "Bearer art_" + "x" * 43},
-               "read": tok.h("read"), "other_vehicle": tok.h("ingest_bus2"),
-               "unknown_vehicle": {"Authorization": "Bearer " + create_token(
-                   app.state.store, "ingest", "gw-9", ["bus-9"])}}[who]
+    headers = {
+        "none": {},
+        "wrong": {"Authorization": "Bearer art_" + "x" * 43},
+        "read": tok.h("read"),
+        "other_vehicle": tok.h("ingest_bus2"),
+        "unknown_vehicle": {
+            "Authorization": "Bearer " + create_token(app.state.store, "ingest", "gw-9", ["bus-9"])
+        },
+    }[who]
     with websockets.sync.client.connect(ws_url(base, vehicle), additional_headers=headers) as ws:
         with pytest.raises(websockets.exceptions.ConnectionClosedError) as exc:
             ws.recv(timeout=30)

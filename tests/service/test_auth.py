@@ -44,8 +44,14 @@ def test_authenticate_and_roles(store):
     t_rd = create_token(store, "read", "depot")
     assert authenticate(store, t_in) == Principal("gw", "ingest", ("bus-1",))
     assert authenticate(store, t_rd) == Principal("depot", "read", ())
-    for bad in (None, "", "short", t_rd + "x", t_rd[:-1] + ("A" if t_rd[-1] != "A" else "B"),
-                "has spaces in it, a lot of them"):
+    for bad in (
+        None,
+        "",
+        "short",
+        t_rd + "x",
+        t_rd[:-1] + ("A" if t_rd[-1] != "A" else "B"),
+        "has spaces in it, a lot of them",
+    ):
         with pytest.raises(AuthenticationError, match="missing or invalid bearer token"):
             authenticate(store, bad)
     assert store.revoke_token("depot") and not store.revoke_token("nobody")
@@ -59,13 +65,16 @@ def test_authenticate_and_roles(store):
         require_role(gw, "read", "maintain")
 
 
-@pytest.mark.parametrize("role,name,vehicles,fragment", [
-    ("admin", "x", (), "role must be one of"),
-    ("read", "has space", (), "token name must match"),
-    ("ingest", "gw", (), "must list the vehicles"),
-    ("read", "r", ("bus-1",), "only ingest tokens carry a vehicle list"),
-    ("ingest", "gw", ("bad id!",), "does not match"),
-])
+@pytest.mark.parametrize(
+    "role,name,vehicles,fragment",
+    [
+        ("admin", "x", (), "role must be one of"),
+        ("read", "has space", (), "token name must match"),
+        ("ingest", "gw", (), "must list the vehicles"),
+        ("read", "r", ("bus-1",), "only ingest tokens carry a vehicle list"),
+        ("ingest", "gw", ("bad id!",), "does not match"),
+    ],
+)
 def test_create_token_refuses_bad_requests(store, role, name, vehicles, fragment):
     with pytest.raises(ParameterError, match=fragment):
         create_token(store, role, name, vehicles)
@@ -82,10 +91,28 @@ def test_admin_cli_creates_lists_and_revokes(tmp_path, capsys):
 
     d = ["--data-dir", str(tmp_path / "d")]
     # Once as a real command line (the module entry point), then in-process.
-    out = subprocess.run([sys.executable, "-m", "articulation.service", "token", "create",
-                          "--role", "ingest", "--name", "bus-1-gw", "--vehicle", "bus-1",
-                          "--vehicle", "bus-2", *d], cwd=REPO, capture_output=True, text=True,
-                         timeout=120)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "articulation.service",
+            "token",
+            "create",
+            "--role",
+            "ingest",
+            "--name",
+            "bus-1-gw",
+            "--vehicle",
+            "bus-1",
+            "--vehicle",
+            "bus-2",
+            *d,
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     token = out.stdout.strip()
     assert main(["token", "list", *d]) == 0

@@ -24,14 +24,24 @@ def test_defaults_bind_to_loopback():
 
 
 def test_precedence_file_then_env_then_explicit(tmp_path):
-    cfg = write(tmp_path, '[service]\nport = 9001\nhost = "127.0.0.2"\ndata_dir = "store"\n'
-                          'vehicles = ["a", "b"]\nhealth_snapshot_interval_s = 30\n')
+    cfg = write(
+        tmp_path,
+        '[service]\nport = 9001\nhost = "127.0.0.2"\ndata_dir = "store"\n'
+        'vehicles = ["a", "b"]\nhealth_snapshot_interval_s = 30\n',
+    )
     s = load_settings(cfg, env={})
-    assert (s.port, s.host, s.vehicles, s.health_snapshot_interval_s) == (9001, "127.0.0.2",
-                                                                         ("a", "b"), 30)
+    assert (s.port, s.host, s.vehicles, s.health_snapshot_interval_s) == (
+        9001,
+        "127.0.0.2",
+        ("a", "b"),
+        30,
+    )
     assert s.data_dir == (tmp_path / "store").resolve()  # relative to the file
-    env = {"ARTICULATION_PORT": "9002", "ARTICULATION_VEHICLES": "c, d",
-           "ARTICULATION_HOST": ""}  # empty means unset
+    env = {
+        "ARTICULATION_PORT": "9002",
+        "ARTICULATION_VEHICLES": "c, d",
+        "ARTICULATION_HOST": "",
+    }  # empty means unset
     s = load_settings(cfg, env=env)
     assert (s.port, s.host, s.vehicles) == (9002, "127.0.0.2", ("c", "d"))
     s = load_settings(cfg, env=env, port=9003, host=None)
@@ -40,16 +50,19 @@ def test_precedence_file_then_env_then_explicit(tmp_path):
     assert s.port == 9001
 
 
-@pytest.mark.parametrize("text,fragment", [
-    ("[service]\nprot = 1\n", "unknown [service] keys ['prot']"),
-    ("[service]\nport = 70000\n", "port must be an integer in [0, 65535], was 70000"),
-    ("[service]\nport = true\n", "port must be an integer"),
-    ('[service]\nsqlite_synchronous = "sometimes"\n', "sqlite_synchronous must be one of"),
-    ("[service]\nhealth_snapshot_interval_s = -1\n", "health_snapshot_interval_s"),
-    ('[service]\nvehicles = ["ok", "not ok"]\n', "'not ok'"),
-    ('[service]\nvehicles = "a"\n', "vehicles must be a list"),
-    ("[service\n", "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text,fragment",
+    [
+        ("[service]\nprot = 1\n", "unknown [service] keys ['prot']"),
+        ("[service]\nport = 70000\n", "port must be an integer in [0, 65535], was 70000"),
+        ("[service]\nport = true\n", "port must be an integer"),
+        ('[service]\nsqlite_synchronous = "sometimes"\n', "sqlite_synchronous must be one of"),
+        ("[service]\nhealth_snapshot_interval_s = -1\n", "health_snapshot_interval_s"),
+        ('[service]\nvehicles = ["ok", "not ok"]\n', "'not ok'"),
+        ('[service]\nvehicles = "a"\n', "vehicles must be a list"),
+        ("[service\n", "not valid TOML"),
+    ],
+)
 def test_bad_config_files_are_refused_naming_the_key(tmp_path, text, fragment):
     with pytest.raises(ConfigError) as exc:
         load_settings(write(tmp_path, text), env={})
@@ -65,13 +78,16 @@ def test_bad_environment_and_overrides_are_refused(tmp_path):
         load_settings(tmp_path / "missing.toml", env={})
 
 
-@pytest.mark.parametrize("key,value,fragment", [
-    ("header_timeout_s", 0, "header_timeout_s must be a number of seconds in (0, 3600]"),
-    ("body_timeout_s", float("nan"), "body_timeout_s must be a number of seconds"),
-    ("keep_alive_timeout_s", 3601, "keep_alive_timeout_s must be a number of seconds"),
-    ("keep_alive_timeout_s", True, "keep_alive_timeout_s must be a number of seconds"),
-    ("max_connections", 0, "max_connections must be an integer in [1, 1000000]"),
-])
+@pytest.mark.parametrize(
+    "key,value,fragment",
+    [
+        ("header_timeout_s", 0, "header_timeout_s must be a number of seconds in (0, 3600]"),
+        ("body_timeout_s", float("nan"), "body_timeout_s must be a number of seconds"),
+        ("keep_alive_timeout_s", 3601, "keep_alive_timeout_s must be a number of seconds"),
+        ("keep_alive_timeout_s", True, "keep_alive_timeout_s must be a number of seconds"),
+        ("max_connections", 0, "max_connections must be an integer in [1, 1000000]"),
+    ],
+)
 def test_server_guard_settings_are_range_checked(key, value, fragment):
     with pytest.raises(ConfigError) as exc:
         Settings(**{key: value})
@@ -79,8 +95,9 @@ def test_server_guard_settings_are_range_checked(key, value, fragment):
 
 
 def test_server_guard_settings_come_from_the_environment():
-    s = load_settings(env={"ARTICULATION_HEADER_TIMEOUT_S": "2.5",
-                           "ARTICULATION_MAX_CONNECTIONS": "64"})
+    s = load_settings(
+        env={"ARTICULATION_HEADER_TIMEOUT_S": "2.5", "ARTICULATION_MAX_CONNECTIONS": "64"}
+    )
     assert (s.header_timeout_s, s.max_connections, s.body_timeout_s) == (2.5, 64, 60.0)
 
 
@@ -92,13 +109,20 @@ def test_only_the_given_environment_is_read(monkeypatch):
 
 
 def test_environment_names_are_exact_and_text_is_converted_by_type():
-    s = load_settings(env={"articulation_port": "1", "ARTICULATION_VEHICLES": " , ",
-                           "ARTICULATION_HEALTH_SNAPSHOT_INTERVAL_S": "30",
-                           "ARTICULATION_DATA_DIR": "rel/store", "OTHER_PORT": "2"})
+    s = load_settings(
+        env={
+            "articulation_port": "1",
+            "ARTICULATION_VEHICLES": " , ",
+            "ARTICULATION_HEALTH_SNAPSHOT_INTERVAL_S": "30",
+            "ARTICULATION_DATA_DIR": "rel/store",
+            "OTHER_PORT": "2",
+        }
+    )
     assert (s.port, s.vehicles, s.health_snapshot_interval_s) == (8000, (), 30.0)
     assert s.data_dir == Path("rel/store")  # relative to the working directory, as given
-    with pytest.raises(ConfigError, match="ARTICULATION_DECODE_WAIT_S must be of type float, "
-                                          "was 'soon'"):
+    with pytest.raises(
+        ConfigError, match="ARTICULATION_DECODE_WAIT_S must be of type float, was 'soon'"
+    ):
         load_settings(env={"ARTICULATION_DECODE_WAIT_S": "soon"})
     with pytest.raises(ConfigError, match="vehicles: id '\\[\"a\"\\]' does not match"):
         load_settings(env={"ARTICULATION_VEHICLES": '["a"]'})  # a comma list, not JSON
@@ -111,16 +135,19 @@ def test_settings_are_frozen_and_hashable():
         s.port = 1
 
 
-@pytest.mark.parametrize("overrides, fragment", [
-    ({"port": 8000.0}, "port must be an integer in [0, 65535], was 8000.0"),
-    ({"port": "8000"}, "port must be an integer in [0, 65535], was '8000'"),
-    ({"data_dir": 5}, "data_dir: "),
-    ({"log_level": 5}, "log_level: "),
-    ({"vehicles": "ab"}, "vehicles must be a list of vehicle ids, was 'ab'"),
-    ({"host": ""}, "host must be a non-empty string, was ''"),
-    ({"db_filename": "a/b"}, "db_filename must be a plain file name, was 'a/b'"),
-    ({"health_snapshot_interval_s": float("inf")}, "positive number of seconds, was inf"),
-])
+@pytest.mark.parametrize(
+    "overrides, fragment",
+    [
+        ({"port": 8000.0}, "port must be an integer in [0, 65535], was 8000.0"),
+        ({"port": "8000"}, "port must be an integer in [0, 65535], was '8000'"),
+        ({"data_dir": 5}, "data_dir: "),
+        ({"log_level": 5}, "log_level: "),
+        ({"vehicles": "ab"}, "vehicles must be a list of vehicle ids, was 'ab'"),
+        ({"host": ""}, "host must be a non-empty string, was ''"),
+        ({"db_filename": "a/b"}, "db_filename must be a plain file name, was 'a/b'"),
+        ({"health_snapshot_interval_s": float("inf")}, "positive number of seconds, was inf"),
+    ],
+)
 def test_bad_explicit_values_are_config_errors_naming_key_and_value(overrides, fragment):
     with pytest.raises(ConfigError) as exc:
         load_settings(env={}, **overrides)

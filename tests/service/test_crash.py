@@ -27,21 +27,42 @@ DROPOUT = {3: ("angle.primary",)}  # the primary sensor drops out: its alarm fir
 
 def batch(seq):
     return make_batch("bus-1", seq, dropout=DROPOUT.get(seq, ()))
+
+
 KILL_AFTER = 4  # acknowledged batches before the kill
 
 
 def final_state(get) -> dict:
     """Everything the comparison covers, read through the API."""
-    out = {p: get(f"/v1/vehicles/bus-1{p}") for p in
-           ("/health", "/angle", "/alarms?which=all", "/indicators",
-            "/indicators/bearing.displacement_m", "/alarms/journal?limit=100000")}
+    out = {
+        p: get(f"/v1/vehicles/bus-1{p}")
+        for p in (
+            "/health",
+            "/angle",
+            "/alarms?which=all",
+            "/indicators",
+            "/indicators/bearing.displacement_m",
+            "/alarms/journal?limit=100000",
+        )
+    }
     batches = get("/v1/vehicles/bus-1/batches")
-    out["batches"] = [(b["seq"], b["t_start_s"], b["t_end_s"], b["samples"],
-                       b["samples_processed"]) for b in batches["batches"]]
+    out["batches"] = [
+        (b["seq"], b["t_start_s"], b["t_end_s"], b["samples"], b["samples_processed"])
+        for b in batches["batches"]
+    ]
     out["gaps"] = batches["gaps"]
     v = get("/v1/vehicles/bus-1")
-    out["counters"] = {k: v[k] for k in ("last_seq", "n_batches", "n_samples",
-                                         "n_samples_processed", "n_gaps", "journal_entries")}
+    out["counters"] = {
+        k: v[k]
+        for k in (
+            "last_seq",
+            "n_batches",
+            "n_samples",
+            "n_samples_processed",
+            "n_gaps",
+            "journal_entries",
+        )
+    }
     return out
 
 
@@ -50,8 +71,11 @@ def reference_run(tmp_path) -> dict:
     with TestClient(app) as c:
         tok = Tokens.create(app.state.store)
         for s in SEQS:
-            r = c.post("/v1/vehicles/bus-1/batches", content=batch_to_arrow(batch(s)),
-                       headers={**tok.h("ingest"), "content-type": ARROW_MEDIA_TYPE})
+            r = c.post(
+                "/v1/vehicles/bus-1/batches",
+                content=batch_to_arrow(batch(s)),
+                headers={**tok.h("ingest"), "content-type": ARROW_MEDIA_TYPE},
+            )
             assert r.json()["status"] == "accepted"
         return final_state(lambda p: c.get(p, headers=tok.h("read")).json())
 
@@ -79,8 +103,9 @@ def test_sigkill_mid_stream_then_resend_equals_an_uninterrupted_run(tmp_path, se
     def send():
         try:
             with httpx.Client(base_url=first.url, timeout=30) as c:
-                outcome["r"] = c.post("/v1/vehicles/bus-1/batches", content=bodies[in_flight],
-                                      headers=ingest_h)
+                outcome["r"] = c.post(
+                    "/v1/vehicles/bus-1/batches", content=bodies[in_flight], headers=ingest_h
+                )
         except httpx.TransportError as exc:
             outcome["error"] = exc
 
@@ -95,17 +120,19 @@ def test_sigkill_mid_stream_then_resend_equals_an_uninterrupted_run(tmp_path, se
     con = sqlite3.connect(data_dir / "articulation.sqlite3")
     try:
         assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
-        stored = [r[0] for r in con.execute("SELECT seq FROM batches WHERE vehicle_id='bus-1' "
-                                            "ORDER BY seq")]
+        stored = [
+            r[0]
+            for r in con.execute("SELECT seq FROM batches WHERE vehicle_id='bus-1' ORDER BY seq")
+        ]
     finally:
         con.close()
-    assert stored in (SEQS[:KILL_AFTER], SEQS[:KILL_AFTER + 1])
+    assert stored in (SEQS[:KILL_AFTER], SEQS[: KILL_AFTER + 1])
 
     second = server_process().start()
     with httpx.Client(base_url=second.url, timeout=30) as c:
         # Resend from the last acknowledged batch, as a client that lost the in-flight answer.
         statuses = []
-        for s in SEQS[SEQS.index(last_acked):]:
+        for s in SEQS[SEQS.index(last_acked) :]:
             r = c.post("/v1/vehicles/bus-1/batches", content=bodies[s], headers=ingest_h)
             assert r.status_code == 200, r.text
             statuses.append(r.json()["status"])

@@ -10,8 +10,9 @@ from articulation.service.demo import default_buses, run_demo
 @pytest.mark.slow  # a served fleet with simulated buses in real time
 def test_demo_streams_every_batch_and_finds_the_stuck_valve(tmp_path):
     out = io.StringIO()
-    summary = run_demo(n_buses=2, duration_s=90.0, speed=30.0, data_dir=str(tmp_path),
-                       rerun=False, out=out)
+    summary = run_demo(
+        n_buses=2, duration_s=90.0, speed=30.0, data_dir=str(tmp_path), rerun=False, out=out
+    )
     text = out.getvalue()
     assert "curl -s -H 'Authorization: Bearer art_" in text
     assert "/v1/vehicles/bus-1/health" in text

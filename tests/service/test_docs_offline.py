@@ -24,13 +24,19 @@ from tests.service.conftest import make_settings, running_server
 
 pytestmark = [
     pytest.mark.slow,  # a browser: make test only
-    pytest.mark.skipif(not cdp.CHROMIUM.exists(),
-                       reason="needs /usr/bin/chromium (apt-get install -y chromium)"),
+    pytest.mark.skipif(
+        not cdp.CHROMIUM.exists(), reason="needs /usr/bin/chromium (apt-get install -y chromium)"
+    ),
 ]
 
 # Nothing but loopback resolves, and no QUIC, sync, component or background fetches.
-OFFLINE_FLAGS = ['--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1', "--disable-gpu",
-                 "--disable-quic", "--disable-sync", "--no-first-run"]
+OFFLINE_FLAGS = [
+    "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
+    "--disable-gpu",
+    "--disable-quic",
+    "--disable-sync",
+    "--no-first-run",
+]
 REDOC_LOGO = "https://cdn.redoc.ly/redoc/logo-mini.svg"
 TIMEOUT_S = float(os.environ.get("ARTICULATION_SCREENSHOT_TIMEOUT_S", "120"))
 
@@ -63,10 +69,19 @@ def open_offline(url: str, js_ready: str, *, width: int = 1280, height: int = 90
     Returns (value of js_ready, PNG, URLs the page requested)."""
     with tempfile.TemporaryDirectory() as profile:
         proc = subprocess.Popen(
-            [str(cdp.CHROMIUM), *cdp._FLAGS, *OFFLINE_FLAGS, f"--window-size={width},{height}",
-             f"--user-data-dir={profile}", "about:blank"],
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-            start_new_session=True)
+            [
+                str(cdp.CHROMIUM),
+                *cdp._FLAGS,
+                *OFFLINE_FLAGS,
+                f"--window-size={width},{height}",
+                f"--user-data-dir={profile}",
+                "about:blank",
+            ],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            start_new_session=True,
+        )
         ws = reader = None
         try:
             ws_url, reader = cdp._devtools_url(proc, 30.0)
@@ -75,23 +90,37 @@ def open_offline(url: str, js_ready: str, *, width: int = 1280, height: int = 90
             target = dt.call("Target.createTarget", url="about:blank")["targetId"]
             s = dt.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
             dt.call("Network.enable", session=s)
-            dt.call("Emulation.setDeviceMetricsOverride", session=s, width=width,
-                    height=height, deviceScaleFactor=1, mobile=False)
+            dt.call(
+                "Emulation.setDeviceMetricsOverride",
+                session=s,
+                width=width,
+                height=height,
+                deviceScaleFactor=1,
+                mobile=False,
+            )
             dt.call("Page.navigate", session=s, url=url)
             deadline = time.monotonic() + TIMEOUT_S
             value = None
             while time.monotonic() < deadline:
-                r = dt.call("Runtime.evaluate", session=s, expression=js_ready,
-                            returnByValue=True)
+                r = dt.call("Runtime.evaluate", session=s, expression=js_ready, returnByValue=True)
                 value = r.get("result", {}).get("value")
                 if value:
                     break
-                dt.call("Runtime.evaluate", session=s, awaitPromise=True, returnByValue=True,
-                        expression="new Promise(r => setTimeout(r, 250))")  # browser-side pace
-            png = base64.b64decode(dt.call("Page.captureScreenshot", session=s,
-                                           format="png")["data"])
-            urls = [e["params"]["request"]["url"] for e in dt.events
-                    if e.get("method") == "Network.requestWillBeSent"]
+                dt.call(
+                    "Runtime.evaluate",
+                    session=s,
+                    awaitPromise=True,
+                    returnByValue=True,
+                    expression="new Promise(r => setTimeout(r, 250))",
+                )  # browser-side pace
+            png = base64.b64decode(
+                dt.call("Page.captureScreenshot", session=s, format="png")["data"]
+            )
+            urls = [
+                e["params"]["request"]["url"]
+                for e in dt.events
+                if e.get("method") == "Network.requestWillBeSent"
+            ]
             return value, png, urls
         finally:
             if ws is not None:
@@ -115,10 +144,12 @@ def docs_server(tmp_path_factory):
 
 def test_swagger_ui_renders_the_operations_offline(docs_server, tmp_path):
     base, app, tok = docs_server
-    ready = ("(() => { const t = document.querySelector('.swagger-ui .info .title');"
-             " const ops = [...document.querySelectorAll('.opblock-summary-path')]"
-             "   .map(e => e.getAttribute('data-path'));"
-             " return t && ops.length ? {title: t.innerText, ops} : null; })()")
+    ready = (
+        "(() => { const t = document.querySelector('.swagger-ui .info .title');"
+        " const ops = [...document.querySelectorAll('.opblock-summary-path')]"
+        "   .map(e => e.getAttribute('data-path'));"
+        " return t && ops.length ? {title: t.innerText, ops} : null; })()"
+    )
     value, png, urls = open_offline(f"{base}/docs", ready, height=1700)
     out = Path(os.environ.get("ARTICULATION_DOCS_SCREENSHOT_OUT", tmp_path / "docs.png"))
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -133,8 +164,10 @@ def test_swagger_ui_renders_the_operations_offline(docs_server, tmp_path):
 
 def test_redoc_renders_offline(docs_server):
     base, app, tok = docs_server
-    ready = ("document.querySelector('.menu-content') && "
-             "document.body.innerText.includes('Health of every component')")
+    ready = (
+        "document.querySelector('.menu-content') && "
+        "document.body.innerText.includes('Health of every component')"
+    )
     value, png, urls = open_offline(f"{base}/redoc", ready)
     assert value, f"ReDoc did not render within {TIMEOUT_S} s; requests: {urls}"
     # ReDoc's "API docs by Redocly" sidebar logo is always fetched from its CDN (no option

@@ -29,8 +29,13 @@ def batch(seq):
     return make_batch("v", seq, duration_s=DURATION_S)
 
 
-@settings(max_examples=10, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=10,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 @given(st.lists(st.integers(0, 7), min_size=1, max_size=7))
 def test_sequence_numbers_follow_the_model(seqs):
     with tempfile.TemporaryDirectory() as d:
@@ -75,11 +80,15 @@ def test_sequence_numbers_follow_the_model(seqs):
             assert [b.seq for b in store.batches("v")] == accepted
             assert [(g.first_seq, g.last_seq) for g in store.gaps("v")] == gaps
             rec = store.vehicle("v")
-            assert rec.n_samples == rec.n_samples_processed == sum(
-                batch(s).n_samples for s in accepted)
+            assert (
+                rec.n_samples
+                == rec.n_samples_processed
+                == sum(batch(s).n_samples for s in accepted)
+            )
             assert rec.n_missing_batches == sum(b - a + 1 for a, b in gaps)
-            assert store.journal("v", 0, 10**6) == json_ready(twin.alarms.journal.to_records(),
-                                                              nonfinite="null")
+            assert store.journal("v", 0, 10**6) == json_ready(
+                twin.alarms.journal.to_records(), nonfinite="null"
+            )
             assert store.latest_health("v") == json_ready(twin.health(), nonfinite="null")
             assert store.checkpoint("v") == dumps(twin.state_dict())
             if accepted:

@@ -26,16 +26,21 @@ ARROW = {"content-type": ARROW_MEDIA_TYPE}
 
 
 def post_json(client, tokens, batch_or_body, vehicle="bus-1", role="ingest"):
-    body = batch_or_body if isinstance(batch_or_body, (bytes, str)) else \
-        json.dumps(batch_or_body.to_dict())
-    return client.post(f"/v1/vehicles/{vehicle}/batches", content=body,
-                       headers={**tokens.h(role), **JSON})
+    body = (
+        batch_or_body
+        if isinstance(batch_or_body, (bytes, str))
+        else json.dumps(batch_or_body.to_dict())
+    )
+    return client.post(
+        f"/v1/vehicles/{vehicle}/batches", content=body, headers={**tokens.h(role), **JSON}
+    )
 
 
 def post_arrow(client, tokens, batch_or_body, vehicle="bus-1", role="ingest"):
     body = batch_or_body if isinstance(batch_or_body, bytes) else batch_to_arrow(batch_or_body)
-    return client.post(f"/v1/vehicles/{vehicle}/batches", content=body,
-                       headers={**tokens.h(role), **ARROW})
+    return client.post(
+        f"/v1/vehicles/{vehicle}/batches", content=body, headers={**tokens.h(role), **ARROW}
+    )
 
 
 def with_vehicle(batch: Batch, vehicle_id: str) -> Batch:
@@ -63,10 +68,14 @@ def test_json_and_arrow_give_the_same_monitor_results(service):
     assert {**h2, "vehicle_id": "bus-1"} == h1
     assert store.latest_angle("bus-1") == json_ready(direct.fused_angle(), nonfinite="null")
     rec = store.vehicle("bus-1")
-    assert any(e["alarm_id"] == "angle_primary.fault" and e["to_state"] == "ACTIVE_UNACKED"
-               for e in j1)
-    assert rec.n_samples == rec.n_samples_processed == sum(
-        make_batch("bus-1", s).n_samples for s in range(5))
+    assert any(
+        e["alarm_id"] == "angle_primary.fault" and e["to_state"] == "ACTIVE_UNACKED" for e in j1
+    )
+    assert (
+        rec.n_samples
+        == rec.n_samples_processed
+        == sum(make_batch("bus-1", s).n_samples for s in range(5))
+    )
 
 
 def test_resent_seq_is_acknowledged_and_not_processed_twice(service):
@@ -96,8 +105,12 @@ def test_gap_is_accepted_and_recorded(service):
     r = post_arrow(client, tok, make_batch("bus-1", 5))
     body = r.json()
     assert r.status_code == 200 and body["status"] == "accepted"
-    assert body["gap"] == {"first_seq": 2, "last_seq": 4, "after_t_end_s": 2.0,
-                           "before_t_start_s": 5.0}
+    assert body["gap"] == {
+        "first_seq": 2,
+        "last_seq": 4,
+        "after_t_end_s": 2.0,
+        "before_t_start_s": 5.0,
+    }
     listing = client.get("/v1/vehicles/bus-1/batches", headers=tok.h("read")).json()
     assert [b["seq"] for b in listing["batches"]] == [0, 1, 5]
     assert listing["gaps"] == [body["gap"]]
@@ -139,10 +152,15 @@ def _json_values(cid, text):
 
 def _arrow_strings():
     b = _good()
-    table = pa.table({"channel": pa.array(["angle.primary"]),
-                      "values": pa.array([[str(v) for v in b.blocks["angle.primary"].values]])})
-    table = table.replace_schema_metadata({"vehicle_id": "bus-1", "seq": "2", "t_start_s": "2.0",
-                                           "t_end_s": "3.0"})
+    table = pa.table(
+        {
+            "channel": pa.array(["angle.primary"]),
+            "values": pa.array([[str(v) for v in b.blocks["angle.primary"].values]]),
+        }
+    )
+    table = table.replace_schema_metadata(
+        {"vehicle_id": "bus-1", "seq": "2", "t_start_s": "2.0", "t_end_s": "3.0"}
+    )
     import io
 
     sink = io.BytesIO()
@@ -189,56 +207,132 @@ def _before_last():
 
 def _bad_mask():
     b = _good()
-    return _with_block(b, "angle.primary", b.blocks["angle.primary"].values,
-                       valid=np.ones(5, bool))
+    return _with_block(b, "angle.primary", b.blocks["angle.primary"].values, valid=np.ones(5, bool))
 
 
 BAD_INPUTS = {
     # id: (encoding, body factory, status, error code, fragment of the detail)
-    "malformed_json": ("json", lambda: b'{"vehicle_id": "bus-1", "seq": ', 422,
-                       "validation_error", "Invalid JSON"),
+    "malformed_json": (
+        "json",
+        lambda: b'{"vehicle_id": "bus-1", "seq": ',
+        422,
+        "validation_error",
+        "Invalid JSON",
+    ),
     "not_utf8": ("json", lambda: b"\xff\xfe{}", 422, "validation_error", "Invalid JSON"),
     "not_an_object": ("json", lambda: b"[1, 2, 3]", 422, "validation_error", "body"),
-    "missing_field": ("json", lambda: json.dumps({k: v for k, v in _good().to_dict().items()
-                                                  if k != "t_end_s"}), 422, "validation_error",
-                      "t_end_s"),
+    "missing_field": (
+        "json",
+        lambda: json.dumps({k: v for k, v in _good().to_dict().items() if k != "t_end_s"}),
+        422,
+        "validation_error",
+        "t_end_s",
+    ),
     "extra_field": ("json", lambda: _json_dict(colour="red"), 422, "validation_error", "colour"),
     "negative_seq": ("json", lambda: _json_dict(seq=-1), 422, "validation_error", "seq"),
-    "bool_as_number": ("json", lambda: _json_values("angle.primary", "[false]"), 422,
-                       "validation_error", "angle.primary"),
-    "string_as_number": ("json", lambda: _json_values("angle.primary", '["1.5"]'), 422,
-                         "validation_error", "angle.primary"),
-    "nan_json": ("json", lambda: _json_values("vehicle.speed", "[1.0, NaN]"), 422,
-                 "validation_error", "vehicle.speed"),
-    "infinity_json": ("json", lambda: _json_values("vehicle.speed", "[Infinity]"), 422,
-                      "validation_error", "vehicle.speed"),
-    "overflow_json": ("json", lambda: _json_values("vehicle.speed", "[1e400]"), 422,
-                      "validation_error", "vehicle.speed"),
-    "nan_arrow": ("raw_arrow", _nan_arrow, 422, "invalid_input",
-                  "'pressure.left.chamber1': value 17 is not finite"),
+    "bool_as_number": (
+        "json",
+        lambda: _json_values("angle.primary", "[false]"),
+        422,
+        "validation_error",
+        "angle.primary",
+    ),
+    "string_as_number": (
+        "json",
+        lambda: _json_values("angle.primary", '["1.5"]'),
+        422,
+        "validation_error",
+        "angle.primary",
+    ),
+    "nan_json": (
+        "json",
+        lambda: _json_values("vehicle.speed", "[1.0, NaN]"),
+        422,
+        "validation_error",
+        "vehicle.speed",
+    ),
+    "infinity_json": (
+        "json",
+        lambda: _json_values("vehicle.speed", "[Infinity]"),
+        422,
+        "validation_error",
+        "vehicle.speed",
+    ),
+    "overflow_json": (
+        "json",
+        lambda: _json_values("vehicle.speed", "[1e400]"),
+        422,
+        "validation_error",
+        "vehicle.speed",
+    ),
+    "nan_arrow": (
+        "raw_arrow",
+        _nan_arrow,
+        422,
+        "invalid_input",
+        "'pressure.left.chamber1': value 17 is not finite",
+    ),
     "inf_arrow": ("raw_arrow", _inf_arrow, 422, "invalid_input", "not finite"),
-    "wrong_length": ("arrow", _short, 422, "invalid_input",
-                     "'angle.primary': expected 100 samples"),
-    "unknown_channel": ("arrow", _unknown_channel, 422, "invalid_input",
-                        "unknown channel 'acc.bearing.top.z'"),
-    "end_before_start": ("json", lambda: _json_dict(t_start_s=3.0, t_end_s=2.0), 422,
-                         "invalid_input", "times run backwards"),
-    "start_before_last_end": ("arrow", _before_last, 422, "invalid_input",
-                              "times run backwards"),
+    "wrong_length": (
+        "arrow",
+        _short,
+        422,
+        "invalid_input",
+        "'angle.primary': expected 100 samples",
+    ),
+    "unknown_channel": (
+        "arrow",
+        _unknown_channel,
+        422,
+        "invalid_input",
+        "unknown channel 'acc.bearing.top.z'",
+    ),
+    "end_before_start": (
+        "json",
+        lambda: _json_dict(t_start_s=3.0, t_end_s=2.0),
+        422,
+        "invalid_input",
+        "times run backwards",
+    ),
+    "start_before_last_end": ("arrow", _before_last, 422, "invalid_input", "times run backwards"),
     "event_times_backwards": ("arrow", _backwards_events, 422, "invalid_input", "increasing"),
     "mask_length": ("arrow", _bad_mask, 422, "invalid_input", "valid must be 100 booleans"),
-    "too_long_a_batch": ("json", lambda: _json_dict(t_end_s=2.0 + MAX_BATCH_DURATION_S + 1,
-                                                    channels={}), 422, "invalid_input",
-                         f"at most {MAX_BATCH_DURATION_S} s"),
-    "vehicle_mismatch": ("arrow", lambda: with_vehicle(_good(), "bus-2"), 422, "invalid_input",
-                         "differs from the vehicle 'bus-1'"),
-    "malformed_arrow": ("raw_arrow", lambda: b"ARROW1 but not really", 422, "invalid_input",
-                        "malformed Arrow"),
+    "too_long_a_batch": (
+        "json",
+        lambda: _json_dict(t_end_s=2.0 + MAX_BATCH_DURATION_S + 1, channels={}),
+        422,
+        "invalid_input",
+        f"at most {MAX_BATCH_DURATION_S} s",
+    ),
+    "vehicle_mismatch": (
+        "arrow",
+        lambda: with_vehicle(_good(), "bus-2"),
+        422,
+        "invalid_input",
+        "differs from the vehicle 'bus-1'",
+    ),
+    "malformed_arrow": (
+        "raw_arrow",
+        lambda: b"ARROW1 but not really",
+        422,
+        "invalid_input",
+        "malformed Arrow",
+    ),
     "arrow_strings": ("raw_arrow", _arrow_strings, 422, "invalid_input", "must hold floats"),
-    "unsupported_type": ("raw", lambda: ("text/csv", b"1,2,3"), 415, "unsupported_media_type",
-                         "text/csv"),
-    "no_content_type": ("raw", lambda: (None, b"{}"), 415, "unsupported_media_type",
-                        "Content-Type"),
+    "unsupported_type": (
+        "raw",
+        lambda: ("text/csv", b"1,2,3"),
+        415,
+        "unsupported_media_type",
+        "text/csv",
+    ),
+    "no_content_type": (
+        "raw",
+        lambda: (None, b"{}"),
+        415,
+        "unsupported_media_type",
+        "Content-Type",
+    ),
 }
 
 
@@ -282,8 +376,13 @@ def test_after_rejections_the_next_batch_is_taken_as_if_nothing_happened(service
     for case in ("wrong_length", "nan_arrow", "unknown_channel", "event_times_backwards"):
         enc, make, status, *_ = BAD_INPUTS[case]
         body = make()
-        body = body if isinstance(body, bytes) else batch_to_arrow(
-            Batch("bus-1", 1, body.t_start_s - 1, body.t_end_s - 1, body.blocks))
+        body = (
+            body
+            if isinstance(body, bytes)
+            else batch_to_arrow(
+                Batch("bus-1", 1, body.t_start_s - 1, body.t_end_s - 1, body.blocks)
+            )
+        )
         assert post_arrow(client, tok, body).status_code == status
     post_arrow(client, tok, make_batch("bus-1", 1))
     clean = create_app(make_settings(app.state.settings.data_dir.parent / "clean"))
@@ -300,8 +399,11 @@ def test_after_rejections_the_next_batch_is_taken_as_if_nothing_happened(service
 def test_unknown_vehicle_is_404_and_creates_nothing(service):
     client, app, tok = service
     token = create_token(app.state.store, "ingest", "ingest-bus-9", ["bus-9"])
-    r = client.post("/v1/vehicles/bus-9/batches", content=batch_to_arrow(make_batch("bus-9", 0)),
-                    headers={"Authorization": f"Bearer {token}", **ARROW})
+    r = client.post(
+        "/v1/vehicles/bus-9/batches",
+        content=batch_to_arrow(make_batch("bus-9", 0)),
+        headers={"Authorization": f"Bearer {token}", **ARROW},
+    )
     assert r.status_code == 404 and r.json()["error"] == "not_found"
     assert "bus-9" in r.json()["detail"]
     assert app.state.store.vehicle("bus-9") is None
@@ -310,12 +412,26 @@ def test_unknown_vehicle_is_404_and_creates_nothing(service):
 
 @pytest.fixture
 def small_limit_service(tmp_path):
-    app = create_app(Settings(data_dir=tmp_path / "d", vehicles=("bus-1",),
-                              max_body_bytes=1_000_000, sqlite_synchronous="NORMAL"))
+    app = create_app(
+        Settings(
+            data_dir=tmp_path / "d",
+            vehicles=("bus-1",),
+            max_body_bytes=1_000_000,
+            sqlite_synchronous="NORMAL",
+        )
+    )
     with TestClient(app) as client:
         store = app.state.store
-        yield client, app, Tokens(create_token(store, "ingest", "i", ["bus-1"]), "",
-                                  create_token(store, "read", "r"), "")
+        yield (
+            client,
+            app,
+            Tokens(
+                create_token(store, "ingest", "i", ["bus-1"]),
+                "",
+                create_token(store, "read", "r"),
+                "",
+            ),
+        )
 
 
 def test_oversized_bodies_get_a_json_413_and_change_nothing(small_limit_service):
@@ -330,10 +446,9 @@ def test_oversized_bodies_get_a_json_413_and_change_nothing(small_limit_service)
 
     def chunks():  # no Content-Length: the limit must act on the streamed body too
         for i in range(0, len(big), 65536):
-            yield big[i:i + 65536]
+            yield big[i : i + 65536]
 
-    r = client.post("/v1/vehicles/bus-1/batches", content=chunks(),
-                    headers=tok.h("ingest") | JSON)
+    r = client.post("/v1/vehicles/bus-1/batches", content=chunks(), headers=tok.h("ingest") | JSON)
     assert r.status_code == 413 and r.json()["error"] == "too_large"
     assert fingerprint(app, "bus-1") == before
 
@@ -343,8 +458,7 @@ def test_oversized_bodies_get_a_json_413_and_change_nothing(small_limit_service)
 
 def test_websocket_stream_acks_each_batch_and_survives_a_bad_one(service):
     client, app, tok = service
-    with client.websocket_connect("/v1/vehicles/bus-1/stream",
-                                  headers=dict(tok.h("ingest"))) as ws:
+    with client.websocket_connect("/v1/vehicles/bus-1/stream", headers=dict(tok.h("ingest"))) as ws:
         ws.send_bytes(batch_to_arrow(make_batch("bus-1", 0)))
         assert ws.receive_json()["status"] == "accepted"
         n0 = len(app.state.store.journal("bus-1", 0, 10**6))
@@ -369,16 +483,28 @@ def test_websocket_stream_acks_each_batch_and_survives_a_bad_one(service):
 
 def ws_ack(seq):
     b = make_batch("bus-1", seq)
-    return {"vehicle_id": "bus-1", "seq": seq, "status": "accepted", "samples": b.n_samples,
-            "samples_processed": b.n_samples, "t_start_s": b.t_start_s, "t_end_s": b.t_end_s,
-            "last_seq": seq, "gap": None}
+    return {
+        "vehicle_id": "bus-1",
+        "seq": seq,
+        "status": "accepted",
+        "samples": b.n_samples,
+        "samples_processed": b.n_samples,
+        "t_start_s": b.t_start_s,
+        "t_end_s": b.t_end_s,
+        "last_seq": seq,
+        "gap": None,
+    }
 
 
 @pytest.mark.parametrize("who", ["none", "wrong", "read", "other_vehicle"])
 def test_websocket_refuses_bad_credentials_with_1008(service, who):
     client, app, tok = service
-    headers = {"none": {}, "wrong": {"Authorization": "Bearer art_" + "x" * 43},
-               "read": tok.h("read"), "other_vehicle": tok.h("ingest_bus2")}[who]
+    headers = {
+        "none": {},
+        "wrong": {"Authorization": "Bearer art_" + "x" * 43},
+        "read": tok.h("read"),
+        "other_vehicle": tok.h("ingest_bus2"),
+    }[who]
     with pytest.raises(WebSocketDisconnect) as exc:
         with client.websocket_connect("/v1/vehicles/bus-1/stream", headers=dict(headers)) as ws:
             ws.receive_json()

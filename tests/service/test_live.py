@@ -28,13 +28,18 @@ def test_ingest_queries_and_ack_flow_over_http(live_server):
     with httpx.Client(base_url=base, timeout=30) as c:
         for seq in range(5):  # the primary sensor drops out in seq 2: its alarm fires
             b = make_batch("bus-1", seq, dropout=("angle.primary",) if seq == 2 else ())
-            r = c.post("/v1/vehicles/bus-1/batches", content=batch_to_arrow(b),
-                       headers={**tok.h("ingest"), **ARROW})
+            r = c.post(
+                "/v1/vehicles/bus-1/batches",
+                content=batch_to_arrow(b),
+                headers={**tok.h("ingest"), **ARROW},
+            )
             assert r.status_code == 200, r.text
         assert r.json()["last_seq"] == 4
-        r = c.post("/v1/vehicles/bus-1/batches", content=json.dumps(
-            make_batch("bus-1", 4).to_dict()), headers={**tok.h("ingest"),
-                                                        "content-type": "application/json"})
+        r = c.post(
+            "/v1/vehicles/bus-1/batches",
+            content=json.dumps(make_batch("bus-1", 4).to_dict()),
+            headers={**tok.h("ingest"), "content-type": "application/json"},
+        )
         assert r.json()["status"] == "duplicate"
         v = c.get("/v1/vehicles/bus-1", headers=tok.h("read")).json()
         assert (v["n_batches"], v["n_gaps"], v["last_seq"]) == (5, 0, 4)
@@ -43,15 +48,24 @@ def test_ingest_queries_and_ack_flow_over_http(live_server):
         alarms = c.get("/v1/vehicles/bus-1/alarms", headers=tok.h("read")).json()["alarms"]
         fault = next(a for a in alarms if a["alarm_id"] == "angle_primary.fault")
         assert fault["lifecycle"] in ("ACTIVE_UNACKED", "RETURNED_UNACKED"), fault
-        r = c.post("/v1/vehicles/bus-1/alarms/angle_primary.fault/acknowledge",
-                   json={"comment": "checked the encoder connector"}, headers=tok.h("maintain"))
+        r = c.post(
+            "/v1/vehicles/bus-1/alarms/angle_primary.fault/acknowledge",
+            json={"comment": "checked the encoder connector"},
+            headers=tok.h("maintain"),
+        )
         assert r.status_code == 200, r.text
         assert r.json()["entries"][0]["who"] == "alice"
-        j = c.get("/v1/vehicles/bus-1/alarms/journal", headers=tok.h("read"),
-                  params={"alarm_id": "angle_primary.fault"}).json()["entries"]
+        j = c.get(
+            "/v1/vehicles/bus-1/alarms/journal",
+            headers=tok.h("read"),
+            params={"alarm_id": "angle_primary.fault"},
+        ).json()["entries"]
         assert j[-1]["cause"] == "ack" and j[-1]["why"] == "checked the encoder connector"
-        assert c.post("/v1/vehicles/bus-1/alarms/angle_primary.fault/acknowledge", json={},
-                      headers=tok.h("maintain")).status_code in (200, 409)
+        assert c.post(
+            "/v1/vehicles/bus-1/alarms/angle_primary.fault/acknowledge",
+            json={},
+            headers=tok.h("maintain"),
+        ).status_code in (200, 409)
         assert c.get("/healthz").json() == {"status": "ok"}
         assert c.get("/readyz").json()["status"] == "ready"
         stats = c.get("/v1/service/stats", headers=tok.h("read")).json()
@@ -77,11 +91,19 @@ ROUTES = [
     ("GET", "/v1/vehicles/bus-1/alarms/journal", None, {"read", "maintain"}),
     ("GET", "/v1/vehicles/bus-1/alarms/kpis", None, {"read", "maintain"}),
     ("POST", "/v1/vehicles/bus-1/alarms/bearing.wear.warning/acknowledge", {}, {"maintain"}),
-    ("POST", "/v1/vehicles/bus-1/alarms/bearing.wear.warning/shelve",
-     {"reason": "r", "duration_s": 5.0}, {"maintain"}),
+    (
+        "POST",
+        "/v1/vehicles/bus-1/alarms/bearing.wear.warning/shelve",
+        {"reason": "r", "duration_s": 5.0},
+        {"maintain"},
+    ),
     ("POST", "/v1/vehicles/bus-1/alarms/bearing.wear.warning/unshelve", {}, {"maintain"}),
-    ("POST", "/v1/vehicles/bus-1/alarms/bearing.wear.stop/reset",
-     {"action": "a", "work_order_id": "w"}, {"maintain"}),
+    (
+        "POST",
+        "/v1/vehicles/bus-1/alarms/bearing.wear.stop/reset",
+        {"action": "a", "work_order_id": "w"},
+        {"maintain"},
+    ),
     ("POST", "/v1/vehicles/bus-1/batches", "batch", {"ingest"}),
 ]
 
@@ -93,12 +115,15 @@ def test_access_control_matrix(live_server):
     revoked = create_token(app.state.store, "maintain", "bob")
     app.state.store.revoke_token("bob")
     principals = {
-        "none": ({}, None), "not_bearer": ({"Authorization": f"Basic {tok.read}"}, None),
+        "none": ({}, None),
+        "not_bearer": ({"Authorization": f"Basic {tok.read}"}, None),
         "malformed": ({"Authorization": "Bearer has spaces and ;"}, None),
         "unknown": ({"Authorization": "Bearer art_" + "A" * 43}, None),
         "revoked": ({"Authorization": f"Bearer {revoked}"}, None),
-        "ingest": (tok.h("ingest"), "ingest"), "ingest_other": (tok.h("ingest_bus2"), "other"),
-        "read": (tok.h("read"), "read"), "maintain": (tok.h("maintain"), "maintain"),
+        "ingest": (tok.h("ingest"), "ingest"),
+        "ingest_other": (tok.h("ingest_bus2"), "other"),
+        "read": (tok.h("read"), "read"),
+        "maintain": (tok.h("maintain"), "maintain"),
     }
     body_batch = batch_to_arrow(make_batch("bus-1", 0))
     n = 0
@@ -135,8 +160,11 @@ def primed_live(tmp_path_factory):
     with running_server(make_settings(tmp_path_factory.mktemp("live"))) as (base, app, tok):
         with httpx.Client(base_url=base, timeout=30) as c:
             for seq in (0, 1):
-                r = c.post("/v1/vehicles/bus-1/batches", headers={**tok.h("ingest"), **ARROW},
-                           content=batch_to_arrow(make_batch("bus-1", seq)))
+                r = c.post(
+                    "/v1/vehicles/bus-1/batches",
+                    headers={**tok.h("ingest"), **ARROW},
+                    content=batch_to_arrow(make_batch("bus-1", seq)),
+                )
                 assert r.status_code == 200
         yield base, app, tok, fingerprint(app, "bus-1")
 
@@ -171,16 +199,22 @@ def test_oversized_bodies_over_http_get_json_413(live_server):
     limit = app.state.settings.max_body_bytes
     blob = b"0" * (limit + 1)
     with httpx.Client(base_url=base, timeout=30) as c:
-        r = c.post("/v1/vehicles/bus-1/batches", content=blob,
-                   headers={**tok.h("ingest"), "content-type": "application/json"})
+        r = c.post(
+            "/v1/vehicles/bus-1/batches",
+            content=blob,
+            headers={**tok.h("ingest"), "content-type": "application/json"},
+        )
         assert r.status_code == 413 and r.json()["error"] == "too_large"
 
         def chunks():
             for i in range(0, len(blob), 1 << 20):
-                yield blob[i:i + (1 << 20)]
+                yield blob[i : i + (1 << 20)]
 
-        r = c.post("/v1/vehicles/bus-1/batches", content=chunks(),
-                   headers={**tok.h("ingest"), "content-type": "application/json"})
+        r = c.post(
+            "/v1/vehicles/bus-1/batches",
+            content=chunks(),
+            headers={**tok.h("ingest"), "content-type": "application/json"},
+        )
         assert r.status_code == 413 and r.json()["error"] == "too_large"
     assert app.state.store.totals()["batches"] == 0
 
@@ -188,8 +222,9 @@ def test_oversized_bodies_over_http_get_json_413(live_server):
 def test_websocket_stream_over_a_real_socket(live_server):
     base, app, tok = live_server
     url = base.replace("http://", "ws://") + "/v1/vehicles/bus-1/stream"
-    with websockets.sync.client.connect(url, additional_headers=tok.h("ingest"),
-                                        max_size=2**25) as ws:
+    with websockets.sync.client.connect(
+        url, additional_headers=tok.h("ingest"), max_size=2**25
+    ) as ws:
         for seq in range(3):
             ws.send(batch_to_arrow(make_batch("bus-1", seq)))
             ack = json.loads(ws.recv(timeout=30))

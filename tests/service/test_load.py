@@ -36,8 +36,16 @@ def test_twenty_vehicles_in_real_time_lose_nothing(tmp_path, server_process, rec
     bodies = {v: encoded_batches(v, duration_s, 1.0, "arrow", template) for v in vids}
     server = server_process(vehicles=vids).start()
 
-    res = run_load(server.url, ingest, read, bodies, content_type=ARROW, batch_period_s=1.0,
-                   health_rate_hz=10.0, deadline_s=duration_s + 120.0)
+    res = run_load(
+        server.url,
+        ingest,
+        read,
+        bodies,
+        content_type=ARROW,
+        batch_period_s=1.0,
+        health_rate_hz=10.0,
+        deadline_s=duration_s + 120.0,
+    )
 
     summary = res.summary()
     print("\nload:", json.dumps(summary))

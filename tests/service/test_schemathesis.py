@@ -70,12 +70,16 @@ def served(tmp_path_factory):
         with httpx.Client(base_url=base, timeout=30) as c:
             for seq in range(5):
                 b = make_batch("bus-1", seq, dropout=("angle.primary",) if seq == 2 else ())
-                r = c.post("/v1/vehicles/bus-1/batches", content=batch_to_arrow(b),
-                           headers={**tok.h("ingest"), "content-type": ARROW_MEDIA_TYPE})
+                r = c.post(
+                    "/v1/vehicles/bus-1/batches",
+                    content=batch_to_arrow(b),
+                    headers={**tok.h("ingest"), "content-type": ARROW_MEDIA_TYPE},
+                )
                 assert r.status_code == 200, r.text
         for seq in range(5):  # bus-2: no token may ingest it here; the stateful run's vehicle
-            app.state.fleet.ingest("bus-2", make_batch(
-                "bus-2", seq, dropout=("angle.primary",) if seq == 2 else ()))
+            app.state.fleet.ingest(
+                "bus-2", make_batch("bus-2", seq, dropout=("angle.primary",) if seq == 2 else ())
+            )
         started = time.monotonic()
         yield base, app, tok
         STATS["elapsed_s"] = time.monotonic() - started
@@ -102,6 +106,8 @@ def test_served_schema_is_the_tested_one(served):
 
     base, app, tok = served
     assert httpx.get(f"{base}/openapi.json", timeout=30).json() == SCHEMA_DOC
+
+
 ALL = list(CHECKS.get_all())
 NO_POSITIVE = [c for c in ALL if c.__name__ == "positive_data_acceptance"]
 
@@ -116,8 +122,10 @@ def test_the_schema_states_the_enforced_bounds(served):
     shelve = doc["paths"]["/v1/vehicles/{vehicle_id}/alarms/{alarm_id}/shelve"]["post"]
     ref = shelve["requestBody"]["content"]["application/json"]["schema"]["$ref"]
     shapes = doc["components"]["schemas"][ref.rsplit("/", 1)[1]]["oneOf"]
-    assert [sorted(x["required"]) for x in shapes] == [["reason", "until_s"],
-                                                       ["duration_s", "reason"]]
+    assert [sorted(x["required"]) for x in shapes] == [
+        ["reason", "until_s"],
+        ["duration_s", "reason"],
+    ]
     assert all(x["additionalProperties"] is False for x in shapes)
     assert {"408", "503"} <= set(shelve["responses"])  # the server's guards (server.py)
     assert shapes[0]["properties"]["until_s"]["maximum"] == MAX_TIME_S
@@ -125,16 +133,17 @@ def test_the_schema_states_the_enforced_bounds(served):
     batch = doc["components"]["schemas"]["BatchIn"]["properties"]
     assert "after t_start_s, by at most 600 s" in batch["t_end_s"]["description"]
     assert batch["channels"]["propertyNames"]["enum"] == sorted(
-        ch.id for ch in app.state.layout.channels)
+        ch.id for ch in app.state.layout.channels
+    )
     kpis = doc["paths"]["/v1/vehicles/{vehicle_id}/alarms/kpis"]["get"]["parameters"]
     t0 = next(p for p in kpis if p["name"] == "t0_s")
     assert f"(0, {MAX_KPI_WINDOW_S:.0f}]" in t0["description"]
     with httpx.Client(base_url=base, headers=tok.h("maintain"), timeout=30) as c:
-        ok = c.get("/v1/vehicles/bus-1/alarms/kpis",
-                   params={"t0_s": 0.0, "t1_s": MAX_KPI_WINDOW_S})
+        ok = c.get("/v1/vehicles/bus-1/alarms/kpis", params={"t0_s": 0.0, "t1_s": MAX_KPI_WINDOW_S})
         assert ok.status_code == 200, ok.text
-        r = c.get("/v1/vehicles/bus-1/alarms/kpis",
-                  params={"t0_s": 0.0, "t1_s": MAX_KPI_WINDOW_S + 1})
+        r = c.get(
+            "/v1/vehicles/bus-1/alarms/kpis", params={"t0_s": 0.0, "t1_s": MAX_KPI_WINDOW_S + 1}
+        )
         assert r.status_code == 422 and "366 days" in r.json()["detail"]
 
 
@@ -148,8 +157,9 @@ def _now(app, vehicle_id) -> float:
     except Exception:  # unknown vehicle: the request is a 404 whatever the body
         return -math.inf
     with slot.lock:
-        return max(slot.monitor.alarms.now_s,
-                   slot.t_end_s if slot.t_end_s is not None else -math.inf)
+        return max(
+            slot.monitor.alarms.now_s, slot.t_end_s if slot.t_end_s is not None else -math.inf
+        )
 
 
 def _window(query: dict) -> None:
@@ -174,8 +184,9 @@ def _batch(body: dict, vehicle_id: str, app) -> None:
     rec = app.state.store.vehicle(vehicle_id)
     if rec is not None and rec.last_t_end_s is not None and t0 < rec.last_t_end_s:
         t0 = rec.last_t_end_s
-    t1 = t0 + min(max(abs(float(body["t_end_s"]) - float(body["t_start_s"])), 1e-3),
-                  MAX_REPAIRED_BATCH_S)
+    t1 = t0 + min(
+        max(abs(float(body["t_end_s"]) - float(body["t_start_s"])), 1e-3), MAX_REPAIRED_BATCH_S
+    )
     if not t1 > t0:  # t0 so large that the span vanishes in rounding: start nearer zero
         t0, t1 = 0.0, MAX_REPAIRED_BATCH_S
     body["t_start_s"], body["t_end_s"] = t0, t1
@@ -209,8 +220,12 @@ def satisfy_rules(case, app) -> None:
         now = _now(app, vid)
         if math.isfinite(now):
             body["until_s"] = now + 1e-3 + (abs(float(body["until_s"])) % (MAX_SHELVE_S - 1e-3))
-    elif (path.endswith("/batches") and case.method == "POST" and isinstance(body, dict)
-          and "channels" in body):
+    elif (
+        path.endswith("/batches")
+        and case.method == "POST"
+        and isinstance(body, dict)
+        and "channels" in body
+    ):
         _batch(body, vid, app)
 
 
@@ -221,14 +236,22 @@ def _send(case, base: str, headers: dict | None, excluded) -> None:
     STATS["requests"] += 1
     r = case.call_and_validate(base_url=base, headers=headers, excluded_checks=excluded)
     if case.method == "POST" and case.path.endswith("/batches") and r.status_code == 200:
-        key = "arrow_batches_accepted" if case.media_type == ARROW_MEDIA_TYPE else \
-            "json_batches_accepted"
+        key = (
+            "arrow_batches_accepted"
+            if case.media_type == ARROW_MEDIA_TYPE
+            else "json_batches_accepted"
+        )
         STATS[key] = STATS.get(key, 0) + 1
 
 
 @schema.parametrize()
-@hypothesis.settings(max_examples=MAX_EXAMPLES, deadline=None, derandomize=True, database=None,
-                     suppress_health_check=list(hypothesis.HealthCheck))
+@hypothesis.settings(
+    max_examples=MAX_EXAMPLES,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=list(hypothesis.HealthCheck),
+)
 def test_api_conforms_to_its_schema(case, served):
     base, app, tok = served
     STATS["cases"] += 1
@@ -270,8 +293,11 @@ def test_alarm_commands_statefully(api_schema, served):
 
         def get_call_kwargs(self, case):
             meta = case.meta
-            if (meta is not None and meta.generation.mode.is_negative
-                    and meta.is_negative_at(ParameterLocation.HEADER)):
+            if (
+                meta is not None
+                and meta.generation.mode.is_negative
+                and meta.is_negative_at(ParameterLocation.HEADER)
+            ):
                 return {}  # a mutated or missing header goes out as it is (as stateless)
             return {"headers": tok.h("maintain")}
 
@@ -279,12 +305,18 @@ def test_alarm_commands_statefully(api_schema, served):
             super().after_call(response, case)
             STATS["stateful_requests"] += 1
             if "{alarm_id}" in case.path:
-                reached.setdefault(case.path.rsplit("/", 1)[1], []).append(
-                    response.status_code)
+                reached.setdefault(case.path.rsplit("/", 1)[1], []).append(response.status_code)
 
-    AlarmFlow.run(settings=hypothesis.settings(
-        max_examples=STATEFUL_EXAMPLES, stateful_step_count=6, deadline=None,
-        derandomize=True, database=None, suppress_health_check=list(hypothesis.HealthCheck)))
+    AlarmFlow.run(
+        settings=hypothesis.settings(
+            max_examples=STATEFUL_EXAMPLES,
+            stateful_step_count=6,
+            deadline=None,
+            derandomize=True,
+            database=None,
+            suppress_health_check=list(hypothesis.HealthCheck),
+        )
+    )
     print(f"\nstateful: {json.dumps({k: sorted(set(v)) for k, v in reached.items()})}")
     # The links were followed with a real alarm id: some command was answered on its merits.
     assert any(s in (200, 409) for v in reached.values() for s in v), reached

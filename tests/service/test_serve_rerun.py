@@ -30,9 +30,24 @@ def test_serve_with_the_rerun_bridge_saves_a_recording_per_vehicle(tmp_path):
     env = {**os.environ, "ARTICULATION_VEHICLES": "bus-1", "CI": "1"}
     log = open(tmp_path / "server.log", "wb")  # noqa: SIM115 - closed below
     proc = subprocess.Popen(
-        [sys.executable, "-m", "articulation.cli", "serve", "--port", str(port), "--data-dir",
-         str(data), "--rerun-save", str(rrd)], cwd=REPO, env=env, stdout=log, stderr=log,
-        start_new_session=True)
+        [
+            sys.executable,
+            "-m",
+            "articulation.cli",
+            "serve",
+            "--port",
+            str(port),
+            "--data-dir",
+            str(data),
+            "--rerun-save",
+            str(rrd),
+        ],
+        cwd=REPO,
+        env=env,
+        stdout=log,
+        stderr=log,
+        start_new_session=True,
+    )
     try:
         url = f"http://127.0.0.1:{port}"
         deadline = time.monotonic() + 60
@@ -43,12 +58,18 @@ def test_serve_with_the_rerun_bridge_saves_a_recording_per_vehicle(tmp_path):
             except httpx.TransportError:
                 time.sleep(0.1)
         else:
-            raise AssertionError("articulation serve was not ready within 60 s: "
-                                 f"{(tmp_path / 'server.log').read_text()[-2000:]}")
+            raise AssertionError(
+                "articulation serve was not ready within 60 s: "
+                f"{(tmp_path / 'server.log').read_text()[-2000:]}"
+            )
         headers = {"Authorization": f"Bearer {token}", "Content-Type": ARROW_MEDIA_TYPE}
         for seq in range(3):
-            r = httpx.post(f"{url}/v1/vehicles/bus-1/batches", headers=headers, timeout=30,
-                           content=batch_to_arrow(make_batch("bus-1", seq, t0_s=float(seq))))
+            r = httpx.post(
+                f"{url}/v1/vehicles/bus-1/batches",
+                headers=headers,
+                timeout=30,
+                content=batch_to_arrow(make_batch("bus-1", seq, t0_s=float(seq))),
+            )
             assert r.status_code < 300, r.text
     finally:
         os.killpg(proc.pid, signal.SIGTERM)

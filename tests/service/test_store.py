@@ -21,9 +21,17 @@ def store(tmp_path):
 
 
 def commit(seq, **kw):
-    base = {"vehicle_id": "v1", "seq": seq, "t_start_s": float(seq), "t_end_s": seq + 1.0,
-            "samples": 10, "samples_processed": 10, "checkpoint": f"ckpt-{seq + 1}".encode(),
-            "health": {"t_s": seq + 1.0}, "angle": {"t_s": seq + 0.99}}
+    base = {
+        "vehicle_id": "v1",
+        "seq": seq,
+        "t_start_s": float(seq),
+        "t_end_s": seq + 1.0,
+        "samples": 10,
+        "samples_processed": 10,
+        "checkpoint": f"ckpt-{seq + 1}".encode(),
+        "health": {"t_s": seq + 1.0},
+        "angle": {"t_s": seq + 0.99},
+    }
     base.update(kw)
     return BatchCommit(**base)
 
@@ -41,28 +49,45 @@ def test_wal_mode_and_persistence_across_reopen(tmp_path, store):
     again = Store(store.path)
     try:
         assert again.vehicle("v1").last_seq == 0 and again.checkpoint("v1") == b"ckpt-1"
-        assert again.journal("v1") == [{"seq": 0, "t_s": 0.5, "alarm_id": "a.warning",
-                                        "value": None, "until_s": None}]
+        assert again.journal("v1") == [
+            {"seq": 0, "t_s": 0.5, "alarm_id": "a.warning", "value": None, "until_s": None}
+        ]
     finally:
         again.close()
 
 
 def test_a_failing_commit_writes_nothing(store):
     store.commit_batch(commit(0))
-    before = (store.vehicle("v1"), store.checkpoint("v1"), store.batches("v1"), store.gaps("v1"),
-              store.indicator_names("v1"), store.totals())
-    bad_indicator = {"name": "x.displacement_m", "unit": "m", "t_s": np.array([1.0, 2.0]),
-                     "values": np.array([1.0]), "valid": np.array([True, True])}
+    before = (
+        store.vehicle("v1"),
+        store.checkpoint("v1"),
+        store.batches("v1"),
+        store.gaps("v1"),
+        store.indicator_names("v1"),
+        store.totals(),
+    )
+    bad_indicator = {
+        "name": "x.displacement_m",
+        "unit": "m",
+        "t_s": np.array([1.0, 2.0]),
+        "values": np.array([1.0]),
+        "valid": np.array([True, True]),
+    }
     # Fails after the batch row, the gap row and the journal rows were written: all roll back.
     with pytest.raises(DataError, match="differ in length"):
-        store.commit_batch(commit(5, gap=(1, 4), journal=[rec(0)],
-                                  indicators=[bad_indicator]))
+        store.commit_batch(commit(5, gap=(1, 4), journal=[rec(0)], indicators=[bad_indicator]))
     with pytest.raises(DataError, match="does not continue the stored journal"):
         store.commit_batch(commit(1, journal=[rec(3)]))
     with pytest.raises(DataError, match="not after the last accepted seq"):
         store.commit_batch(commit(0))
-    after = (store.vehicle("v1"), store.checkpoint("v1"), store.batches("v1"), store.gaps("v1"),
-             store.indicator_names("v1"), store.totals())
+    after = (
+        store.vehicle("v1"),
+        store.checkpoint("v1"),
+        store.batches("v1"),
+        store.gaps("v1"),
+        store.indicator_names("v1"),
+        store.totals(),
+    )
     assert after == before
 
 
@@ -79,8 +104,13 @@ def test_the_journal_is_append_only(store):
 
 
 def test_indicators_keep_nan_as_missing_and_filter_half_open(store):
-    ind = {"name": "m.displacement_m", "unit": "m", "t_s": np.array([1.0, 2.0, 3.0]),
-           "values": np.array([1e-5, np.nan, 3e-5]), "valid": np.array([True, False, True])}
+    ind = {
+        "name": "m.displacement_m",
+        "unit": "m",
+        "t_s": np.array([1.0, 2.0, 3.0]),
+        "values": np.array([1e-5, np.nan, 3e-5]),
+        "valid": np.array([True, False, True]),
+    }
     store.commit_batch(commit(0, indicators=[ind]))
     s = store.indicator_history("v1", "m.displacement_m", 1.0, 3.0, 100)
     assert s.unit == "m" and s.t_s.tolist() == [1.0, 2.0] and not s.truncated

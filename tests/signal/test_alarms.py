@@ -43,8 +43,12 @@ from articulation.signal.health import (
     LevelLimit,
 )
 
-N, UNACK, ACKED, RTNUN = (Lifecycle.NORMAL, Lifecycle.ACTIVE_UNACKED, Lifecycle.ACTIVE_ACKED,
-                          Lifecycle.RETURNED_UNACKED)
+N, UNACK, ACKED, RTNUN = (
+    Lifecycle.NORMAL,
+    Lifecycle.ACTIVE_UNACKED,
+    Lifecycle.ACTIVE_ACKED,
+    Lifecycle.RETURNED_UNACKED,
+)
 PLAIN = AlarmPolicy(deadband_fraction=0.0)
 LATCH = AlarmPolicy(deadband_fraction=0.0, latching=True)
 
@@ -69,80 +73,195 @@ RESET = Reset("fitter", "bearing replaced", "WO-4711")
 # id, policy, steps, expected (lifecycle, condition_active, shelved, suppressed, out_of_service),
 # expected (aspect, from, to, cause) of the last step's transitions.
 LIFECYCLE_TABLE = [
-    ("normal->unack", PLAIN, [(0, c(0, True))], (UNACK, True, False, False, False),
-     [("lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition")]),
-    ("unack->acked", PLAIN, [(0, c(0, True)), (1, ACK)], (ACKED, True, False, False, False),
-     [("lifecycle", "ACTIVE_UNACKED", "ACTIVE_ACKED", "ack")]),
-    ("acked->normal", PLAIN, [(0, c(0, True)), (1, ACK), (2, c(2, False))],
-     (N, False, False, False, False), [("lifecycle", "ACTIVE_ACKED", "NORMAL", "condition")]),
-    ("unack->rtnun", PLAIN, [(0, c(0, True)), (1, c(1, False))],
-     (RTNUN, False, False, False, False),
-     [("lifecycle", "ACTIVE_UNACKED", "RETURNED_UNACKED", "condition")]),
-    ("rtnun->normal by ack", PLAIN, [(0, c(0, True)), (1, c(1, False)), (2, ACK)],
-     (N, False, False, False, False), [("lifecycle", "RETURNED_UNACKED", "NORMAL", "ack")]),
-    ("rtnun->unack re-alarm", PLAIN, [(0, c(0, True)), (1, c(1, False)), (2, c(2, True))],
-     (UNACK, True, False, False, False),
-     [("lifecycle", "RETURNED_UNACKED", "ACTIVE_UNACKED", "condition")]),
+    (
+        "normal->unack",
+        PLAIN,
+        [(0, c(0, True))],
+        (UNACK, True, False, False, False),
+        [("lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition")],
+    ),
+    (
+        "unack->acked",
+        PLAIN,
+        [(0, c(0, True)), (1, ACK)],
+        (ACKED, True, False, False, False),
+        [("lifecycle", "ACTIVE_UNACKED", "ACTIVE_ACKED", "ack")],
+    ),
+    (
+        "acked->normal",
+        PLAIN,
+        [(0, c(0, True)), (1, ACK), (2, c(2, False))],
+        (N, False, False, False, False),
+        [("lifecycle", "ACTIVE_ACKED", "NORMAL", "condition")],
+    ),
+    (
+        "unack->rtnun",
+        PLAIN,
+        [(0, c(0, True)), (1, c(1, False))],
+        (RTNUN, False, False, False, False),
+        [("lifecycle", "ACTIVE_UNACKED", "RETURNED_UNACKED", "condition")],
+    ),
+    (
+        "rtnun->normal by ack",
+        PLAIN,
+        [(0, c(0, True)), (1, c(1, False)), (2, ACK)],
+        (N, False, False, False, False),
+        [("lifecycle", "RETURNED_UNACKED", "NORMAL", "ack")],
+    ),
+    (
+        "rtnun->unack re-alarm",
+        PLAIN,
+        [(0, c(0, True)), (1, c(1, False)), (2, c(2, True))],
+        (UNACK, True, False, False, False),
+        [("lifecycle", "RETURNED_UNACKED", "ACTIVE_UNACKED", "condition")],
+    ),
     ("inactive stays normal", PLAIN, [(0, c(0, False))], (N, False, False, False, False), []),
-    ("shelve", PLAIN, [(0, Shelve(100.0, "parts ordered", "planner"))],
-     (N, False, True, False, False), [("shelving", "UNSHELVED", "SHELVED", "shelve")]),
-    ("unshelve", PLAIN, [(0, Shelve(100.0, "parts ordered", "planner")),
-                         (5, Unshelve("planner"))],
-     (N, False, False, False, False), [("shelving", "SHELVED", "UNSHELVED", "unshelve")]),
-    ("shelve expires", PLAIN, [(0, Shelve(10.0, "parts ordered", "planner")), (20, Tick())],
-     (N, False, False, False, False), [("shelving", "SHELVED", "UNSHELVED", "unshelve")]),
-    ("activates while shelved", PLAIN, [(0, Shelve(100.0, "known", "planner")),
-                                        (1, c(1, True))],
-     (UNACK, True, True, False, False),
-     [("lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition")]),
-    ("expiry then condition", PLAIN, [(0, Shelve(10.0, "known", "planner")), (10, c(10, True))],
-     (UNACK, True, False, False, False),
-     [("shelving", "SHELVED", "UNSHELVED", "unshelve"),
-      ("lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition")]),
-    ("suppressed while invalid", PLAIN, [(0, c(0, True)), (1, c(1, False, valid=False))],
-     (UNACK, True, False, True, False),
-     [("suppression", "UNSUPPRESSED", "SUPPRESSED_BY_DESIGN", "suppress")]),
-    ("invalid never activates", PLAIN, [(0, c(0, True, valid=False))],
-     (N, False, False, True, False),
-     [("suppression", "UNSUPPRESSED", "SUPPRESSED_BY_DESIGN", "suppress")]),
-    ("suppression released", PLAIN, [(0, c(0, True, valid=False)), (1, c(1, False))],
-     (N, False, False, False, False),
-     [("suppression", "SUPPRESSED_BY_DESIGN", "UNSUPPRESSED", "suppress")]),
-    ("release and activate", PLAIN, [(0, c(0, False, valid=False)), (1, c(1, True))],
-     (UNACK, True, False, False, False),
-     [("suppression", "SUPPRESSED_BY_DESIGN", "UNSUPPRESSED", "suppress"),
-      ("lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition")]),
-    ("out of service", PLAIN, [(0, RemoveFromService("fitter", "joint removed"))],
-     (N, False, False, False, True),
-     [("service", "IN_SERVICE", "OUT_OF_SERVICE", "out_of_service")]),
-    ("out of service ignores conditions", PLAIN,
-     [(0, RemoveFromService("fitter", "joint removed")), (1, c(1, True))],
-     (N, False, False, False, True), []),
-    ("return to service", PLAIN, [(0, RemoveFromService("fitter", "workshop")),
-                                  (1, ReturnToService("fitter")), (2, c(2, True))],
-     (UNACK, True, False, False, False),
-     [("lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition")]),
-    ("latch holds after clear", LATCH, [(0, c(0, True)), (1, c(1, False))],
-     (UNACK, False, False, False, False),
-     [("condition", "ACTIVE", "INACTIVE", "condition")]),
-    ("latched acked holds", LATCH, [(0, c(0, True)), (1, ACK), (2, c(2, False))],
-     (ACKED, False, False, False, False), [("condition", "ACTIVE", "INACTIVE", "condition")]),
-    ("latched reset", LATCH, [(0, c(0, True)), (1, c(1, False)), (2, RESET)],
-     (N, False, False, False, False), [("lifecycle", "ACTIVE_UNACKED", "NORMAL", "reset")]),
-    ("latched acked reset", LATCH, [(0, c(0, True)), (1, ACK), (2, c(2, False)), (3, RESET)],
-     (N, False, False, False, False), [("lifecycle", "ACTIVE_ACKED", "NORMAL", "reset")]),
-    ("condition back while latched", LATCH, [(0, c(0, True)), (1, c(1, False)), (2, c(2, True))],
-     (UNACK, True, False, False, False), [("condition", "INACTIVE", "ACTIVE", "condition")]),
+    (
+        "shelve",
+        PLAIN,
+        [(0, Shelve(100.0, "parts ordered", "planner"))],
+        (N, False, True, False, False),
+        [("shelving", "UNSHELVED", "SHELVED", "shelve")],
+    ),
+    (
+        "unshelve",
+        PLAIN,
+        [(0, Shelve(100.0, "parts ordered", "planner")), (5, Unshelve("planner"))],
+        (N, False, False, False, False),
+        [("shelving", "SHELVED", "UNSHELVED", "unshelve")],
+    ),
+    (
+        "shelve expires",
+        PLAIN,
+        [(0, Shelve(10.0, "parts ordered", "planner")), (20, Tick())],
+        (N, False, False, False, False),
+        [("shelving", "SHELVED", "UNSHELVED", "unshelve")],
+    ),
+    (
+        "activates while shelved",
+        PLAIN,
+        [(0, Shelve(100.0, "known", "planner")), (1, c(1, True))],
+        (UNACK, True, True, False, False),
+        [("lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition")],
+    ),
+    (
+        "expiry then condition",
+        PLAIN,
+        [(0, Shelve(10.0, "known", "planner")), (10, c(10, True))],
+        (UNACK, True, False, False, False),
+        [
+            ("shelving", "SHELVED", "UNSHELVED", "unshelve"),
+            ("lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition"),
+        ],
+    ),
+    (
+        "suppressed while invalid",
+        PLAIN,
+        [(0, c(0, True)), (1, c(1, False, valid=False))],
+        (UNACK, True, False, True, False),
+        [("suppression", "UNSUPPRESSED", "SUPPRESSED_BY_DESIGN", "suppress")],
+    ),
+    (
+        "invalid never activates",
+        PLAIN,
+        [(0, c(0, True, valid=False))],
+        (N, False, False, True, False),
+        [("suppression", "UNSUPPRESSED", "SUPPRESSED_BY_DESIGN", "suppress")],
+    ),
+    (
+        "suppression released",
+        PLAIN,
+        [(0, c(0, True, valid=False)), (1, c(1, False))],
+        (N, False, False, False, False),
+        [("suppression", "SUPPRESSED_BY_DESIGN", "UNSUPPRESSED", "suppress")],
+    ),
+    (
+        "release and activate",
+        PLAIN,
+        [(0, c(0, False, valid=False)), (1, c(1, True))],
+        (UNACK, True, False, False, False),
+        [
+            ("suppression", "SUPPRESSED_BY_DESIGN", "UNSUPPRESSED", "suppress"),
+            ("lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition"),
+        ],
+    ),
+    (
+        "out of service",
+        PLAIN,
+        [(0, RemoveFromService("fitter", "joint removed"))],
+        (N, False, False, False, True),
+        [("service", "IN_SERVICE", "OUT_OF_SERVICE", "out_of_service")],
+    ),
+    (
+        "out of service ignores conditions",
+        PLAIN,
+        [(0, RemoveFromService("fitter", "joint removed")), (1, c(1, True))],
+        (N, False, False, False, True),
+        [],
+    ),
+    (
+        "return to service",
+        PLAIN,
+        [
+            (0, RemoveFromService("fitter", "workshop")),
+            (1, ReturnToService("fitter")),
+            (2, c(2, True)),
+        ],
+        (UNACK, True, False, False, False),
+        [("lifecycle", "NORMAL", "ACTIVE_UNACKED", "condition")],
+    ),
+    (
+        "latch holds after clear",
+        LATCH,
+        [(0, c(0, True)), (1, c(1, False))],
+        (UNACK, False, False, False, False),
+        [("condition", "ACTIVE", "INACTIVE", "condition")],
+    ),
+    (
+        "latched acked holds",
+        LATCH,
+        [(0, c(0, True)), (1, ACK), (2, c(2, False))],
+        (ACKED, False, False, False, False),
+        [("condition", "ACTIVE", "INACTIVE", "condition")],
+    ),
+    (
+        "latched reset",
+        LATCH,
+        [(0, c(0, True)), (1, c(1, False)), (2, RESET)],
+        (N, False, False, False, False),
+        [("lifecycle", "ACTIVE_UNACKED", "NORMAL", "reset")],
+    ),
+    (
+        "latched acked reset",
+        LATCH,
+        [(0, c(0, True)), (1, ACK), (2, c(2, False)), (3, RESET)],
+        (N, False, False, False, False),
+        [("lifecycle", "ACTIVE_ACKED", "NORMAL", "reset")],
+    ),
+    (
+        "condition back while latched",
+        LATCH,
+        [(0, c(0, True)), (1, c(1, False)), (2, c(2, True))],
+        (UNACK, True, False, False, False),
+        [("condition", "INACTIVE", "ACTIVE", "condition")],
+    ),
 ]
 
 
-@pytest.mark.parametrize(("policy", "steps", "expected", "last"),
-                         [row[1:] for row in LIFECYCLE_TABLE],
-                         ids=[row[0] for row in LIFECYCLE_TABLE])
+@pytest.mark.parametrize(
+    ("policy", "steps", "expected", "last"),
+    [row[1:] for row in LIFECYCLE_TABLE],
+    ids=[row[0] for row in LIFECYCLE_TABLE],
+)
 def test_lifecycle_table(policy, steps, expected, last):
     final, trs = run(steps, policy)
-    got = (final.lifecycle, final.condition_active, final.shelved, final.suppressed,
-           final.out_of_service)
+    got = (
+        final.lifecycle,
+        final.condition_active,
+        final.shelved,
+        final.suppressed,
+        final.out_of_service,
+    )
     assert got == expected
     assert [(t.aspect, t.from_state, t.to_state, t.cause) for t in trs[-1]] == last
     _check_invariants(final, policy)
@@ -173,7 +292,11 @@ def test_reset_carries_the_maintenance_record():
     _, trs = run([(0, c(0, True, 5.0)), (1, c(1, False, 1.0)), (2, RESET)], LATCH)
     (entry,) = trs[-1]
     assert (entry.who, entry.why, entry.work_order_id, entry.t_s) == (
-        "fitter", "bearing replaced", "WO-4711", 2.0)
+        "fitter",
+        "bearing replaced",
+        "WO-4711",
+        2.0,
+    )
     assert entry.value == 1.0
 
 
@@ -186,16 +309,29 @@ ILLEGAL = [
     ("reset while active", LATCH, [(0, c(0, True))], RESET, "ACTIVE_UNACKED"),
     ("reset NORMAL latching", LATCH, [], RESET, "NORMAL"),
     ("unshelve unshelved", PLAIN, [], Unshelve("p"), "NORMAL"),
-    ("shelve twice", PLAIN, [(0, Shelve(50.0, "known", "p"))], Shelve(60.0, "again", "p"),
-     "NORMAL"),
+    (
+        "shelve twice",
+        PLAIN,
+        [(0, Shelve(50.0, "known", "p"))],
+        Shelve(60.0, "again", "p"),
+        "NORMAL",
+    ),
     ("return in service", PLAIN, [], ReturnToService("f"), "NORMAL"),
-    ("out of service twice", PLAIN, [(0, RemoveFromService("f", "x"))],
-     RemoveFromService("f", "y"), "NORMAL"),
+    (
+        "out of service twice",
+        PLAIN,
+        [(0, RemoveFromService("f", "x"))],
+        RemoveFromService("f", "y"),
+        "NORMAL",
+    ),
 ]
 
 
-@pytest.mark.parametrize(("policy", "setup", "command", "state_name"),
-                         [row[1:] for row in ILLEGAL], ids=[row[0] for row in ILLEGAL])
+@pytest.mark.parametrize(
+    ("policy", "setup", "command", "state_name"),
+    [row[1:] for row in ILLEGAL],
+    ids=[row[0] for row in ILLEGAL],
+)
 def test_refused_commands_raise_and_change_nothing(policy, setup, command, state_name):
     engine = AlarmEngine({"a": policy})
     for t, ev in setup:
@@ -208,12 +344,14 @@ def test_refused_commands_raise_and_change_nothing(policy, setup, command, state
 
 @pytest.mark.parametrize(
     ("event", "error", "match"),
-    [(Acknowledge(""), ParameterError, "who"),
-     (Shelve(-1.0, "x", "p"), ParameterError, "until_s"),
-     (Shelve(50.0, "", "p"), ParameterError, "reason"),
-     (Reset("f", "done", ""), ParameterError, "work_order_id"),
-     (c(3, True, aid="b"), ParameterError, "condition for 'b'"),
-     (c(4, True), DataError, "differs")],
+    [
+        (Acknowledge(""), ParameterError, "who"),
+        (Shelve(-1.0, "x", "p"), ParameterError, "until_s"),
+        (Shelve(50.0, "", "p"), ParameterError, "reason"),
+        (Reset("f", "done", ""), ParameterError, "work_order_id"),
+        (c(3, True, aid="b"), ParameterError, "condition for 'b'"),
+        (c(4, True), DataError, "differs"),
+    ],
 )
 def test_bad_commands_raise(event, error, match):
     st_, _ = run([(0, c(0, True))])
@@ -237,13 +375,20 @@ def test_time_cannot_go_backwards():
 
 def test_deadband_on_value():
     pol = AlarmPolicy(deadband_fraction=0.02)  # 0.2 on a limit of 10
-    steps = [(0, c(0, True, 10.0, limit=10.0)), (1, c(1, False, 9.9, limit=10.0)),
-             (2, c(2, False, 9.81, limit=10.0)), (3, c(3, False, 9.79, limit=10.0))]
+    steps = [
+        (0, c(0, True, 10.0, limit=10.0)),
+        (1, c(1, False, 9.9, limit=10.0)),
+        (2, c(2, False, 9.81, limit=10.0)),
+        (3, c(3, False, 9.79, limit=10.0)),
+    ]
     final, trs = run(steps, pol)
     assert [len(x) for x in trs] == [1, 0, 0, 1] and final.lifecycle is RTNUN
     falling = AlarmPolicy(direction=Direction.FALLING, deadband=0.5, deadband_fraction=0.0)
-    steps = [(0, c(0, True, 4.0, limit=5.0)), (1, c(1, False, 5.4, limit=5.0)),
-             (2, c(2, False, 5.5, limit=5.0))]
+    steps = [
+        (0, c(0, True, 4.0, limit=5.0)),
+        (1, c(1, False, 5.4, limit=5.0)),
+        (2, c(2, False, 5.5, limit=5.0)),
+    ]
     assert [len(x) for x in run(steps, falling)[1]] == [1, 0, 1]
 
 
@@ -252,17 +397,27 @@ def test_on_delay_and_off_delay_timing():
     steps = [(0, c(0, True)), (4, c(4, True)), (5, c(5, True))]
     assert [len(x) for x in run(steps, pol)[1]] == [0, 0, 1]
     # An interruption restarts the on-delay: active again from 4 s, so 9 s is the earliest.
-    steps = [(0, c(0, True)), (3, c(3, False)), (4, c(4, True)), (8, c(8, True)),
-             (9, c(9, True))]
+    steps = [(0, c(0, True)), (3, c(3, False)), (4, c(4, True)), (8, c(8, True)), (9, c(9, True))]
     assert [len(x) for x in run(steps, pol)[1]] == [0, 0, 0, 0, 1]
     # Off-delay: the clear condition must hold for 5 s.
-    steps = [(0, c(0, True)), (10, c(10, False)), (12, c(12, True)), (13, c(13, False)),
-             (17, c(17, False)), (18, c(18, False))]
+    steps = [
+        (0, c(0, True)),
+        (10, c(10, False)),
+        (12, c(12, True)),
+        (13, c(13, False)),
+        (17, c(17, False)),
+        (18, c(18, False)),
+    ]
     final, trs = run(steps, AlarmPolicy(deadband_fraction=0.0, off_delay_s=5.0))
     assert [len(x) for x in trs] == [1, 0, 0, 0, 0, 1] and final.lifecycle is RTNUN
     # Invalid data restart the timers too.
-    steps = [(0, c(0, True)), (3, c(3, True, valid=False)), (6, c(6, True)), (10, c(10, True)),
-             (11, c(11, True))]
+    steps = [
+        (0, c(0, True)),
+        (3, c(3, True, valid=False)),
+        (6, c(6, True)),
+        (10, c(10, True)),
+        (11, c(11, True)),
+    ]
     trs = run(steps, pol)[1]
     assert [x.aspect for tr in trs for x in tr] == ["suppression", "suppression", "lifecycle"]
     assert trs[-1][0].t_s == 11.0
@@ -271,16 +426,19 @@ def test_on_delay_and_off_delay_timing():
 def _noisy_conditions(rng, n=3600):
     limit = 10.0
     value = limit + 0.1 * rng.standard_normal(n)  # sits on the limit, 1 % noise
-    return [Condition("vib", float(t), bool(v >= limit), float(v), Priority.LOW, True, limit)
-            for t, v in enumerate(value)]
+    return [
+        Condition("vib", float(t), bool(v >= limit), float(v), Priority.LOW, True, limit)
+        for t, v in enumerate(value)
+    ]
 
 
 def test_deadband_and_delays_suppress_chattering(rng):
     conds = _noisy_conditions(rng)
     raw = AlarmEngine({"vib": AlarmPolicy(deadband_fraction=0.0)})
     raw.process(conds)
-    tuned = AlarmEngine({"vib": AlarmPolicy(deadband_fraction=0.05, on_delay_s=10.0,
-                                            off_delay_s=30.0)})
+    tuned = AlarmEngine(
+        {"vib": AlarmPolicy(deadband_fraction=0.05, on_delay_s=10.0, off_delay_s=30.0)}
+    )
     tuned.process(conds)
     k_raw, k_tuned = raw.kpis(0.0, 3600.0), tuned.kpis(0.0, 3600.0)
     assert k_raw.n_activations > 300 and k_raw.chattering == ("vib",)
@@ -301,7 +459,10 @@ def test_engine_releases_expired_shelves_of_other_alarms_in_time_order():
     e.shelve("a", 10.0, "known", "p", t_s=1.0)
     out = e.process([c(20, True, aid="b")])
     assert [(x.alarm_id, x.aspect, x.t_s) for x in out] == [
-        ("z", "shelving", 8.0), ("a", "shelving", 10.0), ("b", "lifecycle", 20.0)]
+        ("z", "shelving", 8.0),
+        ("a", "shelving", 10.0),
+        ("b", "lifecycle", 20.0),
+    ]
     assert [x.seq for x in e.journal] == list(range(len(e.journal)))
     assert e.advance_to(30.0) == [] and e.now_s == 30.0
 
@@ -334,8 +495,12 @@ def test_journal_is_append_only():
     assert isinstance(entries, tuple)
     for name in ("__setitem__", "__delitem__", "pop", "remove", "clear", "insert", "extend"):
         assert not hasattr(e.journal, name)
-    assert [x.to_state for x in e.journal] == ["ACTIVE_UNACKED", "ACTIVE_ACKED", "INACTIVE",
-                                               "NORMAL"]
+    assert [x.to_state for x in e.journal] == [
+        "ACTIVE_UNACKED",
+        "ACTIVE_ACKED",
+        "INACTIVE",
+        "NORMAL",
+    ]
     assert e.journal.since(2) == entries[2:]
     j = AlarmJournal()
     j.append(Transition(5.0, "a", Aspect.LIFECYCLE, "NORMAL", "ACTIVE_UNACKED", Cause.CONDITION))
@@ -362,29 +527,72 @@ def test_engine_checkpoint_round_trip():
 
 
 def _activation(t, aid, prio=Priority.LOW):
-    return [Transition(t, aid, Aspect.LIFECYCLE, "NORMAL", "ACTIVE_UNACKED", Cause.CONDITION,
-                       priority=prio),
-            Transition(t + 1.0, aid, Aspect.LIFECYCLE, "ACTIVE_UNACKED", "RETURNED_UNACKED",
-                       Cause.CONDITION, priority=prio)]
+    return [
+        Transition(
+            t, aid, Aspect.LIFECYCLE, "NORMAL", "ACTIVE_UNACKED", Cause.CONDITION, priority=prio
+        ),
+        Transition(
+            t + 1.0,
+            aid,
+            Aspect.LIFECYCLE,
+            "ACTIVE_UNACKED",
+            "RETURNED_UNACKED",
+            Cause.CONDITION,
+            priority=prio,
+        ),
+    ]
 
 
 def _crafted_journal():
-    j = [Transition(-90000.0, "s", Aspect.LIFECYCLE, "NORMAL", "ACTIVE_UNACKED",
-                    Cause.CONDITION)]  # standing since 25 h before the window's end
+    j = [
+        Transition(-90000.0, "s", Aspect.LIFECYCLE, "NORMAL", "ACTIVE_UNACKED", Cause.CONDITION)
+    ]  # standing since 25 h before the window's end
     for k in range(12):  # 12 activations in 2 minutes: a flood interval and chattering
         j += _activation(10.0 * k, "x")
-    j += [Transition(1000.0, "y", Aspect.LIFECYCLE, "NORMAL", "ACTIVE_UNACKED", Cause.CONDITION,
-                     priority=Priority.HIGH),
-          Transition(1060.0, "y", Aspect.LIFECYCLE, "ACTIVE_UNACKED", "ACTIVE_ACKED", Cause.ACK,
-                     who="op"),
-          Transition(1500.0, "y", Aspect.LIFECYCLE, "ACTIVE_ACKED", "NORMAL", Cause.CONDITION)]
-    j += [Transition(2000.0, "y", Aspect.LIFECYCLE, "NORMAL", "ACTIVE_UNACKED", Cause.CONDITION,
-                     priority=Priority.HIGH)]
-    j += [Transition(2500.0, "z", Aspect.SHELVING, "UNSHELVED", "SHELVED", Cause.SHELVE,
-                     who="p", until_s=5000.0)]
+    j += [
+        Transition(
+            1000.0,
+            "y",
+            Aspect.LIFECYCLE,
+            "NORMAL",
+            "ACTIVE_UNACKED",
+            Cause.CONDITION,
+            priority=Priority.HIGH,
+        ),
+        Transition(
+            1060.0, "y", Aspect.LIFECYCLE, "ACTIVE_UNACKED", "ACTIVE_ACKED", Cause.ACK, who="op"
+        ),
+        Transition(1500.0, "y", Aspect.LIFECYCLE, "ACTIVE_ACKED", "NORMAL", Cause.CONDITION),
+    ]
+    j += [
+        Transition(
+            2000.0,
+            "y",
+            Aspect.LIFECYCLE,
+            "NORMAL",
+            "ACTIVE_UNACKED",
+            Cause.CONDITION,
+            priority=Priority.HIGH,
+        )
+    ]
+    j += [
+        Transition(
+            2500.0,
+            "z",
+            Aspect.SHELVING,
+            "UNSHELVED",
+            "SHELVED",
+            Cause.SHELVE,
+            who="p",
+            until_s=5000.0,
+        )
+    ]
     j += _activation(2600.0, "z")  # shelved: counted as an activation, not annunciated
-    j += [Transition(3000.0, "w", Aspect.SUPPRESSION, "UNSUPPRESSED", "SUPPRESSED_BY_DESIGN",
-                     Cause.SUPPRESS)]
+    j += [
+        Transition(
+            3000.0, "w", Aspect.SUPPRESSION, "UNSUPPRESSED", "SUPPRESSED_BY_DESIGN", Cause.SUPPRESS
+        )
+    ]
     j += _activation(3100.0, "w")
     j += _activation(4000.0, "y")  # after the window
     return j
@@ -425,9 +633,12 @@ def test_wear_at_action_level_latches_until_maintenance(rng):
     """End to end: the bearing-play indicator crosses the action level, the latching alarm
     holds while a warm joint reads lower, and only a maintenance reset clears it."""
     mm = 1e-3
-    limits = FailureModeLimits(Direction.RISING, stop=LevelLimit(absolute=2.0 * mm),
-                               action=LevelLimit(absolute=1.0 * mm),
-                               warning=LevelLimit(absolute=0.5 * mm))
+    limits = FailureModeLimits(
+        Direction.RISING,
+        stop=LevelLimit(absolute=2.0 * mm),
+        action=LevelLimit(absolute=1.0 * mm),
+        warning=LevelLimit(absolute=0.5 * mm),
+    )
     monitor = HealthMonitor(
         [IndicatorSpec("bearing.radial_displacement_m", "bearing", "m")],
         [FailureMode("bearing.radial_play", "bearing", "bearing.radial_displacement_m", limits)],
@@ -437,29 +648,39 @@ def test_wear_at_action_level_latches_until_maintenance(rng):
     play = np.concatenate([np.full(100, 0.2), np.full(50, 1.2), np.full(50, 0.9)]) * mm
     play = play + 0.005 * mm * rng.standard_normal(t.size)
     a = monitor.update("bearing.radial_displacement_m", t, play, np.ones(t.size, bool))
-    engine = AlarmEngine({
-        "bearing.radial_play.action": AlarmPolicy(latching=True, on_delay_s=120.0),
-        "bearing.radial_play.warning": AlarmPolicy(off_delay_s=300.0),
-    })
+    engine = AlarmEngine(
+        {
+            "bearing.radial_play.action": AlarmPolicy(latching=True, on_delay_s=120.0),
+            "bearing.radial_play.warning": AlarmPolicy(off_delay_s=300.0),
+        }
+    )
     conds = sorted(
-        conditions_from_assessment(a["bearing.radial_play"], "action",
-                                   "bearing.radial_play.action", Priority.MEDIUM)
-        + conditions_from_assessment(a["bearing.radial_play"], "warning",
-                                     "bearing.radial_play.warning", Priority.LOW),
+        conditions_from_assessment(
+            a["bearing.radial_play"], "action", "bearing.radial_play.action", Priority.MEDIUM
+        )
+        + conditions_from_assessment(
+            a["bearing.radial_play"], "warning", "bearing.radial_play.warning", Priority.LOW
+        ),
         key=lambda x: x.t_s,
     )
     engine.process(conds)
     act = engine.state("bearing.radial_play.action")
     assert act.lifecycle is UNACK and act.latched  # 0.9 mm < 1.0 mm but latched
     assert engine.status("bearing.radial_play.warning").lifecycle is UNACK
-    first = next(x for x in engine.journal
-                 if x.alarm_id == "bearing.radial_play.action" and x.aspect is Aspect.LIFECYCLE)
+    first = next(
+        x
+        for x in engine.journal
+        if x.alarm_id == "bearing.radial_play.action" and x.aspect is Aspect.LIFECYCLE
+    )
     assert first.t_s == t[102]  # teach-in suppressed the start; on-delay of 2 samples
     assert first.priority is Priority.MEDIUM
     assert [x.aspect for x in engine.journal if x.alarm_id.endswith("action")][:2] == [
-        "suppression", "suppression"]
-    engine.reset("bearing.radial_play.action", "fitter", "bearing replaced", "WO-9",
-                 t_s=float(t[-1]) + 60.0)
+        "suppression",
+        "suppression",
+    ]
+    engine.reset(
+        "bearing.radial_play.action", "fitter", "bearing replaced", "WO-9", t_s=float(t[-1]) + 60.0
+    )
     assert engine.status("bearing.radial_play.action").lifecycle is N
 
 
@@ -479,12 +700,14 @@ POLICIES = {
     "low": AlarmPolicy(direction=Direction.FALLING, deadband_fraction=0.02),
 }
 IDS = tuple(POLICIES)
-KINDS = ("cond", "cond", "cond", "cond", "ack", "shelve", "unshelve", "oos", "rts", "reset",
-         "tick")
+KINDS = ("cond", "cond", "cond", "cond", "ack", "shelve", "unshelve", "oos", "rts", "reset", "tick")
 
 op_strategy = st.tuples(
-    st.sampled_from(KINDS), st.sampled_from(IDS), st.floats(0.0, 20.0),
-    st.floats(-1.5, 1.5), st.booleans(),
+    st.sampled_from(KINDS),
+    st.sampled_from(IDS),
+    st.floats(0.0, 20.0),
+    st.floats(-1.5, 1.5),
+    st.booleans(),
 )
 
 
@@ -492,8 +715,9 @@ def _event(kind, aid, x, flag, now):
     limit = 10.0
     if kind == "cond":
         value = limit + x if aid != "low" else limit - x
-        return Condition(aid, now, x >= 0.0, value, Priority.LOW, valid=flag or x > -1.2,
-                         limit=limit)
+        return Condition(
+            aid, now, x >= 0.0, value, Priority.LOW, valid=flag or x > -1.2, limit=limit
+        )
     return {
         "ack": Acknowledge("op", "c"),
         "shelve": Shelve(now + 5.0 + 10.0 * abs(x), "known", "planner"),
@@ -560,9 +784,13 @@ def test_random_command_sequences(ops, restart_at):
 
 
 @settings(max_examples=40, deadline=None)
-@given(xs=st.lists(st.tuples(st.sampled_from(IDS), st.floats(0.0, 5.0), st.floats(-1.5, 1.5),
-                             st.booleans()), max_size=80),
-       cuts=st.lists(st.integers(0, 80), max_size=5))
+@given(
+    xs=st.lists(
+        st.tuples(st.sampled_from(IDS), st.floats(0.0, 5.0), st.floats(-1.5, 1.5), st.booleans()),
+        max_size=80,
+    ),
+    cuts=st.lists(st.integers(0, 80), max_size=5),
+)
 def test_process_is_chunk_invariant(xs, cuts):
     now, conds = 0.0, []
     for aid, dt, x, flag in xs:

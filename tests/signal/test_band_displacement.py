@@ -39,7 +39,7 @@ def test_random_motion_matches_the_displacement_computed_directly():
     f = np.fft.rfftfreq(n, 1 / FS)
     spec = (rng.normal(size=f.size) + 1j * rng.normal(size=f.size)) * ((f > 9) & (f < 22))
     x = np.fft.irfft(spec, n) * 1e-3
-    acc = np.fft.irfft(-(2 * np.pi * f) ** 2 * np.fft.rfft(x), n)
+    acc = np.fft.irfft(-((2 * np.pi * f) ** 2) * np.fft.rfft(x), n)
     amp = band_amplitude_from_acceleration(acc.reshape(20, 1000, 1), FS, [15.0])[:, 0]
     hann = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(1000) / 1000)
     xs = np.fft.rfft(x.reshape(20, 1000) * hann, axis=1)

@@ -63,9 +63,7 @@ def pair_record(
     f = np.broadcast_to(np.atleast_1d(np.asarray(f_hz, dtype=float)), x.shape)
     n = int(round(duration_s * FS_HZ))
     t = np.arange(n) / FS_HZ
-    body = common_mps2 * (
-        np.sin(omega(0.7) * t + 0.4) + 0.4 * np.sin(omega(2.3) * t + 1.1)
-    )
+    body = common_mps2 * (np.sin(omega(0.7) * t + 0.4) + 0.4 * np.sin(omega(2.3) * t + 1.1))
     common = body[:, None] + common_at_member_mps2 * np.sin(omega(f) * t[:, None] + phase_rad)
     relative = -x * omega(f) ** 2 * np.sin(omega(f) * t[:, None] + phase_rad)
     acc_a = common + 0.02
@@ -190,7 +188,7 @@ def test_fused_kernel_equals_scipy_reference():
     rng = np.random.default_rng(3)
     pair = rng.standard_normal((4, 3 * hop * d))
     zi_fast = rng.standard_normal(est._zi_fast.shape) * 1e-3
-    zi_fast[:, :, est._plan.sos.shape[1]:] = 0.0  # identity padding sections carry no state
+    zi_fast[:, :, est._plan.sos.shape[1] :] = 0.0  # identity padding sections carry no state
     zi_cm = np.zeros((est._sos_cm.shape[0], 4, 2))
     bp_out = np.empty((2, 2, pair.shape[1] // d))
     hop_out = np.empty((3, 6, 2))
@@ -204,21 +202,38 @@ def test_fused_kernel_equals_scipy_reference():
         fb_a = signal.sosfilt(sos_fb, x_a, zi=zi_fast[i, 2, : sos_fb.shape[0]])[0]
         fb_b = signal.sosfilt(sos_fb, x_b, zi=zi_fast[i, 3, : sos_fb.shape[0]])[0]
         expected.append((bp_a, bp_b, fb_a, fb_b))
-    _pair_block_kernel(pair, d, hop, 0, est._sos_fast, zi_fast, est._sos_cm, zi_cm,
-                       np.zeros((6, 2)), bp_out, hop_out)
+    _pair_block_kernel(
+        pair,
+        d,
+        hop,
+        0,
+        est._sos_fast,
+        zi_fast,
+        est._sos_cm,
+        zi_cm,
+        np.zeros((6, 2)),
+        bp_out,
+        hop_out,
+    )
     cm = signal.sosfilt(est._sos_cm, pair.reshape(4, -1, d).mean(axis=2), axis=-1)
     for i, (bp_a, bp_b, fb_a, fb_b) in enumerate(expected):
-        np.testing.assert_allclose(bp_out[0, i], (bp_b - bp_a).reshape(-1, d).mean(1),
-                                   rtol=1e-9, atol=1e-13)
-        np.testing.assert_allclose(bp_out[1, i], bp_b.reshape(-1, d).mean(1),
-                                   rtol=1e-9, atol=1e-13)
+        np.testing.assert_allclose(
+            bp_out[0, i], (bp_b - bp_a).reshape(-1, d).mean(1), rtol=1e-9, atol=1e-13
+        )
+        np.testing.assert_allclose(bp_out[1, i], bp_b.reshape(-1, d).mean(1), rtol=1e-9, atol=1e-13)
         fd = fb_b - fb_a
         ca, cb = cm[i].reshape(3, hop), cm[2 + i].reshape(3, hop)
-        expected_hops = np.stack([
-            (ca * ca).sum(1), (ca * cb).sum(1), (cb * cb).sum(1),
-            (fd * fd).reshape(3, -1).sum(1), (fd * fb_b).reshape(3, -1).sum(1),
-            (fb_b * fb_b).reshape(3, -1).sum(1),
-        ], axis=1)
+        expected_hops = np.stack(
+            [
+                (ca * ca).sum(1),
+                (ca * cb).sum(1),
+                (cb * cb).sum(1),
+                (fd * fd).reshape(3, -1).sum(1),
+                (fd * fb_b).reshape(3, -1).sum(1),
+                (fb_b * fb_b).reshape(3, -1).sum(1),
+            ],
+            axis=1,
+        )
         np.testing.assert_allclose(hop_out[:, :, i], expected_hops, rtol=1e-9, atol=1e-20)
 
 
@@ -245,8 +260,7 @@ def test_gain_mismatch_is_estimated_and_removed():
     x_m, f_hz = 1e-4, 15.0
     _, acc_a, acc_b = pair_record(40.0, x_m, f_hz, gain_b=1.01, common_at_member_mps2=3.0)
     calibrated = estimate_displacement(acc_a, acc_b, f_hz, FS_HZ)
-    raw = estimate_displacement(acc_a, acc_b, f_hz, FS_HZ,
-                                DisplacementParams(calibrate_gain=False))
+    raw = estimate_displacement(acc_a, acc_b, f_hz, FS_HZ, DisplacementParams(calibrate_gain=False))
     late = calibrated.t_s > 20.0  # after the regression has started (about 13 s) and converged
     k = calibrated.gain_ratio[late, 0]
     assert np.all(np.abs(k - 1.01) < 5e-4)
@@ -328,9 +342,12 @@ def test_uncertainty_is_calibrated_over_noise_seeds():
     phase = rng.uniform(0.0, 2.0 * np.pi, n_seeds)
     sigma = density * math.sqrt(FS_HZ / 2.0)
     acc_a = 0.3 * np.sin(omega(0.9) * t)[:, None] + sigma * rng.standard_normal((n, n_seeds))
-    acc_b = (acc_a - sigma * rng.standard_normal((n, n_seeds))
-             + sigma * rng.standard_normal((n, n_seeds))
-             - acc_amplitude * np.sin(omega(f_true) * t[:, None] + phase))
+    acc_b = (
+        acc_a
+        - sigma * rng.standard_normal((n, n_seeds))
+        + sigma * rng.standard_normal((n, n_seeds))
+        - acc_amplitude * np.sin(omega(f_true) * t[:, None] + phase)
+    )
     params = DisplacementParams(calibrate_gain=False, gain_prior_sigma=1e-12)
     rows = estimate_displacement(acc_a, acc_b, np.full(n_seeds, f_n), FS_HZ, params)
     take = slice(1, None, 2)  # non-overlapping windows after the first
@@ -359,8 +376,11 @@ def test_dual_axis_members_are_independent():
     changed = estimate_displacement(acc_a2, acc_b2, f_hz, FS_HZ)
     for field in dataclasses.fields(DisplacementWindows):
         if field.name != "t_s":
-            np.testing.assert_array_equal(getattr(changed, field.name)[:, 0],
-                                          getattr(both, field.name)[:, 0], err_msg=field.name)
+            np.testing.assert_array_equal(
+                getattr(changed, field.name)[:, 0],
+                getattr(both, field.name)[:, 0],
+                err_msg=field.name,
+            )
     assert not np.array_equal(changed.amplitude_m[:, 1], both.amplitude_m[:, 1])
 
 
@@ -395,8 +415,9 @@ def test_fullband_rms_of_multitone_matches_analytic_and_differs_from_tone():
     n = int(30 * FS_HZ)
     t = np.arange(n) / FS_HZ
     phases = np.array([0.1, 1.2, 2.3, 0.4])
-    relative = -np.sum(x_tones * omega(f_tones) ** 2 * np.sin(omega(f_tones) * t[:, None]
-                                                             + phases), axis=1)
+    relative = -np.sum(
+        x_tones * omega(f_tones) ** 2 * np.sin(omega(f_tones) * t[:, None] + phases), axis=1
+    )
     common = 0.5 * np.sin(omega(0.7) * t)
     acc_a = (common + 0.05)[:, None]
     acc_b = (common + relative - 0.02)[:, None]
@@ -416,8 +437,9 @@ def test_fullband_rms_of_multitone_matches_analytic_and_differs_from_tone():
 @pytest.fixture(scope="module")
 def stream():
     x_m = np.array([1e-4, 5e-5])
-    _, acc_a, acc_b = pair_record(24.0, x_m, [12.5, 18.3], gain_b=1.005,
-                                  rng=np.random.default_rng(7))
+    _, acc_a, acc_b = pair_record(
+        24.0, x_m, [12.5, 18.3], gain_b=1.005, rng=np.random.default_rng(7)
+    )
     whole = estimate_displacement(acc_a, acc_b, [12.0, 18.0], FS_HZ)
     return acc_a, acc_b, whole
 
@@ -438,8 +460,10 @@ def test_checkpoint_restore_continues_exactly(stream, split, first_cut):
     acc_a, acc_b, whole = stream
     first_cut = min(first_cut, split)
     est = DisplacementEstimator([12.0, 18.0], FS_HZ)
-    parts = [est.process(acc_a[:first_cut], acc_b[:first_cut]),
-             est.process(acc_a[first_cut:split], acc_b[first_cut:split])]
+    parts = [
+        est.process(acc_a[:first_cut], acc_b[:first_cut]),
+        est.process(acc_a[first_cut:split], acc_b[first_cut:split]),
+    ]
     state = est.state_dict()
     _assert_plain(state)
     restored = DisplacementEstimator.from_state_dict(state)
@@ -448,8 +472,9 @@ def test_checkpoint_restore_continues_exactly(stream, split, first_cut):
     # load_state_dict into a fresh estimator, and the original carrying on, agree too.
     fresh = DisplacementEstimator([12.0, 18.0], FS_HZ)
     fresh.load_state_dict(state)
-    assert_windows_equal(fresh.process(acc_a[split:], acc_b[split:]),
-                         est.process(acc_a[split:], acc_b[split:]))
+    assert_windows_equal(
+        fresh.process(acc_a[split:], acc_b[split:]), est.process(acc_a[split:], acc_b[split:])
+    )
 
 
 def _assert_plain(value):
@@ -473,9 +498,7 @@ def test_checkpoint_of_other_configuration_is_refused():
     with pytest.raises(StateError, match="f_nominal_hz"):
         DisplacementEstimator(20.0, FS_HZ).load_state_dict(state)
     with pytest.raises(StateError, match="params"):
-        DisplacementEstimator(15.0, FS_HZ, DisplacementParams(window_s=4.0)).load_state_dict(
-            state
-        )
+        DisplacementEstimator(15.0, FS_HZ, DisplacementParams(window_s=4.0)).load_state_dict(state)
     broken = dict(state, n_total=state["n_total"] + 1)
     with pytest.raises(StateError, match="inconsistent"):
         DisplacementEstimator(15.0, FS_HZ).load_state_dict(broken)

@@ -434,12 +434,14 @@ def test_synthetic_gyro_faults_are_isolated_and_the_primary_stays_trusted():
     # Model-matched synthetic drive (harder manoeuvres than the bus's): a gyro that freezes or
     # gets noisy is excluded at once and isolated to its unit; the primary is never failed and
     # carries the angle alone (primary-only accuracy).
-    for seed, (fault, unit, kw, cls, delay_max_s) in enumerate([
-        ("stuck", "front", {}, GyroFault.STUCK, 0.21),  # 40 samples at 200 Hz
-        ("stuck", "rear", {}, GyroFault.STUCK, 0.21),
-        ("noise", "rear", {"sigma_radps": 1.0 * DEG}, GyroFault.NOISE, 0.2),
-        ("dropout", "front", {}, GyroFault.DROPOUT, 0.055),  # gyro_timeout_s
-    ]):
+    for seed, (fault, unit, kw, cls, delay_max_s) in enumerate(
+        [
+            ("stuck", "front", {}, GyroFault.STUCK, 0.21),  # 40 samples at 200 Hz
+            ("stuck", "rear", {}, GyroFault.STUCK, 0.21),
+            ("noise", "rear", {"sigma_radps": 1.0 * DEG}, GyroFault.NOISE, 0.2),
+            ("dropout", "front", {}, GyroFault.DROPOUT, 0.055),  # gyro_timeout_s
+        ]
+    ):
         truth, streams, rng = scenario(400 + seed, 90.0)
         t0 = 50.0
         out, fus = run(inject_gyro(streams, fault, unit, t0, rng, duration_s=20.0, **kw))
@@ -681,7 +683,11 @@ def test_covariance_stays_symmetric_positive_definite(dts, kinds, zs):
         h = np.zeros(fusion.N_X)
         if kind == 0:
             h[[fusion.X_RATE, fusion.X_BIAS, fusion.X_SCALE_FRONT, fusion.X_SCALE_REAR]] = [
-                1.0, 1.0, z, -0.5 * z]
+                1.0,
+                1.0,
+                z,
+                -0.5 * z,
+            ]
             r = p[slots._P_R_GYRO]
         elif kind == 1:
             h[[fusion.X_ANGLE, fusion.X_RATE]] = [1.0, -0.005]
@@ -778,11 +784,14 @@ def test_alignment_event_uses_the_window_edge_the_joint_comes_from():
 
     def gamma_at(t):
         return rate * (t - 10.0) + 2 * half
+
     event = t_edge + params.alignment_latency_s
     fus = AngleFusion(params)
     out = FusionOutput.concatenate(
-        [fus.process(_gyro_only(t_g, rate, alignment_t_s=np.array([event]))),
-         fus.process({"t_end_s": 20.0})]
+        [
+            fus.process(_gyro_only(t_g, rate, alignment_t_s=np.array([event]))),
+            fus.process({"t_end_s": 20.0}),
+        ]
     )
     k = np.searchsorted(out.t_s, event)  # first tick after the event
     err = out.angle_rad[k] - gamma_at(out.t_s[k])
@@ -795,8 +804,10 @@ def test_alignment_event_uses_the_window_edge_the_joint_comes_from():
         )
     )
     out0 = FusionOutput.concatenate(
-        [fus0.process(_gyro_only(t_g, rate, alignment_t_s=np.array([event]))),
-         fus0.process({"t_end_s": 20.0})]
+        [
+            fus0.process(_gyro_only(t_g, rate, alignment_t_s=np.array([event]))),
+            fus0.process({"t_end_s": 20.0}),
+        ]
     )
     err0 = out0.angle_rad[k] - gamma_at(out0.t_s[k])
     assert err0 == pytest.approx(-half, abs=3 * params.alignment_sigma_rad)
@@ -838,7 +849,8 @@ def test_level_report_is_the_truncated_normal_update(m_deg, sd_deg, bound_deg):
     # the other states is the Gaussian regression on the angle (the coupled bias moves by
     # P_ab / P_aa times the angle's shift).
     params = AngleFusionParams(
-        alignment_on_bound_rad=bound_deg * DEG, alignment_on_sigma_floor_rad=0.0,
+        alignment_on_bound_rad=bound_deg * DEG,
+        alignment_on_sigma_floor_rad=0.0,
         alignment_latency_s=0.0,
     )
     m, sd, a = m_deg * DEG, sd_deg * DEG, bound_deg * DEG
@@ -881,8 +893,9 @@ def test_level_report_variance_floor_and_gate():
     assert fus.counters["alignment_on_applied"] > 0
     assert np.all(out.angle_sigma_rad[out.t_s > 10.0] >= floor * (1 - 1e-9))
     assert np.max(np.abs(out.angle_rad[out.t_s > 10.0])) < params.alignment_on_bound_rad
-    without = AngleFusion(params).process({**batch, "alignment_on_t_s": np.empty(0),
-                                           "t_end_s": float(t_g[-1])})
+    without = AngleFusion(params).process(
+        {**batch, "alignment_on_t_s": np.empty(0), "t_end_s": float(t_g[-1])}
+    )
     assert without.angle_sigma_rad[-1] > 10.0 * out.angle_sigma_rad[-1]
 
 
@@ -1182,8 +1195,11 @@ def test_gyro_offset_without_switch_evidence_is_taken_from_the_primary_quickly(s
     t0 = 100.0
     out, fus = run(inject_gyro(streams, "offset", "front", t0, offset_radps=0.5 * DEG))
     kinds = list(out.event_kind)
-    assert kinds[:3] == [FaultEventKind.DETECTED, FaultEventKind.REVOKED,
-                         FaultEventKind.GYRO_DETECTED]
+    assert kinds[:3] == [
+        FaultEventKind.DETECTED,
+        FaultEventKind.REVOKED,
+        FaultEventKind.GYRO_DETECTED,
+    ]
     assert out.event_fault[0] == PrimaryFault.DRIFT
     assert out.event_fault[2] == GyroFault.BIAS
     assert out.event_t_s[1] - out.event_t_s[0] < 3.0
@@ -1331,9 +1347,17 @@ def test_alignment_relock_recovers_an_overconfident_fallback():
     drift = 4e-4 * DEG  # 4e-4 deg/s^2 on the front gyro: 0.1 deg/s after 250 s
     t = truth.t_s
     truth = Truth(
-        t, truth.angle_rad, truth.rate_radps, truth.bias_radps + drift * t,
-        truth.bias1_radps + drift * t, truth.bias2_radps, truth.scale1, truth.scale2,
-        truth.offset_rad, truth.harmonic_rad, truth.harmonic_phase_rad,
+        t,
+        truth.angle_rad,
+        truth.rate_radps,
+        truth.bias_radps + drift * t,
+        truth.bias1_radps + drift * t,
+        truth.bias2_radps,
+        truth.scale1,
+        truth.scale2,
+        truth.offset_rad,
+        truth.harmonic_rad,
+        truth.harmonic_phase_rad,
     )
     s = inject(make_streams(truth, rng), "dropout", 40.0)
     stiff = {

@@ -99,8 +99,10 @@ class Run:
         samples become NaN (the monitor drops them)."""
         faults = [parse_fault(s) for s in specs]
         out = self
-        for name, cid in (("omega1_radps", "imu.front.gyro_z"),
-                          ("omega2_radps", "imu.rear.gyro_z")):
+        for name, cid in (
+            ("omega1_radps", "imu.front.gyro_z"),
+            ("omega2_radps", "imu.rear.gyro_z"),
+        ):
             mine = [f for f in faults if f.target == cid]
             if mine:
                 values, valid = apply_sensor_faults(
@@ -117,27 +119,61 @@ class Run:
 
 
 def _run_from_streams(st: streams.StreamSet) -> Run:
-    a, g1, g2, al, on = (st[c] for c in ("angle.primary", "imu.front.gyro_z", "imu.rear.gyro_z",
-                                         "angle.alignment", "angle.alignment_on"))
+    a, g1, g2, al, on = (
+        st[c]
+        for c in (
+            "angle.primary",
+            "imu.front.gyro_z",
+            "imu.rear.gyro_z",
+            "angle.alignment",
+            "angle.alignment_on",
+        )
+    )
     valid = np.ones(a.values.size, bool) if a.valid is None else a.valid.copy()
     events = al.values if al.valid is None else al.values[al.valid]
     reports = on.values if on.valid is None else on.values[on.valid]
     assert g1.rate_hz == g2.rate_hz and g1.values.size == g2.values.size
-    return Run(a.t_s.copy(), a.values.copy(), valid, g1.t_s.copy(), g1.values.copy(),
-               g2.values.copy(), events.copy(), reports.copy(), float(st.t_end_s),
-               st.truth.t_s.copy(),
-               st.truth["gamma_rad"].copy(), st.truth["gamma_rate_rad_s"].copy())
+    return Run(
+        a.t_s.copy(),
+        a.values.copy(),
+        valid,
+        g1.t_s.copy(),
+        g1.values.copy(),
+        g2.values.copy(),
+        events.copy(),
+        reports.copy(),
+        float(st.t_end_s),
+        st.truth.t_s.copy(),
+        st.truth["gamma_rad"].copy(),
+        st.truth["gamma_rate_rad_s"].copy(),
+    )
 
 
-def simulate_city(seed, duration_s=CITY_DURATION_S, *, load="empty", integrator="split",
-                  faults=(), truth_decimation=10):
+def simulate_city(
+    seed,
+    duration_s=CITY_DURATION_S,
+    *,
+    load="empty",
+    integrator="split",
+    faults=(),
+    truth_decimation=10,
+):
     model = BusModel.for_load(load)
     rng = np.random.default_rng(seed)
     route = routes.city_route(duration_s, rng)
-    options = streams.StreamOptions(road_class=None, vehicle_seed=seed,
-                                    truth_decimation=truth_decimation)
-    _, st = streams.simulate_streams(model, route.steer, route.speed, duration_s, rng,
-                                     integrator=integrator, options=options, faults=faults)
+    options = streams.StreamOptions(
+        road_class=None, vehicle_seed=seed, truth_decimation=truth_decimation
+    )
+    _, st = streams.simulate_streams(
+        model,
+        route.steer,
+        route.speed,
+        duration_s,
+        rng,
+        integrator=integrator,
+        options=options,
+        faults=faults,
+    )
     return _run_from_streams(st)
 
 
@@ -278,14 +314,18 @@ def test_fallback_uses_the_alignment_events(city):
     lost = run.with_primary_faults(["sensor_dropout:angle.primary@120s"], np.random.default_rng(1))
     with_events = AngleFusion().process(lost.batch(t_to_s=420.0))
     batch = lost.batch(t_to_s=420.0)
-    without = AngleFusion().process({**batch, "alignment_t_s": batch["alignment_t_s"][
-        batch["alignment_t_s"] < 120.0], "alignment_on_t_s": batch["alignment_on_t_s"][
-        batch["alignment_on_t_s"] < 120.0]})
+    without = AngleFusion().process(
+        {
+            **batch,
+            "alignment_t_s": batch["alignment_t_s"][batch["alignment_t_s"] < 120.0],
+            "alignment_on_t_s": batch["alignment_on_t_s"][batch["alignment_on_t_s"] < 120.0],
+        }
+    )
     late = with_events.t_s > 200.0
     assert np.max(np.abs(run.error_rad(without)[late])) > np.max(
-        np.abs(run.error_rad(with_events)[late]))
-    assert np.mean(without.angle_sigma_rad[late]) > 2.0 * np.mean(
-        with_events.angle_sigma_rad[late])
+        np.abs(run.error_rad(with_events)[late])
+    )
+    assert np.mean(without.angle_sigma_rad[late]) > 2.0 * np.mean(with_events.angle_sigma_rad[late])
 
 
 def test_level_reports_bound_the_fallback_on_a_long_straight(city):
@@ -294,8 +334,7 @@ def test_level_reports_bound_the_fallback_on_a_long_straight(city):
     # reports the bias drift carries the dead-reckoned angle to 0.57 deg; with them the
     # truncation to +-0.5 deg holds it (and its sigma stays above the 0.15 deg floor).
     run = city[1][0]
-    lost = run.with_primary_faults(["sensor_dropout:angle.primary@480s"],
-                                   np.random.default_rng(0))
+    lost = run.with_primary_faults(["sensor_dropout:angle.primary@480s"], np.random.default_rng(0))
     batch = lost.batch(t_to_s=540.0)
     assert np.count_nonzero(batch["alignment_t_s"] > 480.0) == 0  # no entry event in the window
     assert np.count_nonzero(batch["alignment_on_t_s"] > 480.0) == 30  # ON throughout
@@ -369,9 +408,15 @@ def test_table2_manoeuvres_with_a_healthy_primary(load):
     for name, speed_kmh in TABLE2:
         man = manoeuvres.by_name(name, model, float(kmh_to_mps(speed_kmh)))
         options = streams.StreamOptions(road_class=None, vehicle_seed=5)
-        _, st = streams.simulate_streams(model, man.steer, man.speed, man.duration_s,
-                                         np.random.default_rng(5), integrator="split",
-                                         options=options)
+        _, st = streams.simulate_streams(
+            model,
+            man.steer,
+            man.speed,
+            man.duration_s,
+            np.random.default_rng(5),
+            integrator="split",
+            options=options,
+        )
         run = _run_from_streams(st)
         out = AngleFusion(AngleFusionParams()).process(run.batch())
         assert out.event_t_s.size == 0, (name, speed_kmh)
@@ -396,8 +441,12 @@ UNAMBIGUOUS_GYRO_CASES = [
     # (spec, class, unit, delay target s): a frozen or noisy gyro is told apart from the other
     ("sensor_stuck:imu.front.gyro_z@{t}s", GyroFault.STUCK, GyroUnit.FRONT, 0.2),  # 0.19
     ("sensor_stuck:imu.rear.gyro_z@{t}s", GyroFault.STUCK, GyroUnit.REAR, 0.2),
-    ("sensor_noise_burst:imu.front.gyro_z=1deg/s@{t}s,for=5s", GyroFault.NOISE, GyroUnit.FRONT,
-     0.2),  # measured 0.03-0.15 s
+    (
+        "sensor_noise_burst:imu.front.gyro_z=1deg/s@{t}s,for=5s",
+        GyroFault.NOISE,
+        GyroUnit.FRONT,
+        0.2,
+    ),  # measured 0.03-0.15 s
     ("sensor_dropout:imu.rear.gyro_z@{t}s", GyroFault.DROPOUT, 0, 0.055),  # 0.05 s
 ]
 

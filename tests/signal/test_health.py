@@ -67,8 +67,11 @@ def test_operating_window_mask():
 
 @pytest.mark.parametrize(
     ("args", "match"),
-    [((5.0, 5.0), "speed_max_mps"), ((0.0, 10.0, -1.0), "excitation_min"),
-     ((math.nan, 10.0), "speed_min_mps")],
+    [
+        ((5.0, 5.0), "speed_max_mps"),
+        ((0.0, 10.0, -1.0), "excitation_min"),
+        ((math.nan, 10.0), "speed_min_mps"),
+    ],
 )
 def test_operating_window_rejects_bad_params(args, match):
     with pytest.raises(ParameterError, match=match):
@@ -91,7 +94,7 @@ def test_robust_centre_scale_statistics(rng):
     assert abs(c - 3.0) < 4 * 1.25 * 0.5 / math.sqrt(x.size)
     assert abs(s / 0.5 - 1.0) < 0.04
     # 10 % gross outliers barely move it (breakdown point 50 %).
-    x[: 2000] = 100.0
+    x[:2000] = 100.0
     c2, s2 = robust_centre_scale(x)
     assert abs(c2 - 3.0) < 0.1 and abs(s2 / 0.5 - 1.0) < 0.2
 
@@ -127,8 +130,12 @@ def test_baseline_not_learnt_returns_none():
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"n_samples": 1}, "n_samples"), ({"n_samples": 5, "min_samples": 6}, "min_samples"),
-     ({"duration_s": 0.0}, "duration_s"), ({"scale_floor": -1.0}, "scale_floor")],
+    [
+        ({"n_samples": 1}, "n_samples"),
+        ({"n_samples": 5, "min_samples": 6}, "min_samples"),
+        ({"duration_s": 0.0}, "duration_s"),
+        ({"scale_floor": -1.0}, "scale_floor"),
+    ],
 )
 def test_baseline_policy_validation(kwargs, match):
     with pytest.raises(ParameterError, match=match):
@@ -141,9 +148,13 @@ def test_baseline_policy_validation(kwargs, match):
 def test_absolute_ladder_and_cap():
     b = Baseline(centre=0.2 * MM, scale=0.02 * MM, n_samples=100, t_learnt_s=0.0)
     np.testing.assert_allclose(resolve_thresholds(b, PLAY_LIMITS), [0.5 * MM, 1.0 * MM, 2.0 * MM])
-    capped = FailureModeLimits(Direction.RISING, stop=LevelLimit(factor=10.0),
-                               action=LevelLimit(factor=5.0), warning=LevelLimit(factor=2.0),
-                               cap=1.5 * MM)
+    capped = FailureModeLimits(
+        Direction.RISING,
+        stop=LevelLimit(factor=10.0),
+        action=LevelLimit(factor=5.0),
+        warning=LevelLimit(factor=2.0),
+        cap=1.5 * MM,
+    )
     # 10 x 0.2 = 2 mm is held at the 1.5 mm cap; 5 x 0.2 = 1 mm and 2 x 0.2 = 0.4 mm are below it.
     np.testing.assert_allclose(resolve_thresholds(b, capped), [0.4 * MM, 1.0 * MM, 1.5 * MM])
     # A larger baseline (worn part fitted) cannot push any level past the cap.
@@ -164,16 +175,24 @@ def test_relative_candidates_take_the_earliest():
 
 def test_levels_are_nested():
     b = Baseline(centre=10.0, scale=1.0, n_samples=50, t_learnt_s=0.0)
-    lim = FailureModeLimits(Direction.RISING, stop=LevelLimit(absolute=12.0),
-                            action=LevelLimit(absolute=15.0), warning=LevelLimit(sigmas=6.0))
+    lim = FailureModeLimits(
+        Direction.RISING,
+        stop=LevelLimit(absolute=12.0),
+        action=LevelLimit(absolute=15.0),
+        warning=LevelLimit(sigmas=6.0),
+    )
     np.testing.assert_allclose(resolve_thresholds(b, lim), [12.0, 12.0, 12.0])
 
 
 def test_falling_limits_mirror_rising():
     b = Baseline(centre=1.0, scale=0.02, n_samples=50, t_learnt_s=0.0)
     np.testing.assert_allclose(resolve_thresholds(b, STIFFNESS_LIMITS), [0.9, 0.75, 0.6])
-    mirrored = FailureModeLimits(Direction.RISING, stop=LevelLimit(absolute=-0.6),
-                                 action=LevelLimit(factor=0.75), warning=LevelLimit(factor=0.9))
+    mirrored = FailureModeLimits(
+        Direction.RISING,
+        stop=LevelLimit(absolute=-0.6),
+        action=LevelLimit(factor=0.75),
+        warning=LevelLimit(factor=0.9),
+    )
     bm = Baseline(centre=-1.0, scale=0.02, n_samples=50, t_learnt_s=0.0)
     np.testing.assert_allclose(
         resolve_thresholds(bm, mirrored), -resolve_thresholds(b, STIFFNESS_LIMITS)
@@ -188,10 +207,14 @@ def test_missing_levels_are_nan():
 
 @pytest.mark.parametrize(
     "make",
-    [lambda: LevelLimit(), lambda: LevelLimit(sigmas=-1.0), lambda: LevelLimit(span_fraction=1.5),
-     lambda: LevelLimit(absolute=math.inf),
-     lambda: FailureModeLimits(Direction.RISING, stop=LevelLimit(span_fraction=0.5)),
-     lambda: FailureModeLimits(Direction.RISING, stop=LevelLimit(absolute=1.0), cap=math.inf)],
+    [
+        lambda: LevelLimit(),
+        lambda: LevelLimit(sigmas=-1.0),
+        lambda: LevelLimit(span_fraction=1.5),
+        lambda: LevelLimit(absolute=math.inf),
+        lambda: FailureModeLimits(Direction.RISING, stop=LevelLimit(span_fraction=0.5)),
+        lambda: FailureModeLimits(Direction.RISING, stop=LevelLimit(absolute=1.0), cap=math.inf),
+    ],
 )
 def test_bad_limits_raise_config_error(make):
     with pytest.raises(ConfigError):
@@ -202,14 +225,19 @@ def test_bad_limits_raise_config_error(make):
 
 
 def test_event_state_analytic():
-    es = event_state(np.array([0.0, 1.0, 2.0, 3.0, -1.0, np.nan]), centre=1.0, stop=3.0,
-                     direction=Direction.RISING)
+    es = event_state(
+        np.array([0.0, 1.0, 2.0, 3.0, -1.0, np.nan]),
+        centre=1.0,
+        stop=3.0,
+        direction=Direction.RISING,
+    )
     np.testing.assert_allclose(es, [1.0, 1.0, 0.5, 0.0, 1.0, np.nan])
     es_f = event_state(np.array([1.0, 0.8, 0.6, 0.5]), 1.0, 0.6, Direction.FALLING)
     np.testing.assert_allclose(es_f, [1.0, 0.5, 0.0, 0.0])
     # Baseline already beyond the stop threshold: a step at the threshold.
-    np.testing.assert_array_equal(event_state(np.array([1.0, 3.0, 4.0]), 5.0, 3.0, "rising"),
-                                  [1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(
+        event_state(np.array([1.0, 3.0, 4.0]), 5.0, 3.0, "rising"), [1.0, 0.0, 0.0]
+    )
 
 
 @settings(max_examples=60, deadline=None)
@@ -233,21 +261,33 @@ def test_assessment_states_per_sample():
     x = np.array([0.2, 0.5, 0.7, 1.0, 1.9, 2.0, 2.5, 0.3, np.nan]) * MM
     valid = np.array([True] * 7 + [False, True])
     a = assess_failure_mode("bearing.radial_play", np.arange(9.0), x, valid, b, PLAY_LIMITS)
-    assert a.state_labels() == ["ok", "warning", "warning", "action", "action", "stop", "stop",
-                                "unknown", "unknown"]
+    assert a.state_labels() == [
+        "ok",
+        "warning",
+        "warning",
+        "action",
+        "action",
+        "stop",
+        "stop",
+        "unknown",
+        "unknown",
+    ]
     np.testing.assert_array_equal(a.threshold_met[3], [True, True, False])  # exactly at action
-    np.testing.assert_allclose(a.event_state[:7], [1.0, 1.5 / 1.8, 1.3 / 1.8, 1.0 / 1.8,
-                                                   0.1 / 1.8, 0.0, 0.0])
+    np.testing.assert_allclose(
+        a.event_state[:7], [1.0, 1.5 / 1.8, 1.3 / 1.8, 1.0 / 1.8, 0.1 / 1.8, 0.0, 0.0]
+    )
     assert np.isnan(a.event_state[7:]).all() and not a.threshold_met[7:].any()
     assert np.isnan(a.thresholds[7:]).all()
 
 
 def test_zone_with_undefined_lower_levels():
     b = Baseline(1.0, 0.1, 50, 0.0)
-    lim = FailureModeLimits(Direction.RISING, stop=LevelLimit(absolute=3.0),
-                            action=LevelLimit(absolute=2.0))  # no warning level
-    a = assess_failure_mode("m", np.arange(4.0), np.array([1.0, 2.0, 2.5, 3.0]),
-                            np.ones(4, bool), b, lim)
+    lim = FailureModeLimits(
+        Direction.RISING, stop=LevelLimit(absolute=3.0), action=LevelLimit(absolute=2.0)
+    )  # no warning level
+    a = assess_failure_mode(
+        "m", np.arange(4.0), np.array([1.0, 2.0, 2.5, 3.0]), np.ones(4, bool), b, lim
+    )
     assert a.state_labels() == ["ok", "action", "action", "stop"]
     assert not a.threshold_met[:, 0].any()
 
@@ -264,8 +304,9 @@ def test_state_never_improves_with_wear(values):
     non-increasing; each reached level implies the lower ones."""
     b = Baseline(0.2 * MM, 0.02 * MM, 100, 0.0)
     x = np.sort(np.asarray(values))
-    a = assess_failure_mode("m", np.arange(x.size, dtype=float), x, np.ones(x.size, bool), b,
-                            PLAY_LIMITS)
+    a = assess_failure_mode(
+        "m", np.arange(x.size, dtype=float), x, np.ones(x.size, bool), b, PLAY_LIMITS
+    )
     assert np.all(np.diff(a.state.astype(int)) >= 0)
     assert np.all(np.diff(a.event_state) <= 0.0)
     met = a.threshold_met
@@ -280,11 +321,20 @@ INDICATORS = [
 ]
 FAILURE_MODES = [
     FailureMode("bearing.radial_play", "bearing", "bearing.radial_displacement_m", PLAY_LIMITS),
-    FailureMode("bearing.play_growth", "bearing", "bearing.radial_displacement_m",
-                FailureModeLimits(Direction.RISING, stop=LevelLimit(factor=3.0),
-                                  warning=LevelLimit(sigmas=5.0))),
-    FailureMode("metalastik_left.wear", "metalastik_left", "metalastik_left.stiffness_ratio",
-                STIFFNESS_LIMITS),
+    FailureMode(
+        "bearing.play_growth",
+        "bearing",
+        "bearing.radial_displacement_m",
+        FailureModeLimits(
+            Direction.RISING, stop=LevelLimit(factor=3.0), warning=LevelLimit(sigmas=5.0)
+        ),
+    ),
+    FailureMode(
+        "metalastik_left.wear",
+        "metalastik_left",
+        "metalastik_left.stiffness_ratio",
+        STIFFNESS_LIMITS,
+    ),
 ]
 POLICY = BaselinePolicy(n_samples=40, duration_s=3600.0, min_samples=10)
 
@@ -315,8 +365,9 @@ def test_monitor_teaches_in_then_assesses(rng):
     i = np.flatnonzero(a.state != HealthState.UNKNOWN)[-1]
     assert last.t_s == t[i] and last.state == HealthState(int(a.state[i]))
     assert last.threshold_met == dict(zip(LEVELS, a.threshold_met[i].tolist(), strict=True))
-    np.testing.assert_allclose(m.thresholds("bearing.play_growth")[[0, 2]],
-                               [b.centre + 5.0 * b.scale, 3.0 * b.centre])
+    np.testing.assert_allclose(
+        m.thresholds("bearing.play_growth")[[0, 2]], [b.centre + 5.0 * b.scale, 3.0 * b.centre]
+    )
 
 
 def test_reset_baseline_after_part_change(rng):
@@ -332,8 +383,9 @@ def test_reset_baseline_after_part_change(rng):
     assert m.latest("bearing.radial_play").state == HealthState.UNKNOWN
     new_play = 0.15 * MM + 0.01 * MM * rng.standard_normal(100)
     out = m.update("bearing.radial_displacement_m", t[300:], new_play, np.ones(100, bool))
-    assert m.baseline("bearing.radial_displacement_m").centre == pytest.approx(0.15 * MM,
-                                                                               abs=0.01 * MM)
+    assert m.baseline("bearing.radial_displacement_m").centre == pytest.approx(
+        0.15 * MM, abs=0.01 * MM
+    )
     assert m.baseline("bearing.radial_displacement_m") != old
     assert (out["bearing.radial_play"].state[:40] == HealthState.UNKNOWN).all()
     assert (out["bearing.radial_play"].state[40:] == HealthState.OK).all()
@@ -341,9 +393,11 @@ def test_reset_baseline_after_part_change(rng):
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1),
-       cuts=st.lists(st.integers(0, 400), min_size=0, max_size=6),
-       checkpoint=st.booleans())
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    cuts=st.lists(st.integers(0, 400), min_size=0, max_size=6),
+    checkpoint=st.booleans(),
+)
 def test_monitor_is_chunk_invariant_and_checkpointable(seed, cuts, checkpoint):
     rng = np.random.default_rng(seed)
     t, play, ratio, valid = _stream(rng)

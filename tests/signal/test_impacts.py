@@ -80,8 +80,8 @@ def test_refractory_time_merges_a_rattle_into_one_impact():
     n = 1000
     a = np.random.default_rng(5).normal(0, 0.002, n)
     a[300:] += 1.0
-    a[304:] -= 0.8   # rebound 4 ms later: the same impact
-    a[700:] += 1.0   # 400 ms later: a second one
+    a[304:] -= 0.8  # rebound 4 ms later: the same impact
+    a[700:] += 1.0  # 400 ms later: a second one
     params = ImpactParams(refractory_s=0.01)
     assert impact_count(a[None, :, None], FS, params)[0, 0] == 2
     assert impact_count(a[None, :, None], FS, ImpactParams(refractory_s=0.0))[0, 0] == 3
@@ -129,8 +129,10 @@ def _feed(cuts, k0=3, restore_at=None, **kw):
     for i, (a, b) in enumerate(zip(edges, edges[1:], strict=False)):
         parts.append(ind.process(k0 + a, acc[a:b], load[a:b], valid[a:b]))
         if restore_at == i:
-            saved = {k: (v.copy() if isinstance(v, np.ndarray) else v)
-                     for k, v in ind.state_dict().items()}
+            saved = {
+                k: (v.copy() if isinstance(v, np.ndarray) else v)
+                for k, v in ind.state_dict().items()
+            }
             ind = ImpactIndicator(2, FS, **kw)
             ind.load_state_dict(saved)
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
@@ -166,6 +168,7 @@ def test_a_gap_restarts_on_the_next_window_boundary():
 
 
 # -- pooled kurtosis of a member's axes (the bearing's play) ---------------------------------
+
 
 def test_pooled_kurtosis_is_the_fourth_moment_ratio_of_all_axes_differences_together():
     rng = np.random.default_rng(11)
@@ -226,9 +229,10 @@ def test_pooled_output_adds_to_the_per_channel_outputs_without_changing_them():
     acc, _, valid = _stream(4200)
     # windows [1, 2), [2, 3), [3, 4) of samples on grid 3 ...; samples invalid are zeroed
     acc = np.where(valid, acc, 0.0)
-    wins = np.stack([acc[1000 * j - 3:1000 * (j + 1) - 3] for j in (1, 2, 3)])
-    np.testing.assert_allclose(WHOLE_POOLED["pooled_kurtosis"], pooled_jerk_kurtosis(wins, 2),
-                               rtol=1e-12)
+    wins = np.stack([acc[1000 * j - 3 : 1000 * (j + 1) - 3] for j in (1, 2, 3)])
+    np.testing.assert_allclose(
+        WHOLE_POOLED["pooled_kurtosis"], pooled_jerk_kurtosis(wins, 2), rtol=1e-12
+    )
     only = _feed([1234], pooled=True, pooled_order=2, per_channel=False)
     assert "kurtosis" not in only and "impacts" not in only
     for k, v in only.items():

@@ -13,8 +13,11 @@ from articulation.signal import health as hl
 from articulation.signal.monitor import MonitorConfig, VehicleMonitor
 from tests.signal.synthetic_streams import synthetic_batches
 
-CFG = MonitorConfig(baseline=hl.BaselinePolicy(n_samples=20, duration_s=1e9, min_samples=10),
-                    wear_on_delay_s=2.0, wear_off_delay_s=2.0)
+CFG = MonitorConfig(
+    baseline=hl.BaselinePolicy(n_samples=20, duration_s=1e9, min_samples=10),
+    wear_on_delay_s=2.0,
+    wear_off_delay_s=2.0,
+)
 
 
 def _journal(m):
@@ -26,8 +29,9 @@ def _run(batches, restore_at=None):
     for i, b in enumerate(batches):
         m.process(b)
         if restore_at is not None and i == restore_at:
-            m = VehicleMonitor.from_state_dict(checkpoint.loads(checkpoint.dumps(
-                m.state_dict())), config=CFG)
+            m = VehicleMonitor.from_state_dict(
+                checkpoint.loads(checkpoint.dumps(m.state_dict())), config=CFG
+            )
     return m
 
 
@@ -37,8 +41,7 @@ def whole():
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.floats(0.05, 89.95), min_size=1, max_size=12, unique=True),
-       st.integers(0, 11))
+@given(st.lists(st.floats(0.05, 89.95), min_size=1, max_size=12, unique=True), st.integers(0, 11))
 def test_chunk_invariance_and_checkpoint(whole, cuts, restore):
     cuts = sorted(cuts)
     m = _run(synthetic_batches(90.0, cuts, grow_after=20.0), restore_at=min(restore, len(cuts)))
@@ -59,8 +62,13 @@ def test_wear_growth_raises_latched_alarms_and_reset_needs_a_record(whole):
     assert "metalastik_left.wear.action" in whole.alarms.annunciated()
     assert "bearing.wear.action" not in whole.alarms.annunciated()
     with pytest.raises(StateError, match="metalastik_left.wear.action"):  # active: refused
-        whole.alarms.reset("metalastik_left.wear.action", "tech", "replaced bushing", "WO-1",
-                           t_s=whole.alarms.now_s)
+        whole.alarms.reset(
+            "metalastik_left.wear.action",
+            "tech",
+            "replaced bushing",
+            "WO-1",
+            t_s=whole.alarms.now_s,
+        )
 
 
 def test_quiet_when_nothing_changes():
@@ -76,10 +84,11 @@ def test_quiet_when_nothing_changes():
 def test_primary_sensor_jump_raises_the_sensor_alarm():
     m = _run(synthetic_batches(30.0, [10.0, 20.0], primary_offset_after=15.0))
     assert m.fused_angle()["primary_status"] in ("failed", "recovering")
-    assert any(e.alarm_id == "angle_primary.fault" and e.to_state == "ACTIVE_UNACKED"
-               for e in m.alarms.journal)
-    assert abs(np.degrees(m.fused_angle()["angle_rad"] - np.radians(5) * np.sin(0.2 * 29.99))) \
-        < 0.5
+    assert any(
+        e.alarm_id == "angle_primary.fault" and e.to_state == "ACTIVE_UNACKED"
+        for e in m.alarms.journal
+    )
+    assert abs(np.degrees(m.fused_angle()["angle_rad"] - np.radians(5) * np.sin(0.2 * 29.99))) < 0.5
 
 
 def test_refuses_wrong_vehicle_and_replayed_sequence():
@@ -125,8 +134,7 @@ def test_sensor_dropout_and_stuck_output_are_diagnosed_per_sensor():
     frozen = p.values.copy()
     frozen[500:] = frozen[500]
     blocks["acc.mount_left.eye.x"] = Block(frozen, None, p.k0)
-    batches[1] = validate(Batch(b.vehicle_id, b.seq, b.t_start_s, b.t_end_s, blocks),
-                          m_layout())
+    batches[1] = validate(Batch(b.vehicle_id, b.seq, b.t_start_s, b.t_end_s, blocks), m_layout())
     m = VehicleMonitor("bus-1", config=CFG)
     for x in batches:
         m.process(x)
@@ -137,8 +145,7 @@ def test_sensor_dropout_and_stuck_output_are_diagnosed_per_sensor():
     assert raised["acc_mount_left_eye.signal_fault"] == pytest.approx(6.499)
     # the fusion loses the gyro difference too (its own dropout test, 50 ms + 0.2 s on-delay)
     assert 5.05 <= raised["imu.fault"] <= 5.05 + 0.2 + 0.5
-    assert set(raised) == {"imu_rear.signal_fault", "acc_mount_left_eye.signal_fault",
-                           "imu.fault"}
+    assert set(raised) == {"imu_rear.signal_fault", "acc_mount_left_eye.signal_fault", "imu.fault"}
     comps = m.health()["components"]
     # both recovered in the last batch (the accelerometer moves again from 8 s on) as far as
     # their own checks go; the fusion still re-admits the gyro path (a 10 s dwell), and a
@@ -156,7 +163,10 @@ def test_sensor_dropout_and_stuck_output_are_diagnosed_per_sensor():
 IMPACT_CFG = MonitorConfig(
     baseline=hl.BaselinePolicy(n_samples=20, duration_s=1e9, min_samples=10),
     impact_baseline=hl.BaselinePolicy(n_samples=10, duration_s=1e9, min_samples=5),
-    impact_smoothing_min=3, wear_on_delay_s=2.0, wear_off_delay_s=2.0)
+    impact_smoothing_min=3,
+    wear_on_delay_s=2.0,
+    wear_off_delay_s=2.0,
+)
 
 
 def _knocking(batches, knock_after_s):
@@ -171,13 +181,13 @@ def _knocking(batches, knock_after_s):
         p = blocks["pressure.left.chamber2"]
         t = (p.k0 + np.arange(p.values.size)) / 1000.0
         blocks["pressure.left.chamber2"] = Block(
-            blocks["pressure.left.chamber1"].values + 10e5 * np.sin(2 * np.pi * t), None, p.k0)
+            blocks["pressure.left.chamber1"].values + 10e5 * np.sin(2 * np.pi * t), None, p.k0
+        )
         e = blocks["acc.mount_left.eye.x"]
         t = (e.k0 + np.arange(e.values.size)) / 1000.0
         knock = np.where(t >= knock_after_s, 0.5 * np.sign(np.sin(2 * np.pi * 3.0 * t)), 0.0)
         blocks["acc.mount_left.eye.x"] = Block(e.values + knock, None, e.k0)
-        out.append(validate(Batch(b.vehicle_id, b.seq, b.t_start_s, b.t_end_s, blocks),
-                            m_layout()))
+        out.append(validate(Batch(b.vehicle_id, b.seq, b.t_start_s, b.t_end_s, blocks), m_layout()))
     return out
 
 
@@ -186,8 +196,9 @@ def _run_impacts(cuts, restore_at=None):
     for i, b in enumerate(_knocking(synthetic_batches(60.0, cuts), 30.0)):
         m.process(b)
         if restore_at is not None and i == restore_at:
-            m = VehicleMonitor.from_state_dict(checkpoint.loads(checkpoint.dumps(
-                m.state_dict())), config=IMPACT_CFG)
+            m = VehicleMonitor.from_state_dict(
+                checkpoint.loads(checkpoint.dumps(m.state_dict())), config=IMPACT_CFG
+            )
     return m
 
 
@@ -208,10 +219,12 @@ def test_mount_knocks_raise_the_lost_motion_alarms_not_the_other_mount(knocking)
     # the right damper's pressures never reverse: its impact indicator is never valid
     assert right["failure_modes"]["mount_right.lost_motion"]["state"] == "unknown"
     assert right["state"] == "ok"
-    raised = {e.alarm_id: e.t_s for e in knocking.alarms.journal
-              if e.to_state == "ACTIVE_UNACKED"}
-    assert {"mount_left.lost_motion.warning", "mount_left.lost_motion.action",
-            "mount_left.lost_motion.stop"} <= set(raised)
+    raised = {e.alarm_id: e.t_s for e in knocking.alarms.journal if e.to_state == "ACTIVE_UNACKED"}
+    assert {
+        "mount_left.lost_motion.warning",
+        "mount_left.lost_motion.action",
+        "mount_left.lost_motion.stop",
+    } <= set(raised)
     # the median of the last 15 windows passes the stop level once 8 of them knock, and the
     # on-delay of 2 s follows
     assert 30.0 + 8 < raised["mount_left.lost_motion.stop"] <= 30.0 + 8 + 3
@@ -219,13 +232,13 @@ def test_mount_knocks_raise_the_lost_motion_alarms_not_the_other_mount(knocking)
     hist = knocking.indicator_history("mount_left.impact_kurtosis", 0.0, 60.0)
     assert hist["unit"] == "1" and hist["t_s"]
     with pytest.raises(StateError, match="mount_left.lost_motion.action"):  # latched, active
-        knocking.alarms.reset("mount_left.lost_motion.action", "tech", "new eye", "WO-2",
-                              t_s=knocking.alarms.now_s)
+        knocking.alarms.reset(
+            "mount_left.lost_motion.action", "tech", "new eye", "WO-2", t_s=knocking.alarms.now_s
+        )
 
 
 @settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.floats(0.05, 59.95), min_size=1, max_size=8, unique=True),
-       st.integers(0, 8))
+@given(st.lists(st.floats(0.05, 59.95), min_size=1, max_size=8, unique=True), st.integers(0, 8))
 def test_impact_indicator_is_chunk_invariant_and_checkpointable(knocking, cuts, restore):
     cuts = sorted(cuts)
     m = _run_impacts(cuts, restore_at=min(restore, len(cuts)))
@@ -242,10 +255,16 @@ def _simulated_monitor(spec, duration_s=80.0):
 
     model = BusModel.for_load("empty")
     route = city_route(duration_s, np.random.default_rng(3), (20.0, 60.0), model)
-    _, st_ = simulate_streams(model, route.steer, route.speed, duration_s,
-                              np.random.default_rng(5), faults=[parse_fault(spec)],
-                              integrator="split",
-                              options=StreamOptions(road_class="C", vehicle_seed=9))
+    _, st_ = simulate_streams(
+        model,
+        route.steer,
+        route.speed,
+        duration_s,
+        np.random.default_rng(5),
+        faults=[parse_fault(spec)],
+        integrator="split",
+        options=StreamOptions(road_class="C", vehicle_seed=9),
+    )
     m = VehicleMonitor("bus")
     for b in st_.cut_batches("bus", 10.0):
         m.process(b)

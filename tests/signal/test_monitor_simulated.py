@@ -24,8 +24,9 @@ def _run(route_s=240.0, seed=2, faults=(), manoeuvre=None, batch_s=1.0, config=N
         steer, speed, dur = r.steer, r.speed, route_s
     else:
         steer, speed, dur = manoeuvre.steer, manoeuvre.speed, manoeuvre.duration_s
-    _, st = streams.simulate_streams(MODEL, steer, speed, dur, rng, faults=faults,
-                                     integrator="split")
+    _, st = streams.simulate_streams(
+        MODEL, steer, speed, dur, rng, faults=faults, integrator="split"
+    )
     mon = VehicleMonitor("bus-1", config=config)
     updates = [mon.process(b) for b in st.cut_batches("bus-1", batch_s)]
     return st, mon, updates
@@ -41,19 +42,37 @@ def test_displacement_estimate_of_every_member_matches_the_truth(city):
     tr = st.truth
     fs_truth = 1.0 / (tr.t_s[1] - tr.t_s[0])
     checked = 0
-    for member in ("bearing", "metalastik_left", "metalastik_right", "mount_left",
-                   "mount_right", "bumper_left", "bumper_right"):
+    for member in (
+        "bearing",
+        "metalastik_left",
+        "metalastik_right",
+        "mount_left",
+        "mount_right",
+        "bumper_left",
+        "bumper_right",
+    ):
         name = f"{member}.window_displacement_m"
         rows = [i for u in updates for i in u.indicators if i["name"] == name]
         t = np.concatenate([i["t_s"] for i in rows])
         est = np.concatenate([i["values"] for i in rows])
         ok = np.concatenate([i["valid"] for i in rows])
         axes = [a for a in ("x", "y") if f"x.{member}.{a}_m" in tr.series]
-        truth_t, _ = streams.band_amplitude_m(tr.displacement_m(member, axes[0]), fs_truth,
-                                              mon.layout.component(member).frequency_hz(axes[0]))
-        truth = np.sqrt(sum(streams.band_amplitude_m(
-            tr.displacement_m(member, a), fs_truth,
-            mon.layout.component(member).frequency_hz(a))[1] ** 2 for a in axes))
+        truth_t, _ = streams.band_amplitude_m(
+            tr.displacement_m(member, axes[0]),
+            fs_truth,
+            mon.layout.component(member).frequency_hz(axes[0]),
+        )
+        truth = np.sqrt(
+            sum(
+                streams.band_amplitude_m(
+                    tr.displacement_m(member, a),
+                    fs_truth,
+                    mon.layout.component(member).frequency_hz(a),
+                )[1]
+                ** 2
+                for a in axes
+            )
+        )
         truth_at = np.interp(t - 0.5, truth_t, truth)  # window centre
         err = np.abs(est - truth_at)[ok]
         assert ok.mean() > 0.5, (member, ok.mean())
@@ -77,8 +96,11 @@ def test_stuck_open_valve_is_flagged_fast_and_raises_the_emergency(manoeuvre):
     man = mv.by_name(name, MODEL, float(kmh) / 3.6)
     fault = parse_fault("valve_stuck_open:valve_left=1@0s")
     st, mon, updates = _run(faults=[fault], manoeuvre=man, batch_s=0.5)
-    alarms = [e for e in mon.alarms.journal
-              if e.alarm_id == "valve_left.stuck_open" and e.to_state == "ACTIVE_UNACKED"]
+    alarms = [
+        e
+        for e in mon.alarms.journal
+        if e.alarm_id == "valve_left.stuck_open" and e.to_state == "ACTIVE_UNACKED"
+    ]
     assert alarms, [e.alarm_id for e in mon.alarms.journal]
     fast = np.flatnonzero(np.abs(np.degrees(st.truth["gamma_rate_rad_s"])) > 2.0)
     # flagged within 0.5 s of the first motion faster than 2 deg/s; in the 80 km/h lane change
@@ -99,8 +121,9 @@ def test_an_hour_of_fault_free_city_driving_raises_no_alarm_and_no_chattering():
     baselines are taught in during the first minutes, then nothing may annunciate."""
     rng = np.random.default_rng(7)
     route = routes.city_route(3600.0, np.random.default_rng(8))
-    _, st = streams.simulate_streams(MODEL, route.steer, route.speed, 3600.0, rng,
-                                     integrator="split")
+    _, st = streams.simulate_streams(
+        MODEL, route.steer, route.speed, 3600.0, rng, integrator="split"
+    )
     mon = VehicleMonitor("bus-1")
     for b in st.cut_batches("bus-1", 10.0):
         mon.process(b)
@@ -110,8 +133,9 @@ def test_an_hour_of_fault_free_city_driving_raises_no_alarm_and_no_chattering():
     kpis = mon.alarms.kpis(0.0, 3600.0)
     assert tuple(kpis.chattering) == ()
     comps = mon.health()["components"]
-    assert all(c["state"] == "ok" for c in comps.values()), {k: c["state"]
-                                                              for k, c in comps.items()}
+    assert all(c["state"] == "ok" for c in comps.values()), {
+        k: c["state"] for k, c in comps.items()
+    }
     assert mon._health.baseline("bearing.displacement_m") is not None  # it did assess
 
 
@@ -132,8 +156,7 @@ def test_worn_mount_reads_above_the_healthy_spread():
     """Jerk kurtosis of the load-reversal windows (median over a 300 s route): healthy mounts
     of two routes against the left mount with 1 mm of lost motion on the first route."""
     healthy = [_healthy_300(3), _healthy_300(4)]
-    _, _, worn = _run(route_s=300.0, seed=3,
-                      faults=[parse_fault("mount_wear:mount_left=1mm@0s")])
+    _, _, worn = _run(route_s=300.0, seed=3, faults=[parse_fault("mount_wear:mount_left=1mm@0s")])
     spread = []
     for updates in healthy:
         for m in ("mount_left", "mount_right"):
@@ -157,8 +180,9 @@ def test_lost_motion_at_the_action_limit_is_flagged_after_a_healthy_teach_in():
     action limit of the layout): the baseline is taught in on the healthy part, the action
     alarm follows within the worn 10 minutes, nothing is raised before the onset."""
     onset = 600.0
-    st, mon, _ = _run(route_s=1200.0, seed=3,
-                      faults=[parse_fault(f"mount_wear:mount_left=1mm@{onset:g}s")])
+    st, mon, _ = _run(
+        route_s=1200.0, seed=3, faults=[parse_fault(f"mount_wear:mount_left=1mm@{onset:g}s")]
+    )
     base = mon._health.baseline("mount_left.impact_kurtosis")
     assert base is not None and base.t_learnt_s < onset
     raised = {}
@@ -178,8 +202,7 @@ def test_bearing_play_at_the_warning_limit_reads_above_the_healthy_spread():
     pin force reverses with it): healthy bearings of two routes against 0.5 mm of play (the
     warning limit of the layout) on the first route."""
     healthy = [_healthy_300(3), _healthy_300(4)]
-    _, _, worn = _run(route_s=300.0, seed=3,
-                      faults=[parse_fault("bearing_play:bearing=0.5mm@0s")])
+    _, _, worn = _run(route_s=300.0, seed=3, faults=[parse_fault("bearing_play:bearing=0.5mm@0s")])
     spread = []
     for updates in healthy:
         k = _valid_windows(updates, "bearing.window_impact_kurtosis")
@@ -203,8 +226,9 @@ def test_bearing_play_at_the_action_limit_is_flagged_after_a_healthy_teach_in():
     alarm follows within the worn 10 minutes, nothing is raised before the onset and no mount
     is blamed."""
     onset = 600.0
-    st, mon, _ = _run(route_s=1200.0, seed=3,
-                      faults=[parse_fault(f"bearing_play:bearing=1mm@{onset:g}s")])
+    st, mon, _ = _run(
+        route_s=1200.0, seed=3, faults=[parse_fault(f"bearing_play:bearing=1mm@{onset:g}s")]
+    )
     base = mon._health.baseline("bearing.impact_kurtosis")
     assert base is not None and base.t_learnt_s < onset
     assert 2.8 < base.centre < 5.5, base

@@ -65,8 +65,9 @@ def test_q_zero_equals_bayesian_linear_regression(rng):
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), rel_noise=st.floats(0.002, 0.03),
-       rel_rate=st.floats(0.5, 2.0))
+@given(
+    seed=st.integers(0, 2**32 - 1), rel_noise=st.floats(0.002, 0.03), rel_rate=st.floats(0.5, 2.0)
+)
 def test_rul_converges_alpha_lambda(seed, rel_noise, rel_rate):
     """alpha-lambda (alpha = 0.2, beta = 0.5, ProgPy semantics) at lambda = 0.5 ... 0.9 of life:
     the median lies within +/- 20 % of the true RUL and at least half of the RUL distribution
@@ -199,8 +200,10 @@ def test_covariance_stays_symmetric_positive_definite(seed, q_rel):
 
 
 @settings(max_examples=30, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1),
-       cuts=st.lists(st.integers(0, USAGE_S.size), min_size=0, max_size=6))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    cuts=st.lists(st.integers(0, USAGE_S.size), min_size=0, max_size=6),
+)
 def test_tracker_is_chunk_invariant_and_checkpointable(seed, cuts):
     rng = np.random.default_rng(seed)
     y = linear_wear(rng, 0.1e-3)
@@ -231,8 +234,13 @@ def test_state_dict_is_plain_data():
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"measurement_std": 0.0}, {"measurement_std": math.nan}, {"slope_noise_density": -1.0},
-     {"initial_slope_std": 0.0}, {"innovation_clip": 0.0}],
+    [
+        {"measurement_std": 0.0},
+        {"measurement_std": math.nan},
+        {"slope_noise_density": -1.0},
+        {"initial_slope_std": 0.0},
+        {"innovation_clip": 0.0},
+    ],
 )
 def test_bad_params_raise(kwargs):
     base = {"measurement_std": 1e-4, "slope_noise_density": 0.0, "initial_slope_std": 1e-9}

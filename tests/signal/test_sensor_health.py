@@ -45,20 +45,21 @@ def test_a_short_gap_is_not_a_dropout():
     values = np.random.default_rng(2).standard_normal(100)
     valid = np.ones(100, bool)
     valid[30:34] = False  # 4 samples < 5
-    assert ChannelCheck(RATE_HZ, True, SensorHealthParams()).feed(
-        values, valid, _grid_time(0)) == []
+    assert (
+        ChannelCheck(RATE_HZ, True, SensorHealthParams()).feed(values, valid, _grid_time(0)) == []
+    )
 
 
 def test_a_stuck_output_is_flagged_after_its_duration_only_where_tested():
     values = np.random.default_rng(3).standard_normal(500)
     values[100:400] = values[100]  # 300 identical samples = 3 s
     valid = np.ones(500, bool)
-    events = ChannelCheck(RATE_HZ, True, SensorHealthParams()).feed(values, valid,
-                                                                    _grid_time(0))
+    events = ChannelCheck(RATE_HZ, True, SensorHealthParams()).feed(values, valid, _grid_time(0))
     # 200 identical samples (2 s) are complete at sample 299
     assert events == [(2.99, True, "stuck"), (4.00, False, "recovered")]
-    assert ChannelCheck(RATE_HZ, False, SensorHealthParams()).feed(values, valid,
-                                                                   _grid_time(0)) == []
+    assert (
+        ChannelCheck(RATE_HZ, False, SensorHealthParams()).feed(values, valid, _grid_time(0)) == []
+    )
 
 
 @settings(max_examples=60, deadline=None)
@@ -71,10 +72,17 @@ def test_the_flags_do_not_depend_on_how_the_stream_is_cut(cuts):
     valid[50:58] = False
     valid[470:520] = False
     whole = _feed_in_pieces(ChannelCheck(RATE_HZ, True, SensorHealthParams()), values, valid, [])
-    assert [e[2] for e in whole] == ["dropout", "recovered", "stuck", "recovered", "dropout",
-                                     "recovered"]
-    pieces = _feed_in_pieces(ChannelCheck(RATE_HZ, True, SensorHealthParams()), values, valid,
-                             sorted(cuts))
+    assert [e[2] for e in whole] == [
+        "dropout",
+        "recovered",
+        "stuck",
+        "recovered",
+        "dropout",
+        "recovered",
+    ]
+    pieces = _feed_in_pieces(
+        ChannelCheck(RATE_HZ, True, SensorHealthParams()), values, valid, sorted(cuts)
+    )
     assert pieces == whole
 
 
@@ -85,8 +93,9 @@ def test_the_state_round_trips():
     a.feed(values[:30], valid[:30], _grid_time(0))
     b = ChannelCheck(RATE_HZ, True, SensorHealthParams())
     b.load_state_dict(a.state_dict())
-    assert a.feed(values[30:], valid[30:], _grid_time(30)) == \
-        b.feed(values[30:], valid[30:], _grid_time(30))
+    assert a.feed(values[30:], valid[30:], _grid_time(30)) == b.feed(
+        values[30:], valid[30:], _grid_time(30)
+    )
 
 
 def test_thresholds_must_be_positive():

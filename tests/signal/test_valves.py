@@ -43,11 +43,23 @@ from articulation.units import bar_to_pa, deg_to_rad, kmh_to_mps, rad_to_deg
 
 LAYOUT = default_layout()
 DEG = math.pi / 180.0
-FAULT_STATES = (ValveState.STUCK_OPEN, ValveState.STUCK_CLOSED, ValveState.SLUGGISH,
-                ValveState.DRIFT)
-CHANNELS = ("pressure.left.chamber1", "pressure.left.chamber2", "pressure.right.chamber1",
-            "pressure.right.chamber2", "valve.left.setpoint", "valve.right.setpoint",
-            "imu.front.gyro_z", "imu.rear.gyro_z", "angle.primary")
+FAULT_STATES = (
+    ValveState.STUCK_OPEN,
+    ValveState.STUCK_CLOSED,
+    ValveState.SLUGGISH,
+    ValveState.DRIFT,
+)
+CHANNELS = (
+    "pressure.left.chamber1",
+    "pressure.left.chamber2",
+    "pressure.right.chamber1",
+    "pressure.right.chamber2",
+    "valve.left.setpoint",
+    "valve.right.setpoint",
+    "imu.front.gyro_z",
+    "imu.rear.gyro_z",
+    "angle.primary",
+)
 SETPOINTS = np.asarray(LEVEL_SET_POINT_PA)
 
 
@@ -67,8 +79,17 @@ def _run(name, speed_kmh, strategy="alg", load="empty", faults=(), mirrored=Fals
     """Simulation (1 ms output); ``faults`` is a tuple of (kind, target, severity), onset 0."""
     man = _manoeuvre(name, speed_kmh, load, mirrored)
     fl = [Fault(kind, target, 0.0, sev) for kind, target, sev in faults]
-    return simulate(BusModel.for_load(load), man.steer, man.speed, man.duration_s, strategy,
-                    faults=fl, integrator="split", dt_s=1e-3, output_dt_s=1e-3)
+    return simulate(
+        BusModel.for_load(load),
+        man.steer,
+        man.speed,
+        man.duration_s,
+        strategy,
+        faults=fl,
+        integrator="split",
+        dt_s=1e-3,
+        output_dt_s=1e-3,
+    )
 
 
 def _readings(res, t0_s, t1_s, sensors, rng):
@@ -83,19 +104,26 @@ def _readings(res, t0_s, t1_s, sensors, rng):
         if ch.kind == "pressure":
             side = "L" if ".left." in cid else "P"
             truth = se.sample_at_channel_times(res[f"p_{side}{cid[-1]}"], res.t_s[0], fs, t)
-            y = se.measure_pressure(truth, t, par, sensors.by_sensor[ch.sensor], rng,
-                                    fs_hz=ch.rate_hz)
+            y = se.measure_pressure(
+                truth, t, par, sensors.by_sensor[ch.sensor], rng, fs_hz=ch.rate_hz
+            )
         elif ch.kind == "setpoint":  # the command: the level's set point, not the faulty valve's
             level = se.sample_at_channel_times(res["damping_level"], res.t_s[0], fs, t)
             y = se.measure_setpoint(SETPOINTS[np.rint(level).astype(int)], t, par)
         elif cid.startswith("imu."):
             inst = sensors.by_sensor[ch.sensor].gyro
-            truth = se.sample_at_channel_times(res["omega1" if ".front." in cid else "omega2"],
-                                               res.t_s[0], fs, t, skew_s=inst.skew_s)
+            truth = se.sample_at_channel_times(
+                res["omega1" if ".front." in cid else "omega2"],
+                res.t_s[0],
+                fs,
+                t,
+                skew_s=inst.skew_s,
+            )
             y = se.measure_gyro(truth, t, par, inst, rng, fs_hz=ch.rate_hz)
         else:
-            truth = se.sample_at_channel_times(res["gamma"], res.t_s[0], fs, t,
-                                               latency_s=par.latency_s)
+            truth = se.sample_at_channel_times(
+                res["gamma"], res.t_s[0], fs, t, latency_s=par.latency_s
+            )
             y = se.measure_angle(truth, t, par, sensors.by_sensor[ch.sensor], rng)
         out[cid] = Block(y, None, k0)
     return out
@@ -116,8 +144,9 @@ def _cut(blocks, cuts_s):
         part = {}
         for cid, blk in blocks.items():
             k0, k1 = grid_range(a, b, LAYOUT.channel(cid).rate_hz)
-            part[cid] = Block(blk.values[k0:k1], None if blk.valid is None else blk.valid[k0:k1],
-                              k0)
+            part[cid] = Block(
+                blk.values[k0:k1], None if blk.valid is None else blk.valid[k0:k1], k0
+            )
         chunks.append(part)
     return chunks
 
@@ -199,32 +228,47 @@ def test_default_parameters_are_the_vehicle_models():
     model = BusModel.for_load("empty")
     h, m, o = model.hydraulics, model.mounts, model.options
     p = ValveDiagnosticsParams()
-    pairs = [(p.piston_area_m2, h.piston_area_1_m2), (p.piston_area_m2, h.piston_area_2_m2),
-             (p.chamber_volume_m3, h.chamber_volume_m3), (p.bulk_modulus_pa, h.bulk_modulus_pa),
-             (p.discharge_coefficient, h.discharge_coefficient),
-             (p.oil_density_kgpm3, h.oil_density_kgpm3),
-             (p.orifice_area_max_m2, h.orifice_area_max_m2),
-             (p.orifice_area_min_m2, h.orifice_area_min_m2),
-             (p.regulation_range_pa, h.regulation_range_pa),
-             (p.secondary_relief_pa, h.secondary_relief_pa),
-             (p.regulation_range_pa, bar_to_pa(30.0)), (p.secondary_relief_pa, bar_to_pa(230.0)),
-             (p.front_mount_spacing_m, m.front_mount_spacing_m),
-             (p.rear_mount_spacing_m, m.rear_mount_spacing_m),
-             (p.rear_mount_offset_m, m.rear_mount_offset_m),
-             (p.output_period_s, o.controller_period_s)]
+    pairs = [
+        (p.piston_area_m2, h.piston_area_1_m2),
+        (p.piston_area_m2, h.piston_area_2_m2),
+        (p.chamber_volume_m3, h.chamber_volume_m3),
+        (p.bulk_modulus_pa, h.bulk_modulus_pa),
+        (p.discharge_coefficient, h.discharge_coefficient),
+        (p.oil_density_kgpm3, h.oil_density_kgpm3),
+        (p.orifice_area_max_m2, h.orifice_area_max_m2),
+        (p.orifice_area_min_m2, h.orifice_area_min_m2),
+        (p.regulation_range_pa, h.regulation_range_pa),
+        (p.secondary_relief_pa, h.secondary_relief_pa),
+        (p.regulation_range_pa, bar_to_pa(30.0)),
+        (p.secondary_relief_pa, bar_to_pa(230.0)),
+        (p.front_mount_spacing_m, m.front_mount_spacing_m),
+        (p.rear_mount_spacing_m, m.rear_mount_spacing_m),
+        (p.rear_mount_offset_m, m.rear_mount_offset_m),
+        (p.output_period_s, o.controller_period_s),
+    ]
     for mine, theirs in pairs:
         assert mine == theirs
     geo = DamperGeometry.from_mounts(m)
     vec = p.as_vector()
     assert (vec[slots._P_A], vec[slots._P_B], vec[slots._P_BETA0]) == (
-        geo.front_radius_m, geo.rear_radius_m, geo.beta0_rad)
+        geo.front_radius_m,
+        geo.rear_radius_m,
+        geo.beta0_rad,
+    )
     # the simulator's kernel vector carries the same derived geometry
     kv = sp.kernel_vector(model)
     assert (kv[sp.P_GA], kv[sp.P_GB], kv[sp.P_BETA0], kv[sp.P_S0]) == (
-        geo.front_radius_m, geo.rear_radius_m, geo.beta0_rad, geo.neutral_length_m)
-    for cid, rate in (("pressure.left.chamber1", p.pressure_rate_hz),
-                      ("valve.left.setpoint", p.setpoint_rate_hz),
-                      ("imu.front.gyro_z", p.gyro_rate_hz), ("angle.primary", p.angle_rate_hz)):
+        geo.front_radius_m,
+        geo.rear_radius_m,
+        geo.beta0_rad,
+        geo.neutral_length_m,
+    )
+    for cid, rate in (
+        ("pressure.left.chamber1", p.pressure_rate_hz),
+        ("valve.left.setpoint", p.setpoint_rate_hz),
+        ("imu.front.gyro_z", p.gyro_rate_hz),
+        ("angle.primary", p.angle_rate_hz),
+    ):
         assert LAYOUT.channel(cid).rate_hz == rate
     assert LAYOUT.channel("pressure.left.chamber1").unit == "Pa"
 
@@ -236,20 +280,31 @@ def _valve_flow(dp, p_set, p):
 
 
 @settings(max_examples=200, deadline=None)
-@given(dp_bar=st.floats(0.0, 300.0), p_set_bar=st.floats(0.0, 230.0),
-       floor=st.sampled_from([0.0, 1e-6, 5e-5, 2e-4]))
+@given(
+    dp_bar=st.floats(0.0, 300.0),
+    p_set_bar=st.floats(0.0, 230.0),
+    floor=st.sampled_from([0.0, 1e-6, 5e-5, 2e-4]),
+)
 def test_the_compiled_valve_law_is_the_plants(dp_bar, p_set_bar, floor):
     # simulator.dynamics.orifice_area is the compiled copy of plant.orifice_area_m2
     h = HYDRAULICS
     dp, p_set = bar_to_pa(dp_bar), bar_to_pa(p_set_bar)
-    compiled = orifice_area(dp, p_set, h.regulation_range_pa, h.orifice_area_min_m2,
-                            h.orifice_area_max_m2, floor)
+    compiled = orifice_area(
+        dp, p_set, h.regulation_range_pa, h.orifice_area_min_m2, h.orifice_area_max_m2, floor
+    )
     assert compiled == float(orifice_area_m2(dp, p_set, h, floor))
     # and the diagnosis inverts it: the override of a regulating valve gives back its opening
     if p_set < dp < p_set + h.regulation_range_pa and floor == 0.0:
         flow = compiled * h.discharge_coefficient * math.sqrt(2 * dp / h.oil_density_kgpm3)
-        u = kernel._override(dp, flow, h.discharge_coefficient, h.oil_density_kgpm3,
-                             h.orifice_area_min_m2, h.orifice_area_max_m2, h.regulation_range_pa)
+        u = kernel._override(
+            dp,
+            flow,
+            h.discharge_coefficient,
+            h.oil_density_kgpm3,
+            h.orifice_area_min_m2,
+            h.orifice_area_max_m2,
+            h.regulation_range_pa,
+        )
         assert u == pytest.approx(dp - p_set, rel=1e-9, abs=1e-3)
 
 
@@ -284,12 +339,19 @@ def test_plateau_matches_the_simulated_regulation():
 # Detection on realistic streams
 # ---------------------------------------------------------------------------------------------
 
-TABLE2 = (("turn-15m", 10), ("turn-15m", 25), ("turn-30m", 25), ("turn-30m", 45),
-          ("lane-change", 60), ("lane-change", 80))
+TABLE2 = (
+    ("turn-15m", 10),
+    ("turn-15m", 25),
+    ("turn-30m", 25),
+    ("turn-30m", 45),
+    ("lane-change", 60),
+    ("lane-change", 80),
+)
 
 
-@pytest.mark.parametrize(("name", "speed"), TABLE2 + (("straight", 15), ("straight", 50),
-                                                       ("straight", 80)))
+@pytest.mark.parametrize(
+    ("name", "speed"), TABLE2 + (("straight", 15), ("straight", 50), ("straight", 80))
+)
 def test_no_false_detection_fault_free(name, speed):
     for i, strategy in enumerate(("alg", "D0", "D1", "D2", "Dmax")):
         res = _run(name, speed, strategy)
@@ -310,13 +372,20 @@ def test_no_false_detection_loaded_bus():
         assert not np.isin(out.state, FAULT_STATES).any(), (name, speed)
 
 
-@pytest.mark.parametrize(("name", "speed", "side", "mirrored"), [
-    ("turn-30m", 45, "left", False), ("turn-30m", 45, "right", False),
-    ("turn-30m", 45, "left", True), ("lane-change", 60, "left", False),
-    ("lane-change", 60, "right", True)])
+@pytest.mark.parametrize(
+    ("name", "speed", "side", "mirrored"),
+    [
+        ("turn-30m", 45, "left", False),
+        ("turn-30m", 45, "right", False),
+        ("turn-30m", 45, "left", True),
+        ("lane-change", 60, "left", False),
+        ("lane-change", 60, "right", True),
+    ],
+)
 def test_stuck_open_flagged_within_half_a_second_of_motion(name, speed, side, mirrored):
-    res = _run(name, speed, "alg", faults=(("valve_stuck_open", f"valve_{side}", 1.0),),
-               mirrored=mirrored)
+    res = _run(
+        name, speed, "alg", faults=(("valve_stuck_open", f"valve_{side}", 1.0),), mirrored=mirrored
+    )
     col = 0 if side == "left" else 1
     t_motion = _first_motion_s(res)
     assert math.isfinite(t_motion)
@@ -364,8 +433,12 @@ def test_stuck_closed_classified():
 
 @pytest.mark.parametrize("drift_bar", [20.0, -20.0])
 def test_drift_classified_and_estimated(drift_bar):
-    res = _run("turn-30m", 45, "alg",
-               faults=(("valve_setpoint_drift", "valve_right", bar_to_pa(drift_bar)),))
+    res = _run(
+        "turn-30m",
+        45,
+        "alg",
+        faults=(("valve_setpoint_drift", "valve_right", bar_to_pa(drift_bar)),),
+    )
     out = _diagnose(res, 6)
     assert out.state[-1, 1] == ValveState.DRIFT
     assert not np.isin(out.state[:, 0], FAULT_STATES).any()
@@ -402,8 +475,11 @@ def test_gyro_bias_is_learnt_from_the_locked_joint():
     blocks["imu.front.gyro_z"] = Block(g.values + offset, None, g.k0)
     out = ValveMonitor().process(blocks)
     sensors = se.draw_vehicle_sensors(LAYOUT, 11)
-    b_true = (offset + sensors.by_sensor["imu_front"].gyro.bias_radps
-              - sensors.by_sensor["imu_rear"].gyro.bias_radps)
+    b_true = (
+        offset
+        + sensors.by_sensor["imu_front"].gyro.bias_radps
+        - sensors.by_sensor["imu_rear"].gyro.bias_radps
+    )
     assert out.bias_blocks[-1] > 100
     assert abs(out.rate_bias_radps[-1] - b_true) < 0.03 * DEG
     assert np.nanmax(np.abs(out.rate_radps[out.t_s > 1.0])) < 0.3 * DEG
@@ -416,7 +492,8 @@ def test_external_rate_source():
     blocks = {c: b for c, b in _streams(res, seed=9).items() if not c.startswith("imu.")}
     t = np.arange(int(res.t_s[-1] * 100)) / 100
     rate = np.interp(t, res.t_s, res["gamma_rate"]) + np.random.default_rng(9).normal(
-        0, 0.05 * DEG, t.size)
+        0, 0.05 * DEG, t.size
+    )
     blocks[vd.EXTERNAL_RATE_KEY] = Block(rate, None, 0)
     params = ValveDiagnosticsParams(rate_source="external", use_angle=False)
     out = ValveMonitor(params).process(blocks)
@@ -428,15 +505,20 @@ def test_external_rate_source():
 def test_state_codes_match_the_kernel():
     assert [int(s) for s in ValveState] == list(range(7))
     assert (slots._OPEN, slots._CLOSED, slots._SLUGGISH, slots._DRIFT) == tuple(FAULT_STATES)
-    assert (slots._UNKNOWN, slots._OK, slots._NOT_OBS) == (ValveState.UNKNOWN, ValveState.OK,
-                                                           ValveState.NOT_OBSERVABLE)
+    assert (slots._UNKNOWN, slots._OK, slots._NOT_OBS) == (
+        ValveState.UNKNOWN,
+        ValveState.OK,
+        ValveState.NOT_OBSERVABLE,
+    )
 
 
 def test_swapped_chamber_channels_are_not_a_valve_fault():
     res = _run("turn-30m", 45, "D1")
     blocks = _streams(res, seed=1)
     blocks["pressure.left.chamber1"], blocks["pressure.left.chamber2"] = (
-        blocks["pressure.left.chamber2"], blocks["pressure.left.chamber1"])
+        blocks["pressure.left.chamber2"],
+        blocks["pressure.left.chamber1"],
+    )
     out = ValveMonitor().process(blocks)
     assert out.wrong_sign_s[-1, 0] > 0.5
     assert out.wrong_sign_s[-1, 1] == 0.0
@@ -491,8 +573,10 @@ def test_chunk_invariance_with_independent_channel_cuts(data):
         n = b.values.size
         cuts = sorted(set(data.draw(st.lists(st.integers(1, n - 1), max_size=4), label=cid)))
         edges = [0, *cuts, n]
-        queues[cid] = [Block(b.values[a:c], b.valid[a:c], a)
-                       for a, c in zip(edges[:-1], edges[1:], strict=True)]
+        queues[cid] = [
+            Block(b.values[a:c], b.valid[a:c], a)
+            for a, c in zip(edges[:-1], edges[1:], strict=True)
+        ]
     rnd = data.draw(st.randoms(use_true_random=False), label="interleaving")
     mon = ValveMonitor()
     outs = []
@@ -516,8 +600,10 @@ def test_checkpoint_restore_continues_exactly(cut, more):
     _assert_outputs_equal(ValveDiagnostics.concatenate([head, *tail]), _whole())
     again = ValveMonitor()  # load_state_dict into a fresh monitor of the same parameters
     again.load_state_dict(checkpoint.loads(blob))
-    _assert_outputs_equal(ValveDiagnostics.concatenate([again.process(c) for c in chunks[1:]]),
-                          ValveDiagnostics.concatenate(tail))
+    _assert_outputs_equal(
+        ValveDiagnostics.concatenate([again.process(c) for c in chunks[1:]]),
+        ValveDiagnostics.concatenate(tail),
+    )
     assert again.emergency == restored.emergency
 
 
@@ -530,8 +616,10 @@ def test_batches_with_missing_channels_do_not_stall():
         if i == 2:  # the IMUs are silent in this batch
             chunk = {c: b for c, b in chunk.items() if not c.startswith("imu.")}
         edges = [0.0, *cuts, 5.0]
-        wire = {c: Block(np.nan_to_num(b.values), b.valid & np.isfinite(b.values))
-                for c, b in chunk.items()}  # a batch carries finite fillers, not NaN
+        wire = {
+            c: Block(np.nan_to_num(b.values), b.valid & np.isfinite(b.values))
+            for c, b in chunk.items()
+        }  # a batch carries finite fillers, not NaN
         batch = validate(Batch("bus-1", i, edges[i], edges[i + 1], wire), LAYOUT)
         outs.append(mon.process_batch(batch))
     out = ValveDiagnostics.concatenate(outs)
@@ -550,8 +638,9 @@ def test_conditions_raise_a_critical_stuck_open_alarm():
     res = _run("lane-change", 60, "alg", faults=(("valve_stuck_open", "valve_left", 1.0),))
     out = _diagnose(res, 0)
     conds = vd.valve_conditions(out)
-    assert {c.alarm_id for c in conds} == {f"valve_{s}.{k}" for s in vd.SIDES
-                                           for k in vd.FAULT_KINDS}
+    assert {c.alarm_id for c in conds} == {
+        f"valve_{s}.{k}" for s in vd.SIDES for k in vd.FAULT_KINDS
+    }
     times = np.array(sorted({c.t_s for c in conds}))
     np.testing.assert_allclose(np.diff(times), 0.1, atol=1e-9)
     engine = AlarmEngine(vd.valve_alarm_policies())
@@ -576,9 +665,16 @@ def test_conditions_are_suppressed_where_stuck_open_is_not_observable():
 def _co_simulate(name, speed_kmh, react, chunk_s=0.1, seed=3):
     """Simulator and monitor in chunks; the emergency flag goes back as ``joint_fault``."""
     man = _manoeuvre(name, speed_kmh)
-    sim = Simulator(BusModel.for_load("empty"), man.steer, man.speed, "alg",
-                    faults=[Fault("valve_stuck_open", "valve_left", 0.0, 1.0)],
-                    integrator="split", dt_s=1e-3, output_dt_s=1e-3)
+    sim = Simulator(
+        BusModel.for_load("empty"),
+        man.steer,
+        man.speed,
+        "alg",
+        faults=[Fault("valve_stuck_open", "valve_left", 0.0, 1.0)],
+        integrator="split",
+        dt_s=1e-3,
+        output_dt_s=1e-3,
+    )
     sensors = se.draw_vehicle_sensors(LAYOUT, seed)
     rng = np.random.default_rng(seed)
     mon = ValveMonitor()
@@ -631,10 +727,19 @@ def test_closed_loop_emergency_sends_the_damping_to_dmax(speed):
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("change", [{"rate_threshold_radps": -1.0}, {"pressure_rate_hz": 999.5},
-                                    {"rate_source": "compass"}, {"output_period_s": 0.0105},
-                                    {"condition_period_s": 0.015}, {"lag_fraction_low": 0.95},
-                                    {"build_margin": 0.0}, {"settle_s": math.nan}])
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"rate_threshold_radps": -1.0},
+        {"pressure_rate_hz": 999.5},
+        {"rate_source": "compass"},
+        {"output_period_s": 0.0105},
+        {"condition_period_s": 0.015},
+        {"lag_fraction_low": 0.95},
+        {"build_margin": 0.0},
+        {"settle_s": math.nan},
+    ],
+)
 def test_bad_parameters_are_refused(change):
     with pytest.raises(ParameterError):
         ValveDiagnosticsParams(**change)
@@ -653,7 +758,8 @@ def test_bad_streams_are_refused():
         ValveMonitor().process({"valve.left.setpoint": Block(np.zeros(3))})
     with pytest.raises(DataError, match="parameters"):
         ValveMonitor(ValveDiagnosticsParams(rate_threshold_radps=0.05)).load_state_dict(
-            mon.state_dict())
+            mon.state_dict()
+        )
     with pytest.raises(ParameterError):
         vd.plateau_pressure_pa(-1.0, 1e-4)
     with pytest.raises(DimensionError):

@@ -35,18 +35,46 @@ def test_oscillation_classes_follow_the_geometric_mean_amplitude_ratio():
 # (load, manoeuvre, km/h, strategy): accomplished, stable, oscillation, MASA deg, peak gamma
 # deg, max chamber pressure bar, closed-loop accomplished, closed-loop max deviation m.
 PINNED = {
-    ("empty", "lane-change", 80.0, "D0"): (False, False, "grows", 1.3675829546022042,
-                                           57.867244064736205, 7.695566995277294, False,
-                                           2.340876217475435),
-    ("loaded", "turn-15m", 25.0, "alg"): (True, True, "none", 1.680490733311763,
-                                          25.780565833826646, 28.451492351072222, True,
-                                          0.24374871623040417),
-    ("empty", "lane-change", 60.0, "Dmax"): (True, True, "none", 0.4139820867398611,
-                                             0.17141993384770005, 33.90039608892385, True,
-                                             0.07000605674057268),
-    ("empty", "turn-15m", 10.0, "alg"): (True, True, "none", 0.3114203880866784,
-                                         25.664983736371898, 3.5801126248482755, True,
-                                         0.25049767652364474),
+    ("empty", "lane-change", 80.0, "D0"): (
+        False,
+        False,
+        "grows",
+        1.3675829546022042,
+        57.867244064736205,
+        7.695566995277294,
+        False,
+        2.340876217475435,
+    ),
+    ("loaded", "turn-15m", 25.0, "alg"): (
+        True,
+        True,
+        "none",
+        1.680490733311763,
+        25.780565833826646,
+        28.451492351072222,
+        True,
+        0.24374871623040417,
+    ),
+    ("empty", "lane-change", 60.0, "Dmax"): (
+        True,
+        True,
+        "none",
+        0.4139820867398611,
+        0.17141993384770005,
+        33.90039608892385,
+        True,
+        0.07000605674057268,
+    ),
+    ("empty", "turn-15m", 10.0, "alg"): (
+        True,
+        True,
+        "none",
+        0.3114203880866784,
+        25.664983736371898,
+        3.5801126248482755,
+        True,
+        0.25049767652364474,
+    ),
 }
 
 
@@ -55,8 +83,12 @@ def test_table2_case_keeps_its_pinned_figures(key):
     acc, stable, osc, masa, peak, p_max, cl_acc, cl_dev = PINNED[key]
     row = run_case(CaseKey(*key))
     assert (row["accomplished"], row["stable"], row["oscillation"]) == (acc, stable, osc)
-    got = (row["mean_abs_slip_angle_deg"], row["peak_articulation_angle_deg"],
-           row["max_damper_pressure_bar"], row["closed_loop"]["max_path_deviation_m"])
+    got = (
+        row["mean_abs_slip_angle_deg"],
+        row["peak_articulation_angle_deg"],
+        row["max_damper_pressure_bar"],
+        row["closed_loop"]["max_path_deviation_m"],
+    )
     # bit-identical on one machine; 1e-9 leaves room for another libm, not for a change
     assert got == pytest.approx((masa, peak, p_max, cl_dev), rel=1e-9)
     assert row["closed_loop"]["accomplished"] is cl_acc

@@ -43,6 +43,7 @@ def _amplitude_at(x: np.ndarray, t_s: np.ndarray, omega: float) -> float:
 # parameters and layout
 # ---------------------------------------------------------------------------------------
 
+
 def test_parameters_agree_with_layout_and_stiffness_is_derived():
     lay = layout.default_layout()
     from_layout = jm.member_parameters_from_layout(lay)
@@ -58,11 +59,16 @@ def test_parameters_agree_with_layout_and_stiffness_is_derived():
     # the spec'd defaults of the brief, read through the layout constants
     assert from_layout["bearing"].frequency_hz == (layout.BEARING_FREQUENCY_HZ,) * 2
     assert from_layout["metalastik_left"].frequency_hz == (
-        layout.METALASTIK_LONGITUDINAL_FREQUENCY_HZ, layout.METALASTIK_LATERAL_FREQUENCY_HZ)
+        layout.METALASTIK_LONGITUDINAL_FREQUENCY_HZ,
+        layout.METALASTIK_LATERAL_FREQUENCY_HZ,
+    )
     # a layout with other frequencies flows through
     comp = dataclasses.replace(lay.component("mount_left"), nominal_frequency_hz=(31.0,))
-    other = layout.Layout(tuple(comp if c.id == "mount_left" else c for c in lay.components),
-                          lay.channels, lay.geometry)
+    other = layout.Layout(
+        tuple(comp if c.id == "mount_left" else c for c in lay.components),
+        lay.channels,
+        lay.geometry,
+    )
     assert jm.member_parameters_from_layout(other)["mount_left"].frequency_hz == (31.0,)
     assert jm.JointMechanics().nominal_frequency_hz("bumper_right", "x") == 25.0
 
@@ -96,8 +102,9 @@ def test_metalastik_play_agrees_with_the_fault_catalogue():
     met = PARAMS["metalastik_right"]
     loss = np.linspace(0.0, 1.0, 101)
     assert np.allclose(jm.clearance_m(met, loss), faults.metalastik_play_m(loss), atol=1e-15)
-    assert np.allclose(jm.stiffness_scale(met, loss[:95]),
-                       faults.metalastik_stiffness_factor(loss[:95]))
+    assert np.allclose(
+        jm.stiffness_scale(met, loss[:95]), faults.metalastik_stiffness_factor(loss[:95])
+    )
 
 
 def test_invalid_inputs_raise_named_errors():
@@ -126,8 +133,11 @@ def test_invalid_inputs_raise_named_errors():
 # linear SDOF: frequency, damping, forced response
 # ---------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize(("member", "axis"), [("bearing", 0), ("metalastik_left", 1),
-                                              ("metalastik_right", 0), ("bumper_left", 0)])
+
+@pytest.mark.parametrize(
+    ("member", "axis"),
+    [("bearing", 0), ("metalastik_left", 1), ("metalastik_right", 0), ("bumper_left", 0)],
+)
 def test_free_vibration_frequency_and_log_decrement(member, axis):
     p = _no_play(member)
     x0 = np.zeros(p.n_axes)
@@ -139,14 +149,14 @@ def test_free_vibration_frequency_and_log_decrement(member, axis):
     f_meas = _zero_crossing_frequency_hz(x, FS_HZ)
     # brief: nominal frequency within 0.5 %; the damped one (f_n·√(1−ζ²)) is reproduced to 0.05 %
     assert f_meas == pytest.approx(f_n, rel=5e-3)
-    assert f_meas == pytest.approx(f_n * math.sqrt(1 - zeta ** 2), rel=5e-4)
+    assert f_meas == pytest.approx(f_n * math.sqrt(1 - zeta**2), rel=5e-4)
     # log decrement over 5 periods: δ = ln(x_k/x_{k+5})/5, ζ = δ/√(4π² + δ²)
     peaks = np.flatnonzero((x[1:-1] > x[:-2]) & (x[1:-1] >= x[2:])) + 1
     # refine the sampled peaks with a parabola through the three samples around each
     y0, y1, y2 = x[peaks - 1], x[peaks], x[peaks + 1]
     amp = y1 - 0.25 * (y0 - y2) ** 2 / (y0 - 2 * y1 + y2)
     delta = np.log(amp[0] / amp[5]) / 5
-    zeta_meas = delta / math.sqrt(4 * math.pi ** 2 + delta ** 2)
+    zeta_meas = delta / math.sqrt(4 * math.pi**2 + delta**2)
     assert zeta_meas == pytest.approx(zeta, rel=1e-2)
     # the other axis stays at rest (no cross-coupling without play)
     if p.n_axes == 2:
@@ -164,7 +174,7 @@ def test_sinusoidal_forcing_matches_analytic_sdof_amplitude(ratio):
     steady = t > 3.0  # transient decays as exp(−ζω_n t): < 1e-6 after 3 s
     measured = _amplitude_at(resp.displacement_m[steady, 0], t[steady], omega)
     k = p.stiffness_n_per_m[0]
-    analytic = force_amp / k / math.hypot(1 - ratio ** 2, 2 * p.damping_ratio * ratio)
+    analytic = force_amp / k / math.hypot(1 - ratio**2, 2 * p.damping_ratio * ratio)
     # brief: within 1 %. The load is known at the samples only and interpolated linearly (a
     # first-order hold), whose gain at f is sinc²(f/fs): 0.988 at 60 Hz. With that factor the
     # integrator itself is exact to 0.1 %.
@@ -180,8 +190,9 @@ def test_static_deflection_dead_zone_and_base_acceleration():
     force = 3e4
     resp, _ = jm.simulate_member(p, np.full((200, 1), force), FS_HZ, severity=1e-3)
     assert resp.displacement_m[-1, 0] == pytest.approx(0.5e-3 + force / k, rel=1e-12)
-    resp, _ = jm.simulate_member(p, np.zeros((200, 1)), FS_HZ,
-                                 base_acceleration_mps2=np.full((200, 1), 2.0))
+    resp, _ = jm.simulate_member(
+        p, np.zeros((200, 1)), FS_HZ, base_acceleration_mps2=np.full((200, 1), 2.0)
+    )
     assert resp.displacement_m[-1, 0] == pytest.approx(-p.effective_mass_kg * 2.0 / k)
     # two axes, anisotropic k, radial gap: the static state balances the force exactly
     met = PARAMS["metalastik_left"]
@@ -189,20 +200,22 @@ def test_static_deflection_dead_zone_and_base_acceleration():
     resp, _ = jm.simulate_member(met, np.tile(f, (300, 1)), FS_HZ, severity=0.9)
     x = resp.displacement_m[-1]
     cl = float(jm.clearance_m(met, 0.9))
-    assert jm.spring_force_n(met, x[None], cl, jm.stiffness_scale(met, 0.9))[0] == \
-        pytest.approx(f, rel=1e-9)
+    assert jm.spring_force_n(met, x[None], cl, jm.stiffness_scale(met, 0.9))[0] == pytest.approx(
+        f, rel=1e-9
+    )
     assert np.max(np.abs(resp.velocity_mps)) < 1e-12  # started in equilibrium: no ringing
 
 
 def test_metalastik_stiffness_loss_lowers_frequency_as_sqrt():
     p = PARAMS["metalastik_left"]
     severity = 0.2  # below the crack onset: pure stiffness loss of 20 %
-    resp, _ = jm.simulate_member(p, np.zeros((2000, 2)), FS_HZ, severity=severity,
-                                 initial_displacement_m=[0.0, 1e-3])
+    resp, _ = jm.simulate_member(
+        p, np.zeros((2000, 2)), FS_HZ, severity=severity, initial_displacement_m=[0.0, 1e-3]
+    )
     f_meas = _zero_crossing_frequency_hz(resp.displacement_m[:, 1], FS_HZ)
     # c stays (rubber's viscous part), so ζ grows as 1/√(k ratio)
     zeta = p.damping_ratio / math.sqrt(1 - severity)
-    expected = 12.0 * math.sqrt(1 - severity) * math.sqrt(1 - zeta ** 2)
+    expected = 12.0 * math.sqrt(1 - severity) * math.sqrt(1 - zeta**2)
     assert f_meas == pytest.approx(expected, rel=5e-4)
 
 
@@ -213,25 +226,32 @@ def test_stiff_contact_uses_substeps_and_stays_accurate():
     f_meas = _zero_crossing_frequency_hz(resp.displacement_m[:, 0], FS_HZ)
     # 500 Hz at fs = 1 kHz: only the sub-stepping keeps this stable; sampled crossings of a
     # 2-samples-per-period signal are coarse, so 2 %
-    assert f_meas == pytest.approx(500.0 * math.sqrt(1 - 0.05 ** 2), rel=2e-2)
+    assert f_meas == pytest.approx(500.0 * math.sqrt(1 - 0.05**2), rel=2e-2)
 
 
 # ---------------------------------------------------------------------------------------
 # play: dead zone, monotonicity, energy, isotropy
 # ---------------------------------------------------------------------------------------
 
+
 @settings(max_examples=20, deadline=None)
-@given(member=st.sampled_from(["bearing", "mount_left"]),
-       c1=st.floats(0.0, 1.9e-3), gap=st.floats(2e-5, 1e-3),
-       direction=st.floats(0.0, 2 * math.pi))
+@given(
+    member=st.sampled_from(["bearing", "mount_left"]),
+    c1=st.floats(0.0, 1.9e-3),
+    gap=st.floats(2e-5, 1e-3),
+    direction=st.floats(0.0, 2 * math.pi),
+)
 def test_quasi_static_amplitude_rises_with_play(member, c1, gap, direction):
     # Quasi-static regime (0.5 Hz, 1/30 of the local mode): max |x| ≈ c/2 + F0/k + ringing.
     # Under dynamic rattling (forcing within a decade of the local mode) it is not monotone.
     t = np.arange(3000) / FS_HZ
     force = 1e4 * np.sin(2 * math.pi * 0.5 * t)
     p0 = PARAMS[member]
-    load = (np.column_stack((math.cos(direction) * force, math.sin(direction) * force))
-            if p0.n_axes == 2 else force[:, None])
+    load = (
+        np.column_stack((math.cos(direction) * force, math.sin(direction) * force))
+        if p0.n_axes == 2
+        else force[:, None]
+    )
 
     def amplitude(clearance):
         p = dataclasses.replace(p0, clearance_new_m=clearance)
@@ -242,16 +262,21 @@ def test_quasi_static_amplitude_rises_with_play(member, c1, gap, direction):
 
 
 @settings(max_examples=25, deadline=None)
-@given(member=st.sampled_from(jm.MEMBER_IDS), clearance=st.floats(0.0, 2e-3),
-       x0=st.lists(st.floats(-3e-3, 3e-3), min_size=2, max_size=2),
-       v0=st.lists(st.floats(-0.3, 0.3), min_size=2, max_size=2))
+@given(
+    member=st.sampled_from(jm.MEMBER_IDS),
+    clearance=st.floats(0.0, 2e-3),
+    x0=st.lists(st.floats(-3e-3, 3e-3), min_size=2, max_size=2),
+    v0=st.lists(st.floats(-0.3, 0.3), min_size=2, max_size=2),
+)
 def test_energy_never_increases_without_forcing(member, clearance, x0, v0):
     p = dataclasses.replace(PARAMS[member], clearance_new_m=clearance)
     n = p.n_axes
-    resp, _ = jm.simulate_member(p, np.zeros((1500, n)), FS_HZ,
-                                 initial_displacement_m=x0[:n], initial_velocity_mps=v0[:n])
-    energy = (0.5 * p.effective_mass_kg * np.sum(resp.velocity_mps ** 2, axis=1)
-              + jm.potential_energy_j(p, resp.displacement_m, clearance))
+    resp, _ = jm.simulate_member(
+        p, np.zeros((1500, n)), FS_HZ, initial_displacement_m=x0[:n], initial_velocity_mps=v0[:n]
+    )
+    energy = 0.5 * p.effective_mass_kg * np.sum(
+        resp.velocity_mps**2, axis=1
+    ) + jm.potential_energy_j(p, resp.displacement_m, clearance)
     # dE/dt = −c·|v|² ≤ 0; 1e-12·E0 absorbs round-off only (a damping sign error is O(1))
     assert np.all(np.diff(energy) <= 1e-12 * max(energy[0], 1e-30))
     assert energy[-1] < energy[0] or energy[0] == 0.0
@@ -260,27 +285,41 @@ def test_energy_never_increases_without_forcing(member, clearance, x0, v0):
 def test_undamped_free_flight_and_contact_conserve_energy():
     # ζ = 0 and no gap damping: the dead-zone spring is conservative (gradient form), so the
     # energy drift over 3 s with several impacts stays at RK4 kink-error level (< 0.5 %).
-    p = dataclasses.replace(PARAMS["metalastik_left"], damping_ratio=0.0,
-                            gap_damping_fraction=0.0, clearance_new_m=1e-3)
-    resp, _ = jm.simulate_member(p, np.zeros((3000, 2)), FS_HZ,
-                                 initial_displacement_m=[2e-3, 1.5e-3],
-                                 initial_velocity_mps=[0.05, -0.1])
-    energy = (0.5 * p.effective_mass_kg * np.sum(resp.velocity_mps ** 2, axis=1)
-              + jm.potential_energy_j(p, resp.displacement_m, 1e-3))
+    p = dataclasses.replace(
+        PARAMS["metalastik_left"], damping_ratio=0.0, gap_damping_fraction=0.0, clearance_new_m=1e-3
+    )
+    resp, _ = jm.simulate_member(
+        p,
+        np.zeros((3000, 2)),
+        FS_HZ,
+        initial_displacement_m=[2e-3, 1.5e-3],
+        initial_velocity_mps=[0.05, -0.1],
+    )
+    energy = 0.5 * p.effective_mass_kg * np.sum(
+        resp.velocity_mps**2, axis=1
+    ) + jm.potential_energy_j(p, resp.displacement_m, 1e-3)
     assert resp.impact.sum() > 5
     assert np.max(np.abs(energy / energy[0] - 1)) < 5e-3
 
 
 @settings(max_examples=30, deadline=None)
-@given(x=st.lists(st.floats(-3e-3, 3e-3), min_size=2, max_size=2),
-       clearance=st.floats(0.0, 2e-3), member=st.sampled_from(["bearing", "metalastik_left"]))
+@given(
+    x=st.lists(st.floats(-3e-3, 3e-3), min_size=2, max_size=2),
+    clearance=st.floats(0.0, 2e-3),
+    member=st.sampled_from(["bearing", "metalastik_left"]),
+)
 def test_spring_force_is_gradient_of_potential(x, clearance, member):
     p = PARAMS[member]
     x = np.asarray(x)
     eps = 1e-9
-    grad = [(jm.potential_energy_j(p, (x + e)[None], clearance)[0]
-             - jm.potential_energy_j(p, (x - e)[None], clearance)[0]) / (2 * eps)
-            for e in np.eye(2) * eps]
+    grad = [
+        (
+            jm.potential_energy_j(p, (x + e)[None], clearance)[0]
+            - jm.potential_energy_j(p, (x - e)[None], clearance)[0]
+        )
+        / (2 * eps)
+        for e in np.eye(2) * eps
+    ]
     force = jm.spring_force_n(p, x[None], clearance)[0]
     scale = np.max(p.stiffness_n_per_m) * 3e-3
     assert np.allclose(force, grad, rtol=1e-5, atol=1e-6 * scale)
@@ -296,8 +335,12 @@ def test_bearing_radial_dead_zone_is_isotropic():
         rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
         out, _ = jm.simulate_member(p, load @ rot.T, FS_HZ)
         scale = np.max(np.abs(ref.displacement_m))
-        assert np.allclose(np.linalg.norm(out.displacement_m, axis=1),
-                           np.linalg.norm(ref.displacement_m, axis=1), rtol=0, atol=1e-9 * scale)
+        assert np.allclose(
+            np.linalg.norm(out.displacement_m, axis=1),
+            np.linalg.norm(ref.displacement_m, axis=1),
+            rtol=0,
+            atol=1e-9 * scale,
+        )
         assert np.allclose(out.displacement_m, ref.displacement_m @ rot.T, atol=1e-9 * scale)
         assert np.array_equal(out.in_contact, ref.in_contact)
     assert ref.impact.any() and not ref.in_contact.all()
@@ -322,30 +365,35 @@ def test_lost_motion_gives_one_impact_per_load_reversal():
 # outputs: consistency, identity, chunking
 # ---------------------------------------------------------------------------------------
 
+
 def test_acceleration_output_matches_force_balance_and_finite_differences():
     rng = np.random.default_rng(11)
     n = 3000
     t = np.arange(n) / FS_HZ
-    load = np.column_stack((1.5e4 * np.sin(2 * math.pi * 3.1 * t),
-                            9e3 * np.cos(2 * math.pi * 7 * t)))
+    load = np.column_stack(
+        (1.5e4 * np.sin(2 * math.pi * 3.1 * t), 9e3 * np.cos(2 * math.pi * 7 * t))
+    )
     base = 0.3 * rng.standard_normal((n, 2))
     met = PARAMS["metalastik_right"]
     severity = np.linspace(0.0, 0.8, n)  # play opens past 0.3: contact changes included
-    resp, _ = jm.simulate_member(met, load, FS_HZ, severity=severity,
-                                 base_acceleration_mps2=base)
+    resp, _ = jm.simulate_member(met, load, FS_HZ, severity=severity, base_acceleration_mps2=base)
     # independent force balance with the numpy spring law (ẍ = sensor_B − sensor_A)
     k_scale = jm.stiffness_scale(met, severity)
     damping = np.where(resp.in_contact, 1.0, met.gap_damping_fraction)[:, None]
-    expected = (load - met.effective_mass_kg * base - damping * met.damping_n_s_per_m
-                * resp.velocity_mps - jm.spring_force_n(met, resp.displacement_m,
-                                                        resp.clearance_m, k_scale))
-    assert np.allclose(resp.acceleration_mps2, expected / met.effective_mass_kg,
-                       rtol=1e-9, atol=1e-9)
+    expected = (
+        load
+        - met.effective_mass_kg * base
+        - damping * met.damping_n_s_per_m * resp.velocity_mps
+        - jm.spring_force_n(met, resp.displacement_m, resp.clearance_m, k_scale)
+    )
+    assert np.allclose(
+        resp.acceleration_mps2, expected / met.effective_mass_kg, rtol=1e-9, atol=1e-9
+    )
     # smooth case (no play, smooth load): central differences agree to O((ω dt)²/12)
     p = _no_play("bearing")
     smooth, _ = jm.simulate_member(p, load, FS_HZ)
     x, v, a = smooth.displacement_m, smooth.velocity_mps, smooth.acceleration_mps2
-    fd_a = (x[2:] - 2 * x[1:-1] + x[:-2]) * FS_HZ ** 2
+    fd_a = (x[2:] - 2 * x[1:-1] + x[:-2]) * FS_HZ**2
     fd_v = (x[2:] - x[:-2]) * FS_HZ / 2
     assert np.max(np.abs(fd_a - a[1:-1])) < 5e-3 * np.max(np.abs(a))
     assert np.max(np.abs(fd_v - v[1:-1])) < 5e-3 * np.max(np.abs(v))
@@ -353,10 +401,12 @@ def test_acceleration_output_matches_force_balance_and_finite_differences():
 
 def _vehicle_like_inputs(n):
     t = np.arange(n) / FS_HZ
-    pin = np.column_stack((6e3 * np.sin(2 * math.pi * 0.4 * t),
-                           2e4 * np.sin(2 * math.pi * 0.2 * t)))
-    damper = np.column_stack((1.5e4 * np.sin(2 * math.pi * 0.7 * t),
-                              -1.5e4 * np.sin(2 * math.pi * 0.7 * t)))
+    pin = np.column_stack(
+        (6e3 * np.sin(2 * math.pi * 0.4 * t), 2e4 * np.sin(2 * math.pi * 0.2 * t))
+    )
+    damper = np.column_stack(
+        (1.5e4 * np.sin(2 * math.pi * 0.7 * t), -1.5e4 * np.sin(2 * math.pi * 0.7 * t))
+    )
     gamma = math.radians(51.0) * np.sin(2 * math.pi * 0.25 * t)
     gamma_rate = math.radians(51.0) * 2 * math.pi * 0.25 * np.cos(2 * math.pi * 0.25 * t)
     return pin, damper, gamma, gamma_rate
@@ -372,18 +422,24 @@ def test_zero_severity_is_identical_to_no_fault_and_chunks_are_invisible():
     loads_zero = jm.member_loads(pin, damper, gamma, gamma_rate, severity=zero)
     healthy = jm.simulate_joint(loads, FS_HZ, base_acceleration=base)
     faulted = jm.simulate_joint(loads_zero, FS_HZ, severity=zero, base_acceleration=base)
-    worn = {"bearing": 0.5e-3, "metalastik_left": 0.5, "metalastik_right": 0.1,
-            "mount_left": 1e-3, "mount_right": 0.0, "bumper_left": 0.01, "bumper_right": 0.0}
+    worn = {
+        "bearing": 0.5e-3,
+        "metalastik_left": 0.5,
+        "metalastik_right": 0.1,
+        "mount_left": 1e-3,
+        "mount_right": 0.0,
+        "bumper_left": 0.01,
+        "bumper_right": 0.0,
+    }
     sim = jm.JointMechanics(FS_HZ)
     cuts = [0, 1, 2, 700, 701, 1999, n]
-    chunks = [sim.step({m: v[a:b] for m, v in loads.items()}, worn,
-                       {m: v[a:b] for m, v in base.items()})
-              for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
-    one = jm.simulate_joint(loads, FS_HZ, severity=worn,
-                            base_acceleration=base)
+    chunks = [
+        sim.step({m: v[a:b] for m, v in loads.items()}, worn, {m: v[a:b] for m, v in base.items()})
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True)
+    ]
+    one = jm.simulate_joint(loads, FS_HZ, severity=worn, base_acceleration=base)
     for m in PARAMS:
-        for name in ("displacement_m", "velocity_mps", "acceleration_mps2", "in_contact",
-                     "impact"):
+        for name in ("displacement_m", "velocity_mps", "acceleration_mps2", "in_contact", "impact"):
             assert np.array_equal(getattr(healthy[m], name), getattr(faulted[m], name)), m
             joined = np.concatenate([getattr(c[m], name) for c in chunks])
             assert np.array_equal(joined, getattr(one[m], name)), (m, name)
@@ -394,15 +450,20 @@ def test_zero_severity_is_identical_to_no_fault_and_chunks_are_invisible():
 # loads from the vehicle model
 # ---------------------------------------------------------------------------------------
 
+
 def _spec_end_stop_moment(gamma, gamma_rate):
     """[E7.5] as written in the vehicle-model spec (moment on the front unit)."""
     opts = bumpers._VEHICLE_OPTIONS
     m = np.zeros_like(gamma)
     hi, lo = gamma > opts.gamma_stop_rad, gamma < -opts.gamma_stop_rad
-    m[hi] = -opts.k_stop_nm_per_rad * (gamma[hi] - opts.gamma_stop_rad) \
+    m[hi] = (
+        -opts.k_stop_nm_per_rad * (gamma[hi] - opts.gamma_stop_rad)
         - opts.c_stop_nms_per_rad * gamma_rate[hi]
-    m[lo] = opts.k_stop_nm_per_rad * (-gamma[lo] - opts.gamma_stop_rad) \
+    )
+    m[lo] = (
+        opts.k_stop_nm_per_rad * (-gamma[lo] - opts.gamma_stop_rad)
         - opts.c_stop_nms_per_rad * gamma_rate[lo]
+    )
     return m
 
 
@@ -412,15 +473,15 @@ def test_new_bumper_reproduces_the_vehicle_end_stop():
     for member in ("bumper_left", "bumper_right"):
         geo = jm.default_bumper_geometry(member)
         force = jm.bumper_contact_force(gamma, gamma_rate, geo)
-        assert np.allclose(force, jm.bumper_contact_force_from_moment(moment, gamma, geo),
-                           rtol=1e-12, atol=0)
+        assert np.allclose(
+            force, jm.bumper_contact_force_from_moment(moment, gamma, geo), rtol=1e-12, atol=0
+        )
         pressing = (-geo.side * moment > 0) & (geo.side * gamma > 0)
         assert np.allclose(force[pressing] * geo.lever_arm_m, np.abs(moment[pressing]))
         assert np.all(force >= 0) and force[pressing].size > 0
     # the two blocks are mirror images
     left = jm.bumper_contact_force(gamma, gamma_rate, jm.default_bumper_geometry("bumper_left"))
-    right = jm.bumper_contact_force(-gamma, -gamma_rate,
-                                    jm.default_bumper_geometry("bumper_right"))
+    right = jm.bumper_contact_force(-gamma, -gamma_rate, jm.default_bumper_geometry("bumper_right"))
     assert np.array_equal(left, right)
 
 
@@ -435,8 +496,9 @@ def test_worn_bumper_contact_is_later_stiffer_and_shorter(lost_mm):
     onset_new = gamma[np.argmax(new > 0)]
     onset_worn = gamma[np.argmax(worn > 0)]
     assert onset_new == pytest.approx(geo.gamma_stop_rad, abs=2e-5)
-    assert onset_worn == pytest.approx(geo.gamma_stop_rad + lost_mm * 1e-3 / geo.lever_arm_m,
-                                       abs=2e-5)
+    assert onset_worn == pytest.approx(
+        geo.gamma_stop_rad + lost_mm * 1e-3 / geo.lever_arm_m, abs=2e-5
+    )
     assert np.count_nonzero(worn) < np.count_nonzero(new)  # shorter pulse
     in_contact = worn > 0
     slope = np.polyfit(gamma[in_contact], worn[in_contact] * geo.lever_arm_m, 1)[0]
@@ -461,11 +523,18 @@ def test_member_loads_frames_and_geometry():
     at_zero = jm.mount_load_x(np.ones(3), np.zeros(3), 1, geo)
     assert at_zero == pytest.approx(np.full(3, -0.648 / 0.84223), rel=1e-4)
     # left/right mirror: the left mount at γ equals the right one at −γ
-    assert np.allclose(jm.mount_load_x(damper[:, 0], gamma, 1, geo),
-                       jm.mount_load_x(damper[:, 0], -gamma, -1, geo))
+    assert np.allclose(
+        jm.mount_load_x(damper[:, 0], gamma, 1, geo), jm.mount_load_x(damper[:, 0], -gamma, -1, geo)
+    )
     # the result adapter reads the vehicle-model output names
-    result = {"pin_force_x": pin[:, 0], "pin_force_y": pin[:, 1], "force_L": damper[:, 0],
-              "force_P": damper[:, 1], "gamma": gamma, "gamma_rate": np.zeros(n)}
+    result = {
+        "pin_force_x": pin[:, 0],
+        "pin_force_y": pin[:, 1],
+        "force_L": damper[:, 0],
+        "force_P": damper[:, 1],
+        "gamma": gamma,
+        "gamma_rate": np.zeros(n),
+    }
     via_result = jm.member_loads_from_result(result)
     assert all(np.array_equal(via_result[m], loads[m]) for m in loads)
 
@@ -474,20 +543,28 @@ def test_member_loads_frames_and_geometry():
 # the shared kernels give each member's own numbers
 # ---------------------------------------------------------------------------------------
 
+
 def _own_kernel(params, loads, base, severity=None, cuts=None):
     """Each member through simulate_member alone (its own RK4 kernel), optionally in chunks."""
     out = {}
     for m, p in params.items():
         sev = None if severity is None else severity.get(m)
         if cuts is None:
-            out[m] = [jm.simulate_member(p, loads[m], FS_HZ, severity=sev,
-                                         base_acceleration_mps2=base[m])]
+            out[m] = [
+                jm.simulate_member(p, loads[m], FS_HZ, severity=sev, base_acceleration_mps2=base[m])
+            ]
             continue
         state, parts = None, []
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):
             s = sev if np.ndim(0.0 if sev is None else sev) == 0 else sev[a:b]
-            r, state = jm.simulate_member(p, loads[m][a:b], FS_HZ, severity=s,
-                                          base_acceleration_mps2=base[m][a:b], state=state)
+            r, state = jm.simulate_member(
+                p,
+                loads[m][a:b],
+                FS_HZ,
+                severity=s,
+                base_acceleration_mps2=base[m][a:b],
+                state=state,
+            )
             parts.append((r, state))
         out[m] = parts
     return out
@@ -500,10 +577,8 @@ def test_members_run_side_by_side_give_their_own_kernels_numbers(stiff, monkeypa
     # bit, in one block and in chunks, with one (stiff = 1) or two RK4 sub-steps (stiff = 4).
     n = 2500
     pin, damper, gamma, gamma_rate = _vehicle_like_inputs(n)
-    params = {m: dataclasses.replace(p, contact_stiffness_factor=stiff)
-              for m, p in PARAMS.items()}
-    params["metalastik_left"] = dataclasses.replace(params["metalastik_left"],
-                                                    clearance_new_m=0.0)
+    params = {m: dataclasses.replace(p, contact_stiffness_factor=stiff) for m, p in PARAMS.items()}
+    params["metalastik_left"] = dataclasses.replace(params["metalastik_left"], clearance_new_m=0.0)
     assert jm.substeps(params["bumper_left"], FS_HZ) == (1 if stiff == 1.0 else 2)
     loads = jm.member_loads(pin, damper, gamma, gamma_rate, parameters=params)
     rng = np.random.default_rng(3)
@@ -513,37 +588,64 @@ def test_members_run_side_by_side_give_their_own_kernels_numbers(stiff, monkeypa
     grouped = []
     shared_kernel = integration._integrate_linear_group
     # JointMechanics.step looks the shared kernel up in engine
-    monkeypatch.setattr(engine, "_integrate_linear_group", lambda group, dt: (
-        grouped.append({p.params.member for p in group}), shared_kernel(group, dt)))
+    monkeypatch.setattr(
+        engine,
+        "_integrate_linear_group",
+        lambda group, dt: (
+            grouped.append({p.params.member for p in group}),
+            shared_kernel(group, dt),
+        ),
+    )
     for severity, chunks in ((None, None), (worn, cuts)):
         own = _own_kernel(params, loads, base, severity, chunks)
         sim = jm.JointMechanics(FS_HZ, params)
         if chunks is None:
-            shared = [jm.simulate_joint(loads, FS_HZ, parameters=params, severity=severity,
-                                        base_acceleration=base)]
+            shared = [
+                jm.simulate_joint(
+                    loads, FS_HZ, parameters=params, severity=severity, base_acceleration=base
+                )
+            ]
             grouped.append(None)  # end of the one-block step
         else:
             shared = []
             for a, b in zip(chunks[:-1], chunks[1:], strict=True):
                 sev = {m: (v if np.ndim(v) == 0 else v[a:b]) for m, v in worn.items()}
-                shared.append(sim.step({m: v[a:b] for m, v in loads.items()}, sev,
-                                       {m: v[a:b] for m, v in base.items()}))
+                shared.append(
+                    sim.step(
+                        {m: v[a:b] for m, v in loads.items()},
+                        sev,
+                        {m: v[a:b] for m, v in base.items()},
+                    )
+                )
                 grouped.append(None)
         for m in params:
             for i, (resp, _) in enumerate(own[m]):
                 got = shared[i][m]
-                for name in ("displacement_m", "velocity_mps", "acceleration_mps2",
-                             "in_contact", "impact"):
-                    np.testing.assert_array_equal(getattr(got, name), getattr(resp, name),
-                                                  err_msg=f"{m} {name} block {i}")
+                for name in (
+                    "displacement_m",
+                    "velocity_mps",
+                    "acceleration_mps2",
+                    "in_contact",
+                    "impact",
+                ):
+                    np.testing.assert_array_equal(
+                        getattr(got, name), getattr(resp, name), err_msg=f"{m} {name} block {i}"
+                    )
             if chunks is not None:
-                np.testing.assert_array_equal(sim.states[m].displacement_m,
-                                              own[m][-1][1].displacement_m)
+                np.testing.assert_array_equal(
+                    sim.states[m].displacement_m, own[m][-1][1].displacement_m
+                )
                 np.testing.assert_array_equal(sim.states[m].force_n, own[m][-1][1].force_n)
     # the comparison covered the shared kernel: gap-free members (the bumpers, mounts and a
     # metalastik) went through it, members with play or changing wear did not
-    gap_free = {"metalastik_left", "metalastik_right", "bumper_left", "bumper_right",
-                "mount_left", "mount_right"}
+    gap_free = {
+        "metalastik_left",
+        "metalastik_right",
+        "bumper_left",
+        "bumper_right",
+        "mount_left",
+        "mount_right",
+    }
     steps, current = [], set()
     for g in grouped:  # the members that shared a kernel, per step call
         if g is None:
@@ -568,17 +670,30 @@ def test_member_loads_are_the_documented_expressions_bit_for_bit():
     pin_rear = jm.rotate_front_to_rear(pin, gamma)
     np.testing.assert_array_equal(loads["bearing"], pin_rear)
     np.testing.assert_array_equal(loads["metalastik_left"], 0.5 * pin_rear)
-    np.testing.assert_array_equal(loads["mount_left"][:, 0],
-                                  jm.mount_load_x(damper[:, 0], gamma, 1))
-    np.testing.assert_array_equal(loads["mount_right"][:, 0],
-                                  jm.mount_load_x(damper[:, 1], gamma, -1))
+    np.testing.assert_array_equal(
+        loads["mount_left"][:, 0], jm.mount_load_x(damper[:, 0], gamma, 1)
+    )
+    np.testing.assert_array_equal(
+        loads["mount_right"][:, 0], jm.mount_load_x(damper[:, 1], gamma, -1)
+    )
     for member in ("bumper_left", "bumper_right"):
-        want = -jm.bumper_contact_force(gamma, gamma_rate, jm.default_bumper_geometry(member),
-                                        np.broadcast_to(lost[member], (n,)))
+        want = -jm.bumper_contact_force(
+            gamma,
+            gamma_rate,
+            jm.default_bumper_geometry(member),
+            np.broadcast_to(lost[member], (n,)),
+        )
         np.testing.assert_array_equal(loads[member][:, 0], want, err_msg=member)
         assert np.any(want != 0)  # the excursion to 51° reaches the (worn) blocks
-    given = jm.member_loads(pin, damper, gamma, gamma_rate, severity=lost,
-                            cos_gamma=np.cos(gamma), sin_gamma=np.sin(gamma))
+    given = jm.member_loads(
+        pin,
+        damper,
+        gamma,
+        gamma_rate,
+        severity=lost,
+        cos_gamma=np.cos(gamma),
+        sin_gamma=np.sin(gamma),
+    )
     assert all(np.array_equal(given[m], loads[m]) for m in loads)
     assert all(v.flags.f_contiguous for v in loads.values())  # each axis a contiguous column
     bad = gamma_rate.copy()

@@ -9,8 +9,16 @@ import scipy.signal
 from articulation.errors import DimensionError, ParameterError
 from articulation.simulator import road
 
-GD_N0_TABLE_1E6_M3 = {"A": 16, "B": 64, "C": 256, "D": 1024, "E": 4096, "F": 16384,
-                      "G": 65536, "H": 262144}  # ISO 8608 geometric means, 10⁻⁶ m³
+GD_N0_TABLE_1E6_M3 = {
+    "A": 16,
+    "B": 64,
+    "C": 256,
+    "D": 1024,
+    "E": 4096,
+    "F": 16384,
+    "G": 65536,
+    "H": 262144,
+}  # ISO 8608 geometric means, 10⁻⁶ m³
 
 
 def test_class_table_and_psd_law():
@@ -25,9 +33,9 @@ def test_class_table_and_psd_law():
 
 def test_profile_psd_follows_iso_8608_over_the_band():
     dx = 0.05
-    x = np.arange(2 ** 20) * dx  # 52 km
+    x = np.arange(2**20) * dx  # 52 km
     h = road.road_profile(x, "C", np.random.default_rng(42))
-    n, psd = scipy.signal.welch(h, fs=1.0 / dx, nperseg=2 ** 14, detrend=False)
+    n, psd = scipy.signal.welch(h, fs=1.0 / dx, nperseg=2**14, detrend=False)
     # Welch averages K ≈ 2·2^20/2^14 = 128 segments: ±1/√K ≈ 9 % per bin; each octave band
     # below averages ≥ 9 bins, so its 4σ band is ±12 %. The 0.02–2 cycles/m range keeps clear of
     # the band edges, where the Hann window's leakage smears the cut-off.
@@ -43,13 +51,13 @@ def test_profile_psd_follows_iso_8608_over_the_band():
 
 def test_profile_variance_is_the_psd_integral_within_its_sampling_spread():
     dx = 0.05
-    x = np.arange(2 ** 19) * dx
+    x = np.arange(2**19) * dx
     n_k = np.fft.rfftfreq(x.size, dx)
     band = (n_k >= road.ISO8608_BAND_CPM[0]) & (n_k <= road.ISO8608_BAND_CPM[1])
     g = road.road_displacement_psd(n_k[band], "B") / (x.size * dx)  # Gd·Δn per bin
     expected = g.sum()
     # each bin's power is exponential (χ²₂/2), so the relative spread of the sum is √Σg²/Σg
-    spread = math.sqrt(np.sum(g ** 2)) / expected
+    spread = math.sqrt(np.sum(g**2)) / expected
     variances = [np.var(road.road_profile(x, "B", np.random.default_rng(s))) for s in range(4)]
     for v in variances:
         assert v == pytest.approx(expected, rel=4 * spread)
@@ -84,20 +92,30 @@ def _two_dof_body_acceleration(f_hz, qc: road.QuarterCarParameters):
     out = []
     for f in np.atleast_1d(f_hz):
         s = 2j * math.pi * f
-        ks, cs, kt = (qc.suspension_stiffness_n_per_m, qc.suspension_damping_n_s_per_m,
-                      qc.tyre_stiffness_n_per_m)
-        a = np.array([[qc.sprung_mass_kg * s ** 2 + cs * s + ks, -(cs * s + ks)],
-                      [-(cs * s + ks), qc.unsprung_mass_kg * s ** 2 + cs * s + ks + kt]])
+        ks, cs, kt = (
+            qc.suspension_stiffness_n_per_m,
+            qc.suspension_damping_n_s_per_m,
+            qc.tyre_stiffness_n_per_m,
+        )
+        a = np.array(
+            [
+                [qc.sprung_mass_kg * s**2 + cs * s + ks, -(cs * s + ks)],
+                [-(cs * s + ks), qc.unsprung_mass_kg * s**2 + cs * s + ks + kt],
+            ]
+        )
         zs, _ = np.linalg.solve(a, np.array([0.0, kt]))  # unit road elevation
-        out.append(s ** 2 * zs)
+        out.append(s**2 * zs)
     return np.array(out)
 
 
 def test_quarter_car_transfer_function_and_discrete_filter():
     qc = road.QuarterCarParameters()
     f = np.array([0.5, 1.2, 5.0, 10.7, 25.0, 60.0])
-    assert np.allclose(road.quarter_car_body_acceleration_response(f, qc),
-                       _two_dof_body_acceleration(f, qc), rtol=1e-10)
+    assert np.allclose(
+        road.quarter_car_body_acceleration_response(f, qc),
+        _two_dof_body_acceleration(f, qc),
+        rtol=1e-10,
+    )
     # wheel hop and body mode where the sensors note puts them (4.1: ≈ 11 Hz and 1–1.5 Hz)
     grid = np.linspace(3.0, 30.0, 2701)
     gain = np.abs(road.quarter_car_body_acceleration_response(grid, qc))
@@ -111,10 +129,8 @@ def test_quarter_car_transfer_function_and_discrete_filter():
         acc = road.quarter_car_body_acceleration(z, fs, qc)[10000:]
         amp = math.sqrt(2.0) * np.std(acc)
         warped = fs / math.pi * math.tan(math.pi * freq / fs)
-        assert amp == pytest.approx(1e-3 * abs(_two_dof_body_acceleration(warped, qc)[0]),
-                                    rel=1e-3)
-        assert amp == pytest.approx(1e-3 * abs(_two_dof_body_acceleration(freq, qc)[0]),
-                                    rel=5e-3)
+        assert amp == pytest.approx(1e-3 * abs(_two_dof_body_acceleration(warped, qc)[0]), rel=1e-3)
+        assert amp == pytest.approx(1e-3 * abs(_two_dof_body_acceleration(freq, qc)[0]), rel=5e-3)
     # a constant elevation gives no output at all (filter starts in its static state)
     # (round-off of the static initial state: ~1e-11 m/s² for 0.07 m)
     assert np.max(np.abs(road.quarter_car_body_acceleration(np.full(500, 0.07), fs, qc))) < 1e-9
@@ -159,7 +175,7 @@ def test_member_base_accelerations_are_realistic_and_structured():
             base = road.road_base_accelerations(t, kmh / 3.6, cls, np.random.default_rng(1))
             for member, a in base.items():
                 assert a.shape == (t.size, len(road.MEMBER_ROAD_COUPLING[member][0]))
-                rms[cls, kmh, member] = np.sqrt(np.mean(a ** 2, axis=0))
+                rms[cls, kmh, member] = np.sqrt(np.mean(a**2, axis=0))
     values = np.concatenate(list(rms.values()))
     # brief: tenths of m/s² (with the members' own response on top, see joint_mechanics)
     assert values.min() > 0.05 and values.max() < 1.0
@@ -205,8 +221,7 @@ def _composed_vibration(t, speed, road_class, rng, params):
     n_grid = scipy.fft.next_fast_len(max(8, int(np.ceil((hi - lo) / step)) + 1), real=True)
     grid = lo + step * np.arange(n_grid)
     body = []
-    for h in [road.road_profile(grid, road_class, rng, band_cpm=params.band_cpm)
-              for _ in range(2)]:
+    for h in [road.road_profile(grid, road_class, rng, band_cpm=params.band_cpm) for _ in range(2)]:
         z = np.interp(distance[:, None] + offsets[None, :], grid, h)
         acc = road.quarter_car_body_acceleration(z, 1.0 / (t[1] - t[0]), params.quarter_car)
         body.append(sum(acc[:, a] * w for a, w in enumerate(params.axle_weights)))
@@ -221,8 +236,11 @@ def test_compiled_road_pass_equals_interp_and_the_quarter_car(axles):
     fs = 1000.0
     t = np.arange(20_000) / fs
     speed = 8.0 + 6.0 * np.sin(2 * np.pi * t / 7.0) ** 2  # speeding up and slowing down
-    params = road.RoadTransferParameters() if axles is None else road.RoadTransferParameters(
-        axle_positions_m=axles[0], axle_weights=axles[1])
+    params = (
+        road.RoadTransferParameters()
+        if axles is None
+        else road.RoadTransferParameters(axle_positions_m=axles[0], axle_weights=axles[1])
+    )
     vib = road.joint_road_vibration(t, speed, "C", np.random.default_rng(5), params)
     heave, roll = _composed_vibration(t, speed, "C", np.random.default_rng(5), params)
     if axles is None:
@@ -239,10 +257,16 @@ def test_compiled_road_pass_equals_interp_and_the_quarter_car(axles):
         g_heave, g_roll = road.MEMBER_ROAD_COUPLING[member]
         for j in range(a.shape[1]):
             np.testing.assert_array_equal(
-                a[:, j], vib.heave_mps2 * g_heave[j] + vib.roll_mps2 * g_roll[j])
+                a[:, j], vib.heave_mps2 * g_heave[j] + vib.roll_mps2 * g_roll[j]
+            )
             assert a[:, j].flags.c_contiguous
     with pytest.raises(ParameterError, match="uniformly spaced"):
         road.joint_road_vibration(np.r_[t[:10], t[11:20]], 5.0, "C", np.random.default_rng())
     with pytest.raises(ParameterError, match="band_cpm"):
-        road.joint_road_vibration(t[:100], 5.0, "C", np.random.default_rng(),
-                                  road.RoadTransferParameters(band_cpm=(1.0, 0.5)))
+        road.joint_road_vibration(
+            t[:100],
+            5.0,
+            "C",
+            np.random.default_rng(),
+            road.RoadTransferParameters(band_cpm=(1.0, 0.5)),
+        )

@@ -26,14 +26,26 @@ MODEL = BusModel.for_load("empty")
 
 
 def drive(route, output_dt_s=1e-2):
-    return simulate(MODEL, route.steer, route.speed, route.duration_s, "alg",
-                    integrator="split", dt_s=1e-3, output_dt_s=output_dt_s)
+    return simulate(
+        MODEL,
+        route.steer,
+        route.speed,
+        route.duration_s,
+        "alg",
+        integrator="split",
+        dt_s=1e-3,
+        output_dt_s=output_dt_s,
+    )
 
 
 def test_straight_legs_ramp_at_their_acceleration_limit():
-    route = compose_route([Straight(10.0, distance_m=100.0),
-                           Straight(20.0, duration_s=30.0, accel_mps2=1.0),
-                           Straight(5.0, distance_m=200.0, accel_mps2=1.5)])
+    route = compose_route(
+        [
+            Straight(10.0, distance_m=100.0),
+            Straight(20.0, duration_s=30.0, accel_mps2=1.0),
+            Straight(5.0, distance_m=200.0, accel_mps2=1.5),
+        ]
+    )
     # 100 m at 10 m/s; then 10 s ramp + 20 s at 20 m/s; then 10 s ramp (125 m) + 75 m at 5 m/s
     assert [s.t_end_s for s in route.spans] == pytest.approx([10.0, 40.0, 65.0])
     assert route.duration_s == pytest.approx(65.0)
@@ -46,13 +58,19 @@ def test_straight_legs_ramp_at_their_acceleration_limit():
 
 
 def test_stop_brakes_to_standstill_and_dwells():
-    route = compose_route([Straight(12.0, duration_s=5.0), Stop(8.0, decel_mps2=1.2),
-                           Straight(12.0, duration_s=15.0, accel_mps2=1.2)])
+    route = compose_route(
+        [
+            Straight(12.0, duration_s=5.0),
+            Stop(8.0, decel_mps2=1.2),
+            Straight(12.0, duration_s=15.0, accel_mps2=1.2),
+        ]
+    )
     stop = route.spans[1]
     assert stop.kind == "stop" and stop.t_end_s - stop.t_start_s == pytest.approx(10.0 + 8.0)
     assert stop.info["braking_distance_m"] == pytest.approx(60.0)  # v²/(2a)
-    np.testing.assert_allclose(route.speed([5.0, 11.0, 15.0, 23.0, 28.0, 33.0]),
-                               [12.0, 4.8, 0.0, 0.0, 6.0, 12.0])
+    np.testing.assert_allclose(
+        route.speed([5.0, 11.0, 15.0, 23.0, 28.0, 33.0]), [12.0, 4.8, 0.0, 0.0, 6.0, 12.0]
+    )
     r = drive(route)
     dwell = r.window(16.0, 22.5)
     assert np.all(r["u"] >= -1e-6)
@@ -62,24 +80,28 @@ def test_stop_brakes_to_standstill_and_dwells():
 
 def test_turn_is_sized_by_the_steady_state_turn_and_drives_its_radius():
     v, radius = kmh_to_mps(20.0), 20.0
-    route = compose_route([Straight(v, duration_s=3.0), Turn(radius, "left"),
-                           Straight(v, duration_s=8.0)])
+    route = compose_route(
+        [Straight(v, duration_s=3.0), Turn(radius, "left"), Straight(v, duration_s=8.0)]
+    )
     turn = route.spans[1]
     ss = mv.steady_turn(MODEL, v, radius)
     assert turn.info["steer_amplitude_rad"] == pytest.approx(ss["phi_rad"])
     plateau = 0.5 * (turn.t_start_s + turn.t_end_s)
     assert route.steer(plateau) == pytest.approx(ss["phi_rad"])
     r = drive(route)
-    hold = r.window(turn.t_start_s + turn.info["ramp_s"],
-                    turn.t_start_s + turn.info["ramp_s"] + turn.info["hold_s"])
+    hold = r.window(
+        turn.t_start_s + turn.info["ramp_s"],
+        turn.t_start_s + turn.info["ramp_s"] + turn.info["hold_s"],
+    )
     w = r["omega1"][hold]
     radius_driven = np.hypot(r["u"][hold], r["v"][hold] + MODEL.vehicle.a1 * w) / np.abs(w)
     assert np.mean(radius_driven) == pytest.approx(radius, rel=0.05)
     heading = float(np.interp(turn.t_end_s + 3.0, r.t_s, r["psi1"]))
     assert heading == pytest.approx(math.pi / 2, abs=math.radians(10.0))
     # the right-hand turn is the mirror image
-    right = compose_route([Straight(v, duration_s=3.0), Turn(radius, "right"),
-                           Straight(v, duration_s=8.0)])
+    right = compose_route(
+        [Straight(v, duration_s=3.0), Turn(radius, "right"), Straight(v, duration_s=8.0)]
+    )
     t = np.linspace(0, route.duration_s, 300)
     np.testing.assert_allclose(right.steer(t), -route.steer(t), atol=1e-15)
 
@@ -91,8 +113,9 @@ def test_small_turns_ramp_over_half_the_turn_and_integrate_to_their_angle():
     v = kmh_to_mps(50.0)
     radius = v * v / 1.2
     angle = math.radians(20.0)
-    route = compose_route([Straight(v, duration_s=2.0), Turn(radius, "right", angle),
-                           Straight(v, duration_s=10.0)])
+    route = compose_route(
+        [Straight(v, duration_s=2.0), Turn(radius, "right", angle), Straight(v, duration_s=10.0)]
+    )
     turn = route.spans[1]
     turning_s = angle / abs(turn.info["yaw_rate_radps"])
     assert turn.info["ramp_s"] == pytest.approx(0.5 * turning_s)
@@ -110,8 +133,9 @@ def test_small_turns_ramp_over_half_the_turn_and_integrate_to_their_angle():
 
 def test_lane_change_leg_reuses_the_calibrated_manoeuvre():
     v = kmh_to_mps(40.0)
-    route = compose_route([Straight(v, duration_s=2.0), LaneChange("left"),
-                           Straight(v, duration_s=10.0)])
+    route = compose_route(
+        [Straight(v, duration_s=2.0), LaneChange("left"), Straight(v, duration_s=10.0)]
+    )
     lc = route.spans[1]
     want = mv.lane_change(MODEL, v).steer_amplitude_rad
     assert lc.info["steer_amplitude_rad"] == pytest.approx(want)
@@ -177,8 +201,11 @@ def test_city_route_is_reproducible_from_its_generator():
 
 
 @settings(max_examples=12, deadline=None)
-@given(seed=st.integers(0, 10_000), duration_s=st.floats(20.0, 240.0),
-       band=st.sampled_from([(20.0, 60.0), (30.0, 50.0), (25.0, 25.0)]))
+@given(
+    seed=st.integers(0, 10_000),
+    duration_s=st.floats(20.0, 240.0),
+    band=st.sampled_from([(20.0, 60.0), (30.0, 50.0), (25.0, 25.0)]),
+)
 def test_any_city_route_is_contiguous_and_exactly_as_long_as_asked(seed, duration_s, band):
     route = city_route(duration_s, np.random.default_rng(seed), band, stops=seed % 2 == 0)
     assert route.duration_s == pytest.approx(duration_s, abs=1e-9)

@@ -157,15 +157,21 @@ def _two_step_from_series(series, weights, products, fs_truth, t, params, inst, 
         for s, term in enumerate(terms):
             if weights[r, s] != 0.0:
                 truth[:, r] += weights[r, s] * term
-    x = S.sample_at_channel_times(truth, 0.0, fs_truth, t, latency_s=params.latency_s,
-                                  skew_s=inst.skew_s)
+    x = S.sample_at_channel_times(
+        truth, 0.0, fs_truth, t, latency_s=params.latency_s, skew_s=inst.skew_s
+    )
     return S.measure_accelerometer(x, t, params, inst, np.random.default_rng(seed), **kw)
 
 
 @pytest.mark.parametrize(
     ("model", "rate_hz", "n_axes"),
-    [("accel_metalastik", 1000.0, 2), ("accel_bumper", 4000.0, 1), ("imu_accel", 200.0, 2),
-     ("accel_mount", 1000.0, 1), ("accel_metalastik", 1000.0, 3)],
+    [
+        ("accel_metalastik", 1000.0, 2),
+        ("accel_bumper", 4000.0, 1),
+        ("imu_accel", 200.0, 2),
+        ("accel_mount", 1000.0, 1),
+        ("accel_metalastik", 1000.0, 3),
+    ],
 )
 def test_fused_accelerometer_equals_sampling_then_the_chain(model, rate_hz, n_axes):
     # Bit for bit, with the same generator state afterwards: one compiled pass stands for the
@@ -179,15 +185,17 @@ def test_fused_accelerometer_equals_sampling_then_the_chain(model, rate_hz, n_ax
     weights = rng.standard_normal((n_axes, 8))
     weights[:, 2] = 0.0  # a series with no term of its own (a factor only)
     params = replace(S.default_sensor_params(model), latency_s=1.5e-3)
-    inst = replace(S.draw_accelerometer_instance(params, np.random.default_rng(2), n_axes),
-                   skew_s=-4.2e-4)
+    inst = replace(
+        S.draw_accelerometer_instance(params, np.random.default_rng(2), n_axes), skew_s=-4.2e-4
+    )
     t = S.channel_times(0.0, (m - 1) / fs, rate_hz)
     temp = S.TemperatureTrace(np.arange(4.0), np.array([20.0, 21.0, 23.5, 24.0]))
     test = S.SelfTest(((0.5, 0.9),), 2.0)
     kw = {"temperature_degc": temp, "self_test": test, "fs_hz": rate_hz}
     r_fused = np.random.default_rng(11)
-    got = S.measure_accelerometer_from_series(series, weights, 0.0, fs, t, params, inst,
-                                              r_fused, products=products, **kw)
+    got = S.measure_accelerometer_from_series(
+        series, weights, 0.0, fs, t, params, inst, r_fused, products=products, **kw
+    )
     want = _two_step_from_series(series, weights, products, fs, t, params, inst, 11, **kw)
     np.testing.assert_array_equal(got, want)
     r_ref = np.random.default_rng(11)
@@ -196,9 +204,21 @@ def test_fused_accelerometer_equals_sampling_then_the_chain(model, rate_hz, n_ax
     # the check can fail: another weight changes the readings
     other = weights.copy()
     other[0, 0] += 0.1
-    assert not np.array_equal(got, S.measure_accelerometer_from_series(
-        series, other, 0.0, fs, t, params, inst, np.random.default_rng(11), products=products,
-        **kw))
+    assert not np.array_equal(
+        got,
+        S.measure_accelerometer_from_series(
+            series,
+            other,
+            0.0,
+            fs,
+            t,
+            params,
+            inst,
+            np.random.default_rng(11),
+            products=products,
+            **kw,
+        ),
+    )
 
 
 @settings(max_examples=25, deadline=None)
@@ -209,8 +229,9 @@ def test_fused_accelerometer_equals_sampling_then_the_chain(model, rate_hz, n_ax
     n_axes=st.sampled_from([1, 2]),
     jitter=st.booleans(),
 )
-def test_fused_accelerometer_equals_the_composition_for_any_grid(rate_hz, skew_s, latency_s,
-                                                                 n_axes, jitter):
+def test_fused_accelerometer_equals_the_composition_for_any_grid(
+    rate_hz, skew_s, latency_s, n_axes, jitter
+):
     # irregular stamps (jitter) take the general kernel's positions; uniform ones the phases
     fs = 1000.0
     rng = np.random.default_rng(8)
@@ -221,8 +242,9 @@ def test_fused_accelerometer_equals_the_composition_for_any_grid(rate_hz, skew_s
     t = S.channel_times(0.0, 0.7, rate_hz)
     if jitter:
         t = t + 1e-7 * np.sin(np.arange(t.size))
-    got = S.measure_accelerometer_from_series(series, weights, 0.0, fs, t, params, inst,
-                                              np.random.default_rng(1), fs_hz=rate_hz)
+    got = S.measure_accelerometer_from_series(
+        series, weights, 0.0, fs, t, params, inst, np.random.default_rng(1), fs_hz=rate_hz
+    )
     want = _two_step_from_series(series, weights, [], fs, t, params, inst, 1, fs_hz=rate_hz)
     np.testing.assert_array_equal(got, want)
 
@@ -234,22 +256,23 @@ def test_fused_accelerometer_rejects_bad_terms():
     ok = [np.zeros(101)]
     rng = np.random.default_rng(0)
     with pytest.raises(DimensionError, match="series must hold"):
-        S.measure_accelerometer_from_series([np.zeros(101)] * 9, np.ones((1, 9)), 0.0, 1e3, t,
-                                            params, inst, rng)
+        S.measure_accelerometer_from_series(
+            [np.zeros(101)] * 9, np.ones((1, 9)), 0.0, 1e3, t, params, inst, rng
+        )
     with pytest.raises(DimensionError, match="weights must have shape"):
-        S.measure_accelerometer_from_series(ok, np.ones((2, 1)), 0.0, 1e3, t, params, inst,
-                                            rng)
+        S.measure_accelerometer_from_series(ok, np.ones((2, 1)), 0.0, 1e3, t, params, inst, rng)
     with pytest.raises(ParameterError, match="products"):
-        S.measure_accelerometer_from_series(ok, np.ones((1, 2)), 0.0, 1e3, t, params, inst,
-                                            rng, products=[(0, 3)])
+        S.measure_accelerometer_from_series(
+            ok, np.ones((1, 2)), 0.0, 1e3, t, params, inst, rng, products=[(0, 3)]
+        )
     with pytest.raises(DimensionError, match="one length"):
-        S.measure_accelerometer_from_series([np.zeros(101), np.zeros(100)], np.ones((1, 2)),
-                                            0.0, 1e3, t, params, inst, rng)
+        S.measure_accelerometer_from_series(
+            [np.zeros(101), np.zeros(100)], np.ones((1, 2)), 0.0, 1e3, t, params, inst, rng
+        )
     bad = np.zeros(101)
     bad[50] = np.nan
     with pytest.raises(DataError, match="non-finite"):
-        S.measure_accelerometer_from_series([bad], np.ones((1, 1)), 0.0, 1e3, t, params, inst,
-                                            rng)
+        S.measure_accelerometer_from_series([bad], np.ones((1, 1)), 0.0, 1e3, t, params, inst, rng)
 
 
 def test_quantisation_step_and_saturation_exactly_at_range():
@@ -567,8 +590,20 @@ def test_alignment_level_reports_on_the_grid_while_the_switch_is_on():
     # 2 s on the grid k * 2 s: the level as it was 5 ms before each grid instant.
     params = S.AlignmentDetectorParams()
     t = np.arange(0, 20_000) / 1000.0
-    knots = [(0.0, 1.0), (0.935, 1.0), (1.0, 0.35), (3.0, 0.0), (5.0, 0.42), (7.0, 0.0),
-             (8.5, 0.3), (9.0, 0.46), (9.5, 1.0), (12.235, 1.0), (12.3, 0.35), (20.0, 0.1)]
+    knots = [
+        (0.0, 1.0),
+        (0.935, 1.0),
+        (1.0, 0.35),
+        (3.0, 0.0),
+        (5.0, 0.42),
+        (7.0, 0.0),
+        (8.5, 0.3),
+        (9.0, 0.46),
+        (9.5, 1.0),
+        (12.235, 1.0),
+        (12.3, 0.35),
+        (20.0, 0.1),
+    ]
     gamma = _ramp_gamma(t, knots)
     edges, on = S.measure_alignment_with_level(gamma, t, params)
     np.testing.assert_allclose(edges, [1.005, 12.305], atol=1e-9)

@@ -27,8 +27,7 @@ def _kinematic(v, phi_rad: float) -> tuple[float, float]:
 
 
 def _steady(model, phi_rad: float, speed_mps: float) -> tuple[float, float]:
-    res = simulate(model, constant(phi_rad), constant(speed_mps), 150.0, "D0",
-                   output_dt_s=0.01)
+    res = simulate(model, constant(phi_rad), constant(speed_mps), 150.0, "D0", output_dt_s=0.01)
     return float(res["gamma"][-1]), float(res["omega1"][-1])
 
 
@@ -39,8 +38,9 @@ def frictionless_joint_bus():
 
 
 @pytest.mark.parametrize("phi_deg", [3.0, 17.0])
-def test_steady_cornering_tends_to_the_kinematic_bus_as_speed_squared(frictionless_joint_bus,
-                                                                      phi_deg):
+def test_steady_cornering_tends_to_the_kinematic_bus_as_speed_squared(
+    frictionless_joint_bus, phi_deg
+):
     model = frictionless_joint_bus
     phi = math.radians(phi_deg)
     gamma_kin, k = _kinematic(model.vehicle, phi)

@@ -56,15 +56,22 @@ def lane_change(speed_kmh: float) -> mv.Manoeuvre:
 def run(speed_kmh: float = 50.0, faults: tuple = ()) -> SimulationResult:
     """The lane change at ``speed_kmh`` (split integrator, outputs at 1 kHz)."""
     man = lane_change(speed_kmh)
-    return simulate(MODEL, man.steer, man.speed, man.duration_s, "alg", faults=faults,
-                    integrator="split", dt_s=1e-3)
+    return simulate(
+        MODEL,
+        man.steer,
+        man.speed,
+        man.duration_s,
+        "alg",
+        faults=faults,
+        integrator="split",
+        dt_s=1e-3,
+    )
 
 
 @functools.cache
 def straight_run(duration_s: float = 10.0) -> SimulationResult:
     man = mv.straight(kmh_to_mps(40.0), duration_s)
-    return simulate(MODEL, man.steer, man.speed, duration_s, "alg", integrator="split",
-                    dt_s=1e-3)
+    return simulate(MODEL, man.steer, man.speed, duration_s, "alg", integrator="split", dt_s=1e-3)
 
 
 def ideal_sensor_params() -> dict:
@@ -74,11 +81,20 @@ def ideal_sensor_params() -> dict:
     for key in ("accel_bearing", "accel_metalastik", "accel_mount", "accel_bumper"):
         p = sn.default_sensor_params(key)
         out[key] = dataclasses.replace(
-            p, noise_density_mps2_rthz=0.0, bandwidth_hz=None, adc_bits=32,
-            offset_sigma_mps2=0.0, offset_tempco_sigma_mps2_per_k=0.0,
-            sensitivity_error_sigma=0.0, sensitivity_tempco_sigma_per_k=0.0,
-            cross_axis_sigma=0.0, misalignment_sigma_rad=0.0, pair_gain_mismatch_sigma=None,
-            time_skew_sigma_s=0.0, latency_s=0.0)
+            p,
+            noise_density_mps2_rthz=0.0,
+            bandwidth_hz=None,
+            adc_bits=32,
+            offset_sigma_mps2=0.0,
+            offset_tempco_sigma_mps2_per_k=0.0,
+            sensitivity_error_sigma=0.0,
+            sensitivity_tempco_sigma_per_k=0.0,
+            cross_axis_sigma=0.0,
+            misalignment_sigma_rad=0.0,
+            pair_gain_mismatch_sigma=None,
+            time_skew_sigma_s=0.0,
+            latency_s=0.0,
+        )
     return out
 
 
@@ -105,6 +121,7 @@ def rotate_front_to_rear(ax, ay, gamma):
 # ------------------------------------------------------------------------------------------
 # structure
 # ------------------------------------------------------------------------------------------
+
 
 def test_every_channel_is_streamed_on_its_own_grid():
     ss = generate_streams(run(), np.random.default_rng(1))
@@ -159,11 +176,18 @@ ZERO_FAULTS = (
 
 def test_zero_severity_faults_give_streams_identical_to_no_fault():
     man = lane_change(50.0)
-    _, healthy = simulate_streams(MODEL, man.steer, man.speed, man.duration_s,
-                                  np.random.default_rng(11), integrator="split")
-    _, zero = simulate_streams(MODEL, man.steer, man.speed, man.duration_s,
-                               np.random.default_rng(11), faults=ZERO_FAULTS,
-                               integrator="split")
+    _, healthy = simulate_streams(
+        MODEL, man.steer, man.speed, man.duration_s, np.random.default_rng(11), integrator="split"
+    )
+    _, zero = simulate_streams(
+        MODEL,
+        man.steer,
+        man.speed,
+        man.duration_s,
+        np.random.default_rng(11),
+        faults=ZERO_FAULTS,
+        integrator="split",
+    )
     a, b = all_arrays(healthy), all_arrays(zero)
     assert a.keys() == b.keys()
     for name in a:
@@ -172,8 +196,15 @@ def test_zero_severity_faults_give_streams_identical_to_no_fault():
         assert not np.any(zero.truth[f"fault{i}.{f.kind.value}.{f.target}"])
     # the same list with one severity made non-zero is not identical (the check can fail)
     live = ZERO_FAULTS[:6] + (Fault("sensor_offset", "angle.primary", 4.0, 0.01),)
-    _, hurt = simulate_streams(MODEL, man.steer, man.speed, man.duration_s,
-                               np.random.default_rng(11), faults=live, integrator="split")
+    _, hurt = simulate_streams(
+        MODEL,
+        man.steer,
+        man.speed,
+        man.duration_s,
+        np.random.default_rng(11),
+        faults=live,
+        integrator="split",
+    )
     assert not np.array_equal(hurt["angle.primary"].values, healthy["angle.primary"].values)
 
 
@@ -184,8 +215,12 @@ def test_same_seed_same_streams_other_seeds_differ():
     for name in a:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
     c = generate_streams(r, np.random.default_rng(6))
-    noiseless = {"valve.left.setpoint", "valve.right.setpoint", "angle.alignment",
-                 "angle.alignment_on"}
+    noiseless = {
+        "valve.left.setpoint",
+        "valve.right.setpoint",
+        "angle.alignment",
+        "angle.alignment_on",
+    }
     for cid, s in c.channels.items():
         same = np.array_equal(s.values, a[cid])
         assert same == (cid in noiseless), cid
@@ -199,7 +234,8 @@ def test_same_seed_same_streams_other_seeds_differ():
     i0, i1 = (sn.draw_vehicle_sensors(LAYOUT, seed).by_sensor["angle_primary"] for seed in (0, 1))
     g = np.interp(d["angle.primary"].t_s - p.latency_s, r.t_s, r["gamma"])
     want = (i1.offset_rad - i0.offset_rad) + p.nonlinearity_amplitude_rad * (
-        np.sin(2 * g + i1.nonlinearity_phase_rad) - np.sin(2 * g + i0.nonlinearity_phase_rad))
+        np.sin(2 * g + i1.nonlinearity_phase_rad) - np.sin(2 * g + i0.nonlinearity_phase_rad)
+    )
     assert abs(i1.offset_rad - i0.offset_rad) > 0
     # same noise draws, other constants: the difference is the constants' (to one LSB each)
     np.testing.assert_allclose(delta, want, rtol=0, atol=1.01 * p.resolution_rad)
@@ -209,8 +245,11 @@ def test_threads_change_nothing_but_the_wall_time():
     # the accelerometer packages run on threads with their own generators: every array and
     # the caller's generator state afterwards must be those of the sequential run
     r = run()
-    faults = [parse_fault("bearing_play=0.8mm@1s"), parse_fault("mount_wear:mount_left=1mm@2s"),
-              parse_fault("sensor_offset:acc.bearing.rear.x=0.5m/s^2@3s")]
+    faults = [
+        parse_fault("bearing_play=0.8mm@1s"),
+        parse_fault("mount_wear:mount_left=1mm@2s"),
+        parse_fault("sensor_offset:acc.bearing.rear.x=0.5m/s^2@3s"),
+    ]
     options = StreamOptions(road_class="D", self_test=sn.SelfTest(((1.0, 1.2),), 2.0))
     rng1, rng3 = np.random.default_rng(9), np.random.default_rng(9)
     one = all_arrays(generate_streams(r, rng1, faults=faults, options=options))
@@ -239,16 +278,19 @@ def test_a_sensor_fault_changes_its_channel_only():
     np.testing.assert_allclose(s_f.values[after] - s_h.values[after], offset, atol=1e-12)
     for cid in healthy.channels:
         if cid != "angle.primary":
-            np.testing.assert_array_equal(faulty[cid].values, healthy[cid].values,
-                                          err_msg=cid)
+            np.testing.assert_array_equal(faulty[cid].values, healthy[cid].values, err_msg=cid)
 
 
 # ------------------------------------------------------------------------------------------
 # accelerometer pairs: sensor_B - sensor_A is the member's relative acceleration
 # ------------------------------------------------------------------------------------------
 
-PAIRS_ON_ONE_POINT = [("metalastik_left", "joint", "rear"), ("metalastik_right", "joint", "rear"),
-                      ("mount_left", "bracket", "eye"), ("mount_right", "bracket", "eye")]
+PAIRS_ON_ONE_POINT = [
+    ("metalastik_left", "joint", "rear"),
+    ("metalastik_right", "joint", "rear"),
+    ("mount_left", "bracket", "eye"),
+    ("mount_right", "bracket", "eye"),
+]
 
 
 def test_ideal_pairs_read_the_second_derivative_of_the_true_displacement():
@@ -258,8 +300,9 @@ def test_ideal_pairs_read_the_second_derivative_of_the_true_displacement():
     # here, so the tolerance is 2 % of the RMS.
     params = dict(default_joint_parameters())
     params["bearing"] = dataclasses.replace(params["bearing"], clearance_new_m=0.0)
-    opts = StreamOptions(road_class="C", sensor_params=ideal_sensor_params(),
-                         joint_parameters=params)
+    opts = StreamOptions(
+        road_class="C", sensor_params=ideal_sensor_params(), joint_parameters=params
+    )
     ss = generate_streams(run(), np.random.default_rng(3), options=opts)
     tr = ss.truth
 
@@ -273,8 +316,9 @@ def test_ideal_pairs_read_the_second_derivative_of_the_true_displacement():
     errors = {}
     for member, a, b in PAIRS_ON_ONE_POINT:
         for axis in LAYOUT.component(member).axes:
-            diff = (ss[f"acc.{member}.{b}.{axis}"].values
-                    - ss[f"acc.{member}.{a}.{axis}"].values)[1:-1]
+            diff = (ss[f"acc.{member}.{b}.{axis}"].values - ss[f"acc.{member}.{a}.{axis}"].values)[
+                1:-1
+            ]
             want = second_difference(tr.displacement_m(member, axis))
             err = np.sqrt(np.mean((diff - want) ** 2)) / np.sqrt(np.mean(want**2))
             assert err < 0.02, (member, axis, err)
@@ -318,28 +362,33 @@ def test_a_pair_across_a_member_at_rest_differs_only_by_its_sensor_errors():
             for side in (side_a, side_b):
                 pkg = f"acc_{member}_{side}"
                 inst = vehicle.by_sensor[pkg]
-                temp = sn.package_temperature_degc(ca.t_s, temp_p,
-                                                   vehicle.package_temperature[pkg])
-                bias.append(inst.offset_mps2[j] + inst.offset_tempco_mps2_per_k[j]
-                            * (temp - p.reference_temperature_degc))
+                temp = sn.package_temperature_degc(ca.t_s, temp_p, vehicle.package_temperature[pkg])
+                bias.append(
+                    inst.offset_mps2[j]
+                    + inst.offset_tempco_mps2_per_k[j] * (temp - p.reference_temperature_degc)
+                )
             want = np.mean(bias[1] - bias[0])
-            n_eff = diff.size * sn.equivalent_noise_bandwidth_hz(p.bandwidth_hz, FS_HZ) / (
-                FS_HZ / 2)
+            n_eff = (
+                diff.size * sn.equivalent_noise_bandwidth_hz(p.bandwidth_hz, FS_HZ) / (FS_HZ / 2)
+            )
             stderr = math.sqrt(2) * sigma / math.sqrt(n_eff)
             assert abs(np.mean(diff) - want) < 5 * stderr + p.lsb_mps2, (member, axis)
             assert np.std(diff) == pytest.approx(math.sqrt(2) * sigma, rel=0.10), (member, axis)
     # and with ideal sensors the pair agrees exactly (to the 32-bit LSB)
-    ideal = generate_streams(r, np.random.default_rng(4),
-                             options=StreamOptions(road_class=None,
-                                                   sensor_params=ideal_sensor_params()))
+    ideal = generate_streams(
+        r,
+        np.random.default_rng(4),
+        options=StreamOptions(road_class=None, sensor_params=ideal_sensor_params()),
+    )
     for member, side_a, side_b in PAIRS_ON_ONE_POINT:
-        d = (ideal[f"acc.{member}.{side_b}.x"].values - ideal[f"acc.{member}.{side_a}.x"].values)
+        d = ideal[f"acc.{member}.{side_b}.x"].values - ideal[f"acc.{member}.{side_a}.x"].values
         assert np.max(np.abs(d)) < 1e-6
 
 
 # ------------------------------------------------------------------------------------------
 # faults end to end
 # ------------------------------------------------------------------------------------------
+
 
 def test_relative_displacement_rises_monotonically_with_bearing_play():
     # The lane change sweeps the bearing across its gap: the true peak-to-peak displacement
@@ -348,13 +397,16 @@ def test_relative_displacement_rises_monotonically_with_bearing_play():
     plays_m = (0.0, 0.25e-3, 0.5e-3, 1.0e-3, 2.0e-3)
     p2p, pair_rms = [], []
     for play in plays_m:
-        ss = generate_streams(run(), np.random.default_rng(1),
-                              faults=[Fault("bearing_play", "bearing", 0.0, play)])
+        ss = generate_streams(
+            run(), np.random.default_rng(1), faults=[Fault("bearing_play", "bearing", 0.0, play)]
+        )
         tr = ss.truth
         p2p.append([np.ptp(tr.displacement_m("bearing", a)) for a in "xy"])
-        gx, gy = rotate_front_to_rear(ss["acc.bearing.front.x"].values,
-                                      ss["acc.bearing.front.y"].values,
-                                      tr["gamma_rad"][: ss["acc.bearing.front.x"].values.size])
+        gx, gy = rotate_front_to_rear(
+            ss["acc.bearing.front.x"].values,
+            ss["acc.bearing.front.y"].values,
+            tr["gamma_rad"][: ss["acc.bearing.front.x"].values.size],
+        )
         dy = ss["acc.bearing.rear.y"].values - gy
         pair_rms.append(float(np.std(dy)))
     p2p = np.array(p2p)
@@ -373,8 +425,9 @@ def test_the_mechanical_fault_is_in_the_truth_from_its_onset():
     assert ss.meta["faults"] == ["bearing_play:bearing=0.0008m@5.0s"]
     healthy = generate_streams(run(), np.random.default_rng(1))
     before = tr.t_s < 5.0
-    np.testing.assert_array_equal(tr["x.bearing.y_m"][before],
-                                  healthy.truth["x.bearing.y_m"][before])
+    np.testing.assert_array_equal(
+        tr["x.bearing.y_m"][before], healthy.truth["x.bearing.y_m"][before]
+    )
     assert np.ptp(tr["x.bearing.y_m"][~before]) > np.ptp(healthy.truth["x.bearing.y_m"][~before])
 
 
@@ -386,15 +439,24 @@ def test_stuck_open_valves_no_pressure_difference_and_a_growing_oscillation():
     stuck = (Fault("valve_stuck_open", "valve_left"), Fault("valve_stuck_open", "valve_right"))
     out = {}
     for name, faults in (("healthy", ()), ("stuck", stuck)):
-        _, ss = simulate_streams(MODEL, man.steer, man.speed, man.duration_s,
-                                 np.random.default_rng(9), faults=faults, integrator="split")
+        _, ss = simulate_streams(
+            MODEL,
+            man.steer,
+            man.speed,
+            man.duration_s,
+            np.random.default_rng(9),
+            faults=faults,
+            integrator="split",
+        )
         out[name] = ss
     steer = {}
     for name, ss in out.items():
         t = ss["pressure.left.chamber1"].t_s
         w = (t >= man.t_start_s) & (t <= man.t_end_steer_s)
-        dp = [ss[f"pressure.{s}.chamber2"].values - ss[f"pressure.{s}.chamber1"].values
-              for s in ("left", "right")]
+        dp = [
+            ss[f"pressure.{s}.chamber2"].values - ss[f"pressure.{s}.chamber1"].values
+            for s in ("left", "right")
+        ]
         steer[name] = max(float(np.max(np.abs(d[w]))) for d in dp)
     # sensor allowance: two transmitters' total error band, 1 % FS each = 2 x 2.5 bar
     assert steer["stuck"] < 5e5
@@ -431,17 +493,25 @@ def test_the_primary_angle_sensor_reads_the_true_angle_within_its_stated_accurac
     bound = p.accuracy_bound_rad(inst.offset_rad)
     assert np.max(np.abs(err)) <= bound
     # the error is the stated one, not zero: offset plus the second harmonic and noise
-    assert np.mean(err) == pytest.approx(inst.offset_rad + p.nonlinearity_amplitude_rad * np.mean(
-        np.sin(2 * truth + inst.nonlinearity_phase_rad)), abs=3 * p.noise_sigma_rad)
+    assert np.mean(err) == pytest.approx(
+        inst.offset_rad
+        + p.nonlinearity_amplitude_rad * np.mean(np.sin(2 * truth + inst.nonlinearity_phase_rad)),
+        abs=3 * p.noise_sigma_rad,
+    )
 
 
 # ------------------------------------------------------------------------------------------
 # band amplitude
 # ------------------------------------------------------------------------------------------
 
+
 @settings(max_examples=30, deadline=None)
-@given(amp=st.floats(1e-6, 1e-3), ratio=st.floats(0.8, 1.25), phase=st.floats(0, 2 * math.pi),
-       f0=st.sampled_from([12.0, 15.0, 18.0, 20.0, 25.0]))
+@given(
+    amp=st.floats(1e-6, 1e-3),
+    ratio=st.floats(0.8, 1.25),
+    phase=st.floats(0, 2 * math.pi),
+    f0=st.sampled_from([12.0, 15.0, 18.0, 20.0, 25.0]),
+)
 def test_band_amplitude_of_a_sinusoid_is_its_amplitude(amp, ratio, phase, f0):
     t = np.arange(20_000) / FS_HZ
     x = amp * np.cos(2 * np.pi * f0 * ratio * t + phase) + 3e-3  # a static offset is ignored
@@ -518,7 +588,8 @@ def test_parquet_round_trip_is_exact(tmp_path):
     path = save_parquet(ss, tmp_path / "run")
     assert sorted(p.name for p in path.iterdir()) == sorted(
         ["meta.json", "events.parquet", "truth.parquet", "truth_band.parquet"]
-        + [f"streams_{r:g}hz.parquet" for r in (4000, 1000, 200, 100, 50, 1)])
+        + [f"streams_{r:g}hz.parquet" for r in (4000, 1000, 200, 100, 50, 1)]
+    )
     back = load_parquet(path)
     assert back.t_end_s == ss.t_end_s
     assert back.faults == ss.faults
@@ -531,8 +602,9 @@ def test_parquet_round_trip_is_exact(tmp_path):
         assert (back[cid].rate_hz, back[cid].k0) == (s.rate_hz, s.k0)
         assert (back[cid].valid is None) == (s.valid is None), cid
     np.testing.assert_array_equal(back.truth.t_s, ss.truth.t_s)
-    np.testing.assert_array_equal(back.truth["fault3.bearing_play.bearing"],
-                                  ss.truth["fault3.bearing_play.bearing"])
+    np.testing.assert_array_equal(
+        back.truth["fault3.bearing_play.bearing"], ss.truth["fault3.bearing_play.bearing"]
+    )
     assert back.meta["road_class"] == "C" and back.meta["vehicle_seed"] == 0
     with pytest.raises(DataError, match="meta.json"):
         load_parquet(tmp_path / "nothing-here")
@@ -549,8 +621,9 @@ def test_batches_tile_the_streams_and_carry_the_losses():
     # dropout 5..6 s of one channel: the batch [5, 7.5) says exactly which 1000 are missing
     drop = batches[2].blocks["acc.mount_left.eye.x"]
     assert drop.valid is not None and np.count_nonzero(~drop.valid) == 1000
-    assert all(b.blocks["acc.mount_left.eye.x"].valid is None for i, b in enumerate(batches)
-               if i != 2)
+    assert all(
+        b.blocks["acc.mount_left.eye.x"].valid is None for i, b in enumerate(batches) if i != 2
+    )
     # the stuck alignment switch sends no events at all
     assert all(b.blocks["angle.alignment"].values.size == 0 for b in batches)
     joined = concatenate(batches)
@@ -588,6 +661,7 @@ def test_any_batch_length_tiles_every_channel_exactly(batch_s):
 # bad input
 # ------------------------------------------------------------------------------------------
 
+
 def test_bad_input_is_named():
     r = run()
     with pytest.raises(ParameterError, match="Generator"):
@@ -609,18 +683,21 @@ def test_bad_input_is_named():
 
 def test_truth_decimation_keeps_every_nth_sample():
     full = generate_streams(run(), np.random.default_rng(1))
-    tenth = generate_streams(run(), np.random.default_rng(1),
-                             options=StreamOptions(truth_decimation=10))
+    tenth = generate_streams(
+        run(), np.random.default_rng(1), options=StreamOptions(truth_decimation=10)
+    )
     np.testing.assert_array_equal(tenth.truth.t_s, full.truth.t_s[::10])
     for name, v in tenth.truth.series.items():
         np.testing.assert_array_equal(v, full.truth[name][::10], err_msg=name)
-    np.testing.assert_array_equal(tenth["acc.bearing.rear.y"].values,
-                                  full["acc.bearing.rear.y"].values)  # streams untouched
+    np.testing.assert_array_equal(
+        tenth["acc.bearing.rear.y"].values, full["acc.bearing.rear.y"].values
+    )  # streams untouched
 
 
 # ------------------------------------------------------------------------------------------
 # the command line
 # ------------------------------------------------------------------------------------------
+
 
 def test_cli_simulate_writes_streams_and_truth_with_the_faults(tmp_path, capsys):
     import json
@@ -628,14 +705,35 @@ def test_cli_simulate_writes_streams_and_truth_with_the_faults(tmp_path, capsys)
     from articulation.cli import main
 
     out = tmp_path / "streams"
-    assert main(["simulate", "--route", "city", "--duration-s", "12", "--seed", "3",
-                 "--road-class", "B", "--fault", "bearing_play=0.8mm@5s",
-                 "--fault", "valve_stuck_open:valve_left@2s", "--streams-out", str(out),
-                 "--json"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--route",
+                "city",
+                "--duration-s",
+                "12",
+                "--seed",
+                "3",
+                "--road-class",
+                "B",
+                "--fault",
+                "bearing_play=0.8mm@5s",
+                "--fault",
+                "valve_stuck_open:valve_left@2s",
+                "--streams-out",
+                str(out),
+                "--json",
+            ]
+        )
+        == 0
+    )
     report = json.loads(capsys.readouterr().out)
     assert report["route"] == "city" and report["duration_s"] == pytest.approx(12.0)
-    assert report["faults"] == ["bearing_play:bearing=0.0008m@5.0s",
-                                "valve_stuck_open:valve_left=1.0@2.0s"]
+    assert report["faults"] == [
+        "bearing_play:bearing=0.0008m@5.0s",
+        "valve_stuck_open:valve_left=1.0@2.0s",
+    ]
     ss = load_parquet(out)
     assert ss.meta["road_class"] == "B" and ss.meta["vehicle_seed"] == 3
     tr = ss.truth
@@ -646,11 +744,30 @@ def test_cli_simulate_writes_streams_and_truth_with_the_faults(tmp_path, capsys)
     assert np.all(tr["valve.left.orifice_area_m2"][late] >= a_max * (1 - 1e-9))
     assert report["stream_samples"] == ss.n_samples
     # the manoeuvre form keeps working with the new options, and bad specs are named
-    assert main(["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--duration-s",
-                 "2", "--fault", "sensor_offset:angle.primary=1deg@1s", "--json"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--manoeuvre",
+                "straight",
+                "--speed-kmh",
+                "30",
+                "--duration-s",
+                "2",
+                "--fault",
+                "sensor_offset:angle.primary=1deg@1s",
+                "--json",
+            ]
+        )
+        == 0
+    )
     assert json.loads(capsys.readouterr().out)["faults"][0].startswith("sensor_offset")
-    assert main(["simulate", "--route", "city", "--duration-s", "5",
-                 "--fault", "bearing_play=0.8@30s"]) == 2
+    assert (
+        main(
+            ["simulate", "--route", "city", "--duration-s", "5", "--fault", "bearing_play=0.8@30s"]
+        )
+        == 2
+    )
     assert "needs a length" in capsys.readouterr().err
     assert main(["simulate", "--route", "city"]) == 2
     assert "--duration-s" in capsys.readouterr().err
@@ -662,19 +779,32 @@ def test_rigid_body_readings_match_the_result_s_point_accelerations():
     # (an independent implementation of [E14.1]); off-centre points check the ω̇·y lever.
     ideal = ideal_sensor_params()
     ideal["imu_accel"] = dataclasses.replace(
-        sn.default_sensor_params("imu_accel"), noise_density_mps2_rthz=0.0, adc_bits=32,
-        offset_sigma_mps2=0.0, offset_tempco_sigma_mps2_per_k=0.0, sensitivity_error_sigma=0.0,
-        cross_axis_sigma=0.0, misalignment_sigma_rad=0.0, time_skew_sigma_s=0.0, latency_s=0.0)
+        sn.default_sensor_params("imu_accel"),
+        noise_density_mps2_rthz=0.0,
+        adc_bits=32,
+        offset_sigma_mps2=0.0,
+        offset_tempco_sigma_mps2_per_k=0.0,
+        sensitivity_error_sigma=0.0,
+        cross_axis_sigma=0.0,
+        misalignment_sigma_rad=0.0,
+        time_skew_sigma_s=0.0,
+        latency_s=0.0,
+    )
     r = run()
-    ss = generate_streams(r, np.random.default_rng(1),
-                          options=StreamOptions(road_class=None, sensor_params=ideal))
+    ss = generate_streams(
+        r, np.random.default_rng(1), options=StreamOptions(road_class=None, sensor_params=ideal)
+    )
     n = ss["acc.mount_left.bracket.x"].values.size
     checked = 0
-    for pkg, channels in (("acc_mount_left_bracket", ["acc.mount_left.bracket.x"]),
-                          ("acc_bumper_right_front", ["acc.bumper_right.front.x"]),
-                          ("acc_metalastik_left_joint", ["acc.metalastik_left.joint.x",
-                                                         "acc.metalastik_left.joint.y"]),
-                          ("imu_front", ["imu.front.acc_x", "imu.front.acc_y"])):
+    for pkg, channels in (
+        ("acc_mount_left_bracket", ["acc.mount_left.bracket.x"]),
+        ("acc_bumper_right_front", ["acc.bumper_right.front.x"]),
+        (
+            "acc_metalastik_left_joint",
+            ["acc.metalastik_left.joint.x", "acc.metalastik_left.joint.y"],
+        ),
+        ("imu_front", ["imu.front.acc_x", "imu.front.acc_y"]),
+    ):
         comp = LAYOUT.component(pkg)
         want = r.point_acceleration(comp.body, *comp.point_m)
         assert comp.point_m[1] != 0.0 or pkg.startswith("imu")

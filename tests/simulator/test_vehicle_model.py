@@ -65,8 +65,7 @@ def test_geometry_sanity_values():
     gam = np.linspace(-0.8, 0.8, 33)
     h = 1e-6
     lp, lm = g.lengths_and_arms(gam + h), g.lengths_and_arms(gam - h)
-    np.testing.assert_allclose((lp[0] - lm[0]) / (2 * h), g.lengths_and_arms(gam)[2],
-                               atol=1e-8)
+    np.testing.assert_allclose((lp[0] - lm[0]) / (2 * h), g.lengths_and_arms(gam)[2], atol=1e-8)
 
 
 @pytest.mark.parametrize("level, kNm", [(0, 1.02), (1, 12.3), (2, 24.6), (3, 45.1)])
@@ -87,11 +86,13 @@ def test_locked_joint_stiffness_from_the_kernel():
     dt = 1e-3
     press = (S_GAMMA, S_PL1, S_PL2, S_PP1, S_PP2)
     for _ in range(100):  # 0.1 s -> gamma = 1e-3 rad; integrate gamma and pressures only
+
         def f(_t, y):
             x[list(press)] = y
             x[S_W1] = rate
             rhs(x, P, 0.0, 5.0, 0.0, 0.0, 1e12, 1e12, 0.0, 0.0, dx, out, False)
             return dx[list(press)].copy()
+
         x[list(press)] = rk4_step(f, 0.0, x[list(press)].copy(), dt)
     rhs(x, P, 0.0, 5.0, 0.0, 0.0, 1e12, 1e12, 0.0, 0.0, dx, out, True)
     assert -out[O_MD] / x[S_GAMMA] == pytest.approx(4.63e6, rel=3e-3)
@@ -174,8 +175,7 @@ def test_free_bus_conserves_momentum_and_energy_balances_the_joint_moment(seed):
     m_ext = float(rng.normal(0.0, 2e4))  # N*m; chamber pressures 0, so it is the whole M_J
     dx = np.zeros(N_STATES)
     out = np.zeros(N_OUTPUTS)
-    rhs(x, P, float(rng.uniform(-0.3, 0.3)), x[S_U], 0.0, m_ext, 6e6, 6e6, 0.0, 0.0, dx, out,
-        True)
+    rhs(x, P, float(rng.uniform(-0.3, 0.3)), x[S_U], 0.0, m_ext, 6e6, 6e6, 0.0, 0.0, dx, out, True)
     p_rate, h_rate, t_rate = _rates(x, dx)
     m = EMPTY.m1 + EMPTY.m2
     force_scale = m * (abs(x[S_U]) + 1.0) * (abs(x[S_W1]) + abs(x[S_W2]) + 0.1)
@@ -188,8 +188,11 @@ def test_free_bus_conserves_momentum_and_energy_balances_the_joint_moment(seed):
         bad = dx.copy()
         bad[k] += 1e-3 * force_scale / m
         bp, bh, bt = _rates(x, bad)
-        assert (np.abs(bp).max() > 1e-6 * force_scale or abs(bh) > 1e-6 * force_scale
-                or abs(bt - power) > 1e-6 * force_scale * abs(x[S_U]))
+        assert (
+            np.abs(bp).max() > 1e-6 * force_scale
+            or abs(bh) > 1e-6 * force_scale
+            or abs(bt - power) > 1e-6 * force_scale * abs(x[S_U])
+        )
 
 
 def test_rk4_fourth_order_on_analytic_case():
@@ -239,8 +242,9 @@ def test_joint_constraint_both_sides(turn_result):
     for fn in (r.point_velocity, r.point_acceleration):
         front = fn("front", -v.c1, 0.0)
         rear = fn("rear", v.c2, 0.0)
-        rotated = np.column_stack((c * front[:, 0] - s * front[:, 1],
-                                   s * front[:, 0] + c * front[:, 1]))
+        rotated = np.column_stack(
+            (c * front[:, 0] - s * front[:, 1], s * front[:, 0] + c * front[:, 1])
+        )
         np.testing.assert_allclose(rear, rotated, atol=1e-9)
 
 
@@ -248,9 +252,14 @@ def test_point_accelerations_match_finite_differences(turn_result):
     """[E14.1] against d/dt of the point velocity in the rotating body frame."""
     _, r = turn_result
     mounts = EMPTY_MODEL.mounts
-    for body, pt, w in (("front", (-EMPTY.c1, mounts.front_mount_spacing_m / 2), "omega1"),
-                        ("rear", (EMPTY.c2 - mounts.rear_mount_offset_m,
-                                  -mounts.rear_mount_spacing_m / 2), "omega2")):
+    for body, pt, w in (
+        ("front", (-EMPTY.c1, mounts.front_mount_spacing_m / 2), "omega1"),
+        (
+            "rear",
+            (EMPTY.c2 - mounts.rear_mount_offset_m, -mounts.rear_mount_spacing_m / 2),
+            "omega2",
+        ),
+    ):
         vel = r.point_velocity(body, *pt)
         acc = r.point_acceleration(body, *pt)
         dv = np.gradient(vel, r.t_s, axis=0)
@@ -268,20 +277,29 @@ def test_mirror_symmetry():
     left = simulate(EMPTY_MODEL, man.steer, man.speed, 10.0, "alg")
     rm = mv.mirrored(man)
     right = simulate(EMPTY_MODEL, rm.steer, rm.speed, 10.0, "alg")
-    for name, sign in (("gamma", -1), ("Y1", -1), ("psi1", -1), ("v", -1), ("X1", 1),
-                       ("u", 1), ("alpha1", -1), ("dp_L", None)):
+    for name, sign in (
+        ("gamma", -1),
+        ("Y1", -1),
+        ("psi1", -1),
+        ("v", -1),
+        ("X1", 1),
+        ("u", 1),
+        ("alpha1", -1),
+        ("dp_L", None),
+    ):
         if sign is None:  # left and right dampers swap roles
             np.testing.assert_allclose(right["dp_P"], left["dp_L"], atol=1e-6)
             continue
-        np.testing.assert_allclose(right[name], sign * left[name], atol=1e-9,
-                                   err_msg=name)
+        np.testing.assert_allclose(right[name], sign * left[name], atol=1e-9, err_msg=name)
 
 
 def test_pressure_traces_agree_at_dt_and_half_dt():
     """Spec 12.2: at 0.2 ms the Dmax valve loop is converged; at 0.4 ms it chatters."""
     man = mv.turn(EMPTY_MODEL, kmh_to_mps(25), 15.0)  # the Dmax valve regulates here
-    runs = {dt: simulate(EMPTY_MODEL, man.steer, man.speed, 8.0, "Dmax", dt_s=dt,
-                         output_dt_s=2e-3) for dt in (4e-4, 2e-4, 1e-4)}
+    runs = {
+        dt: simulate(EMPTY_MODEL, man.steer, man.speed, 8.0, "Dmax", dt_s=dt, output_dt_s=2e-3)
+        for dt in (4e-4, 2e-4, 1e-4)
+    }
     ref = runs[1e-4]
     err02 = np.max(np.abs(runs[2e-4]["dp_L"] - ref["dp_L"])) / 1e5
     err04 = np.max(np.abs(runs[4e-4]["dp_L"] - ref["dp_L"])) / 1e5
@@ -362,13 +380,24 @@ def test_stuck_open_valve_removes_damping():
 
     class F:  # a duck-typed valve fault (the faults module's Fault has these fields)
         def __init__(self, target):
-            self.kind, self.target, self.onset_s, self.severity = \
-                "valve_stuck_open", target, 0.0, 1.0
+            self.kind, self.target, self.onset_s, self.severity = (
+                "valve_stuck_open",
+                target,
+                0.0,
+                1.0,
+            )
             self.wear_rate_per_s, self.duration_s, self.max_severity = 0.0, None, None
 
     man = mv.lane_change(EMPTY_MODEL, kmh_to_mps(80))
-    r = simulate(EMPTY_MODEL, man.steer, man.speed, man.duration_s, "alg",
-                 faults=[F("valve_left"), F("valve_right")], output_dt_s=2e-3)
+    r = simulate(
+        EMPTY_MODEL,
+        man.steer,
+        man.speed,
+        man.duration_s,
+        "alg",
+        faults=[F("valve_left"), F("valve_right")],
+        output_dt_s=2e-3,
+    )
     ev = evaluate(r, man, EMPTY_MODEL.options.gamma_stop_rad)
     assert ev.oscillation == "grows"
     steer = r.window(2.0, 6.0)
@@ -383,8 +412,9 @@ def test_closed_loop_driver_tracks_the_lane_better_than_open_loop():
     tree = cKDTree(path)
     errors = {}
     for name, drv in (("open", None), ("driver", path)):
-        r = simulate(EMPTY_MODEL, man.steer, man.speed, 9.0, "D1", driver_path_m=drv,
-                     output_dt_s=1e-2)
+        r = simulate(
+            EMPTY_MODEL, man.steer, man.speed, 9.0, "D1", driver_path_m=drv, output_dt_s=1e-2
+        )
         errors[name] = tree.query(r.positions()["axle1"])[0].max()
     assert errors["driver"] < 0.5 * errors["open"], errors
     with pytest.raises(ValueError, match="driver_path_m"):

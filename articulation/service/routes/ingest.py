@@ -51,7 +51,7 @@ _BODY_DOC = {
     "requestBody": {
         "required": True,
         "description": "One batch: JSON (schema BatchIn) or Arrow IPC stream "
-                       "(articulation.batches.batch_to_arrow).",
+        "(articulation.batches.batch_to_arrow).",
         "content": {
             JSON_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/BatchIn"}},
             ARROW_MEDIA_TYPE: {"schema": {"type": "string", "format": "binary"}},
@@ -62,19 +62,34 @@ _BODY_DOC = {
 
 def ack(o: IngestOutcome) -> IngestAck:
     """Response body of an ingest outcome."""
-    gap = None if o.gap is None else GapOut(first_seq=o.gap[0], last_seq=o.gap[1],
-                                            after_t_end_s=o.gap[2], before_t_start_s=o.gap[3])
-    return IngestAck(vehicle_id=o.vehicle_id, seq=o.seq, status=o.status, samples=o.samples,
-                     samples_processed=o.samples_processed, t_start_s=o.t_start_s,
-                     t_end_s=o.t_end_s, last_seq=o.last_seq, gap=gap,
-                     journal_entries=o.journal_entries)
+    gap = (
+        None
+        if o.gap is None
+        else GapOut(
+            first_seq=o.gap[0], last_seq=o.gap[1], after_t_end_s=o.gap[2], before_t_start_s=o.gap[3]
+        )
+    )
+    return IngestAck(
+        vehicle_id=o.vehicle_id,
+        seq=o.seq,
+        status=o.status,
+        samples=o.samples,
+        samples_processed=o.samples_processed,
+        t_start_s=o.t_start_s,
+        t_end_s=o.t_end_s,
+        last_seq=o.last_seq,
+        gap=gap,
+        journal_entries=o.journal_entries,
+    )
 
 
-def _decode_and_ingest(fleet: Fleet, settings: Settings, vehicle_id: str, body: bytes,
-                       content_type: str | None) -> IngestOutcome:
+def _decode_and_ingest(
+    fleet: Fleet, settings: Settings, vehicle_id: str, body: bytes, content_type: str | None
+) -> IngestOutcome:
     fleet.slot(vehicle_id)  # unknown vehicle: 404 before spending time on the body
-    batch = decode_batch(body, content_type, fleet.layout,
-                         max_decoded_bytes=settings.max_decoded_bytes)
+    batch = decode_batch(
+        body, content_type, fleet.layout, max_decoded_bytes=settings.max_decoded_bytes
+    )
     return fleet.ingest(vehicle_id, batch, max_seq_jump=settings.max_seq_jump)
 
 
@@ -84,18 +99,34 @@ def _decode_and_ingest(fleet: Fleet, settings: Settings, vehicle_id: str, body: 
     responses=error_responses(*AUTH_ERRORS, 400, 404, 409, 413, 415, 503),
     openapi_extra=_BODY_DOC,
 )
-async def post_batch(vehicle_id: VehicleIdPath, _: IngestPrincipal, request: Request,
-                     fleet: FleetDep, counters: CountersDep, settings: SettingsDep) -> IngestAck:
+async def post_batch(
+    vehicle_id: VehicleIdPath,
+    _: IngestPrincipal,
+    request: Request,
+    fleet: FleetDep,
+    counters: CountersDep,
+    settings: SettingsDep,
+) -> IngestAck:
     body = await request.body()
     try:
         async with decode_slots(request.app.state, settings).slot():
-            outcome = await run_in_threadpool(_decode_and_ingest, fleet, settings, vehicle_id,
-                                              body, request.headers.get("content-type"))
+            outcome = await run_in_threadpool(
+                _decode_and_ingest,
+                fleet,
+                settings,
+                vehicle_id,
+                body,
+                request.headers.get("content-type"),
+            )
     except DecodeBusyError as exc:
         counters.reject(exc.code)
         # a Response is sent as it is (the annotation is the documented body, IngestAck)
-        return error_response(exc.status, exc.code, str(exc),  # type: ignore[return-value]
-                              headers={"Retry-After": str(exc.retry_after_s)})
+        return error_response(
+            exc.status,
+            exc.code,
+            str(exc),  # type: ignore[return-value]
+            headers={"Retry-After": str(exc.retry_after_s)},
+        )
     counters.count(f"batches_{outcome.status}")
     return ack(outcome)
 
@@ -105,19 +136,25 @@ def close_reason(text: str) -> str:
     return text.encode()[:MAX_CLOSE_REASON_BYTES].decode(errors="ignore")
 
 
-def _ingest_message(fleet: Fleet, settings: Settings, vehicle_id: str, data: bytes | None,
-                    text: str | None) -> IngestOutcome:
+def _ingest_message(
+    fleet: Fleet, settings: Settings, vehicle_id: str, data: bytes | None, text: str | None
+) -> IngestOutcome:
     if data is not None:
         batch = decode_arrow(data, fleet.layout, max_decoded_bytes=settings.max_decoded_bytes)
     else:
-        batch = decode_json(text or "", fleet.layout,
-                            max_decoded_bytes=settings.max_decoded_bytes)
+        batch = decode_json(text or "", fleet.layout, max_decoded_bytes=settings.max_decoded_bytes)
     return fleet.ingest(vehicle_id, batch, max_seq_jump=settings.max_seq_jump)
 
 
 @router.websocket("/vehicles/{vehicle_id}/stream")
-async def stream(websocket: WebSocket, vehicle_id: VehicleIdPath, store: StoreDep,
-                 fleet: FleetDep, settings: SettingsDep, counters: CountersDep) -> None:
+async def stream(
+    websocket: WebSocket,
+    vehicle_id: VehicleIdPath,
+    store: StoreDep,
+    fleet: FleetDep,
+    settings: SettingsDep,
+    counters: CountersDep,
+) -> None:
     """Continuous feed: each binary message is an Arrow IPC batch, each text message a JSON
     batch; each is answered with an :class:`IngestAck` or an ``ErrorBody`` plus ``status``
     (the HTTP status the same problem gets on ``POST .../batches``), and the socket stays open.
@@ -152,33 +189,50 @@ async def stream(websocket: WebSocket, vehicle_id: VehicleIdPath, store: StoreDe
                 require_ingest(authenticate(store, token), vehicle_id)
             except ServiceError as exc:
                 counters.reject(exc.code)
-                await websocket.close(code=status.WS_1008_POLICY_VIOLATION,
-                                      reason=close_reason(f"token no longer valid: {exc}"))
+                await websocket.close(
+                    code=status.WS_1008_POLICY_VIOLATION,
+                    reason=close_reason(f"token no longer valid: {exc}"),
+                )
                 return
-            await websocket.send_text(await _answer(msg, fleet, settings, vehicle_id, limit,
-                                                    slots, counters))
+            await websocket.send_text(
+                await _answer(msg, fleet, settings, vehicle_id, limit, slots, counters)
+            )
     except WebSocketDisconnect:
         return
 
 
-async def _answer(msg: Mapping[str, Any], fleet: Fleet, settings: Settings, vehicle_id: str,
-                  limit: int, slots, counters) -> str:
+async def _answer(
+    msg: Mapping[str, Any],
+    fleet: Fleet,
+    settings: Settings,
+    vehicle_id: str,
+    limit: int,
+    slots,
+    counters,
+) -> str:
     """The acknowledgement or error body (JSON text) for one WebSocket message."""
     data, text = msg.get("bytes"), msg.get("text")
     try:
         size = len(data) if data is not None else len((text or "").encode())
         if size > limit:
-            raise PayloadTooLargeError(f"message of {size} bytes exceeds the limit of "
-                                       f"{limit} bytes")
+            raise PayloadTooLargeError(
+                f"message of {size} bytes exceeds the limit of {limit} bytes"
+            )
         async with slots.slot():
-            outcome = await run_in_threadpool(_ingest_message, fleet, settings, vehicle_id,
-                                              data, text)
+            outcome = await run_in_threadpool(
+                _ingest_message, fleet, settings, vehicle_id, data, text
+            )
     except pydantic.ValidationError as exc:
         counters.reject("validation_error")
         first = exc.errors(include_input=False)[0]
         where = ".".join(str(x) for x in first["loc"])
-        return json.dumps({"status": 422, "error": "validation_error",
-                           "detail": f"{where}: {first['msg']}" if where else first["msg"]})
+        return json.dumps(
+            {
+                "status": 422,
+                "error": "validation_error",
+                "detail": f"{where}: {first['msg']}" if where else first["msg"],
+            }
+        )
     except ArticulationError as exc:
         code_status, code = http_status_of(exc)
         counters.reject(code)
@@ -191,7 +245,12 @@ async def _answer(msg: Mapping[str, Any], fleet: Fleet, settings: Settings, vehi
     except Exception as exc:  # noqa: BLE001 - a bug must not drop the socket without a word
         counters.reject("internal_error")
         log.error("unhandled error on the %s stream", vehicle_id, exc_info=exc)
-        return json.dumps({"status": 500, "error": "internal_error",
-                           "detail": f"internal error ({type(exc).__name__})"})
+        return json.dumps(
+            {
+                "status": 500,
+                "error": "internal_error",
+                "detail": f"internal error ({type(exc).__name__})",
+            }
+        )
     counters.count(f"batches_{outcome.status}")
     return ack(outcome).model_dump_json()

@@ -18,8 +18,11 @@ def healthz() -> StatusOut:
     return StatusOut(status="ok")
 
 
-@router.get("/readyz", summary="Readiness: the store answers",
-            responses={503: {"model": ReadyOut, "description": "Store not reachable"}})
+@router.get(
+    "/readyz",
+    summary="Readiness: the store answers",
+    responses={503: {"model": ReadyOut, "description": "Store not reachable"}},
+)
 def readyz(store: StoreDep, response: Response) -> ReadyOut:
     ok = store.ping()
     if not ok:
@@ -28,11 +31,20 @@ def readyz(store: StoreDep, response: Response) -> ReadyOut:
     return ReadyOut(status="ready", store=True, vehicles=len(store.vehicles()))
 
 
-@router.get("/v1/service/stats", summary="Request counters and stored totals",
-            responses=error_responses(*AUTH_ERRORS))
-def stats(_: ReaderPrincipal, store: StoreDep, fleet: FleetDep,
-          counters: CountersDep) -> ServiceStatsOut:
+@router.get(
+    "/v1/service/stats",
+    summary="Request counters and stored totals",
+    responses=error_responses(*AUTH_ERRORS),
+)
+def stats(
+    _: ReaderPrincipal, store: StoreDep, fleet: FleetDep, counters: CountersDep
+) -> ServiceStatsOut:
     requests, rejections = counters.snapshot()
-    return ServiceStatsOut(uptime_s=time.monotonic() - fleet.started_monotonic,
-                           totals=store.totals(), requests=requests, rejections=rejections,
-                           bridge=fleet.bridge.stats(), loaded_vehicles=len(fleet.loaded()))
+    return ServiceStatsOut(
+        uptime_s=time.monotonic() - fleet.started_monotonic,
+        totals=store.totals(),
+        requests=requests,
+        rejections=rejections,
+        bridge=fleet.bridge.stats(),
+        loaded_vehicles=len(fleet.loaded()),
+    )

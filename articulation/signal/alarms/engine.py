@@ -147,33 +147,39 @@ class AlarmEngine:
         """
         return self._step(alarm_id, command, self._check_time(t_s))
 
-    def acknowledge(self, alarm_id: str, who: str, comment: str = "", *,
-                    t_s: float) -> list[Transition]:
+    def acknowledge(
+        self, alarm_id: str, who: str, comment: str = "", *, t_s: float
+    ) -> list[Transition]:
         """Acknowledge (ACTIVE_UNACKED -> ACTIVE_ACKED, RETURNED_UNACKED -> NORMAL); t_s in s."""
         return self.apply(alarm_id, Acknowledge(who, comment), t_s)
 
-    def shelve(self, alarm_id: str, until_s: float, reason: str, who: str, *,
-               t_s: float) -> list[Transition]:
+    def shelve(
+        self, alarm_id: str, until_s: float, reason: str, who: str, *, t_s: float
+    ) -> list[Transition]:
         """Shelve until ``until_s`` (s, > ``t_s``); released automatically at expiry."""
         return self.apply(alarm_id, Shelve(until_s, reason, who), t_s)
 
-    def unshelve(self, alarm_id: str, who: str, reason: str = "", *,
-                 t_s: float) -> list[Transition]:
+    def unshelve(
+        self, alarm_id: str, who: str, reason: str = "", *, t_s: float
+    ) -> list[Transition]:
         """Release a shelved alarm before its expiry; ``t_s`` in s."""
         return self.apply(alarm_id, Unshelve(who, reason), t_s)
 
-    def remove_from_service(self, alarm_id: str, who: str, reason: str, *,
-                            t_s: float) -> list[Transition]:
+    def remove_from_service(
+        self, alarm_id: str, who: str, reason: str, *, t_s: float
+    ) -> list[Transition]:
         """Take an alarm out of service (conditions are ignored); ``t_s`` in s."""
         return self.apply(alarm_id, RemoveFromService(who, reason), t_s)
 
-    def return_to_service(self, alarm_id: str, who: str, reason: str = "", *,
-                          t_s: float) -> list[Transition]:
+    def return_to_service(
+        self, alarm_id: str, who: str, reason: str = "", *, t_s: float
+    ) -> list[Transition]:
         """Put an alarm back in service; ``t_s`` in s."""
         return self.apply(alarm_id, ReturnToService(who, reason), t_s)
 
-    def reset(self, alarm_id: str, who: str, action: str, work_order_id: str, *,
-              t_s: float) -> list[Transition]:
+    def reset(
+        self, alarm_id: str, who: str, action: str, work_order_id: str, *, t_s: float
+    ) -> list[Transition]:
         """Reset a latched alarm with a maintenance record (who, what was done, work order) at
         ``t_s`` (s); refused with StateError while the condition is active or if not latched."""
         return self.apply(alarm_id, Reset(who, action, work_order_id), t_s)
@@ -254,7 +260,9 @@ class AlarmEngine:
 
     @classmethod
     def from_state_dict(
-        cls, d: Mapping, policies: Mapping[str, AlarmPolicy],
+        cls,
+        d: Mapping,
+        policies: Mapping[str, AlarmPolicy],
         default_policy: AlarmPolicy | None = None,
     ) -> AlarmEngine:
         """Build an engine from its configuration and restore a snapshot into it."""

@@ -109,7 +109,7 @@ class AlarmJournal:
 
     def since(self, seq: int) -> tuple[Transition, ...]:
         """Entries with ``seq >= seq`` (for incremental persistence)."""
-        return tuple(self._entries[max(int(seq), 0):])
+        return tuple(self._entries[max(int(seq), 0) :])
 
     def __len__(self) -> int:
         return len(self._entries)
@@ -160,9 +160,15 @@ def replay_journal(
     st: dict[str, dict] = {}
 
     def blank(aid):
-        return {"alarm_id": aid, "lifecycle": Lifecycle.NORMAL, "condition_active": False,
-                "shelved": False, "shelved_until_s": None, "suppressed": False,
-                "out_of_service": False}
+        return {
+            "alarm_id": aid,
+            "lifecycle": Lifecycle.NORMAL,
+            "condition_active": False,
+            "shelved": False,
+            "shelved_until_s": None,
+            "suppressed": False,
+            "out_of_service": False,
+        }
 
     for aid in alarm_ids:
         st[aid] = blank(aid)

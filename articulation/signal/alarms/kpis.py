@@ -117,11 +117,12 @@ def alarm_kpis(
     AlarmKpis
     """
     if not (math.isfinite(t_start_s) and math.isfinite(t_end_s) and t_end_s > t_start_s):
-        raise ParameterError(
-            f"need finite t_start_s < t_end_s, were {t_start_s!r} and {t_end_s!r}"
-        )
-    for name, v in (("interval_s", interval_s), ("chatter_window_s", chatter_window_s),
-                    ("stale_after_s", stale_after_s)):
+        raise ParameterError(f"need finite t_start_s < t_end_s, were {t_start_s!r} and {t_end_s!r}")
+    for name, v in (
+        ("interval_s", interval_s),
+        ("chatter_window_s", chatter_window_s),
+        ("stale_after_s", stale_after_s),
+    ):
         if not v > 0.0:
             raise ParameterError(f"{name} must be > 0, was {v!r}")
     if chatter_activations < 2 or top_n < 1 or flood_threshold < 0:
@@ -137,8 +138,16 @@ def alarm_kpis(
     for e in entries:
         if e.t_s >= t_end_s:
             break
-        f = flags.setdefault(e.alarm_id, {"until": -math.inf, "supp": False, "oos": False,
-                                          "lc": Lifecycle.NORMAL, "since": math.nan})
+        f = flags.setdefault(
+            e.alarm_id,
+            {
+                "until": -math.inf,
+                "supp": False,
+                "oos": False,
+                "lc": Lifecycle.NORMAL,
+                "since": math.nan,
+            },
+        )
         in_window = e.t_s >= t_start_s
         if e.aspect is Aspect.SHELVING:
             f["until"] = e.until_s if e.to_state == "SHELVED" else -math.inf
@@ -168,15 +177,21 @@ def alarm_kpis(
     counts = np.bincount(bins, minlength=n_int)
     n_flood = int(np.sum(counts > flood_threshold))
     k = chatter_activations - 1
-    chattering = tuple(sorted(
-        a for a, ts in every.items()
-        if len(ts) >= chatter_activations
-        and np.any(np.asarray(ts[k:]) - np.asarray(ts[:-k]) <= chatter_window_s)
-    ))
-    stale = tuple(sorted(
-        a for a, f in flags.items()
-        if f["lc"] in ACTIVE_STATES and not f["oos"] and t_end_s - f["since"] > stale_after_s
-    ))
+    chattering = tuple(
+        sorted(
+            a
+            for a, ts in every.items()
+            if len(ts) >= chatter_activations
+            and np.any(np.asarray(ts[k:]) - np.asarray(ts[:-k]) <= chatter_window_s)
+        )
+    )
+    stale = tuple(
+        sorted(
+            a
+            for a, f in flags.items()
+            if f["lc"] in ACTIVE_STATES and not f["oos"] and t_end_s - f["since"] > stale_after_s
+        )
+    )
     per_alarm = Counter(a for a, _, _ in shown)
     top = tuple(sorted(per_alarm.items(), key=lambda kv: (-kv[1], kv[0]))[:top_n])
     n_shown = len(shown)

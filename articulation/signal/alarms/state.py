@@ -81,9 +81,8 @@ class AlarmState:
     @property
     def annunciated(self) -> bool:
         """Shown to people: not NORMAL, and neither shelved, suppressed nor out of service."""
-        return (
-            self.lifecycle is not Lifecycle.NORMAL
-            and not (self.shelved or self.suppressed or self.out_of_service)
+        return self.lifecycle is not Lifecycle.NORMAL and not (
+            self.shelved or self.suppressed or self.out_of_service
         )
 
     @property

@@ -38,8 +38,19 @@ from articulation.signal.alarms.vocabulary import (
 
 
 def _tr(st: AlarmState, t_s, aspect, frm, to, cause, who=_SYSTEM, why="", **kw) -> Transition:
-    return Transition(float(t_s), st.alarm_id, aspect, str(frm), str(to), cause, who, why,
-                      st.value, st.priority, **kw)
+    return Transition(
+        float(t_s),
+        st.alarm_id,
+        aspect,
+        str(frm),
+        str(to),
+        cause,
+        who,
+        why,
+        st.value,
+        st.priority,
+        **kw,
+    )
 
 
 def _require_text(**kw) -> None:
@@ -58,47 +69,107 @@ def _deadband_passed(value: float, limit: float, policy: AlarmPolicy) -> bool:
 
 
 def _activate(st: AlarmState, c: Condition, t: float, trs: list) -> AlarmState:
-    st = replace(st, condition_active=True, raise_pending_since_s=math.nan,
-                 clear_pending_since_s=math.nan)
+    st = replace(
+        st, condition_active=True, raise_pending_since_s=math.nan, clear_pending_since_s=math.nan
+    )
     if st.lifecycle in ACTIVE_STATES:  # latch held: only the condition comes back
-        trs.append(_tr(st, t, Aspect.CONDITION, "INACTIVE", "ACTIVE", Cause.CONDITION,
-                       why="condition active again while latched"))
+        trs.append(
+            _tr(
+                st,
+                t,
+                Aspect.CONDITION,
+                "INACTIVE",
+                "ACTIVE",
+                Cause.CONDITION,
+                why="condition active again while latched",
+            )
+        )
         return st
-    trs.append(_tr(st, t, Aspect.LIFECYCLE, st.lifecycle, Lifecycle.ACTIVE_UNACKED,
-                   Cause.CONDITION, why="condition active"))
+    trs.append(
+        _tr(
+            st,
+            t,
+            Aspect.LIFECYCLE,
+            st.lifecycle,
+            Lifecycle.ACTIVE_UNACKED,
+            Cause.CONDITION,
+            why="condition active",
+        )
+    )
     return replace(st, lifecycle=Lifecycle.ACTIVE_UNACKED, active_since_s=t)
 
 
 def _clear(st: AlarmState, policy: AlarmPolicy, t: float, trs: list) -> AlarmState:
-    st = replace(st, condition_active=False, raise_pending_since_s=math.nan,
-                 clear_pending_since_s=math.nan)
+    st = replace(
+        st, condition_active=False, raise_pending_since_s=math.nan, clear_pending_since_s=math.nan
+    )
     if policy.latching:
-        trs.append(_tr(st, t, Aspect.CONDITION, "ACTIVE", "INACTIVE", Cause.CONDITION,
-                       why="condition returned; latched until reset"))
+        trs.append(
+            _tr(
+                st,
+                t,
+                Aspect.CONDITION,
+                "ACTIVE",
+                "INACTIVE",
+                Cause.CONDITION,
+                why="condition returned; latched until reset",
+            )
+        )
         return st
-    to = (Lifecycle.RETURNED_UNACKED if st.lifecycle is Lifecycle.ACTIVE_UNACKED
-          else Lifecycle.NORMAL)
-    trs.append(_tr(st, t, Aspect.LIFECYCLE, st.lifecycle, to, Cause.CONDITION,
-                   why="condition returned to normal"))
+    to = (
+        Lifecycle.RETURNED_UNACKED if st.lifecycle is Lifecycle.ACTIVE_UNACKED else Lifecycle.NORMAL
+    )
+    trs.append(
+        _tr(
+            st,
+            t,
+            Aspect.LIFECYCLE,
+            st.lifecycle,
+            to,
+            Cause.CONDITION,
+            why="condition returned to normal",
+        )
+    )
     return replace(st, lifecycle=to, active_since_s=math.nan)
 
 
-def _on_condition(st: AlarmState, c: Condition, policy: AlarmPolicy, t: float,
-                  trs: list) -> AlarmState:
-    no_timers: dict[str, Any] = {"raise_pending_since_s": math.nan,
-                                 "clear_pending_since_s": math.nan}
+def _on_condition(
+    st: AlarmState, c: Condition, policy: AlarmPolicy, t: float, trs: list
+) -> AlarmState:
+    no_timers: dict[str, Any] = {
+        "raise_pending_since_s": math.nan,
+        "clear_pending_since_s": math.nan,
+    }
     if st.out_of_service:
         return replace(st, **no_timers)
     if not c.valid:
         if not st.suppressed:
-            trs.append(_tr(st, t, Aspect.SUPPRESSION, "UNSUPPRESSED", "SUPPRESSED_BY_DESIGN",
-                           Cause.SUPPRESS, why="condition inputs invalid"))
+            trs.append(
+                _tr(
+                    st,
+                    t,
+                    Aspect.SUPPRESSION,
+                    "UNSUPPRESSED",
+                    "SUPPRESSED_BY_DESIGN",
+                    Cause.SUPPRESS,
+                    why="condition inputs invalid",
+                )
+            )
         # Invalid data break the continuity that the delays require: timers restart.
         return replace(st, suppressed=True, **no_timers)
     st = replace(st, value=float(c.value), priority=Priority(c.priority))
     if st.suppressed:
-        trs.append(_tr(st, t, Aspect.SUPPRESSION, "SUPPRESSED_BY_DESIGN", "UNSUPPRESSED",
-                       Cause.SUPPRESS, why="condition inputs valid again"))
+        trs.append(
+            _tr(
+                st,
+                t,
+                Aspect.SUPPRESSION,
+                "SUPPRESSED_BY_DESIGN",
+                "UNSUPPRESSED",
+                Cause.SUPPRESS,
+                why="condition inputs valid again",
+            )
+        )
         st = replace(st, suppressed=False)
     if not st.condition_active:
         if not c.active:
@@ -156,8 +227,17 @@ def next_alarm_state(
     trs: list[Transition] = []
     st = prev
     if st.shelved and st.shelved_until_s <= t:
-        trs.append(_tr(st, st.shelved_until_s, Aspect.SHELVING, "SHELVED", "UNSHELVED",
-                       Cause.UNSHELVE, why="shelve expired"))
+        trs.append(
+            _tr(
+                st,
+                st.shelved_until_s,
+                Aspect.SHELVING,
+                "SHELVED",
+                "UNSHELVED",
+                Cause.UNSHELVE,
+                why="shelve expired",
+            )
+        )
         st = replace(st, shelved=False, shelved_until_s=math.nan, shelve_reason="", shelved_by="")
     aid, lc = st.alarm_id, st.lifecycle
     if isinstance(event, Condition):
@@ -175,8 +255,9 @@ def next_alarm_state(
         else:
             raise StateError(f"cannot acknowledge alarm {aid!r} in state {lc}: nothing to ack")
         trs.append(_tr(st, t, Aspect.LIFECYCLE, lc, to, Cause.ACK, event.who, event.comment))
-        st = replace(st, lifecycle=to,
-                     active_since_s=st.active_since_s if to in ACTIVE_STATES else math.nan)
+        st = replace(
+            st, lifecycle=to, active_since_s=st.active_since_s if to in ACTIVE_STATES else math.nan
+        )
     elif isinstance(event, Shelve):
         _require_text(who=event.who, reason=event.reason)
         if st.shelved:
@@ -188,31 +269,83 @@ def next_alarm_state(
             raise ParameterError(
                 f"until_s must be finite and after t_s={t!r}, was {event.until_s!r}"
             )
-        trs.append(_tr(st, t, Aspect.SHELVING, "UNSHELVED", "SHELVED", Cause.SHELVE, event.who,
-                       event.reason, until_s=float(event.until_s)))
-        st = replace(st, shelved=True, shelved_until_s=float(event.until_s),
-                     shelve_reason=event.reason, shelved_by=event.who)
+        trs.append(
+            _tr(
+                st,
+                t,
+                Aspect.SHELVING,
+                "UNSHELVED",
+                "SHELVED",
+                Cause.SHELVE,
+                event.who,
+                event.reason,
+                until_s=float(event.until_s),
+            )
+        )
+        st = replace(
+            st,
+            shelved=True,
+            shelved_until_s=float(event.until_s),
+            shelve_reason=event.reason,
+            shelved_by=event.who,
+        )
     elif isinstance(event, Unshelve):
         _require_text(who=event.who)
         if not st.shelved:
             raise StateError(f"cannot unshelve alarm {aid!r} in state {lc}: not shelved")
-        trs.append(_tr(st, t, Aspect.SHELVING, "SHELVED", "UNSHELVED", Cause.UNSHELVE, event.who,
-                       event.reason))
+        trs.append(
+            _tr(
+                st,
+                t,
+                Aspect.SHELVING,
+                "SHELVED",
+                "UNSHELVED",
+                Cause.UNSHELVE,
+                event.who,
+                event.reason,
+            )
+        )
         st = replace(st, shelved=False, shelved_until_s=math.nan, shelve_reason="", shelved_by="")
     elif isinstance(event, RemoveFromService):
         _require_text(who=event.who, reason=event.reason)
         if st.out_of_service:
             raise StateError(f"alarm {aid!r} in state {lc} is already out of service")
-        trs.append(_tr(st, t, Aspect.SERVICE, "IN_SERVICE", "OUT_OF_SERVICE", Cause.OUT_OF_SERVICE,
-                       event.who, event.reason))
-        st = replace(st, out_of_service=True, service_reason=event.reason, service_by=event.who,
-                     raise_pending_since_s=math.nan, clear_pending_since_s=math.nan)
+        trs.append(
+            _tr(
+                st,
+                t,
+                Aspect.SERVICE,
+                "IN_SERVICE",
+                "OUT_OF_SERVICE",
+                Cause.OUT_OF_SERVICE,
+                event.who,
+                event.reason,
+            )
+        )
+        st = replace(
+            st,
+            out_of_service=True,
+            service_reason=event.reason,
+            service_by=event.who,
+            raise_pending_since_s=math.nan,
+            clear_pending_since_s=math.nan,
+        )
     elif isinstance(event, ReturnToService):
         _require_text(who=event.who)
         if not st.out_of_service:
             raise StateError(f"alarm {aid!r} in state {lc} is not out of service")
-        trs.append(_tr(st, t, Aspect.SERVICE, "OUT_OF_SERVICE", "IN_SERVICE", Cause.OUT_OF_SERVICE,
-                       event.who, event.reason))
+        trs.append(
+            _tr(
+                st,
+                t,
+                Aspect.SERVICE,
+                "OUT_OF_SERVICE",
+                "IN_SERVICE",
+                Cause.OUT_OF_SERVICE,
+                event.who,
+                event.reason,
+            )
+        )
         st = replace(st, out_of_service=False, service_reason="", service_by="")
     elif isinstance(event, Reset):
         _require_text(who=event.who, action=event.action, work_order_id=event.work_order_id)
@@ -225,8 +358,19 @@ def next_alarm_state(
         if lc not in ACTIVE_STATES:
             raise StateError(f"cannot reset alarm {aid!r} in state {lc}: it is not latched")
         # The maintenance record is the response to the alarm, so the reset also acknowledges.
-        trs.append(_tr(st, t, Aspect.LIFECYCLE, lc, Lifecycle.NORMAL, Cause.RESET, event.who,
-                       event.action, work_order_id=event.work_order_id))
+        trs.append(
+            _tr(
+                st,
+                t,
+                Aspect.LIFECYCLE,
+                lc,
+                Lifecycle.NORMAL,
+                Cause.RESET,
+                event.who,
+                event.action,
+                work_order_id=event.work_order_id,
+            )
+        )
         st = replace(st, lifecycle=Lifecycle.NORMAL, active_since_s=math.nan)
     elif not isinstance(event, Tick):
         raise ParameterError(f"unknown alarm event type {type(event).__name__}")

@@ -73,8 +73,13 @@ class DisplacementEstimator:
     >>> rows.amplitude_m[rows.valid[:, 0], 0]     # doctest: +SKIP
     """
 
-    def __init__(self, f_nominal_hz: npt.ArrayLike, fs_hz: float,
-                 params: DisplacementParams | None = None, t0_s: float = 0.0):
+    def __init__(
+        self,
+        f_nominal_hz: npt.ArrayLike,
+        fs_hz: float,
+        params: DisplacementParams | None = None,
+        t0_s: float = 0.0,
+    ):
         params = DisplacementParams() if params is None else params
         if not isinstance(params, DisplacementParams):
             raise ParameterError(f"params must be a DisplacementParams, was {type(params)}")
@@ -113,17 +118,22 @@ class DisplacementEstimator:
                 f"frequency {0.5 * fs_d} Hz"
             )
         self._sos_cm = bands.band_sos(
-            params.common_mode_lo_hz, params.common_mode_hi_hz, fs_d,
-            params.common_mode_order_lo, params.common_mode_order_hi,
+            params.common_mode_lo_hz,
+            params.common_mode_hi_hz,
+            fs_d,
+            params.common_mode_order_lo,
+            params.common_mode_order_hi,
         )
         sos_fb = bands.double_integrator_sos(
             params.fullband_highpass_hz, self._fs_hz, params.fullband_order
         )
         n_sec = max(sos_fb.shape[0], self._plan.sos.shape[1])
-        self._sos_fast = np.stack([
-            np.stack([_pad_sections(bp, n_sec)] * 2 + [_pad_sections(sos_fb, n_sec)] * 2)
-            for bp in self._plan.sos
-        ])  # (n_axes, 4, n_sec, 6): band-pass A, B; full band A, B
+        self._sos_fast = np.stack(
+            [
+                np.stack([_pad_sections(bp, n_sec)] * 2 + [_pad_sections(sos_fb, n_sec)] * 2)
+                for bp in self._plan.sos
+            ]
+        )  # (n_axes, 4, n_sec, 6): band-pass A, B; full band A, B
         settle_s = params.settle_time_constants * max(
             bands.slowest_time_constant_s(sos, self._fs_hz) for sos in self._plan.sos
         )
@@ -239,9 +249,17 @@ class DisplacementEstimator:
         bp = np.empty((2, self.n_axes, n_blocks))
         hop_sums = np.empty((n_new_hops, 6, self.n_axes))
         _pair_block_kernel(
-            np.ascontiguousarray(pair[:, :n_use]), d, self._hop_blocks, phase,
-            self._sos_fast, self._zi_fast, self._sos_cm, self._zi_cm,
-            self._hop_acc, bp, hop_sums,
+            np.ascontiguousarray(pair[:, :n_use]),
+            d,
+            self._hop_blocks,
+            phase,
+            self._sos_fast,
+            self._zi_fast,
+            self._sos_cm,
+            self._zi_cm,
+            self._hop_acc,
+            bp,
+            hop_sums,
         )
         self._buffer = np.concatenate([self._buffer, bp], axis=2)
         if n_new_hops == 0:
@@ -264,7 +282,7 @@ class DisplacementEstimator:
 
         # Full-band sums over the last hops_per_window hops, for every hop that ends a window.
         history = np.concatenate([self._fb_history, hop_sums[:, _HOP_FB_DD:]], axis=0)
-        self._fb_history = history[max(0, history.shape[0] - self._hops_per_window + 1):].copy()
+        self._fb_history = history[max(0, history.shape[0] - self._hops_per_window + 1) :].copy()
         ends = np.arange(first_hop, first_hop + n_new)  # global hop index
         ends_window = ends >= self._hops_per_window - 1
         if not np.any(ends_window):
@@ -287,8 +305,10 @@ class DisplacementEstimator:
         excess = (1.0 / gain_ratio - 1.0).T  # (n_axes, m): a_B/k - a_A = d + excess·a_B
         rel = views[0] + excess[:, :, None] * views[1]
         out = tone_windows(rel, views[1], self._plan, gain_ratio.T, gain_sigma.T)
-        fields = {name: out[name].T for name in (
-            "amplitude_m", "sigma_m", "frequency_hz", "snr", "band_amplitude_m")}
+        fields = {
+            name: out[name].T
+            for name in ("amplitude_m", "sigma_m", "frequency_hz", "snr", "band_amplitude_m")
+        }
 
         mean_square = (
             fb_sums[:, 0] + 2.0 * excess.T * fb_sums[:, 1] + excess.T**2 * fb_sums[:, 2]
@@ -318,8 +338,10 @@ class DisplacementEstimator:
         """Exponentially weighted regression sums after each new hop; ratio and 1-σ per hop."""
         n_new = hop_sums.shape[0]
         if not self._params.calibrate_gain:
-            return (np.ones((n_new, self.n_axes)),
-                    np.full((n_new, self.n_axes), self._params.gain_prior_sigma))
+            return (
+                np.ones((n_new, self.n_axes)),
+                np.full((n_new, self.n_axes), self._params.gain_prior_sigma),
+            )
         sums = np.empty((n_new, 3, self.n_axes))
         weight = np.empty(n_new)
         weight_sq = np.empty(n_new)
@@ -330,13 +352,19 @@ class DisplacementEstimator:
                 self._gain_weight = decay * self._gain_weight + self._hop_blocks
                 self._gain_weight_sq = decay**2 * self._gain_weight_sq + self._hop_blocks
             sums[j], weight[j], weight_sq[j] = (
-                self._gain_sums, self._gain_weight, self._gain_weight_sq
+                self._gain_sums,
+                self._gain_weight,
+                self._gain_weight_sq,
             )
         effective = weight**2 / np.maximum(weight_sq, 1.0)
         return gain_ratio_from_sums(
-            sums[:, 0], sums[:, 1], sums[:, 2], effective[:, None],
+            sums[:, 0],
+            sums[:, 1],
+            sums[:, 2],
+            effective[:, None],
             self._params.common_mode_hi_hz - self._params.common_mode_lo_hz,
-            self._fs_hz / self._decimation, self._params.gain_prior_sigma,
+            self._fs_hz / self._decimation,
+            self._params.gain_prior_sigma,
         )
 
     def _empty(self):
@@ -420,10 +448,15 @@ class DisplacementEstimator:
                 )
         pending, buffer = arrays["pending"], arrays["buffer"]
         history = arrays["fb_history"]
-        if (pending.ndim != 2 or pending.shape[0] != 2 * n_axes
-                or pending.shape[1] >= self._decimation
-                or buffer.ndim != 3 or buffer.shape[:2] != (2, n_axes)
-                or history.ndim != 3 or history.shape[1:] != (3, n_axes)):
+        if (
+            pending.ndim != 2
+            or pending.shape[0] != 2 * n_axes
+            or pending.shape[1] >= self._decimation
+            or buffer.ndim != 3
+            or buffer.shape[:2] != (2, n_axes)
+            or history.ndim != 3
+            or history.shape[1:] != (3, n_axes)
+        ):
             raise StateError("checkpoint pending/buffer/fb_history arrays have wrong shapes")
         n_total, n_hops = int(state["n_total"]), int(state["n_hops"])
         buffer_start = int(state["buffer_start"])
@@ -466,10 +499,14 @@ class DisplacementEstimator:
         return estimator
 
 
-def estimate_displacement(acc_a_mps2: npt.ArrayLike, acc_b_mps2: npt.ArrayLike,
-                          f_nominal_hz: npt.ArrayLike, fs_hz: float,
-                          params: DisplacementParams | None = None,
-                          t0_s: float = 0.0) -> DisplacementWindows:
+def estimate_displacement(
+    acc_a_mps2: npt.ArrayLike,
+    acc_b_mps2: npt.ArrayLike,
+    f_nominal_hz: npt.ArrayLike,
+    fs_hz: float,
+    params: DisplacementParams | None = None,
+    t0_s: float = 0.0,
+) -> DisplacementWindows:
     """Batch convenience: run a fresh :class:`DisplacementEstimator` over a whole record.
 
     Parameters

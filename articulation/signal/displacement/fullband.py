@@ -14,8 +14,13 @@ from articulation.signal import bands
 from articulation.signal.displacement.steady_state import _steady_state_zi
 
 
-def double_integrate(acc_mps2: npt.ArrayLike, fs_hz: float, highpass_hz: float = 0.5,
-                     order: int = 4, zi: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def double_integrate(
+    acc_mps2: npt.ArrayLike,
+    fs_hz: float,
+    highpass_hz: float = 0.5,
+    order: int = 4,
+    zi: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Full-band displacement from acceleration: high-pass and double integration, causal.
 
     Applies :func:`articulation.signal.bands.double_integrator_sos` along axis 0 (research note

@@ -16,9 +16,15 @@ from articulation.signal import bands
 from articulation.signal.displacement.steady_state import _steady_state_zi
 
 
-def gain_ratio_from_sums(s_aa: npt.ArrayLike, s_ab: npt.ArrayLike, s_bb: npt.ArrayLike,
-                         effective_count: npt.ArrayLike, cm_bandwidth_hz: float, fs_hz: float,
-                         prior_sigma: float) -> tuple[np.ndarray, np.ndarray]:
+def gain_ratio_from_sums(
+    s_aa: npt.ArrayLike,
+    s_ab: npt.ArrayLike,
+    s_bb: npt.ArrayLike,
+    effective_count: npt.ArrayLike,
+    cm_bandwidth_hz: float,
+    fs_hz: float,
+    prior_sigma: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Pair gain ratio ``k = g_B/g_A`` and its 1-σ from (weighted) regression sums.
 
     Least-squares slope of B on A through the origin, ``k̂ = Σab/Σaa`` (research note section 2.5:
@@ -69,8 +75,11 @@ def gain_ratio_from_sums(s_aa: npt.ArrayLike, s_ab: npt.ArrayLike, s_bb: npt.Arr
 
 
 def pair_gain_ratio(
-    acc_a_mps2: npt.ArrayLike, acc_b_mps2: npt.ArrayLike, fs_hz: float,
-    band_hz: tuple[float, float] = (0.1, 3.0), orders: tuple[int, int] = (1, 4),
+    acc_a_mps2: npt.ArrayLike,
+    acc_b_mps2: npt.ArrayLike,
+    fs_hz: float,
+    band_hz: tuple[float, float] = (0.1, 3.0),
+    orders: tuple[int, int] = (1, 4),
     prior_sigma: float = 0.05,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Batch estimate of the pair gain ratio ``g_B/g_A`` from common-mode motion.

@@ -26,8 +26,17 @@ def _sos_step(sos, zi, x):
 
 @njit(cache=True)
 def _pair_block_kernel(
-    pair, decimation, hop_blocks, block_phase, sos_fast, zi_fast, sos_cm, zi_cm, hop_acc,
-    bp_out, hop_out,
+    pair,
+    decimation,
+    hop_blocks,
+    block_phase,
+    sos_fast,
+    zi_fast,
+    sos_cm,
+    zi_cm,
+    hop_acc,
+    bp_out,
+    hop_out,
 ):
     """Per-sample stage of the estimator, fused: filters, differences, block and hop sums.
 

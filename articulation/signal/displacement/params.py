@@ -114,7 +114,9 @@ class DisplacementParams:
                 f"{self.common_mode_lo_hz!r} and {self.common_mode_hi_hz!r}"
             )
         for name in (
-            "bandpass_order", "common_mode_order_lo", "common_mode_order_hi",
+            "bandpass_order",
+            "common_mode_order_lo",
+            "common_mode_order_hi",
             "floor_exclusion_bins",
         ):
             value = getattr(self, name)
@@ -128,8 +130,10 @@ class DisplacementParams:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0.0):
                 raise ParameterError(f"{name} must be finite and >= 0, was {value!r}")
-        if isinstance(self.decimation, bool) or int(self.decimation) != self.decimation or (
-            self.decimation < 0
+        if (
+            isinstance(self.decimation, bool)
+            or int(self.decimation) != self.decimation
+            or (self.decimation < 0)
         ):
             raise ParameterError(f"decimation must be an integer >= 0, was {self.decimation!r}")
         if not isinstance(self.calibrate_gain, bool):

@@ -26,8 +26,7 @@ if TYPE_CHECKING:
 ALIAS_MARGIN = 6.0
 
 
-def choose_decimation(f_nominal_hz: npt.ArrayLike, fs_hz: float,
-                      params: DisplacementParams) -> int:
+def choose_decimation(f_nominal_hz: npt.ArrayLike, fs_hz: float, params: DisplacementParams) -> int:
     """Block-mean decimation factor of the band analysis (``params.decimation``, 0 = automatic).
 
     The band-passed signals, the common-mode pair and the full-band products are reduced to one
@@ -145,8 +144,9 @@ class TonePlan:
 _GAIN_GRID_STEPS = 100
 
 
-def filter_gain(sos: np.ndarray, fs_hz: float, decimation: int,
-                frequency_hz: npt.ArrayLike) -> np.ndarray:
+def filter_gain(
+    sos: np.ndarray, fs_hz: float, decimation: int, frequency_hz: npt.ArrayLike
+) -> np.ndarray:
     """Band-pass times block-mean gain ``G(f)``, dimensionless, shape of ``frequency_hz``.
 
     Parameters
@@ -165,8 +165,9 @@ def filter_gain(sos: np.ndarray, fs_hz: float, decimation: int,
     )
 
 
-def tone_plan(f_nominal_hz: npt.ArrayLike, fs_hz: float, params: DisplacementParams,
-              decimation: int = 1) -> TonePlan:
+def tone_plan(
+    f_nominal_hz: npt.ArrayLike, fs_hz: float, params: DisplacementParams, decimation: int = 1
+) -> TonePlan:
     """Build the band-passes, window and bin sets of the tone estimator for every axis.
 
     Parameters
@@ -198,9 +199,7 @@ def tone_plan(f_nominal_hz: npt.ArrayLike, fs_hz: float, params: DisplacementPar
         raise ParameterError(f"decimation={decimation} must divide the window ({window} samples)")
     n = window // decimation
     if n < 16:
-        raise ParameterError(
-            f"window_s·fs_hz/decimation must give at least 16 samples, gave {n}"
-        )
+        raise ParameterError(f"window_s·fs_hz/decimation must give at least 16 samples, gave {n}")
     fs_d = fs_hz / decimation
     bin_hz = fs_d / n
     n_bins = n // 2 + 1

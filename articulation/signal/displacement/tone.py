@@ -19,8 +19,9 @@ from articulation.signal.displacement.plan import TonePlan, interpolate_gain
 FREQUENCY_SIGMA_FACTOR = 0.9
 
 
-def tone_displacement_m(acc_amplitude_mps2: npt.ArrayLike,
-                        frequency_hz: npt.ArrayLike) -> np.ndarray:
+def tone_displacement_m(
+    acc_amplitude_mps2: npt.ArrayLike, frequency_hz: npt.ArrayLike
+) -> np.ndarray:
     """Displacement amplitude of a sinusoidal motion from its acceleration amplitude (eq 29).
 
     ``X = A/ω²`` with ``ω = 2πf``: paper section 4, eq 29; research note section 2.1. Exact only
@@ -57,8 +58,13 @@ def _take(values, index):
     return values[axes, windows, index]
 
 
-def tone_windows(rel_windows_mps2: np.ndarray, b_windows_mps2: np.ndarray, plan: TonePlan,
-                 gain_ratio: np.ndarray, gain_sigma: np.ndarray) -> dict[str, np.ndarray]:
+def tone_windows(
+    rel_windows_mps2: np.ndarray,
+    b_windows_mps2: np.ndarray,
+    plan: TonePlan,
+    gain_ratio: np.ndarray,
+    gain_sigma: np.ndarray,
+) -> dict[str, np.ndarray]:
     """Tone amplitude, frequency and uncertainty from band-passed windows, all axes at once.
 
     Steps (research note section 2.2, frequency-tracking lock-in): Hann spectrum of each window
@@ -101,8 +107,9 @@ def tone_windows(rel_windows_mps2: np.ndarray, b_windows_mps2: np.ndarray, plan:
     tapered = np.stack([rel, bb]) * plan.taper
     spectrum = np.fft.rfft(tapered[0], axis=-1)
     axes = np.arange(n_axes)[:, None, None]
-    magnitude = np.abs(spectrum[axes, np.arange(rel.shape[1])[None, :, None],
-                                plan.columns[:, None, :]])  # (n_axes, m, K)
+    magnitude = np.abs(
+        spectrum[axes, np.arange(rel.shape[1])[None, :, None], plan.columns[:, None, :]]
+    )  # (n_axes, m, K)
     corrected = magnitude * plan.inverse_gain[:, None, :]
     peak = np.argmax(np.where(plan.search_mask[:, None, :], corrected, -1.0), axis=-1)
     left, right = _take(magnitude, peak - 1), _take(magnitude, peak + 1)
@@ -124,17 +131,20 @@ def tone_windows(rel_windows_mps2: np.ndarray, b_windows_mps2: np.ndarray, plan:
     zone_valid = np.abs(zone - peak[..., None]) <= e  # clipped duplicates do not count twice
     zone_valid[..., 1:] &= zone[..., 1:] != zone[..., :-1]
     ax = np.arange(n_axes)[:, None, None]
-    excluded = np.sum(floor_sq[ax, np.arange(peak.shape[1])[None, :, None], zone] * zone_valid,
-                      axis=-1)
+    excluded = np.sum(
+        floor_sq[ax, np.arange(peak.shape[1])[None, :, None], zone] * zone_valid, axis=-1
+    )
     count = plan.floor_count[:, None] - np.sum(plan.floor_weight[ax, zone] * zone_valid, axis=-1)
     floor_power = np.maximum(np.sum(floor_sq, axis=-1) - excluded, 0.0) / count
 
     sigma_noise = np.sqrt(2.0 * floor_power) / plan.taper_sum
     tone_power = (np.abs(y_rel) / gain_at_f) ** 2
-    snr = np.divide(tone_power, floor_power, out=np.full(peak.shape, np.inf),
-                    where=floor_power > 0.0)
-    relative_noise = np.divide(sigma_noise, amplitude, out=np.ones(peak.shape),
-                               where=amplitude > sigma_noise)
+    snr = np.divide(
+        tone_power, floor_power, out=np.full(peak.shape, np.inf), where=floor_power > 0.0
+    )
+    relative_noise = np.divide(
+        sigma_noise, amplitude, out=np.ones(peak.shape), where=amplitude > sigma_noise
+    )
     sigma_f_hz = FREQUENCY_SIGMA_FACTOR * relative_noise * plan.bin_hz
     sigma_acc = np.sqrt(
         sigma_noise**2

@@ -490,9 +490,7 @@ def _forget_stuck_run(t_s, p, sf):
     w1f = sf[_S_W1_FILT] if not np.isnan(sf[_S_W1_FILT]) else 0.0
     w2f = sf[_S_W2_FILT] if not np.isnan(sf[_S_W2_FILT]) else 0.0
     x[X_RATE] += (
-        (old_b - x[X_BIAS])
-        + (old_k1 - x[X_SCALE_FRONT]) * w1f
-        - (old_k2 - x[X_SCALE_REAR]) * w2f
+        (old_b - x[X_BIAS]) + (old_k1 - x[X_SCALE_FRONT]) * w1f - (old_k2 - x[X_SCALE_REAR]) * w2f
     )
     p_k11 = P[X_SCALE_FRONT, X_SCALE_FRONT]
     p_k22 = P[X_SCALE_REAR, X_SCALE_REAR]
@@ -845,8 +843,9 @@ def _revoke_evidence(llr, sf, si):
 
 
 @njit(cache=True)
-def _shadow_evidence(t_s, ref, ref_var, bound, primary_off, p, sf, si, ring_rej, log_f, log_i,
-                     cursor):
+def _shadow_evidence(
+    t_s, ref, ref_var, bound, primary_off, p, sf, si, ring_rej, log_f, log_i, cursor
+):
     """Compare the shadow angle with the switch (reference angle ``ref`` with variance
     ``ref_var``, widened by ``bound``; rad) while the primary is trusted; ``primary_off`` is
     how far the primary reading lies outside the same reference, rad.
@@ -1226,7 +1225,17 @@ def _alignment_on_terms(t_s, p, sf, si, ring_rej, log_f, log_i, cursor):
     status = si[_I_STATUS]
     if (status == _OK or status == _SUSPECT) and primary_ok:
         _shadow_evidence(
-            t_s, 0.0, p[_P_R_ALIGN], bound, abs(zc) - bound, p, sf, si, ring_rej, log_f, log_i,
+            t_s,
+            0.0,
+            p[_P_R_ALIGN],
+            bound,
+            abs(zc) - bound,
+            p,
+            sf,
+            si,
+            ring_rej,
+            log_f,
+            log_i,
             cursor,
         )
     m, s2 = _delayed_angle_moments(p, sf)
@@ -1689,9 +1698,7 @@ def _run_events_compiled(
             if mode > 0:
                 _kf_update(x, P, h_a, r_a, z_a, _scale_unobservable(si))
         elif kind == EV_ALIGNMENT_ON:
-            mode, z_on, r_on = _alignment_on_terms(
-                t_s, p, sf, si, ring_rej, log_f, log_i, cursor
-            )
+            mode, z_on, r_on = _alignment_on_terms(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
             if mode == 1:
                 _kf_update(x, P, h_a, r_on, z_on, _scale_unobservable(si))
         else:

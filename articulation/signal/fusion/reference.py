@@ -185,9 +185,7 @@ def _run_events_filterpy(
             if mode > 0:
                 update(z_a, r_a, h_align)
         elif kind == EV_ALIGNMENT_ON:
-            mode, z_on, r_on = _alignment_on_terms(
-                t_s, p, sf, si, ring_rej, log_f, log_i, cursor
-            )
+            mode, z_on, r_on = _alignment_on_terms(t_s, p, sf, si, ring_rej, log_f, log_i, cursor)
             pull()
             if mode == 1:
                 update(z_on, r_on, h_align)

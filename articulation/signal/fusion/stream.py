@@ -55,8 +55,10 @@ from articulation.signal.fusion.slots import (
     X_SCALE_REAR,
 )
 
-_BACKENDS: dict[str, Callable[..., None]] = {"compiled": _run_events_compiled,
-                                             "filterpy": _run_events_filterpy}
+_BACKENDS: dict[str, Callable[..., None]] = {
+    "compiled": _run_events_compiled,
+    "filterpy": _run_events_filterpy,
+}
 
 # 7: DRIFT re-check base; 6: scale_min_rate parameter; 5: stuck-run snapshot; 4: gyro
 # supervision; 3: level reports; 2: eight states; 1: three

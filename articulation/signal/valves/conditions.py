@@ -18,10 +18,18 @@ from articulation.signal.valves.params import ValveDiagnosticsParams
 #: Fault kinds with an alarm each (``valve_<side>.<kind>``).
 FAULT_KINDS = ("stuck_open", "stuck_closed", "sluggish", "drift")
 
-_PRIORITY = {"stuck_open": Priority.CRITICAL, "stuck_closed": Priority.HIGH,
-             "sluggish": Priority.MEDIUM, "drift": Priority.MEDIUM}
-_STATE_OF = {"stuck_open": ValveState.STUCK_OPEN, "stuck_closed": ValveState.STUCK_CLOSED,
-             "sluggish": ValveState.SLUGGISH, "drift": ValveState.DRIFT}
+_PRIORITY = {
+    "stuck_open": Priority.CRITICAL,
+    "stuck_closed": Priority.HIGH,
+    "sluggish": Priority.MEDIUM,
+    "drift": Priority.MEDIUM,
+}
+_STATE_OF = {
+    "stuck_open": ValveState.STUCK_OPEN,
+    "stuck_closed": ValveState.STUCK_CLOSED,
+    "sluggish": ValveState.SLUGGISH,
+    "drift": ValveState.DRIFT,
+}
 
 
 def valve_alarm_policies() -> dict[str, AlarmPolicy]:
@@ -38,8 +46,9 @@ def valve_alarm_policies() -> dict[str, AlarmPolicy]:
     return pol
 
 
-def valve_conditions(diag: ValveDiagnostics, params: ValveDiagnosticsParams | None = None
-                     ) -> list[Condition]:
+def valve_conditions(
+    diag: ValveDiagnostics, params: ValveDiagnosticsParams | None = None
+) -> list[Condition]:
     """Conditions for the alarm engine, one per valve and fault kind every condition period.
 
     Alarm ids ``valve_<side>.<kind>`` with kind in :data:`FAULT_KINDS`; priorities: stuck open
@@ -71,17 +80,29 @@ def valve_conditions(diag: ValveDiagnostics, params: ValveDiagnosticsParams | No
             code = int(diag.state[r, v])
             cmd = float(diag.setpoint_pa[r, v])
             known = math.isfinite(cmd)
-            values = {"stuck_open": float(diag.gain[r, v]),
-                      "stuck_closed": float(diag.closed_cusum_s[r, v]),
-                      "sluggish": float(diag.time_constant_s[r, v]),
-                      "drift": float(diag.offset_pa[r, v])}
-            observable = {"stuck_open": known and cmd >= p.min_setpoint_open_pa,
-                          "stuck_closed": known and cmd + p.closed_margin_pa
-                          < p.secondary_relief_pa,
-                          "sluggish": True, "drift": True}
+            values = {
+                "stuck_open": float(diag.gain[r, v]),
+                "stuck_closed": float(diag.closed_cusum_s[r, v]),
+                "sluggish": float(diag.time_constant_s[r, v]),
+                "drift": float(diag.offset_pa[r, v]),
+            }
+            observable = {
+                "stuck_open": known and cmd >= p.min_setpoint_open_pa,
+                "stuck_closed": known and cmd + p.closed_margin_pa < p.secondary_relief_pa,
+                "sluggish": True,
+                "drift": True,
+            }
             for kind in FAULT_KINDS:
                 active = code == _STATE_OF[kind]
-                out.append(Condition(f"valve_{side}.{kind}", t, active, values[kind],
-                                     _PRIORITY[kind], bool(active or observable[kind])))
+                out.append(
+                    Condition(
+                        f"valve_{side}.{kind}",
+                        t,
+                        active,
+                        values[kind],
+                        _PRIORITY[kind],
+                        bool(active or observable[kind]),
+                    )
+                )
     out.sort(key=lambda c: (c.t_s, c.alarm_id))
     return out

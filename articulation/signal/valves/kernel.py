@@ -333,8 +333,16 @@ def _read_pressures(P, pres, pres_ok, i, dps, oks):
         p2 = pres[r + _PR_CHAMBER2, i]
         dps[v] = p2 - p1
         # both chambers valid and unsaturated (no cavitation in the model, spec 14.4)
-        oks[v] = 1.0 if (pres_ok[r + _PR_CHAMBER1, i] and pres_ok[r + _PR_CHAMBER2, i]
-                         and lo < p1 < hi and lo < p2 < hi) else 0.0
+        oks[v] = (
+            1.0
+            if (
+                pres_ok[r + _PR_CHAMBER1, i]
+                and pres_ok[r + _PR_CHAMBER2, i]
+                and lo < p1 < hi
+                and lo < p2 < hi
+            )
+            else 0.0
+        )
 
 
 @njit(cache=True, inline="always")
@@ -441,8 +449,15 @@ def _stuck_closed(st, P, o, dp, dpe, cmd, phat, reg, settled_down, dt):
     observable_closed = cmd + P[_P_CLOSED_MARGIN] < P[_P_RELIEF]
     ev_closed = observable_closed and settled_down and abs(dp) > phat + P[_P_CLOSED_MARGIN]
     ctr_closed = reg and abs(dpe - phat) < 0.5 * P[_P_CLOSED_MARGIN]
-    _hit(st, o + _V_S_CLOSED, ev_closed, ctr_closed and not ev_closed,
-         P[_P_CLOSED_CONF], P[_P_CLEAR], dt)
+    _hit(
+        st,
+        o + _V_S_CLOSED,
+        ev_closed,
+        ctr_closed and not ev_closed,
+        P[_P_CLOSED_CONF],
+        P[_P_CLEAR],
+        dt,
+    )
 
 
 @njit(cache=True, inline="always")
@@ -473,8 +488,9 @@ def _lag_fit(st, P, o, dpe, x, t):
         # the set point in effect behind the measured plateau: dp minus the override the
         # measured dp and flow imply (eqs P25, P27 solved for p_set), so that the lag is not
         # biased by the override's dependence on the pressure level
-        p_eff = dpe - _override(dpe, P[_P_AREA] * abs(x), P[_P_CD], P[_P_RHO],
-                                P[_P_AMIN], P[_P_AMAX], P[_P_PREG])
+        p_eff = dpe - _override(
+            dpe, P[_P_AREA] * abs(x), P[_P_CD], P[_P_RHO], P[_P_AMIN], P[_P_AMAX], P[_P_PREG]
+        )
         f = (p_eff - st[o + _V_P_NEW]) / (st[o + _V_P_OLD] - st[o + _V_P_NEW])
         if P[_P_F_LO] <= f <= P[_P_F_HI]:
             st[o + _V_STL] += ts * math.log(f)
@@ -523,8 +539,9 @@ def _valve_sample(st, P, v, t, dt, dp, cmd, good, x, th, motion_known):
     # the healthy plateau (never below cmd) matters only while regulating or above cmd
     phat = cmd
     if reg or abs(dp) > cmd + P[_P_CLOSED_MARGIN]:
-        phat = _plateau(cmd, P[_P_AREA] * abs(x), P[_P_CD], P[_P_RHO], P[_P_AMIN], P[_P_AMAX],
-                        P[_P_PREG])
+        phat = _plateau(
+            cmd, P[_P_AREA] * abs(x), P[_P_CD], P[_P_RHO], P[_P_AMIN], P[_P_AMAX], P[_P_PREG]
+        )
     _stuck_open_motion(st, P, o, dp, dpe, cmd, reg, t, dt)
     _stuck_closed(st, P, o, dp, dpe, cmd, phat, reg, settled_down, dt)
     if reg:
@@ -569,21 +586,31 @@ def _block_symmetry(st, P, block, use_angle):
     for v in range(2):
         o = _G_END + v * _V_N
         means[v] = st[o + _V_BLK_SUM] / block if full else 0.0
-    usable = (full and use_angle and st[_G_BLK_ANG] <= P[_P_SYM_ANGLE]
-              and st[_G_END + _V_PREV_OK] > 0.0 and st[_G_END + _V_N + _V_PREV_OK] > 0.0)
+    usable = (
+        full
+        and use_angle
+        and st[_G_BLK_ANG] <= P[_P_SYM_ANGLE]
+        and st[_G_END + _V_PREV_OK] > 0.0
+        and st[_G_END + _V_N + _V_PREV_OK] > 0.0
+    )
     for v in range(2):
         o = _G_END + v * _V_N
         ow = _G_END + (1 - v) * _V_N
         ev = False
         ctr = False
-        if (usable and st[o + _V_BLK_CMD] >= P[_P_MIN_OPEN]
-                and st[ow + _V_BLK_CMD] >= P[_P_MIN_OPEN]):
+        if (
+            usable
+            and st[o + _V_BLK_CMD] >= P[_P_MIN_OPEN]
+            and st[ow + _V_BLK_CMD] >= P[_P_MIN_OPEN]
+        ):
             c_self = means[v] - st[o + _V_PREV_MEAN]
             c_other = means[1 - v] - st[ow + _V_PREV_MEAN]
             builds = abs(means[1 - v]) > abs(st[ow + _V_PREV_MEAN])
             if abs(c_other) >= P[_P_SYM_MIN] and builds:
-                if (abs(c_self) <= P[_P_SYM_RATIO] * abs(c_other)
-                        and st[o + _V_BLK_ABS] < P[_P_OPEN_FRAC] * st[o + _V_BLK_FLOOR]):
+                if (
+                    abs(c_self) <= P[_P_SYM_RATIO] * abs(c_other)
+                    and st[o + _V_BLK_ABS] < P[_P_OPEN_FRAC] * st[o + _V_BLK_FLOOR]
+                ):
                     ev = True
                 elif c_self * c_other < 0.0 and abs(c_self) >= 0.5 * abs(c_other):
                     ctr = True
@@ -604,8 +631,11 @@ def _block_quiet(st, P, block):
     for v in range(2):
         o = _G_END + v * _V_N
         c = st[o + _V_BLK_CMD]
-        if not (c >= P[_P_QUIET_MIN] and st[o + _V_BLK_ABS] <= P[_P_CLOSED_FRAC] * c
-                and st[o + _V_BLK_MAX] - st[o + _V_BLK_MIN] <= P[_P_QUIET]):
+        if not (
+            c >= P[_P_QUIET_MIN]
+            and st[o + _V_BLK_ABS] <= P[_P_CLOSED_FRAC] * c
+            and st[o + _V_BLK_MAX] - st[o + _V_BLK_MIN] <= P[_P_QUIET]
+        ):
             quiet = False
     return quiet
 
@@ -710,8 +740,7 @@ def _output_row(st, P, row, t_row, every, cmds, cmd_oks, gd, rate_ok, out_t, out
     """Output row ``row`` at the end of an output period (time t_row), with the emergency."""
     emerg = False
     for v in range(2):
-        code = _valve_row(st, P, _G_END + v * _V_N, cmds[v], cmd_oks[v] > 0.0, every,
-                          out_v[row, v])
+        code = _valve_row(st, P, _G_END + v * _V_N, cmds[v], cmd_oks[v] > 0.0, every, out_v[row, v])
         if code == _OPEN or (code == _CLOSED and P[_P_EMERG_CLOSED] > 0.0):
             emerg = True
     st[_G_EMERG] = 1.0 if emerg else 0.0
@@ -785,8 +814,19 @@ def _run(st, P, n0, pres, pres_ok, held, out_t, out_v, out_g):
         _stroke_rates(P, gd, gam, th, xd)
         # -- each valve's evidence
         for v in range(2):
-            _valve_sample(st, P, v, t, dt, dps[v], cmds[v], oks[v] > 0.0 and cmd_oks[v] > 0.0,
-                          xd[v], th, rate_ok_now and angle_known)
+            _valve_sample(
+                st,
+                P,
+                v,
+                t,
+                dt,
+                dps[v],
+                cmds[v],
+                oks[v] > 0.0 and cmd_oks[v] > 0.0,
+                xd[v],
+                th,
+                rate_ok_now and angle_known,
+            )
         # -- zero-rate test and symmetry at block ends
         _block_accumulate(st, raw_ok, use_angle, angle_known, gam)
         if st[_G_BLK_POS] >= block:
@@ -794,8 +834,20 @@ def _run(st, P, n0, pres, pres_ok, held, out_t, out_v, out_g):
         # -- output row at the end of every output period
         st[_G_ROW_POS] += 1.0
         if st[_G_ROW_POS] >= every:
-            _output_row(st, P, rows, (n + 1) * dt, every, cmds, cmd_oks, gd, rate_ok_now,
-                        out_t, out_v, out_g)
+            _output_row(
+                st,
+                P,
+                rows,
+                (n + 1) * dt,
+                every,
+                cmds,
+                cmd_oks,
+                gd,
+                rate_ok_now,
+                out_t,
+                out_v,
+                out_g,
+            )
             rows += 1
             st[_G_ROW_POS] = 0.0
     return rows

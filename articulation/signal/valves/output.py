@@ -121,14 +121,25 @@ class ValveDiagnostics:
     @classmethod
     def from_kernel(cls, t: np.ndarray, ov: np.ndarray, og: np.ndarray) -> ValveDiagnostics:
         return cls(
-            t_s=t, state=ov[:, :, _O_STATE].astype(np.int8), setpoint_pa=ov[:, :, _O_CMD],
-            dp_pa=ov[:, :, _O_DP], gain=ov[:, :, _O_GAIN], offset_pa=ov[:, :, _O_OFFSET],
-            time_constant_s=ov[:, :, _O_TAU], open_cusum_s=ov[:, :, _O_S_OPEN],
-            closed_cusum_s=ov[:, :, _O_S_CLOSED], drift_cusum_high_pa_s=ov[:, :, _O_S_HI],
-            drift_cusum_low_pa_s=ov[:, :, _O_S_LO], regulating_fraction=ov[:, :, _O_REG],
-            wrong_sign_s=ov[:, :, _O_WRONG], verified=ov[:, :, _O_VERIFIED] > 0.0,
-            emergency=og[:, _OG_EMERG] > 0.0, rate_radps=og[:, _OG_RATE],
-            rate_bias_radps=og[:, _OG_BIAS], bias_blocks=og[:, _OG_BIAS_N])
+            t_s=t,
+            state=ov[:, :, _O_STATE].astype(np.int8),
+            setpoint_pa=ov[:, :, _O_CMD],
+            dp_pa=ov[:, :, _O_DP],
+            gain=ov[:, :, _O_GAIN],
+            offset_pa=ov[:, :, _O_OFFSET],
+            time_constant_s=ov[:, :, _O_TAU],
+            open_cusum_s=ov[:, :, _O_S_OPEN],
+            closed_cusum_s=ov[:, :, _O_S_CLOSED],
+            drift_cusum_high_pa_s=ov[:, :, _O_S_HI],
+            drift_cusum_low_pa_s=ov[:, :, _O_S_LO],
+            regulating_fraction=ov[:, :, _O_REG],
+            wrong_sign_s=ov[:, :, _O_WRONG],
+            verified=ov[:, :, _O_VERIFIED] > 0.0,
+            emergency=og[:, _OG_EMERG] > 0.0,
+            rate_radps=og[:, _OG_RATE],
+            rate_bias_radps=og[:, _OG_BIAS],
+            bias_blocks=og[:, _OG_BIAS_N],
+        )
 
     @classmethod
     def concatenate(cls, parts) -> ValveDiagnostics:
@@ -136,10 +147,12 @@ class ValveDiagnostics:
         parts = list(parts)
         if not parts:
             return _empty_output()
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
-                      for f in fields(cls)})
+        return cls(
+            **{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)}
+        )
 
 
 def _empty_output() -> ValveDiagnostics:
-    return ValveDiagnostics.from_kernel(np.zeros(0), np.zeros((0, 2, _N_OUT_V)),
-                                        np.zeros((0, _N_OUT_G)))
+    return ValveDiagnostics.from_kernel(
+        np.zeros(0), np.zeros((0, 2, _N_OUT_V)), np.zeros((0, _N_OUT_G))
+    )

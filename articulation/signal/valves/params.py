@@ -286,52 +286,89 @@ class ValveDiagnosticsParams:
             if f.name in ("rate_source", "use_angle", "emergency_on_stuck_closed"):
                 continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ParameterError(f"ValveDiagnosticsParams.{f.name} must be a finite number, "
-                                     f"was {v!r}")
+                raise ParameterError(
+                    f"ValveDiagnosticsParams.{f.name} must be a finite number, was {v!r}"
+                )
             if v < 0:
                 raise ParameterError(f"ValveDiagnosticsParams.{f.name} must be >= 0, was {v}")
-        for name in ("piston_area_m2", "chamber_volume_m3", "bulk_modulus_pa", "oil_density_kgpm3",
-                     "discharge_coefficient", "orifice_area_max_m2", "regulation_range_pa",
-                     "front_mount_spacing_m", "rear_mount_spacing_m", "output_period_s",
-                     "rate_lowpass_hz", "build_margin", "bias_block_s", "bias_memory_blocks",
-                     "bias_prior_sigma_radps", "bias_block_sigma_radps", "slow_valve_tau_s",
-                     "drift_memory_s", "fit_window_s", "tau_min_samples"):
+        for name in (
+            "piston_area_m2",
+            "chamber_volume_m3",
+            "bulk_modulus_pa",
+            "oil_density_kgpm3",
+            "discharge_coefficient",
+            "orifice_area_max_m2",
+            "regulation_range_pa",
+            "front_mount_spacing_m",
+            "rear_mount_spacing_m",
+            "output_period_s",
+            "rate_lowpass_hz",
+            "build_margin",
+            "bias_block_s",
+            "bias_memory_blocks",
+            "bias_prior_sigma_radps",
+            "bias_block_sigma_radps",
+            "slow_valve_tau_s",
+            "drift_memory_s",
+            "fit_window_s",
+            "tau_min_samples",
+        ):
             if not getattr(self, name) > 0:
-                raise ParameterError(f"ValveDiagnosticsParams.{name} must be positive, was "
-                                     f"{getattr(self, name)}")
-        for name in ("pressure_rate_hz", "setpoint_rate_hz", "gyro_rate_hz", "angle_rate_hz",
-                     "external_rate_hz", "bias_memory_blocks", "tau_min_samples"):
+                raise ParameterError(
+                    f"ValveDiagnosticsParams.{name} must be positive, was {getattr(self, name)}"
+                )
+        for name in (
+            "pressure_rate_hz",
+            "setpoint_rate_hz",
+            "gyro_rate_hz",
+            "angle_rate_hz",
+            "external_rate_hz",
+            "bias_memory_blocks",
+            "tau_min_samples",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, (int, np.integer)) and v > 0):
-                raise ParameterError(f"ValveDiagnosticsParams.{name} must be a positive whole "
-                                     f"number, was {v!r}")
+                raise ParameterError(
+                    f"ValveDiagnosticsParams.{name} must be a positive whole number, was {v!r}"
+                )
         if self.rate_source not in ("gyro", "external"):
-            raise ParameterError(f"rate_source must be 'gyro' or 'external', was "
-                                 f"{self.rate_source!r}")
+            raise ParameterError(
+                f"rate_source must be 'gyro' or 'external', was {self.rate_source!r}"
+            )
         if not 0 < self.lag_fraction_low < self.lag_fraction_high < 1:
-            raise ParameterError("need 0 < lag_fraction_low < lag_fraction_high < 1, were "
-                                 f"{self.lag_fraction_low}, {self.lag_fraction_high}")
+            raise ParameterError(
+                "need 0 < lag_fraction_low < lag_fraction_high < 1, were "
+                f"{self.lag_fraction_low}, {self.lag_fraction_high}"
+            )
         if not self.pressure_valid_min_pa < self.pressure_valid_max_pa:
             raise ParameterError("pressure_valid_min_pa must be below pressure_valid_max_pa")
         if not self.orifice_area_min_m2 < self.orifice_area_max_m2:
             raise ParameterError("orifice_area_min_m2 must be below orifice_area_max_m2")
-        for name, period in (("output_period_s", self.output_period_s),
-                             ("bias_block_s", self.bias_block_s)):
+        for name, period in (
+            ("output_period_s", self.output_period_s),
+            ("bias_block_s", self.bias_block_s),
+        ):
             n = period * self.pressure_rate_hz
             if abs(n - round(n)) > 1e-9 or round(n) < 1:
-                raise ParameterError(f"{name} ({period} s) must be a whole number of pressure "
-                                     f"samples at {self.pressure_rate_hz} Hz")
+                raise ParameterError(
+                    f"{name} ({period} s) must be a whole number of pressure "
+                    f"samples at {self.pressure_rate_hz} Hz"
+                )
         ratio = self.condition_period_s / self.output_period_s
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ParameterError(f"condition_period_s ({self.condition_period_s} s) must be a "
-                                 f"multiple of output_period_s ({self.output_period_s} s)")
+            raise ParameterError(
+                f"condition_period_s ({self.condition_period_s} s) must be a "
+                f"multiple of output_period_s ({self.output_period_s} s)"
+            )
 
     @property
     def mounts(self) -> DamperMounts:
         """The damper mounts these parameters describe (S1, S2, S2D)."""
-        return DamperMounts(front_mount_spacing_m=self.front_mount_spacing_m,
-                            rear_mount_spacing_m=self.rear_mount_spacing_m,
-                            rear_mount_offset_m=self.rear_mount_offset_m)
+        return DamperMounts(
+            front_mount_spacing_m=self.front_mount_spacing_m,
+            rear_mount_spacing_m=self.rear_mount_spacing_m,
+            rear_mount_offset_m=self.rear_mount_offset_m,
+        )
 
     @property
     def output_every(self) -> int:
@@ -356,8 +393,9 @@ class ValveDiagnosticsParams:
         v[_P_PREG] = self.regulation_range_pa
         v[_P_RELIEF] = self.secondary_relief_pa
         v[_P_FP] = self.pressure_rate_hz
-        v[_P_LP_ALPHA] = 1.0 - math.exp(-2.0 * math.pi * self.rate_lowpass_hz /
-                                        self.pressure_rate_hz)
+        v[_P_LP_ALPHA] = 1.0 - math.exp(
+            -2.0 * math.pi * self.rate_lowpass_hz / self.pressure_rate_hz
+        )
         v[_P_RATE_TH] = self.rate_threshold_radps
         v[_P_MARGIN] = self.build_margin
         v[_P_BLOCK] = round(self.bias_block_s * self.pressure_rate_hz)
@@ -414,4 +452,3 @@ def locked_stiffness_pa_per_m(params: ValveDiagnosticsParams | None = None) -> f
     """
     p = params or ValveDiagnosticsParams()
     return p.bulk_modulus_pa * p.piston_area_m2 * 2.0 / p.chamber_volume_m3
-

@@ -38,14 +38,17 @@ class _Pending:
         if k0 < 0:
             raise DataError(f"{name}: block needs its grid index k0 (>= 0), was {k0}")
         if self.k0 >= 0 and k0 != self.end:
-            raise DataError(f"{name}: block starts at grid index {k0}, expected {self.end} "
-                            f"(a gap or an overlap in the stream)")
+            raise DataError(
+                f"{name}: block starts at grid index {k0}, expected {self.end} "
+                f"(a gap or an overlap in the stream)"
+            )
         valid = np.isfinite(values)  # non-finite samples count as missing
         if block.valid is not None:
             mask = np.asarray(block.valid, dtype=bool)
             if mask.shape != values.shape:
-                raise DimensionError(f"{name}: valid must have shape {values.shape}, was "
-                                     f"{mask.shape}")
+                raise DimensionError(
+                    f"{name}: valid must have shape {values.shape}, was {mask.shape}"
+                )
             valid &= mask
         if not valid.all():
             values = np.where(valid, values, 0.0)

@@ -40,8 +40,9 @@ def damper_arms_m(gamma_rad, params: ValveDiagnosticsParams | None = None) -> np
     return out
 
 
-def stroke_rates_mps(gamma_rad, rate_radps, params: ValveDiagnosticsParams | None = None
-                     ) -> np.ndarray:
+def stroke_rates_mps(
+    gamma_rad, rate_radps, params: ValveDiagnosticsParams | None = None
+) -> np.ndarray:
     """Piston velocities of the two dampers, compression positive (spec [E7.3]).
 
     ``xdot_i = -(dS_i/dgamma) gamma_dot``; a compressed damper (xdot > 0) builds dp = p2 - p1 > 0
@@ -67,9 +68,9 @@ def stroke_rates_mps(gamma_rad, rate_radps, params: ValveDiagnosticsParams | Non
     return -arms * rate[:, None]
 
 
-
-def plateau_pressure_pa(p_set_pa, flow_m3ps, params: ValveDiagnosticsParams | None = None
-                        ) -> np.ndarray:
+def plateau_pressure_pa(
+    p_set_pa, flow_m3ps, params: ValveDiagnosticsParams | None = None
+) -> np.ndarray:
     """Healthy regulated |dp| of a relief valve at a given flow (spec 7.2, eqs P25, P27, P28).
 
     Solves ``|Q| = C_d A(|dp|) sqrt(2 |dp| / rho)`` with the opening ``A`` rising linearly from
@@ -90,14 +91,23 @@ def plateau_pressure_pa(p_set_pa, flow_m3ps, params: ValveDiagnosticsParams | No
         Plateau pressure difference, Pa.
     """
     p = params or ValveDiagnosticsParams()
-    ps, q = np.broadcast_arrays(np.atleast_1d(np.asarray(p_set_pa, dtype=float)),
-                                np.atleast_1d(np.abs(np.asarray(flow_m3ps, dtype=float))))
+    ps, q = np.broadcast_arrays(
+        np.atleast_1d(np.asarray(p_set_pa, dtype=float)),
+        np.atleast_1d(np.abs(np.asarray(flow_m3ps, dtype=float))),
+    )
     if ps.ndim != 1:
         raise DimensionError(f"p_set_pa and flow_m3ps must be 1-D, had shape {ps.shape}")
     if np.any(ps < 0) or not np.all(np.isfinite(ps)) or not np.all(np.isfinite(q)):
         raise ParameterError("p_set_pa must be finite and >= 0 and flow_m3ps finite")
     out = np.empty(ps.size)
-    _plateau_array(np.ascontiguousarray(ps), np.ascontiguousarray(q), p.discharge_coefficient,
-                   p.oil_density_kgpm3, p.orifice_area_min_m2, p.orifice_area_max_m2,
-                   p.regulation_range_pa, out)
+    _plateau_array(
+        np.ascontiguousarray(ps),
+        np.ascontiguousarray(q),
+        p.discharge_coefficient,
+        p.oil_density_kgpm3,
+        p.orifice_area_min_m2,
+        p.orifice_area_max_m2,
+        p.regulation_range_pa,
+        out,
+    )
     return out

@@ -143,8 +143,11 @@ class ValveMonitor:
         n = min(front.values.size, rear.values.size)
         if n == 0:
             return
-        diff = Block(front.values[:n] - rear.values[:n], front.valid[:n] & rear.valid[:n],
-                     start if self._gyro_diff.k0 < 0 else self._gyro_diff.end)
+        diff = Block(
+            front.values[:n] - rear.values[:n],
+            front.valid[:n] & rear.valid[:n],
+            start if self._gyro_diff.k0 < 0 else self._gyro_diff.end,
+        )
         if self._gyro_diff.k0 >= 0 and start != self._gyro_diff.end:
             raise DataError("gyro streams lost their alignment")
         self._gyro_diff.append("gyro difference", diff)
@@ -153,10 +156,16 @@ class ValveMonitor:
 
     def _aux(self) -> list[tuple[_Pending, int]]:
         p = self.params
-        rate = (self._gyro_diff, p.gyro_rate_hz) if p.rate_source == "gyro" else (
-            self._pending[EXTERNAL_RATE_KEY], p.external_rate_hz)
-        aux = [(self._pending[_SETPOINTS[0]], p.setpoint_rate_hz),
-               (self._pending[_SETPOINTS[1]], p.setpoint_rate_hz), rate]
+        rate = (
+            (self._gyro_diff, p.gyro_rate_hz)
+            if p.rate_source == "gyro"
+            else (self._pending[EXTERNAL_RATE_KEY], p.external_rate_hz)
+        )
+        aux = [
+            (self._pending[_SETPOINTS[0]], p.setpoint_rate_hz),
+            (self._pending[_SETPOINTS[1]], p.setpoint_rate_hz),
+            rate,
+        ]
         if p.use_angle:
             aux.append((self._pending[_ANGLE], p.angle_rate_hz))
         return aux
@@ -221,10 +230,14 @@ class ValveMonitor:
 
     def state_dict(self) -> dict:
         """Plain data (numbers, lists, numpy arrays) restoring this monitor exactly."""
-        return {"version": 1, "params": asdict(self.params), "state": self._state.copy(),
-                "next_n": int(self._next_n),
-                "pending": {k: v.to_dict() for k, v in self._pending.items()},
-                "gyro_diff": self._gyro_diff.to_dict()}
+        return {
+            "version": 1,
+            "params": asdict(self.params),
+            "state": self._state.copy(),
+            "next_n": int(self._next_n),
+            "pending": {k: v.to_dict() for k, v in self._pending.items()},
+            "gyro_diff": self._gyro_diff.to_dict(),
+        }
 
     def load_state_dict(self, d: Mapping) -> None:
         """Restore a :meth:`state_dict`; its parameters must equal this monitor's."""
@@ -234,8 +247,9 @@ class ValveMonitor:
             raise DataError("valve monitor checkpoint was made with other parameters")
         state = np.asarray(d["state"], dtype=float)
         if state.shape != (N_STATE,):
-            raise DataError(f"valve monitor checkpoint state must have shape ({N_STATE},), "
-                            f"was {state.shape}")
+            raise DataError(
+                f"valve monitor checkpoint state must have shape ({N_STATE},), was {state.shape}"
+            )
         if set(d["pending"]) != set(self._required()):
             raise DataError("valve monitor checkpoint streams differ from this configuration")
         self._state = state.copy()
@@ -252,8 +266,8 @@ class ValveMonitor:
         return mon
 
 
-def diagnose_valves(blocks: Mapping[str, Block], params: ValveDiagnosticsParams | None = None
-                    ) -> ValveDiagnostics:
+def diagnose_valves(
+    blocks: Mapping[str, Block], params: ValveDiagnosticsParams | None = None
+) -> ValveDiagnostics:
     """Valve diagnostics of whole streams in one call (a fresh :class:`ValveMonitor`)."""
     return ValveMonitor(params).process(blocks)
-

@@ -52,11 +52,13 @@ class BumperGeometry:
             raise ParameterError(f"BumperGeometry.side must be +1 or -1, was {self.side}")
         for name in ("lever_arm_m", "block_thickness_m", "gamma_stop_rad", "k_stop_nm_per_rad"):
             if not getattr(self, name) > 0:
-                raise ParameterError(f"BumperGeometry.{name} must be positive, was "
-                                     f"{getattr(self, name)}")
+                raise ParameterError(
+                    f"BumperGeometry.{name} must be positive, was {getattr(self, name)}"
+                )
         if self.c_stop_nms_per_rad < 0:
-            raise ParameterError(f"BumperGeometry.c_stop_nms_per_rad must be >= 0, was "
-                                 f"{self.c_stop_nms_per_rad}")
+            raise ParameterError(
+                f"BumperGeometry.c_stop_nms_per_rad must be >= 0, was {self.c_stop_nms_per_rad}"
+            )
 
 
 def default_bumper_geometry(member: str) -> BumperGeometry:
@@ -66,9 +68,12 @@ def default_bumper_geometry(member: str) -> BumperGeometry:
     return BumperGeometry(side=1 if member == "bumper_left" else -1)
 
 
-def bumper_contact_force(gamma_rad: npt.ArrayLike, gamma_rate_rad_s: npt.ArrayLike,
-                         geometry: BumperGeometry,
-                         lost_thickness_m: npt.ArrayLike = 0.0) -> np.ndarray:
+def bumper_contact_force(
+    gamma_rad: npt.ArrayLike,
+    gamma_rate_rad_s: npt.ArrayLike,
+    geometry: BumperGeometry,
+    lost_thickness_m: npt.ArrayLike = 0.0,
+) -> np.ndarray:
     """Contact force on a bumping block from the articulation motion, N (compression ≥ 0).
 
     A new block reproduces the vehicle model's end stop ([E7.5]):
@@ -108,8 +113,9 @@ def bumper_contact_force(gamma_rad: npt.ArrayLike, gamma_rate_rad_s: npt.ArrayLi
     return np.where(penetration > 0, np.maximum(moment, 0.0), 0.0) / r
 
 
-def bumper_contact_force_from_moment(moment_stop_nm: npt.ArrayLike, gamma_rad: npt.ArrayLike,
-                                     geometry: BumperGeometry) -> np.ndarray:
+def bumper_contact_force_from_moment(
+    moment_stop_nm: npt.ArrayLike, gamma_rad: npt.ArrayLike, geometry: BumperGeometry
+) -> np.ndarray:
     """Contact force on a new block from the vehicle model's end-stop moment, N.
 
     ``F = max(0, −side·M_stop)/r`` on the samples where γ is on this block's side

@@ -29,13 +29,17 @@ from articulation.simulator.joint_mechanics.members import (
 from articulation.simulator.joint_mechanics.state import MemberResponse, MemberState
 
 
-def simulate_member(params: MemberParameters, load_n: npt.ArrayLike, fs_hz: float, *,
-                    severity: npt.ArrayLike | None = None,
-                    base_acceleration_mps2: npt.ArrayLike | None = None,
-                    state: MemberState | None = None,
-                    initial_displacement_m: npt.ArrayLike | None = None,
-                    initial_velocity_mps: npt.ArrayLike | None = None
-                    ) -> tuple[MemberResponse, MemberState]:
+def simulate_member(
+    params: MemberParameters,
+    load_n: npt.ArrayLike,
+    fs_hz: float,
+    *,
+    severity: npt.ArrayLike | None = None,
+    base_acceleration_mps2: npt.ArrayLike | None = None,
+    state: MemberState | None = None,
+    initial_displacement_m: npt.ArrayLike | None = None,
+    initial_velocity_mps: npt.ArrayLike | None = None,
+) -> tuple[MemberResponse, MemberState]:
     """Integrate one member over a block of samples (pure: the state is passed in and out).
 
     Parameters
@@ -61,17 +65,28 @@ def simulate_member(params: MemberParameters, load_n: npt.ArrayLike, fs_hz: floa
     (MemberResponse, MemberState)
         The response arrays are Fortran-ordered (each axis contiguous).
     """
-    prep = _prepare_member(params, load_n, fs_hz, severity, base_acceleration_mps2, state,
-                           initial_displacement_m, initial_velocity_mps)
+    prep = _prepare_member(
+        params,
+        load_n,
+        fs_hz,
+        severity,
+        base_acceleration_mps2,
+        state,
+        initial_displacement_m,
+        initial_velocity_mps,
+    )
     _integrate_prepared(prep, 1.0 / fs_hz)
     return _finish_member(prep)
 
 
-def simulate_joint(loads: Mapping[str, np.ndarray], fs_hz: float, *,
-                   parameters: Mapping[str, MemberParameters] | None = None,
-                   severity: Mapping | None = None,
-                   base_acceleration: Mapping[str, np.ndarray] | None = None
-                   ) -> dict[str, MemberResponse]:
+def simulate_joint(
+    loads: Mapping[str, np.ndarray],
+    fs_hz: float,
+    *,
+    parameters: Mapping[str, MemberParameters] | None = None,
+    severity: Mapping | None = None,
+    base_acceleration: Mapping[str, np.ndarray] | None = None,
+) -> dict[str, MemberResponse]:
     """Integrate every member that has a load (one block, static start).
 
     Parameters
@@ -109,8 +124,9 @@ class JointMechanics:
         Member id → MemberParameters; default :func:`default_joint_parameters`.
     """
 
-    def __init__(self, fs_hz: float = 1000.0,
-                 parameters: Mapping[str, MemberParameters] | None = None) -> None:
+    def __init__(
+        self, fs_hz: float = 1000.0, parameters: Mapping[str, MemberParameters] | None = None
+    ) -> None:
         if not (math.isfinite(fs_hz) and fs_hz > 0):
             raise ParameterError(f"fs_hz must be positive, was {fs_hz}")
         self.fs_hz = float(fs_hz)
@@ -133,9 +149,12 @@ class JointMechanics:
         except KeyError:
             raise ParameterError(f"unknown member {member!r}") from None
 
-    def step(self, loads: Mapping[str, np.ndarray], severity: Mapping | None = None,
-             base_acceleration: Mapping[str, np.ndarray] | None = None
-             ) -> dict[str, MemberResponse]:
+    def step(
+        self,
+        loads: Mapping[str, np.ndarray],
+        severity: Mapping | None = None,
+        base_acceleration: Mapping[str, np.ndarray] | None = None,
+    ) -> dict[str, MemberResponse]:
         """Integrate the next block of every member in ``loads``.
 
         Parameters are as in :func:`simulate_joint`. Returns member id → MemberResponse.
@@ -144,13 +163,23 @@ class JointMechanics:
         base_acceleration = {} if base_acceleration is None else base_acceleration
         unknown = (set(loads) | set(severity) | set(base_acceleration)) - set(self.parameters)
         if unknown:
-            raise ParameterError(f"unknown member ids {sorted(unknown)}; known: "
-                                 f"{sorted(self.parameters)}")
+            raise ParameterError(
+                f"unknown member ids {sorted(unknown)}; known: {sorted(self.parameters)}"
+            )
         dt = 1.0 / self.fs_hz
-        prepared = {m: _prepare_member(self.parameters[m], load, self.fs_hz, severity.get(m),
-                                       base_acceleration.get(m), self._states.get(m), None,
-                                       None)
-                    for m, load in loads.items()}
+        prepared = {
+            m: _prepare_member(
+                self.parameters[m],
+                load,
+                self.fs_hz,
+                severity.get(m),
+                base_acceleration.get(m),
+                self._states.get(m),
+                None,
+                None,
+            )
+            for m, load in loads.items()
+        }
         # members whose block is linear throughout share one kernel (same arithmetic, bit for
         # bit; grouped by block layout and sub-steps); the others run their own
         groups: dict[tuple[int, int, int], list[_Prepared]] = {}

@@ -22,6 +22,7 @@ from numba import njit
 # Scalar kernels: small per-axis arrays would cost reference counting on every call, so the
 # one-axis and the two-axis members get their own loops with the state in scalars.
 
+
 @njit(cache=True)
 def _accel_1d(x, v, f, k, c, half, gap_frac, inv_m):
     """Acceleration and contact state of a one-axis member (dead-zone spring, contact damping)."""
@@ -57,8 +58,28 @@ def _accel_2d(x, y, vx, vy, fx, fy, kx, ky, cx, cy, half, gap_frac, inv_m):
 
 
 @njit(cache=True)
-def _integrate_1d(force, half_gap, kscale, k0, c, gap_frac, inv_m, n_sub, dt, first,
-                  x, v, f_prev, half_prev, kscale_prev, out_x, out_v, out_a, out_eng, out_imp):
+def _integrate_1d(
+    force,
+    half_gap,
+    kscale,
+    k0,
+    c,
+    gap_frac,
+    inv_m,
+    n_sub,
+    dt,
+    first,
+    x,
+    v,
+    f_prev,
+    half_prev,
+    kscale_prev,
+    out_x,
+    out_v,
+    out_a,
+    out_eng,
+    out_imp,
+):
     """RK4 for a one-axis member over samples ``first .. n-1`` (arrays of shape (n,)).
 
     Step j runs from the previous sample to sample j: the load is interpolated linearly, the
@@ -84,8 +105,7 @@ def _integrate_1d(force, half_gap, kscale, k0, c, gap_frac, inv_m, n_sub, dt, fi
             a3, _ = _accel_1d(x3, v3, fm, k, c, half, gap_frac, inv_m)
             x4 = x + h * v3
             v4 = v + h * a3
-            a4, _ = _accel_1d(x4, v4, fa + df * ((i + 1.0) / n_sub), k, c, half, gap_frac,
-                              inv_m)
+            a4, _ = _accel_1d(x4, v4, fa + df * ((i + 1.0) / n_sub), k, c, half, gap_frac, inv_m)
             x += h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
             v += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
             now = abs(x) >= half
@@ -105,9 +125,33 @@ def _integrate_1d(force, half_gap, kscale, k0, c, gap_frac, inv_m, n_sub, dt, fi
 
 
 @njit(cache=True)
-def _integrate_2d(force, half_gap, kscale, kx0, ky0, cx, cy, gap_frac, inv_m, n_sub, dt, first,
-                  x, y, vx, vy, fx_prev, fy_prev, half_prev, kscale_prev,
-                  out_x, out_v, out_a, out_eng, out_imp):
+def _integrate_2d(
+    force,
+    half_gap,
+    kscale,
+    kx0,
+    ky0,
+    cx,
+    cy,
+    gap_frac,
+    inv_m,
+    n_sub,
+    dt,
+    first,
+    x,
+    y,
+    vx,
+    vy,
+    fx_prev,
+    fy_prev,
+    half_prev,
+    kscale_prev,
+    out_x,
+    out_v,
+    out_a,
+    out_eng,
+    out_imp,
+):
     """RK4 for a two-axis member with a radial gap; as :func:`_integrate_1d`, arrays (n, 2)."""
     kx = kx0 * kscale_prev
     ky = ky0 * kscale_prev
@@ -122,8 +166,21 @@ def _integrate_2d(force, half_gap, kscale, kx0, ky0, cx, cy, gap_frac, inv_m, n_
         for i in range(n_sub):
             if i > 0:
                 w = i / n_sub
-                a1x, a1y, _ = _accel_2d(x, y, vx, vy, fax + w * dfx, fay + w * dfy, kx, ky,
-                                        cx, cy, half, gap_frac, inv_m)
+                a1x, a1y, _ = _accel_2d(
+                    x,
+                    y,
+                    vx,
+                    vy,
+                    fax + w * dfx,
+                    fay + w * dfy,
+                    kx,
+                    ky,
+                    cx,
+                    cy,
+                    half,
+                    gap_frac,
+                    inv_m,
+                )
             wm = (i + 0.5) / n_sub
             fmx = fax + wm * dfx
             fmy = fay + wm * dfy
@@ -131,21 +188,36 @@ def _integrate_2d(force, half_gap, kscale, kx0, ky0, cx, cy, gap_frac, inv_m, n_
             y2 = y + 0.5 * h * vy
             v2x = vx + 0.5 * h * a1x
             v2y = vy + 0.5 * h * a1y
-            a2x, a2y, _ = _accel_2d(x2, y2, v2x, v2y, fmx, fmy, kx, ky, cx, cy, half, gap_frac,
-                                    inv_m)
+            a2x, a2y, _ = _accel_2d(
+                x2, y2, v2x, v2y, fmx, fmy, kx, ky, cx, cy, half, gap_frac, inv_m
+            )
             x3 = x + 0.5 * h * v2x
             y3 = y + 0.5 * h * v2y
             v3x = vx + 0.5 * h * a2x
             v3y = vy + 0.5 * h * a2y
-            a3x, a3y, _ = _accel_2d(x3, y3, v3x, v3y, fmx, fmy, kx, ky, cx, cy, half, gap_frac,
-                                    inv_m)
+            a3x, a3y, _ = _accel_2d(
+                x3, y3, v3x, v3y, fmx, fmy, kx, ky, cx, cy, half, gap_frac, inv_m
+            )
             x4 = x + h * v3x
             y4 = y + h * v3y
             v4x = vx + h * a3x
             v4y = vy + h * a3y
             w1 = (i + 1.0) / n_sub
-            a4x, a4y, _ = _accel_2d(x4, y4, v4x, v4y, fax + w1 * dfx, fay + w1 * dfy, kx, ky,
-                                    cx, cy, half, gap_frac, inv_m)
+            a4x, a4y, _ = _accel_2d(
+                x4,
+                y4,
+                v4x,
+                v4y,
+                fax + w1 * dfx,
+                fay + w1 * dfy,
+                kx,
+                ky,
+                cx,
+                cy,
+                half,
+                gap_frac,
+                inv_m,
+            )
             x += h / 6.0 * (vx + 2.0 * v2x + 2.0 * v3x + v4x)
             y += h / 6.0 * (vy + 2.0 * v2y + 2.0 * v3y + v4y)
             vx += h / 6.0 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x)
@@ -154,8 +226,7 @@ def _integrate_2d(force, half_gap, kscale, kx0, ky0, cx, cy, gap_frac, inv_m, n_
             if now and not was:
                 out_imp[j] = True
             was = now
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx)
-                and math.isfinite(vy)):
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx) and math.isfinite(vy)):
             raise ValueError("non-finite member state")
         fax = force[j, 0]
         fay = force[j, 1]
@@ -173,8 +244,25 @@ def _integrate_2d(force, half_gap, kscale, kx0, ky0, cx, cy, gap_frac, inv_m, n_
 
 
 @njit(cache=True)
-def _integrate_linear(loads, load_col, bases, base_col, mass, k, c, inv_m, n_sub, dt, first, x0,
-                      v0, f_prev, out_x, out_v, out_a):
+def _integrate_linear(
+    loads,
+    load_col,
+    bases,
+    base_col,
+    mass,
+    k,
+    c,
+    inv_m,
+    n_sub,
+    dt,
+    first,
+    x0,
+    v0,
+    f_prev,
+    out_x,
+    out_v,
+    out_a,
+):
     """RK4 of several linear axes (zero gap, constant stiffness) side by side.
 
     Axis ``ax`` reads its load (N) from column ``load_col[ax]`` of ``loads`` and its road base
@@ -196,8 +284,25 @@ def _integrate_linear(loads, load_col, bases, base_col, mass, k, c, inv_m, n_sub
     for ax in range(n_ax):
         a1[ax] = (fa[ax] - c[ax] * v[ax] - k[ax] * x[ax]) * inv_m[ax]
     if n_sub == 1:
-        _linear_single_steps(loads, load_col, bases, base_col, mass, k, c, inv_m, h, first,
-                             x, v, fa, a1, out_x, out_v, out_a)
+        _linear_single_steps(
+            loads,
+            load_col,
+            bases,
+            base_col,
+            mass,
+            k,
+            c,
+            inv_m,
+            h,
+            first,
+            x,
+            v,
+            fa,
+            a1,
+            out_x,
+            out_v,
+            out_a,
+        )
     else:
         for j in range(first, n):
             for ax in range(n_ax):
@@ -242,8 +347,9 @@ def _integrate_linear(loads, load_col, bases, base_col, mass, k, c, inv_m, n_sub
 
 
 @njit(cache=True)
-def _linear_single_steps(loads, load_col, bases, base_col, mass, k, c, inv_m, h, first, x, v,
-                         fa, a1, out_x, out_v, out_a):
+def _linear_single_steps(
+    loads, load_col, bases, base_col, mass, k, c, inv_m, h, first, x, v, fa, a1, out_x, out_v, out_a
+):
     # _integrate_linear for one sub-step per sample (the usual case): the same statements with
     # i = 0 folded in, no branch inside the axis loop, so the axes' steps overlap
     n_ax = k.shape[0]

@@ -45,8 +45,12 @@ def rotate_front_to_rear(vector_f1: npt.ArrayLike, gamma_rad: npt.ArrayLike) -> 
     return np.column_stack((c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]))
 
 
-def mount_load_x(damper_force_n: npt.ArrayLike, gamma_rad: npt.ArrayLike, side: int,
-                 mounts: DamperMounts = DAMPER_MOUNTS) -> np.ndarray:
+def mount_load_x(
+    damper_force_n: npt.ArrayLike,
+    gamma_rad: npt.ArrayLike,
+    side: int,
+    mounts: DamperMounts = DAMPER_MOUNTS,
+) -> np.ndarray:
     """Body-x (F2) component of the damper force on its rear-unit mounting, N.
 
     The damper pushes its rear mount B away from the front mount A when in compression
@@ -74,21 +78,30 @@ def mount_load_x(damper_force_n: npt.ArrayLike, gamma_rad: npt.ArrayLike, side: 
         raise ParameterError(f"side must be +1 or -1, was {side}")
     g = _series("gamma_rad", gamma_rad)
     f = _series("damper_force_n", damper_force_n, g.size)
-    s1, s2, s2d = (mounts.front_mount_spacing_m, mounts.rear_mount_spacing_m,
-                   mounts.rear_mount_offset_m)
+    s1, s2, s2d = (
+        mounts.front_mount_spacing_m,
+        mounts.rear_mount_spacing_m,
+        mounts.rear_mount_offset_m,
+    )
     ax, ay = -np.sin(g) * side * s1 / 2, np.cos(g) * side * s1 / 2
     bx, by = -s2d, side * s2 / 2
     return f * (bx - ax) / np.hypot(bx - ax, by - ay)
 
 
-def member_loads(pin_force_n: npt.ArrayLike, damper_force_n: npt.ArrayLike,
-                 gamma_rad: npt.ArrayLike, gamma_rate_rad_s: npt.ArrayLike, *,
-                 severity: Mapping | None = None,
-                 parameters: Mapping[str, MemberParameters] | None = None,
-                 metalastik_share: float = 0.5,
-                 bumper_geometry: Mapping[str, BumperGeometry] | None = None,
-                 mounts: DamperMounts = DAMPER_MOUNTS, cos_gamma: npt.ArrayLike | None=None,
-                 sin_gamma: npt.ArrayLike | None=None) -> dict[str, np.ndarray]:
+def member_loads(
+    pin_force_n: npt.ArrayLike,
+    damper_force_n: npt.ArrayLike,
+    gamma_rad: npt.ArrayLike,
+    gamma_rate_rad_s: npt.ArrayLike,
+    *,
+    severity: Mapping | None = None,
+    parameters: Mapping[str, MemberParameters] | None = None,
+    metalastik_share: float = 0.5,
+    bumper_geometry: Mapping[str, BumperGeometry] | None = None,
+    mounts: DamperMounts = DAMPER_MOUNTS,
+    cos_gamma: npt.ArrayLike | None = None,
+    sin_gamma: npt.ArrayLike | None = None,
+) -> dict[str, np.ndarray]:
     """Force on side B of every member along its layout axes (rear-unit frame F2), N.
 
     * **bearing**: the pin force (spec 8.4) rotated into F2: the rear ring is pushed by the rear
@@ -138,12 +151,22 @@ def member_loads(pin_force_n: npt.ArrayLike, damper_force_n: npt.ArrayLike,
     if pin.ndim != 2 or pin.shape[1] != 2:
         raise DimensionError(f"pin_force_n must have shape (n_samples, 2), was {pin.shape}")
     if damper.ndim != 2 or damper.shape[1] != 2:
-        raise DimensionError(f"damper_force_n must have shape (n_samples, 2), was "
-                             f"{damper.shape}")
-    return _member_loads_from_columns(pin[:, 0], pin[:, 1], damper[:, 0], damper[:, 1],
-                                      gamma_rad, gamma_rate_rad_s, severity, parameters,
-                                      metalastik_share, bumper_geometry, mounts, cos_gamma,
-                                      sin_gamma)
+        raise DimensionError(f"damper_force_n must have shape (n_samples, 2), was {damper.shape}")
+    return _member_loads_from_columns(
+        pin[:, 0],
+        pin[:, 1],
+        damper[:, 0],
+        damper[:, 1],
+        gamma_rad,
+        gamma_rate_rad_s,
+        severity,
+        parameters,
+        metalastik_share,
+        bumper_geometry,
+        mounts,
+        cos_gamma,
+        sin_gamma,
+    )
 
 
 def member_loads_from_result(result, **kwargs) -> dict[str, np.ndarray]:
@@ -153,32 +176,64 @@ def member_loads_from_result(result, **kwargs) -> dict[str, np.ndarray]:
     ``gamma_rate`` (vehicle-model spec section 14.3); keyword arguments pass through.
     """
     return _member_loads_from_columns(
-        result["pin_force_x"], result["pin_force_y"], result["force_L"], result["force_P"],
-        result["gamma"], result["gamma_rate"], kwargs.pop("severity", None),
-        kwargs.pop("parameters", None), kwargs.pop("metalastik_share", 0.5),
-        kwargs.pop("bumper_geometry", None), kwargs.pop("mounts", DAMPER_MOUNTS),
-        kwargs.pop("cos_gamma", None), kwargs.pop("sin_gamma", None), **kwargs)
+        result["pin_force_x"],
+        result["pin_force_y"],
+        result["force_L"],
+        result["force_P"],
+        result["gamma"],
+        result["gamma_rate"],
+        kwargs.pop("severity", None),
+        kwargs.pop("parameters", None),
+        kwargs.pop("metalastik_share", 0.5),
+        kwargs.pop("bumper_geometry", None),
+        kwargs.pop("mounts", DAMPER_MOUNTS),
+        kwargs.pop("cos_gamma", None),
+        kwargs.pop("sin_gamma", None),
+        **kwargs,
+    )
 
 
-_LOAD_INPUTS = ("pin_force_n (x)", "pin_force_n (y)", "damper_force_n (left)",
-                "damper_force_n (right)", "gamma_rad", "gamma_rate_rad_s")
+_LOAD_INPUTS = (
+    "pin_force_n (x)",
+    "pin_force_n (y)",
+    "damper_force_n (left)",
+    "damper_force_n (right)",
+    "gamma_rad",
+    "gamma_rate_rad_s",
+)
 
 
-def _member_loads_from_columns(pin_x, pin_y, force_l, force_p, gamma_rad, gamma_rate_rad_s,
-                               severity, parameters, metalastik_share, bumper_geometry,
-                               mounts, cos_gamma, sin_gamma, **unknown):
+def _member_loads_from_columns(
+    pin_x,
+    pin_y,
+    force_l,
+    force_p,
+    gamma_rad,
+    gamma_rate_rad_s,
+    severity,
+    parameters,
+    metalastik_share,
+    bumper_geometry,
+    mounts,
+    cos_gamma,
+    sin_gamma,
+    **unknown,
+):
     if unknown:
         raise ParameterError(f"unknown member_loads arguments {sorted(unknown)}")
     if not 0 < metalastik_share <= 1:
         raise ParameterError(f"metalastik_share must be in (0, 1], was {metalastik_share}")
     params = default_joint_parameters() if parameters is None else parameters
-    cols = [np.asarray(c, dtype=float) for c in (pin_x, pin_y, force_l, force_p, gamma_rad,
-                                                 gamma_rate_rad_s)]
+    cols = [
+        np.asarray(c, dtype=float)
+        for c in (pin_x, pin_y, force_l, force_p, gamma_rad, gamma_rate_rad_s)
+    ]
     n = cols[4].shape[0] if cols[4].ndim == 1 else -1
     for name, c in zip(_LOAD_INPUTS, cols, strict=True):
         if c.ndim != 1 or c.shape[0] != n:
-            raise DimensionError(f"{name} must have shape (n_samples,) with n_samples={n}, "
-                                 f"was {c.shape}")
+            raise DimensionError(
+                f"{name} must have shape (n_samples,) with n_samples={n}, was {c.shape}"
+            )
     g = cols[4]
     cos_g = np.cos(g) if cos_gamma is None else np.asarray(cos_gamma, dtype=float)
     sin_g = np.sin(g) if sin_gamma is None else np.asarray(sin_gamma, dtype=float)
@@ -187,41 +242,85 @@ def _member_loads_from_columns(pin_x, pin_y, force_l, force_p, gamma_rad, gamma_
     severity = {} if severity is None else severity
     bumpers = []
     for member in ("bumper_left", "bumper_right"):
-        bg = (default_bumper_geometry(member) if bumper_geometry is None
-              else bumper_geometry[member])
+        bg = default_bumper_geometry(member) if bumper_geometry is None else bumper_geometry[member]
         if severity.get(member) is None:
             h = np.zeros(n)
         else:
-            h = lost_thickness_m(params[member], _severity_series(
-                severity[member], n, member, "lost_thickness"))
+            h = lost_thickness_m(
+                params[member], _severity_series(severity[member], n, member, "lost_thickness")
+            )
         if not (np.all(h >= 0) and np.all(h < bg.block_thickness_m)):
-            raise ParameterError(f"lost_thickness_m must lie in [0, block thickness "
-                                 f"{bg.block_thickness_m} m)")
+            raise ParameterError(
+                f"lost_thickness_m must lie in [0, block thickness {bg.block_thickness_m} m)"
+            )
         bumpers.append((bg, np.ascontiguousarray(h)))
     out = np.empty((n, 10), order="F")  # one block: each member's axes are a view
     sums = np.zeros(6)
     (bl, hl), (br, hr) = bumpers
     px, py, fl, fp, gc, gdc = (np.ascontiguousarray(c) for c in cols)
-    _loads_kernel(px, py, fl, fp, gc, gdc, np.ascontiguousarray(cos_g),
-                  np.ascontiguousarray(sin_g), float(metalastik_share),
-                  mounts.front_mount_spacing_m, mounts.rear_mount_spacing_m,
-                  mounts.rear_mount_offset_m, np.array([bl.side, br.side], dtype=np.float64),
-                  np.array([b.lever_arm_m for b, _ in bumpers]),
-                  np.array([b.block_thickness_m for b, _ in bumpers]),
-                  np.array([b.gamma_stop_rad for b, _ in bumpers]),
-                  np.array([b.k_stop_nm_per_rad for b, _ in bumpers]),
-                  np.array([b.c_stop_nms_per_rad for b, _ in bumpers]), hl, hr, out, sums)
+    _loads_kernel(
+        px,
+        py,
+        fl,
+        fp,
+        gc,
+        gdc,
+        np.ascontiguousarray(cos_g),
+        np.ascontiguousarray(sin_g),
+        float(metalastik_share),
+        mounts.front_mount_spacing_m,
+        mounts.rear_mount_spacing_m,
+        mounts.rear_mount_offset_m,
+        np.array([bl.side, br.side], dtype=np.float64),
+        np.array([b.lever_arm_m for b, _ in bumpers]),
+        np.array([b.block_thickness_m for b, _ in bumpers]),
+        np.array([b.gamma_stop_rad for b, _ in bumpers]),
+        np.array([b.k_stop_nm_per_rad for b, _ in bumpers]),
+        np.array([b.c_stop_nms_per_rad for b, _ in bumpers]),
+        hl,
+        hr,
+        out,
+        sums,
+    )
     for name, total in zip(_LOAD_INPUTS, sums, strict=True):
         if not math.isfinite(total):
             raise ParameterError(f"{name} must be finite")
-    return {"bearing": out[:, 0:2], "metalastik_left": out[:, 2:4],
-            "metalastik_right": out[:, 4:6], "mount_left": out[:, 6:7],
-            "mount_right": out[:, 7:8], "bumper_left": out[:, 8:9], "bumper_right": out[:, 9:10]}
+    return {
+        "bearing": out[:, 0:2],
+        "metalastik_left": out[:, 2:4],
+        "metalastik_right": out[:, 4:6],
+        "mount_left": out[:, 6:7],
+        "mount_right": out[:, 7:8],
+        "bumper_left": out[:, 8:9],
+        "bumper_right": out[:, 9:10],
+    }
 
 
 @njit(cache=True)
-def _loads_kernel(pin_x, pin_y, f_l, f_p, g, gd, cos_g, sin_g, share, s1, s2, s2d, side,
-                  lever, t0, gamma_stop, k_stop, c_stop, h_left, h_right, out, sums):
+def _loads_kernel(
+    pin_x,
+    pin_y,
+    f_l,
+    f_p,
+    g,
+    gd,
+    cos_g,
+    sin_g,
+    share,
+    s1,
+    s2,
+    s2d,
+    side,
+    lever,
+    t0,
+    gamma_stop,
+    k_stop,
+    c_stop,
+    h_left,
+    h_right,
+    out,
+    sums,
+):
     # the expressions of rotate_front_to_rear, mount_load_x and bumper_contact_force, term by
     # term in numpy's order, so the loads are the same numbers; input sums check finiteness
     bx = -s2d

@@ -19,8 +19,15 @@ from articulation.errors import DimensionError, ParameterError
 from articulation.layout import Layout, default_layout
 
 #: Monitored members (ids shared with :mod:`articulation.layout`).
-MEMBER_IDS = ("bearing", "metalastik_left", "metalastik_right", "bumper_left", "bumper_right",
-              "mount_left", "mount_right")
+MEMBER_IDS = (
+    "bearing",
+    "metalastik_left",
+    "metalastik_right",
+    "bumper_left",
+    "bumper_right",
+    "mount_left",
+    "mount_right",
+)
 
 #: Meanings of a member's ``severity`` (unit): added clearance (m), fraction of stiffness lost
 #: (-), bumper block thickness lost (m). Same as ``articulation.simulator.faults``.
@@ -48,7 +55,8 @@ class WearLimits:
         if not (0 <= self.warning < self.action < self.stop and math.isfinite(self.stop)):
             raise ParameterError(
                 f"wear limits of {self.quantity!r} must satisfy 0 <= warning < action < stop, "
-                f"were {self.warning}, {self.action}, {self.stop}")
+                f"were {self.warning}, {self.action}, {self.stop}"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,10 +122,12 @@ class MemberParameters:
         if len(self.axes) not in (1, 2) or len(self.frequency_hz) != len(self.axes):
             raise DimensionError(
                 f"{self.member}: axes must have 1 or 2 entries and frequency_hz one per axis, "
-                f"were {self.axes} and {self.frequency_hz}")
+                f"were {self.axes} and {self.frequency_hz}"
+            )
         if not all(math.isfinite(f) and f > 0 for f in self.frequency_hz):
-            raise ParameterError(f"{self.member}: frequency_hz must be positive, was "
-                                 f"{self.frequency_hz}")
+            raise ParameterError(
+                f"{self.member}: frequency_hz must be positive, was {self.frequency_hz}"
+            )
         checks = (
             ("effective_mass_kg", self.effective_mass_kg > 0),
             ("damping_ratio", 0 <= self.damping_ratio < 1),
@@ -129,8 +139,9 @@ class MemberParameters:
             ("min_stiffness_fraction", 0 < self.min_stiffness_fraction <= 1),
         )
         if self.wear_mode not in WEAR_MODES:
-            raise ParameterError(f"{self.member}: wear_mode must be one of {WEAR_MODES}, was "
-                                 f"{self.wear_mode!r}")
+            raise ParameterError(
+                f"{self.member}: wear_mode must be one of {WEAR_MODES}, was {self.wear_mode!r}"
+            )
         for name, ok in checks:
             value = getattr(self, name)
             if not (ok and math.isfinite(value)):
@@ -149,7 +160,7 @@ class MemberParameters:
     @property
     def stiffness_n_per_m(self) -> np.ndarray:
         """Derived stiffness k = m·ω² per axis, N/m, shape (n_axes,)."""
-        return self.effective_mass_kg * self.angular_frequency_rad_s ** 2
+        return self.effective_mass_kg * self.angular_frequency_rad_s**2
 
     @property
     def damping_n_s_per_m(self) -> np.ndarray:
@@ -171,20 +182,34 @@ _MM = 1e-3
 
 _MEMBER_DEFAULTS: dict[str, dict] = {
     # note 4.2: play new 0.05 mm, advisory 0.5 mm, limit 1.0 mm; CM note 2.3 ladder: stop 2.0 mm
-    "bearing": {"effective_mass_kg": 3000.0, "damping_ratio": 0.05,
-                "clearance_new_m": 0.05 * _MM, "wear_mode": "play",
-                "wear_limits": WearLimits("radial_play_m", 0.5 * _MM, 1.0 * _MM, 2.0 * _MM)},
+    "bearing": {
+        "effective_mass_kg": 3000.0,
+        "damping_ratio": 0.05,
+        "clearance_new_m": 0.05 * _MM,
+        "wear_mode": "play",
+        "wear_limits": WearLimits("radial_play_m", 0.5 * _MM, 1.0 * _MM, 2.0 * _MM),
+    },
     # note 4.3: stiffness loss 10–30 % first, then cracking / debonding brings play
-    "metalastik": {"effective_mass_kg": 2000.0, "damping_ratio": 0.08,
-                   "wear_mode": "stiffness_loss",
-                   "wear_limits": WearLimits("stiffness_loss_fraction", 0.10, 0.20, 0.30)},
+    "metalastik": {
+        "effective_mass_kg": 2000.0,
+        "damping_ratio": 0.08,
+        "wear_mode": "stiffness_loss",
+        "wear_limits": WearLimits("stiffness_loss_fraction", 0.10, 0.20, 0.30),
+    },
     # note 4.4: lost motion of the rubber eye 0 -> 1–2 mm at the limit
-    "mount": {"effective_mass_kg": 1500.0, "damping_ratio": 0.08, "wear_mode": "play",
-              "wear_limits": WearLimits("lost_motion_m", 0.5 * _MM, 1.0 * _MM, 2.0 * _MM)},
+    "mount": {
+        "effective_mass_kg": 1500.0,
+        "damping_ratio": 0.08,
+        "wear_mode": "play",
+        "wear_limits": WearLimits("lost_motion_m", 0.5 * _MM, 1.0 * _MM, 2.0 * _MM),
+    },
     # note 4.4: thinner block, later and harder contact [E: 60 mm block, stop at half of it]
-    "bumper": {"effective_mass_kg": 2000.0, "damping_ratio": 0.05,
-               "wear_mode": "lost_thickness",
-               "wear_limits": WearLimits("lost_thickness_m", 10.0 * _MM, 20.0 * _MM, 30.0 * _MM)},
+    "bumper": {
+        "effective_mass_kg": 2000.0,
+        "damping_ratio": 0.05,
+        "wear_mode": "lost_thickness",
+        "wear_limits": WearLimits("lost_thickness_m", 10.0 * _MM, 20.0 * _MM, 30.0 * _MM),
+    },
 }
 
 
@@ -194,8 +219,9 @@ def _member_kind(member: str) -> str:
     return member.split("_")[0]
 
 
-def default_member_parameters(member: str, axes: tuple[str, ...] | None = None,
-                              frequency_hz: tuple[float, ...] | None = None) -> MemberParameters:
+def default_member_parameters(
+    member: str, axes: tuple[str, ...] | None = None, frequency_hz: tuple[float, ...] | None = None
+) -> MemberParameters:
     """Default parameters of one member, frequencies and axes from the default layout.
 
     Parameters
@@ -214,8 +240,9 @@ def default_member_parameters(member: str, axes: tuple[str, ...] | None = None,
         comp = default_layout().component(member)
         axes = comp.axes if axes is None else axes
         frequency_hz = comp.nominal_frequency_hz if frequency_hz is None else frequency_hz
-    return MemberParameters(member=member, axes=tuple(axes), frequency_hz=tuple(frequency_hz),
-                            **_MEMBER_DEFAULTS[kind])
+    return MemberParameters(
+        member=member, axes=tuple(axes), frequency_hz=tuple(frequency_hz), **_MEMBER_DEFAULTS[kind]
+    )
 
 
 def member_parameters_from_layout(layout: Layout) -> dict[str, MemberParameters]:
@@ -242,8 +269,9 @@ def default_joint_parameters() -> dict[str, MemberParameters]:
     return member_parameters_from_layout(default_layout())
 
 
-def nominal_frequency_hz(member: str, axis: str,
-                         parameters: Mapping[str, MemberParameters] | None = None) -> float:
+def nominal_frequency_hz(
+    member: str, axis: str, parameters: Mapping[str, MemberParameters] | None = None
+) -> float:
     """Nominal local natural frequency of a member along an axis, Hz.
 
     Parameters

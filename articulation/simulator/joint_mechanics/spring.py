@@ -16,8 +16,12 @@ from articulation.simulator.joint_mechanics.members import MemberParameters
 from articulation.simulator.joint_mechanics.state import MemberState
 
 
-def spring_force_n(params: MemberParameters, displacement_m: npt.ArrayLike,
-                   clearance: npt.ArrayLike, scale: npt.ArrayLike = 1.0) -> np.ndarray:
+def spring_force_n(
+    params: MemberParameters,
+    displacement_m: npt.ArrayLike,
+    clearance: npt.ArrayLike,
+    scale: npt.ArrayLike = 1.0,
+) -> np.ndarray:
     """Dead-zone spring force ``F_s(x)`` of a member (the restoring force is −F_s), N.
 
     Parameters
@@ -37,7 +41,8 @@ def spring_force_n(params: MemberParameters, displacement_m: npt.ArrayLike,
     x = _series("displacement_m", displacement_m, None, params.n_axes)
     half = 0.5 * np.broadcast_to(np.asarray(clearance, dtype=float), x.shape[:1])
     k = (params.stiffness_n_per_m * params.contact_stiffness_factor)[None, :] * np.broadcast_to(
-        np.asarray(scale, dtype=float), x.shape[:1])[:, None]
+        np.asarray(scale, dtype=float), x.shape[:1]
+    )[:, None]
     if params.n_axes == 1:
         e = np.sign(x[:, 0]) * np.maximum(np.abs(x[:, 0]) - half, 0.0)
         return (k[:, 0] * e)[:, None]
@@ -51,13 +56,18 @@ def spring_force_n(params: MemberParameters, displacement_m: npt.ArrayLike,
     return (1.0 - s)[:, None] * ke + (s * proj)[:, None] * u
 
 
-def potential_energy_j(params: MemberParameters, displacement_m: npt.ArrayLike,
-                       clearance: npt.ArrayLike, scale: npt.ArrayLike = 1.0) -> np.ndarray:
+def potential_energy_j(
+    params: MemberParameters,
+    displacement_m: npt.ArrayLike,
+    clearance: npt.ArrayLike,
+    scale: npt.ArrayLike = 1.0,
+) -> np.ndarray:
     """Elastic energy ``V = ½·eᵀKe`` of the dead-zone spring, J, shape (n_samples,)."""
     x = _series("displacement_m", displacement_m, None, params.n_axes)
     half = 0.5 * np.broadcast_to(np.asarray(clearance, dtype=float), x.shape[:1])
     k = (params.stiffness_n_per_m * params.contact_stiffness_factor)[None, :] * np.broadcast_to(
-        np.asarray(scale, dtype=float), x.shape[:1])[:, None]
+        np.asarray(scale, dtype=float), x.shape[:1]
+    )[:, None]
     rho = np.hypot(x[:, 0], x[:, 1]) if params.n_axes == 2 else np.abs(x[:, 0])
     factor = np.maximum(rho - half, 0.0) / np.where(rho > 0, rho, 1.0)
     e = factor[:, None] * x
@@ -83,8 +93,12 @@ def _static_state(params: MemberParameters, force, clearance: float, scale: floa
     return x
 
 
-def initial_state(params: MemberParameters, force_n: npt.ArrayLike, clearance: float | None = None,
-                  scale: float = 1.0) -> MemberState:
+def initial_state(
+    params: MemberParameters,
+    force_n: npt.ArrayLike,
+    clearance: float | None = None,
+    scale: float = 1.0,
+) -> MemberState:
     """Static equilibrium under ``force_n`` (no start-up ringing), at rest.
 
     Parameters

@@ -17,14 +17,14 @@ from articulation.errors import DimensionError, ParameterError
 from articulation.simulator.joint_mechanics.members import MemberParameters
 
 
-def _severity_series(severity, n_samples: int, what: str, wear_mode: str = "play"
-                     ) -> np.ndarray:
+def _severity_series(severity, n_samples: int, what: str, wear_mode: str = "play") -> np.ndarray:
     s = np.asarray(0.0 if severity is None else severity, dtype=float)
     if s.ndim == 0:
         s = np.full(n_samples, float(s))
     if s.shape != (n_samples,):
-        raise DimensionError(f"severity of {what} must be a scalar or shape ({n_samples},), "
-                             f"was {s.shape}")
+        raise DimensionError(
+            f"severity of {what} must be a scalar or shape ({n_samples},), was {s.shape}"
+        )
     if not (np.all(np.isfinite(s)) and np.all(s >= 0)):
         raise ParameterError(f"severity of {what} must be finite and >= 0")
     if wear_mode == "stiffness_loss" and np.any(s > 1):

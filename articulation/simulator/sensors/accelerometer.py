@@ -342,7 +342,7 @@ def measure_accelerometer_from_series(
     temperature_degc: TemperatureLike = None,
     self_test: SelfTest | None = None,
     fs_hz: float | None = None,
-    products: Sequence[tuple[int, int]] | None=(),
+    products: Sequence[tuple[int, int]] | None = (),
 ) -> np.ndarray:
     """Sampling and :func:`measure_accelerometer` in one compiled pass, from truth-rate series.
 
@@ -394,12 +394,12 @@ def measure_accelerometer_from_series(
     cols = tuple(np.ascontiguousarray(c, dtype=np.float64) for c in series)
     w = np.asarray(weights, dtype=np.float64)
     if not 1 <= len(cols) <= MAX_SERIES_TERMS:
-        raise DimensionError(
-            f"series must hold 1 to {MAX_SERIES_TERMS} arrays, held {len(cols)}")
+        raise DimensionError(f"series must hold 1 to {MAX_SERIES_TERMS} arrays, held {len(cols)}")
     m = cols[0].shape[0]
     if any(c.shape != (m,) for c in cols) or m < 2:
         raise DimensionError(
-            f"series must be 1-D arrays of one length >= 2, had shapes {[c.shape for c in cols]}")
+            f"series must be 1-D arrays of one length >= 2, had shapes {[c.shape for c in cols]}"
+        )
     pairs = np.asarray(products, dtype=np.int64).reshape(-1, 2)
     if np.any((pairs < 0) | (pairs >= len(cols))):
         raise ParameterError(f"products must index the {len(cols)} series, were {products}")
@@ -407,7 +407,8 @@ def measure_accelerometer_from_series(
     if w.shape != (k, n_all):
         raise DimensionError(
             f"weights must have shape ({k}, {n_all}) (axes of the instance, series and "
-            f"products), had {w.shape}")
+            f"products), had {w.shape}"
+        )
     _check(bool(np.all(np.isfinite(w))), "weights must be finite")
     _check(
         math.isfinite(truth_fs_hz) and truth_fs_hz > 0.0,
@@ -455,12 +456,52 @@ def measure_accelerometer_from_series(
         bounds = np.concatenate(([0], bounds, [n])).astype(np.int64)
         kernel = _uniform_sampled_chain_2 if k == 2 else _uniform_sampled_chain_1
         finite = kernel(
-            padded, term_idx, term_w, n_terms, base, frac, p, q, k_lo, k_hi, p0, step, t,
-            *chain, bounds, seg[1], seg[2], seg[3], extra, rng, const, out)
+            padded,
+            term_idx,
+            term_w,
+            n_terms,
+            base,
+            frac,
+            p,
+            q,
+            k_lo,
+            k_hi,
+            p0,
+            step,
+            t,
+            *chain,
+            bounds,
+            seg[1],
+            seg[2],
+            seg[3],
+            extra,
+            rng,
+            const,
+            out,
+        )
     else:
         finite = _sampled_sensor_chain(
-            padded, term_idx, term_w, n_terms, base, frac, p, q, k_lo, k_hi, p0, step,
-            positions, t, *chain, seg, extra, rng, const, out)
+            padded,
+            term_idx,
+            term_w,
+            n_terms,
+            base,
+            frac,
+            p,
+            q,
+            k_lo,
+            k_hi,
+            p0,
+            step,
+            positions,
+            t,
+            *chain,
+            seg,
+            extra,
+            rng,
+            const,
+            out,
+        )
     if not finite:
         raise DataError("the truth series contain non-finite values at the sampled instants")
     return out

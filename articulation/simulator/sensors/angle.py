@@ -190,8 +190,14 @@ class AlignmentDetectorParams:
 
     def __post_init__(self) -> None:
         _positive(self, "window_rad")
-        _nonneg(self, "hysteresis_rad", "min_interval_s", "latency_s", "position_offset_sigma_rad",
-                "level_report_period_s")
+        _nonneg(
+            self,
+            "hysteresis_rad",
+            "min_interval_s",
+            "latency_s",
+            "position_offset_sigma_rad",
+            "level_report_period_s",
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -290,8 +296,9 @@ def measure_alignment_with_level(
 
 
 @numba.njit(cache=True)
-def _alignment_switch(gamma, t, centre, half, rearm, min_interval, period, latency, events,
-                      reports):
+def _alignment_switch(
+    gamma, t, centre, half, rearm, min_interval, period, latency, events, reports
+):
     # The switch is a state machine (hysteresis, minimum interval): inherently sequential.
     # state: -1 not yet armed (start in the hysteresis band), 0 armed (OFF), 1 inside (ON).
     # Level reports: the grid instant k * period samples the output as it was at

@@ -184,8 +184,19 @@ def _linear_sensor_chain(x, t, mat, offset, offset_tc, gain_tc, seg, extra, rng,
             for c in range(k):
                 v += mat[r, c] * x[i, c]
             state[r], out[i, r] = _chain_output(
-                v, dtk, gain_tc[r], offset[r], offset_tc[r], rng, extra, has_extra, i, r,
-                state[r], const)
+                v,
+                dtk,
+                gain_tc[r],
+                offset[r],
+                offset_tc[r],
+                rng,
+                extra,
+                has_extra,
+                i,
+                r,
+                state[r],
+                const,
+            )
     return out
 
 
@@ -245,9 +256,32 @@ def _truth_node(series, term_idx, term_w, n_terms, b, node):
 
 @numba.njit(cache=True, nogil=True)
 def _uniform_sampled_chain(
-    series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
-    t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v, seg_slope, extra,
-    rng, const, out, two
+    series,
+    term_idx,
+    term_w,
+    n_terms,
+    phase_base,
+    phase_frac,
+    p,
+    q,
+    k_lo,
+    k_hi,
+    p0,
+    step,
+    t,
+    mat,
+    offset,
+    offset_tc,
+    gain_tc,
+    seg_bounds,
+    seg_base_t,
+    seg_base_v,
+    seg_slope,
+    extra,
+    rng,
+    const,
+    out,
+    two,
 ):
     # _sampled_sensor_chain for uniform stamps and one or two axes: the same stages in the
     # same order (so the same numbers and draws), with the state in scalars and the
@@ -343,44 +377,159 @@ def _uniform_sampled_chain(
                 check += x1
                 v += m01 * x1
             y0, out[i, 0] = _chain_output(
-                v, dtk, g0, o0, c0, rng, extra, has_extra, i, 0, y0, const)
+                v, dtk, g0, o0, c0, rng, extra, has_extra, i, 0, y0, const
+            )
             if two:
                 v = 0.0
                 v += m10 * x0
                 v += m11 * x1
                 y1, out[i, 1] = _chain_output(
-                    v, dtk, g1, o1, c1, rng, extra, has_extra, i, 1, y1, const)
+                    v, dtk, g1, o1, c1, rng, extra, has_extra, i, 1, y1, const
+                )
     return math.isfinite(check)
 
 
 @numba.njit(cache=True, nogil=True)
 def _uniform_sampled_chain_1(
-    series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
-    t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v, seg_slope, extra,
-    rng, const, out
+    series,
+    term_idx,
+    term_w,
+    n_terms,
+    phase_base,
+    phase_frac,
+    p,
+    q,
+    k_lo,
+    k_hi,
+    p0,
+    step,
+    t,
+    mat,
+    offset,
+    offset_tc,
+    gain_tc,
+    seg_bounds,
+    seg_base_t,
+    seg_base_v,
+    seg_slope,
+    extra,
+    rng,
+    const,
+    out,
 ):
     return _uniform_sampled_chain(
-        series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0,
-        step, t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v,
-        seg_slope, extra, rng, const, out, False)
+        series,
+        term_idx,
+        term_w,
+        n_terms,
+        phase_base,
+        phase_frac,
+        p,
+        q,
+        k_lo,
+        k_hi,
+        p0,
+        step,
+        t,
+        mat,
+        offset,
+        offset_tc,
+        gain_tc,
+        seg_bounds,
+        seg_base_t,
+        seg_base_v,
+        seg_slope,
+        extra,
+        rng,
+        const,
+        out,
+        False,
+    )
 
 
 @numba.njit(cache=True, nogil=True)
 def _uniform_sampled_chain_2(
-    series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
-    t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v, seg_slope, extra,
-    rng, const, out
+    series,
+    term_idx,
+    term_w,
+    n_terms,
+    phase_base,
+    phase_frac,
+    p,
+    q,
+    k_lo,
+    k_hi,
+    p0,
+    step,
+    t,
+    mat,
+    offset,
+    offset_tc,
+    gain_tc,
+    seg_bounds,
+    seg_base_t,
+    seg_base_v,
+    seg_slope,
+    extra,
+    rng,
+    const,
+    out,
 ):
     return _uniform_sampled_chain(
-        series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0,
-        step, t, mat, offset, offset_tc, gain_tc, seg_bounds, seg_base_t, seg_base_v,
-        seg_slope, extra, rng, const, out, True)
+        series,
+        term_idx,
+        term_w,
+        n_terms,
+        phase_base,
+        phase_frac,
+        p,
+        q,
+        k_lo,
+        k_hi,
+        p0,
+        step,
+        t,
+        mat,
+        offset,
+        offset_tc,
+        gain_tc,
+        seg_bounds,
+        seg_base_t,
+        seg_base_v,
+        seg_slope,
+        extra,
+        rng,
+        const,
+        out,
+        True,
+    )
 
 
 @numba.njit(cache=True, nogil=True)
 def _sampled_sensor_chain(
-    series, term_idx, term_w, n_terms, phase_base, phase_frac, p, q, k_lo, k_hi, p0, step,
-    positions, t, mat, offset, offset_tc, gain_tc, seg, extra, rng, const, out
+    series,
+    term_idx,
+    term_w,
+    n_terms,
+    phase_base,
+    phase_frac,
+    p,
+    q,
+    k_lo,
+    k_hi,
+    p0,
+    step,
+    positions,
+    t,
+    mat,
+    offset,
+    offset_tc,
+    gain_tc,
+    seg,
+    extra,
+    rng,
+    const,
+    out,
 ):
     # _linear_sensor_chain with the sampler in front of it: the truth at the two neighbouring
     # truth samples is formed when the sampling position reaches them (each truth sample once
@@ -431,8 +580,19 @@ def _sampled_sensor_chain(
             for c in range(k):
                 v += mat[r, c] * x[c]
             state[r], out[i, r] = _chain_output(
-                v, dtk, gain_tc[r], offset[r], offset_tc[r], rng, extra, has_extra, i, r,
-                state[r], const)
+                v,
+                dtk,
+                gain_tc[r],
+                offset[r],
+                offset_tc[r],
+                rng,
+                extra,
+                has_extra,
+                i,
+                r,
+                state[r],
+                const,
+            )
     return math.isfinite(check)
 
 
