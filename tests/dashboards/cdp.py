@@ -11,6 +11,7 @@ navigate, then capture until the caller's condition holds. Chromium picks a free
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import re
@@ -116,9 +117,13 @@ class _WebSocket:
 
 
 class _DevTools:
+    """DevTools calls; ``events`` keeps what arrives between the replies (e.g. the network log
+    once ``Network.enable`` is called)."""
+
     def __init__(self, ws: _WebSocket) -> None:
         self._ws = ws
         self._id = 0
+        self.events: list[dict] = []
 
     def call(self, method: str, session: str | None = None, **params) -> dict:
         self._id += 1
@@ -128,10 +133,13 @@ class _DevTools:
         self._ws.send_text(json.dumps(msg))
         while True:
             reply = json.loads(self._ws.recv_text())
-            if reply.get("id") == self._id:
-                if "error" in reply:
-                    raise RuntimeError(f"{method}: {reply['error']}")
-                return reply.get("result", {})
+            if reply.get("id") != self._id:
+                if "method" in reply:
+                    self.events.append(reply)
+                continue
+            if "error" in reply:
+                raise RuntimeError(f"{method}: {reply['error']}")
+            return reply.get("result", {})
 
 
 def _devtools_url(proc: subprocess.Popen, timeout_s: float) -> tuple[str, threading.Thread]:
@@ -160,6 +168,57 @@ def _devtools_url(proc: subprocess.Popen, timeout_s: float) -> tuple[str, thread
     return found[0], reader
 
 
+@contextlib.contextmanager
+def browser_page(width: int = 1280, height: int = 800, extra_flags=(), chromium: Path = CHROMIUM):
+    """Headless Chromium with one blank page of ``width`` x ``height`` px: yields (DevTools,
+    session id); stops the browser and its stderr reader on exit."""
+    with tempfile.TemporaryDirectory() as profile:
+        proc = subprocess.Popen(
+            [
+                str(chromium),
+                *_FLAGS,
+                *extra_flags,
+                f"--window-size={width},{height}",
+                f"--user-data-dir={profile}",
+                "about:blank",
+            ],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            start_new_session=True,
+        )
+        ws = reader = None
+        try:
+            ws_url, reader = _devtools_url(proc, 30.0)
+            ws = _WebSocket(ws_url, timeout_s=60.0)
+            devtools = _DevTools(ws)
+            target = devtools.call("Target.createTarget", url="about:blank")["targetId"]
+            session = devtools.call("Target.attachToTarget", targetId=target, flatten=True)[
+                "sessionId"
+            ]
+            devtools.call(
+                "Emulation.setDeviceMetricsOverride",
+                session=session,
+                width=width,
+                height=height,
+                deviceScaleFactor=1,
+                mobile=False,
+            )
+            yield devtools, session
+        finally:
+            if ws is not None:
+                ws.close()
+            proc.terminate()
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(10)
+            if reader is not None:
+                reader.join(10)
+            proc.stderr.close()
+
+
 def screenshot(
     url: str,
     wait_s: float = 0.0,
@@ -179,60 +238,20 @@ def screenshot(
     renders the wasm viewer many times slower than an idle one, so a fixed wait is no
     condition (issue 12, item 14).
     """
-    with tempfile.TemporaryDirectory() as profile:
-        proc = subprocess.Popen(
-            [
-                str(chromium),
-                *_FLAGS,
-                f"--window-size={width},{height}",
-                f"--user-data-dir={profile}",
-                "about:blank",
-            ],
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            start_new_session=True,
-        )
-        ws = reader = None
-        try:
-            ws_url, reader = _devtools_url(proc, 30.0)
-            ws = _WebSocket(ws_url, timeout_s=60.0)
-            cdp = _DevTools(ws)
-            target = cdp.call("Target.createTarget", url="about:blank")["targetId"]
-            session = cdp.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
-            cdp.call(
-                "Emulation.setDeviceMetricsOverride",
-                session=session,
-                width=width,
-                height=height,
-                deviceScaleFactor=1,
-                mobile=False,
-            )
-            cdp.call("Page.navigate", session=session, url=url)
-            time.sleep(wait_s)
-            deadline = time.monotonic() + timeout_s
-            while True:
-                try:
-                    shot = cdp.call("Page.captureScreenshot", session=session, format="png")
-                except RuntimeError:
-                    # Still navigating ("Not attached to an active page"): not yet a picture.
-                    if until is None or time.monotonic() > deadline:
-                        raise
-                    time.sleep(poll_s)
-                    continue
-                png = base64.b64decode(shot["data"])
-                if until is None or until(png) or time.monotonic() > deadline:
-                    return png
-                time.sleep(poll_s)
-        finally:
-            if ws is not None:
-                ws.close()
-            proc.terminate()
+    with browser_page(width, height, chromium=chromium) as (cdp, session):
+        cdp.call("Page.navigate", session=session, url=url)
+        time.sleep(wait_s)
+        deadline = time.monotonic() + timeout_s
+        while True:
             try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(10)
-            if reader is not None:
-                reader.join(10)
-            proc.stderr.close()
+                shot = cdp.call("Page.captureScreenshot", session=session, format="png")
+            except RuntimeError:
+                # Still navigating ("Not attached to an active page"): not yet a picture.
+                if until is None or time.monotonic() > deadline:
+                    raise
+                time.sleep(poll_s)
+                continue
+            png = base64.b64decode(shot["data"])
+            if until is None or until(png) or time.monotonic() > deadline:
+                return png
+            time.sleep(poll_s)

@@ -10,10 +10,7 @@ missing (``.ci/run`` installs it). To keep the Swagger UI picture for the docs, 
 from __future__ import annotations
 
 import base64
-import json
 import os
-import subprocess
-import tempfile
 import time
 from pathlib import Path
 
@@ -41,99 +38,33 @@ REDOC_LOGO = "https://cdn.redoc.ly/redoc/logo-mini.svg"
 TIMEOUT_S = float(os.environ.get("ARTICULATION_SCREENSHOT_TIMEOUT_S", "120"))
 
 
-class _Session(cdp._DevTools):
-    """DevTools calls that keep the events arriving in between (the network log)."""
-
-    def __init__(self, ws) -> None:
-        super().__init__(ws)
-        self.events: list[dict] = []
-
-    def call(self, method: str, session: str | None = None, **params) -> dict:
-        self._id += 1
-        msg = {"id": self._id, "method": method, "params": params}
-        if session is not None:
-            msg["sessionId"] = session
-        self._ws.send_text(json.dumps(msg))
-        while True:
-            reply = json.loads(self._ws.recv_text())
-            if reply.get("id") != self._id:
-                self.events.append(reply)
-                continue
-            if "error" in reply:
-                raise RuntimeError(f"{method}: {reply['error']}")
-            return reply.get("result", {})
-
-
 def open_offline(url: str, js_ready: str, *, width: int = 1280, height: int = 900):
     """Open ``url``; poll ``js_ready`` (a JS expression) until it is truthy or TIMEOUT_S passes.
     Returns (value of js_ready, PNG, URLs the page requested)."""
-    with tempfile.TemporaryDirectory() as profile:
-        proc = subprocess.Popen(
-            [
-                str(cdp.CHROMIUM),
-                *cdp._FLAGS,
-                *OFFLINE_FLAGS,
-                f"--window-size={width},{height}",
-                f"--user-data-dir={profile}",
-                "about:blank",
-            ],
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            start_new_session=True,
-        )
-        ws = reader = None
-        try:
-            ws_url, reader = cdp._devtools_url(proc, 30.0)
-            ws = cdp._WebSocket(ws_url, timeout_s=60.0)
-            dt = _Session(ws)
-            target = dt.call("Target.createTarget", url="about:blank")["targetId"]
-            s = dt.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
-            dt.call("Network.enable", session=s)
+    with cdp.browser_page(width, height, OFFLINE_FLAGS) as (dt, s):
+        dt.call("Network.enable", session=s)
+        dt.call("Page.navigate", session=s, url=url)
+        deadline = time.monotonic() + TIMEOUT_S
+        value = None
+        while time.monotonic() < deadline:
+            r = dt.call("Runtime.evaluate", session=s, expression=js_ready, returnByValue=True)
+            value = r.get("result", {}).get("value")
+            if value:
+                break
             dt.call(
-                "Emulation.setDeviceMetricsOverride",
+                "Runtime.evaluate",
                 session=s,
-                width=width,
-                height=height,
-                deviceScaleFactor=1,
-                mobile=False,
-            )
-            dt.call("Page.navigate", session=s, url=url)
-            deadline = time.monotonic() + TIMEOUT_S
-            value = None
-            while time.monotonic() < deadline:
-                r = dt.call("Runtime.evaluate", session=s, expression=js_ready, returnByValue=True)
-                value = r.get("result", {}).get("value")
-                if value:
-                    break
-                dt.call(
-                    "Runtime.evaluate",
-                    session=s,
-                    awaitPromise=True,
-                    returnByValue=True,
-                    expression="new Promise(r => setTimeout(r, 250))",
-                )  # browser-side pace
-            png = base64.b64decode(
-                dt.call("Page.captureScreenshot", session=s, format="png")["data"]
-            )
-            urls = [
-                e["params"]["request"]["url"]
-                for e in dt.events
-                if e.get("method") == "Network.requestWillBeSent"
-            ]
-            return value, png, urls
-        finally:
-            if ws is not None:
-                ws.close()
-            proc.terminate()
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(10)
-            if reader is not None:
-                reader.join(10)
-            proc.stderr.close()
+                awaitPromise=True,
+                returnByValue=True,
+                expression="new Promise(r => setTimeout(r, 250))",
+            )  # browser-side pace
+        png = base64.b64decode(dt.call("Page.captureScreenshot", session=s, format="png")["data"])
+        urls = [
+            e["params"]["request"]["url"]
+            for e in dt.events
+            if e.get("method") == "Network.requestWillBeSent"
+        ]
+        return value, png, urls
 
 
 @pytest.fixture(scope="module")
