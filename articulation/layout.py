@@ -39,18 +39,26 @@ from typing import Literal
 
 from articulation.errors import ParameterError
 from articulation.plant import CONTROLLER_PERIOD_S, DAMPER_MOUNTS, EMPTY, LOAD_CASES, DamperMounts
+from articulation.units import RAD_PER_DEG
 
 __all__ = [
     "ACC_RATE_HZ",
     "ANGLE_ALIGNMENT_ID",
     "ANGLE_ALIGNMENT_ON_ID",
+    "ANGLE_FUSED_SERIES",
+    "ANGLE_FUSED_SIGMA_SERIES",
     "ANGLE_PRIMARY_ID",
+    "ANGLE_PRIMARY_SERIES",
     "ANGLE_RATE_HZ",
+    "ANGLE_RATE_SERIES",
+    "ANGLE_REDUNDANT_SERIES",
     "BEARING_FREQUENCY_HZ",
     "BUMPER_ACC_RATE_HZ",
     "BUMPER_FREQUENCY_HZ",
     "BUMPER_LATERAL_OFFSET_M",
+    "DAMPER_SERIES_QUANTITIES",
     "DAMPER_SIDES",
+    "IMU_GYRO_NOISE_DENSITY_RADPS_RTHZ",
     "IMU_PIVOT_DISTANCE_M",
     "IMU_RATE_HZ",
     "IMU_UNITS",
@@ -72,12 +80,19 @@ __all__ = [
     "JointGeometry",
     "Layout",
     "accelerometer_channel_id",
+    "damper_series",
     "default_layout",
+    "displacement_series",
+    "displacement_series_member",
     "imu_channel_id",
     "nominal_frequency_hz",
     "pressure_channel_id",
     "setpoint_channel_id",
     "temperature_channel_id",
+    "valve_state_series",
+    "wear_failure_mode",
+    "wear_indicator",
+    "wear_indicator_member",
 ]
 
 # --- nominal local natural frequencies (single source; joint_mechanics imports these) ---------
@@ -195,6 +210,70 @@ def accelerometer_channel_id(member: str, side: str, axis: str) -> str:
 def temperature_channel_id(package: str) -> str:
     """``temp.<package>``: temperature of a MEMS package (a sensor component id), degC."""
     return f"temp.{package}"
+
+
+# --- the monitor's series names, wear indicators and wear failure modes ------------------------
+# ``MonitorUpdate.series`` maps these names to ``(t_s, values)`` in SI units, and the wear
+# indicators and failure modes carry these names; the live view turns each series into its
+# Rerun entity path (``dashboards/entities.py``, the presentation side: degrees, bar, mm) and
+# the campaigns read the fused angle and the wear failure modes by them. A contract between
+# layers like a channel id, so spelled here only.
+#: Articulation angle of the primary sensor (its valid samples), rad.
+ANGLE_PRIMARY_SERIES = "angle/primary"
+#: Articulation angle of the redundant path, rad (the live view has a path for it).
+ANGLE_REDUNDANT_SERIES = "angle/redundant"
+#: Fused articulation angle, rad.
+ANGLE_FUSED_SERIES = "angle/fused"
+#: Standard deviation of the fused angle, rad (same times as :data:`ANGLE_FUSED_SERIES`).
+ANGLE_FUSED_SIGMA_SERIES = "angle/fused_sigma"
+#: Fused articulation rate (paper eq 6: gamma_dot = omega1 - omega2), rad/s.
+ANGLE_RATE_SERIES = "angle/rate"
+#: Damper series: chamber pressure difference (chamber 2 - chamber 1) and the valve set point.
+DAMPER_SERIES_QUANTITIES = ("dp", "setpoint")
+_DISPLACEMENT_SERIES = "displacement/"
+_WEAR_INDICATOR = ".displacement_m"
+
+
+def damper_series(side: str, quantity: str) -> str:
+    """``pressure/<side>/<dp|setpoint>``: one damper's pressure difference or its valve's set
+    point (:data:`DAMPER_SERIES_QUANTITIES`), Pa."""
+    _check("damper side", side, DAMPER_SIDES)
+    return f"pressure/{side}/{_check('damper quantity', quantity, DAMPER_SERIES_QUANTITIES)}"
+
+
+def valve_state_series(side: str) -> str:
+    """``valve/<side>/state``: the diagnosed state of one proportional valve (a level)."""
+    return f"valve/{_check('valve side', side, DAMPER_SIDES)}/state"
+
+
+def displacement_series(member: str) -> str:
+    """``displacement/<member>``: a member's relative-displacement amplitude per window (paper
+    eq 29), m."""
+    return f"{_DISPLACEMENT_SERIES}{member}"
+
+
+def displacement_series_member(name: str) -> str | None:
+    """The member of a :func:`displacement_series` name, or None for any other name."""
+    member = name[len(_DISPLACEMENT_SERIES) :] if name.startswith(_DISPLACEMENT_SERIES) else ""
+    return member if member and "/" not in member else None
+
+
+def wear_indicator(member: str) -> str:
+    """``<member>.displacement_m``: a member's wear indicator (its smoothed displacement
+    amplitude, m), which the health assessment holds against the member's limits."""
+    return f"{member}{_WEAR_INDICATOR}"
+
+
+def wear_indicator_member(name: str) -> str | None:
+    """The member of a :func:`wear_indicator` name, or None for any other name."""
+    member, dot, rest = name.partition(".")
+    return member if member and dot + rest == _WEAR_INDICATOR else None
+
+
+def wear_failure_mode(member: str) -> str:
+    """``<member>.wear``: the failure mode every member has, which watches its
+    :func:`wear_indicator` (its alarms are ``<member>.wear.<level>``)."""
+    return f"{member}.wear"
 
 
 @dataclass(frozen=True, slots=True)
@@ -530,6 +609,12 @@ TEMPERATURE_RATE_HZ = 1.0
 #: (0.01 s, :data:`articulation.plant.CONTROLLER_PERIOD_S`), so they are sent as a regular
 #: stream at its rate (100 Hz), not as events.
 SETPOINT_RATE_HZ = 1.0 / CONTROLLER_PERIOD_S
+
+#: Rate noise of the IMUs' yaw-rate gyros as a one-sided amplitude spectral density,
+#: rad/s/sqrt(Hz): 0.014 deg/s/sqrt(Hz) (BMG160 datasheet, research note sections 1.2, 1.8). The
+#: simulator's gyro model draws its noise with it, and the fusion's gyro-difference noise
+#: follows from it and :data:`IMU_RATE_HZ`.
+IMU_GYRO_NOISE_DENSITY_RADPS_RTHZ = 0.014 * RAD_PER_DEG
 
 _SIDE_WORDS = {
     "front": "front-unit side",

@@ -95,7 +95,7 @@ def per_row_run(items, sink: str, tmp: pathlib.Path, tag: str) -> tuple[float, i
         for t, text, level in zip(t_ns.tolist(), texts, levels, strict=True):
             rec.set_time(ent.TIMELINE, duration=np.timedelta64(t, "ns"))
             rec.log(ent.alarms_path(VID), rr.TextLog(text, level=level))
-        frame = live.top_view_frame(u.fused.get("angle_rad", 0.0), h, layout)
+        frame = live.top_view_frame(0.0 if u.fused is None else u.fused.angle_rad, h, layout)
         rec.set_time(ent.TIMELINE, duration=np.timedelta64(round(u.t_end_s * 1e9), "ns"))
         rec.log(
             ent.top_view_path(VID, "front_unit"), rr.LineStrips2D(frame["front_unit"]["strips"])

@@ -69,7 +69,7 @@ def test_split_batches_concatenate_to_the_whole(cuts):
         np.testing.assert_array_equal(joined.blocks[cid].values, block.values)
 
 
-def test_json_and_arrow_roundtrip():
+def test_json_and_arrow_round_trips_keep_times_values_and_masks():
     b = make_batch(0.5, 2.5, seq=7)
     blocks = dict(b.blocks)
     blocks["angle.primary"] = Block(

@@ -1,5 +1,6 @@
 """The `articulation` command: every subcommand has --help; simulate keeps its JSON contract."""
 
+import gc
 import json
 import subprocess
 import sys
@@ -20,7 +21,7 @@ def test_every_subcommand_has_help(sub, capsys):
 
 
 @pytest.mark.slow
-def test_simulate_json_contract(tmp_path):
+def test_simulate_json_has_the_documented_keys_and_values(tmp_path):
     out = tmp_path / "run.npz"
     proc = subprocess.run(
         [
@@ -62,7 +63,7 @@ def test_simulate_json_contract(tmp_path):
     assert out.exists()
 
 
-def test_simulate_table_output_and_bad_input(capsys):
+def test_simulate_prints_a_table_and_refuses_a_negative_speed_while_parsing(capsys):
     assert (
         main(["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--duration-s", "2"]) == 0
     )
@@ -72,3 +73,26 @@ def test_simulate_table_output_and_bad_input(capsys):
         main(["simulate", "--manoeuvre", "straight", "--speed-kmh", "-5", "--duration-s", "2"])
     assert exc.value.code == 2
     assert "--speed-kmh: must be > 0 km/h, was -5" in capsys.readouterr().err
+
+
+def test_a_command_leaves_the_garbage_collector_as_it_was(capsys):
+    """A command's imports are frozen out of the collections while it runs (cli/startup.py);
+    a caller that goes on, as this test process, gets its collector back, after an error too."""
+    argv = ["simulate", "--manoeuvre", "straight", "--speed-kmh", "30", "--duration-s", "0.01"]
+    assert main(argv) == 0
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    assert main(["simulate", "--route", "city"]) == 2  # refused inside the command
+    assert "--route city needs --duration-s" in capsys.readouterr().err
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+
+
+@pytest.mark.parametrize("module", ["articulation", "articulation.cli"])
+def test_python_m_runs_the_command(module):
+    proc = subprocess.run(
+        [sys.executable, "-m", module, "--version"],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    )
+    assert proc.stdout.startswith("articulation ")

@@ -112,6 +112,11 @@ def afile(tmp_path) -> Path:
         ),
         (["campaign", "run", "smoke", "--out", "c", "--workers", "-3"], ["--workers", "was -3"]),
         (["campaign", "run", "smoke", "--out", "c", "--max-cases", "0"], ["--max-cases", "was 0"]),
+        (
+            ["campaign", "run", "smoke", "--out", "c", "--redraw", "-1"],
+            ["--redraw", ">= 0, was -1"],
+        ),
+        (["campaign", "compare", "nosuch"], ["nosuch: no summary.json", "run or render it first"]),
         (["demo", "--buses", "0"], ["--buses", "was 0"]),
         (["demo", "--speed", "-2"], ["--speed", "times real time"]),
         (["serve", "--rerun-serve", "9876"], ["--rerun-serve", "two ports GRPC,WEB", "'9876'"]),
@@ -289,12 +294,12 @@ ADMIN = [
 @pytest.mark.parametrize(
     "command", [["serve", "--port", "0"], *ADMIN], ids=lambda c: " ".join(c[:2])
 )
-def test_a_data_dir_that_is_a_file(tmp_path, afile, command):
+def test_a_data_dir_that_is_a_file_is_one_line_naming_it(tmp_path, afile, command):
     proc = run_cli(*command, "--data-dir", afile, cwd=tmp_path)
     assert_user_error(proc, f"data directory {str(afile)!r} is a file, not a directory")
 
 
-def test_a_data_dir_below_a_file(tmp_path, afile):
+def test_a_data_dir_below_a_file_is_one_line_naming_it(tmp_path, afile):
     proc = run_cli(
         "token", "create", "--role", "read", "--name", "me", "--data-dir", afile / "d", cwd=tmp_path
     )
@@ -311,7 +316,7 @@ def _store(data: Path) -> None:
 @pytest.mark.parametrize(
     "command", [["serve", "--port", "0"], ADMIN[0], ADMIN[3]], ids=lambda c: " ".join(c[:2])
 )
-def test_a_read_only_data_dir(tmp_path, command):
+def test_a_read_only_data_dir_is_one_line_saying_it_is_not_writable(tmp_path, command):
     data = tmp_path / "data"
     _store(data)
     data.chmod(0o500)
@@ -326,7 +331,7 @@ def test_a_read_only_data_dir(tmp_path, command):
 @pytest.mark.parametrize(
     "command", [["serve", "--port", "0"], ADMIN[0], ADMIN[1]], ids=lambda c: " ".join(c[:2])
 )
-def test_a_read_only_database(tmp_path, command):
+def test_a_read_only_database_is_one_line_saying_it_is_read_only(tmp_path, command):
     data = tmp_path / "data"
     _store(data)
     db = data / "articulation.sqlite3"
@@ -339,7 +344,7 @@ def test_a_read_only_database(tmp_path, command):
 @pytest.mark.parametrize(
     "command", [["serve", "--port", "0"], ADMIN[1]], ids=lambda c: " ".join(c[:2])
 )
-def test_a_file_that_is_not_a_database(tmp_path, command):
+def test_a_file_that_is_not_a_database_is_one_line_saying_so(tmp_path, command):
     data = tmp_path / "data"
     data.mkdir(mode=0o700)
     db = data / "articulation.sqlite3"
@@ -348,7 +353,7 @@ def test_a_file_that_is_not_a_database(tmp_path, command):
     assert_user_error(proc, repr(str(db)), "not a database")
 
 
-def test_a_data_dir_held_by_another_service(tmp_path):
+def test_a_data_dir_held_by_another_service_is_one_line_saying_it_is_in_use(tmp_path):
     from articulation.service.store import DataDirLock
 
     lock = DataDirLock(tmp_path / "data")
@@ -527,7 +532,7 @@ def test_the_role_choices_are_the_services_roles():
 # -- --version, --help ------------------------------------------------------------------------
 
 
-def test_version(tmp_path):
+def test_version_prints_the_installed_package_version(tmp_path):
     from importlib import metadata
 
     proc = run_cli("--version", cwd=tmp_path)
@@ -594,7 +599,7 @@ def test_help_imports_nothing_heavy():
 
 
 @pytest.mark.slow
-def test_vehicle_resync_from_the_command_line(tmp_path):
+def test_vehicle_resync_is_refused_while_a_service_runs_and_moves_the_seq_once_it_stopped(tmp_path):
     """``articulation vehicle resync``: refused in one line while a service holds the data
     directory, recorded with the user's name once it has stopped."""
     from articulation.batches import batch_to_arrow

@@ -147,14 +147,14 @@ def test_unknown_ids_raise_parameter_error_naming_them(layout):
         layout.channels_for("nonsense")
 
 
-def test_channels_for_member_and_sensor(layout):
+def test_channels_for_a_component_are_exactly_its_channels(layout):
     valve = {ch.id for ch in layout.channels_for("valve_left")}
     assert valve == {"pressure.left.chamber1", "pressure.left.chamber2", "valve.left.setpoint"}
     imu = {ch.id for ch in layout.channels_for("imu_front")}
     assert imu == {"imu.front.gyro_z", "imu.front.acc_x", "imu.front.acc_y", "temp.imu_front"}
 
 
-def test_stream_budget_matches_the_issue():
+def test_the_layout_streams_20_to_30_million_samples_per_10_minutes():
     # ~20-30 M samples per 10 minutes (performance target of the sensor layer)
     rate = sum(ch.rate_hz for ch in default_layout().channels if ch.rate_hz)
     assert 20e6 <= rate * 600.0 <= 30e6

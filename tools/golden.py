@@ -172,6 +172,7 @@ def _stream_hashes(streams) -> dict:
 
 def _monitor_digests(streams) -> dict:
     from articulation.layout import default_layout
+    from articulation.service.documents import angle_document, health_document, indicator_document
     from articulation.signal.monitor import VehicleMonitor
 
     layout = default_layout()
@@ -184,18 +185,20 @@ def _monitor_digests(streams) -> dict:
                 "seq": u.seq,
                 "t_end_s": u.t_end_s,
                 "samples": u.samples,
-                "indicators": digest_of(u.indicators),
+                # the typed results as the dicts the monitor handed out before (issue 15,
+                # item 3): the service's documents, and an update without a fused angle {}
+                "indicators": digest_of([indicator_document(i) for i in u.indicators]),
                 "journal": digest_of(u.journal),
                 "series": digest_of(u.series),
-                "fused": digest_of(u.fused),
+                "fused": digest_of({} if u.fused is None else angle_document(u.fused)),
                 "gap": canonical(u.gap),
                 "n_journal": len(u.journal),
             }
         )
     return {
         "updates": updates,
-        "health": canonical(mon.health()),
-        "fused_angle": canonical(mon.fused_angle()),
+        "health": canonical(health_document(mon.health())),
+        "fused_angle": canonical(angle_document(mon.fused_angle())),
         "journal": canonical(mon.alarms.journal.entries),
     }
 

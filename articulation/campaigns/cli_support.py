@@ -1,4 +1,5 @@
-"""Glue for ``articulation campaign run|report``: run or re-render, print what was written.
+"""Glue for ``articulation campaign run|report|compare``: run or re-render, print what was
+written; or set the headline figures of several campaigns side by side.
 
 The manifest and the code version of the records are in :mod:`articulation.campaigns.provenance`.
 """
@@ -6,13 +7,16 @@ The manifest and the code version of the records are in :mod:`articulation.campa
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
+from pathlib import Path
 
+from articulation.campaigns.evaluation import compare_table
 from articulation.campaigns.runner import render_outputs, run_campaign
-from articulation.errors import ParameterError
+from articulation.errors import DataError, ParameterError
 
-__all__ = ["cmd_report", "cmd_run"]
+__all__ = ["cmd_compare", "cmd_report", "cmd_run"]
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -28,13 +32,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         progress_stream=sys.stderr,
         max_cases=args.max_cases,
+        redraw=getattr(args, "redraw", None),
     )
     print(
         f"campaign: {len(out['ran'])} cases run, {len(out['skipped'])} already done, "
         f"{len(out['errors'])} failed; wall {out['timing']['wall_s']:.1f} s"
     )
     if out["summary"] is not None:
-        print(f"wrote {args.out}/report.html, summary.json, cases.csv, manifest.json")
+        print(f"wrote {out['out_dir']}/report.html, summary.json, cases.csv, manifest.json")
     elif args.max_cases is not None:
         print("stopped after --max-cases; run again to finish")
     return 1 if out["errors"] else 0
@@ -44,4 +49,21 @@ def cmd_report(args: argparse.Namespace) -> int:
     """``articulation campaign report DIR``: re-render the outputs from the stored records."""
     render_outputs(args.dir)
     print(f"wrote {args.dir}/report.html, summary.json, cases.csv, manifest.json")
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """``articulation campaign compare DIR [DIR ...]``: the headline figures side by side."""
+    summaries = {}
+    for d in args.dirs:
+        p = Path(d) / "summary.json"
+        try:
+            summaries[d] = json.loads(p.read_text())
+        except OSError as exc:
+            raise DataError(
+                f"{d}: no summary.json ({exc.strerror}); run or render it first"
+            ) from None
+        except ValueError as exc:
+            raise DataError(f"{p}: not JSON ({exc})") from None
+    print(compare_table(summaries), end="")
     return 0

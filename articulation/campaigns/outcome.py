@@ -34,6 +34,12 @@ Randomness: every generator comes from :class:`numpy.random.SeedSequence` of the
 drive ``r`` uses ``SeedSequence(seed, spawn_key=(phase, r, j))`` (phase 0: commissioning, 1: the
 case), spawned into a route generator and a stream generator. So the fault runs of a seed and its
 nominal replicate 0 drive the same routes with the same noise.
+
+A case with ``[conditions]`` draws each trip's drive profile, speed band, road class and load
+(:func:`articulation.campaigns.spec.draw_trip_conditions`, from the conditions seed, the vehicle
+seed, the phase, the replicate and the trip), so those runs also drive the same conditions; the
+record lists them per trip (``trips``). A combined case drives both its faults from one onset;
+its record names both classes (``true_classes``).
 """
 
 from __future__ import annotations
@@ -42,15 +48,22 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from articulation import checkpoint
 from articulation.batches import TIME_TOLERANCE_S, Batch, Block
+from articulation.campaigns.spec import COMBINED_SEP, TripConditions, draw_trip_conditions
 from articulation.errors import DataError, DimensionError, ParameterError
 from articulation.jsondata import json_ready
-from articulation.layout import default_layout
+from articulation.layout import (
+    ANGLE_FUSED_SERIES,
+    ANGLE_FUSED_SIGMA_SERIES,
+    default_layout,
+    wear_failure_mode,
+    wear_indicator,
+)
 from articulation.simulator.faults import Fault, FaultKind
 from articulation.simulator.joint_mechanics import (
     MEMBER_IDS,
@@ -58,7 +71,10 @@ from articulation.simulator.joint_mechanics import (
     default_member_parameters,
     wear_quantity,
 )
-from articulation.units import kmh_to_mps
+from articulation.units import S_PER_H, kmh_to_mps
+
+if TYPE_CHECKING:
+    from articulation.signal.reports import HealthReport, IndicatorHealth
 
 __all__ = [
     "MARGIN_WINDOWS",
@@ -67,6 +83,7 @@ __all__ = [
     "failure_mode_indicators",
     "failure_mode_margins",
     "fault_class",
+    "fault_classes",
     "health_snapshot",
     "member_kind",
     "snapshot_failure_modes",
@@ -75,7 +92,6 @@ __all__ = [
     "shift_batch",
     "sustained_margin",
     "trip_faults",
-    "wear_failure_mode",
 ]
 
 #: Interval of the health snapshots (state, thresholds, RUL), s of vehicle time.
@@ -114,6 +130,12 @@ def fault_class(kind: str) -> str:
     }[k.value]
 
 
+def fault_classes(kind: str) -> tuple[str, ...]:
+    """Isolation classes of a case's fault kind, one per fault: a combined case's kind
+    (``"valve_stuck_open + sensor_dropout"``) has two (``("valve", "sensor")``)."""
+    return tuple(fault_class(k) for k in kind.split(COMBINED_SEP))
+
+
 def alarm_class(alarm_id: str) -> str:
     """Isolation class the monitor's alarm points at: the member of a wear alarm
     (``bearing.wear.warning`` -> bearing), ``valve`` for valve alarms, ``sensor`` for sensor
@@ -140,17 +162,12 @@ def wear_level(alarm_id: str) -> str | None:
     return parts[2] if len(parts) == 3 and parts[1] in WEAR_FAILURE_MODES else None
 
 
-def wear_failure_mode(member: str) -> str:
-    """The band-displacement failure mode every member has (``bearing`` -> ``bearing.wear``)."""
-    return f"{member}.wear"
-
-
 def member_kind(member: str) -> str:
     """Kind of a joint member, its isolation class (``mount_left`` -> ``mount``)."""
     return member.split("_")[0]
 
 
-def failure_mode_indicators(health: dict) -> dict[str, dict[str, dict]]:
+def failure_mode_indicators(health: HealthReport) -> dict[str, dict[str, dict]]:
     """Per member, its failure modes and the indicator each one watches, from a health report.
 
     ``VehicleMonitor.health()`` lists, per member component, its ``failure_modes`` (a dict in
@@ -159,7 +176,7 @@ def failure_mode_indicators(health: dict) -> dict[str, dict[str, dict]]:
 
     Parameters
     ----------
-    health : dict
+    health : HealthReport
         A :meth:`articulation.signal.monitor.VehicleMonitor.health` report.
 
     Returns
@@ -169,32 +186,53 @@ def failure_mode_indicators(health: dict) -> dict[str, dict[str, dict]]:
         :data:`MEMBER_IDS` in the report.
     """
     out: dict[str, dict[str, dict]] = {}
-    comps = health.get("components")
-    if not isinstance(comps, dict):
-        raise DataError("health report without a 'components' mapping")
     for m in MEMBER_IDS:
-        c = comps.get(m)
+        c = health.components.get(m)
         if c is None:
             continue
-        fms, inds = list(c.get("failure_modes", {})), list(c.get("indicators", []))
+        fms, inds = list(c.failure_modes), c.indicators
         if len(fms) != len(inds):
             raise DataError(
                 f"health of {m!r} lists {len(fms)} failure modes but {len(inds)} "
                 f"indicators; expected one indicator per failure mode"
             )
         out[m] = {
-            fm: {"indicator": ind["name"], "unit": ind["unit"]}
-            for fm, ind in zip(fms, inds, strict=True)
+            fm: {"indicator": ind.name, "unit": ind.unit} for fm, ind in zip(fms, inds, strict=True)
         }
     return out
 
 
-def health_snapshot(health: dict, t_case_s: float) -> dict:
-    """The part of a health report a case keeps every :data:`SNAPSHOT_S`.
+def _snapshot_limits(ind: IndicatorHealth) -> dict:
+    """A snapshot's ``limits`` of one indicator (indicator unit, None where unknown)."""
+    lim = ind.limits
+    if lim is None:
+        return {}
+    return {
+        "warning": _num(lim.warning),
+        "action": _num(lim.action),
+        "stop": _num(lim.stop),
+        "cap": _num(lim.cap),
+    }
+
+
+def _snapshot_rul_h(ind: IndicatorHealth) -> dict | None:
+    """A snapshot's ``rul_h`` of one indicator (quantiles in h), None while none is reported."""
+    if ind.rul is None:
+        return None
+    return {
+        "p5": _num(ind.rul.p05_s / S_PER_H),
+        "p50": _num(ind.rul.p50_s / S_PER_H),
+        "p95": _num(ind.rul.p95_s / S_PER_H),
+    }
+
+
+def health_snapshot(health: HealthReport, t_case_s: float) -> dict:
+    """The part of a health report a case keeps every :data:`SNAPSHOT_S` (a JSON-ready
+    record).
 
     Parameters
     ----------
-    health : dict
+    health : HealthReport
         A :meth:`articulation.signal.monitor.VehicleMonitor.health` report.
     t_case_s : float
         Case (driving) time of the report, s.
@@ -211,28 +249,27 @@ def health_snapshot(health: dict, t_case_s: float) -> dict:
     """
     snap: dict = {"t_s": t_case_s, "members": {}}
     for m in MEMBER_IDS:
-        c = health["components"][m]
-        fms, inds = list(c["failure_modes"]), c["indicators"]
+        c = health.components[m]
         modes = {
             fm: {
-                "indicator": ind["name"],
-                "unit": ind["unit"],
-                "state": c["failure_modes"][fm]["state"],
-                "value": ind["value"],
-                "limits": ind["limits"],
-                "rul_h": ind["rul_h"],
+                "indicator": ind.name,
+                "unit": ind.unit,
+                "state": mode.state.label,
+                "value": _num(ind.value),
+                "limits": _snapshot_limits(ind),
+                "rul_h": _snapshot_rul_h(ind),
             }
-            for fm, ind in zip(fms, inds, strict=True)
+            for (fm, mode), ind in zip(c.failure_modes.items(), c.indicators, strict=True)
         }
         wear = modes.get(wear_failure_mode(m)) or next(iter(modes.values()))
         snap["members"][m] = {
-            "state": c["state"],
+            "state": c.state.label,
             "value": wear["value"],
             "limits": wear["limits"],
             "rul_h": wear["rul_h"],
             "failure_modes": modes,
         }
-    snap["angle_primary"] = health["components"]["angle_primary"]["state"]
+    snap["angle_primary"] = health.components["angle_primary"].state.label
     return snap
 
 
@@ -430,10 +467,24 @@ def vehicle_seed(seed: int) -> int:
 # ------------------------------------------------------------------------------------------
 
 
-def _route(drive, model, speed_kmh, trip_s: float, rng: np.random.Generator):
-    """Steer and speed profiles of one trip."""
+def _route(
+    drive,
+    model,
+    speed_kmh,
+    trip_s: float,
+    rng: np.random.Generator,
+    conditions: TripConditions | None = None,
+):
+    """Steer and speed profiles of one trip: its drawn drive profile at its speed band, or the
+    spec's scenario."""
     from articulation.simulator import routes
 
+    if conditions is not None:
+        from articulation.simulator.profiles import DRIVE_PROFILES
+
+        profile = DRIVE_PROFILES[conditions.profile]
+        r = profile(trip_s, rng, model, speed_band_kmh=conditions.speed_band_kmh)
+        return r.steer, r.speed
     if drive.scenario == "city":
         r = routes.city_route(trip_s, rng, drive.speed_band_kmh, model)
         return r.steer, r.speed
@@ -463,7 +514,14 @@ class _Drive:
 
         self.case = case
         self.monitor = monitor
-        self.model = BusModel.for_load(case.load)
+        #: the distribution each trip draws from (None: every trip drives ``case.drive``)
+        self.conditions = case.conditions
+        #: the bus per load; with conditions the load is drawn per trip
+        self.models: dict[str, BusModel] = {}
+        if self.conditions is None:
+            self.models[case.load] = BusModel.for_load(case.load)
+        #: the conditions each trip drove (``TripConditions.to_dict``), with conditions
+        self.trips: list[dict] = []
         self.layout = monitor.layout
         self.t0 = t0_monitor_s
         self.seq = seq0
@@ -492,19 +550,30 @@ class _Drive:
         return tau + min(max(t_monitor_s - off, 0.0), self.case.drive.trip_s)
 
     def trip(self, j: int, faults: list[Fault], on_trip=None) -> None:
+        from articulation.simulator.parameters import BusModel
         from articulation.simulator.streams import StreamOptions, simulate_streams
 
         d = self.case.drive
         route_rng, stream_rng = _seed_streams(self.case.seed, self.phase, self.replicate, j)
-        steer, speed = _route(d, self.model, self.case.speed_kmh, d.trip_s, route_rng)
+        cond, load, road_class = None, self.case.load, d.road_class
+        if self.conditions is not None:
+            cond = draw_trip_conditions(
+                self.conditions, self.case.seed, self.phase, self.replicate, j
+            )
+            load, road_class = cond.load, cond.road_class
+            self.trips.append(cond.to_dict())
+        if load not in self.models:
+            self.models[load] = BusModel.for_load(load)
+        model = self.models[load]
+        steer, speed = _route(d, model, self.case.speed_kmh, d.trip_s, route_rng, cond)
         options = StreamOptions(
-            road_class=d.road_class,
+            road_class=road_class,
             vehicle_seed=vehicle_seed(self.case.seed),
             truth_decimation=10,
             band_window_s=TRUTH_WINDOW_S,
         )
         _, streams = simulate_streams(
-            self.model,
+            model,
             steer,
             speed,
             d.trip_s,
@@ -589,8 +658,9 @@ def _kpis(monitor, t0: float, t1: float) -> dict:
 
 
 def _learnt(monitor) -> dict[str, bool]:
-    h = monitor.health()["components"]
-    return {m: h[m]["indicators"][0]["limits"]["warning"] is not None for m in MEMBER_IDS}
+    """Per member: whether its band displacement has a warning threshold (a baseline)."""
+    h = monitor.health().components
+    return {m: _snapshot_limits(h[m].indicators[0])["warning"] is not None for m in MEMBER_IDS}
 
 
 # ------------------------------------------------------------------------------------------
@@ -611,7 +681,7 @@ def run_commissioning(comm) -> dict:
         ``t_end_monitor_s`` (s), ``seq`` (next batch number), ``duration_s`` (driving time, s),
         ``distance_km``, ``learnt`` (member -> bool), ``learnt_at_s`` (member -> case time of the
         first trip end with a baseline, s, or None), ``alarms`` (annunciated activations during
-        teach-in) and ``kpis``.
+        teach-in) and ``kpis``; with conditions, ``trips`` (the conditions of each trip).
     """
     from articulation.campaigns.spec import monitor_config
     from articulation.signal.monitor import VehicleMonitor
@@ -640,6 +710,7 @@ def run_commissioning(comm) -> dict:
         "learnt_at_s": learnt_at,
         "alarms": _annunciated(mon.alarms.journal.entries, drive.to_case_time),
         "kpis": _kpis(mon, 0.0, t_end),
+        **({"trips": drive.trips} if drive.conditions is not None else {}),  # as drawn
     }
 
 
@@ -686,9 +757,7 @@ class _CaseCollector:
         self.modes = modes
         #: member -> name of its band displacement indicator (the wear failure mode's)
         self.disp_name = {
-            m: modes.get(m, {})
-            .get(wear_failure_mode(m), {})
-            .get("indicator", f"{m}.displacement_m")
+            m: modes.get(m, {}).get(wear_failure_mode(m), {}).get("indicator", wear_indicator(m))
             for m in MEMBER_IDS
         }
         names = set(self.disp_name.values())
@@ -708,11 +777,11 @@ class _CaseCollector:
         parts: dict[str, tuple[list, list, list]] = {}
         for u in updates:
             for ind in u.indicators:
-                if ind["name"] in self.valid:
-                    t, v, ok = parts.setdefault(ind["name"], ([], [], []))
-                    t.append(ind["t_s"])
-                    v.append(ind["values"])
-                    ok.append(ind["valid"])
+                if ind.name in self.valid:
+                    t, v, ok = parts.setdefault(ind.name, ([], [], []))
+                    t.append(ind.t_s)
+                    v.append(ind.values)
+                    ok.append(ind.valid)
         return {
             n: (
                 np.concatenate(t) - offset,
@@ -750,11 +819,11 @@ class _CaseCollector:
                 self.trace_truth[m][1].extend(true_amp.tolist())
         fused_t, fused, sigma = [], [], []
         for u in updates:
-            s = u.series.get("angle/fused")
+            s = u.series.get(ANGLE_FUSED_SERIES)
             if s is not None:
                 fused_t.append(s[0])
                 fused.append(s[1])
-                sigma.append(u.series["angle/fused_sigma"][1])
+                sigma.append(u.series[ANGLE_FUSED_SIGMA_SERIES][1])
         if fused_t:
             ft = np.concatenate(fused_t) - offset
             fa = np.concatenate(fused)
@@ -887,14 +956,25 @@ def record_case(case, commissioning: dict, path) -> None:
         replicate=case.replicate,
     )
     drive.on_update = lambda u: live.log_update(rec, u, mon.health(), layout)
-    fault = case.fault_object()
+    faults = case.fault_objects()
     try:
         for j in range(int(round(case.duration_s / case.drive.trip_s))):
-            drive.trip(j, trip_faults(fault, j * case.drive.trip_s, case.drive.trip_s))
+            drive.trip(j, _trip_faults_of(faults, j * case.drive.trip_s, case.drive.trip_s))
         rec.flush()
     finally:
         rec.disconnect()
     os.replace(tmp, path)
+
+
+def _trip_faults_of(faults: tuple[Fault, ...], tau_s: float, trip_s: float) -> list[Fault]:
+    """:func:`trip_faults` of every fault of a case (two for a combined case)."""
+    return [f for fault in faults for f in trip_faults(fault, tau_s, trip_s)]
+
+
+def _traced_fault(faults: tuple[Fault, ...]) -> Fault | None:
+    """The fault whose member the record traces and whose end of life it keeps: the member
+    fault of a combined case, else its first fault (both start at one onset)."""
+    return next((f for f in faults if f.kind.is_mechanical), faults[0] if faults else None)
 
 
 def run_case(case, commissioning: dict | None) -> dict:
@@ -931,20 +1011,26 @@ def run_case(case, commissioning: dict | None) -> dict:
     mon = VehicleMonitor.from_state_dict(
         checkpoint.loads(commissioning["checkpoint"]), default_layout(), cfg
     )
-    fault = case.fault_object()
+    faults = case.fault_objects()
+    fault = _traced_fault(faults)
     t0 = commissioning["t_end_monitor_s"] + case.drive.gap_s
     drive = _Drive(case, mon, t0, int(commissioning["seq"]), phase=1, replicate=case.replicate)
-    members = (fault.target,) if fault is not None and fault.kind.is_mechanical else ("bearing",)
+    members = (
+        (cast(str, fault.target),)
+        if fault is not None and fault.kind.is_mechanical
+        else ("bearing",)
+    )
     collect = _CaseCollector(case, fault, members, failure_mode_indicators(mon.health()))
     n_trips = int(round(case.duration_s / case.drive.trip_s))
     for j in range(n_trips):
-        drive.trip(j, trip_faults(fault, j * case.drive.trip_s, case.drive.trip_s), collect)
+        drive.trip(j, _trip_faults_of(faults, j * case.drive.trip_s, case.drive.trip_s), collect)
     t_end = drive.monitor_time(n_trips - 1) + case.drive.trip_s
+    classes = fault_classes(case.fault_kind)
     out = {
         "operating_s": case.duration_s,
         "distance_km": drive.distance_m[-1] / 1000.0,
         "onset_s": fault.onset_s if fault is not None else None,
-        "true_class": fault_class(case.fault_kind),
+        "true_class": COMBINED_SEP.join(classes),
         "eol_s": _eol_s(fault),
         "learnt": commissioning["learnt"],
         "alarms": [
@@ -956,6 +1042,12 @@ def run_case(case, commissioning: dict | None) -> dict:
         "snapshots": drive.snapshots,
         "odometer": {"t_s": drive.distance_t, "km": [d / 1000.0 for d in drive.distance_m]},
     }
+    # only where they say something, so the record of a one-fault case without conditions
+    # stays what it was
+    if case.combined:
+        out["true_classes"] = list(classes)
+    if drive.conditions is not None:
+        out["trips"] = drive.trips
     out.update(collect.summary(drive))
     return out
 

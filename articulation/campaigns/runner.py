@@ -55,6 +55,7 @@ from articulation.campaigns.spec import (
     dump_toml,
     expand_cases,
     load_spec,
+    redrawn,
 )
 from articulation.errors import ConfigError, DataError
 from articulation.jsondata import json_ready
@@ -194,6 +195,7 @@ class _LocalPool:
                 "articulation.signal.monitor",
                 "articulation.simulator.streams",
                 "articulation.simulator.routes",
+                "articulation.simulator.profiles",
                 "articulation.campaigns.spec",
             ]
         )
@@ -286,6 +288,7 @@ def run_campaign(
     progress_stream: TextIO | None = None,
     max_cases: int | None = None,
     render: bool = True,
+    redraw: int | None = None,
 ) -> dict:
     """Run (or resume) a campaign and write its outputs.
 
@@ -306,12 +309,16 @@ def run_campaign(
         campaign over sessions); the outputs are not rendered then.
     render : bool
         Write summary, CSV, report and manifest at the end.
+    redraw : int, optional
+        Run a freshly drawn set of the spec instead
+        (:func:`articulation.campaigns.spec.redrawn`: new vehicle seeds and conditions seed
+        from this seed), kept apart in ``out_dir/redraw-<seed>``.
 
     Returns
     -------
     dict
         ``{"summary": ... or None, "ran": keys run now, "skipped": keys found done,
-        "errors": keys that failed, "timing": {...}}``.
+        "errors": keys that failed, "timing": {...}, "out_dir": the campaign directory}``.
     """
     if isinstance(spec_or_path, CampaignSpec):
         spec, path = spec_or_path, None
@@ -320,6 +327,11 @@ def run_campaign(
 
         path = spec_path(spec_or_path)
         spec = load_spec(path)
+    if redraw is not None:
+        # the spec written into the directory is the redrawn one, so a resume or a re-render
+        # reads it back as it ran
+        spec, path = redrawn(spec, redraw), None
+        out_dir = Path(out_dir) / f"redraw-{redraw}"
     store = CampaignStore(out_dir)
     _save_spec(path, spec, store)
     cases = expand_cases(spec)
@@ -361,6 +373,7 @@ def run_campaign(
         "skipped": sorted(done),
         "errors": errors,
         "timing": timing,
+        "out_dir": store.root,
     }
 
 
@@ -456,7 +469,7 @@ def render_outputs(root: str | Path, timing: dict | None = None) -> dict:
     import csv
     import io
 
-    from articulation.campaigns import scoring
+    from articulation.campaigns import evaluation, scoring
     from articulation.dashboards.report import render_report
 
     spec, records = load_records(root)
@@ -465,6 +478,8 @@ def render_outputs(root: str | Path, timing: dict | None = None) -> dict:
         summary = scoring.score_paper_campaign(spec, records)
     else:
         summary = scoring.score_monitor_campaign(spec, records)
+        if evaluation.in_protocol(spec):  # only there: other summaries stay as they were
+            summary["protocol"] = evaluation.protocol_summary(spec, records, summary)
     summary = json_ready(summary, nonfinite="null")  # NaN: e.g. no detection to average
     (root / "summary.json").write_text(
         json.dumps(summary, indent=1, allow_nan=False, sort_keys=False) + "\n"

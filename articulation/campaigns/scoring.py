@@ -33,10 +33,11 @@ from articulation.campaigns.outcome import (
     fault_class,
     member_kind,
     snapshot_failure_modes,
-    wear_failure_mode,
 )
+from articulation.campaigns.spec import COMBINED_SEP
 from articulation.errors import DataError, ParameterError
 from articulation.jsondata import json_ready
+from articulation.layout import wear_failure_mode
 
 if TYPE_CHECKING:
     from articulation.campaigns.spec import CampaignSpec
@@ -46,6 +47,7 @@ __all__ = [
     "case_rows",
     "confusion_matrix",
     "case_margins",
+    "counted_alarms",
     "first_detection",
     "kind_score",
     "mode_order",
@@ -270,7 +272,11 @@ def first_detection(alarms: list[dict], onset_s: float, levels: Collection[str])
     return None
 
 
-def _counted(alarms: list[dict], levels, t0: float = -math.inf, t1: float = math.inf):
+def counted_alarms(
+    alarms: list[dict], levels: Collection[str], t0: float = -math.inf, t1: float = math.inf
+) -> list[dict]:
+    """The counted alarms (any non-wear alarm, or a wear alarm of ``levels``) annunciated in
+    ``[t0, t1)``, s of case time."""
     return [
         a
         for a in alarms
@@ -294,14 +300,18 @@ def _odometer_km(out: dict, t_s: float) -> float:
 
 def true_level(case) -> str | None:
     """Highest wear-limit level the case's true wear reaches by its end: ``below``,
-    ``warning``, ``action`` or ``stop`` (None for non-member faults and nominal runs)."""
+    ``warning``, ``action`` or ``stop`` (None for non-member faults and nominal runs; a
+    combined case: its member fault's)."""
     from articulation.simulator.joint_mechanics import (
         WearLimits,
         default_member_parameters,
         wear_quantity,
     )
 
-    f = case.fault_object() if hasattr(case, "fault_object") else None
+    if getattr(case, "combined", False):  # the level of its member fault, if it has one
+        f = next((g for g in case.fault_objects() if g.kind.is_mechanical), None)
+    else:
+        f = case.fault_object() if hasattr(case, "fault_object") else None
     if f is None or not f.kind.is_mechanical:
         return None
     params = default_member_parameters(f.target)
@@ -494,15 +504,20 @@ def score_monitor_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
     cases = [case_from_dict(r["case"]) for r in ok]
     nominal = [(c, r["result"]) for c, r in zip(cases, ok, strict=True) if c.nominal]
     faulty = [(c, r["result"]) for c, r in zip(cases, ok, strict=True) if not c.nominal]
+    # the detection table, the confusion matrix, the ROC and the RUL are of one fault per case;
+    # combined cases (two at once) are scored by articulation.campaigns.evaluation
+    single = [(c, o) for c, o in faulty if not getattr(c, "combined", False)]
 
     # false alarms
     nom_hours = sum(o["operating_s"] for _, o in nominal) / _S_PER_H
-    nom_alarms = [a for _, o in nominal for a in _counted(o["alarms"], levels)]
+    nom_alarms = [a for _, o in nominal for a in counted_alarms(o["alarms"], levels)]
     by_class = OrderedDict((k, 0) for k in CLASSES[1:])
     for a in nom_alarms:
         by_class[a["class"]] += 1
     pre_hours = sum(o["onset_s"] for _, o in faulty) / _S_PER_H
-    pre_alarms = [a for _, o in faulty for a in _counted(o["alarms"], levels, t1=o["onset_s"])]
+    pre_alarms = [
+        a for _, o in faulty for a in counted_alarms(o["alarms"], levels, t1=o["onset_s"])
+    ]
     summary: dict = {
         "campaign": spec.name,
         "kind": spec.kind,
@@ -523,7 +538,7 @@ def score_monitor_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
     # detection per fault kind and severity
     groups: OrderedDict = OrderedDict()
     true_lbl, pred_lbl = [], []
-    for c, o in faulty:
+    for c, o in single:
         # sensor faults on different channels are different faults; members left / right alike
         row = f"{c.fault_kind}:{c.target}" if c.fault_kind.startswith("sensor_") else c.fault_kind
         g = groups.setdefault(
@@ -560,7 +575,7 @@ def score_monitor_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
         dc = next(
             (
                 a
-                for a in _counted(o["alarms"], levels, t0=o["onset_s"])
+                for a in counted_alarms(o["alarms"], levels, t0=o["onset_s"])
                 if a["class"] == o["true_class"]
             ),
             None,
@@ -610,7 +625,7 @@ def score_monitor_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
     # ROC per member fault kind: positives reach at least the warning limit by the end
     summary["roc"] = {
         "window": opt.roc_window,
-        "curves": _roc_curves(faulty, nominal, opt),
+        "curves": _roc_curves(single, nominal, opt),
         "note": "score of a case: the largest sustained margin (running median "
         "of valid indicator windows over that failure mode's own warning "
         "threshold) over every failure mode of every member of the "
@@ -627,7 +642,7 @@ def score_monitor_campaign(spec: CampaignSpec, records: list[dict]) -> dict:
         "nominal": _kpi_totals([o for _, o in nominal]),
         "all": _kpi_totals([o for _, o in nominal + faulty]),
     }
-    summary["rul"] = _rul_scores(faulty, opt)
+    summary["rul"] = _rul_scores(single, opt)
     summary["teach_in"] = _teach_in([o for _, o in nominal + faulty])
     return summary
 
@@ -668,10 +683,11 @@ def _angle_errors(nominal, faulty) -> dict:
             "median_coverage_2sigma": _pct([r["coverage_2sigma"] for r in rows], 50),
         }
 
-    angle = [o for c, o in faulty if c.target.startswith("angle.") or c.target.startswith("imu")]
-    other = [
-        o for c, o in faulty if not (c.target.startswith("angle.") or c.target.startswith("imu"))
-    ]
+    def on_angle(c) -> bool:  # a combined case's target names both faults' targets
+        return any(t.startswith(("angle.", "imu")) for t in c.target.split(COMBINED_SEP))
+
+    angle = [o for c, o in faulty if on_angle(c)]
+    other = [o for c, o in faulty if not on_angle(c)]
     return {
         "nominal": agg([o for _, o in nominal]),
         "faults_not_on_angle_sensors": agg(other),
@@ -844,8 +860,8 @@ def case_rows(spec: CampaignSpec, records: list[dict]) -> list[dict]:
                 "first_alarm": d["alarm_id"] if d else "",
                 "predicted_class": d["class"] if d else "none",
                 "ttd_s": d["t_s"] - onset if d and not c.nominal else None,
-                "alarms_total": len(_counted(o["alarms"], levels)),
-                "alarms_before_onset": len(_counted(o["alarms"], levels, t1=onset))
+                "alarms_total": len(counted_alarms(o["alarms"], levels)),
+                "alarms_before_onset": len(counted_alarms(o["alarms"], levels, t1=onset))
                 if not c.nominal
                 else None,
                 "chattering": len(o["kpis"]["chattering"]),

@@ -3,7 +3,9 @@
 Everything the live view logs, and everything the blueprints show, is named here (issue 5,
 "Rerun live view": one module owns the entity paths). Paths are functions of the vehicle id and,
 where it applies, of a member, component or damper side of :mod:`articulation.layout`; no other
-module spells a path.
+module spells a path. The names of the monitor's series that the paths show are the layout's
+(``ANGLE_FUSED_SERIES``, ``damper_series``, ...): they are a contract of the monitor, while
+paths, display units and the sigma band are presentation, and live here.
 
 Tree of one vehicle (``<vid>`` escaped with :func:`rerun.escape_entity_path_part`)::
 
@@ -39,6 +41,16 @@ from collections.abc import Iterable
 import rerun as rr
 
 from articulation.errors import ParameterError
+from articulation.layout import (
+    ANGLE_FUSED_SERIES,
+    ANGLE_PRIMARY_SERIES,
+    ANGLE_RATE_SERIES,
+    ANGLE_REDUNDANT_SERIES,
+    DAMPER_SERIES_QUANTITIES,
+    DAMPER_SIDES,
+    damper_series,
+    displacement_series_member,
+)
 from articulation.units import DEG_PER_RAD, PA_PER_BAR
 
 __all__ = [
@@ -80,9 +92,9 @@ APPLICATION_PREFIX = "articulation"
 TIMELINE = "vehicle_time"
 #: Articulation-angle series: primary sensor, redundant path, fused estimate and its +-1 sigma.
 ANGLE_SOURCES = ("primary", "redundant", "fused", "fused_upper", "fused_lower")
-DAMPER_SIDES = ("left", "right")
-#: Damper series: chamber pressure difference (chamber 2 - chamber 1) and the valve set point.
-DAMPER_QUANTITIES = ("dp", "setpoint")
+#: Leaves of a damper's paths, one per series quantity of the layout: chamber pressure
+#: difference (chamber 2 - chamber 1) and the valve set point (``DAMPER_SIDES``: the layout's).
+DAMPER_QUANTITIES = DAMPER_SERIES_QUANTITIES
 #: Displacement series of a member: the per-window eq (29) estimate, the wear indicator the
 #: health assessment compares with the limits, and the limits (:data:`LIMIT_LEVELS`, one row).
 DISPLACEMENT_QUANTITIES = ("estimate", "indicator", "limits")
@@ -93,6 +105,17 @@ ALARM_LOG = "alarms"
 
 #: SI value -> displayed value, keyed by the unit suffix of the leaf.
 SERIES_SCALE = {"deg": DEG_PER_RAD, "degps": DEG_PER_RAD, "bar": 1.0 / PA_PER_BAR, "mm": 1.0e3}
+
+#: Monitor series (names of :mod:`articulation.layout`) shown as an angle source.
+_ANGLE_SOURCE_OF_SERIES = {
+    ANGLE_PRIMARY_SERIES: "primary",
+    ANGLE_REDUNDANT_SERIES: "redundant",
+    ANGLE_FUSED_SERIES: "fused",
+}
+#: Monitor series of the dampers -> (side, quantity) of their paths.
+_DAMPER_OF_SERIES = {
+    damper_series(side, q): (side, q) for side in DAMPER_SIDES for q in DAMPER_QUANTITIES
+}
 
 
 def _part(value: str, what: str) -> str:
@@ -206,30 +229,22 @@ def top_view_path(vehicle_id: str, part: str) -> str:
 def series_path(vehicle_id: str, series_name: str) -> str | None:
     """Entity path of a :class:`articulation.signal.monitor.MonitorUpdate` series, or None.
 
-    Known names: ``angle/primary``, ``angle/redundant``, ``angle/fused``, ``angle/rate``,
-    ``pressure/<side>/dp``, ``pressure/<side>/setpoint`` and ``displacement/<member>``.
-    None for ``angle/fused_sigma`` (drawn as the band ``fused_upper``/``fused_lower``), for
+    Known names (spelled by :mod:`articulation.layout`): ``angle/primary``,
+    ``angle/redundant``, ``angle/fused``, ``angle/rate``, ``pressure/<side>/dp``,
+    ``pressure/<side>/setpoint`` and ``displacement/<member>``. None for
+    ``angle/fused_sigma`` (drawn as the band ``fused_upper``/``fused_lower``), for
     ``valve/<side>/state`` (the valve diagnosis reaches the view through the health: damper
     colours, state levels and the health table) and for any name not listed here, which the
     live view skips rather than invent a path for.
     """
-    parts = series_name.split("/")
-    if parts[0] == "angle" and len(parts) == 2:
-        if parts[1] in ("primary", "redundant", "fused"):
-            return angle_path(vehicle_id, parts[1])
-        if parts[1] == "rate":
-            return angle_rate_path(vehicle_id)
-        return None
-    if (
-        parts[0] == "pressure"
-        and len(parts) == 3
-        and parts[1] in DAMPER_SIDES
-        and parts[2] in DAMPER_QUANTITIES
-    ):
-        return damper_path(vehicle_id, parts[1], parts[2])
-    if parts[0] == "displacement" and len(parts) == 2 and parts[1]:
-        return displacement_path(vehicle_id, parts[1], "estimate")
-    return None
+    if series_name in _ANGLE_SOURCE_OF_SERIES:
+        return angle_path(vehicle_id, _ANGLE_SOURCE_OF_SERIES[series_name])
+    if series_name == ANGLE_RATE_SERIES:
+        return angle_rate_path(vehicle_id)
+    if series_name in _DAMPER_OF_SERIES:
+        return damper_path(vehicle_id, *_DAMPER_OF_SERIES[series_name])
+    member = displacement_series_member(series_name)
+    return None if member is None else displacement_path(vehicle_id, member, "estimate")
 
 
 def unit_suffix(path: str) -> str | None:

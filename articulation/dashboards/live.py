@@ -11,7 +11,7 @@ work, catching and counting every exception.
 Layers, pure first:
 
 * :func:`update_columns`, :func:`journal_rows`, :func:`health_markdown`,
-  :func:`top_view_frame` turn an update and a health dict into arrays keyed by entity path
+  :func:`top_view_frame` turn an update and a health report into arrays keyed by entity path
   (numpy only, so they are tested without Rerun);
 * :func:`log_static` and :func:`log_update` send them to an explicit ``rr.RecordingStream``;
 * :class:`RerunLive` owns the recordings, the sinks, the queue and the worker.
@@ -37,16 +37,26 @@ import urllib.parse
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from articulation.dashboards import entities as ent
 from articulation.dashboards import top_view as tv
 from articulation.errors import ConfigError
-from articulation.layout import Layout, default_layout
+from articulation.layout import (
+    ANGLE_FUSED_SERIES,
+    ANGLE_FUSED_SIGMA_SERIES,
+    Layout,
+    default_layout,
+    wear_indicator,
+    wear_indicator_member,
+)
 from articulation.units import DEG_PER_RAD
 from articulation.workers import QueueWorker
+
+if TYPE_CHECKING:  # the live module stays cheap to import for the service
+    from articulation.signal.reports import FusedAngleReading, HealthReport, MonitorUpdate
 
 __all__ = [
     "GrpcViewer",
@@ -149,13 +159,18 @@ def _num(x) -> float:
         return math.nan
 
 
-def _health_time_s(update, health: Mapping | None) -> float:
-    t = _num((health or {}).get("t_s"))
+def _known(x: float) -> float:
+    """``x``, or NaN when it is not finite (a limit not known yet)."""
+    return x if math.isfinite(x) else math.nan
+
+
+def _health_time_s(update: MonitorUpdate, health: HealthReport | None) -> float:
+    t = _num(None if health is None else health.t_s)
     return t if math.isfinite(t) else float(update.t_end_s)
 
 
 def update_columns(
-    update, health: Mapping | None = None, layout: Layout | None = None
+    update: MonitorUpdate, health: HealthReport | None = None, layout: Layout | None = None
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Scalar columns of one monitor update, keyed by entity path, in display units.
 
@@ -164,7 +179,7 @@ def update_columns(
     update : MonitorUpdate
         ``series`` maps names (``angle/fused``, ``pressure/left/dp``, ``displacement/bearing``,
         ...) to ``(t_s, values)`` in SI (s; rad, rad/s, Pa, m); ``vehicle_id`` names the paths.
-    health : dict, optional
+    health : HealthReport, optional
         ``VehicleMonitor.health()``: each member's indicator limits (m) become one row
         (warning, action, stop; NaN where not yet known) at the health time, and the components'
         states one row of levels 0..4 (NaN for a component the health does not report).
@@ -193,45 +208,45 @@ def update_columns(
         t, v = _finite_pair(t_s, values)
         out[path] = (seconds_to_ns(t), v * ent.SERIES_SCALE[cast(str, ent.unit_suffix(path))])
     for ind in update.indicators or ():
-        member, _, rest = str(ind.get("name", "")).partition(".")
-        if rest != "displacement_m" or not member:
+        member = wear_indicator_member(ind.name)
+        if member is None:
             continue
-        valid = np.asarray(ind.get("valid", True), dtype=bool)
-        values = np.where(valid, np.asarray(ind["values"], dtype=float), np.nan)
-        t, v = _finite_pair(ind["t_s"], values)
+        valid = np.asarray(ind.valid, dtype=bool)
+        values = np.where(valid, np.asarray(ind.values, dtype=float), np.nan)
+        t, v = _finite_pair(ind.t_s, values)
         out[ent.displacement_path(vid, member, "indicator")] = (
             seconds_to_ns(t),
             v * ent.SERIES_SCALE["mm"],
         )
-    if "angle/fused" in series and "angle/fused_sigma" in series:
-        t_f, g = (np.asarray(a, dtype=float).ravel() for a in series["angle/fused"])
-        t_sig, sig = (np.asarray(a, dtype=float).ravel() for a in series["angle/fused_sigma"])
+    if ANGLE_FUSED_SERIES in series and ANGLE_FUSED_SIGMA_SERIES in series:
+        t_f, g = (np.asarray(a, dtype=float).ravel() for a in series[ANGLE_FUSED_SERIES])
+        t_sig, sig = (np.asarray(a, dtype=float).ravel() for a in series[ANGLE_FUSED_SIGMA_SERIES])
         if t_f.shape == t_sig.shape and np.array_equal(t_f, t_sig):
             for source, sign in (("fused_upper", 1.0), ("fused_lower", -1.0)):
                 t, v = _finite_pair(t_f, g + sign * sig)
                 out[ent.angle_path(vid, source)] = (seconds_to_ns(t), v * DEG_PER_RAD)
-    if health:
+    if health is not None:
         t_ns = seconds_to_ns([_health_time_s(update, health)])
         mm = ent.SERIES_SCALE["mm"]
-        comps = health.get("components") or {}
+        comps = health.components
         order = state_components(layout)
         out[ent.health_states_path(vid)] = (
             t_ns,
             np.array(
                 [
                     [
-                        float(tv.state_level(comps[c].get("state"))) if c in comps else math.nan
+                        float(tv.state_level(comps[c].state.label)) if c in comps else math.nan
                         for c in order
                     ]
                 ]
             ),
         )
         for comp_id, comp in comps.items():
-            for ind in comp.get("indicators") or ():
-                if str(ind.get("name", "")) != f"{comp_id}.displacement_m":
+            for hi in comp.indicators:
+                lim = hi.limits
+                if hi.name != wear_indicator(comp_id) or lim is None:
                     continue
-                lim = ind.get("limits") or {}
-                row = np.array([_num(lim.get(level)) for level in ent.LIMIT_LEVELS]) * mm
+                row = np.array([_known(getattr(lim, level)) for level in ent.LIMIT_LEVELS]) * mm
                 if np.isfinite(row).any():
                     out[ent.displacement_path(vid, comp_id, "limits")] = (t_ns, row[None, :])
     return out
@@ -303,61 +318,54 @@ def _fmt(x, scale: float = 1.0, spec: str = ".3g") -> str:
     return "-" if not math.isfinite(v) else format(v * scale, spec)
 
 
-def health_markdown(health: Mapping, fused: Mapping | None = None) -> str:
+def health_markdown(health: HealthReport, fused: FusedAngleReading | None = None) -> str:
     """The latest health of every component as a markdown table (values and limits in mm).
 
     Parameters
     ----------
-    health : dict
+    health : HealthReport
         ``VehicleMonitor.health()`` (components with state, event state, indicators, limits).
-    fused : dict, optional
+    fused : FusedAngleReading, optional
         ``MonitorUpdate.fused``: the latest fused angle (rad) and 1-sigma (rad), trusted sources
         and the primary sensor's status, shown above the table.
     """
     mm = ent.SERIES_SCALE["mm"]
-    head = f"**{health.get('vehicle_id', '?')}** t = {_fmt(health.get('t_s'), 1, '.1f')} s"
-    if fused and fused.get("angle_rad") is not None:
+    head = f"**{health.vehicle_id}** t = {_fmt(health.t_s, 1, '.1f')} s"
+    if fused is not None:
+        trusted = ", ".join(s.name.lower() for s in fused.trusted_sources)
         head += (
-            f"; angle {_fmt(fused.get('angle_rad'), DEG_PER_RAD, '+.2f')} +- "
-            f"{_fmt(fused.get('sigma_rad'), DEG_PER_RAD, '.3f')} deg; trusted "
-            f"{', '.join(fused.get('trusted_sources') or []) or 'none'}; primary sensor "
-            f"{fused.get('primary_status')}"
+            f"; angle {_fmt(fused.angle_rad, DEG_PER_RAD, '+.2f')} +- "
+            f"{_fmt(fused.sigma_rad, DEG_PER_RAD, '.3f')} deg; trusted "
+            f"{trusted or 'none'}; primary sensor {fused.primary_status.name.lower()}"
         )
     lines = [head]
-    if health.get("emergency"):
+    if health.emergency:
         lines.append("**EMERGENCY: joint malfunction reported to the damping control**")
     lines += [
         "",
         "| component | state | event state | value mm | warning mm | action mm | stop mm |",
         "|---|---|---|---|---|---|---|",
     ]
-    for comp_id, comp in (health.get("components") or {}).items():
-        ind = next(
-            (
-                i
-                for i in comp.get("indicators") or ()
-                if str(i.get("name", "")).endswith(".displacement_m")
-            ),
-            None,
-        )
-        lim = (ind or {}).get("limits") or {}
-        value = (ind or {}).get("value")
+    for comp_id, comp in health.components.items():
+        ind = next((i for i in comp.indicators if wear_indicator_member(i.name) is not None), None)
+        value, lim = (None, None) if ind is None else (ind.value, ind.limits)
+        levels = (None, None, None) if lim is None else (lim.warning, lim.action, lim.stop)
+        warning, action, stop = (_fmt(x, mm, ".4f") for x in levels)
         lines.append(
-            f"| {comp_id} | {comp.get('state', 'unknown')} | {_fmt(comp.get('event_state'))} | "
-            f"{_fmt(value, mm, '.4f')} | {_fmt(lim.get('warning'), mm, '.4f')} | "
-            f"{_fmt(lim.get('action'), mm, '.4f')} | {_fmt(lim.get('stop'), mm, '.4f')} |"
+            f"| {comp_id} | {comp.state.label} | {_fmt(comp.event_state)} | "
+            f"{_fmt(value, mm, '.4f')} | {warning} | {action} | {stop} |"
         )
     return "\n".join(lines)
 
 
-def _state_of(health: Mapping | None, comp_id: str) -> str:
-    comps = (health or {}).get("components") or {}
-    return str((comps.get(comp_id) or {}).get("state") or "unknown")
+def _state_of(health: HealthReport | None, comp_id: str) -> str:
+    comp = None if health is None else health.components.get(comp_id)
+    return "unknown" if comp is None else comp.state.label
 
 
 def top_view_frame(
     gamma_rad: float,
-    health: Mapping | None,
+    health: HealthReport | None,
     layout: Layout,
     geometry: tv.TopViewGeometry | None = None,
 ) -> dict[str, Any]:
@@ -367,7 +375,7 @@ def top_view_frame(
     ----------
     gamma_rad : float
         Articulation angle, rad (NaN draws the units aligned).
-    health : dict or None
+    health : HealthReport or None
         ``VehicleMonitor.health()``; missing components are drawn as ``unknown``.
     layout : Layout
         Member positions (:func:`top_view.member_points_m`) and damper geometry.
@@ -508,8 +516,8 @@ def log_static(
 
 def log_update(
     rec,
-    update,
-    health: Mapping | None = None,
+    update: MonitorUpdate,
+    health: HealthReport | None = None,
     layout: Layout | None = None,
     geometry: tv.TopViewGeometry | None = None,
 ) -> int:
@@ -520,7 +528,7 @@ def log_update(
     rec : rerun.RecordingStream
         The vehicle's recording.
     update : MonitorUpdate
-    health : dict, optional
+    health : HealthReport, optional
         ``VehicleMonitor.health()`` after the update: limits, state levels, the health table and
         the top view's colours. Without it those parts are not logged for this update.
     layout : Layout, optional
@@ -555,7 +563,7 @@ def log_update(
         )
     if health is None:
         return n
-    fused = update.fused or {}
+    fused = update.fused
     t_h = seconds_to_ns([_health_time_s(update, health)])
     rec.send_columns(
         ent.health_summary_path(vid),
@@ -564,8 +572,8 @@ def log_update(
             text=[health_markdown(health, fused)], media_type=["text/markdown"]
         ),
     )
-    gamma = _num(fused.get("angle_rad"))
-    t_g = _num(fused.get("t_s"))
+    gamma = math.nan if fused is None else fused.angle_rad
+    t_g = math.nan if fused is None else fused.t_s
     t_top = seconds_to_ns([t_g if math.isfinite(t_g) else _health_time_s(update, health)])
     frame = top_view_frame(gamma, health, layout, geometry)
     fu = frame["front_unit"]
@@ -853,15 +861,15 @@ class RerunLive:
         """``"Type: message"`` of the last error counted, or None."""
         return self._worker.last_error
 
-    def submit(self, update, health: Mapping | None = None) -> bool:
+    def submit(self, update: MonitorUpdate, health: HealthReport | None = None) -> bool:
         """Queue one update (and the vehicle's health after it) without blocking.
 
         Parameters
         ----------
         update : MonitorUpdate
-        health : dict, optional
-            ``VehicleMonitor.health()`` taken right after the update (it is not copied: pass a
-            fresh dict, as ``health()`` returns).
+        health : HealthReport, optional
+            ``VehicleMonitor.health()`` taken right after the update (frozen: the worker reads
+            it later as it was).
 
         Returns
         -------
@@ -922,7 +930,7 @@ class RerunLive:
         self._recordings[vehicle_id] = rec
         return rec
 
-    def _log(self, item: tuple[Any, Mapping | None]) -> None:
+    def _log(self, item: tuple[MonitorUpdate, HealthReport | None]) -> None:
         update, health = item
         rec = self._recording(update.vehicle_id)
         self._worker.count("samples", log_update(rec, update, health, self._layout, self._geometry))

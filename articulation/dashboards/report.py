@@ -82,6 +82,10 @@ def detection_heatmap(det: list[dict]):
     kinds, per_kind, n_col = _kinds_and_columns(det)
     grid = np.full((len(kinds), max(n_col, 1)), np.nan)
     fig, ax = plt.subplots(figsize=(min(5 + 2.1 * n_col, 15), 0.55 * len(kinds) + 1.8))
+    if not kinds:  # e.g. a campaign of combined faults only: nothing to draw, say so
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, "no one-fault cases", ha="center", va="center")
+        return fig
     for i, k in enumerate(kinds):
         for j, g in enumerate(per_kind[k]):
             grid[i, j] = g["class_rate"]

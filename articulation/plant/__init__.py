@@ -7,7 +7,8 @@ source (a Table 1 row, a paper equation or a section of the vehicle-model spec
 ``articulation.units`` / ``articulation.errors``.
 
 * :mod:`~articulation.plant.vehicle`: Table 1 masses, inertias, distances, axle loads, tyres
-  (:data:`EMPTY`, :data:`LOADED`);
+  (:data:`EMPTY`, :data:`LOADED`), a part load between them by statics
+  (:func:`vehicle_for_load` with a load fraction), the steering lock (:data:`STEER_LOCK_RAD`);
 * :mod:`~articulation.plant.geometry`: the damper mounts S1, S2, S2D (:data:`DAMPER_MOUNTS`) and
   the derived damper lengths and moment arms (:class:`DamperGeometry`, [E7.1]-[E7.2]);
 * :mod:`~articulation.plant.hydraulics`: Table 1 hydraulics (:data:`HYDRAULICS`), the damping
@@ -29,8 +30,11 @@ from articulation.plant.hydraulics import (
 from articulation.plant.vehicle import (
     EMPTY,
     LOAD_CASES,
+    LOAD_FRACTIONS,
     LOADED,
+    STEER_LOCK_RAD,
     VehicleParameters,
+    load_fraction,
     static_load_check,
     vehicle_for_load,
 )
@@ -43,10 +47,13 @@ __all__ = [
     "LEVEL_SET_POINT_PA",
     "LOADED",
     "LOAD_CASES",
+    "LOAD_FRACTIONS",
+    "STEER_LOCK_RAD",
     "DamperGeometry",
     "DamperHydraulics",
     "DamperMounts",
     "VehicleParameters",
+    "load_fraction",
     "orifice_area_m2",
     "static_load_check",
     "vehicle_for_load",

@@ -8,10 +8,10 @@ import sys
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from articulation.cli import _Parser
+    from articulation.cli import Parser
     from articulation.service.admin import add_commands
 
-    p = _Parser(
+    p = Parser(
         prog="python -m articulation.service",
         description="Administer a service store: tokens and vehicles (the same as "
         "'articulation token' and 'articulation vehicle').",

@@ -1,18 +1,20 @@
 """The seam between ingest and the live Rerun view: hand monitor updates off the request path.
 
 Ingest calls :meth:`RerunBridge.submit` once per committed batch, after the commit, with the
-``MonitorUpdate`` and the health document committed with it. A bridge must never block, raise
-or slow ingest (issue 5, "Rerun live view": a viewer that is slow or absent never fails or
-slows ingest). The Rerun bridge proper is ``articulation.dashboards.live.RerunLive`` (a bounded
-queue and one worker thread, :class:`articulation.workers.QueueWorker`: a full queue drops the
-newest update and counts it, a sink exception is counted, never propagated);
-:class:`NullBridge` does nothing.
+``MonitorUpdate`` and the ``HealthReport`` whose document was committed with it
+(:mod:`articulation.signal.reports`). A bridge must never block, raise or slow ingest (issue 5,
+"Rerun live view": a viewer that is slow or absent never fails or slows ingest). The Rerun
+bridge proper is ``articulation.dashboards.live.RerunLive`` (a bounded queue and one worker
+thread, :class:`articulation.workers.QueueWorker`: a full queue drops the newest update and
+counts it, a sink exception is counted, never propagated); :class:`NullBridge` does nothing.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+if TYPE_CHECKING:
+    from articulation.signal.reports import HealthReport
 
 __all__ = ["bridge_stats", "NullBridge", "RerunBridge"]
 
@@ -35,8 +37,9 @@ def bridge_stats(
 class RerunBridge(Protocol):
     """What the service needs from a live-view bridge."""
 
-    def submit(self, update: Any, health: Mapping | None = None) -> bool:
-        """Take one ``MonitorUpdate`` (and its health dict); return at once, never raise.
+    def submit(self, update: Any, health: HealthReport | None = None) -> bool:
+        """Take one ``MonitorUpdate`` (and the ``HealthReport`` after it); return at once,
+        never raise.
         True if the update was queued, False if it was dropped."""
 
     def stats(self) -> dict[str, int]:
@@ -52,7 +55,7 @@ class NullBridge:
     def __init__(self) -> None:
         self._n = 0
 
-    def submit(self, update: Any, health: Mapping | None = None) -> bool:
+    def submit(self, update: Any, health: HealthReport | None = None) -> bool:
         self._n += 1
         return True
 

@@ -11,10 +11,11 @@ pydantic turns a body of 8 M numbers into a JSON tree and 8 M Python floats firs
 1. finds the top-level arrays (``bytes.find`` over each array, a short walk over the keys
    outside them; strings are skipped whole),
 2. validates the body with every array emptied (a few KB) against ``BatchIn``,
-3. parses each ``values`` / ``valid`` array in chunks of about 256 KiB with a strict pydantic
-   adapter of the same element type, into a preallocated numpy array; an element error keeps
-   its pydantic location (``channels.<id>.values.<index>``), a syntax error its line and
-   column in the body (the earliest one wins, as in pydantic's single parse).
+3. parses each ``values`` / ``valid`` array in chunks of about 256 KiB (:data:`CHUNK_BYTES`)
+   with a strict pydantic adapter of the same element type, into a preallocated numpy
+   array; an element error keeps its pydantic location (``channels.<id>.values.<index>``),
+   a syntax error its line and column in the body (the earliest one wins, as in pydantic's
+   single parse).
 
 Peak memory is the body, the decoded arrays and one chunk's Python list (+100 MB for 16 MB of
 zeros, against +640 MB); the time is pydantic's. Duplicate keys, which pydantic resolves
@@ -45,12 +46,13 @@ from articulation.batches import (
     batch_from_arrow,
     validate,
 )
-from articulation.errors import DataError, SizeLimitError
+from articulation.errors import DataError, ParameterError, SizeLimitError
 from articulation.layout import Layout
 from articulation.service.problems import UnsupportedMediaTypeError
 from articulation.service.schemas import ARROW_MEDIA_TYPE, BatchIn
 
 __all__ = [
+    "CHUNK_BYTES",
     "JSON_MEDIA_TYPE",
     "MAX_JSON_TOKENS",
     "decode_arrow",
@@ -64,7 +66,9 @@ JSON_MEDIA_TYPE = "application/json"
 #: largest allowed size (1000 channels) needs about 11 000; beyond this the body cannot be a
 #: batch, and walking it in Python would cost time.
 MAX_JSON_TOKENS = 65_536
-_CHUNK_BYTES = 1 << 18  # 256 KiB: a list of at most 128 k Python floats at a time
+#: Bytes of an array :func:`decode_json` parses at once by default (256 KiB: a list of at most
+#: 128 k Python floats at a time). The decoded batch does not depend on it.
+CHUNK_BYTES = 1 << 18
 _STRUCTURAL = re.compile(rb'["\\[\]{]')
 _STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"', re.DOTALL)
 _QUOTE, _OPEN, _CLOSE, _BRACE = b'"[]{'
@@ -272,29 +276,34 @@ def _syntax_error(
 
 
 def _parse_array(
-    body: bytes, s: _Span, field: str, loc: tuple, errors: list[InitErrorDetails]
+    body: bytes,
+    s: _Span,
+    field: str,
+    loc: tuple,
+    errors: list[InitErrorDetails],
+    chunk_bytes: int,
 ) -> tuple[np.ndarray | None, tuple[int, InitErrorDetails] | None]:
-    """Decode one array in chunks: (values, None), or (None, first syntax error as
-    ``(offset, error)``), or (None, None) with element errors appended to ``errors`` under
-    their pydantic locations. ``field`` "any" only checks the syntax."""
+    """Decode one array in chunks of about ``chunk_bytes``: (values, None), or (None, first
+    syntax error as ``(offset, error)``), or (None, None) with element errors appended to
+    ``errors`` under their pydantic locations. ``field`` "any" only checks the syntax."""
     adapter, dtype, _ = _ELEMENTS[field]
     if s.nested < 0:
         end, tail = s.end, b""
         # Never split at the last comma: the last chunk then shows a trailing comma.
         last = body.rfind(b",", s.start + 1, end)
-    elif s.end - s.start <= _CHUNK_BYTES:
+    elif s.end - s.start <= chunk_bytes:
         end, tail, last = s.end, b"", -1  # small: parsed whole, strings and all
     else:
         # Large, and holding strings (which may hold commas): only up to the first one.
         end, tail = s.nested, _STAND_IN[body[s.nested]]
         last = body.rfind(b",", s.start + 1, end)
     # Several chunks fill one preallocated array; a single chunk's list becomes it.
-    many = end - s.start > _CHUNK_BYTES and s.nested < 0 and dtype is not None
+    many = end - s.start > chunk_bytes and s.nested < 0 and dtype is not None
     out = np.empty(_elements(body, s), dtype=dtype) if many else None
     view = memoryview(body)
     pos, k, failed = s.start + 1, 0, False
     while True:
-        cut = body.find(b",", min(pos + _CHUNK_BYTES, end), end)
+        cut = body.find(b",", min(pos + chunk_bytes, end), end)
         final = cut < 0 or cut >= last
         if final:
             cut = end
@@ -337,7 +346,12 @@ def _parse_array(
 
 
 def _first_syntax_error(
-    body: bytes, spans: list[_Span], skeleton: bytes, marks, exc: ValidationError
+    body: bytes,
+    spans: list[_Span],
+    skeleton: bytes,
+    marks,
+    exc: ValidationError,
+    chunk_bytes: int,
 ) -> ValidationError:
     """The error pydantic would have raised for the whole body: the earliest syntax error,
     inside an array or in the rest (``exc``, from the skeleton, moved to its place in the
@@ -357,7 +371,7 @@ def _first_syntax_error(
     for s in spans:
         if s.start >= before:
             break
-        _, syntax = _parse_array(body, s, "any", (), [])
+        _, syntax = _parse_array(body, s, "any", (), [], chunk_bytes)
         if syntax is not None and syntax[0] <= before:  # a tie: the emptied array's EOF
             return ValidationError.from_exception_data("BatchIn", [syntax[1]])
     if error is not None:
@@ -366,12 +380,28 @@ def _first_syntax_error(
 
 
 def decode_json(
-    body: bytes | str, layout: Layout, *, max_decoded_bytes: int = MAX_DECODED_BYTES
+    body: bytes | str,
+    layout: Layout,
+    *,
+    max_decoded_bytes: int = MAX_DECODED_BYTES,
+    chunk_bytes: int = CHUNK_BYTES,
 ) -> Batch:
     """Strict JSON body to a validated batch (method in the module docstring).
 
+    Parameters
+    ----------
+    body : bytes or str
+    layout : Layout
+    max_decoded_bytes : int
+        Most bytes the samples may decode to (8 per value, 1 per ``valid`` entry).
+    chunk_bytes : int
+        Bytes of an array parsed at once (>= 1): peak memory against per-chunk cost; the
+        decoded batch does not depend on it.
+
     Raises
     ------
+    ParameterError
+        ``chunk_bytes`` is not an int >= 1.
     pydantic.ValidationError
         Malformed JSON, wrong types, non-finite numbers, missing or extra fields (each error
         has a location such as ``channels.angle.primary.values.3``; the first problem of an
@@ -383,6 +413,8 @@ def decode_json(
         Duplicate keys, a body with more than :data:`MAX_JSON_TOKENS` strings and brackets, or
         batch-level problems (:func:`articulation.batches.validate`).
     """
+    if not (isinstance(chunk_bytes, int) and chunk_bytes >= 1):
+        raise ParameterError(f"chunk_bytes must be an int >= 1, was {chunk_bytes!r}")
     if isinstance(body, str):
         body = body.encode("utf-8", "surrogatepass")  # invalid UTF-8 is pydantic's to refuse
     spans = _top_level_arrays(body)
@@ -390,7 +422,7 @@ def decode_json(
     try:
         m = BatchIn.model_validate_json(skeleton)
     except ValidationError as exc:
-        raise _first_syntax_error(body, spans, skeleton, marks, exc) from None
+        raise _first_syntax_error(body, spans, skeleton, marks, exc, chunk_bytes) from None
     fields = _array_fields(body, spans, m)
     # Each element takes at least two bytes ("0,") and decodes to at most 8: count the
     # elements only when the bound allows more than the limit.
@@ -422,7 +454,7 @@ def decode_json(
                 }
             )
             continue
-        arrays[loc], syntax = _parse_array(body, s, loc[-1], loc, errors)
+        arrays[loc], syntax = _parse_array(body, s, loc[-1], loc, errors, chunk_bytes)
         if syntax is not None:  # like pydantic: a body that is not JSON gets only that error
             raise ValidationError.from_exception_data("BatchIn", [syntax[1]])
     if errors:

@@ -48,17 +48,12 @@ from articulation.batches import (
 )
 from articulation.checkpoint import dumps, loads
 from articulation.errors import DataError, ParameterError, StateError
+from articulation.jsondata import json_ready
 from articulation.layout import Layout
 from articulation.service.bridge import NullBridge, RerunBridge
+from articulation.service.documents import angle_document, health_document, indicator_document
 from articulation.service.problems import ConflictError, NotFoundError, UnavailableError
-from articulation.service.store import (
-    BatchCommit,
-    DataDirLock,
-    ResyncRecord,
-    Store,
-    VehicleRecord,
-    json_ready,
-)
+from articulation.service.store import BatchCommit, DataDirLock, ResyncRecord, Store, VehicleRecord
 
 __all__ = [
     "ALARM_COMMANDS",
@@ -133,9 +128,11 @@ class Fleet:
     monitor_class : class, optional
         ``VehicleMonitor`` or a class with the same interface (constructor
         ``(vehicle_id, layout)``, ``process``, ``state_dict``, ``from_state_dict``,
-        ``health``, ``fused_angle``, ``alarms``); default :func:`default_monitor_class`.
+        ``health``, ``fused_angle``, ``alarms``; results as :mod:`articulation.signal.reports`,
+        whose documents :mod:`.documents` builds); default :func:`default_monitor_class`.
     bridge : RerunBridge, optional
-        Receives every committed ``MonitorUpdate``; default :class:`NullBridge`.
+        Receives every committed ``MonitorUpdate`` with the ``HealthReport`` after it; default
+        :class:`NullBridge`.
     health_snapshot_interval_s : float
         Vehicle-clock spacing of stored health snapshots, s.
     """
@@ -178,8 +175,8 @@ class Fleet:
         return self.store.add_vehicle(
             vehicle_id,
             dumps(mon.state_dict()),
-            json_ready(mon.health(), nonfinite="null"),
-            json_ready(mon.fused_angle(), nonfinite="null"),
+            json_ready(health_document(mon.health()), nonfinite="null"),
+            json_ready(angle_document(mon.fused_angle()), nonfinite="null"),
         )
 
     def slot(self, vehicle_id: str) -> VehicleSlot:
@@ -301,9 +298,10 @@ class Fleet:
                 update = slot.monitor.process(batch)
                 journal = [_record(e) for e in update.journal]
                 ckpt = dumps(slot.monitor.state_dict())
+                report = slot.monitor.health()
                 # null as stored: a NaN in the health or the angle is an unknown value
-                health = json_ready(slot.monitor.health(), nonfinite="null")
-                angle = json_ready(slot.monitor.fused_angle(), nonfinite="null")
+                health = json_ready(health_document(report), nonfinite="null")
+                angle = json_ready(angle_document(slot.monitor.fused_angle()), nonfinite="null")
                 self.store.commit_batch(
                     BatchCommit(
                         vehicle_id,
@@ -316,7 +314,7 @@ class Fleet:
                         health,
                         angle,
                         journal,
-                        update.indicators,
+                        [indicator_document(i) for i in update.indicators],
                         gap,
                         snapshot,
                         self._clock(),
@@ -332,7 +330,7 @@ class Fleet:
             if snapshot:
                 slot.last_snapshot_t_s = batch.t_end_s
         try:
-            self.bridge.submit(update, health)
+            self.bridge.submit(update, report)
         except Exception:  # noqa: BLE001 - a live view must never fail an accepted batch
             log.exception("bridge.submit failed for %s seq %s", vehicle_id, batch.seq)
         gap_out = None if gap is None else (*gap, prev_end_s, batch.t_start_s)
@@ -370,25 +368,16 @@ class Fleet:
         NotFoundError
             Unknown vehicle.
         DataError
-            ``next_seq`` out of range, or an empty ``reason``.
+            ``next_seq`` out of range, or an empty ``reason`` (the rule of
+            :meth:`Store.resync_seq`).
         ConflictError
             The move would take too many batches out, or jump more than ``max_seq_jump``.
         """
-        if not isinstance(reason, str) or not reason.strip():
-            raise DataError("a resync needs a reason (it is recorded with the maintainer's name)")
         slot = self.slot(vehicle_id)
         with slot.lock:
-            try:
-                rec = self.store.resync_seq(
-                    vehicle_id,
-                    next_seq,
-                    who=who,
-                    reason=reason,
-                    max_seq_jump=max_seq_jump,
-                    rebase=rebased_checkpoint,
-                )
-            except StateError as exc:
-                raise ConflictError(str(exc)) from None
+            rec = _resync_store(
+                self.store, vehicle_id, next_seq, who=who, reason=reason, max_seq_jump=max_seq_jump
+            )
             # The committed checkpoint is the live monitor's, with the new last seq.
             slot.checkpoint = self.store.checkpoint(vehicle_id)
             slot.monitor = self._restore(vehicle_id, slot.checkpoint)
@@ -526,7 +515,10 @@ class Fleet:
                 records = [_record(e) for e in entries]
                 ckpt = dumps(slot.monitor.state_dict())
                 self.store.commit_command(
-                    vehicle_id, records, ckpt, json_ready(slot.monitor.health(), nonfinite="null")
+                    vehicle_id,
+                    records,
+                    ckpt,
+                    json_ready(health_document(slot.monitor.health()), nonfinite="null"),
                 )
             except BaseException:
                 slot.monitor = self._restore(vehicle_id, slot.checkpoint)
@@ -588,6 +580,25 @@ def rebased_checkpoint(checkpoint: bytes, last_seq: int | None) -> bytes:
     return dumps(state)
 
 
+def _resync_store(
+    store: Store, vehicle_id: str, next_seq: int, *, who: str, reason: str, max_seq_jump: int
+) -> ResyncRecord:
+    """The store's resync (:meth:`Store.resync_seq` states its rule) with the monitor's own
+    last seq moved along, for :meth:`Fleet.resync` and :func:`resync_offline` alike; a refused
+    move is the service's ConflictError (409 over REST)."""
+    try:
+        return store.resync_seq(
+            vehicle_id,
+            next_seq,
+            who=who,
+            reason=reason,
+            max_seq_jump=max_seq_jump,
+            rebase=rebased_checkpoint,
+        )
+    except StateError as exc:
+        raise ConflictError(str(exc)) from None
+
+
 def resync_offline(
     data_dir,
     vehicle_id: str,
@@ -613,8 +624,6 @@ def resync_offline(
     DataError / ConflictError
         As :meth:`Fleet.resync`; nothing changes.
     """
-    if not isinstance(reason, str) or not reason.strip():
-        raise DataError("a resync needs a reason (it is recorded with the maintainer's name)")
     try:
         lock = DataDirLock(data_dir)
     except StateError as exc:
@@ -627,17 +636,9 @@ def resync_offline(
         try:
             if store.vehicle(vehicle_id) is None:
                 raise NotFoundError(f"unknown vehicle {vehicle_id!r}")
-            try:
-                return store.resync_seq(
-                    vehicle_id,
-                    next_seq,
-                    who=who,
-                    reason=reason,
-                    max_seq_jump=max_seq_jump,
-                    rebase=rebased_checkpoint,
-                )
-            except StateError as exc:
-                raise ConflictError(str(exc)) from None
+            return _resync_store(
+                store, vehicle_id, next_seq, who=who, reason=reason, max_seq_jump=max_seq_jump
+            )
         finally:
             store.close()
     finally:

@@ -57,6 +57,10 @@ __all__ = [
 ARROW_MEDIA_TYPE = "application/vnd.apache.arrow.stream"
 #: Largest magnitude of a vehicle-clock time a query or command takes, s (~31 700 years).
 MAX_TIME_S = 1e12
+#: Shortest shelving by ``duration_s``, s: a shorter one is a typing slip, and one so short that
+#: now + duration rounds back to now (1e-158 s, found by schemathesis) would be refused as not
+#: after now.
+MIN_SHELVE_S = 1.0
 #: Longest shelving, s (366 days): ``duration_s`` and ``until_s`` minus the vehicle clock's now.
 MAX_SHELVE_S = 366 * 86400.0
 HealthStateName = Literal["ok", "warning", "action", "stop", "unknown"]
@@ -466,7 +470,13 @@ class ShelveIn(BaseModel):
     ) = None
     duration_s: (
         Annotated[
-            float, Field(gt=0, le=MAX_SHELVE_S, allow_inf_nan=False, description="s from now")
+            float,
+            Field(
+                ge=MIN_SHELVE_S,
+                le=MAX_SHELVE_S,
+                allow_inf_nan=False,
+                description="s from now, at least 1 s",
+            ),
         ]
         | None
     ) = None

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -91,6 +92,25 @@ def _cached_plan(n_win: int, fs_hz: float, f_nominal_hz: tuple) -> tuple:
     return wt, lo, norm, hann
 
 
+@dataclass(frozen=True, slots=True)
+class BandWindows:
+    """The windows one :meth:`BandDisplacement.process` call completed.
+
+    Attributes
+    ----------
+    t_s : numpy.ndarray, shape (m,)
+        Window end times (j + 1) T, s (vehicle clock).
+    amplitude_m : numpy.ndarray, shape (m, n_axes)
+        Band displacement amplitude per window and axis, m.
+    """
+
+    t_s: np.ndarray
+    amplitude_m: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.t_s.size)
+
+
 class BandDisplacement:
     """Streaming band displacement of several pair axes sharing one sample clock.
 
@@ -115,12 +135,21 @@ class BandDisplacement:
         self._buf = np.zeros((0, self.f_nominal_hz.size))
         self._k_next: int | None = None  # grid index of the first buffered sample
 
-    def process(self, k0: int, rel_acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def process(self, k0: int, rel_acc_mps2: np.ndarray) -> BandWindows:
         """Feed samples starting at grid index ``k0`` (time k0 / fs_hz).
 
-        ``rel_acc_mps2``: shape (n, n_axes), m/s^2. A gap in k restarts the window (samples
-        of the interrupted window are discarded). Returns (window end times, s, shape (m,);
-        amplitudes, m, shape (m, n_axes)) of the windows completed.
+        Parameters
+        ----------
+        k0 : int
+            Grid index of the first sample.
+        rel_acc_mps2 : numpy.ndarray, shape (n, n_axes)
+            Relative acceleration a_B - a_A, m/s^2.
+
+        Returns
+        -------
+        BandWindows
+            The windows completed. A gap in k restarts the window (samples of the interrupted
+            window are discarded).
         """
         x = np.asarray(rel_acc_mps2, dtype=float)
         if x.ndim != 2 or x.shape[1] != self.f_nominal_hz.size:
@@ -141,15 +170,29 @@ class BandDisplacement:
         t_end = (first + self.n_win * (np.arange(m) + 1)) / self.fs_hz
         if m == 0:
             self._buf = data.copy()
-            return t_end, np.zeros((0, self.f_nominal_hz.size))
+            return BandWindows(t_end, np.zeros((0, self.f_nominal_hz.size)))
         done = data[: m * self.n_win].reshape(m, self.n_win, self.f_nominal_hz.size)
         self._buf = data[m * self.n_win :].copy()
         self._k_next = first + m * self.n_win
-        return t_end, band_amplitude_from_acceleration(done, self.fs_hz, self.f_nominal_hz)
+        return BandWindows(
+            t_end, band_amplitude_from_acceleration(done, self.fs_hz, self.f_nominal_hz)
+        )
+
+    def restarted(self) -> BandDisplacement:
+        """A fresh estimator of the same axes, rate and window (after a gap in the data)."""
+        return BandDisplacement(self.f_nominal_hz, self.fs_hz, self.window_s)
 
     def state_dict(self) -> dict:
+        """The partial window and its grid position as plain data."""
         return {"buf": self._buf.copy(), "k_next": self._k_next}
 
-    def load_state_dict(self, d: dict) -> None:
-        self._buf = np.asarray(d["buf"], dtype=float).reshape(-1, self.f_nominal_hz.size)
-        self._k_next = None if d["k_next"] is None else int(d["k_next"])
+    @classmethod
+    def from_state_dict(
+        cls, d: dict, f_nominal_hz: npt.ArrayLike, fs_hz: float, window_s: float = 1.0
+    ) -> BandDisplacement:
+        """An estimator built with these arguments (as :class:`BandDisplacement`) and restored
+        to ``d``, a :meth:`state_dict` of an estimator of the same axes."""
+        est = cls(f_nominal_hz, fs_hz, window_s)
+        est._buf = np.asarray(d["buf"], dtype=float).reshape(-1, est.f_nominal_hz.size)
+        est._k_next = None if d["k_next"] is None else int(d["k_next"])
+        return est

@@ -258,6 +258,37 @@ def impact_train_kurtosis(sigma_d: float, step: float, n_steps: int, n_diff: int
     return (3.0 * s2 * s2 + 6.0 * s2 * p * h2 + p * h2 * h2) / (s2 + p * h2) ** 2
 
 
+@dataclass(frozen=True, slots=True)
+class ImpactWindows:
+    """The windows one :meth:`ImpactIndicator.process` call completed.
+
+    Attributes
+    ----------
+    t_s : numpy.ndarray, shape (m,)
+        Window end times (j + 1) T, s (vehicle clock).
+    reversal : numpy.ndarray of bool, shape (m, n_channels)
+        The load reached both +reversal_pa and -reversal_pa inside the window.
+    complete : numpy.ndarray of bool, shape (m, n_channels)
+        Every sample of the window valid.
+    kurtosis : numpy.ndarray or None, shape (m, n_channels)
+        :func:`jerk_kurtosis`, dimensionless; None without ``per_channel``.
+    impacts : numpy.ndarray of int or None, shape (m, n_channels)
+        :func:`impact_count`; None without ``per_channel``.
+    pooled_kurtosis : numpy.ndarray or None, shape (m,)
+        :func:`pooled_jerk_kurtosis` of all channels, dimensionless; None without ``pooled``.
+    """
+
+    t_s: np.ndarray
+    reversal: np.ndarray
+    complete: np.ndarray
+    kurtosis: np.ndarray | None = None
+    impacts: np.ndarray | None = None
+    pooled_kurtosis: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(self.t_s.size)
+
+
 class ImpactIndicator:
     """Streaming impact statistics of several members sharing one sample clock.
 
@@ -269,13 +300,14 @@ class ImpactIndicator:
         Sample rate of the relative acceleration and of the load, Hz.
     params : ImpactParams, optional
     pooled : bool, optional
-        Also report :func:`pooled_jerk_kurtosis` over all channels (key ``pooled_kurtosis``,
-        shape (m,)): the channels are the axes of one member (the bearing's x and y).
+        Also report :func:`pooled_jerk_kurtosis` over all channels
+        (:attr:`ImpactWindows.pooled_kurtosis`): the channels are the axes of one member (the
+        bearing's x and y).
     pooled_order : int, optional
         Difference order of the pooled kurtosis (default 1).
     per_channel : bool, optional
         Compute the per-channel kurtosis and impact count (default True); False (only with
-        ``pooled``) leaves out the keys ``kurtosis`` and ``impacts`` and their cost.
+        ``pooled``) leaves them out (None) and saves their cost.
     """
 
     def __init__(
@@ -310,9 +342,9 @@ class ImpactIndicator:
         self,
         k0: int,
         rel_acc_mps2: npt.ArrayLike,
-        load: npt.ArrayLike,
+        load_pa: npt.ArrayLike,
         valid: npt.ArrayLike | None = None,
-    ) -> dict:
+    ) -> ImpactWindows:
         """Feed samples starting at grid index ``k0`` (time k0 / fs_hz).
 
         Parameters
@@ -321,26 +353,23 @@ class ImpactIndicator:
             Grid index of the first sample.
         rel_acc_mps2 : array_like, shape (n, n_channels)
             Relative acceleration a_B - a_A, m/s^2.
-        load : array_like, shape (n, n_channels)
-            Load signal per member (damper pressure difference, Pa).
+        load_pa : array_like, shape (n, n_channels)
+            Load signal per member (the damper pressure difference p2 - p1, Pa; any load in the
+            unit of ``ImpactParams.reversal_pa``).
         valid : array_like of bool, shape (n, n_channels), optional
             False where a sample of either input is missing (default all valid).
 
         Returns
         -------
-        dict
-            ``t_s`` window end times, s, shape (m,); ``kurtosis`` (m, n_channels), ``impacts``
-            int (m, n_channels), ``reversal`` bool (m, n_channels) and ``complete`` bool
-            (m, n_channels: every sample of the window valid) of the windows completed.
-            A gap in k restarts the window (samples of the interrupted window are discarded).
-            With ``pooled``: also ``pooled_kurtosis`` (m,); without ``per_channel`` no
-            ``kurtosis`` and ``impacts``.
+        ImpactWindows
+            The windows completed. A gap in k restarts the window (samples of the interrupted
+            window are discarded).
         """
         c = self.n_channels
         a = np.asarray(rel_acc_mps2, dtype=float)
-        f = np.asarray(load, dtype=float)
+        f = np.asarray(load_pa, dtype=float)
         v = np.ones(a.shape, bool) if valid is None else np.asarray(valid, dtype=bool)
-        for name, arr in (("rel_acc_mps2", a), ("load", f), ("valid", v)):
+        for name, arr in (("rel_acc_mps2", a), ("load_pa", f), ("valid", v)):
             if arr.ndim != 2 or arr.shape[1] != c or arr.shape[0] != a.shape[0]:
                 raise DimensionError(f"{name} must be ({a.shape[0]}, {c}), was {arr.shape}")
         x = np.concatenate([a, f, v], axis=1, dtype=float)
@@ -360,19 +389,15 @@ class ImpactIndicator:
         acc, ld, ok = done[..., :c], done[..., c : 2 * c], done[..., 2 * c :] > 0.5
         if m == 0:
             z = np.zeros((0, c))
-            out = {
-                "t_s": t_end,
-                "kurtosis": z,
-                "impacts": z.astype(int),
-                "reversal": z.astype(bool),
-                "complete": z.astype(bool),
-            }
-            if self.pooled:
-                out["pooled_kurtosis"] = np.zeros(0)
-            if not self.per_channel:
-                del out["kurtosis"], out["impacts"]
-            return out
-        complete = ok.all(axis=1)
+            return ImpactWindows(
+                t_end,
+                reversal=z.astype(bool),
+                complete=z.astype(bool),
+                kurtosis=z if self.per_channel else None,
+                impacts=z.astype(int) if self.per_channel else None,
+                pooled_kurtosis=np.zeros(0) if self.pooled else None,
+            )
+        complete = np.asarray(ok.all(axis=1))
         if not complete.all():
             # invalid samples hold whatever the source sent: zero them so no NaN reaches the
             # statistics (their windows are marked incomplete anyway)
@@ -381,20 +406,49 @@ class ImpactIndicator:
         rev = (ld.max(axis=1) >= self.params.reversal_pa) & (
             ld.min(axis=1) <= -self.params.reversal_pa
         )  # load_reversal, inputs checked
-        out = {"t_s": t_end, "reversal": rev, "complete": complete}
+        kurtosis = impacts = None
         if self.per_channel:
             d = _differences(acc)
-            out["kurtosis"] = _kurtosis_of(d)
-            out["impacts"] = _count_of(d, self.fs_hz, self.params)
-        if self.pooled:
-            out["pooled_kurtosis"] = _pooled_kurtosis_of(acc, self.pooled_order)
-        return out
+            kurtosis = _kurtosis_of(d)
+            impacts = _count_of(d, self.fs_hz, self.params)
+        return ImpactWindows(
+            t_end,
+            reversal=rev,
+            complete=complete,
+            kurtosis=kurtosis,
+            impacts=impacts,
+            pooled_kurtosis=_pooled_kurtosis_of(acc, self.pooled_order) if self.pooled else None,
+        )
+
+    def restarted(self) -> ImpactIndicator:
+        """A fresh indicator with the same settings (after a gap in the data)."""
+        return ImpactIndicator(
+            self.n_channels,
+            self.fs_hz,
+            self.params,
+            pooled=self.pooled,
+            pooled_order=self.pooled_order,
+            per_channel=self.per_channel,
+        )
 
     def state_dict(self) -> dict:
         """The partial window and its grid position as plain data."""
         return {"buf": self._buf.copy(), "k_next": self._k_next}
 
-    def load_state_dict(self, d: dict) -> None:
-        """Restore a state saved by :meth:`state_dict`."""
-        self._buf = np.asarray(d["buf"], dtype=float).reshape(-1, 3 * self.n_channels)
-        self._k_next = None if d["k_next"] is None else int(d["k_next"])
+    @classmethod
+    def from_state_dict(
+        cls,
+        d: dict,
+        n_channels: int,
+        fs_hz: float,
+        params: ImpactParams | None = None,
+        pooled: bool = False,
+        pooled_order: int = 1,
+        per_channel: bool = True,
+    ) -> ImpactIndicator:
+        """An indicator built with these arguments (as :class:`ImpactIndicator`) and restored
+        to ``d``, a :meth:`state_dict` of an indicator with the same settings."""
+        ind = cls(n_channels, fs_hz, params, pooled, pooled_order, per_channel)
+        ind._buf = np.asarray(d["buf"], dtype=float).reshape(-1, 3 * ind.n_channels)
+        ind._k_next = None if d["k_next"] is None else int(d["k_next"])
+        return ind

@@ -77,7 +77,7 @@ class TrendParams:
         Take it from the baseline scale.
     slope_noise_density : float
         Spectral density q of the slope random walk, (indicator unit / s)^2 / s of usage (>= 0).
-        0 fits one straight line to all data since the last reset.
+        0 fits one straight line to all data since the (re)start.
     initial_slope_std : float
         Prior standard deviation of the slope, indicator unit / s of usage (> 0); make it large
         compared with any credible wear rate (a nearly diffuse prior).
@@ -123,7 +123,7 @@ class TrendEstimate:
     covariance : numpy.ndarray, shape (n, 2, 2)
         Covariance of ``[level, slope]``.
     n_updates : numpy.ndarray of int, shape (n,)
-        Number of measurement updates since the last reset, up to and including the sample.
+        Number of measurement updates since the (re)start, up to and including the sample.
     span_s : numpy.ndarray, shape (n,)
         Usage covered by the data so far: sample usage minus the first update's usage, s
         (NaN before the first update).
@@ -135,6 +135,9 @@ class TrendEstimate:
     covariance: np.ndarray
     n_updates: np.ndarray
     span_s: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.usage_s.shape[0])
 
 
 @dataclass(frozen=True, slots=True)
@@ -448,7 +451,7 @@ def alpha_lambda(
 
 class TrendTracker:
     """Stateful wrapper of :func:`track_trend` for one indicator; chunk-invariant (bit-exact)
-    and checkpointable.
+    and checkpointable (:meth:`state_dict` / :meth:`from_state_dict`).
 
     Parameters
     ----------
@@ -460,36 +463,48 @@ class TrendTracker:
         self.params = params
         self._state = initial_trend_state()
 
-    def update(
+    def process(
         self, usage_s: npt.ArrayLike, values: npt.ArrayLike, valid: npt.ArrayLike
     ) -> TrendEstimate:
-        """Feed a chunk; see :func:`track_trend` for the arguments."""
+        """Feed a chunk and return the trend at each of its samples.
+
+        Parameters
+        ----------
+        usage_s : array_like, shape (n,)
+            Usage of each sample, s (its own time axis: no origin needed), non-decreasing
+            across calls.
+        values : array_like, shape (n,)
+            Indicator samples, indicator unit.
+        valid : array_like of bool, shape (n,)
+
+        Returns
+        -------
+        TrendEstimate
+            See :func:`track_trend`.
+        """
         est, self._state = track_trend(usage_s, values, valid, self.params, self._state)
         return est
 
-    def reset(self) -> None:
-        """Forget the trend (after a part change); usage may restart from any value."""
-        self._state = initial_trend_state()
+    def restarted(self) -> TrendTracker:
+        """A tracker with the same tuning that has forgotten the trend (after a part change);
+        usage may restart from any value."""
+        return TrendTracker(self.params)
 
     @property
     def n_updates(self) -> int:
-        """Measurement updates since the last reset."""
+        """Measurement updates since the start (or the restart)."""
         return int(self._state[_N_UPD])
 
     def state_dict(self) -> dict:
         """Plain-data snapshot: ``{"state": ndarray (9,)}``."""
         return {"state": self._state.copy()}
 
-    def load_state_dict(self, d: Mapping) -> None:
-        """Restore a snapshot taken by :meth:`state_dict`."""
+    @classmethod
+    def from_state_dict(cls, d: Mapping, params: TrendParams) -> TrendTracker:
+        """Build a tracker and restore a snapshot taken by :meth:`state_dict` into it."""
         st = np.asarray(d["state"], dtype=float)
         if st.shape != (_STATE_LEN,):
             raise DimensionError(f"state must have shape ({_STATE_LEN},), had {st.shape}")
-        self._state = st.copy()
-
-    @classmethod
-    def from_state_dict(cls, d: Mapping, params: TrendParams) -> TrendTracker:
-        """Build a tracker and restore a snapshot into it."""
         t = cls(params)
-        t.load_state_dict(d)
+        t._state = st.copy()
         return t

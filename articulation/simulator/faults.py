@@ -59,6 +59,7 @@ __all__ = [
     "METALASTIK_PLAY_AT_FULL_LOSS_M",
     "Fault",
     "FaultKind",
+    "KindRule",
     "SensorStream",
     "apply_sensor_faults",
     "faults_for",
@@ -103,6 +104,11 @@ class FaultKind(StrEnum):
         """True for the member kinds (consumed by the joint mechanics)."""
         return not (self.is_sensor or self.is_valve)
 
+    @property
+    def rule(self) -> KindRule:
+        """What this kind may target, its severity's meaning, bounds and defaults."""
+        return _RULES[self]
+
 
 # Dimensions as exponents of (length, angle, pressure, time, temperature).
 _Dim = tuple[int, int, int, int, int]
@@ -114,34 +120,56 @@ _PER_TIME: _Dim = (0, 0, 0, -1, 0)
 
 
 @dataclass(frozen=True, slots=True)
-class _KindRule:
-    target_kind: str  # component kind, or "sensor" (channel or sensor component)
-    severity: str  # "length" | "fraction" | "time" | "pressure" | "flag" |
-    #                                  "channel" | "channel_rate" | "sigma" | "gain"
-    low: float  # inclusive bounds of the severity (SI)
+class KindRule:
+    """What a fault kind may target and what its severity is (:attr:`FaultKind.rule`).
+
+    Attributes
+    ----------
+    target_kind : str
+        Component kind of :mod:`articulation.layout` the fault aims at (``"bearing"``,
+        ``"metalastik"``, ``"mount"``, ``"bumper"``, ``"valve"``), or ``"sensor"`` (a channel
+        or a sensor component).
+    severity : str
+        What the severity measures: ``"length"`` (m), ``"fraction"``, ``"time"`` (s),
+        ``"pressure"`` (Pa), ``"flag"`` (on/off), ``"channel"`` (the channel's unit),
+        ``"channel_rate"`` (the channel's unit per s), ``"sigma"`` (a standard deviation in
+        the channel's unit) or ``"gain"`` (a relative gain error).
+    low, high : float
+        Inclusive bounds of the severity, in its unit (SI, or the channel's unit).
+    default_severity : float or None
+        Severity when none is given; None: it must be given.
+    default_target : str or None
+        Target when none is given; None: it must be given.
+    events_allowed : bool
+        Whether the kind applies to an event channel.
+    """
+
+    target_kind: str
+    severity: str
+    low: float
     high: float
-    default_severity: float | None  # None: must be given
+    default_severity: float | None
     default_target: str | None = None
-    events_allowed: bool = False  # applicable to an event channel
+    events_allowed: bool = False
 
 
 _INF = math.inf
-_RULES: dict[FaultKind, _KindRule] = {
-    FaultKind.BEARING_PLAY: _KindRule("bearing", "length", 0.0, 0.01, None, "bearing"),
-    FaultKind.METALASTIK_WEAR: _KindRule("metalastik", "fraction", 0.0, 1.0, None),
-    FaultKind.MOUNT_WEAR: _KindRule("mount", "length", 0.0, 0.02, None),
-    FaultKind.BUMPER_WEAR: _KindRule("bumper", "length", 0.0, 0.05, None),
-    FaultKind.VALVE_STUCK_OPEN: _KindRule("valve", "fraction", 0.0, 1.0, 1.0),
-    FaultKind.VALVE_STUCK_CLOSED: _KindRule("valve", "flag", 0.0, _INF, 1.0),
-    FaultKind.VALVE_SLUGGISH: _KindRule("valve", "time", 0.0, 10.0, None),
-    FaultKind.VALVE_SETPOINT_DRIFT: _KindRule("valve", "pressure", -4.0e7, 4.0e7, None),
-    FaultKind.SENSOR_DROPOUT: _KindRule("sensor", "flag", 0.0, _INF, 1.0, events_allowed=True),
-    FaultKind.SENSOR_STUCK: _KindRule("sensor", "flag", 0.0, _INF, 1.0, events_allowed=True),
-    FaultKind.SENSOR_OFFSET: _KindRule("sensor", "channel", -_INF, _INF, None),
-    FaultKind.SENSOR_DRIFT: _KindRule("sensor", "channel_rate", -_INF, _INF, None),
-    FaultKind.SENSOR_NOISE_BURST: _KindRule("sensor", "sigma", 0.0, _INF, None),
-    FaultKind.SENSOR_GAIN: _KindRule("sensor", "gain", -0.999, _INF, None),
-    FaultKind.SENSOR_SELFTEST_FAIL: _KindRule("sensor", "flag", 0.0, _INF, 1.0),
+_RULES: dict[FaultKind, KindRule] = {
+    FaultKind.BEARING_PLAY: KindRule("bearing", "length", 0.0, 0.01, None, "bearing"),
+    FaultKind.METALASTIK_WEAR: KindRule("metalastik", "fraction", 0.0, 1.0, None),
+    FaultKind.MOUNT_WEAR: KindRule("mount", "length", 0.0, 0.02, None),
+    FaultKind.BUMPER_WEAR: KindRule("bumper", "length", 0.0, 0.05, None),
+    FaultKind.VALVE_STUCK_OPEN: KindRule("valve", "fraction", 0.0, 1.0, 1.0),
+    FaultKind.VALVE_STUCK_CLOSED: KindRule("valve", "flag", 0.0, _INF, 1.0),
+    FaultKind.VALVE_SLUGGISH: KindRule("valve", "time", 0.0, 10.0, None),
+    FaultKind.VALVE_SETPOINT_DRIFT: KindRule("valve", "pressure", -4.0e7, 4.0e7, None),
+    FaultKind.SENSOR_DROPOUT: KindRule("sensor", "flag", 0.0, _INF, 1.0, events_allowed=True),
+    FaultKind.SENSOR_STUCK: KindRule("sensor", "flag", 0.0, _INF, 1.0, events_allowed=True),
+    FaultKind.SENSOR_OFFSET: KindRule("sensor", "channel", -_INF, _INF, None),
+    FaultKind.SENSOR_DRIFT: KindRule("sensor", "channel_rate", -_INF, _INF, None),
+    FaultKind.SENSOR_NOISE_BURST: KindRule("sensor", "sigma", 0.0, _INF, None),
+    FaultKind.SENSOR_GAIN: KindRule("sensor", "gain", -0.999, _INF, None),
+    FaultKind.SENSOR_SELFTEST_FAIL: KindRule("sensor", "flag", 0.0, _INF, 1.0),
 }
 
 _SEVERITY_WORDS = {
@@ -261,7 +289,7 @@ class Fault:
             object.__setattr__(self, "max_severity", float(self.max_severity))
         self._validate(rule)
 
-    def _validate(self, rule: _KindRule) -> None:
+    def _validate(self, rule: KindRule) -> None:
         name = self.kind.value
         if not math.isfinite(self.onset_s) or self.onset_s < 0.0:
             raise ParameterError(f"{name}: onset_s must be finite and >= 0, was {self.onset_s}")
@@ -290,7 +318,7 @@ class Fault:
                 )
         self._validate_target(rule)
 
-    def _validate_target(self, rule: _KindRule) -> None:
+    def _validate_target(self, rule: KindRule) -> None:
         layout = _catalogue()
         name, target = self.kind.value, cast(str, self.target)  # never None after __post_init__
         if not (layout.has_component(target) or layout.has_channel(target)):
@@ -386,7 +414,7 @@ class Fault:
         return format_fault(self)
 
 
-def _target_hint(rule: _KindRule) -> str:
+def _target_hint(rule: KindRule) -> str:
     if rule.target_kind == "sensor":
         return "a channel id such as 'angle.primary' or a sensor id such as 'imu_front'"
     ids = [c.id for c in _catalogue().components if c.kind == rule.target_kind]

@@ -5,8 +5,13 @@
 * Lane change W = 2.5 m in T = 4 s: one sine period whose amplitude is calibrated with fixed
   level D1 until the front-axle lateral offset at t0 + T is W within 1 cm (spec 10.2).
 * Straight running, and a general steer / speed time profile.
+* The depot check (``depot-check``, not in the paper): full-lock turns left and right at
+  walking pace, each held until the articulation has settled at its end stop, so that the
+  bumping blocks are pressed on both sides (:func:`depot_check`); and the vehicle model whose
+  end stops are worn blocks, for a check of worn blocks (:func:`worn_end_stop_model`).
 
-All manoeuvres go to the left (positive steer). :func:`mirrored` gives the right-hand one.
+The Table 2 manoeuvres go to the left (positive steer). :func:`mirrored` gives the right-hand
+one.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from articulation.errors import ParameterError, SimulationError
+from articulation.plant import STEER_LOCK_RAD
 from articulation.simulator.dynamics import (
     N_OUTPUTS,
     N_STATES,
@@ -39,13 +45,15 @@ RAMP_S = 2.5  # trapezoid ramp time (spec 10.1)
 LANE_WIDTH_M = 2.5
 LANE_PERIOD_S = 4.0
 KINDS = ("turn-15m", "turn-30m", "lane-change", "straight")
+#: Walking pace of the depot check, m/s [E]: 3.6 km/h, a driver creeping round a depot yard.
+DEPOT_CHECK_SPEED_MPS = 1.0
 
 
 @dataclass(frozen=True, slots=True)
 class Manoeuvre:
     """A sized manoeuvre: its inputs, duration and the facts needed to judge it (spec 13)."""
 
-    kind: str  # "turn", "lane-change", "straight", "profile"
+    kind: str  # "turn", "lane-change", "straight", "profile", "route", "depot-check"
     speed_mps: float
     steer: Profile
     speed: Profile
@@ -243,6 +251,164 @@ def from_profile(steer: Profile, speed: Profile, duration_s: float) -> Manoeuvre
         duration_s=duration_s,
         t_start_s=0.0,
         t_end_steer_s=duration_s,
+    )
+
+
+def depot_check(
+    model: BusModel,
+    speed_mps: float = DEPOT_CHECK_SPEED_MPS,
+    *,
+    steer_rad: float = STEER_LOCK_RAD,
+    ramp_s: float = 4.0,
+    hold_s: float = 20.0,
+    straight_s: float = 5.0,
+    accel_mps2: float = 0.5,
+) -> Manoeuvre:
+    """The depot check: a scripted drive at walking pace that presses both end stops.
+
+    From standstill the bus accelerates to ``speed_mps`` at ``accel_mps2`` and drives
+    ``straight_s`` straight; the steer is wound to full lock to the left in ``ramp_s``, held
+    for ``hold_s``, wound back; ``straight_s`` straight; the same to the right; ``straight_s``
+    straight; it brakes to standstill at ``accel_mps2`` and stands 2 s. Held at lock, the
+    articulation approaches the kinematic angle of the lock, which lies beyond the end stop
+    (the bump blocks at 50 deg, vehicle-model spec 3.2) when the lock exceeds about 34 deg; it
+    settles against the stop within about 10 s at 1 m/s (its relaxation length is of the order
+    of the pivot -> axle 3 distance, 4.9 m). With the default 40 deg lock and the damping
+    algorithm the empty bus reaches 50.2 deg on both sides, 0.2 deg into the stop (about 19
+    kN·m on the stop, 32 kN on the block; the algorithm holds Dmax above 45 deg, so the dampers
+    take the rest), and stays there for the last 10 s of each hold
+    (``tests/simulator/test_depot_check.py``). At 1 m/s the slip angles stay below 4 deg,
+    far from the tyre model's 0.1 m/s clamp and from the slip emergency (12 deg).
+
+    A block that has lost thickness is touched later (at ``gamma_stop + h/r``, docs/
+    joint-mechanics.md 2.1), which the vehicle model's fixed stop does not feel: run a check of
+    worn blocks with :func:`worn_end_stop_model`.
+
+    Parameters
+    ----------
+    model : BusModel
+        The vehicle (only checked to be one: the check is scripted, not sized).
+    speed_mps : float
+        Walking pace of the check, m/s (> 0.5, the tyre model's clamp is 0.1 m/s; at most
+        8 km/h).
+    steer_rad : float
+        Road-wheel steer held at lock, rad (default :data:`articulation.plant.STEER_LOCK_RAD`).
+    ramp_s, hold_s, straight_s : float
+        Time to wind the steer on or off, time held at lock, straight running between, s.
+    accel_mps2 : float
+        Acceleration from and deceleration to standstill, m/s^2.
+
+    Returns
+    -------
+    Manoeuvre
+        Kind ``"depot-check"``; ``info["holds_s"]`` gives the start and end of the hold on
+        each side (``{"left": (t0, t1), "right": (t0, t1)}``, s), ``info["steer_lock_rad"]``
+        the lock. ``t_start_s`` and ``t_end_steer_s`` bound the steering.
+    """
+    if not isinstance(model, BusModel):
+        raise ParameterError(f"model must be a BusModel, was {type(model).__name__}")
+    if not (math.isfinite(speed_mps) and 0.5 <= speed_mps <= 8.0 / 3.6):
+        raise ParameterError(
+            f"the depot check runs at walking pace, 0.5-2.22 m/s (1.8-8 km/h); was {speed_mps} m/s"
+        )
+    if not (math.isfinite(steer_rad) and 0 < steer_rad <= STEER_LOCK_RAD):
+        raise ParameterError(
+            f"steer_rad must be in (0, steering lock {STEER_LOCK_RAD:.4f} rad], was {steer_rad}"
+        )
+    for name, value in (
+        ("ramp_s", ramp_s),
+        ("hold_s", hold_s),
+        ("straight_s", straight_s),
+        ("accel_mps2", accel_mps2),
+    ):
+        if not (math.isfinite(value) and value > 0):
+            raise ParameterError(f"{name} must be finite and > 0, was {value}")
+    lin = 0.0  # a linear segment of a Profile row
+    t_speed = speed_mps / accel_mps2
+    t = t_speed + straight_s
+    steer_rows = [(0.0, t, lin, 0.0, 0.0)]
+    holds = {}
+    t_first = t
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        phi = sign * steer_rad
+        steer_rows += [
+            (t, t + ramp_s, lin, 0.0, phi),
+            (t + ramp_s, t + ramp_s + hold_s, lin, phi, phi),
+            (t + ramp_s + hold_s, t + 2 * ramp_s + hold_s, lin, phi, 0.0),
+        ]
+        holds[side] = (t + ramp_s, t + ramp_s + hold_s)
+        t_unwound = t + 2 * ramp_s + hold_s
+        steer_rows.append((t_unwound, t_unwound + straight_s, lin, 0.0, 0.0))
+        t = t_unwound + straight_s
+    t_last_steer = t - straight_s
+    t_rest = t + t_speed
+    duration = round(t_rest + 2.0, 6)
+    steer_rows.append((t, duration, lin, 0.0, 0.0))
+    speed = Profile(
+        (
+            (0.0, t_speed, lin, 0.0, speed_mps),
+            (t_speed, t, lin, speed_mps, speed_mps),
+            (t, t_rest, lin, speed_mps, 0.0),
+            (t_rest, duration, lin, 0.0, 0.0),
+        )
+    )
+    return Manoeuvre(
+        kind="depot-check",
+        speed_mps=speed_mps,
+        steer=Profile(tuple(steer_rows)),
+        speed=speed,
+        duration_s=duration,
+        t_start_s=t_first,
+        t_end_steer_s=t_last_steer,
+        steer_amplitude_rad=steer_rad,
+        info={
+            "holds_s": holds,
+            "steer_lock_rad": steer_rad,
+            "ramp_s": ramp_s,
+            "hold_s": hold_s,
+        },
+    )
+
+
+def worn_end_stop_model(model: BusModel, lost_thickness_m: float) -> BusModel:
+    """The vehicle model whose end stops are bumping blocks that have lost ``lost_thickness_m``.
+
+    The vehicle model has one end stop on each side at ``gamma_stop`` (vehicle-model spec 3.2),
+    the new blocks'. A block that has lost thickness h is touched at ``gamma_stop + h/r`` and
+    is stiffer, ``k_stop·t0/(t0 - h)`` (r the lever arm, t0 the new thickness:
+    :class:`~articulation.simulator.joint_mechanics.BumperGeometry`), but the joint mechanics
+    are one-way coupled to the vehicle (docs/joint-mechanics.md 2.1): a ``bumper_wear`` fault
+    alone leaves the vehicle on the new stops, so the worn block is touched only if the vehicle
+    presses more than h/r into its new stop. An end-stop study runs the vehicle with this model
+    and the same ``bumper_wear`` fault on the streams; both sides are worn alike (the vehicle's
+    stop is symmetric), so give both blocks the fault.
+
+    Parameters
+    ----------
+    model : BusModel
+    lost_thickness_m : float
+        Thickness lost by each block, m, in [0, the block's thickness).
+
+    Returns
+    -------
+    BusModel
+        ``model`` itself for h = 0.
+    """
+    # the joint's kernels (50 ms to import): only an end-stop study needs them
+    from articulation.simulator.joint_mechanics import default_bumper_geometry
+
+    g = default_bumper_geometry("bumper_left")
+    h = float(lost_thickness_m)
+    if not (math.isfinite(h) and 0.0 <= h < g.block_thickness_m):
+        raise ParameterError(
+            f"lost_thickness_m must lie in [0, block thickness {g.block_thickness_m} m), was {h}"
+        )
+    if h == 0.0:
+        return model
+    # the block the streams' bumper members are touched by (bumper_contact_force)
+    return model.replace(
+        gamma_stop_rad=g.gamma_stop_rad + h / g.lever_arm_m,
+        k_stop_nm_per_rad=g.k_stop_nm_per_rad * g.block_thickness_m / (g.block_thickness_m - h),
     )
 
 

@@ -134,8 +134,9 @@ class BusModel:
             )
 
     @classmethod
-    def for_load(cls, load: str, *, paper_literal_tyres: bool = False) -> BusModel:
-        """The model for load case ``"empty"`` or ``"loaded"``."""
+    def for_load(cls, load: str | float, *, paper_literal_tyres: bool = False) -> BusModel:
+        """The model for load case ``"empty"``, ``"part"`` or ``"loaded"``, or a fraction in
+        [0, 1] of Table 1's passenger load (:func:`articulation.plant.vehicle_for_load`)."""
         opts = ModelOptions.paper_literal() if paper_literal_tyres else ModelOptions()
         return cls(vehicle=vehicle_for_load(load), options=opts)
 

@@ -15,14 +15,21 @@ Legs (all SI inside; speeds m/s, distances m, times s, angles rad):
 * :class:`Turn` - a turn of a given radius and heading change at the current speed, with the
   trapezoidal steer of spec 10.1 whose plateau is sized by the free-joint steady-state turn
   (:func:`articulation.simulator.manoeuvres.steady_turn`);
+* :class:`SteerTurn` - a turn at a given road-wheel steer angle (up to the steering lock) at
+  the current speed, walking pace included, its hold sized kinematically for a heading change:
+  the tight turns of a depot, where the free-joint steady turn has no solution;
 * :class:`LaneChange` - the single-sine lane change of spec 10.2 at the current speed, amplitude
   calibrated by :func:`articulation.simulator.manoeuvres.lane_change`;
 * :class:`Stop` - brake to standstill at a deceleration limit and dwell (a bus stop).
 
-:func:`city_route` draws a mixed route of a given length from a ``numpy.random.Generator``:
-straight running at speeds inside a band (default 20-60 km/h), bends, intersection turns, lane
-changes and bus stops. Turn radii respect a lateral-acceleration limit, so the route stays in the
-operating range of the planar model (spec section 1, no roll-over).
+A :class:`RouteDraft` draws a route of an exact length: candidate legs are kept if they fit,
+and straight running at the last speed fills the rest. :func:`city_route` draws a mixed route
+of a given length from a ``numpy.random.Generator``: straight running at speeds inside a band
+(default 20-60 km/h), bends, intersection turns, lane changes and bus stops. Turn radii respect
+a lateral-acceleration limit, so the route stays in the operating range of the planar model
+(spec section 1, no roll-over). The other drive profiles (fast suburban roads, repeated lane
+changes, depot manoeuvring) and the registry of all of them are in
+:mod:`articulation.simulator.profiles`.
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ import numpy as np
 import numpy.typing as npt
 
 from articulation.errors import ParameterError
+from articulation.plant import STEER_LOCK_RAD
 from articulation.simulator.inputs import Profile
 from articulation.simulator.manoeuvres import (
     LANE_PERIOD_S,
@@ -50,14 +58,22 @@ from articulation.units import kmh_to_mps
 
 __all__ = [
     "DEFAULT_ACCEL_MPS2",
-    "LegSpan",
+    "MIN_LANE_CHANGE_LENGTH_M",
     "LaneChange",
+    "Leg",
+    "LegSpan",
     "Route",
+    "RouteDraft",
+    "SteerTurn",
     "Stop",
     "Straight",
     "Turn",
     "city_route",
     "compose_route",
+    "draw_speed_kmh",
+    "lane_change_period_s",
+    "validated_generator",
+    "validated_range",
 ]
 
 #: Default acceleration / deceleration limit of a speed change, m/s^2 (a comfortable city-bus
@@ -66,6 +82,17 @@ DEFAULT_ACCEL_MPS2 = 1.0
 #: Smallest speed at which a turn or a lane change is sized, m/s (the steady-turn solve needs
 #: forward motion).
 MIN_MANOEUVRE_SPEED_MPS = 1.0
+#: Smallest speed of a :class:`SteerTurn`, m/s: five times the 0.1 m/s below which the tyre
+#: model holds the forward velocity of its slip angle (``dynamics.dugoff_lateral``), so a
+#: steered bus always rolls where the slip is that of its own speed.
+MIN_STEER_TURN_SPEED_MPS = 0.5
+#: Default time to wind the steer of a :class:`SteerTurn` on and off, s [E]: a driver turns a
+#: bus's wheel from straight to lock (about 800 deg of steering wheel at ratio 20) in 2-4 s.
+STEER_TURN_RAMP_S = 3.0
+#: Shortest lane change of a drawn route, m [E]: at low speed a bus moves over 2.5 m in no
+#: less than about 20 m (the 4 s sine of spec 10.2 at 10 km/h is 11 m long and needs 37 deg of
+#: steer, near full lock). From 18 km/h the 4 s sine is longer than this and is used as it is.
+MIN_LANE_CHANGE_LENGTH_M = 20.0
 
 _LINEAR = 0.0
 
@@ -76,6 +103,28 @@ def _finite(name: str, value: float, *, positive: bool = False, nonneg: bool = F
         need = "> 0" if positive else (">= 0" if nonneg else "finite")
         raise ParameterError(f"{name} must be finite and {need}, was {value}")
     return value
+
+
+def validated_generator(rng: object) -> np.random.Generator:
+    """``rng`` if it is a ``numpy.random.Generator``; ParameterError otherwise."""
+    if not isinstance(rng, np.random.Generator):
+        raise ParameterError(f"rng must be a numpy.random.Generator, was {type(rng).__name__}")
+    return rng
+
+
+def validated_range(name: str, pair: Sequence[float]) -> tuple[float, float]:
+    """``(low, high)`` as floats if finite with 0 < low <= high; ParameterError naming
+    ``name`` otherwise (speed bands, acceleration ranges, durations of drawn legs)."""
+    lo, hi = (float(v) for v in pair)
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+        raise ParameterError(f"{name} must satisfy 0 < low <= high, was {tuple(pair)}")
+    return lo, hi
+
+
+def lane_change_period_s(speed_mps: float) -> float:
+    """Period of a drawn lane change at ``speed_mps`` (m/s), s: the 4 s of spec 10.2, longer
+    below 18 km/h so that the lane change is at least :data:`MIN_LANE_CHANGE_LENGTH_M` long."""
+    return max(LANE_PERIOD_S, MIN_LANE_CHANGE_LENGTH_M / speed_mps)
 
 
 def _direction_sign(direction: str) -> float:
@@ -142,6 +191,41 @@ class Turn:
 
 
 @dataclass(frozen=True, slots=True)
+class SteerTurn:
+    """A turn at road-wheel steer ``steer_rad`` (rad, in (0, steering lock]) at the current
+    speed: ramp the steer on in ``ramp_s`` (s), hold it, ramp it off.
+
+    The hold is sized for a heading change of ``angle_rad`` (rad, up to a full circle) by the
+    kinematic single-track bus: the front unit yaws at ``u·tan(phi)/(a1 + b2)`` when axle 2
+    does not slip, so the trapezoid turns it by
+    ``(u/(a1 + b2))·(2·ramp·(-ln cos phi)/phi + hold·tan phi)``. If the two ramps alone turn it
+    further, they are shortened and there is no hold. At walking pace the slip angles stay
+    small (a few degrees, mostly where the joint is held at its end stop), so the bus drives
+    close to that sizing; the steady turn of :class:`Turn` has no free-joint solution this
+    tight (below a front-axle path radius of about 9 m, where the joint would pass its stop).
+    The speed must be at least :data:`MIN_STEER_TURN_SPEED_MPS`.
+    """
+
+    steer_rad: float
+    direction: str = "left"
+    angle_rad: float = math.pi / 2
+    ramp_s: float = STEER_TURN_RAMP_S
+
+    def __post_init__(self) -> None:
+        _finite("SteerTurn.steer_rad", self.steer_rad, positive=True)
+        if self.steer_rad > STEER_LOCK_RAD:
+            raise ParameterError(
+                f"SteerTurn.steer_rad must be at most the steering lock "
+                f"{math.degrees(STEER_LOCK_RAD):g} deg, was {math.degrees(self.steer_rad):.3g} deg"
+            )
+        _direction_sign(self.direction)
+        _finite("SteerTurn.angle_rad", self.angle_rad, positive=True)
+        if self.angle_rad > 2 * math.pi:
+            raise ParameterError(f"SteerTurn.angle_rad must be at most 2 pi, was {self.angle_rad}")
+        _finite("SteerTurn.ramp_s", self.ramp_s, positive=True)
+
+
+@dataclass(frozen=True, slots=True)
 class LaneChange:
     """Single-sine lane change of ``width_m`` (m) in ``period_s`` (s) at the current speed."""
 
@@ -168,7 +252,7 @@ class Stop:
         _finite("Stop.decel_mps2", self.decel_mps2, positive=True)
 
 
-Leg = Straight | Turn | LaneChange | Stop
+Leg = Straight | Turn | SteerTurn | LaneChange | Stop
 
 
 @dataclass(frozen=True, slots=True)
@@ -300,6 +384,8 @@ class _Builder:
             _add_straight(self, leg)
         elif isinstance(leg, Turn):
             _add_turn(self, leg, model)
+        elif isinstance(leg, SteerTurn):
+            _add_steer_turn(self, leg, model)
         elif isinstance(leg, LaneChange):
             _add_lane_change(self, leg, model)
         elif isinstance(leg, Stop):
@@ -365,10 +451,10 @@ def _add_straight(b: _Builder, leg: Straight) -> None:
     b.span("straight", t1, v0, {"distance_m": d_ramp + leg.speed_mps * (total - t_ramp)})
 
 
-def _need_speed(b: _Builder, what: str) -> float:
-    if b.v < MIN_MANOEUVRE_SPEED_MPS:
+def _need_speed(b: _Builder, what: str, least_mps: float = MIN_MANOEUVRE_SPEED_MPS) -> float:
+    if b.v < least_mps:
         raise ParameterError(
-            f"a {what} needs forward speed (>= {MIN_MANOEUVRE_SPEED_MPS} m/s); "
+            f"a {what} needs forward speed (>= {least_mps} m/s); "
             f"the route is at {b.v:.2f} m/s there: put a Straight before it"
         )
     return b.v
@@ -402,6 +488,42 @@ def _add_turn(b: _Builder, leg: Turn, model: BusModel) -> None:
             "gamma_steady_rad": sign * ss["gamma_rad"],
             "ramp_s": ramp,
             "hold_s": hold,
+        },
+    )
+
+
+def _add_steer_turn(b: _Builder, leg: SteerTurn, model: BusModel) -> None:
+    v = _need_speed(b, "steer turn", MIN_STEER_TURN_SPEED_MPS)
+    phi = leg.steer_rad
+    wheelbase = model.vehicle.a1 + model.vehicle.b2
+    yaw_rate = v * math.tan(phi) / wheelbase  # kinematic, axle 2 without slip
+    # heading turned by one linear ramp of the steer: (v/L) * ramp * (-ln cos phi) / phi
+    ramp_per_s = v * -math.log(math.cos(phi)) / (phi * wheelbase)
+    ramp = leg.ramp_s
+    hold = (leg.angle_rad - 2 * ramp * ramp_per_s) / yaw_rate
+    if hold < 0.0:
+        ramp, hold = leg.angle_rad / (2 * ramp_per_s), 0.0
+    sign = _direction_sign(leg.direction)
+    t0 = b.t
+    rows = [(t0, t0 + ramp, _LINEAR, 0.0, sign * phi)]
+    if hold > 1e-9:
+        rows.append((t0 + ramp, t0 + ramp + hold, _LINEAR, sign * phi, sign * phi))
+    t_end = rows[-1][1] + ramp
+    rows.append((rows[-1][1], t_end, _LINEAR, sign * phi, 0.0))
+    b.steer_rows.extend(rows)
+    b.span(
+        "turn",
+        t_end,
+        v,
+        {
+            "direction": leg.direction,
+            "angle_rad": leg.angle_rad,
+            "steer_amplitude_rad": sign * phi,
+            "yaw_rate_radps": sign * yaw_rate,
+            "radius_m": wheelbase / math.sin(phi),  # front-axle path, kinematic
+            "ramp_s": ramp,
+            "hold_s": hold,
+            "sizing": "kinematic",
         },
     )
 
@@ -445,7 +567,7 @@ def compose_route(
 
     Parameters
     ----------
-    legs : sequence of Straight, Turn, LaneChange, Stop
+    legs : sequence of Straight, Turn, SteerTurn, LaneChange, Stop
         Driven in order from t = 0.
     model : BusModel, optional
         Vehicle used to size turns (steady-state turn, spec 10.1) and lane changes (calibration,
@@ -461,8 +583,9 @@ def compose_route(
     Raises
     ------
     ParameterError
-        For an empty route, an unknown leg, a turn or lane change at standstill, or a straight
-        leg too short for its speed ramp.
+        For an empty route, an unknown leg, a turn or lane change at standstill (a steer turn
+        below :data:`MIN_STEER_TURN_SPEED_MPS`), or a straight leg too short for its speed
+        ramp.
     """
     legs = tuple(legs)
     if not legs:
@@ -476,6 +599,67 @@ def compose_route(
     for i, leg in enumerate(legs):
         b.add(leg, model, i)
     return b.route(legs)
+
+
+class RouteDraft:
+    """A route being drawn to an exact length: candidate legs are tried in turn and kept if
+    they fit; :meth:`finish` fills the rest with straight running at the last speed.
+
+    Parameters
+    ----------
+    duration_s : float
+        Length of the finished route, s (> 0).
+    speed_mps : float
+        Speed at t = 0, m/s (>= 0).
+    model : BusModel, optional
+        Vehicle for sizing turns and lane changes (default the empty bus).
+    """
+
+    def __init__(self, duration_s: float, speed_mps: float, model: BusModel | None = None) -> None:
+        self.duration_s = _finite("duration_s", duration_s, positive=True)
+        self.model = BusModel.for_load("empty") if model is None else model
+        self._builder = _Builder(_finite("speed_mps", speed_mps, nonneg=True))
+        self._legs: list = []
+
+    @property
+    def t_s(self) -> float:
+        """End of the legs kept so far, s."""
+        return self._builder.t
+
+    @property
+    def speed_mps(self) -> float:
+        """Speed set point at :attr:`t_s`, m/s."""
+        return self._builder.v
+
+    @property
+    def remaining_s(self) -> float:
+        """Time left to fill, s."""
+        return self.duration_s - self._builder.t
+
+    def take(self, legs: Sequence[Leg]) -> bool:
+        """Keep ``legs`` if they compose after the legs kept so far (a leg the route refuses
+        there, such as a turn at standstill, is not kept) and end at least 1 s before the
+        route's end; True if kept."""
+        trial = self._builder.copy()
+        try:
+            for leg in legs:
+                trial.add(leg, self.model, len(self._legs))
+        except ParameterError:
+            return False
+        if trial.t > self.duration_s - 1.0:
+            return False
+        self._legs.extend(legs)
+        self._builder = trial
+        return True
+
+    def finish(self) -> Route:
+        """The route: the legs kept, then straight running at the last speed to the end."""
+        rest = self.duration_s - self._builder.t
+        if rest > 1e-9:
+            last = Straight(self._builder.v, duration_s=rest)
+            self._builder.add(last, self.model, len(self._legs))
+            self._legs.append(last)
+        return self._builder.route(tuple(self._legs))
 
 
 # ------------------------------------------------------------------------------------------
@@ -499,11 +683,15 @@ TURN_MAX_LATERAL_ACCEL_MPS2 = 2.5
 SPEED_GRID_KMH = 5.0
 
 
-def _draw_speed_kmh(rng: np.random.Generator, lo: float, hi: float) -> float:
-    grid = np.arange(math.ceil(lo / SPEED_GRID_KMH), math.floor(hi / SPEED_GRID_KMH) + 1)
+def draw_speed_kmh(
+    rng: np.random.Generator, lo: float, hi: float, step_kmh: float = SPEED_GRID_KMH
+) -> float:
+    """A speed drawn uniformly from the grid of ``step_kmh`` inside [lo, hi], km/h; uniform in
+    [lo, hi] if no grid point lies inside."""
+    grid = np.arange(math.ceil(lo / step_kmh), math.floor(hi / step_kmh) + 1)
     if grid.size == 0:
         return float(rng.uniform(lo, hi))
-    return float(SPEED_GRID_KMH * rng.choice(grid))
+    return float(step_kmh * rng.choice(grid))
 
 
 def city_route(
@@ -522,10 +710,12 @@ def city_route(
     current speed, radius from a lateral acceleration in :data:`BEND_LATERAL_ACCEL_MPS2`),
     intersection turns (90 degrees at the lowest 10 km/h of the band, radius 15-30 m
     and at most :data:`TURN_MAX_LATERAL_ACCEL_MPS2`), lane changes out and back (2.5 m in 4 s
-    each, spec 10.2) and bus stops (dwell 5-20 s). Every turn and lane change is followed by
-    3-8 s straight running so that the articulation settles. The last leg is straight running
-    at the current speed that fills the remaining time. Speeds are drawn on a 5 km/h grid
-    inside the band.
+    each, spec 10.2; at least :data:`MIN_LANE_CHANGE_LENGTH_M` long, so slower below 18 km/h)
+    and bus stops (dwell 5-20 s). Every turn and lane change is followed by 3-8 s straight
+    running so that the articulation settles. The last leg is straight running at the current
+    speed that fills the remaining time. Speeds are drawn on a 5 km/h grid inside the band.
+    Bands from 10 km/h up to 80 km/h are drawn alike: at 10 km/h bends and intersection turns
+    have the 15 m floor of their radius, lane changes take 7.2 s.
 
     Parameters
     ----------
@@ -547,14 +737,9 @@ def city_route(
     Route
     """
     duration_s = _finite("duration_s", duration_s, positive=True)
-    if not isinstance(rng, np.random.Generator):
-        raise ParameterError(f"rng must be a numpy.random.Generator, was {type(rng).__name__}")
-    lo, hi = (float(v) for v in speed_band_kmh)
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
-        raise ParameterError(f"speed_band_kmh must satisfy 0 < low <= high, was {speed_band_kmh}")
-    a_lo, a_hi = (float(v) for v in accel_mps2)
-    if not (0 < a_lo <= a_hi and math.isfinite(a_hi)):
-        raise ParameterError(f"accel_mps2 must satisfy 0 < low <= high, was {accel_mps2}")
+    validated_generator(rng)
+    lo, hi = validated_range("speed_band_kmh", speed_band_kmh)
+    a_lo, a_hi = validated_range("accel_mps2", accel_mps2)
     model = BusModel.for_load("empty") if model is None else model
     kinds = list(CITY_LEG_MIX)
     if not stops:
@@ -562,68 +747,54 @@ def city_route(
     p = np.array([CITY_LEG_MIX[k] for k in kinds])
     p /= p.sum()
 
-    legs: list = []
-    v = kmh_to_mps(_draw_speed_kmh(rng, lo, hi))
-    builder = _Builder(v)
-
-    def take(candidate: list, v_end: float) -> bool:
-        """Append ``candidate`` if it fits in the remaining time (leaving >= 1 s)."""
-        nonlocal builder, v
-        trial = builder.copy()
-        try:
-            for leg in candidate:
-                trial.add(leg, model, len(legs))
-        except ParameterError:
-            return False
-        if trial.t > duration_s - 1.0:
-            return False
-        legs.extend(candidate)
-        builder, v = trial, v_end
-        return True
+    draft = RouteDraft(duration_s, kmh_to_mps(draw_speed_kmh(rng, lo, hi)), model)
 
     def accel() -> float:
         return float(rng.uniform(a_lo, a_hi))
 
     def settle() -> Straight:
-        return Straight(v, duration_s=float(rng.uniform(3.0, 8.0)))
+        return Straight(draft.speed_mps, duration_s=float(rng.uniform(3.0, 8.0)))
 
     failures = 0
-    while duration_s - builder.t > 1.0 and failures < 20:
+    while draft.remaining_s > 1.0 and failures < 20:
+        v = draft.speed_mps
         kind = kinds[int(rng.choice(len(kinds), p=p))]
         direction = "left" if rng.random() < 0.5 else "right"
         ok = False
         if kind == "cruise" or v < MIN_MANOEUVRE_SPEED_MPS:
-            v_new = kmh_to_mps(_draw_speed_kmh(rng, lo, hi))
+            v_new = kmh_to_mps(draw_speed_kmh(rng, lo, hi))
             a = accel()
             hold = float(rng.uniform(10.0, 30.0))
-            ok = take([Straight(v_new, duration_s=abs(v_new - v) / a + hold, accel_mps2=a)], v_new)
+            ok = draft.take([Straight(v_new, duration_s=abs(v_new - v) / a + hold, accel_mps2=a)])
         elif kind == "bend":
             a_lat = float(rng.uniform(*BEND_LATERAL_ACCEL_MPS2))
             radius = max(15.0, v * v / a_lat)
             angle = math.radians(float(rng.uniform(15.0, 45.0)))
-            ok = take([Turn(radius, direction, angle), settle()], v)
+            ok = draft.take([Turn(radius, direction, angle), settle()])
         elif kind == "intersection":
-            v_turn = kmh_to_mps(_draw_speed_kmh(rng, lo, min(hi, lo + 10.0)))
+            v_turn = kmh_to_mps(draw_speed_kmh(rng, lo, min(hi, lo + 10.0)))
             radius = max(float(rng.uniform(15.0, 30.0)), v_turn**2 / TURN_MAX_LATERAL_ACCEL_MPS2)
             a = accel()
             approach = Straight(v_turn, duration_s=abs(v_turn - v) / a + 2.0, accel_mps2=a)
-            ok = take(
+            ok = draft.take(
                 [
                     approach,
                     Turn(radius, direction),
                     Straight(v_turn, duration_s=float(rng.uniform(3.0, 8.0))),
-                ],
-                v_turn,
+                ]
             )
         elif kind == "lane_change":  # out and back, as round a stopped vehicle
             back = "right" if direction == "left" else "left"
-            ok = take([LaneChange(direction), settle(), LaneChange(back), settle()], v)
+            period = lane_change_period_s(v)
+            ok = draft.take(
+                [
+                    LaneChange(direction, period_s=period),
+                    settle(),
+                    LaneChange(back, period_s=period),
+                    settle(),
+                ]
+            )
         elif kind == "stop":
-            ok = take([Stop(float(rng.uniform(5.0, 20.0)), accel())], 0.0)
+            ok = draft.take([Stop(float(rng.uniform(5.0, 20.0)), accel())])
         failures = 0 if ok else failures + 1
-    rest = duration_s - builder.t
-    if rest > 1e-9:
-        last = Straight(v, duration_s=rest)
-        builder.add(last, model, len(legs))
-        legs.append(last)
-    return builder.route(tuple(legs))
+    return draft.finish()

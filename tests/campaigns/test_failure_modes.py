@@ -2,6 +2,7 @@
 own threshold, snapshots of every mode, the ROC over the faulted member kind's modes and the RUL
 per mode (synthetic records with hand-computed answers)."""
 
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -15,6 +16,8 @@ from articulation.campaigns import outcome as oc
 from articulation.campaigns import scoring as sc
 from articulation.campaigns.spec import ScoringOptions
 from articulation.errors import DataError
+from articulation.signal.health import HealthState
+from articulation.signal.reports import IndicatorLimits, IndicatorSeries, RemainingLife
 from articulation.simulator.faults import Fault
 
 MODES = {
@@ -79,13 +82,9 @@ def test_failure_mode_margins_match_a_direct_derivation(values, warn, n_pre, w):
 
 
 def _update(name, t, values, valid):
-    return {
-        "name": name,
-        "unit": "1",
-        "t_s": np.asarray(t, float),
-        "values": np.asarray(values, float),
-        "valid": np.asarray(valid, bool),
-    }
+    return IndicatorSeries(
+        name, "1", np.asarray(t, float), np.asarray(values, float), np.asarray(valid, bool)
+    )
 
 
 def _trip_streams(trip_s):
@@ -169,14 +168,21 @@ def test_snapshot_keeps_every_failure_mode_of_a_real_monitor():
     # the play and lost-motion modes watch an indicator other than the band displacement
     assert modes["bearing"]["bearing.play"]["indicator"] != "bearing.displacement_m"
     # give each mode its own limits and RUL: the snapshot must keep them apart
-    c = h["components"]["mount_left"]
-    c["indicators"][1] = {
-        **c["indicators"][1],
-        "value": 9.0,
-        "limits": {"warning": 6.0, "action": 12.0, "stop": 18.0, "cap": 18.0},
-        "rul_h": {"p5": 1.0, "p50": 2.0, "p95": 3.0},
+    c = h.components["mount_left"]
+    inds = list(c.indicators)
+    inds[1] = dataclasses.replace(
+        inds[1],
+        value=9.0,
+        limits=IndicatorLimits(6.0, 12.0, 18.0, 18.0),
+        rul=RemainingLife(3600.0, 7200.0, 10800.0),
+    )
+    lost_mode = c.failure_modes["mount_left.lost_motion"]
+    modes_ = {
+        **c.failure_modes,
+        "mount_left.lost_motion": dataclasses.replace(lost_mode, state=HealthState.WARNING),
     }
-    c["failure_modes"]["mount_left.lost_motion"]["state"] = "warning"
+    c = dataclasses.replace(c, indicators=tuple(inds), failure_modes=modes_)
+    h = dataclasses.replace(h, components={**h.components, "mount_left": c})
     snap = oc.health_snapshot(h, 120.0)
     m = snap["members"]["mount_left"]
     lost = m["failure_modes"]["mount_left.lost_motion"]
@@ -192,7 +198,8 @@ def test_snapshot_keeps_every_failure_mode_of_a_real_monitor():
     assert list(oc.snapshot_failure_modes({"rul_h": None}, "bumper_left")) == ["bumper_left.wear"]
     with pytest.raises(DataError):
         oc.snapshot_failure_modes({"state": "ok"}, "bumper_left")
-    bad = {"components": {"bearing": {"failure_modes": {"bearing.wear": {}}, "indicators": []}}}
+    bearing = dataclasses.replace(h.components["bearing"], indicators=())
+    bad = dataclasses.replace(h, components={"bearing": bearing})
     with pytest.raises(DataError, match="one indicator per failure mode"):
         oc.failure_mode_indicators(bad)
 

@@ -308,11 +308,9 @@ def test_paper_tables_are_checked_against_table2():
 
 
 def test_road_classes_are_the_simulators():
-    from typing import get_args
-
     from articulation.simulator.road import ROAD_CLASS_GD_N0_M3
 
-    assert get_args(sp._RoadClass) == tuple(ROAD_CLASS_GD_N0_M3)
+    assert sp.ROAD_CLASSES == tuple(ROAD_CLASS_GD_N0_M3)
     assert [sp.DriveSpec(road_class=c).road_class for c in ROAD_CLASS_GD_N0_M3] == list(
         ROAD_CLASS_GD_N0_M3
     )

@@ -3,6 +3,7 @@ bridge never blocking or raising into the caller."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import threading
@@ -17,7 +18,15 @@ from articulation.dashboards import live
 from articulation.dashboards import top_view as tv
 from articulation.errors import ConfigError
 from articulation.layout import default_layout
-from articulation.signal.monitor import MonitorUpdate
+from articulation.signal.angle_faults import (
+    GyroFault,
+    GyroStatus,
+    PrimaryFault,
+    PrimaryStatus,
+    Source,
+)
+from articulation.signal.health import HealthState
+from articulation.signal.reports import FusedAngleReading, MonitorUpdate
 from tests.dashboards.conftest import free_port, read_chunks
 
 VID = "bus-1"
@@ -83,26 +92,26 @@ def test_update_columns_match_an_independent_conversion(run30):
     np.testing.assert_allclose(cols[ent.damper_path(VID, "left", "dp")][1], dp / 1e5)
     _, x = u.series["displacement/bearing"]
     np.testing.assert_allclose(cols[ent.displacement_path(VID, "bearing", "estimate")][1], x * 1e3)
-    ind = next(i for i in u.indicators if i["name"] == "bearing.displacement_m")
+    ind = next(i for i in u.indicators if i.name == "bearing.displacement_m")
     ti, vi = cols[ent.displacement_path(VID, "bearing", "indicator")]
-    keep = np.asarray(ind["valid"], bool) & np.isfinite(ind["values"])
+    keep = np.asarray(ind.valid, bool) & np.isfinite(ind.values)
     assert keep.any()
-    np.testing.assert_array_equal(ti, np.round(np.asarray(ind["t_s"])[keep] * 1e9))
-    np.testing.assert_allclose(vi, np.asarray(ind["values"])[keep] * 1e3)
+    np.testing.assert_array_equal(ti, np.round(np.asarray(ind.t_s)[keep] * 1e9))
+    np.testing.assert_allclose(vi, np.asarray(ind.values)[keep] * 1e3)
     # limits and states at the health time, one row each
-    t_h = [round(h["t_s"] * 1e9)]
-    lim = h["components"]["bearing"]["indicators"][0]["limits"]
+    t_h = [round(h.t_s * 1e9)]
+    lim = h.components["bearing"].indicators[0].limits
     tl, vl = cols[ent.displacement_path(VID, "bearing", "limits")]
     assert tl.tolist() == t_h and vl.shape == (1, 3)
     np.testing.assert_allclose(
-        vl[0], [lim[k] * 1e3 for k in ("warning", "action", "stop")], rtol=1e-15
+        vl[0], [lim.warning * 1e3, lim.action * 1e3, lim.stop * 1e3], rtol=1e-15
     )
     ts, levels = cols[ent.health_states_path(VID)]
     order = live.state_components()
     assert ts.tolist() == t_h and levels.shape == (1, len(order))
     for comp, level in zip(order, levels[0], strict=True):
-        if comp in h["components"]:
-            assert level == tv.state_level(h["components"][comp]["state"])
+        if comp in h.components:
+            assert level == tv.state_level(h.components[comp].state.label)
         else:
             assert math.isnan(level)
 
@@ -110,7 +119,7 @@ def test_update_columns_match_an_independent_conversion(run30):
 def test_limits_before_the_baseline_are_not_logged(run30):
     updates, healths = run30
     first = live.update_columns(updates[0], healths[0])
-    assert healths[0]["components"]["bearing"]["indicators"][0]["limits"]["warning"] is None
+    assert math.isnan(healths[0].components["bearing"].indicators[0].limits.warning)
     assert ent.displacement_path(VID, "bearing", "limits") not in first
     assert ent.health_states_path(VID) in first
 
@@ -122,13 +131,13 @@ def test_update_columns_drop_non_finite_samples_and_unknown_series():
         0,
         0.04,
         4,
-        [],
-        [],
+        (),
+        (),
         {
             "angle/primary": (t, np.array([0.1, np.nan, 0.2, np.inf])),
             "something/else": (t, np.ones(4)),
         },
-        {},
+        None,
     )
     cols = live.update_columns(u)
     assert list(cols) == [ent.angle_path(VID, "primary")]
@@ -169,7 +178,9 @@ def test_journal_rows_levels_follow_priority_and_aspect(run30):
         ("suppression", "SUPPRESSED_BY_DESIGN", 1, "DEBUG"),
     ],
 )
-def test_journal_level_table(aspect, to_state, priority, level):
+def test_journal_rows_give_each_transition_its_log_level_and_drop_nan_times(
+    aspect, to_state, priority, level
+):
     rec = {
         "t_s": 1.5,
         "alarm_id": "valve_left.stuck",
@@ -193,20 +204,26 @@ def test_journal_level_table(aspect, to_state, priority, level):
 def test_health_markdown_has_one_row_per_component(run30):
     _, healths = run30
     h = healths[-1]
-    md = live.health_markdown(
-        h,
-        {
-            "angle_rad": 0.05,
-            "sigma_rad": 0.001,
-            "trusted_sources": ["gyro"],
-            "primary_status": "failed",
-        },
+    fused = FusedAngleReading(
+        29.99,
+        0.05,
+        0.001,
+        0.0,
+        (Source.GYRO, Source.ALIGNMENT),
+        PrimaryStatus.FAILED,
+        PrimaryFault.JUMP,
+        GyroStatus.OK,
+        GyroFault.NONE,
+        (),
     )
+    md = live.health_markdown(h, fused)
     rows = [line for line in md.splitlines() if line.startswith("| ") and "component" not in line]
-    assert len(rows) == len(h["components"])
-    for comp, c in h["components"].items():
-        assert any(r.startswith(f"| {comp} | {c['state']} |") for r in rows)
+    assert len(rows) == len(h.components)
+    for comp, c in h.components.items():
+        assert any(r.startswith(f"| {comp} | {c.state.label} |") for r in rows)
     assert "+2.86" in md  # 0.05 rad
+    assert "trusted gyro, alignment; primary sensor failed" in md
+    assert "angle" not in live.health_markdown(h, None).splitlines()[0]
 
 
 def test_top_view_frame_colours_follow_health(run30):
@@ -215,13 +232,15 @@ def test_top_view_frame_colours_follow_health(run30):
     frame = live.top_view_frame(0.1, h, default_layout())
     m = frame["members"]
     for mid, colour, state in zip(m["ids"], m["colours"], m["states"], strict=True):
-        assert state == h["components"][mid]["state"]
+        assert state == h.components[mid].state.label
         assert tuple(colour) == tv.state_colour(state)
     # dampers take their valve's state ('unknown' while the monitor reports no valve)
     for side, colour in zip(ent.DAMPER_SIDES, frame["dampers"]["colours"], strict=True):
-        state = (h["components"].get(f"valve_{side}") or {}).get("state", "unknown")
+        valve = h.components.get(f"valve_{side}")
+        state = "unknown" if valve is None else valve.state.label
         assert tuple(colour) == tv.state_colour(state)
-    valves = {**h, "components": {**h["components"], "valve_left": {"state": "stop"}}}
+    stopped = dataclasses.replace(h.components["valve_left"], state=HealthState.STOP)
+    valves = dataclasses.replace(h, components={**h.components, "valve_left": stopped})
     coloured = live.top_view_frame(0.1, valves, default_layout())["dampers"]["colours"]
     assert tuple(coloured[0]) == tv.STATE_COLOURS["stop"]
     np.testing.assert_allclose(
@@ -326,10 +345,10 @@ def test_saved_top_view_follows_the_angle_and_health(saved, run30):
     ]
     t_last, strips_last = max(rows, key=lambda r: r[0])
     fused = updates[-1].fused
-    assert t_last == round(fused["t_s"] * 1e9)
+    assert t_last == round(fused.t_s * 1e9)
     outline = np.asarray(strips_last[0], float)
     np.testing.assert_allclose(
-        outline, tv.to_screen(tv.front_unit_strips_m(fused["angle_rad"])[0]), rtol=1e-6, atol=1e-6
+        outline, tv.to_screen(tv.front_unit_strips_m(fused.angle_rad)[0]), rtol=1e-6, atol=1e-6
     )  # strips are stored as float32
     # the rear unit is static: logged once, never as a temporal row
     temporal, static = read_chunks(path, ent.top_view_path(VID, "rear_unit"))
@@ -349,7 +368,7 @@ def test_saved_top_view_follows_the_angle_and_health(saved, run30):
         key=lambda r: r[0],
     )[1]
     ids, _ = tv.member_points_m(default_layout())
-    want = [tv.state_colour(healths[-1]["components"][m]["state"]) for m in ids]
+    want = [tv.state_colour(healths[-1].components[m].state.label) for m in ids]
     got = [((c >> 24) & 255, (c >> 16) & 255, (c >> 8) & 255) for c in last]
     assert got == want
 
@@ -362,7 +381,7 @@ def test_series_styles_are_static_and_named(saved):
     assert temporal
 
 
-def test_memory_recording_round_trip(run30, tmp_path):
+def test_a_memory_recording_reads_back_every_logged_sample(run30, tmp_path):
     """The notes' in-memory route: log into rr.memory_recording, drain, read back."""
     from rerun.chunk import RrdReader
 
@@ -518,7 +537,7 @@ def test_served_viewer_binds_loopback_and_stops_with_close():
         assert "url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A" in bridge.viewer_url
         for port in (spec.grpc_port, spec.web_port):
             assert listening_addresses(port) == {"127.0.0.1"}
-        server = bridge._server
     finally:
         bridge.close()
-    assert server.poll() is not None, "close() must stop the viewer it started"
+    for port in (spec.grpc_port, spec.web_port):
+        assert not listening_addresses(port), "close() must stop the viewer it started"

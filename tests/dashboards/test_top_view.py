@@ -130,7 +130,7 @@ def test_to_screen_flips_y_and_leaves_the_input_alone():
         tv.to_screen(np.zeros((3, 3)))
 
 
-def test_state_colours_and_levels():
+def test_states_have_ordered_levels_distinct_colours_and_unknown_for_anything_else():
     assert [tv.state_level(s) for s in ("unknown", "ok", "warning", "action", "stop")] == [
         0,
         1,

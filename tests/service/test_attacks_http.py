@@ -382,6 +382,8 @@ def test_shelve_until_far_beyond_now_is_refused_with_the_limit(guarded):
                 "validation_error",
                 "less than or equal to",
             ),
+            # now + 1e-158 s rounds back to now: refused by the schema, not by the engine
+            ({"reason": "r", "duration_s": 1e-158}, "validation_error", "greater than or equal"),
             ({"reason": "r"}, "validation_error", "exactly one of until_s and duration_s"),
             ({"reason": "r", "until_s": None, "duration_s": 60}, "validation_error", "null"),
         ]:

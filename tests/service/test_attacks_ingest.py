@@ -35,7 +35,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from articulation.batches import MAX_SEQ, Batch, Block, batch_from_arrow, batch_to_arrow, validate
-from articulation.errors import DataError, SizeLimitError, StateError
+from articulation.errors import DataError, ParameterError, SizeLimitError, StateError
 from articulation.layout import default_layout
 from articulation.service.auth import create_token
 from articulation.service.codec import decode_json
@@ -670,8 +670,6 @@ def test_the_json_decoder_says_what_pydantic_says(edits):
 def test_the_json_decoder_keeps_every_double_exactly(values, sep, chunk):
     """Any finite doubles, any JSON whitespace, chunks of any size: the same values as
     pydantic's parse, bit for bit."""
-    import articulation.service.codec as codec
-
     k = len(values)
     d = {
         "vehicle_id": "bus-1",
@@ -681,17 +679,18 @@ def test_the_json_decoder_keeps_every_double_exactly(values, sep, chunk):
         "channels": {"angle.primary": {"values": "@"}},
     }
     body = json.dumps(d).replace('"@"', "[" + sep.join(repr(v) for v in values) + "]").encode()
-    old = codec._CHUNK_BYTES
-    codec._CHUNK_BYTES = chunk
-    try:
-        got = decode_json(body, LAYOUT).blocks["angle.primary"].values
-    finally:
-        codec._CHUNK_BYTES = old
+    got = decode_json(body, LAYOUT, chunk_bytes=chunk).blocks["angle.primary"].values
     want = np.asarray(BatchIn.model_validate_json(body).channels["angle.primary"].values)
     assert got.tobytes() == want.tobytes()
 
 
-def test_json_decoder_limits():
+@pytest.mark.parametrize("chunk", [0, -1, 1.5])
+def test_a_json_chunk_size_that_is_not_a_positive_int_is_refused(chunk):
+    with pytest.raises(ParameterError, match=f"chunk_bytes must be an int >= 1, was {chunk}"):
+        decode_json(_BASE_JSON, LAYOUT, chunk_bytes=chunk)
+
+
+def test_the_json_decoder_refuses_too_many_samples_too_many_tokens_and_duplicate_keys():
     body = maximal_json_body(1 * MiB)
     with pytest.raises(SizeLimitError, match="limit of 1048576 bytes"):
         decode_json(body, LAYOUT, max_decoded_bytes=MiB)

@@ -39,7 +39,7 @@ def test_only_the_hash_is_stored(store):
     assert token.split("_", 1)[1].encode() not in raw
 
 
-def test_authenticate_and_roles(store):
+def test_a_token_authenticates_as_its_principal_until_revoked_and_its_role_limits_it(store):
     t_in = create_token(store, "ingest", "gw", ["bus-1"])
     t_rd = create_token(store, "read", "depot")
     assert authenticate(store, t_in) == Principal("gw", "ingest", ("bus-1",))

@@ -15,10 +15,12 @@ from hypothesis import strategies as st
 
 from articulation.checkpoint import dumps, loads
 from articulation.errors import DataError, ParameterError
+from articulation.jsondata import json_ready
 from articulation.layout import default_layout
+from articulation.service.documents import health_document
 from articulation.service.fleet import Fleet
 from articulation.service.problems import ConflictError
-from articulation.service.store import Store, json_ready
+from articulation.service.store import Store
 from articulation.signal.monitor import VehicleMonitor
 from tests.service.factories import make_batch
 
@@ -37,7 +39,7 @@ def batch(seq):
     suppress_health_check=[HealthCheck.too_slow],
 )
 @given(st.lists(st.integers(0, 7), min_size=1, max_size=7))
-def test_sequence_numbers_follow_the_model(seqs):
+def test_any_seq_order_is_taken_refused_and_gap_recorded_as_the_twin_monitor_says(seqs):
     with tempfile.TemporaryDirectory() as d:
         store = Store(Path(d) / "f.sqlite3", synchronous="OFF")
         try:
@@ -89,7 +91,9 @@ def test_sequence_numbers_follow_the_model(seqs):
             assert store.journal("v", 0, 10**6) == json_ready(
                 twin.alarms.journal.to_records(), nonfinite="null"
             )
-            assert store.latest_health("v") == json_ready(twin.health(), nonfinite="null")
+            assert store.latest_health("v") == json_ready(
+                health_document(twin.health()), nonfinite="null"
+            )
             assert store.checkpoint("v") == dumps(twin.state_dict())
             if accepted:
                 assert math.isclose(rec.last_t_end_s, (accepted[-1] + 1) * DURATION_S)

@@ -13,10 +13,11 @@ from starlette.websockets import WebSocketDisconnect
 
 from articulation.batches import MAX_BATCH_DURATION_S, Batch, Block, batch_to_arrow
 from articulation.checkpoint import dumps
+from articulation.jsondata import json_ready
 from articulation.service import Settings, create_app
 from articulation.service.auth import create_token
+from articulation.service.documents import angle_document, health_document
 from articulation.service.schemas import ARROW_MEDIA_TYPE
-from articulation.service.store import json_ready
 from articulation.signal.monitor import VehicleMonitor
 from tests.service.conftest import Tokens, fingerprint, make_settings
 from tests.service.factories import make_batch
@@ -64,9 +65,11 @@ def test_json_and_arrow_give_the_same_monitor_results(service):
     assert j1 == j2
     assert j1 == json_ready(direct.alarms.journal.to_records(), nonfinite="null")
     h1, h2 = store.latest_health("bus-1"), store.latest_health("bus-2")
-    assert h1 == json_ready(direct.health(), nonfinite="null")
+    assert h1 == json_ready(health_document(direct.health()), nonfinite="null")
     assert {**h2, "vehicle_id": "bus-1"} == h1
-    assert store.latest_angle("bus-1") == json_ready(direct.fused_angle(), nonfinite="null")
+    assert store.latest_angle("bus-1") == json_ready(
+        angle_document(direct.fused_angle()), nonfinite="null"
+    )
     rec = store.vehicle("bus-1")
     assert any(
         e["alarm_id"] == "angle_primary.fault" and e["to_state"] == "ACTIVE_UNACKED" for e in j1
@@ -121,6 +124,25 @@ def test_gap_is_accepted_and_recorded(service):
     r = post_arrow(client, tok, make_batch("bus-1", 3))
     assert r.status_code == 409 and "gap" in r.json()["detail"]
     assert fingerprint(app, "bus-1") == before
+
+
+def test_a_refused_resync_is_a_409_and_changes_nothing(tmp_path):
+    """The store's StateError of a resync (a jump past max_seq_jump) answers 409 conflict."""
+    app = create_app(make_settings(tmp_path / "d", max_seq_jump=10))
+    with TestClient(app) as client:
+        tok = Tokens.create(app.state.store)
+        for seq in (0, 1):
+            assert post_arrow(client, tok, make_batch("bus-1", seq)).status_code == 200
+        before = fingerprint(app, "bus-1")
+        r = client.post(
+            "/v1/vehicles/bus-1/resync",
+            json={"next_seq": 50, "reason": "gateway restarted"},
+            headers=tok.h("maintain"),
+        )
+        assert r.status_code == 409 and r.json()["error"] == "conflict", r.text
+        assert "max_seq_jump (10)" in r.json()["detail"]
+        assert fingerprint(app, "bus-1") == before
+        assert app.state.store.resyncs("bus-1") == []
 
 
 # -- bad input ---------------------------------------------------------------------------------

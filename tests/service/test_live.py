@@ -23,7 +23,7 @@ pytestmark = pytest.mark.slow
 ARROW = {"content-type": ARROW_MEDIA_TYPE}
 
 
-def test_ingest_queries_and_ack_flow_over_http(live_server):
+def test_batches_ingested_over_http_are_queried_acknowledged_and_counted(live_server):
     base, app, tok = live_server
     with httpx.Client(base_url=base, timeout=30) as c:
         for seq in range(5):  # the primary sensor drops out in seq 2: its alarm fires
@@ -108,7 +108,7 @@ ROUTES = [
 ]
 
 
-def test_access_control_matrix(live_server):
+def test_every_route_answers_401_403_or_lets_through_by_token_and_role(live_server):
     """Missing, malformed, unknown or revoked token: 401 with WWW-Authenticate; a valid token of
     the wrong role, or an ingest token for another vehicle: 403; the right one gets through."""
     base, app, tok = live_server
@@ -219,7 +219,9 @@ def test_oversized_bodies_over_http_get_json_413(live_server):
     assert app.state.store.totals()["batches"] == 0
 
 
-def test_websocket_stream_over_a_real_socket(live_server):
+def test_a_real_websocket_acks_batches_answers_garbage_and_refuses_a_read_token_with_1008(
+    live_server,
+):
     base, app, tok = live_server
     url = base.replace("http://", "ws://") + "/v1/vehicles/bus-1/stream"
     with websockets.sync.client.connect(

@@ -14,9 +14,10 @@ from fastapi.testclient import TestClient
 
 from articulation.batches import batch_to_arrow
 from articulation.checkpoint import loads
+from articulation.jsondata import json_ready
 from articulation.service import create_app
+from articulation.service.documents import angle_document, health_document
 from articulation.service.schemas import ARROW_MEDIA_TYPE
-from articulation.service.store import json_ready
 from articulation.signal.monitor import VehicleMonitor
 from tests.service.conftest import (
     Tokens,
@@ -92,18 +93,18 @@ def test_health_angle_and_fleet_views_match_the_monitor(worn_ro):
     client, app, tok, twin = worn_ro
     h = client.get("/v1/vehicles/bus-1/health", headers=tok.h("read"))
     assert h.status_code == 200
-    assert h.json() == json_ready(twin.health(), nonfinite="null")
+    assert h.json() == json_ready(health_document(twin.health()), nonfinite="null")
     bearing = h.json()["components"]["bearing"]
     ind = bearing["indicators"][0]
     assert ind["unit"] == "m" and ind["limits"]["warning"] < ind["limits"]["action"]
     assert ind["limits"]["action"] < ind["limits"]["stop"] <= ind["limits"]["cap"]
     assert "angle_primary" in h.json()["components"]  # sensor health is reported too
     a = client.get("/v1/vehicles/bus-1/angle", headers=tok.h("read")).json()
-    assert a == json_ready(twin.fused_angle(), nonfinite="null")
+    assert a == json_ready(angle_document(twin.fused_angle()), nonfinite="null")
     assert a["sigma_rad"] > 0 and "primary" in a["trusted_sources"]
     worst = max(
-        ("unknown", "ok", "warning", "action", "stop").index(c["state"])
-        for c in twin.health()["components"].values()
+        ("unknown", "ok", "warning", "action", "stop").index(c.state.label)
+        for c in twin.health().components.values()
     )
     fleet = client.get("/v1/vehicles", headers=tok.h("maintain")).json()
     bus1 = next(v for v in fleet["vehicles"] if v["vehicle_id"] == "bus-1")
@@ -125,10 +126,10 @@ def test_indicator_history_is_the_monitor_output_in_the_half_open_range(quick_se
     expect_t, expect_v, expect_ok = [], [], []
     for b in batches:
         for ind in twin.process(b).indicators:
-            if ind["name"] == "mount_left.displacement_m":
-                expect_t += ind["t_s"].tolist()
-                expect_v += ind["values"].tolist()
-                expect_ok += ind["valid"].tolist()
+            if ind.name == "mount_left.displacement_m":
+                expect_t += ind.t_s.tolist()
+                expect_v += ind.values.tolist()
+                expect_ok += ind.valid.tolist()
     ingest(client, tok, batches)
     names = client.get("/v1/vehicles/bus-1/indicators", headers=tok.h("read")).json()
     info = {i["name"]: i for i in names["indicators"]}
@@ -217,7 +218,7 @@ def pick(twin, want, exclude=()):
     for aid, st in twin.alarms.statuses().items():
         if aid in exclude:
             continue
-        latching = twin.alarms._policy(aid).latching
+        latching = twin.alarms.policy(aid).latching
         if want == "unacked" and st.lifecycle == "ACTIVE_UNACKED":
             return aid
         if (
@@ -232,7 +233,7 @@ def pick(twin, want, exclude=()):
     raise AssertionError(f"no alarm is {want}")
 
 
-def test_acknowledge_shelve_unshelve_reset_flow(worn):
+def test_alarm_commands_are_journaled_refused_when_repeated_and_checkpointed(worn):
     client, app, tok, twin = worn
     t_now = T_END_S  # end of the last accepted batch: the command time on the vehicle clock
     latched, plain = pick(twin, "latched"), pick(twin, "not_latching")

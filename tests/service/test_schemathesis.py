@@ -276,7 +276,7 @@ def test_api_conforms_to_its_schema(case, served):
 # -- stateful: from the alarm list to the commands, with real alarm ids ------------------------
 
 
-def test_alarm_commands_statefully(api_schema, served):
+def test_alarm_commands_reached_through_the_alarm_list_links_pass_every_check(api_schema, served):
     """OpenAPI links (published on the alarm list) carry real alarm ids to acknowledge /
     shelve / unshelve / reset; every response passes every check."""
     base, app, tok = served

@@ -40,7 +40,7 @@ def rec(seq, t_s=0.5, alarm="a.warning"):
     return {"seq": seq, "t_s": t_s, "alarm_id": alarm, "value": math.nan, "until_s": math.nan}
 
 
-def test_wal_mode_and_persistence_across_reopen(tmp_path, store):
+def test_the_store_runs_in_wal_mode_and_keeps_its_data_across_a_reopen(tmp_path, store):
     store.commit_batch(commit(0, journal=[rec(0)]))
     con = sqlite3.connect(store.path)
     assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
@@ -120,7 +120,7 @@ def test_indicators_keep_nan_as_missing_and_filter_half_open(store):
     assert store.indicator_history("v1", "nope", 0, 9, 10) is None
 
 
-def test_gaps_counters_and_snapshots(store):
+def test_a_gap_is_recorded_with_its_bounds_and_counted_with_samples_and_snapshots(store):
     store.commit_batch(commit(0, snapshot=True))
     store.commit_batch(commit(3, gap=(1, 2), samples=7, samples_processed=7))
     v = store.vehicle("v1")
@@ -132,7 +132,41 @@ def test_gaps_counters_and_snapshots(store):
     assert store.totals()["samples_accepted"] == store.totals()["samples_processed"] == 17
 
 
-def test_one_service_process_per_data_dir(tmp_path):
+def test_a_resync_keeps_its_rule_and_changes_nothing_when_refused(store):
+    """Reason and target seq (DataError), too many batches moved or too far a jump (StateError):
+    refused before anything is written; an accepted move is recorded with what it took out."""
+    from articulation.batches import MAX_SEQ
+    from articulation.errors import StateError
+
+    for seq in (0, 1, 2):
+        store.commit_batch(commit(seq))
+
+    def state():
+        return store.vehicle("v1"), store.batches("v1"), store.gaps("v1"), store.resyncs("v1")
+
+    before = state()
+    for reason in ("", "  \t", None):
+        with pytest.raises(DataError, match="needs a reason"):
+            store.resync_seq("v1", 1, who="alice", reason=reason, max_seq_jump=10)
+    for bad in (-1, MAX_SEQ + 1, 1.5, True, "1"):
+        with pytest.raises(DataError, match="next_seq must be an integer"):
+            store.resync_seq("v1", bad, who="alice", reason="x", max_seq_jump=10)
+    with pytest.raises(DataError, match="no vehicle 'v9'"):
+        store.resync_seq("v9", 1, who="alice", reason="x", max_seq_jump=10)
+    with pytest.raises(StateError, match="take 2 accepted batches out .* more than 1"):
+        store.resync_seq("v1", 1, who="alice", reason="x", max_seq_jump=10, max_moved=1)
+    with pytest.raises(StateError, match=r"lies 11 past .* max_seq_jump \(10\)"):
+        store.resync_seq("v1", 13, who="alice", reason="x", max_seq_jump=10)
+    assert state() == before
+
+    rec = store.resync_seq("v1", 1, who="alice", reason="restarted", max_seq_jump=10)
+    assert (rec.previous_last_seq, rec.last_seq, rec.next_seq) == (2, 0, 1)
+    assert [b.seq for b in rec.moved_batches] == [1, 2] and rec.gap is None
+    assert store.resyncs("v1") == [rec]
+    assert store.vehicle("v1").last_seq == 0 and [b.seq for b in store.batches("v1")] == [0]
+
+
+def test_a_data_dir_lock_refuses_a_second_holder_until_released(tmp_path):
     from articulation.errors import StateError
     from articulation.service.store import DataDirLock
 

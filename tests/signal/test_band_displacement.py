@@ -55,27 +55,40 @@ def test_random_motion_matches_the_displacement_computed_directly():
 def test_streaming_any_cuts_gives_the_same_windows(cuts):
     rng = np.random.default_rng(1)
     acc = rng.normal(size=(6000, 2))
-    whole_t, whole = BandDisplacement([12.0, 18.0], FS).process(0, acc)
+    whole = BandDisplacement([12.0, 18.0], FS).process(0, acc)
     est = BandDisplacement([12.0, 18.0], FS)
     ts, amps = [], []
     edges = [0, *sorted(cuts), 6000]
     for i, (a, b) in enumerate(zip(edges, edges[1:], strict=False)):
         if i == 2:  # checkpoint and restore midway
-            state = est.state_dict()
-            est = BandDisplacement([12.0, 18.0], FS)
-            est.load_state_dict(state)
-        t, amp = est.process(a, acc[a:b])
-        ts.append(t)
-        amps.append(amp)
-    np.testing.assert_array_equal(np.concatenate(ts), whole_t)
-    np.testing.assert_array_equal(np.concatenate(amps), whole)
+            est = BandDisplacement.from_state_dict(est.state_dict(), [12.0, 18.0], FS)
+        part = est.process(a, acc[a:b])
+        assert len(part) == part.amplitude_m.shape[0]
+        ts.append(part.t_s)
+        amps.append(part.amplitude_m)
+    np.testing.assert_array_equal(np.concatenate(ts), whole.t_s)
+    np.testing.assert_array_equal(np.concatenate(amps), whole.amplitude_m)
 
 
 def test_windows_sit_on_the_clock_grid_and_restart_after_a_gap():
     est = BandDisplacement([15.0], FS)
-    t, _ = est.process(250, np.zeros((2000, 1)))  # starts mid-window: first boundary is 1.0 s
-    np.testing.assert_allclose(t, [2.0])
-    t, _ = est.process(5000, np.zeros((1500, 1)))  # gap: restart at 5.0 s
-    np.testing.assert_allclose(t, [6.0])
+    # starts mid-window: first boundary is 1.0 s
+    np.testing.assert_allclose(est.process(250, np.zeros((2000, 1))).t_s, [2.0])
+    # gap: restart at 5.0 s
+    np.testing.assert_allclose(est.process(5000, np.zeros((1500, 1))).t_s, [6.0])
     with pytest.raises(ValueError, match="whole number"):
         BandDisplacement([15.0], FS, window_s=0.0105)
+
+
+def test_a_restarted_estimator_forgets_the_partial_window():
+    acc = np.random.default_rng(2).normal(size=(3000, 1))
+    est = BandDisplacement([15.0], FS, window_s=0.5)
+    assert len(est.process(0, acc[:700])) == 1  # [0, 0.5) done, 200 samples of [0.5, 1) held
+    fresh = est.restarted()
+    assert (fresh.f_nominal_hz.tolist(), fresh.fs_hz, fresh.window_s) == ([15.0], FS, 0.5)
+    # the held samples would complete [0.5, 1) with 300 more; the restarted one waits for
+    # the next boundary
+    np.testing.assert_allclose(est.process(700, acc[700:1000]).t_s, [1.0])
+    assert len(fresh.process(700, acc[700:1000])) == 0
+    again = fresh.process(1000, acc[1000:1500])
+    np.testing.assert_array_equal(again.amplitude_m, est.process(1000, acc[1000:1500]).amplitude_m)

@@ -450,7 +450,7 @@ def test_chunk_invariance(stream, cuts):
     acc_a, acc_b, whole = stream
     edges = [0, *sorted(cuts), acc_a.shape[0]]
     est = DisplacementEstimator([12.0, 18.0], FS_HZ)
-    parts = [est.process(acc_a[s:e], acc_b[s:e]) for s, e in itertools.pairwise(edges)]
+    parts = [est.process(s, acc_a[s:e], acc_b[s:e]) for s, e in itertools.pairwise(edges)]
     assert_windows_equal(whole, DisplacementWindows.concatenate(parts))
 
 
@@ -461,20 +461,21 @@ def test_checkpoint_restore_continues_exactly(stream, split, first_cut):
     first_cut = min(first_cut, split)
     est = DisplacementEstimator([12.0, 18.0], FS_HZ)
     parts = [
-        est.process(acc_a[:first_cut], acc_b[:first_cut]),
-        est.process(acc_a[first_cut:split], acc_b[first_cut:split]),
+        est.process(0, acc_a[:first_cut], acc_b[:first_cut]),
+        est.process(first_cut, acc_a[first_cut:split], acc_b[first_cut:split]),
     ]
     state = est.state_dict()
     _assert_plain(state)
     restored = DisplacementEstimator.from_state_dict(state)
-    parts.append(restored.process(acc_a[split:], acc_b[split:]))
+    parts.append(restored.process(split, acc_a[split:], acc_b[split:]))
     assert_windows_equal(whole, DisplacementWindows.concatenate(parts))
-    # load_state_dict into a fresh estimator, and the original carrying on, agree too.
-    fresh = DisplacementEstimator([12.0, 18.0], FS_HZ)
-    fresh.load_state_dict(state)
-    assert_windows_equal(
-        fresh.process(acc_a[split:], acc_b[split:]), est.process(acc_a[split:], acc_b[split:])
-    )
+    # restored with the configuration given, a checkpoint of before the k0 argument (it held
+    # the estimator's t0_s), and the original carrying on, agree too.
+    fresh = DisplacementEstimator.from_state_dict(state, [12.0, 18.0], FS_HZ, DisplacementParams())
+    old = DisplacementEstimator.from_state_dict({**state, "t0_s": 0.0})
+    tail = est.process(split, acc_a[split:], acc_b[split:])
+    assert_windows_equal(fresh.process(split, acc_a[split:], acc_b[split:]), tail)
+    assert_windows_equal(old.process(split, acc_a[split:], acc_b[split:]), tail)
 
 
 def _assert_plain(value):
@@ -493,15 +494,17 @@ def _assert_plain(value):
 
 def test_checkpoint_of_other_configuration_is_refused():
     est = DisplacementEstimator(15.0, FS_HZ)
-    est.process(np.zeros(3000), np.zeros(3000))
+    est.process(0, np.zeros(3000), np.zeros(3000))
     state = est.state_dict()
     with pytest.raises(StateError, match="f_nominal_hz"):
-        DisplacementEstimator(20.0, FS_HZ).load_state_dict(state)
+        DisplacementEstimator.from_state_dict(state, 20.0, FS_HZ)
+    with pytest.raises(StateError, match="fs_hz"):
+        DisplacementEstimator.from_state_dict(state, fs_hz=2 * FS_HZ)
     with pytest.raises(StateError, match="params"):
-        DisplacementEstimator(15.0, FS_HZ, DisplacementParams(window_s=4.0)).load_state_dict(state)
+        DisplacementEstimator.from_state_dict(state, params=DisplacementParams(window_s=4.0))
     broken = dict(state, n_total=state["n_total"] + 1)
     with pytest.raises(StateError, match="inconsistent"):
-        DisplacementEstimator(15.0, FS_HZ).load_state_dict(broken)
+        DisplacementEstimator.from_state_dict(broken, 15.0, FS_HZ)
     with pytest.raises(StateError, match="format"):
         DisplacementEstimator.from_state_dict({"format": "something else"})
 
@@ -548,21 +551,45 @@ def test_bad_configurations_raise():
 def test_bad_batches_raise():
     est = DisplacementEstimator([12.0, 18.0], FS_HZ)
     with pytest.raises(DimensionError, match="acc_a_mps2"):
-        est.process(np.zeros(100), np.zeros(100))
+        est.process(0, np.zeros(100), np.zeros(100))
     with pytest.raises(DimensionError, match="same shape"):
-        est.process(np.zeros((100, 2)), np.zeros((99, 2)))
+        est.process(0, np.zeros((100, 2)), np.zeros((99, 2)))
     bad = np.zeros((100, 2))
     bad[5, 1] = np.nan
     with pytest.raises(DataError, match="non-finite"):
-        est.process(bad, np.zeros((100, 2)))
+        est.process(0, bad, np.zeros((100, 2)))
     with pytest.raises(DataError, match="real"):
-        est.process(np.zeros((10, 2), dtype=complex), np.zeros((10, 2)))
-    assert est.process(np.zeros((0, 2)), np.zeros((0, 2))).n_windows == 0
+        est.process(0, np.zeros((10, 2), dtype=complex), np.zeros((10, 2)))
+    assert est.process(0, np.zeros((0, 2)), np.zeros((0, 2))).n_windows == 0
 
 
-def test_one_axis_accepts_vectors_and_t0_shifts_time():
+def test_one_axis_accepts_vectors_and_k0_shifts_time():
     _, acc_a, acc_b = pair_record(6.0, 1e-4, 15.0)
     as_matrix = estimate_displacement(acc_a, acc_b, 15.0, FS_HZ)
-    as_vector = estimate_displacement(acc_a[:, 0], acc_b[:, 0], 15.0, FS_HZ, t0_s=100.0)
+    as_vector = estimate_displacement(acc_a[:, 0], acc_b[:, 0], 15.0, FS_HZ, k0=100_000)
     np.testing.assert_array_equal(as_vector.amplitude_m, as_matrix.amplitude_m)
-    np.testing.assert_allclose(as_vector.t_s, as_matrix.t_s + 100.0)
+    np.testing.assert_allclose(as_vector.t_s, as_matrix.t_s + 100_000 / FS_HZ)
+    assert len(as_vector) == as_vector.n_windows == 5  # 2 s windows, 1 s hop, 6 s of data
+    # windows lie on the grid of the batches' k0: a stream starting late, cut anywhere
+    est = DisplacementEstimator(15.0, FS_HZ)
+    parts = [est.process(100_000 + s, acc_a[s:e], acc_b[s:e]) for s, e in ((0, 2500), (2500, 6000))]
+    np.testing.assert_array_equal(DisplacementWindows.concatenate(parts).t_s, as_vector.t_s)
+
+
+def test_a_restarted_estimator_starts_afresh_with_the_same_configuration(stream):
+    acc_a, acc_b, _ = stream
+    params = DisplacementParams(overlap=0.0)
+    est = DisplacementEstimator([12.0, 18.0], FS_HZ, params)
+    est.process(0, acc_a[:7000], acc_b[:7000])
+    fresh = est.restarted()
+    assert (fresh.params, fresh.fs_hz, fresh.n_axes) == (params, FS_HZ, 2)
+    assert fresh.state_dict()["n_total"] == 0
+    # after a gap it is the estimator of a stream that begins there
+    later = fresh.process(9000, acc_a[9000:], acc_b[9000:])
+    assert_windows_equal(
+        later,
+        DisplacementEstimator([12.0, 18.0], FS_HZ, params).process(
+            9000, acc_a[9000:], acc_b[9000:]
+        ),
+    )
+    assert later.t_s[0] == pytest.approx(9.0 + params.window_s)

@@ -45,6 +45,7 @@ from articulation.signal.fusion import (
     AngleFusion,
     AngleFusionParams,
     FusionOutput,
+    batch_events,
     kernel,
     reference,
     slots,
@@ -333,7 +334,7 @@ def scenario(seed, duration_s):
 
 def run(streams, params=None, backend="compiled"):
     fus = AngleFusion(params, backend=backend)
-    out = FusionOutput.concatenate([fus.process(streams.batch()), fus.flush()])
+    out = FusionOutput.concatenate([fus.process(**streams.batch()), fus.flush()])
     return out, fus
 
 
@@ -515,19 +516,19 @@ def test_bad_fault_params_raise(kwargs):
 def test_bad_batches_raise_clear_errors():
     fus = AngleFusion()
     with pytest.raises(DataError, match="unknown keys"):
-        fus.process({"angle_deg": [1.0]})
+        batch_events({"angle_deg": [1.0]})
     with pytest.raises(DataError, match="angle_rad"):
-        fus.process({"angle_t_s": [0.0]})
+        fus.process(angle_t_s=[0.0])
     with pytest.raises(DimensionError, match="one length"):
-        fus.process({"angle_t_s": [0.0, 0.01], "angle_rad": [0.0]})
+        fus.process(angle_t_s=[0.0, 0.01], angle_rad=[0.0])
     with pytest.raises(DataError, match="non-decreasing"):
-        fus.process({"angle_t_s": [0.01, 0.0], "angle_rad": [0.0, 0.0]})
+        fus.process(angle_t_s=[0.01, 0.0], angle_rad=[0.0, 0.0])
     with pytest.raises(DataError, match="lacks"):
-        fus.process({"gyro_t_s": [0.0], "omega1_radps": [0.0]})
+        fus.process(gyro_t_s=[0.0], omega1_radps=[0.0])
     with pytest.raises(DimensionError, match="1-D"):
-        fus.process({"alignment_t_s": [[0.0]]})
+        fus.process(alignment_t_s=[[0.0]])
     with pytest.raises(DataError, match="finite"):
-        fus.process({"t_end_s": float("inf")})
+        fus.process(t_end_s=float("inf"))
     with pytest.raises(ParameterError, match="backend"):
         AngleFusion(backend="scalar")
 
@@ -563,7 +564,7 @@ def test_noise_free_ramp_is_tracked_exactly_with_latency_in_h():
     # gamma = r t, readings 2 ms late, gyro difference = r + b: the state converges to truth.
     rate, bias = 5.0 * DEG, 0.4 * DEG
     fus = AngleFusion()
-    out = FusionOutput.concatenate([fus.process(_ramp_streams(60.0, rate, bias)), fus.flush()])
+    out = FusionOutput.concatenate([fus.process(**_ramp_streams(60.0, rate, bias)), fus.flush()])
     last = -1
     assert out.angle_rad[last] == pytest.approx(rate * out.t_s[last], abs=1e-6)
     assert out.rate_radps[last] == pytest.approx(rate, abs=1e-6)
@@ -573,7 +574,7 @@ def test_noise_free_ramp_is_tracked_exactly_with_latency_in_h():
     assert gyro_error == pytest.approx(bias, abs=1e-6)
     # Ignoring the latency leaves the angle late by r * tau (10 mdeg here).
     fus0 = AngleFusion(AngleFusionParams(primary_latency_s=0.0))
-    out0 = FusionOutput.concatenate([fus0.process(_ramp_streams(60.0, rate, bias)), fus0.flush()])
+    out0 = FusionOutput.concatenate([fus0.process(**_ramp_streams(60.0, rate, bias)), fus0.flush()])
     assert out0.angle_rad[last] - rate * out0.t_s[last] == pytest.approx(-rate * 0.002, rel=1e-3)
 
 
@@ -644,7 +645,7 @@ def test_filter_covariances_follow_the_observability():
     prm = AngleFusionParams()
     prior = np.sqrt(np.diag(prm.initial_covariance()))
     fus = AngleFusion()
-    out = FusionOutput.concatenate([fus.process(batch), fus.flush()])
+    out = FusionOutput.concatenate([fus.process(**batch), fus.flush()])
     sd = np.sqrt(np.diag(out.covariance[-1]))
     # Without alignment events the angle cannot be told from the primary's error c: sigma_gamma
     # stays at c's prior, while gamma + c (what the primary sees) is known to a few mdeg.
@@ -659,7 +660,8 @@ def test_filter_covariances_follow_the_observability():
     t_edge = events - 0.005
     assert np.allclose(np.abs(np.sin(2.0 * np.pi * t_edge / 20.0)), 0.0)
     fus = AngleFusion(AngleFusionParams(alignment_half_window_rad=0.0))  # trips at gamma = 0
-    out2 = FusionOutput.concatenate([fus.process({**batch, "alignment_t_s": events}), fus.flush()])
+    batch2 = {**batch, "alignment_t_s": events}
+    out2 = FusionOutput.concatenate([fus.process(**batch2), fus.flush()])
     k = np.searchsorted(out2.t_s, events[-1])  # just after the last event
     sd2 = np.sqrt(np.diag(out2.covariance[k]))
     sd1 = np.sqrt(np.diag(out.covariance[k]))
@@ -754,7 +756,7 @@ def test_alignment_event_reanchors_the_gyro_only_estimate():
     fus = AngleFusion(params)
     t_g = np.arange(6000) / 200.0
     batch = _gyro_only(t_g, 0.0, alignment_t_s=np.array([20.0]))
-    out = FusionOutput.concatenate([fus.process(batch), fus.process({"t_end_s": 30.0})])
+    out = FusionOutput.concatenate([fus.process(**batch), fus.process(t_end_s=30.0)])
     before = out.angle_sigma_rad[np.searchsorted(out.t_s, 19.99)]
     k = np.searchsorted(out.t_s, 20.0)  # the tick at 20.0 s follows the event: a posterior
     r = params.alignment_sigma_rad**2 + params.alignment_half_window_rad**2
@@ -789,8 +791,8 @@ def test_alignment_event_uses_the_window_edge_the_joint_comes_from():
     fus = AngleFusion(params)
     out = FusionOutput.concatenate(
         [
-            fus.process(_gyro_only(t_g, rate, alignment_t_s=np.array([event]))),
-            fus.process({"t_end_s": 20.0}),
+            fus.process(**_gyro_only(t_g, rate, alignment_t_s=np.array([event]))),
+            fus.process(t_end_s=20.0),
         ]
     )
     k = np.searchsorted(out.t_s, event)  # first tick after the event
@@ -805,8 +807,8 @@ def test_alignment_event_uses_the_window_edge_the_joint_comes_from():
     )
     out0 = FusionOutput.concatenate(
         [
-            fus0.process(_gyro_only(t_g, rate, alignment_t_s=np.array([event]))),
-            fus0.process({"t_end_s": 20.0}),
+            fus0.process(**_gyro_only(t_g, rate, alignment_t_s=np.array([event]))),
+            fus0.process(t_end_s=20.0),
         ]
     )
     err0 = out0.angle_rad[k] - gamma_at(out0.t_s[k])
@@ -889,12 +891,12 @@ def test_level_report_variance_floor_and_gate():
     fus = AngleFusion(params)
     t_g = np.arange(0, 40_000) / 200.0
     batch = _gyro_only(t_g, 0.0, alignment_on_t_s=np.arange(1, 100) * 2.0)
-    out = fus.process({**batch, "t_end_s": float(t_g[-1])})
+    out = fus.process(**batch, t_end_s=float(t_g[-1]))
     assert fus.counters["alignment_on_applied"] > 0
     assert np.all(out.angle_sigma_rad[out.t_s > 10.0] >= floor * (1 - 1e-9))
     assert np.max(np.abs(out.angle_rad[out.t_s > 10.0])) < params.alignment_on_bound_rad
     without = AngleFusion(params).process(
-        {**batch, "alignment_on_t_s": np.empty(0), "t_end_s": float(t_g[-1])}
+        **{**batch, "alignment_on_t_s": np.empty(0)}, t_end_s=float(t_g[-1])
     )
     assert without.angle_sigma_rad[-1] > 10.0 * out.angle_sigma_rad[-1]
 
@@ -905,13 +907,11 @@ def test_alignment_events_closer_than_the_minimum_interval_are_ignored():
     events = np.array([2.0, 2.5, 3.2, 6.0])  # 2.5 s is < 1 s after the event at 2.0 s
     fus = AngleFusion(params)
     fus.process(
-        {
-            "gyro_t_s": t_g,
-            "omega1_radps": np.zeros(t_g.size),
-            "omega2_radps": np.zeros(t_g.size),
-            "alignment_t_s": events,
-            "t_end_s": 10.0,
-        }
+        gyro_t_s=t_g,
+        omega1_radps=np.zeros(t_g.size),
+        omega2_radps=np.zeros(t_g.size),
+        alignment_t_s=events,
+        t_end_s=10.0,
     )
     assert fus.counters["alignment_events"] == 3
     assert fus.counters["alignment_ignored"] == 1
@@ -1263,7 +1263,7 @@ def test_restart_carries_the_bias_and_the_scale_difference_only():
     t_first = s2.alignment_t_s[0]
     errs = {}
     for name, f in (("fresh", AngleFusion(prm)), ("restarted", fus.restarted())):
-        o = FusionOutput.concatenate([f.process(s2.batch()), f.flush()])
+        o = FusionOutput.concatenate([f.process(**s2.batch()), f.flush()])
         errs[name] = np.max(np.abs(angle_error(o, truth)[o.t_s < t_first]))
     assert errs["restarted"] < 0.5 * DEG < errs["fresh"]
     assert AngleFusion(prm).restarted().state_dict()["filter_state"].tobytes() == (
@@ -1460,7 +1460,7 @@ def test_compiled_path_equals_filterpy_reference_with_level_reports():
     outs, counters = [], []
     for backend in ("filterpy", "compiled"):
         fus = AngleFusion(backend=backend)
-        outs.append(fus.process({**batch, "t_end_s": float(t_g[-1])}))
+        outs.append(fus.process(**batch, t_end_s=float(t_g[-1])))
         counters.append(fus.counters)
     assert counters[0]["alignment_on_applied"] > 10
     assert counters[0] == counters[1]
@@ -1534,7 +1534,7 @@ def test_chunk_invariance_over_random_cuts(stream_30s, cuts, jitter):
     cuts = [round(c * 200.0) / 200.0 for c in cuts]
     jit = [(jitter[2 * i], jitter[2 * i + 1]) for i in range(len(cuts))]
     fus = AngleFusion()
-    parts = [fus.process(b) for b in _cut_batches(s, cuts, jit)]
+    parts = [fus.process(**b) for b in _cut_batches(s, cuts, jit)]
     parts.append(fus.flush())
     assert fus.counters["late_samples"] == 0
     assert_outputs_equal(FusionOutput.concatenate(parts), whole)  # bit-exact
@@ -1552,7 +1552,7 @@ def test_chunk_invariance_with_explicit_batch_end(stream_30s, cuts):
     ):
         if c is not None:
             b["t_end_s"] = float(np.nextafter(c, -np.inf))  # complete up to just before the cut
-        parts.append(fus.process(b))
+        parts.append(fus.process(**b))
     parts.append(fus.flush())
     assert_outputs_equal(FusionOutput.concatenate(parts), whole)
 
@@ -1573,10 +1573,10 @@ def test_checkpoint_restore_continues_exactly(stream_30s, tmp_path, cut, jitter)
     s, whole = stream_30s
     first, second = _cut_batches(s, [cut], [(jitter, -jitter)])
     fus = AngleFusion()
-    head = fus.process(first)
+    head = fus.process(**first)
     state = _roundtrip_through_npz(fus.state_dict(), tmp_path)
     restored = AngleFusion.from_state_dict(state)
-    tail = FusionOutput.concatenate([restored.process(second), restored.flush()])
+    tail = FusionOutput.concatenate([restored.process(**second), restored.flush()])
     assert_outputs_equal(FusionOutput.concatenate([head, tail]), whole)  # bit-exact
 
 
@@ -1584,10 +1584,10 @@ def test_checkpoint_of_the_compiled_path_continues_in_the_filterpy_reference(tmp
     s, whole = _stream_30s()
     first, second = _cut_batches(s, [24.0], [(0.005, 0.0)])
     fus = AngleFusion()
-    head = fus.process(first)
+    head = fus.process(**first)
     state = _roundtrip_through_npz(fus.state_dict(), tmp_path)
     restored = AngleFusion.from_state_dict(state, backend="filterpy")
-    tail = FusionOutput.concatenate([restored.process(second), restored.flush()])
+    tail = FusionOutput.concatenate([restored.process(**second), restored.flush()])
     assert_outputs_equal(FusionOutput.concatenate([head, tail]), whole, atol=1e-9)
 
 
@@ -1605,7 +1605,7 @@ def test_late_samples_are_dropped_and_counted():
     truth, streams, rng = scenario(40, 5.0)
     fus = AngleFusion()
     b = streams.batch()
-    fus.process(b)
-    out = fus.process({"angle_t_s": [1.0], "angle_rad": [0.0]})  # long processed
+    fus.process(**b)
+    out = fus.process(angle_t_s=[1.0], angle_rad=[0.0])  # long processed
     assert len(out) == 0
     assert fus.counters["late_samples"] == 1

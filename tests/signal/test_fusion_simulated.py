@@ -184,7 +184,7 @@ def city():
     for seed in CITY_SEEDS:
         run = simulate_city(seed)
         fus = AngleFusion()
-        runs.append((run, fus.process(run.batch()), fus.counters))
+        runs.append((run, fus.process(**run.batch()), fus.counters))
     return runs
 
 
@@ -210,7 +210,7 @@ def test_issue_4_reproduction_no_false_drift_and_no_divergence():
     run = _run_from_streams(st)
     del st
     fus = AngleFusion()
-    out = fus.process(run.batch())
+    out = fus.process(**run.batch())
     assert out.event_t_s.size == 0
     assert np.all(out.status != PrimaryStatus.FAILED)
     err = run.error_rad(out)[out.t_s > 1.0]
@@ -288,7 +288,7 @@ def test_fallback_after_primary_loss_stays_within_half_a_degree_for_60_s(city):
     for run, _, _ in city:
         for t_fail in FAIL_TIMES_S:
             lost = run.with_primary_faults([f"sensor_dropout:angle.primary@{t_fail}s"], rng)
-            out = AngleFusion().process(lost.batch(t_to_s=t_fail + 60.0))
+            out = AngleFusion().process(**lost.batch(t_to_s=t_fail + 60.0))
             delay, fault = first_detection(out, t_fail)
             assert fault is PrimaryFault.DROPOUT and delay <= 0.05
             assert np.all(out.sources[out.t_s > t_fail + 0.05] & Source.PRIMARY == 0)
@@ -312,10 +312,10 @@ def test_fallback_uses_the_alignment_events(city):
     # further (and the filter knows it: its sigma is larger too).
     run = city[0][0]
     lost = run.with_primary_faults(["sensor_dropout:angle.primary@120s"], np.random.default_rng(1))
-    with_events = AngleFusion().process(lost.batch(t_to_s=420.0))
+    with_events = AngleFusion().process(**lost.batch(t_to_s=420.0))
     batch = lost.batch(t_to_s=420.0)
     without = AngleFusion().process(
-        {
+        **{
             **batch,
             "alignment_t_s": batch["alignment_t_s"][batch["alignment_t_s"] < 120.0],
             "alignment_on_t_s": batch["alignment_on_t_s"][batch["alignment_on_t_s"] < 120.0],
@@ -339,8 +339,8 @@ def test_level_reports_bound_the_fallback_on_a_long_straight(city):
     assert np.count_nonzero(batch["alignment_t_s"] > 480.0) == 0  # no entry event in the window
     assert np.count_nonzero(batch["alignment_on_t_s"] > 480.0) == 30  # ON throughout
     fus = AngleFusion()
-    with_reports = fus.process(batch)
-    without = AngleFusion().process({**batch, "alignment_on_t_s": np.empty(0)})
+    with_reports = fus.process(**batch)
+    without = AngleFusion().process(**{**batch, "alignment_on_t_s": np.empty(0)})
     window = with_reports.t_s > 480.0
     err_with = np.abs(run.error_rad(with_reports)[window])
     err_without = np.abs(run.error_rad(without)[window])
@@ -375,7 +375,7 @@ def test_simulated_primary_faults_are_detected_within_target(city, spec, expecte
     for run, _, _ in city[:3]:
         for t0 in ONSETS_S:
             faulty = run.with_primary_faults([spec.format(t=t0)], rng)
-            out = AngleFusion().process(faulty.batch(t0 - WARMUP_S, t0 + target_s + 2.0))
+            out = AngleFusion().process(**faulty.batch(t0 - WARMUP_S, t0 + target_s + 2.0))
             assert np.all(out.event_t_s >= t0), (t0, out.event_t_s)  # nothing before it
             delay, fault = first_detection(out, t0)
             assert fault is expected, (t0, fault)
@@ -388,7 +388,7 @@ def test_drift_injected_through_simulate_streams():
     t0 = 150.0
     drift = parse_fault(f"sensor_drift:angle.primary=0.1deg/s@{t0}s")
     run = simulate_city(31, 240.0, faults=[drift])
-    out = AngleFusion().process(run.batch())
+    out = AngleFusion().process(**run.batch())
     delay, fault = first_detection(out, t0)
     assert fault is PrimaryFault.DRIFT and delay <= 5.0  # measured 1.4 s
     err = run.error_rad(out)[(out.t_s > t0) & (out.t_s < t0 + 60.0)]
@@ -418,7 +418,7 @@ def test_table2_manoeuvres_with_a_healthy_primary(load):
             options=options,
         )
         run = _run_from_streams(st)
-        out = AngleFusion(AngleFusionParams()).process(run.batch())
+        out = AngleFusion(AngleFusionParams()).process(**run.batch())
         assert out.event_t_s.size == 0, (name, speed_kmh)
         err = run.error_rad(out)[out.t_s > 1.0]
         assert np.sqrt(np.mean(err**2)) < 0.2 * DEG, (name, speed_kmh)  # measured 0.02-0.03
@@ -459,7 +459,7 @@ def test_stuck_noisy_or_missing_gyro_is_excluded_and_the_primary_stays_trusted(
     t0 = GYRO_ONSET_S
     for run, _, _ in city:
         faulty = run.with_gyro_faults([spec.format(t=t0)], rng)
-        out = AngleFusion().process(faulty.batch(t0 - WARMUP_S, t0 + 60.0))
+        out = AngleFusion().process(**faulty.batch(t0 - WARMUP_S, t0 + 60.0))
         assert not np.any(out.event_kind == FaultEventKind.DETECTED)  # no primary fault
         assert np.all(out.status != PrimaryStatus.FAILED)
         t_g, f_g = _events(out, FaultEventKind.GYRO_DETECTED)
@@ -493,7 +493,7 @@ def test_gyro_offset_step_ends_as_a_gyro_fault_not_a_primary_fault(city, spec):
     never_blamed, rms = 0, []
     for run, _, _ in city:
         faulty = run.with_gyro_faults([spec.format(t=t0)], rng)
-        out = AngleFusion().process(faulty.batch(t0 - WARMUP_S, t0 + 60.0))
+        out = AngleFusion().process(**faulty.batch(t0 - WARMUP_S, t0 + 60.0))
         t_d, f_d = _events(out, FaultEventKind.DETECTED)
         t_r, f_r = _events(out, FaultEventKind.REVOKED)
         assert np.all(f_d == PrimaryFault.DRIFT)
@@ -526,7 +526,7 @@ def test_primary_drift_is_not_taken_for_a_gyro_fault(city, spec):
     t0 = 187.3
     for run, _, _ in city:
         faulty = run.with_primary_faults([spec.format(t=t0)], rng)
-        out = AngleFusion().process(faulty.batch())
+        out = AngleFusion().process(**faulty.batch())
         t_d, f_d = _events(out, FaultEventKind.DETECTED)
         assert np.all(f_d == PrimaryFault.DRIFT)
         assert not np.any(out.event_kind == FaultEventKind.REVOKED)

@@ -1,5 +1,7 @@
 """Impact statistics of a member pair: analytic cases, chunk invariance, checkpoints."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -133,9 +135,10 @@ def _feed(cuts, k0=3, restore_at=None, **kw):
                 k: (v.copy() if isinstance(v, np.ndarray) else v)
                 for k, v in ind.state_dict().items()
             }
-            ind = ImpactIndicator(2, FS, **kw)
-            ind.load_state_dict(saved)
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+            ind = ImpactIndicator.from_state_dict(saved, 2, FS, **kw)
+    # the statistics computed (those not computed are None in every part)
+    names = [f.name for f in dataclasses.fields(parts[0]) if getattr(parts[0], f.name) is not None]
+    return {k: np.concatenate([getattr(p, k) for p in parts]) for k in names}
 
 
 WHOLE = _feed([])
@@ -162,9 +165,28 @@ def test_a_gap_restarts_on_the_next_window_boundary():
     ind = ImpactIndicator(2, FS)
     first = ind.process(0, acc[:1500], load[:1500])
     after = ind.process(2200, acc[2200:], load[2200:])  # samples 1500-2200 lost
-    assert first["t_s"].tolist() == [1.0]
-    assert after["t_s"].tolist() == [4.0]  # [1, 2) interrupted, [2, 3) incomplete: skipped
-    np.testing.assert_array_equal(after["kurtosis"], jerk_kurtosis(acc[None, 3000:4000]))
+    assert first.t_s.tolist() == [1.0]
+    assert after.t_s.tolist() == [4.0]  # [1, 2) interrupted, [2, 3) incomplete: skipped
+    np.testing.assert_array_equal(after.kurtosis, jerk_kurtosis(acc[None, 3000:4000]))
+
+
+def test_a_restarted_indicator_keeps_its_settings_and_forgets_the_partial_window():
+    acc, load, _ = _stream(3000)
+    params = ImpactParams(window_s=0.5)
+    ind = ImpactIndicator(2, FS, params, pooled=True, pooled_order=2)
+    assert len(ind.process(0, acc[:700], load[:700])) == 1  # [0, 0.5) done, 200 samples held
+    fresh = ind.restarted()
+    assert (fresh.params, fresh.pooled, fresh.pooled_order, fresh.n_channels) == (
+        params,
+        True,
+        2,
+        2,
+    )
+    assert ind.process(700, acc[700:1000], load[700:1000]).t_s.tolist() == [1.0]
+    assert len(fresh.process(700, acc[700:1000], load[700:1000])) == 0  # waits for 1.0 s
+    a, b = (x.process(1000, acc[1000:1500], load[1000:1500]) for x in (ind, fresh))
+    for f in dataclasses.fields(a):
+        np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name), err_msg=f.name)
 
 
 # -- pooled kurtosis of a member's axes (the bearing's play) ---------------------------------
@@ -234,7 +256,8 @@ def test_pooled_output_adds_to_the_per_channel_outputs_without_changing_them():
         WHOLE_POOLED["pooled_kurtosis"], pooled_jerk_kurtosis(wins, 2), rtol=1e-12
     )
     only = _feed([1234], pooled=True, pooled_order=2, per_channel=False)
-    assert "kurtosis" not in only and "impacts" not in only
+    assert "kurtosis" not in only and "impacts" not in only  # left out: None
+    assert set(only) == {"t_s", "reversal", "complete", "pooled_kurtosis"}
     for k, v in only.items():
         np.testing.assert_array_equal(v, WHOLE_POOLED[k], err_msg=k)
 
@@ -264,7 +287,7 @@ def test_bad_input_is_refused():
     with pytest.raises(ParameterError, match="n_channels"):
         ImpactIndicator(0, FS)
     ind = ImpactIndicator(2, FS)
-    with pytest.raises(DimensionError, match="load"):
+    with pytest.raises(DimensionError, match="load_pa"):
         ind.process(0, np.zeros((10, 2)), np.zeros((9, 2)))
     with pytest.raises(DimensionError, match="rel_acc_mps2"):
         jerk_kurtosis(np.zeros((10, 2)))

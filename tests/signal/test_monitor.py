@@ -1,6 +1,8 @@
 """The per-vehicle monitor: chunk invariance, checkpoints, quiet when healthy, alarms on wear."""
 
+import dataclasses
 import json
+import math
 
 import numpy as np
 import pytest
@@ -10,6 +12,14 @@ from hypothesis import strategies as st
 from articulation import checkpoint
 from articulation.errors import DataError, StateError
 from articulation.signal import health as hl
+from articulation.signal.angle_faults import (
+    GyroFault,
+    GyroStatus,
+    GyroUnit,
+    PrimaryFault,
+    PrimaryStatus,
+    Source,
+)
 from articulation.signal.monitor import MonitorConfig, VehicleMonitor
 from tests.signal.synthetic_streams import synthetic_batches
 
@@ -20,8 +30,17 @@ CFG = MonitorConfig(
 )
 
 
+HS = hl.HealthState
+
+
 def _journal(m):
     return json.dumps([e.to_record() for e in m.alarms.journal], default=str)
+
+
+def _assert_same_health(a, b):
+    """Two health reports field by field, exactly (NaN, an unknown value, equals NaN)."""
+    assert type(a) is type(b)
+    np.testing.assert_equal(dataclasses.asdict(a), dataclasses.asdict(b))
 
 
 def _run(batches, restore_at=None):
@@ -46,8 +65,51 @@ def test_chunk_invariance_and_checkpoint(whole, cuts, restore):
     cuts = sorted(cuts)
     m = _run(synthetic_batches(90.0, cuts, grow_after=20.0), restore_at=min(restore, len(cuts)))
     assert _journal(m) == _journal(whole)
-    assert m.health() == whole.health()
+    _assert_same_health(m.health(), whole.health())
     assert m.fused_angle() == whole.fused_angle()
+
+
+def _earlier_spelling(state, **fused):
+    """A checkpoint as the monitor wrote it before its records were typed: the fused reading's
+    enums by lower-case name, None for a valve parameter not identified."""
+    kinds = {
+        "primary_status": PrimaryStatus,
+        "primary_fault": PrimaryFault,
+        "gyro_status": GyroStatus,
+        "gyro_fault": GyroFault,
+    }
+    row = dict(state["fused_last"])
+    row.update({k: kind(row[k]).name.lower() for k, kind in kinds.items()})
+    row["trusted_sources"] = [Source(s).name.lower() for s in row["trusted_sources"]]
+    row["gyro_units"] = [GyroUnit(u).name.lower() for u in row["gyro_units"]]
+    row.update(fused)
+    valves = {
+        side: {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in rec.items()}
+        for side, rec in state["valve_last"].items()
+    }
+    return {**state, "fused_last": row, "valve_last": valves}
+
+
+def test_a_checkpoint_of_the_earlier_spelling_restores(whole):
+    state = checkpoint.loads(checkpoint.dumps(whole.state_dict()))
+    old = _earlier_spelling(state)
+    assert any(v is None for rec in old["valve_last"].values() for v in rec.values())
+    assert isinstance(old["fused_last"]["primary_status"], str)
+    m = VehicleMonitor.from_state_dict(old, config=CFG)
+    assert m.fused_angle() == whole.fused_angle()
+    _assert_same_health(m.health(), whole.health())
+    assert m.state_dict()["fused_last"] == state["fused_last"]  # written in the new spelling
+    # a gyro fault isolated to the front unit, by name
+    m = VehicleMonitor.from_state_dict(
+        _earlier_spelling(state, gyro_status="failed", gyro_fault="stuck", gyro_units=["front"]),
+        config=CFG,
+    )
+    fused = m.fused_angle()
+    assert (fused.gyro_status, fused.gyro_fault) == (GyroStatus.FAILED, GyroFault.STUCK)
+    assert fused.gyro_units == (GyroUnit.FRONT,)
+    comps = m.health().components
+    assert comps["imu_front"].state == HS.ACTION and comps["imu_front"].fault == GyroFault.STUCK
+    assert comps["imu_rear"].state == HS.OK
 
 
 def test_wear_growth_raises_latched_alarms_and_reset_needs_a_record(whole):
@@ -55,8 +117,8 @@ def test_wear_growth_raises_latched_alarms_and_reset_needs_a_record(whole):
     # metalastiks' limits (1.5x / 2x / 3x), only a warning at the bearing's wide band limits
     # (2.5x / 3.5x / 5x: its wear decision is the play indicator's)
     h = whole.health()
-    assert h["components"]["metalastik_left"]["state"] in ("action", "stop")
-    assert h["components"]["bearing"]["failure_modes"]["bearing.wear"]["state"] == "warning"
+    assert h.components["metalastik_left"].state in (HS.ACTION, HS.STOP)
+    assert h.components["bearing"].failure_modes["bearing.wear"].state == HS.WARNING
     st_ = whole.alarms.status("metalastik_left.wear.action")
     assert st_.condition_active and st_.lifecycle != "NORMAL"
     assert "metalastik_left.wear.action" in whole.alarms.annunciated()
@@ -75,20 +137,20 @@ def test_quiet_when_nothing_changes():
     m = _run(synthetic_batches(60.0, [10.0, 20.0, 45.0]))
     annunciating = [e for e in m.alarms.journal if e.to_state in ("ACTIVE_UNACKED",)]
     assert annunciating == []
-    comps = m.health()["components"]
-    assert all(comps[c]["state"] == "ok" for c in ("bearing", "metalastik_left", "mount_right"))
-    ind = comps["bearing"]["indicators"][0]
-    assert ind["value"] == pytest.approx(np.hypot(20e-6, 20e-6), rel=0.05)  # both axes
+    comps = m.health().components
+    assert all(comps[c].state == HS.OK for c in ("bearing", "metalastik_left", "mount_right"))
+    ind = comps["bearing"].indicators[0]
+    assert ind.value == pytest.approx(np.hypot(20e-6, 20e-6), rel=0.05)  # both axes
 
 
 def test_primary_sensor_jump_raises_the_sensor_alarm():
     m = _run(synthetic_batches(30.0, [10.0, 20.0], primary_offset_after=15.0))
-    assert m.fused_angle()["primary_status"] in ("failed", "recovering")
+    assert m.fused_angle().primary_status in (PrimaryStatus.FAILED, PrimaryStatus.RECOVERING)
     assert any(
         e.alarm_id == "angle_primary.fault" and e.to_state == "ACTIVE_UNACKED"
         for e in m.alarms.journal
     )
-    assert abs(np.degrees(m.fused_angle()["angle_rad"] - np.radians(5) * np.sin(0.2 * 29.99))) < 0.5
+    assert abs(np.degrees(m.fused_angle().angle_rad - np.radians(5) * np.sin(0.2 * 29.99))) < 0.5
 
 
 def test_refuses_wrong_vehicle_and_replayed_sequence():
@@ -113,8 +175,8 @@ def test_a_gap_in_the_stream_restarts_the_estimators_and_keeps_the_health():
     assert upd[0].gap == (40.0, 50.0)
     assert all(u.gap is None for u in upd[1:])
     assert m._health.baseline("bearing.displacement_m") == base
-    assert m.fused_angle()["t_s"] == pytest.approx(69.99)
-    assert m.health()["components"]["bearing"]["state"] == "ok"
+    assert m.fused_angle().t_s == pytest.approx(69.99)
+    assert m.health().components["bearing"].state == HS.OK
     times = [e.t_s for e in m.alarms.journal]
     assert times == sorted(times)
 
@@ -146,16 +208,16 @@ def test_sensor_dropout_and_stuck_output_are_diagnosed_per_sensor():
     # the fusion loses the gyro difference too (its own dropout test, 50 ms + 0.2 s on-delay)
     assert 5.05 <= raised["imu.fault"] <= 5.05 + 0.2 + 0.5
     assert set(raised) == {"imu_rear.signal_fault", "acc_mount_left_eye.signal_fault", "imu.fault"}
-    comps = m.health()["components"]
+    comps = m.health().components
     # both recovered in the last batch (the accelerometer moves again from 8 s on) as far as
     # their own checks go; the fusion still re-admits the gyro path (a 10 s dwell), and a
     # dropout of the pair is not isolated to a unit, so both IMUs read "warning" until then
-    assert comps["acc_mount_left_eye"]["state"] == "ok"
-    assert m.fused_angle()["gyro_status"] == "recovering"
-    assert comps["imu_rear"]["state"] == comps["imu_front"]["state"] == "warning"
+    assert comps["acc_mount_left_eye"].state == HS.OK
+    assert m.fused_angle().gyro_status == GyroStatus.RECOVERING
+    assert comps["imu_rear"].state == comps["imu_front"].state == HS.WARNING
     returned = {e.alarm_id for e in m.alarms.journal if e.to_state == "RETURNED_UNACKED"}
     assert {"imu_rear.signal_fault", "acc_mount_left_eye.signal_fault"} <= returned
-    assert comps["acc_bearing_front"]["state"] == "ok"
+    assert comps["acc_bearing_front"].state == HS.OK
 
 
 # -- impact indicator of the damper mounts ---------------------------------------------------
@@ -208,17 +270,17 @@ def knocking():
 
 
 def test_mount_knocks_raise_the_lost_motion_alarms_not_the_other_mount(knocking):
-    comps = knocking.health()["components"]
+    comps = knocking.health().components
     left, right = comps["mount_left"], comps["mount_right"]
-    assert left["failure_modes"]["mount_left.lost_motion"]["state"] == "stop"
-    assert left["state"] == "stop"
-    ind = left["indicators"][1]
-    assert ind["name"] == "mount_left.impact_kurtosis" and ind["unit"] == "1"
-    assert ind["value"] > ind["limits"]["stop"]
-    assert left["indicators"][0]["name"] == "mount_left.displacement_m"  # first, as before
+    assert left.failure_modes["mount_left.lost_motion"].state == HS.STOP
+    assert left.state == HS.STOP
+    ind = left.indicators[1]
+    assert ind.name == "mount_left.impact_kurtosis" and ind.unit == "1"
+    assert ind.value > ind.limits.stop
+    assert left.indicators[0].name == "mount_left.displacement_m"  # first, as before
     # the right damper's pressures never reverse: its impact indicator is never valid
-    assert right["failure_modes"]["mount_right.lost_motion"]["state"] == "unknown"
-    assert right["state"] == "ok"
+    assert right.failure_modes["mount_right.lost_motion"].state == HS.UNKNOWN
+    assert right.state == HS.OK
     raised = {e.alarm_id: e.t_s for e in knocking.alarms.journal if e.to_state == "ACTIVE_UNACKED"}
     assert {
         "mount_left.lost_motion.warning",
@@ -230,7 +292,8 @@ def test_mount_knocks_raise_the_lost_motion_alarms_not_the_other_mount(knocking)
     assert 30.0 + 8 < raised["mount_left.lost_motion.stop"] <= 30.0 + 8 + 3
     assert not any(a.startswith("mount_right") for a in raised)
     hist = knocking.indicator_history("mount_left.impact_kurtosis", 0.0, 60.0)
-    assert hist["unit"] == "1" and hist["t_s"]
+    assert hist.unit == "1" and hist.t_s.size
+    assert hist.t_s.shape == hist.values.shape == hist.valid.shape and hist.valid.dtype == bool
     with pytest.raises(StateError, match="mount_left.lost_motion.action"):  # latched, active
         knocking.alarms.reset(
             "mount_left.lost_motion.action", "tech", "new eye", "WO-2", t_s=knocking.alarms.now_s
@@ -243,7 +306,7 @@ def test_impact_indicator_is_chunk_invariant_and_checkpointable(knocking, cuts, 
     cuts = sorted(cuts)
     m = _run_impacts(cuts, restore_at=min(restore, len(cuts)))
     assert _journal(m) == _journal(knocking)
-    assert m.health() == knocking.health()
+    _assert_same_health(m.health(), knocking.health())
 
 
 def _simulated_monitor(spec, duration_s=80.0):
@@ -284,12 +347,12 @@ def test_stuck_gyro_raises_the_imu_alarm_and_not_the_primary_alarm():
     assert imu[0].value == 2.0  # GyroFault.STUCK
     assert not any(e.alarm_id == "angle_primary.fault" for e in active)
     fused = m.fused_angle()
-    assert fused["primary_status"] == "ok"
-    assert fused["gyro_status"] == "failed" and fused["gyro_fault"] == "stuck"
-    assert fused["gyro_units"] == ["front"]
-    assert "gyro" not in fused["trusted_sources"]
+    assert fused.primary_status == PrimaryStatus.OK
+    assert fused.gyro_status == GyroStatus.FAILED and fused.gyro_fault == GyroFault.STUCK
+    assert fused.gyro_units == (GyroUnit.FRONT,)
+    assert Source.GYRO not in fused.trusted_sources
     assert alarm_class("imu.fault") == "sensor"
     # the health view names the isolated unit; the other IMU stays ok
-    comps = m.health()["components"]
-    assert comps["imu_front"]["state"] == "action" and comps["imu_front"]["fault"] == "stuck"
-    assert comps["imu_rear"]["state"] == "ok"
+    comps = m.health().components
+    assert comps["imu_front"].state == HS.ACTION and comps["imu_front"].fault == "stuck"
+    assert comps["imu_rear"].state == HS.OK

@@ -5,7 +5,9 @@ import functools
 import numpy as np
 import pytest
 
+from articulation.signal.health import HealthState
 from articulation.signal.monitor import VehicleMonitor
+from articulation.signal.valves import ValveState
 from articulation.simulator import manoeuvres as mv
 from articulation.simulator import routes, streams
 from articulation.simulator.faults import parse_fault
@@ -52,10 +54,10 @@ def test_displacement_estimate_of_every_member_matches_the_truth(city):
         "bumper_right",
     ):
         name = f"{member}.window_displacement_m"
-        rows = [i for u in updates for i in u.indicators if i["name"] == name]
-        t = np.concatenate([i["t_s"] for i in rows])
-        est = np.concatenate([i["values"] for i in rows])
-        ok = np.concatenate([i["valid"] for i in rows])
+        rows = [i for u in updates for i in u.indicators if i.name == name]
+        t = np.concatenate([i.t_s for i in rows])
+        est = np.concatenate([i.values for i in rows])
+        ok = np.concatenate([i.valid for i in rows])
         axes = [a for a in ("x", "y") if f"x.{member}.{a}_m" in tr.series]
         truth_t, _ = streams.band_amplitude_m(
             tr.displacement_m(member, axes[0]),
@@ -111,8 +113,8 @@ def test_stuck_open_valve_is_flagged_fast_and_raises_the_emergency(manoeuvre):
     if fast.size:
         assert alarms[0].t_s - st.truth.t_s[fast[0]] < 0.5
     assert alarms[0].t_s < man.t_end_steer_s  # during the lane change itself
-    assert mon.health()["components"]["valve_left"]["diagnosis"] == "stuck_open"
-    assert mon.health()["emergency"] is True
+    assert mon.health().components["valve_left"].diagnosis == ValveState.STUCK_OPEN
+    assert mon.health().emergency is True
 
 
 @pytest.mark.slow
@@ -132,17 +134,17 @@ def test_an_hour_of_fault_free_city_driving_raises_no_alarm_and_no_chattering():
     assert activations == []
     kpis = mon.alarms.kpis(0.0, 3600.0)
     assert tuple(kpis.chattering) == ()
-    comps = mon.health()["components"]
-    assert all(c["state"] == "ok" for c in comps.values()), {
-        k: c["state"] for k, c in comps.items()
+    comps = mon.health().components
+    assert all(c.state == HealthState.OK for c in comps.values()), {
+        k: c.state.label for k, c in comps.items()
     }
     assert mon._health.baseline("bearing.displacement_m") is not None  # it did assess
 
 
 def _valid_windows(updates, name):
-    rows = [i for u in updates for i in u.indicators if i["name"] == name]
-    v = np.concatenate([i["values"] for i in rows])
-    ok = np.concatenate([i["valid"] for i in rows])
+    rows = [i for u in updates for i in u.indicators if i.name == name]
+    v = np.concatenate([i.values for i in rows])
+    ok = np.concatenate([i.valid for i in rows])
     return v[ok]
 
 
@@ -192,8 +194,8 @@ def test_lost_motion_at_the_action_limit_is_flagged_after_a_healthy_teach_in():
     assert all(t >= onset for t in raised.values()), raised
     assert onset < raised["mount_left.lost_motion.action"] < onset + 600.0
     assert not any(a.startswith("mount_right") for a in raised), raised
-    lm = mon.health()["components"]["mount_left"]["failure_modes"]["mount_left.lost_motion"]
-    assert lm["state"] in ("action", "stop")
+    lm = mon.health().components["mount_left"].failure_modes["mount_left.lost_motion"]
+    assert lm.state in (HealthState.ACTION, HealthState.STOP)
 
 
 def test_bearing_play_at_the_warning_limit_reads_above_the_healthy_spread():
@@ -239,5 +241,5 @@ def test_bearing_play_at_the_action_limit_is_flagged_after_a_healthy_teach_in():
     assert all(t >= onset for t in raised.values()), raised
     assert onset < raised["bearing.play.action"] < onset + 600.0, raised
     assert not any(a.startswith("mount_") for a in raised), raised
-    fm = mon.health()["components"]["bearing"]["failure_modes"]["bearing.play"]
-    assert fm["state"] in ("action", "stop")
+    fm = mon.health().components["bearing"].failure_modes["bearing.play"]
+    assert fm.state in (HealthState.ACTION, HealthState.STOP)

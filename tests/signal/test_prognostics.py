@@ -209,11 +209,12 @@ def test_tracker_is_chunk_invariant_and_checkpointable(seed, cuts):
     y = linear_wear(rng, 0.1e-3)
     valid = rng.random(USAGE_S.size) > 0.2
     p = params(0.1e-3, q=1e-3 * RATE_MPS**2 / EOL_S)
-    whole = TrendTracker(p).update(USAGE_S, y, valid)
+    whole = TrendTracker(p).process(USAGE_S, y, valid)
+    assert len(whole) == USAGE_S.size
     bounds = [0, *sorted(cuts), USAGE_S.size]
     tracker, parts = TrendTracker(p), []
     for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        parts.append(tracker.update(USAGE_S[a:b], y[a:b], valid[a:b]))
+        parts.append(tracker.process(USAGE_S[a:b], y[a:b], valid[a:b]))
         # save -> restore after every chunk: a restarted service continues exactly
         tracker = TrendTracker.from_state_dict(tracker.state_dict(), p)
     for name in ("level", "slope", "covariance", "n_updates", "span_s"):
@@ -224,12 +225,14 @@ def test_tracker_is_chunk_invariant_and_checkpointable(seed, cuts):
 
 def test_state_dict_is_plain_data():
     tr = TrendTracker(params(1e-4))
-    tr.update(USAGE_S[:10], np.linspace(0, 1e-4, 10), ALL[:10])
+    tr.process(USAGE_S[:10], np.linspace(0, 1e-4, 10), ALL[:10])
     d = tr.state_dict()
     assert set(d) == {"state"} and isinstance(d["state"], np.ndarray)
     assert tr.n_updates == 10
-    tr.reset()
-    assert tr.n_updates == 0
+    fresh = tr.restarted()
+    assert fresh.n_updates == 0 and fresh.params == tr.params
+    # a restarted tracker may start again from any usage, before the old one's last update
+    assert fresh.process(USAGE_S[:3], np.zeros(3), ALL[:3]).n_updates.tolist() == [1, 2, 3]
 
 
 @pytest.mark.parametrize(
@@ -251,9 +254,9 @@ def test_bad_params_raise(kwargs):
 def test_bad_inputs_raise(rng):
     p = params(1e-4)
     tr = TrendTracker(p)
-    tr.update(USAGE_S[:5], np.zeros(5), ALL[:5])
+    tr.process(USAGE_S[:5], np.zeros(5), ALL[:5])
     with pytest.raises(DataError, match="non-decreasing"):
-        tr.update(USAGE_S[:3], np.zeros(3), ALL[:3])
+        tr.process(USAGE_S[:3], np.zeros(3), ALL[:3])
     with pytest.raises(DimensionError, match="usage_s, values and valid"):
         track_trend(USAGE_S[:3], np.zeros(4), ALL[:3], p)
     with pytest.raises(DataError, match="boolean"):

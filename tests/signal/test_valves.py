@@ -598,13 +598,24 @@ def test_checkpoint_restore_continues_exactly(cut, more):
     restored = ValveMonitor.from_state_dict(checkpoint.loads(blob))
     tail = [restored.process(c) for c in chunks[1:]]
     _assert_outputs_equal(ValveDiagnostics.concatenate([head, *tail]), _whole())
-    again = ValveMonitor()  # load_state_dict into a fresh monitor of the same parameters
-    again.load_state_dict(checkpoint.loads(blob))
+    # restored with the parameters given (equal to the checkpoint's)
+    again = ValveMonitor.from_state_dict(checkpoint.loads(blob), ValveDiagnosticsParams())
     _assert_outputs_equal(
         ValveDiagnostics.concatenate([again.process(c) for c in chunks[1:]]),
         ValveDiagnostics.concatenate(tail),
     )
     assert again.emergency == restored.emergency
+
+
+def test_a_restarted_monitor_starts_afresh_with_the_same_parameters():
+    chunks = _cut(_excerpt(), [2.0])
+    params = ValveDiagnosticsParams(rate_threshold_radps=0.05)
+    mon = ValveMonitor(params)
+    assert len(mon.process(chunks[0])) > 0
+    fresh = mon.restarted()
+    assert fresh.params == params and fresh.processed_until_s == -math.inf
+    # the restarted monitor is that of a stream beginning after the gap
+    _assert_outputs_equal(fresh.process(chunks[1]), ValveMonitor(params).process(chunks[1]))
 
 
 def test_batches_with_missing_channels_do_not_stall():
@@ -621,7 +632,7 @@ def test_batches_with_missing_channels_do_not_stall():
             for c, b in chunk.items()
         }  # a batch carries finite fillers, not NaN
         batch = validate(Batch("bus-1", i, edges[i], edges[i + 1], wire), LAYOUT)
-        outs.append(mon.process_batch(batch))
+        outs.append(mon.process(batch.blocks, t_start_s=batch.t_start_s, t_end_s=batch.t_end_s))
     out = ValveDiagnostics.concatenate(outs)
     assert out.t_s.size == 500 and out.t_s[-1] == pytest.approx(5.0)
     silent = (out.t_s > 2.02) & (out.t_s <= 3.0)
@@ -757,9 +768,11 @@ def test_bad_streams_are_refused():
     with pytest.raises(DataError, match="k0"):
         ValveMonitor().process({"valve.left.setpoint": Block(np.zeros(3))})
     with pytest.raises(DataError, match="parameters"):
-        ValveMonitor(ValveDiagnosticsParams(rate_threshold_radps=0.05)).load_state_dict(
-            mon.state_dict()
+        ValveMonitor.from_state_dict(
+            mon.state_dict(), ValveDiagnosticsParams(rate_threshold_radps=0.05)
         )
+    with pytest.raises(ParameterError, match="t_end_s"):
+        ValveMonitor().process({}, t_start_s=0.0)
     with pytest.raises(ParameterError):
         vd.plateau_pressure_pa(-1.0, 1e-4)
     with pytest.raises(DimensionError):

@@ -74,7 +74,7 @@ def test_integrated_severity_is_the_integral_of_severity():
     np.testing.assert_allclose(f.integrated_severity(t), numeric, rtol=0, atol=6e-7)
 
 
-def test_metalastik_play_relation():
+def test_metalastik_play_opens_past_the_crack_onset_and_stiffness_falls_as_one_minus_loss():
     assert F.metalastik_play_m(0.0) == 0.0
     assert F.metalastik_play_m(F.METALASTIK_CRACK_ONSET_LOSS) == 0.0
     assert F.metalastik_play_m(1.0) == pytest.approx(F.METALASTIK_PLAY_AT_FULL_LOSS_M)
@@ -125,7 +125,7 @@ def test_zero_severity_member_and_valve_faults_have_zero_severity(kind, onset_s)
         "mount": "mount_right",
         "bumper": "bumper_left",
         "valve": "valve_left",
-    }[F._RULES[kind].target_kind]
+    }[kind.rule.target_kind]
     f = Fault(kind, target, onset_s=onset_s, severity=0.0)
     assert not np.any(f.severity_at(np.linspace(0.0, 200.0, 101)))
 
@@ -155,7 +155,7 @@ def test_stuck_holds_the_last_value_exactly():
     assert np.all(out.values == y[0])
 
 
-def test_offset_step_at_onset_and_gain():
+def test_offset_steps_in_at_onset_and_gain_scales_the_reading_from_onset():
     y = readings()
     out = apply(Fault("sensor_offset", "angle.primary", onset_s=2.0, severity=0.035), y)
     d = out.values - y
@@ -166,7 +166,7 @@ def test_offset_step_at_onset_and_gain():
     np.testing.assert_allclose(out.values[1000:], 0.9 * y[1000:], rtol=1e-15)
 
 
-def test_drift_slope():
+def test_drift_grows_from_onset_at_its_rate():
     rate = math.radians(0.1)  # 0.1 deg/s
     y = readings()
     out = apply(Fault("sensor_drift", "angle.primary", onset_s=1.0, severity=rate), y)
@@ -177,7 +177,7 @@ def test_drift_slope():
     np.testing.assert_allclose(d[1000:], rate * (T[1000:] - 1.0), atol=1e-15)
 
 
-def test_dropout_mask_and_finite_values():
+def test_dropout_clears_valid_in_its_interval_and_keeps_the_values():
     y = readings()
     out = apply(
         Fault("sensor_dropout", "imu_front", onset_s=0.5, duration_s=0.25),
@@ -316,7 +316,7 @@ def test_bad_faults_are_rejected_with_a_clear_message(kwargs, match):
 # ------------------------------------------------------------------------------------------
 
 
-def test_parse_the_documented_examples():
+def test_the_documented_examples_parse_to_their_si_faults():
     f = parse_fault("bearing_play=0.8mm@30s")
     assert (f.kind, f.target, f.severity, f.onset_s) == ("bearing_play", "bearing", 0.8e-3, 30.0)
     assert parse_fault("bearing_play:0.8mm@30s") == f
@@ -384,7 +384,7 @@ _PACKAGE_TARGETS = ["acc_mount_left_eye", "imu_front", "angle_primary"]
 @st.composite
 def faults(draw):
     kind = draw(st.sampled_from(list(FaultKind)))
-    rule = F._RULES[kind]
+    rule = kind.rule
     if kind is FaultKind.SENSOR_SELFTEST_FAIL:
         pool = ["acc.bearing.rear.y", "acc_bumper_left_front"]
     elif rule.target_kind == "sensor":

@@ -15,7 +15,8 @@ from hypothesis import strategies as st
 from articulation import layout
 from articulation.errors import DimensionError, ParameterError
 from articulation.simulator import joint_mechanics as jm
-from articulation.simulator.joint_mechanics import bumpers, engine, integration
+from articulation.simulator.joint_mechanics import engine, integration
+from articulation.simulator.parameters import ModelOptions
 
 FS_HZ = 1000.0
 PARAMS = jm.default_joint_parameters()
@@ -73,13 +74,13 @@ def test_parameters_agree_with_layout_and_stiffness_is_derived():
     assert jm.JointMechanics().nominal_frequency_hz("bumper_right", "x") == 25.0
 
 
-def test_stiffness_in_documented_class():
+def test_every_member_stiffness_is_in_the_documented_10_to_100_kn_per_mm_class():
     # note 4.1/4.3: joint bushings 10–100 kN/mm; the metalastik lateral axis is the softest.
     for p in PARAMS.values():
         assert np.all(p.stiffness_n_per_m > 10e6) and np.all(p.stiffness_n_per_m < 100e6)
 
 
-def test_wear_mapping_in_physical_units():
+def test_severity_maps_to_clearance_stiffness_and_lost_thickness_in_physical_units():
     # severity is in the unit of the member's wear mode (the faults module's convention)
     bearing, mount = PARAMS["bearing"], PARAMS["mount_left"]
     assert jm.clearance_m(bearing, 0.0) == pytest.approx(0.05e-3)
@@ -138,7 +139,7 @@ def test_invalid_inputs_raise_named_errors():
     ("member", "axis"),
     [("bearing", 0), ("metalastik_left", 1), ("metalastik_right", 0), ("bumper_left", 0)],
 )
-def test_free_vibration_frequency_and_log_decrement(member, axis):
+def test_free_vibration_rings_at_the_damped_frequency_and_decays_at_the_damping_ratio(member, axis):
     p = _no_play(member)
     x0 = np.zeros(p.n_axes)
     x0[axis] = 1e-3
@@ -183,7 +184,7 @@ def test_sinusoidal_forcing_matches_analytic_sdof_amplitude(ratio):
     assert measured == pytest.approx(analytic * hold_gain, rel=1e-3)
 
 
-def test_static_deflection_dead_zone_and_base_acceleration():
+def test_static_deflection_balances_the_load_beyond_the_dead_zone_and_the_base_acceleration():
     # one axis: x = c/2 + F/k beyond the gap; a base acceleration a0 gives x = −m·a0/k
     p = PARAMS["mount_left"]
     k = p.stiffness_n_per_m[0]
@@ -452,8 +453,9 @@ def test_zero_severity_is_identical_to_no_fault_and_chunks_are_invisible():
 
 
 def _spec_end_stop_moment(gamma, gamma_rate):
-    """[E7.5] as written in the vehicle-model spec (moment on the front unit)."""
-    opts = bumpers._VEHICLE_OPTIONS
+    """[E7.5] as written in the vehicle-model spec (moment on the front unit), with the
+    vehicle model's end-stop options."""
+    opts = ModelOptions()
     m = np.zeros_like(gamma)
     hi, lo = gamma > opts.gamma_stop_rad, gamma < -opts.gamma_stop_rad
     m[hi] = (
@@ -506,7 +508,7 @@ def test_worn_bumper_contact_is_later_stiffer_and_shorter(lost_mm):
     assert slope == pytest.approx(geo.k_stop_nm_per_rad * t0 / (t0 - lost_mm * 1e-3), rel=1e-9)
 
 
-def test_member_loads_frames_and_geometry():
+def test_member_loads_rotate_the_pin_force_into_the_rear_frame_and_follow_the_mount_geometry():
     n = 500
     rng = np.random.default_rng(2)
     pin = rng.normal(0, 1e4, (n, 2))

@@ -21,7 +21,7 @@ GD_N0_TABLE_1E6_M3 = {
 }  # ISO 8608 geometric means, 10⁻⁶ m³
 
 
-def test_class_table_and_psd_law():
+def test_class_table_is_iso_8608_and_the_psd_falls_as_the_inverse_square_of_wavenumber():
     for cls, value in GD_N0_TABLE_1E6_M3.items():
         assert road.ROAD_CLASS_GD_N0_M3[cls] == pytest.approx(value * 1e-6, rel=1e-12)
     n = np.array([0.011, 0.1, 1.0, 2.83])
@@ -108,7 +108,7 @@ def _two_dof_body_acceleration(f_hz, qc: road.QuarterCarParameters):
     return np.array(out)
 
 
-def test_quarter_car_transfer_function_and_discrete_filter():
+def test_quarter_car_response_is_the_two_dof_model_and_its_sampled_filter_reproduces_it():
     qc = road.QuarterCarParameters()
     f = np.array([0.5, 1.2, 5.0, 10.7, 25.0, 60.0])
     assert np.allclose(

@@ -341,7 +341,7 @@ def test_noise_draws_follow_the_generator_like_numpy():
     assert r1.standard_normal() == r2.standard_normal()
 
 
-def test_pair_gain_mismatch_statistics():
+def test_pair_gains_differ_by_the_mismatch_sigma_and_uncalibrated_pairs_by_root_two_gain_sigmas():
     params = S.default_sensor_params("accel_bearing")  # 0.5 % pair mismatch, 1 % common error
     rng = np.random.default_rng(123)
     pairs = [S.draw_accelerometer_pair(params, rng, n_axes=2) for _ in range(3000)]
@@ -425,7 +425,7 @@ def test_self_test_shift_present_on_a_healthy_sensor():
 # ------------------------------------------------------------------------------------------
 
 
-def test_gyro_white_noise_allan_deviation():
+def test_gyro_white_noise_allan_deviation_is_density_over_root_two_tau():
     params = replace(S.GyroParams(), bias_instability_radps=0.0, adc_bits=24)
     fs, n = 200.0, 200_000
     t = np.arange(n) / fs
@@ -437,7 +437,7 @@ def test_gyro_white_noise_allan_deviation():
     np.testing.assert_allclose(adev, want, rtol=0.08)
 
 
-def test_gyro_random_walk_bias_allan_deviation():
+def test_gyro_random_walk_bias_allan_deviation_grows_as_root_tau_over_three():
     k_rrw = 2e-4  # rad/s/sqrt(s)
     params = replace(
         S.GyroParams(),
@@ -455,7 +455,7 @@ def test_gyro_random_walk_bias_allan_deviation():
     np.testing.assert_allclose(adev, want, rtol=0.2)
 
 
-def test_gyro_gauss_markov_bias_variance_and_correlation():
+def test_gyro_gauss_markov_bias_has_its_sigma_and_correlation_one_over_e_at_its_time_constant():
     sig, tau_c = 1e-3, 2.0
     params = replace(
         S.GyroParams(),
@@ -475,7 +475,7 @@ def test_gyro_gauss_markov_bias_variance_and_correlation():
     assert rho == pytest.approx(math.exp(-1.0), abs=0.06)
 
 
-def test_gyro_scale_bias_tempco_and_saturation():
+def test_gyro_reads_its_scale_bias_and_tempco_and_saturates_at_its_range():
     params = replace(S.GyroParams(), noise_density_radps_rthz=0.0, bias_instability_radps=0.0)
     inst = S.GyroInstance(scale=1.02, bias_radps=0.01, bias_tempco_radps_per_k=1e-3)
     t = np.arange(400) / 200.0
@@ -539,7 +539,7 @@ def test_alignment_detector_fires_at_window_entries_with_latency():
     np.testing.assert_allclose(ev, [4.65 + 0.005, 14.65 + 0.005], atol=1e-9)
 
 
-def test_alignment_detector_hysteresis_and_min_interval():
+def test_alignment_detector_fires_once_per_entry_past_its_hysteresis_and_minimum_interval():
     params = S.AlignmentDetectorParams(latency_s=0.0)
     t = np.arange(0, 40_000) / 1000.0
     # enter at 1.0 s, wiggle between 0.30 and 0.42 deg (never above 0.45: no re-arm), leave,
@@ -703,7 +703,7 @@ def test_pressure_reads_absolute_within_the_error_band():
     assert np.median(worst) > 0.0015  # the errors are really drawn (not all zero)
 
 
-def test_pressure_quantisation_saturation_and_step_response():
+def test_pressure_is_quantised_saturates_at_full_scale_and_rises_in_its_10_90_time():
     params = replace(S.PressureTransmitterParams(), noise_sigma_fs=0.0)
     inst = S.PressureTransmitterInstance()
     fsc, pre = params.range_pa, params.precharge_pa
@@ -735,7 +735,7 @@ def test_pressure_quantisation_saturation_and_step_response():
     assert t90 - t10 == pytest.approx(params.response_10_90_s, abs=0.05e-3)
 
 
-def test_pressure_noise_sigma():
+def test_pressure_noise_is_the_stated_sigma_with_quantisation():
     params = S.PressureTransmitterParams()
     n = 100_000
     y = S.measure_pressure(
@@ -749,7 +749,7 @@ def test_pressure_noise_sigma():
     assert np.std(y) == pytest.approx(want, rel=0.05)
 
 
-def test_steering_speed_setpoint_and_temperature_channels():
+def test_steering_speed_setpoint_and_temperature_read_their_truth_with_their_stated_errors():
     t = np.arange(50_000) / 100.0
     sp = S.SteeringAngleParams()
     y = S.measure_steering_angle(

@@ -43,7 +43,7 @@ from articulation.units import kmh_to_mps
 EMPTY_MODEL = BusModel.for_load("empty")
 
 
-def test_table1_consistency():
+def test_table1_rows_give_the_spec_lengths_and_balance_the_static_loads():
     for v in (EMPTY, LOADED):
         assert v.a1 + v.b2 == pytest.approx(5.130, abs=1e-9)
         assert v.c1 - v.b2 == pytest.approx(1.591, abs=1e-9)
@@ -51,7 +51,7 @@ def test_table1_consistency():
         assert abs(static_load_check(v)) < 2e-3
 
 
-def test_geometry_sanity_values():
+def test_damper_geometry_gives_the_spec_lengths_angle_and_arms():
     g = DamperGeometry.from_mounts(EMPTY_MODEL.mounts)
     assert g.neutral_length_m == pytest.approx(0.84223, rel=1e-4)
     assert math.degrees(g.beta0_rad) == pytest.approx(34.911, abs=1e-3)
@@ -69,13 +69,13 @@ def test_geometry_sanity_values():
 
 
 @pytest.mark.parametrize("level, kNm", [(0, 1.02), (1, 12.3), (2, 24.6), (3, 45.1)])
-def test_breakaway_moments(level, kNm):
+def test_breakaway_moment_of_each_level_is_the_papers_value(level, kNm):
     arm = abs(DamperGeometry.from_mounts(EMPTY_MODEL.mounts).lengths_and_arms(0.0)[2])
     moment = 2 * LEVEL_SET_POINT_PA[level] * EMPTY_MODEL.hydraulics.piston_area_1_m2 * arm
     assert moment / 1e3 == pytest.approx(kNm, rel=5e-3)
 
 
-def test_locked_joint_stiffness_from_the_kernel():
+def test_locked_joint_stiffness_from_the_kernel_is_4_63e6_nm_per_rad():
     """Drive the articulation slowly with closed valves and read M_d: k = 4.63e6 N m/rad."""
     P = kernel_vector(EMPTY_MODEL)
     x = np.zeros(N_STATES)
@@ -99,7 +99,7 @@ def test_locked_joint_stiffness_from_the_kernel():
 
 
 @pytest.mark.parametrize("speed_kmh", [10.0, 45.0, 80.0])
-def test_straight_line_equilibrium(speed_kmh):
+def test_straight_running_is_an_equilibrium_against_rolling_resistance(speed_kmh):
     P = kernel_vector(EMPTY_MODEL)
     x = np.zeros(N_STATES)
     v = kmh_to_mps(speed_kmh)
@@ -195,7 +195,7 @@ def test_free_bus_conserves_momentum_and_energy_balances_the_joint_moment(seed):
         )
 
 
-def test_rk4_fourth_order_on_analytic_case():
+def test_rk4_error_falls_sixteenfold_per_halved_step_on_an_analytic_case():
     lam = -1.3 + 2.0j
 
     def f(_t, y):
@@ -213,13 +213,13 @@ def test_rk4_fourth_order_on_analytic_case():
 
 
 @pytest.mark.parametrize("load, v_kmh, f_hz", [("empty", 63.5, 0.39), ("loaded", 65.9, 0.33)])
-def test_snaking_onset_free_joint(load, v_kmh, f_hz):
+def test_free_joint_snaking_onset_is_at_the_stated_speed_and_frequency(load, v_kmh, f_hz):
     v, f = snaking_onset(BusModel.for_load(load))
     assert v * 3.6 == pytest.approx(v_kmh, abs=1.0)
     assert f == pytest.approx(f_hz, abs=0.02)
 
 
-def test_snaking_onset_literal_tyres_and_locked_joint():
+def test_snaking_onsets_with_literal_tyres_and_a_locked_joint_are_at_the_stated_speeds():
     for load, v_kmh in (("empty", 30.4), ("loaded", 32.3)):
         v, _ = snaking_onset(BusModel.for_load(load, paper_literal_tyres=True))
         assert v * 3.6 == pytest.approx(v_kmh, abs=1.0)
@@ -235,7 +235,7 @@ def turn_result():
     return man, simulate(EMPTY_MODEL, man.steer, man.speed, man.duration_s, "alg")
 
 
-def test_joint_constraint_both_sides(turn_result):
+def test_the_joint_point_moves_alike_on_both_units(turn_result):
     _, r = turn_result
     v = EMPTY
     c, s = np.cos(r["gamma"]), np.sin(r["gamma"])
@@ -272,7 +272,7 @@ def test_point_accelerations_match_finite_differences(turn_result):
         assert np.percentile(err, 99) < 1e-3 * scale + 1e-3
 
 
-def test_mirror_symmetry():
+def test_a_mirrored_lane_change_gives_the_mirrored_response():
     man = mv.lane_change(EMPTY_MODEL, kmh_to_mps(60))
     left = simulate(EMPTY_MODEL, man.steer, man.speed, 10.0, "alg")
     rm = mv.mirrored(man)
@@ -352,7 +352,7 @@ def test_chunked_run_equals_single_run():
     np.testing.assert_array_equal(one.outputs, many.outputs)
 
 
-def test_result_save_load_roundtrip(tmp_path):
+def test_a_saved_result_loads_back_exactly(tmp_path):
     r = simulate(EMPTY_MODEL, sine_period(0.02, 1.0, 2.0), constant(10.0), 3.0, "D1")
     path = r.save(tmp_path / "run.npz")
     back = type(r).load(path)

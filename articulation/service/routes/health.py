@@ -1,9 +1,9 @@
 """Health queries: component health, stored snapshots, fused angle, indicator histories.
 
 Health and angle are the documents committed with the latest batch (or alarm command), read
-from the store, so a query never waits behind a batch being processed; they equal the live
-monitor's ``health()`` and ``fused_angle()`` because both are written in the batch's
-transaction.
+from the store, so a query never waits behind a batch being processed; they are the documents
+(:mod:`articulation.service.documents`) of the live monitor's ``health()`` and
+``fused_angle()`` because both are written in the batch's transaction.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ IndicatorName = Annotated[
 _T = Annotated[float | None, Query(ge=-1e12, le=1e12, description="vehicle clock, s")]
 
 
-# exclude_unset: the document goes out as the monitor wrote it; no defaults are invented.
+# exclude_unset: the document goes out as it was stored; no defaults are invented.
 @router.get(
     "/health",
     summary="Health of every component, with indicators, limits, trend, RUL and sensor health",

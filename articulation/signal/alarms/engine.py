@@ -59,12 +59,6 @@ class AlarmEngine:
 
     # -- internals --------------------------------------------------------------------------
 
-    def _policy(self, aid: str) -> AlarmPolicy:
-        p = self._policies.get(aid, self._default)
-        if p is None:
-            raise ParameterError(f"unknown alarm id {aid!r}")
-        return p
-
     def _check_time(self, t_s: float) -> float:
         t = float(t_s)
         if not math.isfinite(t):
@@ -74,12 +68,12 @@ class AlarmEngine:
         return t
 
     def _step(self, aid: str, event: _Event, t: float) -> list[Transition]:
-        policy = self._policy(aid)
+        policy = self.policy(aid)
         new: dict[str, AlarmState] = {}
         trs: list[Transition] = []
         expired = sorted((u, a) for a, u in self._shelved.items() if u <= t and a != aid)
         for _, a in expired:
-            new[a], tr = next_alarm_state(self._states[a], Tick(), self._policy(a), t)
+            new[a], tr = next_alarm_state(self._states[a], Tick(), self.policy(a), t)
             trs.extend(tr)
         prev = self._states.get(aid) or AlarmState(aid)
         new[aid], tr = next_alarm_state(prev, event, policy, t)  # may raise: nothing committed
@@ -116,7 +110,7 @@ class AlarmEngine:
                     f"conditions must be finite and time-ordered; {c.alarm_id!r} at {c.t_s!r} s "
                     f"follows {last!r} s"
                 )
-            self._policy(c.alarm_id)
+            self.policy(c.alarm_id)
             last = t
         out: list[Transition] = []
         for c in batch:
@@ -189,7 +183,7 @@ class AlarmEngine:
         t = self._check_time(t_s)
         out: list[Transition] = []
         for _, aid in sorted((u, a) for a, u in self._shelved.items() if u <= t):
-            st, trs = next_alarm_state(self._states[aid], Tick(), self._policy(aid), t)
+            st, trs = next_alarm_state(self._states[aid], Tick(), self.policy(aid), t)
             self._commit({aid: st})
             out.extend(self._journal.append(x) for x in trs)
         self._now_s = t
@@ -212,10 +206,23 @@ class AlarmEngine:
         """Known alarms (declared and created), sorted."""
         return tuple(sorted(self._states))
 
+    def policy(self, alarm_id: str) -> AlarmPolicy:
+        """The policy of an alarm: its declared one, else the default policy.
+
+        Raises
+        ------
+        ParameterError
+            An undeclared alarm id without a default policy.
+        """
+        p = self._policies.get(alarm_id, self._default)
+        if p is None:
+            raise ParameterError(f"unknown alarm id {alarm_id!r}")
+        return p
+
     def state(self, alarm_id: str) -> AlarmState:
         """Full state of an alarm (a NORMAL state for a not-yet-seen default-policy alarm)."""
         if alarm_id not in self._states:
-            self._policy(alarm_id)
+            self.policy(alarm_id)
             return AlarmState(alarm_id)
         return self._states[alarm_id]
 
@@ -249,7 +256,7 @@ class AlarmEngine:
         """Restore a snapshot taken by :meth:`state_dict`."""
         states = {a: AlarmState.from_dict(s) for a, s in d["states"].items()}
         for a in states:
-            self._policy(a)
+            self.policy(a)
         missing = set(self._policies) - set(states)
         if missing:
             raise ConfigError(f"state_dict lacks declared alarms {sorted(missing)}")

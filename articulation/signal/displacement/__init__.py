@@ -22,7 +22,7 @@ pair of accelerometers and calibrated outputs. This package turns that into an e
    summarised as an RMS displacement over the same windows, for motion that is not one tone.
 
 :class:`DisplacementEstimator` is the streaming wrapper: chunk-invariant (any batching of the
-stream gives bit-identical windows) and checkpointable (``state_dict``/``load_state_dict``).
+stream gives bit-identical windows) and checkpointable (``state_dict``/``from_state_dict``).
 The estimation is in pure functions (:func:`tone_windows`, :func:`gain_ratio_from_sums`,
 :func:`double_integrate`, :mod:`articulation.signal.bands`); the class carries filter states,
 partial blocks, hops and windows, and the regression sums, and runs the per-sample filtering in

@@ -3,7 +3,7 @@
 The estimator carries filter states, partial blocks, hops and windows, and the regression sums;
 it runs the per-sample filtering in one compiled pass (:mod:`.kernel`), updates the gain ratio
 per hop (:mod:`.gain`) and estimates every completed window (:mod:`.tone`). Chunk-invariant and
-checkpointable (``state_dict`` / ``load_state_dict`` / ``from_state_dict``).
+checkpointable (``state_dict`` / ``from_state_dict``).
 """
 
 from __future__ import annotations
@@ -63,13 +63,11 @@ class DisplacementEstimator:
         Sample rate of both sensors, Hz (same clock).
     params : DisplacementParams, optional
         Settings.
-    t0_s : float, optional
-        Vehicle-clock time of the first sample, s.
 
     Examples
     --------
     >>> est = DisplacementEstimator(15.0, 1000.0)
-    >>> rows = est.process(acc_a, acc_b)          # doctest: +SKIP
+    >>> rows = est.process(0, acc_a, acc_b)       # doctest: +SKIP
     >>> rows.amplitude_m[rows.valid[:, 0], 0]     # doctest: +SKIP
     """
 
@@ -78,15 +76,12 @@ class DisplacementEstimator:
         f_nominal_hz: npt.ArrayLike,
         fs_hz: float,
         params: DisplacementParams | None = None,
-        t0_s: float = 0.0,
     ):
         params = DisplacementParams() if params is None else params
         if not isinstance(params, DisplacementParams):
             raise ParameterError(f"params must be a DisplacementParams, was {type(params)}")
         if not (np.isfinite(fs_hz) and fs_hz > 0.0):
             raise ParameterError(f"fs_hz must be positive and finite, was {fs_hz!r}")
-        if not np.isfinite(t0_s):
-            raise ParameterError(f"t0_s must be finite, was {t0_s!r}")
         f_nominal = np.atleast_1d(np.asarray(f_nominal_hz, dtype=float))
         if f_nominal.ndim != 1 or f_nominal.size == 0:
             raise DimensionError(
@@ -97,7 +92,6 @@ class DisplacementEstimator:
         self._f_nominal_hz = f_nominal
         self._fs_hz = float(fs_hz)
         self._params = params
-        self._t0_s = float(t0_s)
         window = int(round(params.window_s * self._fs_hz))
         hop = max(1, int(round(window * (1.0 - params.overlap))))
         if window % hop:
@@ -210,11 +204,17 @@ class DisplacementEstimator:
             raise DataError(f"{name} contains non-finite samples; fill or drop dropouts first")
         return x.T
 
-    def process(self, acc_a_mps2: npt.ArrayLike, acc_b_mps2: npt.ArrayLike) -> DisplacementWindows:
+    def process(
+        self, k0: int, acc_a_mps2: npt.ArrayLike, acc_b_mps2: npt.ArrayLike
+    ) -> DisplacementWindows:
         """Consume a batch of both sensors and return the windows it completes.
 
         Parameters
         ----------
+        k0 : int
+            Grid index of the batch's first sample (time k0 / fs_hz); it stamps the windows.
+            The filters run on through the batches as if they were contiguous: after a gap in
+            the data, continue with :meth:`restarted`.
         acc_a_mps2, acc_b_mps2 : array_like
             Accelerations of sensors A and B along the member axes, m/s², shape
             ``(n_samples, n_axes)`` (or ``(n_samples,)`` for one axis); any ``n_samples >= 0``.
@@ -235,6 +235,7 @@ class DisplacementEstimator:
             return self._empty()
         if self._n_total == 0:
             self._start_filters(a[:, 0], b[:, 0])
+        k_origin = k0 - self._n_total  # grid index of the stream's first sample
         self._n_total += a.shape[1]
         pair = np.concatenate([self._pending, np.concatenate([a, b])], axis=1)
         d = self._decimation
@@ -264,7 +265,7 @@ class DisplacementEstimator:
         self._buffer = np.concatenate([self._buffer, bp], axis=2)
         if n_new_hops == 0:
             return self._empty()
-        return self._complete_hops(hop_sums)
+        return self._complete_hops(hop_sums, k_origin)
 
     def _start_filters(self, a0, b0):
         pair0 = np.concatenate([a0, b0])
@@ -273,8 +274,9 @@ class DisplacementEstimator:
             for c, x0 in enumerate((a0[i], b0[i], a0[i], b0[i])):
                 self._zi_fast[i, c] = signal.sosfilt_zi(self._sos_fast[i, c]) * x0
 
-    def _complete_hops(self, hop_sums):
-        """Gain update for every completed hop, then the windows that end on them."""
+    def _complete_hops(self, hop_sums, k_origin):
+        """Gain update for every completed hop, then the windows that end on them (stamped on
+        the grid that puts the stream's first sample at ``k_origin``)."""
         first_hop = self._n_hops
         n_new = hop_sums.shape[0]
         self._n_hops += n_new
@@ -326,7 +328,7 @@ class DisplacementEstimator:
         self._buffer = self._buffer[:, :, drop:].copy()
         self._buffer_start += drop
         return DisplacementWindows(
-            t_s=self._t0_s + end_samples / self._fs_hz,
+            t_s=(k_origin + end_samples) / self._fs_hz,
             gain_ratio=gain_ratio,
             gain_sigma=gain_sigma,
             fullband_rms_m=np.sqrt(np.maximum(mean_square, 0.0)),
@@ -385,12 +387,18 @@ class DisplacementEstimator:
     # -- checkpointing -------------------------------------------------------------------------
 
     def _config(self):
+        # Checkpoints of before the k0 argument also hold the "t0_s" the estimator was built
+        # with; the batches' k0 stamp the windows now, and it is ignored.
         return {
             "f_nominal_hz": [float(f) for f in self._f_nominal_hz],
             "fs_hz": self._fs_hz,
-            "t0_s": self._t0_s,
             "params": dataclasses.asdict(self._params),
         }
+
+    def restarted(self) -> DisplacementEstimator:
+        """A fresh estimator with the same axes, rate and settings (after a gap in the data:
+        filters, windows and the gain regression start again)."""
+        return DisplacementEstimator(self._f_nominal_hz, self._fs_hz, self._params)
 
     _ARRAYS = ("pending", "buffer", "hop_acc", "fb_history", "zi_cm", "zi_fast", "gain_sums")
 
@@ -400,7 +408,7 @@ class DisplacementEstimator:
         Returns
         -------
         dict
-            Restores exactly with :meth:`load_state_dict` or :meth:`from_state_dict`.
+            Restores exactly with :meth:`from_state_dict`.
         """
         return {
             "format": _STATE_FORMAT,
@@ -413,13 +421,27 @@ class DisplacementEstimator:
             "gain_weight_sq": float(self._gain_weight_sq),
         }
 
-    def load_state_dict(self, state: dict) -> None:
-        """Restore a state written by :meth:`state_dict` of an identically configured estimator.
+    @classmethod
+    def from_state_dict(
+        cls,
+        state: dict,
+        f_nominal_hz: npt.ArrayLike | None = None,
+        fs_hz: float | None = None,
+        params: DisplacementParams | None = None,
+    ) -> DisplacementEstimator:
+        """Build an estimator from a :meth:`state_dict` (configuration included).
 
         Parameters
         ----------
         state : dict
             From :meth:`state_dict`.
+        f_nominal_hz, fs_hz, params : optional
+            As for :class:`DisplacementEstimator`; each given one must equal the checkpoint's
+            (default: the checkpoint's).
+
+        Returns
+        -------
+        DisplacementEstimator
 
         Raises
         ------
@@ -428,20 +450,25 @@ class DisplacementEstimator:
         """
         if not isinstance(state, dict) or state.get("format") != _STATE_FORMAT:
             raise StateError(f"not a DisplacementEstimator state (format {_STATE_FORMAT!r})")
-        for key, value in self._config().items():
+        estimator = cls(
+            state["f_nominal_hz"] if f_nominal_hz is None else f_nominal_hz,
+            state["fs_hz"] if fs_hz is None else fs_hz,
+            DisplacementParams(**state["params"]) if params is None else params,
+        )
+        for key, value in estimator._config().items():
             if state.get(key) != value:
                 raise StateError(
                     f"checkpoint {key} = {state.get(key)!r} differs from this estimator's {value!r}"
                 )
-        n_axes = self.n_axes
+        n_axes = estimator.n_axes
         arrays = {}
-        for key in self._ARRAYS:
+        for key in estimator._ARRAYS:
             if key not in state:
                 raise StateError(f"checkpoint lacks {key!r}")
             arrays[key] = np.array(state[key], dtype=float)
         fixed = ("hop_acc", "zi_cm", "zi_fast", "gain_sums")
         for key in fixed:
-            expected = getattr(self, "_" + key).shape
+            expected = getattr(estimator, "_" + key).shape
             if arrays[key].shape != expected:
                 raise StateError(
                     f"checkpoint {key} has shape {arrays[key].shape}, expected {expected}"
@@ -451,7 +478,7 @@ class DisplacementEstimator:
         if (
             pending.ndim != 2
             or pending.shape[0] != 2 * n_axes
-            or pending.shape[1] >= self._decimation
+            or pending.shape[1] >= estimator._decimation
             or buffer.ndim != 3
             or buffer.shape[:2] != (2, n_axes)
             or history.ndim != 3
@@ -461,41 +488,22 @@ class DisplacementEstimator:
         n_total, n_hops = int(state["n_total"]), int(state["n_hops"])
         buffer_start = int(state["buffer_start"])
         blocks = buffer_start + buffer.shape[2]
-        if blocks * self._decimation + pending.shape[1] != n_total or (
-            blocks // self._hop_blocks != n_hops
+        if blocks * estimator._decimation + pending.shape[1] != n_total or (
+            blocks // estimator._hop_blocks != n_hops
         ):
             raise StateError(
                 f"checkpoint counters (n_total={n_total}, n_hops={n_hops}, {blocks} blocks, "
                 f"{pending.shape[1]} pending samples) are inconsistent"
             )
-        self._n_total, self._n_hops, self._buffer_start = n_total, n_hops, buffer_start
-        for key, value in arrays.items():
-            setattr(self, "_" + key, value)
-        self._gain_weight = float(state["gain_weight"])
-        self._gain_weight_sq = float(state["gain_weight_sq"])
-
-    @classmethod
-    def from_state_dict(cls, state: dict) -> DisplacementEstimator:
-        """Build an estimator from a :meth:`state_dict` alone (configuration included).
-
-        Parameters
-        ----------
-        state : dict
-            From :meth:`state_dict`.
-
-        Returns
-        -------
-        DisplacementEstimator
-        """
-        if not isinstance(state, dict) or state.get("format") != _STATE_FORMAT:
-            raise StateError(f"not a DisplacementEstimator state (format {_STATE_FORMAT!r})")
-        estimator = cls(
-            state["f_nominal_hz"],
-            state["fs_hz"],
-            DisplacementParams(**state["params"]),
-            state["t0_s"],
+        estimator._n_total, estimator._n_hops, estimator._buffer_start = (
+            n_total,
+            n_hops,
+            buffer_start,
         )
-        estimator.load_state_dict(state)
+        for key, value in arrays.items():
+            setattr(estimator, "_" + key, value)
+        estimator._gain_weight = float(state["gain_weight"])
+        estimator._gain_weight_sq = float(state["gain_weight_sq"])
         return estimator
 
 
@@ -505,7 +513,7 @@ def estimate_displacement(
     f_nominal_hz: npt.ArrayLike,
     fs_hz: float,
     params: DisplacementParams | None = None,
-    t0_s: float = 0.0,
+    k0: int = 0,
 ) -> DisplacementWindows:
     """Batch convenience: run a fresh :class:`DisplacementEstimator` over a whole record.
 
@@ -519,12 +527,11 @@ def estimate_displacement(
         Sample rate, Hz.
     params : DisplacementParams, optional
         Settings.
-    t0_s : float, optional
-        Time of the first sample, s.
+    k0 : int, optional
+        Grid index of the first sample (time k0 / fs_hz).
 
     Returns
     -------
     DisplacementWindows
     """
-    estimator = DisplacementEstimator(f_nominal_hz, fs_hz, params, t0_s)
-    return estimator.process(acc_a_mps2, acc_b_mps2)
+    return DisplacementEstimator(f_nominal_hz, fs_hz, params).process(k0, acc_a_mps2, acc_b_mps2)

@@ -60,6 +60,9 @@ class DisplacementWindows:
         """Number of windows (rows)."""
         return self.t_s.shape[0]
 
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
     @staticmethod
     def concatenate(parts: Sequence[DisplacementWindows]) -> DisplacementWindows:
         """Join results of consecutive :meth:`DisplacementEstimator.process` calls.

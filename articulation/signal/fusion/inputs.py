@@ -50,9 +50,8 @@ def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
         (n_g,) rad/s, the two units' yaw rates; ``alignment_t_s`` (n_e,) s, alignment-event
         times; ``alignment_on_t_s`` (n_on,) s, optional, times of the switch's level reports
         "ON" (channel ``angle.alignment_on``; without them a long straight inside the re-arm
-        band gives no absolute reference); ``t_end_s`` (scalar, s), optional promise that
-        every channel is complete up to and including this time. Each channel's timestamps
-        must be finite and non-decreasing.
+        band gives no absolute reference). Each channel's timestamps must be finite and
+        non-decreasing (the keys are :meth:`.stream.AngleFusion.process`'s arguments).
 
     Returns
     -------
@@ -66,7 +65,7 @@ def batch_events(batch: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     """
     if not isinstance(batch, dict):
         raise DataError(f"batch must be a dict of arrays, was {type(batch).__name__}")
-    unknown = set(batch) - _BATCH_KEYS - {"t_end_s"}
+    unknown = set(batch) - _BATCH_KEYS
     if unknown:
         raise DataError(f"batch has unknown keys {sorted(unknown)}; known: {sorted(_BATCH_KEYS)}")
     parts_t, parts_kind, parts_z, parts_z2 = [], [], [], []

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from articulation.errors import ParameterError
+from articulation.layout import IMU_GYRO_NOISE_DENSITY_RADPS_RTHZ, IMU_RATE_HZ
 from articulation.signal.angle_faults import GyroFaultParams, PrimaryFaultParams
 from articulation.signal.fusion.slots import (
     _P_ALIGN_CHECK_K,
@@ -86,8 +87,11 @@ _PRIMARY_SIGMA_RAD = _deg(math.hypot(0.05, 0.022 / math.sqrt(12.0)))  # noise (+
 # Residual offset 0.05 deg and second harmonic 0.1 deg after commissioning: stationary sigma
 # sqrt(0.05^2 + 0.1^2 / 2).
 _PRIMARY_OFFSET_SIGMA_RAD = _deg(math.hypot(0.05, 0.1 / math.sqrt(2.0)))
-# Two gyros of 0.014 deg/s/sqrt(Hz), 200 Hz ODR (B = 100 Hz): sqrt(2) * N * sqrt(B).
-_GYRO_DIFF_SIGMA_RADPS = _deg(math.sqrt(2.0) * 0.014 * math.sqrt(100.0))
+# Two gyros of the layout's noise density N at the IMU rate (bandwidth B = rate / 2): the
+# difference has sqrt(2) * N * sqrt(B) per sample (research note section 1.7).
+_GYRO_DIFF_SIGMA_RADPS = (
+    math.sqrt(2.0) * IMU_GYRO_NOISE_DENSITY_RADPS_RTHZ * math.sqrt(IMU_RATE_HZ / 2.0)
+)
 # Jerk PSD. The articulation-acceleration spectrum of the simulated city routes (one-sided
 # S_a(f) ~ 20 (deg/s^2)^2/Hz at 0.3 Hz, falling as f^-2 to 1.5 Hz) fits white jerk of two-sided
 # PSD (6 deg/s^3)^2 s on average; manoeuvres are bursts well above that average, and (20
@@ -125,8 +129,10 @@ class AngleFusionParams:
         with L = 2 rad the process spreads by sqrt(2 sigma_c^2 dgamma / L) = 0.035 deg over
         10 deg of travel, the same as that bound.
     gyro_diff_sigma_radps : float
-        Standard deviation of one omega1 - omega2 sample, rad/s. Default
-        sqrt(2) * 0.014 deg/s/sqrt(Hz) * sqrt(100 Hz) = 0.198 deg/s (sections 1.2, 1.7, 3.1).
+        Standard deviation of one omega1 - omega2 sample, rad/s. Default sqrt(2) N sqrt(B)
+        with N the gyros' noise density
+        (:data:`articulation.layout.IMU_GYRO_NOISE_DENSITY_RADPS_RTHZ`) and B half the IMU
+        rate (:data:`articulation.layout.IMU_RATE_HZ`): 0.198 deg/s (sections 1.2, 1.7, 3.1).
     yaw_rate_filter_s : float
         Time constant of the low-pass that turns each unit's yaw rate into the regressor of its
         scale-factor error, s (uses earlier samples only).

@@ -2,8 +2,8 @@
 
 Batches of any cut are merged in time order and processed once no later-arriving sample can
 precede them; output ticks on the grid t_k = k * ``output_period_s``; ``restarted`` carries the
-gyro calibration over a gap; ``state_dict`` / ``load_state_dict`` / ``from_state_dict`` are the
-checkpoint, plain scalars and arrays of version ``_STATE_VERSION`` (``docs/estimators-fusion.md``
+gyro calibration over a gap; ``state_dict`` / ``from_state_dict`` are the checkpoint, plain
+scalars and arrays of version ``_STATE_VERSION`` (``docs/estimators-fusion.md``
 "Streaming contract" and "Campaign fallback failures"). The pass itself is
 :func:`.kernel._run_events_compiled` or, for ``backend="filterpy"``,
 :func:`.reference._run_events_filterpy`.
@@ -13,6 +13,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+import numpy.typing as npt
 
 from articulation.errors import ConfigError, DataError, DimensionError, ParameterError
 from articulation.signal.fusion.inputs import batch_events
@@ -129,24 +130,57 @@ class AngleFusion:
 
     # -- public API --------------------------------------------------------------------------
 
-    def process(self, batch: dict) -> FusionOutput:
+    def process(
+        self,
+        *,
+        angle_t_s: npt.ArrayLike | None = None,
+        angle_rad: npt.ArrayLike | None = None,
+        gyro_t_s: npt.ArrayLike | None = None,
+        omega1_radps: npt.ArrayLike | None = None,
+        omega2_radps: npt.ArrayLike | None = None,
+        alignment_t_s: npt.ArrayLike | None = None,
+        alignment_on_t_s: npt.ArrayLike | None = None,
+        t_end_s: float | None = None,
+    ) -> FusionOutput:
         """Ingest one batch and return every output row and fault event it made computable.
+
+        Every input is optional and carries its own timestamps (vehicle clock), so no time
+        origin is needed; the shapes, units and checks are those of :func:`batch_events`.
 
         Parameters
         ----------
-        batch : dict
-            See :func:`batch_events` for the keys, shapes and units.
+        angle_t_s, angle_rad : array_like, shape (n_a,)
+            Primary sensor: times, s, and readings, rad (NaN = invalid frame).
+        gyro_t_s, omega1_radps, omega2_radps : array_like, shape (n_g,)
+            Times, s, and the front and rear units' yaw rates, rad/s.
+        alignment_t_s : array_like, shape (n_e,)
+            Times of the alignment switch's edge events, s.
+        alignment_on_t_s : array_like, shape (n_on,)
+            Times of its level reports "ON", s.
+        t_end_s : float, optional
+            Promise that every channel is complete up to and including this time, s.
 
         Returns
         -------
         FusionOutput
             Rows for the grid times that became processable with this batch (possibly none).
         """
-        t_new, kind_new, z_new, z2_new = batch_events(batch)
-        if "t_end_s" in batch:
-            t_end = float(batch["t_end_s"])
+        named = {
+            "angle_t_s": angle_t_s,
+            "angle_rad": angle_rad,
+            "gyro_t_s": gyro_t_s,
+            "omega1_radps": omega1_radps,
+            "omega2_radps": omega2_radps,
+            "alignment_t_s": alignment_t_s,
+            "alignment_on_t_s": alignment_on_t_s,
+        }
+        t_new, kind_new, z_new, z2_new = batch_events(
+            {k: v for k, v in named.items() if v is not None}
+        )
+        if t_end_s is not None:
+            t_end = float(t_end_s)
             if not math.isfinite(t_end):
-                raise DataError(f"batch['t_end_s'] must be finite, was {t_end!r}")
+                raise DataError(f"t_end_s must be finite, was {t_end!r}")
             self._explicit_end_s = max(self._explicit_end_s, t_end)
         late = (t_new < self._done_below_s) | (t_new <= self._done_through_s)
         if np.any(late):
@@ -177,7 +211,7 @@ class AngleFusion:
         """
         if self._pending_t.size == 0:
             return _empty_output()
-        return self.process({"t_end_s": float(self._pending_t.max())})
+        return self.process(t_end_s=float(self._pending_t.max()))
 
     def restarted(self) -> "AngleFusion":
         """A fresh fusion for the same vehicle after a gap in the data (a parked bus, lost
@@ -263,7 +297,7 @@ class AngleFusion:
         Returns
         -------
         dict
-            Restorable with :meth:`load_state_dict` or :meth:`from_state_dict`.
+            Restorable with :meth:`from_state_dict`.
         """
         return {
             "version": _STATE_VERSION,
@@ -285,25 +319,33 @@ class AngleFusion:
             "late_samples": int(self._late),
         }
 
-    def load_state_dict(self, state: dict) -> None:
-        """Restore a state produced by :meth:`state_dict` (with the same parameters).
+    @classmethod
+    def from_state_dict(
+        cls, state: dict, params: AngleFusionParams | None = None, *, backend: str = "compiled"
+    ) -> "AngleFusion":
+        """Build a fusion object and restore a state produced by :meth:`state_dict` (with the
+        same parameters) into it.
 
         Parameters
         ----------
         state : dict
             As returned by :meth:`state_dict`.
+        params : AngleFusionParams, optional
+            Must equal the parameters the state was saved with (checked).
+        backend : {"compiled", "filterpy"}
         """
+        obj = cls(params, backend=backend)
         try:
             if state["version"] != _STATE_VERSION:
                 raise ConfigError(f"unsupported state version {state['version']!r}")
             params_vector = np.asarray(state["params_vector"], dtype=float)
-            if params_vector.shape != self._p.shape or not np.array_equal(params_vector, self._p):
+            if params_vector.shape != obj._p.shape or not np.array_equal(params_vector, obj._p):
                 raise ConfigError("state was saved with different AngleFusionParams")
             arrays = {
                 "filter_state": (_SF_SIZE, float),
                 "int_state": (_SI_SIZE, np.int64),
-                "ring_innovation": (self._ring_y.size, float),
-                "ring_rejected": (self._ring_rej.size, np.int64),
+                "ring_innovation": (obj._ring_y.size, float),
+                "ring_rejected": (obj._ring_rej.size, np.int64),
             }
             loaded = {}
             for key, (size, dtype) in arrays.items():
@@ -333,35 +375,18 @@ class AngleFusion:
             next_tick, late = int(state["next_tick"]), int(state["late_samples"])
         except KeyError as err:
             raise ConfigError(f"state lacks the entry {err.args[0]!r}") from None
-        self._sf = loaded["filter_state"]
-        self._si = loaded["int_state"]
-        self._ring_y = loaded["ring_innovation"]
-        self._ring_rej = loaded["ring_rejected"]
-        self._pending_t, self._pending_kind, self._pending_z, self._pending_z2 = pending
-        self._last_gyro_t = scalars["last_gyro_t_s"]
-        self._last_angle_t = scalars["last_angle_t_s"]
-        self._explicit_end_s = scalars["explicit_end_s"]
-        self._done_below_s = scalars["done_below_s"]
-        self._done_through_s = scalars["done_through_s"]
-        self._next_tick = next_tick
-        self._late = late
-
-    @classmethod
-    def from_state_dict(
-        cls, state: dict, params: AngleFusionParams | None = None, *, backend: str = "compiled"
-    ) -> "AngleFusion":
-        """Build a fusion object and restore ``state`` into it.
-
-        Parameters
-        ----------
-        state : dict
-            As returned by :meth:`state_dict`.
-        params : AngleFusionParams, optional
-            Must equal the parameters the state was saved with (checked).
-        backend : {"compiled", "filterpy"}
-        """
-        obj = cls(params, backend=backend)
-        obj.load_state_dict(state)
+        obj._sf = loaded["filter_state"]
+        obj._si = loaded["int_state"]
+        obj._ring_y = loaded["ring_innovation"]
+        obj._ring_rej = loaded["ring_rejected"]
+        obj._pending_t, obj._pending_kind, obj._pending_z, obj._pending_z2 = pending
+        obj._last_gyro_t = scalars["last_gyro_t_s"]
+        obj._last_angle_t = scalars["last_angle_t_s"]
+        obj._explicit_end_s = scalars["explicit_end_s"]
+        obj._done_below_s = scalars["done_below_s"]
+        obj._done_through_s = scalars["done_through_s"]
+        obj._next_tick = next_tick
+        obj._late = late
         return obj
 
     # -- internals ---------------------------------------------------------------------------

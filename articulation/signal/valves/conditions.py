@@ -6,8 +6,6 @@ Alarm ids ``valve_<side>.<kind>`` for the sides of :data:`.output.SIDES` and the
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from articulation.signal.alarms import AlarmPolicy, Condition, Priority
@@ -73,36 +71,46 @@ def valve_conditions(
     k = np.rint(diag.t_s / p.output_period_s).astype(np.int64)
     every = int(round(p.condition_period_s / p.output_period_s))
     rows = np.flatnonzero(k % every == 0)
-    out = []
-    for r in rows.tolist():
-        t = float(diag.t_s[r])
-        for v, side in enumerate(SIDES):
-            code = int(diag.state[r, v])
-            cmd = float(diag.setpoint_pa[r, v])
-            known = math.isfinite(cmd)
-            values = {
-                "stuck_open": float(diag.gain[r, v]),
-                "stuck_closed": float(diag.closed_cusum_s[r, v]),
-                "sluggish": float(diag.time_constant_s[r, v]),
-                "drift": float(diag.offset_pa[r, v]),
-            }
-            observable = {
-                "stuck_open": known and cmd >= p.min_setpoint_open_pa,
-                "stuck_closed": known and cmd + p.closed_margin_pa < p.secondary_relief_pa,
-                "sluggish": True,
-                "drift": True,
-            }
-            for kind in FAULT_KINDS:
-                active = code == _STATE_OF[kind]
-                out.append(
-                    Condition(
-                        f"valve_{side}.{kind}",
-                        t,
-                        active,
-                        values[kind],
-                        _PRIORITY[kind],
-                        bool(active or observable[kind]),
-                    )
+    if rows.size == 0:
+        return []
+    # per (valve, kind), as Python lists: the value, whether the fault is the state, whether
+    # it is observable (each row's numbers as the row-by-row reading gives them)
+    columns = []
+    for v, side in enumerate(SIDES):
+        code = diag.state[rows, v]
+        cmd = diag.setpoint_pa[rows, v]
+        known = np.isfinite(cmd)
+        values = {
+            "stuck_open": diag.gain[rows, v],
+            "stuck_closed": diag.closed_cusum_s[rows, v],
+            "sluggish": diag.time_constant_s[rows, v],
+            "drift": diag.offset_pa[rows, v],
+        }
+        observable = {
+            "stuck_open": known & (cmd >= p.min_setpoint_open_pa),
+            "stuck_closed": known & (cmd + p.closed_margin_pa < p.secondary_relief_pa),
+        }
+        for kind in FAULT_KINDS:
+            active = code == int(_STATE_OF[kind])
+            valid = active | observable[kind] if kind in observable else np.ones(rows.size, bool)
+            columns.append(
+                (
+                    f"valve_{side}.{kind}",
+                    _PRIORITY[kind],
+                    np.asarray(values[kind], dtype=float).tolist(),
+                    active.tolist(),
+                    valid.tolist(),
                 )
-    out.sort(key=lambda c: (c.t_s, c.alarm_id))
+            )
+    # one row's conditions in alarm-id order: with rows in time order that is the order of the
+    # sort by (time, alarm id)
+    columns.sort(key=lambda c: c[0])
+    t = diag.t_s[rows]
+    out = [
+        Condition(aid, ti, act[i], val[i], prio, ok[i])
+        for i, ti in enumerate(np.asarray(t, dtype=float).tolist())
+        for aid, prio, val, act, ok in columns
+    ]
+    if not np.all(t[1:] > t[:-1]):
+        out.sort(key=lambda c: (c.t_s, c.alarm_id))
     return out

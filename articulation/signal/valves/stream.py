@@ -14,8 +14,8 @@ from dataclasses import asdict
 
 import numpy as np
 
-from articulation.batches import Batch, Block, grid_range
-from articulation.errors import DataError
+from articulation.batches import Block, grid_range
+from articulation.errors import DataError, ParameterError
 from articulation.layout import (
     ANGLE_PRIMARY_ID,
     IMU_UNITS,
@@ -50,12 +50,12 @@ class ValveMonitor:
     """Streaming valve diagnostics for one vehicle (see the package docstring).
 
     Feed regular channel blocks (``articulation.batches.Block`` with ``k0`` set, as in a
-    validated :class:`~articulation.batches.Batch`) with :meth:`process`, or whole batches with
-    :meth:`process_batch`. Channels used: ``pressure.<side>.chamber<1|2>`` (Pa, absolute),
-    ``valve.<side>.setpoint`` (Pa), ``imu.front.gyro_z`` and ``imu.rear.gyro_z`` (rad/s;
-    or ``rate.external`` with ``rate_source="external"``) and ``angle.primary`` (rad, with
-    ``use_angle``). Samples are processed once every stream has covered their time; the rest is
-    buffered, so outputs do not depend on how the streams were cut.
+    validated :class:`~articulation.batches.Batch`) with :meth:`process`. Channels used:
+    ``pressure.<side>.chamber<1|2>`` (Pa, absolute), ``valve.<side>.setpoint`` (Pa),
+    ``imu.front.gyro_z`` and ``imu.rear.gyro_z`` (rad/s; or ``rate.external`` with
+    ``rate_source="external"``) and ``angle.primary`` (rad, with ``use_angle``). Samples are
+    processed once every stream has covered their time; the rest is buffered, so outputs do not
+    depend on how the streams were cut.
 
     Parameters
     ----------
@@ -95,36 +95,49 @@ class ValveMonitor:
 
     # -- input --------------------------------------------------------------------------------
 
-    def process_batch(self, batch: Batch, external_rate: Block | None = None) -> ValveDiagnostics:
-        """Process a validated batch (:func:`articulation.batches.validate`).
-
-        A channel the diagnostics need but the batch lacks is taken as missing (invalid) over
-        the batch's interval, so a silent sensor never stalls the monitor.
+    def process(
+        self,
+        blocks: Mapping[str, Block],
+        *,
+        t_start_s: float | None = None,
+        t_end_s: float | None = None,
+    ) -> ValveDiagnostics:
+        """Append channel blocks and process every sample that all streams have covered.
 
         Parameters
         ----------
-        batch : Batch
-        external_rate : Block, optional
-            The external articulation rate (rad/s) on its grid at ``external_rate_hz``, when
-            ``rate_source="external"``; missing means invalid over the batch.
-        """
-        blocks = {}
-        for name in self._required():
-            src = external_rate if name == EXTERNAL_RATE_KEY else batch.blocks.get(name)
-            if src is None or src.k0 < 0:
-                k0, k1 = grid_range(batch.t_start_s, batch.t_end_s, self._rate_of(name))
-                src = Block(np.zeros(k1 - k0), np.zeros(k1 - k0, dtype=bool), k0)
-            blocks[name] = src
-        return self.process(blocks)
+        blocks : mapping of str to Block
+            Channel id -> block: values in the channel's unit (Pa, rad/s, rad), validity, and
+            ``k0``, the grid index of the first sample on that channel's grid (time
+            k0 / rate_hz); an external articulation rate (rad/s, ``rate_source="external"``)
+            under :data:`EXTERNAL_RATE_KEY`. Channels the diagnostics do not use are ignored.
+        t_start_s, t_end_s : float, optional
+            The batch's interval [t_start_s, t_end_s), s (both or neither): a channel the
+            diagnostics need that ``blocks`` lacks, or carries without its ``k0``, is then taken
+            as missing (invalid) over it, so a silent sensor never stalls the monitor. Without
+            them every block needs its ``k0``, and a stream without a block waits.
 
-    def process(self, blocks: Mapping[str, Block]) -> ValveDiagnostics:
-        """Append blocks (channel id -> Block with ``k0``) and process every ready sample.
+        Returns
+        -------
+        ValveDiagnostics
+            The rows that became computable (possibly none).
 
         Raises
         ------
         DataError
             For a gap or an overlap in a stream, or a block without its grid index.
         """
+        if (t_start_s is None) != (t_end_s is None):
+            raise ParameterError("give both t_start_s and t_end_s, or neither")
+        if t_start_s is not None and t_end_s is not None:
+            filled = {}
+            for name in self._required():
+                src = blocks.get(name)
+                if src is None or src.k0 < 0:
+                    k0, k1 = grid_range(t_start_s, t_end_s, self._rate_of(name))
+                    src = Block(np.zeros(k1 - k0), np.zeros(k1 - k0, dtype=bool), k0)
+                filled[name] = src
+            blocks = filled
         for name, block in blocks.items():
             if name not in self._pending:
                 continue  # channels the diagnostics do not use
@@ -132,6 +145,11 @@ class ValveMonitor:
         if self.params.rate_source == "gyro":
             self._pair_gyros()
         return self._advance()
+
+    def restarted(self) -> ValveMonitor:
+        """A fresh monitor with the same parameters (after a gap in the data: the evidence,
+        the held streams and the emergency state start again)."""
+        return ValveMonitor(self.params)
 
     def _pair_gyros(self) -> None:
         front, rear = (self._pending[g] for g in _GYROS)
@@ -239,30 +257,28 @@ class ValveMonitor:
             "gyro_diff": self._gyro_diff.to_dict(),
         }
 
-    def load_state_dict(self, d: Mapping) -> None:
-        """Restore a :meth:`state_dict`; its parameters must equal this monitor's."""
+    @classmethod
+    def from_state_dict(
+        cls, d: Mapping, params: ValveDiagnosticsParams | None = None
+    ) -> ValveMonitor:
+        """A monitor restored from :meth:`state_dict`; ``params`` (default: those of the
+        checkpoint) must equal the checkpoint's."""
         if d.get("version") != 1:
             raise DataError(f"valve monitor checkpoint version must be 1, was {d.get('version')!r}")
-        if dict(d["params"]) != asdict(self.params):
+        mon = cls(ValveDiagnosticsParams(**dict(d["params"])) if params is None else params)
+        if dict(d["params"]) != asdict(mon.params):
             raise DataError("valve monitor checkpoint was made with other parameters")
         state = np.asarray(d["state"], dtype=float)
         if state.shape != (N_STATE,):
             raise DataError(
                 f"valve monitor checkpoint state must have shape ({N_STATE},), was {state.shape}"
             )
-        if set(d["pending"]) != set(self._required()):
+        if set(d["pending"]) != set(mon._required()):
             raise DataError("valve monitor checkpoint streams differ from this configuration")
-        self._state = state.copy()
-        self._next_n = int(d["next_n"])
-        self._pending = {k: _Pending.from_dict(v) for k, v in d["pending"].items()}
-        self._gyro_diff = _Pending.from_dict(d["gyro_diff"])
-
-    @classmethod
-    def from_state_dict(cls, d: Mapping) -> ValveMonitor:
-        """A monitor restored from :meth:`state_dict` (parameters taken from the checkpoint)."""
-        params = dict(d["params"])
-        mon = cls(ValveDiagnosticsParams(**params))
-        mon.load_state_dict(d)
+        mon._state = state.copy()
+        mon._next_n = int(d["next_n"])
+        mon._pending = {k: _Pending.from_dict(v) for k, v in d["pending"].items()}
+        mon._gyro_diff = _Pending.from_dict(d["gyro_diff"])
         return mon
 
 

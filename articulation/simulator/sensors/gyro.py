@@ -9,6 +9,7 @@ from typing import Literal
 
 import numpy as np
 
+from articulation.layout import IMU_GYRO_NOISE_DENSITY_RADPS_RTHZ
 from articulation.simulator.sensors.chain import (
     _output_constants,
     _run_chain,
@@ -38,7 +39,8 @@ class GyroParams:
     range_radps : float
         Full scale +/-range, rad/s (125 deg/s [V]).
     noise_density_radps_rthz : float
-        Rate noise as one-sided amplitude spectral density N, rad/s/sqrt(Hz) (0.014 deg/s/sqrt(Hz),
+        Rate noise as one-sided amplitude spectral density N, rad/s/sqrt(Hz) (default
+        :data:`articulation.layout.IMU_GYRO_NOISE_DENSITY_RADPS_RTHZ`, 0.014 deg/s/sqrt(Hz),
         BMG160 [V]). Per-sample sigma is ``N sqrt(fs/2)``; the Allan deviation of the white part
         is ``N / sqrt(2 tau)`` (a datasheet "ARW = N x 60 deg/sqrt(h)" reads N as two-sided).
     bandwidth_hz : float or None
@@ -71,7 +73,7 @@ class GyroParams:
     """
 
     range_radps: float = 125.0 * RAD_PER_DEG
-    noise_density_radps_rthz: float = 0.014 * RAD_PER_DEG
+    noise_density_radps_rthz: float = IMU_GYRO_NOISE_DENSITY_RADPS_RTHZ
     bandwidth_hz: float | None = None
     adc_bits: int = 16
     bias_sigma_radps: float = 0.5 * RAD_PER_DEG

@@ -1,0 +1,179 @@
+"""The JSON documents of the monitor's results, as the REST answers and the store carry them.
+
+The library hands out frozen, typed results (:mod:`articulation.signal.reports`, issue 15,
+item 3); the service builds its documents from them here, one pure function per result:
+
+* :func:`health_document` -- a :class:`~articulation.signal.reports.HealthReport`: the stored
+  health (``GET /v1/vehicles/{id}/health``, its snapshots, the alarm commands' health);
+* :func:`angle_document` -- a :class:`~articulation.signal.reports.FusedAngleReading` or its
+  absence (``GET /v1/vehicles/{id}/angle``);
+* :func:`indicator_document` -- an :class:`~articulation.signal.reports.IndicatorSeries`, as
+  :class:`~articulation.service.store.BatchCommit` takes an update's indicators.
+
+States become their lower-case names, the trend and the remaining life hours. In the health an
+unknown number (NaN) is already None; the angle and the indicator series keep their floats and
+arrays as they are, and the caller's :func:`~articulation.jsondata.json_ready` says what a NaN
+becomes there (``nonfinite="null"`` in the store).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+from articulation.units import S_PER_H
+
+if TYPE_CHECKING:
+    from articulation.signal.reports import (
+        ComponentHealth,
+        FailureModeHealth,
+        FusedAngleReading,
+        HealthReport,
+        IndicatorHealth,
+        IndicatorSeries,
+    )
+
+__all__ = ["angle_document", "health_document", "indicator_document"]
+
+
+def _num(x: float | None) -> float | None:
+    """A float for JSON: None when absent or not finite."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def health_document(report: HealthReport) -> dict[str, Any]:
+    """The health document of one vehicle (the schema's ``HealthOut``).
+
+    Parameters
+    ----------
+    report : HealthReport
+        ``VehicleMonitor.health()``.
+
+    Returns
+    -------
+    dict
+        ``vehicle_id``, ``t_s`` (s or None), ``components`` (by id: ``kind``, ``state``,
+        ``event_state``, ``failure_modes``, a valve's ``diagnosis``, ``indicators`` with
+        ``limits``, ``trend_per_h`` (indicator unit per h) and ``rul_h`` (``p5``, ``p50``,
+        ``p95``, h), a sensor's ``fault``) and ``emergency``; plain JSON data, None where a
+        number is not known.
+    """
+    return {
+        "vehicle_id": report.vehicle_id,
+        "t_s": _num(report.t_s),
+        "components": {cid: _component(c) for cid, c in report.components.items()},
+        "emergency": bool(report.emergency),
+    }
+
+
+def _component(c: ComponentHealth) -> dict[str, Any]:
+    # imported here: the reports pull in the signal package (scipy), which the service's
+    # modules must not need at import (the monitor is imported on first use, fleet.py)
+    from articulation.signal.reports import SensorHealth, ValveHealth
+
+    doc: dict[str, Any] = {
+        "kind": c.kind,
+        "state": c.state.label,
+        "event_state": _num(c.event_state),
+        "failure_modes": {name: _failure_mode(fm) for name, fm in c.failure_modes.items()},
+    }
+    if isinstance(c, ValveHealth):
+        doc["diagnosis"] = c.diagnosis.name.lower()
+    doc["indicators"] = [_indicator(i) for i in c.indicators]
+    if isinstance(c, SensorHealth):
+        f = c.fault
+        doc["fault"] = f if f is None or isinstance(f, str) else f.name.lower()
+    return doc
+
+
+def _failure_mode(fm: FailureModeHealth) -> dict[str, Any]:
+    return {
+        "state": fm.state.label,
+        "event_state": _num(fm.event_state),
+        "threshold_met": {level: bool(met) for level, met in fm.threshold_met.items()},
+    }
+
+
+def _indicator(i: IndicatorHealth) -> dict[str, Any]:
+    lim, rul = i.limits, i.rul
+    return {
+        "name": i.name,
+        "unit": i.unit,
+        "value": _num(i.value),
+        "t_s": _num(i.t_s),
+        "valid": bool(i.valid),
+        "limits": {}
+        if lim is None
+        else {
+            "warning": _num(lim.warning),
+            "action": _num(lim.action),
+            "stop": _num(lim.stop),
+            "cap": _num(lim.cap),
+        },
+        "trend_per_h": None if i.trend_per_s is None else _num(i.trend_per_s * S_PER_H),
+        "rul_h": None
+        if rul is None
+        else {
+            "p5": _num(rul.p05_s / S_PER_H),
+            "p50": _num(rul.p50_s / S_PER_H),
+            "p95": _num(rul.p95_s / S_PER_H),
+        },
+    }
+
+
+def angle_document(reading: FusedAngleReading | None) -> dict[str, Any]:
+    """The fused-angle document (the schema's ``AngleOut`` and the fusion's verdicts).
+
+    Parameters
+    ----------
+    reading : FusedAngleReading or None
+        ``VehicleMonitor.fused_angle()``; None (no fused estimate yet) gives nulls and the
+        states ``unknown``.
+
+    Returns
+    -------
+    dict
+        ``t_s`` (s), ``angle_rad``, ``sigma_rad`` (rad), ``rate_radps`` (rad/s),
+        ``trusted_sources``, ``primary_status``, ``primary_fault``, ``gyro_status``,
+        ``gyro_fault``, ``gyro_units`` (lower-case names); floats as they are.
+    """
+    if reading is None:
+        return {
+            "t_s": None,
+            "angle_rad": None,
+            "sigma_rad": None,
+            "rate_radps": None,
+            "trusted_sources": [],
+            "primary_status": "unknown",
+            "primary_fault": None,
+            "gyro_status": "unknown",
+            "gyro_fault": None,
+            "gyro_units": [],
+        }
+    return {
+        "t_s": reading.t_s,
+        "angle_rad": reading.angle_rad,
+        "sigma_rad": reading.sigma_rad,
+        "rate_radps": reading.rate_radps,
+        "trusted_sources": [s.name.lower() for s in reading.trusted_sources],
+        "primary_status": reading.primary_status.name.lower(),
+        "primary_fault": reading.primary_fault.name.lower(),
+        "gyro_status": reading.gyro_status.name.lower(),
+        "gyro_fault": reading.gyro_fault.name.lower(),
+        "gyro_units": [u.name.lower() for u in reading.gyro_units],
+    }
+
+
+def indicator_document(series: IndicatorSeries) -> dict[str, Any]:
+    """One indicator series as a mapping: ``name``, ``unit``, ``t_s`` (s), ``values`` (in
+    ``unit``) and ``valid``, the arrays as they are (shape (n,))."""
+    return {
+        "name": series.name,
+        "unit": series.unit,
+        "t_s": series.t_s,
+        "values": series.values,
+        "valid": series.valid,
+    }

@@ -1,0 +1,650 @@
+"""The per-vehicle monitor: its state, the process loop of one batch, queries and checkpoint.
+
+:class:`VehicleMonitor` holds every estimator and what must persist between batches; the
+wiring of each estimator (what it is handed from a batch, what is kept of its results) is in
+the modules beside this one, as functions of explicit arguments.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from articulation.batches import TIME_TOLERANCE_S, Batch, leaves_gap, runs_backwards
+from articulation.errors import DataError, StateError
+from articulation.layout import (
+    ANGLE_PRIMARY_ID,
+    VEHICLE_SPEED_ID,
+    Layout,
+    default_layout,
+    displacement_series,
+    wear_failure_mode,
+    wear_indicator,
+)
+from articulation.signal import alarms as al
+from articulation.signal import health as hl
+from articulation.signal.band_displacement import BandDisplacement
+from articulation.signal.displacement import DisplacementEstimator
+from articulation.signal.fusion import AngleFusion
+from articulation.signal.impacts import ImpactIndicator
+from articulation.signal.monitor.alarming import LEVEL_PRIORITY, alarm_policies, deliver
+from articulation.signal.monitor.assessment import (
+    last_trend_row,
+    rolling_median,
+    trend_params,
+    watched,
+)
+from articulation.signal.monitor.blocks import Samples, channel_samples, held_speed, last_valid
+from articulation.signal.monitor.config import (
+    BAND_NOISE_FLOOR_M,
+    MEMBERS,
+    PLAY_MEMBER,
+    MonitorConfig,
+    impact_failure_mode,
+    impact_indicator,
+    play_failure_mode,
+)
+from articulation.signal.monitor.displacement import (
+    band_indicators,
+    member_amplitude_m,
+    member_columns,
+    pair_arrays,
+    pair_frequencies_hz,
+    pairs_by_rate,
+    tone_indicators,
+)
+from articulation.signal.monitor.fusion import (
+    INITIAL_STATUS,
+    fusion_inputs,
+    fusion_series,
+    last_reading,
+    reading_from_state,
+    reading_state,
+    status_conditions,
+)
+from articulation.signal.monitor.impacts import (
+    impact_indicators,
+    impact_inputs,
+    impact_members_by_rate,
+    new_play_indicator,
+    play_columns,
+    play_inputs,
+)
+from articulation.signal.monitor.report import (
+    gyro_verdicts,
+    indicator_health,
+    member_health,
+    primary_health,
+    sensor_health,
+    valve_health,
+)
+from articulation.signal.monitor.sensors import (
+    check_input,
+    checked_channels,
+    fault_conditions,
+    flag_events,
+    sensor_channels,
+)
+from articulation.signal.monitor.valves import (
+    ValveRecord,
+    damper_raw_series,
+    valve_indicators,
+    valve_records,
+    valve_series,
+)
+from articulation.signal.prognostics import TrendEstimate, TrendTracker
+from articulation.signal.reports import (
+    ComponentHealth,
+    FusedAngleReading,
+    HealthReport,
+    IndicatorHealth,
+    IndicatorSeries,
+    MonitorUpdate,
+)
+from articulation.signal.sensor_health import ChannelCheck
+from articulation.signal.valves import SIDES, ValveMonitor, valve_conditions
+
+HISTORY_LEN = 1024  # indicator samples kept in memory per indicator for quick queries
+
+#: Series of one batch for the live view: name -> (times s, values SI), each of shape (n,).
+Series = dict[str, tuple[np.ndarray, np.ndarray]]
+
+
+class VehicleMonitor:
+    """Monitoring of one vehicle (see :mod:`articulation.signal.monitor`).
+
+    Parameters
+    ----------
+    vehicle_id : str
+        The vehicle this monitor belongs to (batches of other vehicles are refused).
+    layout : Layout, optional
+        The channel catalogue (default :func:`articulation.layout.default_layout`).
+    config : MonitorConfig, optional
+    """
+
+    def __init__(
+        self, vehicle_id: str, layout: Layout | None = None, config: MonitorConfig | None = None
+    ):
+        self.vehicle_id = vehicle_id
+        self.layout = layout or default_layout()
+        self.config = config or MonitorConfig()
+        cfg = self.config
+        # -- estimators, by the sample clock of their channels
+        self._pairs = pairs_by_rate(self.layout)
+        #: nominal frequencies (Hz) of the pairs of each clock that has any
+        self._freqs_hz = {
+            fs: pair_frequencies_hz(self.layout, pairs)
+            for fs, pairs in self._pairs.items()
+            if pairs
+        }
+        self._disp = {
+            fs: DisplacementEstimator(f, fs, cfg.displacement) for fs, f in self._freqs_hz.items()
+        }
+        self._band = {
+            fs: BandDisplacement(f, fs, cfg.band_window_s) for fs, f in self._freqs_hz.items()
+        }
+        self._impact_members = impact_members_by_rate(self._pairs)
+        self._impacts = {
+            fs: ImpactIndicator(len(ms), fs, cfg.impacts) for fs, ms in self._impact_members.items()
+        }
+        # the bearing's two axes on one clock: the play indicator's columns (x, y)
+        self._play_fs, self._play_cols = play_columns(self._pairs, PLAY_MEMBER)
+        self._play = None if self._play_fs is None else new_play_indicator(self._play_fs, cfg)
+        self._fusion = AngleFusion(cfg.fusion)
+        self._valves = ValveMonitor(cfg.valves)
+        self._checks = {
+            cid: ChannelCheck(rate_hz, stuck_test, cfg.sensors)
+            for cid, (rate_hz, stuck_test) in checked_channels(self.layout).items()
+        }
+        self._channels_of = sensor_channels(self.layout, self._checks)
+        self._sensor_of = {cid: s for s, cids in self._channels_of.items() for cid in cids}
+        # -- health, trends and alarms
+        impact_members = [m for ms in self._impact_members.values() for m in ms]
+        play = [PLAY_MEMBER] if self._play is not None else []
+        specs, modes, policies = watched(cfg, impact_members, play)
+        #: member -> its failure modes, in the health report's order
+        self._modes_of = {m: [f for f in modes if f.component == m] for m in MEMBERS}
+        #: failure mode -> the indicator it watches (trends restore with its baseline)
+        self._indicator_of = {f.name: f.indicator for f in modes}
+        self._health = hl.HealthMonitor(specs, modes, cfg.baseline, policies)
+        self._alarms = al.AlarmEngine(alarm_policies(cfg, self.layout, [f.name for f in modes]))
+        self._trends: dict[str, TrendTracker] = {}
+        self._last_trend: dict[str, TrendEstimate] = {}
+        # -- what persists between batches
+        self._sensor_fault: dict[str, str] = {}  # sensor component -> cause, while faulty
+        self._valve_last: dict[str, ValveRecord] = {}
+        self._pending: list[al.Condition] = []
+        self._gaps: list[tuple[float, float]] = []
+        self._last_key: dict[str, tuple[bool, bool]] = {}
+        self._history: dict[str, list[tuple[float, float, bool]]] = {s.name: [] for s in specs}
+        # the last valid windows of each smoothed indicator (the wear indicators by member)
+        self._smooth: dict[str, list[float]] = {m: [] for m in MEMBERS}
+        self._smooth.update({impact_indicator(m): [] for m in [*impact_members, *play]})
+        self._last_angle_rad = 0.0  # hold value for rotating the bearing's front side
+        self._last_speed_mps = math.nan
+        # (primary status, fault, gyro status, fault); two entries in an old checkpoint
+        self._last_status: tuple[int, ...] = INITIAL_STATUS
+        self._next_condition_t = 0.0
+        self._fused_last: FusedAngleReading | None = None
+        self._seq = -1
+        self._t_end_s = -math.inf
+        self._samples = 0
+        self._invalid_until = dict.fromkeys(self._disp, -math.inf)
+
+    # -- processing ---------------------------------------------------------------------------
+
+    def process(self, batch: Batch) -> MonitorUpdate:
+        """Consume one validated batch (next in sequence; gaps are allowed)."""
+        if batch.vehicle_id != self.vehicle_id:
+            raise DataError(
+                f"batch of vehicle {batch.vehicle_id!r} sent to the monitor of {self.vehicle_id!r}"
+            )
+        if batch.seq <= self._seq:
+            raise DataError(f"batch seq {batch.seq} is not after the last processed ({self._seq})")
+        if runs_backwards(self._t_end_s, batch.t_start_s):
+            raise DataError(
+                f"batch starts at {batch.t_start_s} s, before the end of the last "
+                f"one ({self._t_end_s} s): times run backwards"
+            )
+        gap = None
+        if math.isfinite(self._t_end_s) and leaves_gap(self._t_end_s, batch.t_start_s):
+            gap = (self._t_end_s, batch.t_start_s)
+            self._restart_streams()
+        series = self._run_fusion(batch)
+        indicators, displacement = self._run_displacement(batch)
+        series.update(displacement)
+        valve_parameters, valve_states = self._run_valves(batch)
+        indicators += valve_parameters
+        series.update(valve_states)
+        self._run_sensor_checks(batch)
+        self._last_angle_rad = last_valid(
+            channel_samples(batch, self.layout, ANGLE_PRIMARY_ID), self._last_angle_rad
+        )
+        series.update(damper_raw_series(batch, self.layout))
+        new_journal = self._run_alarms(batch.t_end_s)
+        self._seq = batch.seq
+        self._t_end_s = batch.t_end_s
+        self._samples += batch.n_samples
+        if gap is not None:
+            self._gaps.append(gap)
+            del self._gaps[:-100]
+        return MonitorUpdate(
+            self.vehicle_id,
+            batch.seq,
+            batch.t_end_s,
+            batch.n_samples,
+            tuple(indicators),
+            tuple(new_journal),
+            series,
+            self._fused_last,
+            gap,
+        )
+
+    def _restart_streams(self) -> None:
+        """A gap in the data (lost batches, a parked bus): the sample-level estimators start
+        afresh at the next batch; baselines, health, trends and alarms carry on. Conditions
+        already reported are delivered first (every source has reported up to the last
+        batch's end, and the restarted ones report only later times)."""
+        self._pending.sort(key=lambda c: (c.t_s, c.alarm_id))
+        ready, self._pending = self._pending, []
+        deliver(self._alarms, self._last_key, ready)
+        # the gyro calibration outlives the gap (a cold start would otherwise learn the bias
+        # from scratch, with nothing but the switch if the primary is out or frozen)
+        self._fusion = self._fusion.restarted()
+        self._valves = self._valves.restarted()
+        # a gap is not a dropout of the sensors: the runs start again, the flags stay
+        self._checks = {c: chk.restarted() for c, chk in self._checks.items()}
+        self._disp = {fs: est.restarted() for fs, est in self._disp.items()}
+        self._band = {fs: est.restarted() for fs, est in self._band.items()}
+        self._impacts = {fs: est.restarted() for fs, est in self._impacts.items()}
+        self._play = None if self._play is None else self._play.restarted()
+        self._fused_last = None
+        self._last_status = INITIAL_STATUS
+
+    def _run_fusion(self, batch: Batch) -> Series:
+        """The redundant-angle fusion (:mod:`.fusion`): the latest reading, the fault
+        conditions of the primary sensor and the gyro path, the angle series."""
+        out = self._fusion.process(**fusion_inputs(batch, self.layout))
+        if len(out):
+            self._fused_last = last_reading(out)
+            conditions, self._last_status, self._next_condition_t = status_conditions(
+                out, self._last_status, self._next_condition_t
+            )
+            self._pending += conditions
+        return fusion_series(out, channel_samples(batch, self.layout, ANGLE_PRIMARY_ID))
+
+    def _run_displacement(self, batch: Batch) -> tuple[list[IndicatorSeries], Series]:
+        """Per clock and member (:mod:`.displacement`): the band displacement (eq 29 bin by
+        bin) is the wear indicator, assessed; the impact and play indicators of the same
+        clock follow; the tone estimate at the tracked frequency (eq 29 at one frequency) and
+        that frequency are reported beside it when their window is valid."""
+        cfg = self.config
+        indicators: list[IndicatorSeries] = []
+        series: Series = {}
+        speed = channel_samples(batch, self.layout, VEHICLE_SPEED_ID)
+        angle = channel_samples(batch, self.layout, ANGLE_PRIMARY_ID)
+        for fs, est in self._disp.items():
+            pairs = self._pairs[fs]
+            arrays = pair_arrays(batch, pairs, fs, angle, self._last_angle_rad)
+            if arrays is None:
+                continue  # a pair channel missing for this batch: nothing to analyse
+            a, b, k0, k1, bad = arrays
+            rel_acc = b - a
+            if bad:
+                self._invalid_until[fs] = k1 / fs + max(
+                    est.params.window_s, self._band[fs].window_s
+                )
+            per_member = member_columns(pairs)
+            band = self._band[fs].process(k0, rel_acc)
+            if band.t_s.size:
+                v_at = held_speed(speed, band.t_s, self._last_speed_mps)
+                clean = band.t_s > self._invalid_until[fs] + TIME_TOLERANCE_S
+                for member, cols in per_member.items():
+                    amp = member_amplitude_m(band.amplitude_m, cols)
+                    ok = clean & cfg.window.mask(v_at, amp / BAND_NOISE_FLOOR_M)
+                    smooth, smooth_ok = rolling_median(
+                        self._smooth[member], amp, ok, cfg.smoothing_windows, cfg.smoothing_min
+                    )
+                    indicators += band_indicators(member, band.t_s, smooth, smooth_ok, amp, ok)
+                    series[displacement_series(member)] = (band.t_s, amp)
+                    self._assess(
+                        band.t_s,
+                        smooth,
+                        smooth_ok,
+                        wear_indicator(member),
+                        wear_failure_mode(member),
+                    )
+            if fs in self._impacts:
+                indicators += self._run_impacts(batch, fs, k0, rel_acc, speed)
+            if fs == self._play_fs:
+                indicators += self._run_play(batch, fs, k0, rel_acc, speed)
+            indicators += tone_indicators(est.process(k0, a, b), per_member, pairs)
+            # the batch's last speed is the held value from here on
+            self._last_speed_mps = last_valid(speed, self._last_speed_mps)
+        return indicators, series
+
+    def _run_impacts(
+        self, batch: Batch, fs: float, k0: int, rel_acc: np.ndarray, speed: Samples
+    ) -> list[IndicatorSeries]:
+        """Impact indicator of the damper mounts (:mod:`.impacts`): per window the jerk
+        kurtosis and impact count of a_B - a_A, valid in load-reversal windows (the damper's
+        pressure difference through +-reversal_pa) inside the operating window's speed band
+        with no sample missing; the health indicator is the median of the last
+        ``impact_smoothing_windows`` valid windows, fed to the health only when it changes
+        (between reversals there is nothing new to say about lost motion)."""
+        cfg = self.config
+        members = self._impact_members[fs]
+        acc, load, ok = impact_inputs(batch, self.layout, self._pairs[fs], members, fs, k0, rel_acc)
+        out = self._impacts[fs].process(k0, acc, load, ok)
+        t = out.t_s
+        if not t.size or out.kurtosis is None or out.impacts is None:
+            return []
+        in_speed = cfg.window.mask(
+            held_speed(speed, t, self._last_speed_mps), np.full(t.size, np.inf)
+        )
+        indicators = []
+        for j, m in enumerate(members):
+            valid = out.complete[:, j] & out.reversal[:, j] & in_speed
+            kurt = out.kurtosis[:, j]
+            valid &= np.isfinite(kurt)
+            name = impact_indicator(m)
+            smooth, smooth_ok = rolling_median(
+                self._smooth[name],
+                kurt,
+                valid,
+                cfg.impact_smoothing_windows,
+                cfg.impact_smoothing_min,
+            )
+            indicators += impact_indicators(m, t, smooth, smooth_ok, kurt, valid, out.impacts[:, j])
+            if smooth_ok.any():
+                self._assess(
+                    t[smooth_ok],
+                    smooth[smooth_ok],
+                    smooth_ok[smooth_ok],
+                    name,
+                    impact_failure_mode(m),
+                )
+        return indicators
+
+    def _run_play(
+        self, batch: Batch, fs: float, k0: int, rel_acc: np.ndarray, speed: Samples
+    ) -> list[IndicatorSeries]:
+        """Play indicator of the bearing (:func:`~articulation.signal.impacts.pooled_jerk_kurtosis`,
+        :mod:`.impacts`): per window the kurtosis of the second difference of its x and y
+        relative accelerations (rear frame) pooled, valid in windows where either damper's
+        pressure difference passes through +-reversal_pa, inside the speed band with no sample
+        missing; smoothed and assessed like the mounts' impact indicator."""
+        if self._play is None:
+            return []
+        cfg = self.config
+        acc, load, ok = play_inputs(
+            batch, self.layout, self._pairs[fs], self._play_cols, fs, k0, rel_acc
+        )
+        out = self._play.process(k0, acc, load, ok)
+        t = out.t_s
+        if not t.size or out.pooled_kurtosis is None:
+            return []
+        in_speed = cfg.window.mask(
+            held_speed(speed, t, self._last_speed_mps), np.full(t.size, np.inf)
+        )
+        kurt = out.pooled_kurtosis
+        valid = out.complete[:, 0] & out.reversal.any(axis=1) & in_speed & np.isfinite(kurt)
+        m = PLAY_MEMBER
+        name = impact_indicator(m)
+        smooth, smooth_ok = rolling_median(
+            self._smooth[name], kurt, valid, cfg.play_smoothing_windows, cfg.play_smoothing_min
+        )
+        # no impact count: the first difference that counts them is dominated by the
+        # bearing's modal response, and the count does not separate play (0.4 against 0.4
+        # per window at 0.5 mm)
+        indicators = impact_indicators(m, t, smooth, smooth_ok, kurt, valid)
+        if smooth_ok.any():
+            self._assess(
+                t[smooth_ok], smooth[smooth_ok], smooth_ok[smooth_ok], name, play_failure_mode(m)
+            )
+        return indicators
+
+    def _run_valves(self, batch: Batch) -> tuple[list[IndicatorSeries], Series]:
+        """Valve diagnostics (:mod:`.valves`): states, indicators, conditions, emergency."""
+        diag = self._valves.process(batch.blocks, t_start_s=batch.t_start_s, t_end_s=batch.t_end_s)
+        if not len(diag):
+            return [], {}
+        self._pending += valve_conditions(diag, self.config.valves)
+        self._valve_last.update(valve_records(diag))
+        return valve_indicators(diag), valve_series(diag)
+
+    def _run_sensor_checks(self, batch: Batch) -> None:
+        """Dropout and stuck output of every checked channel (:mod:`.sensors`); the changes of
+        a sensor's fault become conditions at the samples that caused them."""
+        flags = {c: chk.faulty for c, chk in self._checks.items()}
+        events = []
+        for cid, check in self._checks.items():
+            events += flag_events(cid, check.process(*check_input(batch, cid, check.rate_hz)))
+        events.sort()
+        conditions, self._sensor_fault = fault_conditions(
+            events, flags, self._sensor_of, self._channels_of, self._sensor_fault
+        )
+        self._pending += conditions
+
+    def _assess(
+        self, t_s: np.ndarray, values: np.ndarray, valid: np.ndarray, name: str, fm: str
+    ) -> None:
+        """Health, alarm conditions, history and trend of indicator ``name`` and the failure
+        mode ``fm`` that watches it."""
+        assessed = self._health.update(name, t_s, values, valid)[fm]
+        for level in hl.LEVELS:
+            self._pending += al.conditions_from_assessment(
+                assessed, level, f"{fm}.{level}", LEVEL_PRIORITY[level]
+            )
+        hist = self._history[name]
+        hist.extend(zip(t_s.tolist(), values.tolist(), valid.tolist(), strict=True))
+        del hist[:-HISTORY_LEN]
+        base = self._health.baseline(name)
+        if base is None:
+            return
+        if fm not in self._trends:
+            self._trends[fm] = TrendTracker(trend_params(base, self.config.trend_slope_density))
+        assessed_ok = valid & (assessed.state != hl.HealthState.UNKNOWN)
+        tr = self._trends[fm].process(t_s, values, assessed_ok)
+        if tr.level.size:
+            self._last_trend[fm] = last_trend_row(tr)
+
+    def _watermark(self, t_end_s: float) -> float:
+        """Time up to which every condition source has reported: no condition still to come
+        can be earlier. Fusion rows come in grid order, so later ones follow its last row; the
+        band-displacement windows lie on the clock grid and each is emitted as soon as its
+        last sample has arrived, so later ones end after t_end."""
+        fused_t_s = -math.inf if self._fused_last is None else self._fused_last.t_s
+        return min(fused_t_s, t_end_s, self._valves.processed_until_s)
+
+    def _run_alarms(self, t_end_s: float) -> list[al.Transition]:
+        """Deliver the conditions up to the watermark, in the order (time, alarm id)."""
+        mark = self._watermark(t_end_s)
+        ready = [c for c in self._pending if c.t_s <= mark]
+        if not ready:
+            return []
+        self._pending = [c for c in self._pending if c.t_s > mark]
+        ready.sort(key=lambda c: (c.t_s, c.alarm_id))
+        return deliver(self._alarms, self._last_key, ready)
+
+    # -- queries -----------------------------------------------------------------------------
+
+    @property
+    def alarms(self) -> al.AlarmEngine:
+        """The vehicle's alarm engine (acknowledge, shelve, reset, journal, KPIs)."""
+        return self._alarms
+
+    @property
+    def emergency(self) -> bool:
+        """Joint-malfunction emergency state for the damping control: a confirmed
+        safety-critical valve fault (paper section 2.4; the simulator's ``joint_fault``)."""
+        return self._valves.emergency
+
+    def fused_angle(self) -> FusedAngleReading | None:
+        """The latest fused articulation angle with its 1-sigma, trusted sources and the
+        fusion's verdicts on the primary sensor and the gyro path; None before the fusion's
+        first row (and after a gap until its next)."""
+        return self._fused_last
+
+    def indicator_history(self, name: str, t0_s: float, t1_s: float) -> IndicatorSeries:
+        """Recent samples (in memory, at most HISTORY_LEN) of indicator ``name`` with
+        ``t0_s <= t <= t1_s`` (s)."""
+        if name not in self._history:
+            raise DataError(f"unknown indicator {name!r}; known: {sorted(self._history)}")
+        rows = [r for r in self._history[name] if t0_s <= r[0] <= t1_s]
+        return IndicatorSeries(
+            name,
+            self._health.indicators[name].unit,
+            np.array([r[0] for r in rows], dtype=float),
+            np.array([r[1] for r in rows], dtype=float),
+            np.array([r[2] for r in rows], dtype=bool),
+        )
+
+    def health(self) -> HealthReport:
+        """Health of every component after the last processed batch: the members' failure
+        modes with their indicators, limits, trend and RUL; the valves' diagnoses; the
+        sensors' faults (see :class:`~articulation.signal.reports.HealthReport`)."""
+        comps: dict[str, ComponentHealth] = {}
+        for m in MEMBERS:
+            modes = [self._failure_mode_health(f) for f in self._modes_of[m]]
+            comps[m] = member_health(self.layout.component(m).kind, modes)
+        for side in SIDES:
+            comps[f"valve_{side}"] = valve_health(side, self._valve_last.get(side))
+        for sensor in sorted(set(self._sensor_of.values())):
+            comps[sensor] = sensor_health(self._sensor_fault.get(sensor))
+        comps["angle_primary"] = primary_health(self._fused_last)
+        # the fusion's verdict on the yaw-rate gyros joins each IMU's own dropout/stuck checks
+        comps.update(gyro_verdicts(comps, self._fused_last))
+        return HealthReport(
+            self.vehicle_id,
+            float(self._t_end_s) if math.isfinite(self._t_end_s) else None,
+            comps,
+            self.emergency,
+        )
+
+    def _failure_mode_health(
+        self, fm: hl.FailureMode
+    ) -> tuple[str, hl.FailureModeStatus, IndicatorHealth]:
+        """(name, latest status, indicator entry with limits, trend and RUL) of one failure
+        mode."""
+        st = self._health.latest(fm.name)
+        ind = indicator_health(
+            fm.indicator,
+            self._health.indicators[fm.indicator].unit,
+            st,
+            self._health.thresholds(fm.name),
+            fm.limits.cap,
+            self._last_trend.get(fm.name),
+        )
+        return fm.name, st, ind
+
+    # -- checkpoint ---------------------------------------------------------------------------
+
+    def state_dict(self) -> dict:
+        """The whole state as plain data (serialise with :func:`articulation.checkpoint.dumps`)."""
+        return {
+            "vehicle_id": self.vehicle_id,
+            "seq": self._seq,
+            "t_end_s": self._t_end_s,
+            "samples": self._samples,
+            "config": None,  # the configuration is code; a checkpoint restores with defaults
+            "fusion": self._fusion.state_dict(),
+            "valves": self._valves.state_dict(),
+            "checks": {c: chk.state_dict() for c, chk in self._checks.items()},
+            "sensor_fault": dict(self._sensor_fault),
+            "valve_last": {k: v.state_dict() for k, v in self._valve_last.items()},
+            "displacement": {repr(fs): est.state_dict() for fs, est in self._disp.items()},
+            "band": {repr(fs): est.state_dict() for fs, est in self._band.items()},
+            "impacts": {repr(fs): est.state_dict() for fs, est in self._impacts.items()},
+            "play": None if self._play is None else self._play.state_dict(),
+            "health": self._health.state_dict(),
+            "alarms": self._alarms.state_dict(),
+            "trends": {k: v.state_dict() for k, v in self._trends.items()},
+            "trend_params": {
+                k: dataclasses.asdict(v.params) if hasattr(v, "params") else None
+                for k, v in self._trends.items()
+            },
+            "last_trend": {k: dataclasses.asdict(v) for k, v in self._last_trend.items()},
+            "pending": [dataclasses.asdict(c) for c in self._pending],
+            "last_key": {k: list(v) for k, v in self._last_key.items()},
+            "gaps": [list(g) for g in self._gaps],
+            "history": {
+                k: np.array(v, dtype=float).reshape(-1, 3) for k, v in self._history.items()
+            },
+            "smooth": {k: list(v) for k, v in self._smooth.items()},
+            "last_angle_rad": self._last_angle_rad,
+            "last_speed_mps": self._last_speed_mps,
+            "last_status": list(self._last_status),
+            "next_condition_t": self._next_condition_t,
+            "fused_last": reading_state(self._fused_last),
+            "invalid_until": {repr(k): v for k, v in self._invalid_until.items()},
+        }
+
+    @classmethod
+    def from_state_dict(
+        cls, state: dict, layout: Layout | None = None, config: MonitorConfig | None = None
+    ) -> VehicleMonitor:
+        """Restore a monitor saved by :meth:`state_dict` (also by an earlier version: the
+        fused reading's enums by name, None for a valve parameter not identified)."""
+        m = cls(state["vehicle_id"], layout, config)
+        cfg = m.config
+        m._seq = int(state["seq"])
+        m._t_end_s = float(state["t_end_s"])
+        m._samples = int(state["samples"])
+        m._fusion = AngleFusion.from_state_dict(state["fusion"], cfg.fusion)
+        m._valves = ValveMonitor.from_state_dict(state["valves"], cfg.valves)
+        checked = checked_channels(m.layout)
+        for c, d in state["checks"].items():
+            m._checks[c] = ChannelCheck.from_state_dict(d, *checked[c], cfg.sensors)
+        m._sensor_fault = dict(state["sensor_fault"])
+        m._valve_last = {k: ValveRecord.from_state_dict(v) for k, v in state["valve_last"].items()}
+        m._disp = {
+            fs: DisplacementEstimator.from_state_dict(
+                state["displacement"][repr(fs)], f, fs, cfg.displacement
+            )
+            for fs, f in m._freqs_hz.items()
+        }
+        m._band = {
+            fs: BandDisplacement.from_state_dict(state["band"][repr(fs)], f, fs, cfg.band_window_s)
+            for fs, f in m._freqs_hz.items()
+        }
+        m._impacts = {
+            fs: ImpactIndicator.from_state_dict(
+                state["impacts"][repr(fs)], len(ms), fs, cfg.impacts
+            )
+            for fs, ms in m._impact_members.items()
+        }
+        if m._play_fs is not None and state.get("play") is not None:
+            m._play = new_play_indicator(m._play_fs, cfg, state["play"])
+        m._health.load_state_dict(state["health"])
+        m._alarms.load_state_dict(state["alarms"])
+        for k, d in state["trends"].items():
+            base = m._health.baseline(m._indicator_of[k])
+            if base is None:  # a trend starts with the baseline
+                raise StateError(f"checkpoint has a trend of {k!r} but no baseline for it")
+            m._trends[k] = TrendTracker.from_state_dict(
+                d, trend_params(base, cfg.trend_slope_density)
+            )
+        m._last_trend = {
+            k: TrendEstimate(**{f: np.asarray(a) for f, a in v.items()})
+            for k, v in state["last_trend"].items()
+        }
+        m._pending = [
+            al.Condition(**{**c, "priority": al.Priority(c["priority"])}) for c in state["pending"]
+        ]
+        m._last_key = {k: (bool(v[0]), bool(v[1])) for k, v in state["last_key"].items()}
+        m._gaps = [(float(a), float(b)) for a, b in state["gaps"]]
+        m._history = {
+            k: [(float(t), float(x), bool(ok)) for t, x, ok in np.asarray(v)]
+            for k, v in state["history"].items()
+        }
+        m._smooth = {k: [float(x) for x in v] for k, v in state["smooth"].items()}
+        m._last_angle_rad = float(state["last_angle_rad"])
+        m._last_speed_mps = float(state["last_speed_mps"])
+        m._last_status = tuple(int(x) for x in state["last_status"])
+        m._next_condition_t = float(state["next_condition_t"])
+        m._fused_last = reading_from_state(state["fused_last"])
+        m._invalid_until = {float(k): float(v) for k, v in state["invalid_until"].items()}
+        return m
