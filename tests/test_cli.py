@@ -7,9 +7,9 @@ import sys
 
 import pytest
 
-from articulation.cli import build_parser, main
+from articulation.cli import build_parser, main, subcommands
 
-SUBCOMMANDS = sorted(build_parser()._subparsers._group_actions[0].choices)
+SUBCOMMANDS = sorted(subcommands(build_parser()))
 
 
 @pytest.mark.parametrize("sub", SUBCOMMANDS)

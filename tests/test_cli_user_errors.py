@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import os
@@ -22,7 +21,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from articulation.cli import DAMPING, LOADS, MANOEUVRES, build_parser, main
+from articulation.cli import DAMPING, LOADS, MANOEUVRES, build_parser, main, subcommands
 
 REPO = Path(__file__).resolve().parents[1]
 _SCRIPT = Path(sys.executable).with_name("articulation")
@@ -542,10 +541,8 @@ def test_version_prints_the_installed_package_version(tmp_path):
 
 def _all_parsers(parser):
     yield parser
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for sub in action.choices.values():
-                yield from _all_parsers(sub)
+    for sub in subcommands(parser).values():
+        yield from _all_parsers(sub)
 
 
 def test_help_explains_the_choices_from_the_codes_own_definitions(tmp_path):

@@ -10,9 +10,10 @@ Where each part lives:
 
 * ``program.py``: :func:`main` and :func:`run`, parse, run the command, the one-line error
   handling and its exit status.
-* ``parser.py``: :func:`build_parser`, every subcommand's arguments and help, with the
-  glossaries of the choices (``MANOEUVRES``, ``DAMPING``, ``LOADS``); ``token`` and
-  ``vehicle`` are wired in from ``service.admin.add_commands``.
+* ``parser.py``: :func:`build_parser` (and :func:`subcommands` to walk it), every
+  subcommand's arguments and help, with the glossaries of the choices (``MANOEUVRES``,
+  ``DAMPING``, ``LOADS``); ``token`` and ``vehicle`` are wired in from
+  ``service.admin.add_commands``.
 * ``argtypes.py``: :class:`Parser` (usage errors in one line), ``--version`` and the argument
   types (numbers in their units, ports, writable outputs).
 * ``ports.py``: binding a listening port, or one line saying why not.
@@ -26,7 +27,17 @@ top; ``--help`` imports none of them (no numpy, numba or FastAPI: it must stay f
 """
 
 from articulation.cli.argtypes import PROG, Parser
-from articulation.cli.parser import DAMPING, LOADS, MANOEUVRES, build_parser
+from articulation.cli.parser import DAMPING, LOADS, MANOEUVRES, build_parser, subcommands
 from articulation.cli.program import main, run
 
-__all__ = ["DAMPING", "LOADS", "MANOEUVRES", "PROG", "Parser", "build_parser", "main", "run"]
+__all__ = [
+    "DAMPING",
+    "LOADS",
+    "MANOEUVRES",
+    "PROG",
+    "Parser",
+    "build_parser",
+    "main",
+    "run",
+    "subcommands",
+]

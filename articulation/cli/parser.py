@@ -65,6 +65,17 @@ def _glossary(title: str, table: dict[str, str]) -> str:
     return "\n".join(lines)
 
 
+def subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """The parsers of ``parser``'s subcommands by name (empty when it has none).
+
+    argparse keeps them in its sub-parsers action and has no public accessor; this is the one
+    place that reads it (the tests walk every command's help through it)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(
         prog=PROG,
