@@ -193,7 +193,9 @@ def kind_costs(seed: int = 8) -> dict:
             integrator="split",
             options=options,
         )
-        out[f"full_{kind}_s"] = _since(t0)["cpu_s"]
+        cost = _since(t0)
+        out[f"full_{kind}_s"] = cost["cpu_s"]
+        out[f"full_{kind}_system_s"] = cost["system_s"]
     try:
         from articulation.simulator.streams import faulted_streams, simulate_products, streams_of
     except ImportError:
@@ -207,7 +209,9 @@ def kind_costs(seed: int = 8) -> dict:
     for kind, spec in KIND_FAULTS.items():
         t0 = _cpu()
         faulted_streams(nominal, products, [parse_fault(spec)])
-        out[f"shared_{kind}_s"] = _since(t0)["cpu_s"]
+        cost = _since(t0)
+        out[f"shared_{kind}_s"] = cost["cpu_s"]
+        out[f"shared_{kind}_system_s"] = cost["system_s"]
     return out
 
 
@@ -312,7 +316,7 @@ def main(argv=None) -> int:
         print(
             bl.ratio_line(k[:-2], _best(base, "stages", k), _best(cur, "stages", k), "s", "lower")
         )
-    print("a campaign case, 3 trips of a bearing play (run_case):")
+    print(f"a campaign case, {args.trips} trips of a bearing play (run_case):")
     print(
         bl.ratio_line(
             "simulated h per CPU hour",
@@ -341,6 +345,16 @@ def main(argv=None) -> int:
                 "s",
                 "lower",
             )
+        )
+    b_sys, c_sys = (
+        _best(base, "kinds", "full_valve_system_s"),
+        _best(cur, "kinds", "shared_valve_system_s"),
+    )
+    if b_sys is not None and c_sys is not None:
+        # the valve case computes what it did; the shared drive it leaves in memory makes its
+        # fresh arrays cost page faults (system time)
+        print(
+            f"    of which system time (valve case): baseline {b_sys:.2f} s, current {c_sys:.2f} s"
         )
     shared = _best(cur, "kinds", "shared_drive_s")
     if shared is not None:

@@ -194,5 +194,13 @@ def test_a_faulted_drive_needs_nominal_streams_and_a_drive_for_valve_faults():
     bare = run_products(products.run.result, np.random.default_rng(SEED), options=OPTIONS)
     with pytest.raises(ParameterError, match="valve fault"):
         faulted_streams(nominal, bare, [parse_fault("valve_stuck_open:valve_left@4s")])
+    valve = simulate_products(
+        *drive_args(),
+        np.random.default_rng(SEED),
+        integrator="split",
+        faults=[parse_fault("valve_stuck_open:valve_left@4s")],
+    )
+    with pytest.raises(ParameterError, match="without faults"):
+        faulted_streams(nominal, valve, [play])
     with pytest.raises(ParameterError, match="unknown channel"):
         generate_channels(products, ["acc.nowhere.x"])

@@ -36,7 +36,7 @@ module           holds
 ``readings``     what each sensor reads: accelerometer packages, IMUs, the other channels
 ``products``     :class:`RunProducts`, what every stream set of one run shares (the run's
                  columns, road, members' mechanics, sensor constants, a seed per channel),
-                 and :func:`run_products`
+                 :func:`run_products`, and :class:`VehicleDrive` (how a drive ran the bus)
 ``generation``   :func:`generate_streams` (road, joint, sensors, faults, truth),
                  :func:`streams_of` (the same from a run's products),
                  :func:`generate_channels` (a subset of channels, each bit for bit the full
@@ -68,7 +68,7 @@ from articulation.simulator.streams.generation import (
 )
 from articulation.simulator.streams.options import StreamOptions
 from articulation.simulator.streams.parquet import FORMAT_VERSION, load_parquet, save_parquet
-from articulation.simulator.streams.products import RunProducts, run_products
+from articulation.simulator.streams.products import RunProducts, VehicleDrive, run_products
 from articulation.simulator.streams.stream_set import StreamSet
 from articulation.simulator.streams.truth import Truth
 
@@ -80,6 +80,7 @@ __all__ = [
     "StreamOptions",
     "StreamSet",
     "Truth",
+    "VehicleDrive",
     "band_amplitude_m",
     "faulted_streams",
     "generate_channels",

@@ -46,8 +46,8 @@ def faulted_streams(
         :func:`~.generation.generate_streams` of the same result and generator state); its
         arrays are shared with the result, not copied.
     products : RunProducts
-        The drive's shared products, of a run without mechanical faults (:func:`run_products`
-        or :func:`~.generation.simulate_products`).
+        The drive's shared products, of a vehicle run without faults (:func:`run_products` or
+        :func:`~.generation.simulate_products`).
     faults : iterable of Fault
         The case's faults in trip time. With a valve fault the vehicle is driven again
         (``products`` must come from :func:`~.generation.simulate_products`).
@@ -62,10 +62,8 @@ def faulted_streams(
         raise ParameterError(
             f"nominal must be a stream set without faults, has {len(nominal.faults)}"
         )
-    if products.severity:
-        raise ParameterError(
-            f"products must be of a run without member faults, have {sorted(products.severity)}"
-        )
+    if products.severity or products.run.result.meta.get("faults"):
+        raise ParameterError("products must be of a vehicle run without faults")
     if nominal.t_end_s != products.t_end_s or nominal.channels.keys() != {
         ch.id for ch in products.layout.channels
     }:
