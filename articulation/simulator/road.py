@@ -18,7 +18,8 @@ produces it in three documented steps:
    acceleration; its wheel hop near 11 Hz and body mode near 1.2 Hz follow the sensors note
    section 4.1. The two axles are averaged, the left and right wheel tracks are independent
    realisations, and the result is split into heave (mean of the tracks) and roll (half their
-   difference).
+   difference). The drive's tracks are kept (:class:`RoadTracks`): the IMUs' mounting points
+   ride the same road (``simulator.sensors.mounting_vibration``).
 3. **Coupling to the members** (:func:`member_base_acceleration`). Each member axis lies in
    the horizontal plane, so vertical body vibration reaches it only through pitch/roll and the
    structure's cross-coupling. A dimensionless gain per axis on heave and on roll
@@ -416,6 +417,33 @@ class RoadTransferParameters:
             )
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class RoadTracks:
+    """The two wheel tracks of one drive and where the vehicle was on them.
+
+    Every body point of the bus rolls over these same tracks: the members' base vibration
+    (:func:`joint_road_vibration`) and the IMUs' mounting-point vibration
+    (``simulator.sensors.mounting_vibration``) read them, so both see one road.
+
+    Attributes
+    ----------
+    grid_m : numpy.ndarray, shape (m,)
+        Uniform positions along the road, m.
+    elevation_m : numpy.ndarray, shape (2, m)
+        Elevation of the left (row 0) and the right (row 1) wheel track at ``grid_m``, m. Each
+        row is one period of a periodic realisation (:func:`road_profile`): beyond the grid
+        the track continues with period ``m`` grid steps.
+    distance_m : numpy.ndarray, shape (n_samples,)
+        Distance travelled by the pivot at each sample time of the drive, m (the trapezoidal
+        integral of the speed); an axle at ``x`` ahead of the pivot reads the tracks at
+        ``distance_m + x``.
+    """
+
+    grid_m: np.ndarray
+    elevation_m: np.ndarray
+    distance_m: np.ndarray
+
+
 @dataclass(frozen=True, slots=True)
 class JointRoadVibration:
     """Vertical body vibration at the pivot, split into heave and roll.
@@ -428,11 +456,14 @@ class JointRoadVibration:
         Mean of the left and right wheel-track body accelerations, m/s².
     roll_mps2 : numpy.ndarray, shape (n_samples,)
         Half of (left − right) body acceleration, m/s² (positive: left side accelerating up).
+    tracks : RoadTracks or None
+        The road the drive ran over (None when built by hand).
     """
 
     t_s: np.ndarray
     heave_mps2: np.ndarray
     roll_mps2: np.ndarray
+    tracks: RoadTracks | None = None
 
 
 def joint_road_vibration(
@@ -510,7 +541,9 @@ def joint_road_vibration(
         heave,
         roll,
     )
-    return JointRoadVibration(t_s=t, heave_mps2=heave, roll_mps2=roll)
+    return JointRoadVibration(
+        t_s=t, heave_mps2=heave, roll_mps2=roll, tracks=RoadTracks(grid, tracks, distance)
+    )
 
 
 @njit(cache=True)
@@ -645,8 +678,31 @@ def road_base_accelerations(
     dict of str to numpy.ndarray
         Member id → base acceleration, shape (n_samples, n_axes), m/s².
     """
-    table = MEMBER_ROAD_COUPLING if coupling is None else coupling
     vibration = joint_road_vibration(t_s, speed_mps, road_class, rng, params)
+    return member_base_accelerations(vibration, members, coupling)
+
+
+def member_base_accelerations(
+    vibration: JointRoadVibration, members: Iterable[str] | None = None, coupling=None
+) -> dict[str, np.ndarray]:
+    """Base acceleration of every member from the vibration of one drive.
+
+    Parameters
+    ----------
+    vibration : JointRoadVibration
+        Output of :func:`joint_road_vibration`.
+    members : iterable of str, optional
+        Member ids; default all keys of the coupling table.
+    coupling : mapping, optional
+        See :func:`member_base_acceleration`.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Member id → base acceleration, shape (n_samples, n_axes), m/s²: column views of one
+        Fortran-ordered block (each axis contiguous).
+    """
+    table = MEMBER_ROAD_COUPLING if coupling is None else coupling
     chosen = list(table) if members is None else list(members)
     unknown = [m for m in chosen if m not in table]
     if unknown:

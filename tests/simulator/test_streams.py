@@ -25,6 +25,7 @@ from articulation.batches import (
 from articulation.errors import DataError, ParameterError
 from articulation.layout import default_layout
 from articulation.simulator import manoeuvres as mv
+from articulation.simulator import road
 from articulation.simulator import sensors as sn
 from articulation.simulator.evaluation import articulation_peaks, classify_oscillation
 from articulation.simulator.faults import Fault, parse_fault
@@ -45,6 +46,9 @@ from articulation.units import bar_to_pa, kmh_to_mps
 MODEL = BusModel.for_load("empty")
 LAYOUT = default_layout()
 FS_HZ = 1000.0
+#: The harder sensor models (off by default): the IMUs' mounting-point vibration, a thermal day.
+MOUNTING = StreamOptions(mounting_vibration=True)
+THERMAL_DAY = StreamOptions(thermal_day=sn.ThermalDayParams())
 
 
 @functools.cache
@@ -72,6 +76,19 @@ def run(speed_kmh: float = 50.0, faults: tuple = ()) -> SimulationResult:
 def straight_run(duration_s: float = 10.0) -> SimulationResult:
     man = mv.straight(kmh_to_mps(40.0), duration_s)
     return simulate(MODEL, man.steer, man.speed, duration_s, "alg", integrator="split", dt_s=1e-3)
+
+
+def true_temperatures(t_s, options: StreamOptions | None = None, vehicle_seed: int = 0) -> dict:
+    """Every sensor package's true temperature at ``t_s`` as generate_streams forms it with a
+    thermal day (the day of the options' seed, a cold start at t = 0;
+    sensors.package_temperatures_degc), degC: the streams interpolate the 1 Hz values, as here.
+    ``options`` default: :data:`THERMAL_DAY`."""
+    options = THERMAL_DAY if options is None else options
+    day = sn.draw_thermal_day(options.thermal_day, sn.instance_rng(options.day_seed, "thermal_day"))
+    vehicle = sn.draw_vehicle_sensors(LAYOUT, vehicle_seed)
+    t_1hz = np.arange(math.ceil(t_s[-1]) + 1.0)
+    temps = sn.package_temperatures_degc(day, t_1hz, LAYOUT, vehicle, options.day_offset_s)
+    return {pkg: np.interp(t_s, t_1hz, v) for pkg, v in temps.items()}
 
 
 def ideal_sensor_params() -> dict:
@@ -498,6 +515,235 @@ def test_the_primary_angle_sensor_reads_the_true_angle_within_its_stated_accurac
         + p.nonlinearity_amplitude_rad * np.mean(np.sin(2 * truth + inst.nonlinearity_phase_rad)),
         abs=3 * p.noise_sigma_rad,
     )
+
+
+# ------------------------------------------------------------------------------------------
+# what the sensors feel besides the planar truth: road vibration, temperature, bandwidth
+# (the first two behind StreamOptions.mounting_vibration and .thermal_day, off by default)
+# ------------------------------------------------------------------------------------------
+
+
+def test_the_harder_sensor_models_are_off_by_default_and_each_touches_only_its_sensors():
+    # Off by default: the monitor's gyro-path check does not yet hold on them (sensor-layer.md
+    # section 2). The mounting vibration changes only the IMU channels, bit for bit; a
+    # thermal day leaves the channels without a tempco (steering, speed, set points) alone.
+    default = StreamOptions()
+    assert default.mounting_vibration is False and default.thermal_day is None
+    r = run()
+    base = generate_streams(r, np.random.default_rng(6))
+    assert "day" not in base.meta and "mounting_vibration" not in base.meta
+    imu = {ch.id for ch in LAYOUT.channels if ch.id.startswith("imu.")}
+    mounted = generate_streams(r, np.random.default_rng(6), options=MOUNTING)
+    day = generate_streams(r, np.random.default_rng(6), options=THERMAL_DAY)
+    assert mounted.meta["mounting_vibration"] is True
+    assert day.meta["day"]["seed"] == 0
+    no_tempco = {ch.id for ch in LAYOUT.channels if ch.kind in ("speed", "setpoint")}
+    no_tempco.add("angle.steering")
+    for ch in LAYOUT.channels:
+        same = np.array_equal(mounted[ch.id].values, base[ch.id].values)
+        assert same == (ch.id not in imu), ch.id
+        if ch.id in no_tempco:
+            np.testing.assert_array_equal(day[ch.id].values, base[ch.id].values)
+    for cid in ("angle.primary", "pressure.left.chamber1", "imu.front.gyro_z"):
+        assert not np.array_equal(day[cid].values, base[cid].values), cid
+    with pytest.raises(ParameterError, match="mounting_vibration"):
+        StreamOptions(mounting_vibration=1)
+    with pytest.raises(ParameterError, match="thermal_day"):
+        StreamOptions(thermal_day=20.0)
+    with pytest.raises(ParameterError, match="day_seed"):
+        StreamOptions(day_seed=-1)
+    with pytest.raises(ParameterError, match="day_offset_s"):
+        StreamOptions(day_offset_s=-1.0)
+
+
+def test_on_a_thermal_day_the_primary_angle_sensor_reads_within_its_accuracy_and_drift():
+    ss = generate_streams(run(), np.random.default_rng(8), options=THERMAL_DAY)
+    p = sn.default_sensor_params("angle_primary")
+    inst = sn.draw_vehicle_sensors(LAYOUT, 0).by_sensor["angle_primary"]
+    s = ss["angle.primary"]
+    tr = ss.truth
+    truth = np.interp(s.t_s - p.latency_s, tr.t_s, tr["gamma_rad"])  # the stamp comes late
+    err = s.values - truth
+    # a cold morning: the sensor is far below its reference temperature and warming up
+    d_temp = true_temperatures(s.t_s)["angle_primary"] - p.reference_temperature_degc
+    assert np.all(d_temp < -5.0)
+    bound = p.accuracy_bound_rad(inst.offset_rad, temperature_delta_k=float(np.max(-d_temp)))
+    assert np.max(np.abs(err)) <= bound
+    # the error is the stated one, not zero: offset, the second harmonic, the thermal drift
+    # (which the noise alone would not hide: k_T dT is several noise sigmas) and noise
+    drift = p.thermal_drift_rad_per_k * d_temp
+    assert abs(np.mean(drift)) > 1.5 * p.noise_sigma_rad
+    assert np.mean(err) == pytest.approx(
+        inst.offset_rad
+        + np.mean(drift)
+        + p.nonlinearity_amplitude_rad * np.mean(np.sin(2 * truth + inst.nonlinearity_phase_rad)),
+        abs=3 * p.noise_sigma_rad / math.sqrt(s.values.size) + 0.5 * p.resolution_rad / 10,
+    )
+
+
+def _ideal_imu_params(**gyro) -> dict:
+    """Ideal IMU accelerometers, a 32-bit gyro with its other errors (``gyro`` overrides)."""
+    params = {
+        "imu_accel": dataclasses.replace(
+            sn.default_sensor_params("imu_accel"),
+            noise_density_mps2_rthz=0.0,
+            adc_bits=32,
+            offset_sigma_mps2=0.0,
+            offset_tempco_sigma_mps2_per_k=0.0,
+            sensitivity_error_sigma=0.0,
+            cross_axis_sigma=0.0,
+            misalignment_sigma_rad=0.0,
+            time_skew_sigma_s=0.0,
+            latency_s=0.0,
+        ),
+        "imu_gyro": dataclasses.replace(sn.GyroParams(), adc_bits=32, **gyro),
+    }
+    return params
+
+
+def test_the_imus_feel_the_road_at_their_mounting_points():
+    # The same run and generator on road C and on a smooth road: every IMU reading differs by
+    # exactly its mounting point's vibration, recomputed here from the same road draw (the
+    # generator's first child) with the public mounting_vibration functions. The accelerometer
+    # reads g·θ − h·θ̈ (x), g·φ − h·φ̈ (y) plus its vertical cross-axis share of a_z; the gyro
+    # its scale times the g-sensitivity and cross-axis terms (sampled at its skewed stamps).
+    r = straight_run()
+    params = _ideal_imu_params()
+    rough, smooth = (
+        generate_streams(
+            r,
+            np.random.default_rng(4),
+            options=dataclasses.replace(MOUNTING, road_class=cls, sensor_params=params),
+        )
+        for cls in ("C", None)
+    )
+    road_rng = np.random.default_rng(4).spawn(1 + len(LAYOUT.channels))[0]
+    n = r.t_s.size - 1  # the result's last, off-grid row is not streamed
+    t_run = np.arange(n) / FS_HZ
+    tracks = road.joint_road_vibration(
+        t_run, np.maximum(r["u"][:n], 0.0), "C", road_rng, road.RoadTransferParameters()
+    ).tracks
+    vehicle = sn.draw_vehicle_sensors(LAYOUT, 0)
+    gyro_p = params["imu_gyro"]
+    for body, x in (("front", 1.0), ("rear", -1.0)):
+        (vib,) = sn.mounting_point_vibration(
+            tracks, FS_HZ, [(body, x, 0.0)], road.QuarterCarParameters()
+        )
+        inst = vehicle.by_sensor[f"imu_{body}"]
+        cx, cy = inst.mounting.accel_vertical_cross_axis
+        acc = {
+            "acc_x": vib.specific_force_x_mps2 + cx * vib.vertical_acceleration_mps2,
+            "acc_y": vib.specific_force_y_mps2 + cy * vib.vertical_acceleration_mps2,
+        }
+        for q, want in acc.items():
+            cid = f"imu.{body}.{q}"
+            got = rough[cid].values - smooth[cid].values
+            rows = np.rint(rough[cid].t_s * FS_HZ).astype(int)
+            np.testing.assert_allclose(got, want[rows], rtol=0, atol=1e-6, err_msg=cid)
+            assert np.std(got) > 0.05, cid  # tenths of m/s², not noise
+        zero = np.zeros(n)
+        term = sn.gyro_vibration_radps(vib, inst.mounting, zero, zero)
+        s = rough[f"imu.{body}.gyro_z"]
+        want = inst.gyro.scale * sn.sample_at_channel_times(
+            term, 0.0, FS_HZ, s.t_s, latency_s=gyro_p.latency_s, skew_s=inst.gyro.skew_s
+        )
+        got = s.values - smooth[f"imu.{body}.gyro_z"].values
+        np.testing.assert_allclose(got, want, rtol=0, atol=2 * gyro_p.lsb_radps)
+        assert np.std(got) > math.radians(0.005)  # hundredths of °/s: the coupling is there
+
+
+def test_tempcos_act_on_the_gyros_angle_sensor_and_pressure_transmitters_in_the_streams():
+    # A straight run on a smooth road with a fast-warming day (every location warms within
+    # about a minute): each reading's error against its truth moves with the package's true
+    # temperature by that instance's coefficient. Least-squares slope of the error on the
+    # temperature, within 6 standard errors of the instance's coefficient.
+    fast = sn.ThermalLocation(12.0, 20.0, 10.0, 0.0)
+    options = StreamOptions(
+        road_class=None,
+        thermal_day=dataclasses.replace(sn.ThermalDayParams(), joint=fast, damper=fast, body=fast),
+        sensor_params=_ideal_imu_params(bias_instability_radps=0.0),
+    )
+    r = straight_run(60.0)
+    ss = generate_streams(r, np.random.default_rng(2), options=options)
+    vehicle = sn.draw_vehicle_sensors(LAYOUT, 0)
+
+    def slope(err, temp):
+        design = np.column_stack([temp - temp.mean(), np.ones_like(temp)])
+        coef, res, *_ = np.linalg.lstsq(design, err, rcond=None)
+        sigma = math.sqrt(res[0] / (err.size - 2))
+        return coef[0], sigma / math.sqrt(np.sum((temp - temp.mean()) ** 2))
+
+    # gyros: the true yaw rate is zero on the straight
+    for body in ("front", "rear"):
+        s = ss[f"imu.{body}.gyro_z"]
+        temp = true_temperatures(s.t_s, options)[f"imu_{body}"]
+        assert np.ptp(temp) > 10.0
+        k, se = slope(s.values, temp)
+        want = vehicle.by_sensor[f"imu_{body}"].gyro.bias_tempco_radps_per_k
+        assert abs(k - want) < 6 * se and abs(want) > 6 * se, body
+    # the primary angle sensor: γ stays near zero, its error is offset + drift + noise
+    p = sn.default_sensor_params("angle_primary")
+    s = ss["angle.primary"]
+    gamma = np.interp(s.t_s - p.latency_s, r.t_s, r["gamma"])
+    k, se = slope(s.values - gamma, true_temperatures(s.t_s, options)["angle_primary"])
+    assert abs(k - p.thermal_drift_rad_per_k) < 6 * se
+    # a pressure transmitter at the precharge: FS·TC_zero + p·TC_span per kelvin
+    pp = sn.default_sensor_params("damper_pressure")
+    s = ss["pressure.left.chamber1"]
+    inst = vehicle.by_sensor["pressure_left_chamber1"]
+    p_abs = np.interp(s.t_s, r.t_s, r["p_L1"]) + pp.precharge_pa
+    temp = true_temperatures(s.t_s, options)["pressure_left_chamber1"]
+    k, se = slope(s.values - p_abs, temp)
+    want = pp.range_pa * inst.tc_zero_fs_per_k + np.mean(p_abs) * inst.tc_span_per_k
+    assert abs(k - want) < 6 * se + 0.01 * abs(want)
+    # and without a day (the default) the angle sensor sits at its reference temperature (the
+    # same noise: the readings differ by the drift alone, to a step of each quantisation) and
+    # the MEMS packages follow their own warm-up
+    still = generate_streams(
+        r, np.random.default_rng(2), options=dataclasses.replace(options, thermal_day=None)
+    )
+    s = ss["angle.primary"]
+    d_temp = true_temperatures(s.t_s, options)["angle_primary"] - p.reference_temperature_degc
+    np.testing.assert_allclose(
+        s.values - still["angle.primary"].values,
+        p.thermal_drift_rad_per_k * d_temp,
+        rtol=0,
+        atol=2.01 * p.resolution_rad,
+    )
+    temp_p = sn.default_sensor_params("package_temperature")
+    for cid in ("temp.imu_front", "temp.acc_bearing_rear"):
+        pkg = LAYOUT.channel(cid).sensor
+        want = sn.package_temperature_degc(still[cid].t_s, temp_p, vehicle.package_temperature[pkg])
+        assert np.mean(still[cid].values - want) == pytest.approx(0.0, abs=0.05)
+    assert np.ptp(true_temperatures(s.t_s, options)["imu_front"]) > 10.0
+
+
+def test_the_fast_bumper_channels_carry_only_sensor_noise_above_500_hz():
+    # Documented bandwidth (docs/sensor-layer.md section 2): the truth behind the 4 kHz
+    # channels is sampled at the vehicle model's 1 kHz, so it ends at 500 Hz, and on a drive
+    # that does not reach the end stop it ends far below (member mode 25 Hz, road < 60 Hz).
+    # Above 500 Hz each channel is its sensor's own noise: density N through the one-pole
+    # filter at 1 kHz, within 5 % (Welch over 10 s: about 2 % per band).
+    ss = generate_streams(run(), np.random.default_rng(3))
+    p = sn.default_sensor_params("accel_bumper")
+    fs = 4000.0
+    a = sn.lowpass_coefficient(p.bandwidth_hz, fs)
+    for cid in ("acc.bumper_left.front.x", "acc.bumper_left.rear.x", "acc.bumper_right.rear.x"):
+        x = ss[cid].values
+        f, psd = scipy.signal.welch(x - x.mean(), fs=fs, nperseg=1024)
+        floor = (
+            p.noise_density_mps2_rthz**2
+            * np.abs((1 - a) / (1 - a * np.exp(-2j * np.pi * f / fs))) ** 2
+        )
+        for lo, hi in ((550.0, 950.0), (1050.0, 1950.0)):
+            band = (f >= lo) & (f <= hi)
+            assert np.mean(psd[band]) == pytest.approx(np.mean(floor[band]), rel=0.05), (cid, lo)
+        below = f < 100.0
+        assert np.sum(psd[below]) > 100 * np.sum(floor[below])  # the truth is there, below
+    # the truth's relative motion of the block has nothing above 100 Hz worth a micro-g
+    xb = ss.truth["x.bumper_left.x_m"]
+    f, psd = scipy.signal.welch(np.diff(xb, 2) * FS_HZ**2, fs=FS_HZ, nperseg=1024)
+    assert np.sqrt(np.sum(psd[f > 100.0]) * (f[1] - f[0])) < 1e-4
 
 
 # ------------------------------------------------------------------------------------------

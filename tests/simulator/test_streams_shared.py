@@ -6,6 +6,7 @@ case differs from the nominal streams in its channels only and a member case in 
 mechanics and channels; these tests pin that the shortcut changes no bit.
 """
 
+import dataclasses
 import functools
 
 import numpy as np
@@ -13,6 +14,7 @@ import pytest
 
 from articulation.errors import ParameterError
 from articulation.simulator import manoeuvres as mv
+from articulation.simulator import sensors as sn
 from articulation.simulator.faults import parse_fault
 from articulation.simulator.parameters import BusModel
 from articulation.simulator.streams import (
@@ -125,6 +127,36 @@ def test_a_subset_of_channels_is_bit_for_bit_the_full_generation_s():
     again = generate_channels(products, ids, faults=faults)
     for cid in ids:
         np.testing.assert_array_equal(again[cid].values, part[cid].values, err_msg=cid)
+
+
+def test_with_the_harder_sensor_models_subsets_and_faulted_drives_stay_bit_for_bit():
+    # the IMUs' mounting vibration and a thermal day (a later cold start of the day) come from
+    # the shared products too: a subset of channels and a faulted drive from the nominal one
+    # are what the generation from scratch gives, and the models acted (the IMUs and the angle
+    # sensor differ from the default options')
+    options = dataclasses.replace(
+        OPTIONS,
+        mounting_vibration=True,
+        thermal_day=sn.ThermalDayParams(),
+        day_seed=9,
+        day_offset_s=5 * 3600.0,
+    )
+    faults = [
+        parse_fault("bearing_play=0.6mm@2s"),
+        parse_fault("sensor_noise_burst:imu.front.gyro_z=0.01rad/s@3s,for=2s"),
+    ]
+    result = manoeuvre_result()
+    full = generate_streams(result, np.random.default_rng(3), faults=faults, options=options)
+    products = run_products(result, np.random.default_rng(3), options=options)
+    ids = ["imu.front.gyro_z", "imu.rear.acc_y", "angle.primary", "pressure.left.chamber1"]
+    part = generate_channels(products, ids, faults=faults)
+    for cid in ids:
+        np.testing.assert_array_equal(part[cid].values, full[cid].values, err_msg=cid)
+    got = faulted_streams(streams_of(products), products, faults)
+    assert_identical(got, full)
+    plain = generate_channels(run_products(result, np.random.default_rng(3), options=OPTIONS), ids)
+    for cid in ids:
+        assert not np.array_equal(plain[cid].values, part[cid].values), cid
 
 
 @functools.cache

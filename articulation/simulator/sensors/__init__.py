@@ -16,7 +16,14 @@ One concept per module (each imports only the ones above it in this list)::
                             segments, and every compiled chain kernel (linear, fused sampler,
                             pressure transmitter)
     selftest.py             commanded self-test windows and shift of the MEMS sensors
-    package_temperature.py  true MEMS package temperature and its built-in sensor
+    thermal_day.py          the day a bus drives through: ambient, sun, clouds, the warm-up of
+                            each thermal location after a cold start
+    package_temperature.py  true temperature of a MEMS package's warm-up, or of every sensor
+                            with a tempco over a day (its location's plus a package offset);
+                            the MEMS packages' built-in sensor
+    mounting_vibration.py   road vibration of an IMU's mounting point (the road's tracks under
+                            the three axles, rigid bodies on quarter-cars) and the IMU's
+                            coupling to it (cross-axis, g-sensitivity)
     accelerometer.py        MEMS accelerometers (params, instance, pair draw, readings)
     gyro.py                 yaw-rate gyros of the IMUs (in-run bias)
     angle.py                primary articulation-angle sensor and the alignment detector
@@ -31,11 +38,14 @@ sn.measure_gyro(...)``.
 How a stream is made (one channel, whole arrays at the channel's own rate)::
 
     sensors = draw_vehicle_sensors(layout, vehicle_seed)          # constants, once per vehicle
+    day   = draw_thermal_day(ThermalDayParams(), instance_rng(day_seed, "thermal_day"))
+    temps = package_temperatures_degc(day, t_1hz_s, layout, sensors)   # truth per package
+    # (the streams' default, without a day: package_temperature_degc per MEMS package)
     t_s   = channel_times(0.0, duration_s, channel.rate_hz)
     truth = sample_at_channel_times(truth_sim, t0_sim_s, fs_sim_hz, t_s,
                                     latency_s=params.latency_s, skew_s=instance.skew_s)
     y     = measure_accelerometer(truth, t_s, params, instance, rng,
-                                  temperature_degc=TemperatureTrace(t_1hz_s, package_degc))
+                                  temperature_degc=TemperatureTrace(t_1hz_s, temps[pkg]))
     y, valid = faults.apply_sensor_faults(y[:, j], t_s, channel, fault_list, rng)
 
 Randomness: the *constants* of a sensor (bias, gain error, misalignment, clock skew, ...) are
@@ -88,11 +98,26 @@ from articulation.simulator.sensors.defaults import (
     instance_rng,
 )
 from articulation.simulator.sensors.gyro import GyroInstance, GyroParams, measure_gyro
+from articulation.simulator.sensors.mounting_vibration import (
+    VIBRATION_SERIES,
+    MountingInstance,
+    MountingPointVibration,
+    MountingVibrationParams,
+    draw_mounting_instance,
+    gyro_rigid_body_radps,
+    gyro_vibration_radps,
+    imu_vibration_by_package,
+    imu_vibration_series,
+    mounting_point_vibration,
+    quarter_car_state_space,
+    station_weights,
+)
 from articulation.simulator.sensors.package_temperature import (
     PackageTemperatureInstance,
     PackageTemperatureParams,
     measure_temperature,
     package_temperature_degc,
+    package_temperatures_degc,
 )
 from articulation.simulator.sensors.pressure import (
     PressureTransmitterInstance,
@@ -105,6 +130,17 @@ from articulation.simulator.sensors.temperature import (
     REFERENCE_TEMPERATURE_DEGC,
     TemperatureLike,
     TemperatureTrace,
+)
+from articulation.simulator.sensors.thermal_day import (
+    SENSOR_KIND_LOCATION,
+    THERMAL_STEP_S,
+    ThermalDay,
+    ThermalDayParams,
+    ThermalLocation,
+    ambient_temperature_degc,
+    draw_thermal_day,
+    irradiance_w_m2,
+    location_temperature_degc,
 )
 from articulation.simulator.sensors.vehicle_signals import (
     SpeedSensorInstance,
@@ -120,6 +156,9 @@ from articulation.simulator.sensors.vehicle_signals import (
 __all__ = [
     "MAX_SERIES_TERMS",
     "REFERENCE_TEMPERATURE_DEGC",
+    "SENSOR_KIND_LOCATION",
+    "THERMAL_STEP_S",
+    "VIBRATION_SERIES",
     "AccelerometerInstance",
     "AccelerometerParams",
     "AlignmentDetectorInstance",
@@ -129,6 +168,9 @@ __all__ = [
     "GyroInstance",
     "GyroParams",
     "ImuInstance",
+    "MountingInstance",
+    "MountingPointVibration",
+    "MountingVibrationParams",
     "PackageTemperatureInstance",
     "PackageTemperatureParams",
     "PressureTransmitterInstance",
@@ -136,20 +178,32 @@ __all__ = [
     "SelfTest",
     "TemperatureLike",
     "TemperatureTrace",
+    "ThermalDay",
+    "ThermalDayParams",
+    "ThermalLocation",
     "SpeedSensorInstance",
     "SpeedSensorParams",
     "SteeringAngleInstance",
     "SteeringAngleParams",
     "ValveSetpointParams",
     "VehicleSensors",
+    "ambient_temperature_degc",
     "channel_times",
     "default_sensor_params",
     "draw_accelerometer_instance",
     "draw_accelerometer_pair",
+    "draw_mounting_instance",
     "draw_sensor_instance",
+    "draw_thermal_day",
     "draw_vehicle_sensors",
     "equivalent_noise_bandwidth_hz",
+    "gyro_rigid_body_radps",
+    "gyro_vibration_radps",
+    "imu_vibration_by_package",
+    "imu_vibration_series",
     "instance_rng",
+    "irradiance_w_m2",
+    "location_temperature_degc",
     "lowpass_coefficient",
     "measure_accelerometer",
     "measure_accelerometer_from_series",
@@ -162,8 +216,12 @@ __all__ = [
     "measure_speed",
     "measure_steering_angle",
     "measure_temperature",
+    "mounting_point_vibration",
     "package_temperature_degc",
+    "package_temperatures_degc",
+    "quarter_car_state_space",
     "sample_at_channel_times",
     "self_test_mask",
+    "station_weights",
     "white_noise_sigma",
 ]

@@ -29,6 +29,11 @@ from articulation.simulator.sensors.angle import (
     AngleSensorParams,
 )
 from articulation.simulator.sensors.gyro import GyroInstance, GyroParams
+from articulation.simulator.sensors.mounting_vibration import (
+    MountingInstance,
+    MountingVibrationParams,
+    draw_mounting_instance,
+)
 from articulation.simulator.sensors.package_temperature import (
     PackageTemperatureInstance,
     PackageTemperatureParams,
@@ -37,6 +42,7 @@ from articulation.simulator.sensors.pressure import (
     PressureTransmitterInstance,
     PressureTransmitterParams,
 )
+from articulation.simulator.sensors.thermal_day import SENSOR_KIND_LOCATION
 from articulation.simulator.sensors.validation import _check
 from articulation.simulator.sensors.vehicle_signals import (
     SpeedSensorInstance,
@@ -127,11 +133,15 @@ _DEFAULTS: dict[str, Callable[[], object]] = {
     "vehicle_speed": SpeedSensorParams,
     "package_temperature": PackageTemperatureParams,
     "valve_setpoint": ValveSetpointParams,
+    # no channel of its own: how the IMUs take up the body's road vibration
+    "imu_mounting": MountingVibrationParams,
 }
 
 
 def default_sensor_params(noise_model: str):
-    """Default parameters for a channel's ``noise_model`` key (``layout.NOISE_MODELS``).
+    """Default parameters for a channel's ``noise_model`` key (``layout.NOISE_MODELS``), or
+    for ``"imu_mounting"`` (the IMUs' coupling to the road vibration of their mounting point,
+    :mod:`.mounting_vibration`).
 
     Raises
     ------
@@ -213,6 +223,8 @@ def draw_sensor_instance(params, rng: np.random.Generator, n_axes: int = 1):
             offset_k=params.offset_sigma_k * float(rng.standard_normal()),
             phase_rad=float(rng.uniform(-math.pi, math.pi)),
         )
+    if isinstance(params, MountingVibrationParams):
+        return draw_mounting_instance(params, rng)
     if isinstance(params, ValveSetpointParams):
         return None
     raise ParameterError(f"no sensor instance model for params of type {type(params).__name__}")
@@ -225,10 +237,12 @@ def draw_sensor_instance(params, rng: np.random.Generator, n_axes: int = 1):
 
 @dataclass(frozen=True, slots=True)
 class ImuInstance:
-    """Constants of one IMU: its yaw-rate gyro and its (x, y) accelerometer."""
+    """Constants of one IMU: its yaw-rate gyro, its (x, y) accelerometer and their coupling to
+    the vibration of the mounting point."""
 
     gyro: GyroInstance
     accel: AccelerometerInstance
+    mounting: MountingInstance = MountingInstance()
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,7 +255,9 @@ class VehicleSensors:
         Sensor component id -> instance (``AccelerometerInstance``, ``ImuInstance``,
         ``AngleSensorInstance``, ...), for every sensor component of the layout.
     package_temperature : dict
-        MEMS package id -> ``PackageTemperatureInstance`` (true-temperature constants).
+        Sensor id -> ``PackageTemperatureInstance`` (true-temperature constants) for every
+        sensor with a temperature coefficient (the MEMS packages, the angle sensor, the
+        pressure transmitters: ``thermal_day.SENSOR_KIND_LOCATION``).
     vehicle_seed : int
         The seed they were drawn from.
     """
@@ -266,8 +282,10 @@ def draw_vehicle_sensors(layout, vehicle_seed: int, params=None) -> VehicleSenso
     Each accelerometer *pair* is drawn together (:func:`draw_accelerometer_pair`, so the pair
     calibration of the bearing holds) from ``instance_rng(vehicle_seed, member_id)``; every other
     sensor from ``instance_rng(vehicle_seed, sensor_id)``; package temperatures from
-    ``instance_rng(vehicle_seed, "temp." + package_id)``. The result depends only on the seed and
-    the ids, not on the order of the catalogue.
+    ``instance_rng(vehicle_seed, "temp." + sensor_id)``; an IMU's coupling to its mounting
+    point's vibration from ``instance_rng(vehicle_seed, "mounting." + imu_id)`` (so adding it
+    left the gyro and accelerometer constants as they were). The result depends only on the
+    seed and the ids, not on the order of the catalogue.
 
     Parameters
     ----------
@@ -306,6 +324,9 @@ def draw_vehicle_sensors(layout, vehicle_seed: int, params=None) -> VehicleSenso
             by_sensor[comp.id] = ImuInstance(
                 draw_sensor_instance(model("imu_gyro"), rng),
                 draw_sensor_instance(model("imu_accel"), rng, n_axes=2),
+                draw_sensor_instance(
+                    model("imu_mounting"), instance_rng(vehicle_seed, "mounting." + comp.id)
+                ),
             )
         elif comp.sensor_kind in _SENSOR_KIND_MODEL:
             by_sensor[comp.id] = draw_sensor_instance(
@@ -313,7 +334,7 @@ def draw_vehicle_sensors(layout, vehicle_seed: int, params=None) -> VehicleSenso
             )
         elif comp.id not in by_sensor:
             raise ParameterError(f"sensor {comp.id!r} ({comp.sensor_kind}) has no instance model")
-        if comp.sensor_kind in ("accelerometer", "imu"):
+        if comp.sensor_kind in SENSOR_KIND_LOCATION:
             package_temperature[comp.id] = draw_sensor_instance(
                 temperature_params, instance_rng(vehicle_seed, "temp." + comp.id)
             )

@@ -1,5 +1,11 @@
-"""Package temperature (one channel per MEMS package): the true temperature of a package
-and the readings of its built-in temperature sensor."""
+"""Sensor package temperature: the true temperature of a sensor package and the readings of
+the MEMS packages' built-in temperature sensors.
+
+Two models of the true temperature: the warm-up of a MEMS package alone
+(:func:`package_temperature_degc`, what the streams use by default), and that of every
+sensor with a temperature coefficient over a day (:func:`package_temperatures_degc`: its
+thermal location's, :mod:`.thermal_day`, plus a package offset; the streams' option
+``thermal_day``)."""
 
 from __future__ import annotations
 
@@ -8,6 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from articulation.simulator.sensors.chain import _quantise_clip
+from articulation.simulator.sensors.temperature import REFERENCE_TEMPERATURE_DEGC
+from articulation.simulator.sensors.thermal_day import (
+    SENSOR_KIND_LOCATION,
+    ThermalDay,
+    location_temperature_degc,
+)
 from articulation.simulator.sensors.validation import (
     _check,
     _nonneg,
@@ -21,12 +33,14 @@ from articulation.simulator.sensors.validation import (
 class PackageTemperatureParams:
     """Temperature of a MEMS package and of its built-in temperature sensor.
 
-    True temperature (all [E]; no vehicle data)::
+    True temperature without a thermal day (all [E]; no vehicle data)::
 
         T(t) = ambient + offset + rise (1 - exp(-t / tau)) + amplitude sin(2 pi t / period + phase)
 
     a warm-up after a cold start (drivetrain and hydraulics heat the joint area) plus a slow
     wander (sun, airflow). ``offset`` and ``phase`` differ per package (instance constants).
+    With a thermal day (:func:`package_temperatures_degc`) only ``offset_sigma_k`` of the true
+    temperature is used: the spread of places and self-heating within one thermal location.
 
     Parameters
     ----------
@@ -68,7 +82,8 @@ class PackageTemperatureParams:
 
 @dataclass(frozen=True, slots=True)
 class PackageTemperatureInstance:
-    """Constants of one package: true-temperature offset (K) and wander phase (rad)."""
+    """Constants of one package: true-temperature offset (K; from its thermal location, with a
+    day) and wander phase (rad; the warm-up model only)."""
 
     offset_k: float = 0.0
     phase_rad: float = 0.0
@@ -89,6 +104,42 @@ def package_temperature_degc(
         + p.warmup_rise_k * -np.expm1(-t / p.warmup_time_constant_s)
         + p.wander_amplitude_k * np.sin(2.0 * np.pi * t / p.wander_period_s + instance.phase_rad)
     )
+
+
+def package_temperatures_degc(
+    day: ThermalDay | None, t_s: np.ndarray, layout, vehicle, offset_s: float = 0.0
+) -> dict[str, np.ndarray]:
+    """True temperature of every sensor package of a vehicle after a cold start, degC.
+
+    Parameters
+    ----------
+    day : ThermalDay or None
+        The day (:func:`~articulation.simulator.sensors.thermal_day.draw_thermal_day`); None:
+        every package at the datasheets' reference temperature (no thermal drift at all).
+    t_s : numpy.ndarray, shape (n,)
+        Increasing times since the cold start, s (>= 0).
+    layout : articulation.layout.Layout
+        For each package's sensor kind, hence its thermal location
+        (:data:`~articulation.simulator.sensors.thermal_day.SENSOR_KIND_LOCATION`).
+    vehicle : VehicleSensors
+        ``vehicle.package_temperature``: package id -> :class:`PackageTemperatureInstance`.
+    offset_s : float
+        Time of the cold start after the day's first one, s.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray, each shape (n,)
+        Package id -> true temperature, degC.
+    """
+    t = _time_vector(t_s)
+    packages = vehicle.package_temperature
+    if day is None:
+        return {pkg: np.full(t.shape, REFERENCE_TEMPERATURE_DEGC) for pkg in packages}
+    locations = {pkg: SENSOR_KIND_LOCATION[layout.component(pkg).sensor_kind] for pkg in packages}
+    trace = {
+        loc: location_temperature_degc(day, loc, t, offset_s) for loc in set(locations.values())
+    }
+    return {pkg: trace[locations[pkg]] + inst.offset_k for pkg, inst in packages.items()}
 
 
 def measure_temperature(

@@ -30,6 +30,7 @@ from articulation.layout import Layout
 from articulation.simulator.faults import Fault, apply_sensor_faults, format_fault
 from articulation.simulator.joint_mechanics import MemberResponse
 from articulation.simulator.results import SimulationResult
+from articulation.simulator.road import RoadTransferParameters
 from articulation.simulator.streams.channel import ChannelStream
 from articulation.simulator.streams.geometry import _geometry_meta
 from articulation.simulator.streams.options import StreamOptions
@@ -228,7 +229,17 @@ def _readings(
         threads,
         wanted,
     )
-    _imus(p.run, p.layout, *args, readings, wanted)
+    road = p.options.road_params or RoadTransferParameters()
+    _imus(
+        p.run,
+        p.layout,
+        *args,
+        readings,
+        wanted,
+        mounting=p.options.mounting_vibration,
+        tracks=p.tracks,
+        quarter_car=road.quarter_car,
+    )
     clock.lap("imus")
     events = _other_channels(p.run, p.layout, *args, readings, wanted)
     clock.lap("other_sensors")
@@ -294,6 +305,16 @@ def _assemble(
         "sensor_ids": sorted({ch.sensor for ch in layout.channels if ch.sensor is not None}),
         "run": run.result.meta if run_meta is None else run_meta,
     }
+    if options.mounting_vibration:
+        meta["mounting_vibration"] = True
+    if products.day is not None:  # recorded only when on: the default meta is unchanged
+        meta["day"] = {
+            "seed": int(options.day_seed),
+            "offset_s": float(options.day_offset_s),
+            "start_hour": products.day.start_hour,
+            "ambient_mean_degc": products.day.ambient_mean_degc,
+            "cloud_fraction": products.day.cloud_fraction,
+        }
     return StreamSet(streams, truth, faults, products.t_end_s, layout, meta)
 
 

@@ -1,13 +1,15 @@
 """What every stream set of one vehicle run shares: :class:`RunProducts` and
 :func:`run_products`.
 
-The vehicle run's columns, the road's base vibration, the joint members' loads and local
-mechanics, the vehicle's sensor constants and package temperatures, and one seed per channel
-for the run's noise. A campaign's cases on one route differ only in their faults; valve faults
-act in the vehicle run, member faults in their member's mechanics, sensor faults on their
-channels' readings. So the cases of a vehicle can share these products and regenerate only what
-their faults touch (:func:`~articulation.simulator.streams.faulted.faulted_streams`), bit for bit
-the streams of a run generated from scratch.
+The vehicle run's columns, the road's base vibration (and, with the option
+``mounting_vibration``, its wheel tracks), the joint members' loads and local mechanics, the
+vehicle's sensor constants and package temperatures (with ``thermal_day``: of every sensor with
+a tempco over the day), and one seed per channel for the run's noise. A campaign's cases on
+one route differ only in their faults; valve faults act in the vehicle run, member faults in
+their member's mechanics, sensor faults on their channels' readings. So the cases of a
+vehicle can share these products and regenerate only what their faults touch
+(:func:`~articulation.simulator.streams.faulted.faulted_streams`), bit for bit the streams of a
+run generated from scratch.
 
 Randomness: ``rng`` is split with ``Generator.spawn`` into one child for the road and one per
 channel of the layout, in layout order (the accelerometer package's noise comes from its first
@@ -42,13 +44,19 @@ from articulation.simulator.joint_mechanics import (
 )
 from articulation.simulator.parameters import BusModel
 from articulation.simulator.results import SimulationResult
-from articulation.simulator.road import road_base_accelerations
+from articulation.simulator.road import (
+    RoadTracks,
+    joint_road_vibration,
+    member_base_accelerations,
+)
 from articulation.simulator.streams.geometry import _geometry_from_meta
 from articulation.simulator.streams.options import StreamOptions
 from articulation.simulator.streams.run import _Run
 
 # the fault kinds that act on the joint members' mechanics
 _MECHANICAL_KINDS = frozenset({"bearing_play", "metalastik_wear", "mount_wear", "bumper_wear"})
+# the sensor kinds with a package warm-up of their own when the streams have no thermal day
+_MEMS_KINDS = frozenset({"accelerometer", "imu"})
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,12 +128,18 @@ class RunProducts:
         Every member's local mechanics under ``severity``.
     base : dict of str to numpy.ndarray, or None
         Road base acceleration per member, shape (n, n_axes), m/s²; None on a smooth road.
+    tracks : RoadTracks or None
+        The road's wheel tracks the IMUs' mounting points ride (``options.mounting_vibration``
+        on a road); None otherwise.
     vehicle : sensors.VehicleSensors
         The vehicle's drawn sensor constants.
     t_temp_s : numpy.ndarray
         Grid of the true package temperatures, s (1 Hz).
     true_temp_degc : dict of str to numpy.ndarray
-        True temperature of each MEMS package on ``t_temp_s``, °C.
+        True temperature on ``t_temp_s``, °C: of each MEMS package (its warm-up), or with
+        ``options.thermal_day`` of every sensor with a tempco (its location over the day).
+    day : sensors.ThermalDay or None
+        The drawn day (``options.thermal_day``); None without one.
     channel_seeds : dict of str to numpy.random.SeedSequence
         The unused seed of each channel's child generator, in layout order.
     bit_generator : type
@@ -150,9 +164,11 @@ class RunProducts:
     severity: dict[str, np.ndarray]
     response: dict[str, MemberResponse]
     base: dict[str, np.ndarray] | None
+    tracks: RoadTracks | None
     vehicle: sn.VehicleSensors
     t_temp_s: np.ndarray
     true_temp_degc: dict[str, np.ndarray]
+    day: sn.ThermalDay | None
     channel_seeds: dict[str, np.random.SeedSequence]
     bit_generator: type
     drive: VehicleDrive | None = None
@@ -306,30 +322,37 @@ def run_products(
     clock.lap("prepare")
 
     severity = member_severities(faults, run.t_s, params)
-    if options.road_class is None:
-        base = None  # a smooth road: no base vibration at all
-    else:
-        base = road_base_accelerations(
-            run.t_s,
-            np.maximum(run["u"], 0.0),
-            options.road_class,
-            road_rng,
-            members=MEMBER_IDS,
-            params=options.road_params,
+    base, tracks = None, None  # a smooth road: no base vibration at all
+    if options.road_class is not None:
+        vibration = joint_road_vibration(
+            run.t_s, np.maximum(run["u"], 0.0), options.road_class, road_rng, options.road_params
         )
+        base = member_base_accelerations(vibration, MEMBER_IDS)
+        if options.mounting_vibration:
+            tracks = vibration.tracks
+        del vibration
     clock.lap("road")
     response = member_mechanics(run, layout, params, severity, base, clock=clock)
     clock.lap("joint_mechanics")
 
     vehicle = sn.draw_vehicle_sensors(layout, int(options.vehicle_seed), options.sensor_params)
-    overrides = options.sensor_params or {}
-    key = "package_temperature"
-    temp_params = overrides[key] if key in overrides else sn.default_sensor_params(key)
     t_temp = sn.channel_times(0.0, float(run.t_s[-1]), 1.0)
-    true_temp = {
-        pkg: sn.package_temperature_degc(t_temp, temp_params, inst)
-        for pkg, inst in vehicle.package_temperature.items()
-    }
+    day = None
+    if options.thermal_day is None:
+        # the MEMS packages' own warm-up; the other sensors stay at their reference temperature
+        overrides = options.sensor_params or {}
+        key = "package_temperature"
+        temp_params = overrides[key] if key in overrides else sn.default_sensor_params(key)
+        true_temp = {
+            pkg: sn.package_temperature_degc(t_temp, temp_params, inst)
+            for pkg, inst in vehicle.package_temperature.items()
+            if layout.component(pkg).sensor_kind in _MEMS_KINDS
+        }
+    else:
+        day = sn.draw_thermal_day(
+            options.thermal_day, sn.instance_rng(int(options.day_seed), "thermal_day")
+        )
+        true_temp = sn.package_temperatures_degc(day, t_temp, layout, vehicle, options.day_offset_s)
     clock.lap("sensor_constants")
     return RunProducts(
         run,
@@ -339,9 +362,11 @@ def run_products(
         severity,
         response,
         base,
+        tracks,
         vehicle,
         t_temp,
         true_temp,
+        day,
         seeds,
         type(rng.bit_generator),
     )

@@ -9,8 +9,13 @@ acceleration of its member (side A and side B alike), plus the member's relative
 F2; a package on the front body (the bearing's and the bumpers' side A) sees them rotated by
 ``R(γ)ᵀ`` into F1 (spec 2.1). So for the metalastiks and the mounts (both sides on the rear body at
 one point) ``B − A = ẍ`` exactly, and for the bearing ``B − R(γ)·A = ẍ``; the sensors add only
-their errors. The IMUs read the rigid-body motion of their points (no road term: the planar model
-has no vertical dynamics and the IMU axes are horizontal).
+their errors. The IMUs read the rigid-body motion of their points; with the option
+``mounting_vibration`` also the road vibration of their mounting points
+(``sensors.mounting_vibration``: the same road tracks under the three axles; the planar model
+has no vertical dynamics of its own) and their coupling to it. With the option ``thermal_day``
+every sensor with a temperature coefficient (also the angle sensor and the pressure
+transmitters) drifts with its package temperature over the day; without it only the MEMS
+packages do (their own warm-up).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from articulation.layout import (
     imu_channel_id,
 )
 from articulation.simulator import sensors as sn
+from articulation.simulator.road import QuarterCarParameters, RoadTracks
 from articulation.simulator.streams.run import _Run
 
 
@@ -178,11 +184,34 @@ def _package_terms(
 
 
 def _imus(
-    run, layout, vehicle, model, true_temp, t_temp, t_end, channel_rng, readings, wanted=None
+    run,
+    layout,
+    vehicle,
+    model,
+    true_temp,
+    t_temp,
+    t_end,
+    channel_rng,
+    readings,
+    wanted=None,
+    *,
+    mounting: bool = False,
+    tracks: RoadTracks | None = None,
+    quarter_car: QuarterCarParameters | None = None,
 ) -> None:
     """Yaw-rate gyro and horizontal accelerometer of each unit's IMU (with ``wanted``: the
-    gyros and accelerometers with a wanted channel)."""
+    gyros and accelerometers with a wanted channel): the rigid-body motion of its point
+    ([E14.1]); with ``mounting`` also the IMU's coupling to it and, on a road (``tracks`` and
+    ``quarter_car`` given), its mounting point's vibration (``sensors.mounting_vibration``)."""
     gyro_p, acc_p = model("imu_gyro"), model("imu_accel")
+    vibration: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    if mounting and tracks is not None and quarter_car is not None:
+        quantities = ("gyro_z", "acc_x", "acc_y")
+        imu_ids = [imu_channel_id(b, q) for b in ("front", "rear") for q in quantities]
+        if wanted is None or any(cid in wanted for cid in imu_ids):
+            vibration = sn.imu_vibration_by_package(
+                tracks, run.fs_hz, layout, vehicle, quarter_car, model("imu_mounting")
+            )
     for body, omega in (("front", "omega1"), ("rear", "omega2")):
         pkg = f"imu_{body}"
         if not layout.has_component(pkg):
@@ -190,10 +219,17 @@ def _imus(
         comp = layout.component(pkg)
         inst = vehicle.by_sensor[pkg]
         temp = _temperature(pkg, true_temp, t_temp)
+        series, weights = run.rigid_body_terms(body, *comp.point_m, [0, 1])
+        vib = vibration.get(pkg)
         gyro = layout.channel(imu_channel_id(body, "gyro_z"))
         if wanted is None or gyro.id in wanted:
             t = run.channel_times(gyro.rate_hz)
-            w = _sample(run, run[omega], t, gyro_p.latency_s, inst.gyro.skew_s)
+            rate = run[omega]
+            if mounting:
+                rate = rate + sn.gyro_rigid_body_radps(inst.mounting, series, weights)  # a copy
+                if vib is not None:
+                    rate += vib[2]
+            w = _sample(run, rate, t, gyro_p.latency_s, inst.gyro.skew_s)
             readings[gyro.id] = sn.measure_gyro(
                 w,
                 t,
@@ -208,7 +244,9 @@ def _imus(
         if wanted is not None and cx.id not in wanted and cy.id not in wanted:
             continue
         t = run.channel_times(cx.rate_hz)
-        series, weights = run.rigid_body_terms(body, *comp.point_m, [0, 1])
+        if vib is not None:  # the mounting point's vibration as read along x and y
+            series = [*series, vib[0], vib[1]]
+            weights = np.hstack((weights, np.eye(2)))
         y = sn.measure_accelerometer_from_series(
             series,
             weights,
@@ -247,6 +285,8 @@ def _other_channels(
         rng = channel_rng[ch.id]
         p = model(ch.noise_model)
         inst: Any = vehicle.by_sensor.get(ch.sensor) if ch.sensor is not None else None
+        # None for a sensor without a package temperature (no thermal day: angle, pressure)
+        temp = None if ch.sensor is None else _temperature(ch.sensor, true_temp, t_temp)
         if ch.is_event:
             if ch.id not in events:
                 edges, on = sn.measure_alignment_with_level(run["gamma"], run.t_s, p, inst)
@@ -256,12 +296,18 @@ def _other_channels(
         t = run.channel_times(ch.rate_hz)
         if ch.kind == "angle" and ch.id == ANGLE_PRIMARY_ID:
             g = _sample(run, run["gamma"], t, p.latency_s)
-            readings[ch.id] = sn.measure_angle(g, t, p, inst, rng)
+            readings[ch.id] = sn.measure_angle(g, t, p, inst, rng, temperature_degc=temp)
         elif ch.kind == "pressure":
             side, k = ch.id.split(".")[1], int(ch.id[-1])
             state = _PRESSURE_STATE[side][k - 1]
             readings[ch.id] = sn.measure_pressure(
-                _sample(run, run[state], t), t, p, inst, rng, fs_hz=ch.rate_hz
+                _sample(run, run[state], t),
+                t,
+                p,
+                inst,
+                rng,
+                temperature_degc=temp,
+                fs_hz=ch.rate_hz,
             )
         elif ch.kind == "angle":  # steering-wheel angle
             d = _sample(run, run["steering_wheel_angle"], t, p.latency_s)
