@@ -130,6 +130,92 @@ def _updates(n_buses: int, duration_s: float) -> list[list]:
     return [monitored_run(duration_s, f"bus-{i + 1}", seed=i)[0:2] for i in range(n_buses)]
 
 
+#: Installed in the page once the viewer runs (``--trace``): the page's long tasks (> 50 ms of
+#: its main thread, the wasm viewer's frames among them) and the gaps between animation frames.
+_PAGE_TRACE_JS = """
+(() => {
+  window.__lt = []; window.__fr = {n: 0, max: 0, sum: 0};
+  new PerformanceObserver(l => { for (const e of l.getEntries())
+      window.__lt.push([e.startTime, e.duration]); }).observe({type: 'longtask'});
+  let last = performance.now();
+  const f = t => { const d = t - last; last = t; const s = window.__fr;
+      s.n += 1; s.sum += d; if (d > s.max) s.max = d; requestAnimationFrame(f); };
+  requestAnimationFrame(f);
+  return true;
+})()
+"""
+
+#: One probe with ``--trace``: the viewer's state, then the page's trace since the last probe.
+_PROBE_TRACE_JS = """
+(() => {
+  const s = window._handle ? Array.from(window._handle.viewer_state()) : [];
+  const lt = window.__lt || []; window.__lt = [];
+  const fr = window.__fr || {n: 0, max: 0, sum: 0}; window.__fr = {n: 0, max: 0, sum: 0};
+  return {s: s, lt: lt, fr: fr, now: performance.now()};
+})()
+"""
+
+
+def _descendant_cpu_s() -> dict[str, float]:
+    """CPU seconds (user + system) used so far by this process's descendants, by kind:
+    Chromium's ``gpu-process``, ``renderer``, other Chromium processes, the ``rerun`` server;
+    plus this process itself (``bridge``)."""
+    procs = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    for d in pathlib.Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode("utf-8", "replace")
+        except OSError:
+            continue
+        f = stat[stat.rindex(")") + 2 :].split()
+        procs[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / tick, cmd)
+    me = os.getpid()
+    out: dict[str, float] = {}
+    for pid, (_, cpu, cmd) in procs.items():
+        x, n = pid, 0
+        while x in procs and x != me and n < 20:
+            x, n = procs[x][0], n + 1
+        if x != me:
+            continue
+        if pid == me:
+            kind = "bridge"
+        elif "--type=gpu-process" in cmd:
+            kind = "gpu"
+        elif "--type=renderer" in cmd:
+            kind = "renderer"
+        elif "chromium" in cmd or "chrome" in cmd:
+            kind = "chromium_other"
+        elif "rerun" in cmd:
+            kind = "rerun_server"
+        else:
+            kind = "other"
+        out[kind] = out.get(kind, 0.0) + cpu
+    return out
+
+
+def _trace_send_columns(log: list) -> None:
+    """Record every ``send_columns`` call of this process: (monotonic s, stream id, entity
+    path, rows)."""
+    import rerun as rr
+
+    orig = rr.RecordingStream.send_columns
+
+    def traced(self, entity_path, indexes, columns, *args, **kwargs):
+        t = time.monotonic()
+        out = orig(self, entity_path, indexes, columns, *args, **kwargs)
+        try:
+            rows = len(indexes[0].as_arrow_array())
+        except Exception:  # noqa: BLE001 - a trace, not a check
+            rows = -1
+        log.append((t, id(self), str(entity_path), rows, time.monotonic() - t))
+        return out
+
+    rr.RecordingStream.send_columns = traced
+
+
 def worker(args) -> dict:
     os.environ.setdefault("CI", "1")
     from articulation.dashboards import live
@@ -137,6 +223,10 @@ def worker(args) -> dict:
     from tests.dashboards.conftest import free_port
 
     runs = _updates(args.buses, args.duration_s)
+    sends: list = []
+    if args.trace:
+        _trace_send_columns(sends)
+    trace: list[dict] = []
     tmp = pathlib.Path(tempfile.mkdtemp(prefix="bench-live-view-"))
     serve = live.ServeWebViewer(free_port(), free_port())
     bridge = live.RerunLive([serve, live.RrdDirectory(tmp)])
@@ -151,14 +241,34 @@ def worker(args) -> dict:
             devtools.call("Page.navigate", session=session, url=bridge.viewer_url)
 
             def state() -> dict[str, int]:
+                t_ask = time.monotonic()
                 r = devtools.call(
                     "Runtime.evaluate",
                     session=session,
-                    expression="window._handle ? Array.from(window._handle.viewer_state()) : []",
+                    expression=_PROBE_TRACE_JS
+                    if args.trace
+                    else "window._handle ? Array.from(window._handle.viewer_state()) : []",
                     returnByValue=True,
                 )
-                data = bytes(r.get("result", {}).get("value") or [])
-                return timeline_ends(data) if data else {}
+                value = r.get("result", {}).get("value") or []
+                if args.trace:
+                    page, value = value, value.get("s") or []
+                data = bytes(value)
+                ends = timeline_ends(data) if data else {}
+                if args.trace:
+                    trace.append(
+                        {
+                            "t_ask": t_ask,
+                            "t_answer": time.monotonic(),
+                            "ends_s": {k: v / 1e9 for k, v in ends.items()},
+                            "sent_s": list(sent_t),
+                            "longtasks_ms": page.get("lt", []),
+                            "frames": page.get("fr", {}),
+                            "page_now_ms": page.get("now"),
+                            "cpu_s": _descendant_cpu_s(),
+                        }
+                    )
+                return ends
 
             # a busy page answers late: wait for it rather than give up
             devtools._ws._sock.settimeout(900.0)
@@ -175,6 +285,14 @@ def worker(args) -> dict:
             deadline = time.monotonic() + 300.0
             while not started() and time.monotonic() < deadline:  # the wasm viewer starts
                 time.sleep(0.5)
+            if args.trace:
+                devtools.call(
+                    "Runtime.evaluate",
+                    session=session,
+                    expression=_PAGE_TRACE_JS,
+                    returnByValue=True,
+                )
+            profiling = False
 
             def feed() -> None:
                 t0 = time.monotonic()
@@ -194,6 +312,11 @@ def worker(args) -> dict:
             t_start = time.monotonic()
             while feeder.is_alive():
                 time.sleep(1.0)
+                if args.profile and not profiling and time.monotonic() - t_start > args.warmup_s:
+                    devtools.call("Profiler.enable", session=session)
+                    devtools.call("Profiler.setSamplingInterval", session=session, interval=1000)
+                    devtools.call("Profiler.start", session=session)
+                    profiling = True
                 ends = state()  # answered when the page's thread gets to it
                 sent_now = list(sent_t)  # what had been handed over by the answer
                 if time.monotonic() - t_start < args.warmup_s:
@@ -205,6 +328,9 @@ def worker(args) -> dict:
                     samples[b].append(max(0.0, lag))
             stop.set()
             feeder.join(10)
+            if profiling:
+                prof = devtools.call("Profiler.stop", session=session)["profile"]
+                pathlib.Path(args.profile).write_text(json.dumps(prof))
             # after the last batch: how long until the viewer holds it (it may never)
             t_end = time.monotonic()
             catch_up = None
@@ -234,6 +360,17 @@ def worker(args) -> dict:
         m = re.search(r"num_chunks = ([\d\s\u202f]+)\n", out)
         chunks[f.stem] = int(re.sub(r"\D", "", m.group(1))) if m else None
     all_lags = sorted(x for s in samples for x in s)
+    # after the viewer first held every bus within 2 s: the lag once the start-up backlog
+    # (the first data's frames, seconds long in a software-rendered viewer) is gone
+    first = next(
+        (i for i in range(min(map(len, samples), default=0)) if all(s[i] <= 2.0 for s in samples)),
+        None,
+    )
+    steady = sorted(x for s in samples for x in s[first:]) if first is not None else []
+    if args.trace:
+        pathlib.Path(args.trace).write_text(
+            json.dumps({"t_feed0": t_start, "probes": trace, "sends": sends})
+        )
 
     def q(p: float) -> float | None:
         return None if not all_lags else all_lags[min(len(all_lags) - 1, int(p * len(all_lags)))]
@@ -242,6 +379,11 @@ def worker(args) -> dict:
         "lag_p50_s": q(0.5),
         "lag_p95_s": q(0.95),
         "lag_max_s": all_lags[-1] if all_lags else None,
+        "first_within_2s_at_sample": first,
+        "steady_lag_p95_s": steady[min(len(steady) - 1, int(0.95 * len(steady)))]
+        if steady
+        else None,
+        "steady_lag_max_s": steady[-1] if steady else None,
         "lag_last_s": [s[-1] if s else None for s in samples],
         "n_samples": len(all_lags),
         "caught_up_after_last_batch_s": catch_up,
@@ -262,6 +404,18 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--baseline-tree", default=None)
     ap.add_argument("--only", choices=("baseline", "current"), default=None)
+    ap.add_argument(
+        "--trace",
+        default=None,
+        help="write a JSON trace per side to TRACE.<side>.json: each probe's answer time, the "
+        "page's long tasks and frame gaps, and every send_columns call",
+    )
+    ap.add_argument(
+        "--profile",
+        default=None,
+        help="write the page's CPU profile (after the warm-up, to the last batch) per side to "
+        "PROFILE.<side>.cpuprofile",
+    )
     args = ap.parse_args()
     if args.worker:
         sys.path.insert(0, args.tree)
@@ -289,6 +443,9 @@ def main() -> None:
                 "--catch-up-s",
                 str(args.catch_up_s),
             ]
+            for opt, ext in (("trace", "json"), ("profile", "cpuprofile")):
+                if getattr(args, opt):
+                    cmd += [f"--{opt}", f"{getattr(args, opt)}.{name}.r{r + 1}.{ext}"]
             proc = subprocess.run(
                 cmd,
                 env={**os.environ, "PYTHONPATH": tree},

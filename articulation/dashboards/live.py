@@ -528,7 +528,8 @@ class LiveParts:
     Every entity gets one ``send_columns`` call per :meth:`send`, however many updates were
     merged into the parts: the viewer ingests (and a saved recording holds) one chunk per
     entity and send instead of one per entity and batch (issue 14, item 5: a 60 s replay saved
-    2,340 chunks before, 211 now, 136 of them the blueprint's).
+    2,340 chunks before, then 211, 136 of them the blueprint's, which was sent twice; 136 now
+    for 60 s of 2 buses streamed at real time, 69 of them the blueprint's).
 
     Attributes
     ----------
@@ -606,22 +607,49 @@ class LiveParts:
         if factor < 2:
             return 0
         left_out = 0
+        for path, (_ts, vs) in list(self.scalars.items()):
+            if any(v.ndim != 1 for v in vs):
+                continue
+            left_out += self._envelope(path, factor)
+        return left_out
+
+    def cap_rate(self, max_rate_hz: float) -> int:
+        """Thin each one-value series sampled faster than ``max_rate_hz`` (samples per second
+        of its own time span) to its min-max envelope (:meth:`decimate`) of about that many
+        samples per second; slower series and rows of several values are kept.
+
+        Returns the number of samples left out.
+        """
+        left_out = 0
         for path, (ts, vs) in list(self.scalars.items()):
             if any(v.ndim != 1 for v in vs):
                 continue
-            t, v = np.concatenate(ts), np.concatenate(vs)
-            n_bins = -(-t.size // factor)
-            if t.size <= 2 * n_bins:
+            n = sum(int(t.size) for t in ts)
+            if n < 4:
                 continue
-            pad = n_bins * factor - t.size
-            vv = np.concatenate([v, np.full(pad, np.nan)]).reshape(n_bins, factor)
-            base = np.arange(n_bins) * factor
-            lo = base + np.nanargmin(vv, axis=1)
-            hi = base + np.nanargmax(vv, axis=1)
-            keep = np.unique(np.concatenate([lo, hi]))
-            self.scalars[path] = ([t[keep]], [v[keep]])
-            left_out += t.size - keep.size
+            span_s = (int(ts[-1][-1]) - int(ts[0][0])) / _NS_PER_S
+            if span_s <= 0 or n / span_s <= max_rate_hz:
+                continue
+            # two samples (min, max) per bin of ``factor``: about max_rate_hz per second
+            factor = math.ceil(2.0 * n / (span_s * max_rate_hz))
+            if factor >= 2:
+                left_out += self._envelope(path, factor)
         return left_out
+
+    def _envelope(self, path: str, factor: int) -> int:
+        ts, vs = self.scalars[path]
+        t, v = np.concatenate(ts), np.concatenate(vs)
+        n_bins = -(-t.size // factor)
+        if t.size <= 2 * n_bins:
+            return 0
+        pad = n_bins * factor - t.size
+        vv = np.concatenate([v, np.full(pad, np.nan)]).reshape(n_bins, factor)
+        base = np.arange(n_bins) * factor
+        lo = base + np.nanargmin(vv, axis=1)
+        hi = base + np.nanargmax(vv, axis=1)
+        keep = np.unique(np.concatenate([lo, hi]))
+        self.scalars[path] = ([t[keep]], [v[keep]])
+        return int(t.size - keep.size)
 
     def send(
         self,
@@ -629,10 +657,19 @@ class LiveParts:
         layout: Layout | None = None,
         geometry: tv.TopViewGeometry | None = None,
         live_note: str | None = None,
+        members_memo: dict | None = None,
+        refresh_s: float = 5.0,
     ) -> int:
         """Send everything held with one ``send_columns`` call per entity; returns the number
         of scalar samples sent. ``live_note`` (e.g. the live view's lag) goes under the
-        health table's first line."""
+        health table's first line.
+
+        ``members_memo`` (a dict kept by the caller per recording stream) makes the top view's
+        member points, legend and leader lines (fixed geometry: only their colours and labels
+        change, with the members' states) go out only in the rows where the states changed,
+        plus the latest row again when the last one sent is ``refresh_s`` or more seconds of
+        wall time old (for a viewer whose gRPC proxy dropped the oldest data): three chunks
+        fewer per send for the viewer to ingest. Without it every row is sent."""
         rr = _rr()
         layout = layout or default_layout()
         vid = self.vehicle_id
@@ -655,10 +692,10 @@ class LiveParts:
                 columns=rr.TextLog.columns(text=texts, level=levels),
             )
         if self.frames:
-            self._send_frames(rec, rr, layout, geometry, live_note)
+            self._send_frames(rec, rr, layout, geometry, live_note, members_memo, refresh_s)
         return n
 
-    def _send_frames(self, rec, rr, layout, geometry, live_note) -> None:
+    def _send_frames(self, rec, rr, layout, geometry, live_note, memo, refresh_s) -> None:
         vid = self.vehicle_id
         t_h = np.array([f[0] for f in self.frames], dtype=np.int64)
         t_top = [_time(rr, np.array([f[1] for f in self.frames], dtype=np.int64))]
@@ -697,6 +734,24 @@ class LiveParts:
         n_m = len(frames[0]["members"]["ids"])
         if not n_m:
             return
+        t_rows = np.array([f[1] for f in self.frames], dtype=np.int64)
+        if memo is not None:  # only the rows whose member states changed (or a refresh)
+            keep, last = [], memo.get("states")
+            for i, f in enumerate(frames):
+                states = tuple(f["members"]["states"])
+                if states != last:
+                    keep.append(i)
+                    last = states
+            now = time.monotonic()
+            if not keep and now - memo.get("sent_at", -math.inf) >= refresh_s:
+                keep = [len(frames) - 1]
+            if not keep:
+                return
+            memo["states"], memo["sent_at"] = last, now
+            frames = [frames[i] for i in keep]
+            t_rows = t_rows[keep]
+            rows = len(frames)
+            t_top = [_time(rr, t_rows)]
         colours = np.concatenate([f["members"]["colours"] for f in frames])
         rec.send_columns(
             ent.top_view_path(vid, "members"),
@@ -901,6 +956,18 @@ class RerunLive:
         state levels: one value per second or less) are sent at most this often, s (>= 0): they
         are 21 of a vehicle's ~36 entities, and the viewer's cost is per chunk. Their plots
         show the whole run, so a few seconds more do not show; 0 sends them with the rest.
+        They go out in groups (one member's series, or the state levels) whose turns are
+        spread evenly over the interval, so that no send carries all 21 at once (a burst the
+        viewer ingests over several frames, issue 14 item 5). The top view's member points,
+        legend and leader lines go out when the members' states change, and again at this
+        interval (:meth:`LiveParts.send`).
+    viewer_rate_hz : float
+        Each one-value series faster than this (samples per second, > 0; ``math.inf``: no
+        cap) goes to the viewers as its min-max envelope of about this many samples per
+        second, peaks kept (the damper pressures at 1 kHz: 200 per second instead of 1 000,
+        where a 60 s plot has a few hundred pixel columns). The viewer's ingest time grows
+        with the rows it is sent; the files get every sample. Samples left out this way are
+        counted as ``capped``, not as ``decimated`` (back-pressure).
     compact_on_close : bool
         At :meth:`close`, rewrite each saved ``.rrd`` with ``rerun rrd optimize`` (chunks of a
         live stream merged: a demo recording of 690 s went from 1,940 chunks to 79, in 1.5 s);
@@ -926,6 +993,7 @@ class RerunLive:
         send_every_s: float = 0.5,
         max_samples_per_s: float = 10_000.0,
         slow_every_s: float = 5.0,
+        viewer_rate_hz: float = 200.0,
         compact_on_close: bool = True,
     ) -> None:
         specs = tuple(sink) if isinstance(sink, list | tuple) else (sink,)
@@ -947,6 +1015,8 @@ class RerunLive:
                 raise ConfigError(f"{name} must be a positive number, was {x!r}")
         if not (isinstance(slow_every_s, int | float) and 0 <= slow_every_s < math.inf):
             raise ConfigError(f"slow_every_s must be >= 0, was {slow_every_s!r}")
+        if not (isinstance(viewer_rate_hz, int | float) and viewer_rate_hz > 0):
+            raise ConfigError(f"viewer_rate_hz must be > 0 (inf: no cap), was {viewer_rate_hz!r}")
         from articulation.dashboards.blueprints import live_blueprint
 
         live_blueprint("probe", window_s=window_s)  # validates window_s here, not in the worker
@@ -962,7 +1032,12 @@ class RerunLive:
         self._slow_every_s = float(slow_every_s)
         self._compact = bool(compact_on_close)
         self._slow: dict[str, LiveParts] = {}  # slow series held back, by vehicle
-        self._last_slow: dict[str, float] = {}
+        # by vehicle: when each group of slow series (a member's, the state levels) is due
+        self._slow_due: dict[str, dict[str, float]] = {}
+        self._slow_order = ["", *tv.member_points_m(self._layout)[0]]  # the groups' turns
+        self._viewer_rate_hz = float(viewer_rate_hz)
+        # by vehicle and stream (0 files, 1 viewers): the top view's member rows last sent
+        self._members_memo: dict[tuple[str, int], dict] = {}
         self._last_send: dict[str, float] = {}
         self._lag_s: dict[str, float] = {}
         for s in specs:
@@ -979,7 +1054,7 @@ class RerunLive:
             maxsize,
             name="rerun-live",
             on_stop=self._finish,
-            counters=("samples", "decimated", "sends"),
+            counters=("samples", "decimated", "capped", "sends"),
             idle_s=min(0.1, self._send_every_s / 4),
             on_idle=self._send_due,
         )
@@ -1073,6 +1148,7 @@ class RerunLive:
         """``submitted``, ``logged`` (updates taken by the worker: sent or held to be sent
         with the next), ``dropped`` (updates, queue full or closed), ``errors``, ``samples``
         (scalar samples sent), ``decimated`` (samples thinned out under back-pressure),
+        ``capped`` (samples left out of the viewers' stream by ``viewer_rate_hz``),
         ``sends`` (one ``send_columns`` per entity each), ``queued`` (waiting now) and
         ``lag_ms``: the longest a vehicle's update waited between :meth:`submit` and its send,
         in the latest send of each vehicle, ms."""
@@ -1084,6 +1160,7 @@ class RerunLive:
             "errors": c["failed"],
             "samples": c["samples"],
             "decimated": c["decimated"],
+            "capped": c["capped"],
             "sends": c["sends"],
             "queued": c["queued"],
             "lag_ms": round(1000.0 * max(self._lag_s.values(), default=0.0)),
@@ -1129,7 +1206,10 @@ class RerunLive:
                     ent.application_id(vehicle_id), recording_id=ent.recording_id(vehicle_id)
                 )
                 made.append(rec)
-                rec.set_sinks(*sinks, default_blueprint=bp)
+                # send_blueprint makes it the active and the default blueprint; passing it to
+                # set_sinks as well sent all its 68 chunks twice, which a viewer ingests
+                # before the first data (issue 14, item 5: 20-odd chunks a frame)
+                rec.set_sinks(*sinks)
                 rec.send_blueprint(bp)
                 log_static(rec, vehicle_id, self._layout, self._geometry)
         except Exception:
@@ -1156,48 +1236,97 @@ class RerunLive:
 
     def _send_due(self, everything: bool = False) -> None:
         """Send the held parts of every vehicle whose oldest held update has waited
-        ``send_every_s`` (all of them with ``everything``)."""
+        ``send_every_s`` (all of them with ``everything``), and the held slow series whose
+        group's turn has come of a vehicle that sends nothing else now (its stream paused or
+        ended: they would otherwise wait for its next update)."""
         now = time.monotonic()
         for vid, (parts, t_first) in list(self._held.items()):
             if not everything and now - t_first < self._send_every_s:
                 continue
             del self._held[vid]
             self._send(vid, parts, t_first, now, everything)
+        if everything:
+            return
+        for vid, slow in list(self._slow.items()):
+            if vid in self._held:
+                continue
+            due = self._slow_due.get(vid, {})
+            groups = {self._slow_group(vid, p) for p in slow.scalars}
+            if any(now >= due.get(g, math.inf) for g in groups if g is not None):
+                self._send(vid, LiveParts(vid), now, now, slow_only=True)
 
-    def _is_slow(self, vid: str, path: str) -> bool:
-        return path.startswith(ent.displacement_root(vid) + "/") or path == (
-            ent.health_states_path(vid)
-        )
+    def _slow_group(self, vid: str, path: str) -> str | None:
+        """The group of a slow series (``path`` under a member's displacement subtree: that
+        member; the state levels: their own), or None for a series sent at once."""
+        root = ent.displacement_root(vid) + "/"
+        if path.startswith(root):
+            return path[len(root) :].partition("/")[0]
+        return "" if path == ent.health_states_path(vid) else None
+
+    def _due_slow_groups(self, vid: str, groups: set[str], now: float) -> set[str]:
+        """The slow groups of ``groups`` whose turn has come (their due time is then moved
+        on by ``slow_every_s``). A group seen for the first time gets a turn in the next
+        ``slow_every_s`` at an even offset, in the order the layout's members come, so that
+        the groups' turns are spread over the interval instead of all falling together."""
+        due = self._slow_due.setdefault(vid, {})
+        order = self._slow_order
+        k = len(order)
+        out = set()
+        for g in sorted(groups):
+            if g not in due:
+                i = order.index(g) if g in order else len(due)
+                due[g] = now + self._slow_every_s * (i % k) / k
+            if now >= due[g]:
+                out.add(g)
+                due[g] = max(due[g] + self._slow_every_s, now)
+        return out
 
     def _send(
-        self, vid: str, parts: LiveParts, t_first: float, now: float, everything: bool = False
+        self,
+        vid: str,
+        parts: LiveParts,
+        t_first: float,
+        now: float,
+        everything: bool = False,
+        slow_only: bool = False,
     ) -> None:
+        """Send ``parts`` (and the held slow series whose turn has come) to the vehicle's
+        streams; ``slow_only``: nothing but held slow series, which leaves the lag and the
+        sample budget's clock as they were."""
         file_rec, view_rec = self._recording(vid)
         slow = self._slow.pop(vid, None)
         if slow is not None:  # earlier slow series first, in time order
             slow.merge(parts)
             parts = slow
-        if not everything and now - self._last_slow.get(vid, -math.inf) < self._slow_every_s:
-            self._slow[vid] = parts.split(lambda path: self._is_slow(vid, path))
-        else:
-            self._last_slow[vid] = now
+        if not everything and self._slow_every_s > 0:
+            groups = {self._slow_group(vid, p) for p in parts.scalars} - {None}
+            due = self._due_slow_groups(vid, cast(set[str], groups), now)
+            back = parts.split(lambda path: self._slow_group(vid, path) not in (None, *due))
+            if back:
+                self._slow[vid] = back
         span = max(self._send_every_s, now - self._last_send.get(vid, now - self._send_every_s))
         allowed = self._max_samples_per_s * span
-        self._lag_s[vid] = now - t_first
         c = self._worker.counters()
         note = (
             f"live view: sent {now - t_first:.1f} s after ingest; {c['decimated']} samples "
             f"thinned and {c['dropped']} updates dropped under back-pressure so far"
         )
-        self._last_send[vid] = now
+        if not slow_only:
+            self._lag_s[vid] = now - t_first
+            self._last_send[vid] = now
         sent = 0
+        refresh = self._slow_every_s if self._slow_every_s > 0 else math.inf
         if file_rec is not None:  # files first: every sample
-            sent = parts.send(file_rec, self._layout, self._geometry, note)
+            memo = self._members_memo.setdefault((vid, 0), {})
+            sent = parts.send(file_rec, self._layout, self._geometry, note, memo, refresh)
         if view_rec is not None:
+            if math.isfinite(self._viewer_rate_hz):  # then the viewers: fast series capped
+                self._worker.count("capped", parts.cap_rate(self._viewer_rate_hz))
             n = parts.n_samples()
-            if n > allowed:  # then the viewers: thinned to the budget
+            if n > allowed:  # and thinned to the budget
                 self._worker.count("decimated", parts.decimate(math.ceil(2.0 * n / allowed)))
-            sent_view = parts.send(view_rec, self._layout, self._geometry, note)
+            memo = self._members_memo.setdefault((vid, 1), {})
+            sent_view = parts.send(view_rec, self._layout, self._geometry, note, memo, refresh)
             sent = sent if file_rec is not None else sent_view
         self._worker.count("samples", sent)
         self._worker.count("sends")

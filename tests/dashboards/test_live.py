@@ -264,6 +264,7 @@ def test_saved_recording_holds_every_update(saved, run30):
         "errors": 0,
         "samples": c["samples"],
         "decimated": 0,
+        "capped": 0,
         "sends": c["sends"],
         "queued": 0,
         "lag_ms": c["lag_ms"],
@@ -630,7 +631,9 @@ def test_a_viewer_behind_a_replay_gets_it_thinned_and_counted_the_file_gets_all(
     bridge.close(timeout_s=30.0)
     c = bridge.counters()
     assert c["logged"] == len(updates) and c["dropped"] == 0
-    assert total / 2 < c["decimated"] < total and c["samples"] == total
+    # the 1 kHz series were capped to the viewer's rate first, the rest thinned to the budget
+    assert c["capped"] > 0 and c["decimated"] > 0 and c["samples"] == total
+    assert total / 2 < c["capped"] + c["decimated"] < total
     t_ns, got = scalar_rows(tmp_path / f"{VID}.rrd", ent.angle_path(VID, "fused"))
     t_s, g = concat(updates, "angle/fused")
     np.testing.assert_array_equal(t_ns, np.round(t_s * 1e9).astype(np.int64))
@@ -651,3 +654,108 @@ def test_the_health_table_shows_the_live_views_lag(saved):
     assert head.startswith(f"**{VID}** t = ")
     assert note.startswith("*live view: sent ") and "s after ingest" in note
     assert "0 samples thinned and 0 updates dropped" in note
+
+
+# -- what the viewer is given to ingest (issue 14, item 5: the lag's tail) ----------------------
+
+
+def test_the_rate_cap_thins_only_series_faster_than_it_and_keeps_their_peaks():
+    t_fast = np.arange(2000, dtype=np.int64) * 1_000_000  # 1 kHz over 2 s
+    v_fast = np.sin(np.arange(2000) / 13.0)
+    v_fast[1234] = 9.0
+    t_slow = np.arange(200, dtype=np.int64) * 10_000_000  # 100 Hz over 2 s
+    v_slow = np.cos(np.arange(200) / 7.0)
+    parts = live.LiveParts(VID)
+    parts.scalars["fast"] = ([t_fast[:700], t_fast[700:]], [v_fast[:700], v_fast[700:]])
+    parts.scalars["slow"] = ([t_slow], [v_slow])
+    parts.scalars["rows"] = ([t_fast[:5]], [np.ones((5, 3))])
+    left_out = parts.cap_rate(200.0)
+    (tk,), (vk,) = parts.scalars["fast"]
+    assert left_out == 2000 - tk.size
+    assert 300 <= tk.size <= 2 * 200 * 2  # about 200 per second of the series' 2 s
+    assert 9.0 in vk and vk.min() == v_fast.min()
+    np.testing.assert_array_equal(vk, v_fast[tk // 1_000_000])  # kept samples are real ones
+    assert parts.scalars["slow"][1][0] is v_slow  # 100 Hz is under the cap: untouched
+    assert parts.scalars["rows"][1][0].shape == (5, 3)
+    assert parts.cap_rate(math.inf) == 0
+
+
+def test_slow_groups_take_turns_spread_over_the_interval(tmp_path):
+    """Every group (a member's displacement series, the state levels) goes out once per
+    interval, and the turns are spread: no send carries all the groups at once."""
+    bridge = live.RerunLive(live.RrdDirectory(tmp_path), slow_every_s=5.0)
+    try:
+        groups = set(bridge._slow_order)
+        sent_at: dict[str, list[float]] = {g: [] for g in groups}
+        per_send = []
+        for k in range(40):  # one send a second for 40 s
+            due = bridge._due_slow_groups(VID, groups, float(k))
+            per_send.append(len(due))
+            for g in due:
+                sent_at[g].append(float(k))
+    finally:
+        bridge.close()
+    members, _ = tv.member_points_m(default_layout())
+    assert groups == {"", *members}  # the monitored members and the state levels
+    for g, times in sent_at.items():
+        assert times[0] <= 5.0 and times[-1] >= 35.0, (g, times)
+        assert np.all(np.diff(times) == 5.0), (g, times)  # once per interval, never skipped
+    assert max(per_send) <= 2  # instead of all of them every fifth send
+
+
+def test_the_top_views_member_rows_go_out_when_the_states_change(run30, tmp_path):
+    """Member points, legend and leaders have fixed geometry: with a memo only the rows where
+    the members' states changed are sent (the front unit follows the angle in every row)."""
+    from rerun.chunk import RrdReader
+
+    updates, healths = run30
+    parts = live.LiveParts.of_update(updates[0], healths[0])
+    for u, h in zip(updates[1:], healths[1:], strict=True):
+        parts.merge(live.LiveParts.of_update(u, h))
+    ids, _ = tv.member_points_m(default_layout())
+    states = [tuple(h.components[m].state.label for m in ids) for h in healths]
+    changes = [0] + [i for i in range(1, len(states)) if states[i] != states[i - 1]]
+    assert 1 < len(changes) < len(states)  # the run's wear changes some states, not all rows
+
+    rec = rr.RecordingStream(ent.application_id(VID), recording_id=VID)
+    mem = rec.memory_recording()
+    memo: dict = {}
+    parts.send(rec, members_memo=memo, refresh_s=math.inf)
+    again = live.LiveParts.of_update(updates[-1], healths[-1])
+    again.send(rec, members_memo=memo, refresh_s=math.inf)  # nothing changed: no member rows
+    rec.flush()
+    f = tmp_path / "memo.rrd"
+    f.write_bytes(mem.drain_as_bytes())
+    rec.disconnect()
+
+    def rows(part: str) -> int:
+        return sum(
+            ch.num_rows
+            for ch in RrdReader(f).store().stream()
+            if ch.entity_path == ent.top_view_path(VID, part)
+        )
+
+    assert rows("front_unit") == len(updates) + 1
+    for part in ("members", "legend", "leaders"):
+        assert rows(part) == len(changes), part
+
+
+def test_slow_series_whose_turn_comes_after_the_last_update_still_go_out(run30, tmp_path):
+    """A stream that pauses after one update: its held slow groups go out on their turns,
+    not only at the next update or at close."""
+    updates, healths = run30
+    bridge = live.RerunLive(live.RrdDirectory(tmp_path), send_every_s=0.1, slow_every_s=1.0)
+    try:
+        assert bridge.submit(updates[0], healths[0])
+        deadline = time.monotonic() + 60.0
+        while bridge.counters()["sends"] < 1 or bridge._slow.get(VID):  # turns spread over 1 s
+            assert time.monotonic() < deadline, "held slow series were never sent"
+            time.sleep(0.02)
+        c = bridge.counters()
+        assert c["sends"] >= 2 and c["errors"] == 0  # the update's send, then the turns
+    finally:
+        bridge.close()
+    members, _ = tv.member_points_m(default_layout())
+    for m in members:
+        t_ns, _ = scalar_rows(tmp_path / f"{VID}.rrd", ent.displacement_path(VID, m, "estimate"))
+        assert t_ns.size == 1, m
