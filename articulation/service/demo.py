@@ -11,8 +11,8 @@ What it does, in order:
    viewer's URLs, the tokens and a ready ``curl`` for the health query;
 4. commissions each bus as a depot would: a healthy teach-in drive (:data:`TEACH_IN_BAND_KMH`,
    no stops; simulated at start and sent over HTTP as fast as the service takes it) until the
-   health answer says ``commissioned`` (every baseline complete, about 11 minutes of driving
-   and 7-9 s of CPU per bus), then parks it :data:`PARKED_S`;
+   health answer says ``commissioned`` (every baseline complete: three trips of
+   :data:`TEACH_IN_TRIP_S`, one per half-hour teach-in period), then parks it :data:`PARKED_S`;
 5. streams the buses' drives over HTTP as Arrow IPC in real time, or faster with ``--speed``,
    with a live status line (vehicle time, batches, overall state, alarms, the live view's
    lag); the live view is also saved as one ``.rrd`` per bus (``--save``);
@@ -63,9 +63,11 @@ TEACH_IN_BAND_KMH = (30.0, 60.0)
 #: smoothing and 600 to teach in (MonitorConfig.baseline), one per second of such driving.
 TEACH_IN_TRIP_S = 630.0
 #: Trips driven at most while a baseline is still incomplete.
-TEACH_IN_MAX_TRIPS = 4
-#: Parked after each teach-in trip, s (whole seconds; the monitor restarts its estimators).
-PARKED_S = 600.0
+TEACH_IN_MAX_TRIPS = 6
+#: Parked after each teach-in trip, s (whole seconds; the monitor restarts its estimators):
+#: a trip and its parking span the monitor's teach-in period (MonitorConfig's 30 minutes),
+#: so each trip is one of the three periods of driving a baseline must span.
+PARKED_S = 1200.0
 #: Batch length of the teach-in drive, s (the monitor's results do not depend on it).
 TEACH_IN_BATCH_S = 10.0
 #: Road class of the demo drive (ISO 8608): a smooth class B city road, where the bearing's

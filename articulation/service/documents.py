@@ -71,7 +71,8 @@ def health_document(report: HealthReport) -> dict[str, Any]:
         ``commissioned``, ``since_s``, ``indicators``: by name the teach-in's ``component``,
         ``complete``, ``samples`` against ``samples_needed`` and ``min_samples``,
         ``elapsed_s`` against ``duration_s`` (None: no time limit), ``ends_by`` (``samples``
-        or ``duration``) and ``t_learnt_s``), ``components`` (by id: ``kind``, ``state``,
+        or ``duration``), ``t_learnt_s``, and ``periods`` of driving spanned against
+        ``periods_needed``), ``components`` (by id: ``kind``, ``state``,
         ``event_state``, ``failure_modes``, a valve's ``diagnosis``, ``indicators`` with
         ``limits``, ``trend_per_h`` (indicator unit per h) and ``rul_h`` (``p5``, ``p50``,
         ``p95``, h), a sensor's ``fault``), ``emergency`` and ``overall`` (the worst known
@@ -107,6 +108,8 @@ def _progress(p: BaselineProgress) -> dict[str, Any]:
         "duration_s": _num(p.duration_s),
         "ends_by": None if p.ends_by is None else p.ends_by.value,
         "t_learnt_s": _num(p.t_learnt_s),
+        "periods": int(p.periods),
+        "periods_needed": int(p.periods_needed),
     }
 
 

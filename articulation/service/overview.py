@@ -80,7 +80,8 @@ def remaining_life(rul: dict | None, row: FleetRow) -> dict[str, float | None]:
 
 def commissioning_progress(health: dict | None) -> dict[str, Any]:
     """The teach-in's state and progress: indicators complete of all, and the mean fraction
-    of samples collected (each indicator's samples over those that end it, at most 1)."""
+    collected (each indicator's samples over those that end it, at most 1, times the same
+    fraction of the periods of driving it must span)."""
     c = (health or {}).get("commissioning") or {}
     inds = list((c.get("indicators") or {}).values())
     done = sum(1 for p in inds if p.get("complete"))
@@ -88,6 +89,7 @@ def commissioning_progress(health: dict | None) -> dict[str, Any]:
         1.0
         if p.get("complete")
         else min(1.0, p.get("samples", 0) / max(1, int(p.get("samples_needed") or 1)))
+        * min(1.0, int(p.get("periods", 1)) / max(1, int(p.get("periods_needed", 1))))
         for p in inds
     ]
     return {

@@ -412,6 +412,16 @@ class BaselineProgressOut(BaseModel):
         "first (running); null before the first sample",
     )
     t_learnt_s: float | None = Field(None, description="when it completed, s")
+    periods: int = Field(
+        1,
+        description="half-hour periods of driving the collected samples span (each with "
+        "enough of them); periods_needed once complete",
+    )
+    periods_needed: int = Field(
+        1,
+        description="periods the teach-in must span: a healthy level depends on the drive's "
+        "road, speed and load, so the centre is taken over several drives",
+    )
 
 
 class CommissioningOut(BaseModel):

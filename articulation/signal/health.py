@@ -187,7 +187,15 @@ class BaselinePolicy:
 
     Learning ends at the first valid sample at which either ``n_samples`` valid samples have
     been collected, or ``duration_s`` has elapsed since the first valid sample and at least
-    ``min_samples`` valid samples are in hand. The completing sample belongs to the baseline.
+    ``min_samples`` valid samples are in hand, **and** the samples span ``min_periods``
+    periods of driving. The completing sample belongs to the baseline.
+
+    Periods (docs/health-and-alarms.md 6.5): a healthy indicator's level depends on the
+    conditions of the drive (road, speed, load), which hold for minutes (correlation times
+    40-450 s), so samples of one drive say little about the next. Vehicle time is cut into
+    ``period_s`` long periods (``floor(t / period_s)``); a period counts once it holds
+    ``min_period_samples`` valid samples, and with ``min_periods`` > 1 the centre is the
+    median of the counted periods' medians, each period's conditions weighing alike.
 
     Parameters
     ----------
@@ -200,12 +208,21 @@ class BaselinePolicy:
     scale_floor : float
         Lower bound on the learnt spread, indicator unit, >= 0; keeps sigma-relative limits
         away from the centre when the teach-in data happen to be constant.
+    min_periods : int
+        Periods of driving the teach-in must span, >= 1 (1: any samples, pooled centre).
+    period_s : float
+        Length of a period, s of vehicle time (> 0).
+    min_period_samples : int
+        Valid samples that make a period count, >= 1.
     """
 
     n_samples: int = 200
     duration_s: float = math.inf
     min_samples: int = 20
     scale_floor: float = 0.0
+    min_periods: int = 1
+    period_s: float = 1800.0
+    min_period_samples: int = 1
 
     def __post_init__(self) -> None:
         if int(self.n_samples) != self.n_samples or self.n_samples < 2:
@@ -219,6 +236,12 @@ class BaselinePolicy:
             raise ParameterError(f"duration_s must be positive, was {self.duration_s!r}")
         if not (math.isfinite(self.scale_floor) and self.scale_floor >= 0.0):
             raise ParameterError(f"scale_floor must be finite and >= 0, was {self.scale_floor!r}")
+        for name in ("min_periods", "min_period_samples"):
+            v = getattr(self, name)
+            if int(v) != v or v < 1:
+                raise ParameterError(f"{name} must be an integer >= 1, was {v!r}")
+        if not (math.isfinite(self.period_s) and self.period_s > 0.0):
+            raise ParameterError(f"period_s must be finite and positive, was {self.period_s!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -264,10 +287,31 @@ def robust_centre_scale(values: npt.ArrayLike) -> tuple[float, float]:
     return centre, float(_MAD_TO_SIGMA * np.median(np.abs(x - centre)))
 
 
+def period_ids(t_s: np.ndarray, policy: BaselinePolicy) -> np.ndarray:
+    """Period of driving of each sample time (``floor(t / period_s)``, int64)."""
+    return np.floor(t_s / policy.period_s).astype(np.int64)
+
+
+def counted_periods(ids: np.ndarray, policy: BaselinePolicy) -> np.ndarray:
+    """After each sample of a non-decreasing run of period ids: how many periods have reached
+    ``min_period_samples`` samples so far (int64, shape of ``ids``)."""
+    if ids.size == 0:
+        return np.zeros(0, np.int64)
+    starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
+    run_len = np.diff(np.r_[starts, ids.size])
+    position = np.arange(ids.size) - np.repeat(starts, run_len)  # 0-based within its period
+    return np.cumsum(position + 1 == policy.min_period_samples)
+
+
 def _baseline_completion(
-    t_valid_s: np.ndarray, n_before: int, t_first_s: float, policy: BaselinePolicy
+    t_valid_s: np.ndarray,
+    n_before: int,
+    t_first_s: float,
+    periods_before: np.ndarray,
+    policy: BaselinePolicy,
 ) -> int:
-    """Index into the new valid samples at which teach-in completes, or -1 if it does not."""
+    """Index into the new valid samples at which teach-in completes, or -1 if it does not.
+    ``periods_before``: the period ids of the samples already collected."""
     if t_valid_s.size == 0:
         return -1
     count = n_before + np.arange(1, t_valid_s.size + 1)
@@ -275,7 +319,23 @@ def _baseline_completion(
     done = (count >= policy.n_samples) | (
         (t_valid_s - t0 >= policy.duration_s) & (count >= policy.min_samples)
     )
+    if policy.min_periods > 1:
+        ids = np.concatenate([periods_before, period_ids(t_valid_s, policy)])
+        done &= counted_periods(ids, policy)[n_before:] >= policy.min_periods
     return int(np.argmax(done)) if done.any() else -1
+
+
+def periods_centre(values: np.ndarray, ids: np.ndarray, policy: BaselinePolicy) -> float:
+    """Median of the medians of the periods holding ``min_period_samples`` samples or more
+    (``values`` and their non-decreasing period ``ids``), indicator unit."""
+    starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
+    ends = np.r_[starts[1:], ids.size]
+    medians = [
+        np.median(values[a:b])
+        for a, b in zip(starts, ends, strict=True)
+        if b - a >= policy.min_period_samples
+    ]
+    return float(np.median(medians))
 
 
 def learn_baseline(
@@ -318,6 +378,7 @@ class BaselineLearner:
     def __init__(self, policy: BaselinePolicy) -> None:
         self.policy = policy
         self._buffer = np.empty(0)
+        self._periods = np.empty(0, np.int64)  # the period id of each buffered sample
         self._t_first_s = math.nan
         self._last_t_s = -math.inf
         self._baseline: Baseline | None = None
@@ -331,6 +392,12 @@ class BaselineLearner:
     def n_collected(self) -> int:
         """Valid samples collected so far in the running teach-in."""
         return int(self._buffer.size)
+
+    @property
+    def n_periods(self) -> int:
+        """Periods of driving counted so far in the running teach-in (those holding
+        ``min_period_samples`` of the collected samples)."""
+        return int(counted_periods(self._periods, self.policy)[-1]) if self._periods.size else 0
 
     @property
     def last_t_s(self) -> float:
@@ -356,6 +423,7 @@ class BaselineLearner:
                 f"reset time {t_s!r} s precedes the last sample at {self._last_t_s!r} s"
             )
         self._buffer = np.empty(0)
+        self._periods = np.empty(0, np.int64)
         self._t_first_s = math.nan
         self._baseline = None
         self._last_t_s = float(t_s)
@@ -384,14 +452,19 @@ class BaselineLearner:
         if self._baseline is not None:
             return 0
         idx = np.flatnonzero(ok)
-        k = _baseline_completion(t[idx], self._buffer.size, self._t_first_s, self.policy)
+        k = _baseline_completion(
+            t[idx], self._buffer.size, self._t_first_s, self._periods, self.policy
+        )
         take = idx if k < 0 else idx[: k + 1]
         if take.size and self._buffer.size == 0:
             self._t_first_s = float(t[take[0]])
         self._buffer = np.concatenate([self._buffer, x[take]])
+        self._periods = np.concatenate([self._periods, period_ids(t[take], self.policy)])
         if k < 0:
             return int(t.size)
         centre, scale = robust_centre_scale(self._buffer)
+        if self.policy.min_periods > 1:
+            centre = periods_centre(self._buffer, self._periods, self.policy)
         self._baseline = Baseline(
             centre=centre,
             scale=max(scale, self.policy.scale_floor),
@@ -399,6 +472,7 @@ class BaselineLearner:
             t_learnt_s=float(t[idx[k]]),
         )
         self._buffer = np.empty(0)
+        self._periods = np.empty(0, np.int64)
         return int(idx[k] + 1)
 
     def state_dict(self) -> dict:
@@ -406,6 +480,7 @@ class BaselineLearner:
         b = self._baseline
         return {
             "buffer": self._buffer.copy(),
+            "periods": self._periods.copy(),
             "t_first_s": self._t_first_s,
             "last_t_s": self._last_t_s,
             "learnt": b is not None,
@@ -418,6 +493,14 @@ class BaselineLearner:
     def load_state_dict(self, d: Mapping) -> None:
         """Restore a snapshot taken by :meth:`state_dict`."""
         self._buffer = np.asarray(d["buffer"], dtype=float).copy()
+        # a checkpoint from before periods were counted: its samples' periods are unknown, so
+        # they count as one period (the teach-in then waits for further periods)
+        periods = d.get("periods")
+        self._periods = (
+            np.asarray(periods, dtype=np.int64).copy()
+            if periods is not None
+            else np.full(self._buffer.size, np.iinfo(np.int64).min // 2, np.int64)
+        )
         self._t_first_s = float(d["t_first_s"])
         self._last_t_s = float(d["last_t_s"])
         self._baseline = (

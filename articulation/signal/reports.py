@@ -334,6 +334,11 @@ class BaselineProgress:
         so far, ends it first. None before the first sample.
     t_learnt_s : float
         Time of the completing sample, s; NaN while running.
+    periods : int
+        Periods of driving the collected samples span (those holding enough of them:
+        :class:`~articulation.signal.health.BaselinePolicy`); once complete, ``periods_needed``.
+    periods_needed : int
+        Periods the teach-in must span (the policy's ``min_periods``).
     """
 
     component: str
@@ -345,6 +350,8 @@ class BaselineProgress:
     duration_s: float
     ends_by: TeachInEnd | None
     t_learnt_s: float
+    periods: int = 1
+    periods_needed: int = 1
 
 
 @dataclass(frozen=True)

@@ -107,10 +107,10 @@ def _report() -> HealthReport:
             3.0,
             {
                 "bearing.displacement_m": BaselineProgress(
-                    "bearing", True, 600, 600, 120, 640.0, 7200.0, TeachInEnd.SAMPLES, 643.0
+                    "bearing", True, 600, 600, 120, 640.0, 7200.0, TeachInEnd.SAMPLES, 643.0, 3, 3
                 ),
                 "bearing.impact_kurtosis": BaselineProgress(
-                    "bearing", False, 4, 20, 10, 30.5, math.inf, TeachInEnd.SAMPLES, math.nan
+                    "bearing", False, 4, 20, 10, 30.5, math.inf, TeachInEnd.SAMPLES, math.nan, 1, 3
                 ),
                 "mount_left.impact_kurtosis": BaselineProgress(
                     "mount_left", False, 0, 20, 10, math.nan, 3600.0, None, math.nan
@@ -140,6 +140,8 @@ def test_health_document_has_every_field_in_order_with_nulls_and_hours():
                     "duration_s": 7200.0,
                     "ends_by": "samples",
                     "t_learnt_s": 643.0,
+                    "periods": 3,
+                    "periods_needed": 3,
                 },
                 "bearing.impact_kurtosis": {
                     "component": "bearing",
@@ -151,6 +153,8 @@ def test_health_document_has_every_field_in_order_with_nulls_and_hours():
                     "duration_s": None,
                     "ends_by": "samples",
                     "t_learnt_s": None,
+                    "periods": 1,
+                    "periods_needed": 3,
                 },
                 "mount_left.impact_kurtosis": {
                     "component": "mount_left",
@@ -162,6 +166,8 @@ def test_health_document_has_every_field_in_order_with_nulls_and_hours():
                     "duration_s": 3600.0,
                     "ends_by": None,
                     "t_learnt_s": None,
+                    "periods": 1,
+                    "periods_needed": 1,
                 },
             },
         },

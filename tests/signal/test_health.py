@@ -128,6 +128,73 @@ def test_baseline_not_learnt_returns_none():
     assert b is None and first == 3
 
 
+def test_a_teach_in_over_periods_waits_for_them_and_weighs_each_alike():
+    """Three drives of 10 minutes an hour apart (the campaigns' trips), each at its own level:
+    600 samples of the first alone do not end the teach-in; the third drive's 60th valid
+    sample does, and the centre is the median of the three drives' medians, not the pooled one
+    (which the longest drive would set)."""
+    pol = BaselinePolicy(
+        n_samples=600, min_samples=120, min_periods=3, period_s=1800.0, min_period_samples=60
+    )
+    drive = np.arange(600.0)
+    t = np.concatenate([drive, 4200.0 + drive[:100], 8400.0 + drive[:100]])
+    x = np.concatenate([np.full(600, 1.0), np.full(100, 1.2), np.full(100, 3.0)])
+    b, first = learn_baseline(t[:600], x[:600], np.ones(600, bool), pol)
+    assert b is None and first == 600
+    b, first = learn_baseline(t, x, np.ones(t.size, bool), pol)
+    assert first == 600 + 100 + 60 and b.t_learnt_s == 8400.0 + 59.0
+    assert b.centre == 1.2 and b.n_samples == 760
+    assert learn_baseline(t, x, np.ones(t.size, bool), BaselinePolicy(600))[0].centre == 1.0
+
+
+def test_a_period_with_too_few_samples_neither_counts_nor_sets_the_centre():
+    pol = BaselinePolicy(
+        n_samples=10, min_samples=2, min_periods=2, period_s=100.0, min_period_samples=5
+    )
+    t = np.array([0, 1, 2, 3, 4, 150, 151, 250, 251, 252, 253, 254], float)
+    x = np.array([1, 1, 1, 1, 1, 50, 50, 2, 2, 2, 2, 2], float)
+    b, first = learn_baseline(t, x, np.ones(t.size, bool), pol)
+    # period 1 (t 150-151) holds 2 samples: not counted; period 2's 5th sample completes it
+    assert first == t.size and b.n_samples == 12 and b.centre == 1.5
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    cuts=st.lists(st.integers(0, 1200), min_size=0, max_size=6),
+)
+def test_a_teach_in_over_periods_is_chunk_invariant_and_checkpointable(seed, cuts):
+    from articulation.signal.health import BaselineLearner
+
+    rng = np.random.default_rng(seed)
+    pol = BaselinePolicy(
+        n_samples=300,
+        duration_s=5000.0,
+        min_samples=50,
+        min_periods=3,
+        period_s=1800.0,
+        min_period_samples=40,
+    )
+    t = np.sort(rng.uniform(0.0, 20_000.0, 1200))
+    x = rng.lognormal(0.0, 0.2, t.size)
+    valid = rng.random(t.size) < 0.7
+    whole = BaselineLearner(pol)
+    first = whole.feed(t, x, valid)
+    part = BaselineLearner(pol)
+    bounds = [0, *sorted(cuts), t.size]
+    firsts = []
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        firsts.append(a + part.feed(t[a:b], x[a:b], valid[a:b]))
+        restored = BaselineLearner(pol)
+        restored.load_state_dict(part.state_dict())
+        assert restored.n_periods == part.n_periods
+        part = restored
+    assert part.baseline == whole.baseline
+    ends = bounds[1:]
+    completed = [f for f, end in zip(firsts, ends, strict=True) if f < end]
+    assert (completed[0] if completed else t.size) == first
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
@@ -135,6 +202,9 @@ def test_baseline_not_learnt_returns_none():
         ({"n_samples": 5, "min_samples": 6}, "min_samples"),
         ({"duration_s": 0.0}, "duration_s"),
         ({"scale_floor": -1.0}, "scale_floor"),
+        ({"min_periods": 0}, "min_periods"),
+        ({"min_period_samples": 1.5}, "min_period_samples"),
+        ({"period_s": math.inf}, "period_s"),
     ],
 )
 def test_baseline_policy_validation(kwargs, match):

@@ -713,3 +713,32 @@ def test_a_checkpoint_from_before_the_transmissibility_restores_with_its_teach_i
     assert progress["mount_left.impact_kurtosis"] == kept  # the other baselines are kept
     assert m.health().components["metalastik_left"].state == HS.UNKNOWN
     m.process(synthetic_batches(92.0, [90.0])[1])  # and it runs on
+
+
+def test_a_teach_in_over_periods_reports_them_and_waits_for_the_last():
+    """With baselines that must span two 40 s periods (the default: three of 30 minutes), 20
+    windows of the first period alone leave every indicator in teach-in, reporting 1 of 2
+    periods; the bus is commissioned only once the second period has its samples."""
+    from dataclasses import replace
+
+    from articulation.signal.reports import CommissioningState
+
+    cfg = replace(
+        COMM_CFG,
+        baseline=replace(COMM_CFG.baseline, min_periods=2, period_s=40.0, min_period_samples=5),
+        impact_baseline=replace(
+            COMM_CFG.impact_baseline, min_periods=2, period_s=40.0, min_period_samples=2
+        ),
+    )
+    m = VehicleMonitor("bus-1", config=cfg)
+    seen = {}
+    for b in _reversing(synthetic_batches(100.0, [float(t) for t in range(5, 100, 5)])):
+        m.process(b)
+        seen[b.t_end_s] = m.health().commissioning
+    first = seen[40.0].indicators["metalastik_left.transmissibility"]
+    assert seen[40.0].state == CommissioningState.TEACH_IN
+    assert first.samples >= 20 and not first.complete
+    assert (first.periods, first.periods_needed) == (1, 2)
+    assert seen[100.0].state == CommissioningState.COMMISSIONED
+    done = seen[100.0].indicators["metalastik_left.transmissibility"]
+    assert done.complete and done.periods == 2 and 40.0 <= done.t_learnt_s < 100.0

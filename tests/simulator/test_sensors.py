@@ -862,3 +862,25 @@ def test_vehicle_sensors_depend_only_on_seed_and_ids():
         v1.by_sensor["acc_bearing_front"].gain
     )
     assert np.all(np.abs(ratio - 1.0) < 5 * 0.005)
+
+
+def test_the_steering_sensor_spans_the_buses_steering_lock_with_room_for_its_offset():
+    """A sensor narrower than the lock clips at full lock, and the monitor's stuck test then
+    flags the healthy sensor (half the depot drives did, with a car's 780 deg sensor)."""
+    from articulation.plant.vehicle import STEER_LOCK_RAD
+    from articulation.simulator.parameters import ModelOptions
+
+    sp = S.SteeringAngleParams()
+    lock_at_wheel_rad = STEER_LOCK_RAD * ModelOptions().steering_ratio
+    margin_rad = 5 * (sp.offset_sigma_rad + sp.noise_sigma_rad)
+    assert sp.range_rad >= lock_at_wheel_rad + margin_rad
+    t = np.arange(1000) / 100.0
+    y = S.measure_steering_angle(
+        np.full(t.size, lock_at_wheel_rad),
+        t,
+        sp,
+        S.SteeringAngleInstance(),
+        np.random.default_rng(4),
+    )
+    assert y.max() < sp.range_rad  # held at full lock the reading still varies
+    assert np.unique(y).size > 10

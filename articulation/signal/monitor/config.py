@@ -70,6 +70,11 @@ def member_kind(member: str) -> str:
 #: Lowest speed (m/s) at which the simulated road excites each member kind's whole band: below
 #: it the transmissibility leaves its value (docs/health-and-alarms.md section 6.3, "Speed
 #: gate"; measured on the tuning drives of ``tools/healthy_indicators.py``).
+#: The teach-in of every member indicator spans this many periods of driving of this length
+#: (BaselinePolicy, docs/health-and-alarms.md 6.5: 3 drives of different conditions put the
+#: centre of the metalastiks, mounts and bumpers within 5 %, the bearing's within 10 %).
+TEACH_IN_PERIODS = 3
+TEACH_IN_PERIOD_S = 1800.0
 TRANSMISSIBILITY_MIN_SPEED_MPS = {"bearing": 5.0, "metalastik": 5.0, "mount": 8.0, "bumper": 10.0}
 
 
@@ -217,9 +222,20 @@ class MonitorConfig:
     #: Wear indicator: median of the last this many valid windows, valid from the minimum on.
     smoothing_windows: int = 30
     smoothing_min: int = 10
-    #: Teach-in: 600 valid windows (10 min of driving at one per second) or 2 h.
+    #: Teach-in: 600 valid windows (10 min of driving at one per second) or 2 h, spread over
+    #: at least 3 half-hour periods of driving with 30 valid windows each (one smoothing
+    #: length, so each period gives a value of its own): the trip medians of a healthy
+    #: indicator spread by 0.03-0.08 in ln, so a centre from one or two drives is 5-10 % off
+    #: and a CUSUM or a 1.3x limit drifts into it (docs/health-and-alarms.md 6.5).
     baseline: hl.BaselinePolicy = field(
-        default_factory=lambda: hl.BaselinePolicy(n_samples=600, duration_s=7200.0, min_samples=120)
+        default_factory=lambda: hl.BaselinePolicy(
+            n_samples=600,
+            duration_s=7200.0,
+            min_samples=120,
+            min_periods=TEACH_IN_PERIODS,
+            period_s=TEACH_IN_PERIOD_S,
+            min_period_samples=30,
+        )
     )
     #: Wear limits of the transmissibility, per member (docs/health-and-alarms.md section 6).
     limits: dict = field(default_factory=_default_limits)
@@ -243,9 +259,17 @@ class MonitorConfig:
     #: minimum on); reversals are rare (25-60 in 10 min of city driving).
     impact_smoothing_windows: int = 15
     impact_smoothing_min: int = 5
-    #: Teach-in of the impact indicator: 20 updates (one per load-reversal window) or 1 h.
+    #: Teach-in of the impact indicator: 20 updates (one per load-reversal window) or 1 h,
+    #: over the same periods as the wear indicators' with 3 updates each.
     impact_baseline: hl.BaselinePolicy = field(
-        default_factory=lambda: hl.BaselinePolicy(n_samples=20, duration_s=3600.0, min_samples=10)
+        default_factory=lambda: hl.BaselinePolicy(
+            n_samples=20,
+            duration_s=3600.0,
+            min_samples=10,
+            min_periods=TEACH_IN_PERIODS,
+            period_s=TEACH_IN_PERIOD_S,
+            min_period_samples=3,
+        )
     )
     impact_limits: dict = field(default_factory=_default_impact_limits)
     #: Play indicator of the bearing (:func:`~articulation.signal.impacts.pooled_jerk_kurtosis`

@@ -226,6 +226,8 @@ def baseline_progress(
             policy.duration_s,
             ended,
             base.t_learnt_s,
+            policy.min_periods,
+            policy.min_periods,
         )
     n = learner.n_collected
     elapsed = now_s - t_first if n else math.nan
@@ -239,6 +241,8 @@ def baseline_progress(
         policy.duration_s,
         _expected_end(n, elapsed, policy) if n else None,
         math.nan,
+        learner.n_periods,
+        policy.min_periods,
     )
 
 

@@ -24,7 +24,10 @@ class SteeringAngleParams:
     Parameters
     ----------
     range_rad : float
-        +/-range, rad (780 deg).
+        +/-range, rad (900 deg). The research note's car sensor spans 780 deg, but this bus's
+        steering lock is 40 deg x 20 = 800 deg at the wheel: a car sensor would clip at full
+        lock and read as stuck, so the bus carries a multi-turn sensor that spans its lock with
+        room for the zero offset (tests/simulator/test_vehicle_signals.py) [E].
     resolution_rad : float
         LSB, rad (0.1 deg).
     noise_sigma_rad : float
@@ -35,7 +38,7 @@ class SteeringAngleParams:
         CAN latency, s (10 ms) [E].
     """
 
-    range_rad: float = 780.0 * RAD_PER_DEG
+    range_rad: float = 900.0 * RAD_PER_DEG
     resolution_rad: float = 0.1 * RAD_PER_DEG
     noise_sigma_rad: float = 0.2 * RAD_PER_DEG
     offset_sigma_rad: float = 1.5 * RAD_PER_DEG
