@@ -363,6 +363,24 @@ def test_a_data_dir_held_by_another_service_is_one_line_saying_it_is_in_use(tmp_
     assert_user_error(proc, "is in use by another service process")
 
 
+@pytest.mark.parametrize(
+    "command", [("serve", "--port", "0"), ("token", "list"), ("vehicle", "add", "bus-1")]
+)
+def test_an_unreachable_postgresql_store_is_one_line_naming_it_without_the_password(
+    tmp_path, command
+):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # nobody listens there once closed
+    url = f"postgresql://bus:s3cret@127.0.0.1:{port}/fleet"
+    proc = run_cli(*command, "--store", url, "--data-dir", tmp_path / "data", cwd=tmp_path)
+    line = assert_user_error(proc, f"host 127.0.0.1, port {port}", "bus:***@127.0.0.1")
+    assert "s3cret" not in proc.stdout + proc.stderr, line
+    proc = run_cli(*command, "--store", "mysql://bus:s3cret@db/fleet", cwd=tmp_path)
+    assert_user_error(proc, "store must be a postgresql://")
+    assert "s3cret" not in proc.stderr
+
+
 def test_listing_a_missing_store_is_refused_and_creates_nothing(tmp_path):
     proc = run_cli("token", "list", "--data-dir", tmp_path / "typo", cwd=tmp_path)
     assert_user_error(proc, "no store at", "check --data-dir")

@@ -242,8 +242,8 @@ def build_parser() -> argparse.ArgumentParser:
         "serve",
         help="run the HTTP service (ingest, health queries, alarms)",
         description="Run the service under uvicorn with its embedded SQLite "
-        "store. Settings: defaults < --config TOML < ARTICULATION_* "
-        "environment < these flags. Tokens and vehicles: "
+        "store, or on a PostgreSQL store (--store). Settings: defaults < --config "
+        "TOML < ARTICULATION_* environment < these flags. Tokens and vehicles: "
         "'articulation token', 'articulation vehicle'.",
     )
     v.add_argument("--host", default=None, help="interface to bind (default 127.0.0.1)")
@@ -252,6 +252,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--data-dir",
         default=None,
         help="store directory (default ./articulation-data; created 0700)",
+    )
+    v.add_argument(
+        "--store",
+        metavar="URL",
+        default=None,
+        help="a PostgreSQL store instead of the SQLite file in the data directory: "
+        "postgresql://user@host:port/database (a password is better in ~/.pgpass)",
     )
     v.add_argument("--config", default=None, help="TOML file with a [service] table")
     v.add_argument(

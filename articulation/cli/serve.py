@@ -22,18 +22,24 @@ from articulation.service.server import uvicorn_config
 def execute(args: argparse.Namespace) -> int:
     """Serve until Ctrl-C or SIGTERM."""
     settings = load_settings(
-        config_file=args.config, host=args.host, port=args.port, data_dir=args.data_dir
+        config_file=args.config,
+        host=args.host,
+        port=args.port,
+        data_dir=args.data_dir,
+        store=args.store,
     )
     # Bound before anything starts or prints, and handed to uvicorn: a port in use is one
     # line, and no other process can take the port in between.
     sock = listen(settings.host, settings.port)
     bridge = None
     try:
-        preflight(settings)  # an unusable data directory: one line, before the viewer starts
+        # an unusable data directory or an unreachable PostgreSQL: one line, before the viewer
+        preflight(settings)
         bridge = _serve_bridge(args, settings)
         port = sock.getsockname()[1]
-        # The store path is printed so an operator knows where tokens must be created.
-        banner = f"articulation serve: http://{settings.host}:{port}  store {settings.db_path}"
+        # The store is printed (a URL without its password) so an operator knows where tokens
+        # must be created.
+        banner = f"articulation serve: http://{settings.host}:{port}  store {settings.store_label}"
         serve_app(create_app(settings, bridge=bridge), settings, sock, banner=banner)
     finally:
         sock.close()

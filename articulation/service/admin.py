@@ -1,7 +1,8 @@
 """Administration of a service store: tokens and vehicle registration, and the data-directory
 checks ``articulation serve`` runs before it starts.
 
-Commands (the store is the one ``articulation serve --data-dir DIR`` uses)::
+Commands (the store is the one ``articulation serve --data-dir DIR`` uses, or with
+``--store postgresql://...`` the PostgreSQL store ``serve --store`` uses)::
 
     articulation token create --data-dir DIR --role ingest --name bus-1-gw --vehicle bus-1
     articulation token create --data-dir DIR --role maintain --name alice
@@ -72,10 +73,13 @@ def _warn(settings) -> None:
 
 def open_store(settings: Settings, *, create: bool = True) -> Store:
     """The :class:`~articulation.service.store.Store` of ``settings``, after the permission
-    warnings; with ``create=False`` a missing store is an error naming the path."""
+    warnings; with ``create=False`` a missing SQLite store is an error naming the path (a
+    PostgreSQL store's database must exist: a mistyped one is a connection error)."""
     from articulation.errors import ConfigError
     from articulation.service.store import Store
 
+    if settings.store:
+        return Store(settings.store)
     d = settings.data_dir
     if d.exists() and not d.is_dir():
         raise ConfigError(f"data directory {str(d)!r} is a file, not a directory")
@@ -91,11 +95,12 @@ def open_store(settings: Settings, *, create: bool = True) -> Store:
 
 
 def preflight(settings: Settings) -> None:
-    """Open and close what the service's start-up opens (the data-directory lock, the store),
-    so that an unusable data directory is reported in one line before anything starts."""
-    from articulation.service.store import DataDirLock
+    """Open and close what the service's start-up opens (the store's one-process lock, the
+    store), so that an unusable data directory or an unreachable PostgreSQL server is reported
+    in one line before anything starts."""
+    from articulation.service.store import lock_store
 
-    lock = DataDirLock(settings.data_dir)
+    lock = lock_store(settings.store_target, settings.data_dir)
     try:
         open_store(settings).close()
     finally:
@@ -105,7 +110,7 @@ def preflight(settings: Settings) -> None:
 def _settings(args):
     from articulation.service.config import load_settings
 
-    return load_settings(config_file=args.config, data_dir=args.data_dir)
+    return load_settings(config_file=args.config, data_dir=args.data_dir, store=args.store)
 
 
 def _token_create(args) -> int:
@@ -199,6 +204,7 @@ def _vehicle_resync(args) -> int:
         reason=args.reason,
         db_filename=settings.db_filename,
         max_seq_jump=settings.max_seq_jump,
+        store=settings.store,
     )
     print(
         json.dumps(
@@ -234,6 +240,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     common.add_argument(
         "--data-dir",
         help="the service's data directory (default: the settings' data_dir, ./articulation-data)",
+    )
+    common.add_argument(
+        "--store",
+        metavar="URL",
+        help="the service's PostgreSQL store, postgresql://user@host:port/database (default: "
+        "the settings' store, else the SQLite file in the data directory)",
     )
     common.add_argument("--config", help="TOML config file with a [service] table")
 

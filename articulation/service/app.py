@@ -36,7 +36,7 @@ from articulation.service.fleet import Fleet
 from articulation.service.problems import http_status_of
 from articulation.service.responses import error_response
 from articulation.service.schemas import BatchIn
-from articulation.service.store import DataDirLock, Store
+from articulation.service.store import Store, lock_store
 
 __all__ = ["create_app", "error_response"]
 
@@ -410,9 +410,11 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        dir_lock = DataDirLock(settings.data_dir)
+        # one service process per store: the data directory's lock (SQLite) or an advisory
+        # lock on the server (PostgreSQL)
+        dir_lock = lock_store(settings.store_target, settings.data_dir)
         try:
-            store = Store(settings.db_path, synchronous=settings.sqlite_synchronous)
+            store = Store(settings.store_target, synchronous=settings.sqlite_synchronous)
         except BaseException:
             dir_lock.release()
             raise

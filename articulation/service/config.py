@@ -54,6 +54,7 @@ from pydantic_settings import (
 
 from articulation.batches import MAX_SEQ, VEHICLE_ID_PATTERN, is_vehicle_id
 from articulation.errors import ConfigError
+from articulation.service.store.url import check_store_url, redact
 
 __all__ = ["ENV_PREFIX", "WEBHOOK_EVENTS", "Settings", "WebhookTarget", "load_settings"]
 
@@ -105,6 +106,17 @@ def _file_name(value: Any) -> Any:
     if not isinstance(value, str) or not value or "/" in value:
         raise ValueError(f"db_filename must be a plain file name, was {value!r}")
     return value
+
+
+def _store(value: Any) -> Any:
+    if value is None or value == "":
+        return None  # the embedded SQLite file in data_dir
+    if not isinstance(value, str):
+        raise ValueError(f"store must be a postgresql:// URL, was {value!r}")
+    try:
+        return check_store_url(value)
+    except ConfigError as exc:  # names the URL without its password
+        raise ValueError(str(exc)) from None
 
 
 def _synchronous(value: Any) -> str:
@@ -194,9 +206,15 @@ class Settings(BaseSettings):
     port : int
         TCP port (0 lets the OS choose, for tests).
     data_dir : Path
-        Directory of the embedded SQLite store (created if missing).
+        Directory of the embedded SQLite store (created if missing), and of the web app's
+        session key with either store.
     db_filename : str
         File name of the store inside ``data_dir``.
+    store : str, optional
+        A ``postgresql://user@host:port/database`` URL: the store is that PostgreSQL database
+        (the first schema of its ``search_path``) instead of the SQLite file in ``data_dir``.
+        A password is better in ``~/.pgpass`` or ``PGPASSWORD`` than in the URL; it is never
+        shown (``repr``, messages and logs show the URL without it).
     vehicles : tuple of str
         Vehicle ids registered at start-up (more can be registered later).
     max_body_bytes : int
@@ -258,6 +276,7 @@ class Settings(BaseSettings):
     port: Annotated[int, _integer(0, 65535)] = 8000
     data_dir: Path = Path("articulation-data")
     db_filename: Annotated[str, BeforeValidator(_file_name)] = "articulation.sqlite3"
+    store: Annotated[str | None, BeforeValidator(_store), Field(repr=False)] = None
     vehicles: Annotated[tuple[str, ...], BeforeValidator(_vehicle_ids)] = ()
     max_body_bytes: Annotated[int, _integer(1024, 2**31)] = 16 * 2**20
     max_decoded_bytes: Annotated[int, _integer(2**20, 2**34)] = 64 * 2**20
@@ -320,6 +339,17 @@ class Settings(BaseSettings):
     def db_path(self) -> Path:
         """Path of the SQLite file."""
         return self.data_dir / self.db_filename
+
+    @property
+    def store_target(self) -> str | Path:
+        """What :class:`~articulation.service.store.Store` opens: the PostgreSQL URL, else the
+        SQLite file."""
+        return self.store if self.store else self.db_path
+
+    @property
+    def store_label(self) -> str:
+        """Where the store is, as it may be shown (a URL without its password)."""
+        return redact(self.store) if self.store else str(self.db_path)
 
 
 #: (values of the config file, environment) of the :func:`load_settings` call under way.

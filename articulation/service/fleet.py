@@ -65,10 +65,10 @@ from articulation.service.problems import ConflictError, NotFoundError, Unavaila
 from articulation.service.store import (
     BatchCommit,
     BatchUsage,
-    DataDirLock,
     ResyncRecord,
     Store,
     VehicleRecord,
+    lock_store,
 )
 from articulation.service.store.fleet_view import DAY_S
 
@@ -761,12 +761,14 @@ def resync_offline(
     reason: str,
     db_filename: str = "articulation.sqlite3",
     max_seq_jump: int = DEFAULT_MAX_SEQ_JUMP,
+    store: str | None = None,
 ) -> ResyncRecord:
-    """:meth:`Fleet.resync` for the command line, on a store no service is running on.
+    """:meth:`Fleet.resync` for the command line, on a store no service is running on: the
+    SQLite file ``db_filename`` in ``data_dir``, or the PostgreSQL URL ``store``.
 
-    Takes the data directory's lock first: a running service keeps each vehicle's position in
-    memory, so changing the store under it would be undone or contradicted; use
-    ``POST /v1/vehicles/{id}/resync`` then.
+    Takes the store's one-process lock first (:func:`~articulation.service.store.lock_store`):
+    a running service keeps each vehicle's position in memory, so changing the store under it
+    would be undone or contradicted; use ``POST /v1/vehicles/{id}/resync`` then.
 
     Raises
     ------
@@ -778,21 +780,21 @@ def resync_offline(
         As :meth:`Fleet.resync`; nothing changes.
     """
     try:
-        lock = DataDirLock(data_dir)
+        lock = lock_store(store or Path(data_dir) / db_filename, data_dir)
     except StateError as exc:
         raise StateError(
             f"{exc}: while the service runs, resync through its REST route "
             f"POST /v1/vehicles/{vehicle_id}/resync"
         ) from None
     try:
-        store = Store(Path(data_dir) / db_filename)
+        opened = Store(store or Path(data_dir) / db_filename)
         try:
-            if store.vehicle(vehicle_id) is None:
+            if opened.vehicle(vehicle_id) is None:
                 raise NotFoundError(f"unknown vehicle {vehicle_id!r}")
             return _resync_store(
-                store, vehicle_id, next_seq, who=who, reason=reason, max_seq_jump=max_seq_jump
+                opened, vehicle_id, next_seq, who=who, reason=reason, max_seq_jump=max_seq_jump
             )
         finally:
-            store.close()
+            opened.close()
     finally:
         lock.release()

@@ -1,9 +1,18 @@
 """Fixtures of the service tests: an app with tokens, an in-process uvicorn server, and a
-real ``articulation serve`` subprocess on a free loopback port."""
+real ``articulation serve`` subprocess on a free loopback port; and the two store backends.
+
+A test runs on both backends, SQLite and PostgreSQL, when it asks for ``store_backend``
+(directly, through ``store_target``/``new_store_target``/``store_setting``, or by
+``@pytest.mark.usefixtures("store_backend")``): then ``settings`` and everything built on it
+use that backend. The PostgreSQL runs share one throwaway cluster (``postgres``, started once
+per session by :mod:`tests.postgres`), each test with fresh schemas. Without PostgreSQL
+installed those runs fail, naming what is missing, unless ``ARTICULATION_TEST_NO_POSTGRES=1``
+skips them (CI installs PostgreSQL and never sets it)."""
 
 from __future__ import annotations
 
 import contextlib
+import itertools
 import os
 import signal
 import socket
@@ -24,6 +33,7 @@ from fastapi.testclient import TestClient  # noqa: E402
 from articulation.service import Settings, create_app  # noqa: E402
 from articulation.service.auth import create_token  # noqa: E402
 from articulation.service.store import Store  # noqa: E402
+from tests.postgres import NO_POSTGRES_ENV, Cluster, find_binaries  # noqa: E402
 
 VEHICLES = ("bus-1", "bus-2")
 REPO = Path(__file__).resolve().parents[2]
@@ -55,9 +65,63 @@ def make_settings(data_dir: Path, **kw) -> Settings:
     return Settings(data_dir=data_dir, vehicles=VEHICLES, sqlite_synchronous="NORMAL", **kw)
 
 
+@pytest.fixture(scope="session")
+def postgres():
+    """The session's throwaway PostgreSQL cluster (:class:`tests.postgres.Cluster`)."""
+    if os.environ.get(NO_POSTGRES_ENV) == "1":
+        pytest.skip(f"{NO_POSTGRES_ENV}=1: the PostgreSQL backend is not tested")
+    bin_dir = find_binaries()
+    if bin_dir is None:
+        pytest.fail(
+            "PostgreSQL is not installed (no initdb on PATH or under /usr/lib/postgresql/*/bin): "
+            f"apt-get install postgresql, or set {NO_POSTGRES_ENV}=1 to skip its tests"
+        )
+    cluster = Cluster(bin_dir)
+    try:
+        yield cluster.start()
+    finally:
+        cluster.stop()
+
+
+@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgresql)])
+def store_backend(request) -> str:
+    """The store backend a test runs on: each test asking for it runs on both."""
+    return request.param
+
+
 @pytest.fixture
-def settings(tmp_path) -> Settings:
-    return make_settings(tmp_path / "data")
+def new_store_target(store_backend, tmp_path, request):
+    """A function giving a fresh, empty store of the test's backend at each call: an SQLite
+    file of its own, or a PostgreSQL URL of a schema of its own."""
+    if store_backend == "postgresql":
+        return request.getfixturevalue("postgres").new_store_url
+    n = itertools.count()
+    return lambda: tmp_path / f"store-{next(n)}" / "articulation.sqlite3"
+
+
+@pytest.fixture
+def store_target(new_store_target):
+    """A fresh store of the test's backend (what :class:`Store` opens)."""
+    return new_store_target()
+
+
+@pytest.fixture
+def store_setting(store_backend, request) -> str | None:
+    """``Settings.store`` of the test's backend: None (the SQLite file in the data directory)
+    or the URL of a fresh PostgreSQL schema."""
+    if store_backend == "postgresql":
+        return request.getfixturevalue("postgres").new_store_url()
+    return None
+
+
+@pytest.fixture
+def settings(tmp_path, request) -> Settings:
+    """Settings of a data directory of the test's own, on the test's backend if it asked for
+    one (SQLite otherwise)."""
+    store = None
+    if "store_backend" in request.fixturenames:
+        store = request.getfixturevalue("store_setting")
+    return make_settings(tmp_path / "data", store=store)
 
 
 @pytest.fixture
@@ -119,9 +183,10 @@ class ServerProcess:
         vehicles=VEHICLES,
         extra_env: dict | None = None,
         extra_args: tuple[str, ...] = (),
+        store: str | None = None,
     ):
         self.data_dir = Path(data_dir)
-        self.extra_args = tuple(extra_args)
+        self.extra_args = tuple(extra_args) + (("--store", store) if store else ())
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.env = {
@@ -209,9 +274,10 @@ def server_process(tmp_path):
         sp.stop()
 
 
-def tokens_for(data_dir: Path) -> Tokens:
-    """Create the standard tokens in the store a server process will use."""
-    store = Store(Path(data_dir) / "articulation.sqlite3", synchronous="NORMAL")
+def tokens_for(data_dir: Path, store_url: str | None = None) -> Tokens:
+    """Create the standard tokens in the store a server process will use (the SQLite file in
+    ``data_dir``, or the PostgreSQL store ``store_url``)."""
+    store = Store(store_url or Path(data_dir) / "articulation.sqlite3", synchronous="NORMAL")
     try:
         return Tokens.create(store)
     finally:

@@ -22,19 +22,25 @@ from tests.service.conftest import REPO
 
 
 @pytest.fixture
-def store(tmp_path):
-    s = Store(tmp_path / "a.sqlite3")
+def store(store_target):
+    s = Store(store_target)
     yield s
     s.close()
 
 
-def test_only_the_hash_is_stored(store):
+def test_only_the_hash_is_stored(store_target, store):
     token = create_token(store, "ingest", "gw", ["bus-1", "bus-2"])
     assert token.startswith("art_") and len(token) >= 40
     (rec,) = store.tokens()
     assert rec.token_sha256 == hashlib.sha256(token.encode()).hexdigest()
     store.close()
-    raw = b"".join(p.read_bytes() for p in store.path.parent.iterdir() if p.is_file())
+    if isinstance(store_target, str):  # PostgreSQL: what its tokens table holds
+        import psycopg
+
+        with psycopg.connect(store_target) as con:
+            raw = repr(con.execute("SELECT * FROM tokens").fetchall()).encode()
+    else:  # SQLite: every byte of the store's files
+        raw = b"".join(p.read_bytes() for p in store.path.parent.iterdir() if p.is_file())
     assert token.encode() not in raw
     assert token.split("_", 1)[1].encode() not in raw
 
@@ -86,10 +92,10 @@ def test_token_names_are_unique(store):
         create_token(store, "maintain", "depot")
 
 
-def test_admin_cli_creates_lists_and_revokes(tmp_path, capsys):
+def test_admin_cli_creates_lists_and_revokes(tmp_path, capsys, store_setting):
     from articulation.service.__main__ import main
 
-    d = ["--data-dir", str(tmp_path / "d")]
+    d = ["--data-dir", str(tmp_path / "d")] + (["--store", store_setting] if store_setting else [])
     # Once as a real command line (the module entry point), then in-process.
     out = subprocess.run(
         [
@@ -119,7 +125,7 @@ def test_admin_cli_creates_lists_and_revokes(tmp_path, capsys):
     listing = capsys.readouterr().out
     assert '"name": "bus-1-gw"' in listing and token not in listing
     assert '"vehicles": ["bus-1", "bus-2"]' in listing
-    s = Store(tmp_path / "d" / "articulation.sqlite3")
+    s = Store(store_setting or tmp_path / "d" / "articulation.sqlite3")
     try:
         assert authenticate(s, token).vehicles == ("bus-1", "bus-2")
     finally:

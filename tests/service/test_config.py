@@ -164,3 +164,24 @@ def test_unknown_keys_passed_to_settings_are_refused_by_name(tmp_path):
 def test_lower_case_synchronous_and_int_seconds_are_accepted():
     s = load_settings(env={"ARTICULATION_SQLITE_SYNCHRONOUS": "normal"}, decode_wait_s=3)
     assert (s.sqlite_synchronous, s.decode_wait_s) == ("NORMAL", 3.0)
+
+
+def test_the_store_url_is_checked_and_its_password_never_shown(tmp_path):
+    url = "postgresql://bus:s3cret@db.example:5433/fleet"
+    s = load_settings(env={"ARTICULATION_STORE": url}, data_dir=tmp_path)
+    assert s.store == s.store_target == url
+    assert s.store_label == "postgresql://bus:***@db.example:5433/fleet"
+    assert "s3cret" not in repr(s) and "s3cret" not in str(s)
+    assert Settings(data_dir=tmp_path).store_target == tmp_path / "articulation.sqlite3"
+    assert Settings(store="").store is None  # an empty value is the SQLite default
+    p = tmp_path / "c.toml"
+    p.write_text(f'[service]\nstore = "{url}?password=other"\n')
+    assert "other" not in load_settings(p, env={}).store_label
+    for bad, fragment in (
+        ("mysql://bus:s3cret@db/fleet", "store must be a postgresql://"),
+        ("postgresql://bus:s3cret@db:0x10/fleet", "port must be a number"),
+        (5432, "store must be a postgresql:// URL, was 5432"),
+    ):
+        with pytest.raises(ConfigError, match=fragment) as caught:
+            Settings(store=bad)
+        assert "s3cret" not in str(caught.value)

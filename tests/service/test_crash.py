@@ -1,6 +1,7 @@
 """Crash safety: SIGKILL ``articulation serve`` in the middle of a stream, restart it, resend from
 the last acknowledged batch; the final alarm journal, health, fused angle, indicator history and
-accepted batches equal those of an uninterrupted run."""
+accepted batches equal those of an uninterrupted run; on both store backends (SQLite, and
+PostgreSQL, where the kill ends the server's connection in the middle of its transaction)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from fastapi.testclient import TestClient
 from articulation.batches import batch_to_arrow
 from articulation.service import create_app
 from articulation.service.schemas import ARROW_MEDIA_TYPE
+from articulation.service.store import Store
 from tests.service.conftest import Tokens, make_settings, tokens_for
 from tests.service.factories import make_batch
 
@@ -80,16 +82,18 @@ def reference_run(tmp_path) -> dict:
         return final_state(lambda p: c.get(p, headers=tok.h("read")).json())
 
 
-def test_sigkill_mid_stream_then_resend_equals_an_uninterrupted_run(tmp_path, server_process):
+def test_sigkill_mid_stream_then_resend_equals_an_uninterrupted_run(
+    tmp_path, server_process, store_setting
+):
     expected = reference_run(tmp_path)
     assert len(expected["/alarms/journal?limit=100000"]["entries"]) > 0
 
     data_dir = tmp_path / "data"
-    tok = tokens_for(data_dir)
+    tok = tokens_for(data_dir, store_setting)
     bodies = {s: batch_to_arrow(batch(s)) for s in SEQS}
     ingest_h = {**tok.h("ingest"), "content-type": ARROW_MEDIA_TYPE}
 
-    first = server_process().start()
+    first = server_process(store=store_setting).start()
     last_acked = None
     with httpx.Client(base_url=first.url, timeout=30) as c:
         for s in SEQS[:KILL_AFTER]:
@@ -117,18 +121,20 @@ def test_sigkill_mid_stream_then_resend_equals_an_uninterrupted_run(tmp_path, se
     assert not th.is_alive()
 
     # The store survived the kill intact and holds a consistent prefix of the stream.
-    con = sqlite3.connect(data_dir / "articulation.sqlite3")
+    if store_setting is None:
+        con = sqlite3.connect(data_dir / "articulation.sqlite3")
+        try:
+            assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        finally:
+            con.close()
+    store = Store(store_setting or data_dir / "articulation.sqlite3")
     try:
-        assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
-        stored = [
-            r[0]
-            for r in con.execute("SELECT seq FROM batches WHERE vehicle_id='bus-1' ORDER BY seq")
-        ]
+        stored = [b.seq for b in store.batches("bus-1")]
     finally:
-        con.close()
+        store.close()
     assert stored in (SEQS[:KILL_AFTER], SEQS[: KILL_AFTER + 1])
 
-    second = server_process().start()
+    second = server_process(store=store_setting).start()
     with httpx.Client(base_url=second.url, timeout=30) as c:
         # Resend from the last acknowledged batch, as a client that lost the in-flight answer.
         statuses = []

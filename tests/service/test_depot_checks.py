@@ -211,9 +211,9 @@ def test_a_check_that_is_not_valid_is_recorded_with_its_reason(served):
     assert doc["blocks"] == [] and doc["journal_entries"] == []
 
 
-def test_a_failed_commit_leaves_the_vehicle_as_it_was(tmp_path, monkeypatch):
+def test_a_failed_commit_leaves_the_vehicle_as_it_was(store_target, monkeypatch):
     _, (first, _) = two_checks()
-    store = Store(tmp_path / "s.sqlite3", synchronous="OFF")
+    store = Store(store_target, synchronous="OFF")
     try:
         fleet = Fleet(store, default_layout())
         fleet.register("bus-1")

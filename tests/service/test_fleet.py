@@ -6,8 +6,6 @@ batches in order."""
 from __future__ import annotations
 
 import math
-import tempfile
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -36,69 +34,67 @@ def batch(seq):
     deadline=None,
     derandomize=True,
     database=None,
-    suppress_health_check=[HealthCheck.too_slow],
+    # new_store_target gives a fresh store at each call, so sharing it among examples is fine
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
 )
 @given(st.lists(st.integers(0, 7), min_size=1, max_size=7))
-def test_any_seq_order_is_taken_refused_and_gap_recorded_as_the_twin_monitor_says(seqs):
-    with tempfile.TemporaryDirectory() as d:
-        store = Store(Path(d) / "f.sqlite3", synchronous="OFF")
-        try:
-            fleet = Fleet(store, default_layout())
-            fleet.register("v")
-            twin = VehicleMonitor("v")
-            accepted: list[int] = []
-            gaps: list[tuple[int, int]] = []
-            for s in seqs:
-                if s in accepted:
-                    assert fleet.ingest("v", batch(s)).status == "duplicate"
-                    continue
-                if accepted and s < accepted[-1]:
-                    try:
-                        fleet.ingest("v", batch(s))
-                        raise AssertionError("a late seq was accepted")
-                    except ConflictError:
-                        continue
-                # The twin decides whether the monitor takes the batch; the fleet must agree,
-                # and on refusal keep the state it had (the twin restarts from its checkpoint).
-                saved = dumps(twin.state_dict())
+def test_any_seq_order_is_taken_refused_and_gap_recorded_as_the_twin_monitor_says(
+    new_store_target, seqs
+):
+    store = Store(new_store_target(), synchronous="OFF")  # a fresh store for each example
+    try:
+        fleet = Fleet(store, default_layout())
+        fleet.register("v")
+        twin = VehicleMonitor("v")
+        accepted: list[int] = []
+        gaps: list[tuple[int, int]] = []
+        for s in seqs:
+            if s in accepted:
+                assert fleet.ingest("v", batch(s)).status == "duplicate"
+                continue
+            if accepted and s < accepted[-1]:
                 try:
-                    twin.process(batch(s))
-                    twin_ok = True
-                except DataError:
-                    twin = VehicleMonitor.from_state_dict(loads(saved))
-                    twin_ok = False
-                try:
-                    out = fleet.ingest("v", batch(s))
-                except DataError:
-                    assert not twin_ok
+                    fleet.ingest("v", batch(s))
+                    raise AssertionError("a late seq was accepted")
+                except ConflictError:
                     continue
-                assert twin_ok and out.status == "accepted"
-                if accepted and s > accepted[-1] + 1:
-                    gaps.append((accepted[-1] + 1, s - 1))
-                    assert out.gap[:2] == gaps[-1]
-                else:
-                    assert out.gap is None
-                accepted.append(s)
-            assert [b.seq for b in store.batches("v")] == accepted
-            assert [(g.first_seq, g.last_seq) for g in store.gaps("v")] == gaps
-            rec = store.vehicle("v")
-            assert (
-                rec.n_samples
-                == rec.n_samples_processed
-                == sum(batch(s).n_samples for s in accepted)
-            )
-            assert rec.n_missing_batches == sum(b - a + 1 for a, b in gaps)
-            assert store.journal("v", 0, 10**6) == json_ready(
-                twin.alarms.journal.to_records(), nonfinite="null"
-            )
-            assert store.latest_health("v") == json_ready(
-                health_document(twin.health()), nonfinite="null"
-            )
-            assert store.checkpoint("v") == dumps(twin.state_dict())
-            if accepted:
-                assert math.isclose(rec.last_t_end_s, (accepted[-1] + 1) * DURATION_S)
-        finally:
-            store.close()
+            # The twin decides whether the monitor takes the batch; the fleet must agree,
+            # and on refusal keep the state it had (the twin restarts from its checkpoint).
+            saved = dumps(twin.state_dict())
+            try:
+                twin.process(batch(s))
+                twin_ok = True
+            except DataError:
+                twin = VehicleMonitor.from_state_dict(loads(saved))
+                twin_ok = False
+            try:
+                out = fleet.ingest("v", batch(s))
+            except DataError:
+                assert not twin_ok
+                continue
+            assert twin_ok and out.status == "accepted"
+            if accepted and s > accepted[-1] + 1:
+                gaps.append((accepted[-1] + 1, s - 1))
+                assert out.gap[:2] == gaps[-1]
+            else:
+                assert out.gap is None
+            accepted.append(s)
+        assert [b.seq for b in store.batches("v")] == accepted
+        assert [(g.first_seq, g.last_seq) for g in store.gaps("v")] == gaps
+        rec = store.vehicle("v")
+        assert rec.n_samples == rec.n_samples_processed == sum(batch(s).n_samples for s in accepted)
+        assert rec.n_missing_batches == sum(b - a + 1 for a, b in gaps)
+        assert store.journal("v", 0, 10**6) == json_ready(
+            twin.alarms.journal.to_records(), nonfinite="null"
+        )
+        assert store.latest_health("v") == json_ready(
+            health_document(twin.health()), nonfinite="null"
+        )
+        assert store.checkpoint("v") == dumps(twin.state_dict())
+        if accepted:
+            assert math.isclose(rec.last_t_end_s, (accepted[-1] + 1) * DURATION_S)
+    finally:
+        store.close()
 
 
 def test_register_refuses_an_id_the_path_parameter_refuses(tmp_path):

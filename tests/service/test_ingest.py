@@ -48,6 +48,7 @@ def with_vehicle(batch: Batch, vehicle_id: str) -> Batch:
     return Batch(vehicle_id, batch.seq, batch.t_start_s, batch.t_end_s, batch.blocks)
 
 
+@pytest.mark.usefixtures("store_backend")
 def test_json_and_arrow_give_the_same_monitor_results(service):
     """The same stream as JSON (bus-1) and as Arrow (bus-2): identical journal and health,
     and both equal a VehicleMonitor driven directly (an independent path, no service)."""
@@ -81,6 +82,7 @@ def test_json_and_arrow_give_the_same_monitor_results(service):
     )
 
 
+@pytest.mark.usefixtures("store_backend")
 def test_resent_seq_is_acknowledged_and_not_processed_twice(service):
     client, app, tok = service
     for seq in range(3):
@@ -101,6 +103,7 @@ def test_resent_seq_is_acknowledged_and_not_processed_twice(service):
     assert fingerprint(app, "bus-1") == before
 
 
+@pytest.mark.usefixtures("store_backend")
 def test_gap_is_accepted_and_recorded(service):
     client, app, tok = service
     for seq in (0, 1):
@@ -126,9 +129,9 @@ def test_gap_is_accepted_and_recorded(service):
     assert fingerprint(app, "bus-1") == before
 
 
-def test_a_refused_resync_is_a_409_and_changes_nothing(tmp_path):
+def test_a_refused_resync_is_a_409_and_changes_nothing(tmp_path, store_setting):
     """The store's StateError of a resync (a jump past max_seq_jump) answers 409 conflict."""
-    app = create_app(make_settings(tmp_path / "d", max_seq_jump=10))
+    app = create_app(make_settings(tmp_path / "d", max_seq_jump=10, store=store_setting))
     with TestClient(app) as client:
         tok = Tokens.create(app.state.store)
         for seq in (0, 1):
@@ -390,6 +393,7 @@ def test_bad_input_is_rejected_naming_the_problem_and_changes_nothing(primed, ca
     assert fingerprint(app, "bus-1") == before
 
 
+@pytest.mark.usefixtures("store_backend")
 def test_after_rejections_the_next_batch_is_taken_as_if_nothing_happened(service):
     """Rejected batches leave no trace: the stored state equals that of a service that never
     saw them."""
@@ -478,6 +482,7 @@ def test_oversized_bodies_get_a_json_413_and_change_nothing(small_limit_service)
 # -- WebSocket -----------------------------------------------------------------------------------
 
 
+@pytest.mark.usefixtures("store_backend")
 def test_websocket_stream_acks_each_batch_and_survives_a_bad_one(service):
     client, app, tok = service
     with client.websocket_connect("/v1/vehicles/bus-1/stream", headers=dict(tok.h("ingest"))) as ws:
@@ -534,6 +539,7 @@ def test_websocket_refuses_bad_credentials_with_1008(service, who):
     assert app.state.store.totals()["batches"] == 0
 
 
+@pytest.mark.usefixtures("store_backend")
 def test_checkpoint_after_each_batch_restores_the_live_monitor(service):
     """The committed checkpoint is the live monitor's state, bit for bit."""
     client, app, tok = service

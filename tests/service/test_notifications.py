@@ -135,9 +135,12 @@ def _wait(condition, what: str):
         time.sleep(0.05)
 
 
-def _settings(data_dir, url):
+def _settings(data_dir, url, store=None):
     return make_settings(
-        data_dir, webhooks=[{"url": url, "priorities": [1, 2, 3, 4]}], webhook_secret=SECRET
+        data_dir,
+        webhooks=[{"url": url, "priorities": [1, 2, 3, 4]}],
+        webhook_secret=SECRET,
+        store=store,
     )
 
 
@@ -184,16 +187,22 @@ def test_alarm_events_are_delivered_signed_and_retried(tmp_path):
         receiver.close()
 
 
-def test_nothing_is_lost_across_a_restart(tmp_path):
+def test_nothing_is_lost_across_a_restart(tmp_path, store_setting):
     dead = Receiver()
     url, port = dead.url, dead.port
     dead.close()  # nobody listens: every attempt is refused
-    settings = _settings(tmp_path / "data", url)
+    settings = _settings(tmp_path / "data", url, store_setting)
     app = create_app(settings, monitor_class=quick_monitor_class())
     with TestClient(app) as client:
         tok = Tokens.create(app.state.store)
         ingest(client, tok, wear_batches())
-        pending = app.state.store.notifications(0, 10**6, "pending")
+        store = app.state.store
+        # each one refused once before the stop (else the last ones may not have been tried)
+        _wait(
+            lambda: all(n["attempts"] for n in store.notifications(0, 10**6)),
+            "a first attempt of every notification",
+        )
+        pending = store.notifications(0, 10**6, "pending")
         assert pending and all(n["status"] == "pending" for n in pending)
     receiver = Receiver(port=port)  # the receiver comes back, so does the service
     try:

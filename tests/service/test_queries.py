@@ -121,6 +121,7 @@ def test_health_angle_and_fleet_views_match_the_monitor(worn_ro):
     )
 
 
+@pytest.mark.usefixtures("store_backend")
 def test_indicator_history_is_the_monitor_output_in_the_half_open_range(quick_service):
     client, app, tok = quick_service
     batches = wear_batches(4)
@@ -235,6 +236,7 @@ def pick(twin, want, exclude=()):
     raise AssertionError(f"no alarm is {want}")
 
 
+@pytest.mark.usefixtures("store_backend")
 def test_alarm_commands_are_journaled_refused_when_repeated_and_checkpointed(worn):
     client, app, tok, twin = worn
     t_now = T_END_S  # end of the last accepted batch: the command time on the vehicle clock
@@ -305,6 +307,7 @@ def test_alarm_commands_are_journaled_refused_when_repeated_and_checkpointed(wor
     assert restored.alarms.status(unacked).lifecycle == "ACTIVE_ACKED"
 
 
+@pytest.mark.usefixtures("store_backend")
 def test_refused_commands_change_nothing(worn):
     client, app, tok, twin = worn
     plain, latched = pick(twin, "not_latching"), pick(twin, "latched")
@@ -327,6 +330,7 @@ def test_refused_commands_change_nothing(worn):
     assert fingerprint(app, "bus-1") == before
 
 
+@pytest.mark.usefixtures("store_backend")
 def test_health_history_holds_periodic_snapshots(quick_service):
     client, app, tok = quick_service
     ingest(client, tok, [make_batch("bus-1", s, duration_s=20.0) for s in range(5)])

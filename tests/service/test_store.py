@@ -1,4 +1,5 @@
-"""The SQLite store: WAL mode, one transaction per batch, an append-only journal, tokens."""
+"""The store on both backends (SQLite, PostgreSQL): one transaction per batch, an append-only
+journal, resyncs, the one-process rule; SQLite's WAL mode and data-directory lock."""
 
 from __future__ import annotations
 
@@ -13,8 +14,8 @@ from articulation.service.store import BatchCommit, Store
 
 
 @pytest.fixture
-def store(tmp_path):
-    s = Store(tmp_path / "s.sqlite3", synchronous="NORMAL")
+def store(store_target):
+    s = Store(store_target, synchronous="NORMAL")
     s.add_vehicle("v1", b"ckpt-0", {"t_s": None}, {"t_s": None})
     yield s
     s.close()
@@ -40,13 +41,35 @@ def rec(seq, t_s=0.5, alarm="a.warning"):
     return {"seq": seq, "t_s": t_s, "alarm_id": alarm, "value": math.nan, "until_s": math.nan}
 
 
-def test_the_store_runs_in_wal_mode_and_keeps_its_data_across_a_reopen(tmp_path, store):
-    store.commit_batch(commit(0, journal=[rec(0)]))
-    con = sqlite3.connect(store.path)
-    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-    con.close()
+def raw_execute(store_target, sql: str) -> None:
+    """Run ``sql`` on a connection of the store's backend of its own (not the store's)."""
+    if isinstance(store_target, str):
+        import psycopg
+
+        with psycopg.connect(store_target, autocommit=True) as con:
+            con.execute(sql)
+    else:
+        con = sqlite3.connect(store_target)
+        try:
+            con.execute(sql)
+        finally:
+            con.close()
+
+
+def test_sqlite_runs_in_wal_mode(tmp_path):
+    store = Store(tmp_path / "s.sqlite3")
     store.close()
-    again = Store(store.path)
+    con = sqlite3.connect(store.path)
+    try:
+        assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    finally:
+        con.close()
+
+
+def test_the_store_keeps_its_data_across_a_reopen(store_target, store):
+    store.commit_batch(commit(0, journal=[rec(0)]))
+    store.close()
+    again = Store(store_target)
     try:
         assert again.vehicle("v1").last_seq == 0 and again.checkpoint("v1") == b"ckpt-1"
         assert again.journal("v1") == [
@@ -91,15 +114,14 @@ def test_a_failing_commit_writes_nothing(store):
     assert after == before
 
 
-def test_the_journal_is_append_only(store):
+def test_the_journal_is_append_only(store_target, store):
     store.commit_batch(commit(0, journal=[rec(0), rec(1)]))
-    con = sqlite3.connect(store.path)
-    try:
-        for sql in ("UPDATE journal SET t_s = 9", "DELETE FROM journal"):
-            with pytest.raises(sqlite3.DatabaseError, match="append-only"):
-                con.execute(sql)
-    finally:
-        con.close()
+    sqls = ["UPDATE journal SET t_s = 9", "DELETE FROM journal"]
+    if isinstance(store_target, str):
+        sqls.append("TRUNCATE journal")  # PostgreSQL's TRUNCATE fires no row trigger
+    for sql in sqls:
+        with pytest.raises(Exception, match="append-only"):
+            raw_execute(store_target, sql)
     assert [r["seq"] for r in store.journal("v1")] == [0, 1]
 
 
@@ -177,6 +199,7 @@ def test_a_data_dir_lock_refuses_a_second_holder_until_released(tmp_path):
     DataDirLock(tmp_path).release()  # free again once released
 
 
+@pytest.mark.usefixtures("store_backend")
 def test_a_second_app_on_the_same_store_refuses_to_start(settings):
     from fastapi.testclient import TestClient
 

@@ -7,7 +7,6 @@ always matches the accepted sequence numbers (the package docstring says why tha
 
 from __future__ import annotations
 
-import sqlite3
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -100,7 +99,8 @@ class CommitTable(Connections):
         """
         with self._transaction() as con:
             row = con.execute(
-                "SELECT journal_len, last_seq FROM vehicles WHERE vehicle_id=?", (c.vehicle_id,)
+                f"SELECT journal_len, last_seq FROM vehicles WHERE vehicle_id=?{self._for_update}",
+                (c.vehicle_id,),
             ).fetchone()
             if row is None:
                 raise DataError(f"no vehicle {c.vehicle_id!r} in the store")
@@ -123,7 +123,7 @@ class CommitTable(Connections):
                         c.received_unix_s,
                     ),
                 )
-            except sqlite3.IntegrityError:
+            except self._integrity_error:
                 raise DataError(f"vehicle {c.vehicle_id!r}: seq {c.seq} already stored") from None
             n_missing = 0
             if c.gap is not None:
@@ -165,7 +165,7 @@ class CommitTable(Connections):
                     int(c.gap is not None),
                     n_missing,
                     new_len,
-                    int(c.snapshot),
+                    bool(c.snapshot),  # a boolean for PostgreSQL's CASE WHEN
                     c.t_end_s,
                     c.checkpoint,
                     health,
@@ -188,7 +188,8 @@ class CommitTable(Connections):
         the alarm summary and fleet-table entry atomically."""
         with self._transaction() as con:
             row = con.execute(
-                "SELECT journal_len FROM vehicles WHERE vehicle_id=?", (vehicle_id,)
+                f"SELECT journal_len FROM vehicles WHERE vehicle_id=?{self._for_update}",
+                (vehicle_id,),
             ).fetchone()
             if row is None:
                 raise DataError(f"no vehicle {vehicle_id!r} in the store")

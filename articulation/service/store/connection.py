@@ -1,128 +1,87 @@
-"""Opening a store and its connections: one writer behind a lock, one reader per thread.
+"""Opening a store on its backend, and what the table modules use of it: a reader connection,
+transactions, and the two places where the dialects' SQL differs.
 
-SQLite has one writer anyway, so writes go through one connection behind a lock, each in an
-explicit ``BEGIN IMMEDIATE`` transaction (:meth:`Connections._transaction`) that commits
-everything or nothing; WAL lets each thread's reader connection run while a batch commits.
-Every table module of this package builds on :class:`Connections`.
+The target chooses the backend: a path is the embedded SQLite file (:mod:`.sqlite`), a
+``postgresql://`` URL the shared PostgreSQL database (:mod:`.postgres`, which imports psycopg:
+only then). Both give the table modules the same connection interface (``execute`` and
+``executemany`` with ``?`` placeholders, returning a cursor; ``rowcount``; ``RETURNING`` for a
+new row's id), the same transactions (everything or nothing) and the same crash rule. What the
+modules spell per backend is ``_for_update`` (the row lock a read-then-write transaction takes
+on PostgreSQL; SQLite's write transaction excludes every other writer anyway) and
+``_integrity_error`` (the driver's exception for a broken constraint). Every table module of
+this package builds on :class:`Connections`.
 """
 
 from __future__ import annotations
 
 import os
-import sqlite3
-import threading
+from contextlib import AbstractContextManager
 from pathlib import Path
+from typing import Any, Protocol
 
-from articulation.errors import ConfigError, StateError
-from articulation.service.store.files import path_problem, private_dir
-from articulation.service.store.schema import SCHEMA, SCHEMA_VERSION, migrate
+from articulation.service.store.sqlite import SqliteBackend
+from articulation.service.store.url import is_postgres_url
 
-__all__ = ["Connections"]
+__all__ = ["Backend", "Connections"]
+
+
+class Backend(Protocol):
+    """What :class:`Connections` needs of a backend."""
+
+    name: str
+    location: str
+    for_update: str
+    integrity_error: tuple[type[Exception], ...]
+
+    @property
+    def path(self) -> Path | None: ...
+
+    def reader(self) -> Any: ...
+    def transaction(self) -> AbstractContextManager[Any]: ...
+    def close(self) -> None: ...
+    def ping(self) -> bool: ...
 
 
 class Connections:
-    """The database file, opened in WAL mode with its schema checked, and its connections.
+    """The store's backend, opened with its schema created, migrated and checked.
 
     Parameters and errors: :class:`~articulation.service.store.Store`.
+
+    Attributes
+    ----------
+    backend : str
+        ``"sqlite"`` or ``"postgresql"``.
+    location : str
+        Where the store is, as it may be shown: the SQLite file's path, or the PostgreSQL URL
+        without its password.
+    path : Path or None
+        The SQLite file (None on PostgreSQL).
     """
 
-    def __init__(self, path: str | Path, *, synchronous: str = "FULL") -> None:
-        self.path = Path(path)
-        private_dir(self.path.parent)
-        try:
-            os.close(os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
-        except FileExistsError:
-            pass  # an existing store keeps its mode (the command line warns if it is open)
-        except OSError as exc:
-            raise ConfigError(path_problem(self.path, exc)) from None
-        self._synchronous = synchronous
-        self._write_lock = threading.Lock()
-        self._local = threading.local()
-        self._readers: list[sqlite3.Connection] = []
-        self._readers_lock = threading.Lock()
-        self._closed = False
-        try:
-            self._w = self._connect()
-            mode = self._w.execute("PRAGMA journal_mode=WAL").fetchone()[0]
-            if mode.lower() != "wal":
-                raise StateError(f"SQLite refused WAL mode for {str(self.path)!r} (got {mode!r})")
-            with self._write_lock:
-                self._w.executescript(SCHEMA)
-                self._w.execute(
-                    "INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
-                    (str(SCHEMA_VERSION),),
-                )
-                migrate(self._w)  # a store of an earlier version
-            found = self._w.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
-        except sqlite3.Error as exc:  # read-only file or directory, not a database, ...
-            if hasattr(self, "_w"):
-                self._w.close()
-            raise ConfigError(path_problem(self.path, exc)) from None
-        if int(found[0]) != SCHEMA_VERSION:
-            raise StateError(
-                f"store {str(self.path)!r} has schema version {found[0]}, this code "
-                f"needs {SCHEMA_VERSION}"
-            )
+    def __init__(self, target: str | os.PathLike, *, synchronous: str = "FULL") -> None:
+        self._backend: Backend
+        if isinstance(target, str) and is_postgres_url(target):
+            from articulation.service.store.postgres import PostgresBackend
 
-    def _connect(self) -> sqlite3.Connection:
-        # isolation_level=None: autocommit; transactions are explicit (BEGIN IMMEDIATE).
-        con = sqlite3.connect(
-            self.path, isolation_level=None, check_same_thread=False, timeout=30.0
-        )
-        con.execute(f"PRAGMA synchronous={self._synchronous}")
-        con.execute("PRAGMA foreign_keys=ON")
-        return con
+            self._backend = PostgresBackend(target)
+        else:
+            self._backend = SqliteBackend(Path(target), synchronous)
+        self.backend = self._backend.name
+        self.location = self._backend.location
+        self.path = self._backend.path
+        self._for_update = self._backend.for_update
+        self._integrity_error = self._backend.integrity_error
 
-    def _r(self) -> sqlite3.Connection:
-        if self._closed:
-            raise StateError("the store is closed")
-        con = getattr(self._local, "con", None)
-        if con is None:
-            con = self._connect()
-            self._local.con = con
-            with self._readers_lock:
-                self._readers.append(con)
-        return con
+    def _r(self) -> Any:
+        return self._backend.reader()
+
+    def _transaction(self) -> AbstractContextManager[Any]:
+        return self._backend.transaction()
 
     def close(self) -> None:
         """Close every connection (idempotent)."""
-        if self._closed:
-            return
-        self._closed = True
-        with self._write_lock:
-            self._w.close()
-        with self._readers_lock:
-            for con in self._readers:
-                con.close()
-            self._readers.clear()
-
-    def _transaction(self):
-        store = self
-
-        class _Tx:
-            def __enter__(self):
-                if store._closed:
-                    raise StateError("the store is closed")
-                store._write_lock.acquire()
-                try:
-                    store._w.execute("BEGIN IMMEDIATE")
-                except BaseException:
-                    store._write_lock.release()
-                    raise
-                return store._w
-
-            def __exit__(self, exc_type, exc, tb):
-                try:
-                    store._w.execute("ROLLBACK" if exc_type else "COMMIT")
-                finally:
-                    store._write_lock.release()
-                return False
-
-        return _Tx()
+        self._backend.close()
 
     def ping(self) -> bool:
         """True if the database answers a trivial query."""
-        try:
-            return self._r().execute("SELECT 1").fetchone()[0] == 1
-        except (sqlite3.Error, StateError):
-            return False
+        return self._backend.ping()

@@ -9,7 +9,6 @@ depot_check_document`), from which the blocks' references are read back.
 from __future__ import annotations
 
 import json
-import sqlite3
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -80,17 +79,18 @@ class DepotCheckTable(Connections):
         now = time.time() if recorded_unix_s is None else float(recorded_unix_s)
         with self._transaction() as con:
             row = con.execute(
-                "SELECT journal_len FROM vehicles WHERE vehicle_id=?", (vehicle_id,)
+                f"SELECT journal_len FROM vehicles WHERE vehicle_id=?{self._for_update}",
+                (vehicle_id,),
             ).fetchone()
             if row is None:
                 raise DataError(f"no vehicle {vehicle_id!r} in the store")
             try:
-                cur = con.execute(
+                (check_id,) = con.execute(
                     "INSERT INTO depot_checks (vehicle_id, recorded_unix_s, who, t_start_s, "
-                    "t_end_s, verdict, document) VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    "t_end_s, verdict, document) VALUES (?, ?, ?, ?, ?, ?, ?) RETURNING check_id",
                     (vehicle_id, now, who, t_start_s, t_end_s, verdict, stored_json(document)),
-                )
-            except sqlite3.IntegrityError:
+                ).fetchone()
+            except self._integrity_error:
                 raise DataError(
                     f"vehicle {vehicle_id!r}: a depot check over [{t_start_s}, {t_end_s}) s is "
                     f"recorded already"
@@ -102,7 +102,7 @@ class DepotCheckTable(Connections):
                 "UPDATE vehicles SET journal_len=?, checkpoint=?, health_json=? WHERE vehicle_id=?",
                 (new_len, checkpoint, stored_json(health), vehicle_id),
             )
-            return int(cur.lastrowid or 0)
+            return int(check_id)
 
     def depot_checks(
         self, vehicle_id: str, since_id: int = 0, limit: int = 1000

@@ -109,8 +109,8 @@ def add_usage(con, vehicle_id: str, usage: BatchUsage) -> None:
         return  # a batch without a readable speed adds nothing rather than poisoning the sum
     con.execute(
         "INSERT INTO usage_days VALUES (?, ?, ?, ?) ON CONFLICT (vehicle_id, day) DO UPDATE "
-        "SET operating_s = operating_s + excluded.operating_s, "
-        "distance_m = distance_m + excluded.distance_m",
+        "SET operating_s = usage_days.operating_s + excluded.operating_s, "
+        "distance_m = usage_days.distance_m + excluded.distance_m",
         (vehicle_id, int(usage.day), float(usage.operating_s), float(usage.distance_m)),
     )
 
@@ -162,7 +162,7 @@ class FleetViewTable(Connections):
             "v.last_t_end_s, b.received_unix_s FROM vehicles v LEFT JOIN batches b "
             "ON b.vehicle_id = v.vehicle_id AND b.seq = v.last_seq"
             f"{where} ORDER BY v.vehicle_id",
-            (int(documents), int(documents), *args),
+            (bool(documents), bool(documents), *args),  # booleans for PostgreSQL's CASE WHEN
         )
         out = []
         for vid, entry, health, alarms, t_end, received in rows:

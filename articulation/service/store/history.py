@@ -31,11 +31,16 @@ def append_indicators(con, vehicle_id: str, indicators: Iterable[Mapping]) -> No
     """Insert indicator samples (``{"name", "unit", "t_s", "values", "valid"}``, SI units)
     inside the caller's transaction; a series is created on its first samples.
 
+    One query finds the vehicle's series and one statement inserts every sample (indicator
+    by indicator, so the samples of one instant keep the indicators' order): a batch carries
+    some 60 indicators, and a statement each costs a round trip to a PostgreSQL server.
+
     Raises
     ------
     DataError
         ``t_s``, ``values`` and ``valid`` of one indicator differ in length.
     """
+    prepared = []
     for ind in indicators:
         t = np.asarray(ind["t_s"], dtype=float).ravel()
         if t.size == 0:
@@ -47,24 +52,33 @@ def append_indicators(con, vehicle_id: str, indicators: Iterable[Mapping]) -> No
                 f"indicator {ind['name']!r}: t_s, values and valid differ in "
                 f"length ({t.size}, {v.size}, {ok.size})"
             )
-        con.execute(
-            "INSERT OR IGNORE INTO indicator_series (vehicle_id, name, unit) VALUES (?, ?, ?)",
-            (vehicle_id, str(ind["name"]), str(ind["unit"])),
+        prepared.append((str(ind["name"]), str(ind["unit"]), t, v, ok))
+    if not prepared:
+        return
+    series_sql = "SELECT name, series_id FROM indicator_series WHERE vehicle_id=?"
+    ids = dict(con.execute(series_sql, (vehicle_id,)).fetchall())
+    new = {name: unit for name, unit, *_ in prepared if name not in ids}
+    if new:
+        con.executemany(
+            "INSERT INTO indicator_series (vehicle_id, name, unit) VALUES (?, ?, ?) "
+            "ON CONFLICT DO NOTHING",
+            [(vehicle_id, name, unit) for name, unit in new.items()],
         )
-        sid = con.execute(
-            "SELECT series_id FROM indicator_series WHERE vehicle_id=? AND name=?",
-            (vehicle_id, str(ind["name"])),
-        ).fetchone()[0]
-        # SQLite has no NaN: a missing value is stored as NULL.
+        ids = dict(con.execute(series_sql, (vehicle_id,)).fetchall())
+    rows: list[tuple] = []
+    for name, _, t, v, ok in prepared:
+        # SQLite has no NaN: a missing value is stored as NULL (on PostgreSQL too).
         vals = (
             np.where(np.isfinite(v), v, None).tolist()  # type: ignore[call-overload]
             if not np.all(np.isfinite(v))
             else v.tolist()
         )
-        con.executemany(
-            "INSERT INTO indicator_samples VALUES (?, ?, ?, ?)",
-            zip([sid] * t.size, t.tolist(), vals, ok.astype(int).tolist(), strict=True),
+        rows.extend(
+            zip([ids[name]] * t.size, t.tolist(), vals, ok.astype(int).tolist(), strict=True)
         )
+    con.executemany(
+        "INSERT INTO indicator_samples (series_id, t_s, value, valid) VALUES (?, ?, ?, ?)", rows
+    )
 
 
 class HistoryTable(Connections):

@@ -96,7 +96,8 @@ class NotificationTable(Connections):
         status = "delivered" if delivered else "pending" if next_attempt_unix_s else "failed"
         with self._transaction() as con:
             (attempts,) = con.execute(
-                "SELECT attempts FROM notifications WHERE notification_id=?", (notification_id,)
+                f"SELECT attempts FROM notifications WHERE notification_id=?{self._for_update}",
+                (notification_id,),
             ).fetchone()
             con.execute(
                 "INSERT INTO notification_attempts VALUES (?, ?, ?, ?, ?)",

@@ -91,7 +91,8 @@ class ResyncTable(Connections):
         now = time.time() if now_unix_s is None else float(now_unix_s)
         with self._transaction() as con:
             row = con.execute(
-                "SELECT last_seq, last_t_end_s FROM vehicles WHERE vehicle_id=?", (vehicle_id,)
+                f"SELECT last_seq, last_t_end_s FROM vehicles WHERE vehicle_id=?{self._for_update}",
+                (vehicle_id,),
             ).fetchone()
             if row is None:
                 raise DataError(f"no vehicle {vehicle_id!r} in the store")
@@ -198,14 +199,14 @@ class ResyncTable(Connections):
                 },
                 separators=(",", ":"),
             )
-            cur = con.execute(
+            (resync_id,) = con.execute(
                 "INSERT INTO seq_resyncs (vehicle_id, resynced_unix_s, who, reason, "
                 "previous_last_seq, last_seq, next_seq, moved_json) VALUES (?, ?, ?, ?, ?, ?, "
-                "?, ?)",
+                "?, ?) RETURNING resync_id",
                 (vehicle_id, now, who, reason, previous, last, next_seq, moved_json),
-            )
+            ).fetchone()
             return ResyncRecord(
-                cur.lastrowid,
+                resync_id,
                 vehicle_id,
                 now,
                 who,

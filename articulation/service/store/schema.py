@@ -1,22 +1,41 @@
-"""The store's schema: its tables, the schema version, the migrations from earlier versions
-and how JSON documents are stored.
+"""The store's schema: its tables, the schema version, the migrations from earlier versions,
+the PostgreSQL form of the same statements, and how JSON documents are stored.
 
-One SQL script creates every table of a new store (and is a no-op on an existing one); the
-``meta`` table records :data:`SCHEMA_VERSION`, which :class:`~.connection.Connections` checks
-when it opens a store. A store of an earlier version is migrated in place by
-:data:`MIGRATIONS`, one version per transaction (:func:`migrate`): version 1 -> 2 adds the
-``depot_checks`` table, 2 -> 3 the vehicles' alarm summary and fleet entry and the
-``usage_days`` table (the depot web app's fleet page) and the notification outbox. A store
+The tables are written once, in SQLite's dialect; :func:`pg_statement` gives each statement's
+PostgreSQL form (``DOUBLE PRECISION`` for ``REAL``, which is 4 bytes there; ``BIGINT`` for
+``INTEGER``, since a sequence number takes 53 bits; ``BYTEA`` for ``BLOB``; an identity column
+for SQLite's ``INTEGER PRIMARY KEY``), so that a table or a migration is never written twice.
+What the dialects cannot share is here beside it: the append-only triggers of the journal, and
+the insertion order of ``indicator_samples`` (SQLite's implicit ``rowid``, an identity column of
+that name on PostgreSQL, so one query serves both).
+
+The ``meta`` table records :data:`SCHEMA_VERSION`, which the backends check when they open a
+store. A store of an earlier version is migrated in place by :data:`MIGRATIONS`, one version
+per transaction (:func:`pending_migrations`): version 1 -> 2 adds the ``depot_checks`` table,
+2 -> 3 the vehicles' alarm summary and fleet entry and the ``usage_days`` table (the depot web
+app's fleet page) and the notification outbox. A PostgreSQL store starts at version 3 (the first
+with a PostgreSQL backend); later migrations serve both, through :func:`pg_statement`. A store
 of a later version (other code) is refused.
 """
 
 from __future__ import annotations
 
 import json
+import re
+from collections.abc import Iterator
 
 from articulation.jsondata import json_ready
 
-__all__ = ["MIGRATIONS", "SCHEMA", "SCHEMA_VERSION", "migrate", "stored_json"]
+__all__ = [
+    "MIGRATIONS",
+    "PG_FIRST_VERSION",
+    "PG_SCHEMA",
+    "SCHEMA",
+    "SCHEMA_VERSION",
+    "pending_migrations",
+    "pg_statement",
+    "stored_json",
+]
 
 SCHEMA_VERSION = 3
 
@@ -35,7 +54,7 @@ CREATE TABLE IF NOT EXISTS depot_checks (
     UNIQUE (vehicle_id, t_start_s, t_end_s)
 )"""
 
-SCHEMA = """
+_TABLES = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS vehicles (
     vehicle_id          TEXT PRIMARY KEY,
@@ -83,10 +102,6 @@ CREATE TABLE IF NOT EXISTS journal (
     record              TEXT NOT NULL,
     PRIMARY KEY (vehicle_id, seq)
 ) WITHOUT ROWID;
-CREATE TRIGGER IF NOT EXISTS journal_no_update BEFORE UPDATE ON journal
-BEGIN SELECT RAISE(ABORT, 'the alarm journal is append-only'); END;
-CREATE TRIGGER IF NOT EXISTS journal_no_delete BEFORE DELETE ON journal
-BEGIN SELECT RAISE(ABORT, 'the alarm journal is append-only'); END;
 CREATE TABLE IF NOT EXISTS health_snapshots (
     id                  INTEGER PRIMARY KEY,
     vehicle_id          TEXT NOT NULL REFERENCES vehicles(vehicle_id),
@@ -129,7 +144,7 @@ CREATE TABLE IF NOT EXISTS seq_resyncs (
     moved_json          TEXT NOT NULL
 );
 """
-SCHEMA += _DEPOT_CHECKS + ";\n"
+_TABLES += _DEPOT_CHECKS + ";\n"
 
 # version 3: what the fleet page reads for every vehicle without loading its monitor or
 # parsing its health: the alarms that are not normal (or shelved) as of the last commit, the
@@ -180,10 +195,65 @@ CREATE TABLE IF NOT EXISTS notification_attempts (
     PRIMARY KEY (notification_id, attempt)
 ) WITHOUT ROWID"""
 
-SCHEMA += _USAGE_DAYS + ";\n"
-SCHEMA += ";\n".join((_NOTIFICATIONS, _NOTIFICATIONS_DUE, _NOTIFICATION_ATTEMPTS)) + ";\n"
+_TABLES += _USAGE_DAYS + ";\n"
+_TABLES += ";\n".join((_NOTIFICATIONS, _NOTIFICATIONS_DUE, _NOTIFICATION_ATTEMPTS)) + ";\n"
 
-#: The statements that move a store from a version (the key) to the next.
+# The journal is append-only. SQLite: triggers aborting UPDATE and DELETE. PostgreSQL: one
+# function raising for each row updated or deleted, and for TRUNCATE, which fires no row trigger.
+_SQLITE_TRIGGERS = """
+CREATE TRIGGER IF NOT EXISTS journal_no_update BEFORE UPDATE ON journal
+BEGIN SELECT RAISE(ABORT, 'the alarm journal is append-only'); END;
+CREATE TRIGGER IF NOT EXISTS journal_no_delete BEFORE DELETE ON journal
+BEGIN SELECT RAISE(ABORT, 'the alarm journal is append-only'); END;
+"""
+_PG_TRIGGERS = (
+    "CREATE OR REPLACE FUNCTION journal_append_only() RETURNS trigger LANGUAGE plpgsql AS "
+    "$$ BEGIN RAISE EXCEPTION 'the alarm journal is append-only'; END $$",
+    "CREATE OR REPLACE TRIGGER journal_no_update BEFORE UPDATE OR DELETE ON journal "
+    "FOR EACH ROW EXECUTE FUNCTION journal_append_only()",
+    "CREATE OR REPLACE TRIGGER journal_no_truncate BEFORE TRUNCATE ON journal "
+    "FOR EACH STATEMENT EXECUTE FUNCTION journal_append_only()",
+)
+# SQLite orders the indicator samples of one instant by their implicit rowid; PostgreSQL has
+# none, so its table gets an identity column of that name (after the shared columns, so that an
+# INSERT of the shared columns fills it).
+_PG_SAMPLE_ORDER = (
+    "ALTER TABLE indicator_samples ADD COLUMN IF NOT EXISTS rowid BIGINT "
+    "GENERATED ALWAYS AS IDENTITY"
+)
+
+#: The SQLite script creating every table of a new store (a no-op on an existing one).
+SCHEMA = _TABLES + _SQLITE_TRIGGERS
+
+_PG_TYPES = (
+    (re.compile(r"\bINTEGER PRIMARY KEY\b"), "BIGINT GENERATED BY DEFAULT AS IDENTITY PRIMARY KEY"),
+    (re.compile(r"\bINTEGER\b"), "BIGINT"),
+    (re.compile(r"\bREAL\b"), "DOUBLE PRECISION"),
+    (re.compile(r"\bBLOB\b"), "BYTEA"),
+    (re.compile(r"\)\s*WITHOUT ROWID\s*$"), ")"),
+)
+
+
+def pg_statement(statement: str) -> str:
+    """The PostgreSQL form of a table statement written for SQLite (CREATE TABLE, CREATE INDEX,
+    ALTER TABLE ... ADD COLUMN): the column types and SQLite's rowid clauses translated."""
+    out = statement.strip()
+    for pattern, replacement in _PG_TYPES:
+        out = pattern.sub(replacement, out)
+    return out
+
+
+#: The first schema version a PostgreSQL store can have: it is created at this version.
+PG_FIRST_VERSION = 3
+#: The statements creating every table of a new PostgreSQL store, in order.
+PG_SCHEMA: tuple[str, ...] = (
+    *(pg_statement(s) for s in _TABLES.split(";") if s.strip()),
+    *_PG_TRIGGERS,
+    _PG_SAMPLE_ORDER,
+)
+
+#: The statements that move a store from a version (the key) to the next, written for SQLite
+#: (:func:`pg_statement` translates them for PostgreSQL).
 MIGRATIONS: dict[int, tuple[str, ...]] = {
     1: (_DEPOT_CHECKS,),
     2: (
@@ -197,27 +267,14 @@ MIGRATIONS: dict[int, tuple[str, ...]] = {
 }
 
 
-def migrate(con) -> int:
-    """Move a store of an earlier version to :data:`SCHEMA_VERSION`, one version per
-    transaction (its statements and the new version number commit together, so a crash
-    leaves the store at one version or the next); the version it ends at.
-
-    ``con`` is an autocommit connection (``isolation_level=None``) holding the writer's lock.
-    A version without a migration (a later one: other code) is left as it is.
-    """
-    version = int(con.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()[0])
+def pending_migrations(version: int) -> Iterator[tuple[int, tuple[str, ...]]]:
+    """``(from_version, statements)`` of each migration from ``version`` up to
+    :data:`SCHEMA_VERSION`, in order. A backend runs each one's statements and the new version
+    number (``from_version + 1``) in one transaction, so a crash leaves the store at one version
+    or the next. Nothing for a version without a migration (a later one: other code)."""
     while version < SCHEMA_VERSION and version in MIGRATIONS:
-        con.execute("BEGIN IMMEDIATE")
-        try:
-            for statement in MIGRATIONS[version]:
-                con.execute(statement)
-            con.execute("UPDATE meta SET value=? WHERE key='schema_version'", (str(version + 1),))
-            con.execute("COMMIT")
-        except BaseException:
-            con.execute("ROLLBACK")
-            raise
+        yield version, MIGRATIONS[version]
         version += 1
-    return version
 
 
 def stored_json(obj) -> str:

@@ -4,7 +4,6 @@ and whether it is revoked (:mod:`articulation.service.auth` creates and checks t
 from __future__ import annotations
 
 import json
-import sqlite3
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -45,7 +44,7 @@ class TokenTable(Connections):
                     "INSERT INTO tokens VALUES (?, ?, ?, ?, ?, 0)",
                     (token_sha256, name, role, json.dumps(list(vehicles)), time.time()),
                 )
-        except sqlite3.IntegrityError:
+        except self._integrity_error:
             raise DataError(f"a token named {name!r} already exists") from None
 
     def token(self, token_sha256: str) -> TokenRecord | None:

@@ -49,8 +49,9 @@ class VehicleTable(Connections):
         """Register a vehicle with its initial monitor checkpoint; False if it already exists."""
         with self._transaction() as con:
             cur = con.execute(
-                "INSERT OR IGNORE INTO vehicles (vehicle_id, created_unix_s, checkpoint, "
-                "health_json, angle_json, alarms_json) VALUES (?, ?, ?, ?, ?, '[]')",
+                "INSERT INTO vehicles (vehicle_id, created_unix_s, checkpoint, "
+                "health_json, angle_json, alarms_json) VALUES (?, ?, ?, ?, ?, '[]') "
+                "ON CONFLICT DO NOTHING",
                 (vehicle_id, time.time(), checkpoint, stored_json(health), stored_json(angle)),
             )
             return cur.rowcount == 1

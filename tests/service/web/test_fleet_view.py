@@ -37,8 +37,8 @@ def _commit(store, seq, t0, usage, alarms):
     )
 
 
-def test_usage_adds_up_per_day_and_the_window_ends_at_the_last_day(tmp_path):
-    store = Store(tmp_path / "s.sqlite3", synchronous="OFF")
+def test_usage_adds_up_per_day_and_the_window_ends_at_the_last_day(store_target):
+    store = Store(store_target, synchronous="OFF")
     try:
         store.add_vehicle("bus-1", b"c", {"vehicle_id": "bus-1"}, {})
         store.add_vehicle("bus-2", b"c", {"vehicle_id": "bus-2"}, {})
