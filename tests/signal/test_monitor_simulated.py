@@ -1,12 +1,13 @@
 """The monitor on the project's simulated streams, scored against the simulator's truth."""
 
 import functools
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from articulation.signal.health import HealthState
-from articulation.signal.monitor import VehicleMonitor
+from articulation.signal.monitor import MonitorConfig, VehicleMonitor
 from articulation.signal.valves import ValveState
 from articulation.simulator import manoeuvres as mv
 from articulation.simulator import routes, streams
@@ -17,6 +18,15 @@ from articulation.simulator.parameters import BusModel
 pytestmark = pytest.mark.slow
 
 MODEL = BusModel.for_load("empty")
+
+#: The default teach-in over one period of driving: these tests teach in and judge within one
+#: continuous drive of 20-60 minutes, which the default's three half-hour periods outlast.
+_DEFAULT = MonitorConfig()
+ONE_DRIVE = replace(
+    _DEFAULT,
+    baseline=replace(_DEFAULT.baseline, min_periods=1),
+    impact_baseline=replace(_DEFAULT.impact_baseline, min_periods=1),
+)
 
 
 def _run(route_s=240.0, seed=2, faults=(), manoeuvre=None, batch_s=1.0, config=None):
@@ -126,7 +136,7 @@ def test_an_hour_of_fault_free_city_driving_raises_no_alarm_and_no_chattering():
     _, st = streams.simulate_streams(
         MODEL, route.steer, route.speed, 3600.0, rng, integrator="split"
     )
-    mon = VehicleMonitor("bus-1")
+    mon = VehicleMonitor("bus-1", config=ONE_DRIVE)
     for b in st.cut_batches("bus-1", 10.0):
         mon.process(b)
     del st
@@ -183,7 +193,10 @@ def test_lost_motion_at_the_action_limit_is_flagged_after_a_healthy_teach_in():
     alarm follows within the worn 10 minutes, nothing is raised before the onset."""
     onset = 600.0
     st, mon, _ = _run(
-        route_s=1200.0, seed=3, faults=[parse_fault(f"mount_wear:mount_left=1mm@{onset:g}s")]
+        route_s=1200.0,
+        seed=3,
+        faults=[parse_fault(f"mount_wear:mount_left=1mm@{onset:g}s")],
+        config=ONE_DRIVE,
     )
     base = mon._health.baseline("mount_left.impact_kurtosis")
     assert base is not None and base.t_learnt_s < onset
@@ -229,7 +242,10 @@ def test_bearing_play_at_the_action_limit_is_flagged_after_a_healthy_teach_in():
     is blamed."""
     onset = 600.0
     st, mon, _ = _run(
-        route_s=1200.0, seed=3, faults=[parse_fault(f"bearing_play:bearing=1mm@{onset:g}s")]
+        route_s=1200.0,
+        seed=3,
+        faults=[parse_fault(f"bearing_play:bearing=1mm@{onset:g}s")],
+        config=ONE_DRIVE,
     )
     base = mon._health.baseline("bearing.impact_kurtosis")
     assert base is not None and base.t_learnt_s < onset
