@@ -930,3 +930,32 @@ def test_release_of_held_pressure_does_not_convict_the_healthy_valve():
     t_left = _first(out.state[:, 0] == ValveState.STUCK_OPEN, out.t_s)
     assert 3.0 < t_left <= 3.2 + 1e-9
     assert out.emergency[out.t_s > t_left].all()
+
+
+def _frozen(blocks, cid="pressure.left.chamber1", at_s=1.0):
+    """The blocks with one chamber's reading frozen at its value at ``at_s`` (s) from then on."""
+    out = dict(blocks)
+    b = blocks[cid]
+    values = b.values.copy()
+    k = int(round(at_s * LAYOUT.channel(cid).rate_hz))
+    values[k:] = values[k]
+    out[cid] = Block(values, b.valid, b.k0)
+    return out
+
+
+def test_no_lag_is_fitted_on_a_chamber_rebuilt_from_its_partner():
+    # After the stuck verdict the left chamber 1 is rebuilt from chamber 2 (V1 dp1 + V2 dp2 =
+    # 0): the plateau's shape holds, its level only to a few bar, and the lag fit reads the
+    # level's way between two plateaus, so it takes none of those samples (in the pilot
+    # campaigns a stuck transmitter alone raised valve_left.sluggish in 4 of 6 drives). The
+    # healthy drive fits the left valve's lag over the same set-point steps.
+    res = _run("turn-15m", 25, "alg")
+    blocks = _streams(res, seed=2)
+    healthy = ValveMonitor().process(blocks)
+    stuck = ValveMonitor().process(_frozen(blocks))
+    verdict = _first(stuck.transmitter[:, 0, 0] == vd.TransmitterState.STUCK, stuck.t_s)
+    assert verdict < stuck.t_s[-1] - 5.0
+    after = stuck.t_s > verdict
+    assert np.isfinite(healthy.time_constant_s[after, 0]).any()
+    assert not np.isfinite(stuck.time_constant_s[after, 0]).any()
+    assert not np.isin(stuck.state[:, 0], FAULT_STATES).any()

@@ -656,10 +656,15 @@ def _regulating(st, P, o, dpe, cmd, phat, x, t, settled, dt):
     st[o + _V_GAIN] += wg * (dpe / cmd - st[o + _V_GAIN])
     small_override = phat - cmd <= max(P[_P_OVR_ABS], P[_P_OVR_FRAC] * cmd)
     # a chamber reconstructed from its partner is good for the plateau's shape, not its level:
-    # the invariant behind it holds to a few bar per large excursion (35-45 deg), so no drift
-    if settled and small_override and not _reconstructed(st, o):
+    # the invariant behind it holds to a few bar per large excursion (35-45 deg), so no drift,
+    # and no lag fit either: the fit reads the level's fraction of the way between the old and
+    # the new plateau, which a few bar on a 20-60 bar step bias by 5-15 % and more near its
+    # end (a stuck transmitter alone raised valve_left.sluggish in 4 of 6 pilot hours; the
+    # valve's lag is then not observable until the transmitter is replaced)
+    reconstructed = _reconstructed(st, o)
+    if settled and small_override and not reconstructed:
         _drift(st, P, o, dpe - phat, cmd, dt)
-    if st[o + _V_STEP] > 0.0:
+    if st[o + _V_STEP] > 0.0 and not reconstructed:
         _lag_fit(st, P, o, dpe, x, t)
 
 
